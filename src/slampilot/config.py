@@ -1,0 +1,344 @@
+"""Configuration: one TOML file, sections and keys as in the specification.
+
+Every default of the model lives here.  A config is loaded with :func:`load_config`, which
+applies ``--set key=value`` overrides and validates every value; any problem raises
+:class:`~slampilot.errors.ConfigError` with a one-line message that names the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    size: float = 35.0  # side of the square world, m
+    landmarks: int = 15
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    speed: float = 1.0  # forward speed while driving, m/s
+    dt: float = 0.2  # control period, s
+    omega_max: float = 2.0  # turn-rate limit, rad/s
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    # Std of the executed increment, proportional to the commanded one (paper eqs. 5-6).
+    trans: float = 0.05
+    rot: float = 0.2
+    # The general four-coefficient odometry model: translation noise from rotation and vice versa.
+    trans_from_rot: float = 0.0  # m of translation std per rad of commanded rotation
+    rot_from_trans: float = 0.0  # rad of rotation std per m of commanded translation
+    # Systematic bias: executed = commanded * (1 + bias) before noise.
+    trans_bias: float = 0.0
+    rot_bias: float = 0.0
+    # The filter assumes noise std scaled by this factor (1.0: the true model).
+    filter_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    max_range: float = 10.0
+    fov_deg: float = 360.0
+    range_std: float = 0.1
+    bearing_std: float = 0.02
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    lookahead: float = 1.0  # m ahead of the closest spline point
+    kp: float = 1.0
+    kd: float = 0.2
+    arrival_radius: float = 0.5
+    step_factor: float = 3.0  # a leg fails after step_factor * length / (v dt) + step_margin steps
+    step_margin: int = 20
+
+
+@dataclass(frozen=True)
+class ActionsConfig:
+    # Start tangent magnitude, as a multiple of the straight-line distance L.
+    m0: tuple[float, ...] = (0.25, 0.5, 1.0, 1.5, 2.0)
+    # Arrival heading relative to the bearing of the straight line, degrees.
+    heading_offsets_deg: tuple[float, ...] = (-135.0, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0)
+    # Arrival tangent magnitude, as a multiple of L.
+    m1: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0)
+
+
+@dataclass(frozen=True)
+class MdpConfig:
+    lookahead: int = 0  # waypoints in the state; 0 means "the policy horizon"
+    min_leg: float = 7.0
+    max_leg: float = 15.0
+    reward: str = "trace"  # trace | logdet | map_trace
+    failure_penalty: float = 10.0  # subtracted from the reward of a failed leg
+    initial_pose_std: tuple[float, float, float] = (0.05, 0.05, 0.02)
+
+
+@dataclass(frozen=True)
+class PsdpConfig:
+    horizon: int = 1
+    m1: int = 1000
+    m2: int = 1
+    chunk: int = 25  # start states per unit of work (checkpoint granularity)
+
+
+@dataclass(frozen=True)
+class SvmConfig:
+    C: float = 5.0
+    gamma: float = 0.2
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    trials: int = 300
+    legs: int = 0  # 0 means "the policy horizon"
+    landmarks: tuple[int, ...] = (5, 10, 15, 20, 25, 30)
+
+
+@dataclass(frozen=True)
+class Config:
+    world: WorldConfig = field(default_factory=WorldConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    actions: ActionsConfig = field(default_factory=ActionsConfig)
+    mdp: MdpConfig = field(default_factory=MdpConfig)
+    psdp: PsdpConfig = field(default_factory=PsdpConfig)
+    svm: SvmConfig = field(default_factory=SvmConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    seed: int = 0
+
+    # -- derived values -------------------------------------------------------------------------
+    @property
+    def lookahead(self) -> int:
+        """Waypoints in the decision state (``mdp.lookahead``, or the horizon when 0)."""
+        return self.mdp.lookahead or self.psdp.horizon
+
+    @property
+    def n_actions(self) -> int:
+        a = self.actions
+        return len(a.m0) * len(a.heading_offsets_deg) * len(a.m1)
+
+    # -- conversion -----------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if dataclasses.is_dataclass(value):
+                out[f.name] = {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
+            else:
+                out[f.name] = _plain(value)
+        return out
+
+    def to_toml(self) -> str:
+        d = self.to_dict()
+        lines = [f"seed = {_toml_value(d.pop('seed'))}"]
+        for section, values in d.items():
+            lines.append("")
+            lines.append(f"[{section}]")
+            for key, value in values.items():
+                lines.append(f"{key} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+    def replace(self, **overrides: str) -> "Config":
+        """A copy with ``key=value`` overrides applied (dotted keys, values as TOML text)."""
+        return config_from_dict(self.to_dict(), [f"{k}={v}" for k, v in overrides.items()])
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
+
+
+_SECTIONS: dict[str, type] = {
+    f.name: f.default_factory  # type: ignore[misc]
+    for f in dataclasses.fields(Config)
+    if f.default_factory is not dataclasses.MISSING  # type: ignore[comparison-overlap]
+}
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    """Check ``value`` against the type of ``default``; return it converted."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"config: {key} must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"config: {key} must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"config: {key} must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"config: {key} must be finite, got {value!r}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"config: {key} must be a string, got {value!r}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"config: {key} must be a list, got {value!r}")
+        item = default[0] if default else 0.0
+        return tuple(_coerce(f"{key}[{i}]", v, item) for i, v in enumerate(value))
+    raise ConfigError(f"config: {key} has an unsupported type")  # pragma: no cover
+
+
+def _parse_override(text: str) -> tuple[str, Any]:
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected key=value, e.g. noise.rot=0.4")
+    key, raw = text.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    if not key:
+        raise ConfigError(f"--set {text!r}: empty key")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word is a string: --set mdp.reward=logdet
+    return key, value
+
+
+def _merge(tree: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    if len(parts) == 1:
+        if parts[0] in _SECTIONS:
+            raise ConfigError(f"config: {key} is a section, set one of its keys")
+        tree[parts[0]] = value
+        return
+    if len(parts) != 2:
+        raise ConfigError(f"config: unknown key {key!r}")
+    section, name = parts
+    sub = tree.setdefault(section, {})
+    if not isinstance(sub, dict):
+        raise ConfigError(f"config: {section} must be a section")
+    sub[name] = value
+
+
+def config_from_dict(data: dict[str, Any], overrides: Iterable[str] = ()) -> Config:
+    """Build and validate a :class:`Config` from nested dicts plus ``key=value`` overrides."""
+    tree: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for text in overrides:
+        key, value = _parse_override(text)
+        _merge(tree, key, value)
+
+    kwargs: dict[str, Any] = {}
+    for name, value in tree.items():
+        if name == "seed":
+            seed = _coerce("seed", value, 0)
+            if seed < 0:
+                raise ConfigError(f"config: seed must be >= 0, got {seed}")
+            kwargs["seed"] = seed
+            continue
+        if name not in _SECTIONS:
+            raise ConfigError(f"config: unknown key {name!r}")
+        if not isinstance(value, dict):
+            raise ConfigError(f"config: {name} must be a section")
+        cls = _SECTIONS[name]
+        defaults = cls()
+        known = {f.name for f in dataclasses.fields(cls)}
+        fields: dict[str, Any] = {}
+        for key, v in value.items():
+            if key not in known:
+                raise ConfigError(f"config: unknown key '{name}.{key}'")
+            fields[key] = _coerce(f"{name}.{key}", v, getattr(defaults, key))
+        kwargs[name] = cls(**fields)
+    cfg = Config(**kwargs)
+    validate(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Config:
+    """Read a TOML config (or the defaults when ``path`` is None) and apply overrides."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"config: {p}: no such file")
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"config: {p}: not valid TOML ({exc})") from None
+    return config_from_dict(data, overrides)
+
+
+def _require(ok: bool, key: str, rule: str, value: Any) -> None:
+    if not ok:
+        raise ConfigError(f"config: {key} must be {rule}, got {value!r}")
+
+
+def validate(cfg: Config) -> None:
+    """Reject impossible values, naming the key."""
+    w, r, n, s, c, a, m, p, v, e = (cfg.world, cfg.robot, cfg.noise, cfg.sensor, cfg.controller,
+                                    cfg.actions, cfg.mdp, cfg.psdp, cfg.svm, cfg.eval)
+    _require(w.size > 0, "world.size", "> 0", w.size)
+    _require(0 <= w.landmarks <= 500, "world.landmarks", "between 0 and 500", w.landmarks)
+    _require(r.speed > 0, "robot.speed", "> 0", r.speed)
+    _require(r.dt > 0, "robot.dt", "> 0", r.dt)
+    _require(r.omega_max > 0, "robot.omega_max", "> 0", r.omega_max)
+    for key in ("trans", "rot", "trans_from_rot", "rot_from_trans"):
+        _require(getattr(n, key) >= 0, f"noise.{key}", ">= 0", getattr(n, key))
+    _require(n.trans_bias > -1, "noise.trans_bias", "> -1", n.trans_bias)
+    _require(n.rot_bias > -1, "noise.rot_bias", "> -1", n.rot_bias)
+    _require(n.filter_scale > 0, "noise.filter_scale", "> 0", n.filter_scale)
+    _require(s.max_range > 0, "sensor.max_range", "> 0", s.max_range)
+    _require(0 < s.fov_deg <= 360, "sensor.fov_deg", "in (0, 360]", s.fov_deg)
+    _require(s.range_std > 0, "sensor.range_std", "> 0", s.range_std)
+    _require(s.bearing_std > 0, "sensor.bearing_std", "> 0", s.bearing_std)
+    _require(c.lookahead > 0, "controller.lookahead", "> 0", c.lookahead)
+    _require(c.kp > 0, "controller.kp", "> 0", c.kp)
+    _require(c.kd >= 0, "controller.kd", ">= 0", c.kd)
+    _require(c.arrival_radius > 0, "controller.arrival_radius", "> 0", c.arrival_radius)
+    _require(c.step_factor >= 1, "controller.step_factor", ">= 1", c.step_factor)
+    _require(c.step_margin >= 0, "controller.step_margin", ">= 0", c.step_margin)
+    for key in ("m0", "m1"):
+        vals = getattr(a, key)
+        _require(len(vals) > 0, f"actions.{key}", "a non-empty list", list(vals))
+        _require(all(x > 0 for x in vals), f"actions.{key}", "a list of positive numbers", list(vals))
+    _require(len(a.heading_offsets_deg) > 0, "actions.heading_offsets_deg", "a non-empty list",
+             list(a.heading_offsets_deg))
+    _require(m.lookahead >= 0, "mdp.lookahead", ">= 0 (0: the horizon)", m.lookahead)
+    _require(m.min_leg > c.arrival_radius, "mdp.min_leg", "> controller.arrival_radius", m.min_leg)
+    _require(m.max_leg >= m.min_leg, "mdp.max_leg", ">= mdp.min_leg", m.max_leg)
+    _require(m.max_leg < w.size, "mdp.max_leg", "< world.size", m.max_leg)
+    _require(m.reward in ("trace", "logdet", "map_trace"), "mdp.reward",
+             "one of trace, logdet, map_trace", m.reward)
+    _require(m.failure_penalty >= 0, "mdp.failure_penalty", ">= 0", m.failure_penalty)
+    _require(len(m.initial_pose_std) == 3 and all(x > 0 for x in m.initial_pose_std),
+             "mdp.initial_pose_std", "three positive numbers", list(m.initial_pose_std))
+    _require(p.horizon >= 1, "psdp.horizon", ">= 1", p.horizon)
+    _require(p.m1 >= 1, "psdp.m1", ">= 1", p.m1)
+    _require(p.m2 >= 1, "psdp.m2", ">= 1", p.m2)
+    _require(p.chunk >= 1, "psdp.chunk", ">= 1", p.chunk)
+    _require(v.C > 0, "svm.C", "> 0", v.C)
+    _require(v.gamma > 0, "svm.gamma", "> 0", v.gamma)
+    _require(e.trials >= 1, "eval.trials", ">= 1", e.trials)
+    _require(e.legs >= 0, "eval.legs", ">= 0 (0: the horizon)", e.legs)
+    _require(len(e.landmarks) > 0 and all(x >= 0 for x in e.landmarks), "eval.landmarks",
+             "a non-empty list of counts >= 0", list(e.landmarks))

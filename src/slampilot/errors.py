@@ -1,0 +1,19 @@
+"""Exceptions that the command line reports as one-line errors."""
+
+
+class SlampilotError(Exception):
+    """A problem with the user's input; the CLI prints it on one line and exits non-zero."""
+
+    exit_code = 2
+
+
+class ConfigError(SlampilotError):
+    """An unknown key, a wrong type or an impossible value in a config."""
+
+
+class DataError(SlampilotError):
+    """A missing, empty or malformed data file."""
+
+
+class PolicyFileError(SlampilotError):
+    """A policy or checkpoint file that is truncated, tampered with or not ours."""

@@ -1,0 +1,313 @@
+"""EKF-SLAM with range-bearing landmarks, as compiled kernels over plain arrays.
+
+State layout
+------------
+The state of one filter is ``mu`` (D,) and ``P`` (D, D) with ``D = 3 + 2 N``: the pose, then one
+2-vector per landmark *slot*.  Slots are handed out in the order landmarks are first seen, so the
+part of the state that is in use is always the leading block ``[:3 + 2 * n_seen]``; every kernel
+touches only that block, which keeps an update at O(n_active^2) and leaves unseen landmarks at
+exactly zero.  ``slot_of[j]`` is the slot of landmark ``j`` (-1 while unseen) and
+``lm_of_slot[s]`` the landmark in slot ``s``.
+
+Many filters share the same kernels through a leading batch axis: ``mu`` (B, D), ``P`` (B, D, D),
+``slot_of`` and ``lm_of_slot`` (B, N), ``n_seen`` (B,).  The rollout engine advances thousands
+of such filters in parallel; :class:`EKFSLAM` is the one-filter convenience wrapper.
+
+Updates are sequential per landmark (in the order given) in the covariance form
+``P - K S K^T``, computed on one triangle and mirrored, so ``P`` is exactly symmetric; the NumPy
+reference (:mod:`slampilot.reference`) uses the Joseph form and the tests hold the two together.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .geometry import wrap
+from .motion import OdometryModel, motion_mean_std
+from .sensor import RangeBearingSensor
+
+# kernels ----------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
+    """Propagate one filter through a commanded odometry increment, in place.
+
+    Parameters
+    ----------
+    mu : (D,) float64, P : (D, D) float64
+    n : int
+        Active dimension ``3 + 2 * n_seen``.
+    dtrans, drot : float
+        Commanded increment.
+    coef : (6,) float64
+        :meth:`OdometryModel.as_array` of the filter's model.
+    scale : float
+        Multiplier on the model's noise std (filter mismatch; 1.0 for the true model).
+    """
+    mt, mr, st, sr = motion_mean_std(dtrans, drot, coef)
+    st *= scale
+    sr *= scale
+    th = mu[2]
+    c = np.cos(th)
+    s = np.sin(th)
+    mu[0] += mt * c
+    mu[1] += mt * s
+    mu[2] = wrap(th + mr)
+    g02 = -mt * s
+    g12 = mt * c
+    # Rows 0 and 1 of G P (G is identity plus the two theta entries); the whole active width.
+    for k in range(n):
+        P[0, k] += g02 * P[2, k]
+        P[1, k] += g12 * P[2, k]
+    # Columns: (G P) G^T only changes the first two columns.
+    for k in range(n):
+        P[k, 0] += g02 * P[k, 2]
+        P[k, 1] += g12 * P[k, 2]
+    vt = st * st
+    P[0, 0] += c * c * vt
+    P[0, 1] += c * s * vt
+    P[1, 0] += c * s * vt
+    P[1, 1] += s * s * vt
+    P[2, 2] += sr * sr
+
+
+@njit(cache=True)
+def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate):
+    """Fuse one range-bearing measurement of landmark ``j``, in place.
+
+    A landmark seen for the first time is initialised from the measurement (inverse sensor model,
+    with the covariance its Jacobians give) and takes the next free slot.
+
+    Parameters
+    ----------
+    n_seen : (1,) int64
+        Landmarks seen so far; incremented on initialisation.
+    gate : float
+        Reject an update whose normalised innovation squared exceeds this (``np.inf``: never).
+
+    Returns
+    -------
+    float
+        The normalised innovation squared of the update, or -1.0 for an initialisation,
+        or -2.0 for a gated (rejected) measurement.
+    """
+    s_idx = slot_of[j]
+    n = 3 + 2 * n_seen[0]
+    if s_idx < 0:
+        i = n
+        a = mu[2] + b
+        ca = np.cos(a)
+        sa = np.sin(a)
+        mu[i] = mu[0] + r * ca
+        mu[i + 1] = mu[1] + r * sa
+        # Gx = [[1, 0, -r sa], [0, 1, r ca]], Gz = [[ca, -r sa], [sa, r ca]]
+        g0 = -r * sa
+        g1 = r * ca
+        for k in range(n):
+            v0 = P[0, k] + g0 * P[2, k]
+            v1 = P[1, k] + g1 * P[2, k]
+            P[i, k] = v0
+            P[i + 1, k] = v1
+            P[k, i] = v0
+            P[k, i + 1] = v1
+        # Gx Prr Gx^T from the new cross rows: P[i, 0:3] = Gx Prr.
+        p00 = P[i, 0] + g0 * P[i, 2]
+        p01 = P[i, 1] + g1 * P[i, 2]
+        p11 = P[i + 1, 1] + g1 * P[i + 1, 2]
+        # Gz R Gz^T
+        rr = r * r * var_b
+        p00 += ca * ca * var_r + sa * sa * rr
+        p01 += ca * sa * var_r - sa * ca * rr
+        p11 += sa * sa * var_r + ca * ca * rr
+        P[i, i] = p00
+        P[i, i + 1] = p01
+        P[i + 1, i] = p01
+        P[i + 1, i + 1] = p11
+        slot_of[j] = n_seen[0]
+        lm_of_slot[n_seen[0]] = j
+        n_seen[0] += 1
+        return -1.0
+
+    i = 3 + 2 * s_idx
+    dx = mu[i] - mu[0]
+    dy = mu[i + 1] - mu[1]
+    q = dx * dx + dy * dy
+    sq = np.sqrt(q)
+    # The five non-zero columns of H: 0, 1, 2, i, i+1.
+    h00 = -dx / sq
+    h01 = -dy / sq
+    h10 = dy / q
+    h11 = -dx / q
+    # PHt = P H^T, shape (n, 2).
+    pht = np.empty((n, 2))
+    for k in range(n):
+        pk0 = P[k, 0]
+        pk1 = P[k, 1]
+        pki = P[k, i]
+        pki1 = P[k, i + 1]
+        pht[k, 0] = h00 * (pk0 - pki) + h01 * (pk1 - pki1)
+        pht[k, 1] = h10 * (pk0 - pki) + h11 * (pk1 - pki1) - P[k, 2]
+    s00 = h00 * (pht[0, 0] - pht[i, 0]) + h01 * (pht[1, 0] - pht[i + 1, 0]) + var_r
+    s01 = h00 * (pht[0, 1] - pht[i, 1]) + h01 * (pht[1, 1] - pht[i + 1, 1])
+    s11 = h10 * (pht[0, 1] - pht[i, 1]) + h11 * (pht[1, 1] - pht[i + 1, 1]) - pht[2, 1] + var_b
+    det = s00 * s11 - s01 * s01
+    i00 = s11 / det
+    i01 = -s01 / det
+    i11 = s00 / det
+    nu0 = r - sq
+    nu1 = wrap(b - (np.arctan2(dy, dx) - mu[2]))
+    nis = nu0 * (i00 * nu0 + i01 * nu1) + nu1 * (i01 * nu0 + i11 * nu1)
+    if nis > gate:
+        return -2.0
+    # K = PHt S^-1, shape (n, 2)
+    for k in range(n):
+        k0 = pht[k, 0] * i00 + pht[k, 1] * i01
+        k1 = pht[k, 0] * i01 + pht[k, 1] * i11
+        mu[k] += k0 * nu0 + k1 * nu1
+        # P -= K PHt^T on the upper triangle, mirrored: exact symmetry.
+        for m in range(k, n):
+            v = P[k, m] - (k0 * pht[m, 0] + k1 * pht[m, 1])
+            P[k, m] = v
+            P[m, k] = v
+    mu[2] = wrap(mu[2])
+    return nis
+
+
+# one-filter wrapper --------------------------------------------------------------------------
+
+
+class EKFSLAM:
+    """One EKF-SLAM filter over ``n_landmarks`` point landmarks with known association.
+
+    Parameters
+    ----------
+    n_landmarks : int
+    motion : OdometryModel
+        The filter's motion model.
+    sensor : RangeBearingSensor
+        The filter's sensor model (its noise is used; range and field of view are the caller's).
+    pose : array_like, shape (3,)
+        Initial pose estimate.
+    pose_cov : array_like, shape (3, 3)
+        Initial pose covariance.
+    gate : float, optional
+        Chi-square gate on the innovation of re-observed landmarks (default: none).
+    noise_scale : float, optional
+        Multiplier on the motion model's std (1.0: the model as given).
+    """
+
+    def __init__(self, n_landmarks: int, motion: OdometryModel, sensor: RangeBearingSensor,
+                 pose=(0.0, 0.0, 0.0), pose_cov=None, gate: float = np.inf,
+                 noise_scale: float = 1.0):
+        self.n_landmarks = int(n_landmarks)
+        self.motion = motion
+        self.sensor = sensor
+        self.gate = float(gate)
+        self.noise_scale = float(noise_scale)
+        D = 3 + 2 * self.n_landmarks
+        self.mu_ = np.zeros(D)
+        self.P_ = np.zeros((D, D))
+        self.mu_[:3] = pose
+        self.P_[:3, :3] = np.diag([0.05**2, 0.05**2, 0.02**2]) if pose_cov is None else pose_cov
+        self.slot_of_ = np.full(self.n_landmarks, -1, dtype=np.int64)
+        self.lm_of_slot_ = np.full(self.n_landmarks, -1, dtype=np.int64)
+        self.n_seen_ = np.zeros(1, dtype=np.int64)
+        self._coef = motion.as_array()
+        self._var = (sensor.range_std**2, sensor.bearing_std**2)
+
+    @property
+    def n_active(self) -> int:
+        return 3 + 2 * int(self.n_seen_[0])
+
+    def predict(self, u) -> None:
+        """Propagate through a commanded increment ``u = (delta_trans, delta_rot)``."""
+        ekf_predict(self.mu_, self.P_, self.n_active, float(u[0]), float(u[1]), self._coef,
+                    self.noise_scale)
+
+    def observe(self, j: int, z) -> float:
+        """Fuse measurement ``z = (range, bearing)`` of landmark ``j``; see :func:`ekf_observe`."""
+        if not 0 <= j < self.n_landmarks:
+            raise IndexError(f"landmark index {j} out of range 0..{self.n_landmarks - 1}")
+        return float(ekf_observe(self.mu_, self.P_, self.slot_of_, self.lm_of_slot_,
+                                 self.n_seen_, int(j), float(z[0]), float(z[1]),
+                                 self._var[0], self._var[1], self.gate))
+
+    # views in landmark order ------------------------------------------------------------------
+    @property
+    def pose(self) -> np.ndarray:
+        return self.mu_[:3].copy()
+
+    @property
+    def pose_cov(self) -> np.ndarray:
+        return self.P_[:3, :3].copy()
+
+    @property
+    def seen(self) -> np.ndarray:
+        """Boolean mask (N,) of landmarks initialised so far."""
+        return self.slot_of_ >= 0
+
+    def state_permutation(self) -> np.ndarray:
+        """Indices into the slot-ordered state that give landmark order (unseen: -1)."""
+        return landmark_order_index(self.slot_of_)
+
+    @property
+    def mean(self) -> np.ndarray:
+        """Full state (D,) in landmark order; unseen landmarks are NaN."""
+        return to_landmark_order(self.mu_, self.P_, self.slot_of_)[0]
+
+    @property
+    def cov(self) -> np.ndarray:
+        """Full covariance (D, D) in landmark order; rows of unseen landmarks are zero."""
+        return to_landmark_order(self.mu_, self.P_, self.slot_of_)[1]
+
+    @property
+    def landmarks(self) -> np.ndarray:
+        """Landmark estimates (N, 2); NaN where unseen."""
+        return self.mean[3:].reshape(-1, 2)
+
+    @property
+    def landmark_covs(self) -> np.ndarray:
+        """Landmark covariances (N, 2, 2); zero where unseen."""
+        C = self.cov
+        idx = 3 + 2 * np.arange(self.n_landmarks)
+        return np.stack([C[np.ix_([i, i + 1], [i, i + 1])] for i in idx]) if len(idx) else \
+            np.zeros((0, 2, 2))
+
+
+def landmark_order_index(slot_of) -> np.ndarray:
+    """For each landmark-order state index, the slot-order index (-1 for unseen landmarks)."""
+    slot_of = np.asarray(slot_of)
+    idx = np.full(3 + 2 * len(slot_of), -1, dtype=np.int64)
+    idx[:3] = [0, 1, 2]
+    seen = np.nonzero(slot_of >= 0)[0]
+    idx[3 + 2 * seen] = 3 + 2 * slot_of[seen]
+    idx[4 + 2 * seen] = 4 + 2 * slot_of[seen]
+    return idx
+
+
+def to_landmark_order(mu, P, slot_of):
+    """Reorder one slot-ordered state into landmark order.
+
+    Returns
+    -------
+    mean : (D,) ndarray, NaN for unseen landmarks
+    cov : (D, D) ndarray, zero rows/columns for unseen landmarks
+    """
+    idx = landmark_order_index(slot_of)
+    ok = idx >= 0
+    mean = np.full(len(idx), np.nan)
+    mean[ok] = np.asarray(mu)[idx[ok]]
+    cov = np.zeros((len(idx), len(idx)))
+    cov[np.ix_(ok, ok)] = np.asarray(P)[np.ix_(idx[ok], idx[ok])]
+    return mean, cov
+
+
+def filter_from_config(cfg, pose=(0.0, 0.0, 0.0), pose_cov=None) -> EKFSLAM:
+    """An :class:`EKFSLAM` with the filter's models of a :class:`~slampilot.config.Config`."""
+    std = np.asarray(cfg.mdp.initial_pose_std)
+    return EKFSLAM(cfg.world.landmarks, OdometryModel.from_config(cfg.noise),
+                   RangeBearingSensor.from_config(cfg.sensor), pose=pose,
+                   pose_cov=np.diag(std**2) if pose_cov is None else pose_cov,
+                   noise_scale=cfg.noise.filter_scale)

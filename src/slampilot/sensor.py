@@ -1,0 +1,89 @@
+"""Range-bearing sensor with a maximum range and a field of view; known data association."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import wrap_angle
+
+
+@dataclass(frozen=True)
+class RangeBearingSensor:
+    """Range and bearing to every landmark within ``max_range`` and the field of view.
+
+    Parameters
+    ----------
+    max_range : float
+        Metres.
+    fov_deg : float
+        Full field of view in degrees, centred on the heading (360: all around).
+    range_std, bearing_std : float
+        Measurement noise std (m, rad).
+    """
+
+    max_range: float = 10.0
+    fov_deg: float = 360.0
+    range_std: float = 0.1
+    bearing_std: float = 0.02
+
+    @classmethod
+    def from_config(cls, sensor) -> "RangeBearingSensor":
+        return cls(sensor.max_range, sensor.fov_deg, sensor.range_std, sensor.bearing_std)
+
+    @property
+    def R(self) -> np.ndarray:
+        """Measurement noise covariance, shape (2, 2)."""
+        return np.diag([self.range_std**2, self.bearing_std**2])
+
+    @property
+    def half_fov(self) -> float:
+        return np.deg2rad(self.fov_deg) / 2.0
+
+    def as_array(self) -> np.ndarray:
+        """(max_range, half_fov, range_var, bearing_var) for the compiled kernels."""
+        return np.array([self.max_range, self.half_fov, self.range_std**2, self.bearing_std**2])
+
+    def expected(self, pose, landmarks):
+        """Noise-free (range, bearing) from ``pose`` (3,) to ``landmarks`` (N, 2); shape (N, 2)."""
+        pose = np.asarray(pose, dtype=float)
+        d = np.asarray(landmarks, dtype=float) - pose[:2]
+        return np.stack([np.hypot(d[:, 0], d[:, 1]),
+                         wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])], axis=-1)
+
+    def visible(self, pose, landmarks):
+        """Boolean mask (N,) of landmarks inside range and field of view."""
+        z = self.expected(pose, landmarks)
+        return (z[:, 0] <= self.max_range) & (np.abs(z[:, 1]) <= self.half_fov + 1e-12)
+
+    def measure(self, pose, landmarks, eps):
+        """Noisy measurements given standard-normal draws ``eps`` (N, 2); bearings wrapped."""
+        z = self.expected(pose, landmarks) + np.asarray(eps) * [self.range_std, self.bearing_std]
+        z[:, 1] = wrap_angle(z[:, 1])
+        return z
+
+
+def measurement_jacobian(pose, landmark):
+    """Jacobians of (range, bearing) w.r.t. the pose (2x3) and the landmark (2x2)."""
+    dx, dy = landmark[0] - pose[0], landmark[1] - pose[1]
+    q = dx * dx + dy * dy
+    r = np.sqrt(q)
+    Hp = np.array([[-dx / r, -dy / r, 0.0], [dy / q, -dx / q, -1.0]])
+    Hl = np.array([[dx / r, dy / r], [-dy / q, dx / q]])
+    return Hp, Hl
+
+
+def inverse(pose, z):
+    """Landmark position (2,) from a pose (3,) and a measurement (range, bearing)."""
+    a = pose[2] + z[1]
+    return np.array([pose[0] + z[0] * np.cos(a), pose[1] + z[0] * np.sin(a)])
+
+
+def inverse_jacobians(pose, z):
+    """Jacobians of :func:`inverse` w.r.t. the pose (2x3) and the measurement (2x2)."""
+    a = pose[2] + z[1]
+    c, s = np.cos(a), np.sin(a)
+    Gp = np.array([[1.0, 0.0, -z[0] * s], [0.0, 1.0, z[0] * c]])
+    Gz = np.array([[c, -z[0] * s], [s, z[0] * c]])
+    return Gp, Gz
