@@ -1,0 +1,185 @@
+"""Cubic-spline actions (paper eqs. 2-4).
+
+A spline runs from the robot's position to the next waypoint, ``t`` in [0, 1]::
+
+    x(t) = a_x t^3 + b_x t^2 + c_x t + d_x,   y(t) likewise.
+
+It is the cubic Hermite curve fixed by both end points and both end tangents.  The start tangent
+points along the robot's heading (eq. 4); three parameters are free and make up an action: the
+start tangent magnitude ``m0 L``, the arrival heading ``phi = bearing + delta`` and the arrival
+tangent magnitude ``m1 L``, with ``L`` the straight-line distance to the waypoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .errors import SlampilotError
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(32)
+_GL_T = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+@dataclass(frozen=True)
+class ActionSet:
+    """The discrete set of spline actions.
+
+    Action ``k`` has parameters ``params[k] = (m0, delta, m1)`` (multiples of L, radians,
+    multiples of L), enumerated with ``m1`` fastest, then ``delta``, then ``m0``.
+    """
+
+    m0: tuple[float, ...]
+    delta: tuple[float, ...]
+    m1: tuple[float, ...]
+
+    @classmethod
+    def from_config(cls, actions) -> "ActionSet":
+        return cls(tuple(actions.m0), tuple(float(np.deg2rad(d)) for d in
+                                            actions.heading_offsets_deg), tuple(actions.m1))
+
+    def __len__(self) -> int:
+        return len(self.m0) * len(self.delta) * len(self.m1)
+
+    @property
+    def params(self) -> np.ndarray:
+        """Shape (A, 3): (m0, delta, m1) per action."""
+        g = np.meshgrid(self.m0, self.delta, self.m1, indexing="ij")
+        return np.stack([x.ravel() for x in g], axis=-1).astype(np.float64)
+
+    def check_index(self, k: int) -> int:
+        if not 0 <= k < len(self):
+            raise SlampilotError(f"action index {k} out of range 0..{len(self) - 1}")
+        return int(k)
+
+    def describe(self, k: int) -> str:
+        m0, d, m1 = self.params[self.check_index(k)]
+        return f"action {k}: m0={m0:g}L, delta={np.rad2deg(d):+g} deg, m1={m1:g}L"
+
+
+def coefficients(pose, waypoint, params) -> np.ndarray:
+    """Spline coefficients for poses, waypoints and action parameters (broadcast together).
+
+    Parameters
+    ----------
+    pose : ndarray, shape (..., 3)
+    waypoint : ndarray, shape (..., 2)
+    params : ndarray, shape (..., 3)
+        (m0, delta, m1) as in :class:`ActionSet`.
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 4)
+        ``[[a_x, b_x, c_x, d_x], [a_y, b_y, c_y, d_y]]``.
+    """
+    pose = np.asarray(pose, dtype=float)
+    wp = np.asarray(waypoint, dtype=float)
+    params = np.asarray(params, dtype=float)
+    p0 = pose[..., :2]
+    d = wp - p0
+    L = np.hypot(d[..., 0], d[..., 1])
+    if np.any(L <= 0):
+        raise SlampilotError("zero-length leg: the waypoint is at the robot's position")
+    th = pose[..., 2]
+    phi = np.arctan2(d[..., 1], d[..., 0]) + params[..., 1]
+    T0 = (params[..., 0] * L)[..., None] * np.stack([np.cos(th), np.sin(th)], axis=-1)
+    T1 = (params[..., 2] * L)[..., None] * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    a = 2.0 * (p0 - wp) + T0 + T1
+    b = 3.0 * (wp - p0) - 2.0 * T0 - T1
+    return np.stack([a, b, T0, np.broadcast_to(p0, a.shape)], axis=-1)
+
+
+def evaluate(coef, t) -> np.ndarray:
+    """Points on splines: ``coef`` (..., 2, 4), ``t`` (M,) -> (..., M, 2)."""
+    coef = np.asarray(coef, dtype=float)
+    t = np.asarray(t, dtype=float)
+    basis = np.stack([t**3, t**2, t, np.ones_like(t)], axis=-1)  # (M, 4)
+    return np.einsum("...cj,mj->...mc", coef, basis)
+
+
+def derivative(coef, t, order: int = 1) -> np.ndarray:
+    """First or second derivative w.r.t. ``t``: (..., M, 2)."""
+    coef = np.asarray(coef, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if order == 1:
+        basis = np.stack([3 * t**2, 2 * t, np.ones_like(t), np.zeros_like(t)], axis=-1)
+    elif order == 2:
+        basis = np.stack([6 * t, 2 * np.ones_like(t), np.zeros_like(t), np.zeros_like(t)], axis=-1)
+    else:
+        raise ValueError("order must be 1 or 2")
+    return np.einsum("...cj,mj->...mc", coef, basis)
+
+
+def curvature(coef, t) -> np.ndarray:
+    """Signed curvature (1/m) at parameters ``t``: (..., M)."""
+    d1 = derivative(coef, t, 1)
+    d2 = derivative(coef, t, 2)
+    cross = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
+    speed = np.hypot(d1[..., 0], d1[..., 1])
+    return cross / np.maximum(speed, 1e-12) ** 3
+
+
+def length(coef) -> np.ndarray:
+    """Arc length (m) by 32-point Gauss-Legendre quadrature of |r'(t)|: (...,)."""
+    d1 = derivative(coef, _GL_T, 1)
+    return np.hypot(d1[..., 0], d1[..., 1]) @ _GL_W
+
+
+def sample_arclength(coef, spacing: float, resolution: int = 512):
+    """Points at (nearly) equal arc-length spacing along one spline.
+
+    Parameters
+    ----------
+    coef : ndarray, shape (2, 4)
+    spacing : float
+        Target distance between consecutive points, m.
+
+    Returns
+    -------
+    points : ndarray, shape (M, 2)
+        Includes both end points.
+    s : ndarray, shape (M,)
+        Arc length of each point from the start.
+    """
+    t = np.linspace(0.0, 1.0, resolution)
+    pts = evaluate(coef, t)
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(int(np.ceil(cum[-1] / spacing)), 1)
+    s = np.linspace(0.0, cum[-1], n + 1)
+    tt = np.interp(s, cum, t)
+    return evaluate(coef, tt), s
+
+
+# -- compiled form used by the rollout kernel ---------------------------------------------------
+
+@njit(cache=True)
+def spline_polyline(x, y, th, wx, wy, m0, delta, m1, out):
+    """Sample the spline of one action at ``len(out)`` uniform parameters into ``out`` (M, 2);
+    return the polyline length."""
+    dx = wx - x
+    dy = wy - y
+    L = np.sqrt(dx * dx + dy * dy)
+    phi = np.arctan2(dy, dx) + delta
+    t0x = m0 * L * np.cos(th)
+    t0y = m0 * L * np.sin(th)
+    t1x = m1 * L * np.cos(phi)
+    t1y = m1 * L * np.sin(phi)
+    ax = 2.0 * (x - wx) + t0x + t1x
+    ay = 2.0 * (y - wy) + t0y + t1y
+    bx = 3.0 * (wx - x) - 2.0 * t0x - t1x
+    by = 3.0 * (wy - y) - 2.0 * t0y - t1y
+    M = out.shape[0]
+    total = 0.0
+    for k in range(M):
+        t = k / (M - 1)
+        out[k, 0] = ((ax * t + bx) * t + t0x) * t + x
+        out[k, 1] = ((ay * t + by) * t + t0y) * t + y
+        if k > 0:
+            ex = out[k, 0] - out[k - 1, 0]
+            ey = out[k, 1] - out[k - 1, 1]
+            total += np.sqrt(ex * ex + ey * ey)
+    return total
