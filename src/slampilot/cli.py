@@ -37,6 +37,113 @@ def _cmd_config_show(args) -> int:
     return 0
 
 
+# -- replay (real data) ----------------------------------------------------------------------------
+
+def _positive_float(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (val > 0 and val != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number: {text!r}")
+    return val
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (val >= 0 and val != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a non-negative finite number: {text!r}")
+    return val
+
+
+def _add_replay_parser(sub) -> None:
+    # Defaults come from slampilot.replay, imported lazily there; repeated here as literals so
+    # building the parser does not compile anything.
+    p_replay = sub.add_parser("replay", help="run EKF-SLAM over a real robot log")
+    replay_sub = p_replay.add_subparsers(dest="replay_command", metavar="DATASET",
+                                         parser_class=_Parser)
+    p = replay_sub.add_parser(
+        "mrclam", help="UTIAS MRCLAM data set: map one robot's log, judge it against ground truth",
+        description="Replay RobotN_Odometry.dat and RobotN_Measurement.dat through EKF-SLAM, "
+                    "align the map to Landmark_Groundtruth.dat (robust rigid fit) and report "
+                    "per-landmark errors.")
+    p.add_argument("dir", metavar="DIR",
+                   help="data set folder, e.g. ../shared/data/mrclam/MRCLAM_Dataset1")
+    p.add_argument("--robot", "-r", type=int, required=True, help="robot number, 1..5")
+    p.add_argument("--json", metavar="OUT", default=None, help="write the report as JSON")
+    p.add_argument("--plot", metavar="PNG", default=None, help="write a map figure")
+    p.add_argument("--trans-noise", type=_nonnegative_float, default=0.2,
+                   help="odometry translation std per metre of each log step (default 0.2)")
+    p.add_argument("--rot-noise", type=_nonnegative_float, default=0.2,
+                   help="odometry rotation std per radian of each log step (default 0.2)")
+    p.add_argument("--trans-from-rot", type=_nonnegative_float, default=0.0,
+                   help="cross term: translation std per radian turned (default 0)")
+    p.add_argument("--rot-from-trans", type=_nonnegative_float, default=0.0,
+                   help="cross term: rotation std per metre driven (default 0)")
+    p.add_argument("--floor-xy", type=_nonnegative_float, default=0.0,
+                   help="random-walk position noise, m per sqrt(s), so a robot standing still "
+                        "still loses certainty (default 0: off)")
+    p.add_argument("--floor-rot", type=_nonnegative_float, default=0.0,
+                   help="random-walk heading noise, rad per sqrt(s) (default 0: off)")
+    p.add_argument("--range-std", type=_positive_float, default=0.1,
+                   help="range noise std, m (default 0.1)")
+    p.add_argument("--bearing-std", type=_positive_float, default=0.05,
+                   help="bearing noise std, rad (default 0.05)")
+    p.add_argument("--gate", type=_positive_float, default=None,
+                   help="chi-square gate on the innovation of re-sightings, e.g. 13.8 "
+                        "(default: none)")
+    p.set_defaults(func=_cmd_replay_mrclam)
+
+
+def _cmd_replay_mrclam(args) -> int:
+    from .fileio import atomic_write_json
+    from .motion import OdometryModel
+    from .replay import replay_mrclam
+
+    result = replay_mrclam(
+        args.dir, args.robot,
+        motion=OdometryModel(args.trans_noise, args.rot_noise, args.trans_from_rot,
+                             args.rot_from_trans),
+        range_std=args.range_std, bearing_std=args.bearing_std,
+        gate=float("inf") if args.gate is None else args.gate,
+        floor_xy=args.floor_xy, floor_rot=args.floor_rot)
+    outliers = set(result.outliers)
+    errors = {d["subject"]: d["error_m"] for d in result.per_landmark}
+    out = [f"MRCLAM replay, robot {result.robot}", "subject  error_m  flag"]
+    for subj in result.subjects.tolist():
+        if subj in errors:
+            flag = "OUTLIER" if subj in outliers else ""
+            out.append(f"{subj:7d}  {errors[subj]:7.3f}  {flag}".rstrip())
+        else:
+            out.append(f"{subj:7d}  {'-':>7}  not mapped")
+    out += [f"landmarks mapped: {result.landmarks_mapped}",
+            f"median error:     {result.median_error_m:.3f} m",
+            f"RMSE:             {result.rmse_m:.3f} m "
+            f"(without outliers {result.rmse_inliers_m:.3f} m)",
+            f"outliers:         {', '.join(map(str, result.outliers)) or 'none'}",
+            f"runtime:          {result.runtime_s:.3f} s "
+            f"(filter only; {result.updates} updates, {result.gated} gated)"]
+    # Write the outputs before printing, so a failure to write is the only thing reported.
+    if args.plot:
+        from .plots import plot_replay
+        try:
+            plot_replay(result, args.plot)
+        except OSError as exc:
+            raise SlampilotError(f"{args.plot}: cannot write plot ({exc.strerror or exc})") \
+                from None
+    if args.json:
+        try:
+            atomic_write_json(args.json, result.summary())
+        except OSError as exc:
+            raise SlampilotError(f"{args.json}: cannot write JSON ({exc.strerror or exc})") \
+                from None
+    sys.stdout.write("\n".join(out) + "\n")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -52,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_show.set_defaults(func=_cmd_config_show)
 
     # -- replay (real data) --
+    _add_replay_parser(sub)
     # -- drive --
     return parser
 

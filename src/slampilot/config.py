@@ -61,6 +61,8 @@ class ControllerConfig:
     arrival_radius: float = 0.5
     step_factor: float = 3.0  # a leg fails after step_factor * length / (v dt) + step_margin steps
     step_margin: int = 20
+    # The hand controller turns in place until its heading error is below this, then drives.
+    turn_tolerance_deg: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -317,6 +319,8 @@ def validate(cfg: Config) -> None:
     _require(c.arrival_radius > 0, "controller.arrival_radius", "> 0", c.arrival_radius)
     _require(c.step_factor >= 1, "controller.step_factor", ">= 1", c.step_factor)
     _require(c.step_margin >= 0, "controller.step_margin", ">= 0", c.step_margin)
+    _require(0 < c.turn_tolerance_deg < 90, "controller.turn_tolerance_deg", "in (0, 90)",
+             c.turn_tolerance_deg)
     for key in ("m0", "m1"):
         vals = getattr(a, key)
         _require(len(vals) > 0, f"actions.{key}", "a non-empty list", list(vals))

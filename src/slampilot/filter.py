@@ -77,6 +77,17 @@ def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
 def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate):
     """Fuse one range-bearing measurement of landmark ``j``, in place.
 
+    Allocates its scratch space; hot loops call :func:`ekf_observe_ws` with a reused buffer.
+    See :func:`ekf_observe_ws` for the arguments and the return value.
+    """
+    work = np.empty((P.shape[0], 2))
+    return ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work)
+
+
+@njit(cache=True)
+def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work):
+    """Fuse one range-bearing measurement of landmark ``j``, in place.
+
     A landmark seen for the first time is initialised from the measurement (inverse sensor model,
     with the covariance its Jacobians give) and takes the next free slot.
 
@@ -86,6 +97,8 @@ def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate)
         Landmarks seen so far; incremented on initialisation.
     gate : float
         Reject an update whose normalised innovation squared exceeds this (``np.inf``: never).
+    work : (D, 2) float64
+        Scratch space for ``P H^T``.
 
     Returns
     -------
@@ -141,7 +154,7 @@ def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate)
     h10 = dy / q
     h11 = -dx / q
     # PHt = P H^T, shape (n, 2).
-    pht = np.empty((n, 2))
+    pht = work
     for k in range(n):
         pk0 = P[k, 0]
         pk1 = P[k, 1]

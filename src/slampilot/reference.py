@@ -73,3 +73,100 @@ class ReferenceEKF:
         A = np.eye(D) - K @ H
         self.P = A @ self.P @ A.T + K @ self.R @ K.T  # Joseph form
         return float(nu @ np.linalg.solve(S, nu))
+
+
+# -- one leg at a time ----------------------------------------------------------------------------
+
+def _closest_index(pts, cum, start, p, reach):
+    """Same rule as the compiled follower: the closest vertex from ``start`` up to ``reach``."""
+    ahead = np.nonzero(cum[start:] <= cum[start] + reach)[0] + start
+    d = np.sum((pts[ahead] - p) ** 2, axis=1)
+    return int(ahead[np.argmin(d)])
+
+
+def _point_at_length(pts, cum, s):
+    if s >= cum[-1]:
+        return pts[-1]
+    return np.array([np.interp(s, cum, pts[:, 0]), np.interp(s, cum, pts[:, 1])])
+
+
+def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
+            action_params, eps_motion, eps_meas):
+    """Drive one leg with plain NumPy: the reference for :func:`slampilot.rollout.run_legs_kernel`.
+
+    Parameters
+    ----------
+    true_pose : (3,) ndarray
+    ekf : ReferenceEKF
+        Updated in place.
+    landmarks : (N, 2) ndarray
+    waypoint : (2,) ndarray
+    action : int
+        Spline action index, or -1 for the hand controller.
+    action_params : (A, 3) ndarray
+    eps_motion : (M, 2) ndarray; eps_meas : (M, N, 2) ndarray
+        Standard-normal noise streams of this leg.
+
+    Returns
+    -------
+    true_pose : (3,) ndarray
+    steps : int
+    failed : bool
+    distance : float
+    """
+    from .controllers import SEARCH_AHEAD_M, SPLINE_RESOLUTION
+    from .splines import coefficients, evaluate
+
+    r, c, s = cfg.robot, cfg.controller, cfg.sensor
+    motion = OdometryModel.from_config(cfg.noise)
+    dtrans, max_turn = r.speed * r.dt, r.omega_max * r.dt
+    wp = np.asarray(waypoint, dtype=float)
+    est = ekf.mu[:3].copy()
+    if action >= 0:
+        coef = coefficients(est, wp, action_params[action])
+        pts = evaluate(coef, np.arange(SPLINE_RESOLUTION) / (SPLINE_RESOLUTION - 1))
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        total = cum[-1]
+    else:
+        total = float(np.hypot(*(wp - est[:2])))
+    cap = int(c.step_factor * total / dtrans) + int(c.step_margin)
+    M = len(eps_motion)
+    pose = np.array(true_pose, dtype=float)
+    idx, turning, e_prev, first, steps, dist = 0, action < 0, 0.0, True, 0, 0.0
+    arrived = np.sum((est[:2] - wp) ** 2) <= c.arrival_radius**2
+    while not arrived and steps < cap:
+        est = ekf.mu[:3]
+        if action >= 0:
+            idx = _closest_index(pts, cum, idx, est[:2], c.lookahead + SEARCH_AHEAD_M)
+            goal = _point_at_length(pts, cum, cum[idx] + c.lookahead)
+        else:
+            goal = wp
+        e = float(wrap_angle(np.arctan2(goal[1] - est[1], goal[0] - est[0]) - est[2]))
+        if action < 0 and turning and abs(e) <= np.deg2rad(c.turn_tolerance_deg):
+            turning, first = False, True
+        if action < 0 and turning:
+            u = np.array([0.0, np.clip(e, -max_turn, max_turn)])
+        else:
+            if first:
+                e_prev = e
+            u = np.array([dtrans, np.clip(c.kp * e + c.kd * (e - e_prev), -max_turn, max_turn)])
+        first, e_prev = False, e
+        k = steps % M
+        executed = motion.sample(u, eps_motion[k])
+        pose = np.array([pose[0] + executed[0] * np.cos(pose[2]),
+                         pose[1] + executed[0] * np.sin(pose[2]),
+                         wrap_angle(pose[2] + executed[1])])
+        dist += abs(executed[0])
+        ekf.predict(u)
+        d = landmarks - pose[:2]
+        rng = np.hypot(d[:, 0], d[:, 1])
+        brg = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
+        for j in range(len(landmarks)):
+            if rng[j] > s.max_range or abs(brg[j]) > np.deg2rad(s.fov_deg) / 2.0:
+                continue
+            z = np.array([rng[j] + s.range_std * eps_meas[k, j, 0],
+                          wrap_angle(brg[j] + s.bearing_std * eps_meas[k, j, 1])])
+            ekf.observe(j, z)
+        steps += 1
+        arrived = np.sum((ekf.mu[:2] - wp) ** 2) <= c.arrival_radius**2
+    return pose, steps, not arrived, dist

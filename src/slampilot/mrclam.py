@@ -1,0 +1,263 @@
+"""Loader for the UTIAS Multi-Robot Cooperative Localization and Mapping (MRCLAM) data set.
+
+One data set folder (e.g. ``../shared/data/mrclam/MRCLAM_Dataset1``) holds
+
+``Barcodes.dat``
+    ``subject barcode``; subjects 1-5 are robots, 6-20 landmarks.
+``Landmark_Groundtruth.dat``
+    ``subject x y x_std y_std`` in the motion-capture frame.
+``RobotN_Odometry.dat``
+    ``time v w``: forward and angular velocity commands, each valid until the next timestamp.
+``RobotN_Measurement.dat``
+    ``time barcode range bearing``.  The second column is a *barcode*, mapped to a subject through
+    ``Barcodes.dat``.
+
+All files are whitespace separated with ``#`` comments.  Any problem with them raises
+:class:`~slampilot.errors.DataError` with a one-line message that names the file (and the line,
+for a malformed line).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataError
+
+#: Subjects 1-5 are the robots, 6-20 the landmarks (landmark index = subject - 6).
+ROBOT_SUBJECTS = range(1, 6)
+FIRST_LANDMARK_SUBJECT = 6
+N_LANDMARKS = 15
+
+
+@dataclass
+class MrclamLog:
+    """One robot's log, in the arrays the replay loop reads.
+
+    Attributes
+    ----------
+    robot : int
+    odometry : (K, 3) float64
+        ``time, v, w`` rows, time non-decreasing.
+    meas_time : (M,) float64
+    meas_landmark : (M,) int64
+        Landmark index 0..14 (subject - 6); robot sightings and unknown barcodes are dropped.
+    meas_range, meas_bearing : (M,) float64
+    landmark_subjects : (15,) int64
+        Subject number of each landmark index.
+    landmarks_true : (15, 2) float64
+        Ground-truth positions (NaN for a landmark missing from the ground-truth file).
+    landmarks_true_std : (15, 2) float64
+    skipped_robot : int
+        Measurements of other robots, dropped.
+    skipped_unknown : int
+        Measurements whose barcode is not in ``Barcodes.dat`` (real logs contain a few misreads).
+    """
+
+    robot: int
+    odometry: np.ndarray
+    meas_time: np.ndarray
+    meas_landmark: np.ndarray
+    meas_range: np.ndarray
+    meas_bearing: np.ndarray
+    landmark_subjects: np.ndarray = field(
+        default_factory=lambda: np.arange(FIRST_LANDMARK_SUBJECT,
+                                          FIRST_LANDMARK_SUBJECT + N_LANDMARKS))
+    landmarks_true: np.ndarray = field(default_factory=lambda: np.full((N_LANDMARKS, 2), np.nan))
+    landmarks_true_std: np.ndarray = field(
+        default_factory=lambda: np.full((N_LANDMARKS, 2), np.nan))
+    skipped_robot: int = 0
+    skipped_unknown: int = 0
+
+
+def read_table(path: str | Path, ncols: int, return_lines: bool = False):
+    """Read a whitespace-separated numeric table with ``#`` comments.
+
+    Parameters
+    ----------
+    path : path-like
+    ncols : int
+        Number of columns every data line must have.
+
+    return_lines : bool, optional
+        Also return the 1-based line number of each row (for later error messages).
+
+    Returns
+    -------
+    data : (rows, ncols) float64 ndarray
+    lines : (rows,) int64 ndarray
+        Only with ``return_lines``.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or unreadable, or a line has the wrong number of fields or a
+        field that is not a finite number (the message names the file and the 1-based line).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except FileNotFoundError:
+        raise DataError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise DataError(f"{path}: is a directory, not a data file") from None
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+    tokens: list[str] = []
+    line_nos: list[int] = []
+    # A Python split per line is ~10x faster than np.loadtxt here and keeps the line numbers
+    # that an error message needs.
+    for no, line in enumerate(text.splitlines(), start=1):
+        hash_at = line.find("#")
+        if hash_at >= 0:
+            line = line[:hash_at]
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) != ncols:
+            raise DataError(f"{path}: line {no}: expected {ncols} fields, found {len(parts)}")
+        tokens.extend(parts)
+        line_nos.append(no)
+    if not line_nos:
+        empty = np.zeros((0, ncols))
+        return (empty, np.zeros(0, np.int64)) if return_lines else empty
+    try:
+        data = np.array(tokens, dtype=np.float64).reshape(-1, ncols)
+        ok = bool(np.isfinite(data).all())
+    except ValueError:
+        ok = False
+    if not ok:
+        # Slow path, only on error: find the first offending field for the message.
+        for row, no in enumerate(line_nos):
+            for col in range(ncols):
+                tok = tokens[row * ncols + col]
+                try:
+                    val = float(tok)
+                except ValueError:
+                    val = np.nan
+                if not np.isfinite(val):
+                    raise DataError(f"{path}: line {no}: field {col + 1} is not a finite "
+                                    f"number: {tok[:40]!r}")
+        raise DataError(f"{path}: malformed numbers")  # pragma: no cover - unreachable
+    return (data, np.asarray(line_nos, dtype=np.int64)) if return_lines else data
+
+
+def _integer_column(data: np.ndarray, lines: np.ndarray, col: int, path: Path) -> np.ndarray:
+    vals = data[:, col]
+    ints = np.rint(vals).astype(np.int64)
+    bad = np.nonzero(ints != vals)[0]
+    if len(bad):
+        raise DataError(f"{path}: line {lines[bad[0]]}: field {col + 1} must be an integer, "
+                        f"found {vals[bad[0]]!r}")
+    return ints
+
+
+def check_folder(folder: str | Path) -> Path:
+    """The data set folder as a :class:`Path`, after checking it exists and is not empty."""
+    folder = Path(folder)
+    if not folder.exists():
+        raise DataError(f"{folder}: data folder not found")
+    if not folder.is_dir():
+        raise DataError(f"{folder}: not a folder")
+    if not any(folder.iterdir()):
+        raise DataError(f"{folder}: data folder is empty")
+    return folder
+
+
+def load_barcodes(folder: str | Path) -> dict[int, int]:
+    """Map barcode -> subject from ``Barcodes.dat``."""
+    path = Path(folder) / "Barcodes.dat"
+    data, lines = read_table(path, 2, return_lines=True)
+    if len(data) == 0:
+        raise DataError(f"{path}: no data lines")
+    subj = _integer_column(data, lines, 0, path)
+    code = _integer_column(data, lines, 1, path)
+    if len(set(code.tolist())) != len(code):
+        raise DataError(f"{path}: a barcode appears more than once")
+    return dict(zip(code.tolist(), subj.tolist()))
+
+
+def load_ground_truth(folder: str | Path):
+    """Landmark ground truth from ``Landmark_Groundtruth.dat``.
+
+    Returns
+    -------
+    xy, std : (15, 2) float64
+        Indexed by landmark index (subject - 6); NaN rows for landmarks the file lacks.
+    """
+    path = Path(folder) / "Landmark_Groundtruth.dat"
+    data, lines = read_table(path, 5, return_lines=True)
+    if len(data) == 0:
+        raise DataError(f"{path}: no data lines")
+    subj = _integer_column(data, lines, 0, path)
+    xy = np.full((N_LANDMARKS, 2), np.nan)
+    std = np.full((N_LANDMARKS, 2), np.nan)
+    for row, s in enumerate(subj):
+        j = s - FIRST_LANDMARK_SUBJECT
+        if not 0 <= j < N_LANDMARKS:
+            raise DataError(f"{path}: line {lines[row]}: subject {s} is not a landmark "
+                            f"(expected {FIRST_LANDMARK_SUBJECT}..."
+                            f"{FIRST_LANDMARK_SUBJECT + N_LANDMARKS - 1})")
+        xy[j] = data[row, 1:3]
+        std[j] = data[row, 3:5]
+    return xy, std
+
+
+def load_robot(folder: str | Path, robot: int) -> MrclamLog:
+    """Load everything one robot's replay needs.
+
+    Parameters
+    ----------
+    folder : path-like
+        Data set folder, e.g. ``../shared/data/mrclam/MRCLAM_Dataset1``.
+    robot : int
+        1..5.
+
+    Raises
+    ------
+    DataError
+        Missing or empty folder, unknown robot, missing file, malformed line, no odometry, or
+        timestamps going backwards.
+    """
+    folder = check_folder(folder)
+    if robot not in ROBOT_SUBJECTS:
+        raise DataError(f"unknown robot {robot}: expected 1..5")
+    odo_path = folder / f"Robot{robot}_Odometry.dat"
+    meas_path = folder / f"Robot{robot}_Measurement.dat"
+    for p in (odo_path, meas_path):
+        if not p.exists():
+            raise DataError(f"unknown robot {robot}: {p} not found")
+
+    barcodes = load_barcodes(folder)
+    xy_true, std_true = load_ground_truth(folder)
+
+    odo, odo_lines = read_table(odo_path, 3, return_lines=True)
+    if len(odo) < 2:
+        raise DataError(f"{odo_path}: needs at least two odometry lines, found {len(odo)}")
+    back = np.nonzero(np.diff(odo[:, 0]) < 0)[0]
+    if len(back):
+        raise DataError(f"{odo_path}: line {odo_lines[back[0] + 1]}: time goes backwards")
+
+    meas, meas_lines = read_table(meas_path, 4, return_lines=True)
+    codes = _integer_column(meas, meas_lines, 1, meas_path)
+    subj = np.array([barcodes.get(c, -1) for c in codes.tolist()], dtype=np.int64)
+    is_robot = (subj >= ROBOT_SUBJECTS.start) & (subj < ROBOT_SUBJECTS.stop)
+    lm = subj - FIRST_LANDMARK_SUBJECT
+    is_lm = (lm >= 0) & (lm < N_LANDMARKS)
+    bad = np.nonzero(is_lm & (meas[:, 2] <= 0))[0]
+    if len(bad):
+        raise DataError(f"{meas_path}: line {meas_lines[bad[0]]}: range must be positive")
+    m = meas[is_lm]
+    # The replay merges by time, so it needs the measurements in time order; a stable sort keeps
+    # the order of simultaneous sightings as logged.
+    order = np.argsort(m[:, 0], kind="stable")
+    m = m[order]
+    return MrclamLog(robot=robot, odometry=odo, meas_time=m[:, 0].copy(),
+                     meas_landmark=lm[is_lm][order].astype(np.int64),
+                     meas_range=m[:, 2].copy(), meas_bearing=m[:, 3].copy(),
+                     landmarks_true=xy_true, landmarks_true_std=std_true,
+                     skipped_robot=int(is_robot.sum()),
+                     skipped_unknown=int((~is_robot & ~is_lm).sum()))

@@ -1,0 +1,345 @@
+"""Replay a real MRCLAM robot log through the compiled EKF-SLAM kernels and judge its map.
+
+The filter starts at the origin of its own frame with an exact pose (the frame is *defined* by
+the start), so its map can only be compared with the ground truth after a rigid alignment; see
+:func:`robust_align`.
+
+Time handling
+-------------
+Odometry rows ``(t_k, v_k, w_k)`` are velocity commands valid on ``[t_k, t_{k+1})``.  The replay
+walks the intervals in order; a measurement at time ``t`` inside an interval splits it: predict
+with ``(v_k (t - t_prev), w_k (t - t_prev))`` up to ``t``, then update, then go on.  Measurements
+before the first or after the last odometry timestamp have no motion to place them and are
+dropped (there are none in Dataset 1).
+
+Process noise
+-------------
+The odometry model's std is proportional to the increment, and the log is cut into ~10 ms
+increments, so the accumulated variance over a fixed distance shrinks with the step (it is the
+sum of squares of many small stds): a coefficient of 0.2 at 0.1 m/s accumulates only ~0.6 cm of
+std per metre driven, much less than the same coefficient would mean for one step per metre.
+The coefficients are therefore per-log-step figures, chosen on this data (see ``DEFAULT_*``).
+A robot that stands still gets no process noise at all under a proportional model, so an
+optional random-walk floor (std per sqrt(second); its variance is added on every step in
+proportion to ``dt``) is available; it is off by default because it did not improve the maps of
+Dataset 1 (robots 3 and 5 got worse).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from .errors import DataError
+from .geometry import wrap_angle
+from .filter import ekf_observe, ekf_predict, to_landmark_order
+from .motion import OdometryModel
+from .mrclam import MrclamLog, load_robot
+
+# Chosen on Dataset 1 by a coarse sweep (0.01..10) over all five robots: the median error is
+# flat (within ~0.03 m) from 0.1 to 1 and worst for the largest robot-5 values; cross terms, a
+# random-walk floor or a chi-square gate did not help (a gate of 9-14 made robots 4 and 5 diverge:
+# real odometry is biased enough that true re-sightings get rejected).
+DEFAULT_TRANS_NOISE = 0.2
+DEFAULT_ROT_NOISE = 0.2
+DEFAULT_TRANS_FROM_ROT = 0.0
+DEFAULT_ROT_FROM_TRANS = 0.0
+DEFAULT_RANGE_STD = 0.1
+DEFAULT_BEARING_STD = 0.05
+#: A landmark is an outlier when its error exceeds ``max(OUTLIER_FACTOR * median, OUTLIER_FLOOR)``.
+OUTLIER_FACTOR = 3.0
+OUTLIER_FLOOR_M = 0.3
+
+
+# -- the compiled whole-log loop --------------------------------------------------------------
+
+@njit(cache=True)
+def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_slot, n_seen,
+                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path):
+    """Run the filter over one whole log, in place.
+
+    Parameters
+    ----------
+    odo_t, odo_v, odo_w : (K,) float64
+        Odometry timestamps (non-decreasing) and the commands valid from each until the next.
+    m_t : (M,) float64, m_j : (M,) int64, m_r, m_b : (M,) float64
+        Measurements in time order: time, landmark index, range, bearing.
+    mu, P, slot_of, lm_of_slot, n_seen
+        Filter state, as :func:`slampilot.filter.ekf_observe` takes it.
+    coef : (6,) float64
+        :meth:`OdometryModel.as_array`.
+    var_r, var_b, gate : float
+        Measurement noise variances and chi-square gate (``np.inf``: none).
+    floor_var_xy, floor_var_th : float
+        Random-walk process noise (m^2/s, rad^2/s) added on every step, so a robot that stands
+        still still loses certainty; 0 for the plain proportional model.
+    path : (K, 3) float64
+        Out: the pose estimate at each odometry timestamp.
+
+    Returns
+    -------
+    (3,) int64
+        Counts of initialisations, accepted updates and gated (rejected) updates.
+    """
+    K = odo_t.shape[0]
+    M = m_t.shape[0]
+    counts = np.zeros(3, dtype=np.int64)
+    im = 0
+    # Nothing places a measurement that precedes the first command.
+    while im < M and m_t[im] < odo_t[0]:
+        im += 1
+    for k in range(K):
+        path[k, 0] = mu[0]
+        path[k, 1] = mu[1]
+        path[k, 2] = mu[2]
+        if k == K - 1:
+            break
+        t_prev = odo_t[k]
+        t_end = odo_t[k + 1]
+        v = odo_v[k]
+        w = odo_w[k]
+        while True:
+            fuse = im < M and m_t[im] < t_end
+            t_to = m_t[im] if fuse else t_end
+            dt = t_to - t_prev
+            if dt > 0.0:
+                n = 3 + 2 * n_seen[0]
+                ekf_predict(mu, P, n, v * dt, w * dt, coef, 1.0)
+                if floor_var_xy > 0.0 or floor_var_th > 0.0:
+                    P[0, 0] += floor_var_xy * dt
+                    P[1, 1] += floor_var_xy * dt
+                    P[2, 2] += floor_var_th * dt
+                t_prev = t_to
+            if not fuse:
+                break
+            nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, m_j[im], m_r[im], m_b[im],
+                              var_r, var_b, gate)
+            if nis == -1.0:
+                counts[0] += 1
+            elif nis == -2.0:
+                counts[2] += 1
+            else:
+                counts[1] += 1
+            im += 1
+    return counts
+
+
+def _warm_up() -> None:
+    """Compile (or load from cache) :func:`replay_loop` on a tiny log, so timing excludes it."""
+    t = np.array([0.0, 0.1, 0.2])
+    z = np.zeros(3)
+    D = 3 + 2 * 2
+    replay_loop(t, z + 0.1, z, np.array([0.05]), np.array([0], dtype=np.int64), np.array([1.0]),
+                np.array([0.0]), np.zeros(D), np.zeros((D, D)), np.full(2, -1, np.int64),
+                np.full(2, -1, np.int64), np.zeros(1, np.int64), np.zeros(6), 0.01, 0.01,
+                np.inf, 0.0, 0.0, np.zeros((3, 3)))
+
+
+# -- alignment -----------------------------------------------------------------------------------
+
+def rigid_align(src, dst):
+    """Least-squares rigid transform (rotation and translation, no scale) from ``src`` to ``dst``.
+
+    Kabsch/Umeyama in 2-D: minimises ``sum |R src_i + t - dst_i|^2`` over proper rotations
+    (``det R = +1``); the sign correction keeps a reflection from ever being returned, which
+    matters for near-collinear maps where the unconstrained optimum can be a mirror image.
+
+    Parameters
+    ----------
+    src, dst : (N, 2) array_like, N >= 2
+
+    Returns
+    -------
+    R : (2, 2) ndarray
+    t : (2,) ndarray
+    """
+    src = np.asarray(src, dtype=float)
+    dst = np.asarray(dst, dtype=float)
+    if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 2 or len(src) < 2:
+        raise ValueError("rigid_align needs two (N, 2) arrays with N >= 2")
+    cs = src.mean(axis=0)
+    cd = dst.mean(axis=0)
+    H = (src - cs).T @ (dst - cd)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
+    R = Vt.T @ np.diag([1.0, d]) @ U.T
+    t = cd - R @ cs
+    return R, t
+
+
+def outlier_threshold(errors) -> float:
+    """Error above which a landmark is flagged: ``max(3 x median, 0.3 m)``."""
+    return max(OUTLIER_FACTOR * float(np.median(errors)), OUTLIER_FLOOR_M)
+
+
+def robust_align(est, true, max_iter: int = 5):
+    """Rigid alignment that is not dragged by a few grossly wrong landmarks.
+
+    Fit on all pairs, flag errors above :func:`outlier_threshold`, refit on the rest, and repeat
+    until the flagged set stops changing.  Errors are always measured for *all* landmarks under
+    the final fit, so a flagged landmark still reports how far off it is.  This is what keeps the
+    swapped ground-truth pair of Dataset 1 (subjects 11 and 17) from bending the fit of the
+    other 13.
+
+    Parameters
+    ----------
+    est, true : (N, 2) array_like
+        Paired estimated and ground-truth positions.
+
+    Returns
+    -------
+    R, t
+        Final transform (est -> true frame).
+    errors : (N,) ndarray
+    outlier : (N,) bool ndarray
+    """
+    est = np.asarray(est, dtype=float)
+    true = np.asarray(true, dtype=float)
+    inlier = np.ones(len(est), dtype=bool)
+    R, t = rigid_align(est, true)
+    for _ in range(max_iter):
+        err = np.linalg.norm(est @ R.T + t - true, axis=1)
+        # The threshold comes from the median of the fit's inliers' errors, which the outliers
+        # cannot inflate once they are out of the fit.
+        new_inlier = err <= outlier_threshold(err[inlier])
+        if new_inlier.sum() < 3 or np.array_equal(new_inlier, inlier):
+            break
+        inlier = new_inlier
+        R, t = rigid_align(est[inlier], true[inlier])
+    err = np.linalg.norm(est @ R.T + t - true, axis=1)
+    return R, t, err, ~inlier
+
+
+# -- the replay ------------------------------------------------------------------------------------
+
+@dataclass
+class ReplayResult:
+    """What one replay found.
+
+    The first seven attributes are the report (and exactly the keys of :meth:`summary`); the
+    rest are there for plotting and inspection.
+    """
+
+    robot: int
+    landmarks_mapped: int
+    median_error_m: float
+    rmse_m: float
+    per_landmark: list[dict]
+    outliers: list[int]
+    runtime_s: float
+    # -- details
+    subjects: np.ndarray = field(repr=False, default=None)
+    seen: np.ndarray = field(repr=False, default=None)
+    landmarks: np.ndarray = field(repr=False, default=None)
+    landmark_covs: np.ndarray = field(repr=False, default=None)
+    landmarks_aligned: np.ndarray = field(repr=False, default=None)
+    landmark_covs_aligned: np.ndarray = field(repr=False, default=None)
+    landmarks_true: np.ndarray = field(repr=False, default=None)
+    path: np.ndarray = field(repr=False, default=None)
+    path_aligned: np.ndarray = field(repr=False, default=None)
+    rotation: np.ndarray = field(repr=False, default=None)
+    translation: np.ndarray = field(repr=False, default=None)
+    errors: np.ndarray = field(repr=False, default=None)
+    rmse_inliers_m: float = float("nan")
+    updates: int = 0
+    gated: int = 0
+    skipped_robot: int = 0
+    skipped_unknown: int = 0
+
+    def summary(self) -> dict:
+        """The JSON report: ``robot, landmarks_mapped, median_error_m, rmse_m, per_landmark,
+        outliers, runtime_s``."""
+        return {"robot": self.robot, "landmarks_mapped": self.landmarks_mapped,
+                "median_error_m": self.median_error_m, "rmse_m": self.rmse_m,
+                "per_landmark": [dict(d) for d in self.per_landmark],
+                "outliers": list(self.outliers), "runtime_s": self.runtime_s}
+
+
+def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
+               range_std: float = DEFAULT_RANGE_STD, bearing_std: float = DEFAULT_BEARING_STD,
+               gate: float = np.inf, floor_xy: float = 0.0, floor_rot: float = 0.0
+               ) -> ReplayResult:
+    """Run EKF-SLAM over a loaded log and judge its map against the ground truth.
+
+    Parameters
+    ----------
+    log : MrclamLog
+    motion : OdometryModel, optional
+        Filter's odometry noise (default: the ``DEFAULT_*`` coefficients of this module).
+    range_std, bearing_std : float
+        Measurement noise std (m, rad).
+    gate : float
+        Chi-square gate on the NIS of re-observations (``inf``: none).
+    floor_xy, floor_rot : float
+        Random-walk process noise std per sqrt(second) (m, rad); 0: off.
+    """
+    if motion is None:
+        motion = OdometryModel(DEFAULT_TRANS_NOISE, DEFAULT_ROT_NOISE, DEFAULT_TRANS_FROM_ROT,
+                               DEFAULT_ROT_FROM_TRANS)
+    for name, val in (("range std", range_std), ("bearing std", bearing_std)):
+        if not (np.isfinite(val) and val > 0):
+            raise DataError(f"{name} must be a positive number, got {val}")
+    if not gate > 0:
+        raise DataError(f"gate must be positive, got {gate}")
+    N = len(log.landmark_subjects)
+    D = 3 + 2 * N
+    mu = np.zeros(D)
+    P = np.zeros((D, D))
+    slot_of = np.full(N, -1, dtype=np.int64)
+    lm_of_slot = np.full(N, -1, dtype=np.int64)
+    n_seen = np.zeros(1, dtype=np.int64)
+    odo = np.ascontiguousarray(log.odometry)
+    path = np.zeros((len(odo), 3))
+
+    _warm_up()
+    t0 = time.perf_counter()
+    counts = replay_loop(np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
+                         np.ascontiguousarray(odo[:, 2]), log.meas_time, log.meas_landmark,
+                         log.meas_range, log.meas_bearing, mu, P, slot_of, lm_of_slot, n_seen,
+                         motion.as_array(), float(range_std) ** 2, float(bearing_std) ** 2,
+                         float(gate), float(floor_xy) ** 2, float(floor_rot) ** 2, path)
+    runtime = time.perf_counter() - t0
+
+    mean, cov = to_landmark_order(mu, P, slot_of)
+    lms = mean[3:].reshape(N, 2)
+    idx = 3 + 2 * np.arange(N)
+    covs = np.stack([cov[np.ix_([i, i + 1], [i, i + 1])] for i in idx])
+    seen = slot_of >= 0
+    usable = seen & np.isfinite(log.landmarks_true).all(axis=1)
+    if usable.sum() < 3:
+        raise DataError(f"robot {log.robot}: only {int(usable.sum())} landmarks both mapped and "
+                        f"in the ground truth; need at least 3 to align the map")
+    R, t, err_u, out_u = robust_align(lms[usable], log.landmarks_true[usable])
+    errors = np.full(N, np.nan)
+    errors[usable] = err_u
+    outlier = np.zeros(N, dtype=bool)
+    outlier[usable] = out_u
+
+    aligned = np.full((N, 2), np.nan)
+    aligned[seen] = lms[seen] @ R.T + t
+    covs_aligned = np.einsum("ij,njk,lk->nil", R, covs, R)
+    path_aligned = np.column_stack([path[:, :2] @ R.T + t,
+                                    wrap_angle(path[:, 2] + np.arctan2(R[1, 0], R[0, 0]))])
+    subjects = np.asarray(log.landmark_subjects)
+    per = [{"subject": int(subjects[j]), "error_m": float(errors[j])}
+           for j in np.nonzero(usable)[0]]
+    return ReplayResult(
+        robot=log.robot, landmarks_mapped=int(seen.sum()),
+        median_error_m=float(np.median(err_u)), rmse_m=float(np.sqrt(np.mean(err_u ** 2))),
+        per_landmark=per, outliers=[int(s) for s in subjects[outlier]], runtime_s=runtime,
+        subjects=subjects, seen=seen, landmarks=lms, landmark_covs=covs,
+        landmarks_aligned=aligned, landmark_covs_aligned=covs_aligned,
+        landmarks_true=log.landmarks_true, path=path, path_aligned=path_aligned, rotation=R,
+        translation=t, errors=errors,
+        rmse_inliers_m=float(np.sqrt(np.mean(err_u[~out_u] ** 2))),
+        updates=int(counts[1]), gated=int(counts[2]), skipped_robot=log.skipped_robot,
+        skipped_unknown=log.skipped_unknown)
+
+
+def replay_mrclam(folder: str | Path, robot: int, **kw) -> ReplayResult:
+    """Load robot ``robot`` of the MRCLAM data set in ``folder`` and :func:`replay_log` it."""
+    return replay_log(load_robot(folder, robot), **kw)
