@@ -144,6 +144,136 @@ def _cmd_replay_mrclam(args) -> int:
     return 0
 
 
+# -- drive ---------------------------------------------------------------------------------------
+
+def _parse_floats(text: str, what: str, n: int | None = None) -> list[float]:
+    import math
+
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise SlampilotError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if n is not None and len(vals) != n:
+        raise SlampilotError(f"{what}: expected {n} numbers, got {len(vals)}")
+    if not all(math.isfinite(v) for v in vals):
+        raise SlampilotError(f"{what}: values must be finite, got {text!r}")
+    return vals
+
+
+def make_trial(cfg, seed: int, legs: int, start: str | None = None,
+               waypoints: str | None = None):
+    """One trial: landmarks and noise from ``seed``; start and waypoints sampled or given.
+
+    ``start`` is ``"x,y,theta"``; ``waypoints`` is ``"x,y;x,y;..."`` (at least ``legs``).
+    """
+    import numpy as np
+
+    from .rollout import Scenarios
+    from .world import inside
+
+    extra = max(cfg.lookahead - 1, 0)
+    sc = Scenarios.sample(cfg, seed, 1, legs, extra_waypoints=extra)
+    if start is not None:
+        s = np.array(_parse_floats(start, "--start", 3))
+        if not inside(s[:2], cfg.world.size):
+            raise SlampilotError(f"--start {start}: outside the {cfg.world.size:g} m world")
+        sc.start[0] = s
+    if waypoints is not None:
+        pts = np.array([_parse_floats(p, "--waypoints", 2) for p in waypoints.split(";") if p])
+        if len(pts) < legs:
+            raise SlampilotError(f"--waypoints: {legs} legs need {legs} waypoints, got {len(pts)}")
+        bad = ~inside(pts, cfg.world.size)
+        if bad.any():
+            p = pts[bad][0]
+            raise SlampilotError(f"--waypoints: waypoint ({p[0]:g}, {p[1]:g}) is outside the "
+                                 f"{cfg.world.size:g} m world")
+        # Pad the lookahead with the sampled ones beyond what was given.
+        if len(pts) < sc.waypoints.shape[1]:
+            pts = np.concatenate([pts, sc.waypoints[0, len(pts):]])
+        sc.waypoints = pts[None, : sc.waypoints.shape[1]].copy()
+    chain = np.concatenate([sc.start[:, :2], sc.waypoints[0, :legs]])
+    gaps = np.hypot(*np.diff(chain, axis=0).T)
+    if np.any(gaps <= cfg.controller.arrival_radius):
+        i = int(np.argmax(gaps <= cfg.controller.arrival_radius))
+        raise SlampilotError(f"zero-length leg: leg {i + 1} is {gaps[i]:.3g} m long, within the "
+                             f"arrival radius {cfg.controller.arrival_radius:g} m")
+    return sc
+
+
+def parse_controller(spec: str, cfg):
+    """A controller from ``hand``, ``oracle``, ``action:K`` or ``policy:FILE``."""
+    from .rollout import FixedAction, HandController
+    from .splines import ActionSet
+
+    if spec == "hand":
+        return HandController()
+    if spec.startswith("action:"):
+        try:
+            k = int(spec.split(":", 1)[1])
+        except ValueError:
+            raise SlampilotError(f"--controller {spec}: expected action:K with an integer K") \
+                from None
+        ActionSet.from_config(cfg.actions).check_index(k)
+        return FixedAction(k)
+    if spec == "oracle":
+        from .evaluation import OracleController
+        return OracleController()
+    if spec.startswith("policy:"):
+        from .policy import Policy
+        from .psdp import PolicyController
+        return PolicyController(Policy.load(spec.split(":", 1)[1]))
+    raise SlampilotError(f"--controller {spec!r}: expected hand, oracle, action:K or policy:FILE")
+
+
+def _cmd_drive(args) -> int:
+    from .fileio import atomic_write_json
+    from .rollout import LegSimulator, drive
+
+    cfg = _config(args)
+    controller = parse_controller(args.controller, cfg)
+    if getattr(controller, "policy", None) is not None and args.config is None:
+        cfg = controller.policy.config.replace(**dict(o.split("=", 1) for o in args.overrides))
+    legs = args.legs if args.legs is not None else max(cfg.lookahead, 1)
+    if legs < 1:
+        raise SlampilotError(f"--legs must be >= 1, got {legs}")
+    seed = cfg.seed if args.seed is None else args.seed
+    sc = make_trial(cfg, seed, legs, args.start, args.waypoints)
+    sim = LegSimulator(cfg)
+    res = drive(sim, controller, sc, legs, record=bool(args.plot))
+    summary = {"controller": controller.name, "seed": seed, "legs": legs, **res.summary(0),
+               "actions": res.actions[0].tolist()}
+    if args.plot:
+        from .plots import plot_trial
+        plot_trial(cfg, sc, res, args.plot)
+    if args.json:
+        atomic_write_json(args.json, summary)
+    lines = [f"controller        {controller.name}   (seed {seed}, {legs} legs)",
+             f"pose_uncertainty  {summary['pose_uncertainty']:.5f}  (trace of pose covariance)",
+             f"map_uncertainty   {summary['map_uncertainty']:.4f}",
+             f"map_sse           {summary['map_sse']:.4f} m^2",
+             f"path_length_m     {summary['path_length_m']:.2f}",
+             f"steps             {summary['steps']}",
+             f"failures          {summary['failures']}",
+             f"actions           {' '.join(map(str, summary['actions']))}"]
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+def _add_drive_parser(sub) -> None:
+    p = sub.add_parser("drive", help="drive one trial with a controller and print its metrics")
+    _add_config_args(p)
+    p.add_argument("--controller", default="hand",
+                   help="hand | oracle | action:K | policy:FILE (default: hand)")
+    p.add_argument("--legs", type=int, default=None,
+                   help="legs to drive (default: the config's lookahead)")
+    p.add_argument("--seed", type=int, default=None, help="trial seed (default: config seed)")
+    p.add_argument("--start", default=None, metavar="X,Y,THETA", help="start pose")
+    p.add_argument("--waypoints", default=None, metavar="X,Y;X,Y;...", help="waypoints")
+    p.add_argument("--plot", default=None, metavar="PNG", help="write a trajectory plot")
+    p.add_argument("--json", default=None, metavar="OUT", help="write the metrics as JSON")
+    p.set_defaults(func=_cmd_drive)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -161,6 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     # -- replay (real data) --
     _add_replay_parser(sub)
     # -- drive --
+    _add_drive_parser(sub)
     return parser
 
 

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
+from .errors import SlampilotError  # noqa: E402
 from .fileio import atomic_save_figure  # noqa: E402
 
 
@@ -64,9 +65,26 @@ def new_figure(figsize=(8.0, 6.0)):
     return fig, ax
 
 
+def figure_format(path: str | Path) -> str:
+    """The image format of ``path`` from its suffix (none: png).
+
+    Raises
+    ------
+    SlampilotError
+        For a suffix matplotlib cannot write; callers check before doing the work to plot.
+    """
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    supported = plt.figure().canvas.get_supported_filetypes()
+    plt.close("all") if False else None
+    if fmt not in supported:
+        raise SlampilotError(f"{path}: unsupported image format {fmt!r} "
+                             f"(use one of {', '.join(sorted(supported))})")
+    return fmt
+
+
 def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
     """Save ``fig`` atomically to ``path`` (format from its suffix) and close it."""
-    fmt = Path(path).suffix.lstrip(".") or "png"
+    fmt = figure_format(path)
     try:
         atomic_save_figure(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
                                                          bbox_inches="tight"))
@@ -116,4 +134,81 @@ def plot_replay(result, path: str | Path, nsigma: float = 2.0) -> None:
     ax.set_title(f"Robot {result.robot}: median error {result.median_error_m:.3f} m, "
                  f"RMSE {result.rmse_m:.3f} m ({nsigma:g}-sigma ellipses)")
     ax.legend(loc="best", fontsize=8)
+    save_figure(fig, path)
+
+
+# -- simulated trials ------------------------------------------------------------------------------
+
+def draw_trial(ax, cfg, scenarios, result, i: int = 0, color: str = "tab:blue", label=None,
+               pose_ellipse_every: int = 10, nsigma: float = 2.0, show_world: bool = True):
+    """Draw trial ``i`` of a recorded :class:`~slampilot.rollout.TrialResult` on ``ax``:
+    true landmarks, estimated landmarks with ellipses, waypoints, the true and the estimated
+    path, and pose ellipses along the way."""
+    lm = scenarios.landmarks[i]
+    legs = len(result.legs)
+    if show_world:
+        W = cfg.world.size
+        ax.plot([0, W, W, 0, 0], [0, 0, W, W, 0], color="0.8", lw=0.8)
+        ax.scatter(lm[:, 0], lm[:, 1], marker="*", s=70, color="k", label="landmarks (true)",
+                   zorder=3)
+        wps = scenarios.waypoints[i, :legs]
+        s = scenarios.start[i]
+        ax.plot(*s[:2], marker="o", color="k", ms=7, ls="none", label="start")
+        ax.scatter(wps[:, 0], wps[:, 1], marker="X", s=80, color="tab:red", zorder=4,
+                   label="waypoints")
+        for k, w in enumerate(wps):
+            ax.annotate(str(k + 1), w, textcoords="offset points", xytext=(6, 6), color="tab:red")
+    true_path = np.concatenate([leg.path(i, "true")[:, :2] for leg in result.legs])
+    est = [leg.path(i, "est") for leg in result.legs]
+    est_path = np.concatenate([e[:, :2] for e in est])
+    name = label or result.controller
+    ax.plot(true_path[:, 0], true_path[:, 1], color=color, lw=1.8, label=f"{name}: true path")
+    ax.plot(est_path[:, 0], est_path[:, 1], color=color, lw=1.0, ls="--",
+            label=f"{name}: estimated path")
+    for leg in result.legs:
+        n = int(leg.steps[i])
+        for k in range(0, n + 1, max(pose_ellipse_every, 1)):
+            covariance_ellipse(ax, leg.est_path[i, k, :2], leg.pose_covs[i, k, :2, :2], nsigma,
+                               color=color, lw=0.6, alpha=0.7)
+    st = result.state
+    est_lm = st.landmark_estimates()[i]
+    seen = st.slot_of[i] >= 0
+    for j in np.nonzero(seen)[0]:
+        s_ = st.slot_of[i, j]
+        idx = [3 + 2 * s_, 4 + 2 * s_]
+        covariance_ellipse(ax, est_lm[j], st.P[i][np.ix_(idx, idx)], nsigma, color=color, lw=1.0)
+    ax.scatter(est_lm[seen, 0], est_lm[seen, 1], marker="+", s=60, color=color,
+               label=f"{name}: landmarks (est., {nsigma:g}-sigma)")
+
+
+def plot_trial(cfg, scenarios, result, path, i: int = 0, title: str | None = None) -> None:
+    """One trial's trajectory plot (see :func:`draw_trial`), written to ``path``."""
+    fig, ax = new_figure((8.0, 8.0))
+    draw_trial(ax, cfg, scenarios, result, i)
+    m = result.summary(i)
+    ax.set_title(title or f"{result.controller}: pose unc. {m['pose_uncertainty']:.4f}, "
+                 f"map unc. {m['map_uncertainty']:.3f}, map SSE {m['map_sse']:.3f}")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
+    save_figure(fig, path)
+
+
+def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str | None = None,
+                          zoom: bool = True) -> None:
+    """Several controllers on the same trial, one colour each, written to ``path``."""
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple"]
+    fig, ax = new_figure((8.0, 8.0))
+    for k, res in enumerate(results):
+        draw_trial(ax, cfg, scenarios, res, i, color=colors[k % len(colors)], show_world=k == 0)
+    if zoom:
+        pts = np.concatenate([np.concatenate([leg.path(i, "true")[:, :2] for leg in r.legs])
+                              for r in results])
+        lo, hi = pts.min(axis=0) - 4.0, pts.max(axis=0) + 4.0
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+    ax.set_title(title or " vs ".join(r.controller for r in results))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="best", fontsize=7, framealpha=0.8)
     save_figure(fig, path)

@@ -490,3 +490,110 @@ class LegSimulator:
         finally:
             if self.threads is not None:
                 numba.set_num_threads(prev)
+
+
+# -- controllers over whole trials ---------------------------------------------------------------
+
+class Controller:
+    """Chooses the action of every pair of a batch at the start of a leg.
+
+    Subclasses implement :meth:`choose`; ``name`` labels results.
+    """
+
+    name = "controller"
+
+    def choose(self, sim: LegSimulator, state: BatchState, scenarios: Scenarios, leg: int,
+               legs_total: int) -> np.ndarray:
+        raise NotImplementedError
+
+
+class HandController(Controller):
+    """The distance-optimal baseline: turn in place toward the waypoint, then drive straight."""
+
+    name = "hand"
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        return np.full(len(state), HAND, dtype=np.int64)
+
+
+class FixedAction(Controller):
+    """Always the same spline action (for inspection and tests)."""
+
+    def __init__(self, index: int):
+        self.index = int(index)
+        self.name = f"action:{self.index}"
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        sim.actions.check_index(self.index)
+        return np.full(len(state), self.index, dtype=np.int64)
+
+
+@dataclass
+class TrialResult:
+    """Controllers' results on a set of trials; arrays have shape (S,) unless noted.
+
+    ``legs`` holds one :class:`LegOutcome` per leg (with recordings when asked for), and
+    ``actions`` (S, legs) the action each leg took.
+    """
+
+    controller: str
+    pose_uncertainty: np.ndarray
+    map_uncertainty: np.ndarray
+    map_sse: np.ndarray
+    path_length_m: np.ndarray
+    steps: np.ndarray
+    failures: np.ndarray
+    reward: np.ndarray
+    actions: np.ndarray
+    state: BatchState
+    legs: list[LegOutcome]
+    decision_s: float = 0.0
+    decisions: int = 0
+
+    def summary(self, i: int = 0) -> dict:
+        """Metrics of trial ``i`` as plain floats."""
+        return {
+            "pose_uncertainty": float(self.pose_uncertainty[i]),
+            "map_uncertainty": float(self.map_uncertainty[i]),
+            "map_sse": float(self.map_sse[i]),
+            "path_length_m": float(self.path_length_m[i]),
+            "steps": int(self.steps[i]),
+            "failures": int(self.failures[i]),
+        }
+
+
+def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs: int | None = None,
+          record: bool = False) -> TrialResult:
+    """Drive ``controller`` through the first ``legs`` legs of every scenario, all in one batch.
+
+    Every controller driven on the same ``scenarios`` sees the same landmarks and noise streams.
+    """
+    import time
+
+    legs = scenarios.legs if legs is None else int(legs)
+    if not 1 <= legs <= scenarios.legs:
+        raise SlampilotError(f"legs must be between 1 and {scenarios.legs}, got {legs}")
+    state = BatchState.fresh(sim.cfg, scenarios)
+    S = len(scenarios)
+    dist = np.zeros(S)
+    steps = np.zeros(S, dtype=np.int64)
+    failures = np.zeros(S, dtype=np.int64)
+    reward = np.zeros(S)
+    actions = np.zeros((S, legs), dtype=np.int64)
+    outcomes = []
+    decision_s = 0.0
+    for leg in range(legs):
+        t0 = time.perf_counter()
+        a = controller.choose(sim, state, scenarios, leg, legs)
+        decision_s += time.perf_counter() - t0
+        out = sim.run(state, scenarios, leg, a, record=record)
+        actions[:, leg] = a
+        dist += out.distance
+        steps += out.steps
+        failures += out.failed
+        reward += out.reward
+        outcomes.append(out)
+    m = state.metrics(scenarios, sim.cfg.world.size)
+    return TrialResult(controller.name, m["pose_uncertainty"], m["map_uncertainty"], m["map_sse"],
+                       dist, steps, failures, reward, actions, state, outcomes, decision_s,
+                       S * legs)

@@ -1,0 +1,268 @@
+"""Real-data replay (``slampilot replay mrclam``): loader, filter loop, alignment, CLI errors.
+
+The MRCLAM checks need ``../shared/data/mrclam/MRCLAM_Dataset1`` beside the repository and are
+skipped without it; everything else runs on small synthetic logs written to ``tmp_path``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slampilot.cli import main
+from slampilot.errors import DataError
+from slampilot.mrclam import load_robot, read_table
+from slampilot.replay import replay_mrclam, rigid_align, robust_align
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
+needs_data = pytest.mark.skipif(
+    not (DATA / "Barcodes.dat").exists(),
+    reason="MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1 (beside the repo)")
+
+JSON_KEYS = {"robot", "landmarks_mapped", "median_error_m", "rmse_m", "per_landmark", "outliers",
+             "runtime_s"}
+
+
+# -- a small synthetic data set in MRCLAM format ---------------------------------------------------
+
+def _rot(a):
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
+def write_synthetic(folder: Path, robot: int = 1, seconds: float = 40.0) -> np.ndarray:
+    """Write a noise-free MRCLAM-format log of a robot driving a circle; return the landmarks.
+
+    Measurements sit exactly on odometry timestamps, and the true pose is integrated with the
+    same translate-then-turn steps the filter uses, so the replay should map almost exactly.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    header = "# synthetic\n# produced by test_replay\n"
+    subjects = np.arange(1, 21)
+    barcodes = 100 + 3 * subjects  # deliberately unlike the subject numbers
+    (folder / "Barcodes.dat").write_text(
+        header + "".join(f"  {s} \t {b}\n" for s, b in zip(subjects, barcodes)))
+    ang = np.linspace(0, 2 * np.pi, 15, endpoint=False)
+    rad = np.where(np.arange(15) % 2 == 0, 3.0, 4.5)
+    lms = np.column_stack([1.0 + rad * np.cos(ang), -0.5 + rad * np.sin(ang)])
+    (folder / "Landmark_Groundtruth.dat").write_text(
+        header + "".join(f"  {s} \t {x:.8f} \t {y:.8f} \t 0.0001 \t 0.0001\n"
+                         for s, (x, y) in zip(range(6, 21), lms)))
+    t0, dt = 1248272272.0, 0.01
+    n = int(seconds / dt)
+    t = t0 + dt * np.arange(n)
+    times = np.round(t, 3)
+    v, w = 0.25, 0.15
+    odo_lines, meas_lines = [], []
+    # The robot's own frame starts at the origin; the world pose of that origin is arbitrary.
+    pose = np.zeros(3)
+    start_world = (1.2, -0.4, 0.7)
+    R0 = _rot(start_world[2])
+    lm_robotframe = (lms - start_world[:2]) @ R0  # landmarks in the robot's start frame
+    for k in range(n):
+        odo_lines.append(f"{times[k]:.3f} \t {v:.3f} \t {w:.3f}\n")
+        if k % 25 == 0:
+            d = lm_robotframe - pose[:2]
+            r = np.hypot(d[:, 0], d[:, 1])
+            b = (np.arctan2(d[:, 1], d[:, 0]) - pose[2] + np.pi) % (2 * np.pi) - np.pi
+            for j in np.nonzero(r < 5.0)[0]:
+                meas_lines.append(f"{times[k]:.3f} \t {barcodes[j + 5]} \t {r[j]:.9f} \t "
+                                  f"{b[j]:.9f}\n")
+            # A sighting of another robot and an unknown barcode: both must be skipped.
+            meas_lines.append(f"{times[k]:.3f} \t {barcodes[1]} \t 2.0 \t 0.1\n")
+            meas_lines.append(f"{times[k]:.3f} \t 999 \t 2.0 \t 0.1\n")
+        if k + 1 < n:
+            h = times[k + 1] - times[k]
+            pose = np.array([pose[0] + v * h * np.cos(pose[2]), pose[1] + v * h * np.sin(pose[2]),
+                             pose[2] + w * h])
+    (folder / f"Robot{robot}_Odometry.dat").write_text(header + "".join(odo_lines))
+    (folder / f"Robot{robot}_Measurement.dat").write_text(header + "".join(meas_lines))
+    return lms
+
+
+@pytest.fixture
+def synth(tmp_path):
+    folder = tmp_path / "synth"
+    write_synthetic(folder)
+    return folder
+
+
+def _run(capsys, *argv):
+    rc = main(["replay", "mrclam", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _assert_one_line_error(rc, out, err, *needles):
+    assert rc != 0
+    assert "Traceback" not in err and "Traceback" not in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("slampilot: error:")
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+# -- alignment -------------------------------------------------------------------------------------
+
+def test_rigid_align_recovers_known_transform():
+    rng = np.random.default_rng(0)
+    src = rng.uniform(-5, 5, size=(12, 2))
+    R_true, t_true = _rot(2.3), np.array([4.0, -1.5])
+    R, t = rigid_align(src, src @ R_true.T + t_true)
+    np.testing.assert_allclose(R, R_true, atol=1e-12)
+    np.testing.assert_allclose(t, t_true, atol=1e-12)
+
+
+def test_rigid_align_never_reflects():
+    rng = np.random.default_rng(1)
+    src = rng.uniform(-5, 5, size=(10, 2))
+    mirrored = src * [1.0, -1.0]  # best unconstrained fit would be a reflection
+    R, _ = rigid_align(src, mirrored)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(R.T @ R, np.eye(2), atol=1e-12)
+
+
+def test_robust_align_flags_swapped_pair_and_fits_the_rest():
+    rng = np.random.default_rng(2)
+    true = rng.uniform(-6, 6, size=(15, 2))
+    R_true, t_true = _rot(-0.8), np.array([0.5, 2.0])
+    est = (true - t_true) @ R_true + rng.normal(scale=0.02, size=true.shape)
+    true_swapped = true.copy()
+    true_swapped[[5, 11]] = true[[11, 5]]
+    R, t, err, out = robust_align(est, true_swapped)
+    assert set(np.nonzero(out)[0]) == {5, 11}
+    assert np.median(err[~out]) < 0.05
+    np.testing.assert_allclose(R, R_true, atol=0.02)
+
+
+# -- loader ------------------------------------------------------------------------------------------
+
+def test_loader_maps_barcodes_and_skips_robots(synth):
+    log = load_robot(synth, 1)
+    assert log.meas_landmark.min() >= 0 and log.meas_landmark.max() <= 14
+    assert log.skipped_robot > 0 and log.skipped_unknown > 0
+    assert np.all(np.diff(log.meas_time) >= 0)
+
+
+def test_read_table_names_file_and_line(tmp_path):
+    p = tmp_path / "t.dat"
+    p.write_text("# header\n1 2 3\n\n4 5 x\n")
+    with pytest.raises(DataError, match=r"t\.dat: line 4"):
+        read_table(p, 3)
+    p.write_text("# header\n1 2 3\n4 5\n")
+    with pytest.raises(DataError, match=r"t\.dat: line 3: expected 3 fields"):
+        read_table(p, 3)
+
+
+# -- synthetic end to end -----------------------------------------------------------------------------
+
+def test_synthetic_replay_maps_exactly(synth, tmp_path, capsys):
+    out_json = tmp_path / "out" / "r.json"
+    rc, out, err = _run(capsys, synth, "--robot", 1, "--json", out_json,
+                        "--plot", tmp_path / "out" / "r.png")
+    assert rc == 0, err
+    rep = json.loads(out_json.read_text())
+    assert set(rep) == JSON_KEYS
+    assert rep["landmarks_mapped"] == 15 and rep["outliers"] == []
+    assert rep["median_error_m"] < 0.01
+    assert (tmp_path / "out" / "r.png").stat().st_size > 0
+    assert "median error" in out and "runtime" in out
+
+
+# -- bad input --------------------------------------------------------------------------------------
+
+def test_missing_folder(tmp_path, capsys):
+    _assert_one_line_error(*_run(capsys, tmp_path / "nope", "--robot", 1), "not found")
+
+
+def test_empty_folder(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    _assert_one_line_error(*_run(capsys, tmp_path / "empty", "--robot", 1), "empty")
+
+
+def test_missing_file(synth, capsys):
+    (synth / "Landmark_Groundtruth.dat").unlink()
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1), "Landmark_Groundtruth.dat")
+
+
+@pytest.mark.parametrize("robot", [0, 7, 2])  # 2: a valid number whose files are absent
+def test_unknown_robot(synth, capsys, robot):
+    _assert_one_line_error(*_run(capsys, synth, "--robot", robot), f"unknown robot {robot}")
+
+
+@pytest.mark.parametrize("name, line, text", [
+    ("Robot1_Odometry.dat", 9, "1248272272.050 \t 0.250 \t oops\n"),
+    ("Robot1_Odometry.dat", 5, "1248272272.000 \t 0.250\n"),
+    ("Robot1_Measurement.dat", 6, "1248272272.000 \t 118 \t 2.0 \t nan\n"),
+    ("Barcodes.dat", 7, "3 41 extra\n"),
+])
+def test_malformed_line_names_file_and_line(synth, tmp_path, capsys, name, line, text):
+    path = synth / name
+    lines = path.read_text().splitlines(keepends=True)
+    lines[line - 1] = text
+    path.write_text("".join(lines))
+    out_json = tmp_path / "r.json"
+    out_json.write_text('{"previous": true}\n')
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1, "--json", out_json),
+                           name, f"line {line}")
+    # The earlier report is untouched and no temporary file is left beside it.
+    assert out_json.read_text() == '{"previous": true}\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "synth"]
+
+
+def test_no_json_written_on_error(tmp_path, capsys):
+    out_json = tmp_path / "r.json"
+    _run(capsys, tmp_path / "nope", "--robot", 1, "--json", out_json)
+    assert not out_json.exists()
+
+
+# -- the real data ------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def mrclam_reports(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mrclam")
+    reports = {}
+    for robot in range(1, 6):
+        path = out / f"robot{robot}.json"
+        assert main(["replay", "mrclam", str(DATA), "--robot", str(robot),
+                     "--json", str(path)]) == 0
+        reports[robot] = json.loads(path.read_text())
+    return reports
+
+
+@needs_data
+@pytest.mark.parametrize("robot", range(1, 6))
+def test_mrclam_map_accuracy(mrclam_reports, robot):
+    rep = mrclam_reports[robot]
+    assert set(rep) == JSON_KEYS
+    assert rep["robot"] == robot
+    assert rep["landmarks_mapped"] == 15
+    assert len(rep["per_landmark"]) == 15
+    assert all(set(d) == {"subject", "error_m"} for d in rep["per_landmark"])
+    assert rep["median_error_m"] <= 0.12
+    # The ground truth of 11 and 17 is swapped in this copy (see the data README).
+    assert {11, 17} <= set(rep["outliers"])
+
+
+@needs_data
+def test_mrclam_runtime_reported(mrclam_reports):
+    # Lenient: the acceptance figure is 2 s per robot; the compiled loop takes ~0.02 s, so only a
+    # gross regression (e.g. falling back to object mode or timing the compile) trips this.
+    assert all(0 < rep["runtime_s"] <= 2.0 for rep in mrclam_reports.values())
+
+
+@needs_data
+def test_mrclam_copy_with_bad_line(tmp_path, capsys):
+    folder = tmp_path / "copy"
+    folder.mkdir()
+    for name in ("Barcodes.dat", "Landmark_Groundtruth.dat", "Robot4_Odometry.dat"):
+        shutil.copy(DATA / name, folder / name)
+    lines = (DATA / "Robot4_Measurement.dat").read_text().splitlines(keepends=True)
+    lines[99] = "1248272300.000 \t 72 \t 2.0\n"
+    (folder / "Robot4_Measurement.dat").write_text("".join(lines))
+    _assert_one_line_error(*_run(capsys, folder, "--robot", 4),
+                           "Robot4_Measurement.dat", "line 100")
