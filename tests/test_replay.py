@@ -16,7 +16,7 @@ import pytest
 from slampilot.cli import main
 from slampilot.errors import DataError
 from slampilot.mrclam import load_robot, read_table
-from slampilot.replay import replay_mrclam, rigid_align, robust_align
+from slampilot.replay import rigid_align, robust_align
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
 needs_data = pytest.mark.skipif(
@@ -106,7 +106,7 @@ def _assert_one_line_error(rc, out, err, *needles):
         assert needle in lines[0], (needle, lines[0])
 
 
-# -- alignment -------------------------------------------------------------------------------------
+# -- alignment ------------------------------------------------------------------------------------
 
 def test_rigid_align_recovers_known_transform():
     rng = np.random.default_rng(0)
@@ -139,7 +139,7 @@ def test_robust_align_flags_swapped_pair_and_fits_the_rest():
     np.testing.assert_allclose(R, R_true, atol=0.02)
 
 
-# -- loader ------------------------------------------------------------------------------------------
+# -- loader ---------------------------------------------------------------------------------------
 
 def test_loader_maps_barcodes_and_skips_robots(synth):
     log = load_robot(synth, 1)
@@ -158,7 +158,7 @@ def test_read_table_names_file_and_line(tmp_path):
         read_table(p, 3)
 
 
-# -- synthetic end to end -----------------------------------------------------------------------------
+# -- synthetic end to end -------------------------------------------------------------------------
 
 def test_synthetic_replay_maps_exactly(synth, tmp_path, capsys):
     out_json = tmp_path / "out" / "r.json"
@@ -173,7 +173,7 @@ def test_synthetic_replay_maps_exactly(synth, tmp_path, capsys):
     assert "median error" in out and "runtime" in out
 
 
-# -- bad input --------------------------------------------------------------------------------------
+# -- bad input ------------------------------------------------------------------------------------
 
 def test_missing_folder(tmp_path, capsys):
     _assert_one_line_error(*_run(capsys, tmp_path / "nope", "--robot", 1), "not found")
@@ -214,13 +214,18 @@ def test_malformed_line_names_file_and_line(synth, tmp_path, capsys, name, line,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "synth"]
 
 
+def test_unsupported_plot_format(synth, tmp_path, capsys):
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1, "--plot", tmp_path / "map.xyz"),
+                           "unsupported image format")
+
+
 def test_no_json_written_on_error(tmp_path, capsys):
     out_json = tmp_path / "r.json"
     _run(capsys, tmp_path / "nope", "--robot", 1, "--json", out_json)
     assert not out_json.exists()
 
 
-# -- the real data ------------------------------------------------------------------------------------
+# -- the real data --------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def mrclam_reports(tmp_path_factory):

@@ -103,6 +103,9 @@ def _cmd_replay_mrclam(args) -> int:
     from .motion import OdometryModel
     from .replay import replay_mrclam
 
+    if args.plot:
+        from .plots import figure_format
+        figure_format(args.plot)  # an unusable suffix fails before the replay, not after
     result = replay_mrclam(
         args.dir, args.robot,
         motion=OdometryModel(args.trans_noise, args.rot_noise, args.trans_from_rot,
@@ -274,6 +277,70 @@ def _add_drive_parser(sub) -> None:
     p.set_defaults(func=_cmd_drive)
 
 
+# -- train and policy info ---------------------------------------------------------------------
+
+def _cmd_train(args) -> int:
+    from .training import log_path, train
+
+    cfg = _config(args)
+    t0 = __import__("time").perf_counter()
+    policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
+                   resume=args.resume, progress=not args.quiet)
+    wall = __import__("time").perf_counter() - t0
+    legs = policy.training.get("legs", 0)
+    sys.stdout.write(f"wrote {args.out}: {policy.horizon}-step policy, "
+                     f"{cfg.psdp.m1} start states x {cfg.n_actions} actions x m2={cfg.psdp.m2}, "
+                     f"{legs} legs in {wall:.1f} s (log: {log_path(args.out)})\n")
+    return 0
+
+
+def _cmd_policy_info(args) -> int:
+    import json
+
+    from .policy import Policy
+    from .training import log_path
+
+    policy = Policy.load(args.file)
+    if args.json:
+        sys.stdout.write(json.dumps(policy.info(), indent=2) + "\n")
+        return 0
+    sys.stdout.write(policy.format_info(config=not args.brief))
+    log = log_path(args.file)
+    if log.exists():
+        try:
+            steps = json.loads(log.read_text()).get("steps", {})
+            for t in sorted(steps, key=int):
+                s = steps[t]
+                sys.stdout.write(f"training log: pi_{t}: {s['seconds']:.1f} s wall, "
+                                 f"{s['legs_per_second']:.0f} legs/s, SVM {s['svm_seconds']:.2f} s\n")
+        except (ValueError, KeyError, TypeError):
+            pass
+    return 0
+
+
+def _add_train_parsers(sub) -> None:
+    p = sub.add_parser("train", help="learn a policy with PSDP")
+    p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value (repeatable)")
+    p.add_argument("--out", required=True, metavar="FILE", help="policy file to write")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all cores; 1: in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
+
+    p_pol = sub.add_parser("policy", help="inspect policy files")
+    pol_sub = p_pol.add_subparsers(dest="policy_command", metavar="ACTION", parser_class=_Parser)
+    p_info = pol_sub.add_parser("info", help="what a policy file holds")
+    p_info.add_argument("file")
+    p_info.add_argument("--json", action="store_true", help="machine-readable output")
+    p_info.add_argument("--brief", action="store_true", help="leave out the config")
+    p_info.set_defaults(func=_cmd_policy_info)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -292,6 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_replay_parser(sub)
     # -- drive --
     _add_drive_parser(sub)
+    _add_train_parsers(sub)
     return parser
 
 

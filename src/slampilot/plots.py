@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
 from .errors import SlampilotError  # noqa: E402
@@ -74,8 +75,7 @@ def figure_format(path: str | Path) -> str:
         For a suffix matplotlib cannot write; callers check before doing the work to plot.
     """
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    supported = plt.figure().canvas.get_supported_filetypes()
-    plt.close("all") if False else None
+    supported = FigureCanvasBase.get_supported_filetypes()
     if fmt not in supported:
         raise SlampilotError(f"{path}: unsupported image format {fmt!r} "
                              f"(use one of {', '.join(sorted(supported))})")
