@@ -268,7 +268,8 @@ def test_propagated_pose_covariance_matches_first_order(pose, u):
     T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     Ct, Qt = T @ C @ T.T, T @ Q @ T.T
     np.testing.assert_allclose(Qt[1], 0.0, atol=1e-15)
-    assert Ct[1, 1] <= 1e-20  # no sideways noise in a move-then-turn step
+    sideways = -s * d[:, 0] + c * d[:, 1]
+    assert np.abs(sideways).max() <= 1e-12  # no sideways noise in a move-then-turn step
     k = [0, 2]
     rel = np.abs(np.diag(Ct)[k] / np.diag(Qt)[k] - 1)
     assert np.all(rel < 5 * np.sqrt(2 / n))

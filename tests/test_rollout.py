@@ -154,8 +154,15 @@ def test_engine_matches_reference(name, overrides, n_scen, seed):
 
 # == 2. properties =================================================================================
 
-def _single(cfg, start, waypoint, n_landmarks=None, seed=0) -> Scenarios:
-    sc = Scenarios.sample(cfg, seed, 1, 1, n_landmarks=n_landmarks)
+@functools.lru_cache(maxsize=None)
+def _template(cfg, n_landmarks):
+    return Scenarios.sample(cfg, 0, 1, 1, n_landmarks=n_landmarks)
+
+
+def _single(cfg, start, waypoint, n_landmarks=None) -> Scenarios:
+    """One scenario with the given start and first waypoint (landmarks and noise of seed 0)."""
+    t = _template(cfg, n_landmarks)
+    sc = Scenarios(t.landmarks, t.start.copy(), t.waypoints.copy(), t.eps_motion, t.eps_meas)
     sc.start[0] = start
     sc.waypoints[0, 0] = waypoint
     return sc
@@ -465,7 +472,7 @@ def test_drive_rejects_bad_input(tmp_path, capsys, args, fragment):
 # default) is nearly free, so a spline that turns gradually while driving, even a longer one,
 # should end the leg more certain than turning in place and driving straight.
 TURN_NOISE = {"noise.rot": 0.4, "noise.trans": 0.01}
-TURN_LEGS = 40
+TURN_LEGS = 60
 
 
 def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0):

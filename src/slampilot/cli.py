@@ -341,6 +341,33 @@ def _add_train_parsers(sub) -> None:
     p_info.set_defaults(func=_cmd_policy_info)
 
 
+# -- reproduce -------------------------------------------------------------------------------------
+
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    res = reproduce(args.scale, args.out, workers=args.workers, progress=not args.quiet)
+    held = sum(c["holds"] for c in res["claims"])
+    lines = [f"wrote {args.out}/report.md and {args.out}/results.json "
+             f"({res['wall_s']:.0f} s, {held} of {len(res['claims'])} claims hold)", ""]
+    for c in res["claims"]:
+        lines.append(f"[{'holds' if c['holds'] else 'FAILS'}] {c['figure']}: {c['measured']}")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+def _add_reproduce_parser(sub) -> None:
+    p = sub.add_parser("reproduce", help="rerun the paper's experiments and write a report")
+    p.add_argument("--scale", default="quick", choices=["quick", "paper"],
+                   help="quick (default, minutes) or paper (m1 = 1000, 300 trials)")
+    p.add_argument("--out", default="reproduce-out", metavar="DIR",
+                   help="output folder (default: reproduce-out)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes for training (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_cmd_reproduce)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -360,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     # -- drive --
     _add_drive_parser(sub)
     _add_train_parsers(sub)
+    _add_reproduce_parser(sub)
     return parser
 
 

@@ -16,13 +16,18 @@ def wrap_angle(a):
     a : float or ndarray
         Angles in radians, any shape.
     """
-    return (np.asarray(a) + np.pi) % TWO_PI - np.pi
+    w = (np.asarray(a) + np.pi) % TWO_PI - np.pi
+    # Just below -pi (mod 2 pi), (a + pi) % 2pi rounds up to exactly 2 pi and w to +pi: fold it.
+    return w - TWO_PI * (w >= np.pi)
 
 
 @njit(cache=True, inline="always")
 def wrap(a: float) -> float:
     """Scalar wrap to [-pi, pi) for compiled code; same formula as :func:`wrap_angle`."""
-    return (a + np.pi) % TWO_PI - np.pi
+    w = (a + np.pi) % TWO_PI - np.pi
+    if w >= np.pi:  # see wrap_angle
+        w -= TWO_PI
+    return w
 
 
 def to_robot_frame(pose, points):

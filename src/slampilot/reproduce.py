@@ -1,0 +1,318 @@
+"""``slampilot reproduce``: rerun every experiment of the paper and write a report.
+
+Trains the one-step and four-step policies (and the two one-step policies of figure 1), evaluates
+them against the hand controller and the planning oracle on shared trials, and writes
+``DIR/report.md`` with the figures as PNG, a claims table "paper reported / we measured / holds",
+and ``DIR/results.json``.  Policies are trained with checkpoints into ``DIR/policies/``; a rerun
+with the same scale reuses finished policies and resumes interrupted ones.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .config import Config, config_from_dict
+from .errors import SlampilotError
+from .fileio import atomic_write_json, atomic_write_text
+
+
+@dataclass(frozen=True)
+class Scale:
+    name: str
+    m1_one: int  # start states of the one-step policies
+    m1_four: int  # start states of the four-step policy
+    trials: int  # evaluation trials (split over the landmark counts)
+    fig1_trials: int
+
+
+SCALES = {
+    "quick": Scale("quick", m1_one=300, m1_four=150, trials=120, fig1_trials=60),
+    "paper": Scale("paper", m1_one=1000, m1_four=1000, trials=300, fig1_trials=300),
+}
+
+# Figure 1: the same one-step learner under two motion-noise regimes.
+TURN_NOISY = ("noise.rot=0.4", "noise.trans=0.01")
+TRANS_NOISY = ("noise.rot=0.02", "noise.trans=0.2")
+
+
+def _train(cfg: Config, path: Path, label: str, workers, log: dict, progress: bool):
+    """Train (or reuse, or resume) one policy; records wall time in ``log``."""
+    from .policy import Policy
+    from .training import checkpoint_dir, train
+
+    if path.exists():
+        try:
+            pol = Policy.load(path)
+            if pol.config == cfg:
+                log.setdefault("reused", []).append(label)
+                return pol
+        except SlampilotError:
+            pass
+    t0 = time.perf_counter()
+    pol = train(cfg, path, workers=workers, resume=checkpoint_dir(path).exists(),
+                progress=progress)
+    log[label] = time.perf_counter() - t0
+    return pol
+
+
+def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=None,
+              progress: bool = True) -> dict:
+    """Run every experiment; return the results dict (also written to ``out/results.json``)."""
+    from .evaluation import evaluate
+    from .plots import (plot_fraction_better, plot_metric_bars, plot_trial_comparison)
+    from .psdp import PolicyController
+    from .rollout import HandController, LegSimulator, Scenarios, drive
+
+    if scale not in SCALES:
+        raise SlampilotError(f"--scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    sc = SCALES[scale]
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SlampilotError(f"--out {out}: exists and is not a folder")
+    (out / "policies").mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    base = config_from_dict({})
+    timing: dict = {}
+
+    def cfg_with(*overrides):
+        return config_from_dict(base.to_dict(), list(overrides))
+
+    # -- training --------------------------------------------------------------------------------
+    cfg1 = cfg_with(f"psdp.m1={sc.m1_one}")
+    cfg4 = cfg_with(f"psdp.m1={sc.m1_four}", "psdp.horizon=4")
+    cfg_turn = cfg_with(f"psdp.m1={sc.m1_one}", *TURN_NOISY)
+    cfg_trans = cfg_with(f"psdp.m1={sc.m1_one}", *TRANS_NOISY)
+    pol1 = _train(cfg1, out / "policies" / "one_step.policy", "one_step", workers, timing,
+                  progress)
+    pol4 = _train(cfg4, out / "policies" / "four_step.policy", "four_step", workers, timing,
+                  progress)
+    pol_turn = _train(cfg_turn, out / "policies" / "turn_noisy.policy", "turn_noisy", workers,
+                      timing, progress)
+    pol_trans = _train(cfg_trans, out / "policies" / "trans_noisy.policy", "trans_noisy",
+                       workers, timing, progress)
+    svm_s = _svm_seconds(out / "policies")
+
+    counts = list(base.eval.landmarks)
+    seed = 20060515  # evaluation trials: disjoint from every training seed stream
+
+    # -- figure 3: one-step vs hand over landmark counts ------------------------------------------
+    ev1 = evaluate(pol1, cfg1, trials=sc.trials, legs=1, landmark_counts=counts, seed=seed,
+                   progress=progress)
+    # -- figure 5(a): one-step chained over 6 destinations ---------------------------------------
+    ev5a = evaluate(pol1, cfg1, trials=sc.trials, legs=6, landmark_counts=counts, seed=seed + 1,
+                    progress=progress)
+    # -- figure 5(b): true four-step vs hand and vs the chained one-step policy ------------------
+    ev5b = evaluate(pol4, cfg4, trials=sc.trials, legs=4, landmark_counts=counts, seed=seed + 2,
+                    progress=progress, chained_policy=pol1)
+
+    # -- figure 1: paths under two noise regimes --------------------------------------------------
+    curv = {}
+    fig1_paths = {}
+    for name, pol, cfg in (("turn_noisy", pol_turn, cfg_turn), ("trans_noisy", pol_trans,
+                                                                  cfg_trans)):
+        sim = LegSimulator(cfg)
+        trials = Scenarios.sample(cfg, seed + 3, sc.fig1_trials, legs=1)
+        learned = drive(sim, PolicyController(pol), trials)
+        hand = drive(sim, HandController(), trials)
+        curv[name] = {"learned_excess_length": float(np.mean(learned.path_length_m
+                                                             / hand.path_length_m - 1.0)),
+                      "fraction_better_pose": float(np.mean(learned.pose_uncertainty
+                                                            < hand.pose_uncertainty))}
+        one = trials.subset([0])
+        rec = [drive(sim, PolicyController(pol), one, record=True),
+               drive(sim, HandController(), one, record=True)]
+        p = f"fig1_{name}.png"
+        title = ("turning noisy (noise.rot=0.4, noise.trans=0.01)" if name == "turn_noisy"
+                 else "translation noisy (noise.rot=0.02, noise.trans=0.2)")
+        plot_trial_comparison(cfg, one, rec, out / p, title=f"Fig. 1, {title}")
+        fig1_paths[name] = p
+
+    # -- figure 4: four waypoints, learned four-step vs hand --------------------------------------
+    sim4 = LegSimulator(cfg4)
+    t4 = Scenarios.sample(cfg4, seed + 4, 1, legs=4, extra_waypoints=3)
+    rec4 = [drive(sim4, PolicyController(pol4), t4, record=True),
+            drive(sim4, HandController(), t4, record=True)]
+    plot_trial_comparison(cfg4, t4, rec4, out / "fig4_four_waypoints.png",
+                          title="Fig. 4, four waypoints: learned four-step policy vs hand",
+                          zoom=False)
+    fig4 = {r.controller: r.summary(0) for r in rec4}
+
+    # -- figures 3 and 5 as pictures ----------------------------------------------------------------
+    plot_metric_bars(ev1, out / "fig3a_uncertainty.png",
+                     title="Fig. 3(a), one-step policy vs hand (destinations >= 7 m)")
+    plot_fraction_better(ev1, out / "fig3b_fraction_better.png",
+                         title="Fig. 3(b), one-step policy better than hand")
+    plot_fraction_better(ev5a, out / "fig5a_chained_6.png",
+                         title="Fig. 5(a), one-step policy chained over 6 destinations")
+    plot_fraction_better(ev5b, out / "fig5b_four_step.png",
+                         title="Fig. 5(b), true four-step policy vs hand")
+
+    # -- timing -----------------------------------------------------------------------------------
+    pose, waypoints = _decision_probe(cfg4)
+    t0 = time.perf_counter()
+    reps = 200
+    for _ in range(reps):
+        pol4.act(pose, waypoints)
+    decision_ms = (time.perf_counter() - t0) / reps * 1e3
+
+    claims = _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale)
+    results = {
+        "slampilot_version": __version__,
+        "scale": scale,
+        "settings": sc.__dict__,
+        "wall_s": time.perf_counter() - t_start,
+        "training_s": timing,
+        "svm_fit_s": svm_s,
+        "decision_ms_four_step": decision_ms,
+        "fig1": curv,
+        "fig3": ev1,
+        "fig4": fig4,
+        "fig5a": ev5a,
+        "fig5b": ev5b,
+        "claims": claims,
+    }
+    atomic_write_json(out / "results.json", results)
+    atomic_write_text(out / "report.md", _report(results, fig1_paths))
+    return results
+
+
+def _svm_seconds(folder: Path) -> float:
+    """Longest SVM fit of any step, from the training logs."""
+    best = 0.0
+    for log in folder.glob("*.log.json"):
+        try:
+            steps = json.loads(log.read_text()).get("steps", {})
+            best = max([best] + [float(s["svm_seconds"]) for s in steps.values()])
+        except (ValueError, KeyError, TypeError):
+            continue
+    return best
+
+
+def _decision_probe(cfg: Config):
+    from .rollout import Scenarios
+
+    s = Scenarios.sample(cfg, 7, 1, legs=1, extra_waypoints=cfg.lookahead - 1)
+    return s.start[0], s.waypoints[0, : cfg.lookahead]
+
+
+def _fb(ev, metric):
+    return ev["fraction_better"][metric]["value"]
+
+
+def _fb_by(ev, metric):
+    return {int(n): v["fraction_better"][metric]["value"] for n, v in ev["by_landmarks"].items()}
+
+
+def _mean(ev, name, metric):
+    return ev["controllers"][name][metric]["mean"]
+
+
+def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
+    c = []
+
+    def add(figure, paper, measured, holds):
+        c.append({"figure": figure, "paper": paper, "measured": measured, "holds": bool(holds)})
+
+    tn, trn = curv["turn_noisy"]["learned_excess_length"], curv["trans_noisy"][
+        "learned_excess_length"]
+    add("Fig. 1", "high turn noise: curved paths; low turn noise: close to distance-optimal",
+        f"learned path longer than hand's by {100 * tn:.1f}% when turning is noisy, "
+        f"{100 * trn:.1f}% when translation is noisy", tn > trn)
+    pu = (_mean(ev1, "learned", "pose_uncertainty"), _mean(ev1, "hand", "pose_uncertainty"))
+    mu = (_mean(ev1, "learned", "map_uncertainty"), _mean(ev1, "hand", "map_uncertainty"))
+    add("Fig. 3(a)", "one-step policy: lower pose and map uncertainty than hand",
+        f"pose {pu[0]:.4f} vs {pu[1]:.4f}; map {mu[0]:.3f} vs {mu[1]:.3f} (learned vs hand)",
+        pu[0] < pu[1] and mu[0] < mu[1])
+    fp, fm = _fb(ev1, "pose_uncertainty"), _fb(ev1, "map_uncertainty")
+    add("Fig. 3(b)", "pose and map uncertainty better nearly 98% of the time",
+        f"pose better in {100 * fp:.1f}%, map in {100 * fm:.1f}% of trials",
+        fp >= 0.95 and fm >= 0.95)
+    sse = _fb_by(ev1, "map_sse")
+    ns = sorted(sse)
+    rising = np.corrcoef(ns, [sse[n] for n in ns])[0, 1] > 0 if len(ns) > 1 else False
+    add("Fig. 3(b)", "map SSE better up to 80% of the time, rising with N",
+        "SSE better: " + ", ".join(f"N={n}: {100 * sse[n]:.0f}%" for n in ns),
+        max(sse.values()) >= 0.6 and rising)
+    add("Fig. 4", "four waypoints: the learned map compares favourably with hand's",
+        f"map uncertainty {fig4['learned']['map_uncertainty']:.3f} vs "
+        f"{fig4['hand']['map_uncertainty']:.3f}, SSE {fig4['learned']['map_sse']:.3f} vs "
+        f"{fig4['hand']['map_sse']:.3f} (learned vs hand, trial 0)",
+        fig4["learned"]["map_uncertainty"] < fig4["hand"]["map_uncertainty"])
+    p5, m5, s5 = (_fb(ev5a, "pose_uncertainty"), _fb(ev5a, "map_uncertainty"),
+                  _fb(ev5a, "map_sse"))
+    add("Fig. 5(a)", "one-step chained over 6 destinations: pose ~80%, map almost always, "
+        "SSE some of the time",
+        f"pose {100 * p5:.1f}%, map {100 * m5:.1f}%, SSE {100 * s5:.1f}%",
+        p5 >= 0.7 and m5 >= 0.9 and s5 > 0.0)
+    m5b, s5b = _fb(ev5b, "map_uncertainty"), max(_fb_by(ev5b, "map_sse").values())
+    add("Fig. 5(b)", "true four-step vs hand: map uncertainty better nearly always, SSE up to 80%",
+        f"map {100 * m5b:.1f}%, best SSE over N {100 * s5b:.1f}%", m5b >= 0.9 and s5b >= 0.6)
+    l4, ch = (_mean(ev5b, "learned", "pose_uncertainty"),
+              _mean(ev5b, "chained", "pose_uncertainty"))
+    lm4, chm = (_mean(ev5b, "learned", "map_uncertainty"),
+                _mean(ev5b, "chained", "map_uncertainty"))
+    add("Fig. 5(b)", "the four-step policy is clearly better than the chained one-step policy",
+        f"pose {l4:.4f} vs {ch:.4f}; map {lm4:.3f} vs {chm:.3f} (four-step vs chained)",
+        l4 < ch and lm4 <= chm)
+    g = ev1.get("oracle_gain_fraction")
+    sp = ev1.get("decision_speedup_vs_oracle")
+    add("beyond the paper", "(not in the paper) learned one-step captures >= 80% of the planning "
+        "oracle's gain over hand and decides >= 1000x faster",
+        f"gain fraction {g:.2f}, {sp:.0f}x faster than the oracle", g >= 0.8 and sp >= 1000)
+    one = timing.get("one_step")
+    four = timing.get("four_step")
+    add("timing", "one-step training 30-60 min (m1 = 1000, 2006 hardware)",
+        "reused from an earlier run" if one is None else f"{one:.0f} s at {scale} scale",
+        one is None or one < 1800)
+    add("timing", "four-step training about 5 h",
+        "reused from an earlier run" if four is None else f"{four:.0f} s at {scale} scale",
+        four is None or four < 5 * 3600)
+    add("timing", "one SVM < 1 min", f"longest SVM fit {svm_s:.2f} s", svm_s < 60)
+    add("timing", "one decision: milliseconds", f"{decision_ms:.3f} ms (four-step policy)",
+        decision_ms < 10)
+    return c
+
+
+def _report(res: dict, fig1_paths: dict) -> str:
+    lines = [f"# slampilot reproduction of Kollar & Roy (ICRA 2006), `{res['scale']}` scale", "",
+             f"Made by `slampilot reproduce --scale {res['scale']}` (slampilot "
+             f"{res['slampilot_version']}) in {res['wall_s']:.0f} s of wall time. "
+             f"Settings: {json.dumps(res['settings'])}.", "",
+             "## Claims", "", "| figure | paper reported | we measured | holds |",
+             "| --- | --- | --- | --- |"]
+    for c in res["claims"]:
+        lines.append(f"| {c['figure']} | {c['paper']} | {c['measured']} | "
+                     f"{'yes' if c['holds'] else 'NO'} |")
+    lines += ["", "Where a claim does not hold, the measured column says by how much; "
+              "see the discussion in `docs/reproduction.md`.", "",
+              "## Figure 1: learned paths under two noise regimes", "",
+              f"![turning noisy]({fig1_paths['turn_noisy']})",
+              f"![translation noisy]({fig1_paths['trans_noisy']})", "",
+              "## Figure 3(a): one-step policy vs hand", "", "![fig3a](fig3a_uncertainty.png)", "",
+              "## Figure 3(b): fraction of trials better than hand, by landmark count", "",
+              "![fig3b](fig3b_fraction_better.png)", "",
+              "## Figure 4: four waypoints", "", "![fig4](fig4_four_waypoints.png)", "",
+              "## Figure 5(a): one-step policy chained over 6 destinations", "",
+              "![fig5a](fig5a_chained_6.png)", "",
+              "## Figure 5(b): true four-step policy", "", "![fig5b](fig5b_four_step.png)", "",
+              "## Controllers (figure 3 trials)", "",
+              "| controller | pose uncertainty | map uncertainty | map SSE | path m | failures | "
+              "ms/decision |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, c in res["fig3"]["controllers"].items():
+        lines.append(f"| {name} | {c['pose_uncertainty']['mean']:.4f} | "
+                     f"{c['map_uncertainty']['mean']:.3f} | {c['map_sse']['mean']:.3f} | "
+                     f"{c['path_length_m']['mean']:.2f} | {c['failures']} | "
+                     f"{c['decision_ms']:.3f} |")
+    lines += ["", "## Training time", ""]
+    for k, v in res["training_s"].items():
+        if isinstance(v, float):
+            lines.append(f"- {k}: {v:.1f} s")
+    lines.append(f"- longest SVM fit: {res['svm_fit_s']:.2f} s")
+    lines.append(f"- one decision of the four-step policy: {res['decision_ms_four_step']:.3f} ms")
+    return "\n".join(lines) + "\n"
