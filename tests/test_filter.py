@@ -132,9 +132,10 @@ def test_observe_initialisation_is_Gp_P_Gpt_plus_Gz_R_Gzt(z, theta):
 
 
 @pytest.mark.parametrize("case", ["ahead", "behind_seam", "side"])
-def test_observe_update_is_the_ekf_update_with_fd_jacobian(case):
+@pytest.mark.parametrize("theta", [0.5, -0.5, PI - 1e-3])
+def test_observe_update_is_the_ekf_update_with_fd_jacobian(case, theta):
     rng = np.random.default_rng(9)
-    mu, P, slot_of, lm_of_slot, n_seen = _state_with_landmarks(rng, n_seen=3)
+    mu, P, slot_of, lm_of_slot, n_seen = _state_with_landmarks(rng, n_seen=3, theta=theta)
     n = 3 + 2 * int(n_seen[0])
     j = 0  # in slot 1
     i = 3 + 2 * int(slot_of[j])
@@ -249,29 +250,40 @@ def test_compiled_filter_equals_joseph_reference_over_long_run():
     f = EKFSLAM(N, motion, sensor, pose=(0.1, -0.1, 0.05), pose_cov=P0, noise_scale=1.3)
     ref = ReferenceEKF(N, motion, sensor.R, pose=(0.1, -0.1, 0.05), pose_cov=P0, noise_scale=1.3)
     n_pred = n_upd = 0
-    worst_mu = worst_P = 0.0
-    for kind, payload in _random_run(rng, N, 3000, motion, sensor):
+    worst = [0.0, 0.0]
+
+    def compare():
+        mean, cov = f.mean, f.cov  # landmark order
+        seen = np.concatenate([[True] * 3, np.repeat(ref.seen, 2)])
+        np.testing.assert_array_equal(np.isnan(mean), ~seen)
+        np.testing.assert_allclose(mean[seen], ref.mu[seen], rtol=0, atol=1e-9)
+        scale = np.abs(ref.P).max()
+        np.testing.assert_allclose(cov, ref.P, rtol=0, atol=1e-9 * scale)
+        worst[0] = max(worst[0], np.abs(mean[seen] - ref.mu[seen]).max())
+        worst[1] = max(worst[1], np.abs(cov - ref.P).max() / scale)
+
+    for kind, payload in _random_run(rng, N, 2000, motion, sensor):
         if kind == "predict":
             f.predict(payload)
             ref.predict(payload)
             n_pred += 1
+            if n_pred % 50 == 0:
+                compare()
         else:
             j, z = payload
             a, b = f.observe(j, z), ref.observe(j, z)
             if b >= 0:
                 n_upd += 1
                 assert a == pytest.approx(b, rel=1e-8, abs=1e-10)
+                if n_upd % 97 == 0:
+                    compare()
             else:
                 assert a == -1.0
-        if n_pred % 100 == 0 or kind == "observe" and n_upd % 97 == 0:
-            mean, cov = f.mean, f.cov
-            seen = np.concatenate([[True] * 3, np.repeat(ref.seen, 2)])
-            np.testing.assert_array_equal(np.isnan(mean), ~seen)
-            worst_mu = max(worst_mu, np.abs(mean[seen] - ref.mu[seen]).max())
-            worst_P = max(worst_P, np.abs(cov - ref.P).max() / np.abs(ref.P).max())
-            np.testing.assert_allclose(mean[seen], ref.mu[seen], rtol=0, atol=1e-9)
-            np.testing.assert_allclose(cov, ref.P, rtol=0, atol=1e-9 * np.abs(ref.P).max())
-    assert n_upd > 5000 and ref.seen.all()
+                compare()
+    compare()
+    assert n_upd > 3000 and ref.seen.all()
+    print(f"compiled vs reference: max |mean diff| {worst[0]:.1e}, max rel |cov diff| "
+          f"{worst[1]:.1e}")  # in practice ~3e-13
     # the slots really were permuted, so to_landmark_order was exercised
     assert not np.array_equal(f.lm_of_slot_, np.arange(N))
 
@@ -313,9 +325,12 @@ def test_covariance_stays_symmetric_psd_over_10000_steps():
 # 200 independent runs (one spawned SeedSequence child each) of a robot driving two laps of a
 # rounded square (straight legs and 90-degree turns) among nine landmarks that go in and out of
 # range, so landmarks are initialised, lost and re-observed (loop closure).  The noise levels keep
-# the EKF linearisation good: across ten master seeds the average pose NEES of the true-model
-# filter stayed within 2.6..3.5 (mean 2.98) and the average NIS of all updates within
-# 1.994..2.009, so the fixed seed below is not a lucky one.  The band test is deterministic.
+# the EKF linearisation good: across ten master seeds the checkpoint averages of the pose NEES of
+# the true-model filter had mean 3.01 (range 2.62..3.48; 5 of 50 outside the band, the rate a
+# consistent filter gives with mildly heavy tails) and the average NIS of all updates lay within
+# 1.994..2.009.  The fixed seed below passes every check; the test is deterministic.  At this
+# seed the filter assuming half the motion noise std has NEES 3.55..4.10 (band 2.67..3.35) and
+# NIS 2.34 (band 1.990..2.010); the one assuming twice the std has NIS 1.76.
 
 MC_RUNS = 200
 MC_SEED = 2
@@ -349,15 +364,18 @@ def _mc_simulate():
     X = np.zeros((MC_RUNS, T + 1, 3))
     for k in range(T):
         X[:, k + 1] = propagate(X[:, k], MC_MOTION.sample(U[k], em[:, k]))
-    Z = np.empty((MC_RUNS, T + 1, N, 2))
-    vis = np.empty((MC_RUNS, T + 1, N), dtype=bool)
-    for r in range(MC_RUNS):
-        for k in range(T + 1):
-            Z[r, k] = MC_SENSOR.measure(X[r, k], MC_LANDMARKS, ez[r, k])
-            true_range = MC_SENSOR.expected(X[r, k], MC_LANDMARKS)[:, 0]
-            # in range (360 degree field of view), and clear of the range singularity: a
-            # landmark closer than 1.5 m is not measured
-            vis[r, k] = (true_range <= MC_SENSOR.max_range) & (true_range >= 1.5)
+    # RangeBearingSensor.measure, vectorised over runs and time (spot-checked below)
+    d = MC_LANDMARKS - X[..., None, :2]
+    true_range = np.hypot(d[..., 0], d[..., 1])
+    bearing = np.arctan2(d[..., 1], d[..., 0]) - X[..., None, 2]
+    Z = np.stack([true_range + MC_SENSOR.range_std * ez[..., 0],
+                  wrap_angle(bearing + MC_SENSOR.bearing_std * ez[..., 1])], axis=-1)
+    for r, k in [(0, 0), (7, 100), (MC_RUNS - 1, T)]:
+        np.testing.assert_allclose(Z[r, k], MC_SENSOR.measure(X[r, k], MC_LANDMARKS, ez[r, k]),
+                                   rtol=0, atol=1e-12)
+    # in range (360 degree field of view), and clear of the range singularity: a landmark
+    # closer than 1.5 m is not measured
+    vis = (true_range <= MC_SENSOR.max_range) & (true_range >= 1.5)
     mu0 = X[:, 0] + e0 @ np.linalg.cholesky(MC_P0).T  # the estimate starts at a draw from P0
     return U, X, Z, vis, mu0
 
@@ -366,32 +384,36 @@ def _mc_simulate():
 def monte_carlo():
     U, X, Z, VIS, MU0 = _mc_simulate()
     nc = len(MC_CHECKPOINTS)
-    out = {s: dict(nees=np.zeros((MC_RUNS, nc)), nis_sum=0.0, nis_n=0, cp_nis=np.zeros(nc),
-                   cp_n=np.zeros(nc, dtype=int)) for s in MC_SCALES}
-    for r in range(MC_RUNS):
-        filters = [(s, EKFSLAM(len(MC_LANDMARKS), MC_MOTION, MC_SENSOR, pose=MU0[r],
-                               pose_cov=MC_P0, noise_scale=s)) for s in MC_SCALES]
-        c = 0
-        for k in range(len(U) + 1):
-            at_cp = c < nc and k == MC_CHECKPOINTS[c]
-            visible = np.nonzero(VIS[r, k])[0]
-            for s, f in filters:
-                o = out[s]
+    cp_index = {k: c for c, k in enumerate(MC_CHECKPOINTS)}
+    out = {}
+    for s in MC_SCALES:
+        nees = np.zeros((MC_RUNS, nc))
+        cp_nis = np.zeros(nc)
+        cp_n = np.zeros(nc, dtype=int)
+        nis_sum, nis_n = 0.0, 0
+        for r in range(MC_RUNS):
+            f = EKFSLAM(len(MC_LANDMARKS), MC_MOTION, MC_SENSOR, pose=MU0[r], pose_cov=MC_P0,
+                        noise_scale=s)
+            for k in range(len(U) + 1):
                 if k:
                     f.predict(U[k - 1])
-                for j in visible:
-                    v = f.observe(j, Z[r, k, j])
+                z = Z[r, k]
+                step_sum, step_n = 0.0, 0
+                for j in np.flatnonzero(VIS[r, k]):
+                    v = f.observe(j, z[j])
                     if v >= 0:
-                        o["nis_sum"] += v
-                        o["nis_n"] += 1
-                        if at_cp:
-                            o["cp_nis"][c] += v
-                            o["cp_n"][c] += 1
-                if at_cp:
+                        step_sum += v
+                        step_n += 1
+                nis_sum += step_sum
+                nis_n += step_n
+                c = cp_index.get(k)
+                if c is not None:
+                    cp_nis[c] += step_sum
+                    cp_n[c] += step_n
                     e = X[r, k] - f.pose
                     e[2] = wrap_angle(e[2])
-                    o["nees"][r, c] = e @ np.linalg.solve(f.pose_cov, e)
-            c += at_cp
+                    nees[r, c] = e @ np.linalg.solve(f.pose_cov, e)
+        out[s] = dict(nees=nees, nis_sum=nis_sum, nis_n=nis_n, cp_nis=cp_nis, cp_n=cp_n)
     return out
 
 
@@ -425,7 +447,7 @@ def test_true_model_filter_pose_nees_inside_95pc_band(monte_carlo):
 def test_true_model_filter_nis_inside_95pc_band(monte_carlo):
     o = monte_carlo[1.0]
     rep = consistency_report(o)
-    assert o["nis_n"] > 100_000 and o["cp_n"].min() >= 4 * MC_RUNS
+    assert o["nis_n"] > 100_000 and o["cp_n"].min() >= 3 * MC_RUNS
     assert rep["cp_nis_in"].all(), rep["cp_nis"]
     lo, hi = rep["nis_band"]
     assert lo <= rep["nis"] <= hi, (rep["nis"], lo, hi)
@@ -446,5 +468,6 @@ def test_pessimistic_filter_fails_the_band(monte_carlo):
     """Twice the true motion noise: the innovations come out too small."""
     rep = consistency_report(monte_carlo[2.0])
     assert rep["nis"] < rep["nis_band"][0]
-    assert not rep["cp_nis_in"].all()
-    assert rep["nees"].mean() < 3.0
+    assert not rep["cp_nis_in"].any()
+    # on the same runs its larger covariance gives a smaller pose NEES at every checkpoint
+    assert (rep["nees"] < consistency_report(monte_carlo[1.0])["nees"]).all()

@@ -31,7 +31,6 @@ from slampilot.splines import spline_polyline
 TOL = 1e-9  # engine vs reference (both float64; they differ only in the order of operations)
 
 
-
 def props(max_examples: int):
     """Hypothesis settings: derandomized (a fixed seed), no example database, no deadline."""
     return settings(derandomize=True, deadline=None, database=None, max_examples=max_examples,
@@ -85,7 +84,7 @@ EQUIV_CASES = [
                       "mdp.max_leg": 6, "sensor.max_range": 7, "controller.kd": 0,
                       "controller.lookahead": 0.5, "controller.turn_tolerance_deg": 5,
                       "controller.arrival_radius": 0.3}, 40, 15),
-    ("default", {}, 25, 16),
+    ("default", {}, 40, 16),
 ]
 EQUIV_LEGS = 2
 
@@ -431,7 +430,7 @@ def test_common_random_numbers_across_controllers():
     assert not np.array_equal(hand1.pose_uncertainty, spline.pose_uncertainty)
 
 
-# == 3. bad input to `slampilot drive` ==============================================================
+# == 3. bad input to `slampilot drive` =============================================================
 
 @pytest.mark.parametrize("args, fragment", [
     (["--controller", "action:160"], "out of range"),
@@ -465,12 +464,14 @@ def test_drive_rejects_bad_input(tmp_path, capsys, args, fragment):
     assert not out_json.exists()
 
 
-# == 4. the turning claim (the issue's acceptance test) =============================================
+# == 4. the turning claim (the issue's acceptance test) ============================================
 
-# High rotation noise, low translation noise: a point turn of angle a adds heading variance
-# (0.4 a)^2 spread over only a / 0.4 steps, while translation (0.01 std per metre, a fifth of the
-# default) is nearly free, so a spline that turns gradually while driving, even a longer one,
-# should end the leg more certain than turning in place and driving straight.
+# High rotation noise (0.4 std per radian commanded, twice the default), low translation noise
+# (0.01 std per metre, a fifth of it). Rotation noise is per step and proportional to the step's
+# turn, so a point turn of angle a in steps of 0.4 rad adds heading variance 0.4^2 * 0.4 a, while
+# the same turn spread over n driving steps adds 0.4^2 * a^2 / n; driving further is nearly free.
+# A spline that turns gradually while driving, even a longer one, should then end the leg more
+# certain than turning in place and driving straight (the paper's motivating claim).
 TURN_NOISE = {"noise.rot": 0.4, "noise.trans": 0.01}
 TURN_LEGS = 60
 
@@ -505,6 +506,20 @@ def test_best_spline_beats_hand_controller_on_big_turns(record_property):
     record_property("turning_fraction", fraction)
     print(f"best of 160 actions beats the hand controller on {wins.sum()}/{len(wins)} legs "
           f"({fraction:.0%}); median pose uncertainty hand {np.median(hand):.4f}, "
-          f"best {np.median(best):.4f}")
+          f"best {np.median(best):.4f}; the hand controller failed on {hand_failed.sum()}")
     assert np.all(np.isfinite(best))
     assert fraction > 0.5
+
+
+# == 5. the benchmark runs, on legs that the two implementations agree on =========================
+
+def test_bench_legs_smoke():
+    from slampilot.bench import bench_legs
+
+    r = bench_legs(_cfg(**_SMALL), n_engine_legs=40, n_reference_legs=6, seed=3, chunk=16)
+    assert r["agree"] and r["max_abs_diff"] <= TOL
+    assert (r["engine_legs"], r["reference_legs"], r["batch"]) == (40, 6, 16)
+    for key in ("legs_per_second", "reference_legs_per_second", "speedup_vs_reference",
+                "threads", "engine_steps_per_second", "reference_steps_per_second"):
+        assert r[key] > 0, key
+    json.dumps(r)  # plain types only

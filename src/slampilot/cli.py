@@ -277,6 +277,187 @@ def _add_drive_parser(sub) -> None:
     p.set_defaults(func=_cmd_drive)
 
 
+# -- evaluate ------------------------------------------------------------------------------------
+
+def _parse_counts(text: str) -> list[int]:
+    try:
+        vals = [int(p.strip()) for p in text.split(",")]
+    except ValueError:
+        raise SlampilotError(f"--landmarks: expected comma-separated integers, got {text!r}") \
+            from None
+    if any(v < 0 or v > 500 for v in vals):
+        raise SlampilotError(f"--landmarks: counts must be between 0 and 500, got {text!r}")
+    if len(set(vals)) != len(vals):
+        raise SlampilotError(f"--landmarks: counts must be distinct, got {text!r}")
+    return vals
+
+
+def _overrides(args) -> dict[str, str]:
+    out = {}
+    for o in args.overrides:
+        if "=" not in o:
+            raise SlampilotError(f"--set {o}: expected KEY=VALUE")
+        k, v = o.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _format_report(rep: dict) -> str:
+    from .evaluation import METRICS
+
+    def num(x, w=9):
+        return f"{'-':>{w}}" if x is None else f"{x:{w}.4g}"
+
+    def ci(c):
+        return f"[{'-':>7}, {'-':>7}]" if c[0] is None else f"[{c[0]:7.4g}, {c[1]:7.4g}]"
+
+    lines = [f"{rep['trials']} trials of {rep['legs']} legs, landmarks "
+             f"{','.join(map(str, rep['landmark_counts']))}, seed {rep['seed']}; "
+             f"mean [95% t-interval]", ""]
+    head = f"{'controller':<10}" + "".join(f" {m:>27}" for m in METRICS) + \
+        f" {'failures':>8} {'ms/decision':>11}"
+    lines += [head, "-" * len(head)]
+    for name, c in rep["controllers"].items():
+        row = f"{name:<10}" + "".join(f" {num(c[m]['mean'])} {ci(c[m]['ci95'])}" for m in METRICS)
+        lines.append(row + f" {c['failures']:8d} {num(c['decision_ms'], 11)}")
+    if "fraction_better" in rep:
+        lines += ["", "fraction of trials in which learned beats hand [Wilson 95%]:",
+                  f"{'landmarks':<10}" + "".join(f" {m:>27}" for m in METRICS)]
+
+        def frow(label, fb):
+            return f"{label:<10}" + "".join(
+                f"    {fb[m]['value']:6.3f} [{fb[m]['ci95'][0]:.3f}, {fb[m]['ci95'][1]:.3f}]"
+                for m in METRICS)
+
+        for n, d in rep["by_landmarks"].items():
+            lines.append(frow(f"{n} ({d['trials']})", d["fraction_better"]))
+        lines.append(frow("all", rep["fraction_better"]))
+        for other, fb in rep.get("learned_beats", {}).items():
+            if other != "hand":
+                lines.append(frow(f"vs {other}", fb))
+    if "oracle_gain_fraction" in rep:
+        gci = rep.get("oracle_gain_fraction_ci95") or [None, None]
+        lines += ["", "learned's share of the oracle's gain over hand, (hand - learned) / "
+                      f"(hand - oracle), mean pose uncertainty: "
+                      f"{num(rep['oracle_gain_fraction'], 0)} {ci(gci)} (bootstrap); "
+                      f"with medians: {num(rep.get('oracle_gain_fraction_median'), 0)}",
+                  f"decision time oracle / learned: {num(rep['decision_speedup_vs_oracle'], 0)}x "
+                  f"batched, {num(rep.get('decision_speedup_vs_oracle_single'), 0)}x one state "
+                  f"at a time"]
+    return "\n".join(lines) + "\n"
+
+
+def _evaluation_plots(rep: dict, comp, cfg, policy, directory) -> list[str]:
+    from pathlib import Path
+
+    import numpy as np
+
+    from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
+    from .psdp import PolicyController
+    from .rollout import HandController, LegSimulator, drive
+
+    d = Path(directory)
+    written = [d / "metrics.png"]
+    plot_evaluation_metrics(rep, written[-1])
+    if "fraction_better" in rep:
+        written.append(d / "fraction_better.png")
+        plot_fraction_better(rep, written[-1])
+    # One trajectory comparison: trial 0 of the landmark count nearest the config's.
+    counts = np.array(comp.landmark_counts)
+    i = int(np.argmin(np.abs(counts - cfg.world.landmarks)))
+    sc = comp.scenarios[i].subset([0])
+    sim = LegSimulator(cfg)
+    res = [drive(sim, c, sc, comp.legs, record=True)
+           for c in (PolicyController(policy, name="learned"), HandController())]
+    written.append(d / "trajectory.png")
+    import logging
+    mpl_log = logging.getLogger("matplotlib.axes._base")  # the zoom's aspect notice
+    level = mpl_log.level
+    mpl_log.setLevel(logging.ERROR)
+    try:
+        plot_trial_comparison(cfg, sc, res, written[-1],
+                              title=f"learned vs hand: {counts[i]} landmarks, trial 0 "
+                                    f"(pose unc. {res[0].pose_uncertainty[0]:.4f} vs "
+                                    f"{res[1].pose_uncertainty[0]:.4f})")
+    finally:
+        mpl_log.setLevel(level)
+    return [str(p) for p in written]
+
+
+def _cmd_evaluate(args) -> int:
+    from pathlib import Path
+
+    from .evaluation import evaluate
+    from .fileio import atomic_write_json
+    from .policy import Policy
+
+    policy = Policy.load(args.policy)
+    chained = Policy.load(args.chained) if args.chained else None
+    if args.config is None:
+        cfg = policy.config.replace(**_overrides(args))
+    else:
+        cfg = _config(args)
+    trials = cfg.eval.trials if args.trials is None else args.trials
+    if trials < 1:
+        raise SlampilotError(f"--trials must be >= 1, got {trials}")
+    legs = (cfg.eval.legs or policy.horizon) if args.legs is None else args.legs
+    if legs < 1:
+        raise SlampilotError(f"--legs must be >= 1, got {legs}")
+    counts = list(cfg.eval.landmarks) if args.landmarks is None else _parse_counts(args.landmarks)
+    if trials < len(counts):
+        raise SlampilotError(f"--trials {trials}: need at least one trial per landmark count "
+                             f"({len(counts)} counts)")
+    seed = cfg.seed if args.seed is None else args.seed
+    if args.plots:
+        from .plots import figure_format
+        figure_format("x.png")  # loads matplotlib before the long part
+        try:
+            Path(args.plots).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SlampilotError(f"{args.plots}: cannot create plot folder "
+                                 f"({exc.strerror or exc})") from None
+    rep, comp = evaluate(policy, cfg, trials, legs, counts, seed, progress=not args.quiet,
+                         chained_policy=chained, return_comparison=True)
+    rep["policy"] = str(args.policy)
+    if args.plots:
+        try:
+            rep["plots"] = _evaluation_plots(rep, comp, cfg, policy, args.plots)
+        except OSError as exc:
+            raise SlampilotError(f"{args.plots}: cannot write plots ({exc.strerror or exc})") \
+                from None
+    if args.json:
+        try:
+            atomic_write_json(args.json, rep)
+        except OSError as exc:
+            raise SlampilotError(f"{args.json}: cannot write JSON ({exc.strerror or exc})") \
+                from None
+    sys.stdout.write(_format_report(rep))
+    return 0
+
+
+def _add_evaluate_parser(sub) -> None:
+    p = sub.add_parser("evaluate", help="judge a policy against hand and a planning oracle",
+                       description="Drive the learned policy, the hand controller, the planning "
+                                   "oracle (and, for a multi-step policy, the chained one-step "
+                                   "policy) on the same trials and compare them.")
+    p.add_argument("policy", metavar="POLICY", help="policy file from slampilot train")
+    _add_config_args(p)
+    p.add_argument("--trials", type=int, default=None, help="trials (default: eval.trials)")
+    p.add_argument("--legs", type=int, default=None,
+                   help="legs per trial (default: eval.legs, 0 meaning the policy horizon)")
+    p.add_argument("--landmarks", default=None, metavar="N,N,...",
+                   help="landmark counts to split the trials over (default: eval.landmarks)")
+    p.add_argument("--seed", type=int, default=None, help="trial seed (default: config seed)")
+    p.add_argument("--chained", default=None, metavar="POLICY",
+                   help="a separately trained one-step policy to chain on every leg (default: "
+                        "pi_1 of POLICY, and only when POLICY has more than one step)")
+    p.add_argument("--json", default=None, metavar="OUT", help="write the report as JSON")
+    p.add_argument("--plots", default=None, metavar="DIR",
+                   help="write metrics.png, fraction_better.png and trajectory.png into DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_evaluate)
+
+
 # -- train and policy info ---------------------------------------------------------------------
 
 def _cmd_train(args) -> int:
@@ -387,6 +568,7 @@ def build_parser() -> argparse.ArgumentParser:
     # -- drive --
     _add_drive_parser(sub)
     _add_train_parsers(sub)
+    _add_evaluate_parser(sub)
     _add_reproduce_parser(sub)
     return parser
 

@@ -68,7 +68,8 @@ def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
     vt = st * st
     P[0, 0] += c * c * vt
     P[0, 1] += c * s * vt
-    P[1, 0] += c * s * vt
+    # The row and column passes round (0, 1) and (1, 0) differently; keep P exactly symmetric.
+    P[1, 0] = P[0, 1]
     P[1, 1] += s * s * vt
     P[2, 2] += sr * sr
 

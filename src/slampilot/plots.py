@@ -212,3 +212,70 @@ def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str 
     ax.set_ylabel("y (m)")
     ax.legend(loc="best", fontsize=7, framealpha=0.8)
     save_figure(fig, path)
+
+
+# -- evaluation reports ----------------------------------------------------------------------------
+
+_EVAL_LABELS = {"pose_uncertainty": "pose uncertainty (trace)",
+                "map_uncertainty": "map uncertainty (sum of traces)",
+                "map_sse": "map SSE (m^2)", "path_length_m": "path length (m)"}
+
+
+def _interval_errors(mean, ci):
+    """Error-bar half-lengths (2,) from a mean and a [lo, hi] interval (zeros where missing)."""
+    if mean is None or ci is None or ci[0] is None or ci[1] is None:
+        return [0.0, 0.0]
+    return [max(mean - ci[0], 0.0), max(ci[1] - mean, 0.0)]
+
+
+def plot_evaluation_metrics(report: dict, path: str | Path, title: str | None = None) -> None:
+    """Bar chart of an evaluation report (:func:`slampilot.evaluation.evaluate`): the mean of
+    every metric per controller, with its 95 % interval."""
+    names = list(report["controllers"])
+    metrics = [m for m in _EVAL_LABELS if m in report["controllers"][names[0]]]
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red", "tab:brown"]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.4 * len(metrics), 3.8))
+    axes = np.atleast_1d(axes)
+    for ax, m in zip(axes, metrics):
+        means, errs = [], []
+        for n in names:
+            d = report["controllers"][n][m]
+            means.append(np.nan if d["mean"] is None else d["mean"])
+            errs.append(_interval_errors(d["mean"], d["ci95"]))
+        x = np.arange(len(names))
+        ax.bar(x, means, yerr=np.array(errs).T, capsize=4,
+               color=[colors[i % len(colors)] for i in range(len(names))])
+        ax.set_xticks(x, names, rotation=30)
+        ax.set_title(_EVAL_LABELS[m], fontsize=9)
+        ax.grid(True, axis="y", alpha=0.3)
+    sub = f"{report['trials']} trials, {report.get('legs', '?')} legs each (mean, 95% interval)"
+    fig.suptitle(f"{title}\n{sub}" if title else sub, fontsize=10)
+    save_figure(fig, path)
+
+
+def plot_fraction_better(report: dict, path: str | Path,
+                         metrics=("pose_uncertainty", "map_uncertainty", "map_sse"),
+                         title: str | None = None) -> None:
+    """Fraction of trials in which the learned controller beats hand, against the number of
+    landmarks, with Wilson 95 % intervals (the paper's fig. 3(b))."""
+    by = report["by_landmarks"]
+    counts = sorted(by, key=int)
+    x = np.array([int(c) for c in counts], dtype=float)
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for k, m in enumerate(metrics):
+        vals = np.array([by[c]["fraction_better"][m]["value"] for c in counts], dtype=float)
+        lo = np.array([by[c]["fraction_better"][m]["ci95"][0] for c in counts], dtype=float)
+        hi = np.array([by[c]["fraction_better"][m]["ci95"][1] for c in counts], dtype=float)
+        shift = (k - (len(metrics) - 1) / 2) * 0.25  # keep the error bars apart
+        ax.errorbar(x + shift, vals, yerr=[vals - lo, hi - vals], marker="o", capsize=4,
+                    label=_EVAL_LABELS.get(m, m))
+    ax.axhline(0.5, color="0.6", lw=0.8, ls="--")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xticks(x)
+    ax.set_xlabel("landmarks")
+    ax.set_ylabel("fraction of trials learned < hand")
+    sub = f"learned vs hand, {report['trials']} trials (Wilson 95% intervals)"
+    ax.set_title(f"{title}\n{sub}" if title else sub, fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    save_figure(fig, path)

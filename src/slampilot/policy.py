@@ -24,10 +24,11 @@ import io
 import json
 import math
 import operator
+import warnings
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numba import njit
@@ -178,8 +179,6 @@ class OneStepClassifier:
         setf("_svT", np.ascontiguousarray(sv.T))
         setf("_coefT", np.ascontiguousarray(coef.T))
         setf("_starts", np.concatenate([[0], np.cumsum(n_support)]).astype(np.int64))
-        # Block of states per pass: the pairwise partial sums (n, block, n-1) stay within ~2 MB.
-        setf("_block", int(max(1, min(32, 262144 // max(1, n * (n - 1))))))
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
@@ -202,7 +201,8 @@ class OneStepClassifier:
             then not the one-vs-one vote).
         """
         if getattr(svc, "kernel", None) != "rbf":
-            raise ValueError(f"from_svc: kernel must be 'rbf', got {getattr(svc, 'kernel', None)!r}")
+            raise ValueError("from_svc: kernel must be 'rbf', "
+                             f"got {getattr(svc, 'kernel', None)!r}")
         if not hasattr(svc, "support_vectors_"):
             raise ValueError("from_svc: the SVC is not fitted")
         if getattr(svc, "_impl", "c_svc") not in ("c_svc", "nu_svc"):
@@ -258,7 +258,11 @@ class OneStepClassifier:
             return cls.constant(int(labels[0]), X.shape[1], gamma)
         from sklearn.svm import SVC  # imported here: deciding and loading do not need it
 
-        svc = SVC(kernel="rbf", C=C, gamma=gamma, **svc_options).fit(X, y.astype(np.int64))
+        with warnings.catch_warnings():
+            # Many distinct actions among few samples is normal here, not "a regression target".
+            warnings.filterwarnings("ignore", message="The number of unique classes",
+                                    category=UserWarning)
+            svc = SVC(kernel="rbf", C=C, gamma=gamma, **svc_options).fit(X, y.astype(np.int64))
         return cls.from_svc(svc)
 
     # -- properties -----------------------------------------------------------------------------
@@ -305,8 +309,7 @@ class OneStepClassifier:
         if self.is_constant:
             return np.zeros(X.shape[0], dtype=np.int64)
         out = np.empty(X.shape[0], dtype=np.int64)
-        _ovo_predict(X, self._svT, self._coefT, self.intercept, self._starts, self.gamma,
-                     self._block, out)
+        _ovo_predict(X, self._svT, self._coefT, self.intercept, self._starts, self.gamma, out)
         return out
 
     def predict(self, X) -> np.ndarray:
@@ -349,71 +352,86 @@ class OneStepClassifier:
         M = X.shape[0]
         if n == 1:
             return np.zeros((M, 0))
-        d2 = ((X[:, None, :] - self.support_vectors[None, :, :]) ** 2).sum(axis=-1)
-        K = np.exp(-self.gamma * d2)  # (M, L)
-        G = np.empty((M, n, n - 1))
-        for c in range(n):  # per-class partial sums, each a small matrix product
-            s, e = self._starts[c], self._starts[c + 1]
-            G[:, c, :] = K[:, s:e] @ self._coefT[s:e]
         i, j = np.triu_indices(n, 1)
-        return G[:, i, j - 1] + G[:, j, i] + self.intercept
+        out = np.empty((M, i.size))
+        chunk = max(1, (1 << 22) // (n * n + self.n_support_vectors * self.n_features))
+        for m0 in range(0, M, chunk):  # bounded memory: G is (chunk, n, n - 1)
+            x = X[m0:m0 + chunk]
+            d2 = ((x[:, None, :] - self.support_vectors[None, :, :]) ** 2).sum(axis=-1)
+            K = np.exp(-self.gamma * d2)  # (chunk, L)
+            G = np.empty((x.shape[0], n, n - 1))
+            for c in range(n):  # per-class partial sums, each a small matrix product
+                s, e = self._starts[c], self._starts[c + 1]
+                G[:, c, :] = K[:, s:e] @ self._coefT[s:e]
+            out[m0:m0 + chunk] = G[:, i, j - 1] + G[:, j, i] + self.intercept
+        return out
 
 
 @njit(cache=True)
-def _ovo_predict(X, svT, coefT, intercept, starts, gamma, block, out):
+def _ovo_predict(X, svT, coefT, intercept, starts, gamma, out):
     """libsvm's one-vs-one vote for each row of ``X`` (M, F) into ``out`` (M,) (class index).
 
-    ``svT`` (F, L), ``coefT`` (L, n-1), ``intercept`` (P,), ``starts`` (n+1,).  States go in
-    blocks; within a block the work is: RBF kernel row per state, then per class ``c`` the
-    partial sums ``G[c, b, r] = sum_{k in c} coefT[k, r] K[b, k]`` (every pair involving ``c``
-    needs exactly one row ``r`` of them, so no work is wasted), then the pairwise votes.
+    ``svT`` (F, L), ``coefT`` (L, n-1), ``intercept`` (P,), ``starts`` (n+1,).  Per state: the
+    RBF kernel row, then per class ``c`` the partial sums ``G[c, r] = sum_{k in c} coefT[k, r]
+    K[k]`` (each pair involving ``c`` needs exactly one of them, so no work is wasted: the cost
+    is libsvm's, L (n-1) multiply-adds), then the pairwise votes.
     """
     M, F = X.shape
     L = svT.shape[1]
     n = starts.shape[0] - 1
     R = n - 1
-    K = np.empty((block, L))
-    G = np.empty((n, block, R))
-    acc = np.empty(L)
+    K = np.empty(L)
+    G = np.empty((n, R))
     votes = np.empty(n, dtype=np.int64)
-    for m0 in range(0, M, block):
-        nb = min(block, M - m0)
-        for b in range(nb):
+    for m in range(M):
+        for k in range(L):
+            K[k] = 0.0
+        # |x - s|^2 from the differences, as libsvm does (no cancellation near s); the loop
+        # over support vectors is innermost so that it runs in SIMD lanes.
+        for f in range(F):
+            xf = X[m, f]
             for k in range(L):
-                acc[k] = 0.0
-            # |x - s|^2 from the differences, as libsvm does (no cancellation near s).
-            for f in range(F):
-                xf = X[m0 + b, f]
-                for k in range(L):
-                    d = xf - svT[f, k]
-                    acc[k] += d * d
-            for k in range(L):
-                K[b, k] = math.exp(-gamma * acc[k])
+                d = xf - svT[f, k]
+                K[k] += d * d
+        for k in range(L):
+            K[k] = math.exp(-gamma * K[k])
         for c in range(n):
-            for b in range(nb):
+            g = G[c]
+            for r in range(R):
+                g[r] = 0.0
+            k = starts[c]
+            e = starts[c + 1]
+            # Four support vectors per sweep of g: a quarter of the loads and stores of g;
+            # left-to-right addition keeps the summation order of one-at-a-time.
+            while k + 4 <= e:
+                k1, k2, k3, k4 = K[k], K[k + 1], K[k + 2], K[k + 3]
+                c1, c2, c3, c4 = coefT[k], coefT[k + 1], coefT[k + 2], coefT[k + 3]
                 for r in range(R):
-                    G[c, b, r] = 0.0
-            for k in range(starts[c], starts[c + 1]):
-                for b in range(nb):
-                    kv = K[b, k]
-                    for r in range(R):
-                        G[c, b, r] += coefT[k, r] * kv
-        for b in range(nb):
-            for i in range(n):
-                votes[i] = 0
-            p = 0
-            for i in range(n):
-                for j in range(i + 1, n):
-                    if G[i, b, j - 1] + G[j, b, i] + intercept[p] > 0.0:
-                        votes[i] += 1
-                    else:
-                        votes[j] += 1
-                    p += 1
-            best = 0
-            for i in range(1, n):
-                if votes[i] > votes[best]:  # strict: ties keep the lowest index, as libsvm
-                    best = i
-            out[m0 + b] = best
+                    g[r] = g[r] + c1[r] * k1 + c2[r] * k2 + c3[r] * k3 + c4[r] * k4
+                k += 4
+            while k < e:
+                kv = K[k]
+                ck = coefT[k]
+                for r in range(R):
+                    g[r] += ck[r] * kv
+                k += 1
+        for i in range(n):
+            votes[i] = 0
+        p = 0
+        for i in range(n):
+            wins = 0
+            for j in range(i + 1, n):
+                # Branch-free: the sign is a coin flip across pairs, a branch mispredicts.
+                s = 1 if G[i, j - 1] + G[j, i] + intercept[p] > 0.0 else 0
+                wins += s
+                votes[j] += 1 - s
+                p += 1
+            votes[i] += wins
+        best = 0
+        for i in range(1, n):
+            if votes[i] > votes[best]:  # strict: ties keep the lowest index, as libsvm
+                best = i
+        out[m] = best
 
 
 # ================================================================================================
@@ -691,7 +709,7 @@ class Policy:
                 top_txt = "?"
             samples = "-" if s["samples"] is None else str(s["samples"])
             secs = s["seconds"]
-            secs = f"{secs:.1f}" if isinstance(secs, (int, float)) else "-"
+            secs = f"{secs:.2f}" if isinstance(secs, (int, float)) else "-"
             lines.append(f"{'pi_' + str(s['step']):<6}{s['kind']:<10}{s['classes']:>8}"
                          f"{s['support_vectors']:>8}{samples:>9}{secs:>10}  {top_txt or '-'}")
         others = {k: v for k, v in d["training"].items() if k != "steps"}

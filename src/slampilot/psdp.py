@@ -13,14 +13,13 @@ cluster, and a run can stop after any chunk and resume to the same bytes.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import Config
 from .mdp import features
-from .policy import OneStepClassifier, Policy, step_figures
+from .policy import OneStepClassifier, Policy
 from .rollout import BatchState, Controller, LegSimulator, Scenarios
 
 
@@ -135,19 +134,30 @@ class PolicyController(Controller):
         return self.policy.act_batch(state.estimate, wps, step=step)
 
 
-def train_in_process(cfg: Config, progress=None, threads: int | None = None) -> Policy:
-    """Train a policy in this process (no checkpoints); the engine of small runs and tests."""
+def step_training_figures(labels: np.ndarray, legs: int) -> dict:
+    """The deterministic training figures of one step: samples, legs simulated, label counts
+    (wall-clock times vary between runs and are kept out of policy files)."""
+    vals, counts = np.unique(labels, return_counts=True)
+    return {"samples": int(labels.size), "legs": int(legs),
+            "label_counts": {str(int(v)): int(c) for v, c in zip(vals, counts)}}
+
+
+def training_record(cfg: Config, figures: dict[int, dict]) -> dict:
+    """The ``training`` dict of a policy file, from the figures of every step."""
+    T = cfg.psdp.horizon
+    return {"steps": [figures[t] for t in range(1, T + 1)],
+            "legs": sum(legs_per_step(cfg, t) for t in range(1, T + 1))}
+
+
+def train_in_process(cfg: Config, threads: int | None = None) -> Policy:
+    """Train a policy in this process, without checkpoints or progress (small runs and tests);
+    gives the same policy as :func:`slampilot.training.train`."""
     T = cfg.psdp.horizon
     steps: list[OneStepClassifier | None] = [None] * T
-    figures = []
+    figures = {}
     for t in range(T, 0, -1):
-        t0 = time.perf_counter()
-        later = [s for s in steps[t:]]  # pi_{t+1} .. pi_T
+        later = list(steps[t:])  # pi_{t+1} .. pi_T
         results = [step_chunk(cfg, t, c, later, threads) for c in range(n_chunks(cfg))]
-        clf, y = fit_step(cfg, results)
-        steps[t - 1] = clf
-        figures.append((t, step_figures(y, time.perf_counter() - t0)))
-        if progress is not None:
-            progress(t)
-    figures.sort()
-    return Policy(cfg, steps, training={"steps": [f for _, f in figures]})
+        steps[t - 1], y = fit_step(cfg, results)
+        figures[t] = step_training_figures(y, legs_per_step(cfg, t))
+    return Policy(cfg, steps, training=training_record(cfg, figures))

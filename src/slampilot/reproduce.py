@@ -65,7 +65,7 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
               progress: bool = True) -> dict:
     """Run every experiment; return the results dict (also written to ``out/results.json``)."""
     from .evaluation import evaluate
-    from .plots import (plot_fraction_better, plot_metric_bars, plot_trial_comparison)
+    from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
     from .psdp import PolicyController
     from .rollout import HandController, LegSimulator, Scenarios, drive
 
@@ -144,7 +144,7 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     fig4 = {r.controller: r.summary(0) for r in rec4}
 
     # -- figures 3 and 5 as pictures ----------------------------------------------------------------
-    plot_metric_bars(ev1, out / "fig3a_uncertainty.png",
+    plot_evaluation_metrics(ev1, out / "fig3a_uncertainty.png",
                      title="Fig. 3(a), one-step policy vs hand (destinations >= 7 m)")
     plot_fraction_better(ev1, out / "fig3b_fraction_better.png",
                          title="Fig. 3(b), one-step policy better than hand")

@@ -28,7 +28,8 @@ from .config import Config, config_from_dict
 from .errors import SlampilotError
 from .fileio import atomic_write_bytes, atomic_write_json
 from .policy import OneStepClassifier, Policy
-from .psdp import ChunkResult, fit_step, legs_per_step, n_chunks, step_chunk
+from .psdp import (ChunkResult, fit_step, legs_per_step, n_chunks, step_chunk,
+                   step_training_figures, training_record)
 
 CHECKPOINT_FORMAT = "slampilot-checkpoint"
 
@@ -80,6 +81,7 @@ class Checkpoint:
     def __init__(self, out: str | Path, cfg: Config, resume: bool):
         self.dir = checkpoint_dir(out)
         self.cfg = cfg
+        self.created = False  # made by this run (not resumed)
         meta_path = self.dir / "meta.json"
         if self.dir.exists():
             if not resume:
@@ -97,6 +99,7 @@ class Checkpoint:
                                      f"config and --set values, or remove the folder")
         else:
             self.dir.mkdir(parents=True)
+            self.created = True
             atomic_write_json(meta_path, {"format": CHECKPOINT_FORMAT, "config": cfg.to_dict()})
 
     def chunk_path(self, t: int, c: int) -> Path:
@@ -126,6 +129,13 @@ class Checkpoint:
 
     def remove(self) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)
+
+    def holds_work(self) -> bool:
+        """Whether any chunk or step has been checkpointed."""
+        try:
+            return any(p.suffix == ".npz" for p in self.dir.iterdir())
+        except OSError:
+            return True  # when in doubt, keep it
 
 
 # -- executors -------------------------------------------------------------------------------------
@@ -255,7 +265,7 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
             done = ckpt.load_step(t)
             if done is not None:
                 steps[t - 1], labels = done
-                figures[t] = _figures(labels, legs_per_step(cfg, t))
+                figures[t] = step_training_figures(labels, legs_per_step(cfg, t))
                 continue
             later = list(steps[t:])
             results = {}
@@ -289,23 +299,21 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
             bar.close()
             ckpt.save_step(t, clf, labels)
             steps[t - 1] = clf
-            figures[t] = _figures(labels, total)
+            figures[t] = step_training_figures(labels, total)
             wall = time.perf_counter() - t0
             log["steps"][str(t)] = {"seconds": wall, "svm_seconds": fit_s, "legs_run": legs_run,
                                     "legs_per_second": legs_run / max(wall - fit_s, 1e-9)}
+    except BaseException:
+        # A run that fails before finishing any chunk (e.g. an unreachable scheduler) leaves
+        # nothing to resume: remove its folder, so that a rerun is not refused for it.
+        if ckpt.created and not ckpt.holds_work():
+            ckpt.remove()
+        raise
     finally:
         if executor is not None:
             executor.close()
-    policy = Policy(cfg, steps, training={"steps": [figures[t] for t in range(1, T + 1)],
-                                          "legs": sum(legs_per_step(cfg, t)
-                                                      for t in range(1, T + 1))})
+    policy = Policy(cfg, steps, training=training_record(cfg, figures))
     policy.save(out)
     atomic_write_json(log_path(out), log)
     ckpt.remove()
     return policy
-
-
-def _figures(labels: np.ndarray, legs: int) -> dict:
-    vals, counts = np.unique(labels, return_counts=True)
-    return {"samples": int(labels.size), "legs": int(legs),
-            "label_counts": {str(int(v)): int(c) for v, c in zip(vals, counts)}}

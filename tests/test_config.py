@@ -1,0 +1,206 @@
+"""Configuration: SPEC defaults, overrides, validation and the ``config show`` command."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from slampilot.cli import main
+from slampilot.config import Config, config_from_dict, load_config
+from slampilot.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+
+SPEC_DEFAULTS = {
+    "world.size": 35.0, "world.landmarks": 15,
+    "robot.speed": 1.0, "robot.dt": 0.2, "robot.omega_max": 2.0,
+    "noise.trans": 0.05, "noise.rot": 0.2,
+    "sensor.max_range": 10.0, "sensor.fov_deg": 360.0, "sensor.range_std": 0.1,
+    "sensor.bearing_std": 0.02,
+    "controller.lookahead": 1.0, "controller.kp": 1.0, "controller.kd": 0.2,
+    "mdp.min_leg": 7.0, "mdp.max_leg": 15.0,
+    "psdp.horizon": 1, "psdp.m1": 1000, "psdp.m2": 1,
+    "svm.C": 5.0, "svm.gamma": 0.2,
+}
+
+
+def get(cfg: Config, key: str):
+    section, name = key.split(".")
+    return getattr(getattr(cfg, section), name)
+
+
+@pytest.mark.parametrize("key, value", sorted(SPEC_DEFAULTS.items()))
+def test_defaults_match_spec(key, value):
+    got = get(load_config(), key)
+    assert got == value and type(got) is type(value)
+
+
+def test_default_model_is_the_papers():
+    cfg = load_config()
+    assert (cfg.noise.trans_from_rot, cfg.noise.rot_from_trans) == (0.0, 0.0)
+    assert (cfg.noise.trans_bias, cfg.noise.rot_bias, cfg.noise.filter_scale) == (0.0, 0.0, 1.0)
+    assert cfg.n_actions == 160
+    assert cfg.lookahead == cfg.psdp.horizon == 1
+    assert load_config() == Config()
+
+
+def test_set_overrides_apply_and_coerce():
+    cfg = load_config(None, ["noise.rot=0.4", "world.landmarks=20", "world.size=40",
+                             "mdp.reward=logdet", "actions.m1=[1, 2]", "seed=7"])
+    assert cfg.noise.rot == 0.4
+    assert cfg.world.landmarks == 20 and type(cfg.world.landmarks) is int
+    assert cfg.world.size == 40.0 and type(cfg.world.size) is float
+    assert cfg.mdp.reward == "logdet"
+    assert cfg.actions.m1 == (1.0, 2.0)
+    assert cfg.seed == 7
+    assert cfg.n_actions == 5 * 8 * 2
+    # untouched keys keep their defaults; the last override wins
+    assert cfg.noise.trans == 0.05
+    assert load_config(None, ["noise.rot=0.4", "noise.rot=0.3"]).noise.rot == 0.3
+    assert Config().replace(**{"robot.speed": "2.5"}).robot.speed == 2.5
+
+
+def test_file_values_then_overrides(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text('seed = 3\n[noise]\nrot = 0.3\ntrans = 0.1\n[sensor]\nfov_deg = 180\n')
+    cfg = load_config(p, ["noise.rot=0.5"])
+    assert (cfg.seed, cfg.noise.rot, cfg.noise.trans, cfg.sensor.fov_deg) == (3, 0.5, 0.1, 180.0)
+
+
+BAD_OVERRIDES = [
+    ("world.colour=3", "world.colour"),  # unknown key
+    ("nosuch.key=1", "nosuch"),  # unknown section
+    ("world.size=abc", "world.size"),  # wrong type (string for a number)
+    ("world.landmarks=2.5", "world.landmarks"),  # wrong type (fraction for an integer)
+    ("robot.speed=true", "robot.speed"),  # wrong type (bool)
+    ("mdp.reward=3", "mdp.reward"),  # wrong type (number for a string)
+    ("actions.m0=0.5", "actions.m0"),  # wrong type (scalar for a list)
+    ("world.size=nan", "world.size"),  # NaN
+    ("noise.rot=inf", "noise.rot"),  # infinite
+    ("world.landmarks=-1", "world.landmarks"),  # negative landmarks
+    ("robot.speed=0", "robot.speed"),  # zero speed
+    ("robot.dt=-0.1", "robot.dt"),
+    ("sensor.fov_deg=400", "sensor.fov_deg"),
+    ("mdp.max_leg=5", "mdp.max_leg"),  # below min_leg
+    ("mdp.reward=entropy", "mdp.reward"),
+    ("world=3", "world"),  # a section set as a value
+]
+
+
+@pytest.mark.parametrize("override, key", BAD_OVERRIDES)
+def test_bad_override_raises_config_error_naming_key(override, key):
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, [override])
+    msg = str(exc.value)
+    assert key in msg
+    assert "\n" not in msg
+
+
+def test_bad_values_in_file_raise_naming_key(tmp_path):
+    cases = {"[world]\nsize = nan\n": "world.size",
+             "[world]\nlandmarks = -3\n": "world.landmarks",
+             "[robot]\nspeed = 0.0\n": "robot.speed",
+             "[robot]\nwheels = 4\n": "robot.wheels",
+             "[world]\nsize = \"big\"\n": "world.size",
+             "robot = 1\n": "robot"}
+    for i, (text, key) in enumerate(cases.items()):
+        p = tmp_path / f"bad{i}.toml"
+        p.write_text(text)
+        with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+            load_config(p)
+
+
+def test_override_without_equals_sign_is_rejected():
+    with pytest.raises(ConfigError, match="key=value"):
+        load_config(None, ["noise.rot"])
+
+
+def test_broken_toml_and_missing_file_raise_config_error(tmp_path):
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[world\nsize = 3\n")
+    with pytest.raises(ConfigError, match="broken.toml"):
+        load_config(broken)
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ConfigError):
+        load_config(binary)
+    with pytest.raises(ConfigError, match="no such file"):
+        load_config(tmp_path / "missing.toml")
+    with pytest.raises(ConfigError):
+        load_config(tmp_path)  # a directory is not a config file
+
+
+def test_config_from_dict_validates():
+    assert config_from_dict({"world": {"landmarks": 5}}).world.landmarks == 5
+    with pytest.raises(ConfigError, match="world.landmarks"):
+        config_from_dict({"world": {"landmarks": 501}})
+    with pytest.raises(ConfigError, match="seed"):
+        config_from_dict({"seed": -1})
+
+
+# -- command line ------------------------------------------------------------------------------
+
+def _cli_error(capsys, argv, key):
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 2
+    assert out == ""
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert err.endswith("\n")
+    assert "Traceback" not in err
+    assert key in lines[0]
+    assert lines[0].startswith("slampilot: error:")
+
+
+@pytest.mark.parametrize("override, key", BAD_OVERRIDES)
+def test_cli_bad_override_is_one_line_exit_2(capsys, override, key):
+    _cli_error(capsys, ["config", "show", "--set", override], key)
+
+
+def test_cli_broken_and_missing_files_are_one_line_exit_2(capsys, tmp_path):
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[world]\nsize = = 3\n")
+    _cli_error(capsys, ["config", "show", str(broken)], "broken.toml")
+    _cli_error(capsys, ["config", "show", str(tmp_path / "missing.toml")], "missing.toml")
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    _cli_error(capsys, ["config", "show", str(binary)], "binary.toml")
+
+
+def test_cli_config_show_round_trips(capsys, tmp_path):
+    for overrides in ([], ["noise.rot=0.35", "world.landmarks=9", "actions.m1=[0.5, 1.5]",
+                           "mdp.reward=map_trace", "noise.trans_from_rot=1e-05", "seed=12"]):
+        argv = ["config", "show"]
+        for o in overrides:
+            argv += ["--set", o]
+        assert main(argv) == 0
+        out, err = capsys.readouterr()
+        assert err == ""
+        p = tmp_path / "shown.toml"
+        p.write_text(out)
+        again = load_config(p)
+        assert again == load_config(None, overrides)
+        # and showing the shown file prints the same text
+        assert main(["config", "show", str(p)]) == 0
+        assert capsys.readouterr().out == out
+    assert "noise" in out and "rot = 0.35" in out
+
+
+def test_cli_config_show_defaults_contain_spec_values(capsys):
+    assert main(["config", "show"]) == 0
+    out = capsys.readouterr().out
+    for line in ("size = 35.0", "landmarks = 15", "omega_max = 2.0", "bearing_std = 0.02",
+                 "gamma = 0.2", "m1 = 1000"):
+        assert line in out.splitlines()
+
+
+def test_paper_config_loads():
+    path = REPO / "configs" / "paper.toml"
+    if not path.is_file():
+        pytest.skip("configs/paper.toml not present")
+    cfg = load_config(path)
+    assert cfg.world.size > 0 and cfg.n_actions >= 1
+    assert all(math.isfinite(get(cfg, k)) for k in SPEC_DEFAULTS)

@@ -1,0 +1,229 @@
+"""PSDP (:mod:`slampilot.psdp`): the labels are the argmax of independently recomputed action
+values, start states do not depend on how the work is cut into chunks, and a learned one-step
+policy beats the hand controller on pose uncertainty.
+
+Every random number comes from a fixed seed, so the suite is deterministic.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+from slampilot import psdp
+from slampilot.config import load_config
+from slampilot.mdp import features
+from slampilot.policy import OneStepClassifier
+from slampilot.rollout import BatchState, HandController, LegSimulator, Scenarios, drive
+
+# 12 actions, 5 landmarks: a brute-force recomputation stays cheap.
+SMALL = ["world.landmarks=5", "actions.m0=[0.5, 1.0]",
+         "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.m1=[0.5, 1.0]",
+         "psdp.m1=6", "psdp.chunk=3"]
+
+_SCEN_FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas")
+
+
+def _cfg(*extra: str):
+    return load_config(None, SMALL + list(extra))
+
+
+@functools.lru_cache(maxsize=None)
+def _later_policies(*extra: str) -> tuple[OneStepClassifier, ...]:
+    """``pi_2 .. pi_T`` of the config (learned by PSDP itself; the brute force only follows
+    them, so any classifiers would do)."""
+    cfg = _cfg(*extra)
+    T = cfg.psdp.horizon
+    steps: list[OneStepClassifier | None] = [None] * T
+    for t in range(T, 1, -1):
+        results = [psdp.step_chunk(cfg, t, c, list(steps[t:])) for c in range(psdp.n_chunks(cfg))]
+        steps[t - 1], _ = psdp.fit_step(cfg, results)
+    return tuple(steps[1:])
+
+
+def _brute_force_values(cfg, t: int, chunk: int, later) -> tuple[np.ndarray, np.ndarray]:
+    """(n, A) values and (n, 3k) features of the chunk's start states, every (state, noise
+    stream, action) driven on its own: one scenario, a fresh filter, a batch of one leg, then
+    the later policies, the reward recomputed from the pose covariance."""
+    T, m1, m2, size = cfg.psdp.horizon, cfg.psdp.m1, cfg.psdp.m2, cfg.psdp.chunk
+    k = cfg.lookahead
+    legs = T - t + 1
+    first = chunk * size
+    n = min(size, m1 - first)
+    sim = LegSimulator(cfg, threads=1)
+    A = sim.n_actions
+    penalty = cfg.mdp.failure_penalty
+    assert cfg.mdp.reward == "trace"
+    values = np.zeros((n, A))
+    feats = np.zeros((n, 3 * k))
+    for i in range(n):
+        own = psdp.sample_start_states(cfg, t, first + i, 1)  # this start state alone
+        assert len(own) == m2
+        feats[i] = features(own.start[0], own.waypoints[0, :k])
+        for a in range(A):
+            per_stream = []
+            for r in range(m2):
+                sc = own.subset([r])
+                state = BatchState.fresh(cfg, sc)
+                total = 0.0
+                action = np.array([a])
+                for j in range(legs):
+                    if j > 0:
+                        f = features(state.estimate, sc.waypoints[:, j:j + k])
+                        action = later[j - 1].predict(f)
+                    before = np.trace(state.P[0, :3, :3])
+                    out = sim.run(state, sc, j, action)
+                    after = np.trace(state.P[0, :3, :3])
+                    total += before - after - penalty * float(out.failed[0])
+                per_stream.append(total)
+            values[i, a] = sum(per_stream) / m2
+    return values, feats
+
+
+def _lowest_argmax(values: np.ndarray) -> np.ndarray:
+    return np.array([min(a for a in range(row.size) if row[a] == row.max()) for row in values])
+
+
+@pytest.mark.parametrize("extra, t", [
+    ((), 1),
+    (("psdp.horizon=2",), 2),
+    (("psdp.horizon=2",), 1),  # the rollout follows pi_2
+    (("psdp.horizon=2", "psdp.m2=2"), 1),  # values averaged over 2 noise streams
+], ids=["T1", "T2-step2", "T2-step1", "T2-step1-m2"])
+def test_labels_are_argmax_of_brute_force_values(extra, t):
+    cfg = _cfg(*extra)
+    later = list(_later_policies(*extra))[t - 1:]
+    assert len(later) == cfg.psdp.horizon - t
+    for chunk in range(psdp.n_chunks(cfg)):
+        res = psdp.step_chunk(cfg, t, chunk, later)
+        values, feats = _brute_force_values(cfg, t, chunk, later)
+        assert res.index == chunk
+        assert res.values.shape == values.shape == (cfg.psdp.chunk, cfg.n_actions)
+        np.testing.assert_allclose(res.values, values, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(res.labels, _lowest_argmax(values))
+        np.testing.assert_allclose(res.features, feats, rtol=0, atol=1e-12)
+        assert res.legs == cfg.psdp.chunk * cfg.psdp.m2 * cfg.n_actions * (cfg.psdp.horizon - t + 1)
+        # The values must actually discriminate between actions (else argmax is vacuous).
+        assert np.all(np.ptp(values, axis=1) > 1e-6)
+
+
+def test_rollout_really_follows_the_later_policy():
+    """Guard for the horizon-2 case above: pi_2 is not a constant, and following it differs
+    from following a constant policy (so a step_chunk that ignored ``later`` would fail)."""
+    extra = ("psdp.horizon=2",)
+    cfg = _cfg(*extra)
+    (pi2,) = _later_policies(*extra)
+    assert pi2.n_classes > 1
+    res = psdp.step_chunk(cfg, 1, 0, [pi2])
+    other = psdp.step_chunk(cfg, 1, 0, [OneStepClassifier.constant(int(pi2.classes[0]), 6)])
+    assert not np.array_equal(res.values, other.values)
+
+
+def test_m2_averages_distinct_noise_streams():
+    cfg = _cfg("psdp.m2=2")
+    sc = psdp.sample_start_states(cfg, 1, 0, 3)
+    assert len(sc) == 6
+    for i in range(3):
+        a, b = sc.subset([2 * i]), sc.subset([2 * i + 1])
+        for name in ("landmarks", "start", "waypoints"):  # the same start state ...
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        for name in ("eps_motion", "eps_meas"):  # ... with independent noise
+            assert not np.array_equal(getattr(a, name), getattr(b, name))
+    # The first noise stream is that of m2 = 1.
+    one = psdp.sample_start_states(_cfg(), 1, 0, 3)
+    for name in _SCEN_FIELDS:
+        np.testing.assert_array_equal(getattr(sc.subset([0, 2, 4]), name), getattr(one, name))
+
+
+# -- determinism across work splitting ------------------------------------------------------------
+
+def _chunked_start_states(cfg, t: int) -> Scenarios:
+    parts = []
+    for c in range(psdp.n_chunks(cfg)):
+        first = c * cfg.psdp.chunk
+        parts.append(psdp.sample_start_states(cfg, t, first, min(cfg.psdp.chunk,
+                                                                 cfg.psdp.m1 - first)))
+    return Scenarios(*(np.concatenate([getattr(p, f) for p in parts]) for f in _SCEN_FIELDS))
+
+
+@pytest.mark.parametrize("m2", [1, 2])
+def test_start_states_do_not_depend_on_chunk_size(m2):
+    base = ["psdp.horizon=2", "psdp.m1=10", f"psdp.m2={m2}"]
+    for t in (1, 2):
+        by3 = _chunked_start_states(_cfg(*base, "psdp.chunk=3"), t)
+        by5 = _chunked_start_states(_cfg(*base, "psdp.chunk=5"), t)
+        whole = psdp.sample_start_states(_cfg(*base), t, 0, 10)
+        assert len(by3) == len(by5) == len(whole) == 10 * m2
+        for f in _SCEN_FIELDS:
+            np.testing.assert_array_equal(getattr(by3, f), getattr(by5, f), err_msg=f)
+            np.testing.assert_array_equal(getattr(by3, f), getattr(whole, f), err_msg=f)
+    # ... but they do depend on the step and on the seed.
+    s1 = psdp.sample_start_states(_cfg(*base), 1, 0, 4)
+    s2 = psdp.sample_start_states(_cfg(*base), 2, 0, 4)
+    s_seed = psdp.sample_start_states(_cfg(*base, "seed=1"), 1, 0, 4)
+    assert not np.array_equal(s1.start, s2.start)
+    assert not np.array_equal(s1.start, s_seed.start)
+    # ... and start states differ from one another.
+    assert len(np.unique(s1.start[:, 0])) == 4
+
+
+def test_chunk_results_do_not_depend_on_chunk_size():
+    base = ["psdp.horizon=2", "psdp.m1=10"]
+    pi2 = None
+    for t in (2, 1):
+        out = {}
+        for size in (3, 5):
+            cfg = _cfg(*base, f"psdp.chunk={size}")
+            later = [] if t == 2 else [pi2]
+            rs = [psdp.step_chunk(cfg, t, c, later) for c in range(psdp.n_chunks(cfg))]
+            out[size] = rs
+            if t == 2 and size == 3:
+                pi2, _ = psdp.fit_step(cfg, rs[::-1])  # fit_step orders the chunks itself
+        for name in ("features", "labels", "values"):
+            a = np.concatenate([getattr(r, name) for r in out[3]])
+            b = np.concatenate([getattr(r, name) for r in out[5]])
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        assert sum(r.legs for r in out[3]) == sum(r.legs for r in out[5]) \
+            == psdp.legs_per_step(_cfg(*base), t)
+
+
+def test_train_in_process_matches_chunk_by_chunk():
+    cfg = _cfg("psdp.horizon=2")
+    pol = psdp.train_in_process(cfg)
+    assert pol.horizon == 2
+    (pi2,) = _later_policies("psdp.horizon=2")
+    assert pol.steps[1].same_as(pi2)
+    rs = [psdp.step_chunk(cfg, 1, c, [pi2]) for c in range(psdp.n_chunks(cfg))]
+    pi1, y = psdp.fit_step(cfg, rs)
+    assert pol.steps[0].same_as(pi1)
+    assert pol.training["steps"][0]["samples"] == cfg.psdp.m1 == y.size
+
+
+# -- the learned policy beats the hand controller ---------------------------------------------------
+
+TRAIN_SEED, EVAL_SEED, EVAL_TRIALS = 0, 2024, 100
+
+
+@pytest.mark.slow
+def test_learned_one_step_policy_beats_hand_controller():
+    """Paper sec. VI: the learned policy ends a leg with less pose uncertainty than the
+    distance-optimal hand controller.  Default world, actions and noise; m1 = 150 start states;
+    100 held-out trials (a seed not used in training), both controllers on the same noise."""
+    cfg = load_config(None, [f"seed={TRAIN_SEED}", "psdp.horizon=1", "psdp.m1=150",
+                             "psdp.chunk=50"])
+    policy = psdp.train_in_process(cfg)
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, EVAL_SEED, EVAL_TRIALS, 1, extra_waypoints=cfg.lookahead - 1)
+    hand = drive(sim, HandController(), sc, 1)
+    learned = drive(sim, psdp.PolicyController(policy), sc, 1)
+    assert learned.actions.min() >= 0  # spline actions, not the hand controller
+    wins = learned.pose_uncertainty < hand.pose_uncertainty
+    fraction = float(wins.mean())
+    print(f"learned beats hand on pose uncertainty in {fraction:.2f} of {EVAL_TRIALS} trials "
+          f"(median {np.median(learned.pose_uncertainty):.4f} vs "
+          f"{np.median(hand.pose_uncertainty):.4f})")
+    assert fraction > 0.75
+    assert np.median(learned.pose_uncertainty) < np.median(hand.pose_uncertainty)
+    assert learned.failures.sum() <= hand.failures.sum() + 5

@@ -1,0 +1,428 @@
+"""The ``train`` job (:mod:`slampilot.training`) and ``slampilot policy info``: byte-identical
+policies whatever executes the chunks (this process, local worker processes, a Dask cluster),
+resuming after SIGKILL, the atomic appearance of the policy file, and one-line errors for bad
+input.
+
+Every run uses fixed seeds, so the suite is deterministic.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slampilot import training
+from slampilot.cli import main
+from slampilot.config import load_config
+from slampilot.errors import SlampilotError
+from slampilot.policy import Policy
+
+# 12 actions, 5 landmarks, 2 steps, 3 chunks per step: about a second in this process.
+TINY = ["world.landmarks=5", "actions.m0=[0.5, 1.0]",
+        "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.m1=[0.5, 1.0]",
+        "psdp.horizon=2", "psdp.m1=6", "psdp.chunk=2"]
+# All 160 actions, 12 chunks per step: several seconds, long enough to be killed mid-run.
+KILLABLE = ["world.landmarks=5", "psdp.horizon=2", "psdp.m1=24", "psdp.chunk=2"]
+
+
+def _sets(overrides) -> list[str]:
+    return [a for o in overrides for a in ("--set", o)]
+
+
+def _train_argv(out, overrides=TINY, *extra: str) -> list[str]:
+    return ["train", *_sets(overrides), "--out", str(out), "--quiet", *extra]
+
+
+def _one_line_error(err: str) -> str:
+    """The stderr of a failed command: exactly one line, ``slampilot: error: ...``."""
+    assert "Traceback" not in err
+    lines = err.strip("\n").split("\n")
+    assert len(lines) == 1, err
+    assert lines[0].startswith("slampilot: error: "), err
+    return lines[0]
+
+
+def _run_cli(capsys, argv) -> tuple[int, str, str]:
+    capsys.readouterr()
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> bytes:
+    """The TINY policy trained in this process (``--workers 1``), as bytes."""
+    out = tmp_path_factory.mktemp("ref") / "ref.policy"
+    assert main(_train_argv(out, TINY, "--workers", "1")) == 0
+    return out.read_bytes()
+
+
+@pytest.fixture(scope="module")
+def reference_file(tmp_path_factory, reference) -> Path:
+    p = tmp_path_factory.mktemp("reffile") / "tiny.policy"
+    p.write_bytes(reference)
+    return p
+
+
+# -- determinism --------------------------------------------------------------------------------
+
+def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path, capsys, reference):
+    a = tmp_path / "a" / "p.policy"
+    b = tmp_path / "b" / "p.policy"
+    a.parent.mkdir()
+    b.parent.mkdir()
+    rc, out, _ = _run_cli(capsys, _train_argv(a, TINY, "--workers", "1"))
+    assert rc == 0 and out.startswith(f"wrote {a}: 2-step policy")
+    assert main(_train_argv(b, TINY + ["seed=0"], "--workers", "1")) == 0  # seed 0 is the default
+    assert a.read_bytes() == reference == b.read_bytes()
+
+    other = tmp_path / "c.policy"
+    assert main(_train_argv(other, TINY + ["seed=7"], "--workers", "1")) == 0
+    assert other.read_bytes() != reference
+    # Not just the stored seed: the learned classifiers differ.
+    p_ref, p_other = Policy.from_bytes(reference), Policy.load(other)
+    assert p_other.config.seed == 7
+    assert not all(s.same_as(o) for s, o in zip(p_ref.steps, p_other.steps))
+
+
+@pytest.mark.slow
+def test_two_local_workers_give_the_same_bytes(tmp_path, reference):
+    out = tmp_path / "p.policy"
+    assert main(_train_argv(out, TINY, "--workers", "2")) == 0
+    assert out.read_bytes() == reference
+    log = json.loads(training.log_path(out).read_text())
+    assert log["executor"] == "2 local processes"
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_bytes(tmp_path, reference):
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "p.policy"
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        address = cluster.scheduler_address
+        assert main(_train_argv(out, TINY, "--scheduler", address)) == 0
+        # The chunks ran on the cluster's workers.
+        assert len(client.scheduler_info()["workers"]) == 2
+    assert out.read_bytes() == reference
+    log = json.loads(training.log_path(out).read_text())
+    assert log["executor"] == f"Dask cluster at {address}"
+    assert not training.checkpoint_dir(out).exists()
+
+
+# -- checkpoints, SIGKILL and resuming --------------------------------------------------------
+
+def _start_train(out: Path, overrides, *extra: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "slampilot", *_train_argv(out, overrides, "--workers", "1"),
+           *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            cwd=out.parent, start_new_session=True)
+
+
+def _kill_when(proc: subprocess.Popen, ready, timeout: float = 60.0) -> None:
+    """SIGKILL ``proc`` as soon as ``ready()`` holds (polling); fail if it ends first."""
+    deadline = time.monotonic() + timeout
+    try:
+        while not ready():
+            if proc.poll() is not None:
+                out, err = proc.communicate()
+                pytest.fail(f"training ended (rc {proc.returncode}) before it could be killed: "
+                            f"{out.decode()} {err.decode()}")
+            if time.monotonic() > deadline:
+                pytest.fail("no checkpoint appeared in time")
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+
+
+@pytest.mark.slow
+def test_sigkill_then_resume_gives_the_same_bytes(tmp_path, capsys):
+    cfg = load_config(None, KILLABLE)
+    n = training.n_chunks(cfg)
+    assert n == 12
+
+    # The uninterrupted run.
+    full = tmp_path / "full" / "p.policy"
+    full.parent.mkdir()
+    training.train(cfg, full, workers=1, progress=False)
+    expected = full.read_bytes()
+
+    out = tmp_path / "run" / "p.policy"
+    out.parent.mkdir()
+    ckpt = training.checkpoint_dir(out)
+
+    # Kill 1: during step 2, after its first chunk is checkpointed.
+    proc = _start_train(out, KILLABLE)
+    _kill_when(proc, lambda: any(ckpt.glob("step2_chunk*.npz")))
+    assert not out.exists(), "a killed run left a policy file"
+    assert not training.log_path(out).exists()
+    done2 = {p.name for p in ckpt.glob("step2_chunk*.npz")}
+    assert 1 <= len(done2) < n and not (ckpt / "step2.npz").exists()
+
+    # Without --resume, a rerun refuses to touch the checkpoint; with another config too.
+    before = _leftovers(ckpt)
+    rc, stdout, err = _run_cli(capsys, _train_argv(out, KILLABLE, "--workers", "1"))
+    assert rc == 2 and "--resume" in _one_line_error(err) and stdout == ""
+    rc, stdout, err = _run_cli(capsys, _train_argv(out, KILLABLE + ["seed=3"], "--workers", "1",
+                                                   "--resume"))
+    assert rc == 2 and "different config" in _one_line_error(err)
+    assert _leftovers(ckpt) == before and not out.exists()
+
+    # Kill 2: the resumed run finishes step 2 and is killed in step 1.
+    proc = _start_train(out, KILLABLE, "--resume")
+    _kill_when(proc, lambda: any(ckpt.glob("step1_chunk*.npz")))
+    assert not out.exists()
+    assert (ckpt / "step2.npz").exists()
+    done1 = {p.name for p in ckpt.glob("step1_chunk*.npz")}
+    assert 1 <= len(done1) < n
+
+    # Resume to completion: only the missing chunks of step 1 are computed.
+    ran = []
+    policy = training.train(cfg, out, workers=1, resume=True, progress=False,
+                            on_chunk=lambda t, c: ran.append((t, c)))
+    assert all(t == 1 for t, _ in ran)
+    assert {f"step1_chunk{c}.npz" for _, c in ran} == {f"step1_chunk{c}.npz"
+                                                        for c in range(n)} - done1
+    assert out.read_bytes() == expected
+    assert policy.to_bytes() == expected
+    assert not ckpt.exists()
+    assert _leftovers(out.parent) == ["p.policy", "p.policy.log.json"]
+
+
+class _Stop(Exception):
+    pass
+
+
+def _interrupt_after(k: int):
+    calls = []
+
+    def on_chunk(t, c):
+        calls.append((t, c))
+        if len(calls) == k:
+            raise _Stop
+
+    return on_chunk
+
+
+def test_interrupted_run_refusals_and_resume(tmp_path, capsys, reference):
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    ckpt = training.checkpoint_dir(out)
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, progress=False, on_chunk=_interrupt_after(4))
+    assert not out.exists() and not training.log_path(out).exists()
+    assert (ckpt / "meta.json").exists() and (ckpt / "step2.npz").exists()
+    before = _leftovers(ckpt)
+
+    rc, stdout, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1"))
+    assert rc == 2 and stdout == ""
+    assert "interrupted run" in _one_line_error(err) and "--resume" in err
+    for changed in (["seed=1"], ["psdp.m1=8"], ["svm.C=2.0"]):
+        rc, stdout, err = _run_cli(capsys, _train_argv(out, TINY + changed, "--workers", "1",
+                                                       "--resume"))
+        assert rc == 2 and stdout == ""
+        assert "different config" in _one_line_error(err)
+    assert _leftovers(ckpt) == before and not out.exists()
+
+    rc, stdout, _ = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 0 and stdout.startswith(f"wrote {out}")
+    assert out.read_bytes() == reference
+    assert not ckpt.exists()
+
+
+def test_damaged_checkpoint_is_a_one_line_error(tmp_path, capsys):
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, progress=False, on_chunk=_interrupt_after(1))
+    ckpt = training.checkpoint_dir(out)
+    (chunk,) = ckpt.glob("step2_chunk*.npz")
+    chunk.write_bytes(chunk.read_bytes()[:50])
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 2 and "unreadable" in _one_line_error(err)
+    (ckpt / "meta.json").write_text("{not json")
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 2 and "not a usable checkpoint" in _one_line_error(err)
+    assert not out.exists()
+
+
+def test_policy_file_appears_atomically(tmp_path, reference):
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    ckpt = training.checkpoint_dir(out)
+    seen = []
+
+    def on_chunk(t, c):
+        # Mid-training: no policy file, no log, the chunk is checkpointed.
+        assert not out.exists()
+        assert not training.log_path(out).exists()
+        assert (ckpt / f"step{t}_chunk{c}.npz").exists()
+        assert (ckpt / "meta.json").exists()
+        seen.append((t, c))
+
+    training.train(cfg, out, workers=1, progress=False, on_chunk=on_chunk)
+    n = training.n_chunks(cfg)
+    assert sorted(seen) == sorted((t, c) for t in (1, 2) for c in range(n))
+    assert out.read_bytes() == reference
+    assert not ckpt.exists()
+    assert _leftovers(tmp_path) == ["p.policy", "p.policy.log.json"]  # no temporary files
+    log = json.loads(training.log_path(out).read_text())
+    assert log["executor"] == "in-process"
+    assert set(log["steps"]) == {"1", "2"}
+    assert all(s["legs_run"] == training.legs_per_step(cfg, int(t))
+               for t, s in log["steps"].items())
+
+
+def test_failure_before_any_chunk_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
+    """A run that cannot start (here: no executor) leaves no checkpoint folder that would make
+    the next run demand --resume."""
+    def no_executor(workers, scheduler):
+        raise SlampilotError("cannot reach the Dask scheduler at tcp://nowhere:1: refused")
+
+    monkeypatch.setattr(training, "make_executor", no_executor)
+    out = tmp_path / "p.policy"
+    for _ in range(2):  # the second attempt fails the same way, not with "interrupted run"
+        rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--scheduler", "tcp://nowhere:1"))
+        assert rc == 2 and "cannot reach the Dask scheduler" in _one_line_error(err)
+        assert _leftovers(tmp_path) == []
+
+
+# -- bad input ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("override, key", [
+    ("psdp.m1=0", "psdp.m1"),
+    ("psdp.horizon=0", "psdp.horizon"),
+    ("actions.m0=[]", "actions.m0"),
+    ("psdp.chunk=0", "psdp.chunk"),
+    ("psdp.m2=-1", "psdp.m2"),
+])
+def test_bad_config_is_a_one_line_error(tmp_path, capsys, override, key):
+    out = tmp_path / "p.policy"
+    rc, stdout, err = _run_cli(capsys, _train_argv(out, TINY + [override], "--workers", "1"))
+    assert rc != 0 and stdout == ""
+    assert key in _one_line_error(err)
+    assert _leftovers(tmp_path) == []
+
+
+def test_out_in_a_missing_folder(tmp_path, capsys):
+    out = tmp_path / "missing" / "p.policy"
+    rc, stdout, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1"))
+    assert rc != 0 and stdout == ""
+    assert "does not exist" in _one_line_error(err)
+    assert _leftovers(tmp_path) == []
+
+
+def test_out_is_a_folder(tmp_path, capsys):
+    rc, _, err = _run_cli(capsys, _train_argv(tmp_path, TINY, "--workers", "1"))
+    assert rc != 0 and "is a folder" in _one_line_error(err)
+    assert _leftovers(tmp_path) == []
+
+
+def test_zero_workers(tmp_path, capsys):
+    rc, _, err = _run_cli(capsys, _train_argv(tmp_path / "p.policy", TINY, "--workers", "0"))
+    assert rc != 0 and "--workers" in _one_line_error(err)
+    assert _leftovers(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_unreachable_scheduler_fails_fast(tmp_path):
+    out = tmp_path / "p.policy"
+    cmd = [sys.executable, "-m", "slampilot", *_train_argv(out, TINY, "--scheduler",
+                                                           "tcp://127.0.0.1:1")]
+    t0 = time.monotonic()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    elapsed = time.monotonic() - t0
+    assert proc.returncode != 0 and proc.stdout == ""
+    assert "tcp://127.0.0.1:1" in _one_line_error(proc.stderr)
+    assert elapsed < 15, f"took {elapsed:.1f} s to give up"
+    assert _leftovers(tmp_path) == []  # no policy, no log, no checkpoint folder
+
+
+@pytest.mark.parametrize("address", ["no-port", "bogus://127.0.0.1:1"])
+def test_malformed_scheduler_address(tmp_path, capsys, address):
+    rc, _, err = _run_cli(capsys, _train_argv(tmp_path / "p.policy", TINY, "--scheduler",
+                                              address))
+    assert rc != 0 and address in _one_line_error(err)
+    assert _leftovers(tmp_path) == []
+
+
+def _hostile_files(reference: bytes) -> dict[str, bytes]:
+    rng = np.random.default_rng(99)
+    random = rng.bytes(4096)
+    return {
+        "random": random,
+        "random-zip-magic": b"PK\x03\x04" + random,
+        "empty": b"",
+        "text": b"hello, not a policy\n",
+        "truncated-10": reference[:10],
+        "truncated-half": reference[: len(reference) // 2],
+        "truncated-1": reference[:-1],
+        "flipped-byte": reference[:200] + bytes([reference[200] ^ 0xFF]) + reference[201:],
+    }
+
+
+@pytest.mark.parametrize("kind", ["random", "random-zip-magic", "empty", "text", "truncated-10",
+                                  "truncated-half", "truncated-1", "flipped-byte"])
+@pytest.mark.parametrize("as_json", [False, True], ids=["text", "json"])
+def test_policy_info_on_hostile_file(tmp_path, capsys, reference, kind, as_json):
+    p = tmp_path / "bad.policy"
+    p.write_bytes(_hostile_files(reference)[kind])
+    rc, stdout, err = _run_cli(capsys, ["policy", "info", str(p)] + (["--json"] if as_json else []))
+    assert rc != 0 and stdout == ""
+    assert "bad.policy" in _one_line_error(err)
+
+
+def test_policy_info_missing_file(tmp_path, capsys):
+    rc, stdout, err = _run_cli(capsys, ["policy", "info", str(tmp_path / "nope.policy")])
+    assert rc != 0 and stdout == "" and "nope.policy" in _one_line_error(err)
+
+
+# -- policy info ------------------------------------------------------------------------------------
+
+def test_policy_info_text(capsys, reference_file):
+    policy = Policy.load(reference_file)
+    rc, out, err = _run_cli(capsys, ["policy", "info", str(reference_file)])
+    assert rc == 0 and err == ""
+    assert "horizon T = 2" in out
+    lines = out.splitlines()
+    for t, fig in enumerate(policy.training["steps"], start=1):
+        counts = fig["label_counts"]
+        assert sum(counts.values()) == 6
+        (row,) = [ln for ln in lines if ln.startswith(f"pi_{t} ")]
+        top_label, top_count = max(counts.items(), key=lambda kv: (kv[1], -int(kv[0])))
+        assert f"{top_label} ({top_count})" in row
+        assert f"{policy.steps[t - 1].n_classes}" in row.split()
+    assert "config:" in out and "[psdp]" in out and "  horizon = 2" in out and "  m1 = 6" in out
+    rc, brief, _ = _run_cli(capsys, ["policy", "info", "--brief", str(reference_file)])
+    assert rc == 0 and "horizon T = 2" in brief and "[psdp]" not in brief
+
+
+def test_policy_info_json(capsys, reference_file):
+    rc, out, err = _run_cli(capsys, ["policy", "info", "--json", str(reference_file)])
+    assert rc == 0 and err == ""
+    d = json.loads(out)
+    cfg = load_config(None, TINY)
+    assert d["horizon"] == 2 and d["actions"] == cfg.n_actions == 12
+    assert d["config"] == cfg.to_dict()
+    assert [s["step"] for s in d["steps"]] == [1, 2]
+    for s in d["steps"]:
+        assert sum(s["label_counts"].values()) == cfg.psdp.m1
+        assert all(0 <= int(a) < 12 for a in s["label_counts"])
+    assert d["training"]["legs"] == sum(training.legs_per_step(cfg, t) for t in (1, 2))
