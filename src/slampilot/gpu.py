@@ -483,15 +483,17 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
             mg, Pg = mn, Pn
             idx2 = i0_p[:nr, r]
             d = mg.gather(1, idx2) - mg[:, 0:2]  # [dx, dy]
-            q = (d * d).sum(1, keepdim=True)
+            dd = d * d
+            q = dd[:, 0:1] + dd[:, 1:2]
             sq = torch.sqrt(q)
             H = torch.stack([-d / sq, d.flip(1) * sgn / q], 1)  # [[h00, h01], [h10, h11]]
             cols = Pg.gather(2, idx2[:, None, :].expand(nr, nm, 2))  # [P[k, i], P[k, i + 1]]
             Dd = Pg[:, :, 0:2] - cols
-            pht = (Dd[:, :, None, :] * H[:, None, :, :]).sum(-1)  # (nr, nm, 2): P H^T
+            d0, d1 = Dd[:, :, 0:1], Dd[:, :, 1:2]
+            pht = d0 * H[:, None, :, 0] + d1 * H[:, None, :, 1]  # (nr, nm, 2): P H^T
             pht[:, :, 1] -= Pg[:, :, 2]
             e = pht[:, 0:2, :] - pht.gather(1, idx2[:, :, None].expand(nr, 2, 2))
-            S = (H[:, :, :, None] * e[:, None, :, :]).sum(2)
+            S = H[:, :, 0:1] * e[:, None, 0, :] + H[:, :, 1:2] * e[:, None, 1, :]
             s00 = S[:, 0, 0] + var_r
             s01 = S[:, 0, 1]
             s11 = S[:, 1, 1] - pht[:, 2, 1] + var_b
@@ -500,10 +502,13 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
             nu = torch.stack([zr_s - sq[:, 0],
                               _wrap(torch, zb_s - (torch.atan2(d[:, 1], d[:, 0]) - mg[:, 2]))],
                              1)
-            K = (pht[:, :, :, None] * Si[:, None, :, :]).sum(2)  # (nr, nm, 2)
-            mu_u = mg + (K * nu[:, None, :]).sum(-1)
+            ph0, ph1 = pht[:, :, 0], pht[:, :, 1]
+            k0 = ph0 * Si[:, 0:1, 0] + ph1 * Si[:, 1:2, 0]  # K = P H^T S^-1, (nr, nm) x 2
+            k1 = ph0 * Si[:, 0:1, 1] + ph1 * Si[:, 1:2, 1]
+            mu_u = mg + (k0 * nu[:, 0:1] + k1 * nu[:, 1:2])
             mu_u[:, 2] = _wrap(torch, mu_u[:, 2])
-            U = Pg - (K[:, :, None, :] * pht[:, None, :, :]).sum(-1)
+            ph0, ph1 = ph0.contiguous(), ph1.contiguous()
+            U = Pg - (k0[:, :, None] * ph0[:, None, :] + k1[:, :, None] * ph1[:, None, :])
             U = torch.where(triu, U, U.transpose(1, 2))  # the upper triangle, mirrored
             ok = None
             if n_init[r] > 0:
@@ -547,8 +552,10 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
             Pn[rows[:, :, None], ii2[:, :, None], ii2[:, None, :]] = \
                 torch.where(ic, blk, Pn[:, 0:2, 0:2])
             mn[rows, ii2] = torch.where(init[:, None], lxy, mn[:, 0:2])
-        Pp[:nr] = Pn
-        Mp[:nr] = mn
+        if Pn.data_ptr() != Pp.data_ptr():  # else the round wrote into Pp in place
+            Pp[:nr] = Pn
+        if mn.data_ptr() != Mp.data_ptr():
+            Mp[:nr] = mn
     P[perm, :nm, :nm] = Pp
     mu[perm, :nm] = Mp
     # the slot bookkeeping of the first sightings

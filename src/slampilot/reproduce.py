@@ -32,7 +32,7 @@ class Scale:
 
 
 SCALES = {
-    "quick": Scale("quick", m1_one=300, m1_four=150, trials=120, fig1_trials=60),
+    "quick": Scale("quick", m1_one=400, m1_four=250, trials=180, fig1_trials=100),
     "paper": Scale("paper", m1_one=1000, m1_four=1000, trials=300, fig1_trials=300),
 }
 

@@ -16,6 +16,7 @@ between them are the controllers'.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,7 @@ def kernel_params(cfg: Config) -> np.ndarray:
                      cfg.noise.filter_scale, np.inf], dtype=np.float64)
 
 
+@functools.lru_cache(maxsize=64)
 def max_steps(cfg: Config) -> int:
     """Length of the noise streams of one leg: the step cap of the longest action on the longest
     leg, with room for legs that start up to twice the arrival radius beyond ``mdp.max_leg``."""
