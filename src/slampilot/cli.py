@@ -549,6 +549,59 @@ def _add_reproduce_parser(sub) -> None:
     p.set_defaults(func=_cmd_reproduce)
 
 
+# -- bench ---------------------------------------------------------------------------------------
+
+def _cmd_bench(args) -> int:
+    from .bench import format_bench, run_bench
+    from .fileio import atomic_write_json
+
+    if args.legs < 1 or args.reference_legs < 0:
+        raise SlampilotError("--legs must be >= 1 and --reference-legs >= 0")
+    policy = None
+    if args.policy:
+        from .policy import Policy
+        policy = Policy.load(args.policy)
+
+    def say(msg: str) -> None:
+        if not args.quiet:
+            sys.stderr.write(f"bench: {msg}\n")
+
+    res = run_bench(policy=policy, legs=args.legs, reference_legs=args.reference_legs,
+                    quick=args.quick, progress=say)
+    if args.policy:
+        res["policy"]["file"] = str(args.policy)
+    if args.json:
+        try:
+            atomic_write_json(args.json, res)
+        except OSError as exc:
+            raise SlampilotError(f"{args.json}: cannot write JSON ({exc.strerror or exc})") \
+                from None
+    sys.stdout.write(format_bench(res))
+    return 0
+
+
+def _add_bench_parser(sub) -> None:
+    p = sub.add_parser("bench", help="measure the engine, the decisions and the projected "
+                                     "training time",
+                       description="In one run: legs/s of the compiled engine and of the NumPy "
+                                   "reference on the default config and their ratio; decisions "
+                                   "per second of a four-step policy; the projected wall time "
+                                   "of the paper's four-step training; the cost model (flops "
+                                   "per leg against the machine's rate).")
+    p.add_argument("--json", default=None, metavar="OUT", help="write the figures as JSON")
+    p.add_argument("--policy", default=None, metavar="FILE",
+                   help="time the decisions of this policy (default: train a representative "
+                        "four-step one, the last PSDP step of the paper's config)")
+    p.add_argument("--legs", type=int, default=4000, help="engine legs (default 4000)")
+    p.add_argument("--reference-legs", type=int, default=100,
+                   help="NumPy reference legs, the first of the engine's (default 100)")
+    p.add_argument("--quick", action="store_true",
+                   help="smaller samples: representative policy on m1 = 200, 5-state chunks, "
+                        "no concurrency check (about 20 s)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=_cmd_bench)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -570,6 +623,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train_parsers(sub)
     _add_evaluate_parser(sub)
     _add_reproduce_parser(sub)
+    _add_bench_parser(sub)
     return parser
 
 

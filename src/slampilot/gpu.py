@@ -134,11 +134,12 @@ class TorchLegSimulator(LegSimulator):
 # -- the simulation ----------------------------------------------------------------------------
 
 def _wrap(torch, a):
-    """The kernel's ``wrap``: ``(a + pi) % 2 pi - pi`` with Python's float modulo (CPython's
-    and Numba's: ``fmod``, moved into [0, 2 pi) when negative), then folded below +pi."""
-    w = torch.fmod(a + _PI, _TWO_PI)
-    w = torch.where(w < 0, w + _TWO_PI, w)
-    w = w - _PI
+    """The kernel's ``wrap``: ``(a + pi) % 2 pi - pi``, folded below +pi.
+
+    ``torch.remainder`` is Python's float modulo (CPython's and Numba's): ``fmod``, plus the
+    divisor when the signs differ, on the CPU and on CUDA, so this is bit for bit the kernel's.
+    """
+    w = torch.remainder(a + _PI, _TWO_PI) - _PI
     return torch.where(w >= _PI, w - _TWO_PI, w)
 
 

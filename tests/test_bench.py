@@ -1,0 +1,79 @@
+"""``slampilot bench`` (:mod:`slampilot.bench`): a smoke run of the whole command, and the flop
+count of the cost model on legs small enough to count by hand.
+
+No timing is asserted: the figures depend on the machine and on what else runs on it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from slampilot.bench import flops_init, flops_predict, flops_update, leg_flops
+from slampilot.cli import main
+
+KEYS = ("legs_per_second", "reference_legs_per_second", "speedup_vs_reference", "decision_ms",
+        "batched_decisions_per_second", "projected_paper_T4_s")
+
+
+def test_bench_quick_cli(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    rc = main(["bench", "--quick", "--legs", "300", "--reference-legs", "5", "--json", str(out),
+               "--quiet"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    r = json.loads(out.read_text())
+    for k in KEYS:
+        assert isinstance(r[k], float) and math.isfinite(r[k]) and r[k] > 0, k
+    assert r["legs"]["agree"]
+    assert r["legs"]["engine_legs"] == 300 and r["legs"]["reference_legs"] == 5
+    cost = r["cost_model"]
+    assert cost["flops_per_leg"] > 0 and cost["achieved_gflops"] > 0
+    assert cost["seen_check"]["mismatched"] == 0
+    assert all(v > 0 for v in cost["fraction_of"].values())
+    assert all(v > 0 for v in cost["machine"].values() if isinstance(v, float))
+    p = r["protocol"]
+    assert p["counts"]["legs"] == 1_600_000 and p["counts"]["decisions"] == 960_000
+    assert sorted(p["chunk_times"]) == ["1", "2", "3", "4"]
+    assert r["projected_paper_T4_from_rates_s"] > 0
+    assert "projected" in text and "legs/s" in text and "GFLOP/s" in text
+
+
+def test_flop_formulas():
+    assert flops_predict(3) == 8 * 3 + 33 == 57
+    assert flops_init(3) == 4 * 3 + 33 == 45
+    assert flops_update(5) == 2 * 25 + 21 * 5 + 50 == 205
+    assert np.array_equal(flops_update(np.array([3, 33])), [2 * 9 + 63 + 50, 2 * 1089 + 693 + 50])
+
+
+def test_leg_flops_by_hand():
+    path = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.4, 0.0, 0.0]])
+    # Landmark 0 in range at both steps, landmark 1 out of range throughout.
+    lm = np.array([[5.0, 0.0], [30.0, 30.0]])
+    r = leg_flops(path, lm, np.zeros(2, bool), max_range=10.0, half_fov=np.pi)
+    # step 1: predict at n = 3, initialise at n = 3; step 2: predict at 5, update at 5.
+    assert (r["predict"], r["init"], r["update"]) == (57 + 73, 45, 205)
+    assert r["flops"] == 57 + 45 + 73 + 205 == 380
+    assert (r["steps"], r["inits"], r["updates"]) == (2, 1, 1)
+    assert r["sense"] == 6 * 2 * 2 + 9 * 2 and r["motion"] == 22 * 2
+    assert r["seen"].tolist() == [True, False]
+
+    # Two landmarks seen at the same step: the second's initialisation (or update) comes after
+    # the first's, at the active dimension the first one left.
+    one = path[:2]
+    lm2 = np.array([[5.0, 0.0], [6.0, 0.0]])
+    r = leg_flops(one, lm2, np.zeros(2, bool), 10.0, np.pi)
+    assert r["flops"] == flops_predict(3) + flops_init(3) + flops_init(5) == 57 + 45 + 53
+    r = leg_flops(one, lm2, np.array([True, False]), 10.0, np.pi)
+    assert r["flops"] == flops_predict(5) + flops_update(5) + flops_init(5) == 73 + 205 + 53
+    r = leg_flops(one, lm2, np.array([False, True]), 10.0, np.pi)
+    assert r["flops"] == flops_predict(5) + flops_init(5) + flops_update(7) == 73 + 53 + 295
+    assert r["sum_n_update"] == 7
+
+    # Field of view: a landmark behind the robot is not measured with a 90-degree sensor.
+    behind = np.array([[-5.0, 0.0]])
+    r = leg_flops(one, behind, np.zeros(1, bool), 10.0, np.deg2rad(90.0) / 2)
+    assert r["flops"] == flops_predict(3) and r["inits"] == 0
+    assert not r["seen"].any()
