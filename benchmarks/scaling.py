@@ -1,6 +1,6 @@
 """Scaling curves of the engine and of training, with fitted power-law exponents.
 
-    python benchmarks/scaling.py                       # about 5 minutes on 2 cores
+    python benchmarks/scaling.py                       # about 4 minutes on 2 cores
     python benchmarks/scaling.py --quick               # fewer legs, for a look
 
 Writes docs/images/bench_scaling_landmarks.png, bench_scaling_leglength.png and
@@ -68,8 +68,12 @@ def legs_curve(base, key: str, values, legs_for, rates, repeats: int, say) -> di
             f"{c['flops_per_leg']:.3g} flops/leg, {c['achieved_gflops']:.2f} GFLOP/s "
             f"({time.perf_counter() - t0:.1f} s)")
     x = [r["x"] for r in rows]
+    lps = [r["legs_per_second"] for r in rows]
     return {"rows": rows,
-            "fit_legs_per_second": power_law(x, [r["legs_per_second"] for r in rows]),
+            "fit_legs_per_second": power_law(x, lps),
+            # The upper half alone: the asymptotic slope, once the per-step costs that do not
+            # grow with x stop mattering.
+            "fit_legs_per_second_upper": power_law(x[len(x) // 2:], lps[len(x) // 2:]),
             "fit_flops_per_leg": power_law(x, [r["flops_per_leg"] for r in rows]),
             "fit_seconds_per_step": power_law(
                 x, [1.0 / (r["legs_per_second"] * r["steps_per_leg"]) for r in rows])}
@@ -95,16 +99,30 @@ def timed_training(cfg) -> dict:
             "fit_seconds": fit, "legs": legs}
 
 
-def training_curves(base, m1s, horizons, m1_for_T: int, say) -> dict:
+def best_training(cfg, repeats: int) -> dict:
+    """:func:`timed_training`, best (least wall time) of ``repeats`` runs."""
+    runs = [timed_training(cfg) for _ in range(max(1, repeats))]
+    best = min(runs, key=lambda r: r["seconds"])
+    return {**best, "all_seconds": [r["seconds"] for r in runs]}
+
+
+def training_curves(base, m1s, horizons, m1_for_T: int, say, repeats: int = 1) -> dict:
+    # Warm-up: kernels, scikit-learn's import and the SVM kernel are not in the first point.
+    from slampilot.policy import OneStepClassifier
+
+    timed_training(base.replace(**{"psdp.horizon": "2", "psdp.m1": "2", "psdp.chunk": "2"}))
+    X = np.random.default_rng(0).standard_normal((20, 3))
+    OneStepClassifier.fit(X, (X[:, 0] > 0).astype(np.int64), 1.0, 0.2).predict(X)
     by_m1 = []
     for m1 in m1s:
-        r = timed_training(base.replace(**{"psdp.horizon": "1", "psdp.m1": str(m1)}))
+        r = best_training(base.replace(**{"psdp.horizon": "1", "psdp.m1": str(m1)}), repeats)
         by_m1.append({"x": m1, **r})
         say(f"T=1, m1={m1}: {r['seconds']:.2f} s (rollouts {r['rollout_seconds']:.2f}, "
             f"fit {r['fit_seconds']:.2f})")
     by_T = []
     for T in horizons:
-        r = timed_training(base.replace(**{"psdp.horizon": str(T), "psdp.m1": str(m1_for_T)}))
+        r = best_training(base.replace(**{"psdp.horizon": str(T), "psdp.m1": str(m1_for_T)}),
+                          repeats)
         by_T.append({"x": T, **r})
         say(f"T={T}, m1={m1_for_T}: {r['seconds']:.2f} s (rollouts {r['rollout_seconds']:.2f}, "
             f"fit {r['fit_seconds']:.2f})")
@@ -121,6 +139,14 @@ def training_curves(base, m1s, horizons, m1_for_T: int, say) -> dict:
                     "theory_exponent_T(T+1)/2": power_law(horizons, tri)["exponent"],
                     "fit_seconds_vs_T(T+1)/2": power_law(tri, [r["seconds"] for r in by_T])},
     }
+
+
+def _ticks(ax, x) -> None:
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.set_xticks(list(x))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _fit_line(ax, x, fit, **kw):
@@ -142,6 +168,7 @@ def plot_legs(curve: dict, xlabel: str, title: str, path: Path) -> None:
     a1.loglog(x, lps, "o-", color="C0", label="legs/s (one thread)")
     _fit_line(a1, x, f, color="C0", label=f"fit: exponent {f['exponent']:.2f}")
     a1.set_xlabel(xlabel)
+    _ticks(a1, x)
     a1.set_ylabel("legs per second")
     a1.grid(True, which="both", alpha=0.3)
     a1.legend()
@@ -149,6 +176,7 @@ def plot_legs(curve: dict, xlabel: str, title: str, path: Path) -> None:
     a2.loglog(x, [r["flops_per_leg"] for r in rows], "s-", color="C1",
               label=f"filter flops/leg (exponent {ff['exponent']:.2f})")
     a2.set_xlabel(xlabel)
+    _ticks(a2, x)
     a2.set_ylabel("flops per leg")
     a2.grid(True, which="both", alpha=0.3)
     a3 = a2.twinx()
@@ -190,6 +218,7 @@ def plot_training(curves: dict, path: Path) -> None:
             y0 = c["rows"][0]["seconds"]
             ax.loglog(t, y0 * t * (t + 1) / 2, ":", color="k", label="T(T+1)/2 theory")
         ax.set_xlabel(xlabel)
+        _ticks(ax, x)
         ax.set_ylabel("wall seconds (one thread)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
@@ -204,7 +233,9 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=str(ROOT / "benchmarks" / "scaling.json"), metavar="OUT")
     p.add_argument("--images", default=str(ROOT / "docs" / "images"), metavar="DIR")
     p.add_argument("--quick", action="store_true", help="fewer legs and smaller training runs")
-    p.add_argument("--repeats", type=int, default=2, help="timed runs per batch, best kept")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="timed runs per batch of legs and per training run, best kept "
+                        "(default 3)")
     p.add_argument("--only", choices=["landmarks", "leglength", "training"], action="append",
                    help="run only these curves (repeatable)")
     args = p.parse_args(argv)
@@ -225,21 +256,22 @@ def main(argv=None) -> int:
     if "landmarks" in only:
         out["landmarks"] = legs_curve(
             base, "world.landmarks", LANDMARKS,
-            lambda n: int(scale * (2000 if n <= 20 else 1000 if n <= 40 else 600)), rates,
+            lambda n: int(scale * (3000 if n <= 20 else 1500 if n <= 40 else 1000)), rates,
             args.repeats, say)
         plot_legs(out["landmarks"], "landmarks in the 35 m world",
                   "Leg simulator against the landmark count (legs of 7 to 15 m)",
                   img / "bench_scaling_landmarks.png")
     if "leglength" in only:
         out["leg_length"] = legs_curve(
-            base, "leg", LEG_LENGTHS, lambda L: int(scale * (2000 if L <= 12 else 1000)), rates,
+            base, "leg", LEG_LENGTHS, lambda L: int(scale * (3000 if L <= 12 else 1500)), rates,
             args.repeats, say)
         plot_legs(out["leg_length"], "leg length, m (mdp.min_leg = mdp.max_leg)",
                   "Leg simulator against the leg length (15 landmarks)",
                   img / "bench_scaling_leglength.png")
     if "training" in only:
         m1s = M1S[:3] if args.quick else M1S
-        out["training"] = training_curves(base, m1s, HORIZONS, 25 if args.quick else 50, say)
+        out["training"] = training_curves(base, m1s, HORIZONS, 25 if args.quick else 50, say,
+                                          args.repeats)
         plot_training(out["training"], img / "bench_scaling_training.png")
     out["load_average_after"] = list(os.getloadavg())
     out["wall_seconds"] = time.perf_counter() - t_all
@@ -248,8 +280,9 @@ def main(argv=None) -> int:
         if key in out:
             f = out[key]["fit_legs_per_second"]
             g = out[key]["fit_flops_per_leg"]
-            print(f"{key:<11} legs/s ~ x^{f['exponent']:.2f} (r2 {f['r2']:.3f}); "
-                  f"flops/leg ~ x^{g['exponent']:.2f}")
+            u = out[key]["fit_legs_per_second_upper"]
+            print(f"{key:<11} legs/s ~ x^{f['exponent']:.2f} (r2 {f['r2']:.3f}; upper half "
+                  f"x^{u['exponent']:.2f}); flops/leg ~ x^{g['exponent']:.2f}")
     if "training" in out:
         tr = out["training"]
         print(f"training   wall ~ m1^{tr['m1']['fit_seconds']['exponent']:.2f} "

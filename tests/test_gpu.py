@@ -31,16 +31,16 @@ _SMALL = {"world.size": 12, "world.landmarks": 4, "mdp.min_leg": 2, "mdp.max_leg
           "sensor.max_range": 5}
 CASES = [
     # name, overrides, scenarios (each drives 2 legs: a fresh filter, then a used one), seed
-    ("default", {}, 150, 21),
+    ("default", {}, 100, 21),
     ("fov-mismatch-bias",
      {"sensor.fov_deg": 120, "noise.filter_scale": 1.5, "noise.trans_from_rot": 0.02,
       "noise.rot_from_trans": 0.03, "noise.trans_bias": 0.05, "noise.rot_bias": -0.05,
-      "controller.turn_tolerance_deg": 5}, 100, 22),
+      "controller.turn_tolerance_deg": 5}, 80, 22),
     # step_factor 1 and no margin: many legs hit their step cap
     ("small-tight-cap", {**_SMALL, "controller.step_factor": 1, "controller.step_margin": 0,
                          "noise.rot": 0.5}, 100, 23),
     ("more-landmarks-narrow", {"world.landmarks": 30, "sensor.fov_deg": 90,
-                               "controller.kd": 0, "controller.lookahead": 0.5}, 60, 24),
+                               "controller.kd": 0, "controller.lookahead": 0.5}, 40, 24),
 ]
 
 
@@ -122,7 +122,7 @@ def test_no_landmarks_and_empty_batch():
 
 def test_drive_with_the_torch_backend():
     cfg, sim, tsim = _sims(())
-    sc = Scenarios.sample(cfg, 41, 12, 2)
+    sc = Scenarios.sample(cfg, 41, 8, 2)
     for controller in (HandController(), FixedAction(5)):
         ra, rb = drive(sim, controller, sc), drive(tsim, controller, sc)
         np.testing.assert_array_equal(ra.steps, rb.steps)

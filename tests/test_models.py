@@ -11,7 +11,7 @@ import pytest
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from slampilot import evaluation, geometry, motion, sensor
+from slampilot import evaluation, motion
 from slampilot.geometry import to_robot_frame, wrap, wrap_angle
 from slampilot.motion import OdometryModel, propagate
 from slampilot.sensor import RangeBearingSensor, inverse, inverse_jacobians, measurement_jacobian

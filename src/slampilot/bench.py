@@ -1,6 +1,10 @@
-"""Benchmarks: the compiled leg simulator against the plain NumPy reference, on the same legs.
+"""Benchmarks: the compiled leg simulator against the plain NumPy reference, on the same legs;
+decisions per second of a policy; the projected wall time of the paper's four-step training; and
+a cost model (floating-point operations per leg, counted from the kernel's code) against the
+machine's double-precision rate.
 
-``benchmarks/bench_legs.py`` is the command-line front end; ``docs/benchmarks.md`` has figures.
+``slampilot bench`` (:func:`run_bench`, :func:`format_bench`) runs it all; the scripts in
+``benchmarks/`` are the other front ends; ``docs/benchmarks.md`` has figures.
 """
 
 from __future__ import annotations

@@ -2,9 +2,30 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from .geometry import to_robot_frame
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def features_into(poses, waypoints, out):
+    """Compiled core of :func:`features`: ``poses`` (M, 3), ``waypoints`` (M, k, 2) into
+    ``out`` (M, 3 k)."""
+    M, k = waypoints.shape[0], waypoints.shape[1]
+    for m in range(M):
+        c = math.cos(poses[m, 2])
+        s = math.sin(poses[m, 2])
+        for i in range(k):
+            dx = waypoints[m, i, 0] - poses[m, 0]
+            dy = waypoints[m, i, 1] - poses[m, 1]
+            lx = c * dx + s * dy
+            ly = -s * dx + c * dy
+            r = math.hypot(lx, ly)
+            safe = r if r > 0.0 else 1.0
+            out[m, 3 * i] = r
+            out[m, 3 * i + 1] = lx / safe
+            out[m, 3 * i + 2] = ly / safe
 
 
 def features(pose, waypoints) -> np.ndarray:
@@ -20,11 +41,15 @@ def features(pose, waypoints) -> np.ndarray:
     -------
     ndarray, shape (..., 3 k)
     """
-    local = to_robot_frame(pose, waypoints)
-    rng = np.hypot(local[..., 0], local[..., 1])
-    safe = np.where(rng > 0, rng, 1.0)
-    f = np.stack([rng, local[..., 0] / safe, local[..., 1] / safe], axis=-1)
-    return f.reshape(*f.shape[:-2], -1)
+    pose = np.asarray(pose, dtype=np.float64)
+    waypoints = np.asarray(waypoints, dtype=np.float64)
+    lead = np.broadcast_shapes(pose.shape[:-1], waypoints.shape[:-2])
+    k = waypoints.shape[-2]
+    P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))
+    W = np.ascontiguousarray(np.broadcast_to(waypoints, lead + (k, 2)).reshape(-1, k, 2))
+    out = np.empty((P.shape[0], 3 * k))
+    features_into(P, W, out)
+    return out.reshape(lead + (3 * k,))
 
 
 def uncertainty(kind: str, pose_cov, map_trace: float | np.ndarray = 0.0):

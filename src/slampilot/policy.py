@@ -37,8 +37,8 @@ from . import __version__
 from .config import Config, config_from_dict
 from .errors import PolicyFileError, SlampilotError
 from .fileio import atomic_write_bytes
-from .mdp import features
-from .splines import ActionSet, coefficients
+from .mdp import features, features_into
+from .splines import ActionSet, coefficients_into
 
 FORMAT_NAME = "slampilot-policy"
 FORMAT_VERSION = 1
@@ -621,8 +621,21 @@ class Policy:
             raise ValueError(f"act: waypoints must have shape ({k}, 2), got {wps.shape}")
         if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(wps))):
             raise ValueError("act: pose and waypoints must be finite")
-        a = int(self._steps[t].predict(features(pose, wps)[None, :])[0])
-        return a, coefficients(pose, wps[0], self._params[a])
+        # The compiled kernels directly: at one state the wrappers' checks and broadcasting
+        # would cost more than the decision itself.
+        x = np.empty((1, 3 * k))
+        features_into(pose[None], wps[None], x)
+        clf = self._steps[t]
+        if clf.is_constant:
+            a = int(clf.classes[0])
+        else:
+            idx = np.empty(1, dtype=np.int64)
+            _ovo_predict(x, clf._svT, clf._coefT, clf.intercept, clf._starts, clf.gamma, idx)
+            a = int(clf.classes[idx[0]])
+        coef = np.empty((1, 2, 4))
+        if not coefficients_into(pose[None], wps[:1], self._params[a:a + 1], coef):
+            raise SlampilotError("zero-length leg: the waypoint is at the robot's position")
+        return a, coef[0]
 
     def act_batch(self, poses, waypoints, step: int = 0) -> np.ndarray:
         """Decisions for ``M`` states with the same step.

@@ -38,7 +38,7 @@ SCALES = {
 
 # Figure 1: the same one-step learner under two motion-noise regimes.
 TURN_NOISY = ("noise.rot=0.4", "noise.trans=0.01")
-TRANS_NOISY = ("noise.rot=0.02", "noise.trans=0.2")
+TRANS_NOISY = ("noise.rot=0.02", "noise.trans=0.5")
 
 
 def _train(cfg: Config, path: Path, label: str, workers, log: dict, progress: bool):
@@ -129,7 +129,7 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
                drive(sim, HandController(), one, record=True)]
         p = f"fig1_{name}.png"
         title = ("turning noisy (noise.rot=0.4, noise.trans=0.01)" if name == "turn_noisy"
-                 else "translation noisy (noise.rot=0.02, noise.trans=0.2)")
+                 else "translation noisy (noise.rot=0.02, noise.trans=0.5)")
         plot_trial_comparison(cfg, one, rec, out / p, title=f"Fig. 1, {title}")
         fig1_paths[name] = p
 

@@ -12,6 +12,7 @@ tangent magnitude ``m1 L``, with ``L`` the straight-line distance to the waypoin
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,21 +76,45 @@ def coefficients(pose, waypoint, params) -> np.ndarray:
     ndarray, shape (..., 2, 4)
         ``[[a_x, b_x, c_x, d_x], [a_y, b_y, c_y, d_y]]``.
     """
-    pose = np.asarray(pose, dtype=float)
-    wp = np.asarray(waypoint, dtype=float)
-    params = np.asarray(params, dtype=float)
-    p0 = pose[..., :2]
-    d = wp - p0
-    L = np.hypot(d[..., 0], d[..., 1])
-    if np.any(L <= 0):
+    pose = np.asarray(pose, dtype=np.float64)
+    wp = np.asarray(waypoint, dtype=np.float64)
+    params = np.asarray(params, dtype=np.float64)
+    lead = np.broadcast_shapes(pose.shape[:-1], wp.shape[:-1], params.shape[:-1])
+    P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))
+    Wp = np.ascontiguousarray(np.broadcast_to(wp, lead + (2,)).reshape(-1, 2))
+    A = np.ascontiguousarray(np.broadcast_to(params, lead + (3,)).reshape(-1, 3))
+    out = np.empty((P.shape[0], 2, 4))
+    if not coefficients_into(P, Wp, A, out):
         raise SlampilotError("zero-length leg: the waypoint is at the robot's position")
-    th = pose[..., 2]
-    phi = np.arctan2(d[..., 1], d[..., 0]) + params[..., 1]
-    T0 = (params[..., 0] * L)[..., None] * np.stack([np.cos(th), np.sin(th)], axis=-1)
-    T1 = (params[..., 2] * L)[..., None] * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-    a = 2.0 * (p0 - wp) + T0 + T1
-    b = 3.0 * (wp - p0) - 2.0 * T0 - T1
-    return np.stack([a, b, T0, np.broadcast_to(p0, a.shape)], axis=-1)
+    return out.reshape(lead + (2, 4))
+
+
+@njit(cache=True)
+def coefficients_into(poses, waypoints, params, out):
+    """Compiled core of :func:`coefficients` over flat arrays (M, 3), (M, 2), (M, 3) into
+    ``out`` (M, 2, 4); returns False (and stops) at a zero-length leg."""
+    for m in range(poses.shape[0]):
+        x, y, th = poses[m, 0], poses[m, 1], poses[m, 2]
+        wx, wy = waypoints[m, 0], waypoints[m, 1]
+        dx = wx - x
+        dy = wy - y
+        L = math.hypot(dx, dy)
+        if not L > 0.0:
+            return False
+        phi = math.atan2(dy, dx) + params[m, 1]
+        t0x = params[m, 0] * L * math.cos(th)
+        t0y = params[m, 0] * L * math.sin(th)
+        t1x = params[m, 2] * L * math.cos(phi)
+        t1y = params[m, 2] * L * math.sin(phi)
+        out[m, 0, 0] = 2.0 * (x - wx) + t0x + t1x
+        out[m, 1, 0] = 2.0 * (y - wy) + t0y + t1y
+        out[m, 0, 1] = 3.0 * (wx - x) - 2.0 * t0x - t1x
+        out[m, 1, 1] = 3.0 * (wy - y) - 2.0 * t0y - t1y
+        out[m, 0, 2] = t0x
+        out[m, 1, 2] = t0y
+        out[m, 0, 3] = x
+        out[m, 1, 3] = y
+    return True
 
 
 def evaluate(coef, t) -> np.ndarray:
