@@ -53,7 +53,7 @@ def grouped(stats: pstats.Stats, total: float) -> dict:
     for name, file, func in GROUPS:
         cum = 0.0
         calls = 0
-        for (fname, _line, fn), (cc, nc, tt, ct, callers) in stats.stats.items():
+        for (fname, _line, fn), (_cc, nc, _tt, ct, _callers) in stats.stats.items():
             if fname.endswith(file) and fn == func:
                 cum += ct
                 calls += nc

@@ -176,7 +176,6 @@ def plot_legs(curve: dict, xlabel: str, title: str, path: Path) -> None:
     a2.loglog(x, [r["flops_per_leg"] for r in rows], "s-", color="C1",
               label=f"filter flops/leg (exponent {ff['exponent']:.2f})")
     a2.set_xlabel(xlabel)
-    _ticks(a2, x)
     a2.set_ylabel("flops per leg")
     a2.grid(True, which="both", alpha=0.3)
     a3 = a2.twinx()
@@ -184,6 +183,7 @@ def plot_legs(curve: dict, xlabel: str, title: str, path: Path) -> None:
                 label="achieved GFLOP/s")
     a3.set_ylabel("achieved GFLOP/s (one thread)")
     a3.set_ylim(bottom=0)
+    _ticks(a2, x)
     h1, l1 = a2.get_legend_handles_labels()
     h2, l2 = a3.get_legend_handles_labels()
     a2.legend(h1 + h2, l1 + l2, loc="upper left")

@@ -25,7 +25,8 @@ from slampilot.gpu import TorchLegSimulator, default_device, device_name  # noqa
 from slampilot.rollout import (BatchState, FixedAction, HandController, LegSimulator,  # noqa: E402
                                Scenarios, drive)
 
-TOL = 1e-8
+TOL = 1e-8  # the engines differ only in the last bits of sin, cos and atan2
+
 
 _SMALL = {"world.size": 12, "world.landmarks": 4, "mdp.min_leg": 2, "mdp.max_leg": 4,
           "sensor.max_range": 5}
@@ -51,7 +52,7 @@ def _cfg(overrides):
 @functools.lru_cache(maxsize=None)
 def _sims(overrides_items):
     cfg = _cfg(dict(overrides_items))
-    return cfg, LegSimulator(cfg), TorchLegSimulator(cfg, device="cpu")
+    return cfg, LegSimulator(cfg), TorchLegSimulator(cfg, device="cpu", threads=1)
 
 
 def _assert_same(a: BatchState, b: BatchState, oa, ob, where: str) -> None:
@@ -110,6 +111,19 @@ def test_torch_matches_numba_on_repeated_states_record_and_waypoints():
     assert len(ob.path(1)) == oa.steps[1] + 1
 
 
+def test_innovation_gate_matches():
+    """The kernel's chi-square gate (``np.inf`` in every config) on both engines."""
+    from slampilot.rollout import _P_GATE
+
+    cfg = _cfg({"noise.filter_scale": 0.3})  # an overconfident filter: some updates gated
+    sim, tsim = LegSimulator(cfg), TorchLegSimulator(cfg, device="cpu", threads=1)
+    sim._prm[_P_GATE] = tsim._prm[_P_GATE] = 3.0
+    sc = Scenarios.sample(cfg, 61, 30, 1)
+    actions = np.random.default_rng(1).integers(HAND, sim.n_actions, 30)
+    a, b = BatchState.fresh(cfg, sc), BatchState.fresh(cfg, sc)
+    _assert_same(a, b, sim.run(a, sc, 0, actions), tsim.run(b, sc, 0, actions), "gate")
+
+
 def test_no_landmarks_and_empty_batch():
     cfg, sim, tsim = _sims((("world.landmarks", 0),))
     sc = Scenarios.sample(cfg, 5, 20, 1)
@@ -133,7 +147,7 @@ def test_drive_with_the_torch_backend():
 
 def test_float32_runs_and_is_close():
     cfg, sim, _ = _sims(())
-    tsim = TorchLegSimulator(cfg, device="cpu", dtype=torch.float32)
+    tsim = TorchLegSimulator(cfg, device="cpu", dtype=torch.float32, threads=1)
     sc = Scenarios.sample(cfg, 51, 20, 1)
     actions = np.random.default_rng(0).integers(HAND, sim.n_actions, 20)
     a, b = BatchState.fresh(cfg, sc), BatchState.fresh(cfg, sc)
@@ -158,7 +172,7 @@ def test_errors_and_device():
 
 
 def test_clear_error_without_torch(monkeypatch):
-    import slampilot.gpu as gpu
+    from slampilot import gpu
 
     monkeypatch.setitem(sys.modules, "torch", None)  # makes `import torch` fail
     with pytest.raises(SlampilotError, match=r"pip install 'slampilot\[gpu\]'"):

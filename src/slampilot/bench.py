@@ -523,7 +523,7 @@ def _sum_counts(rows) -> dict:
     return {k: int(sum(r[k] for r in rows)) for k in keys}
 
 
-def _count_batch(sim, state, sc, out, leg_idx, seen0, check=True):
+def _count_batch(sim, state, sc, out, seen0, check=True):
     """Per-leg flop counts of a recorded batch; checks the recomputed map against the engine's."""
     half_fov = np.deg2rad(sim.cfg.sensor.fov_deg) / 2.0
     rows, mismatched, truncated = [], 0, 0
@@ -552,6 +552,24 @@ def _rank2_loop(P, mu, pht, i00, i01, i11, nu0, nu1, reps):
                 v = P[k, m] - (k0 * pht[m, 0] + k1 * pht[m, 1])
                 P[k, m] = v
                 P[m, k] = v
+        nu0 = -nu0
+        nu1 = -nu1
+
+
+@njit(cache=True)
+def _full_rows_loop(P, mu, ph0, ph1, i00, i01, i11, nu0, nu1, reps):
+    """The same update done on the whole square with contiguous rows and ``P H^T`` as two
+    separate vectors, nothing mirrored: the layout that lets the compiler use SIMD lanes.
+    ``4 n^2 + 10 n`` flops per rep (twice the triangle's), and ``P`` is then symmetric only to
+    rounding; a comparison point for the engine's loop, not a drop-in replacement."""
+    n = P.shape[0]
+    for _ in range(reps):
+        for k in range(n):
+            k0 = ph0[k] * i00 + ph1[k] * i01
+            k1 = ph0[k] * i01 + ph1[k] * i11
+            mu[k] += k0 * nu0 + k1 * nu1
+            for m in range(n):
+                P[k, m] = P[k, m] - (k0 * ph0[m] + k1 * ph1[m])
         nu0 = -nu0
         nu1 = -nu1
 
@@ -586,12 +604,21 @@ def machine_rates(n_small: int = 33, n_large: int = 2000, quick: bool = False,
     Pw = P.copy()
     numba_gf = _best_rate(lambda: _rank2_loop(Pw, mu, pht, 1.0, 0.1, 1.0, 0.1, 0.1, reps),
                           (2 * n * n + 12 * n) * reps, repeats) / 1e9
+    ph0, ph1 = pht[:, 0].copy(), pht[:, 1].copy()
+    _full_rows_loop(P.copy(), mu.copy(), ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1, 1)
+    full_reps = reps // 2
+    full_gf = _best_rate(lambda: _full_rows_loop(Pw, mu, ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1,
+                                                 full_reps),
+                         (4 * n * n + 10 * n) * full_reps, repeats) / 1e9
+    full_us = (4 * n * n + 10 * n) / (full_gf * 1e3)
     by_n = {}
     for m in loop_ns:  # the same loop at the active dimensions the engine actually meets
         Pm, mum, phtm = P[:m, :m].copy(), mu[:m].copy(), pht[:m].copy()
         r = max(1, int(reps * (2 * n * n) / (2 * m * m)))
-        by_n[str(m)] = _best_rate(lambda: _rank2_loop(Pm, mum, phtm, 1.0, 0.1, 1.0, 0.1, 0.1, r),
-                                  (2 * m * m + 12 * m) * r, repeats) / 1e9
+        by_n[str(m)] = _best_rate(
+            lambda Pm=Pm, mum=mum, phtm=phtm, r=r: _rank2_loop(Pm, mum, phtm, 1.0, 0.1, 1.0,
+                                                               0.1, 0.1, r),
+            (2 * m * m + 12 * m) * r, repeats) / 1e9
     B = rng.standard_normal((n, n))
     C = np.empty((n, n))
     calls = 5_000 if quick else 50_000
@@ -621,6 +648,9 @@ def machine_rates(n_small: int = 33, n_large: int = 2000, quick: bool = False,
         "numba_rank2_update_gflops": numba_gf,
         "numba_rank2_update_n": n,
         "numba_rank2_update_by_n_gflops": by_n,
+        "numba_rank2_update_us": (2 * n * n + 12 * n) / (numba_gf * 1e3),
+        "numba_full_rows_update_gflops": full_gf,
+        "numba_full_rows_update_us": full_us,
         "dgemm_small_loop_gflops": small_gf,
         "dgemm_small_stacked_gflops": stack_gf,
         "dgemm_small_n": n,
@@ -663,8 +693,8 @@ def bench_cost_model(cfg: Config | None = None, n_legs: int = 2000, seed: int = 
         sc = Scenarios.from_generators(cfg, rngs[lo:hi], 1)
         st = BatchState.fresh(cfg, sc)
         out = sim.run(st, sc, 0, actions[lo:hi], record=True)
-        r, m, t = _count_batch(sim, st, sc, out, 0, np.zeros((hi - lo, cfg.world.landmarks),
-                                                               dtype=bool))
+        r, m, t = _count_batch(sim, st, sc, out,
+                               np.zeros((hi - lo, cfg.world.landmarks), dtype=bool))
         rows += r
         mism += m
         trunc += t
@@ -706,6 +736,8 @@ def bench_cost_model(cfg: Config | None = None, n_legs: int = 2000, seed: int = 
         "machine": rates,
         "fraction_of": {k.replace("_gflops", ""): achieved / rates[k] for k in rate_keys},
     }
+    for m, gf in rates.get("numba_rank2_update_by_n_gflops", {}).items():
+        res["fraction_of"][f"numba_rank2_update_n{m}"] = achieved / gf
     if later_legs:
         res["later_legs"] = _later_leg_counts(cfg, sim, later_legs, seed)
     return res
@@ -723,7 +755,7 @@ def _later_leg_counts(cfg: Config, sim: LegSimulator, trials: int, seed: int) ->
         a = rng.integers(0, sim.n_actions, trials)
         seen0 = st.slot_of >= 0
         o = sim.run(st, sc, leg, a, record=True)
-        rows, mism, _ = _count_batch(sim, st, sc, o, leg, seen0)
+        rows, mism, _ = _count_batch(sim, st, sc, o, seen0)
         t0 = time.perf_counter()
         sim.run(timed, sc, leg, a)
         s = time.perf_counter() - t0
@@ -942,6 +974,9 @@ def format_bench(r: dict) -> str:
         f"{m['dgemm_small_loop_gflops']:.2f} (one call at a time) / "
         f"{m['dgemm_small_stacked_gflops']:.2f} (stacked), dgemm {m['dgemm_large_n']}: "
         f"{m['dgemm_large_gflops']:.2f} GFLOP/s",
+        f"  (the update as whole contiguous rows, unmirrored: {m['numba_full_rows_update_us']:.2f}"
+        f" us per update against the engine loop's {m['numba_rank2_update_us']:.2f} us at "
+        f"n={m['numba_rank2_update_n']})",
         "  engine fraction: " + ", ".join(f"{k} {v:.1%}" for k, v in c["fraction_of"].items()),
         f"load average {r['load_average_before'][0]:.2f} -> {r['load_average_after'][0]:.2f} "
         f"on {r['cpu_count']} CPUs; {r['wall_seconds']:.0f} s",

@@ -98,15 +98,20 @@ class TorchLegSimulator(LegSimulator):
         Floating type of the simulation (default ``torch.float64``, which matches the Numba
         engine to rounding; ``torch.float32`` is faster on most GPUs but is not checked
         against it).
+    threads : int, optional
+        Torch intra-op threads during :meth:`run` on a CPU device (restored afterwards; default:
+        leave torch's setting).  One is usually best: the per-step tensors are small, and with
+        Numba's OpenMP threading layer in the same process the two runtimes share one OpenMP
+        thread count, which a Numba call resets.
 
     ``run`` has :meth:`LegSimulator.run`'s signature and semantics, recordings included: the
     :class:`~slampilot.rollout.BatchState` arrays (NumPy) are copied to the device, the legs are
     simulated there, and the results are copied back into the same arrays.
     """
 
-    def __init__(self, cfg, device=None, dtype=None):
+    def __init__(self, cfg, device=None, dtype=None, threads: int | None = None):
         torch = _torch()
-        super().__init__(cfg)
+        super().__init__(cfg, threads)
         self.device = torch.device(default_device() if device is None else device)
         self.dtype = torch.float64 if dtype is None else dtype
         if not self.dtype.is_floating_point:
@@ -114,7 +119,8 @@ class TorchLegSimulator(LegSimulator):
         self._params_t = torch.as_tensor(self._params, dtype=self.dtype, device=self.device)
 
     def __repr__(self) -> str:
-        return f"TorchLegSimulator(device={str(self.device)!r}, dtype={self.dtype})"
+        return (f"TorchLegSimulator(device={str(self.device)!r}, dtype={self.dtype}, "
+                f"threads={self.threads})")
 
     @property
     def device_name(self) -> str:
@@ -125,10 +131,17 @@ class TorchLegSimulator(LegSimulator):
     def _call(self, state, landmarks, lm_index, waypoints, actions, eps_motion, eps_meas,
               noise_index, leg_idx, steps, failed, dist, rec_true, rec_est, rec_cov, record):
         torch = _torch()
-        with torch.no_grad():
-            _simulate(self, torch, state, landmarks, np.asarray(lm_index), waypoints, actions,
-                      eps_motion, eps_meas, np.asarray(noise_index), leg_idx, steps, failed,
-                      dist, rec_true, rec_est, rec_cov, bool(record))
+        prev = torch.get_num_threads()
+        if self.threads is not None and self.device.type == "cpu":
+            torch.set_num_threads(max(1, int(self.threads)))
+        try:
+            with torch.no_grad():
+                _simulate(self, torch, state, landmarks, np.asarray(lm_index), waypoints,
+                          actions, eps_motion, eps_meas, np.asarray(noise_index), leg_idx, steps,
+                          failed, dist, rec_true, rec_est, rec_cov, bool(record))
+        finally:
+            if self.threads is not None and self.device.type == "cpu":
+                torch.set_num_threads(prev)
 
 
 # -- the simulation ----------------------------------------------------------------------------
@@ -436,9 +449,9 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
     known at the start: a landmark is measured once per step, so its slot changes only in its
     own round, and a first sighting takes ``n_seen`` plus the first sightings before it.
 
-    The two-component quantities of the kernel (``[dx, dy]``, the two rows of ``H``, the two
-    columns of ``P H^T``, of ``K``...) are carried as trailing axes of size 2; a sum over such
-    an axis is one addition, so every value is computed exactly as in the kernel.
+    Two-component quantities of the kernel (``[dx, dy]``, the rows of ``H``, the columns of
+    ``P H^T``...) are carried along trailing axes of size 2 where that saves operations; every
+    sum of products is still written out term by term in the kernel's order.
     """
     dev = vis.device
     mu, P = W["mu"], W["P"]

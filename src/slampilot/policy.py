@@ -623,6 +623,9 @@ class Policy:
             raise ValueError("act: pose and waypoints must be finite")
         # The compiled kernels directly: at one state the wrappers' checks and broadcasting
         # would cost more than the decision itself.
+        # Contiguous, writable copies: one compiled signature for every caller.
+        pose = np.array(pose, dtype=np.float64, order="C")
+        wps = np.array(wps, dtype=np.float64, order="C")
         x = np.empty((1, 3 * k))
         features_into(pose[None], wps[None], x)
         clf = self._steps[t]
@@ -633,7 +636,7 @@ class Policy:
             _ovo_predict(x, clf._svT, clf._coefT, clf.intercept, clf._starts, clf.gamma, idx)
             a = int(clf.classes[idx[0]])
         coef = np.empty((1, 2, 4))
-        if not coefficients_into(pose[None], wps[:1], self._params[a:a + 1], coef):
+        if not coefficients_into(pose[None], wps[:1], self._params[a:a + 1].copy(), coef):
             raise SlampilotError("zero-length leg: the waypoint is at the robot's position")
         return a, coef[0]
 

@@ -123,7 +123,8 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
         curv[name] = {"learned_excess_length": float(np.mean(learned.path_length_m
                                                              / hand.path_length_m - 1.0)),
                       "fraction_better_pose": float(np.mean(learned.pose_uncertainty
-                                                            < hand.pose_uncertainty))}
+                                                            < hand.pose_uncertainty)),
+                      **action_means(sim, trials)}
         one = trials.subset([0])
         rec = [drive(sim, PolicyController(pol), one, record=True),
                drive(sim, HandController(), one, record=True)]
@@ -155,6 +156,7 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
 
     # -- timing -----------------------------------------------------------------------------------
     pose, waypoints = _decision_probe(cfg4)
+    pol4.act(pose, waypoints)  # compile (or load) the kernels before timing
     t0 = time.perf_counter()
     reps = 200
     for _ in range(reps):
@@ -180,6 +182,23 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     atomic_write_json(out / "results.json", results)
     atomic_write_text(out / "report.md", _report(results, fig1_paths))
     return results
+
+
+def action_means(sim, trials) -> dict:
+    """Mean final pose uncertainty of the hand controller and of every spline action over the
+    same one-leg trials: what the learner could at best reach, per regime (figure 1)."""
+    from .rollout import BatchState
+
+    S, A = len(trials), sim.n_actions
+    idx = np.repeat(np.arange(S), A + 1)
+    acts = np.tile(np.r_[-1, np.arange(A)], S)
+    out = sim.run(BatchState.fresh(sim.cfg, trials, idx), trials, 0, acts)
+    u = out.uncertainty_after.reshape(S, A + 1).mean(axis=0)
+    d = out.distance.reshape(S, A + 1).mean(axis=0)
+    best = int(np.argmin(u[1:]))
+    return {"hand_mean_pose_uncertainty": float(u[0]),
+            "best_spline": best, "best_spline_mean_pose_uncertainty": float(u[1 + best]),
+            "best_spline_mean_length_m": float(d[1 + best]), "hand_mean_length_m": float(d[0])}
 
 
 def _svm_seconds(folder: Path) -> float:
@@ -219,11 +238,17 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
     def add(figure, paper, measured, holds):
         c.append({"figure": figure, "paper": paper, "measured": measured, "holds": bool(holds)})
 
-    tn, trn = curv["turn_noisy"]["learned_excess_length"], curv["trans_noisy"][
-        "learned_excess_length"]
+    tn, trn = (curv["turn_noisy"]["learned_excess_length"],
+               curv["trans_noisy"]["learned_excess_length"])
+    tr = curv["trans_noisy"]
     add("Fig. 1", "high turn noise: curved paths; low turn noise: close to distance-optimal",
         f"learned path longer than hand's by {100 * tn:.1f}% when turning is noisy, "
-        f"{100 * trn:.1f}% when translation is noisy", tn > trn)
+        f"{100 * trn:.1f}% when translation is noisy. Why, when it fails: with noisy "
+        f"translation no spline matches the hand controller (mean pose uncertainty: hand "
+        f"{tr['hand_mean_pose_uncertainty']:.4f}, best spline {tr['best_spline']} "
+        f"{tr['best_spline_mean_pose_uncertainty']:.4f} at {tr['best_spline_mean_length_m']:.1f} m "
+        f"vs {tr['hand_mean_length_m']:.1f} m), so the best the learner can pick is a curve",
+        tn > trn)
     pu = (_mean(ev1, "learned", "pose_uncertainty"), _mean(ev1, "hand", "pose_uncertainty"))
     mu = (_mean(ev1, "learned", "map_uncertainty"), _mean(ev1, "hand", "map_uncertainty"))
     add("Fig. 3(a)", "one-step policy: lower pose and map uncertainty than hand",
@@ -253,13 +278,15 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
     m5b, s5b = _fb(ev5b, "map_uncertainty"), max(_fb_by(ev5b, "map_sse").values())
     add("Fig. 5(b)", "true four-step vs hand: map uncertainty better nearly always, SSE up to 80%",
         f"map {100 * m5b:.1f}%, best SSE over N {100 * s5b:.1f}%", m5b >= 0.9 and s5b >= 0.6)
-    l4, ch = (_mean(ev5b, "learned", "pose_uncertainty"),
-              _mean(ev5b, "chained", "pose_uncertainty"))
-    lm4, chm = (_mean(ev5b, "learned", "map_uncertainty"),
-                _mean(ev5b, "chained", "map_uncertainty"))
-    add("Fig. 5(b)", "the four-step policy is clearly better than the chained one-step policy",
-        f"pose {l4:.4f} vs {ch:.4f}; map {lm4:.3f} vs {chm:.3f} (four-step vs chained)",
-        l4 < ch and lm4 <= chm)
+    fb = ev5b.get("learned_beats", {}).get("chained", {})
+    for metric, label in (("pose_uncertainty", "pose"), ("map_uncertainty", "map")):
+        lv, cv = _mean(ev5b, "learned", metric), _mean(ev5b, "chained", metric)
+        frac = fb.get(metric, {}).get("value")
+        add("Fig. 5(b)", f"the four-step policy is clearly better than the chained one-step "
+            f"policy ({label} uncertainty)",
+            f"mean {lv:.4f} vs {cv:.4f} (four-step vs chained)"
+            + (f"; four-step better in {100 * frac:.1f}% of trials" if frac is not None else ""),
+            lv < cv)
     g = ev1.get("oracle_gain_fraction")
     sp = ev1.get("decision_speedup_vs_oracle")
     add("beyond the paper", "(not in the paper) learned one-step captures >= 80% of the planning "
