@@ -274,6 +274,7 @@ def representative_policy(cfg: Config | None = None, m1: int = 1000, threads: in
         chunk_s.append(time.perf_counter() - t0)
         if progress is not None and ((c + 1) % 10 == 0 or c + 1 == n_chunks(cfg4)):
             progress(f"representative policy: chunk {c + 1}/{n_chunks(cfg4)}")
+    _import_sklearn()
     t0 = time.perf_counter()
     clf, labels = fit_step(cfg4, results)
     fit_s = time.perf_counter() - t0
@@ -311,6 +312,9 @@ def time_protocol_chunks(cfg4: Config, classifiers, steps, chunks=(0,), threads:
 
     cfg = cfg4 if chunk_states is None else cfg4.replace(**{"psdp.chunk": str(int(chunk_states))})
     T, A, m2, size = cfg.psdp.horizon, cfg.n_actions, cfg.psdp.m2, cfg.psdp.chunk
+    # Warm-up on a one-state chunk: compiling or loading the kernels is not timed.
+    step_chunk(cfg.replace(**{"psdp.chunk": "1"}), 1, cfg.psdp.m1 - 1, list(classifiers[1:]),
+               threads)
     out = {}
     for t in steps:
         later = list(classifiers[t:])
@@ -376,8 +380,8 @@ def project_protocol(cfg4: Config, legs_ps: float, decisions_ps: float, fit_s: f
 
     ``from_chunks_s``: per PSDP step, the single-thread seconds per start state of real chunks
     (``chunk_times``, which include scenarios, legs of every position and decisions) times
-    ``m1``, divided over ``cores`` worker processes, plus the fits. ``efficiency`` (measured
-    concurrent chunk rate / ``cores`` x single rate), if given, also gives
+    ``m1``, divided over ``cores`` worker processes, plus the fits. ``efficiency`` (a chunk's
+    seconds alone over its seconds while ``cores`` chunks run at once), if given, also gives
     ``from_chunks_measured_concurrency_s``.
     """
     c = protocol_counts(cfg4)
@@ -838,18 +842,18 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
     else:
         times.update(time_protocol_chunks(cfg4, clfs, [PAPER_T], chunks, threads=1,
                                           chunk_states=chunk_states))
-    fit_s = pol_info.get("fit_seconds")
-    fit_note = "measured (representative policy, m1 = 1000)"
-    if fit_s is None or pol_info.get("m1") != cfg4.psdp.m1:
-        if fit_s is None:  # a policy from a file: fit one step's worth of labels here
-            fit_s = _time_fit(cfg4, clfs, 200 if quick else 1000)
-            m1_fit = 200 if quick else 1000
-        else:
-            m1_fit = pol_info["m1"]
-        if m1_fit != cfg4.psdp.m1:
-            # With 160 classes, one-vs-one, the fit time hardly grows with m1 (docs/benchmarks.md),
-            # so it is used as measured.
-            fit_note = f"measured at m1 = {m1_fit}, used as is"
+    # One SVM fit per step, timed at m1 = 1000 where possible; a fit at a smaller m1 is scaled
+    # by (1000 / m1)^2 (a rough estimate: with 69 classes one-vs-one the fit is small anyway).
+    src = pol_info if "fit_seconds" in pol_info else pol_info.get("protocol_policy")
+    if src is not None:
+        fit_s, m1_fit, what = src["fit_seconds"], src["m1"], "the representative policy's fit"
+    else:
+        m1_fit = 200 if quick else cfg4.psdp.m1
+        fit_s, what = _time_fit(cfg4, m1_fit), "a fit on step-4 labels"
+    fit_note = f"{what}, m1 = {m1_fit}"
+    if m1_fit != cfg4.psdp.m1:
+        fit_note += f", {fit_s:.3f} s scaled by ({cfg4.psdp.m1} / {m1_fit})^2"
+        fit_s = fit_s * (cfg4.psdp.m1 / m1_fit) ** 2
     eff = None
     conc = None
     if concurrent:
@@ -861,8 +865,9 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         single = alone["seconds"] / cores
         conc["single_seconds"] = single
         conc["alone_chunk_seconds"] = alone["chunk_seconds"]
-        # Throughput of the workers together against cores x one chunk alone.
-        eff = single / conc["wall_seconds"]
+        # Per chunk: its time alone over its time with the others running (the chunks differ
+        # in work, so the wall time of the slowest would mix imbalance into the figure).
+        eff = float(np.mean(np.array(alone["chunk_seconds"]) / np.array(conc["seconds"])))
         conc["throughput_vs_one_process"] = cores * single / conc["wall_seconds"]
         conc["efficiency"] = eff
     proj = project_protocol(cfg4, legs_r["legs_per_second"], dec["batched_decisions_per_second"],
@@ -887,6 +892,7 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         "legs": legs_r,
         "decisions": dec,
         "policy": pol_info,
+        "policy_horizon": policy.horizon,
         "protocol": proj,
         "cost_model": cost,
         "quick": bool(quick),
@@ -898,15 +904,21 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
     }
 
 
-def _time_fit(cfg4: Config, clfs, m1: int) -> float:
+def _time_fit(cfg4: Config, m1: int) -> float:
     """Seconds of one SVM fit on ``m1`` start states of step ``T`` (labels from real chunks)."""
     from .psdp import fit_step, n_chunks, step_chunk
 
     c = cfg4.replace(**{"psdp.m1": str(m1)})
     results = [step_chunk(c, c.psdp.horizon, i, [], None) for i in range(n_chunks(c))]
+    _import_sklearn()
     t0 = time.perf_counter()
     fit_step(c, results)
     return time.perf_counter() - t0
+
+
+def _import_sklearn() -> None:
+    """Import scikit-learn's SVC before a fit is timed (about a second, once per process)."""
+    from sklearn.svm import SVC  # noqa: F401
 
 
 def format_bench(r: dict) -> str:
@@ -930,8 +942,8 @@ def format_bench(r: dict) -> str:
         src += (f": {pol['seconds']:.1f} s ({pol['rollout_seconds']:.1f} s of rollouts on "
                 f"{pol['threads']} thread, {pol['fit_seconds']:.2f} s SVM fit)")
     lines += [
-        f"four-step policy ({src}; {d['support_vectors']} support vectors, {d['classes']} "
-        f"classes, {d['features']} features)",
+        f"{r['policy_horizon']}-step policy ({src}; {d['support_vectors']} support vectors, "
+        f"{d['classes']} classes, {d['features']} features)",
         f"  single     {r['decision_ms']:10.3f} ms/decision (median of "
         f"{d['single_decisions']} Policy.act calls)",
         f"  batched    {r['batched_decisions_per_second']:10.0f} decisions/s "
@@ -941,7 +953,7 @@ def format_bench(r: dict) -> str:
     lines += [
         f"paper protocol (T = {cnt['T']}, m1 = {cnt['m1']}, A = {cnt['actions']}): "
         f"{cnt['legs']:,} legs, {cnt['decisions']:,} batched decisions, {cnt['fits']} SVM "
-        f"fits of {p['fit_seconds_each']:.1f} s ({p['fit_note']})",
+        f"fits of {p['fit_seconds_each']:.2f} s ({p['fit_note']})",
     ]
     for t in sorted(p["chunk_times"], key=int):
         ct = p["chunk_times"][t]

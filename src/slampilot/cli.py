@@ -235,7 +235,7 @@ def _cmd_drive(args) -> int:
     cfg = _config(args)
     controller = parse_controller(args.controller, cfg)
     if getattr(controller, "policy", None) is not None and args.config is None:
-        cfg = controller.policy.config.replace(**dict(o.split("=", 1) for o in args.overrides))
+        cfg = controller.policy.config.replace(**_overrides(args))
     legs = args.legs if args.legs is not None else max(cfg.lookahead, 1)
     if legs < 1:
         raise SlampilotError(f"--legs must be >= 1, got {legs}")

@@ -289,9 +289,13 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
             lv < cv)
     g = ev1.get("oracle_gain_fraction")
     sp = ev1.get("decision_speedup_vs_oracle")
+    sp6 = ev5a.get("decision_speedup_vs_oracle")
+    ms = ev1["controllers"]["learned"]["decision_ms"], ev1["controllers"]["oracle"]["decision_ms"]
     add("beyond the paper", "(not in the paper) learned one-step captures >= 80% of the planning "
         "oracle's gain over hand and decides >= 1000x faster",
-        f"gain fraction {g:.2f}, {sp:.0f}x faster than the oracle", g >= 0.8 and sp >= 1000)
+        f"gain fraction {g:.2f} (mean pose uncertainty); one-leg trials: {ms[0]:.3f} vs "
+        f"{ms[1]:.2f} ms per decision, {sp:.0f}x faster (the oracle is cheap while its map is "
+        f"empty); 6-leg trials: {sp6:.0f}x faster", g >= 0.8 and sp >= 1000)
     one = timing.get("one_step")
     four = timing.get("four_step")
     add("timing", "one-step training 30-60 min (m1 = 1000, 2006 hardware)",

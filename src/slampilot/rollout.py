@@ -82,6 +82,8 @@ def _run_one_leg(b, true_pose, mu, P, slot_of, lm_of_slot, n_seen, landmarks, wx
     kd = prm[_P_KD]
     r_arrive2 = prm[_P_ARRIVE] * prm[_P_ARRIVE]
     max_range = prm[_P_RANGE]
+    # Slightly above max_range^2, so that rounding never drops a landmark the sqrt test keeps.
+    max_range2 = max_range * max_range * (1.0 + 1e-12)
     half_fov = prm[_P_HALFFOV]
     rstd = prm[_P_RSTD]
     bstd = prm[_P_BSTD]
@@ -159,7 +161,10 @@ def _run_one_leg(b, true_pose, mu, P, slot_of, lm_of_slot, n_seen, landmarks, wx
         for j in range(N):
             dx = landmarks[j, 0] - tx
             dy = landmarks[j, 1] - ty
-            rng = np.sqrt(dx * dx + dy * dy)
+            q = dx * dx + dy * dy
+            if q > max_range2:  # most landmarks are out of range: skip their sqrt
+                continue
+            rng = np.sqrt(q)
             if rng > max_range:
                 continue
             brg = wrap(np.arctan2(dy, dx) - tth)

@@ -1,0 +1,32 @@
+"""Why the one-step policy loses to hand on map uncertainty in some trials (docs/reproduction.md).
+
+Usage: python benchmarks/fig3b_map_losses.py [POLICY]
+(default: docs/reproduction/policies/one_step.policy, made by `slampilot reproduce --scale paper
+--out docs/reproduction`).  Drives the policy and the hand controller on 50 one-leg trials per
+landmark count and counts the trials where learned is not better on map uncertainty, and among
+them those where the learned path saw fewer landmarks (each unseen landmark counts at the prior
+2 W^2 / 12, about 204 m^2, far more than a seen one).
+"""
+
+import sys
+
+from slampilot.policy import Policy
+from slampilot.psdp import PolicyController
+from slampilot.rollout import HandController, LegSimulator, Scenarios, drive
+
+path = sys.argv[1] if len(sys.argv) > 1 else "docs/reproduction/policies/one_step.policy"
+pol = Policy.load(path)
+sim = LegSimulator(pol.config)
+lost = fewer = n = 0
+for N in (5, 10, 15, 20, 25, 30):
+    sc = Scenarios.sample(pol.config, 20060515, 50, legs=1, n_landmarks=N)
+    learned = drive(sim, PolicyController(pol), sc)
+    hand = drive(sim, HandController(), sc)
+    seen_l = (learned.state.slot_of >= 0).sum(axis=1)
+    seen_h = (hand.state.slot_of >= 0).sum(axis=1)
+    loss = learned.map_uncertainty >= hand.map_uncertainty
+    lost += int(loss.sum())
+    fewer += int((loss & (seen_l < seen_h)).sum())
+    n += len(sc)
+print(f"learned not better on map uncertainty in {lost} of {n} trials; "
+      f"in {fewer} of those it saw fewer landmarks than hand")
