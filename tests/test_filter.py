@@ -13,23 +13,9 @@ from slampilot.geometry import wrap_angle
 from slampilot.motion import OdometryModel, propagate
 from slampilot.reference import ReferenceEKF
 from slampilot.sensor import RangeBearingSensor, inverse
+from _numdiff import fd_jacobian
 
 PI = np.pi
-
-
-def fd_jacobian(f, x, angle_out=(), h=1e-6):
-    """Central-difference Jacobian; output components in ``angle_out`` differenced modulo 2 pi."""
-    x = np.asarray(x, dtype=float)
-    y0 = np.atleast_1d(np.asarray(f(x), dtype=float))
-    J = np.empty((y0.size, x.size))
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e[i] = h
-        d = np.atleast_1d(np.asarray(f(x + e), dtype=float) - np.asarray(f(x - e), dtype=float))
-        for k in angle_out:
-            d[k] = wrap_angle(d[k])
-        J[:, i] = d / (2 * h)
-    return J
 
 
 def random_spd(rng, n, scale=1e-2):

@@ -30,6 +30,16 @@ def _config(args):
     return load_config(args.config, args.overrides)
 
 
+def _write_json(path, obj) -> None:
+    """Write a command's JSON output atomically; a failure is a one-line error."""
+    from .fileio import atomic_write_json
+
+    try:
+        atomic_write_json(path, obj)
+    except OSError as exc:
+        raise SlampilotError(f"{path}: cannot write JSON ({exc.strerror or exc})") from None
+
+
 # -- config --------------------------------------------------------------------------------------
 
 def _cmd_config_show(args) -> int:
@@ -99,7 +109,6 @@ def _add_replay_parser(sub) -> None:
 
 
 def _cmd_replay_mrclam(args) -> int:
-    from .fileio import atomic_write_json
     from .motion import OdometryModel
     from .replay import replay_mrclam
 
@@ -138,11 +147,7 @@ def _cmd_replay_mrclam(args) -> int:
             raise SlampilotError(f"{args.plot}: cannot write plot ({exc.strerror or exc})") \
                 from None
     if args.json:
-        try:
-            atomic_write_json(args.json, result.summary())
-        except OSError as exc:
-            raise SlampilotError(f"{args.json}: cannot write JSON ({exc.strerror or exc})") \
-                from None
+        _write_json(args.json, result.summary())
     sys.stdout.write("\n".join(out) + "\n")
     return 0
 
@@ -229,7 +234,6 @@ def parse_controller(spec: str, cfg):
 
 
 def _cmd_drive(args) -> int:
-    from .fileio import atomic_write_json
     from .rollout import LegSimulator, drive
 
     cfg = _config(args)
@@ -249,7 +253,7 @@ def _cmd_drive(args) -> int:
         from .plots import plot_trial
         plot_trial(cfg, sc, res, args.plot)
     if args.json:
-        atomic_write_json(args.json, summary)
+        _write_json(args.json, summary)
     lines = [f"controller        {controller.name}   (seed {seed}, {legs} legs)",
              f"pose_uncertainty  {summary['pose_uncertainty']:.5f}  (trace of pose covariance)",
              f"map_uncertainty   {summary['map_uncertainty']:.4f}",
@@ -388,7 +392,6 @@ def _cmd_evaluate(args) -> int:
     from pathlib import Path
 
     from .evaluation import evaluate
-    from .fileio import atomic_write_json
     from .policy import Policy
 
     policy = Policy.load(args.policy)
@@ -426,11 +429,7 @@ def _cmd_evaluate(args) -> int:
             raise SlampilotError(f"{args.plots}: cannot write plots ({exc.strerror or exc})") \
                 from None
     if args.json:
-        try:
-            atomic_write_json(args.json, rep)
-        except OSError as exc:
-            raise SlampilotError(f"{args.json}: cannot write JSON ({exc.strerror or exc})") \
-                from None
+        _write_json(args.json, rep)
     sys.stdout.write(_format_report(rep))
     return 0
 
@@ -553,7 +552,6 @@ def _add_reproduce_parser(sub) -> None:
 
 def _cmd_bench(args) -> int:
     from .bench import format_bench, run_bench
-    from .fileio import atomic_write_json
 
     if args.legs < 1 or args.reference_legs < 0:
         raise SlampilotError("--legs must be >= 1 and --reference-legs >= 0")
@@ -571,11 +569,7 @@ def _cmd_bench(args) -> int:
     if args.policy:
         res["policy"]["file"] = str(args.policy)
     if args.json:
-        try:
-            atomic_write_json(args.json, res)
-        except OSError as exc:
-            raise SlampilotError(f"{args.json}: cannot write JSON ({exc.strerror or exc})") \
-                from None
+        _write_json(args.json, res)
     sys.stdout.write(format_bench(res))
     return 0
 
