@@ -81,7 +81,7 @@ def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate)
     Allocates its scratch space; hot loops call :func:`ekf_observe_ws` with a reused buffer.
     See :func:`ekf_observe_ws` for the arguments and the return value.
     """
-    work = np.empty((2, P.shape[0]))
+    work = np.empty((P.shape[0], 2))
     return ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work)
 
 
@@ -98,8 +98,8 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
         Landmarks seen so far; incremented on initialisation.
     gate : float
         Reject an update whose normalised innovation squared exceeds this (``np.inf``: never).
-    work : (2, D) float64
-        Scratch space for the two columns of ``P H^T``.
+    work : (D, 2) float64
+        Scratch space for ``P H^T``.
 
     Returns
     -------
@@ -154,23 +154,18 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
     h01 = -dy / sq
     h10 = dy / q
     h11 = -dx / q
-    # P H^T, shape (n, 2), as two contiguous vectors, read from rows 0, 1, 2, i, i+1 (P is
-    # exactly symmetric, so they are its columns): every loop below runs in SIMD lanes.
-    pa = work[0]
-    pb = work[1]
-    P0 = P[0]
-    P1 = P[1]
-    P2 = P[2]
-    Pi = P[i]
-    Pi1 = P[i + 1]
+    # PHt = P H^T, shape (n, 2).
+    pht = work
     for k in range(n):
-        d0 = P0[k] - Pi[k]
-        d1 = P1[k] - Pi1[k]
-        pa[k] = h00 * d0 + h01 * d1
-        pb[k] = h10 * d0 + h11 * d1 - P2[k]
-    s00 = h00 * (pa[0] - pa[i]) + h01 * (pa[1] - pa[i + 1]) + var_r
-    s01 = h00 * (pb[0] - pb[i]) + h01 * (pb[1] - pb[i + 1])
-    s11 = h10 * (pb[0] - pb[i]) + h11 * (pb[1] - pb[i + 1]) - pb[2] + var_b
+        pk0 = P[k, 0]
+        pk1 = P[k, 1]
+        pki = P[k, i]
+        pki1 = P[k, i + 1]
+        pht[k, 0] = h00 * (pk0 - pki) + h01 * (pk1 - pki1)
+        pht[k, 1] = h10 * (pk0 - pki) + h11 * (pk1 - pki1) - P[k, 2]
+    s00 = h00 * (pht[0, 0] - pht[i, 0]) + h01 * (pht[1, 0] - pht[i + 1, 0]) + var_r
+    s01 = h00 * (pht[0, 1] - pht[i, 1]) + h01 * (pht[1, 1] - pht[i + 1, 1])
+    s11 = h10 * (pht[0, 1] - pht[i, 1]) + h11 * (pht[1, 1] - pht[i + 1, 1]) - pht[2, 1] + var_b
     det = s00 * s11 - s01 * s01
     i00 = s11 / det
     i01 = -s01 / det
@@ -180,19 +175,16 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
     nis = nu0 * (i00 * nu0 + i01 * nu1) + nu1 * (i01 * nu0 + i11 * nu1)
     if nis > gate:
         return -2.0
-    # K = PHt S^-1; P -= K PHt^T on the upper triangle, one contiguous row at a time ...
+    # K = PHt S^-1, shape (n, 2)
     for k in range(n):
-        k0 = pa[k] * i00 + pb[k] * i01
-        k1 = pa[k] * i01 + pb[k] * i11
+        k0 = pht[k, 0] * i00 + pht[k, 1] * i01
+        k1 = pht[k, 0] * i01 + pht[k, 1] * i11
         mu[k] += k0 * nu0 + k1 * nu1
-        Pk = P[k]
+        # P -= K PHt^T on the upper triangle, mirrored: exact symmetry.
         for m in range(k, n):
-            Pk[m] = Pk[m] - (k0 * pa[m] + k1 * pb[m])
-    # ... then mirrored: exact symmetry (rows below k only read their upper part above).
-    for m in range(1, n):
-        Pm = P[m]
-        for k in range(m):
-            Pm[k] = P[k, m]
+            v = P[k, m] - (k0 * pht[m, 0] + k1 * pht[m, 1])
+            P[k, m] = v
+            P[m, k] = v
     mu[2] = wrap(mu[2])
     return nis
 

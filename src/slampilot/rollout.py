@@ -72,7 +72,7 @@ def _run_one_leg(b, true_pose, mu, P, slot_of, lm_of_slot, n_seen, landmarks, wx
     N = landmarks.shape[0]
     M = em.shape[0]
     D = P.shape[1]
-    work = np.empty((2, D))
+    work = np.empty((D, 2))
     pts = np.empty((SPLINE_RESOLUTION, 2))
     cum = np.empty(SPLINE_RESOLUTION)
     dtrans = prm[_P_DTRANS]
