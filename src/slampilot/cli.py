@@ -464,8 +464,13 @@ def _cmd_train(args) -> int:
 
     cfg = _config(args)
     t0 = __import__("time").perf_counter()
-    policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
-                   resume=args.resume, progress=not args.quiet)
+    try:
+        policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, progress=not args.quiet)
+    except KeyboardInterrupt:
+        sys.stderr.write("slampilot: interrupted; finished chunks are kept: rerun with --resume "
+                         "to continue\n")
+        return 130
     wall = __import__("time").perf_counter() - t0
     legs = policy.training.get("legs", 0)
     sys.stdout.write(f"wrote {args.out}: {policy.horizon}-step policy, "
