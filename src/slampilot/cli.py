@@ -49,24 +49,25 @@ def _cmd_config_show(args) -> int:
 
 # -- replay (real data) ----------------------------------------------------------------------------
 
-def _positive_float(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (val > 0 and val != float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number: {text!r}")
-    return val
+def _finite_float(allow_zero: bool):
+    """An argparse type: a finite float > 0 (or >= 0 with ``allow_zero``)."""
+    rule = "a non-negative" if allow_zero else "a positive"
+
+    def parse(text: str) -> float:
+        try:
+            val = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        ok = (val >= 0 if allow_zero else val > 0) and val != float("inf")
+        if not ok:
+            raise argparse.ArgumentTypeError(f"must be {rule} finite number: {text!r}")
+        return val
+
+    return parse
 
 
-def _nonnegative_float(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (val >= 0 and val != float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a non-negative finite number: {text!r}")
-    return val
+_positive_float = _finite_float(allow_zero=False)
+_nonnegative_float = _finite_float(allow_zero=True)
 
 
 def _add_replay_parser(sub) -> None:
