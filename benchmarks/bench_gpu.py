@@ -28,7 +28,7 @@ import numpy as np
 
 from slampilot.bench import random_legs
 from slampilot.config import load_config
-from slampilot.rollout import BatchState, LegSimulator, Scenarios
+from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 
 def _cpu_name() -> str:
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
 
     import torch
 
-    from slampilot.gpu import TorchLegSimulator, default_device, device_name
+    from slampilot.sim.torch_backend import TorchLegSimulator, default_device, device_name
 
     cfg = load_config(None, args.overrides)
     device = args.device or default_device()

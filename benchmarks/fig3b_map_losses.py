@@ -10,9 +10,10 @@ them those where the learned path saw fewer landmarks (each unseen landmark coun
 
 import sys
 
-from slampilot.policy import Policy
-from slampilot.psdp import PolicyController
-from slampilot.rollout import HandController, LegSimulator, Scenarios, drive
+from slampilot.learning.policy import Policy
+from slampilot.controllers import PolicyController
+from slampilot.controllers import HandController, drive
+from slampilot.sim import LegSimulator, Scenarios
 
 path = sys.argv[1] if len(sys.argv) > 1 else "docs/reproduction/policies/one_step.policy"
 pol = Policy.load(path)

@@ -23,8 +23,8 @@ import time
 import numpy as np
 from numba import njit
 
-from slampilot.bench import _full_rows_loop, _rank2_loop
-from slampilot.geometry import wrap
+from engine import _full_rows_loop, _rank2_loop
+from slampilot.models.geometry import wrap
 
 
 @njit(cache=True)

@@ -33,8 +33,8 @@ import time
 import numpy as np
 
 from slampilot.config import load_config
-from slampilot.policy import OneStepClassifier
-from slampilot.psdp import train_in_process
+from slampilot.learning.svm import OneStepClassifier
+from slampilot.learning.psdp import train_in_process
 
 GROUPS = [
     ("leg kernel", "rollout.py", "_call"),
@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     cfg = load_config(None, ["psdp.horizon=2", "psdp.m1=100"] + args.overrides)
 
     # Warm-up: the leg kernel (a tiny run) and the SVM kernel (a two-class classifier).
-    train_in_process(cfg.replace(**{"psdp.m1": "2", "psdp.chunk": "2"}), threads=args.threads)
+    train_in_process(cfg.replace(psdp={"m1": 2, "chunk": 2}), threads=args.threads)
     rng = np.random.default_rng(0)
     X = rng.standard_normal((20, 3 * cfg.lookahead))
     OneStepClassifier.fit(X, (X[:, 0] > 0).astype(np.int64), 1.0, 0.2).predict(X)

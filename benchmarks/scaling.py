@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from slampilot.bench import bench_cost_model, machine_rates
+from engine import bench_cost_model, machine_rates
 from slampilot.config import load_config
-from slampilot.psdp import fit_step, n_chunks, step_chunk
+from slampilot.learning.psdp import fit_step, n_chunks, step_chunk
 
 ROOT = Path(__file__).resolve().parent.parent
 LANDMARKS = (5, 10, 15, 20, 30, 40, 60)
@@ -53,7 +53,7 @@ def legs_curve(base, key: str, values, legs_for, rates, repeats: int, say) -> di
     rows = []
     for v in values:
         over = {key: str(v)} if key != "leg" else {"mdp.min_leg": str(v), "mdp.max_leg": str(v)}
-        cfg = base.replace(**over)
+        cfg = base.with_overrides([f"{k}={v}" for k, v in over.items()])
         n = legs_for(v)
         t0 = time.perf_counter()
         c = bench_cost_model(cfg, n_legs=n, later_legs=0, rates=rates, threads=1,
@@ -108,20 +108,20 @@ def best_training(cfg, repeats: int) -> dict:
 
 def training_curves(base, m1s, horizons, m1_for_T: int, say, repeats: int = 1) -> dict:
     # Warm-up: kernels, scikit-learn's import and the SVM kernel are not in the first point.
-    from slampilot.policy import OneStepClassifier
+    from slampilot.learning.svm import OneStepClassifier
 
-    timed_training(base.replace(**{"psdp.horizon": "2", "psdp.m1": "2", "psdp.chunk": "2"}))
+    timed_training(base.replace(psdp={"horizon": 2, "m1": 2, "chunk": 2}))
     X = np.random.default_rng(0).standard_normal((20, 3))
     OneStepClassifier.fit(X, (X[:, 0] > 0).astype(np.int64), 1.0, 0.2).predict(X)
     by_m1 = []
     for m1 in m1s:
-        r = best_training(base.replace(**{"psdp.horizon": "1", "psdp.m1": str(m1)}), repeats)
+        r = best_training(base.replace(psdp={"horizon": 1, "m1": int(m1)}), repeats)
         by_m1.append({"x": m1, **r})
         say(f"T=1, m1={m1}: {r['seconds']:.2f} s (rollouts {r['rollout_seconds']:.2f}, "
             f"fit {r['fit_seconds']:.2f})")
     by_T = []
     for T in horizons:
-        r = best_training(base.replace(**{"psdp.horizon": str(T), "psdp.m1": str(m1_for_T)}),
+        r = best_training(base.replace(psdp={"horizon": int(T), "m1": int(m1_for_T)}),
                           repeats)
         by_T.append({"x": T, **r})
         say(f"T={T}, m1={m1_for_T}: {r['seconds']:.2f} s (rollouts {r['rollout_seconds']:.2f}, "

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from slampilot.config import load_config
-from slampilot.controllers import HAND, heading_error
+from slampilot.models.follower import HAND, heading_error
 from slampilot.plots import plot_trial_comparison
-from slampilot.rollout import (BatchState, FixedAction, HandController, LegSimulator, Scenarios,
-                               drive)
+from slampilot.controllers import FixedAction, HandController, drive
+from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 TURN_NOISE = ["noise.rot=0.4", "noise.trans=0.01"]

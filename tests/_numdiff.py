@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from slampilot.geometry import wrap_angle
+from slampilot.models.geometry import wrap_angle
 
 
 def fd_jacobian(f, x, angle_out=(), h=1e-6):

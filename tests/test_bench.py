@@ -1,27 +1,60 @@
-"""``slampilot bench`` (:mod:`slampilot.bench`): a smoke run of the whole command, and the flop
-count of the cost model on legs small enough to count by hand.
+"""``slampilot bench`` (:mod:`slampilot.bench`, the short probe) and the full harness
+``benchmarks/engine.py``: a smoke run of each, and the flop count of the cost model on legs small
+enough to count by hand.
 
 No timing is asserted: the figures depend on the machine and on what else runs on it.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 
-from slampilot.bench import flops_init, flops_predict, flops_update, leg_flops
 from slampilot.cli import main
 
 KEYS = ("legs_per_second", "reference_legs_per_second", "speedup_vs_reference", "decision_ms",
         "batched_decisions_per_second", "projected_paper_T4_s")
+ENGINE = Path(__file__).resolve().parents[1] / "benchmarks" / "engine.py"
 
 
-def test_bench_quick_cli(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def engine():
+    """``benchmarks/engine.py`` as a module (it is a script of the repository, not the package)."""
+    if not ENGINE.is_file():
+        pytest.skip("benchmarks/engine.py is not beside the tests (not a repository checkout)")
+    spec = importlib.util.spec_from_file_location("slampilot_bench_engine", ENGINE)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_probe_cli(tmp_path, capsys):
     out = tmp_path / "bench.json"
     rc = main(["bench", "--quick", "--legs", "300", "--reference-legs", "5", "--json", str(out),
                "--quiet"])
+    text = capsys.readouterr().out
+    assert rc == 0
+    r = json.loads(out.read_text())
+    for k in KEYS:
+        assert isinstance(r[k], float) and math.isfinite(r[k]) and r[k] > 0, k
+    assert r["legs"]["agree"]
+    assert r["legs"]["engine_legs"] == 300 and r["legs"]["reference_legs"] == 5
+    p = r["protocol"]
+    assert p["counts"]["legs"] == 1_600_000 and p["counts"]["decisions"] == 960_000
+    assert sum(p["parts_s"].values()) == pytest.approx(r["projected_paper_T4_s"])
+    assert "projected" in text and "legs/s" in text
+
+
+def test_engine_harness_quick(engine, tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    rc = engine.main(["--quick", "--legs", "300", "--reference-legs", "5", "--json", str(out)])
     text = capsys.readouterr().out
     assert rc == 0
     r = json.loads(out.read_text())
@@ -41,14 +74,18 @@ def test_bench_quick_cli(tmp_path, capsys):
     assert "projected" in text and "legs/s" in text and "GFLOP/s" in text
 
 
-def test_flop_formulas():
+def test_flop_formulas(engine):
+    flops_predict, flops_init, flops_update = (engine.flops_predict, engine.flops_init,
+                                               engine.flops_update)
     assert flops_predict(3) == 8 * 3 + 33 == 57
     assert flops_init(3) == 4 * 3 + 33 == 45
     assert flops_update(5) == 2 * 25 + 21 * 5 + 50 == 205
     assert np.array_equal(flops_update(np.array([3, 33])), [2 * 9 + 63 + 50, 2 * 1089 + 693 + 50])
 
 
-def test_leg_flops_by_hand():
+def test_leg_flops_by_hand(engine):
+    leg_flops, flops_predict, flops_init, flops_update = (
+        engine.leg_flops, engine.flops_predict, engine.flops_init, engine.flops_update)
     path = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.4, 0.0, 0.0]])
     # Landmark 0 in range at both steps, landmark 1 out of range throughout.
     lm = np.array([[5.0, 0.0], [30.0, 30.0]])

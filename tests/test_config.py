@@ -59,7 +59,8 @@ def test_set_overrides_apply_and_coerce():
     # untouched keys keep their defaults; the last override wins
     assert cfg.noise.trans == 0.05
     assert load_config(None, ["noise.rot=0.4", "noise.rot=0.3"]).noise.rot == 0.3
-    assert Config().replace(**{"robot.speed": "2.5"}).robot.speed == 2.5
+    assert Config().with_overrides(["robot.speed=2.5"]).robot.speed == 2.5
+    assert Config().replace(robot={"speed": 2.5}).robot.speed == 2.5
 
 
 def test_file_values_then_overrides(tmp_path):

@@ -15,13 +15,19 @@ import pytest
 
 from slampilot.cli import main
 from slampilot.config import load_config
-from slampilot.controllers import HAND
+from slampilot.controllers import Controller, FixedAction, HandController, drive
+from slampilot.controllers.oracle import FAR_AWAY, OracleController
 from slampilot.errors import SlampilotError
-from slampilot.evaluation import (FAR_AWAY, METRICS, OracleController, compare,
-                                  evaluation_scenarios, fraction_better, gain_fraction,
-                                  mean_interval, split_trials, wilson_interval)
-from slampilot.rollout import (BatchState, Controller, FixedAction, HandController, LegSimulator,
-                               Scenarios, drive)
+from slampilot.evaluation import METRICS, compare, evaluation_scenarios
+from slampilot.evaluation.comparison import split_trials
+from slampilot.evaluation.statistics import (
+    fraction_better,
+    gain_fraction,
+    mean_interval,
+    wilson_interval,
+)
+from slampilot.models.follower import HAND
+from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 
 def _cfg(**overrides):
@@ -99,7 +105,7 @@ def small():
 
 
 def _kw(sim):
-    return dict(trials=6, legs=2, landmark_counts=[4, 12], seed=11, progress=False, sim=sim)
+    return dict(trials=6, legs=2, landmark_counts=[4, 12], seed=11, sim=sim)
 
 
 def test_controllers_see_the_same_trials(small):
@@ -256,7 +262,7 @@ def test_drive_command_with_oracle(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def policies(tmp_path_factory):
-    from slampilot.psdp import train_in_process
+    from slampilot.learning.psdp import train_in_process
 
     d = tmp_path_factory.mktemp("pol")
     one = train_in_process(_cfg(**{"psdp.m1": 40, "world.landmarks": 6}))
@@ -334,7 +340,7 @@ def test_evaluate_multistep_has_chained(policies, tmp_path, capsys):
     (["--trials", "3", "--landmarks", ""], "--landmarks"),
     (["--trials", "1", "--landmarks", "5,10"], "at least one trial"),
     (["--legs", "0"], "--legs"),
-    (["--set", "noise.rot"], "KEY=VALUE"),
+    (["--set", "noise.rot"], "expected key=value"),
     (["--set", "noise.rot=-1"], "noise.rot"),
 ])
 def test_evaluate_bad_input(policies, capsys, argv, needle):

@@ -5,15 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _numdiff import fd_jacobian
 from scipy.stats import chi2
 
-from slampilot.filter import (EKFSLAM, ekf_observe, ekf_predict, landmark_order_index,
-                              to_landmark_order)
-from slampilot.geometry import wrap_angle
-from slampilot.motion import OdometryModel, propagate
-from slampilot.reference import ReferenceEKF
-from slampilot.sensor import RangeBearingSensor, inverse
-from _numdiff import fd_jacobian
+from slampilot.models.ekf import (
+    EKFSLAM,
+    ekf_observe,
+    ekf_predict,
+    landmark_order_index,
+    to_landmark_order,
+)
+from slampilot.models.geometry import wrap_angle
+from slampilot.models.motion import OdometryModel, propagate
+from slampilot.models.reference import ReferenceEKF
+from slampilot.models.sensor import RangeBearingSensor, inverse
 
 PI = np.pi
 

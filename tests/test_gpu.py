@@ -19,11 +19,11 @@ torch = pytest.importorskip("torch", reason="GPU backend needs the optional extr
                                             "(PyTorch)")
 
 from slampilot.config import load_config  # noqa: E402
-from slampilot.controllers import HAND  # noqa: E402
+from slampilot.controllers import FixedAction, HandController, drive  # noqa: E402
 from slampilot.errors import SlampilotError  # noqa: E402
-from slampilot.gpu import TorchLegSimulator, default_device, device_name  # noqa: E402
-from slampilot.rollout import (BatchState, FixedAction, HandController, LegSimulator,  # noqa: E402
-                               Scenarios, drive)
+from slampilot.models.follower import HAND  # noqa: E402
+from slampilot.sim import BatchState, LegSimulator, Scenarios  # noqa: E402
+from slampilot.sim.torch_backend import TorchLegSimulator, default_device, device_name  # noqa: E402
 
 TOL = 1e-8  # the engines differ only in the last bits of sin, cos and atan2
 
@@ -113,11 +113,10 @@ def test_torch_matches_numba_on_repeated_states_record_and_waypoints():
 
 def test_innovation_gate_matches():
     """The kernel's chi-square gate (``np.inf`` in every config) on both engines."""
-    from slampilot.rollout import _P_GATE
 
     cfg = _cfg({"noise.filter_scale": 0.3})  # an overconfident filter: some updates gated
     sim, tsim = LegSimulator(cfg), TorchLegSimulator(cfg, device="cpu", threads=1)
-    sim._prm[_P_GATE] = tsim._prm[_P_GATE] = 3.0
+    sim.params = tsim.params = sim.params._replace(gate=3.0)
     sc = Scenarios.sample(cfg, 61, 30, 1)
     actions = np.random.default_rng(1).integers(HAND, sim.n_actions, 30)
     a, b = BatchState.fresh(cfg, sc), BatchState.fresh(cfg, sc)
@@ -172,7 +171,7 @@ def test_errors_and_device():
 
 
 def test_clear_error_without_torch(monkeypatch):
-    from slampilot import gpu
+    from slampilot.sim import torch_backend as gpu
 
     monkeypatch.setitem(sys.modules, "torch", None)  # makes `import torch` fail
     with pytest.raises(SlampilotError, match=r"pip install 'slampilot\[gpu\]'"):
@@ -181,8 +180,8 @@ def test_clear_error_without_torch(monkeypatch):
 
 
 def test_wrap_is_the_kernels_bit_for_bit():
-    from slampilot.geometry import wrap
-    from slampilot.gpu import _wrap
+    from slampilot.models.geometry import wrap
+    from slampilot.sim.torch_backend import _wrap
 
     rng = np.random.default_rng(0)
     a = np.concatenate([rng.uniform(-50, 50, 20000), rng.normal(0, 1e-12, 100) - np.pi,

@@ -8,14 +8,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _numdiff import fd_jacobian
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from slampilot import evaluation, motion
-from slampilot.geometry import to_robot_frame, wrap, wrap_angle
-from slampilot.motion import OdometryModel, propagate
-from slampilot.sensor import RangeBearingSensor, inverse, inverse_jacobians, measurement_jacobian
-from _numdiff import fd_jacobian
+from slampilot.models import metrics, motion
+from slampilot.models.geometry import to_robot_frame, wrap, wrap_angle
+from slampilot.models.motion import OdometryModel, propagate
+from slampilot.models.sensor import (
+    RangeBearingSensor,
+    inverse,
+    inverse_jacobians,
+    measurement_jacobian,
+)
 
 PI = np.pi
 
@@ -270,29 +275,38 @@ def _landmark_cov(n, rng):
     return A @ A.T / D
 
 
-def test_pose_uncertainty_is_trace_of_pose_block():
+def test_pose_trace_is_trace_of_pose_block():
     rng = np.random.default_rng(1)
     C = _landmark_cov(4, rng)
-    assert evaluation.pose_uncertainty(C) == pytest.approx(C[0, 0] + C[1, 1] + C[2, 2])
-    assert evaluation.pose_uncertainty(C[:3, :3]) == pytest.approx(np.trace(C[:3, :3]))
-    assert evaluation.pose_uncertainty(np.diag([1.0, 2.0, 3.0, 100.0, 100.0])) == 6.0
+    assert metrics.pose_trace(C[None])[0] == pytest.approx(C[0, 0] + C[1, 1] + C[2, 2])
+    assert metrics.pose_trace(np.diag([1.0, 2.0, 3.0, 100.0, 100.0])[None])[0] == 6.0
+
+
+def _slot_ordered(C, n_seen):
+    """``C`` as the engine holds it after ``n_seen`` landmarks: unused slots exactly zero."""
+    P = C.copy()
+    k = 3 + 2 * n_seen
+    P[k:, :] = 0.0
+    P[:, k:] = 0.0
+    return P
 
 
 def test_map_uncertainty_counts_unseen_at_uniform_prior():
     rng = np.random.default_rng(2)
     n, W = 5, 35.0
-    C = _landmark_cov(n, rng)
-    seen = np.array([True, False, True, True, False])
-    want = sum(C[3 + 2 * j, 3 + 2 * j] + C[4 + 2 * j, 4 + 2 * j] for j in range(n) if seen[j])
-    want += 2 * (2 * W**2 / 12)
-    assert evaluation.map_uncertainty(C, seen, W) == pytest.approx(want)
+    n_seen = 3
+    P = _slot_ordered(_landmark_cov(n, rng), n_seen)
+    want = sum(P[3 + 2 * s, 3 + 2 * s] + P[4 + 2 * s, 4 + 2 * s] for s in range(n_seen))
+    want += (n - n_seen) * (2 * W**2 / 12)
+    assert metrics.map_uncertainty(P[None], np.array([n - n_seen]), W)[0] == pytest.approx(want)
+    assert metrics.unseen_landmark_trace(W) == pytest.approx(2 * W**2 / 12)
     # pose block and off-diagonal entries do not count
-    C2 = C.copy()
-    C2[:3, :3] += 50.0
-    C2[3, 4] += 7.0
-    assert evaluation.map_uncertainty(C2, seen, W) == pytest.approx(want)
+    P2 = P.copy()
+    P2[:3, :3] += 50.0
+    P2[3, 4] += 7.0
+    assert metrics.map_uncertainty(P2[None], np.array([n - n_seen]), W)[0] == pytest.approx(want)
     # nothing seen: every landmark at 2 W^2 / 12
-    assert evaluation.map_uncertainty(np.zeros((3 + 2 * n, 3 + 2 * n)), np.zeros(n, bool), 12.0) \
+    assert metrics.map_uncertainty(np.zeros((1, 3 + 2 * n, 3 + 2 * n)), np.array([n]), 12.0)[0] \
         == pytest.approx(n * 2 * 144 / 12)
 
 
@@ -301,5 +315,6 @@ def test_map_sse_counts_unseen_at_w2_over_6():
     true = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
     est = np.array([[1.5, 2.0], [np.nan, np.nan], [5.0, 3.0]])
     seen = np.array([True, False, True])
-    assert evaluation.map_sse(est, true, seen, W) == pytest.approx(0.25 + W**2 / 6 + 9.0)
-    assert evaluation.map_sse(true, true, np.ones(3, bool), W) == 0.0
+    assert metrics.map_sse(est[None], true[None], seen[None], W)[0] == \
+        pytest.approx(0.25 + W**2 / 6 + 9.0)
+    assert metrics.map_sse(true[None], true[None], np.ones((1, 3), bool), W)[0] == 0.0

@@ -12,14 +12,18 @@ import zipfile
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sklearn.svm import SVC
 
+from slampilot.cli.render import policy_info
 from slampilot.config import config_from_dict
 from slampilot.errors import PolicyFileError
-from slampilot.mdp import features
-from slampilot.policy import FORMAT_VERSION, OneStepClassifier, Policy, step_figures
-from slampilot.splines import ActionSet, coefficients
+from slampilot.learning.policy import Policy, step_figures
+from slampilot.learning.policy_file import FORMAT_VERSION
+from slampilot.learning.svm import OneStepClassifier
+from slampilot.models.features import features
+from slampilot.models.splines import ActionSet, coefficients
 
 
 def _svc(X, y, C=1.0, gamma=0.5, **kw):
@@ -278,7 +282,7 @@ def test_info(policy):
     assert info["steps"][2]["label_counts"] == {"5": 150}
     assert sum(info["steps"][0]["label_counts"].values()) == 150
     assert info["config"] == policy.config.to_dict()
-    text = policy.format_info()
+    text = policy_info(policy)
     assert "pi_1" in text and "pi_3" in text and "5 (150)" in text and "[psdp]" in text
 
 

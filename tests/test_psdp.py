@@ -12,11 +12,12 @@ import functools
 import numpy as np
 import pytest
 
-from slampilot import psdp
 from slampilot.config import load_config
-from slampilot.mdp import features
-from slampilot.policy import OneStepClassifier
-from slampilot.rollout import BatchState, HandController, LegSimulator, Scenarios, drive
+from slampilot.controllers import HandController, PolicyController, drive
+from slampilot.learning import psdp
+from slampilot.learning.svm import OneStepClassifier
+from slampilot.models.features import features
+from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 # 12 actions, 5 landmarks: a brute-force recomputation stays cheap.
 SMALL = ["world.landmarks=5", "actions.m0=[0.5, 1.0]",
@@ -217,7 +218,7 @@ def test_learned_one_step_policy_beats_hand_controller():
     sim = LegSimulator(cfg)
     sc = Scenarios.sample(cfg, EVAL_SEED, EVAL_TRIALS, 1, extra_waypoints=cfg.lookahead - 1)
     hand = drive(sim, HandController(), sc, 1)
-    learned = drive(sim, psdp.PolicyController(policy), sc, 1)
+    learned = drive(sim, PolicyController(policy), sc, 1)
     assert learned.actions.min() >= 0  # spline actions, not the hand controller
     wins = learned.pose_uncertainty < hand.pose_uncertainty
     fraction = float(wins.mean())

@@ -15,8 +15,8 @@ import pytest
 
 from slampilot.cli import main
 from slampilot.errors import DataError
-from slampilot.mrclam import load_robot, read_table
-from slampilot.replay import rigid_align, robust_align
+from slampilot.realdata.mrclam import load_robot, read_table
+from slampilot.realdata.replay import rigid_align, robust_align
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
 needs_data = pytest.mark.skipif(

@@ -18,15 +18,15 @@ from hypothesis import strategies as st
 
 from slampilot.cli import main
 from slampilot.config import load_config
-from slampilot.controllers import HAND, SPLINE_RESOLUTION, heading_error, step_cap
-from slampilot.filter import to_landmark_order
-from slampilot.geometry import wrap_angle
-from slampilot.motion import OdometryModel
-from slampilot.reference import ReferenceEKF, run_leg
-from slampilot.rollout import (BatchState, FixedAction, HandController, LegSimulator, Scenarios,
-                               drive)
-from slampilot.sensor import RangeBearingSensor
-from slampilot.splines import spline_polyline
+from slampilot.controllers import FixedAction, HandController, drive
+from slampilot.models.ekf import to_landmark_order
+from slampilot.models.follower import HAND, SPLINE_RESOLUTION, heading_error, step_cap
+from slampilot.models.geometry import wrap_angle
+from slampilot.models.motion import OdometryModel
+from slampilot.models.reference import ReferenceEKF, run_leg
+from slampilot.models.sensor import RangeBearingSensor
+from slampilot.models.splines import spline_polyline
+from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 TOL = 1e-9  # engine vs reference (both float64; they differ only in the order of operations)
 
@@ -257,7 +257,8 @@ def _step_caps(cfg, state: BatchState, waypoints, actions, params) -> np.ndarray
             total = float(np.hypot(waypoints[b, 0] - x, waypoints[b, 1] - y))
         else:
             total = spline_polyline(x, y, th, waypoints[b, 0], waypoints[b, 1], *params[a], pts)
-        caps[b] = step_cap(total, cfg)
+        caps[b] = step_cap(total, cfg.robot.speed * cfg.robot.dt, cfg.controller.step_factor,
+                           cfg.controller.step_margin)
     return caps
 
 

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slampilot import splines
 from slampilot.config import ActionsConfig
 from slampilot.errors import SlampilotError
-from slampilot.geometry import wrap_angle
-from slampilot.mdp import features
+from slampilot.models import splines
+from slampilot.models.features import features
+from slampilot.models.geometry import wrap_angle
 
 PI = np.pi
 ACTIONS = splines.ActionSet.from_config(ActionsConfig())

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slampilot import training
 from slampilot.cli import main
 from slampilot.config import load_config
 from slampilot.errors import SlampilotError
-from slampilot.policy import Policy
+from slampilot.learning import psdp, training
+from slampilot.learning.policy import Policy
 
 # 12 actions, 5 landmarks, 2 steps, 3 chunks per step: about a second in this process.
 TINY = ["world.landmarks=5", "actions.m0=[0.5, 1.0]",
@@ -155,13 +155,13 @@ def _kill_when(proc: subprocess.Popen, ready, timeout: float = 60.0) -> None:
 @pytest.mark.slow
 def test_sigkill_then_resume_gives_the_same_bytes(tmp_path, capsys):
     cfg = load_config(None, KILLABLE)
-    n = training.n_chunks(cfg)
+    n = psdp.n_chunks(cfg)
     assert n == 12
 
     # The uninterrupted run.
     full = tmp_path / "full" / "p.policy"
     full.parent.mkdir()
-    training.train(cfg, full, workers=1, progress=False)
+    training.train(cfg, full, workers=1)
     expected = full.read_bytes()
 
     out = tmp_path / "run" / "p.policy"
@@ -195,7 +195,7 @@ def test_sigkill_then_resume_gives_the_same_bytes(tmp_path, capsys):
 
     # Resume to completion: only the missing chunks of step 1 are computed.
     ran = []
-    policy = training.train(cfg, out, workers=1, resume=True, progress=False,
+    policy = training.train(cfg, out, workers=1, resume=True,
                             on_chunk=lambda t, c: ran.append((t, c)))
     assert all(t == 1 for t, _ in ran)
     assert {f"step1_chunk{c}.npz" for _, c in ran} == {f"step1_chunk{c}.npz"
@@ -226,7 +226,7 @@ def test_interrupted_run_refusals_and_resume(tmp_path, capsys, reference):
     out = tmp_path / "p.policy"
     ckpt = training.checkpoint_dir(out)
     with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, progress=False, on_chunk=_interrupt_after(4))
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(4))
     assert not out.exists() and not training.log_path(out).exists()
     assert (ckpt / "meta.json").exists() and (ckpt / "step2.npz").exists()
     before = _leftovers(ckpt)
@@ -251,7 +251,7 @@ def test_damaged_checkpoint_is_a_one_line_error(tmp_path, capsys):
     cfg = load_config(None, TINY)
     out = tmp_path / "p.policy"
     with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, progress=False, on_chunk=_interrupt_after(1))
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
     ckpt = training.checkpoint_dir(out)
     (chunk,) = ckpt.glob("step2_chunk*.npz")
     chunk.write_bytes(chunk.read_bytes()[:50])
@@ -277,8 +277,8 @@ def test_policy_file_appears_atomically(tmp_path, reference):
         assert (ckpt / "meta.json").exists()
         seen.append((t, c))
 
-    training.train(cfg, out, workers=1, progress=False, on_chunk=on_chunk)
-    n = training.n_chunks(cfg)
+    training.train(cfg, out, workers=1, on_chunk=on_chunk)
+    n = psdp.n_chunks(cfg)
     assert sorted(seen) == sorted((t, c) for t in (1, 2) for c in range(n))
     assert out.read_bytes() == reference
     assert not ckpt.exists()
@@ -286,7 +286,7 @@ def test_policy_file_appears_atomically(tmp_path, reference):
     log = json.loads(training.log_path(out).read_text())
     assert log["executor"] == "in-process"
     assert set(log["steps"]) == {"1", "2"}
-    assert all(s["legs_run"] == training.legs_per_step(cfg, int(t))
+    assert all(s["legs_run"] == psdp.legs_per_step(cfg, int(t))
                for t, s in log["steps"].items())
 
 
@@ -425,4 +425,4 @@ def test_policy_info_json(capsys, reference_file):
     for s in d["steps"]:
         assert sum(s["label_counts"].values()) == cfg.psdp.m1
         assert all(0 <= int(a) < 12 for a in s["label_counts"])
-    assert d["training"]["legs"] == sum(training.legs_per_step(cfg, t) for t in (1, 2))
+    assert d["training"]["legs"] == sum(psdp.legs_per_step(cfg, t) for t in (1, 2))

@@ -2,9 +2,10 @@
 
 Numba checks only the file that defines a cached function when deciding whether its cache is
 still valid, so a kernel that inlines code from another module (the leg kernel inlines the
-filter, the motion model and the controllers) would keep running stale code after that other
-module changed.  The cache folder is therefore keyed by a hash of all of this package's sources:
-any change to any module gives a fresh folder.  A ``NUMBA_CACHE_DIR`` set by the user wins.
+filter, the motion model and the follower) would keep running stale code after that other
+module changed.  The cache folder is therefore keyed by a hash of every source file of the
+package, subpackages included: any change to any module gives a fresh folder.  A
+``NUMBA_CACHE_DIR`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -13,11 +14,20 @@ import hashlib
 import os
 from pathlib import Path
 
+PACKAGE_ROOT = Path(__file__).parent
 
-def source_hash() -> str:
+
+def source_files(root: Path = PACKAGE_ROOT) -> list[Path]:
+    """Every ``.py`` file under ``root``, in a fixed order."""
+    return sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def source_hash(root: Path = PACKAGE_ROOT) -> str:
+    """A hash of the relative paths and contents of :func:`source_files`."""
     h = hashlib.sha256()
-    for p in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(p.name.encode())
+    for p in source_files(root):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(b"\0")
         h.update(p.read_bytes())
     return h.hexdigest()[:16]
 

@@ -152,9 +152,41 @@ class Config:
                 lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"
 
-    def replace(self, **overrides: str) -> "Config":
-        """A copy with ``key=value`` overrides applied (dotted keys, values as TOML text)."""
-        return config_from_dict(self.to_dict(), [f"{k}={v}" for k, v in overrides.items()])
+    def replace(self, **changes: Any) -> "Config":
+        """A validated copy with some values changed.
+
+        Each keyword is a section name with a dict of its keys' new values (or a whole section
+        object), or ``seed``.  Values are Python values, checked like a TOML file's.
+
+        Examples
+        --------
+        >>> from slampilot import Config
+        >>> cfg = Config().replace(psdp={"m1": 400, "horizon": 4}, seed=3)
+        >>> cfg.psdp.m1, cfg.psdp.horizon, cfg.seed, cfg.lookahead
+        (400, 4, 3, 4)
+        >>> Config().replace(psdp={"m1": 0})
+        Traceback (most recent call last):
+        ...
+        slampilot.errors.ConfigError: config: psdp.m1 must be >= 1, got 0
+        """
+        tree = self.to_dict()
+        for name, value in changes.items():
+            if name == "seed":
+                tree["seed"] = value
+                continue
+            if name not in _SECTIONS:
+                raise ConfigError(f"config: unknown section {name!r}")
+            if dataclasses.is_dataclass(value):
+                value = {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
+            if not isinstance(value, dict):
+                raise ConfigError(f"config: {name} must be given as a dict of its keys")
+            tree[name] = {**tree[name], **value}
+        return config_from_dict(tree)
+
+    def with_overrides(self, overrides: Iterable[str]) -> "Config":
+        """A copy with ``key=value`` overrides applied (dotted keys, values as TOML text, as
+        ``--set`` takes them)."""
+        return config_from_dict(self.to_dict(), overrides)
 
 
 def _plain(value: Any) -> Any:
@@ -213,13 +245,15 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     raise ConfigError(f"config: {key} has an unsupported type")  # pragma: no cover
 
 
-def _parse_override(text: str) -> tuple[str, Any]:
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"section.key=value"`` -> ``("section.key", value)``, the value read as TOML (a bare
+    word is a string)."""
     if "=" not in text:
-        raise ConfigError(f"--set {text!r}: expected key=value, e.g. noise.rot=0.4")
+        raise ConfigError(f"override {text!r}: expected key=value, e.g. noise.rot=0.4")
     key, raw = text.split("=", 1)
     key, raw = key.strip(), raw.strip()
     if not key:
-        raise ConfigError(f"--set {text!r}: empty key")
+        raise ConfigError(f"override {text!r}: empty key")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -247,7 +281,7 @@ def config_from_dict(data: dict[str, Any], overrides: Iterable[str] = ()) -> Con
     """Build and validate a :class:`Config` from nested dicts plus ``key=value`` overrides."""
     tree: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
     for text in overrides:
-        key, value = _parse_override(text)
+        key, value = parse_override(text)
         _merge(tree, key, value)
 
     kwargs: dict[str, Any] = {}

@@ -17,3 +17,16 @@ class DataError(SlampilotError):
 
 class PolicyFileError(SlampilotError):
     """A policy or checkpoint file that is truncated, tampered with or not ours."""
+
+
+class ArgumentError(SlampilotError):
+    """A bad value of a named parameter of a library call.
+
+    The message names the parameter (``param``); the command line shows the flag that set it
+    instead.
+    """
+
+    def __init__(self, param: str, detail: str):
+        self.param = param
+        self.detail = detail
+        super().__init__(f"{param}: {detail}")

@@ -7,6 +7,7 @@ command line runs headless; importing this module therefore never needs a displa
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import matplotlib
@@ -205,8 +206,16 @@ def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str 
         pts = np.concatenate([np.concatenate([leg.path(i, "true")[:, :2] for leg in r.legs])
                               for r in results])
         lo, hi = pts.min(axis=0) - 4.0, pts.max(axis=0) + 4.0
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
+        # A zoom on an equal-aspect axis makes matplotlib log a notice that it adjusts the
+        # limits; that is intended here, so keep it off the user's terminal.
+        mpl_log = logging.getLogger("matplotlib.axes._base")
+        level = mpl_log.level
+        mpl_log.setLevel(logging.ERROR)
+        try:
+            ax.set_xlim(lo[0], hi[0])
+            ax.set_ylim(lo[1], hi[1])
+        finally:
+            mpl_log.setLevel(level)
     ax.set_title(title or " vs ".join(r.controller for r in results))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -228,44 +237,46 @@ def _interval_errors(mean, ci):
     return [max(mean - ci[0], 0.0), max(ci[1] - mean, 0.0)]
 
 
-def plot_evaluation_metrics(report: dict, path: str | Path, title: str | None = None) -> None:
-    """Bar chart of an evaluation report (:func:`slampilot.evaluation.evaluate`): the mean of
-    every metric per controller, with its 95 % interval."""
-    names = list(report["controllers"])
-    metrics = [m for m in _EVAL_LABELS if m in report["controllers"][names[0]]]
+def plot_evaluation_metrics(report, path: str | Path, title: str | None = None) -> None:
+    """Bar chart of an :class:`~slampilot.evaluation.EvaluationReport`: the mean of every
+    metric per controller, with its 95 % interval."""
+    names = list(report.controllers)
+    metrics = [m for m in _EVAL_LABELS if m in report.controllers[names[0]].metrics]
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red", "tab:brown"]
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.4 * len(metrics), 3.8))
     axes = np.atleast_1d(axes)
     for ax, m in zip(axes, metrics):
         means, errs = [], []
         for n in names:
-            d = report["controllers"][n][m]
-            means.append(np.nan if d["mean"] is None else d["mean"])
-            errs.append(_interval_errors(d["mean"], d["ci95"]))
+            d = report.controllers[n][m]
+            mean = d.mean if np.isfinite(d.mean) else None
+            means.append(np.nan if mean is None else mean)
+            ci = d.ci95 if np.all(np.isfinite(d.ci95)) else None
+            errs.append(_interval_errors(mean, ci))
         x = np.arange(len(names))
         ax.bar(x, means, yerr=np.array(errs).T, capsize=4,
                color=[colors[i % len(colors)] for i in range(len(names))])
         ax.set_xticks(x, names, rotation=30)
         ax.set_title(_EVAL_LABELS[m], fontsize=9)
         ax.grid(True, axis="y", alpha=0.3)
-    sub = f"{report['trials']} trials, {report.get('legs', '?')} legs each (mean, 95% interval)"
+    sub = f"{report.trials} trials, {report.legs} legs each (mean, 95% interval)"
     fig.suptitle(f"{title}\n{sub}" if title else sub, fontsize=10)
     save_figure(fig, path)
 
 
-def plot_fraction_better(report: dict, path: str | Path,
+def plot_fraction_better(report, path: str | Path,
                          metrics=("pose_uncertainty", "map_uncertainty", "map_sse"),
                          title: str | None = None) -> None:
     """Fraction of trials in which the learned controller beats hand, against the number of
     landmarks, with Wilson 95 % intervals (the paper's fig. 3(b))."""
-    by = report["by_landmarks"]
-    counts = sorted(by, key=int)
-    x = np.array([int(c) for c in counts], dtype=float)
+    by = report.by_landmarks
+    counts = sorted(by)
+    x = np.array(counts, dtype=float)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for k, m in enumerate(metrics):
-        vals = np.array([by[c]["fraction_better"][m]["value"] for c in counts], dtype=float)
-        lo = np.array([by[c]["fraction_better"][m]["ci95"][0] for c in counts], dtype=float)
-        hi = np.array([by[c]["fraction_better"][m]["ci95"][1] for c in counts], dtype=float)
+        vals = np.array([by[c].fraction_better[m].value for c in counts], dtype=float)
+        lo = np.array([by[c].fraction_better[m].ci95[0] for c in counts], dtype=float)
+        hi = np.array([by[c].fraction_better[m].ci95[1] for c in counts], dtype=float)
         shift = (k - (len(metrics) - 1) / 2) * 0.25  # keep the error bars apart
         ax.errorbar(x + shift, vals, yerr=[vals - lo, hi - vals], marker="o", capsize=4,
                     label=_EVAL_LABELS.get(m, m))
@@ -274,8 +285,35 @@ def plot_fraction_better(report: dict, path: str | Path,
     ax.set_xticks(x)
     ax.set_xlabel("landmarks")
     ax.set_ylabel("fraction of trials learned < hand")
-    sub = f"learned vs hand, {report['trials']} trials (Wilson 95% intervals)"
+    sub = f"learned vs hand, {report.trials} trials (Wilson 95% intervals)"
     ax.set_title(f"{title}\n{sub}" if title else sub, fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     save_figure(fig, path)
+
+
+def write_evaluation_plots(report, comparison, cfg, policy, directory) -> list[str]:
+    """The figures of ``slampilot evaluate --plots DIR``: ``metrics.png``,
+    ``fraction_better.png`` (when there is a hand baseline) and ``trajectory.png`` (trial 0 of
+    the landmark count nearest the config's, learned against hand).  Returns the paths."""
+    from .controllers import HandController, PolicyController, drive
+    from .sim import LegSimulator
+
+    d = Path(directory)
+    written = [d / "metrics.png"]
+    plot_evaluation_metrics(report, written[-1])
+    if report.fraction_better is not None:
+        written.append(d / "fraction_better.png")
+        plot_fraction_better(report, written[-1])
+    counts = np.array(comparison.landmark_counts)
+    i = int(np.argmin(np.abs(counts - cfg.world.landmarks)))
+    sc = comparison.scenarios[i].subset([0])
+    sim = LegSimulator(cfg)
+    res = [drive(sim, c, sc, comparison.legs, record=True)
+           for c in (PolicyController(policy, name="learned"), HandController())]
+    written.append(d / "trajectory.png")
+    plot_trial_comparison(cfg, sc, res, written[-1],
+                          title=f"learned vs hand: {counts[i]} landmarks, trial 0 "
+                                f"(pose unc. {res[0].pose_uncertainty[0]:.4f} vs "
+                                f"{res[1].pose_uncertainty[0]:.4f})")
+    return [str(p) for p in written]

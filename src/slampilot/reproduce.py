@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .config import Config, config_from_dict
-from .errors import SlampilotError
+from .config import Config
+from .errors import ArgumentError, SlampilotError
 from .fileio import atomic_write_json, atomic_write_text
+from .progress import ProgressCallback
 
 
 @dataclass(frozen=True)
@@ -37,14 +38,16 @@ SCALES = {
 }
 
 # Figure 1: the same one-step learner under two motion-noise regimes.
-TURN_NOISY = ("noise.rot=0.4", "noise.trans=0.01")
-TRANS_NOISY = ("noise.rot=0.02", "noise.trans=0.5")
+TURN_NOISY = {"rot": 0.4, "trans": 0.01}
+TRANS_NOISY = {"rot": 0.02, "trans": 0.5}
 
 
-def _train(cfg: Config, path: Path, label: str, workers, log: dict, progress: bool):
+def _train(cfg: Config, path: Path, label: str, workers, log: dict,
+           callback: ProgressCallback | None):
     """Train (or reuse, or resume) one policy; records wall time in ``log``."""
-    from .policy import Policy
-    from .training import checkpoint_dir, train
+    from .learning.checkpoint import checkpoint_dir
+    from .learning.policy import Policy
+    from .learning.training import train
 
     if path.exists():
         try:
@@ -56,46 +59,54 @@ def _train(cfg: Config, path: Path, label: str, workers, log: dict, progress: bo
             pass
     t0 = time.perf_counter()
     pol = train(cfg, path, workers=workers, resume=checkpoint_dir(path).exists(),
-                progress=progress)
+                callback=callback)
     log[label] = time.perf_counter() - t0
     return pol
 
 
 def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=None,
-              progress: bool = True) -> dict:
-    """Run every experiment; return the results dict (also written to ``out/results.json``)."""
+              callback: ProgressCallback | None = None) -> dict:
+    """Run every experiment; return the results dict (also written to ``out/results.json``).
+
+    Parameters
+    ----------
+    scale : {"quick", "paper"}
+        See :data:`SCALES`.
+    out : path
+        Folder for the report, figures, results and policies.
+    workers : int, optional
+        Local worker processes for training (default: all cores).
+    callback : callable, optional
+        Receives a :class:`~slampilot.progress.Progress` from every training and evaluation.
+    """
+    from .controllers import HandController, PolicyController, drive
     from .evaluation import evaluate
     from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
-    from .psdp import PolicyController
-    from .rollout import HandController, LegSimulator, Scenarios, drive
+    from .sim import LegSimulator, Scenarios
 
     if scale not in SCALES:
-        raise SlampilotError(f"--scale must be one of {', '.join(SCALES)}, got {scale!r}")
+        raise ArgumentError("scale", f"must be one of {', '.join(SCALES)}, got {scale!r}")
     sc = SCALES[scale]
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise SlampilotError(f"--out {out}: exists and is not a folder")
+        raise ArgumentError("out", f"{out} exists and is not a folder")
     (out / "policies").mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
-    base = config_from_dict({})
+    base = Config()
     timing: dict = {}
 
-    def cfg_with(*overrides):
-        return config_from_dict(base.to_dict(), list(overrides))
-
     # -- training --------------------------------------------------------------------------------
-    cfg1 = cfg_with(f"psdp.m1={sc.m1_one}")
-    cfg4 = cfg_with(f"psdp.m1={sc.m1_four}", "psdp.horizon=4")
-    cfg_turn = cfg_with(f"psdp.m1={sc.m1_one}", *TURN_NOISY)
-    cfg_trans = cfg_with(f"psdp.m1={sc.m1_one}", *TRANS_NOISY)
-    pol1 = _train(cfg1, out / "policies" / "one_step.policy", "one_step", workers, timing,
-                  progress)
-    pol4 = _train(cfg4, out / "policies" / "four_step.policy", "four_step", workers, timing,
-                  progress)
-    pol_turn = _train(cfg_turn, out / "policies" / "turn_noisy.policy", "turn_noisy", workers,
-                      timing, progress)
-    pol_trans = _train(cfg_trans, out / "policies" / "trans_noisy.policy", "trans_noisy",
-                       workers, timing, progress)
+    cfg1 = base.replace(psdp={"m1": sc.m1_one})
+    cfg4 = base.replace(psdp={"m1": sc.m1_four, "horizon": 4})
+    cfg_turn = base.replace(psdp={"m1": sc.m1_one}, noise=TURN_NOISY)
+    cfg_trans = base.replace(psdp={"m1": sc.m1_one}, noise=TRANS_NOISY)
+    policies = out / "policies"
+    pol1 = _train(cfg1, policies / "one_step.policy", "one_step", workers, timing, callback)
+    pol4 = _train(cfg4, policies / "four_step.policy", "four_step", workers, timing, callback)
+    pol_turn = _train(cfg_turn, policies / "turn_noisy.policy", "turn_noisy", workers, timing,
+                      callback)
+    pol_trans = _train(cfg_trans, policies / "trans_noisy.policy", "trans_noisy", workers,
+                       timing, callback)
     svm_s = _svm_seconds(out / "policies")
 
     counts = list(base.eval.landmarks)
@@ -103,13 +114,13 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
 
     # -- figure 3: one-step vs hand over landmark counts ------------------------------------------
     ev1 = evaluate(pol1, cfg1, trials=sc.trials, legs=1, landmark_counts=counts, seed=seed,
-                   progress=progress)
+                   callback=callback)
     # -- figure 5(a): one-step chained over 6 destinations ---------------------------------------
     ev5a = evaluate(pol1, cfg1, trials=sc.trials, legs=6, landmark_counts=counts, seed=seed + 1,
-                    progress=progress)
+                    callback=callback)
     # -- figure 5(b): true four-step vs hand and vs the chained one-step policy ------------------
     ev5b = evaluate(pol4, cfg4, trials=sc.trials, legs=4, landmark_counts=counts, seed=seed + 2,
-                    progress=progress, chained_policy=pol1)
+                    callback=callback, chained_policy=pol1)
 
     # -- figure 1: paths under two noise regimes --------------------------------------------------
     curv = {}
@@ -173,10 +184,10 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
         "svm_fit_s": svm_s,
         "decision_ms_four_step": decision_ms,
         "fig1": curv,
-        "fig3": ev1,
+        "fig3": ev1.to_dict(),
         "fig4": fig4,
-        "fig5a": ev5a,
-        "fig5b": ev5b,
+        "fig5a": ev5a.to_dict(),
+        "fig5b": ev5b.to_dict(),
         "claims": claims,
     }
     atomic_write_json(out / "results.json", results)
@@ -187,7 +198,7 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
 def action_means(sim, trials) -> dict:
     """Mean final pose uncertainty of the hand controller and of every spline action over the
     same one-leg trials: what the learner could at best reach, per regime (figure 1)."""
-    from .rollout import BatchState
+    from .sim import BatchState
 
     S, A = len(trials), sim.n_actions
     idx = np.repeat(np.arange(S), A + 1)
@@ -214,22 +225,22 @@ def _svm_seconds(folder: Path) -> float:
 
 
 def _decision_probe(cfg: Config):
-    from .rollout import Scenarios
+    from .sim import Scenarios
 
     s = Scenarios.sample(cfg, 7, 1, legs=1, extra_waypoints=cfg.lookahead - 1)
     return s.start[0], s.waypoints[0, : cfg.lookahead]
 
 
 def _fb(ev, metric):
-    return ev["fraction_better"][metric]["value"]
+    return ev.fraction_better[metric].value
 
 
 def _fb_by(ev, metric):
-    return {int(n): v["fraction_better"][metric]["value"] for n, v in ev["by_landmarks"].items()}
+    return {int(n): v.fraction_better[metric].value for n, v in ev.by_landmarks.items()}
 
 
 def _mean(ev, name, metric):
-    return ev["controllers"][name][metric]["mean"]
+    return ev.mean(name, metric)
 
 
 def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
@@ -278,19 +289,19 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
     m5b, s5b = _fb(ev5b, "map_uncertainty"), max(_fb_by(ev5b, "map_sse").values())
     add("Fig. 5(b)", "true four-step vs hand: map uncertainty better nearly always, SSE up to 80%",
         f"map {100 * m5b:.1f}%, best SSE over N {100 * s5b:.1f}%", m5b >= 0.9 and s5b >= 0.6)
-    fb = ev5b.get("learned_beats", {}).get("chained", {})
+    fb = (ev5b.learned_beats or {}).get("chained", {})
     for metric, label in (("pose_uncertainty", "pose"), ("map_uncertainty", "map")):
         lv, cv = _mean(ev5b, "learned", metric), _mean(ev5b, "chained", metric)
-        frac = fb.get(metric, {}).get("value")
+        frac = fb[metric].value if metric in fb else None
         add("Fig. 5(b)", f"the four-step policy is clearly better than the chained one-step "
             f"policy ({label} uncertainty)",
             f"mean {lv:.4f} vs {cv:.4f} (four-step vs chained)"
             + (f"; four-step better in {100 * frac:.1f}% of trials" if frac is not None else ""),
             lv < cv)
-    g = ev1.get("oracle_gain_fraction")
-    sp = ev1.get("decision_speedup_vs_oracle")
-    sp6 = ev5a.get("decision_speedup_vs_oracle")
-    ms = ev1["controllers"]["learned"]["decision_ms"], ev1["controllers"]["oracle"]["decision_ms"]
+    g = ev1.oracle.fraction
+    sp = ev1.oracle.decision_speedup
+    sp6 = ev5a.oracle.decision_speedup
+    ms = ev1.controllers["learned"].decision_ms, ev1.controllers["oracle"].decision_ms
     add("beyond the paper", "(not in the paper) learned one-step captures >= 80% of the planning "
         "oracle's gain over hand and decides >= 1000x faster",
         f"gain fraction {g:.2f} (mean pose uncertainty); one-leg trials: {ms[0]:.3f} vs "

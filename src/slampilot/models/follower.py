@@ -1,13 +1,15 @@
-"""Low-level controllers: the P-D spline follower and the distance-optimal hand controller.
+"""Low-level control within a leg: the P-D spline follower and the hand controller's maths.
 
 Both act on the filter's pose *estimate* (the robot does not know its true pose) and emit one
 odometry command ``(delta_trans, delta_rot)`` per time step.  The compiled step functions here
-are called from the rollout kernel; :mod:`slampilot.reference` has the same logic in plain
-Python.
+are called from the leg kernel (:mod:`slampilot.sim.kernel`); :mod:`slampilot.models.reference`
+has the same logic in plain Python.
 
 Which controller drives a leg is chosen per leg: action ``k >= 0`` is spline ``k`` of the
-:class:`~slampilot.splines.ActionSet` followed by the P-D loop, and :data:`HAND` (-1) is the hand
-controller (turn in place toward the waypoint at the maximum rate, then drive straight).
+:class:`~slampilot.models.splines.ActionSet` followed by the P-D loop, and :data:`HAND` (-1) is
+the hand controller (turn in place toward the waypoint at the maximum rate, then drive
+straight).  The leg-level controllers that choose those codes are in
+:mod:`slampilot.controllers`.
 """
 
 from __future__ import annotations
@@ -90,7 +92,11 @@ def heading_error(x, y, th, tx, ty):
     return wrap(np.arctan2(ty - y, tx - x) - th)
 
 
-def step_cap(length, cfg) -> int:
-    """Steps after which a leg of the given path length (m) has failed."""
-    c, r = cfg.controller, cfg.robot
-    return int(c.step_factor * length / (r.speed * r.dt)) + c.step_margin
+@njit(cache=True)
+def step_cap(length, dtrans, step_factor, step_margin):
+    """Steps after which a leg has failed: ``step_factor * length / dtrans + step_margin``.
+
+    ``length`` is the planned path (the spline's polyline, or the straight line for the hand
+    controller) and ``dtrans`` the distance of one time step (``robot.speed * robot.dt``).
+    """
+    return int(step_factor * length / dtrans) + int(step_margin)

@@ -15,7 +15,7 @@ of such filters in parallel; :class:`EKFSLAM` is the one-filter convenience wrap
 
 Updates are sequential per landmark (in the order given) in the covariance form
 ``P - K S K^T``, computed on one triangle and mirrored, so ``P`` is exactly symmetric; the NumPy
-reference (:mod:`slampilot.reference`) uses the Joseph form and the tests hold the two together.
+reference (:mod:`slampilot.models.reference`) uses the Joseph form and the tests hold the two together.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..config import MdpConfig
 from .geometry import wrap
 from .motion import OdometryModel, motion_mean_std
 from .sensor import RangeBearingSensor
@@ -204,8 +205,8 @@ class EKFSLAM:
         The filter's sensor model (its noise is used; range and field of view are the caller's).
     pose : array_like, shape (3,)
         Initial pose estimate.
-    pose_cov : array_like, shape (3, 3)
-        Initial pose covariance.
+    pose_cov : array_like, shape (3, 3), optional
+        Initial pose covariance (default: :func:`default_pose_cov`).
     gate : float, optional
         Chi-square gate on the innovation of re-observed landmarks (default: none).
     noise_scale : float, optional
@@ -224,7 +225,7 @@ class EKFSLAM:
         self.mu_ = np.zeros(D)
         self.P_ = np.zeros((D, D))
         self.mu_[:3] = pose
-        self.P_[:3, :3] = np.diag([0.05**2, 0.05**2, 0.02**2]) if pose_cov is None else pose_cov
+        self.P_[:3, :3] = default_pose_cov() if pose_cov is None else pose_cov
         self.slot_of_ = np.full(self.n_landmarks, -1, dtype=np.int64)
         self.lm_of_slot_ = np.full(self.n_landmarks, -1, dtype=np.int64)
         self.n_seen_ = np.zeros(1, dtype=np.int64)
@@ -316,6 +317,11 @@ def to_landmark_order(mu, P, slot_of):
     cov = np.zeros((len(idx), len(idx)))
     cov[np.ix_(ok, ok)] = np.asarray(P)[np.ix_(idx[ok], idx[ok])]
     return mean, cov
+
+
+def default_pose_cov() -> np.ndarray:
+    """The initial pose covariance of the config's defaults, ``diag(mdp.initial_pose_std^2)``."""
+    return np.diag(np.asarray(MdpConfig().initial_pose_std) ** 2)
 
 
 def filter_from_config(cfg, pose=(0.0, 0.0, 0.0), pose_cov=None) -> EKFSLAM:

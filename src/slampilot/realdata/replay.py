@@ -34,10 +34,10 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from .errors import DataError
-from .geometry import wrap_angle
-from .filter import ekf_observe, ekf_predict, to_landmark_order
-from .motion import OdometryModel
+from ..errors import DataError
+from ..models.ekf import ekf_observe, ekf_predict, to_landmark_order
+from ..models.geometry import wrap_angle
+from ..models.motion import OdometryModel
 from .mrclam import MrclamLog, load_robot
 
 # Chosen on Dataset 1 by a coarse sweep (0.01..10) over all five robots: the median error is

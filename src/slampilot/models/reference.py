@@ -1,7 +1,7 @@
 """Plain NumPy reference implementations, one filter and one leg at a time.
 
 Written for clarity, not speed: dense matrices in landmark order, explicit Jacobians, the
-Joseph-form update.  The compiled engine (:mod:`slampilot.filter`, :mod:`slampilot.rollout`)
+Joseph-form update.  The compiled engine (:mod:`slampilot.models.ekf`, :mod:`slampilot.sim.kernel`)
 is held to these by the tests, and the benchmark times both.
 """
 
@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .follower import SEARCH_AHEAD_M, SPLINE_RESOLUTION, step_cap
 from .geometry import wrap_angle
 from .motion import OdometryModel, jacobians as motion_jacobians
 from .sensor import inverse, inverse_jacobians, measurement_jacobian
+from .splines import coefficients, evaluate
 
 
 class ReferenceEKF:
@@ -92,7 +94,7 @@ def _point_at_length(pts, cum, s):
 
 def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
             action_params, eps_motion, eps_meas):
-    """Drive one leg with plain NumPy: the reference for :func:`slampilot.rollout.run_legs_kernel`.
+    """Drive one leg with plain NumPy: the reference for :func:`slampilot.sim.kernel.run_legs_kernel`.
 
     Parameters
     ----------
@@ -114,8 +116,6 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     failed : bool
     distance : float
     """
-    from .controllers import SEARCH_AHEAD_M, SPLINE_RESOLUTION
-    from .splines import coefficients, evaluate
 
     r, c, s = cfg.robot, cfg.controller, cfg.sensor
     motion = OdometryModel.from_config(cfg.noise)
@@ -129,7 +129,7 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
         total = cum[-1]
     else:
         total = float(np.hypot(*(wp - est[:2])))
-    cap = int(c.step_factor * total / dtrans) + int(c.step_margin)
+    cap = step_cap(total, dtrans, c.step_factor, c.step_margin)
     M = len(eps_motion)
     pose = np.array(true_pose, dtype=float)
     idx, turning, e_prev, first, steps, dist = 0, action < 0, 0.0, True, 0, 0.0

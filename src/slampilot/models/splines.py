@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .errors import SlampilotError
+from ..errors import SlampilotError
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(32)
 _GL_T = 0.5 * (_GL_X + 1.0)

@@ -1,7 +1,7 @@
 """A PyTorch backend of the leg simulator: the same batched legs, on a GPU when there is one.
 
-:class:`TorchLegSimulator` is a drop-in :class:`~slampilot.rollout.LegSimulator` (same ``run``
-signature and semantics, usable by :func:`~slampilot.rollout.drive` and the policies) whose legs
+:class:`TorchLegSimulator` is a drop-in :class:`~slampilot.sim.simulator.LegSimulator` (same ``run``
+signature and semantics, usable by :func:`~slampilot.controllers.drive` and the policies) whose legs
 are advanced by vectorised PyTorch code instead of the compiled Numba kernel.  PyTorch is an
 optional dependency (``pip install 'slampilot[gpu]'``) and is imported only when a
 :class:`TorchLegSimulator` is made.
@@ -15,7 +15,7 @@ steps, time step ``k`` reads the noise streams at ``k % M`` for all of them; the
 copied to the device a window of steps at a time, only for the legs still running.
 
 Within a step the order of operations is the kernel's, leg by leg: controller (spline polyline
-of :data:`~slampilot.controllers.SPLINE_RESOLUTION` points, closest-point forward search within
+of :data:`~slampilot.models.follower.SPLINE_RESOLUTION` points, closest-point forward search within
 ``lookahead + SEARCH_AHEAD_M`` of arc length, lookahead point, P-D turn; or the hand controller's
 turn-in-place then P-D straight), true motion, filter prediction, then the landmarks in range in
 index order, each initialised (first sight: the next free slot) or fused sequentially.  The
@@ -38,11 +38,10 @@ import math
 
 import numpy as np
 
-from .controllers import SEARCH_AHEAD_M, SPLINE_RESOLUTION
-from .errors import SlampilotError
-from .rollout import (_P_ARRIVE, _P_BSTD, _P_DTRANS, _P_FSCALE, _P_GATE, _P_HALFFOV, _P_KD,
-                      _P_KP, _P_LOOK, _P_MAXTURN, _P_RANGE, _P_RSTD, _P_SFACTOR, _P_SMARGIN,
-                      _P_TURNTOL, _P_VAR_B, _P_VAR_R, LegSimulator)
+from ..errors import SlampilotError
+from ..models.follower import SEARCH_AHEAD_M, SPLINE_RESOLUTION
+from .arrays import LegResultArrays, Recording
+from .simulator import LegSimulator
 
 _PI = float(np.pi)
 _TWO_PI = 2.0 * float(np.pi)
@@ -105,7 +104,7 @@ class TorchLegSimulator(LegSimulator):
         thread count, which a Numba call resets.
 
     ``run`` has :meth:`LegSimulator.run`'s signature and semantics, recordings included: the
-    :class:`~slampilot.rollout.BatchState` arrays (NumPy) are copied to the device, the legs are
+    :class:`~slampilot.sim.state.BatchState` arrays (NumPy) are copied to the device, the legs are
     simulated there, and the results are copied back into the same arrays.
     """
 
@@ -116,7 +115,7 @@ class TorchLegSimulator(LegSimulator):
         self.dtype = torch.float64 if dtype is None else dtype
         if not self.dtype.is_floating_point:
             raise SlampilotError(f"dtype must be a floating type, got {self.dtype}")
-        self._params_t = torch.as_tensor(self._params, dtype=self.dtype, device=self.device)
+        self._params_t = torch.as_tensor(self.action_params, dtype=self.dtype, device=self.device)
 
     def __repr__(self) -> str:
         return (f"TorchLegSimulator(device={str(self.device)!r}, dtype={self.dtype}, "
@@ -126,22 +125,27 @@ class TorchLegSimulator(LegSimulator):
     def device_name(self) -> str:
         return device_name(self.device)
 
-    # LegSimulator.run validates the arguments, computes the rewards and calls this with the
-    # kernel's arguments (NumPy arrays; outputs and state updated in place).
-    def _call(self, state, landmarks, lm_index, waypoints, actions, eps_motion, eps_meas,
-              noise_index, leg_idx, steps, failed, dist, rec_true, rec_est, rec_cov, record):
+    def advance(self, state, legs, record: bool = False):
+        """:meth:`LegSimulator.advance` with PyTorch: the arrays are copied to the device, the
+        legs simulated there, and the results copied back into the same NumPy arrays."""
         torch = _torch()
+        B = len(state)
+        out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),
+                              np.zeros(B))
+        rec = Recording.empty(B, self.max_steps, record)
         prev = torch.get_num_threads()
         if self.threads is not None and self.device.type == "cpu":
             torch.set_num_threads(max(1, int(self.threads)))
         try:
             with torch.no_grad():
-                _simulate(self, torch, state, landmarks, np.asarray(lm_index), waypoints,
-                          actions, eps_motion, eps_meas, np.asarray(noise_index), leg_idx, steps,
-                          failed, dist, rec_true, rec_est, rec_cov, bool(record))
+                _simulate(self, torch, state, legs.landmarks, np.asarray(legs.lm_index),
+                          legs.waypoints, legs.actions, legs.eps_motion, legs.eps_meas,
+                          np.asarray(legs.noise_index), legs.leg_index, out.steps, out.failed,
+                          out.distance, rec.true_path, rec.est_path, rec.pose_covs, bool(record))
         finally:
             if self.threads is not None and self.device.type == "cpu":
                 torch.set_num_threads(prev)
+        return out, rec
 
 
 # -- the simulation ----------------------------------------------------------------------------
@@ -160,8 +164,8 @@ def _simulate(sim, torch, state, landmarks, lm_index, waypoints, actions, eps_mo
               noise_index, leg_idx, steps_out, failed_out, dist_out, rec_true, rec_est, rec_cov,
               record):
     dev, dt = sim.device, sim.dtype
-    prm = sim._prm
-    coef = sim._coef_true
+    prm = sim.params
+    coef = sim.coef_true
     B = len(state.true_pose)
     if B == 0:
         return
@@ -170,23 +174,23 @@ def _simulate(sim, torch, state, landmarks, lm_index, waypoints, actions, eps_mo
     M = eps_motion.shape[2]
     R = SPLINE_RESOLUTION
 
-    dtrans = float(prm[_P_DTRANS])
-    max_turn = float(prm[_P_MAXTURN])
-    look = float(prm[_P_LOOK])
-    kp = float(prm[_P_KP])
-    kd = float(prm[_P_KD])
-    r_arrive2 = float(prm[_P_ARRIVE]) * float(prm[_P_ARRIVE])
-    sfactor = float(prm[_P_SFACTOR])
-    smargin = int(prm[_P_SMARGIN])
-    turn_tol = float(prm[_P_TURNTOL])
-    max_range = float(prm[_P_RANGE])
-    half_fov = float(prm[_P_HALFFOV])
-    rstd = float(prm[_P_RSTD])
-    bstd = float(prm[_P_BSTD])
-    var_r = float(prm[_P_VAR_R])
-    var_b = float(prm[_P_VAR_B])
-    fscale = float(prm[_P_FSCALE])
-    gate = float(prm[_P_GATE])
+    dtrans = float(prm.dtrans)
+    max_turn = float(prm.max_turn)
+    look = float(prm.look)
+    kp = float(prm.kp)
+    kd = float(prm.kd)
+    r_arrive2 = float(prm.arrival_radius) * float(prm.arrival_radius)
+    sfactor = float(prm.step_factor)
+    smargin = int(prm.step_margin)
+    turn_tol = float(prm.turn_tol)
+    max_range = float(prm.max_range)
+    half_fov = float(prm.half_fov)
+    rstd = float(prm.range_std)
+    bstd = float(prm.bearing_std)
+    var_r = float(prm.var_range)
+    var_b = float(prm.var_bearing)
+    fscale = float(prm.filter_scale)
+    gate = float(prm.gate)
     reach = look + SEARCH_AHEAD_M
     c_t0, c_r0, c_tr, c_rt = (float(coef[i]) for i in range(4))
     bias_t, bias_r = 1.0 + float(coef[4]), 1.0 + float(coef[5])

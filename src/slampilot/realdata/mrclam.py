@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DataError
+from ..errors import DataError
 
 #: Subjects 1-5 are the robots, 6-20 the landmarks (landmark index = subject - 6).
 ROBOT_SUBJECTS = range(1, 6)

@@ -1,4 +1,8 @@
-"""The decision problem (paper sec. IV): state features, transitions and leg rewards."""
+"""The learner's view of a decision state (paper sec. IV): features of the next waypoints.
+
+A state is the robot's estimated pose and the next ``k`` waypoints; per waypoint the features are
+its range and the cosine and sine of its bearing in the robot's frame, ``3 k`` numbers in all.
+"""
 
 from __future__ import annotations
 
@@ -50,19 +54,3 @@ def features(pose, waypoints) -> np.ndarray:
     out = np.empty((P.shape[0], 3 * k))
     features_into(P, W, out)
     return out.reshape(lead + (3 * k,))
-
-
-def uncertainty(kind: str, pose_cov, map_trace: float | np.ndarray = 0.0):
-    """The scalar that a leg's reward measures the decrease of.
-
-    ``trace``: trace of the pose covariance (..., 3, 3); ``logdet``: its log-determinant;
-    ``map_trace``: the trace of the pose plus the given trace of the map block.
-    """
-    pose_cov = np.asarray(pose_cov, dtype=float)
-    if kind == "trace":
-        return np.trace(pose_cov, axis1=-2, axis2=-1)
-    if kind == "logdet":
-        return np.linalg.slogdet(pose_cov)[1]
-    if kind == "map_trace":
-        return np.trace(pose_cov, axis1=-2, axis2=-1) + map_trace
-    raise ValueError(f"unknown reward {kind!r}")

@@ -1,13 +1,25 @@
-"""The ``slampilot`` command line."""
+"""The ``slampilot`` command line: parse arguments, call the library, print, map errors.
+
+Nothing here computes: every command is a call into the library, its result rendered by
+:mod:`slampilot.cli.render`, its progress drawn with tqdm from the library's callbacks, and
+a library error that names a parameter shown with the flag that set it.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
-from . import __version__
-from .config import load_config
-from .errors import SlampilotError
+from .. import __version__
+from ..config import load_config
+from ..errors import ArgumentError, SlampilotError
+
+# Library parameter -> the flag that sets it, for every command.
+FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "--resume",
+         "trials": "--trials", "legs": "--legs", "landmark_counts": "--landmarks",
+         "seed": "--seed", "start": "--start", "waypoints": "--waypoints",
+         "controller": "--controller", "plot": "--plot", "json": "--json"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -15,6 +27,38 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+class TqdmProgress:
+    """A :data:`~slampilot.progress.ProgressCallback` that draws one tqdm bar per task on
+    stderr (nothing when ``enabled`` is False)."""
+
+    def __init__(self, enabled: bool = True, leave: bool = True):
+        self.enabled = enabled
+        self.leave = leave
+        self.bars: dict = {}
+
+    def __call__(self, p) -> None:
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        bar = self.bars.get(p.task)
+        if bar is None:
+            bar = self.bars[p.task] = tqdm(total=p.total, desc=p.task, unit=p.unit,
+                                           unit_scale=p.unit == "leg", dynamic_ncols=True,
+                                           leave=self.leave)
+        bar.update(p.done - bar.n)
+        if p.note:
+            bar.set_postfix_str(p.note)
+        if p.finished:
+            bar.close()
+            del self.bars[p.task]
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+        self.bars.clear()
 
 
 def _add_config_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
@@ -30,24 +74,22 @@ def _config(args):
     return load_config(args.config, args.overrides)
 
 
+def _policy_config(args, policy):
+    """The config a policy command runs in: ``--config`` if given, else the policy's own, with
+    the ``--set`` overrides either way."""
+    return _config(args) if args.config is not None else policy.config.with_overrides(
+        args.overrides)
+
+
 def _write_json(path, obj) -> None:
     """Write a command's JSON output atomically; a failure is a one-line error."""
-    from .fileio import atomic_write_json
+    from ..fileio import atomic_write_json
 
     try:
         atomic_write_json(path, obj)
     except OSError as exc:
         raise SlampilotError(f"{path}: cannot write JSON ({exc.strerror or exc})") from None
 
-
-# -- config --------------------------------------------------------------------------------------
-
-def _cmd_config_show(args) -> int:
-    sys.stdout.write(_config(args).to_toml())
-    return 0
-
-
-# -- replay (real data) ----------------------------------------------------------------------------
 
 def _finite_float(allow_zero: bool):
     """An argparse type: a finite float > 0 (or >= 0 with ``allow_zero``)."""
@@ -69,6 +111,42 @@ def _finite_float(allow_zero: bool):
 _positive_float = _finite_float(allow_zero=False)
 _nonnegative_float = _finite_float(allow_zero=True)
 
+
+def _parse_floats(text: str, flag: str, n: int | None = None) -> list[float]:
+    import math
+
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise SlampilotError(f"{flag}: expected comma-separated numbers, got {text!r}") from None
+    if n is not None and len(vals) != n:
+        raise SlampilotError(f"{flag}: expected {n} numbers, got {len(vals)}")
+    if not all(math.isfinite(v) for v in vals):
+        raise SlampilotError(f"{flag}: values must be finite, got {text!r}")
+    return vals
+
+
+def _parse_counts(text: str) -> list[int]:
+    try:
+        vals = [int(p.strip()) for p in text.split(",")]
+    except ValueError:
+        raise SlampilotError(f"--landmarks: expected comma-separated integers, got {text!r}") \
+            from None
+    if any(v < 0 or v > 500 for v in vals):
+        raise SlampilotError(f"--landmarks: counts must be between 0 and 500, got {text!r}")
+    if len(set(vals)) != len(vals):
+        raise SlampilotError(f"--landmarks: counts must be distinct, got {text!r}")
+    return vals
+
+
+# -- config --------------------------------------------------------------------------------------
+
+def _cmd_config_show(args) -> int:
+    sys.stdout.write(_config(args).to_toml())
+    return 0
+
+
+# -- replay (real data) ----------------------------------------------------------------------------
 
 def _add_replay_parser(sub) -> None:
     # Defaults come from slampilot.replay, imported lazily there; repeated here as literals so
@@ -110,11 +188,12 @@ def _add_replay_parser(sub) -> None:
 
 
 def _cmd_replay_mrclam(args) -> int:
-    from .motion import OdometryModel
-    from .replay import replay_mrclam
+    from ..models.motion import OdometryModel
+    from ..realdata.replay import replay_mrclam
+    from .render import replay_report
 
     if args.plot:
-        from .plots import figure_format
+        from ..plots import figure_format
         figure_format(args.plot)  # an unusable suffix fails before the replay, not after
     result = replay_mrclam(
         args.dir, args.robot,
@@ -123,25 +202,9 @@ def _cmd_replay_mrclam(args) -> int:
         range_std=args.range_std, bearing_std=args.bearing_std,
         gate=float("inf") if args.gate is None else args.gate,
         floor_xy=args.floor_xy, floor_rot=args.floor_rot)
-    outliers = set(result.outliers)
-    errors = {d["subject"]: d["error_m"] for d in result.per_landmark}
-    out = [f"MRCLAM replay, robot {result.robot}", "subject  error_m  flag"]
-    for subj in result.subjects.tolist():
-        if subj in errors:
-            flag = "OUTLIER" if subj in outliers else ""
-            out.append(f"{subj:7d}  {errors[subj]:7.3f}  {flag}".rstrip())
-        else:
-            out.append(f"{subj:7d}  {'-':>7}  not mapped")
-    out += [f"landmarks mapped: {result.landmarks_mapped}",
-            f"median error:     {result.median_error_m:.3f} m",
-            f"RMSE:             {result.rmse_m:.3f} m "
-            f"(without outliers {result.rmse_inliers_m:.3f} m)",
-            f"outliers:         {', '.join(map(str, result.outliers)) or 'none'}",
-            f"runtime:          {result.runtime_s:.3f} s "
-            f"(filter only; {result.updates} updates, {result.gated} gated)"]
     # Write the outputs before printing, so a failure to write is the only thing reported.
     if args.plot:
-        from .plots import plot_replay
+        from ..plots import plot_replay
         try:
             plot_replay(result, args.plot)
         except OSError as exc:
@@ -149,121 +212,43 @@ def _cmd_replay_mrclam(args) -> int:
                 from None
     if args.json:
         _write_json(args.json, result.summary())
-    sys.stdout.write("\n".join(out) + "\n")
+    sys.stdout.write(replay_report(result))
     return 0
 
 
 # -- drive ---------------------------------------------------------------------------------------
 
-def _parse_floats(text: str, what: str, n: int | None = None) -> list[float]:
-    import math
-
-    try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise SlampilotError(f"{what}: expected comma-separated numbers, got {text!r}") from None
-    if n is not None and len(vals) != n:
-        raise SlampilotError(f"{what}: expected {n} numbers, got {len(vals)}")
-    if not all(math.isfinite(v) for v in vals):
-        raise SlampilotError(f"{what}: values must be finite, got {text!r}")
-    return vals
-
-
-def make_trial(cfg, seed: int, legs: int, start: str | None = None,
-               waypoints: str | None = None):
-    """One trial: landmarks and noise from ``seed``; start and waypoints sampled or given.
-
-    ``start`` is ``"x,y,theta"``; ``waypoints`` is ``"x,y;x,y;..."`` (at least ``legs``).
-    """
+def _cmd_drive(args) -> int:
     import numpy as np
 
-    from .rollout import Scenarios
-    from .world import inside
-
-    extra = max(cfg.lookahead - 1, 0)
-    sc = Scenarios.sample(cfg, seed, 1, legs, extra_waypoints=extra)
-    if start is not None:
-        s = np.array(_parse_floats(start, "--start", 3))
-        if not inside(s[:2], cfg.world.size):
-            raise SlampilotError(f"--start {start}: outside the {cfg.world.size:g} m world")
-        sc.start[0] = s
-    if waypoints is not None:
-        pts = np.array([_parse_floats(p, "--waypoints", 2) for p in waypoints.split(";") if p])
-        if len(pts) < legs:
-            raise SlampilotError(f"--waypoints: {legs} legs need {legs} waypoints, got {len(pts)}")
-        bad = ~inside(pts, cfg.world.size)
-        if bad.any():
-            p = pts[bad][0]
-            raise SlampilotError(f"--waypoints: waypoint ({p[0]:g}, {p[1]:g}) is outside the "
-                                 f"{cfg.world.size:g} m world")
-        # Pad the lookahead with the sampled ones beyond what was given.
-        if len(pts) < sc.waypoints.shape[1]:
-            pts = np.concatenate([pts, sc.waypoints[0, len(pts):]])
-        sc.waypoints = pts[None, : sc.waypoints.shape[1]].copy()
-    chain = np.concatenate([sc.start[:, :2], sc.waypoints[0, :legs]])
-    gaps = np.hypot(*np.diff(chain, axis=0).T)
-    if np.any(gaps <= cfg.controller.arrival_radius):
-        i = int(np.argmax(gaps <= cfg.controller.arrival_radius))
-        raise SlampilotError(f"zero-length leg: leg {i + 1} is {gaps[i]:.3g} m long, within the "
-                             f"arrival radius {cfg.controller.arrival_radius:g} m")
-    return sc
-
-
-def parse_controller(spec: str, cfg):
-    """A controller from ``hand``, ``oracle``, ``action:K`` or ``policy:FILE``."""
-    from .rollout import FixedAction, HandController
-    from .splines import ActionSet
-
-    if spec == "hand":
-        return HandController()
-    if spec.startswith("action:"):
-        try:
-            k = int(spec.split(":", 1)[1])
-        except ValueError:
-            raise SlampilotError(f"--controller {spec}: expected action:K with an integer K") \
-                from None
-        ActionSet.from_config(cfg.actions).check_index(k)
-        return FixedAction(k)
-    if spec == "oracle":
-        from .evaluation import OracleController
-        return OracleController()
-    if spec.startswith("policy:"):
-        from .policy import Policy
-        from .psdp import PolicyController
-        return PolicyController(Policy.load(spec.split(":", 1)[1]))
-    raise SlampilotError(f"--controller {spec!r}: expected hand, oracle, action:K or policy:FILE")
-
-
-def _cmd_drive(args) -> int:
-    from .rollout import LegSimulator, drive
+    from ..controllers import drive, from_spec, make_trial
+    from ..sim import LegSimulator
+    from .render import drive_report
 
     cfg = _config(args)
-    controller = parse_controller(args.controller, cfg)
-    if getattr(controller, "policy", None) is not None and args.config is None:
-        cfg = controller.policy.config.replace(**_overrides(args))
+    if args.controller.startswith("policy:") and args.config is None:
+        from ..learning import load_policy
+        cfg = _policy_config(args, load_policy(args.controller.split(":", 1)[1]))
+    controller = from_spec(args.controller, cfg)
     legs = args.legs if args.legs is not None else max(cfg.lookahead, 1)
     if legs < 1:
         raise SlampilotError(f"--legs must be >= 1, got {legs}")
     seed = cfg.seed if args.seed is None else args.seed
-    sc = make_trial(cfg, seed, legs, args.start, args.waypoints)
-    sim = LegSimulator(cfg)
-    res = drive(sim, controller, sc, legs, record=bool(args.plot))
+    start = None if args.start is None else np.array(_parse_floats(args.start, "--start", 3))
+    waypoints = None
+    if args.waypoints is not None:
+        waypoints = np.array([_parse_floats(p, "--waypoints", 2)
+                              for p in args.waypoints.split(";") if p]).reshape(-1, 2)
+    sc = make_trial(cfg, seed, legs, start, waypoints)
+    res = drive(LegSimulator(cfg), controller, sc, legs, record=bool(args.plot))
     summary = {"controller": controller.name, "seed": seed, "legs": legs, **res.summary(0),
                "actions": res.actions[0].tolist()}
     if args.plot:
-        from .plots import plot_trial
+        from ..plots import plot_trial
         plot_trial(cfg, sc, res, args.plot)
     if args.json:
         _write_json(args.json, summary)
-    lines = [f"controller        {controller.name}   (seed {seed}, {legs} legs)",
-             f"pose_uncertainty  {summary['pose_uncertainty']:.5f}  (trace of pose covariance)",
-             f"map_uncertainty   {summary['map_uncertainty']:.4f}",
-             f"map_sse           {summary['map_sse']:.4f} m^2",
-             f"path_length_m     {summary['path_length_m']:.2f}",
-             f"steps             {summary['steps']}",
-             f"failures          {summary['failures']}",
-             f"actions           {' '.join(map(str, summary['actions']))}"]
-    sys.stdout.write("\n".join(lines) + "\n")
+    sys.stdout.write(drive_report(summary))
     return 0
 
 
@@ -284,123 +269,17 @@ def _add_drive_parser(sub) -> None:
 
 # -- evaluate ------------------------------------------------------------------------------------
 
-def _parse_counts(text: str) -> list[int]:
-    try:
-        vals = [int(p.strip()) for p in text.split(",")]
-    except ValueError:
-        raise SlampilotError(f"--landmarks: expected comma-separated integers, got {text!r}") \
-            from None
-    if any(v < 0 or v > 500 for v in vals):
-        raise SlampilotError(f"--landmarks: counts must be between 0 and 500, got {text!r}")
-    if len(set(vals)) != len(vals):
-        raise SlampilotError(f"--landmarks: counts must be distinct, got {text!r}")
-    return vals
-
-
-def _overrides(args) -> dict[str, str]:
-    out = {}
-    for o in args.overrides:
-        if "=" not in o:
-            raise SlampilotError(f"--set {o}: expected KEY=VALUE")
-        k, v = o.split("=", 1)
-        out[k.strip()] = v.strip()
-    return out
-
-
-def _format_report(rep: dict) -> str:
-    from .evaluation import METRICS
-
-    def num(x, w=9):
-        return f"{'-':>{w}}" if x is None else f"{x:{w}.4g}"
-
-    def ci(c):
-        return f"[{'-':>7}, {'-':>7}]" if c[0] is None else f"[{c[0]:7.4g}, {c[1]:7.4g}]"
-
-    lines = [f"{rep['trials']} trials of {rep['legs']} legs, landmarks "
-             f"{','.join(map(str, rep['landmark_counts']))}, seed {rep['seed']}; "
-             f"mean [95% t-interval]", ""]
-    head = f"{'controller':<10}" + "".join(f" {m:>27}" for m in METRICS) + \
-        f" {'failures':>8} {'ms/decision':>11}"
-    lines += [head, "-" * len(head)]
-    for name, c in rep["controllers"].items():
-        row = f"{name:<10}" + "".join(f" {num(c[m]['mean'])} {ci(c[m]['ci95'])}" for m in METRICS)
-        lines.append(row + f" {c['failures']:8d} {num(c['decision_ms'], 11)}")
-    if "fraction_better" in rep:
-        lines += ["", "fraction of trials in which learned beats hand [Wilson 95%]:",
-                  f"{'landmarks':<10}" + "".join(f" {m:>27}" for m in METRICS)]
-
-        def frow(label, fb):
-            return f"{label:<10}" + "".join(
-                f"    {fb[m]['value']:6.3f} [{fb[m]['ci95'][0]:.3f}, {fb[m]['ci95'][1]:.3f}]"
-                for m in METRICS)
-
-        for n, d in rep["by_landmarks"].items():
-            lines.append(frow(f"{n} ({d['trials']})", d["fraction_better"]))
-        lines.append(frow("all", rep["fraction_better"]))
-        for other, fb in rep.get("learned_beats", {}).items():
-            if other != "hand":
-                lines.append(frow(f"vs {other}", fb))
-    if "oracle_gain_fraction" in rep:
-        gci = rep.get("oracle_gain_fraction_ci95") or [None, None]
-        lines += ["", "learned's share of the oracle's gain over hand, (hand - learned) / "
-                      f"(hand - oracle), mean pose uncertainty: "
-                      f"{num(rep['oracle_gain_fraction'], 0)} {ci(gci)} (bootstrap); "
-                      f"with medians: {num(rep.get('oracle_gain_fraction_median'), 0)}",
-                  f"decision time oracle / learned: {num(rep['decision_speedup_vs_oracle'], 0)}x "
-                  f"batched, {num(rep.get('decision_speedup_vs_oracle_single'), 0)}x one state "
-                  f"at a time"]
-    return "\n".join(lines) + "\n"
-
-
-def _evaluation_plots(rep: dict, comp, cfg, policy, directory) -> list[str]:
-    from pathlib import Path
-
-    import numpy as np
-
-    from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
-    from .psdp import PolicyController
-    from .rollout import HandController, LegSimulator, drive
-
-    d = Path(directory)
-    written = [d / "metrics.png"]
-    plot_evaluation_metrics(rep, written[-1])
-    if "fraction_better" in rep:
-        written.append(d / "fraction_better.png")
-        plot_fraction_better(rep, written[-1])
-    # One trajectory comparison: trial 0 of the landmark count nearest the config's.
-    counts = np.array(comp.landmark_counts)
-    i = int(np.argmin(np.abs(counts - cfg.world.landmarks)))
-    sc = comp.scenarios[i].subset([0])
-    sim = LegSimulator(cfg)
-    res = [drive(sim, c, sc, comp.legs, record=True)
-           for c in (PolicyController(policy, name="learned"), HandController())]
-    written.append(d / "trajectory.png")
-    import logging
-    mpl_log = logging.getLogger("matplotlib.axes._base")  # the zoom's aspect notice
-    level = mpl_log.level
-    mpl_log.setLevel(logging.ERROR)
-    try:
-        plot_trial_comparison(cfg, sc, res, written[-1],
-                              title=f"learned vs hand: {counts[i]} landmarks, trial 0 "
-                                    f"(pose unc. {res[0].pose_uncertainty[0]:.4f} vs "
-                                    f"{res[1].pose_uncertainty[0]:.4f})")
-    finally:
-        mpl_log.setLevel(level)
-    return [str(p) for p in written]
-
-
 def _cmd_evaluate(args) -> int:
+    import dataclasses
     from pathlib import Path
 
-    from .evaluation import evaluate
-    from .policy import Policy
+    from ..evaluation import evaluate
+    from ..learning import load_policy
+    from .render import evaluation_report
 
-    policy = Policy.load(args.policy)
-    chained = Policy.load(args.chained) if args.chained else None
-    if args.config is None:
-        cfg = policy.config.replace(**_overrides(args))
-    else:
-        cfg = _config(args)
+    policy = load_policy(args.policy)
+    chained = load_policy(args.chained) if args.chained else None
+    cfg = _policy_config(args, policy)
     trials = cfg.eval.trials if args.trials is None else args.trials
     if trials < 1:
         raise SlampilotError(f"--trials must be >= 1, got {trials}")
@@ -413,25 +292,32 @@ def _cmd_evaluate(args) -> int:
                              f"({len(counts)} counts)")
     seed = cfg.seed if args.seed is None else args.seed
     if args.plots:
-        from .plots import figure_format
+        from ..plots import figure_format
         figure_format("x.png")  # loads matplotlib before the long part
         try:
             Path(args.plots).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SlampilotError(f"{args.plots}: cannot create plot folder "
                                  f"({exc.strerror or exc})") from None
-    rep, comp = evaluate(policy, cfg, trials, legs, counts, seed, progress=not args.quiet,
-                         chained_policy=chained, return_comparison=True)
-    rep["policy"] = str(args.policy)
+    bars = TqdmProgress(enabled=not args.quiet, leave=False)
+    try:
+        rep, comp = evaluate(policy, cfg, trials, legs, counts, seed, callback=bars,
+                             chained_policy=chained, return_comparison=True)
+    finally:
+        bars.close()
+    rep = dataclasses.replace(rep, policy=str(args.policy))
     if args.plots:
+        from ..plots import write_evaluation_plots
         try:
-            rep["plots"] = _evaluation_plots(rep, comp, cfg, policy, args.plots)
+            plots = write_evaluation_plots(rep, comp, cfg, policy, args.plots)
         except OSError as exc:
             raise SlampilotError(f"{args.plots}: cannot write plots ({exc.strerror or exc})") \
                 from None
+        rep = dataclasses.replace(rep, plots=tuple(plots))
+    d = rep.to_dict()
     if args.json:
-        _write_json(args.json, rep)
-    sys.stdout.write(_format_report(rep))
+        _write_json(args.json, d)
+    sys.stdout.write(evaluation_report(d))
     return 0
 
 
@@ -461,18 +347,25 @@ def _add_evaluate_parser(sub) -> None:
 # -- train and policy info ---------------------------------------------------------------------
 
 def _cmd_train(args) -> int:
-    from .training import log_path, train
+    from ..learning.checkpoint import CheckpointExistsError
+    from ..learning.training import log_path, train
 
     cfg = _config(args)
-    t0 = __import__("time").perf_counter()
+    t0 = time.perf_counter()
+    bars = TqdmProgress(enabled=not args.quiet)
     try:
         policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, progress=not args.quiet)
+                       resume=args.resume, callback=bars)
+    except CheckpointExistsError as exc:
+        raise SlampilotError(f"{exc}; to resume, rerun with --resume") from None
     except KeyboardInterrupt:
+        bars.close()
         sys.stderr.write("slampilot: interrupted; finished chunks are kept: rerun with --resume "
                          "to continue\n")
         return 130
-    wall = __import__("time").perf_counter() - t0
+    finally:
+        bars.close()
+    wall = time.perf_counter() - t0
     legs = policy.training.get("legs", 0)
     sys.stdout.write(f"wrote {args.out}: {policy.horizon}-step policy, "
                      f"{cfg.psdp.m1} start states x {cfg.n_actions} actions x m2={cfg.psdp.m2}, "
@@ -483,24 +376,23 @@ def _cmd_train(args) -> int:
 def _cmd_policy_info(args) -> int:
     import json
 
-    from .policy import Policy
-    from .training import log_path
+    from ..learning import load_policy
+    from ..learning.training import log_path
+    from .render import policy_info, training_log_lines
 
-    policy = Policy.load(args.file)
+    policy = load_policy(args.file)
     if args.json:
         sys.stdout.write(json.dumps(policy.info(), indent=2) + "\n")
         return 0
-    sys.stdout.write(policy.format_info(config=not args.brief))
+    sys.stdout.write(policy_info(policy, config=not args.brief))
     log = log_path(args.file)
-    if log.exists():
+    if log.is_file():
         try:
-            steps = json.loads(log.read_text()).get("steps", {})
-            for t in sorted(steps, key=int):
-                s = steps[t]
-                sys.stdout.write(f"training log: pi_{t}: {s['seconds']:.1f} s wall, "
-                                 f"{s['legs_per_second']:.0f} legs/s, SVM {s['svm_seconds']:.2f} s\n")
-        except (ValueError, KeyError, TypeError):
-            pass
+            lines = training_log_lines(json.loads(log.read_text()))
+        except (OSError, ValueError):
+            lines = []
+        for line in lines:
+            sys.stdout.write(line + "\n")
     return 0
 
 
@@ -530,9 +422,13 @@ def _add_train_parsers(sub) -> None:
 # -- reproduce -------------------------------------------------------------------------------------
 
 def _cmd_reproduce(args) -> int:
-    from .reproduce import reproduce
+    from ..reproduce import reproduce
 
-    res = reproduce(args.scale, args.out, workers=args.workers, progress=not args.quiet)
+    bars = TqdmProgress(enabled=not args.quiet, leave=False)
+    try:
+        res = reproduce(args.scale, args.out, workers=args.workers, callback=bars)
+    finally:
+        bars.close()
     held = sum(c["holds"] for c in res["claims"])
     lines = [f"wrote {args.out}/report.md and {args.out}/results.json "
              f"({res['wall_s']:.0f} s, {held} of {len(res['claims'])} claims hold)", ""]
@@ -557,14 +453,15 @@ def _add_reproduce_parser(sub) -> None:
 # -- bench ---------------------------------------------------------------------------------------
 
 def _cmd_bench(args) -> int:
-    from .bench import format_bench, run_bench
+    from ..bench import run_bench
+    from .render import bench_report
 
     if args.legs < 1 or args.reference_legs < 0:
         raise SlampilotError("--legs must be >= 1 and --reference-legs >= 0")
     policy = None
     if args.policy:
-        from .policy import Policy
-        policy = Policy.load(args.policy)
+        from ..learning import load_policy
+        policy = load_policy(args.policy)
 
     def say(msg: str) -> None:
         if not args.quiet:
@@ -576,7 +473,7 @@ def _cmd_bench(args) -> int:
         res["policy"]["file"] = str(args.policy)
     if args.json:
         _write_json(args.json, res)
-    sys.stdout.write(format_bench(res))
+    sys.stdout.write(bench_report(res))
     return 0
 
 
@@ -586,8 +483,8 @@ def _add_bench_parser(sub) -> None:
                        description="In one run: legs/s of the compiled engine and of the NumPy "
                                    "reference on the default config and their ratio; decisions "
                                    "per second of a four-step policy; the projected wall time "
-                                   "of the paper's four-step training; the cost model (flops "
-                                   "per leg against the machine's rate).")
+                                   "of the paper's four-step training.  The full harness with "
+                                   "the cost model is benchmarks/engine.py in the repository.")
     p.add_argument("--json", default=None, metavar="OUT", help="write the figures as JSON")
     p.add_argument("--policy", default=None, metavar="FILE",
                    help="time the decisions of this policy (default: train a representative "
@@ -596,8 +493,7 @@ def _add_bench_parser(sub) -> None:
     p.add_argument("--reference-legs", type=int, default=100,
                    help="NumPy reference legs, the first of the engine's (default 100)")
     p.add_argument("--quick", action="store_true",
-                   help="smaller samples: representative policy on m1 = 200, 5-state chunks, "
-                        "no concurrency check (about 20 s)")
+                   help="smaller samples: representative policy on m1 = 200 (about 15 s)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=_cmd_bench)
 
@@ -633,9 +529,13 @@ def main(argv: list[str] | None = None) -> int:
     func = getattr(args, "func", None)
     if func is None:
         parser.print_help()
-        return 2 if args.command is None else 2
+        return 2
     try:
         return int(func(args) or 0)
+    except ArgumentError as exc:
+        flag = FLAGS.get(exc.param, exc.param)
+        sys.stderr.write(f"slampilot: error: {flag}: {exc.detail}\n")
+        return exc.exit_code
     except SlampilotError as exc:
         sys.stderr.write(f"slampilot: error: {exc}\n")
         return exc.exit_code

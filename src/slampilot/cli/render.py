@@ -1,0 +1,177 @@
+"""What the command line prints: plain-text renderings of the library's results."""
+
+from __future__ import annotations
+
+import json
+
+from ..evaluation.report import METRICS
+
+
+def policy_info(policy, config: bool = True, top: int = 5) -> str:
+    """:meth:`Policy.info` as text; ``top`` most frequent training labels per step."""
+    d = policy.info()
+    lines = [f"{d['format']} format {d['format_version']} "
+             f"(written by slampilot {d['library_version']})",
+             f"horizon T = {d['horizon']}, lookahead {d['lookahead']} waypoints "
+             f"({d['features']} features), {d['actions']} actions",
+             f"svm: C = {d['svm']['C']:g}, gamma = {d['svm']['gamma']:g}",
+             "",
+             f"{'step':<6}{'kind':<10}{'classes':>8}{'SVs':>8}{'samples':>9}{'seconds':>10}"
+             f"  top labels (count)"]
+    for s in d["steps"]:
+        counts = s["label_counts"] or {}
+        try:
+            ranked = sorted(counts.items(), key=lambda kv: (-int(kv[1]), int(kv[0])))
+            top_txt = ", ".join(f"{a} ({n})" for a, n in ranked[:top])
+        except (TypeError, ValueError):
+            top_txt = "?"
+        samples = "-" if s["samples"] is None else str(s["samples"])
+        secs = s["seconds"]
+        secs = f"{secs:.2f}" if isinstance(secs, (int, float)) else "-"
+        lines.append(f"{'pi_' + str(s['step']):<6}{s['kind']:<10}{s['classes']:>8}"
+                     f"{s['support_vectors']:>8}{samples:>9}{secs:>10}  {top_txt or '-'}")
+    others = {k: v for k, v in d["training"].items() if k != "steps"}
+    if others:
+        lines.append("")
+        lines.append("training: " + json.dumps(others, sort_keys=True))
+    if config:
+        lines.append("")
+        lines.append("config:")
+        lines.extend("  " + ln if ln else "" for ln in policy.config.to_toml().splitlines())
+    return "\n".join(lines) + "\n"
+
+# -- saving ---------------------------------------------------------------------------------
+
+
+def evaluation_report(rep: dict) -> str:
+    """The table ``slampilot evaluate`` prints, from the report's JSON form."""
+
+    def num(x, w=9):
+        return f"{'-':>{w}}" if x is None else f"{x:{w}.4g}"
+
+    def ci(c):
+        return f"[{'-':>7}, {'-':>7}]" if c[0] is None else f"[{c[0]:7.4g}, {c[1]:7.4g}]"
+
+    lines = [f"{rep['trials']} trials of {rep['legs']} legs, landmarks "
+             f"{','.join(map(str, rep['landmark_counts']))}, seed {rep['seed']}; "
+             f"mean [95% t-interval]", ""]
+    head = f"{'controller':<10}" + "".join(f" {m:>27}" for m in METRICS) + \
+        f" {'failures':>8} {'ms/decision':>11}"
+    lines += [head, "-" * len(head)]
+    for name, c in rep["controllers"].items():
+        row = f"{name:<10}" + "".join(f" {num(c[m]['mean'])} {ci(c[m]['ci95'])}" for m in METRICS)
+        lines.append(row + f" {c['failures']:8d} {num(c['decision_ms'], 11)}")
+    if "fraction_better" in rep:
+        lines += ["", "fraction of trials in which learned beats hand [Wilson 95%]:",
+                  f"{'landmarks':<10}" + "".join(f" {m:>27}" for m in METRICS)]
+
+        def frow(label, fb):
+            return f"{label:<10}" + "".join(
+                f"    {fb[m]['value']:6.3f} [{fb[m]['ci95'][0]:.3f}, {fb[m]['ci95'][1]:.3f}]"
+                for m in METRICS)
+
+        for n, d in rep["by_landmarks"].items():
+            lines.append(frow(f"{n} ({d['trials']})", d["fraction_better"]))
+        lines.append(frow("all", rep["fraction_better"]))
+        for other, fb in rep.get("learned_beats", {}).items():
+            if other != "hand":
+                lines.append(frow(f"vs {other}", fb))
+    if "oracle_gain_fraction" in rep:
+        gci = rep.get("oracle_gain_fraction_ci95") or [None, None]
+        lines += ["", "learned's share of the oracle's gain over hand, (hand - learned) / "
+                      f"(hand - oracle), mean pose uncertainty: "
+                      f"{num(rep['oracle_gain_fraction'], 0)} {ci(gci)} (bootstrap); "
+                      f"with medians: {num(rep.get('oracle_gain_fraction_median'), 0)}",
+                  f"decision time oracle / learned: {num(rep['decision_speedup_vs_oracle'], 0)}x "
+                  f"batched, {num(rep.get('decision_speedup_vs_oracle_single'), 0)}x one state "
+                  f"at a time"]
+    return "\n".join(lines) + "\n"
+
+
+def replay_report(result) -> str:
+    """The per-landmark table of ``slampilot replay``."""
+    outliers = set(result.outliers)
+    errors = {d["subject"]: d["error_m"] for d in result.per_landmark}
+    out = [f"MRCLAM replay, robot {result.robot}", "subject  error_m  flag"]
+    for subj in result.subjects.tolist():
+        if subj in errors:
+            flag = "OUTLIER" if subj in outliers else ""
+            out.append(f"{subj:7d}  {errors[subj]:7.3f}  {flag}".rstrip())
+        else:
+            out.append(f"{subj:7d}  {'-':>7}  not mapped")
+    out += [f"landmarks mapped: {result.landmarks_mapped}",
+            f"median error:     {result.median_error_m:.3f} m",
+            f"RMSE:             {result.rmse_m:.3f} m "
+            f"(without outliers {result.rmse_inliers_m:.3f} m)",
+            f"outliers:         {', '.join(map(str, result.outliers)) or 'none'}",
+            f"runtime:          {result.runtime_s:.3f} s "
+            f"(filter only; {result.updates} updates, {result.gated} gated)"]
+    return "\n".join(out) + "\n"
+
+
+def drive_report(summary: dict) -> str:
+    """The metrics ``slampilot drive`` prints."""
+    s = summary
+    lines = [f"controller        {s['controller']}   (seed {s['seed']}, {s['legs']} legs)",
+             f"pose_uncertainty  {s['pose_uncertainty']:.5f}  (trace of pose covariance)",
+             f"map_uncertainty   {s['map_uncertainty']:.4f}",
+             f"map_sse           {s['map_sse']:.4f} m^2",
+             f"path_length_m     {s['path_length_m']:.2f}",
+             f"steps             {s['steps']}",
+             f"failures          {s['failures']}",
+             f"actions           {' '.join(map(str, s['actions']))}"]
+    return "\n".join(lines) + "\n"
+
+
+def bench_report(r: dict) -> str:
+    """The summary of :func:`slampilot.bench.run_bench`."""
+    L, d, p, pol = r["legs"], r["decisions"], r["protocol"], r["policy"]
+    lines = [
+        f"legs (default config, {L['landmarks']} landmarks, {L['mean_steps_per_leg']:.1f} "
+        f"steps/leg, fresh filters, random actions)",
+        f"  engine     {r['legs_per_second']:10.1f} legs/s   ({L['engine_legs']} legs, "
+        f"{L['threads']} threads)",
+    ]
+    if r["reference_legs_per_second"]:
+        lines += [f"  reference  {r['reference_legs_per_second']:10.2f} legs/s   "
+                  f"({L['reference_legs']} legs, one at a time)",
+                  f"  ratio      {r['speedup_vs_reference']:10.1f} x        "
+                  f"({'agree' if L['agree'] else 'DISAGREE'}, max |diff| "
+                  f"{L['max_abs_diff']:.2g})"]
+    src = pol.get("source", "")
+    if "seconds" in pol:
+        src += f": {pol['seconds']:.1f} s, {pol['fit_seconds']:.2f} s SVM fit"
+    cnt = p["counts"]
+    lines += [
+        f"{r['policy_horizon']}-step policy ({src}; {d['support_vectors']} support vectors, "
+        f"{d['classes']} classes, {d['features']} features)",
+        f"  single     {r['decision_ms']:10.3f} ms/decision (median of "
+        f"{d['single_decisions']} Policy.act calls)",
+        f"  batched    {r['batched_decisions_per_second']:10.0f} decisions/s "
+        f"(act_batch on {d['batch_states']} states, one core)",
+        f"paper protocol (T = {cnt['T']}, m1 = {cnt['m1']}, A = {cnt['actions']}): "
+        f"{cnt['legs']:,} legs, {cnt['decisions']:,} batched decisions, {cnt['fits']} SVM fits",
+        f"  projected  {r['projected_paper_T4_s']:10.1f} s on {p['cores']} cores, from the "
+        f"legs/s and decision rates above (python benchmarks/engine.py projects from real "
+        f"chunk times and adds the cost model)",
+        f"{r['wall_seconds']:.0f} s",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def training_log_lines(log: dict) -> list[str]:
+    """One line per PSDP step of a training log (``OUT.log.json``); [] for a log without
+    usable steps."""
+    steps = log.get("steps") if isinstance(log, dict) else None
+    if not isinstance(steps, dict):
+        return []
+    out = []
+    for t in sorted(steps, key=lambda k: int(k) if str(k).isdigit() else 0):
+        s = steps[t]
+        try:
+            out.append(f"training log: pi_{int(t)}: {float(s['seconds']):.1f} s wall, "
+                       f"{float(s['legs_per_second']):.0f} legs/s, SVM "
+                       f"{float(s['svm_seconds']):.2f} s")
+        except (KeyError, TypeError, ValueError):
+            return []
+    return out

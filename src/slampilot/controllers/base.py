@@ -1,0 +1,24 @@
+"""What a controller is: at the start of each leg, an action for every pair of a batch."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..sim.scenarios import Scenarios
+from ..sim.simulator import LegSimulator
+from ..sim.state import BatchState
+
+
+class Controller:
+    """Chooses the action of every pair of a batch at the start of a leg.
+
+    Subclasses implement :meth:`choose`; ``name`` labels results.  An action is a spline index
+    of the simulator's action set, or :data:`~slampilot.models.follower.HAND` (-1).
+    """
+
+    name = "controller"
+
+    def choose(self, sim: LegSimulator, state: BatchState, scenarios: Scenarios, leg: int,
+               legs_total: int) -> np.ndarray:
+        """Actions (B,) int64 for leg ``leg`` (0-based) of ``legs_total``."""
+        raise NotImplementedError

@@ -1,0 +1,134 @@
+"""A one-step planning oracle: tries every action in its own noiseless model of the world."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..models.metrics import pose_trace
+from ..sim.arrays import LegArrays
+from ..sim.simulator import LegSimulator
+from ..sim.state import BatchState
+from .base import Controller
+
+#: Where the oracle puts the landmarks its filter has not seen yet: far outside any world, so
+#: that its noiseless look-ahead never observes them (its model of the world is its own map).
+FAR_AWAY = 1.0e9
+
+
+# -- the planning oracle ----------------------------------------------------------------------
+
+class OracleController(Controller):
+    """A one-step planning oracle: at each waypoint it tries every action in its own model.
+
+    For each state of the batch and each candidate action (every spline action, and the hand
+    controller unless ``include_hand=False``) it drives the next leg in the filter's model of the
+    world, with no noise: the truth is the current estimate (a copy of the filter with
+    ``true_pose := estimated pose``), the landmarks are the filter's current estimates (a
+    landmark it has not seen is unknown to it and is put :data:`FAR_AWAY`, so it is never
+    observed), and every noise stream is zero.  The filter then follows the *expected* path and
+    its covariance is the covariance the filter expects to have at the waypoint.  The oracle
+    picks the candidate with the least trace of the final pose covariance (a candidate that fails
+    to arrive in the model is only picked if all fail); ties go to the lowest action index (the
+    hand controller is index -1).
+
+    All ``B x C`` candidate legs of a batch go through the compiled kernel in one call; a batch
+    too large for ``max_bytes`` of covariance copies is cut into as few calls as needed.
+
+    Parameters
+    ----------
+    include_hand : bool
+        Also consider the hand controller (default True, so that in its own model the oracle is
+        never worse than hand).
+    max_bytes : int
+        Bound on the memory of the candidates' covariance matrices per kernel call.
+    knows_unseen : bool
+        A diagnostic variant (default False): put the landmarks the filter has not seen yet at
+        their true positions, so the oracle plans with knowledge of where they are.  Seen
+        landmarks stay at the filter's estimates either way.
+    """
+
+    name = "oracle"
+
+    def __init__(self, include_hand: bool = True, max_bytes: int = 1 << 30,
+                 knows_unseen: bool = False):
+        self.include_hand = bool(include_hand)
+        self.max_bytes = int(max_bytes)
+        self.knows_unseen = bool(knows_unseen)
+        if self.knows_unseen:
+            self.name = "oracle_known_map"
+
+    def candidates(self, sim: LegSimulator) -> np.ndarray:
+        """The candidate actions, in increasing index order (-1 is the hand controller)."""
+        first = -1 if self.include_hand else 0
+        return np.arange(first, sim.n_actions, dtype=np.int64)
+
+    def predict(self, sim: LegSimulator, state: BatchState, waypoints,
+                unseen_at=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The oracle's noiseless prediction for every state and candidate action.
+
+        Parameters
+        ----------
+        sim : LegSimulator
+        state : BatchState
+            Not modified.
+        waypoints : (B, 2)
+            The target of each state's next leg.
+        unseen_at : (B, N, 2), optional
+            Where to put the landmarks the filter has not seen (default: :data:`FAR_AWAY`).
+
+        Returns
+        -------
+        values : (B, C) float
+            Predicted trace of the pose covariance at the waypoint.
+        failed : (B, C) bool
+            The candidate did not arrive within its step cap in the model.
+        candidates : (C,) int
+            :meth:`candidates`.
+        """
+        cand = self.candidates(sim)
+        B, C = len(state), len(cand)
+        N = state.slot_of.shape[1]
+        D = state.P.shape[1]
+        values = np.empty((B, C))
+        failed = np.zeros((B, C), dtype=np.bool_)
+        if B == 0:
+            return values, failed, cand
+        waypoints = np.asarray(waypoints, dtype=np.float64).reshape(B, 2)
+        # The oracle's world: its own map, unseen landmarks out of reach.
+        lm_all = state.landmark_estimates()
+        lm_all = np.where(np.isnan(lm_all), FAR_AWAY if unseen_at is None else unseen_at,
+                          lm_all)
+        # Zero noise: streams of length one suffice (the kernel reads them modulo their length).
+        eps_motion = np.zeros((1, 1, 1, 2))
+        eps_meas = np.zeros((1, 1, 1, N, 2))
+        per_call = max(1, self.max_bytes // max(1, C * D * D * 8))
+        for lo in range(0, B, per_call):
+            hi = min(B, lo + per_call)
+            n = hi - lo
+            rep = np.repeat(np.arange(lo, hi), C)
+            cs = state.take(rep)  # copies
+            cs.true_pose = cs.mu[:, :3].copy()  # never a view of mu (N = 0)
+            landmarks = np.ascontiguousarray(lm_all[lo:hi])
+            lm_index = np.repeat(np.arange(n, dtype=np.int64), C)
+            wps = np.ascontiguousarray(np.repeat(waypoints[lo:hi], C, axis=0))
+            actions = np.ascontiguousarray(np.tile(cand, n))
+            zeros = np.zeros(n * C, dtype=np.int64)
+            res, _ = sim.advance(cs, LegArrays(landmarks, lm_index, wps, actions, eps_motion,
+                                               eps_meas, zeros, zeros))
+            values[lo:hi] = pose_trace(cs.P).reshape(n, C)
+            failed[lo:hi] = res.failed.reshape(n, C)
+        return values, failed, cand
+
+    @staticmethod
+    def pick(values: np.ndarray, failed: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """The chosen action per row: least predicted value among the candidates that arrive
+        (all of them where none does), the first (lowest index) on ties."""
+        v = np.where(failed, np.inf, values)
+        none_arrive = failed.all(axis=1)
+        v[none_arrive] = values[none_arrive]
+        return candidates[np.argmin(v, axis=1)]
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        wps = scenarios.waypoints[state.scenario, leg]
+        unseen = scenarios.landmarks[state.scenario] if self.knows_unseen else None
+        return self.pick(*self.predict(sim, state, wps, unseen))

@@ -1,0 +1,41 @@
+"""A learned policy as a controller."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Controller
+
+
+def lookahead_waypoints(scenarios, scenario_index, leg: int, k: int) -> np.ndarray:
+    """The next ``k`` waypoints of each pair at leg ``leg``, (B, k, 2); past the scenario's
+    waypoints the last one repeats."""
+    wps = scenarios.waypoints[scenario_index, leg:leg + k]
+    if wps.shape[1] < k:
+        pad = np.repeat(wps[:, -1:], k - wps.shape[1], axis=1)
+        wps = np.concatenate([wps, pad], axis=1)
+    return wps
+
+
+class PolicyController(Controller):
+    """Drives with a learned policy (anything with ``lookahead``, ``step_for_leg`` and
+    ``act_batch``, such as :class:`~slampilot.learning.policy.Policy`): at each leg, the step
+    for the number of legs remaining (a T-step policy driven for more legs repeats ``pi_1``).
+
+    Parameters
+    ----------
+    policy : Policy
+    name : str
+    step : int, optional
+        Force one step on every leg (the chained one-step policy uses ``pi_1`` throughout).
+    """
+
+    def __init__(self, policy, name: str = "learned", step: int | None = None):
+        self.policy = policy
+        self.name = name
+        self.step = step
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)
+        step = self.policy.step_for_leg(leg, legs_total) if self.step is None else self.step
+        return self.policy.act_batch(state.estimate, wps, step=step)

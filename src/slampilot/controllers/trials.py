@@ -1,0 +1,158 @@
+"""Driving controllers over whole trials: one call per leg, the same noise for every controller."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..errors import SlampilotError
+from ..models.world import inside
+from ..sim.scenarios import Scenarios
+from ..sim.simulator import LegOutcome, LegSimulator
+from ..sim.state import BatchState
+from .base import Controller
+
+
+@dataclass
+class TrialResult:
+    """Controllers' results on a set of trials; arrays have shape (S,) unless noted.
+
+    ``legs`` holds one :class:`LegOutcome` per leg (with recordings when asked for), and
+    ``actions`` (S, legs) the action each leg took.
+    """
+
+    controller: str
+    pose_uncertainty: np.ndarray
+    map_uncertainty: np.ndarray
+    map_sse: np.ndarray
+    path_length_m: np.ndarray
+    steps: np.ndarray
+    failures: np.ndarray
+    reward: np.ndarray
+    actions: np.ndarray
+    state: BatchState
+    legs: list[LegOutcome]
+    decision_s: float = 0.0
+    decisions: int = 0
+
+    def summary(self, i: int = 0) -> dict:
+        """Metrics of trial ``i`` as plain floats."""
+        return {
+            "pose_uncertainty": float(self.pose_uncertainty[i]),
+            "map_uncertainty": float(self.map_uncertainty[i]),
+            "map_sse": float(self.map_sse[i]),
+            "path_length_m": float(self.path_length_m[i]),
+            "steps": int(self.steps[i]),
+            "failures": int(self.failures[i]),
+        }
+
+
+def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs: int | None = None,
+          record: bool = False) -> TrialResult:
+    """Drive ``controller`` through the first ``legs`` legs of every scenario, all in one batch.
+
+    Every controller driven on the same ``scenarios`` sees the same landmarks and noise streams.
+
+    Examples
+    --------
+    >>> from slampilot import Config, HandController, LegSimulator, Scenarios, drive
+    >>> cfg = Config()
+    >>> trials = Scenarios.sample(cfg, seed=0, count=5, legs=2)
+    >>> res = drive(LegSimulator(cfg), HandController(), trials)
+    >>> res.pose_uncertainty.shape, int(res.failures.sum())
+    ((5,), 0)
+    """
+    legs = scenarios.legs if legs is None else int(legs)
+    if not 1 <= legs <= scenarios.legs:
+        raise SlampilotError(f"legs must be between 1 and {scenarios.legs}, got {legs}")
+    state = BatchState.fresh(sim.cfg, scenarios)
+    S = len(scenarios)
+    dist = np.zeros(S)
+    steps = np.zeros(S, dtype=np.int64)
+    failures = np.zeros(S, dtype=np.int64)
+    reward = np.zeros(S)
+    actions = np.zeros((S, legs), dtype=np.int64)
+    outcomes = []
+    decision_s = 0.0
+    for leg in range(legs):
+        t0 = time.perf_counter()
+        a = controller.choose(sim, state, scenarios, leg, legs)
+        decision_s += time.perf_counter() - t0
+        out = sim.run(state, scenarios, leg, a, record=record)
+        actions[:, leg] = a
+        dist += out.distance
+        steps += out.steps
+        failures += out.failed
+        reward += out.reward
+        outcomes.append(out)
+    m = state.metrics(scenarios, sim.cfg.world.size)
+    return TrialResult(controller.name, m["pose_uncertainty"], m["map_uncertainty"], m["map_sse"],
+                       dist, steps, failures, reward, actions, state, outcomes, decision_s,
+                       S * legs)
+
+
+def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) -> Scenarios:
+    """One trial: landmarks and noise from ``seed``; start pose and waypoints sampled or given.
+
+    Parameters
+    ----------
+    cfg : Config
+    seed : int
+    legs : int
+        Legs to drive; the trial also holds the lookahead of the last leg.
+    start : (3,) array_like, optional
+        ``(x, y, theta)``, inside the world.
+    waypoints : (K, 2) array_like, optional
+        At least ``legs`` waypoints inside the world; sampled ones pad the lookahead.
+
+    Raises
+    ------
+    SlampilotError
+        A start or waypoint outside the world, too few waypoints, or a leg no longer than the
+        arrival radius.
+
+    Examples
+    --------
+    >>> from slampilot import Config, make_trial
+    >>> sc = make_trial(Config(), seed=3, legs=2, start=(5.0, 5.0, 0.0),
+    ...                 waypoints=[(14.0, 9.0), (20.0, 20.0)])
+    >>> sc.start[0].tolist(), sc.waypoints.shape
+    ([5.0, 5.0, 0.0], (1, 2, 2))
+    """
+    extra = max(cfg.lookahead - 1, 0)
+    sc = Scenarios.sample(cfg, seed, 1, legs, extra_waypoints=extra)
+    W = cfg.world.size
+    if start is not None:
+        s = np.asarray(start, dtype=np.float64)
+        if s.shape != (3,) or not np.all(np.isfinite(s)):
+            raise SlampilotError(f"start: expected three finite numbers x, y, theta, got "
+                                 f"{s.tolist()}")
+        if not inside(s[:2], W):
+            raise SlampilotError(f"start ({s[0]:g}, {s[1]:g}): outside the {W:g} m world")
+        sc.start[0] = s
+    if waypoints is not None:
+        pts = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+        if not np.all(np.isfinite(pts)):
+            raise SlampilotError("waypoints: values must be finite")
+        if len(pts) < legs:
+            raise SlampilotError(f"waypoints: {legs} legs need {legs} waypoints, got {len(pts)}")
+        bad = ~inside(pts, W)
+        if bad.any():
+            p = pts[bad][0]
+            raise SlampilotError(f"waypoints: waypoint ({p[0]:g}, {p[1]:g}) is outside the "
+                                 f"{W:g} m world")
+        # Pad the lookahead with the sampled ones beyond what was given.
+        if len(pts) < sc.waypoints.shape[1]:
+            pts = np.concatenate([pts, sc.waypoints[0, len(pts):]])
+        sc.waypoints = pts[None, : sc.waypoints.shape[1]].copy()
+    chain = np.concatenate([sc.start[:, :2], sc.waypoints[0, :legs]])
+    gaps = np.hypot(*np.diff(chain, axis=0).T)
+    radius = cfg.controller.arrival_radius
+    if np.any(gaps <= radius):
+        i = int(np.argmax(gaps <= radius))
+        raise SlampilotError(f"zero-length leg: leg {i + 1} is {gaps[i]:.3g} m long, within the "
+                             f"arrival radius {radius:g} m")
+    return sc

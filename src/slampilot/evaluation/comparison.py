@@ -1,0 +1,148 @@
+"""Controllers driven on common trials: the raw material of every evaluation."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controllers.base import Controller
+from ..controllers.hand import HandController
+from ..controllers.oracle import OracleController
+from ..controllers.policy import PolicyController
+from ..controllers.trials import TrialResult, drive
+from ..errors import SlampilotError
+from ..learning import check_actions
+from ..progress import ProgressCallback, report
+from ..sim.scenarios import Scenarios
+from ..sim.simulator import LegSimulator
+
+def split_trials(trials: int, landmark_counts) -> list[int]:
+    """Trials per landmark count: an even split, the remainder to the first counts."""
+    counts = list(landmark_counts)
+    k = len(counts)
+    if k == 0:
+        raise SlampilotError("landmark counts: need at least one")
+    if trials < k:
+        raise SlampilotError(f"trials ({trials}) must be at least the number of landmark "
+                             f"counts ({k})")
+    return [trials // k + (i < trials % k) for i in range(k)]
+
+
+def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int,
+                         lookahead: int = 1) -> list[Scenarios]:
+    """One :class:`Scenarios` set per landmark count, the trials split evenly over them.
+
+    Trial ``i`` of landmark count ``N`` depends only on ``(seed, N, i)``, so more trials add
+    trials without changing the first ones.
+    """
+    counts = [int(c) for c in landmark_counts]
+    if len(set(counts)) != len(counts):
+        raise SlampilotError(f"landmark counts must be distinct, got {counts}")
+    if any(c < 0 for c in counts):
+        raise SlampilotError(f"landmark counts must be >= 0, got {counts}")
+    if legs < 1:
+        raise SlampilotError(f"legs must be >= 1, got {legs}")
+    per = split_trials(int(trials), counts)
+    return [Scenarios.sample(cfg, np.random.SeedSequence([int(seed), 0xE7A1, n]), s, legs,
+                             extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
+            for n, s in zip(counts, per)]
+
+
+@dataclass
+class Comparison:
+    """Raw results of :func:`compare`: ``results[name][i]`` drove ``scenarios[i]``."""
+
+    cfg: object
+    legs: int
+    seed: int
+    landmark_counts: list[int]
+    scenarios: list[Scenarios]
+    results: dict[str, list[TrialResult]] = field(default_factory=dict)
+    single_decision_ms: dict[str, float] = field(default_factory=dict)
+
+    def metric(self, name: str, metric: str, i: int | None = None) -> np.ndarray:
+        """One controller's metric over all trials (or over landmark set ``i``)."""
+        rs = self.results[name] if i is None else [self.results[name][i]]
+        return np.concatenate([getattr(r, metric) for r in rs])
+
+
+def make_controllers(policy, chained_policy=None, oracle: OracleController | None = None
+                     ) -> list[Controller]:
+    """learned, hand, oracle and (for a multi-step policy, or when ``chained_policy`` is given)
+    chained: ``pi_1`` of ``chained_policy`` (a separately trained one-step policy) or, without
+    one, of ``policy`` itself, used on every leg."""
+    ctrls: list[Controller] = [PolicyController(policy, name="learned"), HandController(),
+                               oracle or OracleController()]
+    if chained_policy is not None:
+        ctrls.append(PolicyController(chained_policy, name="chained", step=0))
+    elif policy.horizon > 1:
+        ctrls.append(PolicyController(policy, name="chained", step=0))
+    return ctrls
+
+
+class Timed(Controller):
+    """Times a controller: its batched decisions, and (``single``) at every leg one extra
+    decision for a copy of the batch's first state alone, whose answer is thrown away."""
+
+    def __init__(self, inner: Controller, single: bool = True):
+        self.inner, self.name, self.single = inner, inner.name, single
+        self.batch_s = 0.0
+        self.single_s: list[float] = []
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        if self.single and len(state):
+            one = state.take([0])
+            t0 = time.perf_counter()
+            self.inner.choose(sim, one, scenarios, leg, legs_total)
+            self.single_s.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        a = self.inner.choose(sim, state, scenarios, leg, legs_total)
+        self.batch_s += time.perf_counter() - t0
+        return a
+
+
+def compare(controllers, cfg, trials: int, legs: int, landmark_counts, seed: int,
+            callback: ProgressCallback | None = None, sim: LegSimulator | None = None,
+            single: bool = True) -> Comparison:
+    """Drive every controller on the same trials (common random numbers).
+
+    One :class:`Scenarios` set per landmark count (:func:`evaluation_scenarios`); every
+    controller drives every set in one batch, so all of them see the same landmarks, start
+    poses, waypoints and noise streams.  Before timing, each controller drives one trial (to
+    load compiled code).  A result's ``decision_s`` is the time of its batched decisions; with
+    ``single``, ``single_decision_ms`` is the median time of one decision taken alone (at every
+    leg and landmark count, for the first state of the batch; extra work, results unchanged).
+    """
+    controllers = list(controllers)
+    names = [c.name for c in controllers]
+    if len(set(names)) != len(names):
+        raise SlampilotError(f"controller names must be distinct, got {names}")
+    sim = sim or LegSimulator(cfg)
+    look = max([getattr(getattr(c, "policy", None), "lookahead", 1) for c in controllers] + [1])
+    for c in controllers:
+        if getattr(c, "policy", None) is not None:
+            check_actions(c.policy, cfg, f"policy of controller {c.name!r}")
+    counts = [int(n) for n in landmark_counts]
+    scen = evaluation_scenarios(cfg, trials, legs, counts, seed, look)
+    comp = Comparison(cfg, int(legs), int(seed), counts, scen, {c.name: [] for c in controllers})
+    warm = scen[0].subset([0])
+    for c in controllers:  # compile / load caches outside the timings
+        drive(sim, c, warm, 1)
+    timed = [Timed(c, single) for c in controllers]
+    total = len(scen) * len(controllers)
+    done = 0
+    for n, sc in zip(counts, scen):
+        for c in timed:
+            report(callback, "evaluate", done, total, unit="run", note=f"N={n} {c.name}")
+            before = c.batch_s
+            res = drive(sim, c, sc, legs)
+            res.decision_s = c.batch_s - before
+            comp.results[c.name].append(res)
+            done += 1
+    report(callback, "evaluate", done, total, unit="run", finished=True)
+    for c in timed:
+        if c.single_s:
+            comp.single_decision_ms[c.name] = 1e3 * float(np.median(c.single_s))
+    return comp

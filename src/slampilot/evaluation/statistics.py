@@ -1,0 +1,91 @@
+"""Statistics of a comparison: intervals of means and of win fractions, the oracle-gain share."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson's score interval for a binomial proportion (Wilson 1927; Newcombe 1998, method 3).
+
+    Parameters
+    ----------
+    successes, n : int
+        ``0 <= successes <= n``, ``n >= 1``.
+    z : float
+        Standard-normal quantile (1.96: 95 %).
+
+    Returns
+    -------
+    (lo, hi) : floats in [0, 1]; ``lo == 0`` exactly when ``successes == 0`` and ``hi == 1``
+    exactly when ``successes == n``.
+    """
+    s, n = int(successes), int(n)
+    if n < 1:
+        raise ValueError(f"wilson_interval: n must be >= 1, got {n}")
+    if not 0 <= s <= n:
+        raise ValueError(f"wilson_interval: successes must be in 0..{n}, got {s}")
+    if not (math.isfinite(z) and z > 0):
+        raise ValueError(f"wilson_interval: z must be finite and > 0, got {z}")
+    p = s / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2.0 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / denom
+    lo = 0.0 if s == 0 else max(0.0, centre - half)
+    hi = 1.0 if s == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def mean_interval(x, confidence: float = 0.95) -> tuple[float, tuple[float, float]]:
+    """Mean and Student-t confidence interval of the mean (NaN interval for fewer than 2)."""
+    from scipy.stats import t as student_t
+
+    x = np.asarray(x, dtype=float)
+    m = float(x.mean()) if x.size else float("nan")
+    if x.size < 2:
+        return m, (float("nan"), float("nan"))
+    half = float(student_t.ppf(0.5 + confidence / 2.0, x.size - 1) * x.std(ddof=1)
+                 / math.sqrt(x.size))
+    return m, (m - half, m + half)
+
+
+def fraction_better(a, b) -> dict:
+    """How often ``a < b`` (strictly; lower is better), with its Wilson 95 % interval."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    n = int(a.size)
+    wins = int(np.sum(a < b))
+    lo, hi = wilson_interval(wins, n)
+    return {"value": wins / n, "ci95": [lo, hi], "wins": wins, "ties": int(np.sum(a == b)),
+            "n": n}
+
+
+def gain_fraction(hand: float, learned: float, oracle: float) -> float:
+    """``(hand - learned) / (hand - oracle)``: the share of the oracle's gain over hand that the
+    learned controller gets (NaN when the oracle gains nothing)."""
+    gap = hand - oracle
+    if not math.isfinite(gap) or abs(gap) <= 1e-12 * max(abs(hand), 1e-300):
+        return float("nan")
+    return (hand - learned) / gap
+
+
+def bootstrap_gain_interval(hand, learned, oracle, seed: int, n_boot: int = 2000,
+                            confidence: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of :func:`gain_fraction` of the means, resampling trials
+    (paired: one trial's three values stay together) with a seeded Generator."""
+    h, lrn, o = (np.asarray(v, dtype=float) for v in (hand, learned, oracle))
+    n = h.size
+    if n < 2:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xB007]))
+    idx = rng.integers(0, n, size=(n_boot, n))
+    hm, lm, om = h[idx].mean(axis=1), lrn[idx].mean(axis=1), o[idx].mean(axis=1)
+    gap = hm - om
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(np.abs(gap) > 0, (hm - lm) / gap, np.nan)
+    g = g[np.isfinite(g)]
+    if g.size < n_boot // 2:
+        return float("nan"), float("nan")
+    a = (1.0 - confidence) / 2.0
+    return float(np.quantile(g, a)), float(np.quantile(g, 1.0 - a))

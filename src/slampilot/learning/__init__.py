@@ -1,0 +1,50 @@
+"""Learning: one-step SVM classifiers, the PSDP policy and its file, PSDP, the training job.
+
+=================  ===========================================================================
+``svm``            ``OneStepClassifier``: a fitted SVC frozen into arrays, compiled prediction
+``policy``         ``Policy``: the non-stationary policy pi_1 .. pi_T, deciding
+``policy_file``    the policy file format (zip of JSON and ``.npy``; no pickle)
+``psdp``           PSDP: start states, roll-outs, labels, SVM fits, the backward loop
+``executors``      where chunks run: in process, local worker processes, a Dask cluster
+``checkpoint``     the checkpoint folder of a run
+``training``       the ``train`` job: checkpoints, resume, executors, log
+=================  ===========================================================================
+
+Importing this package registers the ``policy:FILE`` controller spec
+(:func:`slampilot.controllers.from_spec`).
+"""
+
+from ..controllers.policy import PolicyController
+from ..controllers.registry import register
+from ..errors import SlampilotError
+from .policy import Policy
+from .policy_file import load_policy
+from .psdp import run_psdp, train_in_process
+from .svm import OneStepClassifier
+from .training import train
+
+
+def _policy_controller(arg: str, cfg) -> PolicyController:
+    policy = load_policy(arg)
+    check_actions(policy, cfg, f"policy {arg}")
+    return PolicyController(policy)
+
+
+def check_actions(policy: Policy, cfg, what: str) -> None:
+    """Refuse a policy whose action set is not the config's (its labels would name other
+    splines)."""
+    import numpy as np
+
+    from ..models.splines import ActionSet
+
+    params = ActionSet.from_config(cfg.actions).params
+    if policy.params.shape != params.shape or \
+            not np.allclose(policy.params, params, rtol=0.0, atol=1e-12):
+        raise SlampilotError(f"{what}: its {policy.n_actions} actions differ from the config's "
+                             f"{len(params)} (use the actions it was trained on)")
+
+
+register("policy", _policy_controller, needs_argument=True)
+
+__all__ = ["OneStepClassifier", "Policy", "PolicyController", "check_actions", "load_policy",
+           "run_psdp", "train", "train_in_process"]

@@ -1,0 +1,129 @@
+"""The checkpoint folder of a training run: finished chunks and steps, each an ``.npz`` file.
+
+``OUT.ckpt/`` beside the policy file holds ``meta.json`` (the config), one
+``step{t}_chunk{c}.npz`` per finished chunk and one ``step{t}.npz`` per learned step (the
+classifier's :meth:`~slampilot.learning.svm.OneStepClassifier.to_arrays` and its labels), each
+written atomically and read with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Config, config_from_dict
+from ..errors import SlampilotError
+from ..fileio import atomic_write_bytes, atomic_write_json
+from .psdp import ChunkResult
+from .svm import OneStepClassifier
+
+CHECKPOINT_FORMAT = "slampilot-checkpoint"
+
+
+class CheckpointExistsError(SlampilotError):
+    """The checkpoint folder holds an interrupted run and resuming was not asked for."""
+
+
+def checkpoint_dir(out: str | Path) -> Path:
+    """The checkpoint folder of the policy file ``out``: ``OUT.ckpt``."""
+    out = Path(out)
+    return out.with_name(out.name + ".ckpt")
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _load_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as exc:  # a damaged checkpoint file: report it, do not crash
+        raise SlampilotError(f"checkpoint {path}: unreadable ({exc}); remove the folder "
+                             f"{path.parent} to start over") from None
+
+
+class Checkpoint:
+    """The checkpoint folder of one training run (a :class:`~slampilot.learning.psdp.StepStore`).
+
+    Parameters
+    ----------
+    out : path
+        The policy file being trained.
+    cfg : Config
+    resume : bool
+        Reuse an existing folder (made with the same config); without it an existing folder is
+        refused with :class:`CheckpointExistsError`.
+    """
+
+    def __init__(self, out: str | Path, cfg: Config, resume: bool):
+        self.dir = checkpoint_dir(out)
+        self.cfg = cfg
+        self.created = False  # made by this run (not resumed)
+        meta_path = self.dir / "meta.json"
+        if self.dir.exists():
+            if not resume:
+                raise CheckpointExistsError(f"{self.dir} holds an interrupted run: resume it, "
+                                            f"or remove the folder to start over")
+            try:
+                meta = json.loads(meta_path.read_text())
+                saved = config_from_dict(meta["config"])
+            except (OSError, ValueError, KeyError, TypeError, SlampilotError) as exc:
+                raise SlampilotError(f"{meta_path}: not a usable checkpoint ({exc})") from None
+            if meta.get("format") != CHECKPOINT_FORMAT:
+                raise SlampilotError(f"{meta_path}: not a slampilot checkpoint")
+            if saved != cfg:
+                raise SlampilotError(f"{self.dir} was made with a different config; use the same "
+                                     f"config and overrides, or remove the folder")
+        else:
+            self.dir.mkdir(parents=True)
+            self.created = True
+            atomic_write_json(meta_path, {"format": CHECKPOINT_FORMAT, "config": cfg.to_dict()})
+
+    def chunk_path(self, t: int, c: int) -> Path:
+        return self.dir / f"step{t}_chunk{c}.npz"
+
+    def step_path(self, t: int) -> Path:
+        return self.dir / f"step{t}.npz"
+
+    def save_chunk(self, t: int, r: ChunkResult) -> None:
+        atomic_write_bytes(self.chunk_path(t, r.index), _npz_bytes(
+            {"features": r.features, "labels": r.labels, "values": r.values,
+             "legs": np.array(r.legs)}))
+
+    def load_chunk(self, t: int, c: int) -> ChunkResult | None:
+        p = self.chunk_path(t, c)
+        if not p.exists():
+            return None
+        a = _load_npz(p)
+        return ChunkResult(c, a["features"], a["labels"], a["values"], int(a["legs"]))
+
+    def save_step(self, t: int, clf: OneStepClassifier, labels: np.ndarray) -> None:
+        atomic_write_bytes(self.step_path(t), _npz_bytes({**clf.to_arrays(), "labels": labels}))
+
+    def load_step(self, t: int) -> tuple[OneStepClassifier, np.ndarray] | None:
+        p = self.step_path(t)
+        if not p.exists():
+            return None
+        a = _load_npz(p)
+        try:
+            return OneStepClassifier.from_arrays(a), a["labels"]
+        except (KeyError, ValueError) as exc:
+            raise SlampilotError(f"checkpoint {p}: not a usable step ({exc}); delete it to "
+                                 f"recompute the step") from None
+
+    def remove(self) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def holds_work(self) -> bool:
+        """Whether any chunk or step has been checkpointed."""
+        try:
+            return any(p.suffix == ".npz" for p in self.dir.iterdir())
+        except OSError:
+            return True  # when in doubt, keep it

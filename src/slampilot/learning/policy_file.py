@@ -1,0 +1,261 @@
+"""The policy file: a zip of ``policy.json`` and ``.npy`` arrays; nothing in it runs code.
+
+``policy.json`` holds the format name and version, the library version, the config, per-step
+metadata, the training figures and a SHA-256 manifest of every array; the arrays are written
+with ``allow_pickle=False`` and read back the same way.  The archive is stored (not deflated)
+with fixed member metadata, so the same policy always gives the same bytes.  Loading trusts
+nothing in the file: any defect raises :class:`~slampilot.errors.PolicyFileError` with a
+one-line message.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..config import config_from_dict
+from ..errors import PolicyFileError, SlampilotError
+from ..fileio import atomic_write_bytes
+from .policy import Policy
+from .svm import ARRAY_DTYPES, ARRAY_NAMES, F8, OneStepClassifier
+
+FORMAT_NAME = "slampilot-policy"
+FORMAT_VERSION = 1
+
+_HEADER = "policy.json"
+_ARRAY_DTYPES = {**ARRAY_DTYPES, "action_params": F8}
+# Fixed zip metadata so that the same policy always gives the same bytes.
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_ZIP_MODE = 0o100644 << 16  # regular file, rw-r--r--
+_MAX_HEADER_BYTES = 16 << 20
+_NPY_HEADER_SLACK = 65536 + 16  # the largest .npy header numpy writes, plus magic/length
+
+
+def _members(policy) -> list[tuple[str, np.ndarray]]:
+    out = [("action_params.npy", policy.params)]
+    for t, s in enumerate(policy.steps):
+        for name in ARRAY_NAMES:
+            out.append((f"steps/{t}/{name}.npy", getattr(s, name)))
+    return out
+
+def policy_to_bytes(policy: Policy) -> bytes:
+    """The file contents of ``policy``; the same policy always gives the same bytes."""
+    blobs: list[tuple[str, bytes]] = []
+    manifest: dict[str, Any] = {}
+    for name, arr in _members(policy):
+        kind = name.rsplit("/", 1)[-1][:-4]
+        arr = np.ascontiguousarray(arr, dtype=_ARRAY_DTYPES[kind])
+        buf = io.BytesIO()
+        np.save(buf, arr, allow_pickle=False)
+        raw = buf.getvalue()
+        blobs.append((name, raw))
+        manifest[name] = {"sha256": hashlib.sha256(raw).hexdigest(),
+                          "dtype": arr.dtype.str, "shape": list(arr.shape)}
+    header = {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "library_version": __version__,
+        "config": policy.config.to_dict(),
+        "horizon": policy.horizon,
+        "lookahead": policy.lookahead,
+        "action_params_shape": list(policy.params.shape),
+        "steps": [{"step": t + 1, "kind": "constant" if s.is_constant else "svm",
+                   "n_classes": s.n_classes, "n_support_vectors": s.n_support_vectors,
+                   "n_features": s.n_features, "gamma": s.gamma}
+                  for t, s in enumerate(policy.steps)],
+        "training": policy.training,
+        "arrays": manifest,
+    }
+    text = json.dumps(header, sort_keys=True, indent=1, allow_nan=False) + "\n"
+    out = io.BytesIO()
+    # Stored, not deflated: the bytes then depend on nothing but the content (no zlib
+    # version), and reading can bound every member by the archive's own size.
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_STORED) as zf:
+        for name, raw in [(_HEADER, text.encode("utf-8"))] + blobs:
+            zi = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+            zi.compress_type = zipfile.ZIP_STORED
+            zi.create_system = 3  # the default depends on the platform
+            zi.external_attr = _ZIP_MODE
+            zf.writestr(zi, raw)
+    return out.getvalue()
+
+
+def save_policy(policy: Policy, path: str | Path) -> None:
+    """Write the policy file atomically (readers see the old file or the whole new one)."""
+    atomic_write_bytes(path, policy_to_bytes(policy))
+
+
+def load_policy(path: str | Path) -> Policy:
+    """Read and verify a policy file.
+
+    Raises
+    ------
+    PolicyFileError
+        Missing or unreadable file, not a zip, truncated, tampered with (SHA-256 or CRC
+        mismatch), foreign, another format version, pickled/object arrays, or arrays and
+        metadata that do not fit together.
+    """
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise PolicyFileError(f"policy file {p}: cannot read ({exc.strerror or exc})") from None
+    return policy_from_bytes(data, source=str(p))
+
+
+def policy_from_bytes(data: bytes, source: str = "<bytes>") -> Policy:
+    """Parse the contents of a policy file; see :func:`load_policy`."""
+    try:
+        return _parse(bytes(data))
+    except PolicyFileError as exc:
+        raise PolicyFileError(_one_line(f"policy file {source}: {exc}")) from None
+    except Exception as exc:  # noqa: BLE001 - a bad file must never escape as a traceback
+        raise PolicyFileError(_one_line(
+            f"policy file {source}: malformed ({type(exc).__name__}: {exc})")) from None
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _bad(msg: str) -> PolicyFileError:
+    return PolicyFileError(msg)
+
+
+def _parse(data: bytes) -> Policy:
+    if not data.startswith(b"PK\x03\x04"):
+        raise _bad("not a slampilot policy file (not a zip archive)")
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(data))
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as exc:
+        raise _bad(f"not a readable zip archive, truncated or corrupt ({exc})") from None
+    with zf:
+        infos = zf.infolist()
+        names = [i.filename for i in infos]
+        if len(set(names)) != len(names):
+            raise _bad("duplicate members in the archive")
+        if _HEADER not in names:
+            raise _bad(f"not a slampilot policy file (no {_HEADER})")
+
+        def read(name: str, limit: int) -> bytes:
+            info = zf.getinfo(name)
+            if info.compress_type != zipfile.ZIP_STORED:
+                raise _bad(f"member {name}: compressed members are not accepted")
+            if info.file_size > limit or info.file_size > len(data):
+                raise _bad(f"member {name}: larger than its declared contents")
+            try:
+                return zf.read(name)
+            except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+                raise _bad(f"member {name}: corrupt ({exc})") from None
+
+        try:
+            header = json.loads(read(_HEADER, _MAX_HEADER_BYTES).decode("utf-8"),
+                                parse_constant=_reject_constant)
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise _bad(f"{_HEADER} is not valid JSON ({exc})") from None
+        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+            raise _bad("not a slampilot policy file (foreign format)")
+        version = header.get("format_version")
+        if type(version) is not int or version != FORMAT_VERSION:
+            raise _bad(f"format version {version!r} is not supported "
+                       f"(this slampilot {__version__} reads version {FORMAT_VERSION})")
+
+        cfg_dict = _field(header, "config", dict)
+        try:
+            cfg = config_from_dict(cfg_dict)
+        except SlampilotError as exc:
+            raise _bad(f"stored config is invalid: {exc}") from None
+        steps_meta = _field(header, "steps", list)
+        T = len(steps_meta)
+        if T != cfg.psdp.horizon or _field(header, "horizon", int) != T:
+            raise _bad(f"{T} steps stored but psdp.horizon is {cfg.psdp.horizon}")
+        if _field(header, "lookahead", int) != cfg.lookahead:
+            raise _bad("stored lookahead does not match the config")
+        training = _field(header, "training", dict)
+        manifest = _field(header, "arrays", dict)
+
+        expected = ["action_params.npy"] + [f"steps/{t}/{a}.npy" for t in range(T)
+                                            for a in ARRAY_NAMES]
+        if set(manifest) != set(expected):
+            raise _bad("the array manifest does not list the expected members")
+        extra = sorted(set(names) - set(expected) - {_HEADER})
+        missing = sorted(set(expected) - set(names))
+        if extra:
+            raise _bad(f"unexpected member(s): {', '.join(extra[:3])}")
+        if missing:
+            raise _bad(f"missing member(s): {', '.join(missing[:3])}")
+
+        arrays = {name: _read_array(name, manifest[name], read) for name in expected}
+
+    params = arrays["action_params.npy"]
+    if list(params.shape) != _field(header, "action_params_shape", list):
+        raise _bad("action_params shape does not match its metadata")
+    steps = []
+    for t, meta in enumerate(steps_meta):
+        if not isinstance(meta, dict):
+            raise _bad(f"step {t + 1}: metadata is not an object")
+        kw = {a: arrays[f"steps/{t}/{a}.npy"] for a in ARRAY_NAMES}
+        try:
+            clf = OneStepClassifier(**kw, gamma=_field(meta, "gamma", float),
+                                    n_features=_field(meta, "n_features", int))
+        except ValueError as exc:
+            raise _bad(f"step {t + 1}: {exc}") from None
+        kind = "constant" if clf.is_constant else "svm"
+        if (meta.get("kind") != kind or meta.get("n_classes") != clf.n_classes
+                or meta.get("n_support_vectors") != clf.n_support_vectors
+                or meta.get("step") != t + 1):
+            raise _bad(f"step {t + 1}: metadata does not match its arrays")
+        steps.append(clf)
+    try:
+        return Policy(cfg, steps, params=params, training=training,
+                      written_by=header.get("library_version"))
+    except ValueError as exc:
+        raise _bad(str(exc)) from None
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"non-finite number {name} in JSON")
+
+
+def _field(d: dict, key: str, kind: type):
+    v = d.get(key)
+    ok = (isinstance(v, (int, float)) and not isinstance(v, bool) if kind is float
+          else type(v) is int if kind is int else isinstance(v, kind))
+    if not ok:
+        raise _bad(f"metadata field {key!r} is missing or not a{'n' if kind is int else ''} "
+                   f"{kind.__name__}")
+    return float(v) if kind is float else v
+
+
+def _read_array(name: str, entry: Any, read) -> np.ndarray:
+    kind = name.rsplit("/", 1)[-1][:-4]
+    want = _ARRAY_DTYPES[kind]
+    if not isinstance(entry, dict):
+        raise _bad(f"member {name}: manifest entry is not an object")
+    sha, dtype, shape = entry.get("sha256"), entry.get("dtype"), entry.get("shape")
+    if not (isinstance(sha, str) and isinstance(dtype, str) and isinstance(shape, list)
+            and all(type(s) is int and s >= 0 for s in shape)):
+        raise _bad(f"member {name}: malformed manifest entry")
+    if dtype != want.str:
+        raise _bad(f"member {name}: dtype {dtype} is not {want.str}")
+    nbytes = want.itemsize * math.prod(shape)
+    raw = read(name, nbytes + _NPY_HEADER_SLACK)
+    if hashlib.sha256(raw).hexdigest() != sha:
+        raise _bad(f"member {name}: SHA-256 does not match the manifest (tampered or corrupt)")
+    if not raw.startswith(b"\x93NUMPY"):
+        raise _bad(f"member {name}: not a .npy array")
+    try:
+        arr = np.load(io.BytesIO(raw), allow_pickle=False)
+    except ValueError as exc:  # object arrays need pickle, which is refused
+        raise _bad(f"member {name}: not a plain numeric array ({exc})") from None
+    if not isinstance(arr, np.ndarray) or arr.dtype != want or list(arr.shape) != shape:
+        raise _bad(f"member {name}: dtype/shape do not match the manifest")
+    return np.ascontiguousarray(arr)

@@ -1,0 +1,269 @@
+"""Policy Search by Dynamic Programming (Bagnell et al. 2003; paper sec. III-A, fig. 2).
+
+PSDP learns ``pi_1 .. pi_T`` backwards.  For ``t = T`` down to 1 it draws ``m1`` start states
+(uniform pose, fresh landmarks and waypoints, fresh EKF), rolls every action out ``m2`` times
+(take the action for one leg, then follow the already learned ``pi_{t+1} .. pi_T``), labels each
+state with its best action and fits a multi-class SVM to the (features, label) pairs.
+
+Work is cut into *chunks* of ``psdp.chunk`` start states.  A chunk's result depends only on the
+config, the step and the chunk's index (each start state draws from its own child of the seed),
+so it is the same wherever it runs: in this process, on local worker processes, or on a Dask
+cluster, and a run can stop after any chunk and resume to the same bytes.  :func:`run_psdp` is
+the one backward loop; where chunks run is an executor's business
+(:mod:`slampilot.learning.executors`) and what survives a kill is a store's
+(:mod:`slampilot.learning.checkpoint`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from ..config import Config
+from ..models.features import features
+from ..progress import ProgressCallback, report
+from ..sim.scenarios import Scenarios
+from ..sim.simulator import LegSimulator
+from ..sim.state import BatchState
+from .policy import Policy, label_counts
+from .svm import OneStepClassifier
+
+
+def start_state_seeds(cfg: Config, t: int, first: int, count: int) -> list[np.random.SeedSequence]:
+    """Seeds of start states ``first .. first + count - 1`` of PSDP step ``t`` (1-based)."""
+    return [np.random.SeedSequence([cfg.seed, 0x5D9, t, i]) for i in range(first, first + count)]
+
+
+def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenarios:
+    """The start states of a chunk as scenarios, ``m2`` per start state (same landmarks, start and
+    waypoints; independent noise streams), state-major: scenario ``i * m2 + r``."""
+    T, m2, k = cfg.psdp.horizon, cfg.psdp.m2, cfg.lookahead
+    legs = T - t + 1
+    rngs = [np.random.default_rng(s) for s in start_state_seeds(cfg, t, first, count)]
+    base = Scenarios.from_generators(cfg, rngs, legs, extra_waypoints=k - 1)
+    if m2 == 1:
+        return base
+    idx = np.repeat(np.arange(count), m2)
+    sc = base.subset(idx)
+    # Rollouts after the first draw fresh noise from the same per-state streams.
+    for i, rng in enumerate(rngs):
+        for r in range(1, m2):
+            sc.eps_motion[i * m2 + r] = rng.standard_normal(sc.eps_motion.shape[1:])
+            sc.eps_meas[i * m2 + r] = rng.standard_normal(sc.eps_meas.shape[1:])
+    return sc
+
+
+@dataclass
+class ChunkResult:
+    """Features (n, 3k), labels (n,) and estimated values (n, A) of a chunk's start states."""
+
+    index: int
+    features: np.ndarray
+    labels: np.ndarray
+    values: np.ndarray
+    legs: int
+
+
+def step_chunk(cfg: Config, t: int, chunk: int, later: list[OneStepClassifier],
+               threads: int | None = None) -> ChunkResult:
+    """Estimate the value of every action at the start states of one chunk of PSDP step ``t``.
+
+    Parameters
+    ----------
+    cfg : Config
+    t : int
+        PSDP step, 1-based (``pi_t`` is being learned).
+    chunk : int
+        Chunk index; start states ``chunk * psdp.chunk`` onwards.
+    later : list of OneStepClassifier
+        ``pi_{t+1} .. pi_T``, already learned, in that order.
+    threads : int, optional
+        Numba threads for the leg kernel.
+    """
+    T, m1, m2, size = cfg.psdp.horizon, cfg.psdp.m1, cfg.psdp.m2, cfg.psdp.chunk
+    k = cfg.lookahead
+    first = chunk * size
+    n = min(size, m1 - first)
+    sc = sample_start_states(cfg, t, first, n)
+    sim = LegSimulator(cfg, threads=threads)
+    A = sim.n_actions
+    legs = T - t + 1
+    scen = np.repeat(np.arange(n * m2), A)
+    actions = np.tile(np.arange(A), n * m2)
+    state = BatchState.fresh(cfg, sc, scen)
+    base = sc.subset(np.arange(0, n * m2, m2))
+    feats = features(base.start, base.waypoints[:, :k])
+    total = sim.run(state, sc, 0, actions).reward
+    for j in range(1, legs):
+        f = features(state.estimate, sc.waypoints[state.scenario, j:j + k])
+        a = later[j - 1].predict(f)  # leg j + 1 of the roll-out is driven by pi_{t+j}
+        total = total + sim.run(state, sc, j, a).reward
+    values = total.reshape(n, m2, A).mean(axis=1)
+    # argmax takes the lowest action index among equal values: a deterministic tie-break.
+    labels = np.argmax(values, axis=1).astype(np.int64)
+    return ChunkResult(chunk, feats, labels, values, len(state) * legs)
+
+
+def n_chunks(cfg: Config) -> int:
+    """Chunks of one PSDP step."""
+    return -(-cfg.psdp.m1 // cfg.psdp.chunk)
+
+
+def legs_per_step(cfg: Config, t: int) -> int:
+    """Leg simulations of PSDP step ``t``: ``m1 m2 A (T - t + 1)``."""
+    return cfg.psdp.m1 * cfg.psdp.m2 * cfg.n_actions * (cfg.psdp.horizon - t + 1)
+
+
+def fit_step(cfg: Config, results) -> tuple[OneStepClassifier, np.ndarray]:
+    """The SVM of one step from its chunks (taken in chunk order), and its labels."""
+    results = sorted(results, key=lambda r: r.index)
+    X = np.concatenate([r.features for r in results])
+    y = np.concatenate([r.labels for r in results])
+    return OneStepClassifier.fit(X, y, cfg.svm.C, cfg.svm.gamma), y
+
+
+def step_training_figures(labels: np.ndarray, legs: int) -> dict:
+    """The deterministic training figures of one step: samples, legs simulated, label counts
+    (wall-clock times vary between runs and are kept out of policy files)."""
+    return {"samples": int(np.asarray(labels).size), "legs": int(legs),
+            "label_counts": label_counts(labels)}
+
+
+def training_record(cfg: Config, figures: dict[int, dict]) -> dict:
+    """The ``training`` dict of a policy file, from the figures of every step."""
+    T = cfg.psdp.horizon
+    return {"steps": [figures[t] for t in range(1, T + 1)],
+            "legs": sum(legs_per_step(cfg, t) for t in range(1, T + 1))}
+
+
+# -- the backward loop ---------------------------------------------------------------------------
+
+class Executor(Protocol):
+    """Runs chunks somewhere: ``map(fn, args_list)`` yields ``fn(*args, threads)`` results in
+    any order (see :mod:`slampilot.learning.executors`)."""
+
+    name: str
+
+    def map(self, fn, args_list): ...
+
+
+class StepStore(Protocol):
+    """Keeps finished chunks and steps (a checkpoint folder); every method may do nothing."""
+
+    def load_step(self, t: int): ...
+    def save_step(self, t: int, clf: OneStepClassifier, labels: np.ndarray) -> None: ...
+    def load_chunk(self, t: int, c: int) -> ChunkResult | None: ...
+    def save_chunk(self, t: int, r: ChunkResult) -> None: ...
+
+
+class NoStore:
+    """Keeps nothing: every chunk is computed, nothing survives the process."""
+
+    def load_step(self, t):
+        return None
+
+    def save_step(self, t, clf, labels):
+        pass
+
+    def load_chunk(self, t, c):
+        return None
+
+    def save_chunk(self, t, r):
+        pass
+
+
+@dataclass
+class TrainingLog:
+    """Wall-clock figures of a run (they vary between runs, so they are not in policy files)."""
+
+    executor: str | None = None
+    steps: dict[str, dict] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"executor": self.executor, "steps": self.steps}
+
+
+def run_psdp(cfg: Config, executor: Executor, store: StepStore | None = None,
+             callback: ProgressCallback | None = None,
+             log: TrainingLog | None = None) -> Policy:
+    """PSDP's backward loop: learn ``pi_T`` down to ``pi_1`` and return the policy.
+
+    Parameters
+    ----------
+    cfg : Config
+    executor : Executor
+        Where chunks run; asked for nothing when every chunk is already in ``store``.
+    store : StepStore, optional
+        Finished steps and chunks to reuse, and where to keep new ones (default: none).
+    callback : callable, optional
+        Receives a :class:`~slampilot.progress.Progress` per step as chunks finish.
+    log : TrainingLog, optional
+        Filled with the wall-clock figures of every step computed here.
+    """
+    store = NoStore() if store is None else store
+    log = TrainingLog() if log is None else log
+    T = cfg.psdp.horizon
+    steps: list[OneStepClassifier | None] = [None] * T
+    figures: dict[int, dict] = {}
+    for t in range(T, 0, -1):
+        total = legs_per_step(cfg, t)
+        task = f"PSDP step {t}/{T} (pi_{t})"
+        done = store.load_step(t)
+        if done is not None:
+            steps[t - 1], labels = done
+            figures[t] = step_training_figures(labels, total)
+            report(callback, task, total, total, note="from checkpoint", finished=True)
+            continue
+        later = list(steps[t:])  # pi_{t+1} .. pi_T
+        results = {}
+        for c in range(n_chunks(cfg)):
+            r = store.load_chunk(t, c)
+            if r is not None:
+                results[c] = r
+        todo = [c for c in range(n_chunks(cfg)) if c not in results]
+        done_legs = sum(r.legs for r in results.values())
+        report(callback, task, done_legs, total)
+        t0 = time.perf_counter()
+        legs_run = 0
+        if todo:
+            log.executor = executor.name
+            for r in executor.map(step_chunk, [(cfg, t, c, later) for c in todo]):
+                store.save_chunk(t, r)
+                results[r.index] = r
+                legs_run += r.legs
+                done_legs += r.legs
+                report(callback, task, done_legs, total)
+        report(callback, task, done_legs, total, note="fitting SVM")
+        t_fit = time.perf_counter()
+        clf, labels = fit_step(cfg, results.values())
+        fit_s = time.perf_counter() - t_fit
+        store.save_step(t, clf, labels)
+        steps[t - 1] = clf
+        figures[t] = step_training_figures(labels, total)
+        wall = time.perf_counter() - t0
+        log.steps[str(t)] = {"seconds": wall, "svm_seconds": fit_s, "legs_run": legs_run,
+                             "legs_per_second": legs_run / max(wall - fit_s, 1e-9)}
+        report(callback, task, done_legs, total,
+               note=f"{clf.n_classes} classes, {clf.n_support_vectors} SVs", finished=True)
+    return Policy(cfg, steps, training=training_record(cfg, figures))
+
+
+def train_in_process(cfg: Config, threads: int | None = None) -> Policy:
+    """Train a policy in this process, without checkpoints or progress (small runs and tests);
+    the same loop, and so the same policy, as :func:`slampilot.learning.training.train`.
+
+    Examples
+    --------
+    >>> from slampilot import Config, train_in_process
+    >>> cfg = Config().replace(psdp={"m1": 4, "chunk": 2},
+    ...                        actions={"start_tangent": [1.0], "arrival_tangent": [1.0]})
+    >>> policy = train_in_process(cfg)
+    >>> policy.horizon, policy.n_actions, policy.training["legs"]
+    (1, 8, 32)
+    """
+    from .executors import InProcess
+
+    return run_psdp(cfg, InProcess(threads))

@@ -1,0 +1,438 @@
+"""One-step classifiers: an RBF-kernel SVC (libsvm one-vs-one) frozen into plain arrays.
+
+Training uses scikit-learn's ``SVC``; the fitted model is then frozen into arrays
+(:class:`OneStepClassifier`) whose prediction reproduces ``SVC.predict`` (same pairwise votes,
+same tie-breaking) with a compiled kernel, so that deciding needs neither scikit-learn nor
+pickle.  The arrays are the classifier's one serialised form: policy files
+(:mod:`slampilot.learning.policy_file`) and training checkpoints
+(:mod:`slampilot.learning.checkpoint`) both store :meth:`OneStepClassifier.to_arrays`.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+ARRAY_NAMES = ("classes", "n_support", "support_vectors", "dual_coef", "intercept")
+"""The defining arrays of a classifier, in the order files store them."""
+F8 = np.dtype("<f8")
+I8 = np.dtype("<i8")
+ARRAY_DTYPES = {"classes": I8, "n_support": I8, "support_vectors": F8, "dual_coef": F8,
+                "intercept": F8}
+"""The stored dtype of each array (little-endian, whatever the machine)."""
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class OneStepClassifier:
+    """A fitted RBF-kernel SVC, one-vs-one, frozen into arrays (libsvm's own layout).
+
+    Support vectors are grouped by class, in the order of ``classes``.  For the class pair
+    ``(i, j)``, ``i < j``, taken in the order ``(0,1), (0,2), .., (0,n-1), (1,2), ..`` (index
+    ``p``), the decision value is::
+
+        dec_p(x) = sum_{k in class i} dual_coef[j-1, k] K(x, sv_k)
+                 + sum_{k in class j} dual_coef[i, k]   K(x, sv_k) + intercept[p]
+
+    with ``K(x, s) = exp(-gamma |x - s|^2)``; ``dec_p > 0`` is a vote for class ``i``, anything
+    else a vote for ``j``; the prediction is the class with most votes, the lowest index on
+    ties.  This is libsvm's orientation (``intercept = -rho``): for two classes it is the
+    negation of scikit-learn's public ``dual_coef_`` and ``intercept_``.
+
+    A classifier trained on a single label is a constant: ``n = 1``, no support vectors.
+
+    Parameters
+    ----------
+    classes : ndarray of int, shape (n,)
+        Strictly increasing labels (action indices).
+    n_support : ndarray of int, shape (n,)
+        Support vectors per class; sums to ``L``.
+    support_vectors : ndarray of float, shape (L, F)
+    dual_coef : ndarray of float, shape (n - 1, L)
+    intercept : ndarray of float, shape (n (n - 1) / 2,)
+    gamma : float
+        RBF width, > 0.
+    n_features : int
+        ``F``; kept separately so that a constant classifier still checks its input.
+    """
+
+    classes: np.ndarray
+    n_support: np.ndarray
+    support_vectors: np.ndarray
+    dual_coef: np.ndarray
+    intercept: np.ndarray
+    gamma: float
+    n_features: int
+
+    def __post_init__(self) -> None:
+        def setf(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        def as_int(name: str, a: Any) -> np.ndarray:
+            a = np.asarray(a)
+            if a.dtype.kind not in "iu":
+                raise ValueError(f"classifier: {name} must be integers, got dtype {a.dtype}")
+            return a.astype(I8)
+
+        def as_float(name: str, a: Any) -> np.ndarray:
+            a = np.asarray(a)
+            if a.dtype.kind not in "fiu":
+                raise ValueError(f"classifier: {name} must be numbers, got dtype {a.dtype}")
+            a = a.astype(F8)
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"classifier: {name} must be finite")
+            return a
+
+        classes = as_int("classes", self.classes)
+        n_support = as_int("n_support", self.n_support)
+        sv = as_float("support_vectors", self.support_vectors)
+        coef = as_float("dual_coef", self.dual_coef)
+        intercept = as_float("intercept", self.intercept)
+        try:
+            n_features = operator.index(self.n_features)
+        except TypeError:
+            raise ValueError("classifier: n_features must be an integer") from None
+        gamma = self.gamma
+        if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating, np.integer)):
+            raise ValueError(f"classifier: gamma must be a number, got {gamma!r}")
+        gamma = float(gamma)
+        if not (math.isfinite(gamma) and gamma > 0):
+            raise ValueError(f"classifier: gamma must be finite and > 0, got {gamma!r}")
+        if n_features < 1:
+            raise ValueError(f"classifier: n_features must be >= 1, got {n_features}")
+
+        if classes.ndim != 1 or classes.size < 1:
+            raise ValueError(f"classifier: classes must have shape (n,), n >= 1, "
+                             f"got {classes.shape}")
+        n = classes.size
+        if n > 1 and not np.all(np.diff(classes) > 0):
+            raise ValueError("classifier: classes must be strictly increasing")
+        if n_support.shape != (n,):
+            raise ValueError(f"classifier: n_support must have shape ({n},), got {n_support.shape}")
+        if np.any(n_support < 0):
+            raise ValueError("classifier: n_support must be >= 0")
+        L = int(n_support.sum())
+        if sv.ndim != 2 or sv.shape != (L, n_features):
+            raise ValueError(f"classifier: support_vectors must have shape ({L}, {n_features}) "
+                             f"(n_support sums to {L}), got {sv.shape}")
+        if coef.shape != (n - 1, L):
+            raise ValueError(f"classifier: dual_coef must have shape ({n - 1}, {L}), "
+                             f"got {coef.shape}")
+        if intercept.shape != (n * (n - 1) // 2,):
+            raise ValueError(f"classifier: intercept must have shape ({n * (n - 1) // 2},), "
+                             f"got {intercept.shape}")
+        if n == 1 and L != 0:
+            raise ValueError("classifier: a one-class (constant) classifier has no support vectors")
+
+        setf("classes", frozen(classes))
+        setf("n_support", frozen(n_support))
+        setf("support_vectors", frozen(sv))
+        setf("dual_coef", frozen(coef))
+        setf("intercept", frozen(intercept))
+        setf("gamma", gamma)
+        setf("n_features", n_features)
+        # Layouts for the compiled kernel: features-major support vectors and SV-major
+        # coefficients make its innermost loops contiguous (and so SIMD).
+        setf("_svT", np.ascontiguousarray(sv.T))
+        setf("_coefT", np.ascontiguousarray(coef.T))
+        setf("_starts", np.concatenate([[0], np.cumsum(n_support)]).astype(np.int64))
+
+    # -- construction ---------------------------------------------------------------------------
+    @classmethod
+    def constant(cls, label: int, n_features: int, gamma: float = 1.0) -> "OneStepClassifier":
+        """The classifier that always answers ``label`` (training saw only that label)."""
+        return cls(classes=np.array([operator.index(label)], dtype=I8),
+                   n_support=np.zeros(1, dtype=I8),
+                   support_vectors=np.zeros((0, n_features)), dual_coef=np.zeros((0, 0)),
+                   intercept=np.zeros(0), gamma=gamma, n_features=n_features)
+
+    @classmethod
+    def from_svc(cls, svc) -> "OneStepClassifier":
+        """Freeze a fitted ``sklearn.svm.SVC`` (or ``NuSVC``) with ``kernel="rbf"``.
+
+        Raises
+        ------
+        ValueError
+            If the model is not fitted, not RBF, was fitted on sparse input, has non-integer
+            classes or uses ``break_ties=True`` with more than two classes (its prediction is
+            then not the one-vs-one vote).
+        """
+        if getattr(svc, "kernel", None) != "rbf":
+            raise ValueError("from_svc: kernel must be 'rbf', "
+                             f"got {getattr(svc, 'kernel', None)!r}")
+        if not hasattr(svc, "support_vectors_"):
+            raise ValueError("from_svc: the SVC is not fitted")
+        if getattr(svc, "_impl", "c_svc") not in ("c_svc", "nu_svc"):
+            raise ValueError(f"from_svc: not a classifier ({svc._impl})")
+        if getattr(svc, "_sparse", False):
+            raise ValueError("from_svc: SVCs fitted on sparse input are not supported")
+        classes = np.asarray(svc.classes_)
+        if classes.dtype.kind not in "iu":
+            if classes.dtype.kind != "f" or not np.all(classes == np.round(classes)):
+                raise ValueError(f"from_svc: classes must be integers, got {classes[:5]!r}")
+        n = classes.size
+        if getattr(svc, "break_ties", False) and n > 2:
+            raise ValueError("from_svc: break_ties=True predicts by OvR scores, not OvO votes")
+        coef = np.array(svc.dual_coef_, dtype=np.float64)
+        intercept = np.array(svc.intercept_, dtype=np.float64)
+        if n == 2:
+            # scikit-learn flips the public binary coefficients; undo it to libsvm's orientation
+            # (the one its predict uses).
+            coef, intercept = -coef, -intercept
+        sv = np.asarray(svc.support_vectors_, dtype=np.float64)
+        gamma = float(getattr(svc, "_gamma", svc.gamma))
+        return cls(classes=classes.astype(I8), n_support=np.asarray(svc.n_support_),
+                   support_vectors=sv, dual_coef=coef, intercept=intercept, gamma=gamma,
+                   n_features=sv.shape[1] if sv.ndim == 2 else int(svc.n_features_in_))
+
+    @classmethod
+    def fit(cls, X, y, C: float, gamma: float, **svc_options) -> "OneStepClassifier":
+        """Fit ``SVC(kernel="rbf", C=C, gamma=gamma)`` and freeze it.
+
+        Parameters
+        ----------
+        X : array_like, shape (N, F)
+            Finite features.
+        y : array_like of int, shape (N,)
+            Labels (action indices).  A single distinct label gives a constant classifier
+            (``SVC`` refuses to fit one class).
+        C, gamma : float
+        **svc_options
+            Passed to ``SVC`` (e.g. ``cache_size``, ``tol``).
+        """
+        X = np.asarray(X, dtype=np.float64)
+        y = np.asarray(y)
+        if X.ndim != 2 or X.shape[0] < 1 or X.shape[1] < 1:
+            raise ValueError(f"fit: X must have shape (N, F) with N, F >= 1, got {X.shape}")
+        if y.shape != (X.shape[0],):
+            raise ValueError(f"fit: y must have shape ({X.shape[0]},), got {y.shape}")
+        if y.dtype.kind not in "iu":
+            raise ValueError(f"fit: y must be integer labels, got dtype {y.dtype}")
+        if not np.all(np.isfinite(X)):
+            raise ValueError("fit: X must be finite")
+        labels = np.unique(y)
+        if labels.size == 1:
+            return cls.constant(int(labels[0]), X.shape[1], gamma)
+        from sklearn.svm import SVC  # imported here: deciding and loading do not need it
+
+        with warnings.catch_warnings():
+            # Many distinct actions among few samples is normal here, not "a regression target".
+            warnings.filterwarnings("ignore", message="The number of unique classes",
+                                    category=UserWarning)
+            svc = SVC(kernel="rbf", C=C, gamma=gamma, **svc_options).fit(X, y.astype(np.int64))
+        return cls.from_svc(svc)
+
+    # -- properties -----------------------------------------------------------------------------
+    @property
+    def n_classes(self) -> int:
+        return int(self.classes.size)
+
+    @property
+    def n_support_vectors(self) -> int:
+        return int(self.support_vectors.shape[0])
+
+    @property
+    def is_constant(self) -> bool:
+        return self.classes.size == 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The defining arrays by name (see the class parameters)."""
+        return {name: getattr(self, name) for name in ARRAY_NAMES}
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Everything that defines the classifier as arrays: :meth:`arrays` plus 0-d
+        ``gamma`` and ``n_features``; :meth:`from_arrays` inverts it."""
+        out = dict(self.arrays())
+        out["gamma"] = np.array(self.gamma)
+        out["n_features"] = np.array(self.n_features)
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "OneStepClassifier":
+        """The classifier of :meth:`to_arrays` (validated; extra keys are ignored).
+
+        Raises
+        ------
+        ValueError
+            A missing key or arrays that do not fit together.
+        """
+        missing = [k for k in ARRAY_NAMES + ("gamma", "n_features") if k not in arrays]
+        if missing:
+            raise ValueError(f"classifier: missing array(s) {', '.join(missing)}")
+        gamma, n_features = np.asarray(arrays["gamma"]), np.asarray(arrays["n_features"])
+        if gamma.shape != () or n_features.shape != () or n_features.dtype.kind not in "iu":
+            raise ValueError("classifier: gamma and n_features must be scalars")
+        return cls(**{k: arrays[k] for k in ARRAY_NAMES}, gamma=float(gamma),
+                   n_features=int(n_features))
+
+    def same_as(self, other: "OneStepClassifier") -> bool:
+        """Exact equality of all arrays, ``gamma`` and ``n_features``."""
+        return (isinstance(other, OneStepClassifier) and self.gamma == other.gamma
+                and self.n_features == other.n_features
+                and all(a.shape == b.shape and np.array_equal(a, b)
+                        for a, b in zip(self.arrays().values(), other.arrays().values())))
+
+    def __repr__(self) -> str:
+        return (f"OneStepClassifier(classes={self.n_classes}, "
+                f"support_vectors={self.n_support_vectors}, features={self.n_features}, "
+                f"gamma={self.gamma:g})")
+
+    # -- prediction -----------------------------------------------------------------------------
+    def _check_X(self, X, who: str) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features:
+            raise ValueError(f"{who}: X must have shape (M, {self.n_features}), got {X.shape}")
+        if not np.all(np.isfinite(X)):
+            raise ValueError(f"{who}: X must be finite")
+        return np.ascontiguousarray(X)
+
+    def predict_index(self, X) -> np.ndarray:
+        """Index into ``classes`` of the prediction for each row, shape (M,), int64."""
+        X = self._check_X(X, "predict")
+        if self.is_constant:
+            return np.zeros(X.shape[0], dtype=np.int64)
+        out = np.empty(X.shape[0], dtype=np.int64)
+        self.predict_index_into(X, out)
+        return out
+
+    def predict_index_into(self, X: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`predict_index` into ``out`` (M,) int64 without checking ``X``, which must be a
+        C-contiguous float64 (M, n_features) array of finite numbers (the one-state path of
+        :meth:`~slampilot.learning.policy.Policy.act`, where checks would cost more than the
+        decision)."""
+        if self.is_constant:
+            out[:] = 0
+        else:
+            ovo_predict(X, self._svT, self._coefT, self.intercept, self._starts, self.gamma, out)
+
+    def predict(self, X) -> np.ndarray:
+        """Predicted labels, exactly as ``SVC.predict`` gives them.
+
+        Parameters
+        ----------
+        X : array_like, shape (M, F)
+
+        Returns
+        -------
+        ndarray of int64, shape (M,)
+
+        Notes
+        -----
+        Votes and tie-breaking are libsvm's.  The floating-point decision values agree with
+        libsvm's to rounding (libsvm sums the squared differences with BLAS ``ddot``, whose
+        summation order is the BLAS library's), so a pair whose decision value is within about
+        1e-12 of zero could in principle vote differently; with continuous features this does
+        not happen in practice (none seen in the tests).
+        """
+        return self.classes[self.predict_index(X)]
+
+    def decision_values(self, X) -> np.ndarray:
+        """Pairwise decision values in libsvm's orientation (NumPy reference path).
+
+        Parameters
+        ----------
+        X : array_like, shape (M, F)
+
+        Returns
+        -------
+        ndarray, shape (M, n (n - 1) / 2)
+            Pair order ``(0,1), (0,2), .., (n-2,n-1)``; > 0 votes for the first class.  For
+            ``n > 2`` this is ``SVC(decision_function_shape="ovo").decision_function``; for
+            ``n = 2`` its negation.
+        """
+        X = self._check_X(X, "decision_values")
+        n = self.n_classes
+        M = X.shape[0]
+        if n == 1:
+            return np.zeros((M, 0))
+        i, j = np.triu_indices(n, 1)
+        out = np.empty((M, i.size))
+        chunk = max(1, (1 << 22) // (n * n + self.n_support_vectors * self.n_features))
+        for m0 in range(0, M, chunk):  # bounded memory: G is (chunk, n, n - 1)
+            x = X[m0:m0 + chunk]
+            d2 = ((x[:, None, :] - self.support_vectors[None, :, :]) ** 2).sum(axis=-1)
+            K = np.exp(-self.gamma * d2)  # (chunk, L)
+            G = np.empty((x.shape[0], n, n - 1))
+            for c in range(n):  # per-class partial sums, each a small matrix product
+                s, e = self._starts[c], self._starts[c + 1]
+                G[:, c, :] = K[:, s:e] @ self._coefT[s:e]
+            out[m0:m0 + chunk] = G[:, i, j - 1] + G[:, j, i] + self.intercept
+        return out
+
+
+@njit(cache=True)
+def ovo_predict(X, svT, coefT, intercept, starts, gamma, out):
+    """libsvm's one-vs-one vote for each row of ``X`` (M, F) into ``out`` (M,) (class index).
+
+    ``svT`` (F, L), ``coefT`` (L, n-1), ``intercept`` (P,), ``starts`` (n+1,).  Per state: the
+    RBF kernel row, then per class ``c`` the partial sums ``G[c, r] = sum_{k in c} coefT[k, r]
+    K[k]`` (each pair involving ``c`` needs exactly one of them, so no work is wasted: the cost
+    is libsvm's, L (n-1) multiply-adds), then the pairwise votes.
+    """
+    M, F = X.shape
+    L = svT.shape[1]
+    n = starts.shape[0] - 1
+    R = n - 1
+    K = np.empty(L)
+    G = np.empty((n, R))
+    votes = np.empty(n, dtype=np.int64)
+    for m in range(M):
+        for k in range(L):
+            K[k] = 0.0
+        # |x - s|^2 from the differences, as libsvm does (no cancellation near s); the loop
+        # over support vectors is innermost so that it runs in SIMD lanes.
+        for f in range(F):
+            xf = X[m, f]
+            for k in range(L):
+                d = xf - svT[f, k]
+                K[k] += d * d
+        for k in range(L):
+            K[k] = math.exp(-gamma * K[k])
+        for c in range(n):
+            g = G[c]
+            for r in range(R):
+                g[r] = 0.0
+            k = starts[c]
+            e = starts[c + 1]
+            # Four support vectors per sweep of g: a quarter of the loads and stores of g;
+            # left-to-right addition keeps the summation order of one-at-a-time.
+            while k + 4 <= e:
+                k1, k2, k3, k4 = K[k], K[k + 1], K[k + 2], K[k + 3]
+                c1, c2, c3, c4 = coefT[k], coefT[k + 1], coefT[k + 2], coefT[k + 3]
+                for r in range(R):
+                    g[r] = g[r] + c1[r] * k1 + c2[r] * k2 + c3[r] * k3 + c4[r] * k4
+                k += 4
+            while k < e:
+                kv = K[k]
+                ck = coefT[k]
+                for r in range(R):
+                    g[r] += ck[r] * kv
+                k += 1
+        for i in range(n):
+            votes[i] = 0
+        p = 0
+        for i in range(n):
+            wins = 0
+            for j in range(i + 1, n):
+                # Branch-free: the sign is a coin flip across pairs, a branch mispredicts.
+                s = 1 if G[i, j - 1] + G[j, i] + intercept[p] > 0.0 else 0
+                wins += s
+                votes[j] += 1 - s
+                p += 1
+            votes[i] += wins
+        best = 0
+        for i in range(1, n):
+            if votes[i] > votes[best]:  # strict: ties keep the lowest index, as libsvm
+                best = i
+        out[m] = best

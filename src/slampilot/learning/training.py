@@ -1,0 +1,101 @@
+"""The ``train`` job: PSDP with checkpoints, progress, local worker processes or a Dask cluster.
+
+A run killed at any moment (SIGKILL included) loses only the chunks in flight; resuming picks
+up the finished ones from the checkpoint folder (:mod:`slampilot.learning.checkpoint`), and
+since every chunk is a pure function of the config, the step and its index, the final policy is
+byte-identical to an uninterrupted run.  The policy file appears atomically, only when training
+is complete, and the checkpoint folder is removed then.
+
+Wall-clock figures (seconds per step, legs per second) vary from run to run, so they are not in
+the policy file (which must be byte-identical for the same seed and config); they go to the
+training log ``OUT.log.json`` beside it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from ..config import Config
+from ..errors import ArgumentError
+from ..fileio import atomic_write_json
+from ..progress import ProgressCallback
+from .checkpoint import Checkpoint, checkpoint_dir
+from .executors import make_executor
+from .policy import Policy
+from .psdp import ChunkResult, TrainingLog, run_psdp
+
+__all__ = ["checkpoint_dir", "log_path", "train"]
+
+
+def log_path(out: str | Path) -> Path:
+    """The training log beside the policy file ``out``: ``OUT.log.json``."""
+    out = Path(out)
+    return out.with_name(out.name + ".log.json")
+
+
+class _Checkpointed(Checkpoint):
+    """A checkpoint that also tells ``on_chunk`` about every chunk it keeps."""
+
+    def __init__(self, out, cfg, resume, on_chunk):
+        super().__init__(out, cfg, resume)
+        self.on_chunk = on_chunk
+
+    def save_chunk(self, t: int, r: ChunkResult) -> None:
+        super().save_chunk(t, r)
+        if self.on_chunk is not None:
+            self.on_chunk(t, r.index)
+
+
+def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: str | None = None,
+          resume: bool = False, callback: ProgressCallback | None = None,
+          on_chunk: Callable[[int, int], None] | None = None) -> Policy:
+    """Train a policy with PSDP and write it to ``out``.
+
+    Parameters
+    ----------
+    cfg : Config
+    out : path
+        The policy file; written atomically when training is complete.
+    workers : int, optional
+        Local worker processes (default: all cores; 1 runs in this process).
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://HOST:PORT``); overrides ``workers``.
+    resume : bool
+        Continue from the checkpoint beside ``out``.
+    callback : callable, optional
+        Receives a :class:`~slampilot.progress.Progress` per PSDP step as chunks finish.
+    on_chunk : callable, optional
+        Called as ``on_chunk(t, c)`` after each chunk is checkpointed (used by tests).
+
+    Raises
+    ------
+    ArgumentError
+        ``out`` is a folder or its folder does not exist, or ``workers`` < 1.
+    CheckpointExistsError
+        An interrupted run's checkpoint is beside ``out`` and ``resume`` is False.
+    """
+    out = Path(out)
+    if out.is_dir():
+        raise ArgumentError("out", f"{out} is a folder")
+    if not out.parent.exists():
+        raise ArgumentError("out", f"{out}: folder {out.parent} does not exist")
+    ckpt = _Checkpointed(out, cfg, resume, on_chunk)
+    log = TrainingLog()
+    executor = None
+    try:
+        executor = make_executor(workers, scheduler)
+        policy = run_psdp(cfg, executor, store=ckpt, callback=callback, log=log)
+    except BaseException:
+        # A run that fails before finishing any chunk (e.g. an unreachable scheduler) leaves
+        # nothing to resume: remove its folder, so that a rerun is not refused for it.
+        if ckpt.created and not ckpt.holds_work():
+            ckpt.remove()
+        raise
+    finally:
+        if executor is not None:
+            executor.close()
+    policy.save(out)
+    atomic_write_json(log_path(out), log.to_dict())
+    ckpt.remove()
+    return policy

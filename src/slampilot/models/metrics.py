@@ -1,0 +1,85 @@
+"""The paper's judging metrics (sec. V) and the uncertainty a leg's reward measures.
+
+One owner for each formula: the simulator's batch state, the evaluation and the oracle all call
+these.  Arrays are slot-ordered filter states with a leading batch axis (see
+:mod:`slampilot.models.ekf`); a landmark never seen counts at its uniform prior over the square
+world of side ``W``: variance ``W^2 / 12`` per axis in the map uncertainty, expected squared
+error ``W^2 / 6`` in the map SSE.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+REWARDS = ("trace", "logdet", "map_trace")
+"""The uncertainty measures a leg's reward can be the decrease of (``mdp.reward``)."""
+
+
+def unseen_landmark_trace(world_size: float) -> float:
+    """Trace of the uniform prior's 2x2 covariance of a landmark: ``2 W^2 / 12``."""
+    return 2.0 * world_size**2 / 12.0
+
+
+def unseen_landmark_sq_error(world_size: float) -> float:
+    """Expected squared distance of a uniform guess from a landmark: ``W^2 / 6``."""
+    return world_size**2 / 6.0
+
+
+def pose_trace(P: np.ndarray) -> np.ndarray:
+    """Trace of the pose block; ``P`` (B, D, D) -> (B,)."""
+    return np.einsum("bii->b", P[:, :3, :3])
+
+
+def map_trace(P: np.ndarray) -> np.ndarray:
+    """Sum of the landmark variances of seen landmarks; ``P`` (B, D, D) -> (B,).
+
+    Unseen slots are exactly zero, so this is the trace of everything but the pose block.
+    """
+    return np.einsum("bii->b", P)[:] - np.einsum("bii->b", P[:, :3, :3])
+
+
+def map_uncertainty(P: np.ndarray, n_unseen: np.ndarray, world_size: float) -> np.ndarray:
+    """Map uncertainty (B,): seen landmarks' variances plus the prior of each unseen one.
+
+    Parameters
+    ----------
+    P : (B, D, D) slot-ordered covariances
+    n_unseen : (B,) int
+        Landmarks not yet seen.
+    world_size : float
+    """
+    # Written as n * 2 W^2 / 12 left to right (not n * unseen_landmark_trace(W)): the same
+    # rounding as every result recorded so far.
+    return map_trace(P) + n_unseen * 2.0 * world_size**2 / 12.0
+
+
+def map_sse(estimates: np.ndarray, truth: np.ndarray, seen: np.ndarray,
+            world_size: float) -> np.ndarray:
+    """Sum over landmarks of the squared estimation error (B,).
+
+    Parameters
+    ----------
+    estimates, truth : (B, N, 2)
+        Landmark estimates in landmark order (anything where unseen) and the true positions.
+    seen : (B, N) bool
+    world_size : float
+    """
+    d2 = np.where(seen, np.sum((np.nan_to_num(estimates) - truth) ** 2, axis=-1),
+                  unseen_landmark_sq_error(world_size))
+    return d2.sum(axis=1)
+
+
+def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0):
+    """The scalar whose decrease over a leg is the leg's reward.
+
+    ``trace``: trace of the pose covariance (..., 3, 3); ``logdet``: its log-determinant;
+    ``map_trace``: the trace of the pose plus the given trace of the map block.
+    """
+    pose_cov = np.asarray(pose_cov, dtype=float)
+    if kind == "trace":
+        return np.trace(pose_cov, axis1=-2, axis2=-1)
+    if kind == "logdet":
+        return np.linalg.slogdet(pose_cov)[1]
+    if kind == "map_trace":
+        return np.trace(pose_cov, axis1=-2, axis2=-1) + map_trace_
+    raise ValueError(f"unknown reward {kind!r}")

@@ -1,0 +1,22 @@
+"""The leg simulator: trials with common random numbers, batch state, the compiled kernel.
+
+=================  ===========================================================================
+``scenarios``      trials to drive: landmarks, start poses, waypoints, pre-drawn noise streams
+``state``          the batch of robot-plus-filter pairs and the metrics read off it
+``params``         the kernel's parameters as one typed structure; the noise-stream length
+``arrays``         the named tuples of arrays every backend reads and writes
+``kernel``         the compiled leg kernel, stage by stage
+``simulator``      ``LegSimulator``: ``run`` (one leg, scored) and ``advance`` (any backend)
+``torch_backend``  the same legs in PyTorch, on a GPU when there is one (optional extra)
+=================  ===========================================================================
+"""
+
+from .arrays import FilterArrays, LegArrays, LegResultArrays, Recording
+from .params import KernelParams, kernel_params, max_steps
+from .scenarios import Scenarios
+from .simulator import LegOutcome, LegSimulator, leg_reward
+from .state import BatchState
+
+__all__ = ["BatchState", "FilterArrays", "KernelParams", "LegArrays", "LegOutcome",
+           "LegResultArrays", "LegSimulator", "Recording", "Scenarios", "kernel_params",
+           "leg_reward", "max_steps"]

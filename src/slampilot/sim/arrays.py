@@ -1,0 +1,65 @@
+"""The arrays a batch of legs is simulated on, grouped in named tuples.
+
+Every leg-simulator backend (the compiled kernel, the torch backend) reads and writes the same
+groups; numba passes a named tuple of arrays to compiled code as it is.  Shapes: ``B`` legs,
+``N`` landmarks, ``D = 3 + 2 N``, ``M`` steps of noise, ``S`` worlds, ``S2 x L`` noise streams.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class FilterArrays(NamedTuple):
+    """Robots and their filters (see :class:`~slampilot.sim.state.BatchState`), updated in
+    place."""
+
+    true_pose: np.ndarray  #: (B, 3)
+    mu: np.ndarray  #: (B, D)
+    P: np.ndarray  #: (B, D, D)
+    slot_of: np.ndarray  #: (B, N) int64
+    lm_of_slot: np.ndarray  #: (B, N) int64
+    n_seen: np.ndarray  #: (B,) int64
+
+
+class LegArrays(NamedTuple):
+    """What each leg drives in: its world, target, action and noise."""
+
+    landmarks: np.ndarray  #: (S, N, 2) true landmark sets
+    lm_index: np.ndarray  #: (B,) int64, which set each leg lives in
+    waypoints: np.ndarray  #: (B, 2)
+    actions: np.ndarray  #: (B,) int64; -1 is the hand controller
+    eps_motion: np.ndarray  #: (S2, L, M, 2) standard-normal motion draws
+    eps_meas: np.ndarray  #: (S2, L, M, N, 2) standard-normal measurement draws
+    noise_index: np.ndarray  #: (B,) int64, first index into the streams
+    leg_index: np.ndarray  #: (B,) int64, second index into the streams
+
+
+class LegResultArrays(NamedTuple):
+    """Per-leg results, written by the kernel."""
+
+    steps: np.ndarray  #: (B,) int64
+    failed: np.ndarray  #: (B,) bool, the leg hit its step cap
+    distance: np.ndarray  #: (B,) distance actually driven, m
+
+
+class Recording(NamedTuple):
+    """Per-step recordings: (B, M + 1, ...) when recording, else (1, 1, ...) placeholders."""
+
+    true_path: np.ndarray  #: (B, M + 1, 3)
+    est_path: np.ndarray  #: (B, M + 1, 3)
+    pose_covs: np.ndarray  #: (B, M + 1, 3, 3)
+
+    @classmethod
+    def empty(cls, legs: int, steps: int, record: bool) -> "Recording":
+        """Zeroed recordings for ``legs`` legs of up to ``steps`` steps, or the placeholders."""
+        nrec = steps + 1 if record else 1
+        rb = legs if record else 1
+        return cls(np.zeros((rb, nrec, 3)), np.zeros((rb, nrec, 3)), np.zeros((rb, nrec, 3, 3)))
+
+
+def contiguous_int(a, n: int) -> np.ndarray:
+    """``a`` broadcast to ``(n,)`` as a contiguous int64 array."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.int64), (n,)))

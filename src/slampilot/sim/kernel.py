@@ -1,0 +1,213 @@
+"""The compiled leg kernel: many legs advanced in parallel, one time step at a time.
+
+A leg drives from the robot's estimated pose to its waypoint.  Every time step runs the same
+stages, each a small compiled function below:
+
+1. :func:`control` -- one odometry command from the estimate (P-D spline follower, or the hand
+   controller's turn-then-drive);
+2. :func:`true_motion` -- the world executes it with noise (the truth the filter never sees);
+3. :func:`~slampilot.models.ekf.ekf_predict` -- the filter's prediction;
+4. :func:`sense_and_update` -- every landmark in range and field of view is measured and fused;
+5. :func:`record_step` -- optionally, the true and estimated pose and the pose covariance.
+
+:func:`run_legs_kernel` runs ``numba.prange`` over the legs of a batch; :func:`run_one_leg` is
+one leg.  Arrays travel in the named tuples of :mod:`slampilot.sim.arrays`; the parameters in a
+:class:`~slampilot.sim.params.KernelParams`.  Noise is read from pre-drawn standard-normal
+streams, modulo their length (see :class:`~slampilot.sim.scenarios.Scenarios`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..models.ekf import ekf_observe_ws, ekf_predict
+from ..models.follower import (SEARCH_AHEAD_M, SPLINE_RESOLUTION, closest_index,
+                               cumulative_length, heading_error, pd_turn, point_at_length,
+                               step_cap)
+from ..models.geometry import wrap
+from ..models.motion import motion_mean_std
+from ..models.splines import spline_polyline
+
+
+@njit(cache=True)
+def plan(ex, ey, eth, wx, wy, action, action_params, pts, cum):
+    """The planned path of a leg: the spline polyline into ``pts``/``cum`` for an action, the
+    straight line for the hand controller (action < 0); returns its length."""
+    if action >= 0:
+        total = spline_polyline(ex, ey, eth, wx, wy, action_params[action, 0],
+                                action_params[action, 1], action_params[action, 2], pts)
+        cumulative_length(pts, cum)
+        return total
+    return np.sqrt((wx - ex) ** 2 + (wy - ey) ** 2)
+
+
+@njit(cache=True)
+def control(action, ex, ey, eth, wx, wy, pts, cum, idx, turning, first, e_prev, prm):
+    """One odometry command from the estimate ``(ex, ey, eth)``.
+
+    Returns ``(u_trans, u_rot, idx, turning, e)``: the command, the follower's progress index
+    along the polyline, whether the hand controller is still turning in place, and the heading
+    error (the next step's ``e_prev``).  ``first`` marks a step with no previous error (the
+    derivative term is then zero).
+    """
+    if action >= 0:
+        idx = closest_index(pts, cum, idx, ex, ey, prm.look + SEARCH_AHEAD_M)
+        gx, gy = point_at_length(pts, cum, idx, cum[idx] + prm.look)
+        e = heading_error(ex, ey, eth, gx, gy)
+        if first:
+            e_prev = e
+        return prm.dtrans, pd_turn(e, e_prev, prm.kp, prm.kd, prm.max_turn), idx, turning, e
+    e = heading_error(ex, ey, eth, wx, wy)
+    if turning and abs(e) <= prm.turn_tol:
+        turning = False
+        first = True
+    if turning:
+        return 0.0, min(max(e, -prm.max_turn), prm.max_turn), idx, turning, e
+    if first:
+        e_prev = e
+    return prm.dtrans, pd_turn(e, e_prev, prm.kp, prm.kd, prm.max_turn), idx, turning, e
+
+
+@njit(cache=True)
+def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
+    """The executed motion (move, then turn) with standard-normal draws ``eps_t``, ``eps_r``;
+    returns the new true pose and the distance actually driven."""
+    mt, mr, st, sr = motion_mean_std(u_trans, u_rot, coef)
+    at = mt + st * eps_t
+    ar = mr + sr * eps_r
+    tx += at * np.cos(tth)
+    ty += at * np.sin(tth)
+    tth = wrap(tth + ar)
+    return tx, ty, tth, abs(at)
+
+
+@njit(cache=True)
+def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot, n_seen, prm,
+                     work):
+    """Measure every landmark within range and field of view of the true pose and fuse each
+    measurement into filter ``b`` in landmark order; ``ez_k`` (N, 2) are this step's draws."""
+    max_range = prm.max_range
+    # Slightly above max_range^2, so that rounding never drops a landmark the sqrt test keeps.
+    max_range2 = max_range * max_range * (1.0 + 1e-12)
+    for j in range(landmarks.shape[0]):
+        dx = landmarks[j, 0] - tx
+        dy = landmarks[j, 1] - ty
+        q = dx * dx + dy * dy
+        if q > max_range2:  # most landmarks are out of range: skip their sqrt
+            continue
+        rng = np.sqrt(q)
+        if rng > max_range:
+            continue
+        brg = wrap(np.arctan2(dy, dx) - tth)
+        if abs(brg) > prm.half_fov:
+            continue
+        zr = rng + prm.range_std * ez_k[j, 0]
+        zb = wrap(brg + prm.bearing_std * ez_k[j, 1])
+        ekf_observe_ws(mu[b], P[b], slot_of[b], lm_of_slot[b], n_seen[b:b + 1], j, zr, zb,
+                       prm.var_range, prm.var_bearing, prm.gate, work)
+
+
+@njit(cache=True)
+def record_step(rec, b, step, tx, ty, tth, mu, P):
+    """Store step ``step`` of leg ``b``: true pose, estimated pose, pose covariance."""
+    rec.true_path[b, step, 0] = tx
+    rec.true_path[b, step, 1] = ty
+    rec.true_path[b, step, 2] = tth
+    for q in range(3):
+        rec.est_path[b, step, q] = mu[b, q]
+        for r_ in range(3):
+            rec.pose_covs[b, step, q, r_] = P[b, q, r_]
+
+
+@njit(cache=True)
+def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, coef_true,
+                coef_filt, rec, record):
+    """Drive leg ``b`` of the batch ``st`` to its waypoint ``(wx, wy)``.
+
+    ``landmarks`` (N, 2) is the leg's world, ``em`` (M, 2) and ``ez`` (M, N, 2) its noise
+    streams.  Returns ``(steps, failed, distance travelled)``.
+    """
+    mu, P = st.mu, st.P
+    M = em.shape[0]
+    work = np.empty((P.shape[1], 2))
+    pts = np.empty((SPLINE_RESOLUTION, 2))
+    cum = np.empty(SPLINE_RESOLUTION)
+    r_arrive2 = prm.arrival_radius * prm.arrival_radius
+
+    ex = mu[b, 0]
+    ey = mu[b, 1]
+    total = plan(ex, ey, mu[b, 2], wx, wy, action, action_params, pts, cum)
+    cap = step_cap(total, prm.dtrans, prm.step_factor, prm.step_margin)
+
+    idx = 0
+    turning = action < 0
+    e_prev = 0.0
+    first = True
+    steps = 0
+    dist = 0.0
+    arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
+    tx = st.true_pose[b, 0]
+    ty = st.true_pose[b, 1]
+    tth = st.true_pose[b, 2]
+    if record:
+        record_step(rec, b, 0, tx, ty, tth, mu, P)
+    while not arrived and steps < cap:
+        u_trans, u_rot, idx, turning, e_prev = control(
+            action, mu[b, 0], mu[b, 1], mu[b, 2], wx, wy, pts, cum, idx, turning, first, e_prev,
+            prm)
+        first = False
+        k = steps % M  # streams are periodic past their length
+        tx, ty, tth, d = true_motion(tx, ty, tth, u_trans, u_rot, coef_true, em[k, 0], em[k, 1])
+        dist += d
+        ekf_predict(mu[b], P[b], 3 + 2 * st.n_seen[b], u_trans, u_rot, coef_filt,
+                    prm.filter_scale)
+        sense_and_update(b, tx, ty, tth, landmarks, ez[k], mu, P, st.slot_of, st.lm_of_slot,
+                         st.n_seen, prm, work)
+        steps += 1
+        ex = mu[b, 0]
+        ey = mu[b, 1]
+        arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
+        if record and steps < rec.true_path.shape[1]:
+            record_step(rec, b, steps, tx, ty, tth, mu, P)
+    st.true_pose[b, 0] = tx
+    st.true_pose[b, 1] = ty
+    st.true_pose[b, 2] = tth
+    return steps, not arrived, dist
+
+
+@njit(parallel=True, cache=True)
+def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec, record):
+    """Advance every leg of a batch, in parallel.
+
+    Parameters
+    ----------
+    st : FilterArrays
+        The batch state (``B`` legs), updated in place.
+    legs : LegArrays
+        Worlds, waypoints, actions and noise streams of the legs.
+    action_params : (A, 3)
+    prm : KernelParams
+    coef_true, coef_filt : (6,)
+        Odometry coefficients of the world and of the filter.
+    out : LegResultArrays
+        Steps, failure flags and distances, (B,) each, written.
+    rec : Recording
+        Per-step recordings (``B x (M + 1)``), written when ``record``.
+    """
+    # Arrays taken out of their tuples before the parallel loop: numba's parfor pass loses
+    # writes made through a tuple attribute inside a prange body (seen with numba 0.68).
+    steps_out, failed_out, dist_out = out.steps, out.failed, out.distance
+    landmarks, lm_index, waypoints, actions = (legs.landmarks, legs.lm_index, legs.waypoints,
+                                               legs.actions)
+    eps_motion, eps_meas, noise_index, leg_index = (legs.eps_motion, legs.eps_meas,
+                                                    legs.noise_index, legs.leg_index)
+    for b in prange(st.true_pose.shape[0]):
+        s, f, d = run_one_leg(b, st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1],
+                              actions[b], action_params,
+                              eps_motion[noise_index[b], leg_index[b]],
+                              eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt,
+                              rec, record)
+        steps_out[b] = s
+        failed_out[b] = f
+        dist_out[b] = d

@@ -1,0 +1,69 @@
+"""The leg kernel's parameters, as one typed structure, and the length of its noise streams."""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numpy as np
+
+from ..config import Config
+from ..models.splines import ActionSet, coefficients, length
+
+
+class KernelParams(NamedTuple):
+    """Everything the compiled leg kernel reads from a config, as plain floats.
+
+    A ``NamedTuple`` so that the kernel (and the torch backend) read named fields; numba passes
+    it by value.  Build it with :func:`kernel_params`.
+    """
+
+    dtrans: float  #: distance per time step while driving, m (speed * dt)
+    max_turn: float  #: turn-rate limit per time step, rad (omega_max * dt)
+    look: float  #: follower lookahead along the spline, m
+    kp: float  #: P gain of the heading controller
+    kd: float  #: D gain of the heading controller
+    arrival_radius: float  #: a leg ends when the estimate is this close to its waypoint, m
+    step_factor: float  #: step cap factor (see models.follower.step_cap)
+    step_margin: float  #: step cap margin, steps
+    turn_tol: float  #: the hand controller's turn-in-place tolerance, rad
+    max_range: float  #: sensor range, m
+    half_fov: float  #: half the sensor's field of view, rad
+    range_std: float  #: range noise std, m
+    bearing_std: float  #: bearing noise std, rad
+    var_range: float  #: range noise variance the filter assumes
+    var_bearing: float  #: bearing noise variance the filter assumes
+    filter_scale: float  #: multiplier on the filter's motion noise std
+    gate: float  #: chi-square gate on re-sightings (inf: none)
+
+
+def kernel_params(cfg: Config) -> KernelParams:
+    """The kernel's parameters for a config."""
+    r, c, s = cfg.robot, cfg.controller, cfg.sensor
+    return KernelParams(
+        dtrans=float(r.speed * r.dt), max_turn=float(r.omega_max * r.dt),
+        look=float(c.lookahead), kp=float(c.kp), kd=float(c.kd),
+        arrival_radius=float(c.arrival_radius), step_factor=float(c.step_factor),
+        step_margin=float(c.step_margin), turn_tol=float(np.deg2rad(c.turn_tolerance_deg)),
+        max_range=float(s.max_range), half_fov=float(np.deg2rad(s.fov_deg) / 2.0),
+        range_std=float(s.range_std), bearing_std=float(s.bearing_std),
+        var_range=float(s.range_std**2), var_bearing=float(s.bearing_std**2),
+        filter_scale=float(cfg.noise.filter_scale), gate=float(np.inf))
+
+
+@functools.lru_cache(maxsize=64)
+def max_steps(cfg: Config) -> int:
+    """Length ``M`` of the noise streams of one leg.
+
+    An upper bound of :func:`~slampilot.models.follower.step_cap` over every leg a config can
+    drive: the longest action on the longest leg, with room for legs that start up to twice the
+    arrival radius beyond ``mdp.max_leg`` (rounded up, plus one).
+    """
+    params = ActionSet.from_config(cfg.actions).params
+    rel = np.linspace(-np.pi, np.pi, 73)
+    poses = np.stack([np.zeros_like(rel), np.zeros_like(rel), rel], axis=-1)
+    coef = coefficients(poses[:, None, :], np.array([1.0, 0.0]), params[None, :, :])
+    ratio = max(float(length(coef).max()), 1.0)
+    longest = ratio * (cfg.mdp.max_leg + 2.0 * cfg.controller.arrival_radius)
+    c, r = cfg.controller, cfg.robot
+    return int(np.ceil(c.step_factor * longest / (r.speed * r.dt))) + c.step_margin + 1

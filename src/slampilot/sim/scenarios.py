@@ -1,0 +1,105 @@
+"""Trials to drive, with their noise drawn up front (common random numbers).
+
+All noise comes from pre-drawn standard-normal streams owned by a :class:`Scenarios` set: for
+scenario ``s`` and leg ``l``, ``eps_motion[s, l, k]`` drives the motion noise of time step ``k``
+and ``eps_meas[s, l, k, j]`` the measurement of landmark ``j`` at that step.  Every controller
+driven on the same scenario therefore sees the same landmarks and the same noise, so differences
+between them are the controllers'.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..models.world import sample_landmarks, sample_pose, sample_waypoints
+from .params import max_steps
+
+
+@dataclass
+class Scenarios:
+    """Trials to drive: landmarks, start poses, waypoints and the noise streams of every leg.
+
+    Attributes
+    ----------
+    landmarks : (S, N, 2)
+    start : (S, 3)
+    waypoints : (S, K, 2)
+        ``K >= legs``: leg ``l`` drives to waypoint ``l``; later ones are the lookahead.
+    eps_motion : (S, legs, M, 2)
+    eps_meas : (S, legs, M, N, 2)
+    """
+
+    landmarks: np.ndarray
+    start: np.ndarray
+    waypoints: np.ndarray
+    eps_motion: np.ndarray
+    eps_meas: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    @property
+    def legs(self) -> int:
+        return self.eps_motion.shape[1]
+
+    @classmethod
+    def sample(cls, cfg: Config, seed, count: int, legs: int, extra_waypoints: int = 0,
+               n_landmarks: int | None = None) -> "Scenarios":
+        """Draw ``count`` scenarios; scenario ``i`` depends only on ``seed`` and ``i``.
+
+        Parameters
+        ----------
+        seed : int, numpy.random.SeedSequence or numpy.random.Generator
+            Each scenario gets its own child stream, so a scenario does not depend on how many
+            others are drawn with it.
+        legs : int
+            Legs with noise streams.
+        extra_waypoints : int
+            Waypoints beyond ``legs`` (the lookahead of the last leg).
+        n_landmarks : int, optional
+            Landmarks per world (default ``world.landmarks``).
+
+        Examples
+        --------
+        >>> from slampilot import Config, Scenarios
+        >>> sc = Scenarios.sample(Config(), seed=1, count=4, legs=2)
+        >>> len(sc), sc.legs, sc.landmarks.shape
+        (4, 2, (4, 15, 2))
+        """
+        if isinstance(seed, np.random.Generator):
+            children = seed.spawn(count)
+        else:
+            ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+            children = [np.random.default_rng(c) for c in ss.spawn(count)]
+        return cls.from_generators(cfg, children, legs, extra_waypoints, n_landmarks)
+
+    @classmethod
+    def from_generators(cls, cfg: Config, rngs, legs: int, extra_waypoints: int = 0,
+                        n_landmarks: int | None = None) -> "Scenarios":
+        """One scenario per generator in ``rngs``, each drawn from its own generator only."""
+        N = cfg.world.landmarks if n_landmarks is None else n_landmarks
+        W = cfg.world.size
+        M = max_steps(cfg)
+        S = len(rngs)
+        lm = np.empty((S, N, 2))
+        start = np.empty((S, 3))
+        wps = np.empty((S, legs + extra_waypoints, 2))
+        em = np.empty((S, legs, M, 2))
+        ez = np.empty((S, legs, M, N, 2))
+        for i, rng in enumerate(rngs):
+            lm[i] = sample_landmarks(rng, N, W)
+            start[i] = sample_pose(rng, W)
+            wps[i] = sample_waypoints(rng, start[i], legs + extra_waypoints, cfg.mdp.min_leg,
+                                      cfg.mdp.max_leg, W)
+            em[i] = rng.standard_normal((legs, M, 2))
+            ez[i] = rng.standard_normal((legs, M, N, 2))
+        return cls(lm, start, wps, em, ez)
+
+    def subset(self, idx) -> "Scenarios":
+        """The scenarios ``idx`` (copies; repeats allowed)."""
+        idx = np.asarray(idx)
+        return Scenarios(self.landmarks[idx], self.start[idx], self.waypoints[idx],
+                         self.eps_motion[idx], self.eps_meas[idx])

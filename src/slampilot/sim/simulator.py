@@ -1,0 +1,185 @@
+"""The leg simulator: drives many legs at once with true motion, noisy sensing and the EKF.
+
+This is the hot path of training and evaluation.  :class:`LegSimulator` holds what a config
+fixes (actions, kernel parameters, odometry coefficients, the noise-stream length) and offers
+two entry points:
+
+* :meth:`LegSimulator.run` -- drive every pair of a :class:`~slampilot.sim.state.BatchState`
+  through one leg of its :class:`~slampilot.sim.scenarios.Scenarios` and score it (the reward);
+* :meth:`LegSimulator.advance` -- the one public method every backend implements: advance
+  given :class:`~slampilot.sim.arrays.LegArrays` (any worlds, waypoints and noise, e.g. the
+  planning oracle's noiseless model of its own map).
+
+A single leg is a batch of one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import Config
+from ..errors import SlampilotError
+from ..models.follower import HAND
+from ..models.metrics import uncertainty
+from ..models.motion import OdometryModel
+from ..models.splines import ActionSet
+from .arrays import LegArrays, LegResultArrays, Recording, contiguous_int
+from .kernel import run_legs_kernel
+from .params import kernel_params, max_steps
+from .scenarios import Scenarios
+from .state import BatchState
+
+
+@dataclass
+class LegOutcome:
+    """What a batch of legs did.  Arrays have shape (B,); recordings (B, M + 1, ...)."""
+
+    steps: np.ndarray
+    failed: np.ndarray
+    distance: np.ndarray
+    uncertainty_before: np.ndarray
+    uncertainty_after: np.ndarray
+    reward: np.ndarray
+    true_path: np.ndarray | None = None
+    est_path: np.ndarray | None = None
+    pose_covs: np.ndarray | None = None
+
+    def path(self, b: int, which: str = "true") -> np.ndarray:
+        """The recorded path of leg ``b``: (steps + 1, 3)."""
+        arr = self.true_path if which == "true" else self.est_path
+        if arr is None:
+            raise ValueError("legs were run without record=True")
+        return arr[b, : min(int(self.steps[b]), arr.shape[1] - 1) + 1]
+
+
+def leg_reward(before: np.ndarray, after: np.ndarray, failed: np.ndarray,
+               failure_penalty: float) -> np.ndarray:
+    """The reward of a leg: the decrease of the uncertainty measure, less the penalty of a
+    failed leg (paper sec. IV)."""
+    return before - after - failure_penalty * failed
+
+
+@dataclass
+class LegSimulator:
+    """Drives batches of legs for one config with the compiled kernel.
+
+    Parameters
+    ----------
+    cfg : Config
+    threads : int, optional
+        Numba threads for the kernel (default: numba's default, all cores).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from slampilot import BatchState, Config, LegSimulator, Scenarios
+    >>> cfg = Config()
+    >>> sim = LegSimulator(cfg)
+    >>> sc = Scenarios.sample(cfg, seed=0, count=3, legs=1)
+    >>> state = BatchState.fresh(cfg, sc)
+    >>> out = sim.run(state, sc, leg=0, actions=np.array([-1, 0, 5]))  # hand, splines 0 and 5
+    >>> out.reward.shape, bool(out.failed.any())
+    ((3,), False)
+    """
+
+    cfg: Config
+    threads: int | None = None
+    actions: ActionSet = field(init=False)
+
+    def __post_init__(self):
+        self.actions = ActionSet.from_config(self.cfg.actions)
+        self.action_params = self.actions.params
+        self.params = kernel_params(self.cfg)
+        self.coef_true = OdometryModel.from_config(self.cfg.noise).as_array()
+        self.coef_filter = self.coef_true.copy()
+        self.max_steps = max_steps(self.cfg)
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.action_params)
+
+    def uncertainty(self, state: BatchState) -> np.ndarray:
+        """The config's reward measure (``mdp.reward``) of every pair, (B,)."""
+        return uncertainty(self.cfg.mdp.reward, state.pose_cov, state.map_trace())
+
+    def run(self, state: BatchState, scenarios: Scenarios, leg: int | np.ndarray, actions,
+            record: bool = False, waypoints=None) -> LegOutcome:
+        """Drive every pair of ``state`` through its leg ``leg`` with the given actions.
+
+        Parameters
+        ----------
+        state : BatchState
+            Updated in place.
+        scenarios : Scenarios
+            Landmarks and noise streams (``state.scenario`` indexes them).
+        leg : int or (B,) int
+            Which leg of each scenario: its noise stream, and its waypoint unless given.
+        actions : (B,) int
+            Spline action indices, or :data:`~slampilot.models.follower.HAND` (-1).
+        record : bool
+            Keep the true and estimated paths and the pose covariances of every step.
+        waypoints : (B, 2), optional
+            Override the scenarios' waypoints.
+        """
+        B = len(state)
+        actions = contiguous_int(actions, B)
+        if np.any(actions >= self.n_actions) or np.any(actions < HAND):
+            bad = int(actions[(actions >= self.n_actions) | (actions < HAND)][0])
+            raise SlampilotError(f"action index {bad} out of range 0..{self.n_actions - 1} "
+                                 f"(or -1 for the hand controller)")
+        leg_idx = contiguous_int(leg, B)
+        if np.any(leg_idx < 0) or np.any(leg_idx >= scenarios.legs):
+            raise SlampilotError(f"leg index out of range 0..{scenarios.legs - 1}")
+        if waypoints is None:
+            waypoints = scenarios.waypoints[state.scenario, leg_idx]
+        scen = np.ascontiguousarray(state.scenario)
+        legs = LegArrays(scenarios.landmarks, scen, np.ascontiguousarray(waypoints,
+                                                                         dtype=np.float64),
+                         actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx)
+        before = self.uncertainty(state)
+        res, rec = self.advance(state, legs, record=record)
+        after = self.uncertainty(state)
+        reward = leg_reward(before, after, res.failed, self.cfg.mdp.failure_penalty)
+        out = LegOutcome(res.steps, res.failed, res.distance, before, after, reward)
+        if record:
+            out.true_path, out.est_path, out.pose_covs = rec
+        return out
+
+    def advance(self, state: BatchState, legs: LegArrays, record: bool = False
+                ) -> tuple[LegResultArrays, Recording]:
+        """Advance every pair of ``state`` through one leg; the method each backend provides.
+
+        Parameters
+        ----------
+        state : BatchState
+            Updated in place.
+        legs : LegArrays
+            Worlds, waypoints, actions and noise of the ``B`` legs (not checked here:
+            :meth:`run` validates what it builds).
+        record : bool
+            Fill per-step recordings of ``max_steps + 1`` steps.
+
+        Returns
+        -------
+        results : LegResultArrays
+        recording : Recording
+            Zero-sized placeholders unless ``record``.
+        """
+        import numba
+
+        B = len(state)
+        out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),
+                              np.zeros(B))
+        rec = Recording.empty(B, self.max_steps, record)
+        prev = numba.get_num_threads()
+        if self.threads is not None:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            run_legs_kernel(state.arrays(), legs, self.action_params, self.params,
+                            self.coef_true, self.coef_filter, out, rec, bool(record))
+        finally:
+            if self.threads is not None:
+                numba.set_num_threads(prev)
+        return out, rec

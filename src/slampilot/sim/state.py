@@ -1,0 +1,100 @@
+"""The state of a batch of robot-plus-filter pairs, and the metrics read off it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..models import metrics
+from .arrays import FilterArrays
+from .scenarios import Scenarios
+
+
+@dataclass
+class BatchState:
+    """The state of ``B`` robot-plus-filter pairs (see :mod:`slampilot.models.ekf` for the
+    slot-ordered layout).
+
+    ``scenario[b]`` is the scenario that pair ``b`` lives in (its landmarks and noise streams).
+    """
+
+    true_pose: np.ndarray
+    mu: np.ndarray
+    P: np.ndarray
+    slot_of: np.ndarray
+    lm_of_slot: np.ndarray
+    n_seen: np.ndarray
+    scenario: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.true_pose)
+
+    @classmethod
+    def fresh(cls, cfg: Config, scenarios: Scenarios, scenario_index=None) -> "BatchState":
+        """New filters at the scenarios' start poses with the initial pose covariance."""
+        idx = np.arange(len(scenarios)) if scenario_index is None else np.asarray(scenario_index)
+        B = len(idx)
+        N = scenarios.landmarks.shape[1]
+        D = 3 + 2 * N
+        start = scenarios.start[idx]
+        mu = np.zeros((B, D))
+        mu[:, :3] = start
+        P = np.zeros((B, D, D))
+        P[:, :3, :3] = np.diag(np.asarray(cfg.mdp.initial_pose_std) ** 2)
+        return cls(start.copy(), mu, P, np.full((B, N), -1, dtype=np.int64),
+                   np.full((B, N), -1, dtype=np.int64), np.zeros(B, dtype=np.int64),
+                   idx.astype(np.int64))
+
+    def take(self, idx) -> "BatchState":
+        """A copy of the pairs ``idx`` (repeats allowed: one state, many actions)."""
+        idx = np.asarray(idx)
+        return BatchState(self.true_pose[idx], self.mu[idx], self.P[idx], self.slot_of[idx],
+                          self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx])
+
+    def arrays(self) -> FilterArrays:
+        """The arrays the simulator backends update in place (views, not copies)."""
+        return FilterArrays(self.true_pose, self.mu, self.P, self.slot_of, self.lm_of_slot,
+                            self.n_seen)
+
+    @property
+    def pose_cov(self) -> np.ndarray:
+        """(B, 3, 3) view of the pose covariances."""
+        return self.P[:, :3, :3]
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """(B, 3) view of the estimated poses."""
+        return self.mu[:, :3]
+
+    @property
+    def seen(self) -> np.ndarray:
+        """(B, N) bool: landmarks each filter has initialised."""
+        return self.slot_of >= 0
+
+    def map_trace(self) -> np.ndarray:
+        """Sum of the landmark variances of seen landmarks, (B,)."""
+        return metrics.map_trace(self.P)
+
+    def landmark_estimates(self) -> np.ndarray:
+        """(B, N, 2) landmark estimates in landmark order; NaN where unseen."""
+        B, N = self.slot_of.shape
+        out = np.full((B, N, 2), np.nan)
+        bb, jj = np.nonzero(self.slot_of >= 0)
+        s = self.slot_of[bb, jj]
+        out[bb, jj, 0] = self.mu[bb, 3 + 2 * s]
+        out[bb, jj, 1] = self.mu[bb, 4 + 2 * s]
+        return out
+
+    def metrics(self, scenarios: Scenarios, world_size: float) -> dict[str, np.ndarray]:
+        """The three judging metrics of the paper (sec. V) per pair, each (B,); see
+        :mod:`slampilot.models.metrics`."""
+        seen = self.seen
+        unseen = seen.shape[1] - seen.sum(axis=1)
+        return {
+            "pose_uncertainty": metrics.pose_trace(self.P),
+            "map_uncertainty": metrics.map_uncertainty(self.P, unseen, world_size),
+            "map_sse": metrics.map_sse(self.landmark_estimates(),
+                                       scenarios.landmarks[self.scenario], seen, world_size),
+        }
