@@ -48,12 +48,12 @@ def test_default_model_is_the_papers():
 
 def test_set_overrides_apply_and_coerce():
     cfg = load_config(None, ["noise.rot=0.4", "world.landmarks=20", "world.size=40",
-                             "mdp.reward=logdet", "actions.m1=[1, 2]", "seed=7"])
+                             "mdp.reward=logdet", "actions.arrival_tangent=[1, 2]", "seed=7"])
     assert cfg.noise.rot == 0.4
     assert cfg.world.landmarks == 20 and type(cfg.world.landmarks) is int
     assert cfg.world.size == 40.0 and type(cfg.world.size) is float
     assert cfg.mdp.reward == "logdet"
-    assert cfg.actions.m1 == (1.0, 2.0)
+    assert cfg.actions.arrival_tangent == (1.0, 2.0)
     assert cfg.seed == 7
     assert cfg.n_actions == 5 * 8 * 2
     # untouched keys keep their defaults; the last override wins
@@ -77,7 +77,7 @@ BAD_OVERRIDES = [
     ("world.landmarks=2.5", "world.landmarks"),  # wrong type (fraction for an integer)
     ("robot.speed=true", "robot.speed"),  # wrong type (bool)
     ("mdp.reward=3", "mdp.reward"),  # wrong type (number for a string)
-    ("actions.m0=0.5", "actions.m0"),  # wrong type (scalar for a list)
+    ("actions.start_tangent=0.5", "actions.start_tangent"),  # wrong type (scalar for a list)
     ("world.size=nan", "world.size"),  # NaN
     ("noise.rot=inf", "noise.rot"),  # infinite
     ("world.landmarks=-1", "world.landmarks"),  # negative landmarks
@@ -172,7 +172,7 @@ def test_cli_broken_and_missing_files_are_one_line_exit_2(capsys, tmp_path):
 
 
 def test_cli_config_show_round_trips(capsys, tmp_path):
-    for overrides in ([], ["noise.rot=0.35", "world.landmarks=9", "actions.m1=[0.5, 1.5]",
+    for overrides in ([], ["noise.rot=0.35", "world.landmarks=9", "actions.arrival_tangent=[0.5, 1.5]",
                            "mdp.reward=map_trace", "noise.trans_from_rot=1e-05", "seed=12"]):
         argv = ["config", "show"]
         for o in overrides:
@@ -205,3 +205,24 @@ def test_paper_config_loads():
     cfg = load_config(path)
     assert cfg.world.size > 0 and cfg.n_actions >= 1
     assert all(math.isfinite(get(cfg, k)) for k in SPEC_DEFAULTS)
+
+
+@pytest.mark.parametrize("old, new", [("actions.m0", "actions.start_tangent"),
+                                      ("actions.m1", "actions.arrival_tangent")])
+def test_renamed_key_names_the_new_one(old, new, tmp_path, capsys):
+    with pytest.raises(ConfigError, match=rf"{old} was renamed {new}"):
+        load_config(None, [f"{old}=[1.0]"])
+    toml = tmp_path / "old.toml"
+    toml.write_text(f"[actions]\n{old.split('.')[1]} = [1.0]\n")
+    assert main(["config", "show", str(toml)]) == 2
+    err = capsys.readouterr().err
+    assert f"{old} was renamed {new}" in err and err.count("\n") == 1
+
+
+def test_configs_of_earlier_versions_migrate():
+    from slampilot.config import migrate_renamed
+
+    old = Config().to_dict()
+    old["actions"]["m0"] = old["actions"].pop("start_tangent")
+    old["actions"]["m1"] = old["actions"].pop("arrival_tangent")
+    assert config_from_dict(migrate_renamed(old)) == Config()

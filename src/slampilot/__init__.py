@@ -26,7 +26,7 @@ Everything a user needs is importable from here (loaded on first use, so that
 (3,)
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 import importlib as _importlib
 

@@ -67,12 +67,12 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class ActionsConfig:
-    # Start tangent magnitude, as a multiple of the straight-line distance L.
-    m0: tuple[float, ...] = (0.25, 0.5, 1.0, 1.5, 2.0)
+    # Start tangent magnitude, as a multiple of the straight-line distance L (the paper's m0).
+    start_tangent: tuple[float, ...] = (0.25, 0.5, 1.0, 1.5, 2.0)
     # Arrival heading relative to the bearing of the straight line, degrees.
     heading_offsets_deg: tuple[float, ...] = (-135.0, -90.0, -45.0, 0.0, 45.0, 90.0, 135.0, 180.0)
-    # Arrival tangent magnitude, as a multiple of L.
-    m1: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0)
+    # Arrival tangent magnitude, as a multiple of L (the paper's m1 of eq. 4, not PSDP's m1).
+    arrival_tangent: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0)
 
 
 @dataclass(frozen=True)
@@ -129,7 +129,7 @@ class Config:
     @property
     def n_actions(self) -> int:
         a = self.actions
-        return len(a.m0) * len(a.heading_offsets_deg) * len(a.m1)
+        return len(a.start_tangent) * len(a.heading_offsets_deg) * len(a.arrival_tangent)
 
     # -- conversion -----------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -205,6 +205,23 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return str(value)
+
+
+RENAMED = {"actions.m0": "actions.start_tangent", "actions.m1": "actions.arrival_tangent"}
+"""Keys of earlier versions and their names now (``actions.m1`` was easy to confuse with PSDP's
+``psdp.m1``)."""
+
+
+def migrate_renamed(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` (a config as nested dicts) with the keys of :data:`RENAMED` under their new
+    names: for configs stored by earlier versions (policy files)."""
+    tree = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for old, new in RENAMED.items():
+        sec, key = old.split(".")
+        _, new_key = new.split(".")
+        if isinstance(tree.get(sec), dict) and key in tree[sec] and new_key not in tree[sec]:
+            tree[sec][new_key] = tree[sec].pop(key)
+    return tree
 
 
 _SECTIONS: dict[str, type] = {
@@ -301,6 +318,8 @@ def config_from_dict(data: dict[str, Any], overrides: Iterable[str] = ()) -> Con
         known = {f.name for f in dataclasses.fields(cls)}
         fields: dict[str, Any] = {}
         for key, v in value.items():
+            if f"{name}.{key}" in RENAMED:
+                raise ConfigError(f"config: {name}.{key} was renamed {RENAMED[f'{name}.{key}']}")
             if key not in known:
                 raise ConfigError(f"config: unknown key '{name}.{key}'")
             fields[key] = _coerce(f"{name}.{key}", v, getattr(defaults, key))
@@ -355,7 +374,7 @@ def validate(cfg: Config) -> None:
     _require(c.step_margin >= 0, "controller.step_margin", ">= 0", c.step_margin)
     _require(0 < c.turn_tolerance_deg < 90, "controller.turn_tolerance_deg", "in (0, 90)",
              c.turn_tolerance_deg)
-    for key in ("m0", "m1"):
+    for key in ("start_tangent", "arrival_tangent"):
         vals = getattr(a, key)
         _require(len(vals) > 0, f"actions.{key}", "a non-empty list", list(vals))
         _require(all(x > 0 for x in vals), f"actions.{key}", "a list of positive numbers", list(vals))

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..config import config_from_dict
+from ..config import config_from_dict, migrate_renamed
 from ..errors import PolicyFileError, SlampilotError
 from ..fileio import atomic_write_bytes
 from .policy import Policy
@@ -170,7 +170,7 @@ def _parse(data: bytes) -> Policy:
 
         cfg_dict = _field(header, "config", dict)
         try:
-            cfg = config_from_dict(cfg_dict)
+            cfg = config_from_dict(migrate_renamed(cfg_dict))  # files of 0.1.0 too
         except SlampilotError as exc:
             raise _bad(f"stored config is invalid: {exc}") from None
         steps_meta = _field(header, "steps", list)

@@ -39,8 +39,9 @@ class ActionSet:
 
     @classmethod
     def from_config(cls, actions) -> "ActionSet":
-        return cls(tuple(actions.m0), tuple(float(np.deg2rad(d)) for d in
-                                            actions.heading_offsets_deg), tuple(actions.m1))
+        return cls(tuple(actions.start_tangent),
+                   tuple(float(np.deg2rad(d)) for d in actions.heading_offsets_deg),
+                   tuple(actions.arrival_tangent))
 
     def __len__(self) -> int:
         return len(self.m0) * len(self.delta) * len(self.m1)

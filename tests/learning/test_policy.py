@@ -525,3 +525,17 @@ def test_pickles_are_never_run(policy_bytes, tmp_path):
     for data in attempts:
         _rejects(data)
         assert not marker.exists()
+
+
+def test_policy_file_of_version_0_1_0_loads():
+    """A file written by slampilot 0.1.0 (config keys ``actions.m0``/``actions.m1``, renamed
+    since) loads, and decides as it did."""
+    from pathlib import Path
+
+    p = Policy.load(Path(__file__).resolve().parents[1] / "data" / "v0.1.0-one-step.policy")
+    assert p.written_by == "0.1.0"
+    assert p.config.actions.start_tangent == (0.25, 0.5, 1.0, 1.5, 2.0)
+    assert p.n_actions == 160 and p.horizon == 1
+    # Reading and writing again keeps every array, byte for byte.
+    again = Policy.from_bytes(p.to_bytes())
+    assert all(a.same_as(b) for a, b in zip(p.steps, again.steps))

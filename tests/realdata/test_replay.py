@@ -18,7 +18,7 @@ from slampilot.errors import DataError
 from slampilot.realdata.mrclam import load_robot, read_table
 from slampilot.realdata.replay import rigid_align, robust_align
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
 needs_data = pytest.mark.skipif(
     not (DATA / "Barcodes.dat").exists(),
     reason="MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1 (beside the repo)")

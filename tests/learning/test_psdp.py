@@ -20,8 +20,8 @@ from slampilot.models.features import features
 from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 # 12 actions, 5 landmarks: a brute-force recomputation stays cheap.
-SMALL = ["world.landmarks=5", "actions.m0=[0.5, 1.0]",
-         "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.m1=[0.5, 1.0]",
+SMALL = ["world.landmarks=5", "actions.start_tangent=[0.5, 1.0]",
+         "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.arrival_tangent=[0.5, 1.0]",
          "psdp.m1=6", "psdp.chunk=3"]
 
 _SCEN_FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas")

@@ -26,8 +26,8 @@ from slampilot.learning import psdp, training
 from slampilot.learning.policy import Policy
 
 # 12 actions, 5 landmarks, 2 steps, 3 chunks per step: about a second in this process.
-TINY = ["world.landmarks=5", "actions.m0=[0.5, 1.0]",
-        "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.m1=[0.5, 1.0]",
+TINY = ["world.landmarks=5", "actions.start_tangent=[0.5, 1.0]",
+        "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.arrival_tangent=[0.5, 1.0]",
         "psdp.horizon=2", "psdp.m1=6", "psdp.chunk=2"]
 # All 160 actions, 12 chunks per step: several seconds, long enough to be killed mid-run.
 KILLABLE = ["world.landmarks=5", "psdp.horizon=2", "psdp.m1=24", "psdp.chunk=2"]
@@ -309,7 +309,7 @@ def test_failure_before_any_chunk_leaves_nothing_behind(tmp_path, capsys, monkey
 @pytest.mark.parametrize("override, key", [
     ("psdp.m1=0", "psdp.m1"),
     ("psdp.horizon=0", "psdp.horizon"),
-    ("actions.m0=[]", "actions.m0"),
+    ("actions.start_tangent=[]", "actions.start_tangent"),
     ("psdp.chunk=0", "psdp.chunk"),
     ("psdp.m2=-1", "psdp.m2"),
 ])

@@ -364,6 +364,6 @@ def test_evaluate_bad_policy_file(tmp_path, capsys):
 def test_evaluate_rejects_other_actions(policies, capsys):
     p1, _ = policies
     rc = main(["evaluate", str(p1), "--trials", "2", "--landmarks", "5", "--quiet",
-               "--set", "actions.m1=[1.0]"])
+               "--set", "actions.arrival_tangent=[1.0]"])
     assert rc == 2
     assert "actions" in capsys.readouterr().err
