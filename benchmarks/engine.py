@@ -189,13 +189,27 @@ def flops_init(n):
     return INIT_FLOPS[0] * np.asarray(n) + INIT_FLOPS[1]
 
 
-def flops_update(n):
-    """Flops of one landmark update at active dimension ``n``."""
+def flops_update(n, invariant: bool = False):
+    """Flops of one landmark update at active dimension ``n`` (``invariant``: plus the
+    right-invariant correction of ``models.ekf.invariant_correction``)."""
     n = np.asarray(n)
-    return UPDATE_FLOPS[0] * n * n + UPDATE_FLOPS[1] * n + UPDATE_FLOPS[2]
+    base = UPDATE_FLOPS[0] * n * n + UPDATE_FLOPS[1] * n + UPDATE_FLOPS[2]
+    if not invariant:
+        return base
+    a, b, c = INVARIANT_FLOPS
+    return base + (a * n * n + b * n) // 2 + c
 
 
-def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float) -> dict:
+# The invariant correction at n: phi and its series or sin/cos terms ~8; per position (n - 1) / 2
+# positions: 2 differences, 2 + 2 for e, 2 x (4 mul + 3 add) for the new position, 2 + 1 for
+# the anchor ~ 21 per position, so ~10.5 n; the re-anchoring triangle, n (n + 1) / 2 entries
+# of 6 flops (P + c p2 + p2 c + p22 c c with c p22 shared) ~ 3 n^2 + 3 n.  Halved form:
+# (a n^2 + b n) / 2 + c.
+INVARIANT_FLOPS = (6, 27, 8)
+
+
+def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float,
+              first_look: bool = False, invariant: bool = False) -> dict:
     """Flops of one leg, recomputed from its true path.
 
     At step ``s`` (1-based) the kernel moves the true pose to ``path[s]``, predicts at the
@@ -210,6 +224,11 @@ def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float) -> dict
     landmarks : (N, 2)
     seen0 : (N,) bool
         Landmarks already in the map at the start of the leg.
+    first_look : bool
+        The filter senses from ``path[0]`` before the first command (a fresh filter with
+        ``filter.sense_at_start``): one sensing round with no prediction.
+    invariant : bool
+        Updates are the right-invariant ones (``filter.kind = "inekf"``).
 
     Returns
     -------
@@ -224,10 +243,15 @@ def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float) -> dict
     seen0 = np.asarray(seen0, dtype=bool)
     S = path.shape[0] - 1
     N = lm.shape[0]
-    if S <= 0:
+    if S <= 0 and not first_look:
         return {"flops": 0, "predict": 0, "init": 0, "update": 0, "sense": 0, "motion": 0,
                 "steps": 0, "inits": 0, "updates": 0, "sum_n_update": 0, "seen": seen0.copy()}
-    p = path[1:]
+    # Sensing rounds: the first look at path[0] (no prediction before it), then every step.
+    p = path if first_look else path[1:]
+    R = p.shape[0]
+    predicted = np.ones(R, dtype=bool)
+    if first_look:
+        predicted[0] = False
     dx = lm[None, :, 0] - p[:, 0:1]
     dy = lm[None, :, 1] - p[:, 1:2]
     rng = np.sqrt(dx * dx + dy * dy)
@@ -235,18 +259,18 @@ def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float) -> dict
     brg = wrap_angle(np.arctan2(dy, dx) - p[:, 2:3])
     vis = inrange & ~(np.abs(brg) > half_fov)                       # (S, N)
     # Seen before step s: at the start, or visible at an earlier step.
-    first = np.where(vis.any(axis=0), vis.argmax(axis=0), S)        # first visible step
-    steps_idx = np.arange(S)[:, None]
+    first = np.where(vis.any(axis=0), vis.argmax(axis=0), R)        # first visible round
+    steps_idx = np.arange(R)[:, None]
     seen_before = seen0[None, :] | (first[None, :] < steps_idx)     # (S, N)
     new = vis & ~seen_before
     upd = vis & seen_before
     n_step = 3 + 2 * seen_before.sum(axis=1)                        # at the predict
     # Within a step, the active dimension at landmark j counts the inits of landmarks < j.
     n_at = n_step[:, None] + 2 * (np.cumsum(new, axis=1) - new)
-    f_pred = int(flops_predict(n_step).sum())
+    f_pred = int(flops_predict(n_step[predicted]).sum())
     f_init = int(flops_init(n_at[new]).sum())
-    f_upd = int(flops_update(n_at[upd]).sum())
-    f_sense = int(SENSE_CHECK_FLOPS * S * N + SENSE_MEASURE_FLOPS * vis.sum())
+    f_upd = int(flops_update(n_at[upd], invariant).sum())
+    f_sense = int(SENSE_CHECK_FLOPS * R * N + SENSE_MEASURE_FLOPS * vis.sum())
     return {"flops": f_pred + f_init + f_upd, "predict": f_pred, "init": f_init,
             "update": f_upd, "sense": f_sense, "motion": TRUE_MOTION_FLOPS * S, "steps": S,
             "inits": int(new.sum()), "updates": int(upd.sum()),
@@ -259,15 +283,21 @@ def _sum_counts(rows) -> dict:
     return {k: int(sum(r[k] for r in rows)) for k in keys}
 
 
-def _count_batch(sim, state, sc, out, seen0, check=True):
-    """Per-leg flop counts of a recorded batch; checks the recomputed map against the engine's."""
+def _count_batch(sim, state, sc, out, seen0, check=True, first_look=None):
+    """Per-leg flop counts of a recorded batch; checks the recomputed map against the engine's.
+
+    ``first_look`` (B,) bool: which legs began with the first look of a fresh filter (default:
+    those with nothing in the map, when the config senses at the start)."""
     half_fov = np.deg2rad(sim.cfg.sensor.fov_deg) / 2.0
+    if first_look is None:
+        first_look = np.full(len(state), sim.cfg.filter.sense_at_start) & ~seen0.any(axis=1)
+    invariant = sim.cfg.filter.kind == "inekf"
     rows, mismatched, truncated = [], 0, 0
     for b in range(len(state)):
         if int(out.steps[b]) >= out.true_path.shape[1]:
             truncated += 1  # past the recording (never at the default config)
         r = leg_flops(out.path(b), sc.landmarks[state.scenario[b]], seen0[b],
-                      sim.cfg.sensor.max_range, half_fov)
+                      sim.cfg.sensor.max_range, half_fov, bool(first_look[b]), invariant)
         if check and not np.array_equal(r["seen"], state.slot_of[b] >= 0):
             mismatched += 1
         rows.append(r)
@@ -490,8 +520,9 @@ def _later_leg_counts(cfg: Config, sim: LegSimulator, trials: int, seed: int) ->
     for leg in range(PAPER_T):
         a = rng.integers(0, sim.n_actions, trials)
         seen0 = st.slot_of >= 0
+        looks = np.full(len(st), sim.cfg.filter.sense_at_start) & ~st.sensed
         o = sim.run(st, sc, leg, a, record=True)
-        rows, mism, _ = _count_batch(sim, st, sc, o, seen0)
+        rows, mism, _ = _count_batch(sim, st, sc, o, seen0, first_look=looks)
         t0 = time.perf_counter()
         sim.run(timed, sc, leg, a)
         s = time.perf_counter() - t0

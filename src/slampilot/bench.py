@@ -111,9 +111,9 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
     for sc in ref_scenarios:
         for i in range(len(sc)):
             ekf = ReferenceEKF(sc.landmarks.shape[1], motion, R, sc.start[i], P0,
-                               cfg.noise.filter_scale)
+                               cfg.noise.filter_scale, kind=cfg.filter.kind)
             t0 = time.perf_counter()
-            pose, n, fail, _ = run_leg(cfg, sc.start[i], ekf, sc.landmarks[i], sc.waypoints[i, 0],
+            pose, n, fail, _ = run_leg(cfg, sc.start_true[i], ekf, sc.landmarks[i], sc.waypoints[i, 0],
                                        int(actions[b]), sim.actions.params, sc.eps_motion[i, 0],
                                        sc.eps_meas[i, 0])
             ref_s += time.perf_counter() - t0
@@ -329,6 +329,15 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
     t_start = time.perf_counter()
     say("legs: engine and reference")
     legs_r = bench_legs(cfg, legs, reference_legs, seed)
+    say("legs: the textbook filter on the same legs")
+    old = cfg.replace(filter={"kind": "ekf", "sense_at_start": False})
+    textbook = bench_legs(old, legs, 0, seed)["legs_per_second"]
+    default_again = bench_legs(cfg, legs, 0, seed)["legs_per_second"]
+    filters = {"default": {"kind": cfg.filter.kind, "sense_at_start": cfg.filter.sense_at_start,
+                           "legs_per_second": default_again},
+               "textbook": {"kind": "ekf", "sense_at_start": False,
+                            "legs_per_second": textbook},
+               "cost_ratio": textbook / default_again}
     if policy is None:
         say("training the representative four-step policy")
         policy, pol_info = representative_policy(cfg, m1=200 if quick else 1000, threads=1,
@@ -350,6 +359,7 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         "batched_decisions_per_second": dec["batched_decisions_per_second"],
         "projected_paper_T4_s": proj["seconds"],
         "legs": legs_r,
+        "filters": filters,
         "decisions": dec,
         "policy": pol_info,
         "policy_horizon": policy.horizon,

@@ -76,11 +76,20 @@ class ActionsConfig:
 
 
 @dataclass(frozen=True)
+class FilterConfig:
+    # The EKF update: "inekf" (right-invariant, consistent on this project's legs) or "ekf"
+    # (the textbook update); see docs/consistency.md.
+    kind: str = "inekf"
+    # A fresh filter takes one measurement from its start pose before the first command.
+    sense_at_start: bool = True
+
+
+@dataclass(frozen=True)
 class MdpConfig:
     lookahead: int = 0  # waypoints in the state; 0 means "the policy horizon"
     min_leg: float = 7.0
     max_leg: float = 15.0
-    reward: str = "trace"  # trace | logdet | map_trace
+    reward: str = "trace"  # trace | logdet | map_trace | true_error
     failure_penalty: float = 10.0  # subtracted from the reward of a failed leg
     initial_pose_std: tuple[float, float, float] = (0.05, 0.05, 0.02)
 
@@ -113,6 +122,7 @@ class Config:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    filter: FilterConfig = field(default_factory=FilterConfig)
     actions: ActionsConfig = field(default_factory=ActionsConfig)
     mdp: MdpConfig = field(default_factory=MdpConfig)
     psdp: PsdpConfig = field(default_factory=PsdpConfig)
@@ -352,6 +362,8 @@ def validate(cfg: Config) -> None:
     """Reject impossible values, naming the key."""
     w, r, n, s, c, a, m, p, v, e = (cfg.world, cfg.robot, cfg.noise, cfg.sensor, cfg.controller,
                                     cfg.actions, cfg.mdp, cfg.psdp, cfg.svm, cfg.eval)
+    _require(cfg.filter.kind in ("ekf", "inekf"), "filter.kind", "one of ekf, inekf",
+             cfg.filter.kind)
     _require(w.size > 0, "world.size", "> 0", w.size)
     _require(0 <= w.landmarks <= 500, "world.landmarks", "between 0 and 500", w.landmarks)
     _require(r.speed > 0, "robot.speed", "> 0", r.speed)
@@ -384,8 +396,8 @@ def validate(cfg: Config) -> None:
     _require(m.min_leg > c.arrival_radius, "mdp.min_leg", "> controller.arrival_radius", m.min_leg)
     _require(m.max_leg >= m.min_leg, "mdp.max_leg", ">= mdp.min_leg", m.max_leg)
     _require(m.max_leg < w.size, "mdp.max_leg", "< world.size", m.max_leg)
-    _require(m.reward in ("trace", "logdet", "map_trace"), "mdp.reward",
-             "one of trace, logdet, map_trace", m.reward)
+    _require(m.reward in ("trace", "logdet", "map_trace", "true_error"), "mdp.reward",
+             "one of trace, logdet, map_trace, true_error", m.reward)
     _require(m.failure_penalty >= 0, "mdp.failure_penalty", ">= 0", m.failure_penalty)
     _require(len(m.initial_pose_std) == 3 and all(x > 0 for x in m.initial_pose_std),
              "mdp.initial_pose_std", "three positive numbers", list(m.initial_pose_std))

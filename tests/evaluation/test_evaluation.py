@@ -183,7 +183,8 @@ def test_oracle_prediction_matches_brute_force(small):
         lm = state.landmark_estimates()[b]
         lm[np.isnan(lm)] = FAR_AWAY
         world = Scenarios(lm[None], state.mu[b:b + 1, :3].copy(), wps[b:b + 1, None].copy(),
-                          np.zeros((1, 1, M, 2)), np.zeros((1, 1, M, N, 2)))
+                          np.zeros((1, 1, M, 2)), np.zeros((1, 1, M, N, 2)),
+                          state.mu[b:b + 1, :3].copy())
         trial = state.take(np.full(len(cand), b))
         trial.scenario[:] = 0
         trial.true_pose = trial.mu[:, :3].copy()

@@ -24,7 +24,7 @@ SMALL = ["world.landmarks=5", "actions.start_tangent=[0.5, 1.0]",
          "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.arrival_tangent=[0.5, 1.0]",
          "psdp.m1=6", "psdp.chunk=3"]
 
-_SCEN_FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas")
+_SCEN_FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas", "start_true")
 
 
 def _cfg(*extra: str):

@@ -232,14 +232,16 @@ def _random_run(rng, n_lm, steps, motion, sensor):
 
 
 @pytest.mark.slow
-def test_compiled_filter_equals_joseph_reference_over_long_run():
+@pytest.mark.parametrize("kind", ["ekf", "inekf"])
+def test_compiled_filter_equals_joseph_reference_over_long_run(kind):
     rng = np.random.default_rng(2024)
     N = 12
     motion = MODEL
     sensor = RangeBearingSensor(max_range=7.0, range_std=0.1, bearing_std=0.02)
     P0 = np.diag([0.05**2, 0.05**2, 0.02**2])
-    f = EKFSLAM(N, motion, sensor, pose=(0.1, -0.1, 0.05), pose_cov=P0, noise_scale=1.3)
-    ref = ReferenceEKF(N, motion, sensor.R, pose=(0.1, -0.1, 0.05), pose_cov=P0, noise_scale=1.3)
+    f = EKFSLAM(N, motion, sensor, pose=(0.1, -0.1, 0.05), pose_cov=P0, noise_scale=1.3, kind=kind)
+    ref = ReferenceEKF(N, motion, sensor.R, pose=(0.1, -0.1, 0.05), pose_cov=P0, noise_scale=1.3,
+                       kind=kind)
     n_pred = n_upd = 0
     worst = [0.0, 0.0]
 

@@ -72,6 +72,8 @@ _SMALL = {"world.size": 12, "world.landmarks": 4, "mdp.min_leg": 2, "mdp.max_leg
 EQUIV_CASES = [
     # name, overrides, scenarios (each drives 2 legs: a fresh filter, then a used one), seed
     ("small", _SMALL, 160, 11),
+    ("small-plain-ekf-no-first-look", {**_SMALL, "filter.kind": '"ekf"',
+                                       "filter.sense_at_start": "false"}, 120, 15),
     ("small-fov-mismatch-cross-bias",
      {**_SMALL, "sensor.fov_deg": 120, "noise.filter_scale": 1.5, "noise.trans_from_rot": 0.02,
       "noise.rot_from_trans": 0.03, "noise.trans_bias": 0.05, "noise.rot_bias": -0.05}, 120, 12),
@@ -97,7 +99,7 @@ def _reference_filter(cfg, n_landmarks, pose) -> ReferenceEKF:
     return ReferenceEKF(n_landmarks, OdometryModel.from_config(cfg.noise),
                         RangeBearingSensor.from_config(cfg.sensor).R, pose,
                         np.diag(np.asarray(cfg.mdp.initial_pose_std) ** 2),
-                        cfg.noise.filter_scale)
+                        cfg.noise.filter_scale, kind=cfg.filter.kind)
 
 
 def _assert_angle_close(a, b, what):
@@ -115,7 +117,7 @@ def test_engine_matches_reference(name, overrides, n_scen, seed):
     N = sc.landmarks.shape[1]
     rng = np.random.default_rng([seed, 2006])
     state = BatchState.fresh(cfg, sc)
-    poses = [sc.start[i].copy() for i in range(n_scen)]
+    poses = [sc.start_true[i].copy() for i in range(n_scen)]
     ekfs = [_reference_filter(cfg, N, sc.start[i]) for i in range(n_scen)]
     failed_seen, hand_legs = [], 0
     for leg in range(EQUIV_LEGS):
@@ -161,8 +163,10 @@ def _template(cfg, n_landmarks):
 def _single(cfg, start, waypoint, n_landmarks=None) -> Scenarios:
     """One scenario with the given start and first waypoint (landmarks and noise of seed 0)."""
     t = _template(cfg, n_landmarks)
-    sc = Scenarios(t.landmarks, t.start.copy(), t.waypoints.copy(), t.eps_motion, t.eps_meas)
+    sc = Scenarios(t.landmarks, t.start.copy(), t.waypoints.copy(), t.eps_motion, t.eps_meas,
+                   t.start_true.copy())
     sc.start[0] = start
+    sc.start_true[0] = start
     sc.waypoints[0, 0] = waypoint
     return sc
 

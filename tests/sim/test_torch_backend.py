@@ -45,8 +45,12 @@ CASES = [
 ]
 
 
+# The filter the torch backend implements (the compiled engine's default is the invariant one).
+TEXTBOOK = {"filter.kind": '"ekf"', "filter.sense_at_start": "false"}
+
+
 def _cfg(overrides):
-    return load_config(None, [f"{k}={v}" for k, v in overrides.items()])
+    return load_config(None, [f"{k}={v}" for k, v in {**TEXTBOOK, **overrides}.items()])
 
 
 @functools.lru_cache(maxsize=None)
@@ -190,3 +194,8 @@ def test_wrap_is_the_kernels_bit_for_bit():
                                                             np.nextafter(-np.pi, -4)]])
     got = _wrap(torch, torch.tensor(a, dtype=torch.float64)).numpy()
     np.testing.assert_array_equal(got, np.array([wrap(x) for x in a]))
+
+
+def test_unsupported_filter_kind_is_a_clear_error():
+    with pytest.raises(SlampilotError, match="textbook filter only"):
+        TorchLegSimulator(load_config(), device="cpu")

@@ -181,6 +181,8 @@ def _add_replay_parser(sub) -> None:
                    help="range noise std, m (default 0.1)")
     p.add_argument("--bearing-std", type=_positive_float, default=0.05,
                    help="bearing noise std, rad (default 0.05)")
+    p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
+                   help="EKF update: right-invariant (default) or textbook (filter.kind)")
     p.add_argument("--gate", type=_positive_float, default=None,
                    help="chi-square gate on the innovation of re-sightings, e.g. 13.8 "
                         "(default: none)")
@@ -201,7 +203,7 @@ def _cmd_replay_mrclam(args) -> int:
                              args.rot_from_trans),
         range_std=args.range_std, bearing_std=args.bearing_std,
         gate=float("inf") if args.gate is None else args.gate,
-        floor_xy=args.floor_xy, floor_rot=args.floor_rot)
+        floor_xy=args.floor_xy, floor_rot=args.floor_rot, kind=args.filter_kind)
     # Write the outputs before printing, so a failure to write is the only thing reported.
     if args.plot:
         from ..plots import plot_replay

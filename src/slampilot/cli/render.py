@@ -104,6 +104,8 @@ def replay_report(result) -> str:
             f"RMSE:             {result.rmse_m:.3f} m "
             f"(without outliers {result.rmse_inliers_m:.3f} m)",
             f"outliers:         {', '.join(map(str, result.outliers)) or 'none'}",
+            f"mean NIS:         {result.mean_nis:.2f} over {result.updates} updates "
+            f"(2 dof; {result.kind} filter)",
             f"runtime:          {result.runtime_s:.3f} s "
             f"(filter only; {result.updates} updates, {result.gated} gated)"]
     return "\n".join(out) + "\n"
@@ -116,6 +118,11 @@ def drive_report(summary: dict) -> str:
              f"pose_uncertainty  {s['pose_uncertainty']:.5f}  (trace of pose covariance)",
              f"map_uncertainty   {s['map_uncertainty']:.4f}",
              f"map_sse           {s['map_sse']:.4f} m^2",
+             f"pose_error_sq     {s['pose_error_sq']:.5f}  (true: position "
+             f"{s['position_error_sq']:.5f} m^2 + heading {s['heading_error_sq']:.5f} rad^2)",
+             f"pose_nees         {s['pose_nees']:.3f}  (a consistent filter averages 3)",
+             "map_nees          " + ("-" if s["map_nees"] is None else f"{s['map_nees']:.3f}")
+             + "  (per dof over seen landmarks; consistent: 1)",
              f"path_length_m     {s['path_length_m']:.2f}",
              f"steps             {s['steps']}",
              f"failures          {s['failures']}",
@@ -138,6 +145,12 @@ def bench_report(r: dict) -> str:
                   f"  ratio      {r['speedup_vs_reference']:10.1f} x        "
                   f"({'agree' if L['agree'] else 'DISAGREE'}, max |diff| "
                   f"{L['max_abs_diff']:.2g})"]
+    f = r.get("filters")
+    if f:
+        lines.append(f"  filters    {f['default']['legs_per_second']:10.1f} legs/s default "
+                     f"({f['default']['kind']}, first look {f['default']['sense_at_start']}) vs "
+                     f"{f['textbook']['legs_per_second']:.1f} textbook ekf on the same legs: "
+                     f"{f['cost_ratio']:.2f}x the time")
     src = pol.get("source", "")
     if "seconds" in pol:
         src += f": {pol['seconds']:.1f} s, {pol['fit_seconds']:.2f} s SVM fit"

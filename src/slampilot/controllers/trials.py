@@ -9,6 +9,7 @@ import numpy as np
 
 from ..config import Config
 from ..errors import SlampilotError
+from ..models.geometry import wrap_angle
 from ..models.world import inside
 from ..sim.scenarios import Scenarios
 from ..sim.simulator import LegOutcome, LegSimulator
@@ -21,7 +22,10 @@ class TrialResult:
     """Controllers' results on a set of trials; arrays have shape (S,) unless noted.
 
     ``legs`` holds one :class:`LegOutcome` per leg (with recordings when asked for), and
-    ``actions`` (S, legs) the action each leg took.
+    ``actions`` (S, legs) the action each leg took.  Beside the filter's belief (the trace
+    metrics) the truth: ``pose_error_sq`` (squared position plus squared heading error, with its
+    two parts), ``pose_nees`` and ``map_nees`` (per degree of freedom over the seen landmarks;
+    NaN where none was seen).
     """
 
     controller: str
@@ -35,15 +39,27 @@ class TrialResult:
     actions: np.ndarray
     state: BatchState
     legs: list[LegOutcome]
+    pose_error_sq: np.ndarray
+    position_error_sq: np.ndarray
+    heading_error_sq: np.ndarray
+    pose_nees: np.ndarray
+    map_nees: np.ndarray
     decision_s: float = 0.0
     decisions: int = 0
 
     def summary(self, i: int = 0) -> dict:
-        """Metrics of trial ``i`` as plain floats."""
+        """Metrics of trial ``i`` as plain numbers (``map_nees`` None when no landmark was
+        seen)."""
+        mn = float(self.map_nees[i])
         return {
             "pose_uncertainty": float(self.pose_uncertainty[i]),
             "map_uncertainty": float(self.map_uncertainty[i]),
             "map_sse": float(self.map_sse[i]),
+            "pose_error_sq": float(self.pose_error_sq[i]),
+            "position_error_sq": float(self.position_error_sq[i]),
+            "heading_error_sq": float(self.heading_error_sq[i]),
+            "pose_nees": float(self.pose_nees[i]),
+            "map_nees": mn if np.isfinite(mn) else None,
             "path_length_m": float(self.path_length_m[i]),
             "steps": int(self.steps[i]),
             "failures": int(self.failures[i]),
@@ -90,8 +106,10 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
         outcomes.append(out)
     m = state.metrics(scenarios, sim.cfg.world.size)
     return TrialResult(controller.name, m["pose_uncertainty"], m["map_uncertainty"], m["map_sse"],
-                       dist, steps, failures, reward, actions, state, outcomes, decision_s,
-                       S * legs)
+                       dist, steps, failures, reward, actions, state, outcomes,
+                       pose_error_sq=m["pose_error_sq"], position_error_sq=m["position_error_sq"],
+                       heading_error_sq=m["heading_error_sq"], pose_nees=m["pose_nees"],
+                       map_nees=m["map_nees"], decision_s=decision_s, decisions=S * legs)
 
 
 def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) -> Scenarios:
@@ -132,7 +150,11 @@ def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) ->
                                  f"{s.tolist()}")
         if not inside(s[:2], W):
             raise SlampilotError(f"start ({s[0]:g}, {s[1]:g}): outside the {W:g} m world")
+        # The truth keeps its seeded offset from the estimate (a draw from the prior).
+        offset = sc.start_true[0] - sc.start[0]
         sc.start[0] = s
+        sc.start_true[0] = s + offset
+        sc.start_true[0, 2] = wrap_angle(sc.start_true[0, 2])
     if waypoints is not None:
         pts = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
         if not np.all(np.isfinite(pts)):

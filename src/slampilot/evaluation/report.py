@@ -18,8 +18,12 @@ from ..progress import ProgressCallback
 from .comparison import Comparison, compare, make_controllers
 from .statistics import bootstrap_gain_interval, fraction_better, gain_fraction, mean_interval
 
-METRICS = ("pose_uncertainty", "map_uncertainty", "map_sse", "path_length_m")
-"""The per-trial metrics that are summarised (lower is better for every one)."""
+METRICS = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq", "pose_nees",
+           "map_nees", "path_length_m")
+"""The per-trial metrics that are summarised: the filter's belief (the trace metrics), the
+truth beside it (map SSE, squared pose error, NEES), and the path length.  Lower counts as
+better for every one in ``fraction_better``; for the NEES, a consistent filter averages 3 (pose)
+and 1 (map, per degree of freedom)."""
 
 CONTROLLERS = ("learned", "hand", "oracle", "chained")
 
@@ -52,13 +56,19 @@ class MetricSummary:
     ci95: tuple[float, float]
     median: float
 
+    n: int = 0  #: trials with a finite value (map NEES is undefined where nothing was seen)
+
     @classmethod
     def of(cls, x: np.ndarray) -> "MetricSummary":
+        x = np.asarray(x, dtype=float)
+        x = x[np.isfinite(x)]
         mean, ci = mean_interval(x)
-        return cls(mean, (ci[0], ci[1]), float(np.median(x)))
+        return cls(mean, (ci[0], ci[1]), float(np.median(x)) if x.size else float("nan"),
+                   int(x.size))
 
     def to_dict(self) -> dict:
-        return {"mean": self.mean, "ci95": [self.ci95[0], self.ci95[1]], "median": self.median}
+        return {"mean": self.mean, "ci95": [self.ci95[0], self.ci95[1]], "median": self.median,
+                "n": self.n}
 
 
 @dataclass(frozen=True)
@@ -73,7 +83,11 @@ class FractionBetter:
 
     @classmethod
     def of(cls, a, b) -> "FractionBetter":
-        d = fraction_better(a, b)
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        ok = np.isfinite(a) & np.isfinite(b)  # trials where both are defined
+        if not ok.any():
+            return cls(float("nan"), (float("nan"), float("nan")), 0, 0, 0)
+        d = fraction_better(a[ok], b[ok])
         return cls(d["value"], tuple(d["ci95"]), d["wins"], d["ties"], d["n"])
 
     def to_dict(self) -> dict:

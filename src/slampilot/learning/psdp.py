@@ -25,7 +25,7 @@ import numpy as np
 from ..config import Config
 from ..models.features import features
 from ..progress import ProgressCallback, report
-from ..sim.scenarios import Scenarios
+from ..sim.scenarios import Scenarios, sample_true_start
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 from .policy import Policy, label_counts
@@ -49,10 +49,14 @@ def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenario
     idx = np.repeat(np.arange(count), m2)
     sc = base.subset(idx)
     # Rollouts after the first draw fresh noise from the same per-state streams.
+    # So do their true start poses: the value of a state averages over what the filter cannot
+    # know.
     for i, rng in enumerate(rngs):
         for r in range(1, m2):
             sc.eps_motion[i * m2 + r] = rng.standard_normal(sc.eps_motion.shape[1:])
             sc.eps_meas[i * m2 + r] = rng.standard_normal(sc.eps_meas.shape[1:])
+            sc.start_true[i * m2 + r] = sample_true_start(rng, sc.start[i * m2 + r],
+                                                          cfg.mdp.initial_pose_std)
     return sc
 
 

@@ -15,7 +15,21 @@ of such filters in parallel; :class:`EKFSLAM` is the one-filter convenience wrap
 
 Updates are sequential per landmark (in the order given) in the covariance form
 ``P - K S K^T``, computed on one triangle and mirrored, so ``P`` is exactly symmetric; the NumPy
-reference (:mod:`slampilot.models.reference`) uses the Joseph form and the tests hold the two together.
+reference (:mod:`slampilot.models.reference`) uses the Joseph form and the tests hold the two
+together.
+
+Filter kinds
+------------
+``ekf`` is the textbook update.  ``inekf`` (the default, ``filter.kind``) is the
+right-invariant EKF update with the covariance kept in these Euclidean coordinates: the same
+gain and covariance, then the correction applied through the SE_{N+1}(2) exponential (a
+rotation by the heading correction of every position, pose and landmarks, plus the translation
+part) and the covariance re-anchored to the moved mean, ``P <- A P A^T`` with
+``A = I + c e_theta^T``.  A shared heading error rotates the whole map rigidly; the textbook
+update can only stretch it along the tangent, which on the legs this project drives (full-rate
+point turns before the first landmark is seen) makes it overconfident.  The prediction and the
+landmark initialisation are the same for both kinds.  ``docs/consistency.md`` has the
+measurements that chose it.
 """
 
 from __future__ import annotations
@@ -75,19 +89,72 @@ def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
     P[2, 2] += sr * sr
 
 
+KINDS = ("ekf", "inekf")
+"""Filter kinds (``filter.kind``): the textbook EKF update, and the right-invariant update."""
+
+
 @njit(cache=True)
-def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate):
+def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate,
+                invariant=False):
     """Fuse one range-bearing measurement of landmark ``j``, in place.
 
     Allocates its scratch space; hot loops call :func:`ekf_observe_ws` with a reused buffer.
     See :func:`ekf_observe_ws` for the arguments and the return value.
     """
-    work = np.empty((P.shape[0], 2))
-    return ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work)
+    work = np.empty((P.shape[0], 4))
+    return ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work,
+                          invariant)
 
 
 @njit(cache=True)
-def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work):
+def invariant_correction(mu, P, n, old, c):
+    """Turn a textbook update into the right-invariant one, in place (see the module text).
+
+    ``mu`` and ``P`` (active block ``n``) hold the textbook update's result and ``old`` the mean
+    before it; ``c`` (n,) is scratch.  Every position ``p`` (the pose's and each landmark's)
+    becomes ``R(phi) p_old + V(phi) (dp + phi J p_old)`` with ``phi`` the heading correction,
+    ``dp`` the textbook increment and ``J`` the rotation by +90 degrees; then
+    ``P <- A P A^T`` with ``A = I + c e_2^T`` and ``c = J (p_new - p_old)`` per position.
+    """
+    phi = wrap(mu[2] - old[2])
+    cp = np.cos(phi)
+    sp = np.sin(phi)
+    if abs(phi) > 1e-9:
+        v0 = sp / phi
+        v1 = -(1.0 - cp) / phi
+    else:  # the series of sin(phi)/phi and -(1 - cos(phi))/phi
+        v0 = 1.0 - phi * phi / 6.0
+        v1 = -phi / 2.0
+    c[2] = 0.0
+    a = 0
+    while a < n:
+        ox = old[a]
+        oy = old[a + 1]
+        ex = (mu[a] - ox) + phi * oy
+        ey = (mu[a + 1] - oy) - phi * ox
+        nx = cp * ox - sp * oy + v0 * ex + v1 * ey
+        ny = sp * ox + cp * oy - v1 * ex + v0 * ey
+        mu[a] = nx
+        mu[a + 1] = ny
+        c[a] = -(ny - oy)
+        c[a + 1] = nx - ox
+        a = 3 if a == 0 else a + 2
+    p22 = P[2, 2]
+    # Row 2 of A P A^T is row 2 of P (c[2] = 0): read it before the other rows change.
+    for k in range(n):
+        old[k] = P[2, k]
+    for k in range(n):
+        ck = c[k]
+        pk = old[k]
+        for m in range(k, n):
+            v = P[k, m] + ck * old[m] + pk * c[m] + p22 * ck * c[m]
+            P[k, m] = v
+            P[m, k] = v
+
+
+@njit(cache=True)
+def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work,
+                   invariant=False):
     """Fuse one range-bearing measurement of landmark ``j``, in place.
 
     A landmark seen for the first time is initialised from the measurement (inverse sensor model,
@@ -99,8 +166,10 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
         Landmarks seen so far; incremented on initialisation.
     gate : float
         Reject an update whose normalised innovation squared exceeds this (``np.inf``: never).
-    work : (D, 2) float64
-        Scratch space for ``P H^T``.
+    work : (D, 4) float64
+        Scratch space (``P H^T``, and the invariant update's old mean and anchor vector).
+    invariant : bool
+        The right-invariant update (``filter.kind = "inekf"``) instead of the textbook one.
 
     Returns
     -------
@@ -176,6 +245,9 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
     nis = nu0 * (i00 * nu0 + i01 * nu1) + nu1 * (i01 * nu0 + i11 * nu1)
     if nis > gate:
         return -2.0
+    if invariant:
+        for k in range(n):
+            work[k, 2] = mu[k]
     # K = PHt S^-1, shape (n, 2)
     for k in range(n):
         k0 = pht[k, 0] * i00 + pht[k, 1] * i01
@@ -187,6 +259,8 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
             P[k, m] = v
             P[m, k] = v
     mu[2] = wrap(mu[2])
+    if invariant:
+        invariant_correction(mu, P, n, work[:, 2], work[:, 3])
     return nis
 
 
@@ -211,11 +285,16 @@ class EKFSLAM:
         Chi-square gate on the innovation of re-observed landmarks (default: none).
     noise_scale : float, optional
         Multiplier on the motion model's std (1.0: the model as given).
+    kind : {"inekf", "ekf"}
+        The update (see the module text); default the right-invariant one.
     """
 
     def __init__(self, n_landmarks: int, motion: OdometryModel, sensor: RangeBearingSensor,
                  pose=(0.0, 0.0, 0.0), pose_cov=None, gate: float = np.inf,
-                 noise_scale: float = 1.0):
+                 noise_scale: float = 1.0, kind: str = "inekf"):
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+        self.kind = kind
         self.n_landmarks = int(n_landmarks)
         self.motion = motion
         self.sensor = sensor
@@ -247,7 +326,8 @@ class EKFSLAM:
             raise IndexError(f"landmark index {j} out of range 0..{self.n_landmarks - 1}")
         return float(ekf_observe(self.mu_, self.P_, self.slot_of_, self.lm_of_slot_,
                                  self.n_seen_, int(j), float(z[0]), float(z[1]),
-                                 self._var[0], self._var[1], self.gate))
+                                 self._var[0], self._var[1], self.gate,
+                                 self.kind == "inekf"))
 
     # views in landmark order ------------------------------------------------------------------
     @property
@@ -330,4 +410,4 @@ def filter_from_config(cfg, pose=(0.0, 0.0, 0.0), pose_cov=None) -> EKFSLAM:
     return EKFSLAM(cfg.world.landmarks, OdometryModel.from_config(cfg.noise),
                    RangeBearingSensor.from_config(cfg.sensor), pose=pose,
                    pose_cov=np.diag(std**2) if pose_cov is None else pose_cov,
-                   noise_scale=cfg.noise.filter_scale)
+                   noise_scale=cfg.noise.filter_scale, kind=cfg.filter.kind)

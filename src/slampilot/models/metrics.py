@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-REWARDS = ("trace", "logdet", "map_trace")
-"""The uncertainty measures a leg's reward can be the decrease of (``mdp.reward``)."""
+from .geometry import wrap_angle
+
+REWARDS = ("trace", "logdet", "map_trace", "true_error")
+"""The measures a leg's reward can be the decrease of (``mdp.reward``): the filter's belief
+(``trace``, ``logdet``, ``map_trace``) or the truth (``true_error``, the squared pose error,
+which no overconfident filter can make look small)."""
 
 
 def unseen_landmark_trace(world_size: float) -> float:
@@ -69,11 +73,53 @@ def map_sse(estimates: np.ndarray, truth: np.ndarray, seen: np.ndarray,
     return d2.sum(axis=1)
 
 
-def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0):
+def pose_errors(true_pose: np.ndarray, estimate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Squared position error and squared wrapped heading error of the estimates, (B,) each."""
+    d = np.asarray(true_pose)[:, :2] - np.asarray(estimate)[:, :2]
+    h = wrap_angle(np.asarray(true_pose)[:, 2] - np.asarray(estimate)[:, 2])
+    return np.sum(d * d, axis=1), h * h
+
+
+def pose_nees(true_pose: np.ndarray, mu: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """Pose NEES ``e^T P_pose^-1 e`` (B,), heading error wrapped; a consistent filter averages 3.
+    """
+    e = np.asarray(true_pose)[:, :3] - np.asarray(mu)[:, :3]
+    e[:, 2] = wrap_angle(e[:, 2])
+    return np.einsum("bi,bi->b", e, np.linalg.solve(P[:, :3, :3], e[:, :, None])[:, :, 0])
+
+
+def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
+             landmarks: np.ndarray) -> np.ndarray:
+    """Map NEES per degree of freedom over the seen landmarks, jointly (B,); a consistent filter
+    averages 1.  NaN for a filter that has seen no landmark.
+
+    Parameters
+    ----------
+    mu : (B, D), P : (B, D, D), slot_of : (B, N)
+        Slot-ordered filters.
+    landmarks : (B, N, 2)
+        The true landmarks of each filter's world.
+    """
+    B = mu.shape[0]
+    out = np.full(B, np.nan)
+    for b in range(B):
+        seen = np.nonzero(slot_of[b] >= 0)[0]
+        if seen.size == 0:
+            continue
+        idx = np.stack([3 + 2 * slot_of[b, seen], 4 + 2 * slot_of[b, seen]], axis=1).ravel()
+        d = landmarks[b, seen].ravel() - mu[b, idx]
+        C = P[b][np.ix_(idx, idx)]
+        out[b] = float(d @ np.linalg.solve(C, d)) / idx.size
+    return out
+
+
+def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0,
+                true_error: float | np.ndarray = 0.0):
     """The scalar whose decrease over a leg is the leg's reward.
 
     ``trace``: trace of the pose covariance (..., 3, 3); ``logdet``: its log-determinant;
-    ``map_trace``: the trace of the pose plus the given trace of the map block.
+    ``map_trace``: the trace of the pose plus the given trace of the map block; ``true_error``:
+    the given squared pose error against the truth (position plus heading).
     """
     pose_cov = np.asarray(pose_cov, dtype=float)
     if kind == "trace":
@@ -82,4 +128,6 @@ def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0):
         return np.linalg.slogdet(pose_cov)[1]
     if kind == "map_trace":
         return np.trace(pose_cov, axis1=-2, axis2=-1) + map_trace_
+    if kind == "true_error":
+        return np.asarray(true_error, dtype=float)
     raise ValueError(f"unknown reward {kind!r}")

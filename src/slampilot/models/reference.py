@@ -20,7 +20,7 @@ class ReferenceEKF:
     """Dense EKF-SLAM in landmark order (unseen landmarks have zero rows and columns)."""
 
     def __init__(self, n_landmarks: int, motion: OdometryModel, R, pose, pose_cov,
-                 noise_scale: float = 1.0):
+                 noise_scale: float = 1.0, kind: str = "inekf"):
         D = 3 + 2 * n_landmarks
         self.mu = np.zeros(D)
         self.P = np.zeros((D, D))
@@ -30,6 +30,8 @@ class ReferenceEKF:
         self.motion = motion
         self.R = np.asarray(R, dtype=float)
         self.noise_scale = noise_scale
+        self.kind = kind
+        self.sensed = False
 
     def predict(self, u) -> None:
         u = np.asarray(u, dtype=float)
@@ -70,11 +72,36 @@ class ReferenceEKF:
         nu[1] = wrap_angle(nu[1])
         S = H @ self.P @ H.T + self.R
         K = self.P @ H.T @ np.linalg.inv(S)
+        old = self.mu.copy()
         self.mu = self.mu + K @ nu
         self.mu[2] = wrap_angle(self.mu[2])
         A = np.eye(D) - K @ H
         self.P = A @ self.P @ A.T + K @ self.R @ K.T  # Joseph form
+        if self.kind == "inekf":
+            self._invariant_correction(old)
         return float(nu @ np.linalg.solve(S, nu))
+
+    def _invariant_correction(self, old) -> None:
+        """The right-invariant form of the update just made (see :mod:`slampilot.models.ekf`):
+        positions moved through the SE(2) exponential of the correction, covariance re-anchored
+        with ``A = I + c e_theta^T``."""
+        phi = float(wrap_angle(self.mu[2] - old[2]))
+        c, s = np.cos(phi), np.sin(phi)
+        if abs(phi) > 1e-9:
+            V = np.array([[s / phi, -(1.0 - c) / phi], [(1.0 - c) / phi, s / phi]])
+        else:
+            V = np.array([[1.0 - phi * phi / 6.0, -phi / 2.0], [phi / 2.0, 1.0 - phi * phi / 6.0]])
+        Rot = np.array([[c, -s], [s, c]])
+        J = np.array([[0.0, -1.0], [1.0, 0.0]])
+        anchor = np.zeros(len(self.mu))
+        for a in [0] + [3 + 2 * j for j in np.nonzero(self.seen)[0]]:
+            o = old[a:a + 2]
+            new = Rot @ o + V @ ((self.mu[a:a + 2] - o) - phi * (J @ o))
+            self.mu[a:a + 2] = new
+            anchor[a:a + 2] = J @ (new - o)
+        A = np.eye(len(self.mu))
+        A[:, 2] += anchor
+        self.P = A @ self.P @ A.T
 
 
 # -- one leg at a time ----------------------------------------------------------------------------
@@ -90,6 +117,21 @@ def _point_at_length(pts, cum, s):
     if s >= cum[-1]:
         return pts[-1]
     return np.array([np.interp(s, cum, pts[:, 0]), np.interp(s, cum, pts[:, 1])])
+
+
+def _sense(cfg, pose, ekf: ReferenceEKF, landmarks, eps) -> None:
+    """Measure every landmark in range and field of view of the true ``pose`` with the draws
+    ``eps`` (N, 2) and fuse each into ``ekf``, in landmark order."""
+    s = cfg.sensor
+    d = landmarks - pose[:2]
+    rng = np.hypot(d[:, 0], d[:, 1])
+    brg = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
+    for j in range(len(landmarks)):
+        if rng[j] > s.max_range or abs(brg[j]) > np.deg2rad(s.fov_deg) / 2.0:
+            continue
+        z = np.array([rng[j] + s.range_std * eps[j, 0],
+                      wrap_angle(brg[j] + s.bearing_std * eps[j, 1])])
+        ekf.observe(j, z)
 
 
 def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
@@ -121,6 +163,11 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     motion = OdometryModel.from_config(cfg.noise)
     dtrans, max_turn = r.speed * r.dt, r.omega_max * r.dt
     wp = np.asarray(waypoint, dtype=float)
+    M = len(eps_motion)
+    pose = np.array(true_pose, dtype=float)
+    if cfg.filter.sense_at_start and not ekf.sensed:
+        _sense(cfg, pose, ekf, landmarks, eps_meas[M - 1])  # a fresh robot looks, then moves
+    ekf.sensed = True
     est = ekf.mu[:3].copy()
     if action >= 0:
         coef = coefficients(est, wp, action_params[action])
@@ -130,8 +177,6 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     else:
         total = float(np.hypot(*(wp - est[:2])))
     cap = step_cap(total, dtrans, c.step_factor, c.step_margin)
-    M = len(eps_motion)
-    pose = np.array(true_pose, dtype=float)
     idx, turning, e_prev, first, steps, dist = 0, action < 0, 0.0, True, 0, 0.0
     arrived = np.sum((est[:2] - wp) ** 2) <= c.arrival_radius**2
     while not arrived and steps < cap:
@@ -158,15 +203,7 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
                          wrap_angle(pose[2] + executed[1])])
         dist += abs(executed[0])
         ekf.predict(u)
-        d = landmarks - pose[:2]
-        rng = np.hypot(d[:, 0], d[:, 1])
-        brg = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
-        for j in range(len(landmarks)):
-            if rng[j] > s.max_range or abs(brg[j]) > np.deg2rad(s.fov_deg) / 2.0:
-                continue
-            z = np.array([rng[j] + s.range_std * eps_meas[k, j, 0],
-                          wrap_angle(brg[j] + s.bearing_std * eps_meas[k, j, 1])])
-            ekf.observe(j, z)
+        _sense(cfg, pose, ekf, landmarks, eps_meas[k])
         steps += 1
         arrived = np.sum((ekf.mu[:2] - wp) ** 2) <= c.arrival_radius**2
     return pose, steps, not arrived, dist

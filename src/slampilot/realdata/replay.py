@@ -59,7 +59,7 @@ OUTLIER_FLOOR_M = 0.3
 
 @njit(cache=True)
 def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_slot, n_seen,
-                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path):
+                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path, invariant=True):
     """Run the filter over one whole log, in place.
 
     Parameters
@@ -79,15 +79,20 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
         still still loses certainty; 0 for the plain proportional model.
     path : (K, 3) float64
         Out: the pose estimate at each odometry timestamp.
+    invariant : bool
+        The right-invariant update (``filter.kind = "inekf"``) or the textbook one.
 
     Returns
     -------
-    (3,) int64
-        Counts of initialisations, accepted updates and gated (rejected) updates.
+    counts : (3,) int64
+        Initialisations, accepted updates and gated (rejected) updates.
+    nis_sum : float
+        Sum of the normalised innovation squared of the accepted updates.
     """
     K = odo_t.shape[0]
     M = m_t.shape[0]
     counts = np.zeros(3, dtype=np.int64)
+    nis_sum = 0.0
     im = 0
     # Nothing places a measurement that precedes the first command.
     while im < M and m_t[im] < odo_t[0]:
@@ -117,15 +122,16 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             if not fuse:
                 break
             nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, m_j[im], m_r[im], m_b[im],
-                              var_r, var_b, gate)
+                              var_r, var_b, gate, invariant)
             if nis == -1.0:
                 counts[0] += 1
             elif nis == -2.0:
                 counts[2] += 1
             else:
                 counts[1] += 1
+                nis_sum += nis
             im += 1
-    return counts
+    return counts, nis_sum
 
 
 def _warm_up() -> None:
@@ -136,7 +142,7 @@ def _warm_up() -> None:
     replay_loop(t, z + 0.1, z, np.array([0.05]), np.array([0], dtype=np.int64), np.array([1.0]),
                 np.array([0.0]), np.zeros(D), np.zeros((D, D)), np.full(2, -1, np.int64),
                 np.full(2, -1, np.int64), np.zeros(1, np.int64), np.zeros(6), 0.01, 0.01,
-                np.inf, 0.0, 0.0, np.zeros((3, 3)))
+                np.inf, 0.0, 0.0, np.zeros((3, 3)), True)
 
 
 # -- alignment -----------------------------------------------------------------------------------
@@ -247,6 +253,8 @@ class ReplayResult:
     rmse_inliers_m: float = float("nan")
     updates: int = 0
     gated: int = 0
+    mean_nis: float = float("nan")  #: of the accepted re-sightings; consistent: 2
+    kind: str = "inekf"
     skipped_robot: int = 0
     skipped_unknown: int = 0
 
@@ -261,8 +269,8 @@ class ReplayResult:
 
 def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
                range_std: float = DEFAULT_RANGE_STD, bearing_std: float = DEFAULT_BEARING_STD,
-               gate: float = np.inf, floor_xy: float = 0.0, floor_rot: float = 0.0
-               ) -> ReplayResult:
+               gate: float = np.inf, floor_xy: float = 0.0, floor_rot: float = 0.0,
+               kind: str = "inekf") -> ReplayResult:
     """Run EKF-SLAM over a loaded log and judge its map against the ground truth.
 
     Parameters
@@ -276,7 +284,11 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         Chi-square gate on the NIS of re-observations (``inf``: none).
     floor_xy, floor_rot : float
         Random-walk process noise std per sqrt(second) (m, rad); 0: off.
+    kind : {"inekf", "ekf"}
+        The filter's update (``filter.kind``).
     """
+    if kind not in ("ekf", "inekf"):
+        raise DataError(f"filter kind must be ekf or inekf, got {kind!r}")
     if motion is None:
         motion = OdometryModel(DEFAULT_TRANS_NOISE, DEFAULT_ROT_NOISE, DEFAULT_TRANS_FROM_ROT,
                                DEFAULT_ROT_FROM_TRANS)
@@ -297,11 +309,12 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
 
     _warm_up()
     t0 = time.perf_counter()
-    counts = replay_loop(np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
+    counts, nis_sum = replay_loop(np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
                          np.ascontiguousarray(odo[:, 2]), log.meas_time, log.meas_landmark,
                          log.meas_range, log.meas_bearing, mu, P, slot_of, lm_of_slot, n_seen,
                          motion.as_array(), float(range_std) ** 2, float(bearing_std) ** 2,
-                         float(gate), float(floor_xy) ** 2, float(floor_rot) ** 2, path)
+                         float(gate), float(floor_xy) ** 2, float(floor_rot) ** 2, path,
+                         kind == "inekf")
     runtime = time.perf_counter() - t0
 
     mean, cov = to_landmark_order(mu, P, slot_of)
@@ -336,7 +349,9 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         landmarks_true=log.landmarks_true, path=path, path_aligned=path_aligned, rotation=R,
         translation=t, errors=errors,
         rmse_inliers_m=float(np.sqrt(np.mean(err_u[~out_u] ** 2))),
-        updates=int(counts[1]), gated=int(counts[2]), skipped_robot=log.skipped_robot,
+        updates=int(counts[1]), gated=int(counts[2]),
+        mean_nis=float(nis_sum / counts[1]) if counts[1] else float("nan"), kind=kind,
+        skipped_robot=log.skipped_robot,
         skipped_unknown=log.skipped_unknown)
 
 

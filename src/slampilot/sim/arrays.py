@@ -22,6 +22,7 @@ class FilterArrays(NamedTuple):
     slot_of: np.ndarray  #: (B, N) int64
     lm_of_slot: np.ndarray  #: (B, N) int64
     n_seen: np.ndarray  #: (B,) int64
+    sensed: np.ndarray  #: (B,) bool, the filter has taken measurements
 
 
 class LegArrays(NamedTuple):

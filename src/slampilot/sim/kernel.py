@@ -3,6 +3,7 @@
 A leg drives from the robot's estimated pose to its waypoint.  Every time step runs the same
 stages, each a small compiled function below:
 
+0. once, for a filter that has not sensed yet, :func:`sense_and_update` from the start pose;
 1. :func:`control` -- one odometry command from the estimate (P-D spline follower, or the hand
    controller's turn-then-drive);
 2. :func:`true_motion` -- the world executes it with noise (the truth the filter never sees);
@@ -105,7 +106,7 @@ def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot
         zr = rng + prm.range_std * ez_k[j, 0]
         zb = wrap(brg + prm.bearing_std * ez_k[j, 1])
         ekf_observe_ws(mu[b], P[b], slot_of[b], lm_of_slot[b], n_seen[b:b + 1], j, zr, zb,
-                       prm.var_range, prm.var_bearing, prm.gate, work)
+                       prm.var_range, prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
 
 
 @njit(cache=True)
@@ -130,10 +131,19 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     """
     mu, P = st.mu, st.P
     M = em.shape[0]
-    work = np.empty((P.shape[1], 2))
+    work = np.empty((P.shape[1], 4))
     pts = np.empty((SPLINE_RESOLUTION, 2))
     cum = np.empty(SPLINE_RESOLUTION)
     r_arrive2 = prm.arrival_radius * prm.arrival_radius
+    tx = st.true_pose[b, 0]
+    ty = st.true_pose[b, 1]
+    tth = st.true_pose[b, 2]
+    if prm.sense_at_start > 0.0 and not st.sensed[b]:
+        # A fresh robot looks around before it moves.  The last row of the leg's measurement
+        # stream is never reached by a step (the cap is below M), so it is this look's noise.
+        sense_and_update(b, tx, ty, tth, landmarks, ez[M - 1], mu, P, st.slot_of,
+                         st.lm_of_slot, st.n_seen, prm, work)
+    st.sensed[b] = True
 
     ex = mu[b, 0]
     ey = mu[b, 1]
@@ -147,9 +157,6 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     steps = 0
     dist = 0.0
     arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
-    tx = st.true_pose[b, 0]
-    ty = st.true_pose[b, 1]
-    tth = st.true_pose[b, 2]
     if record:
         record_step(rec, b, 0, tx, ty, tth, mu, P)
     while not arrived and steps < cap:

@@ -35,6 +35,8 @@ class KernelParams(NamedTuple):
     var_bearing: float  #: bearing noise variance the filter assumes
     filter_scale: float  #: multiplier on the filter's motion noise std
     gate: float  #: chi-square gate on re-sightings (inf: none)
+    invariant: float  #: 1.0 for the right-invariant update (filter.kind = "inekf"), else 0.0
+    sense_at_start: float  #: 1.0: a filter that has not sensed yet does so before moving
 
 
 def kernel_params(cfg: Config) -> KernelParams:
@@ -48,7 +50,9 @@ def kernel_params(cfg: Config) -> KernelParams:
         max_range=float(s.max_range), half_fov=float(np.deg2rad(s.fov_deg) / 2.0),
         range_std=float(s.range_std), bearing_std=float(s.bearing_std),
         var_range=float(s.range_std**2), var_bearing=float(s.bearing_std**2),
-        filter_scale=float(cfg.noise.filter_scale), gate=float(np.inf))
+        filter_scale=float(cfg.noise.filter_scale), gate=float(np.inf),
+        invariant=1.0 if cfg.filter.kind == "inekf" else 0.0,
+        sense_at_start=1.0 if cfg.filter.sense_at_start else 0.0)
 
 
 @functools.lru_cache(maxsize=64)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
+from ..models.geometry import wrap_angle
 from ..models.world import sample_landmarks, sample_pose, sample_waypoints
 from .params import max_steps
 
@@ -26,10 +27,14 @@ class Scenarios:
     ----------
     landmarks : (S, N, 2)
     start : (S, 3)
+        The start pose estimate (the filter's prior mean).
     waypoints : (S, K, 2)
         ``K >= legs``: leg ``l`` drives to waypoint ``l``; later ones are the lookahead.
     eps_motion : (S, legs, M, 2)
     eps_meas : (S, legs, M, N, 2)
+    start_true : (S, 3)
+        The true start pose, drawn from the filter's prior N(start, P0) (SPEC: "the true start
+        pose of a trial is drawn from the filter's prior"); shared by every controller.
     """
 
     landmarks: np.ndarray
@@ -37,6 +42,7 @@ class Scenarios:
     waypoints: np.ndarray
     eps_motion: np.ndarray
     eps_meas: np.ndarray
+    start_true: np.ndarray
 
     def __len__(self) -> int:
         return len(self.start)
@@ -89,6 +95,7 @@ class Scenarios:
         wps = np.empty((S, legs + extra_waypoints, 2))
         em = np.empty((S, legs, M, 2))
         ez = np.empty((S, legs, M, N, 2))
+        true = np.empty((S, 3))
         for i, rng in enumerate(rngs):
             lm[i] = sample_landmarks(rng, N, W)
             start[i] = sample_pose(rng, W)
@@ -96,10 +103,19 @@ class Scenarios:
                                       cfg.mdp.max_leg, W)
             em[i] = rng.standard_normal((legs, M, 2))
             ez[i] = rng.standard_normal((legs, M, N, 2))
-        return cls(lm, start, wps, em, ez)
+            # Drawn last, so that every draw before it is the same as without it.
+            true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
+        return cls(lm, start, wps, em, ez, true)
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
         idx = np.asarray(idx)
         return Scenarios(self.landmarks[idx], self.start[idx], self.waypoints[idx],
-                         self.eps_motion[idx], self.eps_meas[idx])
+                         self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx])
+
+
+def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:
+    """A true pose drawn from N(start, diag(std^2)), heading wrapped; shape (3,)."""
+    true = np.asarray(start, dtype=np.float64) + np.asarray(std) * rng.standard_normal(3)
+    true[2] = wrap_angle(true[2])
+    return true

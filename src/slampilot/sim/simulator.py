@@ -102,7 +102,10 @@ class LegSimulator:
 
     def uncertainty(self, state: BatchState) -> np.ndarray:
         """The config's reward measure (``mdp.reward``) of every pair, (B,)."""
-        return uncertainty(self.cfg.mdp.reward, state.pose_cov, state.map_trace())
+        kind = self.cfg.mdp.reward
+        if kind == "true_error":
+            return uncertainty(kind, state.pose_cov, true_error=state.true_pose_error())
+        return uncertainty(kind, state.pose_cov, state.map_trace())
 
     def run(self, state: BatchState, scenarios: Scenarios, leg: int | np.ndarray, actions,
             record: bool = False, waypoints=None) -> LegOutcome:

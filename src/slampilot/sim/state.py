@@ -17,7 +17,9 @@ class BatchState:
     """The state of ``B`` robot-plus-filter pairs (see :mod:`slampilot.models.ekf` for the
     slot-ordered layout).
 
-    ``scenario[b]`` is the scenario that pair ``b`` lives in (its landmarks and noise streams).
+    ``scenario[b]`` is the scenario that pair ``b`` lives in (its landmarks and noise streams);
+    ``sensed[b]`` whether its filter has taken measurements yet (a fresh one senses from its
+    start pose before it moves, when ``filter.sense_at_start``).
     """
 
     true_pose: np.ndarray
@@ -27,13 +29,15 @@ class BatchState:
     lm_of_slot: np.ndarray
     n_seen: np.ndarray
     scenario: np.ndarray
+    sensed: np.ndarray
 
     def __len__(self) -> int:
         return len(self.true_pose)
 
     @classmethod
     def fresh(cls, cfg: Config, scenarios: Scenarios, scenario_index=None) -> "BatchState":
-        """New filters at the scenarios' start poses with the initial pose covariance."""
+        """New filters at the scenarios' start estimates with the initial pose covariance; the
+        robots at the scenarios' true start poses."""
         idx = np.arange(len(scenarios)) if scenario_index is None else np.asarray(scenario_index)
         B = len(idx)
         N = scenarios.landmarks.shape[1]
@@ -43,20 +47,21 @@ class BatchState:
         mu[:, :3] = start
         P = np.zeros((B, D, D))
         P[:, :3, :3] = np.diag(np.asarray(cfg.mdp.initial_pose_std) ** 2)
-        return cls(start.copy(), mu, P, np.full((B, N), -1, dtype=np.int64),
+        return cls(scenarios.start_true[idx].copy(), mu, P, np.full((B, N), -1, dtype=np.int64),
                    np.full((B, N), -1, dtype=np.int64), np.zeros(B, dtype=np.int64),
-                   idx.astype(np.int64))
+                   idx.astype(np.int64), np.zeros(B, dtype=np.bool_))
 
     def take(self, idx) -> "BatchState":
         """A copy of the pairs ``idx`` (repeats allowed: one state, many actions)."""
         idx = np.asarray(idx)
         return BatchState(self.true_pose[idx], self.mu[idx], self.P[idx], self.slot_of[idx],
-                          self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx])
+                          self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx],
+                          self.sensed[idx])
 
     def arrays(self) -> FilterArrays:
         """The arrays the simulator backends update in place (views, not copies)."""
         return FilterArrays(self.true_pose, self.mu, self.P, self.slot_of, self.lm_of_slot,
-                            self.n_seen)
+                            self.n_seen, self.sensed)
 
     @property
     def pose_cov(self) -> np.ndarray:
@@ -87,14 +92,25 @@ class BatchState:
         out[bb, jj, 1] = self.mu[bb, 4 + 2 * s]
         return out
 
+    def true_pose_error(self) -> np.ndarray:
+        """Squared position plus squared heading error of the estimates, (B,)."""
+        pos, head = metrics.pose_errors(self.true_pose, self.mu)
+        return pos + head
+
     def metrics(self, scenarios: Scenarios, world_size: float) -> dict[str, np.ndarray]:
-        """The three judging metrics of the paper (sec. V) per pair, each (B,); see
-        :mod:`slampilot.models.metrics`."""
+        """The judging metrics per pair, each (B,): the paper's three (sec. V) and the truth
+        beside them; see :mod:`slampilot.models.metrics`."""
         seen = self.seen
         unseen = seen.shape[1] - seen.sum(axis=1)
+        truth = scenarios.landmarks[self.scenario]
+        pos, head = metrics.pose_errors(self.true_pose, self.mu)
         return {
             "pose_uncertainty": metrics.pose_trace(self.P),
             "map_uncertainty": metrics.map_uncertainty(self.P, unseen, world_size),
-            "map_sse": metrics.map_sse(self.landmark_estimates(),
-                                       scenarios.landmarks[self.scenario], seen, world_size),
+            "map_sse": metrics.map_sse(self.landmark_estimates(), truth, seen, world_size),
+            "pose_error_sq": pos + head,
+            "position_error_sq": pos,
+            "heading_error_sq": head,
+            "pose_nees": metrics.pose_nees(self.true_pose, self.mu, self.P),
+            "map_nees": metrics.map_nees(self.mu, self.P, self.slot_of, truth),
         }

@@ -110,6 +110,9 @@ class TorchLegSimulator(LegSimulator):
 
     def __init__(self, cfg, device=None, dtype=None, threads: int | None = None):
         torch = _torch()
+        if cfg.filter.kind != "ekf" or cfg.filter.sense_at_start:
+            raise SlampilotError("the torch backend implements the textbook filter only: set "
+                                 "filter.kind = \"ekf\" and filter.sense_at_start = false")
         super().__init__(cfg, threads)
         self.device = torch.device(default_device() if device is None else device)
         self.dtype = torch.float64 if dtype is None else dtype
