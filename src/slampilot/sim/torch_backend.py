@@ -30,11 +30,19 @@ The arithmetic is written operation for operation like the kernel (same associat
 multiply-adds, no matrix products), in float64 by default, so the two engines agree to rounding:
 only the last-bit differences of the transcendental functions (``sin``, ``cos``, ``atan2`` from
 different math libraries) separate them.
+
+The code has the kernel's stages (:mod:`slampilot.sim.kernel`), each a function over the working
+set of legs: ``_plan``, ``_control`` (with ``_lookahead_point``), ``_true_motion``,
+``_ekf_predict``, ``_sense_and_update`` (with the wavefront ``_fuse``: ``_update_seen`` and
+``_initialise`` per round), ``_end_step`` and ``_record_step``; ``_simulate`` is the time loop,
+and ``_compact``, ``_write_back``, ``_noise_window``, ``_upload`` and ``_download`` move legs and
+arrays between the batch, the working set and the host.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -138,17 +146,20 @@ class TorchLegSimulator(LegSimulator):
             torch.set_num_threads(max(1, int(self.threads)))
         try:
             with torch.no_grad():
-                _simulate(self, torch, state, legs.landmarks, np.asarray(legs.lm_index),
-                          legs.waypoints, legs.actions, legs.eps_motion, legs.eps_meas,
-                          np.asarray(legs.noise_index), legs.leg_index, out.steps, out.failed,
-                          out.distance, rec.true_path, rec.est_path, rec.pose_covs, bool(record))
+                _simulate(self, torch, state, legs, out, rec, bool(record))
         finally:
             if self.threads is not None and self.device.type == "cpu":
                 torch.set_num_threads(prev)
         return out, rec
 
 
-# -- the simulation ----------------------------------------------------------------------------
+# -- the simulation, stage by stage ------------------------------------------------------------
+#
+# Each stage names the kernel function it mirrors.  The working set ``W`` is a dict of tensors
+# over the legs still running (row ``w`` is leg ``widx[w]`` of the batch); ``F`` holds the same
+# entries for the whole batch and receives the final state of every leg.  ``active`` (Bw,) masks
+# the legs that take the current step: a leg that has arrived or hit its step cap stays in
+# ``W``, frozen, until the next compaction.
 
 def _wrap(torch, a):
     """The kernel's ``wrap``: ``(a + pi) % 2 pi - pi``, folded below +pi.
@@ -160,78 +171,203 @@ def _wrap(torch, a):
     return torch.where(w >= _PI, w - _TWO_PI, w)
 
 
-def _simulate(sim, torch, state, landmarks, lm_index, waypoints, actions, eps_motion, eps_meas,
-              noise_index, leg_idx, steps_out, failed_out, dist_out, rec_true, rec_est, rec_cov,
-              record):
-    dev, dt = sim.device, sim.dtype
-    prm = sim.params
-    coef = sim.coef_true
+class _Odometry(NamedTuple):
+    """An odometry model's coefficients (:meth:`OdometryModel.as_array`) as Python floats."""
+
+    t0: float  #: translation std per m translated
+    r0: float  #: rotation std per rad turned
+    tr: float  #: translation std per rad turned
+    rt: float  #: rotation std per m translated
+    bias_t: float  #: 1 + translation bias
+    bias_r: float  #: 1 + rotation bias
+
+    @classmethod
+    def of(cls, coef) -> "_Odometry":
+        return cls(float(coef[0]), float(coef[1]), float(coef[2]), float(coef[3]),
+                   1.0 + float(coef[4]), 1.0 + float(coef[5]))
+
+
+class _Constants(NamedTuple):
+    """What the stages read from a :class:`TorchLegSimulator`, as Python numbers."""
+
+    dtrans: float
+    max_turn: float
+    look: float
+    reach: float  #: the closest-point search's arc length, ``look + SEARCH_AHEAD_M``
+    kp: float
+    kd: float
+    r_arrive2: float
+    step_factor: float
+    step_margin: int
+    turn_tol: float
+    max_range: float
+    half_fov: float
+    range_std: float
+    bearing_std: float
+    var_range: float
+    var_bearing: float
+    filter_scale: float
+    gate: float
+    world: _Odometry  #: the true motion's model
+    filter: _Odometry  #: the filter's motion model
+
+    @classmethod
+    def of(cls, sim) -> "_Constants":
+        prm = sim.params
+        look = float(prm.look)
+        return cls(float(prm.dtrans), float(prm.max_turn), look, look + SEARCH_AHEAD_M,
+                   float(prm.kp), float(prm.kd),
+                   float(prm.arrival_radius) * float(prm.arrival_radius),
+                   float(prm.step_factor), int(prm.step_margin), float(prm.turn_tol),
+                   float(prm.max_range), float(prm.half_fov), float(prm.range_std),
+                   float(prm.bearing_std), float(prm.var_range), float(prm.var_bearing),
+                   float(prm.filter_scale), float(prm.gate), _Odometry.of(sim.coef_true),
+                   _Odometry.of(sim.coef_filter))
+
+
+class _Window(NamedTuple):
+    """The noise streams of steps ``first .. first + len - 1`` of the working legs."""
+
+    first: int
+    em: object  #: (Bw, Wn, 2) motion draws
+    ez: object  #: (Bw, Wn, N, 2) measurement draws
+
+    def covers(self, k: int) -> bool:
+        return self.first <= k < self.first + self.em.shape[1]
+
+    def at(self, k: int):
+        """Step ``k``'s draws: ``em`` (Bw, 2), ``ez`` (Bw, N, 2)."""
+        return self.em[:, k - self.first], self.ez[:, k - self.first]
+
+    def take(self, keep) -> "_Window":
+        return _Window(self.first, self.em[keep], self.ez[keep])
+
+
+# The per-leg entries of the working set that are also results (written back to ``F``).
+_RESULT_KEYS = ("true", "mu", "P", "slot", "lms", "nseen", "arrived", "dist", "steps")
+
+
+def _motion_mean_std(m: _Odometry, u_t, u_r):
+    """models.motion.motion_mean_std: ``(mean_trans, mean_rot, std_trans, std_rot)``."""
+    at, ar = u_t.abs(), u_r.abs()
+    return u_t * m.bias_t, u_r * m.bias_r, m.t0 * at + m.tr * ar, m.r0 * ar + m.rt * at
+
+
+def _simulate(sim, torch, state, legs, out, rec, record):
+    """Advance every leg of ``state`` through ``legs`` on ``sim.device``; the results go into
+    ``state`` (in place), ``out`` and, when ``record``, ``rec``.
+
+    All working legs take time step ``k`` together; the loop ends when none is left running.
+    """
     B = len(state.true_pose)
     if B == 0:
         return
-    N = state.slot_of.shape[1]
-    D = state.P.shape[1]
-    M = eps_motion.shape[2]
-    R = SPLINE_RESOLUTION
+    dev, dt = sim.device, sim.dtype
+    c = _Constants.of(sim)
+    M = legs.eps_motion.shape[2]
+    F = _upload(torch, state, dev, dt)
+    nrec = rec.true_path.shape[1] if record else 0
+    recs = _start_recording(torch, F, nrec) if record else None
+    W = _start_legs(torch, sim, c, F, legs)
+    widx = torch.arange(B, device=dev)  # the batch index of each working leg
+    h_widx = np.arange(B)  # the same on the host, to index the noise streams there
+    kk = torch.arange(SPLINE_RESOLUTION, device=dev)
+    window = None
+    k = 0
+    active = ~W["arrived"] & (k < W["cap"])
+    n_active = int(active.sum())
+    while n_active > 0:
+        if n_active <= 0.75 * len(widx):
+            W, widx, h_widx, window, active = _compact(F, W, widx, h_widx, window, active)
+        if window is None or not window.covers(k):
+            window = _noise_window(torch, legs, h_widx, k, M, dev, dt)
+        em, ez = window.at(k)
+        mu = W["mu"]
+        ex, ey, eth = mu[:, 0].clone(), mu[:, 1].clone(), mu[:, 2].clone()  # before predict
+        u_trans, u_rot = _control(torch, c, W, active, ex, ey, eth, kk)
+        _true_motion(torch, c, W, active, u_trans, u_rot, em)
+        _ekf_predict(torch, c, W, active, ex, ey, eth, u_trans, u_rot)
+        _sense_and_update(torch, c, W, active, ez)
+        k += 1
+        _end_step(torch, c, W, active)
+        if record and k < nrec:
+            _record_step(recs, widx, active, k, W)
+        active = active & ~W["arrived"] & (k < W["cap"])
+        n_active = int(active.sum())
+    _write_back(F, W, widx, torch.ones(len(widx), dtype=torch.bool, device=dev))
+    _download(F, recs, state, out, rec)
 
-    dtrans = float(prm.dtrans)
-    max_turn = float(prm.max_turn)
-    look = float(prm.look)
-    kp = float(prm.kp)
-    kd = float(prm.kd)
-    r_arrive2 = float(prm.arrival_radius) * float(prm.arrival_radius)
-    sfactor = float(prm.step_factor)
-    smargin = int(prm.step_margin)
-    turn_tol = float(prm.turn_tol)
-    max_range = float(prm.max_range)
-    half_fov = float(prm.half_fov)
-    rstd = float(prm.range_std)
-    bstd = float(prm.bearing_std)
-    var_r = float(prm.var_range)
-    var_b = float(prm.var_bearing)
-    fscale = float(prm.filter_scale)
-    gate = float(prm.gate)
-    reach = look + SEARCH_AHEAD_M
-    c_t0, c_r0, c_tr, c_rt = (float(coef[i]) for i in range(4))
-    bias_t, bias_r = 1.0 + float(coef[4]), 1.0 + float(coef[5])
 
-    def T(a, dtype=dt):
-        """A copy on the device (never a view of the caller's array)."""
-        return torch.tensor(np.asarray(a), dtype=dtype, device=dev)
+def _to_device(torch, a, dtype, dev):
+    """A copy of ``a`` on the device (never a view of the caller's array)."""
+    return torch.tensor(np.asarray(a), dtype=dtype, device=dev)
 
-    def motion_mean_std(u_t, u_r):
-        at, ar = u_t.abs(), u_r.abs()
-        return u_t * bias_t, u_r * bias_r, c_t0 * at + c_tr * ar, c_r0 * ar + c_rt * at
 
-    # -- the batch on the device (the full tensors hold the results) -------------------------
-    F_true = T(state.true_pose)
-    F_mu = T(state.mu)
-    F_P = T(state.P)
-    F_slot = T(state.slot_of, torch.int64)
-    F_lms = T(state.lm_of_slot, torch.int64)
-    F_nseen = T(state.n_seen, torch.int64)
-    F_steps = torch.zeros(B, dtype=torch.int64, device=dev)
-    F_arrived = torch.zeros(B, dtype=torch.bool, device=dev)
-    F_dist = torch.zeros(B, dtype=dt, device=dev)
+def _upload(torch, state, dev, dt) -> dict:
+    """The batch state on the device, and zeroed per-leg results: the tensors ``F`` that end
+    up holding every leg's final state."""
+    B = len(state.true_pose)
+    return dict(true=_to_device(torch, state.true_pose, dt, dev),
+                mu=_to_device(torch, state.mu, dt, dev),
+                P=_to_device(torch, state.P, dt, dev),
+                slot=_to_device(torch, state.slot_of, torch.int64, dev),
+                lms=_to_device(torch, state.lm_of_slot, torch.int64, dev),
+                nseen=_to_device(torch, state.n_seen, torch.int64, dev),
+                steps=torch.zeros(B, dtype=torch.int64, device=dev),
+                arrived=torch.zeros(B, dtype=torch.bool, device=dev),
+                dist=torch.zeros(B, dtype=dt, device=dev))
 
-    nrec = rec_true.shape[1] if record else 0
-    if record:
-        R_true = torch.zeros((B, nrec, 3), dtype=dt, device=dev)
-        R_est = torch.zeros((B, nrec, 3), dtype=dt, device=dev)
-        R_cov = torch.zeros((B, nrec, 3, 3), dtype=dt, device=dev)
-        R_true[:, 0] = F_true
-        R_est[:, 0] = F_mu[:, :3]
-        R_cov[:, 0] = F_P[:, :3, :3]
 
-    # -- per-leg constants and the controller's start --------------------------------------------
-    lm = T(landmarks[lm_index])  # (B, N, 2)
-    wp = T(waypoints)
-    act = T(actions, torch.int64)
+def _start_recording(torch, F, nrec) -> dict:
+    """Zeroed recordings of ``nrec`` steps with step 0 filled from the start state
+    (kernel.record_step at step 0)."""
+    B, dt, dev = len(F["true"]), F["true"].dtype, F["true"].device
+    recs = dict(true=torch.zeros((B, nrec, 3), dtype=dt, device=dev),
+                est=torch.zeros((B, nrec, 3), dtype=dt, device=dev),
+                cov=torch.zeros((B, nrec, 3, 3), dtype=dt, device=dev))
+    recs["true"][:, 0] = F["true"]
+    recs["est"][:, 0] = F["mu"][:, :3]
+    recs["cov"][:, 0] = F["P"][:, :3, :3]
+    return recs
+
+
+def _start_legs(torch, sim, c: _Constants, F, legs) -> dict:
+    """The working set at the start of the legs: the batch state ``F`` (shared, not copied),
+    each leg's world, waypoint, planned path, step cap and controller state, and whether it
+    starts inside the arrival radius (the head of kernel.run_one_leg)."""
+    dev, dt = sim.device, sim.dtype
+    B = len(F["true"])
+    lm = _to_device(torch, legs.landmarks[np.asarray(legs.lm_index)], dt, dev)  # (B, N, 2)
+    wp = _to_device(torch, legs.waypoints, dt, dev)
+    act = _to_device(torch, legs.actions, torch.int64, dev)
     spline = act >= 0
-    prm_a = sim._params_t[act.clamp(min=0)]  # hand legs: a dummy, never used
-    ex, ey, eth = F_mu[:, 0], F_mu[:, 1], F_mu[:, 2]
+    mu = F["mu"]
+    ex, ey, eth = mu[:, 0], mu[:, 1], mu[:, 2]
     wx, wy = wp[:, 0], wp[:, 1]
-    # spline_polyline, formula for formula
+    px, py, cum, total = _plan(torch, ex, ey, eth, wx, wy, sim._params_t[act.clamp(min=0)],
+                               spline)
+    cap = (c.step_factor * total / c.dtrans).to(torch.int64) + c.step_margin
+    d0x, d0y = ex - wx, ey - wy
+    F["arrived"] = d0x * d0x + d0y * d0y <= c.r_arrive2
+    return dict(true=F["true"], mu=F["mu"], P=F["P"], slot=F["slot"], lms=F["lms"],
+                nseen=F["nseen"], arrived=F["arrived"], dist=F["dist"], steps=F["steps"],
+                lm=lm, wp=wp, spline=spline, cap=cap, px=px, py=py, cum=cum,
+                idx=torch.zeros(B, dtype=torch.int64, device=dev),
+                turning=~spline,
+                e_prev=torch.zeros(B, dtype=dt, device=dev),
+                first=torch.ones(B, dtype=torch.bool, device=dev))
+
+
+def _plan(torch, ex, ey, eth, wx, wy, prm_a, spline):
+    """kernel.plan for every leg: the spline polyline ``px``, ``py`` (B, R) of each leg's action
+    parameters ``prm_a`` (B, 3), its cumulative length ``cum`` (B, R), and the planned length
+    (the polyline's, or the straight line's for the hand controller).
+
+    ``spline_polyline`` and ``cumulative_length`` formula for formula; hand legs get a dummy
+    polyline that is never used.
+    """
+    R = SPLINE_RESOLUTION
+    dt, dev = ex.dtype, ex.device
     dx = wx - ex
     dy = wy - ey
     L = torch.sqrt(dx * dx + dy * dy)
@@ -251,199 +387,209 @@ def _simulate(sim, torch, state, landmarks, lm_index, waypoints, actions, eps_mo
     sy = py[:, 1:] - py[:, :-1]
     seg = torch.sqrt(sx * sx + sy * sy)
     # cumulative_length: a sequential running sum (a parallel scan would round differently)
-    cum_cols = [torch.zeros(B, dtype=dt, device=dev)]
+    cum_cols = [torch.zeros(len(ex), dtype=dt, device=dev)]
     for k in range(R - 1):
         cum_cols.append(cum_cols[-1] + seg[:, k])
     cum = torch.stack(cum_cols, dim=1)  # (B, R)
     straight = torch.sqrt((wx - ex) * (wx - ex) + (wy - ey) * (wy - ey))
-    total = torch.where(spline, cum[:, -1], straight)
-    cap = (sfactor * total / dtrans).to(torch.int64) + smargin
-    d0x, d0y = ex - wx, ey - wy
-    F_arrived = d0x * d0x + d0y * d0y <= r_arrive2
+    return px, py, cum, torch.where(spline, cum[:, -1], straight)
 
-    # -- the working set: legs still running (compacted as legs finish) ----------------------------
-    widx = torch.arange(B, device=dev)
-    W = dict(true=F_true, mu=F_mu, P=F_P, slot=F_slot, lms=F_lms, nseen=F_nseen,
-             arrived=F_arrived, dist=F_dist, steps=F_steps, lm=lm, wp=wp, spline=spline, cap=cap,
-             px=px, py=py, cum=cum,
-             idx=torch.zeros(B, dtype=torch.int64, device=dev),
-             turning=~spline,
-             e_prev=torch.zeros(B, dtype=dt, device=dev),
-             first=torch.ones(B, dtype=torch.bool, device=dev))
-    h_noise, h_leg = noise_index, leg_idx  # host copies, indexed with widx on the host
-    h_widx = np.arange(B)
-    kk = torch.arange(R, device=dev)
 
-    def write_back(sel):
-        """Copy the working legs ``sel`` (bool mask over the working set) to the results."""
-        g = widx[sel]
-        F_true[g] = W["true"][sel]
-        F_mu[g] = W["mu"][sel]
-        F_P[g] = W["P"][sel]
-        F_slot[g] = W["slot"][sel]
-        F_lms[g] = W["lms"][sel]
-        F_nseen[g] = W["nseen"][sel]
-        F_arrived[g] = W["arrived"][sel]
-        F_dist[g] = W["dist"][sel]
-        F_steps[g] = W["steps"][sel]
+def _lookahead_point(torch, c: _Constants, W, active, ex, ey, kk):
+    """The spline follower's goal point: ``closest_index`` (the first closest vertex among
+    ``idx`` .. arc length ``cum[idx] + reach``; stored in ``W["idx"]`` for the running spline
+    legs) then ``point_at_length(cum[idx] + look)``.  Returns ``(gx, gy)``, meaningful on
+    spline legs only."""
+    R = SPLINE_RESOLUTION
+    px, py, cum = W["px"], W["py"], W["cum"]
+    idx = W["idx"]
+    cstart = cum.gather(1, idx[:, None])
+    cand = (kk == idx[:, None]) | ((kk > idx[:, None]) & (cum <= cstart + c.reach))
+    qx = px - ex[:, None]
+    qy = py - ey[:, None]
+    dq = torch.where(cand, qx * qx + qy * qy, math.inf)
+    new_idx = torch.argmin(dq, dim=1)
+    new_idx = torch.where(W["spline"] & active, new_idx, idx)
+    W["idx"] = idx = new_idx
+    s = cum.gather(1, idx[:, None])[:, 0] + c.look
+    at_end = s >= cum[:, -1]
+    seg_k = idx + ((kk > idx[:, None]) & (cum < s[:, None])).sum(1)
+    seg_k = seg_k.clamp(max=R - 2)
+    ck = cum.gather(1, seg_k[:, None])[:, 0]
+    ck1 = cum.gather(1, seg_k[:, None] + 1)[:, 0]
+    segl = ck1 - ck
+    f = torch.where(segl <= 0.0, torch.zeros_like(segl), (s - ck) / segl)
+    x0 = px.gather(1, seg_k[:, None])[:, 0]
+    x1 = px.gather(1, seg_k[:, None] + 1)[:, 0]
+    y0 = py.gather(1, seg_k[:, None])[:, 0]
+    y1 = py.gather(1, seg_k[:, None] + 1)[:, 0]
+    gx = torch.where(at_end, px[:, -1], x0 + f * (x1 - x0))
+    gy = torch.where(at_end, py[:, -1], y0 + f * (y1 - y0))
+    return gx, gy
 
-    window = None  # (first step, em (Bw, Wn, 2), ez (Bw, Wn, N, 2)) on the device
+
+def _control(torch, c: _Constants, W, active, ex, ey, eth, kk):
+    """kernel.control: one odometry command ``(u_trans, u_rot)`` per leg from the estimate
+    ``(ex, ey, eth)``.
+
+    Spline legs steer at the lookahead point, hand legs at the waypoint (turning in place until
+    the heading error is within ``turn_tol``, then P-D while driving).  The controller state
+    (``turning``, ``first``, ``e_prev``) advances on the active legs only.
+    """
+    wx, wy = W["wp"][:, 0], W["wp"][:, 1]
+    spl = W["spline"]
+    gx, gy = _lookahead_point(torch, c, W, active, ex, ey, kk)
+    gx = torch.where(spl, gx, wx)
+    gy = torch.where(spl, gy, wy)
+    e = _wrap(torch, torch.atan2(gy - ey, gx - ex) - eth)
+    turning, first = W["turning"], W["first"]
+    stop_turn = ~spl & turning & (e.abs() <= c.turn_tol)
+    turning = turning & ~stop_turn
+    first = first | stop_turn
+    e_prev = torch.where(first, e, W["e_prev"])
+    u_pd = (c.kp * e + c.kd * (e - e_prev)).clamp(-c.max_turn, c.max_turn)
+    in_place = ~spl & turning
+    u_rot = torch.where(in_place, e.clamp(-c.max_turn, c.max_turn), u_pd)
+    u_trans = torch.where(in_place, torch.zeros_like(e), torch.full_like(e, c.dtrans))
+    W["turning"] = torch.where(active, turning, W["turning"])
+    W["first"] = torch.where(active, torch.zeros_like(first), W["first"])
+    W["e_prev"] = torch.where(active, e, W["e_prev"])
+    return u_trans, u_rot
+
+
+def _true_motion(torch, c: _Constants, W, active, u_trans, u_rot, em):
+    """kernel.true_motion: the world executes the commands (move, then turn) with the motion
+    draws ``em`` (Bw, 2); updates the true poses and distances of the active legs."""
+    mt, mr, st, sr = _motion_mean_std(c.world, u_trans, u_rot)
+    a_t = mt + st * em[:, 0]
+    a_r = mr + sr * em[:, 1]
+    tp = W["true"]
+    tx, ty, tth = tp[:, 0], tp[:, 1], tp[:, 2]
+    tx = tx + a_t * torch.cos(tth)
+    ty = ty + a_t * torch.sin(tth)
+    tth = _wrap(torch, tth + a_r)
+    W["true"] = torch.where(active[:, None], torch.stack([tx, ty, tth], 1), tp)
+    W["dist"] = torch.where(active, W["dist"] + a_t.abs(), W["dist"])
+
+
+def _ekf_predict(torch, c: _Constants, W, active, ex, ey, eth, u_trans, u_rot):
+    """models.ekf.ekf_predict on the active legs, in place on ``W["mu"]`` and ``W["P"]``;
+    ``(ex, ey, eth)`` is the estimate before the step."""
+    mu, P = W["mu"], W["P"]
+    mt, mr, st, sr = _motion_mean_std(c.filter, u_trans, u_rot)
+    st = st * c.filter_scale
+    sr = sr * c.filter_scale
+    cth = torch.cos(eth)
+    sn = torch.sin(eth)
+    mu_p = torch.stack([ex + mt * cth, ey + mt * sn, _wrap(torch, eth + mr)], 1)
+    mu[:, :3] = torch.where(active[:, None], mu_p, mu[:, :3])
+    g02 = (-mt * sn)[:, None]
+    g12 = (mt * cth)[:, None]
+    am = active[:, None]
+    # rows 0 and 1 of G P, then columns 0 and 1 of (G P) G^T
+    r0 = P[:, 0, :] + g02 * P[:, 2, :]
+    r1 = P[:, 1, :] + g12 * P[:, 2, :]
+    P[:, 0, :] = torch.where(am, r0, P[:, 0, :])
+    P[:, 1, :] = torch.where(am, r1, P[:, 1, :])
+    c0 = P[:, :, 0] + g02 * P[:, :, 2]
+    c1 = P[:, :, 1] + g12 * P[:, :, 2]
+    P[:, :, 0] = torch.where(am, c0, P[:, :, 0])
+    P[:, :, 1] = torch.where(am, c1, P[:, :, 1])
+    vt = st * st
+    zero = torch.zeros_like(vt)
+    P[:, 0, 0] += torch.where(active, cth * cth * vt, zero)
+    P[:, 0, 1] += torch.where(active, cth * sn * vt, zero)
+    P[:, 1, 0] += torch.where(active, cth * sn * vt, zero)
+    P[:, 1, 1] += torch.where(active, sn * sn * vt, zero)
+    P[:, 2, 2] += torch.where(active, sr * sr, zero)
+
+
+def _sense_and_update(torch, c: _Constants, W, active, ez):
+    """kernel.sense_and_update: every landmark within range and field of view of the true
+    pose is measured (draws ``ez`` (Bw, N, 2)) and fused, each leg's in landmark order."""
+    tp = W["true"]
+    tx, ty, tth = tp[:, 0], tp[:, 1], tp[:, 2]
+    lm = W["lm"]
+    ldx = lm[:, :, 0] - tx[:, None]
+    ldy = lm[:, :, 1] - ty[:, None]
+    rng = torch.sqrt(ldx * ldx + ldy * ldy)
+    brg = _wrap(torch, torch.atan2(ldy, ldx) - tth[:, None])
+    vis = active[:, None] & ~(rng > c.max_range) & ~(brg.abs() > c.half_fov)
+    if lm.shape[1]:
+        _fuse(torch, c, W, vis, rng, brg, ez)
+
+
+def _end_step(torch, c: _Constants, W, active):
+    """One step done on the active legs: count it, and test arrival of the new estimate."""
+    mu, wp = W["mu"], W["wp"]
+    W["steps"] = W["steps"] + active.to(torch.int64)
+    ax_, ay_ = mu[:, 0] - wp[:, 0], mu[:, 1] - wp[:, 1]
+    W["arrived"] = torch.where(active, ax_ * ax_ + ay_ * ay_ <= c.r_arrive2, W["arrived"])
+
+
+def _record_step(recs, widx, active, k, W):
+    """kernel.record_step at step ``k`` for the active legs: true pose, estimated pose, pose
+    covariance."""
+    g = widx[active]
+    recs["true"][g, k] = W["true"][active]
+    recs["est"][g, k] = W["mu"][active, :3]
+    recs["cov"][g, k] = W["P"][active, :3, :3]
+
+
+def _write_back(F, W, widx, sel):
+    """Copy the results of the working legs ``sel`` (bool mask over the working set) into the
+    batch tensors ``F``."""
+    g = widx[sel]
+    for name in _RESULT_KEYS:
+        F[name][g] = W[name][sel]
+
+
+def _compact(F, W, widx, h_widx, window, active):
+    """Drop the legs that are no longer running from the working set, after writing their
+    results back; returns the new ``(W, widx, h_widx, window, active)``."""
+    _write_back(F, W, widx, ~active)
+    keep = active
+    W = {name: v[keep] for name, v in W.items()}
+    keep_h = keep.cpu().numpy()
+    if window is not None:
+        window = window.take(keep)
+    return W, widx[keep], h_widx[keep_h], window, active[keep]
+
+
+def _noise_window(torch, legs, h_widx, k, M, dev, dt) -> _Window:
+    """The noise draws of the working legs for a window of steps from ``k`` (streams read at
+    ``step % M``), copied to the device: about ``_WINDOW_BYTES``, 4 to 64 steps."""
+    N = legs.eps_meas.shape[3]
     per_leg_step = max(1, (N + 1) * 2 * 8)
-    k = 0
-    active = ~W["arrived"] & (k < W["cap"])
-    n_active = int(active.sum())
-    while n_active > 0:
-        Bw = len(widx)
-        # -- drop finished legs once they are a quarter of the working set ----------------------
-        if n_active <= 0.75 * Bw:
-            done = ~active
-            write_back(done)
-            keep = active
-            W = {name: v[keep] for name, v in W.items()}
-            keep_h = keep.cpu().numpy()
-            widx = widx[keep]
-            h_widx = h_widx[keep_h]
-            if window is not None:
-                window = (window[0], window[1][keep], window[2][keep])
-            active = active[keep]
-            Bw = len(widx)
-        # -- noise streams of this window of steps ----------------------------------------------
-        if window is None or k >= window[0] + window[1].shape[1]:
-            wn = int(min(64, max(4, _WINDOW_BYTES // max(1, Bw * per_leg_step))))
-            ks = (k + np.arange(wn)) % M
-            ni = h_noise[h_widx][:, None]
-            li = h_leg[h_widx][:, None]
-            window = (k, torch.as_tensor(eps_motion[ni, li, ks[None, :]], device=dev).to(dt),
-                      torch.as_tensor(eps_meas[ni, li, ks[None, :]], device=dev).to(dt))
-        em = window[1][:, k - window[0]]  # (Bw, 2)
-        ez = window[2][:, k - window[0]]  # (Bw, N, 2)
-
-        mu, P = W["mu"], W["P"]
-        ex, ey, eth = mu[:, 0].clone(), mu[:, 1].clone(), mu[:, 2].clone()
-        wx, wy = W["wp"][:, 0], W["wp"][:, 1]
-        spl = W["spline"]
-        # -- controller: one odometry command from the estimate --------------------------------
-        px, py, cum = W["px"], W["py"], W["cum"]
-        idx = W["idx"]
-        # closest_index: the first closest vertex among idx..(arc length cum[idx] + reach)
-        cstart = cum.gather(1, idx[:, None])
-        cand = (kk == idx[:, None]) | ((kk > idx[:, None]) & (cum <= cstart + reach))
-        qx = px - ex[:, None]
-        qy = py - ey[:, None]
-        dq = torch.where(cand, qx * qx + qy * qy, math.inf)
-        new_idx = torch.argmin(dq, dim=1)
-        new_idx = torch.where(spl & active, new_idx, idx)
-        W["idx"] = idx = new_idx
-        # point_at_length(cum[idx] + look)
-        s = cum.gather(1, idx[:, None])[:, 0] + look
-        at_end = s >= cum[:, -1]
-        seg_k = idx + ((kk > idx[:, None]) & (cum < s[:, None])).sum(1)
-        seg_k = seg_k.clamp(max=R - 2)
-        ck = cum.gather(1, seg_k[:, None])[:, 0]
-        ck1 = cum.gather(1, seg_k[:, None] + 1)[:, 0]
-        segl = ck1 - ck
-        f = torch.where(segl <= 0.0, torch.zeros_like(segl), (s - ck) / segl)
-        x0 = px.gather(1, seg_k[:, None])[:, 0]
-        x1 = px.gather(1, seg_k[:, None] + 1)[:, 0]
-        y0 = py.gather(1, seg_k[:, None])[:, 0]
-        y1 = py.gather(1, seg_k[:, None] + 1)[:, 0]
-        gx = torch.where(at_end, px[:, -1], x0 + f * (x1 - x0))
-        gy = torch.where(at_end, py[:, -1], y0 + f * (y1 - y0))
-        gx = torch.where(spl, gx, wx)
-        gy = torch.where(spl, gy, wy)
-        e = _wrap(torch, torch.atan2(gy - ey, gx - ex) - eth)
-        turning, first = W["turning"], W["first"]
-        stop_turn = ~spl & turning & (e.abs() <= turn_tol)
-        turning = turning & ~stop_turn
-        first = first | stop_turn
-        e_prev = torch.where(first, e, W["e_prev"])
-        u_pd = (kp * e + kd * (e - e_prev)).clamp(-max_turn, max_turn)
-        in_place = ~spl & turning
-        u_rot = torch.where(in_place, e.clamp(-max_turn, max_turn), u_pd)
-        u_trans = torch.where(in_place, torch.zeros_like(e), torch.full_like(e, dtrans))
-        W["turning"] = torch.where(active, turning, W["turning"])
-        W["first"] = torch.where(active, torch.zeros_like(first), W["first"])
-        W["e_prev"] = torch.where(active, e, W["e_prev"])
-
-        # -- the world: true motion with noise ----------------------------------------------------
-        mt, mr, st, sr = motion_mean_std(u_trans, u_rot)
-        a_t = mt + st * em[:, 0]
-        a_r = mr + sr * em[:, 1]
-        tp = W["true"]
-        tx, ty, tth = tp[:, 0], tp[:, 1], tp[:, 2]
-        tx = tx + a_t * torch.cos(tth)
-        ty = ty + a_t * torch.sin(tth)
-        tth = _wrap(torch, tth + a_r)
-        W["true"] = tp = torch.where(active[:, None], torch.stack([tx, ty, tth], 1), tp)
-        tx, ty, tth = tp[:, 0], tp[:, 1], tp[:, 2]
-        W["dist"] = torch.where(active, W["dist"] + a_t.abs(), W["dist"])
-
-        # -- the filter: prediction (ekf_predict) -------------------------------------------------
-        st = st * fscale
-        sr = sr * fscale
-        c = torch.cos(eth)
-        sn = torch.sin(eth)
-        mu_p = torch.stack([ex + mt * c, ey + mt * sn, _wrap(torch, eth + mr)], 1)
-        mu[:, :3] = torch.where(active[:, None], mu_p, mu[:, :3])
-        g02 = (-mt * sn)[:, None]
-        g12 = (mt * c)[:, None]
-        am = active[:, None]
-        r0 = P[:, 0, :] + g02 * P[:, 2, :]
-        r1 = P[:, 1, :] + g12 * P[:, 2, :]
-        P[:, 0, :] = torch.where(am, r0, P[:, 0, :])
-        P[:, 1, :] = torch.where(am, r1, P[:, 1, :])
-        c0 = P[:, :, 0] + g02 * P[:, :, 2]
-        c1 = P[:, :, 1] + g12 * P[:, :, 2]
-        P[:, :, 0] = torch.where(am, c0, P[:, :, 0])
-        P[:, :, 1] = torch.where(am, c1, P[:, :, 1])
-        vt = st * st
-        zero = torch.zeros_like(vt)
-        P[:, 0, 0] += torch.where(active, c * c * vt, zero)
-        P[:, 0, 1] += torch.where(active, c * sn * vt, zero)
-        P[:, 1, 0] += torch.where(active, c * sn * vt, zero)
-        P[:, 1, 1] += torch.where(active, sn * sn * vt, zero)
-        P[:, 2, 2] += torch.where(active, sr * sr, zero)
-
-        # -- sensing: every landmark in range and in the field of view ----------------------------
-        lm = W["lm"]
-        ldx = lm[:, :, 0] - tx[:, None]
-        ldy = lm[:, :, 1] - ty[:, None]
-        rng = torch.sqrt(ldx * ldx + ldy * ldy)
-        brg = _wrap(torch, torch.atan2(ldy, ldx) - tth[:, None])
-        vis = active[:, None] & ~(rng > max_range) & ~(brg.abs() > half_fov)
-        if N:
-            _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D)
-
-        # -- bookkeeping: one step done -----------------------------------------------------------
-        k += 1
-        W["steps"] = W["steps"] + active.to(torch.int64)
-        ax_, ay_ = mu[:, 0] - wx, mu[:, 1] - wy
-        W["arrived"] = torch.where(active, ax_ * ax_ + ay_ * ay_ <= r_arrive2, W["arrived"])
-        if record and k < nrec:
-            g = widx[active]
-            R_true[g, k] = tp[active]
-            R_est[g, k] = mu[active, :3]
-            R_cov[g, k] = P[active, :3, :3]
-        active = active & ~W["arrived"] & (k < W["cap"])
-        n_active = int(active.sum())
-
-    write_back(torch.ones(len(widx), dtype=torch.bool, device=dev))
-    state.true_pose[:] = F_true.cpu().numpy()
-    state.mu[:] = F_mu.cpu().numpy()
-    state.P[:] = F_P.cpu().numpy()
-    state.slot_of[:] = F_slot.cpu().numpy()
-    state.lm_of_slot[:] = F_lms.cpu().numpy()
-    state.n_seen[:] = F_nseen.cpu().numpy()
-    steps_out[:] = F_steps.cpu().numpy()
-    failed_out[:] = (~F_arrived).cpu().numpy()
-    dist_out[:] = F_dist.cpu().numpy()
-    if record:
-        rec_true[:] = R_true.cpu().numpy()
-        rec_est[:] = R_est.cpu().numpy()
-        rec_cov[:] = R_cov.cpu().numpy()
+    wn = int(min(64, max(4, _WINDOW_BYTES // max(1, len(h_widx) * per_leg_step))))
+    ks = (k + np.arange(wn)) % M
+    ni = np.asarray(legs.noise_index)[h_widx][:, None]
+    li = legs.leg_index[h_widx][:, None]
+    return _Window(k, torch.as_tensor(legs.eps_motion[ni, li, ks[None, :]], device=dev).to(dt),
+                   torch.as_tensor(legs.eps_meas[ni, li, ks[None, :]], device=dev).to(dt))
 
 
-def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
+def _download(F, recs, state, out, rec):
+    """Copy the final batch state into ``state``, the per-leg results into ``out`` and the
+    recordings (if any) into ``rec``: the caller's NumPy arrays, in place."""
+    state.true_pose[:] = F["true"].cpu().numpy()
+    state.mu[:] = F["mu"].cpu().numpy()
+    state.P[:] = F["P"].cpu().numpy()
+    state.slot_of[:] = F["slot"].cpu().numpy()
+    state.lm_of_slot[:] = F["lms"].cpu().numpy()
+    state.n_seen[:] = F["nseen"].cpu().numpy()
+    out.steps[:] = F["steps"].cpu().numpy()
+    out.failed[:] = (~F["arrived"]).cpu().numpy()
+    out.distance[:] = F["dist"].cpu().numpy()
+    if recs is not None:
+        rec.true_path[:] = recs["true"].cpu().numpy()
+        rec.est_path[:] = recs["est"].cpu().numpy()
+        rec.pose_covs[:] = recs["cov"].cpu().numpy()
+
+
+# -- sensing: the wavefront of sequential updates -----------------------------------------------
+
+def _fuse(torch, c: _Constants, W, vis, rng, brg, ez):
     """Fuse every visible landmark of every leg (``vis`` (Bw, N)) into its filter, each leg's
     landmarks in index order, as the kernel's loop over ``j`` with ``ekf_observe_ws``.
 
@@ -451,18 +597,17 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
     than ``r``; legs are sorted by decreasing count so that those are a prefix.  What a round
     needs per leg (measurement, slot, whether it is a first sighting and which slot it takes) is
     known at the start: a landmark is measured once per step, so its slot changes only in its
-    own round, and a first sighting takes ``n_seen`` plus the first sightings before it.
-
-    Two-component quantities of the kernel (``[dx, dy]``, the rows of ``H``, the columns of
-    ``P H^T``...) are carried along trailing axes of size 2 where that saves operations; every
-    sum of products is still written out term by term in the kernel's order.
+    own round, and a first sighting takes ``n_seen`` plus the first sightings before it.  Each
+    round is :func:`_update_seen` on the legs re-sighting a landmark, then :func:`_initialise`
+    on those seeing one for the first time.
     """
     dev = vis.device
     mu, P = W["mu"], W["P"]
     slot, nseen = W["slot"], W["nseen"]
+    N, D = slot.shape[1], P.shape[1]
     jar = torch.arange(N, device=dev)
-    zr = rng + rstd * ez[:, :, 0]
-    zb = _wrap(torch, brg + bstd * ez[:, :, 1])
+    zr = rng + c.range_std * ez[:, :, 0]
+    zb = _wrap(torch, brg + c.bearing_std * ez[:, :, 1])
     count = vis.sum(1)
     key = torch.where(vis, jar, N + jar).sort(dim=1).values  # visible j first, ascending
     valid = key < N
@@ -497,79 +642,10 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
         zr_s = zr_p[:nr, r]
         zb_s = zb_p[:nr, r]
         if n_init[r] < nr:
-            # -- update of landmarks seen before (kept only where seen before) --
-            mg, Pg = mn, Pn
-            idx2 = i0_p[:nr, r]
-            d = mg.gather(1, idx2) - mg[:, 0:2]  # [dx, dy]
-            dd = d * d
-            q = dd[:, 0:1] + dd[:, 1:2]
-            sq = torch.sqrt(q)
-            H = torch.stack([-d / sq, d.flip(1) * sgn / q], 1)  # [[h00, h01], [h10, h11]]
-            cols = Pg.gather(2, idx2[:, None, :].expand(nr, nm, 2))  # [P[k, i], P[k, i + 1]]
-            Dd = Pg[:, :, 0:2] - cols
-            d0, d1 = Dd[:, :, 0:1], Dd[:, :, 1:2]
-            pht = d0 * H[:, None, :, 0] + d1 * H[:, None, :, 1]  # (nr, nm, 2): P H^T
-            pht[:, :, 1] -= Pg[:, :, 2]
-            e = pht[:, 0:2, :] - pht.gather(1, idx2[:, :, None].expand(nr, 2, 2))
-            S = H[:, :, 0:1] * e[:, None, 0, :] + H[:, :, 1:2] * e[:, None, 1, :]
-            s00 = S[:, 0, 0] + var_r
-            s01 = S[:, 0, 1]
-            s11 = S[:, 1, 1] - pht[:, 2, 1] + var_b
-            det = s00 * s11 - s01 * s01
-            Si = torch.stack([s11, -s01, -s01, s00], 1).view(nr, 2, 2) / det[:, None, None]
-            nu = torch.stack([zr_s - sq[:, 0],
-                              _wrap(torch, zb_s - (torch.atan2(d[:, 1], d[:, 0]) - mg[:, 2]))],
-                             1)
-            ph0, ph1 = pht[:, :, 0], pht[:, :, 1]
-            k0 = ph0 * Si[:, 0:1, 0] + ph1 * Si[:, 1:2, 0]  # K = P H^T S^-1, (nr, nm) x 2
-            k1 = ph0 * Si[:, 0:1, 1] + ph1 * Si[:, 1:2, 1]
-            mu_u = mg + (k0 * nu[:, 0:1] + k1 * nu[:, 1:2])
-            mu_u[:, 2] = _wrap(torch, mu_u[:, 2])
-            ph0, ph1 = ph0.contiguous(), ph1.contiguous()
-            U = Pg - (k0[:, :, None] * ph0[:, None, :] + k1[:, :, None] * ph1[:, None, :])
-            U = torch.where(triu, U, U.transpose(1, 2))  # the upper triangle, mirrored
-            ok = None
-            if n_init[r] > 0:
-                ok = ~init_p[:nr, r]
-            if gate != math.inf:
-                n0_, n1_ = nu[:, 0], nu[:, 1]
-                i00, i01, i11 = Si[:, 0, 0], Si[:, 0, 1], Si[:, 1, 1]
-                nis = n0_ * (i00 * n0_ + i01 * n1_) + n1_ * (i01 * n0_ + i11 * n1_)
-                ok = ~(nis > gate) if ok is None else ok & ~(nis > gate)
-            if ok is None:
-                Pn, mn = U, mu_u
-            else:
-                Pn = torch.where(ok[:, None, None], U, Pg)
-                mn = torch.where(ok[:, None], mu_u, mg)
+            skip = init_p[:nr, r] if n_init[r] > 0 else None
+            Pn, mn = _update_seen(torch, c, Pn, mn, zr_s, zb_s, i0_p[:nr, r], skip, triu, sgn)
         if n_init[r] > 0:
-            # -- initialisation at first sight: the next free slot's rows and columns; legs
-            # without one write their rows/columns 0 and 1 back unchanged --
-            init = init_p[:nr, r]
-            ic = init[:, None, None]
-            ii2 = ii_p[:nr, r]
-            rows = torch.arange(nr, device=dev)[:, None]
-            ang = mn[:, 2] + zb_s
-            ca = torch.cos(ang)
-            sa = torch.sin(ang)
-            cs = torch.stack([ca, sa], 1)
-            lxy = mn[:, 0:2] + zr_s[:, None] * cs
-            g = zr_s[:, None] * torch.stack([-sa, ca], 1)  # [g0, g1]
-            v = Pn[:, 0:2, :] + g[:, :, None] * Pn[:, 2:3, :]  # new rows i, i + 1
-            p0 = v[:, 0, 0:2] + g * v[:, 0, 2:3]  # [p00, p01]
-            p11 = v[:, 1, 1] + g[:, 1] * v[:, 1, 2]
-            rr = zr_s * zr_s * var_b
-            cc = ca * ca
-            ss = sa * sa
-            csn = ca * sa
-            p00 = p0[:, 0] + (cc * var_r + ss * rr)
-            p01 = p0[:, 1] + (csn * var_r - csn * rr)
-            p11 = p11 + (ss * var_r + cc * rr)
-            Pn[rows, ii2, :] = torch.where(ic, v, Pn[:, 0:2, :])
-            Pn[rows, :, ii2] = torch.where(ic, v, Pn[:, :, 0:2].transpose(1, 2))
-            blk = torch.stack([p00, p01, p01, p11], 1).view(nr, 2, 2)
-            Pn[rows[:, :, None], ii2[:, :, None], ii2[:, None, :]] = \
-                torch.where(ic, blk, Pn[:, 0:2, 0:2])
-            mn[rows, ii2] = torch.where(init[:, None], lxy, mn[:, 0:2])
+            _initialise(torch, c, Pn, mn, zr_s, zb_s, init_p[:nr, r], ii_p[:nr, r])
         if Pn.data_ptr() != Pp.data_ptr():  # else the round wrote into Pp in place
             Pp[:nr] = Pn
         if mn.data_ptr() != Mp.data_ptr():
@@ -582,6 +658,89 @@ def _fuse(torch, W, vis, rng, brg, ez, rstd, bstd, var_r, var_b, gate, N, D):
     wide.scatter_(1, torch.where(init_r, ns_r, N), torch.where(init_r, jj, 0))
     W["lms"] = wide[:, :N].contiguous()
     W["nseen"] = nseen + init_i.sum(1)
+
+
+def _update_seen(torch, c: _Constants, Pg, mg, zr_s, zb_s, idx2, skip, triu, sgn):
+    """The update half of ``ekf_observe_ws`` for one wavefront round: ``nr`` filters (``Pg``
+    (nr, nm, nm), ``mg`` (nr, nm)) each fuse a measurement ``(zr_s, zb_s)`` of the landmark in
+    state indices ``idx2`` (nr, 2).  Returns the new ``(P, mu)``; filters where ``skip`` (or
+    the innovation gate) says so keep their old ones.  ``triu`` is :func:`_triu`'s mask,
+    ``sgn`` the tensor ``[1, -1]``.
+
+    Two-component quantities of the kernel (``[dx, dy]``, the rows of ``H``, the columns of
+    ``P H^T``...) are carried along trailing axes of size 2 where that saves operations; every
+    sum of products is still written out term by term in the kernel's order.
+    """
+    nr, nm = mg.shape
+    d = mg.gather(1, idx2) - mg[:, 0:2]  # [dx, dy]
+    dd = d * d
+    q = dd[:, 0:1] + dd[:, 1:2]
+    sq = torch.sqrt(q)
+    H = torch.stack([-d / sq, d.flip(1) * sgn / q], 1)  # [[h00, h01], [h10, h11]]
+    cols = Pg.gather(2, idx2[:, None, :].expand(nr, nm, 2))  # [P[k, i], P[k, i + 1]]
+    Dd = Pg[:, :, 0:2] - cols
+    d0, d1 = Dd[:, :, 0:1], Dd[:, :, 1:2]
+    pht = d0 * H[:, None, :, 0] + d1 * H[:, None, :, 1]  # (nr, nm, 2): P H^T
+    pht[:, :, 1] -= Pg[:, :, 2]
+    e = pht[:, 0:2, :] - pht.gather(1, idx2[:, :, None].expand(nr, 2, 2))
+    S = H[:, :, 0:1] * e[:, None, 0, :] + H[:, :, 1:2] * e[:, None, 1, :]
+    s00 = S[:, 0, 0] + c.var_range
+    s01 = S[:, 0, 1]
+    s11 = S[:, 1, 1] - pht[:, 2, 1] + c.var_bearing
+    det = s00 * s11 - s01 * s01
+    Si = torch.stack([s11, -s01, -s01, s00], 1).view(nr, 2, 2) / det[:, None, None]
+    nu = torch.stack([zr_s - sq[:, 0],
+                      _wrap(torch, zb_s - (torch.atan2(d[:, 1], d[:, 0]) - mg[:, 2]))], 1)
+    ph0, ph1 = pht[:, :, 0], pht[:, :, 1]
+    k0 = ph0 * Si[:, 0:1, 0] + ph1 * Si[:, 1:2, 0]  # K = P H^T S^-1, (nr, nm) x 2
+    k1 = ph0 * Si[:, 0:1, 1] + ph1 * Si[:, 1:2, 1]
+    mu_u = mg + (k0 * nu[:, 0:1] + k1 * nu[:, 1:2])
+    mu_u[:, 2] = _wrap(torch, mu_u[:, 2])
+    ph0, ph1 = ph0.contiguous(), ph1.contiguous()
+    U = Pg - (k0[:, :, None] * ph0[:, None, :] + k1[:, :, None] * ph1[:, None, :])
+    U = torch.where(triu, U, U.transpose(1, 2))  # the upper triangle, mirrored
+    ok = None if skip is None else ~skip
+    if c.gate != math.inf:
+        n0_, n1_ = nu[:, 0], nu[:, 1]
+        i00, i01, i11 = Si[:, 0, 0], Si[:, 0, 1], Si[:, 1, 1]
+        nis = n0_ * (i00 * n0_ + i01 * n1_) + n1_ * (i01 * n0_ + i11 * n1_)
+        ok = ~(nis > c.gate) if ok is None else ok & ~(nis > c.gate)
+    if ok is None:
+        return U, mu_u
+    return torch.where(ok[:, None, None], U, Pg), torch.where(ok[:, None], mu_u, mg)
+
+
+def _initialise(torch, c: _Constants, Pn, mn, zr_s, zb_s, init, ii2):
+    """The initialisation half of ``ekf_observe_ws`` for one wavefront round, in place on
+    ``Pn`` (nr, nm, nm) and ``mn`` (nr, nm): where ``init``, the landmark measured at
+    ``(zr_s, zb_s)`` takes the state indices ``ii2`` (nr, 2) of the next free slot; filters
+    without a first sighting write their rows/columns 0 and 1 back unchanged."""
+    nr = len(mn)
+    var_r, var_b = c.var_range, c.var_bearing
+    ic = init[:, None, None]
+    rows = torch.arange(nr, device=mn.device)[:, None]
+    ang = mn[:, 2] + zb_s
+    ca = torch.cos(ang)
+    sa = torch.sin(ang)
+    cs = torch.stack([ca, sa], 1)
+    lxy = mn[:, 0:2] + zr_s[:, None] * cs
+    g = zr_s[:, None] * torch.stack([-sa, ca], 1)  # [g0, g1]
+    v = Pn[:, 0:2, :] + g[:, :, None] * Pn[:, 2:3, :]  # new rows i, i + 1
+    p0 = v[:, 0, 0:2] + g * v[:, 0, 2:3]  # [p00, p01]
+    p11 = v[:, 1, 1] + g[:, 1] * v[:, 1, 2]
+    rr = zr_s * zr_s * var_b
+    cc = ca * ca
+    ss = sa * sa
+    csn = ca * sa
+    p00 = p0[:, 0] + (cc * var_r + ss * rr)
+    p01 = p0[:, 1] + (csn * var_r - csn * rr)
+    p11 = p11 + (ss * var_r + cc * rr)
+    Pn[rows, ii2, :] = torch.where(ic, v, Pn[:, 0:2, :])
+    Pn[rows, :, ii2] = torch.where(ic, v, Pn[:, :, 0:2].transpose(1, 2))
+    blk = torch.stack([p00, p01, p01, p11], 1).view(nr, 2, 2)
+    Pn[rows[:, :, None], ii2[:, :, None], ii2[:, None, :]] = \
+        torch.where(ic, blk, Pn[:, 0:2, 0:2])
+    mn[rows, ii2] = torch.where(init[:, None], lxy, mn[:, 0:2])
 
 
 _TRIU: dict = {}
