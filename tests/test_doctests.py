@@ -8,6 +8,7 @@ import importlib
 import pytest
 
 MODULES = ["slampilot", "slampilot.config", "slampilot.sim.scenarios", "slampilot.sim.simulator",
+           "slampilot.sim.reference_backend", "slampilot.sim.contract",
            "slampilot.controllers.trials", "slampilot.controllers.registry",
            "slampilot.learning.policy", "slampilot.learning.psdp"]
 

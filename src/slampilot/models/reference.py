@@ -93,7 +93,7 @@ def _point_at_length(pts, cum, s):
 
 
 def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
-            action_params, eps_motion, eps_meas):
+            action_params, eps_motion, eps_meas, on_step=None):
     """Drive one leg with plain NumPy: the reference for :func:`slampilot.sim.kernel.run_legs_kernel`.
 
     Parameters
@@ -108,6 +108,9 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     action_params : (A, 3) ndarray
     eps_motion : (M, 2) ndarray; eps_meas : (M, N, 2) ndarray
         Standard-normal noise streams of this leg.
+    on_step : callable, optional
+        Called as ``on_step(steps, true_pose, ekf)`` after every time step (``steps`` counts
+        the steps taken so far), e.g. to record the leg.
 
     Returns
     -------
@@ -169,4 +172,6 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
             ekf.observe(j, z)
         steps += 1
         arrived = np.sum((ekf.mu[:2] - wp) ** 2) <= c.arrival_radius**2
+        if on_step is not None:
+            on_step(steps, pose, ekf)
     return pose, steps, not arrived, dist

@@ -1,14 +1,19 @@
 """The leg simulator: trials with common random numbers, batch state, the compiled kernel.
 
-=================  ===========================================================================
-``scenarios``      trials to drive: landmarks, start poses, waypoints, pre-drawn noise streams
-``state``          the batch of robot-plus-filter pairs and the metrics read off it
-``params``         the kernel's parameters as one typed structure; the noise-stream length
-``arrays``         the named tuples of arrays every backend reads and writes
-``kernel``         the compiled leg kernel, stage by stage
-``simulator``      ``LegSimulator``: ``run`` (one leg, scored) and ``advance`` (any backend)
-``torch_backend``  the same legs in PyTorch, on a GPU when there is one (optional extra)
-=================  ===========================================================================
+=====================  =======================================================================
+``scenarios``          trials to drive: landmarks, start poses, waypoints, pre-drawn noise
+``state``              the batch of robot-plus-filter pairs and the metrics read off it
+``params``             the kernel's parameters as one typed structure; the noise-stream length
+``arrays``             the named tuples of arrays every backend reads and writes
+``kernel``             the compiled leg kernel, stage by stage
+``simulator``          ``LegSimulator``: ``run`` (one leg, scored) and ``advance`` (any backend)
+``torch_backend``      the same legs in PyTorch, stage by stage like the kernel, on a GPU when
+                       there is one (optional extra)
+``reference_backend``  ``ReferenceLegSimulator``: the NumPy reference leg after leg (slow, plain)
+``contract``           ``check_leg_simulator``: what every backend must honour, as a check
+=====================  =======================================================================
+
+A backend is a ``LegSimulator`` subclass that overrides ``advance``; ``contract`` checks one.
 """
 
 from .arrays import FilterArrays, LegArrays, LegResultArrays, Recording

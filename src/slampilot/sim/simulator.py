@@ -8,7 +8,8 @@ two entry points:
   through one leg of its :class:`~slampilot.sim.scenarios.Scenarios` and score it (the reward);
 * :meth:`LegSimulator.advance` -- the one public method every backend implements: advance
   given :class:`~slampilot.sim.arrays.LegArrays` (any worlds, waypoints and noise, e.g. the
-  planning oracle's noiseless model of its own map).
+  planning oracle's noiseless model of its own map).  What a backend must honour is checked by
+  :func:`slampilot.sim.contract.check_leg_simulator`.
 
 A single leg is a batch of one.
 """
