@@ -27,26 +27,32 @@ def _torch_cpu(cfg):
     return TorchLegSimulator(cfg, device="cpu", threads=1)
 
 
-# backend factory, agreement tolerance with the compiled engine, legs per batch
+# The filter the torch backend implements.
+TEXTBOOK = {"filter.kind": '"ekf"', "filter.sense_at_start": "false"}
+
+# backend factory, agreement tolerance with the compiled engine, legs per batch, overrides
 BACKENDS = [
-    pytest.param(LegSimulator, 0.0, 8, id="compiled"),
-    pytest.param(_torch_cpu, 1e-8, 8, id="torch-cpu", marks=pytest.mark.skipif(
+    pytest.param(LegSimulator, 0.0, 8, None, id="compiled"),
+    pytest.param(LegSimulator, 0.0, 8, TEXTBOOK, id="compiled-textbook"),
+    pytest.param(_torch_cpu, 1e-8, 8, TEXTBOOK, id="torch-cpu", marks=pytest.mark.skipif(
         not torch_available(), reason=NO_TORCH)),
-    pytest.param(ReferenceLegSimulator, 1e-9, 4, id="reference"),
+    pytest.param(ReferenceLegSimulator, 1e-9, 4, None, id="reference"),
+    pytest.param(ReferenceLegSimulator, 1e-9, 4, TEXTBOOK, id="reference-textbook"),
 ]
 
 
-@pytest.mark.parametrize("make_sim, tol, n_legs", BACKENDS)
-def test_backend_honours_the_contract(make_sim, tol, n_legs):
-    assert check_leg_simulator(make_sim, tol=tol, n_legs=n_legs) == []
+@pytest.mark.parametrize("make_sim, tol, n_legs, overrides", BACKENDS)
+def test_backend_honours_the_contract(make_sim, tol, n_legs, overrides):
+    assert check_leg_simulator(make_sim, tol=tol, n_legs=n_legs, overrides=overrides) == []
 
 
 @pytest.mark.parametrize("make_sim", [pytest.param(p.values[0], id=p.id, marks=p.marks)
-                                      for p in BACKENDS[1:]])
+                                      for p in BACKENDS if p.id in ("torch-cpu", "reference")])
 def test_backend_predicts_with_the_filters_motion_model(make_sim):
     """``coef_filter`` (here unlike the world's ``coef_true``) drives the filter's prediction,
     in every backend as in the compiled kernel."""
-    cfg = load_config(None, ["world.size=12", "world.landmarks=3", "mdp.min_leg=2",
+    cfg = load_config(None, [f"{k}={v}" for k, v in TEXTBOOK.items()] + [
+                             "world.size=12", "world.landmarks=3", "mdp.min_leg=2",
                              "mdp.max_leg=4", "sensor.max_range=5"])
     sims = [LegSimulator(cfg), make_sim(cfg)]
     for sim in sims:

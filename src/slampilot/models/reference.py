@@ -151,7 +151,8 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     eps_motion : (M, 2) ndarray; eps_meas : (M, N, 2) ndarray
         Standard-normal noise streams of this leg.
     on_step : callable, optional
-        Called as ``on_step(steps, true_pose, ekf)`` after every time step (``steps`` counts
+        Called as ``on_step(0, true_pose, ekf)`` after the first look (or none), then as
+        ``on_step(steps, true_pose, ekf)`` after every time step (``steps`` counts
         the steps taken so far), e.g. to record the leg.
 
     Returns
@@ -171,6 +172,8 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     if cfg.filter.sense_at_start and not ekf.sensed:
         _sense(cfg, pose, ekf, landmarks, eps_meas[M - 1])  # a fresh robot looks, then moves
     ekf.sensed = True
+    if on_step is not None:
+        on_step(0, pose, ekf)
     est = ekf.mu[:3].copy()
     if action >= 0:
         coef = coefficients(est, wp, action_params[action])

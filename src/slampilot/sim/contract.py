@@ -89,7 +89,8 @@ class _Failures(list):
 def check_leg_simulator(make_sim: Callable[[Config], LegSimulator], *,
                         tol: float | None = 1e-8, exact: bool | None = None,
                         cases: Sequence[ContractCase] = DEFAULT_CASES, n_legs: int = 8,
-                        batch_tol: float = 1e-12, raise_on_failure: bool = True) -> list[str]:
+                        batch_tol: float = 1e-12, raise_on_failure: bool = True,
+                        overrides: dict | None = None) -> list[str]:
     """Check that a leg-simulator backend honours the contract (see the module docstring).
 
     Parameters
@@ -115,6 +116,9 @@ def check_leg_simulator(make_sim: Callable[[Config], LegSimulator], *,
         between a leg driven in a batch and in a subset of it.
     raise_on_failure : bool
         Raise ``AssertionError`` listing every failure (default), or return the list.
+    overrides : dict, optional
+        ``key: value`` (TOML text) added to every case, e.g. the filter a backend implements
+        (``{"filter.kind": '"ekf"', "filter.sense_at_start": "false"}`` for the torch backend).
 
     Returns
     -------
@@ -125,7 +129,8 @@ def check_leg_simulator(make_sim: Callable[[Config], LegSimulator], *,
         raise ValueError(f"n_legs must be at least 4, got {n_legs}")
     failures = _Failures()
     for case in cases:
-        cfg = load_config(None, [f"{k}={v}" for k, v in case.overrides.items()])
+        cfg = load_config(None, [f"{k}={v}" for k, v in {**case.overrides,
+                                                          **(overrides or {})}.items()])
         try:
             sim = make_sim(cfg)
             is_exact = (type(sim).advance is LegSimulator.advance) if exact is None else exact
@@ -162,7 +167,10 @@ def _check_case(failures: _Failures, case: ContractCase, cfg: Config, sim: LegSi
                      "take 0 steps and not fail")
     else:
         start = BatchState.fresh(cfg, sc, rows)
-        for f in _STATE:
+        # A fresh filter's first look from its start pose (filter.sense_at_start) is allowed to
+        # change the filter even on a leg of no steps; the robot must not move.
+        fields = ("true_pose",) if cfg.filter.sense_at_start else _STATE
+        for f in fields:
             if not np.array_equal(getattr(first.states[0], f)[zero], getattr(start, f)[zero]):
                 failures.add(name, "zero-step leg", f"changed {f}")
 

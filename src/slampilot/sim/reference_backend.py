@@ -61,12 +61,11 @@ class ReferenceLegSimulator(LegSimulator):
         lm_index, noise_index = np.asarray(legs.lm_index), np.asarray(legs.noise_index)
         leg_index = np.asarray(legs.leg_index)
         for b in range(B):
-            ekf = _to_reference(state, b, filter_motion, R, self.cfg.noise.filter_scale)
+            ekf = _to_reference(state, b, filter_motion, R, self.cfg.noise.filter_scale,
+                                self.cfg.filter.kind)
             order = list(np.nonzero(state.slot_of[b] >= 0)[0][np.argsort(
                 state.slot_of[b][state.slot_of[b] >= 0])])  # landmarks by slot
             on_step = _StepHook(ekf, order, rec if record else None, b)
-            if record:
-                on_step.store(0, state.true_pose[b])  # the start, exactly as the state has it
             pose, steps, failed, dist = run_leg(
                 self.cfg, state.true_pose[b].copy(), ekf, legs.landmarks[lm_index[b]],
                 legs.waypoints[b], int(legs.actions[b]), self.action_params,
@@ -78,11 +77,13 @@ class ReferenceLegSimulator(LegSimulator):
         return out, rec
 
 
-def _to_reference(state, b: int, motion: OdometryModel, R, noise_scale: float) -> ReferenceEKF:
+def _to_reference(state, b: int, motion: OdometryModel, R, noise_scale: float,
+                  kind: str) -> ReferenceEKF:
     """Filter ``b`` of the slot-ordered batch ``state`` as a landmark-ordered reference filter
     (unseen landmarks: zero mean, zero rows and columns)."""
     N = state.slot_of.shape[1]
-    ekf = ReferenceEKF(N, motion, R, state.mu[b, :3], state.P[b, :3, :3], noise_scale)
+    ekf = ReferenceEKF(N, motion, R, state.mu[b, :3], state.P[b, :3, :3], noise_scale, kind)
+    ekf.sensed = bool(state.sensed[b])
     mean, cov = to_landmark_order(state.mu[b], state.P[b], state.slot_of[b])
     ekf.mu = np.where(np.isnan(mean), 0.0, mean)
     ekf.P = cov
@@ -106,6 +107,7 @@ def _from_reference(state, b: int, ekf: ReferenceEKF, order) -> None:
     P[np.ix_(idx[ok], idx[ok])] = ekf.P[np.ix_(ok, ok)]
     state.mu[b], state.P[b] = mu, P
     state.slot_of[b], state.lm_of_slot[b], state.n_seen[b] = slot_of, lm_of_slot, len(order)
+    state.sensed[b] = ekf.sensed
 
 
 class _StepHook:
