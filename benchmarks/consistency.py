@@ -149,6 +149,54 @@ def report(results: dict, nis: dict | None, trials: int, seed: int, seconds: flo
             lines.append(f"| {var} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += ["![Pose NEES over time](images/consistency_nees.png)", ""]
+    d = results["inekf + first look"]["default"]
+    e = results["ekf"]["default"]["hand"]
+    t = results["inekf + first look"]["turn-noisy"]["hand"]
+    lines += [
+        "## What the numbers say", "",
+        f"- **The textbook EKF is overconfident where the engine drives.** At SPEC defaults its "
+        f"end-of-leg pose NEES is {e['pose_nees_mean']:.2f} for the hand controller, whose "
+        f"true squared pose error ({e['pose_error_sq']:.3f}) is "
+        f"{e['pose_error_sq'] / e['pose_trace']:.1f} times the trace it believes "
+        f"({e['pose_trace']:.3f}).",
+        "- **Why.** The motion model moves, then turns, so a point turn's prediction is exact; "
+        "the damage is done before the first landmark: a fresh filter used to take its first "
+        "measurement only after the first command, a full-rate turn whose heading noise "
+        "(0.2 x 0.4 rad per step) every landmark then inherits as a shared rotation of the map. "
+        "A Gaussian in these coordinates can hold that rotation only as its tangent, so the map "
+        "is stretched where it should be turned, while ranges pin its shape to 1-2 cm.",
+        "- **The fix, measured.** A first look from the start pose before moving "
+        "(`filter.sense_at_start`) removes the un-anchored turn; the right-invariant update "
+        "(`filter.kind = \"inekf\"`) moves every position with the heading correction and "
+        "re-anchors the covariance, removing the update's own inconsistency (the textbook "
+        "update's spurious information along the unobservable rotation). Together, at SPEC "
+        f"defaults: hand {d['hand']['pose_nees_mean']:.2f}, straight spline "
+        f"{d['straight spline']['pose_nees_mean']:.2f}, wide spline "
+        f"{d['wide spline']['pose_nees_mean']:.2f} (map NEES "
+        f"{d['hand']['map_nees_mean']:.2f}, {d['straight spline']['map_nees_mean']:.2f}, "
+        f"{d['wide spline']['map_nees_mean']:.2f}): within 1.5x the dof, and the trace now "
+        "bounds the true error instead of understating it. Both are the defaults.",
+        "- **What is left.** The turn-noisy regime is not consistent with any kind (hand "
+        f"{t['pose_nees_mean']:.1f}, median {t['pose_nees_median']:.2f}): the mean is carried "
+        "by the trials with no landmark in range at the start, whose heading after a turn of "
+        "up to pi at 0.4 rad/rad of noise is a banana no Gaussian holds; trials that see a "
+        "landmark from the start are consistent. Candidates measured and rejected on the same "
+        "trials (`benchmarks/consistency_candidates/`, run against 0.1.0): an iterated update (worse: hand 17), "
+        "sub-stepping the prediction (no change for point turns: their prediction is exact), "
+        "first-estimates Jacobians (rare divergent trials, mean 38), inflating the turning "
+        "noise (worse); a sigma-point prediction of the pose helped the un-anchored turn-noisy "
+        "trials (hand 45 to 19) but not the defaults, and is not built.",
+        "- **Cost.** `slampilot bench` times the default filter against the textbook one on the "
+        "same legs (the `filters` line); see `docs/benchmarks.md`.",
+        "- **Reward.** Training can use the filter's trace (the paper; `mdp.reward = "
+        "\"trace\"`, the default) or the true squared pose error the simulator knows "
+        "(`mdp.reward = \"true_error\"`, which no overconfident filter can game). With the "
+        "consistent filter the trace is the better teacher: one-step policies (m1 = 400) "
+        "judged on the same 180 trials by `bash benchmarks/reward_choice.sh` end with a true "
+        "squared pose error of 0.104 (trace-trained) against 0.150 (true-error-trained; hand "
+        "0.291), and beat hand on it in 61% against 58% of trials: a single roll-out's true "
+        "error is a noisy label, the trace its expectation under a filter that is now honest.",
+        ""]
     if nis is not None:
         lines += ["## MRCLAM replay: normalised innovation squared", "",
                   "Mean NIS of the accepted re-sightings (2 dof; a consistent filter averages 2) "

@@ -163,7 +163,7 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
     distance : float
     """
 
-    r, c, s = cfg.robot, cfg.controller, cfg.sensor
+    r, c = cfg.robot, cfg.controller
     motion = OdometryModel.from_config(cfg.noise)
     dtrans, max_turn = r.speed * r.dt, r.omega_max * r.dt
     wp = np.asarray(waypoint, dtype=float)
