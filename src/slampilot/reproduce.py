@@ -262,8 +262,10 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
         tn > trn)
     pu = (_mean(ev1, "learned", "pose_uncertainty"), _mean(ev1, "hand", "pose_uncertainty"))
     mu = (_mean(ev1, "learned", "map_uncertainty"), _mean(ev1, "hand", "map_uncertainty"))
+    pe = (_mean(ev1, "learned", "pose_error_sq"), _mean(ev1, "hand", "pose_error_sq"))
     add("Fig. 3(a)", "one-step policy: lower pose and map uncertainty than hand",
-        f"pose {pu[0]:.4f} vs {pu[1]:.4f}; map {mu[0]:.3f} vs {mu[1]:.3f} (learned vs hand)",
+        f"pose {pu[0]:.4f} vs {pu[1]:.4f}; map {mu[0]:.3f} vs {mu[1]:.3f} (learned vs hand); "
+        f"on the truth, squared pose error {pe[0]:.4f} vs {pe[1]:.4f}",
         pu[0] < pu[1] and mu[0] < mu[1])
     fp, fm = _fb(ev1, "pose_uncertainty"), _fb(ev1, "map_uncertainty")
     add("Fig. 3(b)", "pose and map uncertainty better nearly 98% of the time",
@@ -343,14 +345,27 @@ def _report(res: dict, fig1_paths: dict) -> str:
               "## Figure 5(a): one-step policy chained over 6 destinations", "",
               "![fig5a](fig5a_chained_6.png)", "",
               "## Figure 5(b): true four-step policy", "", "![fig5b](fig5b_four_step.png)", "",
-              "## Controllers (figure 3 trials)", "",
-              "| controller | pose uncertainty | map uncertainty | map SSE | path m | failures | "
-              "ms/decision |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    for name, c in res["fig3"]["controllers"].items():
-        lines.append(f"| {name} | {c['pose_uncertainty']['mean']:.4f} | "
-                     f"{c['map_uncertainty']['mean']:.3f} | {c['map_sse']['mean']:.3f} | "
-                     f"{c['path_length_m']['mean']:.2f} | {c['failures']} | "
-                     f"{c['decision_ms']:.3f} |")
+              "## Controllers, judged on belief and on truth", "",
+              "Means over the trials of each experiment. The trace metrics are what the filter "
+              "believes; the true squared pose error, the map SSE and the NEES (pose: 3 dof, "
+              "consistent 3; map: per dof, consistent 1) judge it against the truth.", ""]
+    for key, label in (("fig3", "Figure 3: one leg"), ("fig5a", "Figure 5(a): 6 legs"),
+                       ("fig5b", "Figure 5(b): 4 legs")):
+        lines += [f"### {label}", "",
+                  "| controller | pose uncertainty | true pose error^2 | pose NEES | "
+                  "map uncertainty | map SSE | map NEES | path m | failures | ms/decision |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for name, c in res[key]["controllers"].items():
+            def f(m, fmt):
+                v = c[m]["mean"]
+                return "-" if v is None else format(v, fmt)
+            ms = c.get("decision_ms")
+            lines.append(f"| {name} | {f('pose_uncertainty', '.4f')} | "
+                         f"{f('pose_error_sq', '.4f')} | {f('pose_nees', '.2f')} | "
+                         f"{f('map_uncertainty', '.3f')} | {f('map_sse', '.3f')} | "
+                         f"{f('map_nees', '.2f')} | {f('path_length_m', '.2f')} | "
+                         f"{c['failures']} | {'-' if ms is None else format(ms, '.3f')} |")
+        lines.append("")
     lines += ["", "## Training time", ""]
     for k, v in res["training_s"].items():
         if isinstance(v, float):
