@@ -3,19 +3,107 @@
 An executor's ``map(fn, args_list)`` yields ``fn(*args, threads)`` for every argument tuple, in
 any order (each result says which chunk it is).  Chunks are pure functions of their arguments,
 so every executor gives the same policy.
+
+Local worker processes never outlive the process that started them, however it ends (SIGKILL
+and the OOM killer included): on Linux each worker asks the kernel for SIGKILL when its parent
+dies (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and for a pool started from a thread other than
+the main one, a watchdog thread in the worker waits on the pipe from its parent and checks
+``os.getppid()`` every half second.  Workers ignore Ctrl-C (SIGINT
+goes to the whole foreground process group): the parent alone handles it and stops them.  A
+Dask cluster is the user's and keeps its own lifecycle.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import sys
+import threading
 
 from ..errors import ArgumentError, SlampilotError
 
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+_WATCH_INTERVAL = 0.5  # seconds between the fallback watchdog's checks
 
-def _init_worker() -> None:
+
+def _init_worker(parent_pid: int, death_signal: bool = True) -> None:
+    """Set up a worker process: ignore Ctrl-C, end with the parent ``parent_pid``, run one numba
+    thread.  ``death_signal``: use Linux's parent-death signal, which follows the *thread* that
+    started the worker, so only when that thread lives as long as its process (the main one)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):  # blocked by the parent while it spawned us
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    _end_with_parent(parent_pid, death_signal)
+
     import numba
 
     numba.set_num_threads(1)
+
+
+def _end_with_parent(parent_pid: int, death_signal: bool) -> str:
+    """Make this process end when ``parent_pid`` (its parent) ends; returns how: ``"prctl"`` or
+    ``"watchdog"``.  Ends this process at once when the parent is already gone."""
+    armed = death_signal and sys.platform.startswith("linux") and _set_parent_death_signal()
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+    if armed:
+        return "prctl"
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="slampilot-watchdog",
+                     daemon=True).start()
+    return "watchdog"
+
+
+def _set_parent_death_signal() -> bool:
+    """``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the kernel kills this process when its parent
+    (thread) ends.  False where that is unavailable."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError, ValueError):
+        return False
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Watchdog thread: end this process when the parent ends.  A spawned worker holds the read
+    end of a pipe whose write end only its parent holds (the sentinel of
+    ``multiprocessing.parent_process()``; on Windows a handle on the parent), which becomes
+    ready when the parent dies; ``os.getppid()`` changing (re-parenting) is the second sign."""
+    import multiprocessing as mp
+    import time
+    from multiprocessing.connection import wait
+
+    parent = mp.parent_process()
+    sentinel = None if parent is None else parent.sentinel
+    while True:
+        if sentinel is not None:
+            try:
+                if wait([sentinel], timeout=_WATCH_INTERVAL):
+                    break
+            except OSError:
+                sentinel = None
+        else:
+            time.sleep(_WATCH_INTERVAL)
+        if os.getppid() != parent_pid:
+            break
+    os._exit(1)
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """Block SIGINT in this thread while workers are spawned: they inherit the mask, so a Ctrl-C
+    before their initializer ignores it cannot raise in them (it stays pending here, or goes
+    to another thread of this process, and is not lost)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 class InProcess:
@@ -36,38 +124,75 @@ class InProcess:
 
 class LocalProcesses:
     """Runs chunks on ``n`` local worker processes (spawned, one numba thread each); the pool
-    starts on the first :meth:`map`."""
+    starts on the first :meth:`map`.
+
+    The workers end when this process ends, however it ends, and ignore Ctrl-C.  A :meth:`map`
+    left before its last result (an interrupt, an error) stops the workers rather than letting
+    them finish chunks whose results nobody takes; the next :meth:`map` starts a fresh pool.
+    """
 
     def __init__(self, n: int):
         self.n = int(n)
         self.name = f"{self.n} local processes"
         self.pool = None
+        self._mapping = 0  # maps started and not yet finished
 
     def _start(self):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         if self.pool is None:
+            # Linux's parent-death signal fires when the thread that spawned a worker ends: use
+            # it only from the main thread (which lasts as long as this process), a watchdog
+            # thread in the worker otherwise.
+            death_signal = threading.current_thread() is threading.main_thread()
             self.pool = ProcessPoolExecutor(max_workers=self.n,
                                             mp_context=mp.get_context("spawn"),
-                                            initializer=_init_worker)
+                                            initializer=_init_worker,
+                                            initargs=(os.getpid(), death_signal))
         return self.pool
 
     def map(self, fn, args_list):
         from concurrent.futures import as_completed
 
         pool = self._start()
-        futures = [pool.submit(fn, *args, 1) for args in args_list]
+        self._mapping += 1
+        finished = False
         try:
+            with _sigint_blocked():  # workers are spawned by submit
+                futures = [pool.submit(fn, *args, 1) for args in args_list]
             for f in as_completed(futures):
                 yield f.result()
+            finished = True
         finally:
-            for f in futures:
-                f.cancel()
+            if self.pool is pool:  # not stopped meanwhile (and no newer pool started)
+                self._mapping -= 1
+                if not finished:
+                    self._stop()
+
+    def _stop(self):
+        """Stop the workers now (chunks in flight are lost) and shut the pool down."""
+        pool, self.pool, self._mapping = self.pool, None, 0
+        if pool is None:
+            return
+        # Futures are not cancelled one by one: the pool's manager thread could then fail on
+        # them (InvalidStateError) when it sees the stopped workers; shutdown cancels them.
+        kill = getattr(pool, "terminate_workers", None)  # Python 3.14
+        if kill is not None:
+            kill()
+        else:
+            for p in list((pool._processes or {}).values()):
+                p.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self):
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+        """Shut the pool down: wait for its workers to exit, or stop them when a :meth:`map` is
+        still under way (its caller gave up on it, e.g. after an interrupt)."""
+        if self._mapping:
+            self._stop()
+        elif self.pool is not None:
+            pool, self.pool = self.pool, None
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskCluster:

@@ -80,6 +80,11 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
         raise ArgumentError("out", f"{out} is a folder")
     if not out.parent.exists():
         raise ArgumentError("out", f"{out}: folder {out.parent} does not exist")
+    # Imported now rather than inside the first SVM fit: CPython ends with SIGINT (status -2,
+    # not the 130 of the command line's message) when a Ctrl-C lands in this import (in a
+    # namedtuple's eval), even though it is caught.
+    import sklearn.svm  # noqa: F401
+
     ckpt = _Checkpointed(out, cfg, resume, on_chunk)
     log = TrainingLog()
     executor = None

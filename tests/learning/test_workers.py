@@ -1,0 +1,340 @@
+"""Local worker processes end with the command that started them, however it ends.
+
+``train``, ``reproduce`` and ``evaluate`` are run as a user runs them, in a session of their own,
+and killed with SIGKILL mid-run (after a checkpoint chunk is written, or after the first progress
+report); then no process of that session may be left 5 s later: no worker, no multiprocessing
+resource tracker.  A process's session outlives its parent, so the session finds the workers even
+after they are re-parented.  Ctrl-C (SIGINT to the whole process group, as a terminal sends it)
+gives the one-line message and exit status 130, no worker traceback; ``--resume`` then gives the
+bytes of an uninterrupted run.
+
+The processes are found through ``/proc``: Linux only.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from slampilot.config import load_config
+from slampilot.learning import psdp, training
+from slampilot.learning.executors import LocalProcesses
+from test_training import TINY, _train_argv
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux") or
+                                not Path("/proc/self/stat").exists(),
+                                reason="finds processes through Linux's /proc")
+
+# 32 actions, 5 landmarks, 2 steps of 8 chunks: a few seconds on two workers.  Killed after the
+# first chunk of step 2, a run still has the rest of step 2, two SVM fits and all of step 1 to do.
+SMALL = ["psdp.m1=40", "psdp.chunk=5", "psdp.horizon=2", "world.landmarks=5",
+         "actions.start_tangent=[0.5, 1.0]", "actions.arrival_tangent=[0.5, 1.0]"]
+GONE_WITHIN = 5.0  # seconds after the kill
+INTERRUPTED = ("slampilot: interrupted; finished chunks are kept: rerun with --resume "
+               "to continue\n")
+
+
+# -- processes, through /proc ------------------------------------------------------------------
+
+def _stat(pid: int) -> tuple[str, int, int] | None:
+    """(state, ppid, session) of ``pid``, or None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            stat = f.read().decode(errors="replace")
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()  # the command name may hold spaces
+    return fields[0], int(fields[1]), int(fields[3])
+
+
+def _session(sid: int) -> dict[int, tuple[int, str]]:
+    """The live processes of session ``sid`` (zombies are dead): pid -> (ppid, command line)."""
+    found = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        st = _stat(int(entry))
+        if st is None or st[2] != sid or st[0] in "ZXx":
+            continue
+        try:
+            cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(
+                errors="replace").strip()
+        except OSError:
+            cmd = ""
+        found[int(entry)] = (st[1], cmd)
+    return found
+
+
+def _wait_gone(sid: int, timeout: float = GONE_WITHIN) -> tuple[float, dict]:
+    """Wait until session ``sid`` has no live process; (seconds taken, what is left)."""
+    t0 = time.monotonic()
+    while True:
+        left = _session(sid)
+        elapsed = time.monotonic() - t0
+        if not left or elapsed > timeout:
+            return elapsed, left
+        time.sleep(0.05)
+
+
+class Command:
+    """``python -m slampilot ARGV`` in a session of its own, output to files."""
+
+    def __init__(self, argv, folder: Path):
+        self.out_file = folder / "stdout.txt"
+        self.err_file = folder / "stderr.txt"
+        with open(self.out_file, "wb") as out, open(self.err_file, "wb") as err:
+            self.proc = subprocess.Popen([sys.executable, "-m", "slampilot", *argv],
+                                         stdout=out, stderr=err, cwd=folder,
+                                         start_new_session=True)
+        self.sid = self.proc.pid  # session (and process group) leader
+
+    def output(self) -> tuple[str, str]:
+        return self.out_file.read_text(), self.err_file.read_text()
+
+    def wait_for(self, ready, what: str, timeout: float = 300.0) -> None:
+        """Wait (generously) until ``ready()``; fail if the command ends first."""
+        deadline = time.monotonic() + timeout
+        while not ready():
+            if self.proc.poll() is not None:
+                out, err = self.output()
+                pytest.fail(f"the command ended (rc {self.proc.returncode}) before {what}: "
+                            f"{out} {err}")
+            if time.monotonic() > deadline:
+                pytest.fail(f"no {what} within {timeout:.0f} s")
+            time.sleep(0.05)
+
+    def children(self) -> dict[int, tuple[int, str]]:
+        return {pid: v for pid, v in _session(self.sid).items() if v[0] == self.proc.pid}
+
+    def kill_leader(self, sig=signal.SIGKILL) -> None:
+        """Send ``sig`` to the command's own process only (not its group) and reap it."""
+        os.kill(self.proc.pid, sig)
+        self.proc.wait(timeout=60)
+
+    def cleanup(self) -> None:
+        """Whatever a failed test left: kill the command and everything in its group."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=60)
+        try:
+            os.killpg(self.sid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+@pytest.fixture
+def command(tmp_path):
+    started = []
+
+    def start(argv, folder: Path | None = None) -> Command:
+        folder = tmp_path if folder is None else folder
+        folder.mkdir(parents=True, exist_ok=True)
+        c = Command(argv, folder)
+        started.append(c)
+        return c
+
+    yield start
+    for c in started:
+        c.cleanup()
+
+
+@pytest.fixture(scope="module")
+def small_reference(tmp_path_factory) -> bytes:
+    """The SMALL policy of an uninterrupted run (in this process: the same bytes as on workers)."""
+    out = tmp_path_factory.mktemp("small") / "ref.policy"
+    training.train(load_config(None, SMALL), out, workers=1)
+    return out.read_bytes()
+
+
+def _chunk_written(ckpt: Path, step: int):
+    return lambda: any(ckpt.glob(f"step{step}_chunk*.npz"))
+
+
+def _assert_workers_running(cmd: Command, n: int) -> None:
+    """The command runs ``n`` spawned workers and a resource tracker, all its children."""
+    kids = [c for _, c in cmd.children().values()]
+    assert sum("spawn_main" in c for c in kids) == n, kids
+    assert sum("resource_tracker" in c for c in kids) == 1, kids
+
+
+def _assert_nothing_left(cmd: Command) -> float:
+    elapsed, left = _wait_gone(cmd.sid)
+    assert not left, f"alive {elapsed:.1f} s after the kill: {left}"
+    return elapsed
+
+
+# -- SIGKILL ------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_sigkilled_train_leaves_no_process_and_resumes_to_the_same_bytes(
+        tmp_path, command, small_reference):
+    out = tmp_path / "run" / "p.policy"
+    ckpt = training.checkpoint_dir(out)
+    argv = _train_argv(out, SMALL, "--workers", "2")
+    cmd = command(argv, out.parent)
+    cmd.wait_for(_chunk_written(ckpt, 2), "checkpointed chunk")
+    _assert_workers_running(cmd, 2)
+    cmd.kill_leader()
+    assert cmd.proc.returncode == -signal.SIGKILL
+    _assert_nothing_left(cmd)
+    assert not out.exists() and not (ckpt / "step1.npz").exists()  # killed mid-run
+
+    resumed = command([*argv, "--resume"], tmp_path / "resume")
+    assert resumed.proc.wait(timeout=300) == 0, resumed.output()
+    assert out.read_bytes() == small_reference
+    assert not ckpt.exists()
+    _assert_nothing_left(resumed)  # a run that ends normally leaves nothing either
+
+
+@pytest.mark.slow
+def test_sigkilled_reproduce_leaves_no_process(tmp_path, command):
+    out = tmp_path / "rep"
+    cmd = command(["reproduce", "--scale", "quick", "--out", str(out), "--workers", "2",
+                   "--quiet"])
+    ckpt = training.checkpoint_dir(out / "policies" / "one_step.policy")
+    cmd.wait_for(_chunk_written(ckpt, 1), "checkpointed chunk")
+    _assert_workers_running(cmd, 2)
+    cmd.kill_leader()
+    _assert_nothing_left(cmd)
+    assert not (out / "policies" / "one_step.policy").exists()  # killed mid-run
+
+
+@pytest.mark.slow
+def test_sigkilled_evaluate_leaves_no_process(tmp_path, command):
+    policy = tmp_path / "tiny.policy"
+    training.train(load_config(None, TINY), policy, workers=1)
+    cmd = command(["evaluate", str(policy), "--trials", "6000", "--json", "r.json"])
+    cmd.wait_for(lambda: "N=5" in cmd.err_file.read_text(errors="replace"),
+                 "progress report")
+    # evaluate runs in this process, on numba threads: it starts no process at all.
+    assert cmd.children() == {}
+    cmd.kill_leader()
+    _assert_nothing_left(cmd)
+    assert not (tmp_path / "r.json").exists()  # killed mid-run
+
+
+# -- Ctrl-C -------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("moment", ["chunks-running", "workers-idle"])
+def test_ctrl_c_with_two_workers_is_one_line_and_resumes_to_the_same_bytes(
+        tmp_path, command, small_reference, moment):
+    out = tmp_path / "run" / "p.policy"
+    ckpt = training.checkpoint_dir(out)
+    argv = _train_argv(out, SMALL, "--workers", "2")
+    cmd = command(argv, out.parent)
+    n = psdp.n_chunks(load_config(None, SMALL))
+    if moment == "chunks-running":  # the first chunk of step 2 is in, the others are running
+        cmd.wait_for(_chunk_written(ckpt, 2), "checkpointed chunk")
+    else:  # all of step 2 is in: the SVM is being fitted, the workers wait for step 1
+        cmd.wait_for(lambda: len(list(ckpt.glob("step2_chunk*.npz"))) == n,
+                     "checkpointed step")
+    _assert_workers_running(cmd, 2)
+    os.killpg(cmd.sid, signal.SIGINT)  # a terminal's Ctrl-C: the command and its workers
+    assert cmd.proc.wait(timeout=60) == 130
+    stdout, stderr = cmd.output()
+    assert "Traceback" not in stderr
+    assert stderr == INTERRUPTED and stdout == ""
+    _assert_nothing_left(cmd)
+    assert not out.exists() and not (ckpt / "step1.npz").exists()
+
+    resumed = command([*argv, "--resume"], tmp_path / "resume")
+    assert resumed.proc.wait(timeout=300) == 0, resumed.output()
+    assert out.read_bytes() == small_reference
+
+
+# -- how the workers are set up -----------------------------------------------------------------
+
+def _worker_setup(i: int, threads: int) -> dict:
+    """Runs in a worker: how it was set up."""
+    import ctypes
+
+    import numba
+
+    pdeathsig = ctypes.c_int(-1)
+    ctypes.CDLL(None).prctl(2, ctypes.byref(pdeathsig), 0, 0, 0)  # PR_GET_PDEATHSIG
+    time.sleep(0.3)  # keep this worker busy, so that the other one takes the other call
+    return {"pid": os.getpid(), "ppid": os.getppid(), "pdeathsig": pdeathsig.value,
+            "sigint": signal.getsignal(signal.SIGINT) == signal.SIG_IGN,
+            "numba_threads": numba.get_num_threads(), "threads": threads,
+            "watchdog": any(t.name == "slampilot-watchdog" for t in threading.enumerate())}
+
+
+@pytest.mark.slow
+def test_workers_die_with_their_parent_and_ignore_ctrl_c():
+    ex = LocalProcesses(2)
+    try:
+        infos = list(ex.map(_worker_setup, [(i,) for i in range(2)]))
+    finally:
+        ex.close()
+    assert ex.pool is None
+    for info in infos:
+        assert info["ppid"] == os.getpid()
+        assert info["pdeathsig"] == signal.SIGKILL and not info["watchdog"]
+        assert info["sigint"] and info["numba_threads"] == 1 and info["threads"] == 1
+        assert _stat(info["pid"]) is None or _stat(info["pid"])[0] in "ZXx"  # joined
+
+
+WATCHDOG_SCRIPT = '''
+import json, sys, threading
+from slampilot.learning.executors import LocalProcesses
+sys.path.insert(0, {tests!r})
+from test_workers import _worker_setup
+
+if __name__ == "__main__":
+    ex = LocalProcesses(2)
+    infos = []
+    # From a thread other than the main one: Linux's parent-death signal follows the thread, so
+    # the workers get the watchdog instead.
+    t = threading.Thread(target=lambda: infos.extend(ex.map(_worker_setup, [(0,), (1,)])))
+    t.start()
+    t.join()
+    print(json.dumps(infos), flush=True)
+    threading.Event().wait()  # until killed
+'''
+
+
+@pytest.mark.slow
+def test_watchdog_ends_the_workers_of_a_killed_parent(tmp_path):
+    """The fallback where the parent-death signal is not used (other platforms, a pool started
+    from another thread): a watchdog thread in each worker."""
+    import json
+
+    script = tmp_path / "pool_in_a_thread.py"
+    script.write_text(textwrap.dedent(WATCHDOG_SCRIPT.format(tests=str(Path(__file__).parent))))
+    log = tmp_path / "out.txt"
+    with open(log, "wb") as f:
+        proc = subprocess.Popen([sys.executable, str(script)], stdout=f,
+                                stderr=subprocess.STDOUT, cwd=tmp_path, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not log.read_text().strip().endswith("]"):
+            assert proc.poll() is None, log.read_text()
+            assert time.monotonic() < deadline, "the workers did not answer"
+            time.sleep(0.05)
+        infos = json.loads(log.read_text().strip().splitlines()[-1])
+        assert infos and all(i["watchdog"] and i["pdeathsig"] == 0 and i["sigint"]
+                             for i in infos)
+        workers = {i["pid"] for i in infos}
+        assert workers <= set(_session(proc.pid))  # idle, alive, waiting for work
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+        elapsed, left = _wait_gone(proc.pid)
+        assert not left, f"alive {elapsed:.1f} s after the kill: {left}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=60)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
