@@ -386,7 +386,21 @@ def test_seeded_drive_reproduces_bit_for_bit(tmp_path, capsys, extra):
     legs = 2 if extra else 1
     controller = FixedAction(37) if extra else HandController()
     res = drive(sim, controller, Scenarios.sample(cfg, 31, 1, legs), legs)
-    assert json.loads(blobs[0])["pose_uncertainty"] == float(res.pose_uncertainty[0])
+    d = json.loads(blobs[0])
+    assert d["pose_uncertainty"] == float(res.pose_uncertainty[0])
+    # The truth beside the belief, recomputed here from the final state.
+    st = res.state
+    e = st.true_pose[0] - st.mu[0, :3]
+    e[2] = wrap_angle(e[2])
+    assert d["position_error_sq"] == pytest.approx(e[0] ** 2 + e[1] ** 2, rel=1e-12)
+    assert d["heading_error_sq"] == pytest.approx(e[2] ** 2, rel=1e-12)
+    assert d["pose_error_sq"] == pytest.approx(e @ e, rel=1e-12)
+    assert d["pose_nees"] == pytest.approx(e @ np.linalg.solve(st.P[0, :3, :3], e), rel=1e-9)
+    seen = np.nonzero(st.slot_of[0] >= 0)[0]
+    idx = np.ravel([[3 + 2 * st.slot_of[0, j], 4 + 2 * st.slot_of[0, j]] for j in seen])
+    dl = Scenarios.sample(cfg, 31, 1, legs).landmarks[0, seen].ravel() - st.mu[0, idx]
+    want = dl @ np.linalg.solve(st.P[0][np.ix_(idx, idx)], dl) / idx.size
+    assert d["map_nees"] == pytest.approx(want, rel=1e-9)
     assert main(["drive", "--seed", "32", "--json", str(tmp_path / "other.json"), *extra]) == 0
     assert (tmp_path / "other.json").read_bytes() != blobs[0]
 
