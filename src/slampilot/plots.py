@@ -206,21 +206,21 @@ def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str 
         pts = np.concatenate([np.concatenate([leg.path(i, "true")[:, :2] for leg in r.legs])
                               for r in results])
         lo, hi = pts.min(axis=0) - 4.0, pts.max(axis=0) + 4.0
-        # A zoom on an equal-aspect axis makes matplotlib log a notice that it adjusts the
-        # limits; that is intended here, so keep it off the user's terminal.
-        mpl_log = logging.getLogger("matplotlib.axes._base")
-        level = mpl_log.level
-        mpl_log.setLevel(logging.ERROR)
-        try:
-            ax.set_xlim(lo[0], hi[0])
-            ax.set_ylim(lo[1], hi[1])
-        finally:
-            mpl_log.setLevel(level)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
     ax.set_title(title or " vs ".join(r.controller for r in results))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="best", fontsize=7, framealpha=0.8)
-    save_figure(fig, path)
+    # A zoom on an equal-aspect axis makes matplotlib log, when it draws, that it adjusts the
+    # limits; that is intended here, so keep it off the user's terminal.
+    mpl_log = logging.getLogger("matplotlib.axes._base")
+    level = mpl_log.level
+    mpl_log.setLevel(logging.ERROR)
+    try:
+        save_figure(fig, path)
+    finally:
+        mpl_log.setLevel(level)
 
 
 # -- evaluation reports ----------------------------------------------------------------------------
