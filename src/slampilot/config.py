@@ -329,73 +329,166 @@ def config_from_dict(data: dict[str, Any], overrides: Iterable[str] = ()) -> Con
     return cfg
 
 
+MAX_CONFIG_BYTES = 1 << 20
+"""The largest config file read (a config is a few hundred bytes)."""
+
+
 def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Config:
-    """Read a TOML config (or the defaults when ``path`` is None) and apply overrides."""
+    """Read a TOML config (or the defaults when ``path`` is None) and apply overrides.
+
+    A UTF-8 byte-order mark at the start of the file is accepted.  Only a regular file of at
+    most :data:`MAX_CONFIG_BYTES` is read (a FIFO or a device is refused, not waited on).
+    """
+    from .fileio import NotRegularFileError, describe_os_error, read_bounded
+
     data: dict[str, Any] = {}
     if path is not None:
         p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"config: {p}: no such file")
         try:
-            data = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raw = read_bounded(p, MAX_CONFIG_BYTES)
+        except FileNotFoundError:
+            raise ConfigError(f"config: {p}: no such file") from None
+        except NotRegularFileError as exc:
+            raise ConfigError(f"config: {p}: {exc.strerror}") from None
+        except OSError as exc:
+            raise ConfigError(f"config: {p}: cannot read ({describe_os_error(exc)})") from None
+        try:
+            # utf-8-sig: a byte-order mark (which some editors write) is not TOML's business.
+            data = tomllib.loads(raw.decode("utf-8-sig"))
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"config: {p}: not valid TOML (not UTF-8 text: {exc.reason} at "
+                              f"byte {exc.start})") from None
+        except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"config: {p}: not valid TOML ({exc})") from None
     return config_from_dict(data, overrides)
 
 
+MAX_LIST = 100
+"""The longest list a config key takes."""
+
+MAX_ACTIONS = 10_000
+"""The most spline actions (the product of the three ``actions`` lists)."""
+
+MAX_SEED = 2**63 - 1
+
+
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
     if not ok:
-        raise ConfigError(f"config: {key} must be {rule}, got {value!r}")
+        raise ConfigError(f"config: {key} must be {rule}, got {_show(value)}")
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:g}" if abs(value) >= 1e16 or (value and abs(value) < 1e-4) else repr(value)
+    text = repr(value)
+    if isinstance(value, int) and len(text) > 24:
+        text = f"{text[:12]}... ({len(text)} digits)"
+    return text
+
+
+def _num(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def _in_range(key: str, value: Any, lo: float | None = None, hi: float | None = None,
+              lo_open: bool = False, hi_open: bool = False) -> None:
+    """``lo <= value <= hi`` (strict where open), with a message naming the bound broken."""
+    if lo is not None:
+        _require(value > lo if lo_open else value >= lo, key,
+                 f"{'>' if lo_open else '>='} {_num(lo)}", value)
+    if hi is not None:
+        _require(value < hi if hi_open else value <= hi, key,
+                 f"{'<' if hi_open else '<='} {_num(hi)}", value)
+
+
+def _list_in_range(key: str, values: tuple, lo: float, hi: float, lo_open: bool = False,
+                   max_len: int = MAX_LIST) -> None:
+    _require(0 < len(values) <= max_len, key, f"a non-empty list of at most {max_len} numbers",
+             list(values))
+    ok = all((v > lo if lo_open else v >= lo) and v <= hi for v in values)
+    rule = f"a list of numbers in {'(' if lo_open else '['}{_num(lo)}, {_num(hi)}]"
+    _require(ok, key, rule, list(values))
+
 
 
 def validate(cfg: Config) -> None:
-    """Reject impossible values, naming the key."""
+    """Reject impossible values, naming the key.
+
+    Every numeric key has a range wide enough for any sensible experiment and narrow enough
+    that nothing downstream overflows; the waypoint spacing must fit in the world.
+    """
     w, r, n, s, c, a, m, p, v, e = (cfg.world, cfg.robot, cfg.noise, cfg.sensor, cfg.controller,
                                     cfg.actions, cfg.mdp, cfg.psdp, cfg.svm, cfg.eval)
-    _require(w.size > 0, "world.size", "> 0", w.size)
+    _in_range("seed", cfg.seed, 0, MAX_SEED)
+    _in_range("world.size", w.size, 0, 1e4, lo_open=True)
     _require(0 <= w.landmarks <= 500, "world.landmarks", "between 0 and 500", w.landmarks)
-    _require(r.speed > 0, "robot.speed", "> 0", r.speed)
-    _require(r.dt > 0, "robot.dt", "> 0", r.dt)
-    _require(r.omega_max > 0, "robot.omega_max", "> 0", r.omega_max)
+    _in_range("robot.speed", r.speed, 0, 100, lo_open=True)
+    _in_range("robot.speed", r.speed, 1e-3)
+    _in_range("robot.dt", r.dt, 0, 10, lo_open=True)
+    _in_range("robot.dt", r.dt, 1e-6)
+    _in_range("robot.omega_max", r.omega_max, 0, 100, lo_open=True)
     for key in ("trans", "rot", "trans_from_rot", "rot_from_trans"):
-        _require(getattr(n, key) >= 0, f"noise.{key}", ">= 0", getattr(n, key))
-    _require(n.trans_bias > -1, "noise.trans_bias", "> -1", n.trans_bias)
-    _require(n.rot_bias > -1, "noise.rot_bias", "> -1", n.rot_bias)
-    _require(n.filter_scale > 0, "noise.filter_scale", "> 0", n.filter_scale)
-    _require(s.max_range > 0, "sensor.max_range", "> 0", s.max_range)
+        _in_range(f"noise.{key}", getattr(n, key), 0, 10)
+    _in_range("noise.trans_bias", n.trans_bias, -1, 10, lo_open=True)
+    _in_range("noise.rot_bias", n.rot_bias, -1, 10, lo_open=True)
+    _in_range("noise.filter_scale", n.filter_scale, 0, 100, lo_open=True)
+    _in_range("sensor.max_range", s.max_range, 0, 1e4, lo_open=True)
     _require(0 < s.fov_deg <= 360, "sensor.fov_deg", "in (0, 360]", s.fov_deg)
-    _require(s.range_std > 0, "sensor.range_std", "> 0", s.range_std)
-    _require(s.bearing_std > 0, "sensor.bearing_std", "> 0", s.bearing_std)
-    _require(c.lookahead > 0, "controller.lookahead", "> 0", c.lookahead)
-    _require(c.kp > 0, "controller.kp", "> 0", c.kp)
-    _require(c.kd >= 0, "controller.kd", ">= 0", c.kd)
-    _require(c.arrival_radius > 0, "controller.arrival_radius", "> 0", c.arrival_radius)
-    _require(c.step_factor >= 1, "controller.step_factor", ">= 1", c.step_factor)
-    _require(c.step_margin >= 0, "controller.step_margin", ">= 0", c.step_margin)
+    _in_range("sensor.range_std", s.range_std, 0, 1e3, lo_open=True)
+    _in_range("sensor.range_std", s.range_std, 1e-6)
+    _in_range("sensor.bearing_std", s.bearing_std, 0, 10, lo_open=True)
+    _in_range("sensor.bearing_std", s.bearing_std, 1e-6)
+    _in_range("controller.lookahead", c.lookahead, 0, 1e3, lo_open=True)
+    _in_range("controller.kp", c.kp, 0, 1e3, lo_open=True)
+    _in_range("controller.kd", c.kd, 0, 1e3)
+    _in_range("controller.arrival_radius", c.arrival_radius, 0, 1e3, lo_open=True)
+    _in_range("controller.step_factor", c.step_factor, 1, 100)
+    _in_range("controller.step_margin", c.step_margin, 0, 100_000)
     _require(0 < c.turn_tolerance_deg < 90, "controller.turn_tolerance_deg", "in (0, 90)",
              c.turn_tolerance_deg)
     for key in ("start_tangent", "arrival_tangent"):
         vals = getattr(a, key)
         _require(len(vals) > 0, f"actions.{key}", "a non-empty list", list(vals))
         _require(all(x > 0 for x in vals), f"actions.{key}", "a list of positive numbers", list(vals))
+        _list_in_range(f"actions.{key}", vals, 1e-3, 100)
     _require(len(a.heading_offsets_deg) > 0, "actions.heading_offsets_deg", "a non-empty list",
              list(a.heading_offsets_deg))
-    _require(m.lookahead >= 0, "mdp.lookahead", ">= 0 (0: the horizon)", m.lookahead)
+    _list_in_range("actions.heading_offsets_deg", a.heading_offsets_deg, -360, 360)
+    _require(cfg.n_actions <= MAX_ACTIONS, "actions",
+             f"at most {MAX_ACTIONS} actions (the product of the lengths of start_tangent, "
+             f"heading_offsets_deg and arrival_tangent)", cfg.n_actions)
+    _in_range("mdp.lookahead", m.lookahead, 0, 100)
     _require(m.min_leg > c.arrival_radius, "mdp.min_leg", "> controller.arrival_radius", m.min_leg)
     _require(m.max_leg >= m.min_leg, "mdp.max_leg", ">= mdp.min_leg", m.max_leg)
     _require(m.max_leg < w.size, "mdp.max_leg", "< world.size", m.max_leg)
+    # From the centre of the world no point lies farther than a corner, size / sqrt(2): a
+    # waypoint at least min_leg away could not always be placed.
+    reach = w.size / math.sqrt(2.0)
+    _require(m.min_leg < reach, "mdp.min_leg",
+             f"< world.size / sqrt(2) = {reach:.4g} (a waypoint that far from the centre of the "
+             f"world lies outside it)", m.min_leg)
     _require(m.reward in ("trace", "logdet", "map_trace"), "mdp.reward",
              "one of trace, logdet, map_trace", m.reward)
-    _require(m.failure_penalty >= 0, "mdp.failure_penalty", ">= 0", m.failure_penalty)
+    _in_range("mdp.failure_penalty", m.failure_penalty, 0, 1e6)
     _require(len(m.initial_pose_std) == 3 and all(x > 0 for x in m.initial_pose_std),
              "mdp.initial_pose_std", "three positive numbers", list(m.initial_pose_std))
-    _require(p.horizon >= 1, "psdp.horizon", ">= 1", p.horizon)
-    _require(p.m1 >= 1, "psdp.m1", ">= 1", p.m1)
-    _require(p.m2 >= 1, "psdp.m2", ">= 1", p.m2)
-    _require(p.chunk >= 1, "psdp.chunk", ">= 1", p.chunk)
-    _require(v.C > 0, "svm.C", "> 0", v.C)
-    _require(v.gamma > 0, "svm.gamma", "> 0", v.gamma)
-    _require(e.trials >= 1, "eval.trials", ">= 1", e.trials)
-    _require(e.legs >= 0, "eval.legs", ">= 0 (0: the horizon)", e.legs)
+    _list_in_range("mdp.initial_pose_std", m.initial_pose_std, 1e-6, 1e3, max_len=3)
+    _in_range("psdp.horizon", p.horizon, 1, 100)
+    _in_range("psdp.m1", p.m1, 1, 10_000_000)
+    _in_range("psdp.m2", p.m2, 1, 10_000)
+    _in_range("psdp.chunk", p.chunk, 1, 100_000)
+    _in_range("svm.C", v.C, 0, 1e6, lo_open=True)
+    _in_range("svm.C", v.C, 1e-6)
+    _in_range("svm.gamma", v.gamma, 0, 1e6, lo_open=True)
+    _in_range("svm.gamma", v.gamma, 1e-6)
+    _in_range("eval.trials", e.trials, 1, 1_000_000)
+    _in_range("eval.legs", e.legs, 0, 1000)
     _require(len(e.landmarks) > 0 and all(x >= 0 for x in e.landmarks), "eval.landmarks",
              "a non-empty list of counts >= 0", list(e.landmarks))
+    _require(len(e.landmarks) <= MAX_LIST and all(x <= 500 for x in e.landmarks),
+             "eval.landmarks", f"at most {MAX_LIST} counts, each between 0 and 500",
+             list(e.landmarks))
+    _require(len(set(e.landmarks)) == len(e.landmarks), "eval.landmarks", "distinct counts",
+             list(e.landmarks))

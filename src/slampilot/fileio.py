@@ -1,29 +1,108 @@
-"""Atomic file output: write to a temporary file beside the target, then rename."""
+"""File input and output that fails cleanly.
+
+* Atomic output: write to a temporary file beside the target, then rename, so that readers see
+  the old file or the whole new one.  The new file gets the mode of the file it replaces (or
+  ``0666`` less the umask for a new one), and a symbolic link is written through to its target.
+* Bounded input: :func:`read_bounded` reads regular files only (not a FIFO, which would block,
+  nor ``/dev/zero``, which never ends) and at most a given number of bytes.
+* :func:`check_outputs`: an output that is (or resolves to) one of a command's inputs is refused
+  before anything is written.
+* :class:`ExclusiveLock`: an OS lock (``flock``) on a lock file, so that two runs never share a
+  folder.
+
+Errors of the operating system stay :class:`OSError` here, with the path in their ``filename``;
+the command line reports them on one line.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import stat
 import tempfile
+import threading
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable, Mapping
+
+from .errors import ArgumentError, SlampilotError
+
+_UMASK_LOCK = threading.Lock()
+
+
+def _umask() -> int:
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
+
+
+def write_target(path: str | Path) -> Path:
+    """The file a write to ``path`` replaces: ``path`` itself, or the target of a symbolic link
+    (followed to the end)."""
+    path = Path(path)
+    if path.is_symlink():
+        return Path(os.path.realpath(path))
+    return path
+
+
+def _new_mode(target: Path) -> int:
+    """The mode of the file ``target`` is replaced by: the old file's, or 0666 less the umask."""
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        return 0o666 & ~_umask()
+
+
+def _with_path(exc: OSError, path: Path) -> OSError:
+    """``exc`` with the path it concerns (a failed write names no file)."""
+    if exc.filename is None and exc.errno is not None:
+        return type(exc)(exc.errno, exc.strerror, str(path))
+    return exc
+
+
+def _atomic(path: str | Path, write: Callable[[str, int], None], suffix: str = ".tmp") -> None:
+    target = write_target(path)
+    tmp = None
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if target.is_dir():
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
+        mode = _new_mode(target)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+        try:
+            os.fchmod(fd, mode)
+        except OSError:
+            pass
+        write(tmp, fd)
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as exc:
+        raise _with_path(exc, target) from None
+    finally:
+        if tmp is not None and os.path.lexists(tmp):
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see either the old file or the whole new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
+    """Write ``data`` to ``path`` so that readers see either the old file or the whole new one.
+
+    Raises
+    ------
+    OSError
+        With the target in its ``filename``; the old file is then untouched.
+    """
+
+    def write(tmp: str, fd: int) -> None:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    _atomic(path, write)
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -31,19 +110,269 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 
 
 def atomic_write_json(path: str | Path, obj: Any) -> None:
-    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    """Write ``obj`` as JSON; a non-finite number is refused (JSON has none).
+
+    Raises
+    ------
+    SlampilotError
+        ``obj`` holds NaN or an infinity: nothing is written.
+    """
+    try:
+        text = json.dumps(obj, indent=2, sort_keys=False, allow_nan=False)
+    except ValueError as exc:
+        raise SlampilotError(f"{path}: not written: the result holds a non-finite number "
+                             f"({exc})") from None
+    atomic_write_text(path, text + "\n")
 
 
 def atomic_save_figure(path: str | Path, save: Callable[[str], None]) -> None:
     """Call ``save(tmp_path)`` (e.g. ``fig.savefig``) and rename the result into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
+    target = write_target(path)
+
+    def write(tmp: str, fd: int) -> None:
+        os.close(fd)
         save(tmp)
-        os.replace(tmp, path)
+
+    _atomic(path, write, suffix=target.suffix)
+
+
+# -- bounded input ---------------------------------------------------------------------------------
+
+class NotRegularFileError(OSError):
+    """A path that is not a regular file (a folder, a FIFO, a device)."""
+
+
+class FileTooLargeError(OSError):
+    """A file larger than the reader accepts."""
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def open_regular(path: str | Path, mode: str = "rb", **kw):
+    """Open a regular file for reading, without blocking on a FIFO.
+
+    Raises
+    ------
+    NotRegularFileError
+        A folder, FIFO, device or socket (message: what it is).
+    OSError
+        The file cannot be opened.
+    """
+    path = Path(path)
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = _kind(st.st_mode)
+            if kind != "not a regular file":
+                kind = f"{kind}, not a regular file"
+            raise NotRegularFileError(errno.EINVAL, kind, str(path))
+        os.set_blocking(fd, True)
+        f = os.fdopen(fd, mode, **kw)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        os.close(fd)
         raise
+    return f
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them.
+
+    Reads in blocks and stops past ``limit``, so a file whose size is not known in advance
+    (``/proc``) cannot exhaust memory either.
+
+    Raises
+    ------
+    NotRegularFileError
+        A folder, FIFO or device.
+    FileTooLargeError
+        More than ``limit`` bytes.
+    OSError
+        Any other failure to open or read.
+    """
+    with open_regular(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        if size > limit:
+            raise FileTooLargeError(errno.EFBIG, f"larger than {limit} bytes", str(path))
+        chunks = []
+        total = 0
+        while True:
+            block = f.read(min(1 << 20, limit + 1 - total))
+            if not block:
+                break
+            chunks.append(block)
+            total += len(block)
+            if total > limit:
+                raise FileTooLargeError(errno.EFBIG, f"larger than {limit} bytes", str(path))
+    return b"".join(chunks)
+
+
+def describe_os_error(exc: OSError) -> str:
+    """A one-line description of an OS error: ``strerror`` (or the message)."""
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+# -- outputs against inputs ------------------------------------------------------------------------
+
+def _real(path: str | Path) -> str:
+    return os.path.realpath(os.path.abspath(os.fspath(path)))
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether ``a`` and ``b`` are the same file: the same path once links are resolved, or (when
+    both exist) the same inode (hard links)."""
+    if _real(a) == _real(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def inside(path: str | Path, folder: str | Path) -> bool:
+    """Whether ``path`` is ``folder`` or lies inside it, links resolved."""
+    p, f = _real(path), _real(folder)
+    return p == f or p.startswith(f.rstrip(os.sep) + os.sep)
+
+
+def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None],
+                  inputs: Mapping[str, str | Path | None] = {},
+                  folders: Mapping[str, str | Path | None] = {}) -> None:
+    """Refuse outputs that would destroy an input or each other, before any work is done.
+
+    Parameters
+    ----------
+    outputs : mapping
+        Parameter name (``"json"``, ``"out"``, ...) -> the file(s) it writes (None: not set).
+    inputs : mapping
+        A description of each input (``"the config"``, ``"the policy"``) -> its path.
+    folders : mapping
+        Parameter name -> a folder that is written to or removed as a whole (a checkpoint
+        folder): no input may lie inside it.
+
+    Raises
+    ------
+    ArgumentError
+        Naming the output's parameter: it is an input (through links too), it is an existing
+        folder, a component of its path is not a folder, or two outputs are one file.
+    """
+    ins = {k: Path(v) for k, v in inputs.items() if v is not None}
+    seen: dict[str, tuple[str, Path]] = {}
+    for param, paths in outputs.items():
+        if paths is None:
+            continue
+        if isinstance(paths, (str, os.PathLike)):
+            paths = [paths]
+        for out in map(Path, paths):
+            for what, src in ins.items():
+                if same_file(out, src):
+                    raise ArgumentError(param, f"{out} is {what} ({src}); refusing to "
+                                               f"overwrite an input")
+            if out.is_dir():
+                raise ArgumentError(param, f"{out} is a folder, expected a file")
+            check_parent(out, param)
+            key = _real(out)
+            if key in seen and seen[key][0] != param:
+                raise ArgumentError(param, f"{out} is also the output of "
+                                           f"{seen[key][0]}; give them different files")
+            seen[key] = (param, out)
+    for param, folder in folders.items():
+        if folder is None:
+            continue
+        for what, src in ins.items():
+            if inside(src, folder):
+                raise ArgumentError(param, f"{src} ({what}) lies in the folder {folder} that "
+                                           f"this run writes and removes")
+
+
+def check_parent(path: str | Path, param: str, shown: str | Path | None = None) -> None:
+    """Refuse ``path`` when a component of its folder exists but is not a folder (the message
+    names ``shown``, default ``path``)."""
+    p = Path(path).absolute().parent
+    while not p.exists():
+        if p.parent == p:
+            return
+        p = p.parent
+    if not p.is_dir():
+        raise ArgumentError(param, f"{path if shown is None else shown}: {p} is not a folder")
+
+
+# -- locks -----------------------------------------------------------------------------------------
+
+class LockHeldError(SlampilotError):
+    """Another process holds the lock."""
+
+
+class ExclusiveLock:
+    """An exclusive, non-blocking OS lock (``fcntl.flock``) on ``path``, created if needed.
+
+    The lock is the kernel's: it goes with the process, so a killed run never leaves a stale
+    lock behind.  The lock file is removed on release.
+
+    Parameters
+    ----------
+    path : path
+        The lock file.
+    what : str
+        What the lock guards, for the message of :class:`LockHeldError`.
+    """
+
+    def __init__(self, path: str | Path, what: str):
+        self.path = Path(path)
+        self.what = what
+        self.fd: int | None = None
+
+    def acquire(self) -> "ExclusiveLock":
+        import fcntl
+
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise SlampilotError(f"{self.path}: cannot create the lock file of "
+                                     f"{self.what} ({describe_os_error(exc)})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise LockHeldError(f"another run holds {self.what} (lock {self.path}); wait "
+                                    f"for it to finish") from None
+            except OSError:
+                os.close(fd)
+                raise
+            # The holder before us may have removed the file after we opened it: then our
+            # lock is on a file nobody else can find; start again.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                return self
+            os.close(fd)
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(self.fd)
+        self.fd = None
+
+    def __enter__(self) -> "ExclusiveLock":
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()

@@ -292,6 +292,15 @@ def plot_fraction_better(report, path: str | Path,
     save_figure(fig, path)
 
 
+EVALUATION_PLOTS = ("metrics.png", "fraction_better.png", "trajectory.png")
+"""The files :func:`write_evaluation_plots` may write into its folder."""
+
+
+def evaluation_plot_paths(directory) -> list[Path]:
+    """Every file :func:`write_evaluation_plots` may write into ``directory``."""
+    return [Path(directory) / name for name in EVALUATION_PLOTS]
+
+
 def write_evaluation_plots(report, comparison, cfg, policy, directory) -> list[str]:
     """The figures of ``slampilot evaluate --plots DIR``: ``metrics.png``,
     ``fraction_better.png`` (when there is a hand baseline) and ``trajectory.png`` (trial 0 of

@@ -19,7 +19,7 @@ import numpy as np
 from . import __version__
 from .config import Config
 from .errors import ArgumentError, SlampilotError
-from .fileio import atomic_write_json, atomic_write_text
+from .fileio import ExclusiveLock, atomic_write_json, atomic_write_text, check_parent
 from .progress import ProgressCallback
 
 
@@ -79,18 +79,29 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     callback : callable, optional
         Receives a :class:`~slampilot.progress.Progress` from every training and evaluation.
     """
-    from .controllers import HandController, PolicyController, drive
-    from .evaluation import evaluate
-    from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
-    from .sim import LegSimulator, Scenarios
-
     if scale not in SCALES:
         raise ArgumentError("scale", f"must be one of {', '.join(SCALES)}, got {scale!r}")
     sc = SCALES[scale]
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ArgumentError("out", f"{out} exists and is not a folder")
+    check_parent(out / "report.md", "out", shown=out)
     (out / "policies").mkdir(parents=True, exist_ok=True)
+    # One run per folder: a second one is refused while this one runs.
+    with ExclusiveLock(out / LOCK_NAME, f"the output folder {out}"):
+        return _reproduce(sc, scale, out, workers, callback)
+
+
+LOCK_NAME = ".slampilot-reproduce.lock"
+"""The lock file a reproduction holds in its output folder while it runs."""
+
+
+def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
+    from .controllers import HandController, PolicyController, drive
+    from .evaluation import evaluate
+    from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
+    from .sim import LegSimulator, Scenarios
+
     t_start = time.perf_counter()
     base = Config()
     timing: dict = {}

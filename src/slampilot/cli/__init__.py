@@ -19,7 +19,13 @@ from ..errors import ArgumentError, SlampilotError
 FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "--resume",
          "trials": "--trials", "legs": "--legs", "landmark_counts": "--landmarks",
          "seed": "--seed", "start": "--start", "waypoints": "--waypoints",
-         "controller": "--controller", "plot": "--plot", "json": "--json"}
+         "controller": "--controller", "plot": "--plot", "plots": "--plots", "json": "--json",
+         "policy": "--policy", "chained": "--chained", "config": "--config",
+         "trans_noise": "--trans-noise", "rot_noise": "--rot-noise",
+         "trans_from_rot": "--trans-from-rot", "rot_from_trans": "--rot-from-trans",
+         "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
+         "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
+         "reference_legs": "--reference-legs"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -82,13 +88,33 @@ def _policy_config(args, policy):
 
 
 def _write_json(path, obj) -> None:
-    """Write a command's JSON output atomically; a failure is a one-line error."""
+    """Write a command's JSON output atomically; a failure (or a non-finite number in ``obj``)
+    is a one-line error."""
     from ..fileio import atomic_write_json
 
     try:
         atomic_write_json(path, obj)
     except OSError as exc:
         raise SlampilotError(f"{path}: cannot write JSON ({exc.strerror or exc})") from None
+
+
+def _check_outputs(outputs: dict, inputs: dict) -> None:
+    """Refuse outputs that are inputs (or each other) before the work: see
+    :func:`slampilot.fileio.check_outputs`; a figure's suffix is checked too."""
+    from ..fileio import check_outputs
+
+    check_outputs(outputs, inputs)
+    if outputs.get("plot"):
+        from ..plots import figure_format
+        figure_format(outputs["plot"])  # an unusable suffix fails before the work, not after
+
+
+def _write_plot(path, plot) -> None:
+    """Call ``plot()`` (which writes ``path``); an OS failure is a one-line error."""
+    try:
+        plot()
+    except OSError as exc:
+        raise SlampilotError(f"{path}: cannot write plot ({exc.strerror or exc})") from None
 
 
 def _finite_float(allow_zero: bool):
@@ -154,6 +180,7 @@ def _add_replay_parser(sub) -> None:
     p_replay = sub.add_parser("replay", help="run EKF-SLAM over a real robot log")
     replay_sub = p_replay.add_subparsers(dest="replay_command", metavar="DATASET",
                                          parser_class=_Parser)
+    p_replay.set_defaults(_actions=replay_sub, _parser=p_replay)
     p = replay_sub.add_parser(
         "mrclam", help="UTIAS MRCLAM data set: map one robot's log, judge it against ground truth",
         description="Replay RobotN_Odometry.dat and RobotN_Measurement.dat through EKF-SLAM, "
@@ -192,9 +219,9 @@ def _cmd_replay_mrclam(args) -> int:
     from ..realdata.replay import replay_mrclam
     from .render import replay_report
 
-    if args.plot:
-        from ..plots import figure_format
-        figure_format(args.plot)  # an unusable suffix fails before the replay, not after
+    from ..realdata.mrclam import input_files
+
+    _check_outputs({"json": args.json, "plot": args.plot}, input_files(args.dir, args.robot))
     result = replay_mrclam(
         args.dir, args.robot,
         motion=OdometryModel(args.trans_noise, args.rot_noise, args.trans_from_rot,
@@ -205,11 +232,7 @@ def _cmd_replay_mrclam(args) -> int:
     # Write the outputs before printing, so a failure to write is the only thing reported.
     if args.plot:
         from ..plots import plot_replay
-        try:
-            plot_replay(result, args.plot)
-        except OSError as exc:
-            raise SlampilotError(f"{args.plot}: cannot write plot ({exc.strerror or exc})") \
-                from None
+        _write_plot(args.plot, lambda: plot_replay(result, args.plot))
     if args.json:
         _write_json(args.json, result.summary())
     sys.stdout.write(replay_report(result))
@@ -225,10 +248,14 @@ def _cmd_drive(args) -> int:
     from ..sim import LegSimulator
     from .render import drive_report
 
+    policy_path = (args.controller.split(":", 1)[1] if args.controller.startswith("policy:")
+                   else None)
+    _check_outputs({"json": args.json, "plot": args.plot},
+                   {"the config": args.config, "the policy": policy_path or None})
     cfg = _config(args)
-    if args.controller.startswith("policy:") and args.config is None:
+    if policy_path and args.config is None:
         from ..learning import load_policy
-        cfg = _policy_config(args, load_policy(args.controller.split(":", 1)[1]))
+        cfg = _policy_config(args, load_policy(policy_path))
     controller = from_spec(args.controller, cfg)
     legs = args.legs if args.legs is not None else max(cfg.lookahead, 1)
     if legs < 1:
@@ -245,7 +272,7 @@ def _cmd_drive(args) -> int:
                "actions": res.actions[0].tolist()}
     if args.plot:
         from ..plots import plot_trial
-        plot_trial(cfg, sc, res, args.plot)
+        _write_plot(args.plot, lambda: plot_trial(cfg, sc, res, args.plot))
     if args.json:
         _write_json(args.json, summary)
     sys.stdout.write(drive_report(summary))
@@ -277,6 +304,16 @@ def _cmd_evaluate(args) -> int:
     from ..learning import load_policy
     from .render import evaluation_report
 
+    plot_paths = None
+    if args.plots:
+        from ..plots import evaluation_plot_paths
+
+        if Path(args.plots).exists() and not Path(args.plots).is_dir():
+            raise SlampilotError(f"--plots: {args.plots} exists and is not a folder")
+        plot_paths = evaluation_plot_paths(args.plots)
+    _check_outputs({"json": args.json, "plots": plot_paths},
+                   {"the policy": args.policy, "the chained policy": args.chained,
+                    "the config": args.config})
     policy = load_policy(args.policy)
     chained = load_policy(args.chained) if args.chained else None
     cfg = _policy_config(args, policy)
@@ -355,7 +392,7 @@ def _cmd_train(args) -> int:
     bars = TqdmProgress(enabled=not args.quiet)
     try:
         policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, callback=bars)
+                       resume=args.resume, callback=bars, inputs={"the config": args.config})
     except CheckpointExistsError as exc:
         raise SlampilotError(f"{exc}; to resume, rerun with --resume") from None
     except KeyboardInterrupt:
@@ -377,8 +414,10 @@ def _cmd_policy_info(args) -> int:
     import json
 
     from ..learning import load_policy
+    import os
+
     from ..learning.training import log_path
-    from .render import policy_info, training_log_lines
+    from .render import policy_info, training_log
 
     policy = load_policy(args.file)
     if args.json:
@@ -386,11 +425,10 @@ def _cmd_policy_info(args) -> int:
         return 0
     sys.stdout.write(policy_info(policy, config=not args.brief))
     log = log_path(args.file)
-    if log.is_file():
-        try:
-            lines = training_log_lines(json.loads(log.read_text()))
-        except (OSError, ValueError):
-            lines = []
+    if os.path.lexists(log):
+        lines, problem = training_log(log)
+        if problem:
+            sys.stderr.write(f"slampilot: warning: {log}: {problem}; ignored\n")
         for line in lines:
             sys.stdout.write(line + "\n")
     return 0
@@ -412,6 +450,7 @@ def _add_train_parsers(sub) -> None:
 
     p_pol = sub.add_parser("policy", help="inspect policy files")
     pol_sub = p_pol.add_subparsers(dest="policy_command", metavar="ACTION", parser_class=_Parser)
+    p_pol.set_defaults(_actions=pol_sub, _parser=p_pol)
     p_info = pol_sub.add_parser("info", help="what a policy file holds")
     p_info.add_argument("file")
     p_info.add_argument("--json", action="store_true", help="machine-readable output")
@@ -458,6 +497,7 @@ def _cmd_bench(args) -> int:
 
     if args.legs < 1 or args.reference_legs < 0:
         raise SlampilotError("--legs must be >= 1 and --reference-legs >= 0")
+    _check_outputs({"json": args.json}, {"the policy": args.policy})
     policy = None
     if args.policy:
         from ..learning import load_policy
@@ -508,6 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_config = sub.add_parser("config", help="inspect configurations")
     config_sub = p_config.add_subparsers(dest="config_command", metavar="ACTION",
                                          parser_class=_Parser)
+    p_config.set_defaults(_actions=config_sub, _parser=p_config)
     p_show = config_sub.add_parser("show", help="print the resolved config as TOML")
     _add_config_args(p_show, positional=True)
     p_show.set_defaults(func=_cmd_config_show)
@@ -528,7 +569,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)
     if func is None:
-        parser.print_help()
+        sub = getattr(args, "_parser", None)
+        if sub is None:
+            parser.print_help()
+            return 2
+        # "slampilot config": that command's usage error, not the top-level help.
+        choices = ", ".join(args._actions.choices)
+        sub.print_usage(sys.stderr)
+        sys.stderr.write(f"{sub.prog}: error: expected {args._actions.metavar}: {choices}\n")
         return 2
     try:
         return int(func(args) or 0)
@@ -544,6 +592,16 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:
+        # The last resort for an OS failure no check foresaw (a full disk, a vanished folder):
+        # one line, the path and the reason; writes are atomic, so earlier files are intact.
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"slampilot: error: {where}{exc.strerror or exc}\n")
+        return 1
+    except MemoryError:
+        sys.stderr.write(f"slampilot: error: out of memory; make the run smaller (see "
+                         f"SLAMPILOT_MEMORY_LIMIT)\n")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -93,10 +93,13 @@ def replay_report(result) -> str:
     outliers = set(result.outliers)
     errors = {d["subject"]: d["error_m"] for d in result.per_landmark}
     out = [f"MRCLAM replay, robot {result.robot}", "subject  error_m  flag"]
-    for subj in result.subjects.tolist():
+    seen = result.seen if result.seen is not None else [False] * len(result.subjects)
+    for subj, mapped in zip(result.subjects.tolist(), list(seen)):
         if subj in errors:
             flag = "OUTLIER" if subj in outliers else ""
             out.append(f"{subj:7d}  {errors[subj]:7.3f}  {flag}".rstrip())
+        elif mapped:
+            out.append(f"{subj:7d}  {'-':>7}  mapped, no ground truth")
         else:
             out.append(f"{subj:7d}  {'-':>7}  not mapped")
     out += [f"landmarks mapped: {result.landmarks_mapped}",
@@ -157,6 +160,30 @@ def bench_report(r: dict) -> str:
         f"{r['wall_seconds']:.0f} s",
     ]
     return "\n".join(lines) + "\n"
+
+
+MAX_LOG_BYTES = 1 << 20
+"""The largest training log read (a log is a few hundred bytes)."""
+
+
+def training_log(path) -> tuple[list[str], str | None]:
+    """The lines of :func:`training_log_lines` for the log file ``path``, and what is wrong with
+    it (None when it is usable): a log that is unreadable, not JSON or not shaped like a
+    training log gives no lines and a reason, never an exception."""
+    from ..fileio import describe_os_error, read_bounded
+
+    try:
+        log = json.loads(read_bounded(path, MAX_LOG_BYTES).decode("utf-8"))
+    except OSError as exc:
+        return [], f"cannot read the training log ({describe_os_error(exc)})"
+    except (UnicodeDecodeError, ValueError) as exc:
+        return [], f"not a training log (not JSON: {str(exc).splitlines()[0]})"
+    if not isinstance(log, dict) or not isinstance(log.get("steps"), dict):
+        return [], "not a training log (no table of steps)"
+    lines = training_log_lines(log)
+    if not lines and log["steps"]:
+        return [], "not a training log (malformed steps)"
+    return lines, None
 
 
 def training_log_lines(log: dict) -> list[str]:

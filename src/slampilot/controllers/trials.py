@@ -89,9 +89,28 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
         reward += out.reward
         outcomes.append(out)
     m = state.metrics(scenarios, sim.cfg.world.size)
+    check_finite({**m, "path_length_m": dist, "reward": reward}, f"controller {controller.name}")
     return TrialResult(controller.name, m["pose_uncertainty"], m["map_uncertainty"], m["map_sse"],
                        dist, steps, failures, reward, actions, state, outcomes, decision_s,
                        S * legs)
+
+
+def check_finite(values: dict[str, np.ndarray], what: str) -> None:
+    """Refuse a result with a non-finite number: a numerical failure, never a result.
+
+    Raises
+    ------
+    SlampilotError
+        Naming the first non-finite metric and trial.
+    """
+    for name, arr in values.items():
+        a = np.atleast_1d(np.asarray(arr, dtype=np.float64))
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            i = int(bad[0])
+            raise SlampilotError(f"numerical failure: {what}: {name} of trial {i} is "
+                                 f"{float(a[i])}; the run overflowed (too much noise for the "
+                                 f"filter?), nothing is reported")
 
 
 def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) -> Scenarios:

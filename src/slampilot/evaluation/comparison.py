@@ -15,7 +15,9 @@ from ..controllers.trials import TrialResult, drive
 from ..errors import SlampilotError
 from ..learning import check_actions
 from ..progress import ProgressCallback, report
-from ..sim.scenarios import Scenarios
+from ..sim import memory
+from ..sim.params import max_steps
+from ..sim.scenarios import Scenarios, check_seed
 from ..sim.simulator import LegSimulator
 
 def split_trials(trials: int, landmark_counts) -> list[int]:
@@ -44,7 +46,15 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
         raise SlampilotError(f"landmark counts must be >= 0, got {counts}")
     if legs < 1:
         raise SlampilotError(f"legs must be >= 1, got {legs}")
+    check_seed(seed)
     per = split_trials(int(trials), counts)
+    # Every set is made before any is driven: refuse the whole before allocating a part.
+    M = max_steps(cfg)
+    memory.check(sum(memory.noise_bytes(s + 1, legs, M, n) for n, s in zip(counts, per))
+                 + max(memory.filter_bytes(s, n) for n, s in zip(counts, per)),
+                 f"the noise streams of {int(trials)} trial(s) x {legs} leg(s) x {M} steps over "
+                 f"landmark counts {counts}",
+                 f"--trials, --legs, --landmarks or {memory.STEP_KEYS}")
     return [Scenarios.sample(cfg, np.random.SeedSequence([int(seed), 0xE7A1, n]), s, legs,
                              extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
             for n, s in zip(counts, per)]

@@ -283,6 +283,9 @@ def evaluate(policy, cfg, trials: int, legs: int | None, landmark_counts, seed: 
     The oracle plans in its own map, so it is not an upper bound: early in a trial it knows few
     landmarks, and a learned policy that has picked up where landmarks tend to be can beat it.
     """
+    from ..sim.scenarios import check_seed
+
+    check_seed(seed)
     legs = int(legs) if legs else policy.horizon
     if int(trials) < 1:
         raise ArgumentError("trials", f"must be >= 1, got {trials}")

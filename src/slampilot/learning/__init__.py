@@ -40,8 +40,10 @@ def check_actions(policy: Policy, cfg, what: str) -> None:
     params = ActionSet.from_config(cfg.actions).params
     if policy.params.shape != params.shape or \
             not np.allclose(policy.params, params, rtol=0.0, atol=1e-12):
-        raise SlampilotError(f"{what}: its {policy.n_actions} actions differ from the config's "
-                             f"{len(params)} (use the actions it was trained on)")
+        detail = (f"its {policy.n_actions} actions are other splines than the config's"
+                  if policy.params.shape == params.shape else
+                  f"its {policy.n_actions} actions differ from the config's {len(params)}")
+        raise SlampilotError(f"{what}: {detail} (use the actions it was trained on)")
 
 
 register("policy", _policy_controller, needs_argument=True)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..config import Config, config_from_dict
 from ..errors import SlampilotError
-from ..fileio import atomic_write_bytes, atomic_write_json
+from ..fileio import ExclusiveLock, atomic_write_bytes, atomic_write_json
 from .psdp import ChunkResult
 from .svm import OneStepClassifier
 
@@ -32,6 +32,13 @@ def checkpoint_dir(out: str | Path) -> Path:
     """The checkpoint folder of the policy file ``out``: ``OUT.ckpt``."""
     out = Path(out)
     return out.with_name(out.name + ".ckpt")
+
+
+def lock_path(out: str | Path) -> Path:
+    """The lock file of the policy file ``out``'s run: ``OUT.lock`` (present while a run holds
+    it)."""
+    out = Path(out)
+    return out.with_name(out.name + ".lock")
 
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
@@ -66,6 +73,16 @@ class Checkpoint:
         self.dir = checkpoint_dir(out)
         self.cfg = cfg
         self.created = False  # made by this run (not resumed)
+        # Held until close(): a second run on the same OUT is refused, not raced.
+        self.lock = ExclusiveLock(lock_path(out), f"the checkpoint folder {self.dir}").acquire()
+        try:
+            self._open(resume)
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def _open(self, resume: bool) -> None:
+        cfg = self.cfg
         meta_path = self.dir / "meta.json"
         if self.dir.exists():
             if not resume:
@@ -102,7 +119,36 @@ class Checkpoint:
         if not p.exists():
             return None
         a = _load_npz(p)
+        problem = self._chunk_problem(t, c, a)
+        if problem:
+            raise SlampilotError(f"checkpoint {p}: not a usable chunk ({problem}); delete that "
+                                 f"file to recompute the chunk, or remove {self.dir} and rerun "
+                                 f"without --resume")
         return ChunkResult(c, a["features"], a["labels"], a["values"], int(a["legs"]))
+
+    def _chunk_problem(self, t: int, c: int, a: dict[str, np.ndarray]) -> str | None:
+        """What is wrong with the arrays of chunk ``c`` of step ``t`` (None: nothing)."""
+        cfg = self.cfg
+        p = cfg.psdp
+        n = min(p.chunk, p.m1 - c * p.chunk)
+        A, F = cfg.n_actions, 3 * cfg.lookahead
+        legs = n * p.m2 * A * (p.horizon - t + 1)
+        missing = [k for k in ("features", "labels", "values", "legs") if k not in a]
+        if missing:
+            return f"missing array(s) {', '.join(missing)}"
+        f, lab, val, lg = a["features"], a["labels"], a["values"], a["legs"]
+        for name, arr, shape, kinds in (("features", f, (n, F), "f"), ("labels", lab, (n,), "iu"),
+                                        ("values", val, (n, A), "f"), ("legs", lg, (), "iu")):
+            if arr.shape != shape or arr.dtype.kind not in kinds:
+                return (f"{name} has shape {arr.shape} and dtype {arr.dtype}, expected shape "
+                        f"{shape}")
+        if not (np.isfinite(f).all() and np.isfinite(val).all()):
+            return "non-finite features or values"
+        if lab.size and (lab.min() < 0 or lab.max() >= A):
+            return f"labels outside 0..{A - 1}"
+        if int(lg) != legs:
+            return f"legs is {int(lg)}, expected {legs}"
+        return None
 
     def save_step(self, t: int, clf: OneStepClassifier, labels: np.ndarray) -> None:
         atomic_write_bytes(self.step_path(t), _npz_bytes({**clf.to_arrays(), "labels": labels}))
@@ -113,13 +159,26 @@ class Checkpoint:
             return None
         a = _load_npz(p)
         try:
-            return OneStepClassifier.from_arrays(a), a["labels"]
-        except (KeyError, ValueError) as exc:
+            clf = OneStepClassifier.from_arrays(a)
+            labels = a["labels"]
+            if labels.ndim != 1 or labels.dtype.kind not in "iu":
+                raise ValueError(f"labels have shape {labels.shape} and dtype {labels.dtype}")
+            if clf.n_features != 3 * self.cfg.lookahead:
+                raise ValueError(f"{clf.n_features} features, expected {3 * self.cfg.lookahead}")
+            if not all(np.isfinite(v).all() for v in clf.to_arrays().values()
+                       if np.asarray(v).dtype.kind == "f"):
+                raise ValueError("non-finite numbers")
+        except (KeyError, ValueError, TypeError) as exc:
             raise SlampilotError(f"checkpoint {p}: not a usable step ({exc}); delete it to "
                                  f"recompute the step") from None
+        return clf, labels
 
     def remove(self) -> None:
         shutil.rmtree(self.dir, ignore_errors=True)
+
+    def close(self) -> None:
+        """Release the run's lock."""
+        self.lock.release()
 
     def holds_work(self) -> bool:
         """Whether any chunk or step has been checkpointed."""

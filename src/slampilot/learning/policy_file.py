@@ -23,7 +23,8 @@ import numpy as np
 from .. import __version__
 from ..config import config_from_dict, migrate_renamed
 from ..errors import PolicyFileError, SlampilotError
-from ..fileio import atomic_write_bytes
+from ..fileio import (FileTooLargeError, NotRegularFileError, atomic_write_bytes,
+                      describe_os_error, read_bounded)
 from .policy import Policy
 from .svm import ARRAY_DTYPES, ARRAY_NAMES, F8, OneStepClassifier
 
@@ -36,6 +37,8 @@ _ARRAY_DTYPES = {**ARRAY_DTYPES, "action_params": F8}
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _ZIP_MODE = 0o100644 << 16  # regular file, rw-r--r--
 _MAX_HEADER_BYTES = 16 << 20
+MAX_POLICY_BYTES = 1 << 30
+"""The largest policy file read (the paper's policies are well under a megabyte)."""
 _NPY_HEADER_SLACK = 65536 + 16  # the largest .npy header numpy writes, plus magic/length
 
 
@@ -99,15 +102,21 @@ def load_policy(path: str | Path) -> Policy:
     Raises
     ------
     PolicyFileError
-        Missing or unreadable file, not a zip, truncated, tampered with (SHA-256 or CRC
+        Missing or unreadable file, not a regular file (a FIFO, a device), larger than
+        :data:`MAX_POLICY_BYTES`, not a zip, truncated, tampered with (SHA-256 or CRC
         mismatch), foreign, another format version, pickled/object arrays, or arrays and
         metadata that do not fit together.
     """
     p = Path(path)
     try:
-        data = p.read_bytes()
+        data = read_bounded(p, MAX_POLICY_BYTES)
+    except (NotRegularFileError, FileTooLargeError) as exc:
+        raise PolicyFileError(f"policy file {p}: {exc.strerror}") from None
     except OSError as exc:
-        raise PolicyFileError(f"policy file {p}: cannot read ({exc.strerror or exc})") from None
+        raise PolicyFileError(f"policy file {p}: cannot read ({describe_os_error(exc)})") \
+            from None
+    except MemoryError:
+        raise PolicyFileError(f"policy file {p}: out of memory reading it") from None
     return policy_from_bytes(data, source=str(p))
 
 

@@ -23,6 +23,7 @@ from typing import Protocol
 import numpy as np
 
 from ..config import Config
+from ..errors import SlampilotError
 from ..models.features import features
 from ..progress import ProgressCallback, report
 from ..sim.scenarios import Scenarios
@@ -102,9 +103,30 @@ def step_chunk(cfg: Config, t: int, chunk: int, later: list[OneStepClassifier],
         a = later[j - 1].predict(f)  # leg j + 1 of the roll-out is driven by pi_{t+j}
         total = total + sim.run(state, sc, j, a).reward
     values = total.reshape(n, m2, A).mean(axis=1)
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+    if bad.size:
+        raise SlampilotError(f"numerical failure: PSDP step {t}, start state {first + int(bad[0])}: "
+                             f"an action's value is not finite (the run overflowed: too much "
+                             f"noise for the filter?); no policy is written")
     # argmax takes the lowest action index among equal values: a deterministic tie-break.
     labels = np.argmax(values, axis=1).astype(np.int64)
     return ChunkResult(chunk, feats, labels, values, len(state) * legs)
+
+
+def check_chunk_memory(cfg: Config) -> None:
+    """Refuse a config whose largest chunk would exceed the memory limit, before any work
+    (:mod:`slampilot.sim.memory`): its noise streams and its ``chunk x m2 x A`` filters."""
+    from ..sim import memory
+    from ..sim.params import max_steps
+
+    n = min(cfg.psdp.chunk, cfg.psdp.m1)
+    S, T, N = n * cfg.psdp.m2, cfg.psdp.horizon, cfg.world.landmarks
+    M = max_steps(cfg)
+    need = (memory.noise_bytes(S + n + 1, T, M, N)
+            + memory.filter_bytes(S * cfg.n_actions, N))
+    memory.check(need, f"one training chunk ({n} start states x m2 = {cfg.psdp.m2} x "
+                       f"{cfg.n_actions} actions, {T} leg(s) of up to {M} steps, {N} landmarks)",
+                 f"psdp.chunk, world.landmarks, the actions or {memory.STEP_KEYS}")
 
 
 def n_chunks(cfg: Config) -> int:
@@ -203,6 +225,7 @@ def run_psdp(cfg: Config, executor: Executor, store: StepStore | None = None,
     log : TrainingLog, optional
         Filled with the wall-clock figures of every step computed here.
     """
+    check_chunk_memory(cfg)
     store = NoStore() if store is None else store
     log = TrainingLog() if log is None else log
     T = cfg.psdp.horizon

@@ -20,18 +20,47 @@ from ..config import Config
 from ..errors import ArgumentError
 from ..fileio import atomic_write_json
 from ..progress import ProgressCallback
-from .checkpoint import Checkpoint, checkpoint_dir
+from ..fileio import check_outputs
+from .checkpoint import Checkpoint, checkpoint_dir, lock_path
 from .executors import make_executor
 from .policy import Policy
 from .psdp import ChunkResult, TrainingLog, run_psdp
 
-__all__ = ["checkpoint_dir", "log_path", "train"]
+__all__ = ["checkpoint_dir", "log_path", "outputs", "train"]
 
 
 def log_path(out: str | Path) -> Path:
     """The training log beside the policy file ``out``: ``OUT.log.json``."""
     out = Path(out)
     return out.with_name(out.name + ".log.json")
+
+
+def outputs(out: str | Path) -> tuple[list[Path], Path]:
+    """The files a run writes for the policy file ``out`` (the policy, its log and its lock
+    file) and the checkpoint folder it writes and removes: what an input must not be."""
+    out = Path(out)
+    return [out, log_path(out), lock_path(out)], checkpoint_dir(out)
+
+
+def check_training_outputs(out: str | Path, inputs: dict | None = None) -> None:
+    """Refuse an ``out`` that is a folder, lies under a file, or whose policy, log, lock or
+    checkpoint folder is (or holds) one of ``inputs`` (description -> path, e.g. the config).
+
+    Raises
+    ------
+    ArgumentError
+        For the parameter ``out``.
+    """
+    files, folder = outputs(out)
+    out = Path(out)
+    if out.is_dir():
+        raise ArgumentError("out", f"{out} is a folder")
+    check_outputs({"out": files}, inputs or {}, folders={"out": folder})
+    parent = out.absolute().parent
+    if not parent.exists():
+        raise ArgumentError("out", f"{out}: folder {out.parent} does not exist")
+    if not parent.is_dir():
+        raise ArgumentError("out", f"{out}: {out.parent} is not a folder")
 
 
 class _Checkpointed(Checkpoint):
@@ -49,7 +78,8 @@ class _Checkpointed(Checkpoint):
 
 def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: str | None = None,
           resume: bool = False, callback: ProgressCallback | None = None,
-          on_chunk: Callable[[int, int], None] | None = None) -> Policy:
+          on_chunk: Callable[[int, int], None] | None = None,
+          inputs: dict | None = None) -> Policy:
     """Train a policy with PSDP and write it to ``out``.
 
     Parameters
@@ -67,35 +97,46 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
         Receives a :class:`~slampilot.progress.Progress` per PSDP step as chunks finish.
     on_chunk : callable, optional
         Called as ``on_chunk(t, c)`` after each chunk is checkpointed (used by tests).
+    inputs : dict, optional
+        Files the run reads (description -> path, e.g. ``{"the config": path}``), which no
+        output may overwrite.
 
     Raises
     ------
     ArgumentError
-        ``out`` is a folder or its folder does not exist, or ``workers`` < 1.
+        ``out`` is a folder, its folder does not exist or is a file, one of its outputs is an
+        input, or ``workers`` < 1.
     CheckpointExistsError
         An interrupted run's checkpoint is beside ``out`` and ``resume`` is False.
+    LockHeldError
+        Another run is training to the same ``out``.
+    ConfigError
+        A chunk would need more memory than the limit (:mod:`slampilot.sim.memory`).
     """
+    from .psdp import check_chunk_memory
+
     out = Path(out)
-    if out.is_dir():
-        raise ArgumentError("out", f"{out} is a folder")
-    if not out.parent.exists():
-        raise ArgumentError("out", f"{out}: folder {out.parent} does not exist")
+    check_training_outputs(out, inputs)
+    check_chunk_memory(cfg)
     ckpt = _Checkpointed(out, cfg, resume, on_chunk)
-    log = TrainingLog()
-    executor = None
     try:
-        executor = make_executor(workers, scheduler)
-        policy = run_psdp(cfg, executor, store=ckpt, callback=callback, log=log)
-    except BaseException:
-        # A run that fails before finishing any chunk (e.g. an unreachable scheduler) leaves
-        # nothing to resume: remove its folder, so that a rerun is not refused for it.
-        if ckpt.created and not ckpt.holds_work():
-            ckpt.remove()
-        raise
+        log = TrainingLog()
+        executor = None
+        try:
+            executor = make_executor(workers, scheduler)
+            policy = run_psdp(cfg, executor, store=ckpt, callback=callback, log=log)
+        except BaseException:
+            # A run that fails before finishing any chunk (e.g. an unreachable scheduler)
+            # leaves nothing to resume: remove its folder, so that a rerun is not refused.
+            if ckpt.created and not ckpt.holds_work():
+                ckpt.remove()
+            raise
+        finally:
+            if executor is not None:
+                executor.close()
+        policy.save(out)
+        atomic_write_json(log_path(out), log.to_dict())
+        ckpt.remove()
     finally:
-        if executor is not None:
-            executor.close()
-    policy.save(out)
-    atomic_write_json(log_path(out), log.to_dict())
-    ckpt.remove()
+        ckpt.close()
     return policy

@@ -4,6 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ConfigError
+
+MAX_TRIES = 100_000
+"""Draws of one waypoint before :func:`sample_waypoints` gives up (a config the validation lets
+through places a waypoint within a few hundred draws from anywhere in the world)."""
+
 
 def sample_landmarks(rng: np.random.Generator, n: int, size: float) -> np.ndarray:
     """``n`` landmarks uniform over the world, shape (n, 2)."""
@@ -18,16 +24,28 @@ def sample_pose(rng: np.random.Generator, size: float) -> np.ndarray:
 def sample_waypoints(rng: np.random.Generator, start, k: int, min_leg: float, max_leg: float,
                      size: float) -> np.ndarray:
     """``k`` waypoints, each ``U[min_leg, max_leg]`` from the previous one in a uniform direction,
-    resampled until inside the world; shape (k, 2)."""
+    resampled until inside the world; shape (k, 2).
+
+    Raises
+    ------
+    ConfigError
+        No waypoint inside the world after :data:`MAX_TRIES` draws (the spacing does not fit
+        the world).
+    """
     out = np.empty((k, 2))
     prev = np.asarray(start, dtype=float)[:2]
     for i in range(k):
-        while True:
+        for _ in range(MAX_TRIES):
             d = rng.uniform(min_leg, max_leg)
             a = rng.uniform(-np.pi, np.pi)
             p = prev + d * np.array([np.cos(a), np.sin(a)])
             if 0.0 <= p[0] <= size and 0.0 <= p[1] <= size:
                 break
+        else:
+            raise ConfigError(f"config: no waypoint {min_leg:g} to {max_leg:g} m from "
+                              f"({prev[0]:.3g}, {prev[1]:.3g}) lies inside the {size:g} m world "
+                              f"after {MAX_TRIES} draws; lower mdp.min_leg and mdp.max_leg or "
+                              f"raise world.size")
         out[i] = p
         prev = p
     return out

@@ -19,17 +19,26 @@ for a malformed line).
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataError
+from ..fileio import NotRegularFileError, describe_os_error, open_regular
 
 #: Subjects 1-5 are the robots, 6-20 the landmarks (landmark index = subject - 6).
 ROBOT_SUBJECTS = range(1, 6)
 FIRST_LANDMARK_SUBJECT = 6
 N_LANDMARKS = 15
+
+# Plausibility limits of the data: far beyond any real log, small enough that nothing the filter
+# computes from them overflows.
+MAX_COORDINATE_M = 1e6  #: ground-truth coordinates and std, m
+MAX_RANGE_M = 1e4  #: measured range, m
+MAX_BEARING_RAD = 1e3  #: measured bearing (wrapped by the filter), rad
+MAX_SPEED = 1e3  #: odometry |v| (m/s) and |w| (rad/s)
 
 
 @dataclass
@@ -72,8 +81,27 @@ class MrclamLog:
     skipped_unknown: int = 0
 
 
+_BATCH_LINES = 1 << 14
+
+
+def _count_line_breaks(f) -> int:
+    """An upper bound of the lines of the binary file ``f`` (every ``\\n`` and ``\\r``, plus
+    one), read in blocks; ``f`` is rewound."""
+    n = 1
+    while True:
+        block = f.read(1 << 20)
+        if not block:
+            break
+        n += block.count(b"\n") + block.count(b"\r")
+    f.seek(0)
+    return n
+
+
 def read_table(path: str | Path, ncols: int, return_lines: bool = False):
     """Read a whitespace-separated numeric table with ``#`` comments.
+
+    The file is read line by line in batches straight into the output array, so the memory a
+    read takes is close to the size of the numbers it returns (not a multiple of the file's).
 
     Parameters
     ----------
@@ -93,66 +121,98 @@ def read_table(path: str | Path, ncols: int, return_lines: bool = False):
     Raises
     ------
     DataError
-        If the file is missing or unreadable, or a line has the wrong number of fields or a
-        field that is not a finite number (the message names the file and the 1-based line).
+        If the file is missing, unreadable or not a regular file, a line has the wrong number of
+        fields or a field that is not a finite number (the message names the file and the
+        1-based line), or the data do not fit in memory.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="replace")
+        return _read_table(path, ncols, return_lines)
     except FileNotFoundError:
         raise DataError(f"{path}: file not found") from None
     except IsADirectoryError:
         raise DataError(f"{path}: is a directory, not a data file") from None
+    except NotRegularFileError as exc:
+        raise DataError(f"{path}: {exc.strerror}") from None
     except OSError as exc:
-        raise DataError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise DataError(f"{path}: cannot read ({describe_os_error(exc)})") from None
+    except MemoryError:
+        raise DataError(f"{path}: out of memory reading the file") from None
 
-    tokens: list[str] = []
-    line_nos: list[int] = []
-    # A Python split per line is ~10x faster than np.loadtxt here and keeps the line numbers
-    # that an error message needs.
-    for no, line in enumerate(text.splitlines(), start=1):
-        hash_at = line.find("#")
-        if hash_at >= 0:
-            line = line[:hash_at]
-        parts = line.split()
-        if not parts:
-            continue
-        if len(parts) != ncols:
-            raise DataError(f"{path}: line {no}: expected {ncols} fields, found {len(parts)}")
-        tokens.extend(parts)
-        line_nos.append(no)
-    if not line_nos:
-        empty = np.zeros((0, ncols))
-        return (empty, np.zeros(0, np.int64)) if return_lines else empty
-    try:
-        data = np.array(tokens, dtype=np.float64).reshape(-1, ncols)
-        ok = bool(np.isfinite(data).all())
-    except ValueError:
-        ok = False
-    if not ok:
-        # Slow path, only on error: find the first offending field for the message.
-        for row, no in enumerate(line_nos):
-            for col in range(ncols):
-                tok = tokens[row * ncols + col]
-                try:
-                    val = float(tok)
-                except ValueError:
-                    val = np.nan
-                if not np.isfinite(val):
-                    raise DataError(f"{path}: line {no}: field {col + 1} is not a finite "
-                                    f"number: {tok[:40]!r}")
-        raise DataError(f"{path}: malformed numbers")  # pragma: no cover - unreachable
-    return (data, np.asarray(line_nos, dtype=np.int64)) if return_lines else data
+
+def _read_table(path: Path, ncols: int, return_lines: bool):
+    with open_regular(path, "rb") as raw:
+        cap = _count_line_breaks(raw)
+        data = np.empty((cap, ncols))
+        line_no = np.empty(cap, dtype=np.int64)
+        rows = 0
+        tokens: list[str] = []
+        nos: list[int] = []
+
+        def flush() -> None:
+            nonlocal rows
+            if not nos:
+                return
+            k = len(nos)
+            try:
+                block = np.array(tokens, dtype=np.float64).reshape(k, ncols)
+                ok = bool(np.isfinite(block).all())
+            except ValueError:
+                ok = False
+            if not ok:
+                _first_bad_field(path, tokens, nos, ncols)
+            data[rows:rows + k] = block
+            line_no[rows:rows + k] = nos
+            rows += k
+            tokens.clear()
+            nos.clear()
+
+        text = io.TextIOWrapper(raw, encoding="utf-8", errors="replace", newline=None)
+        # A Python split per line is ~10x faster than np.loadtxt here and keeps the line
+        # numbers that an error message needs.
+        for no, line in enumerate(text, start=1):
+            hash_at = line.find("#")
+            if hash_at >= 0:
+                line = line[:hash_at]
+            parts = line.split()
+            if not parts:
+                continue
+            if len(parts) != ncols:
+                raise DataError(f"{path}: line {no}: expected {ncols} fields, found {len(parts)}")
+            tokens.extend(parts)
+            nos.append(no)
+            if len(nos) >= _BATCH_LINES:
+                flush()
+        flush()
+    # Shrink in place: no second copy of the data.
+    data.resize((rows, ncols), refcheck=False)
+    line_no.resize(rows, refcheck=False)
+    return (data, line_no) if return_lines else data
+
+
+def _first_bad_field(path: Path, tokens: list[str], nos: list[int], ncols: int) -> None:
+    """Raise the DataError for the first field of a batch that is not a finite number."""
+    for row, no in enumerate(nos):
+        for col in range(ncols):
+            tok = tokens[row * ncols + col]
+            try:
+                val = float(tok)
+            except ValueError:
+                val = np.nan
+            if not np.isfinite(val):
+                raise DataError(f"{path}: line {no}: field {col + 1} is not a finite "
+                                f"number: {tok[:40]!r}")
+    raise DataError(f"{path}: malformed numbers")  # pragma: no cover - unreachable
 
 
 def _integer_column(data: np.ndarray, lines: np.ndarray, col: int, path: Path) -> np.ndarray:
     vals = data[:, col]
-    ints = np.rint(vals).astype(np.int64)
-    bad = np.nonzero(ints != vals)[0]
+    # No cast of a value an int64 cannot hold (that would warn, then fail the comparison).
+    bad = np.nonzero((np.abs(vals) > 2.0**53) | (vals != np.round(vals)))[0]
     if len(bad):
         raise DataError(f"{path}: line {lines[bad[0]]}: field {col + 1} must be an integer, "
-                        f"found {vals[bad[0]]!r}")
-    return ints
+                        f"found {float(vals[bad[0]])!r}")
+    return vals.astype(np.int64)
 
 
 def check_folder(folder: str | Path) -> Path:
@@ -195,15 +255,33 @@ def load_ground_truth(folder: str | Path):
     subj = _integer_column(data, lines, 0, path)
     xy = np.full((N_LANDMARKS, 2), np.nan)
     std = np.full((N_LANDMARKS, 2), np.nan)
-    for row, s in enumerate(subj):
+    first_line: dict[int, int] = {}
+    for row, s in enumerate(subj.tolist()):
         j = s - FIRST_LANDMARK_SUBJECT
         if not 0 <= j < N_LANDMARKS:
             raise DataError(f"{path}: line {lines[row]}: subject {s} is not a landmark "
                             f"(expected {FIRST_LANDMARK_SUBJECT}..."
                             f"{FIRST_LANDMARK_SUBJECT + N_LANDMARKS - 1})")
+        if s in first_line:
+            raise DataError(f"{path}: line {lines[row]}: subject {s} appears again (first on "
+                            f"line {first_line[s]})")
+        first_line[s] = int(lines[row])
+        if np.any(np.abs(data[row, 1:5]) > MAX_COORDINATE_M):
+            raise DataError(f"{path}: line {lines[row]}: a coordinate or std beyond "
+                            f"{MAX_COORDINATE_M:g} m")
         xy[j] = data[row, 1:3]
         std[j] = data[row, 3:5]
     return xy, std
+
+
+def input_files(folder: str | Path, robot: int) -> dict[str, Path]:
+    """The files a replay of robot ``robot`` reads (description -> path), whether or not they
+    exist: what no output of the replay may overwrite."""
+    folder = Path(folder)
+    return {"the barcode file": folder / "Barcodes.dat",
+            "the ground truth": folder / "Landmark_Groundtruth.dat",
+            "the odometry log": folder / f"Robot{robot}_Odometry.dat",
+            "the measurement log": folder / f"Robot{robot}_Measurement.dat"}
 
 
 def load_robot(folder: str | Path, robot: int) -> MrclamLog:
@@ -240,16 +318,28 @@ def load_robot(folder: str | Path, robot: int) -> MrclamLog:
     back = np.nonzero(np.diff(odo[:, 0]) < 0)[0]
     if len(back):
         raise DataError(f"{odo_path}: line {odo_lines[back[0] + 1]}: time goes backwards")
+    fast = np.nonzero(np.any(np.abs(odo[:, 1:3]) > MAX_SPEED, axis=1))[0]
+    if len(fast):
+        raise DataError(f"{odo_path}: line {odo_lines[fast[0]]}: a speed beyond {MAX_SPEED:g} "
+                        f"(m/s or rad/s)")
 
     meas, meas_lines = read_table(meas_path, 4, return_lines=True)
     codes = _integer_column(meas, meas_lines, 1, meas_path)
-    subj = np.array([barcodes.get(c, -1) for c in codes.tolist()], dtype=np.int64)
+    known = np.array(sorted(barcodes), dtype=np.int64)
+    at = np.clip(np.searchsorted(known, codes), 0, max(len(known) - 1, 0))
+    subj = np.where(known[at] == codes,
+                    np.array([barcodes[int(c)] for c in known], dtype=np.int64)[at], -1)
     is_robot = (subj >= ROBOT_SUBJECTS.start) & (subj < ROBOT_SUBJECTS.stop)
     lm = subj - FIRST_LANDMARK_SUBJECT
     is_lm = (lm >= 0) & (lm < N_LANDMARKS)
     bad = np.nonzero(is_lm & (meas[:, 2] <= 0))[0]
     if len(bad):
         raise DataError(f"{meas_path}: line {meas_lines[bad[0]]}: range must be positive")
+    bad = np.nonzero(is_lm & ((meas[:, 2] > MAX_RANGE_M)
+                              | (np.abs(meas[:, 3]) > MAX_BEARING_RAD)))[0]
+    if len(bad):
+        raise DataError(f"{meas_path}: line {meas_lines[bad[0]]}: range beyond {MAX_RANGE_M:g} m "
+                        f"or bearing beyond {MAX_BEARING_RAD:g} rad")
     m = meas[is_lm]
     # The replay merges by time, so it needs the measurements in time order; a stable sort keeps
     # the order of simultaneous sightings as logged.

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from ..errors import DataError
+from ..errors import ArgumentError, DataError
 from ..models.ekf import ekf_observe, ekf_predict, to_landmark_order
 from ..models.geometry import wrap_angle
 from ..models.motion import OdometryModel
@@ -280,11 +280,7 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
     if motion is None:
         motion = OdometryModel(DEFAULT_TRANS_NOISE, DEFAULT_ROT_NOISE, DEFAULT_TRANS_FROM_ROT,
                                DEFAULT_ROT_FROM_TRANS)
-    for name, val in (("range std", range_std), ("bearing std", bearing_std)):
-        if not (np.isfinite(val) and val > 0):
-            raise DataError(f"{name} must be a positive number, got {val}")
-    if not gate > 0:
-        raise DataError(f"gate must be positive, got {gate}")
+    check_settings(motion, range_std, bearing_std, gate, floor_xy, floor_rot)
     N = len(log.landmark_subjects)
     D = 3 + 2 * N
     mu = np.zeros(D)
@@ -297,12 +293,19 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
 
     _warm_up()
     t0 = time.perf_counter()
-    counts = replay_loop(np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
-                         np.ascontiguousarray(odo[:, 2]), log.meas_time, log.meas_landmark,
-                         log.meas_range, log.meas_bearing, mu, P, slot_of, lm_of_slot, n_seen,
-                         motion.as_array(), float(range_std) ** 2, float(bearing_std) ** 2,
-                         float(gate), float(floor_xy) ** 2, float(floor_rot) ** 2, path)
+    try:
+        with np.errstate(all="ignore"):
+            counts = replay_loop(np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
+                                 np.ascontiguousarray(odo[:, 2]), log.meas_time,
+                                 log.meas_landmark, log.meas_range, log.meas_bearing, mu, P,
+                                 slot_of, lm_of_slot, n_seen, motion.as_array(),
+                                 float(range_std) ** 2, float(bearing_std) ** 2, float(gate),
+                                 float(floor_xy) ** 2, float(floor_rot) ** 2, path)
+    except (ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        raise _numerical_failure(log.robot, f"{type(exc).__name__}: {exc}") from None
     runtime = time.perf_counter() - t0
+    if not (np.isfinite(mu).all() and np.isfinite(P).all() and np.isfinite(path).all()):
+        raise _numerical_failure(log.robot, "the estimate is not finite")
 
     mean, cov = to_landmark_order(mu, P, slot_of)
     lms = mean[3:].reshape(N, 2)
@@ -313,7 +316,12 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
     if usable.sum() < 3:
         raise DataError(f"robot {log.robot}: only {int(usable.sum())} landmarks both mapped and "
                         f"in the ground truth; need at least 3 to align the map")
-    R, t, err_u, out_u = robust_align(lms[usable], log.landmarks_true[usable])
+    try:
+        R, t, err_u, out_u = robust_align(lms[usable], log.landmarks_true[usable])
+    except np.linalg.LinAlgError as exc:
+        raise _numerical_failure(log.robot, f"alignment: {exc}") from None
+    if not (np.isfinite(R).all() and np.isfinite(t).all() and np.isfinite(err_u).all()):
+        raise _numerical_failure(log.robot, "the alignment is not finite")
     errors = np.full(N, np.nan)
     errors[usable] = err_u
     outlier = np.zeros(N, dtype=bool)
@@ -338,6 +346,48 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         rmse_inliers_m=float(np.sqrt(np.mean(err_u[~out_u] ** 2))),
         updates=int(counts[1]), gated=int(counts[2]), skipped_robot=log.skipped_robot,
         skipped_unknown=log.skipped_unknown)
+
+
+def _numerical_failure(robot: int, what: str) -> DataError:
+    return DataError(f"robot {robot}: numerical failure in the filter ({what}); the log's "
+                     f"numbers or the noise settings are too large for it")
+
+
+#: Accepted ranges of the replay's settings: parameter -> (low, high); the low end is open for
+#: a std (it must be positive).
+SETTING_RANGES = {"trans_noise": (0.0, 10.0), "rot_noise": (0.0, 10.0),
+                  "trans_from_rot": (0.0, 10.0), "rot_from_trans": (0.0, 10.0),
+                  "range_std": (1e-6, 1e3), "bearing_std": (1e-6, 10.0),
+                  "floor_xy": (0.0, 10.0), "floor_rot": (0.0, 10.0)}
+
+
+def check_settings(motion: OdometryModel, range_std: float, bearing_std: float, gate: float,
+                   floor_xy: float, floor_rot: float) -> None:
+    """Refuse settings outside :data:`SETTING_RANGES` (and a gate that is not positive).
+
+    Raises
+    ------
+    ArgumentError
+        Naming the parameter (the command line shows its flag).
+    """
+    values = {"trans_noise": motion.trans, "rot_noise": motion.rot,
+              "trans_from_rot": motion.trans_from_rot, "rot_from_trans": motion.rot_from_trans,
+              "range_std": range_std, "bearing_std": bearing_std, "floor_xy": floor_xy,
+              "floor_rot": floor_rot}
+    for name, val in values.items():
+        lo, hi = SETTING_RANGES[name]
+        try:
+            val = float(val)
+        except (TypeError, ValueError):
+            raise ArgumentError(name, f"must be a number, got {val!r}") from None
+        if not lo <= val <= hi:
+            raise ArgumentError(name, f"must be between {lo:g} and {hi:g}, got {val:g}")
+    try:
+        ok = float(gate) > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ArgumentError("gate", f"must be positive, got {gate!r}")
 
 
 def replay_mrclam(folder: str | Path, robot: int, **kw) -> ReplayResult:

@@ -14,8 +14,39 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
+from ..errors import ArgumentError
 from ..models.world import sample_landmarks, sample_pose, sample_waypoints
+from . import memory
 from .params import max_steps
+
+
+def check_seed(seed) -> None:
+    """Refuse a seed that is not a non-negative integer or a list of them (``SeedSequence``
+    takes no other).
+
+    Raises
+    ------
+    ArgumentError
+        For the parameter ``seed``.
+    """
+    if isinstance(seed, (np.random.SeedSequence, np.random.Generator)):
+        return
+    for s in (seed if isinstance(seed, (list, tuple)) and seed else [seed]):
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)):
+            raise ArgumentError("seed", f"must be an integer >= 0, got {seed!r}")
+        if s < 0:
+            raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
+
+
+def check_noise_memory(cfg: Config, count: int, legs: int, n_landmarks: int,
+                       extra: int = 0) -> None:
+    """Refuse noise streams for ``count`` trials (and ``extra`` trials' worth of temporaries)
+    that would exceed the memory limit (:mod:`slampilot.sim.memory`)."""
+    M = max_steps(cfg)
+    memory.check(memory.noise_bytes(count + extra, legs, M, n_landmarks),
+                 f"the noise streams of {count} trial(s) x {legs} leg(s) x {M} steps x "
+                 f"{n_landmarks} landmark(s)",
+                 f"{memory.STEP_KEYS}, the landmark count or the number of trials")
 
 
 @dataclass
@@ -69,6 +100,7 @@ class Scenarios:
         >>> len(sc), sc.legs, sc.landmarks.shape
         (4, 2, (4, 15, 2))
         """
+        check_seed(seed)
         if isinstance(seed, np.random.Generator):
             children = seed.spawn(count)
         else:
@@ -84,6 +116,8 @@ class Scenarios:
         W = cfg.world.size
         M = max_steps(cfg)
         S = len(rngs)
+        # One trial's draw is a temporary before it is copied in.
+        check_noise_memory(cfg, S, legs, N, extra=min(S, 1))
         lm = np.empty((S, N, 2))
         start = np.empty((S, 3))
         wps = np.empty((S, legs + extra_waypoints, 2))
@@ -101,5 +135,10 @@ class Scenarios:
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
         idx = np.asarray(idx)
+        M, N = self.eps_meas.shape[2], self.eps_meas.shape[3]
+        memory.check(memory.noise_bytes(idx.size, self.legs, M, N),
+                     f"copies of the noise streams of {idx.size} trial(s) x {self.legs} leg(s) x "
+                     f"{M} steps x {N} landmark(s)",
+                     f"{memory.STEP_KEYS}, the landmark count or the number of trials")
         return Scenarios(self.landmarks[idx], self.start[idx], self.waypoints[idx],
                          self.eps_motion[idx], self.eps_meas[idx])

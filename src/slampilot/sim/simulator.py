@@ -25,6 +25,7 @@ from ..models.follower import HAND
 from ..models.metrics import uncertainty
 from ..models.motion import OdometryModel
 from ..models.splines import ActionSet
+from . import memory
 from .arrays import LegArrays, LegResultArrays, Recording, contiguous_int
 from .kernel import run_legs_kernel
 from .params import kernel_params, max_steps
@@ -170,6 +171,10 @@ class LegSimulator:
         import numba
 
         B = len(state)
+        if record:
+            memory.check(memory.recording_bytes(B, self.max_steps),
+                         f"recordings of {B} leg(s) of up to {self.max_steps} steps",
+                         memory.STEP_KEYS)
         out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),
                               np.zeros(B))
         rec = Recording.empty(B, self.max_steps, record)

@@ -8,8 +8,18 @@ import numpy as np
 
 from ..config import Config
 from ..models import metrics
+from . import memory
 from .arrays import FilterArrays
 from .scenarios import Scenarios
+
+FILTER_KEYS = ("the landmark count (world.landmarks, eval.landmarks) or the batch (psdp.chunk, "
+               "psdp.m2 and the actions when training; the trials when evaluating)")
+
+
+def check_filter_memory(pairs: int, n_landmarks: int) -> None:
+    """Refuse ``pairs`` filters over ``n_landmarks`` landmarks above the memory limit."""
+    memory.check(memory.filter_bytes(pairs, n_landmarks),
+                 f"{pairs} filter(s) over {n_landmarks} landmark(s)", FILTER_KEYS)
 
 
 @dataclass
@@ -37,6 +47,7 @@ class BatchState:
         idx = np.arange(len(scenarios)) if scenario_index is None else np.asarray(scenario_index)
         B = len(idx)
         N = scenarios.landmarks.shape[1]
+        check_filter_memory(B, N)
         D = 3 + 2 * N
         start = scenarios.start[idx]
         mu = np.zeros((B, D))
@@ -50,6 +61,7 @@ class BatchState:
     def take(self, idx) -> "BatchState":
         """A copy of the pairs ``idx`` (repeats allowed: one state, many actions)."""
         idx = np.asarray(idx)
+        check_filter_memory(idx.size, self.slot_of.shape[1])
         return BatchState(self.true_pose[idx], self.mu[idx], self.P[idx], self.slot_of[idx],
                           self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx])
 
