@@ -101,7 +101,12 @@ class Checkpoint:
         else:
             self.dir.mkdir(parents=True)
             self.created = True
-            atomic_write_json(meta_path, {"format": CHECKPOINT_FORMAT, "config": cfg.to_dict()})
+            try:
+                atomic_write_json(meta_path, {"format": CHECKPOINT_FORMAT,
+                                              "config": cfg.to_dict()})
+            except BaseException:
+                self.remove()  # a folder without meta.json could never be resumed
+                raise
 
     def chunk_path(self, t: int, c: int) -> Path:
         return self.dir / f"step{t}_chunk{c}.npz"
