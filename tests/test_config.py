@@ -226,3 +226,81 @@ def test_configs_of_earlier_versions_migrate():
     old["actions"]["m0"] = old["actions"].pop("start_tangent")
     old["actions"]["m1"] = old["actions"].pop("arrival_tangent")
     assert config_from_dict(migrate_renamed(old)) == Config()
+
+
+# -- ranges, feasibility, byte-order marks (reliability issue, cases 2, 6 and 19) --------------------
+
+@pytest.mark.parametrize("override, key", [
+    ("controller.step_factor=1e12", "controller.step_factor"),
+    ("controller.step_margin=9e18", "controller.step_margin"),
+    ("actions.start_tangent=[1e300]", "actions.start_tangent"),
+    ("actions.arrival_tangent=[1e-300]", "actions.arrival_tangent"),
+    ("actions.heading_offsets_deg=[1e300]", "actions.heading_offsets_deg"),
+    ("eval.landmarks=[1000000000]", "eval.landmarks"),
+    ("eval.landmarks=[5, 5]", "eval.landmarks"),
+    ("world.size=1e308", "world.size"),
+    ("robot.speed=1e-300", "robot.speed"),
+    ("robot.dt=1e300", "robot.dt"),
+    ("robot.omega_max=1e300", "robot.omega_max"),
+    ("noise.rot=1e300", "noise.rot"),
+    ("noise.trans_bias=1e300", "noise.trans_bias"),
+    ("noise.filter_scale=1e300", "noise.filter_scale"),
+    ("sensor.max_range=1e300", "sensor.max_range"),
+    ("sensor.range_std=1e-300", "sensor.range_std"),
+    ("sensor.bearing_std=1e300", "sensor.bearing_std"),
+    ("controller.kp=1e300", "controller.kp"),
+    ("mdp.failure_penalty=1e300", "mdp.failure_penalty"),
+    ("mdp.initial_pose_std=[1e-300, 1.0, 1.0]", "mdp.initial_pose_std"),
+    ("mdp.lookahead=1000000", "mdp.lookahead"),
+    ("psdp.m1=1e18", "psdp.m1"),
+    ("psdp.horizon=1000000", "psdp.horizon"),
+    ("svm.C=1e300", "svm.C"),
+    ("eval.trials=1e15", "eval.trials"),
+    ("seed=1e300", "seed"),
+])
+def test_every_numeric_key_has_a_sane_range(override, key):
+    with pytest.raises(ConfigError) as exc:
+        load_config(None, [override])
+    msg = str(exc.value)
+    assert key in msg and "\n" not in msg and "np." not in msg
+
+
+def test_too_many_actions_are_refused():
+    many = "[" + ", ".join(str(0.5 + i / 100) for i in range(100)) + "]"
+    with pytest.raises(ConfigError, match="actions"):
+        load_config(None, [f"actions.start_tangent={many}", f"actions.arrival_tangent={many}"])
+
+
+def test_the_papers_and_the_extreme_valid_values_load():
+    assert load_config(REPO / "configs" / "paper.toml") == Config()
+    load_config(None, ["robot.dt=1e-6", "world.size=10000", "mdp.max_leg=9999",
+                       "sensor.range_std=1e-6", "noise.rot=10", "seed=9223372036854775807"])
+
+
+def test_waypoint_spacing_must_fit_the_world():
+    # From the centre of a 10 m world no point is 9 m away: sampling would retry forever.
+    with pytest.raises(ConfigError, match=r"mdp\.min_leg must be < world\.size / sqrt\(2\)"):
+        load_config(None, ["world.size=10", "mdp.min_leg=9", "mdp.max_leg=9.5"])
+    load_config(None, ["world.size=10", "mdp.min_leg=7", "mdp.max_leg=9.5"])
+
+
+def test_utf8_byte_order_mark_is_accepted(tmp_path):
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbfseed = 3\n[noise]\nrot = 0.3\n")
+    cfg = load_config(p)
+    assert (cfg.seed, cfg.noise.rot) == (3, 0.3)
+
+
+def test_config_that_is_not_a_regular_file(tmp_path):
+    import os
+
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="FIFO"):
+        load_config(fifo)  # refused, not waited on
+    with pytest.raises(ConfigError, match="folder"):
+        load_config(tmp_path)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * (2 << 20))
+    with pytest.raises(ConfigError, match="larger than"):
+        load_config(big)

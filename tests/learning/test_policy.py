@@ -539,3 +539,28 @@ def test_policy_file_of_version_0_1_0_loads():
     # Reading and writing again keeps every array, byte for byte.
     again = Policy.from_bytes(p.to_bytes())
     assert all(a.same_as(b) for a, b in zip(p.steps, again.steps))
+
+
+# -- what is read as a policy file (reliability issue, case 13) --------------------------------------
+
+def test_devices_fifos_and_huge_files_are_refused(tmp_path, policy_bytes, monkeypatch):
+    import os
+
+    from slampilot.learning import policy_file
+
+    fifo = tmp_path / "fifo.policy"
+    os.mkfifo(fifo)
+    with pytest.raises(PolicyFileError, match="FIFO, not a regular file"):
+        Policy.load(fifo)  # refused at once, not waited on
+    if os.path.exists("/dev/zero"):
+        with pytest.raises(PolicyFileError, match="device, not a regular file"):
+            Policy.load("/dev/zero")  # refused, not read until memory runs out
+    with pytest.raises(PolicyFileError, match="folder"):
+        Policy.load(tmp_path)
+    p = tmp_path / "p.policy"
+    p.write_bytes(policy_bytes)
+    monkeypatch.setattr(policy_file, "MAX_POLICY_BYTES", len(policy_bytes) - 1)
+    with pytest.raises(PolicyFileError, match="larger than"):
+        Policy.load(p)
+    monkeypatch.setattr(policy_file, "MAX_POLICY_BYTES", len(policy_bytes))
+    assert Policy.load(p).to_bytes() == policy_bytes

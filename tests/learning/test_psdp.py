@@ -228,3 +228,39 @@ def test_learned_one_step_policy_beats_hand_controller():
     assert fraction > 0.75
     assert np.median(learned.pose_uncertainty) < np.median(hand.pose_uncertainty)
     assert learned.failures.sum() <= hand.failures.sum() + 5
+
+
+# -- a numerical failure is never a label (reliability issue, case 7) -------------------------------
+
+def test_non_finite_values_stop_training(monkeypatch):
+    from slampilot.errors import SlampilotError
+    from slampilot.sim.simulator import LegOutcome
+
+    real = LegSimulator.run
+
+    def nan_reward(self, *a, **k):
+        out = real(self, *a, **k)
+        reward = out.reward.copy()
+        reward[::7] = np.nan  # what an overflowing filter gives
+        return LegOutcome(out.steps, out.failed, out.distance, out.uncertainty_before,
+                          out.uncertainty_after, reward)
+
+    monkeypatch.setattr(LegSimulator, "run", nan_reward)
+    with pytest.raises(SlampilotError, match="numerical failure: PSDP step 1"):
+        psdp.step_chunk(_cfg(), 1, 0, [])
+    with pytest.raises(SlampilotError, match="numerical failure"):
+        psdp.train_in_process(_cfg())
+
+
+def test_training_chunk_beyond_the_memory_limit_is_refused_up_front(monkeypatch):
+    from slampilot.errors import ConfigError
+    from slampilot.learning.executors import InProcess
+
+    monkeypatch.setenv("SLAMPILOT_MEMORY_LIMIT", "1M")
+
+    class NoWork(InProcess):
+        def map(self, fn, args_list):
+            raise AssertionError("work started")
+
+    with pytest.raises(ConfigError, match="psdp.chunk"):
+        psdp.run_psdp(_cfg("world.landmarks=100"), NoWork())

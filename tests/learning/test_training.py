@@ -426,3 +426,121 @@ def test_policy_info_json(capsys, reference_file):
         assert sum(s["label_counts"].values()) == cfg.psdp.m1
         assert all(0 <= int(a) < 12 for a in s["label_counts"])
     assert d["training"]["legs"] == sum(psdp.legs_per_step(cfg, t) for t in (1, 2))
+
+
+# -- one run per checkpoint folder (reliability issue, case 10) -------------------------------------
+
+def test_concurrent_run_is_told_another_run_holds_the_folder(tmp_path, capsys):
+    out = tmp_path / "p.policy"
+    ckpt = training.checkpoint_dir(out)
+    proc = _start_train(out, KILLABLE)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(ckpt.glob("step2_chunk*.npz")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the first run made no checkpoint in time"
+            time.sleep(0.01)
+        # The first run is live: the second neither races it nor is told to remove its folder.
+        for extra in ((), ("--resume",)):
+            rc, stdout, err = _run_cli(capsys, _train_argv(out, KILLABLE, "--workers", "1",
+                                                           *extra))
+            line = _one_line_error(err)
+            assert rc == 2 and stdout == ""
+            assert "another run holds" in line and "remove" not in line
+    finally:
+        proc.kill()
+        proc.communicate(timeout=30)
+    # Killed, it holds nothing: a rerun may resume.
+    rc, _, err = _run_cli(capsys, _train_argv(out, KILLABLE, "--workers", "1"))
+    assert rc == 2 and "--resume" in _one_line_error(err)
+
+
+def test_lock_is_taken_and_released(tmp_path):
+    import fcntl
+
+    from slampilot.learning.checkpoint import lock_path
+
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    held = []
+
+    def on_chunk(t, c):
+        fd = os.open(lock_path(out), os.O_RDWR)
+        try:
+            with pytest.raises(BlockingIOError):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        finally:
+            os.close(fd)
+        held.append((t, c))
+
+    training.train(cfg, out, workers=1, on_chunk=on_chunk)
+    assert held and not lock_path(out).exists()
+    assert _leftovers(tmp_path) == ["p.policy", "p.policy.log.json"]
+
+
+# -- tampered checkpoint chunks (reliability issue, case 16) ----------------------------------------
+
+def _tamper_missing_key(a):
+    del a["values"]
+
+
+def _tamper_width(a):
+    a["features"] = np.zeros((a["features"].shape[0], a["features"].shape[1] + 1))
+
+
+def _tamper_nan(a):
+    a["values"] = a["values"].copy()
+    a["values"][0, 0] = np.nan
+
+
+def _tamper_labels(a):
+    a["labels"] = a["labels"] + 1000
+
+
+def _tamper_legs(a):
+    a["legs"] = np.array(int(a["legs"]) + 1)
+
+
+@pytest.mark.parametrize("tamper", [_tamper_missing_key, _tamper_width, _tamper_nan,
+                                    _tamper_labels, _tamper_legs],
+                         ids=["missing-key", "wrong-width", "nan", "labels", "legs"])
+def test_tampered_chunk_is_a_one_line_error_naming_it(tmp_path, capsys, tamper):
+    import io
+
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
+    (chunk,) = training.checkpoint_dir(out).glob("step2_chunk*.npz")
+    with np.load(chunk) as z:
+        arrays = {k: z[k] for k in z.files}
+    tamper(arrays)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    chunk.write_bytes(buf.getvalue())
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    line = _one_line_error(err)
+    assert rc == 2 and chunk.name in line and "delete" in line and "without --resume" in line
+    assert not out.exists()
+    # Deleting the chunk, as the message says, lets the run resume.
+    chunk.unlink()
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 0, err
+
+
+def test_tampered_step_is_a_one_line_error(tmp_path, capsys):
+    import io
+
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(4))
+    step = training.checkpoint_dir(out) / "step2.npz"
+    with np.load(step) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["n_features"] = np.array(int(arrays["n_features"]) + 3)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    step.write_bytes(buf.getvalue())
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 2 and "step2.npz" in _one_line_error(err)

@@ -318,3 +318,28 @@ def test_map_sse_counts_unseen_at_w2_over_6():
     assert metrics.map_sse(est[None], true[None], seen[None], W)[0] == \
         pytest.approx(0.25 + W**2 / 6 + 9.0)
     assert metrics.map_sse(true[None], true[None], np.ones((1, 3), bool), W)[0] == 0.0
+
+
+# -- waypoint sampling is bounded (reliability issue, case 2) ----------------------------------------
+
+def test_sample_waypoints_gives_up_with_a_config_error(monkeypatch):
+    from slampilot.errors import ConfigError
+    from slampilot.models import world
+
+    monkeypatch.setattr(world, "MAX_TRIES", 2000)
+    rng = np.random.default_rng(0)
+    # From the centre of a 10 m world nothing 9 to 9.5 m away lies inside it.
+    with pytest.raises(ConfigError, match=r"mdp\.min_leg.*world\.size"):
+        world.sample_waypoints(rng, (5.0, 5.0, 0.0), 1, 9.0, 9.5, 10.0)
+    # A spacing that fits is placed, with the same draws as the unbounded loop.
+    wps = world.sample_waypoints(np.random.default_rng(1), (5.0, 5.0, 0.0), 3, 6.0, 7.0, 10.0)
+    rng, prev, expected = np.random.default_rng(1), np.array([5.0, 5.0]), []
+    for _ in range(3):
+        while True:
+            d, a = rng.uniform(6.0, 7.0), rng.uniform(-np.pi, np.pi)
+            p = prev + d * np.array([np.cos(a), np.sin(a)])
+            if 0.0 <= p[0] <= 10.0 and 0.0 <= p[1] <= 10.0:
+                break
+        expected.append(p)
+        prev = p
+    np.testing.assert_array_equal(wps, np.array(expected))

@@ -271,3 +271,175 @@ def test_mrclam_copy_with_bad_line(tmp_path, capsys):
     (folder / "Robot4_Measurement.dat").write_text("".join(lines))
     _assert_one_line_error(*_run(capsys, folder, "--robot", 4),
                            "Robot4_Measurement.dat", "line 100")
+
+
+# -- overflowing data and settings (reliability issue, case 8) --------------------------------------
+
+def _replace_line(path: Path, line: int, text: str) -> None:
+    lines = path.read_text().splitlines(keepends=True)
+    lines[line - 1] = text
+    path.write_text("".join(lines))
+
+
+def _first_data_line(path: Path) -> int:
+    return next(i for i, ln in enumerate(path.read_text().splitlines(), 1)
+                if ln.strip() and not ln.startswith("#"))
+
+
+def test_overflowing_range_is_a_data_error(synth, capsys):
+    meas = synth / "Robot1_Measurement.dat"
+    no = _first_data_line(meas)
+    t, code, _, b = meas.read_text().splitlines()[no - 1].split()
+    _replace_line(meas, no, f"{t} {code} 1e300 {b}\n")
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1), "Robot1_Measurement.dat",
+                           f"line {no}", "range")
+
+
+def test_overflowing_speed_is_a_data_error(synth, capsys):
+    odo = synth / "Robot1_Odometry.dat"
+    no = _first_data_line(odo) + 10
+    t = odo.read_text().splitlines()[no - 1].split()[0]
+    _replace_line(odo, no, f"{t} 1e300 0.1\n")
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1), "Robot1_Odometry.dat",
+                           f"line {no}", "speed")
+
+
+@pytest.mark.parametrize("flag, value", [("--trans-noise", "1e308"), ("--rot-noise", "1e308"),
+                                         ("--range-std", "1e-300"), ("--bearing-std", "1e300"),
+                                         ("--floor-xy", "1e200"), ("--floor-rot", "1e200"),
+                                         ("--trans-from-rot", "1e200")])
+def test_overflowing_settings_are_one_line_errors_naming_the_flag(synth, capsys, flag, value):
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1, flag, value), flag)
+
+
+def test_numerical_failure_in_the_filter_is_a_data_error(synth, monkeypatch):
+    from slampilot.realdata import replay
+
+    log = load_robot(synth, 1)
+    monkeypatch.setattr(replay, "_warm_up", lambda: None)
+
+    def overflow(*args):
+        args[7][:] = np.inf  # the filter's mean
+        return np.zeros(3, dtype=np.int64)
+
+    monkeypatch.setattr(replay, "replay_loop", overflow)
+    with pytest.raises(DataError, match="numerical failure"):
+        replay.replay_log(log)
+
+    def divide(*args):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(replay, "replay_loop", divide)
+    with pytest.raises(DataError, match="numerical failure"):
+        replay.replay_log(log)
+
+
+# -- memory near the data's size (reliability issue, case 9) ----------------------------------------
+
+def test_read_table_memory_is_near_the_size_of_the_data(tmp_path):
+    import tracemalloc
+
+    p = tmp_path / "odo.dat"
+    rows = 200_000
+    t = 1248272272.0 + 0.01 * np.arange(rows)
+    with p.open("w") as f:
+        f.write("# Time [sec]  v [m/s]  w [rad/s]\n")
+        for i in range(0, rows, 10_000):
+            f.write("".join(f"{t[k]:.3f}   {0.1 + k % 7 * 0.01:.3f}   {-0.2:.3f}\n"
+                            for k in range(i, min(i + 10_000, rows))))
+    size = p.stat().st_size
+    tracemalloc.start()
+    try:
+        data, lines = read_table(p, 3, return_lines=True)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert data.shape == (rows, 3) and lines[0] == 2 and lines[-1] == rows + 1
+    np.testing.assert_array_equal(data[:, 0], np.round(t, 3))
+    own = data.nbytes + lines.nbytes
+    # The whole text as Python strings took ~12x the file; now: the arrays and one batch.
+    assert peak < own + 0.5 * size + (8 << 20), (peak, own, size)
+
+
+def test_read_table_out_of_memory_is_a_data_error(tmp_path, monkeypatch):
+    from slampilot.realdata import mrclam
+
+    p = tmp_path / "t.dat"
+    p.write_text("1 2 3\n4 5 6\n")
+
+    class Tight:
+        """numpy, except that allocating the table fails."""
+
+        def __getattr__(self, name):
+            return getattr(np, name)
+
+        @staticmethod
+        def array(*a, **k):
+            raise MemoryError
+
+        empty = array
+
+    monkeypatch.setattr(mrclam, "np", Tight())
+    with pytest.raises(DataError, match=r"t\.dat: out of memory"):
+        read_table(p, 3)
+
+
+def test_read_table_keeps_line_numbers_across_batches(tmp_path, monkeypatch):
+    from slampilot.realdata import mrclam
+
+    monkeypatch.setattr(mrclam, "_BATCH_LINES", 3)
+    p = tmp_path / "t.dat"
+    p.write_text("# h\n1 2\n\n3 4 # c\n5 6\r\n7 8\r9 10\n11 x\n")
+    with pytest.raises(DataError, match=r"line 8: field 2"):
+        read_table(p, 2)
+    p.write_text("# h\n1 2\n\n3 4 # c\n5 6\r\n7 8\r9 10\n")
+    data, lines = read_table(p, 2, return_lines=True)
+    assert data.tolist() == [[1, 2], [3, 4], [5, 6], [7, 8], [9, 10]]
+    assert lines.tolist() == [2, 4, 5, 6, 7]
+
+
+def test_read_table_refuses_what_is_not_a_regular_file(tmp_path):
+    import os
+
+    fifo = tmp_path / "fifo.dat"
+    os.mkfifo(fifo)
+    with pytest.raises(DataError, match="FIFO"):
+        read_table(fifo, 3)
+
+
+# -- ground truth (reliability issue, case 17) ------------------------------------------------------
+
+def test_duplicate_ground_truth_subject_is_refused(synth, capsys):
+    gt = synth / "Landmark_Groundtruth.dat"
+    text = gt.read_text()
+    dup = [ln for ln in text.splitlines() if ln.strip().startswith("9 ")][0]
+    gt.write_text(text + dup.replace("9 ", "9 ", 1) + "\n")
+    _assert_one_line_error(*_run(capsys, synth, "--robot", 1), "Landmark_Groundtruth.dat",
+                           "subject 9 appears again")
+
+
+def test_mapped_landmark_without_ground_truth_is_reported_as_such(synth, capsys):
+    gt = synth / "Landmark_Groundtruth.dat"
+    gt.write_text("".join(ln + "\n" for ln in gt.read_text().splitlines()
+                          if not ln.strip().startswith("12 ")))
+    rc, out, err = _run(capsys, synth, "--robot", 1)
+    assert rc == 0, err
+    row = [ln for ln in out.splitlines() if ln.split()[:1] == ["12"]][0]
+    assert "mapped, no ground truth" in row and "not mapped" not in row
+    assert "landmarks mapped: 15" in out
+
+
+# -- messages (reliability issue, case 20) ----------------------------------------------------------
+
+@pytest.mark.parametrize("value, shown", [("90.5", "90.5"), ("1e300", "1e+300")])
+def test_non_integer_barcode_message_is_plain_and_warning_free(synth, capsys, value, shown):
+    import warnings
+
+    bc = synth / "Barcodes.dat"
+    no = _first_data_line(bc)
+    _replace_line(bc, no, f"1 {value}\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning before the error fails the test
+        rc, out, err = _run(capsys, synth, "--robot", 1)
+    _assert_one_line_error(rc, out, err, "Barcodes.dat", f"line {no}", f"found {shown}")
+    assert "np." not in err

@@ -524,3 +524,102 @@ def test_bench_legs_smoke():
                 "threads", "engine_steps_per_second", "reference_steps_per_second"):
         assert r[key] > 0, key
     json.dumps(r)  # plain types only
+
+
+# -- memory is bounded before allocating (reliability issue, case 3) ---------------------------------
+
+def test_memory_limit_parsing(monkeypatch):
+    from slampilot.errors import ConfigError
+    from slampilot.sim import memory
+
+    monkeypatch.delenv(memory.ENV, raising=False)
+    assert memory.limit() == memory.DEFAULT_LIMIT
+    for text, value in (("1024", 1024), ("8G", 8 << 30), ("500M", 500 << 20), ("1.5k", 1536),
+                        ("2GiB", 2 << 30), ("3gb", 3 << 30)):
+        monkeypatch.setenv(memory.ENV, text)
+        assert memory.limit() == value, text
+    for text in ("lots", "-1", "0", "1X", "nan"):
+        monkeypatch.setenv(memory.ENV, text)
+        with pytest.raises(ConfigError, match=memory.ENV):
+            memory.limit()
+
+
+def test_noise_streams_beyond_the_limit_are_refused_before_allocating(monkeypatch):
+    from slampilot.errors import ConfigError
+    from slampilot.sim import memory
+
+    monkeypatch.delenv(memory.ENV, raising=False)
+    cfg = _cfg(**{"robot.dt": 1e-6})  # 79 million steps per leg: 38 GiB of noise for one trial
+    allocated = []
+    real_empty = np.empty
+    monkeypatch.setattr(np, "empty", lambda *a, **k: allocated.append(a) or real_empty(*a, **k))
+    with pytest.raises(ConfigError) as exc:
+        Scenarios.sample(cfg, seed=0, count=1, legs=1)
+    assert all(np.prod(a[0]) < 10**6 for a in allocated), allocated  # nothing large
+    msg = str(exc.value)
+    assert "robot.dt" in msg and "GiB" in msg and memory.ENV in msg and "\n" not in msg
+
+
+def test_filters_and_copies_beyond_the_limit_are_refused(monkeypatch):
+    from slampilot.errors import ConfigError
+    from slampilot.sim import memory
+
+    cfg = _cfg(**{"world.landmarks": 50})
+    sc = Scenarios.sample(cfg, seed=0, count=2, legs=1)
+    monkeypatch.setenv(memory.ENV, "1M")  # 100 filters over 50 landmarks: about 8 MB
+    with pytest.raises(ConfigError, match="filter"):
+        BatchState.fresh(cfg, sc, np.zeros(100, dtype=np.int64))
+    with pytest.raises(ConfigError, match="noise streams"):
+        sc.subset(np.zeros(100, dtype=np.int64))
+    state = BatchState.fresh(cfg, sc)
+    with pytest.raises(ConfigError, match="filter"):
+        state.take(np.zeros(100, dtype=np.int64))
+    with pytest.raises(ConfigError, match="recordings"):
+        monkeypatch.setenv(memory.ENV, "1K")
+        LegSimulator(cfg).run(state, sc, 0, np.full(2, HAND), record=True)
+
+
+def test_memory_estimate_matches_the_arrays():
+    from slampilot.sim import memory
+
+    cfg = _cfg(**{"world.landmarks": 4})
+    sc = Scenarios.sample(cfg, seed=0, count=3, legs=2)
+    M = sc.eps_meas.shape[2]
+    assert sc.eps_motion.nbytes + sc.eps_meas.nbytes == memory.noise_bytes(3, 2, M, 4)
+    st_ = BatchState.fresh(cfg, sc)
+    assert st_.P.nbytes + st_.mu.nbytes <= memory.filter_bytes(3, 4)
+
+
+# -- non-finite results are errors (reliability issue, case 7) ---------------------------------------
+
+def test_drive_refuses_non_finite_metrics(monkeypatch):
+    from slampilot.errors import SlampilotError
+
+    cfg, sim = _default()
+    sc = Scenarios.sample(cfg, seed=0, count=2, legs=1)
+    real = BatchState.metrics
+
+    def with_nan(self, scenarios, world_size):
+        m = real(self, scenarios, world_size)
+        m["pose_uncertainty"] = m["pose_uncertainty"].copy()
+        m["pose_uncertainty"][1] = np.inf
+        return m
+
+    monkeypatch.setattr(BatchState, "metrics", with_nan)
+    with pytest.raises(SlampilotError, match=r"numerical failure.*pose_uncertainty of trial 1"):
+        drive(sim, HandController(), sc)
+
+
+# -- negative seeds (reliability issue, case 11) ------------------------------------------------------
+
+def test_negative_seed_is_an_argument_error():
+    from slampilot.controllers import make_trial
+    from slampilot.errors import ArgumentError
+
+    cfg, _ = _default()
+    for seed in (-1, [0, -2], 1.5):
+        with pytest.raises(ArgumentError) as exc:
+            Scenarios.sample(cfg, seed=seed, count=1, legs=1)
+        assert exc.value.param == "seed"
+    with pytest.raises(ArgumentError):
+        make_trial(cfg, -1, 1)
