@@ -228,7 +228,7 @@ def test_configs_of_earlier_versions_migrate():
     assert config_from_dict(migrate_renamed(old)) == Config()
 
 
-# -- ranges, feasibility, byte-order marks (reliability issue, cases 2, 6 and 19) --------------------
+# -- ranges, feasibility, byte-order marks (reliability issue, cases 2, 6 and 19) ------------------
 
 @pytest.mark.parametrize("override, key", [
     ("controller.step_factor=1e12", "controller.step_factor"),

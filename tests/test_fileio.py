@@ -26,7 +26,7 @@ def umask():
     os.umask(old)
 
 
-# -- modes and links (reliability issue, case 14) ---------------------------------------------------
+# -- modes and links (reliability issue, case 14) --------------------------------------------------
 
 @pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
 def test_new_file_follows_the_umask(tmp_path, umask, mask, mode):
@@ -91,7 +91,7 @@ def test_json_with_a_non_finite_number_is_not_written(tmp_path):
     assert not p.exists()
 
 
-# -- bounded reads ----------------------------------------------------------------------------------
+# -- bounded reads ---------------------------------------------------------------------------------
 
 def test_read_bounded(tmp_path):
     p = tmp_path / "f"
@@ -109,7 +109,7 @@ def test_read_bounded(tmp_path):
         read_bounded(tmp_path / "missing", 10)
 
 
-# -- outputs against inputs -------------------------------------------------------------------------
+# -- outputs against inputs ------------------------------------------------------------------------
 
 def test_check_outputs(tmp_path):
     src = tmp_path / "in.toml"
@@ -135,7 +135,7 @@ def test_check_outputs(tmp_path):
     assert same_file(src, link) and not same_file(src, tmp_path / "other")
 
 
-# -- the lock ---------------------------------------------------------------------------------------
+# -- the lock --------------------------------------------------------------------------------------
 
 def test_exclusive_lock(tmp_path):
     path = tmp_path / "run.lock"

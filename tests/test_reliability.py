@@ -545,7 +545,7 @@ def test_config_fifo_is_refused_not_waited_on(tmp_path):
     one_line_error(proc.returncode, proc.stderr, "FIFO")
 
 
-# -- 16: tampered checkpoints (see tests/learning/test_training.py) ---------------------------------
+# -- 16: tampered checkpoints (see tests/learning/test_training.py) --------------------------------
 # -- 19 and 20: messages ---------------------------------------------------------------------------
 
 def test_config_with_a_byte_order_mark(tmp_path, capsys):

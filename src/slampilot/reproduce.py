@@ -166,7 +166,7 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
                           zoom=False)
     fig4 = {r.controller: r.summary(0) for r in rec4}
 
-    # -- figures 3 and 5 as pictures ----------------------------------------------------------------
+    # -- figures 3 and 5 as pictures ---------------------------------------------------------------
     plot_evaluation_metrics(ev1, out / "fig3a_uncertainty.png",
                      title="Fig. 3(a), one-step policy vs hand (destinations >= 7 m)")
     plot_fraction_better(ev1, out / "fig3b_fraction_better.png",

@@ -541,7 +541,48 @@ def test_policy_file_of_version_0_1_0_loads():
     assert all(a.same_as(b) for a, b in zip(p.steps, again.steps))
 
 
-# -- what is read as a policy file (reliability issue, case 13) --------------------------------------
+def _release_blocked_readers(fifo, seconds: float = 3.0) -> None:
+    """For ``seconds``, let any reader blocked on ``fifo`` see end of file (so that code which
+    waits on a FIFO fails this test instead of hanging it)."""
+    import os
+    import threading
+    import time
+
+    def run():
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            try:
+                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:
+                time.sleep(0.01)
+                continue
+            os.close(fd)
+
+    threading.Thread(target=run, daemon=True).start()
+
+
+def _address_space_limit(extra: int):
+    """A context manager: the address space of this process capped at its size now plus
+    ``extra`` bytes (so that code which reads without bound fails fast instead of taking the
+    machine's memory)."""
+    import contextlib
+    import resource
+
+    @contextlib.contextmanager
+    def cap():
+        with open("/proc/self/status") as f:
+            size = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+        old = resource.getrlimit(resource.RLIMIT_AS)
+        resource.setrlimit(resource.RLIMIT_AS, (size + extra, old[1]))
+        try:
+            yield
+        finally:
+            resource.setrlimit(resource.RLIMIT_AS, old)
+
+    return cap()
+
+
+# -- what is read as a policy file (reliability issue, case 13) ------------------------------------
 
 def test_devices_fifos_and_huge_files_are_refused(tmp_path, policy_bytes, monkeypatch):
     import os
@@ -550,11 +591,13 @@ def test_devices_fifos_and_huge_files_are_refused(tmp_path, policy_bytes, monkey
 
     fifo = tmp_path / "fifo.policy"
     os.mkfifo(fifo)
+    _release_blocked_readers(fifo)
     with pytest.raises(PolicyFileError, match="FIFO, not a regular file"):
         Policy.load(fifo)  # refused at once, not waited on
-    if os.path.exists("/dev/zero"):
-        with pytest.raises(PolicyFileError, match="device, not a regular file"):
-            Policy.load("/dev/zero")  # refused, not read until memory runs out
+    if os.path.exists("/dev/zero") and os.path.exists("/proc/self/status"):
+        with _address_space_limit(1 << 30):
+            with pytest.raises(PolicyFileError, match="device, not a regular file"):
+                Policy.load("/dev/zero")  # refused, not read until memory runs out
     with pytest.raises(PolicyFileError, match="folder"):
         Policy.load(tmp_path)
     p = tmp_path / "p.policy"

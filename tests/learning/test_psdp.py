@@ -202,7 +202,7 @@ def test_train_in_process_matches_chunk_by_chunk():
     assert pol.training["steps"][0]["samples"] == cfg.psdp.m1 == y.size
 
 
-# -- the learned policy beats the hand controller ---------------------------------------------------
+# -- the learned policy beats the hand controller --------------------------------------------------
 
 TRAIN_SEED, EVAL_SEED, EVAL_TRIALS = 0, 2024, 100
 
@@ -230,7 +230,7 @@ def test_learned_one_step_policy_beats_hand_controller():
     assert learned.failures.sum() <= hand.failures.sum() + 5
 
 
-# -- a numerical failure is never a label (reliability issue, case 7) -------------------------------
+# -- a numerical failure is never a label (reliability issue, case 7) ------------------------------
 
 def test_non_finite_values_stop_training(monkeypatch):
     from slampilot.errors import SlampilotError

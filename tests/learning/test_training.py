@@ -394,7 +394,7 @@ def test_policy_info_missing_file(tmp_path, capsys):
     assert rc != 0 and stdout == "" and "nope.policy" in _one_line_error(err)
 
 
-# -- policy info ------------------------------------------------------------------------------------
+# -- policy info -----------------------------------------------------------------------------------
 
 def test_policy_info_text(capsys, reference_file):
     policy = Policy.load(reference_file)
@@ -428,7 +428,7 @@ def test_policy_info_json(capsys, reference_file):
     assert d["training"]["legs"] == sum(psdp.legs_per_step(cfg, t) for t in (1, 2))
 
 
-# -- one run per checkpoint folder (reliability issue, case 10) -------------------------------------
+# -- one run per checkpoint folder (reliability issue, case 10) ------------------------------------
 
 def test_concurrent_run_is_told_another_run_holds_the_folder(tmp_path, capsys):
     out = tmp_path / "p.policy"
@@ -478,7 +478,7 @@ def test_lock_is_taken_and_released(tmp_path):
     assert _leftovers(tmp_path) == ["p.policy", "p.policy.log.json"]
 
 
-# -- tampered checkpoint chunks (reliability issue, case 16) ----------------------------------------
+# -- tampered checkpoint chunks (reliability issue, case 16) ---------------------------------------
 
 def _tamper_missing_key(a):
     del a["values"]

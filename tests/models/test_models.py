@@ -320,7 +320,7 @@ def test_map_sse_counts_unseen_at_w2_over_6():
     assert metrics.map_sse(true[None], true[None], np.ones((1, 3), bool), W)[0] == 0.0
 
 
-# -- waypoint sampling is bounded (reliability issue, case 2) ----------------------------------------
+# -- waypoint sampling is bounded (reliability issue, case 2) --------------------------------------
 
 def test_sample_waypoints_gives_up_with_a_config_error(monkeypatch):
     from slampilot.errors import ConfigError

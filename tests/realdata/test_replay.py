@@ -273,7 +273,7 @@ def test_mrclam_copy_with_bad_line(tmp_path, capsys):
                            "Robot4_Measurement.dat", "line 100")
 
 
-# -- overflowing data and settings (reliability issue, case 8) --------------------------------------
+# -- overflowing data and settings (reliability issue, case 8) -------------------------------------
 
 def _replace_line(path: Path, line: int, text: str) -> None:
     lines = path.read_text().splitlines(keepends=True)
@@ -334,7 +334,7 @@ def test_numerical_failure_in_the_filter_is_a_data_error(synth, monkeypatch):
         replay.replay_log(log)
 
 
-# -- memory near the data's size (reliability issue, case 9) ----------------------------------------
+# -- memory near the data's size (reliability issue, case 9) ---------------------------------------
 
 def test_read_table_memory_is_near_the_size_of_the_data(tmp_path):
     import tracemalloc
@@ -403,11 +403,33 @@ def test_read_table_refuses_what_is_not_a_regular_file(tmp_path):
 
     fifo = tmp_path / "fifo.dat"
     os.mkfifo(fifo)
+    _release_blocked_readers(fifo)
     with pytest.raises(DataError, match="FIFO"):
         read_table(fifo, 3)
 
 
-# -- ground truth (reliability issue, case 17) ------------------------------------------------------
+def _release_blocked_readers(fifo, seconds: float = 3.0) -> None:
+    """For ``seconds``, let any reader blocked on ``fifo`` see end of file (so that code which
+    waits on a FIFO fails this test instead of hanging it)."""
+    import os
+    import threading
+    import time
+
+    def run():
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            try:
+                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:
+                time.sleep(0.01)
+                continue
+            os.close(fd)
+
+    threading.Thread(target=run, daemon=True).start()
+
+
+
+# -- ground truth (reliability issue, case 17) -----------------------------------------------------
 
 def test_duplicate_ground_truth_subject_is_refused(synth, capsys):
     gt = synth / "Landmark_Groundtruth.dat"
@@ -429,7 +451,7 @@ def test_mapped_landmark_without_ground_truth_is_reported_as_such(synth, capsys)
     assert "landmarks mapped: 15" in out
 
 
-# -- messages (reliability issue, case 20) ----------------------------------------------------------
+# -- messages (reliability issue, case 20) ---------------------------------------------------------
 
 @pytest.mark.parametrize("value, shown", [("90.5", "90.5"), ("1e300", "1e+300")])
 def test_non_integer_barcode_message_is_plain_and_warning_free(synth, capsys, value, shown):

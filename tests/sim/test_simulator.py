@@ -526,7 +526,7 @@ def test_bench_legs_smoke():
     json.dumps(r)  # plain types only
 
 
-# -- memory is bounded before allocating (reliability issue, case 3) ---------------------------------
+# -- memory is bounded before allocating (reliability issue, case 3) -------------------------------
 
 def test_memory_limit_parsing(monkeypatch):
     from slampilot.errors import ConfigError
@@ -590,7 +590,7 @@ def test_memory_estimate_matches_the_arrays():
     assert st_.P.nbytes + st_.mu.nbytes <= memory.filter_bytes(3, 4)
 
 
-# -- non-finite results are errors (reliability issue, case 7) ---------------------------------------
+# -- non-finite results are errors (reliability issue, case 7) -------------------------------------
 
 def test_drive_refuses_non_finite_metrics(monkeypatch):
     from slampilot.errors import SlampilotError
@@ -610,7 +610,7 @@ def test_drive_refuses_non_finite_metrics(monkeypatch):
         drive(sim, HandController(), sc)
 
 
-# -- negative seeds (reliability issue, case 11) ------------------------------------------------------
+# -- negative seeds (reliability issue, case 11) ---------------------------------------------------
 
 def test_negative_seed_is_an_argument_error():
     from slampilot.controllers import make_trial

@@ -105,9 +105,9 @@ def step_chunk(cfg: Config, t: int, chunk: int, later: list[OneStepClassifier],
     values = total.reshape(n, m2, A).mean(axis=1)
     bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
     if bad.size:
-        raise SlampilotError(f"numerical failure: PSDP step {t}, start state {first + int(bad[0])}: "
-                             f"an action's value is not finite (the run overflowed: too much "
-                             f"noise for the filter?); no policy is written")
+        raise SlampilotError(f"numerical failure: PSDP step {t}, start state "
+                             f"{first + int(bad[0])}: an action's value is not finite (the run "
+                             f"overflowed: too much noise for the filter?); no policy is written")
     # argmax takes the lowest action index among equal values: a deterministic tie-break.
     labels = np.argmax(values, axis=1).astype(np.int64)
     return ChunkResult(chunk, feats, labels, values, len(state) * legs)
