@@ -412,10 +412,9 @@ def _cmd_train(args) -> int:
 
 def _cmd_policy_info(args) -> int:
     import json
-
-    from ..learning import load_policy
     import os
 
+    from ..learning import load_policy
     from ..learning.training import log_path
     from .render import policy_info, training_log
 

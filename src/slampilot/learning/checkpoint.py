@@ -3,7 +3,10 @@
 ``OUT.ckpt/`` beside the policy file holds ``meta.json`` (the config), one
 ``step{t}_chunk{c}.npz`` per finished chunk and one ``step{t}.npz`` per learned step (the
 classifier's :meth:`~slampilot.learning.svm.OneStepClassifier.to_arrays` and its labels), each
-written atomically and read with ``allow_pickle=False``.
+written atomically and read with ``allow_pickle=False``, and checked against the config when
+read back (a tampered file is a one-line error naming it).  While a run uses the folder it holds
+an OS lock on ``OUT.lock`` beside it, so a second run on the same ``OUT`` is refused instead of
+racing the first.
 """
 
 from __future__ import annotations
@@ -67,6 +70,11 @@ class Checkpoint:
     resume : bool
         Reuse an existing folder (made with the same config); without it an existing folder is
         refused with :class:`CheckpointExistsError`.
+
+    Raises
+    ------
+    LockHeldError
+        Another run holds the folder; :meth:`close` releases this one's lock.
     """
 
     def __init__(self, out: str | Path, cfg: Config, resume: bool):
