@@ -105,11 +105,34 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
         reward += out.reward
         outcomes.append(out)
     m = state.metrics(scenarios, sim.cfg.world.size)
+    # map_nees is undefined (NaN) for a filter that has seen no landmark: not a failure.
+    check_finite({**{k: v for k, v in m.items() if k != "map_nees"}, "path_length_m": dist,
+                  "reward": reward, "map_nees": m["map_nees"][np.isfinite(m["map_nees"])
+                                                            | (state.n_seen > 0)]},
+                 f"controller {controller.name}")
     return TrialResult(controller.name, m["pose_uncertainty"], m["map_uncertainty"], m["map_sse"],
                        dist, steps, failures, reward, actions, state, outcomes,
                        pose_error_sq=m["pose_error_sq"], position_error_sq=m["position_error_sq"],
                        heading_error_sq=m["heading_error_sq"], pose_nees=m["pose_nees"],
                        map_nees=m["map_nees"], decision_s=decision_s, decisions=S * legs)
+
+
+def check_finite(values: dict[str, np.ndarray], what: str) -> None:
+    """Refuse a result with a non-finite number: a numerical failure, never a result.
+
+    Raises
+    ------
+    SlampilotError
+        Naming the first non-finite metric and trial.
+    """
+    for name, arr in values.items():
+        a = np.atleast_1d(np.asarray(arr, dtype=np.float64))
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            i = int(bad[0])
+            raise SlampilotError(f"numerical failure: {what}: {name} of trial {i} is "
+                                 f"{float(a[i])}; the run overflowed (too much noise for the "
+                                 f"filter?), nothing is reported")
 
 
 def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) -> Scenarios:
