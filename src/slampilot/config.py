@@ -100,6 +100,18 @@ class PsdpConfig:
     m1: int = 1000
     m2: int = 1
     chunk: int = 25  # start states per unit of work (checkpoint granularity)
+    # Where step t >= 2 starts: "fresh" (the paper: a fresh filter and an empty map) or
+    # "hand_rollin" (after driving legs 1 .. t-1 with the hand controller, so the filter has
+    # mapped and the robot arrives with a real heading: the states pi_t meets).
+    start_states: str = "fresh"
+    # Labels from the roll-out values: "argmax" (the paper), "smoothed" (argmax of the values
+    # averaged over the smooth_k nearest start states in feature space) or "regret_weighted"
+    # (argmax, each sample weighted by its best value minus its mean value).
+    labels: str = "argmax"
+    smooth_k: int = 50
+    # Roll-outs after the first also draw new landmarks (the features cannot see them, so a
+    # state's value should average over them).
+    resample_landmarks: bool = False
 
 
 @dataclass(frozen=True)
@@ -405,6 +417,11 @@ def validate(cfg: Config) -> None:
     _require(p.m1 >= 1, "psdp.m1", ">= 1", p.m1)
     _require(p.m2 >= 1, "psdp.m2", ">= 1", p.m2)
     _require(p.chunk >= 1, "psdp.chunk", ">= 1", p.chunk)
+    _require(p.start_states in ("fresh", "hand_rollin"), "psdp.start_states",
+             "one of fresh, hand_rollin", p.start_states)
+    _require(p.labels in ("argmax", "smoothed", "regret_weighted"), "psdp.labels",
+             "one of argmax, smoothed, regret_weighted", p.labels)
+    _require(p.smooth_k >= 1, "psdp.smooth_k", ">= 1", p.smooth_k)
     _require(v.C > 0, "svm.C", "> 0", v.C)
     _require(v.gamma > 0, "svm.gamma", "> 0", v.gamma)
     _require(e.trials >= 1, "eval.trials", ">= 1", e.trials)

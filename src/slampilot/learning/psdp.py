@@ -25,6 +25,8 @@ import numpy as np
 from ..config import Config
 from ..models.features import features
 from ..progress import ProgressCallback, report
+from ..models.follower import HAND
+from ..models.world import sample_landmarks
 from ..sim.scenarios import Scenarios, sample_true_start
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
@@ -37,11 +39,20 @@ def start_state_seeds(cfg: Config, t: int, first: int, count: int) -> list[np.ra
     return [np.random.SeedSequence([cfg.seed, 0x5D9, t, i]) for i in range(first, first + count)]
 
 
+def rollin_legs(cfg: Config, t: int) -> int:
+    """Legs driven before step ``t``'s start state: ``t - 1`` with hand roll-in, else 0."""
+    return t - 1 if cfg.psdp.start_states == "hand_rollin" else 0
+
+
 def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenarios:
     """The start states of a chunk as scenarios, ``m2`` per start state (same landmarks, start and
-    waypoints; independent noise streams), state-major: scenario ``i * m2 + r``."""
+    waypoints; independent noise streams), state-major: scenario ``i * m2 + r``.
+
+    With ``psdp.start_states = "hand_rollin"`` each scenario also holds the ``t - 1`` legs of
+    the roll-in before them (their noise is the first roll-out's); with
+    ``psdp.resample_landmarks`` the roll-outs after the first have landmarks of their own."""
     T, m2, k = cfg.psdp.horizon, cfg.psdp.m2, cfg.lookahead
-    legs = T - t + 1
+    legs = rollin_legs(cfg, t) + T - t + 1
     rngs = [np.random.default_rng(s) for s in start_state_seeds(cfg, t, first, count)]
     base = Scenarios.from_generators(cfg, rngs, legs, extra_waypoints=k - 1)
     if m2 == 1:
@@ -57,6 +68,9 @@ def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenario
             sc.eps_meas[i * m2 + r] = rng.standard_normal(sc.eps_meas.shape[1:])
             sc.start_true[i * m2 + r] = sample_true_start(rng, sc.start[i * m2 + r],
                                                           cfg.mdp.initial_pose_std)
+            if cfg.psdp.resample_landmarks:
+                sc.landmarks[i * m2 + r] = sample_landmarks(rng, sc.landmarks.shape[1],
+                                                            cfg.world.size)
     return sc
 
 
@@ -95,20 +109,28 @@ def step_chunk(cfg: Config, t: int, chunk: int, later: list[OneStepClassifier],
     sim = LegSimulator(cfg, threads=threads)
     A = sim.n_actions
     legs = T - t + 1
-    scen = np.repeat(np.arange(n * m2), A)
+    r0 = rollin_legs(cfg, t)  # leg index of the start state in each scenario
+    # The start state of each of the n states: a fresh filter, or the hand controller's state
+    # after the roll-in legs (driven once, on the first roll-out's scenario).
+    start = BatchState.fresh(cfg, sc, np.arange(0, n * m2, m2))
+    for j in range(r0):
+        sim.run(start, sc, j, HAND)
+    rows = np.repeat(np.arange(n), m2 * A)
+    state = start.take(rows)
+    state.scenario = np.repeat(np.arange(n * m2), A)  # roll-out r of state i: scenario i m2 + r
+    if r0 == 0:  # each roll-out of a fresh state has its own true start (its own prior draw)
+        state.true_pose = sc.start_true[state.scenario].copy()
     actions = np.tile(np.arange(A), n * m2)
-    state = BatchState.fresh(cfg, sc, scen)
-    base = sc.subset(np.arange(0, n * m2, m2))
-    feats = features(base.start, base.waypoints[:, :k])
-    total = sim.run(state, sc, 0, actions).reward
+    feats = features(start.estimate, sc.waypoints[np.arange(0, n * m2, m2), r0:r0 + k])
+    total = sim.run(state, sc, r0, actions).reward
     for j in range(1, legs):
-        f = features(state.estimate, sc.waypoints[state.scenario, j:j + k])
+        f = features(state.estimate, sc.waypoints[state.scenario, r0 + j:r0 + j + k])
         a = later[j - 1].predict(f)  # leg j + 1 of the roll-out is driven by pi_{t+j}
-        total = total + sim.run(state, sc, j, a).reward
+        total = total + sim.run(state, sc, r0 + j, a).reward
     values = total.reshape(n, m2, A).mean(axis=1)
     # argmax takes the lowest action index among equal values: a deterministic tie-break.
     labels = np.argmax(values, axis=1).astype(np.int64)
-    return ChunkResult(chunk, feats, labels, values, len(state) * legs)
+    return ChunkResult(chunk, feats, labels, values, len(state) * legs + n * r0)
 
 
 def n_chunks(cfg: Config) -> int:
@@ -117,16 +139,57 @@ def n_chunks(cfg: Config) -> int:
 
 
 def legs_per_step(cfg: Config, t: int) -> int:
-    """Leg simulations of PSDP step ``t``: ``m1 m2 A (T - t + 1)``."""
-    return cfg.psdp.m1 * cfg.psdp.m2 * cfg.n_actions * (cfg.psdp.horizon - t + 1)
+    """Leg simulations of PSDP step ``t``: ``m1 m2 A (T - t + 1)``, plus ``m1 (t - 1)`` roll-in
+    legs with ``psdp.start_states = "hand_rollin"``."""
+    return (cfg.psdp.m1 * cfg.psdp.m2 * cfg.n_actions * (cfg.psdp.horizon - t + 1)
+            + cfg.psdp.m1 * rollin_legs(cfg, t))
 
 
 def fit_step(cfg: Config, results) -> tuple[OneStepClassifier, np.ndarray]:
-    """The SVM of one step from its chunks (taken in chunk order), and its labels."""
+    """The SVM of one step from its chunks (taken in chunk order), and its labels
+    (``psdp.labels``: see :func:`labels_and_weights`)."""
     results = sorted(results, key=lambda r: r.index)
     X = np.concatenate([r.features for r in results])
-    y = np.concatenate([r.labels for r in results])
-    return OneStepClassifier.fit(X, y, cfg.svm.C, cfg.svm.gamma), y
+    if cfg.psdp.labels == "argmax":
+        y = np.concatenate([r.labels for r in results])
+        return OneStepClassifier.fit(X, y, cfg.svm.C, cfg.svm.gamma), y
+    V = np.concatenate([r.values for r in results])
+    y, w = labels_and_weights(cfg, X, V)
+    return OneStepClassifier.fit(X, y, cfg.svm.C, cfg.svm.gamma, sample_weight=w), y
+
+
+def labels_and_weights(cfg: Config, X: np.ndarray, values: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Labels (and sample weights) of a step's start states from their roll-out values.
+
+    ``argmax``: the best action (lowest index on ties), no weights.  ``smoothed``: the best
+    action of the values averaged over the ``psdp.smooth_k`` nearest start states in feature
+    space (the state itself included): the leg's value depends on where the path passes
+    landmarks, which the features cannot see, so one state's best action is a noisy label of
+    what is best on average there.  ``regret_weighted``: the best action, weighted by the
+    state's regret (best value minus the mean value over actions): states where the choice
+    hardly matters count little.
+
+    Parameters
+    ----------
+    X : (n, F) features; values : (n, A) estimated values (higher is better)
+    """
+    kind = cfg.psdp.labels
+    if kind == "argmax":
+        return np.argmax(values, axis=1).astype(np.int64), None
+    if kind == "regret_weighted":
+        regret = values.max(axis=1) - values.mean(axis=1)
+        scale = float(regret.mean()) if regret.mean() > 0 else 1.0
+        # Normalised to mean 1 (so C keeps its meaning), with a floor: SVC drops zero weights.
+        return np.argmax(values, axis=1).astype(np.int64), np.maximum(regret / scale, 1e-3)
+    if kind == "smoothed":
+        from sklearn.neighbors import NearestNeighbors
+
+        k = min(int(cfg.psdp.smooth_k), len(X))
+        idx = NearestNeighbors(n_neighbors=k).fit(X).kneighbors(X, return_distance=False)
+        smooth = values[idx].mean(axis=1)
+        return np.argmax(smooth, axis=1).astype(np.int64), None
+    raise ValueError(f"unknown psdp.labels {kind!r}")
 
 
 def step_training_figures(labels: np.ndarray, legs: int) -> dict:

@@ -197,7 +197,8 @@ class OneStepClassifier:
                    n_features=sv.shape[1] if sv.ndim == 2 else int(svc.n_features_in_))
 
     @classmethod
-    def fit(cls, X, y, C: float, gamma: float, **svc_options) -> "OneStepClassifier":
+    def fit(cls, X, y, C: float, gamma: float, sample_weight=None,
+            **svc_options) -> "OneStepClassifier":
         """Fit ``SVC(kernel="rbf", C=C, gamma=gamma)`` and freeze it.
 
         Parameters
@@ -208,6 +209,8 @@ class OneStepClassifier:
             Labels (action indices).  A single distinct label gives a constant classifier
             (``SVC`` refuses to fit one class).
         C, gamma : float
+        sample_weight : array_like, shape (N,), optional
+            Per-sample weights (``C`` is scaled by them), e.g. a state's regret.
         **svc_options
             Passed to ``SVC`` (e.g. ``cache_size``, ``tol``).
         """
@@ -230,7 +233,8 @@ class OneStepClassifier:
             # Many distinct actions among few samples is normal here, not "a regression target".
             warnings.filterwarnings("ignore", message="The number of unique classes",
                                     category=UserWarning)
-            svc = SVC(kernel="rbf", C=C, gamma=gamma, **svc_options).fit(X, y.astype(np.int64))
+            svc = SVC(kernel="rbf", C=C, gamma=gamma, **svc_options).fit(
+                X, y.astype(np.int64), sample_weight=sample_weight)
         return cls.from_svc(svc)
 
     # -- properties -----------------------------------------------------------------------------
