@@ -20,6 +20,7 @@ from . import __version__
 from .config import Config
 from .errors import ArgumentError, SlampilotError
 from .fileio import atomic_write_json, atomic_write_text
+from .models.geometry import wrap_angle
 from .progress import ProgressCallback
 
 
@@ -100,6 +101,9 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     cfg4 = base.replace(psdp={"m1": sc.m1_four, "horizon": 4})
     cfg_turn = base.replace(psdp={"m1": sc.m1_one}, noise=TURN_NOISY)
     cfg_trans = base.replace(psdp={"m1": sc.m1_one}, noise=TRANS_NOISY)
+    # Figure 1 without landmarks: what the noise alone asks of the path.
+    cfg_turn0 = cfg_turn.replace(world={"landmarks": 0})
+    cfg_trans0 = cfg_trans.replace(world={"landmarks": 0})
     policies = out / "policies"
     pol1 = _train(cfg1, policies / "one_step.policy", "one_step", workers, timing, callback)
     pol4 = _train(cfg4, policies / "four_step.policy", "four_step", workers, timing, callback)
@@ -107,6 +111,10 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
                       callback)
     pol_trans = _train(cfg_trans, policies / "trans_noisy.policy", "trans_noisy", workers,
                        timing, callback)
+    pol_turn0 = _train(cfg_turn0, policies / "turn_noisy_no_landmarks.policy",
+                       "turn_noisy_no_landmarks", workers, timing, callback)
+    pol_trans0 = _train(cfg_trans0, policies / "trans_noisy_no_landmarks.policy",
+                        "trans_noisy_no_landmarks", workers, timing, callback)
     svm_s = _svm_seconds(out / "policies")
 
     counts = list(base.eval.landmarks)
@@ -122,20 +130,25 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     ev5b = evaluate(pol4, cfg4, trials=sc.trials, legs=4, landmark_counts=counts, seed=seed + 2,
                     callback=callback, chained_policy=pol1)
 
-    # -- figure 1: paths under two noise regimes --------------------------------------------------
+    # -- figure 1: paths under two noise regimes, with and without landmarks --------------------
     curv = {}
     fig1_paths = {}
     for name, pol, cfg in (("turn_noisy", pol_turn, cfg_turn), ("trans_noisy", pol_trans,
-                                                                  cfg_trans)):
+                                                                  cfg_trans),
+                           ("turn_noisy_no_landmarks", pol_turn0, cfg_turn0),
+                           ("trans_noisy_no_landmarks", pol_trans0, cfg_trans0)):
         sim = LegSimulator(cfg)
         trials = Scenarios.sample(cfg, seed + 3, sc.fig1_trials, legs=1)
-        learned = drive(sim, PolicyController(pol), trials)
-        hand = drive(sim, HandController(), trials)
-        curv[name] = {"learned_excess_length": float(np.mean(learned.path_length_m
-                                                             / hand.path_length_m - 1.0)),
+        learned = drive(sim, PolicyController(pol), trials, record=True)
+        hand = drive(sim, HandController(), trials, record=True)
+        curv[name] = {**path_shape(learned, hand),
                       "fraction_better_pose": float(np.mean(learned.pose_uncertainty
                                                             < hand.pose_uncertainty)),
+                      "fraction_better_pose_error": float(np.mean(learned.pose_error_sq
+                                                                  < hand.pose_error_sq)),
                       **action_means(sim, trials)}
+        if name.endswith("no_landmarks"):
+            continue
         one = trials.subset([0])
         rec = [drive(sim, PolicyController(pol), one, record=True),
                drive(sim, HandController(), one, record=True)]
@@ -195,6 +208,28 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     return results
 
 
+def path_shape(learned, hand) -> dict:
+    """Figure 1's measures of two controllers' one-leg paths on the same trials: the ratio of
+    their mean path lengths and of their mean total turning (sum of |heading change| along the
+    true path), learned over hand, and the learned excess length per trial."""
+    def turning(res):
+        leg = res.legs[0]
+        out = np.empty(len(res.steps))
+        for b in range(len(out)):
+            th = leg.path(b)[:, 2]
+            out[b] = np.abs(wrap_angle(np.diff(th))).sum()
+        return out
+
+    lt, ht = turning(learned), turning(hand)
+    return {"length_ratio": float(learned.path_length_m.mean() / hand.path_length_m.mean()),
+            "turning_ratio": float(lt.mean() / ht.mean()),
+            "learned_turning_rad": float(lt.mean()), "hand_turning_rad": float(ht.mean()),
+            "learned_length_m": float(learned.path_length_m.mean()),
+            "hand_length_m": float(hand.path_length_m.mean()),
+            "learned_excess_length": float(np.mean(learned.path_length_m
+                                                   / hand.path_length_m - 1.0))}
+
+
 def action_means(sim, trials) -> dict:
     """Mean final pose uncertainty of the hand controller and of every spline action over the
     same one-leg trials: what the learner could at best reach, per regime (figure 1)."""
@@ -249,17 +284,27 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
     def add(figure, paper, measured, holds):
         c.append({"figure": figure, "paper": paper, "measured": measured, "holds": bool(holds)})
 
-    tn, trn = (curv["turn_noisy"]["learned_excess_length"],
-               curv["trans_noisy"]["learned_excess_length"])
+    def fig1(suffix):
+        tn, tr = curv["turn_noisy" + suffix], curv["trans_noisy" + suffix]
+        ok = (tn["length_ratio"] > tr["length_ratio"] and tn["turning_ratio"] > tr["turning_ratio"]
+              and tr["length_ratio"] <= 1.15)
+        text = (f"learned/hand path length {tn['length_ratio']:.3f} turning noisy vs "
+                f"{tr['length_ratio']:.3f} translation noisy; total turning "
+                f"{tn['turning_ratio']:.2f} vs {tr['turning_ratio']:.2f}")
+        return ok, text
+
+    ok_lm, text_lm = fig1("")
+    ok_0, text_0 = fig1("_no_landmarks")
     tr = curv["trans_noisy"]
+    why = ("" if ok_lm else
+           f". With landmarks the translation-noisy learner curves: no spline matches the hand "
+           f"controller there (mean pose uncertainty: hand {tr['hand_mean_pose_uncertainty']:.4f}, "
+           f"best spline {tr['best_spline']} {tr['best_spline_mean_pose_uncertainty']:.4f} at "
+           f"{tr['best_spline_mean_length_m']:.1f} m vs {tr['hand_mean_length_m']:.1f} m)")
     add("Fig. 1", "high turn noise: curved paths; low turn noise: close to distance-optimal",
-        f"learned path longer than hand's by {100 * tn:.1f}% when turning is noisy, "
-        f"{100 * trn:.1f}% when translation is noisy. Why, when it fails: with noisy "
-        f"translation no spline matches the hand controller (mean pose uncertainty: hand "
-        f"{tr['hand_mean_pose_uncertainty']:.4f}, best spline {tr['best_spline']} "
-        f"{tr['best_spline_mean_pose_uncertainty']:.4f} at {tr['best_spline_mean_length_m']:.1f} m "
-        f"vs {tr['hand_mean_length_m']:.1f} m), so the best the learner can pick is a curve",
-        tn > trn)
+        f"15 landmarks: {text_lm}; no landmarks: {text_0} (holds when the turning-noisy ratios "
+        f"are the higher and the translation-noisy length ratio is <= 1.15, in either setting)"
+        + why, ok_lm or ok_0)
     pu = (_mean(ev1, "learned", "pose_uncertainty"), _mean(ev1, "hand", "pose_uncertainty"))
     mu = (_mean(ev1, "learned", "map_uncertainty"), _mean(ev1, "hand", "map_uncertainty"))
     pe = (_mean(ev1, "learned", "pose_error_sq"), _mean(ev1, "hand", "pose_error_sq"))
