@@ -45,7 +45,7 @@ from .sensor import RangeBearingSensor
 # kernels ----------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
     """Propagate one filter through a commanded odometry increment, in place.
 
@@ -106,7 +106,7 @@ def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate,
                           invariant)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def invariant_correction(mu, P, n, old, c):
     """Turn a textbook update into the right-invariant one, in place (see the module text).
 
@@ -152,7 +152,7 @@ def invariant_correction(mu, P, n, old, c):
             P[m, k] = v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work,
                    invariant=False):
     """Fuse one range-bearing measurement of landmark ``j``, in place.

@@ -12,7 +12,10 @@ stages, each a small compiled function below:
 5. :func:`record_step` -- optionally, the true and estimated pose and the pose covariance.
 
 :func:`run_legs_kernel` runs ``numba.prange`` over the legs of a batch; :func:`run_one_leg` is
-one leg.  Arrays travel in the named tuples of :mod:`slampilot.sim.arrays`; the parameters in a
+one leg.  The stage functions (and the filter's kernels they call) are inlined into
+:func:`run_one_leg` by numba (``inline="always"``): as separate compiled functions, their calls
+(each passing a dozen array structures and the parameter tuple) cost the engine 5 to 6 % of
+its speed against 0.1.0's single-function kernel, with the same results bit for bit.  Arrays travel in the named tuples of :mod:`slampilot.sim.arrays`; the parameters in a
 :class:`~slampilot.sim.params.KernelParams`.  Noise is read from pre-drawn standard-normal
 streams, modulo their length (see :class:`~slampilot.sim.scenarios.Scenarios`).
 """
@@ -31,7 +34,7 @@ from ..models.motion import motion_mean_std
 from ..models.splines import spline_polyline
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def plan(ex, ey, eth, wx, wy, action, action_params, pts, cum):
     """The planned path of a leg: the spline polyline into ``pts``/``cum`` for an action, the
     straight line for the hand controller (action < 0); returns its length."""
@@ -43,7 +46,7 @@ def plan(ex, ey, eth, wx, wy, action, action_params, pts, cum):
     return np.sqrt((wx - ex) ** 2 + (wy - ey) ** 2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control(action, ex, ey, eth, wx, wy, pts, cum, idx, turning, first, e_prev, prm):
     """One odometry command from the estimate ``(ex, ey, eth)``.
 
@@ -70,7 +73,7 @@ def control(action, ex, ey, eth, wx, wy, pts, cum, idx, turning, first, e_prev, 
     return prm.dtrans, pd_turn(e, e_prev, prm.kp, prm.kd, prm.max_turn), idx, turning, e
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
     """The executed motion (move, then turn) with standard-normal draws ``eps_t``, ``eps_r``;
     returns the new true pose and the distance actually driven."""
@@ -83,7 +86,7 @@ def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
     return tx, ty, tth, abs(at)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot, n_seen, prm,
                      work):
     """Measure every landmark within range and field of view of the true pose and fuse each
@@ -109,7 +112,7 @@ def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot
                        prm.var_range, prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def record_step(rec, b, step, tx, ty, tth, mu, P):
     """Store step ``step`` of leg ``b``: true pose, estimated pose, pose covariance."""
     rec.true_path[b, step, 0] = tx
