@@ -148,14 +148,18 @@ def project_protocol(cfg4: Config, legs_ps: float, decisions_ps: float, fit_s: f
 # Cost model: floating-point operations per leg, and the machine's rate
 # ================================================================================================
 #
-# Counted from the code of filter.ekf_predict and filter.ekf_observe_ws: one flop per +, -, *,
-# / and sqrt (negations, abs and comparisons are free); sin, cos, atan2 and the fmod in
+# Counted from the code of models.ekf.ekf_predict_upper and models.ekf.ekf_observe_upper (the
+# leg kernel keeps the covariance's upper triangle only; mirroring is no flop): one flop per
+# +, -, *, / and sqrt (negations, abs and comparisons are free); sin, cos, atan2 and the fmod in
 # geometry.wrap are counted apart, as special functions (wrap itself is 2 flops: + pi, - pi).
 # n is the active dimension 3 + 2 n_seen when the call is made.
 #
-# ekf_predict(n): motion_mean_std 10, noise scale 2, mean update 2 + 2 + (1 + wrap 2), the two
-#   Jacobian entries 2, rows 0-1 of G P: 2 FMAs x n, columns 0-1 of (G P) G^T: 2 FMAs x n,
-#   V M V^T on (0,0), (0,1), (1,1), (2,2): 1 + 3 + 3 + 3 + 2    -> 8 n + 33; cos, sin, fmod.
+# ekf_predict_upper(n): motion_mean_std 10, noise scale 2, mean update 2 + 2 + (1 + wrap 2),
+#   the two Jacobian entries 2; rows 0-1 of G P beyond column 2: 2 FMAs x (n - 3); the upper
+#   (0..2) block of G P G^T: entries (0,2), (1,2) 4, the row pass on (0,0), (0,1), (1,1) 6 and
+#   the column pass 6, V M V^T on (0,0), (0,1), (1,1), (2,2): 1 + 3 + 3 + 3 + 2
+#   -> 4 n + 37 (8 n + 33 before the upper-triangle kernel, which also ran the column pass over
+#   all n rows); cos, sin, fmod.
 # initialisation at n (the landmark takes rows n, n+1): bearing 1, mean 2 + 2, Gx entries 2,
 #   cross rows P[i, :n] = Gx P[0:3, :n]: 2 FMAs x n, Gx Prr Gx^T 3 x 2, r^2 var_b 2, Gz R Gz^T
 #   3 x 6                                                          -> 4 n + 33; cos, sin.
@@ -171,7 +175,7 @@ def project_protocol(cfg4: Config, legs_ps: float, decisions_ps: float, fit_s: f
 # about 5 flops per vertex searched, and the polyline itself at the start of a spline leg),
 # so the engine's achieved rate below is a lower bound.
 
-PREDICT_FLOPS = (8, 33)          # a n + b
+PREDICT_FLOPS = (4, 37)          # a n + b
 INIT_FLOPS = (4, 33)             # a n + b
 UPDATE_FLOPS = (2, 21, 50)       # a n^2 + b n + c
 SENSE_CHECK_FLOPS = 6            # per landmark per step
@@ -191,7 +195,8 @@ def flops_init(n):
 
 def flops_update(n, invariant: bool = False):
     """Flops of one landmark update at active dimension ``n`` (``invariant``: plus the
-    right-invariant correction of ``models.ekf.invariant_correction``)."""
+    right-invariant update's re-anchoring, fused into the update's pass in
+    ``models.ekf.ekf_observe_upper``)."""
     n = np.asarray(n)
     base = UPDATE_FLOPS[0] * n * n + UPDATE_FLOPS[1] * n + UPDATE_FLOPS[2]
     if not invariant:
@@ -203,9 +208,11 @@ def flops_update(n, invariant: bool = False):
 # The invariant correction at n: phi and its series or sin/cos terms ~8; per position (n - 1) / 2
 # positions: 2 differences, 2 + 2 for e, 2 x (4 mul + 3 add) for the new position, 2 + 1 for
 # the anchor ~ 21 per position, so ~10.5 n; the re-anchoring triangle, n (n + 1) / 2 entries
-# of 6 flops (P + c p2 + p2 c + p22 c c with c p22 shared) ~ 3 n^2 + 3 n.  Halved form:
+# of 6 flops (P + c p2 + p2 c + p22 c c with c p22 shared) ~ 3 n^2 + 3 n.  Since the fused
+# pass of models.ekf.ekf_observe_upper: the textbook row 2 computed ahead of the pass (4 per
+# entry, ~4 n, then recomputed in the pass) and c p22 once per row (n) add 5 n.  Halved form:
 # (a n^2 + b n) / 2 + c.
-INVARIANT_FLOPS = (6, 27, 8)
+INVARIANT_FLOPS = (6, 37, 8)
 
 
 def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float,
@@ -306,18 +313,24 @@ def _count_batch(sim, state, sc, out, seen0, check=True, first_look=None):
 
 @njit(cache=True)
 def _rank2_loop(P, mu, pht, i00, i01, i11, nu0, nu1, reps):
-    """The engine's update loop (K = P H^T S^-1, mean, P -= K (P H^T)^T on one triangle,
-    mirrored), ``reps`` times on ``P`` (n, n): 2 n^2 + 12 n flops per rep."""
+    """The engine's update loop (``models.ekf.ekf_observe_upper``: K = P H^T S^-1 into two rows
+    of scratch, the mean, then P -= K (P H^T)^T on the upper triangle, row by row with
+    contiguous inner loops, nothing mirrored), ``reps`` times on ``P`` (n, n); ``pht`` (2, n)
+    is ``(P H^T)^T``.  2 n^2 + 12 n flops per rep."""
     n = P.shape[0]
+    K = np.empty((2, n))
     for _ in range(reps):
         for k in range(n):
-            k0 = pht[k, 0] * i00 + pht[k, 1] * i01
-            k1 = pht[k, 0] * i01 + pht[k, 1] * i11
+            k0 = pht[0, k] * i00 + pht[1, k] * i01
+            k1 = pht[0, k] * i01 + pht[1, k] * i11
+            K[0, k] = k0
+            K[1, k] = k1
             mu[k] += k0 * nu0 + k1 * nu1
+        for k in range(n):
+            k0 = K[0, k]
+            k1 = K[1, k]
             for m in range(k, n):
-                v = P[k, m] - (k0 * pht[m, 0] + k1 * pht[m, 1])
-                P[k, m] = v
-                P[m, k] = v
+                P[k, m] = P[k, m] - (k0 * pht[0, m] + k1 * pht[1, m])
         nu0 = -nu0
         nu1 = -nu1
 
@@ -365,12 +378,12 @@ def machine_rates(n_small: int = 33, n_large: int = 2000, quick: bool = False,
     A = rng.standard_normal((n, n))
     P = A @ A.T
     mu = np.zeros(n)
-    pht = 1e-4 * rng.standard_normal((n, 2))
+    pht = np.ascontiguousarray((1e-4 * rng.standard_normal((n, 2))).T)  # (2, n)
     _rank2_loop(P.copy(), mu.copy(), pht, 1.0, 0.1, 1.0, 0.1, 0.1, 1)  # compile / load
     Pw = P.copy()
     numba_gf = _best_rate(lambda: _rank2_loop(Pw, mu, pht, 1.0, 0.1, 1.0, 0.1, 0.1, reps),
                           (2 * n * n + 12 * n) * reps, repeats) / 1e9
-    ph0, ph1 = pht[:, 0].copy(), pht[:, 1].copy()
+    ph0, ph1 = pht[0].copy(), pht[1].copy()
     _full_rows_loop(P.copy(), mu.copy(), ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1, 1)
     full_reps = reps // 2
     full_gf = _best_rate(lambda: _full_rows_loop(Pw, mu, ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1,
@@ -379,7 +392,7 @@ def machine_rates(n_small: int = 33, n_large: int = 2000, quick: bool = False,
     full_us = (4 * n * n + 10 * n) / (full_gf * 1e3)
     by_n = {}
     for m in loop_ns:  # the same loop at the active dimensions the engine actually meets
-        Pm, mum, phtm = P[:m, :m].copy(), mu[:m].copy(), pht[:m].copy()
+        Pm, mum, phtm = P[:m, :m].copy(), mu[:m].copy(), pht[:, :m].copy()
         r = max(1, int(reps * (2 * n * n) / (2 * m * m)))
         by_n[str(m)] = _best_rate(
             lambda Pm=Pm, mum=mum, phtm=phtm, r=r: _rank2_loop(Pm, mum, phtm, 1.0, 0.1, 1.0,

@@ -77,7 +77,7 @@ def test_engine_harness_quick(engine, tmp_path, capsys):
 def test_flop_formulas(engine):
     flops_predict, flops_init, flops_update = (engine.flops_predict, engine.flops_init,
                                                engine.flops_update)
-    assert flops_predict(3) == 8 * 3 + 33 == 57
+    assert flops_predict(3) == 4 * 3 + 37 == 49
     assert flops_init(3) == 4 * 3 + 33 == 45
     assert flops_update(5) == 2 * 25 + 21 * 5 + 50 == 205
     assert np.array_equal(flops_update(np.array([3, 33])), [2 * 9 + 63 + 50, 2 * 1089 + 693 + 50])
@@ -91,8 +91,8 @@ def test_leg_flops_by_hand(engine):
     lm = np.array([[5.0, 0.0], [30.0, 30.0]])
     r = leg_flops(path, lm, np.zeros(2, bool), max_range=10.0, half_fov=np.pi)
     # step 1: predict at n = 3, initialise at n = 3; step 2: predict at 5, update at 5.
-    assert (r["predict"], r["init"], r["update"]) == (57 + 73, 45, 205)
-    assert r["flops"] == 57 + 45 + 73 + 205 == 380
+    assert (r["predict"], r["init"], r["update"]) == (49 + 57, 45, 205)
+    assert r["flops"] == 49 + 45 + 57 + 205 == 356
     assert (r["steps"], r["inits"], r["updates"]) == (2, 1, 1)
     assert r["sense"] == 6 * 2 * 2 + 9 * 2 and r["motion"] == 22 * 2
     assert r["seen"].tolist() == [True, False]
@@ -102,11 +102,11 @@ def test_leg_flops_by_hand(engine):
     one = path[:2]
     lm2 = np.array([[5.0, 0.0], [6.0, 0.0]])
     r = leg_flops(one, lm2, np.zeros(2, bool), 10.0, np.pi)
-    assert r["flops"] == flops_predict(3) + flops_init(3) + flops_init(5) == 57 + 45 + 53
+    assert r["flops"] == flops_predict(3) + flops_init(3) + flops_init(5) == 49 + 45 + 53
     r = leg_flops(one, lm2, np.array([True, False]), 10.0, np.pi)
-    assert r["flops"] == flops_predict(5) + flops_update(5) + flops_init(5) == 73 + 205 + 53
+    assert r["flops"] == flops_predict(5) + flops_update(5) + flops_init(5) == 57 + 205 + 53
     r = leg_flops(one, lm2, np.array([False, True]), 10.0, np.pi)
-    assert r["flops"] == flops_predict(5) + flops_init(5) + flops_update(7) == 73 + 53 + 295
+    assert r["flops"] == flops_predict(5) + flops_init(5) + flops_update(7) == 57 + 53 + 295
     assert r["sum_n_update"] == 7
 
     # Field of view: a landmark behind the robot is not measured with a 90-degree sensor.

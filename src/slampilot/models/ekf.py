@@ -46,6 +46,48 @@ from .sensor import RangeBearingSensor
 
 
 @njit(cache=True, inline="always")
+def ekf_predict_upper(mu, P, n, dtrans, drot, coef, scale):
+    """:func:`ekf_predict` on the upper triangle of ``P`` only (the leg kernel's storage).
+
+    Reads and writes ``P[a, b]`` with ``a <= b`` only and leaves the lower triangle as it was.
+    Every upper entry is computed by the same operations, in the same order, as in
+    :func:`ekf_predict` (which mirrors it), so the two agree bit for bit.
+    """
+    mt, mr, st, sr = motion_mean_std(dtrans, drot, coef)
+    st *= scale
+    sr *= scale
+    th = mu[2]
+    c = np.cos(th)
+    s = np.sin(th)
+    mu[0] += mt * c
+    mu[1] += mt * s
+    mu[2] = wrap(th + mr)
+    g02 = -mt * s
+    g12 = mt * c
+    # G P G^T with G identity plus the two theta entries: rows 0 and 1 gain g * row 2, then
+    # columns 0 and 1 gain g * column 2 (read after the row pass).  Beyond column 2 only the
+    # row pass touches the upper triangle.
+    p22 = P[2, 2]
+    p02 = P[0, 2]
+    p12 = P[1, 2]
+    t02 = p02 + g02 * p22
+    t12 = p12 + g12 * p22
+    r00 = P[0, 0] + g02 * p02
+    r01 = P[0, 1] + g02 * p12
+    r11 = P[1, 1] + g12 * p12
+    for k in range(3, n):
+        P[0, k] += g02 * P[2, k]
+        P[1, k] += g12 * P[2, k]
+    P[0, 2] = t02
+    P[1, 2] = t12
+    vt = st * st
+    P[0, 0] = r00 + g02 * t02 + c * c * vt
+    P[0, 1] = r01 + g12 * t02 + c * s * vt
+    P[1, 1] = r11 + g12 * t12 + s * s * vt
+    P[2, 2] = p22 + sr * sr
+
+
+@njit(cache=True, inline="always")
 def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
     """Propagate one filter through a commanded odometry increment, in place.
 
@@ -61,36 +103,18 @@ def ekf_predict(mu, P, n, dtrans, drot, coef, scale):
     scale : float
         Multiplier on the model's noise std (filter mismatch; 1.0 for the true model).
     """
-    mt, mr, st, sr = motion_mean_std(dtrans, drot, coef)
-    st *= scale
-    sr *= scale
-    th = mu[2]
-    c = np.cos(th)
-    s = np.sin(th)
-    mu[0] += mt * c
-    mu[1] += mt * s
-    mu[2] = wrap(th + mr)
-    g02 = -mt * s
-    g12 = mt * c
-    # Rows 0 and 1 of G P (G is identity plus the two theta entries); the whole active width.
+    ekf_predict_upper(mu, P, n, dtrans, drot, coef, scale)
     for k in range(n):
-        P[0, k] += g02 * P[2, k]
-        P[1, k] += g12 * P[2, k]
-    # Columns: (G P) G^T only changes the first two columns.
-    for k in range(n):
-        P[k, 0] += g02 * P[k, 2]
-        P[k, 1] += g12 * P[k, 2]
-    vt = st * st
-    P[0, 0] += c * c * vt
-    P[0, 1] += c * s * vt
-    # The row and column passes round (0, 1) and (1, 0) differently; keep P exactly symmetric.
-    P[1, 0] = P[0, 1]
-    P[1, 1] += s * s * vt
-    P[2, 2] += sr * sr
+        P[k, 0] = P[0, k]
+    for k in range(1, n):
+        P[k, 1] = P[1, k]
 
 
 KINDS = ("ekf", "inekf")
 """Filter kinds (``filter.kind``): the textbook EKF update, and the right-invariant update."""
+
+WORK_ROWS = 7
+"""Rows of the scratch array (``(WORK_ROWS, D)``) of :func:`ekf_observe_ws`."""
 
 
 @njit(cache=True)
@@ -101,55 +125,17 @@ def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate,
     Allocates its scratch space; hot loops call :func:`ekf_observe_ws` with a reused buffer.
     See :func:`ekf_observe_ws` for the arguments and the return value.
     """
-    work = np.empty((P.shape[0], 4))
+    work = np.empty((WORK_ROWS, P.shape[0]))
     return ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work,
                           invariant)
 
 
 @njit(cache=True, inline="always")
-def invariant_correction(mu, P, n, old, c):
-    """Turn a textbook update into the right-invariant one, in place (see the module text).
-
-    ``mu`` and ``P`` (active block ``n``) hold the textbook update's result and ``old`` the mean
-    before it; ``c`` (n,) is scratch.  Every position ``p`` (the pose's and each landmark's)
-    becomes ``R(phi) p_old + V(phi) (dp + phi J p_old)`` with ``phi`` the heading correction,
-    ``dp`` the textbook increment and ``J`` the rotation by +90 degrees; then
-    ``P <- A P A^T`` with ``A = I + c e_2^T`` and ``c = J (p_new - p_old)`` per position.
-    """
-    phi = wrap(mu[2] - old[2])
-    cp = np.cos(phi)
-    sp = np.sin(phi)
-    if abs(phi) > 1e-9:
-        v0 = sp / phi
-        v1 = -(1.0 - cp) / phi
-    else:  # the series of sin(phi)/phi and -(1 - cos(phi))/phi
-        v0 = 1.0 - phi * phi / 6.0
-        v1 = -phi / 2.0
-    c[2] = 0.0
-    a = 0
-    while a < n:
-        ox = old[a]
-        oy = old[a + 1]
-        ex = (mu[a] - ox) + phi * oy
-        ey = (mu[a + 1] - oy) - phi * ox
-        nx = cp * ox - sp * oy + v0 * ex + v1 * ey
-        ny = sp * ox + cp * oy - v1 * ex + v0 * ey
-        mu[a] = nx
-        mu[a + 1] = ny
-        c[a] = -(ny - oy)
-        c[a + 1] = nx - ox
-        a = 3 if a == 0 else a + 2
-    p22 = P[2, 2]
-    # Row 2 of A P A^T is row 2 of P (c[2] = 0): read it before the other rows change.
+def mirror_upper(P, n):
+    """Copy the upper triangle of the active block ``P[:n, :n]`` onto its lower triangle."""
     for k in range(n):
-        old[k] = P[2, k]
-    for k in range(n):
-        ck = c[k]
-        pk = old[k]
-        for m in range(k, n):
-            v = P[k, m] + ck * old[m] + pk * c[m] + p22 * ck * c[m]
-            P[k, m] = v
-            P[m, k] = v
+        for m in range(k + 1, n):
+            P[m, k] = P[k, m]
 
 
 @njit(cache=True, inline="always")
@@ -166,8 +152,8 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
         Landmarks seen so far; incremented on initialisation.
     gate : float
         Reject an update whose normalised innovation squared exceeds this (``np.inf``: never).
-    work : (D, 4) float64
-        Scratch space (``P H^T``, and the invariant update's old mean and anchor vector).
+    work : (WORK_ROWS, D) float64
+        Scratch space (see :func:`ekf_observe_upper`).
     invariant : bool
         The right-invariant update (``filter.kind = "inekf"``) instead of the textbook one.
 
@@ -176,6 +162,29 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
     float
         The normalised innovation squared of the update, or -1.0 for an initialisation,
         or -2.0 for a gated (rejected) measurement.
+    """
+    nis = ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate,
+                            work, invariant)
+    if nis != -2.0:
+        mirror_upper(P, 3 + 2 * n_seen[0])
+    return nis
+
+
+@njit(cache=True, inline="always")
+def ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work,
+                      invariant=False):
+    """:func:`ekf_observe_ws` on the upper triangle of ``P`` only (the leg kernel's storage).
+
+    Reads ``P[a, b]`` with ``a <= b`` only and writes the upper triangle (an initialisation
+    also writes the new rows).  The textbook update ``P - K (P H^T)^T`` and, for the
+    right-invariant kind, the re-anchoring ``A P A^T`` (``A = I + c e_2^T``, see the module
+    text) are one pass over the upper triangle, row by row with contiguous inner loops: the
+    updated row 2 that the re-anchoring needs is computed first.  Every entry goes through the
+    same operations in the same order as the two separate passes (update, mirror, then
+    re-anchoring) of the previous version, so the results are the same bit for bit.
+
+    ``work`` (WORK_ROWS, D): rows 0 and 1 ``P H^T``, 2 and 3 the gain ``K``, 4 the mean before
+    the update, 5 the anchor vector ``c``, 6 the updated row 2.
     """
     s_idx = slot_of[j]
     n = 3 + 2 * n_seen[0]
@@ -190,8 +199,10 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
         g0 = -r * sa
         g1 = r * ca
         for k in range(n):
-            v0 = P[0, k] + g0 * P[2, k]
-            v1 = P[1, k] + g1 * P[2, k]
+            p1k = P[1, k] if k >= 1 else P[0, 1]
+            p2k = P[2, k] if k >= 2 else P[k, 2]
+            v0 = P[0, k] + g0 * p2k
+            v1 = p1k + g1 * p2k
             P[i, k] = v0
             P[i + 1, k] = v1
             P[k, i] = v0
@@ -219,23 +230,24 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
     dy = mu[i + 1] - mu[1]
     q = dx * dx + dy * dy
     sq = np.sqrt(q)
-    # The five non-zero columns of H: 0, 1, 2, i, i+1.
+    # The five non-zero columns of H: 0, 1, 2, i, i+1 (each read from the upper triangle).
     h00 = -dx / sq
     h01 = -dy / sq
     h10 = dy / q
     h11 = -dx / q
-    # PHt = P H^T, shape (n, 2).
-    pht = work
+    # P H^T, (n, 2), as rows 0 and 1 of work.
     for k in range(n):
-        pk0 = P[k, 0]
-        pk1 = P[k, 1]
-        pki = P[k, i]
-        pki1 = P[k, i + 1]
-        pht[k, 0] = h00 * (pk0 - pki) + h01 * (pk1 - pki1)
-        pht[k, 1] = h10 * (pk0 - pki) + h11 * (pk1 - pki1) - P[k, 2]
-    s00 = h00 * (pht[0, 0] - pht[i, 0]) + h01 * (pht[1, 0] - pht[i + 1, 0]) + var_r
-    s01 = h00 * (pht[0, 1] - pht[i, 1]) + h01 * (pht[1, 1] - pht[i + 1, 1])
-    s11 = h10 * (pht[0, 1] - pht[i, 1]) + h11 * (pht[1, 1] - pht[i + 1, 1]) - pht[2, 1] + var_b
+        pk0 = P[0, k]
+        pk1 = P[1, k] if k >= 1 else P[0, 1]
+        pk2 = P[2, k] if k >= 2 else P[k, 2]
+        pki = P[k, i] if k <= i else P[i, k]
+        pki1 = P[k, i + 1] if k <= i + 1 else P[i + 1, k]
+        work[0, k] = h00 * (pk0 - pki) + h01 * (pk1 - pki1)
+        work[1, k] = h10 * (pk0 - pki) + h11 * (pk1 - pki1) - pk2
+    s00 = h00 * (work[0, 0] - work[0, i]) + h01 * (work[0, 1] - work[0, i + 1]) + var_r
+    s01 = h00 * (work[1, 0] - work[1, i]) + h01 * (work[1, 1] - work[1, i + 1])
+    s11 = (h10 * (work[1, 0] - work[1, i]) + h11 * (work[1, 1] - work[1, i + 1]) - work[1, 2]
+           + var_b)
     det = s00 * s11 - s01 * s01
     i00 = s11 / det
     i01 = -s01 / det
@@ -245,23 +257,81 @@ def ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, ga
     nis = nu0 * (i00 * nu0 + i01 * nu1) + nu1 * (i01 * nu0 + i11 * nu1)
     if nis > gate:
         return -2.0
-    if invariant:
-        for k in range(n):
-            work[k, 2] = mu[k]
-    # K = PHt S^-1, shape (n, 2)
+    # K = P H^T S^-1 (rows 2 and 3 of work) and the mean.
     for k in range(n):
-        k0 = pht[k, 0] * i00 + pht[k, 1] * i01
-        k1 = pht[k, 0] * i01 + pht[k, 1] * i11
+        if invariant:
+            work[4, k] = mu[k]
+        k0 = work[0, k] * i00 + work[1, k] * i01
+        k1 = work[0, k] * i01 + work[1, k] * i11
+        work[2, k] = k0
+        work[3, k] = k1
         mu[k] += k0 * nu0 + k1 * nu1
-        # P -= K PHt^T on the upper triangle, mirrored: exact symmetry.
-        for m in range(k, n):
-            v = P[k, m] - (k0 * pht[m, 0] + k1 * pht[m, 1])
-            P[k, m] = v
-            P[m, k] = v
     mu[2] = wrap(mu[2])
-    if invariant:
-        invariant_correction(mu, P, n, work[:, 2], work[:, 3])
+    if not invariant:
+        # P -= K PHt^T on the upper triangle.
+        for k in range(n):
+            k0 = work[2, k]
+            k1 = work[3, k]
+            for m in range(k, n):
+                P[k, m] = P[k, m] - (k0 * work[0, m] + k1 * work[1, m])
+        return nis
+    # The right-invariant update: the mean through the exponential, the anchor vector c.
+    invariant_mean(mu, n, work[4], work[5])
+    # Row 2 of the textbook update (its entries (0, 2) and (1, 2) from rows 0 and 1).
+    for m in range(2):
+        work[6, m] = P[m, 2] - (work[2, m] * work[0, 2] + work[3, m] * work[1, 2])
+    k0 = work[2, 2]
+    k1 = work[3, 2]
+    for m in range(2, n):
+        work[6, m] = P[2, m] - (k0 * work[0, m] + k1 * work[1, m])
+    p22 = work[6, 2]
+    # One pass: the textbook update, then A (.) A^T, entry by entry.
+    for k in range(n):
+        k0 = work[2, k]
+        k1 = work[3, k]
+        ck = work[5, k]
+        pk = work[6, k]
+        qk = p22 * ck
+        for m in range(k, n):
+            v = P[k, m] - (k0 * work[0, m] + k1 * work[1, m])
+            P[k, m] = v + ck * work[6, m] + pk * work[5, m] + qk * work[5, m]
     return nis
+
+
+@njit(cache=True, inline="always")
+def invariant_mean(mu, n, old, c):
+    """The mean of the right-invariant update, in place, and its anchor vector.
+
+    ``mu`` (active block ``n``) holds the textbook update's mean and ``old`` the mean before
+    it.  Every position ``p`` (the pose's and each landmark's) becomes
+    ``R(phi) p_old + V(phi) (dp + phi J p_old)`` with ``phi`` the heading correction, ``dp``
+    the textbook increment and ``J`` the rotation by +90 degrees; ``c`` (n,) receives the anchor
+    vector of the covariance's re-anchoring ``P <- A P A^T``, ``A = I + c e_2^T``:
+    ``c = J (p_new - p_old)`` per position, ``c[2] = 0``.
+    """
+    phi = wrap(mu[2] - old[2])
+    cp = np.cos(phi)
+    sp = np.sin(phi)
+    if abs(phi) > 1e-9:
+        v0 = sp / phi
+        v1 = -(1.0 - cp) / phi
+    else:  # the series of sin(phi)/phi and -(1 - cos(phi))/phi
+        v0 = 1.0 - phi * phi / 6.0
+        v1 = -phi / 2.0
+    c[2] = 0.0
+    a = 0
+    while a < n:
+        ox = old[a]
+        oy = old[a + 1]
+        ex = (mu[a] - ox) + phi * oy
+        ey = (mu[a + 1] - oy) - phi * ox
+        nx = cp * ox - sp * oy + v0 * ex + v1 * ey
+        ny = sp * ox + cp * oy - v1 * ex + v0 * ey
+        mu[a] = nx
+        mu[a + 1] = ny
+        c[a] = -(ny - oy)
+        c[a + 1] = nx - ox
+        a = 3 if a == 0 else a + 2
 
 
 # one-filter wrapper --------------------------------------------------------------------------

@@ -23,8 +23,15 @@ def wrap_angle(a):
 
 @njit(cache=True, inline="always")
 def wrap(a: float) -> float:
-    """Scalar wrap to [-pi, pi) for compiled code; same formula as :func:`wrap_angle`."""
-    w = (a + np.pi) % TWO_PI - np.pi
+    """Scalar wrap to [-pi, pi) for compiled code; same formula as :func:`wrap_angle`.
+
+    Most angles are already in range, where ``(a + pi) % 2pi`` is ``a + pi`` exactly (the
+    remainder is exact): those skip the ``fmod`` call, with the same result bit for bit.
+    """
+    y = a + np.pi
+    if 0.0 <= y < TWO_PI:
+        return y - np.pi
+    w = y % TWO_PI - np.pi
     if w >= np.pi:  # see wrap_angle
         w -= TWO_PI
     return w

@@ -7,7 +7,7 @@ stages, each a small compiled function below:
 1. :func:`control` -- one odometry command from the estimate (P-D spline follower, or the hand
    controller's turn-then-drive);
 2. :func:`true_motion` -- the world executes it with noise (the truth the filter never sees);
-3. :func:`~slampilot.models.ekf.ekf_predict` -- the filter's prediction;
+3. :func:`~slampilot.models.ekf.ekf_predict_upper` -- the filter's prediction;
 4. :func:`sense_and_update` -- every landmark in range and field of view is measured and fused;
 5. :func:`record_step` -- optionally, the true and estimated pose and the pose covariance.
 
@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..models.ekf import ekf_observe_ws, ekf_predict
+from ..models.ekf import WORK_ROWS, ekf_observe_upper, ekf_predict_upper, mirror_upper
 from ..models.follower import (SEARCH_AHEAD_M, SPLINE_RESOLUTION, closest_index,
                                cumulative_length, heading_error, pd_turn, point_at_length,
                                step_cap)
@@ -90,7 +90,8 @@ def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
 def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot, n_seen, prm,
                      work):
     """Measure every landmark within range and field of view of the true pose and fuse each
-    measurement into filter ``b`` in landmark order; ``ez_k`` (N, 2) are this step's draws."""
+    measurement into filter ``b`` in landmark order; ``ez_k`` (N, 2) are this step's draws.
+    Works on the upper triangle of ``P[b]`` (see :func:`run_one_leg`)."""
     max_range = prm.max_range
     # Slightly above max_range^2, so that rounding never drops a landmark the sqrt test keeps.
     max_range2 = max_range * max_range * (1.0 + 1e-12)
@@ -108,20 +109,21 @@ def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot
             continue
         zr = rng + prm.range_std * ez_k[j, 0]
         zb = wrap(brg + prm.bearing_std * ez_k[j, 1])
-        ekf_observe_ws(mu[b], P[b], slot_of[b], lm_of_slot[b], n_seen[b:b + 1], j, zr, zb,
-                       prm.var_range, prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
+        ekf_observe_upper(mu[b], P[b], slot_of[b], lm_of_slot[b], n_seen[b:b + 1], j, zr, zb,
+                          prm.var_range, prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
 
 
 @njit(cache=True, inline="always")
 def record_step(rec, b, step, tx, ty, tth, mu, P):
-    """Store step ``step`` of leg ``b``: true pose, estimated pose, pose covariance."""
+    """Store step ``step`` of leg ``b``: true pose, estimated pose, pose covariance (read
+    from the upper triangle of ``P[b]``)."""
     rec.true_path[b, step, 0] = tx
     rec.true_path[b, step, 1] = ty
     rec.true_path[b, step, 2] = tth
     for q in range(3):
         rec.est_path[b, step, q] = mu[b, q]
         for r_ in range(3):
-            rec.pose_covs[b, step, q, r_] = P[b, q, r_]
+            rec.pose_covs[b, step, q, r_] = P[b, min(q, r_), max(q, r_)]
 
 
 @njit(cache=True)
@@ -131,10 +133,16 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
 
     ``landmarks`` (N, 2) is the leg's world, ``em`` (M, 2) and ``ez`` (M, N, 2) its noise
     streams.  Returns ``(steps, failed, distance travelled)``.
+
+    During the leg the filter's covariance lives in the upper triangle of ``P[b]`` only (the
+    ``*_upper`` kernels of :mod:`slampilot.models.ekf`, whose inner loops then run along
+    contiguous rows); the lower triangle is mirrored from it once at the end of the leg, so
+    ``P[b]`` is the full symmetric matrix between legs, the same bit for bit as with updates
+    that mirror every entry.
     """
     mu, P = st.mu, st.P
     M = em.shape[0]
-    work = np.empty((P.shape[1], 4))
+    work = np.empty((WORK_ROWS, P.shape[1]))
     pts = np.empty((SPLINE_RESOLUTION, 2))
     cum = np.empty(SPLINE_RESOLUTION)
     r_arrive2 = prm.arrival_radius * prm.arrival_radius
@@ -170,8 +178,8 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         k = steps % M  # streams are periodic past their length
         tx, ty, tth, d = true_motion(tx, ty, tth, u_trans, u_rot, coef_true, em[k, 0], em[k, 1])
         dist += d
-        ekf_predict(mu[b], P[b], 3 + 2 * st.n_seen[b], u_trans, u_rot, coef_filt,
-                    prm.filter_scale)
+        ekf_predict_upper(mu[b], P[b], 3 + 2 * st.n_seen[b], u_trans, u_rot, coef_filt,
+                          prm.filter_scale)
         sense_and_update(b, tx, ty, tth, landmarks, ez[k], mu, P, st.slot_of, st.lm_of_slot,
                          st.n_seen, prm, work)
         steps += 1
@@ -180,6 +188,7 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
         if record and steps < rec.true_path.shape[1]:
             record_step(rec, b, steps, tx, ty, tth, mu, P)
+    mirror_upper(P[b], 3 + 2 * st.n_seen[b])
     st.true_pose[b, 0] = tx
     st.true_pose[b, 1] = ty
     st.true_pose[b, 2] = tth
