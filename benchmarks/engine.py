@@ -19,6 +19,7 @@ from numba import njit
 from slampilot.bench import (PAPER_T, import_sklearn, bench_decisions, bench_legs,
                              paper_config, protocol_counts, random_legs,
                              representative_policy)
+from slampilot.cli.render import legs_lines
 from slampilot.config import Config, load_config
 from slampilot.learning.psdp import fit_step, n_chunks, step_chunk
 from slampilot.models.geometry import wrap_angle
@@ -693,20 +694,9 @@ def _time_fit(cfg4: Config, m1: int) -> float:
 
 def format_bench(r: dict) -> str:
     """The readable summary of :func:`run_bench`'s result."""
-    L, d, p, c, pol = r["legs"], r["decisions"], r["protocol"], r["cost_model"], r["policy"]
+    d, p, c, pol = r["decisions"], r["protocol"], r["cost_model"], r["policy"]
     m = c["machine"]
-    lines = [
-        f"legs (default config, {L['landmarks']} landmarks, {L['mean_steps_per_leg']:.1f} "
-        f"steps/leg, fresh filters, random actions)",
-        f"  engine     {r['legs_per_second']:10.1f} legs/s   ({L['engine_legs']} legs, "
-        f"{L['threads']} threads)",
-    ]
-    if r["reference_legs_per_second"]:
-        lines += [f"  reference  {r['reference_legs_per_second']:10.2f} legs/s   "
-                  f"({L['reference_legs']} legs, one at a time)",
-                  f"  ratio      {r['speedup_vs_reference']:10.1f} x        "
-                  f"({'agree' if L['agree'] else 'DISAGREE'}, max |diff| "
-                  f"{L['max_abs_diff']:.2g})"]
+    lines = legs_lines(r)
     src = pol.get("source", "")
     if "seconds" in pol:
         src += (f": {pol['seconds']:.1f} s ({pol['rollout_seconds']:.1f} s of rollouts on "

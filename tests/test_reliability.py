@@ -308,7 +308,7 @@ def test_evaluate_refuses_trials_beyond_the_memory_limit(policy, capsys, monkeyp
     monkeypatch.setenv("SLAMPILOT_MEMORY_LIMIT", "1M")
     rc, _, err = run(capsys, "evaluate", policy, "--trials", 2000, "--landmarks", "3",
                      "--quiet")
-    one_line_error(rc, err, "--trials", "memory limit")
+    one_line_error(rc, err, "trials", "memory limit")
 
 
 # -- 4: drive checks a policy's actions ------------------------------------------------------------

@@ -520,7 +520,7 @@ def test_tampered_chunk_is_a_one_line_error_naming_it(tmp_path, capsys, tamper):
     chunk.write_bytes(buf.getvalue())
     rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
     line = _one_line_error(err)
-    assert rc == 2 and chunk.name in line and "delete" in line and "without --resume" in line
+    assert rc == 2 and chunk.name in line and "delete" in line and "start over" in line
     assert not out.exists()
     # Deleting the chunk, as the message says, lets the run resume.
     chunk.unlink()

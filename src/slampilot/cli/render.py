@@ -133,9 +133,10 @@ def drive_report(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def bench_report(r: dict) -> str:
-    """The summary of :func:`slampilot.bench.run_bench`."""
-    L, d, p, pol = r["legs"], r["decisions"], r["protocol"], r["policy"]
+def legs_lines(r: dict) -> list[str]:
+    """The engine-against-reference lines of a bench result (``slampilot bench`` and the full
+    harness ``benchmarks/engine.py`` both print them)."""
+    L = r["legs"]
     lines = [
         f"legs (default config, {L['landmarks']} landmarks, {L['mean_steps_per_leg']:.1f} "
         f"steps/leg, fresh filters, random actions)",
@@ -148,6 +149,13 @@ def bench_report(r: dict) -> str:
                   f"  ratio      {r['speedup_vs_reference']:10.1f} x        "
                   f"({'agree' if L['agree'] else 'DISAGREE'}, max |diff| "
                   f"{L['max_abs_diff']:.2g})"]
+    return lines
+
+
+def bench_report(r: dict) -> str:
+    """The summary of :func:`slampilot.bench.run_bench`."""
+    d, p, pol = r["decisions"], r["protocol"], r["policy"]
+    lines = legs_lines(r)
     f = r.get("filters")
     if f:
         lines.append(f"  filters    {f['default']['legs_per_second']:10.1f} legs/s default "

@@ -54,7 +54,7 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
                  + max(memory.filter_bytes(s, n) for n, s in zip(counts, per)),
                  f"the noise streams of {int(trials)} trial(s) x {legs} leg(s) x {M} steps over "
                  f"landmark counts {counts}",
-                 f"--trials, --legs, --landmarks or {memory.STEP_KEYS}")
+                 f"fewer trials, legs or landmark counts, or {memory.STEP_KEYS}")
     return [Scenarios.sample(cfg, np.random.SeedSequence([int(seed), 0xE7A1, n]), s, legs,
                              extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
             for n, s in zip(counts, per)]

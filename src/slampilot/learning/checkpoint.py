@@ -135,8 +135,8 @@ class Checkpoint:
         problem = self._chunk_problem(t, c, a)
         if problem:
             raise SlampilotError(f"checkpoint {p}: not a usable chunk ({problem}); delete that "
-                                 f"file to recompute the chunk, or remove {self.dir} and rerun "
-                                 f"without --resume")
+                                 f"file to recompute the chunk, or remove {self.dir} and start "
+                                 f"over")
         return ChunkResult(c, a["features"], a["labels"], a["values"], int(a["legs"]))
 
     def _chunk_problem(self, t: int, c: int, a: dict[str, np.ndarray]) -> str | None:
