@@ -1,0 +1,163 @@
+"""Ablation of PSDP's choices against the paper's claims, at paper scale.
+
+    python benchmarks/ablation.py [--out DIR] [--m1 1000] [--trials 300]
+
+Trains, with the paper's protocol (m1 start states, 160 actions, m2 = 1) and the default
+consistent filter, one-step policies with each labelling (``psdp.labels``: the paper's argmax,
+labels smoothed over the 50 nearest start states, regret-weighted samples) in the default
+regime and in the translation-noisy regime of figure 1, and four-step policies with each start
+distribution (``psdp.start_states``: the paper's fresh filters, or the states reached by driving
+the earlier legs with the hand controller).  Every policy is judged on the same seeded trials
+as ``slampilot reproduce`` (figure 3: one leg; figure 5(b): four legs, against the chained
+one-step policy of the same labelling), on belief and truth, and figure 1's path-length and
+turning ratios are measured for each labelling.  Writes ``docs/ablation.md`` and
+``DIR/ablation.json``; policies are kept in ``DIR`` and reused by a rerun.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from slampilot.config import Config
+from slampilot.controllers import HandController, PolicyController, drive
+from slampilot.evaluation import evaluate
+from slampilot.learning.policy_file import load_policy
+from slampilot.learning.training import train
+from slampilot.reproduce import TRANS_NOISY, TURN_NOISY, path_shape
+from slampilot.sim import LegSimulator, Scenarios
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = 20060515  # the evaluation seeds of slampilot reproduce
+LABELS = {"argmax": {}, "smoothed": {"labels": "smoothed", "smooth_k": 50},
+          "regret_weighted": {"labels": "regret_weighted"}}
+STARTS = {"fresh": {}, "hand_rollin": {"start_states": "hand_rollin"}}
+
+
+def _policy(cfg: Config, path: Path, log: dict, name: str):
+    if path.exists():
+        pol = load_policy(path)
+        if pol.config == cfg:
+            return pol
+    t0 = time.perf_counter()
+    pol = train(cfg, path, workers=2)
+    log[name] = time.perf_counter() - t0
+    sys.stderr.write(f"trained {name} in {log[name]:.0f} s\n")
+    return pol
+
+
+def _summary(rep, names=("learned", "hand", "chained")) -> dict:
+    d = rep.to_dict()
+    out = {}
+    for n in names:
+        if n in d["controllers"]:
+            c = d["controllers"][n]
+            out[n] = {m: c[m]["mean"] for m in ("pose_uncertainty", "pose_error_sq", "pose_nees",
+                                                 "map_uncertainty", "map_sse")}
+    out["fraction_better"] = {m: d["fraction_better"][m]["value"]
+                              for m in ("pose_uncertainty", "map_uncertainty", "map_sse",
+                                        "pose_error_sq")}
+    if "chained" in d["controllers"]:
+        out["beats_chained"] = {m: d["learned_beats"]["chained"][m]["value"]
+                                for m in ("pose_uncertainty", "map_uncertainty",
+                                          "pose_error_sq")}
+    return out
+
+
+def _fig1(pol, cfg, trials: int) -> dict:
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, SEED + 3, trials, legs=1)
+    return path_shape(drive(sim, PolicyController(pol), sc, record=True),
+                      drive(sim, HandController(), sc, record=True))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="ablation-out")
+    p.add_argument("--m1", type=int, default=1000)
+    p.add_argument("--trials", type=int, default=300)
+    p.add_argument("--doc", default=str(ROOT / "docs" / "ablation.md"))
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    base = Config()
+    counts = list(base.eval.landmarks)
+    log: dict = {}
+    res: dict = {"one_step": {}, "fig1": {}, "four_step": {}}
+    one = {}
+    for name, over in LABELS.items():
+        cfg = base.replace(psdp={"m1": args.m1, **over})
+        pol = _policy(cfg, out / f"one_{name}.policy", log, f"one_{name}")
+        one[name] = pol
+        res["one_step"][name] = _summary(evaluate(pol, cfg, args.trials, 1, counts, SEED))
+        fig = {}
+        for regime, noise in (("turn_noisy", TURN_NOISY), ("trans_noisy", TRANS_NOISY)):
+            for lm in (15, 0):
+                c = base.replace(psdp={"m1": args.m1, **over}, noise=noise,
+                                 world={"landmarks": lm})
+                pr = _policy(c, out / f"fig1_{name}_{regime}_{lm}.policy", log,
+                             f"fig1_{name}_{regime}_{lm}")
+                fig[f"{regime}_{lm}"] = _fig1(pr, c, args.trials)
+        res["fig1"][name] = fig
+    for name, over in STARTS.items():
+        cfg = base.replace(psdp={"m1": args.m1, "horizon": 4, **over})
+        pol = _policy(cfg, out / f"four_{name}.policy", log, f"four_{name}")
+        rep = evaluate(pol, cfg, args.trials, 4, counts, SEED + 2, chained_policy=one["argmax"])
+        res["four_step"][name] = _summary(rep)
+    res["training_s"] = log
+    res["wall_s"] = time.perf_counter() - t_start
+    res["settings"] = {"m1": args.m1, "trials": args.trials}
+    (out / "ablation.json").write_text(json.dumps(res, indent=1))
+    Path(args.doc).write_text(report(res))
+    sys.stdout.write(Path(args.doc).read_text())
+    return 0
+
+
+def report(res: dict) -> str:
+    s = res["settings"]
+    lines = ["# Ablation: PSDP's choices against the paper's claims", "",
+             f"Made by `python benchmarks/ablation.py` (m1 = {s['m1']}, 160 actions, m2 = 1, "
+             f"{s['trials']} evaluation trials on the seeds of `slampilot reproduce`, the default "
+             f"consistent filter; {res['wall_s']:.0f} s on a shared 2-core machine).", "",
+             "## Labels, one-step policy (figure 3 trials, one leg)", "",
+             "| labels | pose trace learned / hand | true pose error^2 learned / hand | "
+             "better on pose | better on map | better on SSE | better on true error |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, d in res["one_step"].items():
+        fb = d["fraction_better"]
+        lines.append(f"| {name} | {d['learned']['pose_uncertainty']:.4f} / "
+                     f"{d['hand']['pose_uncertainty']:.4f} | {d['learned']['pose_error_sq']:.4f} / "
+                     f"{d['hand']['pose_error_sq']:.4f} | {100 * fb['pose_uncertainty']:.1f}% | "
+                     f"{100 * fb['map_uncertainty']:.1f}% | {100 * fb['map_sse']:.1f}% | "
+                     f"{100 * fb['pose_error_sq']:.1f}% |")
+    lines += ["", "## Labels, figure 1 (path length and total turning, learned over hand)", "",
+              "| labels | turning noisy, 15 lm | translation noisy, 15 lm | turning noisy, none "
+              "| translation noisy, none |", "| --- | --- | --- | --- | --- |"]
+    for name, fig in res["fig1"].items():
+        cells = [f"{fig[k]['length_ratio']:.3f} / {fig[k]['turning_ratio']:.2f}"
+                 for k in ("turn_noisy_15", "trans_noisy_15", "turn_noisy_0", "trans_noisy_0")]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "Each cell: length ratio / turning ratio. The paper's claim: the turning-noisy "
+              "ratios higher, the translation-noisy length ratio near 1 (<= 1.15).", "",
+              "## Start states, four-step policy (figure 5(b) trials, four legs)", "",
+              "| start states | pose trace four-step / chained / hand | map uncertainty four-step "
+              "/ chained | true pose error^2 four-step / chained | four-step beats chained: "
+              "pose, map, true error |", "| --- | --- | --- | --- | --- |"]
+    for name, d in res["four_step"].items():
+        lrn, ch, h, bc = d["learned"], d["chained"], d["hand"], d["beats_chained"]
+        lines.append(f"| {name} | {lrn['pose_uncertainty']:.4f} / {ch['pose_uncertainty']:.4f} / "
+                     f"{h['pose_uncertainty']:.4f} | {lrn['map_uncertainty']:.1f} / "
+                     f"{ch['map_uncertainty']:.1f} | {lrn['pose_error_sq']:.4f} / "
+                     f"{ch['pose_error_sq']:.4f} | {100 * bc['pose_uncertainty']:.1f}%, "
+                     f"{100 * bc['map_uncertainty']:.1f}%, {100 * bc['pose_error_sq']:.1f}% |")
+    lines += ["", "The chained one-step policy is the argmax-labelled one of the first table, the "
+              "same for both rows; fractions count ties as not better.", ""]
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
