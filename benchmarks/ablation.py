@@ -80,7 +80,12 @@ def main(argv=None) -> int:
     p.add_argument("--m1", type=int, default=1000)
     p.add_argument("--trials", type=int, default=300)
     p.add_argument("--doc", default=str(ROOT / "docs" / "ablation.md"))
+    p.add_argument("--from-json", default=None, metavar="FILE",
+                   help="only write the doc again from an earlier run's ablation.json")
     args = p.parse_args(argv)
+    if args.from_json:
+        Path(args.doc).write_text(report(json.loads(Path(args.from_json).read_text())))
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
@@ -156,6 +161,46 @@ def report(res: dict) -> str:
                      f"{100 * bc['map_uncertainty']:.1f}%, {100 * bc['pose_error_sq']:.1f}% |")
     lines += ["", "The chained one-step policy is the argmax-labelled one of the first table, the "
               "same for both rows; fractions count ties as not better.", ""]
+    a, sm, rw = (res["one_step"][k] for k in ("argmax", "smoothed", "regret_weighted"))
+    fa, fs = res["fig1"]["argmax"], res["fig1"]["smoothed"]
+    fr, hr = res["four_step"]["fresh"], res["four_step"]["hand_rollin"]
+    lines += [
+        "## What the numbers say", "",
+        f"- **The start distribution accounts for the four-step policy's loss to the chained one "
+        f"on the map.** "
+        f"Trained on the states the robot reaches after the earlier legs (hand roll-in) "
+        f"instead of fresh filters, the four-step policy's map uncertainty is "
+        f"{hr['learned']['map_uncertainty']:.1f} against the chained policy's "
+        f"{hr['chained']['map_uncertainty']:.1f} (fresh: {fr['learned']['map_uncertainty']:.1f}), "
+        f"and it beats chained on the map in {100 * hr['beats_chained']['map_uncertainty']:.1f}% "
+        f"of trials against {100 * fr['beats_chained']['map_uncertainty']:.1f}%; on the truth its "
+        f"squared pose error is {hr['learned']['pose_error_sq']:.4f} against "
+        f"{hr['chained']['pose_error_sq']:.4f}. Its mean pose trace stays below the chained "
+        f"policy's ({hr['learned']['pose_uncertainty']:.4f} against "
+        f"{hr['chained']['pose_uncertainty']:.4f}), a little above the fresh-trained one's "
+        f"({fr['learned']['pose_uncertainty']:.4f}). This is PSDP's own condition (Bagnell et "
+        f"al. 2003): its guarantee holds for start distributions that match the states each "
+        f"step meets.",
+        f"- **Labels trade the typical trial for the mean.** Smoothed labels (values averaged "
+        f"over the 50 nearest start states) cut the one-step policy's mean pose trace from "
+        f"{a['learned']['pose_uncertainty']:.4f} to {sm['learned']['pose_uncertainty']:.4f} and "
+        f"its mean true squared pose error from {a['learned']['pose_error_sq']:.4f} to "
+        f"{sm['learned']['pose_error_sq']:.4f} (hand {a['hand']['pose_error_sq']:.4f}), but it "
+        f"beats hand on the trace in only {100 * sm['fraction_better']['pose_uncertainty']:.1f}% "
+        f"of trials against {100 * a['fraction_better']['pose_uncertainty']:.1f}% with the "
+        f"paper's argmax labels; regret weights behave alike "
+        f"({rw['learned']['pose_uncertainty']:.4f}, "
+        f"{100 * rw['fraction_better']['pose_uncertainty']:.1f}%). Why the fraction falls while "
+        f"the mean improves has not been measured yet; the paper's claim is the fraction, so "
+        f"argmax stays the default.",
+        f"- **Figure 1 with landmarks.** Smoothed labels bring the translation-noisy length "
+        f"ratio with 15 landmarks from {fa['trans_noisy_15']['length_ratio']:.3f} to "
+        f"{fs['trans_noisy_15']['length_ratio']:.3f} (the claim asks <= 1.15) while the "
+        f"turning-noisy one rises to {fs['turn_noisy_15']['length_ratio']:.3f}: the label noise "
+        f"from where a path passes landmarks is part of why the learner curves there. Without "
+        f"landmarks every labelling shows the paper's effect.",
+        "",
+    ]
     return "\n".join(lines) + "\n"
 
 
