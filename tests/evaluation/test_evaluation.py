@@ -261,19 +261,6 @@ def test_drive_command_with_oracle(tmp_path, capsys):
 
 # -- slampilot evaluate ---------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def policies(tmp_path_factory):
-    from slampilot.learning.psdp import train_in_process
-
-    d = tmp_path_factory.mktemp("pol")
-    one = train_in_process(_cfg(**{"psdp.m1": 40, "world.landmarks": 6}))
-    two = train_in_process(_cfg(**{"psdp.m1": 25, "psdp.horizon": 2, "world.landmarks": 6}))
-    p1, p2 = d / "one.policy", d / "two.policy"
-    one.save(p1)
-    two.save(p2)
-    return p1, p2
-
-
 def _all_finite(x, where="report"):
     if isinstance(x, dict):
         for k, v in x.items():

@@ -44,10 +44,29 @@ def _later_policies(*extra: str) -> tuple[OneStepClassifier, ...]:
     return tuple(steps[1:])
 
 
+def _measure(kind: str, state: BatchState) -> float:
+    """The reward measure of the one pair of ``state``, from its raw arrays."""
+    pose = state.P[0, :3, :3]
+    if kind == "trace":
+        return float(np.trace(pose))
+    if kind == "logdet":
+        return float(np.log(np.linalg.det(pose)))
+    if kind == "map_trace":
+        return float(np.trace(pose) + sum(state.P[0, 3 + 2 * s, 3 + 2 * s]
+                                          + state.P[0, 4 + 2 * s, 4 + 2 * s]
+                                          for s in state.slot_of[0] if s >= 0))
+    if kind == "true_error":
+        d = state.true_pose[0] - state.mu[0, :3]
+        h = (d[2] + np.pi) % (2 * np.pi) - np.pi
+        return float(d[0] ** 2 + d[1] ** 2 + h * h)
+    raise AssertionError(kind)
+
+
 def _brute_force_values(cfg, t: int, chunk: int, later) -> tuple[np.ndarray, np.ndarray]:
     """(n, A) values and (n, 3k) features of the chunk's start states, every (state, noise
     stream, action) driven on its own: one scenario, a fresh filter, a batch of one leg, then
-    the later policies, the reward recomputed from the pose covariance."""
+    the later policies in order (leg ``j + 1`` of the roll-out by ``later[j - 1]``, that is
+    ``pi_{t+j}``), the reward recomputed from the raw filter arrays (:func:`_measure`)."""
     T, m1, m2, size = cfg.psdp.horizon, cfg.psdp.m1, cfg.psdp.m2, cfg.psdp.chunk
     k = cfg.lookahead
     legs = T - t + 1
@@ -56,7 +75,7 @@ def _brute_force_values(cfg, t: int, chunk: int, later) -> tuple[np.ndarray, np.
     sim = LegSimulator(cfg, threads=1)
     A = sim.n_actions
     penalty = cfg.mdp.failure_penalty
-    assert cfg.mdp.reward == "trace"
+    kind = cfg.mdp.reward
     values = np.zeros((n, A))
     feats = np.zeros((n, 3 * k))
     for i in range(n):
@@ -74,9 +93,9 @@ def _brute_force_values(cfg, t: int, chunk: int, later) -> tuple[np.ndarray, np.
                     if j > 0:
                         f = features(state.estimate, sc.waypoints[:, j:j + k])
                         action = later[j - 1].predict(f)
-                    before = np.trace(state.P[0, :3, :3])
+                    before = _measure(kind, state)
                     out = sim.run(state, sc, j, action)
-                    after = np.trace(state.P[0, :3, :3])
+                    after = _measure(kind, state)
                     total += before - after - penalty * float(out.failed[0])
                 per_stream.append(total)
             values[i, a] = sum(per_stream) / m2
@@ -92,7 +111,15 @@ def _lowest_argmax(values: np.ndarray) -> np.ndarray:
     (("psdp.horizon=2",), 2),
     (("psdp.horizon=2",), 1),  # the rollout follows pi_2
     (("psdp.horizon=2", "psdp.m2=2"), 1),  # values averaged over 2 noise streams
-], ids=["T1", "T2-step2", "T2-step1", "T2-step1-m2"])
+    # T = 3: the roll-out follows pi_2 then pi_3 (their order is invisible at T <= 2)
+    (("psdp.horizon=3",), 2),
+    (("psdp.horizon=3",), 1),
+    # the other reward measures (paper sec. IV uses the trace; the rest are options)
+    (("mdp.reward=logdet",), 1),
+    (("mdp.reward=map_trace", "psdp.horizon=2"), 1),
+    (("mdp.reward=true_error",), 1),
+], ids=["T1", "T2-step2", "T2-step1", "T2-step1-m2", "T3-step2", "T3-step1", "logdet",
+        "map_trace-T2", "true_error"])
 def test_labels_are_argmax_of_brute_force_values(extra, t):
     cfg = _cfg(*extra)
     later = list(_later_policies(*extra))[t - 1:]
@@ -120,6 +147,59 @@ def test_rollout_really_follows_the_later_policy():
     res = psdp.step_chunk(cfg, 1, 0, [pi2])
     other = psdp.step_chunk(cfg, 1, 0, [OneStepClassifier.constant(int(pi2.classes[0]), 6)])
     assert not np.array_equal(res.values, other.values)
+
+
+def test_rollout_follows_the_later_policies_in_order():
+    """Guard for the T = 3 cases above: pi_2 then pi_3 is not pi_3 then pi_2, so a roll-out
+    that took the later policies in the wrong order would give other values."""
+    extra = ("psdp.horizon=3",)
+    cfg = _cfg(*extra)
+    pi2, pi3 = _later_policies(*extra)
+    right = psdp.step_chunk(cfg, 1, 0, [pi2, pi3])
+    wrong = psdp.step_chunk(cfg, 1, 0, [pi3, pi2])
+    assert not np.array_equal(right.values, wrong.values)
+
+
+class _Recording:
+    """An in-process executor that keeps the arguments of every chunk it runs."""
+
+    name = "recording"
+
+    def __init__(self):
+        self.calls = []
+
+    def map(self, fn, args_list):
+        for args in args_list:
+            self.calls.append(args)
+            yield fn(*args, None)
+
+
+def test_run_psdp_hands_each_step_the_later_policies_in_order():
+    """T = 3: step 3 rolls out with no later policy, step 2 with [pi_3], step 1 with
+    [pi_2, pi_3] (the very classifiers of the returned policy, in that order); and pi_1 is the
+    SVM of the step-1 chunks computed with them (a brute-force chain of T = 3 steps)."""
+    cfg = _cfg("psdp.horizon=3")
+    ex = _Recording()
+    pol = psdp.run_psdp(cfg, ex)
+    assert pol.horizon == 3
+    by_step: dict[int, list] = {}
+    for c, t, chunk, later in ex.calls:
+        assert c is cfg
+        by_step.setdefault(t, []).append((chunk, later))
+    assert sorted(by_step) == [1, 2, 3]
+    for t, calls in by_step.items():
+        assert [chunk for chunk, _ in calls] == list(range(psdp.n_chunks(cfg)))
+        for _, later in calls:
+            assert len(later) == 3 - t
+            for j, clf in enumerate(later):
+                assert clf is pol.steps[t + j], (t, j)
+    # pi_2 and pi_3 as learned by the independent backward chain of the brute-force tests ...
+    pi2, pi3 = _later_policies("psdp.horizon=3")
+    assert pol.steps[1].same_as(pi2) and pol.steps[2].same_as(pi3)
+    # ... and pi_1 from the chunks rolled out with them, in that order.
+    rs = [psdp.step_chunk(cfg, 1, c, [pi2, pi3]) for c in range(psdp.n_chunks(cfg))]
+    pi1, _ = psdp.fit_step(cfg, rs)
+    assert pol.steps[0].same_as(pi1)
 
 
 def test_m2_averages_distinct_noise_streams():

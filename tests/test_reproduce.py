@@ -1,0 +1,289 @@
+"""``slampilot reproduce``: the claims logic that decides the verdicts of the README's table, on
+constructed results, the per-action figures of figure 1 against a brute force, and the whole
+command at a tiny scale.
+
+The claims are judged by :func:`slampilot.reproduce._claims`; here every threshold is checked
+from both sides on results built by hand (a baseline where every claim holds, then one number at a
+time moved across its threshold: exactly that claim must flip).
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from slampilot.config import load_config
+from slampilot.controllers import FixedAction, HandController, drive
+from slampilot.sim import LegSimulator, Scenarios
+
+# The module, not the function of the same name that ``slampilot`` exports.
+rp = importlib.import_module("slampilot.reproduce")
+
+CLAIMS = ["Fig. 1", "Fig. 3(a)", "Fig. 3(b)", "Fig. 3(b) SSE", "Fig. 4", "Fig. 5(a)",
+          "Fig. 5(b)", "Fig. 5(b) pose vs chained", "Fig. 5(b) map vs chained",
+          "beyond the paper", "timing one-step", "timing four-step", "timing SVM",
+          "timing decision"]
+
+
+class FakeEval:
+    """What ``_claims`` reads of an :class:`~slampilot.evaluation.EvaluationReport`."""
+
+    def __init__(self, means=None, fb=None, fb_by=None, chained_fb=None, gain=None,
+                 speedup=None, decision_ms=None):
+        self.means = dict(means or {})
+        self.fb = dict(fb or {})
+        self.fb_by = {m: dict(v) for m, v in (fb_by or {}).items()}
+        self.chained_fb = chained_fb
+        self.gain, self.speedup = gain, speedup
+        self.decision_ms = dict(decision_ms or {})
+
+    def mean(self, name, metric):
+        return self.means[(name, metric)]
+
+    @property
+    def fraction_better(self):
+        return {m: SimpleNamespace(value=v) for m, v in self.fb.items()}
+
+    @property
+    def by_landmarks(self):
+        counts = sorted({n for v in self.fb_by.values() for n in v})
+        return {n: SimpleNamespace(fraction_better={m: SimpleNamespace(value=v[n])
+                                                    for m, v in self.fb_by.items() if n in v})
+                for n in counts}
+
+    @property
+    def learned_beats(self):
+        if self.chained_fb is None:
+            return None
+        return {"chained": {m: SimpleNamespace(value=v) for m, v in self.chained_fb.items()}}
+
+    @property
+    def oracle(self):
+        return SimpleNamespace(fraction=self.gain, decision_speedup=self.speedup)
+
+    @property
+    def controllers(self):
+        return {n: SimpleNamespace(decision_ms=v) for n, v in self.decision_ms.items()}
+
+
+def _holding() -> dict:
+    """Results under which every claim holds, each with a margin."""
+    ev1 = FakeEval(
+        means={("learned", "pose_uncertainty"): 0.15, ("hand", "pose_uncertainty"): 0.40,
+               ("learned", "map_uncertainty"): 2350.0, ("hand", "map_uncertainty"): 2410.0,
+               ("learned", "pose_error_sq"): 0.2, ("hand", "pose_error_sq"): 0.3},
+        fb={"pose_uncertainty": 0.97, "map_uncertainty": 0.96},
+        fb_by={"map_sse": {5: 0.62, 10: 0.70, 15: 0.80}},
+        gain=0.9, speedup=1500.0, decision_ms={"learned": 0.01, "oracle": 15.0})
+    ev5a = FakeEval(fb={"pose_uncertainty": 0.8, "map_uncertainty": 0.95, "map_sse": 0.5},
+                    gain=0.5, speedup=2000.0)
+    ev5b = FakeEval(
+        means={("learned", "pose_uncertainty"): 0.30, ("chained", "pose_uncertainty"): 0.40,
+               ("learned", "map_uncertainty"): 1400.0, ("chained", "map_uncertainty"): 1420.0},
+        fb={"map_uncertainty": 0.95},
+        fb_by={"map_sse": {5: 0.4, 10: 0.7}},
+        chained_fb={"pose_uncertainty": 0.6, "map_uncertainty": 0.55})
+    curv = {"turn_noisy": {"learned_excess_length": 0.30},
+            "trans_noisy": {"learned_excess_length": 0.05, "hand_mean_pose_uncertainty": 0.2,
+                            "best_spline": 7, "best_spline_mean_pose_uncertainty": 0.25,
+                            "best_spline_mean_length_m": 12.0, "hand_mean_length_m": 10.0}}
+    fig4 = {"learned": {"map_uncertainty": 1020.0, "map_sse": 1000.0},
+            "hand": {"map_uncertainty": 1030.0, "map_sse": 1001.0}}
+    return {"ev1": ev1, "ev5a": ev5a, "ev5b": ev5b, "curv": curv, "fig4": fig4,
+            "timing": {"one_step": 13.0, "four_step": 196.0}, "svm_s": 1.29,
+            "decision_ms": 0.1}
+
+
+def _verdicts(r: dict) -> list[bool]:
+    claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
+                        r["svm_s"], r["decision_ms"], "quick")
+    assert len(claims) == len(CLAIMS)
+    return [c["holds"] for c in claims]
+
+
+def test_every_claim_holds_on_the_holding_results():
+    r = _holding()
+    claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
+                        r["svm_s"], r["decision_ms"], "quick")
+    assert [c["holds"] for c in claims] == [True] * len(CLAIMS)
+    assert [c["figure"] for c in claims] == ["Fig. 1", "Fig. 3(a)", "Fig. 3(b)", "Fig. 3(b)",
+                                              "Fig. 4", "Fig. 5(a)", "Fig. 5(b)", "Fig. 5(b)",
+                                              "Fig. 5(b)", "beyond the paper", "timing",
+                                              "timing", "timing", "timing"]
+    text = [c["measured"] for c in claims]
+    assert "30.0% when turning is noisy, 5.0% when translation is noisy" in text[0]
+    assert "pose 0.1500 vs 0.4000" in text[1]
+    assert "pose better in 97.0%, map in 96.0%" in text[2]
+    assert "N=5: 62%, N=10: 70%, N=15: 80%" in text[3]
+    assert "pose 80.0%, map 95.0%, SSE 50.0%" in text[5]
+    assert "four-step better in 60.0% of trials" in text[7]
+    assert "gain fraction 0.90" in text[9] and "1500x faster" in text[9]
+    assert text[10] == "13 s at quick scale"
+
+
+def _set(r, path, value):
+    """Set ``r[path...]`` (dicts and FakeEval attributes) to ``value``."""
+    obj = r
+    for key in path[:-1]:
+        obj = getattr(obj, key) if isinstance(obj, FakeEval) else obj[key]
+    if isinstance(obj, FakeEval):
+        setattr(obj, path[-1], value)
+    else:
+        obj[path[-1]] = value
+
+
+# (claim index, where, value, holds): one number moved to, or across, its threshold.
+EDGES = [
+    (0, ("curv", "turn_noisy", "learned_excess_length"), 0.05, False),  # equal is not longer
+    (0, ("curv", "turn_noisy", "learned_excess_length"), 0.01, False),
+    (1, ("ev1", "means", ("learned", "pose_uncertainty")), 0.40, False),
+    (1, ("ev1", "means", ("learned", "map_uncertainty")), 2411.0, False),
+    (2, ("ev1", "fb", "pose_uncertainty"), 0.95, True),
+    (2, ("ev1", "fb", "pose_uncertainty"), 0.949, False),
+    (2, ("ev1", "fb", "map_uncertainty"), 0.949, False),
+    (3, ("ev1", "fb_by", "map_sse"), {5: 0.50, 10: 0.55, 15: 0.59}, False),  # rising, too low
+    (3, ("ev1", "fb_by", "map_sse"), {5: 0.50, 10: 0.55, 15: 0.60}, True),
+    (3, ("ev1", "fb_by", "map_sse"), {5: 0.80, 10: 0.70, 15: 0.62}, False),  # high, falling
+    (3, ("ev1", "fb_by", "map_sse"), {5: 0.90}, False),  # one count cannot rise
+    (4, ("fig4", "learned", "map_uncertainty"), 1030.0, False),
+    (5, ("ev5a", "fb", "pose_uncertainty"), 0.70, True),
+    (5, ("ev5a", "fb", "pose_uncertainty"), 0.69, False),
+    (5, ("ev5a", "fb", "map_uncertainty"), 0.90, True),
+    (5, ("ev5a", "fb", "map_uncertainty"), 0.89, False),
+    (5, ("ev5a", "fb", "map_sse"), 0.0, False),
+    (5, ("ev5a", "fb", "map_sse"), 0.01, True),
+    (6, ("ev5b", "fb", "map_uncertainty"), 0.90, True),
+    (6, ("ev5b", "fb", "map_uncertainty"), 0.89, False),
+    (6, ("ev5b", "fb_by", "map_sse"), {5: 0.4, 10: 0.60}, True),
+    (6, ("ev5b", "fb_by", "map_sse"), {5: 0.4, 10: 0.59}, False),
+    (7, ("ev5b", "means", ("learned", "pose_uncertainty")), 0.40, False),
+    (8, ("ev5b", "means", ("learned", "map_uncertainty")), 1420.0, False),
+    (8, ("ev5b", "means", ("learned", "map_uncertainty")), 1419.9, True),
+    (9, ("ev1", "gain"), 0.80, True),
+    (9, ("ev1", "gain"), 0.79, False),
+    (9, ("ev1", "speedup"), 1000.0, True),
+    (9, ("ev1", "speedup"), 999.0, False),
+    (9, ("ev5a", "speedup"), 1.0, True),  # the 6-leg speed-up is reported, not judged
+    (10, ("timing", "one_step"), 1799.0, True),
+    (10, ("timing", "one_step"), 1800.0, False),
+    (11, ("timing", "four_step"), 5 * 3600 - 1.0, True),
+    (11, ("timing", "four_step"), 5 * 3600.0, False),
+    (12, ("svm_s",), 59.9, True),
+    (12, ("svm_s",), 60.0, False),
+    (13, ("decision_ms",), 9.99, True),
+    (13, ("decision_ms",), 10.0, False),
+]
+
+
+@pytest.mark.parametrize("k, where, value, holds", EDGES,
+                         ids=[f"{CLAIMS[e[0]]}-{e[1][-1]}={e[2]}".replace(" ", "_")
+                              for e in EDGES])
+def test_one_number_across_its_threshold_flips_one_claim(k, where, value, holds):
+    r = copy.deepcopy(_holding())
+    _set(r, where, value)
+    want = [True] * len(CLAIMS)
+    want[k] = holds
+    assert _verdicts(r) == want
+
+
+def test_timing_claims_of_reused_policies_hold_and_say_so():
+    r = _holding()
+    r["timing"] = {"reused": ["one_step", "four_step"]}
+    claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
+                        r["svm_s"], r["decision_ms"], "paper")
+    assert claims[10]["holds"] and claims[10]["measured"] == "reused from an earlier run"
+    assert claims[11]["holds"] and claims[11]["measured"] == "reused from an earlier run"
+
+
+def test_report_table_is_the_claims():
+    r = _holding()
+    claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
+                        r["svm_s"], r["decision_ms"], "quick")
+    claims[2]["holds"] = False
+    ctrl = {"pose_uncertainty": {"mean": 0.1}, "pose_error_sq": {"mean": 0.2},
+            "pose_nees": {"mean": 3.0}, "map_uncertainty": {"mean": 10.0},
+            "map_sse": {"mean": 5.0}, "map_nees": {"mean": None},
+            "path_length_m": {"mean": 9.0}, "failures": 0, "decision_ms": 0.01}
+    res = {"scale": "quick", "slampilot_version": "x", "wall_s": 1.0, "settings": {},
+           "claims": claims, "training_s": {"one_step": 1.0}, "svm_fit_s": 0.1,
+           "decision_ms_four_step": 0.1,
+           **{k: {"controllers": {"learned": ctrl}} for k in ("fig3", "fig5a", "fig5b")}}
+    text = rp._report(res, {"turn_noisy": "a.png", "trans_noisy": "b.png"})
+    rows = [line for line in text.splitlines()
+            if line.startswith("| ") and line.endswith((" | yes |", " | NO |"))]
+    assert len(rows) == len(CLAIMS)
+    for row, c in zip(rows, claims):
+        assert row.startswith(f"| {c['figure']} | {c['paper']} | ")
+        assert row.endswith(" | yes |" if c["holds"] else " | NO |")
+
+
+# -- figure 1's per-action figures ---------------------------------------------------------------
+
+SMALL_ACTIONS = ["actions.start_tangent=[0.5, 1.0]", "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]",
+                 "actions.arrival_tangent=[0.5, 1.0]"]
+
+
+def test_action_means_against_driving_every_action_alone():
+    cfg = load_config(None, SMALL_ACTIONS + ["noise.rot=0.4", "noise.trans=0.01"])
+    sim = LegSimulator(cfg)
+    trials = Scenarios.sample(cfg, 8, 6, 1)
+    got = rp.action_means(sim, trials)
+    hand = drive(sim, HandController(), trials)
+    per = [drive(sim, FixedAction(a), trials) for a in range(sim.n_actions)]
+    u = np.array([r.pose_uncertainty.mean() for r in per])
+    best = int(np.argmin(u))
+    assert got["hand_mean_pose_uncertainty"] == pytest.approx(hand.pose_uncertainty.mean(),
+                                                              rel=1e-12)
+    assert got["hand_mean_length_m"] == pytest.approx(hand.path_length_m.mean(), rel=1e-12)
+    assert got["best_spline"] == best
+    assert got["best_spline_mean_pose_uncertainty"] == pytest.approx(u[best], rel=1e-12)
+    assert got["best_spline_mean_length_m"] == pytest.approx(per[best].path_length_m.mean(),
+                                                             rel=1e-12)
+
+
+# -- the whole command, tiny ----------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
+    """Every stage runs, writes its files, and the claims in results.json are those of the
+    report; a second run reuses the four policies and measures the same."""
+    tiny = rp.Scale("tiny", m1_one=12, m1_four=8, trials=6, fig1_trials=4)
+    monkeypatch.setitem(rp.SCALES, "tiny", tiny)
+    out = tmp_path / "rep"
+    res = rp.reproduce("tiny", out, workers=1)
+    on_disk = json.loads((out / "results.json").read_text())
+    assert on_disk["claims"] == res["claims"] and len(res["claims"]) == len(CLAIMS)
+    assert res["settings"] == tiny.__dict__
+    assert res["fig3"]["trials"] == 6 and res["fig5a"]["legs"] == 6 and res["fig5b"]["legs"] == 4
+    assert set(res["fig5b"]["controllers"]) == {"learned", "hand", "oracle", "chained"}
+    report = (out / "report.md").read_text()
+    for c in res["claims"]:
+        assert f"| {c['figure']} | {c['paper']} | {c['measured']} | " \
+               f"{'yes' if c['holds'] else 'NO'} |" in report
+    for name in ("fig1_turn_noisy.png", "fig1_trans_noisy.png", "fig3a_uncertainty.png",
+                 "fig3b_fraction_better.png", "fig4_four_waypoints.png", "fig5a_chained_6.png",
+                 "fig5b_four_step.png"):
+        assert (out / name).stat().st_size > 1000, name
+        assert f"({name})" in report
+    for name in ("one_step", "four_step", "turn_noisy", "trans_noisy"):
+        assert (out / "policies" / f"{name}.policy").is_file()
+        assert res["training_s"][name] > 0
+    # The Fig. 1 verdict is the comparison of the two measured excess lengths.
+    tn = res["fig1"]["turn_noisy"]["learned_excess_length"]
+    trn = res["fig1"]["trans_noisy"]["learned_excess_length"]
+    assert res["claims"][0]["holds"] == (tn > trn)
+    # Rerun: policies reused, same measurements (timings aside).
+    again = rp.reproduce("tiny", out, workers=1)
+    assert sorted(again["training_s"]["reused"]) == ["four_step", "one_step", "trans_noisy",
+                                                      "turn_noisy"]
+    for key in ("fig1", "fig4"):
+        assert again[key] == res[key]
+    for key in ("fig3", "fig5a", "fig5b"):
+        for name, c in res[key]["controllers"].items():
+            for m in ("pose_uncertainty", "map_uncertainty", "map_sse"):
+                assert again[key]["controllers"][name][m] == c[m]
