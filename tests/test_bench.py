@@ -114,3 +114,26 @@ def test_leg_flops_by_hand(engine):
     r = leg_flops(one, behind, np.zeros(1, bool), 10.0, np.deg2rad(90.0) / 2)
     assert r["flops"] == flops_predict(3) and r["inits"] == 0
     assert not r["seen"].any()
+
+
+def test_bench_times_the_given_policy_file(tmp_path, capsys):
+    """``--policy FILE``: the decisions timed are that file's (its SVM's support vectors,
+    classes and features are reported) and no representative policy is trained."""
+    from slampilot.learning import load_policy
+
+    policy_file = Path(__file__).resolve().parent / "data" / "v0.1.0-one-step.policy"
+    step = load_policy(policy_file).steps[0]
+    out = tmp_path / "bench.json"
+    rc = main(["bench", "--policy", str(policy_file), "--quick", "--legs", "60",
+               "--reference-legs", "2", "--json", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    r = json.loads(out.read_text())
+    assert r["policy"] == {"source": "file", "horizon": 1, "file": str(policy_file)}
+    assert r["policy_horizon"] == 1
+    d = r["decisions"]
+    assert (d["support_vectors"], d["classes"], d["features"]) == \
+        (step.n_support_vectors, step.n_classes, step.n_features)
+    assert d["decision_ms"] > 0 and d["batched_decisions_per_second"] > 0
+    assert "training the representative" not in captured.err
+    assert "bench: decisions" in captured.err

@@ -125,31 +125,63 @@ def test_dask_local_cluster_gives_the_same_bytes(tmp_path, reference):
 
 # -- checkpoints, SIGKILL and resuming --------------------------------------------------------
 
-def _start_train(out: Path, overrides, *extra: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "slampilot", *_train_argv(out, overrides, "--workers", "1"),
-           *extra]
+# The training run to be killed: ``train`` in a process of its own, which stops (sleeps) in
+# ``on_chunk`` right after the first chunk of step ``STOP_AT`` is checkpointed, having first
+# written the file ``READY``.  The test waits for that file and kills a process that can no
+# longer move on, so what the checkpoint holds at the kill is known exactly: no race with a
+# poll.
+_BLOCKING_TRAIN = """
+import os, sys, time
+from pathlib import Path
+from slampilot.config import load_config
+from slampilot.learning import training
+
+out, stop_at, ready, resume = sys.argv[1], int(sys.argv[2]), Path(sys.argv[3]), sys.argv[4]
+overrides = sys.argv[5:]
+
+def on_chunk(t, c):
+    if t == stop_at:
+        tmp = ready.with_name(ready.name + ".tmp")
+        tmp.write_text(f"{t} {c}")
+        os.replace(tmp, ready)
+        while True:
+            time.sleep(60)
+
+training.train(load_config(None, overrides), out, workers=1, resume=resume == "1",
+               on_chunk=on_chunk)
+sys.exit(3)  # not reached: the run is killed in on_chunk
+"""
+
+
+def _start_blocking_train(out: Path, overrides, stop_at: int, ready: Path,
+                          resume: bool = False) -> subprocess.Popen:
+    cmd = [sys.executable, "-c", _BLOCKING_TRAIN, str(out), str(stop_at), str(ready),
+           "1" if resume else "0", *overrides]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             cwd=out.parent, start_new_session=True)
 
 
-def _kill_when(proc: subprocess.Popen, ready, timeout: float = 60.0) -> None:
-    """SIGKILL ``proc`` as soon as ``ready()`` holds (polling); fail if it ends first."""
+def _kill_when_ready(proc: subprocess.Popen, ready: Path, timeout: float = 300.0) -> str:
+    """Wait for ``ready`` (the run is then parked in ``on_chunk``), SIGKILL the run and return
+    what ``ready`` says (``"t c"``).  Fails if the run ends first; ``timeout`` only guards
+    against a hang (the run takes seconds)."""
     deadline = time.monotonic() + timeout
     try:
-        while not ready():
+        while not ready.exists():
             if proc.poll() is not None:
                 out, err = proc.communicate()
                 pytest.fail(f"training ended (rc {proc.returncode}) before it could be killed: "
                             f"{out.decode()} {err.decode()}")
             if time.monotonic() > deadline:
-                pytest.fail("no checkpoint appeared in time")
-            time.sleep(0.01)
+                pytest.fail(f"no {ready.name} after {timeout:.0f} s")
+            time.sleep(0.05)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         if proc.poll() is None:
             proc.kill()
-        proc.communicate(timeout=30)
+        proc.communicate(timeout=60)
     assert proc.returncode == -signal.SIGKILL
+    return ready.read_text()
 
 
 @pytest.mark.slow
@@ -168,13 +200,13 @@ def test_sigkill_then_resume_gives_the_same_bytes(tmp_path, capsys):
     out.parent.mkdir()
     ckpt = training.checkpoint_dir(out)
 
-    # Kill 1: during step 2, after its first chunk is checkpointed.
-    proc = _start_train(out, KILLABLE)
-    _kill_when(proc, lambda: any(ckpt.glob("step2_chunk*.npz")))
+    # Kill 1: in step 2, right after its first chunk is checkpointed.
+    proc = _start_blocking_train(out, KILLABLE, 2, tmp_path / "ready1")
+    assert _kill_when_ready(proc, tmp_path / "ready1") == "2 0"
     assert not out.exists(), "a killed run left a policy file"
     assert not training.log_path(out).exists()
     done2 = {p.name for p in ckpt.glob("step2_chunk*.npz")}
-    assert 1 <= len(done2) < n and not (ckpt / "step2.npz").exists()
+    assert done2 == {"step2_chunk0.npz"} and not (ckpt / "step2.npz").exists()
 
     # Without --resume, a rerun refuses to touch the checkpoint; with another config too.
     before = _leftovers(ckpt)
@@ -185,21 +217,19 @@ def test_sigkill_then_resume_gives_the_same_bytes(tmp_path, capsys):
     assert rc == 2 and "different config" in _one_line_error(err)
     assert _leftovers(ckpt) == before and not out.exists()
 
-    # Kill 2: the resumed run finishes step 2 and is killed in step 1.
-    proc = _start_train(out, KILLABLE, "--resume")
-    _kill_when(proc, lambda: any(ckpt.glob("step1_chunk*.npz")))
+    # Kill 2: the resumed run finishes step 2 and is killed after the first chunk of step 1.
+    proc = _start_blocking_train(out, KILLABLE, 1, tmp_path / "ready2", resume=True)
+    assert _kill_when_ready(proc, tmp_path / "ready2") == "1 0"
     assert not out.exists()
     assert (ckpt / "step2.npz").exists()
     done1 = {p.name for p in ckpt.glob("step1_chunk*.npz")}
-    assert 1 <= len(done1) < n
+    assert done1 == {"step1_chunk0.npz"}
 
     # Resume to completion: only the missing chunks of step 1 are computed.
     ran = []
     policy = training.train(cfg, out, workers=1, resume=True,
                             on_chunk=lambda t, c: ran.append((t, c)))
-    assert all(t == 1 for t, _ in ran)
-    assert {f"step1_chunk{c}.npz" for _, c in ran} == {f"step1_chunk{c}.npz"
-                                                        for c in range(n)} - done1
+    assert ran == [(1, c) for c in range(1, n)]
     assert out.read_bytes() == expected
     assert policy.to_bytes() == expected
     assert not ckpt.exists()
@@ -342,17 +372,39 @@ def test_zero_workers(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_unreachable_scheduler_fails_fast(tmp_path):
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
+    """The real thing, in a process of its own.  How long it takes is not asserted (a loaded
+    machine makes any bound flaky); that the wait is bounded is the next test's business.  The
+    subprocess timeout only guards against a hang."""
     out = tmp_path / "p.policy"
     cmd = [sys.executable, "-m", "slampilot", *_train_argv(out, TINY, "--scheduler",
                                                            "tcp://127.0.0.1:1")]
-    t0 = time.monotonic()
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path)
-    elapsed = time.monotonic() - t0
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode != 0 and proc.stdout == ""
     assert "tcp://127.0.0.1:1" in _one_line_error(proc.stderr)
-    assert elapsed < 15, f"took {elapsed:.1f} s to give up"
     assert _leftovers(tmp_path) == []  # no policy, no log, no checkpoint folder
+
+
+def test_scheduler_connection_is_given_a_bounded_timeout(tmp_path, capsys, monkeypatch):
+    """The Dask client is asked to give up after a finite, short timeout, and its timeout error
+    becomes the one-line error naming the address (no clock involved)."""
+    import distributed
+
+    calls = []
+
+    def client(address, **kw):
+        calls.append((address, kw))
+        raise TimeoutError(f"Timed out trying to connect to {address} after {kw['timeout']} s")
+
+    monkeypatch.setattr(distributed, "Client", client)
+    rc, stdout, err = _run_cli(capsys, _train_argv(tmp_path / "p.policy", TINY, "--scheduler",
+                                                   "tcp://127.0.0.1:1"))
+    assert rc != 0 and stdout == ""
+    line = _one_line_error(err)
+    assert "tcp://127.0.0.1:1" in line and "Timed out" in line
+    assert len(calls) == 1 and calls[0][0] == "tcp://127.0.0.1:1"
+    assert 0 < calls[0][1]["timeout"] <= 10
+    assert _leftovers(tmp_path) == []
 
 
 @pytest.mark.parametrize("address", ["no-port", "bogus://127.0.0.1:1"])

@@ -271,3 +271,117 @@ def test_mrclam_copy_with_bad_line(tmp_path, capsys):
     (folder / "Robot4_Measurement.dat").write_text("".join(lines))
     _assert_one_line_error(*_run(capsys, folder, "--robot", 4),
                            "Robot4_Measurement.dat", "line 100")
+
+
+# -- every noise and gate option of the command ---------------------------------------------------
+
+OPTIONS = ["--trans-noise", "0.31", "--rot-noise", "0.32", "--trans-from-rot", "0.033",
+           "--rot-from-trans", "0.034", "--floor-xy", "0.0035", "--floor-rot", "0.0036",
+           "--range-std", "0.137", "--bearing-std", "0.038", "--gate", "13.9",
+           "--filter-kind", "ekf"]
+
+
+def test_every_replay_option_reaches_the_filter(synth, capsys, monkeypatch):
+    """Distinct values for every option; each must arrive at ``replay_log`` as the argument it
+    names (a swap of two would show)."""
+    import slampilot.realdata.replay as replay
+
+    seen = {}
+    real = replay.replay_log
+
+    def spy(log, **kw):
+        seen.update(kw, robot=log.robot)
+        return real(log, **kw)
+
+    monkeypatch.setattr(replay, "replay_log", spy)
+    rc, out, err = _run(capsys, synth, "--robot", 1, *OPTIONS)
+    assert rc == 0, err
+    m = seen["motion"]
+    assert (m.trans, m.rot, m.trans_from_rot, m.rot_from_trans) == (0.31, 0.32, 0.033, 0.034)
+    assert (m.trans_bias, m.rot_bias) == (0.0, 0.0)
+    assert (seen["floor_xy"], seen["floor_rot"]) == (0.0035, 0.0036)
+    assert (seen["range_std"], seen["bearing_std"]) == (0.137, 0.038)
+    assert seen["gate"] == 13.9 and seen["kind"] == "ekf" and seen["robot"] == 1
+    assert "ekf filter" in out
+    # The defaults: the module's coefficients, no floor, no gate, the invariant filter.
+    seen.clear()
+    rc, out, err = _run(capsys, synth, "--robot", 1)
+    assert rc == 0, err
+    m = seen["motion"]
+    assert (m.trans, m.rot, m.trans_from_rot, m.rot_from_trans) == (
+        replay.DEFAULT_TRANS_NOISE, replay.DEFAULT_ROT_NOISE, replay.DEFAULT_TRANS_FROM_ROT,
+        replay.DEFAULT_ROT_FROM_TRANS)
+    assert (seen["range_std"], seen["bearing_std"]) == (replay.DEFAULT_RANGE_STD,
+                                                        replay.DEFAULT_BEARING_STD)
+    assert (seen["floor_xy"], seen["floor_rot"], seen["gate"], seen["kind"]) == \
+        (0.0, 0.0, float("inf"), "inekf")
+
+
+@pytest.fixture
+def noisy_synth(tmp_path):
+    """The synthetic log with seeded noise on every range, bearing and odometry command (a
+    noise-free log maps exactly whatever the filter's noise settings)."""
+    folder = tmp_path / "noisy"
+    write_synthetic(folder)
+    rng = np.random.default_rng(12)
+    for name, cols, std in (("Robot1_Measurement.dat", (2, 3), (0.05, 0.02)),
+                            ("Robot1_Odometry.dat", (1, 2), (0.02, 0.02))):
+        lines = (folder / name).read_text().splitlines(keepends=True)
+        out = []
+        for line in lines:
+            if line.startswith("#"):
+                out.append(line)
+                continue
+            f = line.split()
+            for c, s in zip(cols, std):
+                f[c] = f"{float(f[c]) + s * rng.standard_normal():.9f}"
+            out.append(" \t ".join(f) + "\n")
+        (folder / name).write_text("".join(out))
+    return folder
+
+
+@pytest.mark.parametrize("option, value", [
+    ("--trans-noise", "0.6"), ("--rot-noise", "0.6"), ("--trans-from-rot", "0.05"),
+    ("--rot-from-trans", "0.05"), ("--floor-xy", "0.05"), ("--floor-rot", "0.05"),
+    ("--range-std", "0.3"), ("--bearing-std", "0.2"), ("--filter-kind", "ekf"),
+])
+def test_each_replay_option_changes_the_map(noisy_synth, tmp_path, capsys, option, value):
+    """On the same noisy log, each option alone moves the landmark estimates away from those of
+    the defaults (a flag that is parsed but not used would leave them bit for bit the same)."""
+    base, other = tmp_path / "a.json", tmp_path / "b.json"
+    assert _run(capsys, noisy_synth, "--robot", 1, "--json", base)[0] == 0
+    assert _run(capsys, noisy_synth, "--robot", 1, "--json", other, option, value)[0] == 0
+    a = [d["error_m"] for d in json.loads(base.read_text())["per_landmark"]]
+    b = [d["error_m"] for d in json.loads(other.read_text())["per_landmark"]]
+    assert len(a) == len(b) == 15 and a != b
+
+
+def test_gate_rejects_resightings_it_should(noisy_synth, capsys):
+    """On a noisy log, a gate below any innovation rejects every re-sighting; a wide one rejects
+    none."""
+    synth = noisy_synth
+    rc, out, err = _run(capsys, synth, "--robot", 1, "--gate", "1e-9")
+    assert rc == 0, err
+    line = [x for x in out.splitlines() if x.startswith("runtime:")][0]
+    assert " 0 updates, " in line and " 0 gated" not in line
+    rc, out, err = _run(capsys, synth, "--robot", 1, "--gate", "1e9")
+    line = [x for x in out.splitlines() if x.startswith("runtime:")][0]
+    assert line.endswith(" 0 gated)") and " 0 updates" not in line
+
+
+def test_random_walk_floor_adds_its_variance_per_second():
+    """A robot standing still for 10 s with no motion noise and no sightings: the floor alone
+    adds ``floor_xy^2 t`` to each position variance and ``floor_rot^2 t`` to the heading's."""
+    from slampilot.realdata.replay import replay_loop
+
+    t = np.linspace(0.0, 10.0, 101)
+    zeros = np.zeros_like(t)
+    N = 2
+    mu, P = np.zeros(3 + 2 * N), np.zeros((3 + 2 * N, 3 + 2 * N))
+    slot_of, lm_of_slot = np.full(N, -1, dtype=np.int64), np.full(N, -1, dtype=np.int64)
+    none_f, none_i = np.zeros(0), np.zeros(0, dtype=np.int64)
+    replay_loop(t, zeros, zeros, none_f, none_i, none_f, none_f, mu, P, slot_of, lm_of_slot,
+                np.zeros(1, dtype=np.int64), np.zeros(6), 0.01, 0.01, np.inf, 0.2**2, 0.1**2,
+                np.zeros((t.size, 3)), True)
+    np.testing.assert_allclose(np.diag(P)[:3], [0.4, 0.4, 0.1], rtol=1e-12)
+    np.testing.assert_array_equal(mu, 0.0)

@@ -478,16 +478,20 @@ def test_drive_rejects_bad_input(tmp_path, capsys, args, fragment):
 # A spline that turns gradually while driving, even a longer one, should then end the leg more
 # certain than turning in place and driving straight (the paper's motivating claim).
 TURN_NOISE = {"noise.rot": 0.4, "noise.trans": 0.01}
+# The control: the same legs with no turning noise at all.  Best-of-160 still beats hand on most
+# legs there (selection over many actions, landmarks seen on the way), so "beats hand" alone does
+# not test the claim; how much it gains does.
+NO_TURN_NOISE = {"noise.rot": 0.0, "noise.trans": 0.01}
 TURN_LEGS = 60
 
 
-def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0):
+def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0, noise=None):
     """The hand controller and all spline actions on seeded legs that need a big turn.
 
     Returns the scenarios, which scenarios were used, and per leg the hand's and the best spline
     action's final pose uncertainty (trace of the pose covariance) and that best action.
     """
-    cfg = _cfg(**TURN_NOISE)
+    cfg = _cfg(**(TURN_NOISE if noise is None else noise))
     sim = LegSimulator(cfg)
     sc = Scenarios.sample(cfg, seed, 4 * n_legs, 1)
     turn = np.array([abs(_bearing_error(sc.start[i], sc.waypoints[i, 0])) for i in range(len(sc))])
@@ -505,15 +509,27 @@ def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0):
 
 @pytest.mark.slow
 def test_best_spline_beats_hand_controller_on_big_turns(record_property):
+    """The turning claim: when turning is noisy, a spline that turns while it drives ends a big
+    turn clearly more certain than a point turn (median gain >= 10 %, measured 14 %); on the same
+    legs without turning noise the gain all but vanishes (<= 4 %, measured 1 %), so it is the
+    turning noise that the curves avoid."""
     _, legs, hand, best, _, hand_failed = turning_comparison()
+    _, legs0, hand0, best0, _, _ = turning_comparison(noise=NO_TURN_NOISE)
+    np.testing.assert_array_equal(legs, legs0)  # the same legs
     wins = best < hand
     fraction = float(wins.mean())
+    gain = float(np.median((hand - best) / hand))
+    gain0 = float(np.median((hand0 - best0) / hand0))
     record_property("turning_fraction", fraction)
+    record_property("turning_median_gain", gain)
+    record_property("no_turn_noise_median_gain", gain0)
     print(f"best of 160 actions beats the hand controller on {wins.sum()}/{len(wins)} legs "
-          f"({fraction:.0%}); median pose uncertainty hand {np.median(hand):.4f}, "
-          f"best {np.median(best):.4f}; the hand controller failed on {hand_failed.sum()}")
+          f"({fraction:.0%}); median gain {gain:.1%} with turning noise, {gain0:.1%} without; "
+          f"the hand controller failed on {hand_failed.sum()}")
     assert np.all(np.isfinite(best))
-    assert fraction > 0.5
+    assert fraction > 0.9
+    assert gain >= 0.10
+    assert gain0 <= 0.04
 
 
 # == 5. the benchmark runs, on legs that the two implementations agree on =========================

@@ -26,6 +26,7 @@ from slampilot.sim import BatchState, LegSimulator, Scenarios  # noqa: E402
 from slampilot.sim.torch_backend import TorchLegSimulator, default_device, device_name  # noqa: E402
 
 TOL = 1e-8  # the engines differ only in the last bits of sin, cos and atan2
+PENALTY = load_config().mdp.failure_penalty  # no case below changes it; the reward is the trace
 
 
 _SMALL = {"world.size": 12, "world.landmarks": 4, "mdp.min_leg": 2, "mdp.max_leg": 4,
@@ -68,9 +69,17 @@ def _assert_same(a: BatchState, b: BatchState, oa, ob, where: str) -> None:
     for name in ("true_pose", "mu", "P"):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=TOL,
                                    err_msg=f"{where}: {name}")
-    for name in ("distance", "uncertainty_before", "uncertainty_after", "reward"):
-        np.testing.assert_allclose(getattr(ob, name), getattr(oa, name), rtol=0, atol=TOL,
-                                   err_msg=f"{where}: {name}")
+    np.testing.assert_allclose(ob.distance, oa.distance, rtol=0, atol=TOL,
+                               err_msg=f"{where}: distance")
+    # The uncertainties and rewards come from LegSimulator.run, which both backends share:
+    # comparing one backend's with the other's would check that code against itself.  They are
+    # checked against the torch backend's own covariances instead, worked out here.
+    assert PENALTY > 0
+    after = np.einsum("bii->b", b.P[:, :3, :3])
+    np.testing.assert_allclose(ob.uncertainty_after, after, rtol=1e-12, atol=0,
+                               err_msg=f"{where}: uncertainty_after")
+    np.testing.assert_allclose(ob.reward, ob.uncertainty_before - after - PENALTY * ob.failed,
+                               rtol=0, atol=1e-12, err_msg=f"{where}: reward")
 
 
 @pytest.mark.parametrize("name, overrides, n_scen, seed", CASES, ids=[c[0] for c in CASES])
@@ -84,8 +93,10 @@ def test_torch_matches_numba(name, overrides, n_scen, seed):
     for leg in range(2):
         actions = rng.integers(HAND, sim.n_actions, n_scen)
         actions[rng.random(n_scen) < 0.3] = HAND
+        before = np.einsum("bii->b", b.P[:, :3, :3])
         oa = sim.run(a, sc, leg, actions)
         ob = tsim.run(b, sc, leg, actions)
+        np.testing.assert_allclose(ob.uncertainty_before, before, rtol=1e-12, atol=0)
         _assert_same(a, b, oa, ob, f"{name}, leg {leg}")
         failed.append(oa.failed)
     assert np.any(a.n_seen > 0)
@@ -144,8 +155,25 @@ def test_drive_with_the_torch_backend():
         ra, rb = drive(sim, controller, sc), drive(tsim, controller, sc)
         np.testing.assert_array_equal(ra.steps, rb.steps)
         np.testing.assert_array_equal(ra.failures, rb.failures)
-        np.testing.assert_allclose(rb.pose_uncertainty, ra.pose_uncertainty, rtol=0, atol=TOL)
-        np.testing.assert_allclose(rb.map_sse, ra.map_sse, rtol=0, atol=TOL)
+        # The final filters agree ...
+        np.testing.assert_array_equal(ra.state.slot_of, rb.state.slot_of)
+        np.testing.assert_allclose(rb.state.P, ra.state.P, rtol=0, atol=TOL)
+        np.testing.assert_allclose(rb.state.mu, ra.state.mu, rtol=0, atol=TOL)
+        # ... and the metrics reported for the torch backend are those of its own filters,
+        # worked out here (both backends share BatchState.metrics, so comparing the two
+        # results' metrics would check that code against itself).
+        np.testing.assert_allclose(rb.pose_uncertainty, np.einsum("bii->b", rb.state.P[:, :3, :3]),
+                                   rtol=1e-12, atol=0)
+        W = cfg.world.size
+        for i in range(len(sc)):
+            sse = 0.0
+            for j, s in enumerate(rb.state.slot_of[i]):
+                if s < 0:
+                    sse += W * W / 6
+                else:
+                    sse += float(np.sum((rb.state.mu[i, 3 + 2 * s:5 + 2 * s]
+                                         - sc.landmarks[i, j]) ** 2))
+            assert rb.map_sse[i] == pytest.approx(sse, rel=1e-12)
 
 
 def test_float32_runs_and_is_close():

@@ -1,0 +1,117 @@
+"""``slampilot drive`` with a learned policy (``--controller policy:FILE``) and with a plot
+(``--plot``): the actions are those of the policy file, step by step, on the trial the command
+describes, and a plot changes nothing but the file it writes.
+
+The expectation is a leg-by-leg drive written out here: a fresh filter on ``make_trial``'s trial,
+at each leg ``Policy.act`` on the current estimate with the step for the legs remaining
+(``pi_1`` then ``pi_2`` for a two-step policy over two legs), then ``LegSimulator.run``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from slampilot.cli import main
+from slampilot.config import load_config
+from slampilot.controllers import make_trial
+from slampilot.learning import load_policy
+from slampilot.learning.psdp import train_in_process
+from slampilot.sim import BatchState, LegSimulator
+
+SMALL = ["world.landmarks=8", "actions.start_tangent=[0.5, 1.0]",
+         "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]", "actions.arrival_tangent=[0.5, 1.0]",
+         "psdp.m1=30", "psdp.chunk=15", "psdp.horizon=2"]
+
+
+@pytest.fixture(scope="module")
+def two_step(tmp_path_factory):
+    path = tmp_path_factory.mktemp("pol") / "two.policy"
+    pol = train_in_process(load_config(None, SMALL))
+    # Both steps must decide something other than one constant, or the order goes unseen.
+    assert pol.steps[0].n_classes > 1 and pol.steps[1].n_classes > 1
+    pol.save(path)
+    return path
+
+
+def _drive(capsys, *argv):
+    rc = main(["drive", *map(str, argv)])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    return out
+
+
+def _step(T: int, n: int, i: int) -> int:
+    """0-based step for leg ``i`` of ``n`` of a ``T``-step policy: ``r = n - i`` legs remain,
+    pi_{T-r+1} when ``r <= T``, else pi_1."""
+    return max(T - (n - i), 0)
+
+
+def _by_hand(policy, seed: int, legs: int):
+    cfg = policy.config
+    sim = LegSimulator(cfg)
+    sc = make_trial(cfg, seed, legs)
+    state = BatchState.fresh(cfg, sc)
+    actions = []
+    for leg in range(legs):
+        step = _step(policy.horizon, legs, leg)
+        wps = sc.waypoints[0, leg:leg + policy.lookahead]
+        a, _ = policy.act(state.estimate[0].copy(), wps, step=step)
+        sim.run(state, sc, leg, np.array([a]))
+        actions.append(int(a))
+    return actions, state.metrics(sc, cfg.world.size)
+
+
+@pytest.mark.parametrize("legs", [1, 2, 3])
+def test_drive_with_a_policy_file_takes_its_decisions(two_step, tmp_path, capsys, legs):
+    out = tmp_path / "d.json"
+    text = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", legs, "--seed", 5,
+                  "--json", out)
+    d = json.loads(out.read_text())
+    policy = load_policy(two_step)
+    actions, m = _by_hand(policy, 5, legs)
+    assert d["controller"] == "learned"
+    assert (d["seed"], d["legs"]) == (5, legs)
+    assert d["actions"] == actions
+    for name in ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq"):
+        assert d[name] == pytest.approx(float(m[name][0]), rel=1e-12), name
+    assert f"actions           {' '.join(map(str, actions))}" in text
+
+
+def test_step_rule_of_the_hand_drive():
+    """The step taken above for leg ``i`` of ``n``: pi_{T-r+1} with r legs remaining, pi_1 past
+    the horizon (0-based: T - r, at least 0)."""
+    for T, n, want in ((2, 1, [1]), (2, 2, [0, 1]), (2, 3, [0, 0, 1]), (1, 2, [0, 0])):
+        got = [_step(T, n, i) for i in range(n)]
+        assert got == want
+
+
+def test_drive_plot_is_written_and_changes_nothing_else(two_step, tmp_path, capsys):
+    plain, plotted, png = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "trial.png"
+    t1 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
+                "--json", plain)
+    t2 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
+                "--json", plotted, "--plot", png)
+    assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads(plain.read_text()) == json.loads(plotted.read_text())
+    assert t1 == t2
+    # The hand controller and an SVG figure too.
+    svg = tmp_path / "hand.svg"
+    _drive(capsys, "--controller", "hand", "--seed", 9, "--plot", svg)
+    assert svg.read_text().lstrip().startswith(("<?xml", "<svg"))
+
+
+def test_drive_with_a_policy_uses_its_config_unless_told_otherwise(two_step, tmp_path, capsys):
+    """Without ``--config`` the trial lives in the policy's world (8 landmarks here); ``--set``
+    changes it."""
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 1, "--seed", 3, "--json", a)
+    _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 1, "--seed", 3, "--json", b,
+           "--set", "noise.rot=0.6")
+    da, db = json.loads(a.read_text()), json.loads(b.read_text())
+    policy = load_policy(two_step)
+    _, m = _by_hand(policy, 3, 1)
+    assert da["map_sse"] == pytest.approx(float(m["map_sse"][0]), rel=1e-12)
+    assert da["pose_uncertainty"] != db["pose_uncertainty"]
