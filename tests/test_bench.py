@@ -137,3 +137,15 @@ def test_bench_times_the_given_policy_file(tmp_path, capsys):
     assert d["decision_ms"] > 0 and d["batched_decisions_per_second"] > 0
     assert "training the representative" not in captured.err
     assert "bench: decisions" in captured.err
+
+
+def test_projection_from_rates_by_hand():
+    """The paper's T = 4 protocol (m1 = 1000, 160 actions, m2 = 1): 1.6 million legs at 10,000
+    legs/s, 960,000 batched decisions at 20,000 per second on each of 2 cores, 4 fits of 3 s."""
+    from slampilot.bench import paper_config, projected_from_rates
+
+    p = projected_from_rates(paper_config(), 10_000.0, 20_000.0, 3.0, 2)
+    assert p["counts"]["legs"] == 1000 * 160 * (4 + 3 + 2 + 1) == 1_600_000
+    assert p["counts"]["decisions"] == 1000 * 160 * (3 + 2 + 1 + 0) == 960_000
+    assert p["parts_s"] == pytest.approx({"legs": 160.0, "decisions": 24.0, "fits": 12.0})
+    assert p["seconds"] == pytest.approx(196.0)

@@ -86,6 +86,7 @@ BAD_OVERRIDES = [
     ("sensor.fov_deg=400", "sensor.fov_deg"),
     ("mdp.max_leg=5", "mdp.max_leg"),  # below min_leg
     ("mdp.reward=entropy", "mdp.reward"),
+    ("mdp.failure_penalty=-1", "mdp.failure_penalty"),  # a reward for failing
     ("world=3", "world"),  # a section set as a value
 ]
 

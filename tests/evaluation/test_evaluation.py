@@ -212,6 +212,28 @@ def test_oracle_that_knows_the_unseen_landmarks(small):
     assert not np.array_equal(v_map, v_known)  # new landmarks come into view on some legs
 
 
+def test_oracle_knows_nothing_of_landmarks_it_has_not_seen():
+    """A filter that has seen nothing (and has had its first look): the oracle's predictions are
+    those of a world with no landmarks at all, even when it plans near the origin, around the
+    robot and the waypoint (a landmark it does not know cannot be sensed in its model)."""
+    cfg = _cfg(**{"world.landmarks": 10})
+    sim = LegSimulator(cfg)
+    pose = np.array([4.0, 4.0, -0.75 * np.pi])  # looking at the origin
+    wps = np.array([[1.0, 1.5]])
+    preds = []
+    for n in (10, 0):
+        sc = Scenarios.sample(cfg, 12, 1, 1, n_landmarks=n)
+        sc.start[:] = pose
+        sc.start_true[:] = pose
+        state = BatchState.fresh(cfg, sc)
+        state.sensed[:] = True  # the first look is over; it saw nothing
+        preds.append(OracleController().predict(sim, state, wps))
+    (v10, f10, c10), (v0, f0, c0) = preds
+    np.testing.assert_array_equal(c10, c0)
+    np.testing.assert_array_equal(f10, f0)
+    np.testing.assert_array_equal(v10, v0)
+
+
 def test_oracle_chunked_equals_one_call(small):
     cfg, sim = small
     sc, state = _mid_trial(cfg, sim, n=3, seed=8)

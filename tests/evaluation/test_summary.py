@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,8 +19,16 @@ import pytest
 from scipy.stats import t as student_t
 
 from slampilot.cli import main
-from slampilot.controllers import HandController, OracleController, PolicyController, drive
-from slampilot.evaluation import METRICS, Comparison, evaluation_scenarios, summarize
+from slampilot.config import load_config
+from slampilot.controllers import (
+    Controller,
+    HandController,
+    OracleController,
+    PolicyController,
+    drive,
+)
+from slampilot.evaluation import METRICS, Comparison, compare, evaluation_scenarios, summarize
+from slampilot.evaluation import comparison as comparison_module
 from slampilot.evaluation.statistics import bootstrap_gain_interval, fraction_better
 from slampilot.learning import load_policy
 from slampilot.sim import LegSimulator
@@ -148,6 +157,49 @@ def test_bootstrap_interval_is_paired():
     assert a[0] < share < a[1]
 
 
+class _Clock:
+    """A stand-in for ``time.perf_counter``: it moves only when a controller says so."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class _Costly(Controller):
+    """Takes the hand action; each decision costs a known time on the fake clock: 5 ms for a
+    batch, and for a batch of one the next of ``singles`` (the first is compare's warm-up)."""
+
+    name = "costly"
+
+    def __init__(self, clock, singles):
+        self.clock, self.singles = clock, list(singles)
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        self.clock.t += self.singles.pop(0) if len(state) == 1 else 0.005
+        return np.full(len(state), -1)
+
+
+def test_decision_times_on_a_fake_clock(monkeypatch):
+    """compare's timing with a clock that moves only by known decision costs: batched time per
+    result is the sum of its batch decisions; one-state time is the median of the decisions
+    taken alone (1, 2, 3 and 30 ms: median 2.5 ms; a mean would say 9 ms)."""
+    clock = _Clock()
+    monkeypatch.setattr(comparison_module, "time", SimpleNamespace(perf_counter=clock))
+    cfg = load_config(None, ["world.landmarks=4"])
+    ctrl = _Costly(clock, [0.0005, 0.001, 0.002, 0.003, 0.030])
+    comp = compare([ctrl], cfg, trials=4, legs=2, landmark_counts=[3, 5], seed=1)
+    assert ctrl.singles == []  # warm-up, then one lone decision per landmark count and leg
+    assert comp.single_decision_ms["costly"] == pytest.approx(2.5)
+    for r in comp.results["costly"]:
+        assert r.decision_s == pytest.approx(2 * 0.005)  # two legs, one batch each
+        assert r.decisions == 2 * 2
+    rep = summarize(comp, reference="costly", baseline="none")
+    assert rep.controllers["costly"].decision_ms == pytest.approx(1e3 * 0.02 / 8)
+    assert rep.controllers["costly"].decision_ms_single == pytest.approx(2.5)
+
+
 def test_fraction_better_counts_strict_wins():
     fb = fraction_better([1.0, 2.0, 2.0], [2.0, 2.0, 1.0])
     assert (fb["wins"], fb["ties"], fb["n"], fb["value"]) == (1, 1, 3, 1 / 3)
@@ -163,8 +215,19 @@ def test_evaluate_json_numbers_are_those_of_the_trials(policies, tmp_path, capsy
     counts, trials, seed, legs = [3, 9], 6, 4, 1
     assert main(["evaluate", str(p1), "--trials", str(trials), "--landmarks", "3,9",
                  "--seed", str(seed), "--json", str(out), "--quiet"]) == 0
-    capsys.readouterr()
+    text = capsys.readouterr().out
     rep = json.loads(out.read_text())
+    # The printed fractions (value [lo, hi] per metric, three decimals) are the JSON's.
+    rows = {line.split()[0]: line for line in text.splitlines()
+            if line.startswith(("3 (", "9 (", "all "))}
+    for label, fb in (("3", rep["by_landmarks"]["3"]["fraction_better"]),
+                      ("9", rep["by_landmarks"]["9"]["fraction_better"]),
+                      ("all", rep["fraction_better"])):
+        printed = re.findall(r"(-?\d+\.\d+) \[(-?\d+\.\d+), (-?\d+\.\d+)\]", rows[label])
+        assert len(printed) == len(METRICS)
+        for (v, lo, hi), m in zip(printed, METRICS):
+            assert (float(v), float(lo), float(hi)) == pytest.approx(
+                (fb[m]["value"], *fb[m]["ci95"]), abs=5e-4), (label, m)
     policy = load_policy(p1)
     cfg = policy.config
     sim = LegSimulator(cfg)

@@ -212,6 +212,11 @@ def test_m2_averages_distinct_noise_streams():
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
         for name in ("eps_motion", "eps_meas"):  # ... with independent noise
             assert not np.array_equal(getattr(a, name), getattr(b, name))
+        # ... and its own true start pose, drawn from the filter's prior around the same
+        # estimate (the value of a state averages over what the filter cannot know).
+        assert not np.array_equal(a.start_true, b.start_true)
+        assert np.all(np.abs(b.start_true[0, :2] - b.start[0, :2])
+                      < 6 * np.asarray(cfg.mdp.initial_pose_std[:2]))
     # The first noise stream is that of m2 = 1.
     one = psdp.sample_start_states(_cfg(), 1, 0, 3)
     for name in _SCEN_FIELDS:

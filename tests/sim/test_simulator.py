@@ -251,6 +251,18 @@ def test_hand_turns_in_place_then_never_stops_with_noise(seed):
         assert abs(_bearing_error(est[k], sc.waypoints[b, 0])) <= tol + 1e-12
 
 
+def _cap(length: float, dtrans: float, factor: float, margin: float) -> int:
+    """SPEC: a leg fails after ``step_factor * length / dtrans + step_margin`` steps (the
+    product truncated, as the kernel does); written out here, not taken from the package."""
+    return int(factor * length / dtrans) + int(margin)
+
+
+def test_step_cap_formula():
+    assert step_cap(10.0, 0.1, 2.0, 5) == _cap(10.0, 0.1, 2.0, 5) == 205
+    assert step_cap(3.3, 0.1, 1.5, 0) == _cap(3.3, 0.1, 1.5, 0) == 49
+    assert step_cap(0.0, 0.1, 2.0, 7) == 7
+
+
 def _step_caps(cfg, state: BatchState, waypoints, actions, params) -> np.ndarray:
     """The step cap of each leg, from the estimate at its start (as the controller sees it)."""
     caps = np.empty(len(actions), dtype=np.int64)
@@ -261,8 +273,8 @@ def _step_caps(cfg, state: BatchState, waypoints, actions, params) -> np.ndarray
             total = float(np.hypot(waypoints[b, 0] - x, waypoints[b, 1] - y))
         else:
             total = spline_polyline(x, y, th, waypoints[b, 0], waypoints[b, 1], *params[a], pts)
-        caps[b] = step_cap(total, cfg.robot.speed * cfg.robot.dt, cfg.controller.step_factor,
-                           cfg.controller.step_margin)
+        caps[b] = _cap(total, cfg.robot.speed * cfg.robot.dt, cfg.controller.step_factor,
+                       cfg.controller.step_margin)
     return caps
 
 

@@ -1,0 +1,619 @@
+#!/usr/bin/env python
+"""Mutation testing of slampilot's wiring and models: plant known bugs, one at a time, and see
+whether the tests that should notice them do.
+
+Usage::
+
+    python tools/mutation.py [--json OUT] [--only ID,ID,...] [--list] [--keep]
+                             [--timeout SECONDS]
+
+Each mutant is one textual change to one source file (a sign, an off-by-one, two arguments
+swapped, a wrong prior, the later policies of PSDP in the wrong order, a wrong statistic), with
+the test files or node ids that ought to catch it.  The tool
+
+1. copies the repository (``src``, ``tests``, ``benchmarks``, ``configs``, ``pyproject.toml``)
+   to a temporary folder, so the working tree is never touched;
+2. runs every selected test once on the unmutated copy (the baseline must pass; this also fills
+   a shared numba cache);
+3. for each mutant: applies it to the copy, runs its tests with ``pytest -x`` (the copy's
+   ``src`` first on ``PYTHONPATH``, no bytecode written), then restores the file and its
+   modification time.  A failing or erroring test run, or one past ``--timeout``, kills the
+   mutant; a passing run lets it survive.
+
+Numba caches compiled kernels keyed by the defining file's time stamp, and the leg kernel
+inlines functions of other modules.  A mutant of a file that numba compiles (or inlines into a
+kernel) therefore runs with a fresh, empty ``NUMBA_CACHE_DIR`` and pays for a full compile
+(about 10 s); every other mutant reuses the baseline's cache, whose entries stay valid because
+the compiled files are untouched.
+
+The report lists every mutant as killed or survived; ``--json OUT`` writes ``total``,
+``killed``, ``survived`` (the mutants that survived, with what they change) and ``mutants`` (every
+mutant with its status, the test that killed it and the seconds it took).  The exit status is 0
+when the score ``killed / total`` is at least 0.9 and every mutant marked ``issue`` (the bugs of
+the issue that asked for this tool) is killed, 1 otherwise, 2 for a broken setup.
+
+It runs on demand, not in CI: about 15 minutes on 2 cores.  See ``docs/testing.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = Path("src") / "slampilot"
+COPY = ("src", "tests", "benchmarks", "configs", "pyproject.toml")
+MIN_SCORE = 0.9
+
+# Files whose functions numba compiles, or that hold functions the kernels inline: a mutant of one
+# of them gets a fresh numba cache (see the module's text).
+COMPILED = {"models/geometry.py", "models/motion.py", "models/follower.py", "models/ekf.py",
+            "models/splines.py", "models/features.py", "sim/kernel.py", "learning/svm.py",
+            "realdata/replay.py"}
+
+
+@dataclass(frozen=True)
+class Mutant:
+    id: str
+    file: str  #: relative to src/slampilot
+    old: str  #: must occur exactly once in the file
+    new: str
+    what: str
+    tests: tuple[str, ...]  #: pytest arguments: test files, node ids, maybe -m/-k
+    issue: bool = False  #: one of the surviving bugs of the issue that asked for this tool
+
+    @property
+    def compiled(self) -> bool:
+        return self.file in COMPILED
+
+
+T_METRICS = "tests/sim/test_metrics_and_rewards.py"
+T_MODELS = "tests/models/test_models.py"
+T_PSDP = "tests/learning/test_psdp.py"
+T_SUMMARY = "tests/evaluation/test_summary.py"
+T_EVAL = "tests/evaluation/test_evaluation.py"
+T_REPRO = "tests/test_reproduce.py"
+T_DRIVE = "tests/controllers/test_drive_command.py"
+T_REPLAY = "tests/realdata/test_replay.py"
+FAST = ("-m", "not slow")
+
+
+def M(id, file, old, new, what, *tests, issue=False):  # noqa: N802 - a table row
+    return Mutant(id, file, old, new, what, tuple(tests), issue)
+
+
+MUTANTS: list[Mutant] = [
+    # -- the leg's reward ---------------------------------------------------------------------
+    M("reward-penalty-sign", "sim/simulator.py",
+      "return before - after - failure_penalty * failed",
+      "return before - after + failure_penalty * failed",
+      "a failed leg's penalty added to its reward", T_METRICS, issue=True),
+    M("reward-before-after-swapped", "sim/simulator.py",
+      "reward = leg_reward(before, after, res.failed",
+      "reward = leg_reward(after, before, res.failed",
+      "the reward is the increase of the uncertainty", T_METRICS),
+    M("logdet-sign", "models/metrics.py",
+      "return np.linalg.slogdet(pose_cov)[1]",
+      "return -np.linalg.slogdet(pose_cov)[1]",
+      "the logdet measure with the wrong sign", T_METRICS, T_PSDP, issue=True),
+    M("map-trace-reward-sign", "models/metrics.py",
+      "return np.trace(pose_cov, axis1=-2, axis2=-1) + map_trace_",
+      "return np.trace(pose_cov, axis1=-2, axis2=-1) - map_trace_",
+      "the map_trace measure subtracts the map", T_METRICS, T_PSDP),
+    M("true-error-position-only", "sim/state.py",
+      "return pos + head\n",
+      "return pos\n",
+      "the true_error measure forgets the heading error", T_METRICS, T_PSDP),
+    # -- the judging metrics ------------------------------------------------------------------
+    M("map-uncertainty-unseen-prior", "models/metrics.py",
+      "return map_trace(P) + n_unseen * 2.0 * world_size**2 / 12.0",
+      "return map_trace(P) + n_unseen * world_size**2 / 12.0",
+      "an unseen landmark counts one axis of its prior in the map uncertainty",
+      T_METRICS, T_MODELS, issue=True),
+    M("map-sse-unseen-prior", "models/metrics.py",
+      "return world_size**2 / 6.0",
+      "return world_size**2 / 12.0",
+      "an unseen landmark's expected squared error W^2/12 instead of W^2/6",
+      T_METRICS, T_MODELS, issue=True),
+    M("unseen-count", "sim/state.py",
+      "unseen = seen.shape[1] - seen.sum(axis=1)",
+      "unseen = seen.sum(axis=1)",
+      "BatchState.metrics counts the seen landmarks as the unseen ones", T_METRICS, issue=True),
+    M("pose-error-unwrapped", "models/metrics.py",
+      "h = wrap_angle(np.asarray(true_pose)[:, 2] - np.asarray(estimate)[:, 2])",
+      "h = np.asarray(true_pose)[:, 2] - np.asarray(estimate)[:, 2]",
+      "the heading error is not wrapped", T_METRICS),
+    M("pose-nees-unwrapped", "models/metrics.py",
+      "e[:, 2] = wrap_angle(e[:, 2])",
+      "e[:, 2] = e[:, 2]",
+      "the pose NEES uses an unwrapped heading error", T_METRICS),
+    M("map-nees-per-landmark", "models/metrics.py",
+      "out[b] = float(d @ np.linalg.solve(C, d)) / idx.size",
+      "out[b] = float(d @ np.linalg.solve(C, d)) / seen.size",
+      "map NEES per landmark instead of per degree of freedom", T_METRICS),
+    M("map-trace-pose-block", "models/metrics.py",
+      'np.einsum("bii->b", P[:, :3, :3])\n\n\ndef map_uncertainty',
+      'np.einsum("bii->b", P[:, :2, :2])\n\n\ndef map_uncertainty',
+      "the map trace keeps the heading variance", T_METRICS),
+    M("landmark-estimate-y", "sim/state.py",
+      "out[bb, jj, 1] = self.mu[bb, 4 + 2 * s]",
+      "out[bb, jj, 1] = self.mu[bb, 3 + 2 * s]",
+      "a landmark's y estimate read from its x slot", T_METRICS),
+    M("drive-metrics-world-size", "controllers/trials.py",
+      "m = state.metrics(scenarios, sim.cfg.world.size)",
+      "m = state.metrics(scenarios, sim.cfg.sensor.max_range)",
+      "drive judges the unseen landmarks with the sensor range for the world size", T_METRICS),
+    M("drive-reward-last-leg", "controllers/trials.py",
+      "reward += out.reward",
+      "reward = out.reward",
+      "a trial's reward is its last leg's", T_METRICS),
+    # -- PSDP -----------------------------------------------------------------------------------
+    M("psdp-later-order-step-chunk", "learning/psdp.py",
+      "a = later[j - 1].predict(f)",
+      "a = later[-j].predict(f)",
+      "roll-outs follow the later policies in reverse order", T_PSDP, issue=True),
+    M("psdp-later-order-run-psdp", "learning/psdp.py",
+      "later = list(steps[t:])  # pi_{t+1} .. pi_T",
+      "later = list(steps[t:])[::-1]  # pi_{t+1} .. pi_T",
+      "run_psdp hands the later policies over in reverse order", T_PSDP, issue=True),
+    M("psdp-m2-max", "learning/psdp.py",
+      "values = total.reshape(n, m2, A).mean(axis=1)",
+      "values = total.reshape(n, m2, A).max(axis=1)",
+      "an action's value is its best roll-out, not the mean", T_PSDP),
+    M("psdp-features-previous-waypoint", "learning/psdp.py",
+      "f = features(state.estimate, sc.waypoints[state.scenario, j:j + k])",
+      "f = features(state.estimate, sc.waypoints[state.scenario, j - 1:j - 1 + k])",
+      "later policies see the previous waypoint", T_PSDP),
+    M("psdp-labels-argmin", "learning/psdp.py",
+      "labels = np.argmax(values, axis=1)",
+      "labels = np.argmin(values, axis=1)",
+      "the label is the worst action", T_PSDP),
+    M("psdp-legs-per-step", "learning/psdp.py",
+      "* (cfg.psdp.horizon - t + 1)",
+      "* (cfg.psdp.horizon - t)",
+      "the legs of a step miscounted", T_PSDP),
+    # -- evaluation -----------------------------------------------------------------------------
+    M("gain-fraction-swapped-overall", "evaluation/report.py",
+      "fraction=gain_fraction(float(h.mean()), float(lrn.mean()), float(o.mean())),",
+      "fraction=gain_fraction(float(h.mean()), float(o.mean()), float(lrn.mean())),",
+      "summarize passes learned and oracle the wrong way round", T_SUMMARY, T_EVAL, issue=True),
+    M("gain-fraction-swapped-by-landmarks", "evaluation/report.py",
+      "for c in (baseline, reference, oracle)))",
+      "for c in (baseline, oracle, reference)))",
+      "the per-landmark gain share with learned and oracle swapped", T_SUMMARY, T_EVAL,
+      issue=True),
+    M("gain-fraction-swapped-definition", "evaluation/statistics.py",
+      "def gain_fraction(hand: float, learned: float, oracle: float) -> float:",
+      "def gain_fraction(hand: float, oracle: float, learned: float) -> float:",
+      "gain_fraction takes learned and oracle the wrong way round", T_SUMMARY, T_EVAL,
+      issue=True),
+    M("fraction-better-ties-win", "evaluation/statistics.py",
+      "wins = int(np.sum(a < b))",
+      "wins = int(np.sum(a <= b))",
+      "a tie counts as a win", T_SUMMARY),
+    M("fraction-better-arguments-swapped", "evaluation/report.py",
+      "fb = ({m: FractionBetter.of(comp.metric(reference, m), comp.metric(baseline, m))",
+      "fb = ({m: FractionBetter.of(comp.metric(baseline, m), comp.metric(reference, m))",
+      "the fraction of trials in which hand beats learned", T_SUMMARY),
+    M("by-landmarks-all-trials", "evaluation/report.py",
+      "{name: _controller_summary(comp, name, i) for name in names},",
+      "{name: _controller_summary(comp, name) for name in names},",
+      "per-landmark summaries over all trials", T_SUMMARY),
+    M("speedup-inverted", "evaluation/report.py",
+      "decision_speedup=(orc.decision_ms / ref.decision_ms",
+      "decision_speedup=(ref.decision_ms / orc.decision_ms",
+      "the decision speed-up inverted", T_SUMMARY),
+    M("failed-trials-are-failures", "evaluation/report.py",
+      "int(np.count_nonzero(fails))",
+      "int(fails.sum())",
+      "failed trials counted as failed legs", T_SUMMARY),
+    M("metric-summary-keeps-nan", "evaluation/report.py",
+      "        x = x[np.isfinite(x)]\n        mean, ci = mean_interval(x)",
+      "        mean, ci = mean_interval(x)",
+      "undefined values (map NEES without landmarks) enter the means", T_SUMMARY),
+    M("bootstrap-unpaired", "evaluation/statistics.py",
+      "lrn[idx].mean(axis=1)",
+      "lrn[idx[::-1]].mean(axis=1)",
+      "the bootstrap resamples learned apart from hand and oracle", T_SUMMARY),
+    M("mean-interval-ddof", "evaluation/statistics.py",
+      "x.std(ddof=1)",
+      "x.std(ddof=0)",
+      "the Student-t interval with the biased standard deviation", T_SUMMARY, T_EVAL),
+    M("compare-one-leg", "evaluation/comparison.py",
+      "res = drive(sim, c, sc, legs)",
+      "res = drive(sim, c, sc, 1)",
+      "compare drives one leg whatever it is asked", T_EVAL, T_SUMMARY),
+    M("comparison-metric-first-set", "evaluation/comparison.py",
+      "rs = self.results[name] if i is None else [self.results[name][i]]",
+      "rs = self.results[name] if i is None else [self.results[name][0]]",
+      "every landmark count reads the first count's trials", T_SUMMARY),
+    # -- reproduce's claims ---------------------------------------------------------------------
+    M("claims-fig1-direction", "reproduce.py",
+      "tn > trn)",
+      "tn < trn)",
+      "Fig. 1 holds when the turn-noisy path is the shorter", T_REPRO, *FAST),
+    M("claims-fig3b-or", "reproduce.py",
+      "fp >= 0.95 and fm >= 0.95)",
+      "fp >= 0.95 or fm >= 0.95)",
+      "Fig. 3(b) holds on pose or map alone", T_REPRO, *FAST),
+    M("claims-sse-falling", "reproduce.py",
+      "[sse[n] for n in ns])[0, 1] > 0",
+      "[sse[n] for n in ns])[0, 1] < 0",
+      "Fig. 3(b) SSE holds when it falls with N", T_REPRO, *FAST),
+    M("claims-fig5a-strict", "reproduce.py",
+      "p5 >= 0.7 and m5 >= 0.9",
+      "p5 > 0.7 and m5 >= 0.9",
+      "Fig. 5(a) fails at exactly its threshold", T_REPRO, *FAST),
+    M("claims-speedup-ignored", "reproduce.py",
+      "g >= 0.8 and sp >= 1000)",
+      "g >= 0.8)",
+      "the oracle claim ignores the speed-up", T_REPRO, *FAST),
+    M("action-means-best-off-by-one", "reproduce.py",
+      '"best_spline_mean_pose_uncertainty": float(u[1 + best]),',
+      '"best_spline_mean_pose_uncertainty": float(u[best]),',
+      "figure 1's best spline figure read one column off", T_REPRO, *FAST),
+    # -- controllers and commands ---------------------------------------------------------------
+    M("policy-step-for-leg", "learning/policy.py",
+      "return self.step_for_remaining(n - i)",
+      "return self.step_for_remaining(n - i + 1)",
+      "a multi-step policy takes the step of one leg fewer remaining", T_DRIVE,
+      "tests/learning/test_policy.py"),
+    M("policy-controller-next-waypoint", "controllers/policy.py",
+      "wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)",
+      "wps = lookahead_waypoints(scenarios, state.scenario, min(leg + 1, scenarios.legs - 1), "
+      "self.policy.lookahead)",
+      "the learned controller decides on the next leg's waypoint", T_DRIVE),
+    M("cli-drive-ignores-policy-config", "cli/__init__.py",
+      'cfg = _policy_config(args, load_policy(args.controller.split(":", 1)[1]))',
+      "pass",
+      "drive policy:FILE runs in the default world, not the policy's", T_DRIVE),
+    M("cli-bench-ignores-policy", "cli/__init__.py",
+      "res = run_bench(policy=policy, legs=args.legs",
+      "res = run_bench(policy=None, legs=args.legs",
+      "bench --policy times a representative policy instead",
+      "tests/test_bench.py::test_bench_times_the_given_policy_file"),
+    M("cli-replay-cross-terms-swapped", "cli/__init__.py",
+      "args.trans_from_rot,\n                             args.rot_from_trans)",
+      "args.rot_from_trans,\n                             args.trans_from_rot)",
+      "replay --trans-from-rot and --rot-from-trans swapped", T_REPLAY),
+    M("cli-replay-floor-rot", "cli/__init__.py",
+      "floor_rot=args.floor_rot",
+      "floor_rot=args.floor_xy",
+      "replay --floor-rot takes --floor-xy's value", T_REPLAY),
+    M("cli-replay-bearing-std", "cli/__init__.py",
+      "bearing_std=args.bearing_std",
+      "bearing_std=args.range_std",
+      "replay --bearing-std takes --range-std's value", T_REPLAY),
+    M("oracle-unseen-at-origin", "controllers/oracle.py",
+      "FAR_AWAY if unseen_at is None else unseen_at",
+      "0.0 if unseen_at is None else unseen_at",
+      "the oracle plans with phantom landmarks at the origin for those it has not seen", T_EVAL),
+    M("oracle-pick-ignores-failures", "controllers/oracle.py",
+      "v = np.where(failed, np.inf, values)",
+      "v = values",
+      "the oracle may pick an action that fails its leg", T_EVAL),
+    # -- scenarios, parameters, files, configuration ---------------------------------------------
+    M("true-start-is-the-estimate", "sim/scenarios.py",
+      "true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)",
+      "true[i] = start[i]",
+      "the true start pose is the filter's estimate (no draw from the prior)",
+      "tests/sim/test_consistency.py::test_true_start_is_drawn_from_the_prior"),
+    M("psdp-rollouts-share-true-start", "learning/psdp.py",
+      "sc.start_true[i * m2 + r] = sample_true_start(rng, sc.start[i * m2 + r],\n"
+      "                                                          cfg.mdp.initial_pose_std)",
+      "pass",
+      "the m2 roll-outs of a start state share one true start pose", T_PSDP),
+    M("params-half-fov", "sim/params.py",
+      "half_fov=float(np.deg2rad(s.fov_deg) / 2.0)",
+      "half_fov=float(np.deg2rad(s.fov_deg))",
+      "the kernel's half field of view is the whole one",
+      "tests/sim/test_simulator.py::test_engine_matches_reference"),
+    M("params-range-variance", "sim/params.py",
+      "var_range=float(s.range_std**2)",
+      "var_range=float(s.range_std)",
+      "the filter's range variance is the std",
+      "tests/sim/test_simulator.py::test_engine_matches_reference"),
+    M("checkpoint-config-unchecked", "learning/checkpoint.py",
+      "if saved != cfg:",
+      "if False:",
+      "a checkpoint of another config is resumed", "tests/learning/test_training.py", *FAST),
+    M("policy-file-sha-unchecked", "learning/policy_file.py",
+      "if hashlib.sha256(raw).hexdigest() != sha:",
+      "if False:",
+      "a tampered policy member loads", "tests/learning/test_policy.py"),
+    M("config-penalty-unchecked", "config.py",
+      '_require(m.failure_penalty >= 0, "mdp.failure_penalty"',
+      '_require(True, "mdp.failure_penalty"',
+      "a negative failure penalty (a reward for failing) is accepted", "tests/test_config.py"),
+    M("bench-projection-cores", "bench.py",
+      'c["decisions"] / (decisions_ps * cores)',
+      'c["decisions"] / decisions_ps',
+      "the projected decision time ignores the cores", "tests/test_bench.py", *FAST),
+    # -- reports for people: text and figures -------------------------------------------------
+    M("render-fraction-better-text", "cli/render.py",
+      "f\"    {fb[m]['value']:6.3f} [",
+      "f\"    {1 - fb[m]['value']:6.3f} [",
+      "evaluate prints the fraction of trials in which learned loses", T_EVAL, T_SUMMARY),
+    M("plot-fraction-better-interval", "plots.py",
+      "lo = np.array([by[c].fraction_better[m].ci95[0] for c in counts], dtype=float)",
+      "lo = np.array([by[c].fraction_better[m].ci95[1] for c in counts], dtype=float)",
+      "the fig. 3(b) plot draws the interval's upper end as its lower", T_EVAL, T_REPRO, *FAST),
+    M("single-decision-mean", "evaluation/comparison.py",
+      "1e3 * float(np.median(c.single_s))",
+      "1e3 * float(np.mean(c.single_s))",
+      "one-state decision time the mean, not the median", T_EVAL, T_SUMMARY),
+    # -- wall-clock figures: reported, never asserted (expected to survive; docs/testing.md) ---
+    M("reproduce-decision-time-reps", "reproduce.py",
+      "decision_ms = (time.perf_counter() - t0) / reps * 1e3",
+      "decision_ms = (time.perf_counter() - t0) / (reps - 1) * 1e3",
+      "reproduce's time per decision divided by one repetition too few", T_REPRO, *FAST),
+    M("training-log-rate-includes-fit", "learning/psdp.py",
+      '"legs_per_second": legs_run / max(wall - fit_s, 1e-9)}',
+      '"legs_per_second": legs_run / max(wall, 1e-9)}',
+      "the training log's legs per second counts the SVM fit's time", T_PSDP,
+      "tests/learning/test_training.py", *FAST),
+    # -- compiled models and kernels (a fresh numba cache each) --------------------------------
+    M("replay-floor-axis", "realdata/replay.py",
+      "P[1, 1] += floor_var_xy * dt",
+      "P[1, 1] += floor_var_th * dt",
+      "the random-walk floor puts the heading variance on y", T_REPLAY),
+    M("ekf-predict-jacobian-sign", "models/ekf.py",
+      "g02 = -mt * s",
+      "g02 = mt * s",
+      "the motion Jacobian's d x / d theta with the wrong sign", "tests/models/test_ekf.py",
+      *FAST),
+    M("motion-cross-terms-swapped", "models/motion.py",
+      "coef[0] * at + coef[2] * ar, coef[1] * ar + coef[3] * at)",
+      "coef[0] * at + coef[3] * ar, coef[1] * ar + coef[2] * at)",
+      "the compiled motion model swaps its cross terms",
+      "tests/sim/test_simulator.py::test_engine_matches_reference"),
+    M("kernel-field-of-view", "sim/kernel.py",
+      "if abs(brg) > prm.half_fov:",
+      "if abs(brg) > 2.0 * prm.half_fov:",
+      "the kernel senses over twice its field of view",
+      "tests/sim/test_simulator.py::test_engine_matches_reference",
+      "tests/sim/test_backend_contract.py"),
+    M("kernel-first-look-noise-row", "sim/kernel.py",
+      "ez[M - 1], mu, P, st.slot_of,",
+      "ez[0], mu, P, st.slot_of,",
+      "the first look reuses the first step's measurement noise",
+      "tests/sim/test_simulator.py::test_engine_matches_reference",
+      "tests/sim/test_backend_contract.py"),
+    M("follower-step-cap-margin", "models/follower.py",
+      "return int(step_factor * length / dtrans) + int(step_margin)",
+      "return int(step_factor * length / dtrans) - int(step_margin)",
+      "the step cap subtracts its margin", "tests/sim/test_simulator.py", *FAST),
+    M("svm-ties-highest-class", "learning/svm.py",
+      "if votes[i] > votes[best]:",
+      "if votes[i] >= votes[best]:",
+      "SVM vote ties go to the highest class, not libsvm's lowest",
+      "tests/learning/test_policy.py"),
+    M("features-lateral-sign", "models/features.py",
+      "ly = -s * dx + c * dy",
+      "ly = s * dx + c * dy",
+      "the learner's features rotate the wrong way", "tests/models/test_splines.py"),
+]
+
+
+# -- running --------------------------------------------------------------------------------------
+
+def copy_tree(dest: Path) -> Path:
+    """The parts of the repository the tests need, copied into ``dest / "tree"``."""
+    tree = dest / "tree"
+    tree.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".pytest_cache", ".hypothesis",
+                                    "*.egg-info", "*.nbi", "*.nbc")
+    for name in COPY:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, tree / name, ignore=ignore)
+        elif src.is_file():
+            shutil.copy2(src, tree / name)
+    return tree
+
+
+def check_mutants(mutants, tree: Path) -> None:
+    ids = [m.id for m in mutants]
+    dup = {i for i in ids if ids.count(i) > 1}
+    if dup:
+        raise SystemExit(f"mutation: duplicate mutant ids {sorted(dup)}")
+    for m in mutants:
+        text = (tree / PACKAGE / m.file).read_text()
+        n = text.count(m.old)
+        if n != 1:
+            raise SystemExit(f"mutation: {m.id}: the text to mutate occurs {n} times in "
+                             f"{m.file} (must be once): {m.old!r}")
+        for t in selections(m.tests):
+            if not (tree / t.split("::")[0]).is_file():
+                raise SystemExit(f"mutation: {m.id}: no test file {t}")
+
+
+def selections(tests) -> list[str]:
+    """The test files and node ids among pytest arguments (options and their values left out)."""
+    out, skip = [], False
+    for t in tests:
+        if skip:
+            skip = False
+        elif t in ("-m", "-k"):
+            skip = True
+        elif not t.startswith("-"):
+            out.append(t)
+    return out
+
+
+def pytest_args(tests) -> list[str]:
+    # Slow tests run when a mutant names them (the default deselects them); a mutant's own -m
+    # comes later and wins.
+    return [sys.executable, "-m", "pytest", "-x", "-q", "-rfE", "-p", "no:cacheprovider",
+            "-m", "slow or not slow", *tests]
+
+
+def environment(tree: Path, numba_cache: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(tree / "src")]
+                                        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env["NUMBA_CACHE_DIR"] = str(numba_cache)
+    env.pop("HYPOTHESIS_PROFILE", None)
+    return env
+
+
+def run(cmd, cwd: Path, env: dict, timeout: float) -> tuple[int | None, str, float]:
+    """Run ``cmd`` in a session of its own; on timeout kill the whole session.  Returns (exit
+    status or None on timeout, output, seconds)."""
+    t0 = time.monotonic()
+    with tempfile.TemporaryFile() as out:
+        proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        try:
+            rc = proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            rc = None
+        finally:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)  # whatever the tests left running
+            except (ProcessLookupError, PermissionError):
+                pass
+            proc.wait()
+        out.seek(0)
+        text = out.read().decode(errors="replace")
+    return rc, text, time.monotonic() - t0
+
+
+def first_failure(output: str) -> str | None:
+    for line in output.splitlines():
+        if line.startswith(("FAILED ", "ERROR ")):
+            return line.split(" - ")[0]
+    return None
+
+
+def mutate(path: Path, old: str, new: str) -> tuple[str, tuple[int, int]]:
+    text = path.read_text()
+    st = path.stat()
+    path.write_text(text.replace(old, new, 1))
+    return text, (st.st_atime_ns, st.st_mtime_ns)
+
+
+def restore(path: Path, text: str, times: tuple[int, int]) -> None:
+    path.write_text(text)
+    os.utime(path, ns=times)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", metavar="OUT", help="write the results as JSON")
+    ap.add_argument("--only", metavar="ID,...", help="run only these mutants")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary copy")
+    ap.add_argument("--timeout", type=float, default=600.0,
+                    help="seconds a mutant's test run may take before it counts as killed "
+                         "(default 600)")
+    args = ap.parse_args(argv)
+
+    mutants = MUTANTS
+    if args.only:
+        want = args.only.split(",")
+        unknown = set(want) - {m.id for m in MUTANTS}
+        if unknown:
+            ap.error(f"unknown mutant ids: {', '.join(sorted(unknown))}")
+        mutants = [m for m in MUTANTS if m.id in want]
+    if args.list:
+        for m in mutants:
+            flags = ("issue " if m.issue else "") + ("compiled" if m.compiled else "")
+            print(f"{m.id:40s} {m.file:26s} {flags:15s} {m.what}")
+        print(f"{len(mutants)} mutants")
+        return 0
+
+    work = Path(tempfile.mkdtemp(prefix="slampilot-mutation-"))
+    t_start = time.monotonic()
+    try:
+        tree = copy_tree(work)
+        check_mutants(mutants, tree)
+        shared_cache = work / "numba-shared"
+        env = environment(tree, shared_cache)
+        probe = subprocess.run([sys.executable, "-c", "import slampilot; print(slampilot.__file__)"],
+                               cwd=tree, env=env, capture_output=True, text=True)
+        if probe.returncode != 0 or not probe.stdout.strip().startswith(str(tree)):
+            print(f"mutation: the copy's package is not the one imported: {probe.stdout}"
+                  f"{probe.stderr}", file=sys.stderr)
+            return 2
+        # The baseline: every selected test passes on the unmutated copy.
+        files = {t for m in mutants for t in selections(m.tests) if "::" not in t}
+        tests = []
+        for m in mutants:
+            for t in selections(m.tests):
+                if t not in tests and t.split("::")[0] not in files - {t}:
+                    tests.append(t)
+        print(f"baseline: {len(tests)} test selections on the unmutated copy ...", flush=True)
+        rc, out, secs = run(pytest_args(tests), tree, env, timeout=1800)
+        if rc != 0:
+            print(out[-6000:])
+            print(f"mutation: the baseline does not pass (exit {rc}); nothing to measure",
+                  file=sys.stderr)
+            return 2
+        print(f"baseline passed in {secs:.0f} s", flush=True)
+
+        results = []
+        for k, m in enumerate(mutants, 1):
+            path = tree / PACKAGE / m.file
+            text, times = mutate(path, m.old, m.new)
+            cache = work / f"numba-{m.id}" if m.compiled else shared_cache
+            try:
+                rc, out, secs = run(pytest_args(m.tests), tree, environment(tree, cache),
+                                    args.timeout)
+            finally:
+                restore(path, text, times)
+                if m.compiled:
+                    shutil.rmtree(cache, ignore_errors=True)
+            if rc is None:
+                status, by = "killed", f"timeout after {args.timeout:.0f} s"
+            elif rc in (1, 2, 3):  # failures, interrupted (import errors), internal error
+                status, by = "killed", first_failure(out) or f"pytest exit {rc}"
+            elif rc == 0:
+                status, by = "survived", None
+            else:  # 4: usage error, 5: no tests collected: the table is wrong, not the code
+                print(out[-3000:])
+                print(f"mutation: {m.id}: pytest exit {rc}; fix the mutant's tests",
+                      file=sys.stderr)
+                return 2
+            results.append({**asdict(m), "compiled": m.compiled, "status": status,
+                            "killed_by": by, "seconds": round(secs, 1)})
+            print(f"[{k:2d}/{len(mutants)}] {status:8s} {m.id:40s} {secs:6.1f} s  "
+                  f"{by or m.what}", flush=True)
+    finally:
+        if args.keep:
+            print(f"kept {work}")
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+
+    killed = [r for r in results if r["status"] == "killed"]
+    survived = [r for r in results if r["status"] == "survived"]
+    issue_survived = [r["id"] for r in survived if r["issue"]]
+    score = len(killed) / len(results) if results else float("nan")
+    wall = time.monotonic() - t_start
+    print(f"\nkilled {len(killed)}/{len(results)} mutants ({score:.0%}) in {wall / 60:.1f} min")
+    for r in survived:
+        print(f"  survived: {r['id']} ({r['file']}): {r['what']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "total": len(results), "killed": len(killed),
+            "survived": [{"id": r["id"], "file": r["file"], "what": r["what"]}
+                         for r in survived],
+            "score": score, "wall_s": round(wall, 1), "mutants": results}, indent=2) + "\n")
+    ok = score >= MIN_SCORE and not issue_survived
+    if issue_survived:
+        print(f"mutants of the issue that survived: {', '.join(issue_survived)}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
