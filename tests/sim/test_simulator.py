@@ -1,6 +1,6 @@
 """The leg simulator (:mod:`slampilot.rollout`): agreement with the NumPy reference, controller
 geometry, arrival/failure, determinism, common random numbers, ``slampilot drive`` errors, and
-the paper's turning claim.
+the paper's turning claim (against a control without turning noise).
 
 Every random number comes from a NumPy Generator or SeedSequence with a fixed seed, and the
 hypothesis tests are derandomized, so the suite is deterministic.
