@@ -224,7 +224,8 @@ def test_report_table_is_the_claims():
 
 # -- figure 1's per-action figures ---------------------------------------------------------------
 
-SMALL_ACTIONS = ["actions.start_tangent=[0.5, 1.0]", "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]",
+SMALL_ACTIONS = ["actions.start_tangent=[0.5, 1.0]",
+                 "actions.heading_offsets_deg=[-90.0, 0.0, 90.0]",
                  "actions.arrival_tangent=[0.5, 1.0]"]
 
 

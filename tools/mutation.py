@@ -540,7 +540,8 @@ def main(argv=None) -> int:
         check_mutants(mutants, tree)
         shared_cache = work / "numba-shared"
         env = environment(tree, shared_cache)
-        probe = subprocess.run([sys.executable, "-c", "import slampilot; print(slampilot.__file__)"],
+        probe = subprocess.run([sys.executable, "-c",
+                                "import slampilot; print(slampilot.__file__)"],
                                cwd=tree, env=env, capture_output=True, text=True)
         if probe.returncode != 0 or not probe.stdout.strip().startswith(str(tree)):
             print(f"mutation: the copy's package is not the one imported: {probe.stdout}"

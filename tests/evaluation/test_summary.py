@@ -42,7 +42,8 @@ POSE = {
 # Decision time: batched seconds per landmark set (decisions = trials, one leg), single ms.
 DECISION_S = {"learned": (0.002, 0.003), "hand": (0.0005, 0.0005), "oracle": (0.5, 0.5)}
 SINGLE_MS = {"learned": 0.5, "hand": 0.1, "oracle": 50.0}
-FAILURES = {"learned": ([0, 0, 0], [0, 0]), "hand": ([0, 2, 0], [1, 0]), "oracle": ([0] * 3, [0] * 2)}
+FAILURES = {"learned": ([0, 0, 0], [0, 0]), "hand": ([0, 2, 0], [1, 0]),
+            "oracle": ([0, 0, 0], [0, 0])}
 
 
 def _result(name: str, i: int) -> SimpleNamespace:
