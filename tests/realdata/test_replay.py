@@ -317,6 +317,23 @@ def test_every_replay_option_reaches_the_filter(synth, capsys, monkeypatch):
         (0.0, 0.0, float("inf"), "inekf")
 
 
+def test_robot_option_picks_that_robots_log(tmp_path, capsys):
+    """A folder with robots 2 and 4, whose logs differ: ``--robot N`` replays robot N's."""
+    folder = tmp_path / "two"
+    write_synthetic(folder, robot=2, seconds=40.0)
+    write_synthetic(folder, robot=4, seconds=20.0)  # shorter: a different path and map
+    reps = {}
+    for robot in (2, 4):
+        out = tmp_path / f"r{robot}.json"
+        rc, _, err = _run(capsys, folder, "--robot", robot, "--json", out)
+        assert rc == 0, err
+        reps[robot] = json.loads(out.read_text())
+        assert reps[robot]["robot"] == robot
+    assert reps[2]["per_landmark"] != reps[4]["per_landmark"]
+    rc, out, err = _run(capsys, folder, "--robot", 1)
+    _assert_one_line_error(rc, out, err)
+
+
 @pytest.fixture
 def noisy_synth(tmp_path):
     """The synthetic log with seeded noise on every range, bearing and odometry command (a
