@@ -32,7 +32,9 @@ mutant with its status, the test that killed it and the seconds it took).  The e
 when the score ``killed / total`` is at least 0.9 and every mutant marked ``issue`` (the bugs of
 the issue that asked for this tool) is killed, 1 otherwise, 2 for a broken setup.
 
-It runs on demand, not in CI: about 15 minutes on 2 cores.  See ``docs/testing.md``.
+It runs on demand, not in CI: about 6 minutes on 2 cores (the budget is 30).  The table's
+texts are checked against the sources by ``tests/test_mutation_table.py``.  See
+``docs/testing.md``.
 """
 
 from __future__ import annotations
