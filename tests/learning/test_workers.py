@@ -1,8 +1,10 @@
 """Local worker processes end with the command that started them, however it ends.
 
 ``train``, ``reproduce`` and ``evaluate`` are run as a user runs them, in a session of their own,
-and killed with SIGKILL mid-run (after a checkpoint chunk is written, or after the first progress
-report); then no process of that session may be left 5 s later: no worker, no multiprocessing
+and killed with SIGKILL mid-run (``train`` parked by a test hook at a known moment, since a small
+run can finish between a poll and a kill; ``reproduce`` after its first checkpointed chunk,
+``evaluate`` after its first progress report, each with many seconds still to go); then no
+process of that session may be left 5 s later: no worker, no multiprocessing
 resource tracker.  A process's session outlives its parent, so the session finds the workers even
 after they are re-parented.  Ctrl-C (SIGINT to the whole process group, as a terminal sends it)
 gives the one-line message and exit status 130, no worker traceback; ``--resume`` then gives the
@@ -84,17 +86,68 @@ def _wait_gone(sid: int, timeout: float = GONE_WITHIN) -> tuple[float, dict]:
         time.sleep(0.05)
 
 
-class Command:
-    """``python -m slampilot ARGV`` in a session of its own, output to files."""
+# The command line with a test hook in its main process: when the run reaches ``WHEN`` it writes
+# the file ``READY`` and sleeps there, until a signal ends it.  A kill or a Ctrl-C then lands at
+# a known moment, however fast the machine (a small run takes a second or two, so a test that
+# polled for a checkpoint file and then signalled could find the run already finished).
+#   step-2-first-chunk: right after the first chunk of step 2 is checkpointed (the workers are
+#                       running the others);
+#   first-fit:          when the SVM of step 2 is about to be fitted (the workers wait).
+PARKED_CLI = """
+import os, sys, time
+from pathlib import Path
 
-    def __init__(self, argv, folder: Path):
+ready, when, argv = Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
+
+
+def park():
+    tmp = ready.with_name(ready.name + ".tmp")
+    tmp.write_text(when)
+    os.replace(tmp, ready)
+    while True:
+        time.sleep(60)
+
+
+from slampilot.learning import checkpoint, psdp
+
+if when == "step-2-first-chunk":
+    save = checkpoint.Checkpoint.save_chunk
+
+    def save_chunk(self, t, r):
+        save(self, t, r)
+        if t == 2:
+            park()
+
+    checkpoint.Checkpoint.save_chunk = save_chunk
+elif when == "first-fit":
+    psdp.fit_step = lambda *args, **kw: park()
+else:
+    raise SystemExit(f"unknown moment {when}")
+
+from slampilot.cli import main
+
+sys.exit(main(argv))
+"""
+
+
+class Command:
+    """``python -m slampilot ARGV`` in a session of its own, output to files; with ``park``, the
+    same command line parked at that moment (see :data:`PARKED_CLI`)."""
+
+    def __init__(self, argv, folder: Path, park: str | None = None):
         self.out_file = folder / "stdout.txt"
         self.err_file = folder / "stderr.txt"
+        self.ready = folder / "parked"
+        cmd = [sys.executable, "-m", "slampilot", *argv] if park is None else \
+            [sys.executable, "-c", PARKED_CLI, str(self.ready), park, *argv]
         with open(self.out_file, "wb") as out, open(self.err_file, "wb") as err:
-            self.proc = subprocess.Popen([sys.executable, "-m", "slampilot", *argv],
-                                         stdout=out, stderr=err, cwd=folder,
+            self.proc = subprocess.Popen(cmd, stdout=out, stderr=err, cwd=folder,
                                          start_new_session=True)
         self.sid = self.proc.pid  # session (and process group) leader
+
+    def wait_parked(self) -> None:
+        """Wait until the run is parked: from then on it cannot move on by itself."""
+        self.wait_for(self.ready.exists, "the run parked")
 
     def output(self) -> tuple[str, str]:
         return self.out_file.read_text(), self.err_file.read_text()
@@ -134,10 +187,10 @@ class Command:
 def command(tmp_path):
     started = []
 
-    def start(argv, folder: Path | None = None) -> Command:
+    def start(argv, folder: Path | None = None, park: str | None = None) -> Command:
         folder = tmp_path if folder is None else folder
         folder.mkdir(parents=True, exist_ok=True)
-        c = Command(argv, folder)
+        c = Command(argv, folder, park)
         started.append(c)
         return c
 
@@ -179,13 +232,14 @@ def test_sigkilled_train_leaves_no_process_and_resumes_to_the_same_bytes(
     out = tmp_path / "run" / "p.policy"
     ckpt = training.checkpoint_dir(out)
     argv = _train_argv(out, SMALL, "--workers", "2")
-    cmd = command(argv, out.parent)
-    cmd.wait_for(_chunk_written(ckpt, 2), "checkpointed chunk")
+    cmd = command(argv, out.parent, park="step-2-first-chunk")
+    cmd.wait_parked()
     _assert_workers_running(cmd, 2)
     cmd.kill_leader()
     assert cmd.proc.returncode == -signal.SIGKILL
     _assert_nothing_left(cmd)
     assert not out.exists() and not (ckpt / "step1.npz").exists()  # killed mid-run
+    assert len(list(ckpt.glob("step2_chunk*.npz"))) == 1
 
     resumed = command([*argv, "--resume"], tmp_path / "resume")
     assert resumed.proc.wait(timeout=300) == 0, resumed.output()
@@ -230,13 +284,14 @@ def test_ctrl_c_with_two_workers_is_one_line_and_resumes_to_the_same_bytes(
     out = tmp_path / "run" / "p.policy"
     ckpt = training.checkpoint_dir(out)
     argv = _train_argv(out, SMALL, "--workers", "2")
-    cmd = command(argv, out.parent)
     n = psdp.n_chunks(load_config(None, SMALL))
-    if moment == "chunks-running":  # the first chunk of step 2 is in, the others are running
-        cmd.wait_for(_chunk_written(ckpt, 2), "checkpointed chunk")
-    else:  # all of step 2 is in: the SVM is being fitted, the workers wait for step 1
-        cmd.wait_for(lambda: len(list(ckpt.glob("step2_chunk*.npz"))) == n,
-                     "checkpointed step")
+    # chunks-running: the first chunk of step 2 is in, the others are running;
+    # workers-idle: all of step 2 is in, its SVM is about to be fitted, the workers wait.
+    cmd = command(argv, out.parent,
+                  park="step-2-first-chunk" if moment == "chunks-running" else "first-fit")
+    cmd.wait_parked()
+    done = len(list(ckpt.glob("step2_chunk*.npz")))
+    assert done == (1 if moment == "chunks-running" else n)
     _assert_workers_running(cmd, 2)
     os.killpg(cmd.sid, signal.SIGINT)  # a terminal's Ctrl-C: the command and its workers
     assert cmd.proc.wait(timeout=60) == 130
