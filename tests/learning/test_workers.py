@@ -1,10 +1,10 @@
 """Local worker processes end with the command that started them, however it ends.
 
 ``train``, ``reproduce`` and ``evaluate`` are run as a user runs them, in a session of their own,
-and killed with SIGKILL mid-run (``train`` parked by a test hook at a known moment, since a small
-run can finish between a poll and a kill; ``reproduce`` after its first checkpointed chunk,
-``evaluate`` after its first progress report, each with many seconds still to go); then no
-process of that session may be left 5 s later: no worker, no multiprocessing
+and killed with SIGKILL mid-run (``train`` and ``reproduce`` parked by a test hook at a known
+moment, since a small run can finish between a poll and a kill; ``evaluate``, which starts no
+process, after its first progress report of a run of minutes); then no process of that session
+may be left 5 s later: no worker, no multiprocessing
 resource tracker.  A process's session outlives its parent, so the session finds the workers even
 after they are re-parented.  Ctrl-C (SIGINT to the whole process group, as a terminal sends it)
 gives the one-line message and exit status 130, no worker traceback; ``--resume`` then gives the
@@ -90,8 +90,8 @@ def _wait_gone(sid: int, timeout: float = GONE_WITHIN) -> tuple[float, dict]:
 # the file ``READY`` and sleeps there, until a signal ends it.  A kill or a Ctrl-C then lands at
 # a known moment, however fast the machine (a small run takes a second or two, so a test that
 # polled for a checkpoint file and then signalled could find the run already finished).
-#   step-2-first-chunk: right after the first chunk of step 2 is checkpointed (the workers are
-#                       running the others);
+#   step-N-first-chunk: right after the first chunk of PSDP step N is checkpointed (the workers
+#                       are running the others);
 #   first-fit:          when the SVM of step 2 is about to be fitted (the workers wait).
 PARKED_CLI = """
 import os, sys, time
@@ -110,12 +110,13 @@ def park():
 
 from slampilot.learning import checkpoint, psdp
 
-if when == "step-2-first-chunk":
+if when.startswith("step-") and when.endswith("-first-chunk"):
+    step = int(when.split("-")[1])
     save = checkpoint.Checkpoint.save_chunk
 
     def save_chunk(self, t, r):
         save(self, t, r)
-        if t == 2:
+        if t == step:
             park()
 
     checkpoint.Checkpoint.save_chunk = save_chunk
@@ -207,10 +208,6 @@ def small_reference(tmp_path_factory) -> bytes:
     return out.read_bytes()
 
 
-def _chunk_written(ckpt: Path, step: int):
-    return lambda: any(ckpt.glob(f"step{step}_chunk*.npz"))
-
-
 def _assert_workers_running(cmd: Command, n: int) -> None:
     """The command runs ``n`` spawned workers and a resource tracker, all its children."""
     kids = [c for _, c in cmd.children().values()]
@@ -252,9 +249,10 @@ def test_sigkilled_train_leaves_no_process_and_resumes_to_the_same_bytes(
 def test_sigkilled_reproduce_leaves_no_process(tmp_path, command):
     out = tmp_path / "rep"
     cmd = command(["reproduce", "--scale", "quick", "--out", str(out), "--workers", "2",
-                   "--quiet"])
+                   "--quiet"], park="step-1-first-chunk")
     ckpt = training.checkpoint_dir(out / "policies" / "one_step.policy")
-    cmd.wait_for(_chunk_written(ckpt, 1), "checkpointed chunk")
+    cmd.wait_parked()
+    assert len(list(ckpt.glob("step1_chunk*.npz"))) == 1
     _assert_workers_running(cmd, 2)
     cmd.kill_leader()
     _assert_nothing_left(cmd)
