@@ -212,6 +212,28 @@ def test_oracle_that_knows_the_unseen_landmarks(small):
     assert not np.array_equal(v_map, v_known)  # new landmarks come into view on some legs
 
 
+def test_oracle_knows_nothing_of_landmarks_it_has_not_seen():
+    """A filter that has seen nothing (and has had its first look): the oracle's predictions are
+    those of a world with no landmarks at all, even when it plans near the origin, around the
+    robot and the waypoint (a landmark it does not know cannot be sensed in its model)."""
+    cfg = _cfg(**{"world.landmarks": 10})
+    sim = LegSimulator(cfg)
+    pose = np.array([4.0, 4.0, -0.75 * np.pi])  # looking at the origin
+    wps = np.array([[1.0, 1.5]])
+    preds = []
+    for n in (10, 0):
+        sc = Scenarios.sample(cfg, 12, 1, 1, n_landmarks=n)
+        sc.start[:] = pose
+        sc.start_true[:] = pose
+        state = BatchState.fresh(cfg, sc)
+        state.sensed[:] = True  # the first look is over; it saw nothing
+        preds.append(OracleController().predict(sim, state, wps))
+    (v10, f10, c10), (v0, f0, c0) = preds
+    np.testing.assert_array_equal(c10, c0)
+    np.testing.assert_array_equal(f10, f0)
+    np.testing.assert_array_equal(v10, v0)
+
+
 def test_oracle_chunked_equals_one_call(small):
     cfg, sim = small
     sc, state = _mid_trial(cfg, sim, n=3, seed=8)
@@ -260,19 +282,6 @@ def test_drive_command_with_oracle(tmp_path, capsys):
 
 
 # -- slampilot evaluate ---------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def policies(tmp_path_factory):
-    from slampilot.learning.psdp import train_in_process
-
-    d = tmp_path_factory.mktemp("pol")
-    one = train_in_process(_cfg(**{"psdp.m1": 40, "world.landmarks": 6}))
-    two = train_in_process(_cfg(**{"psdp.m1": 25, "psdp.horizon": 2, "world.landmarks": 6}))
-    p1, p2 = d / "one.policy", d / "two.policy"
-    one.save(p1)
-    two.save(p2)
-    return p1, p2
-
 
 def _all_finite(x, where="report"):
     if isinstance(x, dict):

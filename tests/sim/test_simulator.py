@@ -1,6 +1,6 @@
 """The leg simulator (:mod:`slampilot.rollout`): agreement with the NumPy reference, controller
 geometry, arrival/failure, determinism, common random numbers, ``slampilot drive`` errors, and
-the paper's turning claim.
+the paper's turning claim (against a control without turning noise).
 
 Every random number comes from a NumPy Generator or SeedSequence with a fixed seed, and the
 hypothesis tests are derandomized, so the suite is deterministic.
@@ -251,6 +251,18 @@ def test_hand_turns_in_place_then_never_stops_with_noise(seed):
         assert abs(_bearing_error(est[k], sc.waypoints[b, 0])) <= tol + 1e-12
 
 
+def _cap(length: float, dtrans: float, factor: float, margin: float) -> int:
+    """SPEC: a leg fails after ``step_factor * length / dtrans + step_margin`` steps (the
+    product truncated, as the kernel does); written out here, not taken from the package."""
+    return int(factor * length / dtrans) + int(margin)
+
+
+def test_step_cap_formula():
+    assert step_cap(10.0, 0.1, 2.0, 5) == _cap(10.0, 0.1, 2.0, 5) == 205
+    assert step_cap(3.3, 0.1, 1.5, 0) == _cap(3.3, 0.1, 1.5, 0) == 49
+    assert step_cap(0.0, 0.1, 2.0, 7) == 7
+
+
 def _step_caps(cfg, state: BatchState, waypoints, actions, params) -> np.ndarray:
     """The step cap of each leg, from the estimate at its start (as the controller sees it)."""
     caps = np.empty(len(actions), dtype=np.int64)
@@ -261,8 +273,8 @@ def _step_caps(cfg, state: BatchState, waypoints, actions, params) -> np.ndarray
             total = float(np.hypot(waypoints[b, 0] - x, waypoints[b, 1] - y))
         else:
             total = spline_polyline(x, y, th, waypoints[b, 0], waypoints[b, 1], *params[a], pts)
-        caps[b] = step_cap(total, cfg.robot.speed * cfg.robot.dt, cfg.controller.step_factor,
-                           cfg.controller.step_margin)
+        caps[b] = _cap(total, cfg.robot.speed * cfg.robot.dt, cfg.controller.step_factor,
+                       cfg.controller.step_margin)
     return caps
 
 
@@ -492,16 +504,20 @@ def test_drive_rejects_bad_input(tmp_path, capsys, args, fragment):
 # A spline that turns gradually while driving, even a longer one, should then end the leg more
 # certain than turning in place and driving straight (the paper's motivating claim).
 TURN_NOISE = {"noise.rot": 0.4, "noise.trans": 0.01}
+# The control: the same legs with no turning noise at all.  Best-of-160 still beats hand on most
+# legs there (selection over many actions, landmarks seen on the way), so "beats hand" alone does
+# not test the claim; how much it gains does.
+NO_TURN_NOISE = {"noise.rot": 0.0, "noise.trans": 0.01}
 TURN_LEGS = 60
 
 
-def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0):
+def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0, noise=None):
     """The hand controller and all spline actions on seeded legs that need a big turn.
 
     Returns the scenarios, which scenarios were used, and per leg the hand's and the best spline
     action's final pose uncertainty (trace of the pose covariance) and that best action.
     """
-    cfg = _cfg(**TURN_NOISE)
+    cfg = _cfg(**(TURN_NOISE if noise is None else noise))
     sim = LegSimulator(cfg)
     sc = Scenarios.sample(cfg, seed, 4 * n_legs, 1)
     turn = np.array([abs(_bearing_error(sc.start[i], sc.waypoints[i, 0])) for i in range(len(sc))])
@@ -519,15 +535,27 @@ def turning_comparison(n_legs=TURN_LEGS, seed=2006, min_turn_deg=45.0):
 
 @pytest.mark.slow
 def test_best_spline_beats_hand_controller_on_big_turns(record_property):
+    """The turning claim: when turning is noisy, a spline that turns while it drives ends a big
+    turn clearly more certain than a point turn (median gain >= 10 %, measured 14 %); on the same
+    legs without turning noise the gain all but vanishes (<= 4 %, measured 1 %), so it is the
+    turning noise that the curves avoid."""
     _, legs, hand, best, _, hand_failed = turning_comparison()
+    _, legs0, hand0, best0, _, _ = turning_comparison(noise=NO_TURN_NOISE)
+    np.testing.assert_array_equal(legs, legs0)  # the same legs
     wins = best < hand
     fraction = float(wins.mean())
+    gain = float(np.median((hand - best) / hand))
+    gain0 = float(np.median((hand0 - best0) / hand0))
     record_property("turning_fraction", fraction)
+    record_property("turning_median_gain", gain)
+    record_property("no_turn_noise_median_gain", gain0)
     print(f"best of 160 actions beats the hand controller on {wins.sum()}/{len(wins)} legs "
-          f"({fraction:.0%}); median pose uncertainty hand {np.median(hand):.4f}, "
-          f"best {np.median(best):.4f}; the hand controller failed on {hand_failed.sum()}")
+          f"({fraction:.0%}); median gain {gain:.1%} with turning noise, {gain0:.1%} without; "
+          f"the hand controller failed on {hand_failed.sum()}")
     assert np.all(np.isfinite(best))
-    assert fraction > 0.5
+    assert fraction > 0.9
+    assert gain >= 0.10
+    assert gain0 <= 0.04
 
 
 # == 5. the benchmark runs, on legs that the two implementations agree on =========================
