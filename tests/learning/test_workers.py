@@ -104,8 +104,11 @@ def park():
     tmp = ready.with_name(ready.name + ".tmp")
     tmp.write_text(when)
     os.replace(tmp, ready)
+    # Short naps: the kernel may hand a Ctrl-C to another thread of this process (native
+    # libraries start threads that do not block SIGINT), and Python raises it in the main
+    # thread only when that thread next runs (a long sleep here once hid it for a minute).
     while True:
-        time.sleep(60)
+        time.sleep(0.05)
 
 
 from slampilot.learning import checkpoint, psdp
