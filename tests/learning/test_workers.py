@@ -134,6 +134,14 @@ sys.exit(main(argv))
 """
 
 
+def _as_in_a_terminal() -> None:
+    """In the child before it runs: Ctrl-C at its default, as a terminal starts a command.  A
+    suite run from a background job inherits SIGINT ignored (a shell ignores it for its
+    background children, and Python keeps an inherited ignore), and the command would then
+    never see the Ctrl-C that these tests send."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Command:
     """``python -m slampilot ARGV`` in a session of its own, output to files; with ``park``, the
     same command line parked at that moment (see :data:`PARKED_CLI`)."""
@@ -146,7 +154,7 @@ class Command:
             [sys.executable, "-c", PARKED_CLI, str(self.ready), park, *argv]
         with open(self.out_file, "wb") as out, open(self.err_file, "wb") as err:
             self.proc = subprocess.Popen(cmd, stdout=out, stderr=err, cwd=folder,
-                                         start_new_session=True)
+                                         start_new_session=True, preexec_fn=_as_in_a_terminal)
         self.sid = self.proc.pid  # session (and process group) leader
 
     def wait_parked(self) -> None:
