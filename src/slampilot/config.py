@@ -84,12 +84,16 @@ class FilterConfig:
     sense_at_start: bool = True
 
 
+# The leg reward's uncertainty measures (slampilot.models.metrics.uncertainty).
+REWARDS = ("trace", "logdet", "map_trace", "map_uncertainty", "true_error")
+
+
 @dataclass(frozen=True)
 class MdpConfig:
     lookahead: int = 0  # waypoints in the state; 0 means "the policy horizon"
     min_leg: float = 7.0
     max_leg: float = 15.0
-    reward: str = "trace"  # trace | logdet | map_trace | true_error
+    reward: str = "trace"  # trace | logdet | map_trace | map_uncertainty | true_error
     failure_penalty: float = 10.0  # subtracted from the reward of a failed leg
     initial_pose_std: tuple[float, float, float] = (0.05, 0.05, 0.02)
 
@@ -493,8 +497,7 @@ def validate(cfg: Config) -> None:
     _require(m.min_leg < reach, "mdp.min_leg",
              f"< world.size / sqrt(2) = {reach:.4g} (a waypoint that far from the centre of the "
              f"world lies outside it)", m.min_leg)
-    _require(m.reward in ("trace", "logdet", "map_trace", "true_error"), "mdp.reward",
-             "one of trace, logdet, map_trace, true_error", m.reward)
+    _require(m.reward in REWARDS, "mdp.reward", "one of " + ", ".join(REWARDS), m.reward)
     _in_range("mdp.failure_penalty", m.failure_penalty, 0, 1e6)
     _require(len(m.initial_pose_std) == 3 and all(x > 0 for x in m.initial_pose_std),
              "mdp.initial_pose_std", "three positive numbers", list(m.initial_pose_std))

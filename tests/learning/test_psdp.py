@@ -46,7 +46,7 @@ def _later_policies(*extra: str) -> tuple[OneStepClassifier, ...]:
     return tuple(steps[1:])
 
 
-def _measure(kind: str, state: BatchState) -> float:
+def _measure(kind: str, state: BatchState, world_size: float) -> float:
     """The reward measure of the one pair of ``state``, from its raw arrays."""
     pose = state.P[0, :3, :3]
     if kind == "trace":
@@ -57,6 +57,11 @@ def _measure(kind: str, state: BatchState) -> float:
         return float(np.trace(pose) + sum(state.P[0, 3 + 2 * s, 3 + 2 * s]
                                           + state.P[0, 4 + 2 * s, 4 + 2 * s]
                                           for s in state.slot_of[0] if s >= 0))
+    if kind == "map_uncertainty":
+        return float(np.trace(pose) + sum(state.P[0, 3 + 2 * s, 3 + 2 * s]
+                                          + state.P[0, 4 + 2 * s, 4 + 2 * s]
+                                          if s >= 0 else 2 * world_size ** 2 / 12
+                                          for s in state.slot_of[0]))
     if kind == "true_error":
         d = state.true_pose[0] - state.mu[0, :3]
         h = (d[2] + np.pi) % (2 * np.pi) - np.pi
@@ -95,9 +100,9 @@ def _brute_force_values(cfg, t: int, chunk: int, later) -> tuple[np.ndarray, np.
                     if j > 0:
                         f = features(state.estimate, sc.waypoints[:, j:j + k])
                         action = later[j - 1].predict(f)
-                    before = _measure(kind, state)
+                    before = _measure(kind, state, cfg.world.size)
                     out = sim.run(state, sc, j, action)
-                    after = _measure(kind, state)
+                    after = _measure(kind, state, cfg.world.size)
                     total += before - after - penalty * float(out.failed[0])
                 per_stream.append(total)
             values[i, a] = sum(per_stream) / m2
@@ -120,8 +125,9 @@ def _lowest_argmax(values: np.ndarray) -> np.ndarray:
     (("mdp.reward=logdet",), 1),
     (("mdp.reward=map_trace", "psdp.horizon=2"), 1),
     (("mdp.reward=true_error",), 1),
+    (("mdp.reward=map_uncertainty", "psdp.horizon=2"), 1),
 ], ids=["T1", "T2-step2", "T2-step1", "T2-step1-m2", "T3-step2", "T3-step1", "logdet",
-        "map_trace-T2", "true_error"])
+        "map_trace-T2", "true_error", "map_uncertainty-T2"])
 def test_labels_are_argmax_of_brute_force_values(extra, t):
     cfg = _cfg(*extra)
     later = list(_later_policies(*extra))[t - 1:]

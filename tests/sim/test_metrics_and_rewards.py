@@ -160,7 +160,7 @@ def test_drive_reports_the_metrics_of_its_final_state_with_unseen_priors():
 
 # -- the reward of a leg --------------------------------------------------------------------------
 
-def _measure(kind: str, state: BatchState) -> np.ndarray:
+def _measure(kind: str, state: BatchState, world_size: float) -> np.ndarray:
     """The reward measure of every pair, worked out from the raw arrays."""
     out = np.zeros(len(state))
     for b in range(len(state)):
@@ -173,6 +173,15 @@ def _measure(kind: str, state: BatchState) -> np.ndarray:
             out[b] = pose[0, 0] + pose[1, 1] + pose[2, 2]
             for s in state.slot_of[b][state.slot_of[b] >= 0]:
                 out[b] += state.P[b, 3 + 2 * s, 3 + 2 * s] + state.P[b, 4 + 2 * s, 4 + 2 * s]
+        elif kind == "map_uncertainty":
+            # seen landmarks at their variances, each unseen one at the uniform prior 2 W^2 / 12
+            out[b] = pose[0, 0] + pose[1, 1] + pose[2, 2]
+            for j in range(state.slot_of.shape[1]):
+                s = state.slot_of[b, j]
+                if s >= 0:
+                    out[b] += state.P[b, 3 + 2 * s, 3 + 2 * s] + state.P[b, 4 + 2 * s, 4 + 2 * s]
+                else:
+                    out[b] += 2 * world_size ** 2 / 12
         elif kind == "true_error":
             dx, dy = state.true_pose[b, :2] - state.mu[b, :2]
             out[b] = dx * dx + dy * dy + _wrap(state.true_pose[b, 2] - state.mu[b, 2]) ** 2
@@ -192,7 +201,8 @@ def _tight_sim(kind: str, penalty: float):
     return cfg, LegSimulator(cfg)
 
 
-@pytest.mark.parametrize("kind", ["trace", "logdet", "map_trace", "true_error"])
+@pytest.mark.parametrize("kind", ["trace", "logdet", "map_trace", "map_uncertainty",
+                                  "true_error"])
 def test_leg_reward_is_the_decrease_of_the_measure_less_the_failure_penalty(kind):
     penalty = 7.5
     cfg, sim = _tight_sim(kind, penalty)
@@ -202,9 +212,9 @@ def test_leg_reward_is_the_decrease_of_the_measure_less_the_failure_penalty(kind
     failed_any = []
     for leg in range(2):
         actions = rng.integers(HAND, sim.n_actions, len(sc))
-        before = _measure(kind, state)
+        before = _measure(kind, state, cfg.world.size)
         out = sim.run(state, sc, leg, actions)
-        after = _measure(kind, state)
+        after = _measure(kind, state, cfg.world.size)
         np.testing.assert_allclose(out.uncertainty_before, before, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(out.uncertainty_after, after, rtol=1e-10, atol=1e-12)
         want = before - after - penalty * out.failed
@@ -233,13 +243,14 @@ def test_reward_measures_differ_as_they_should():
     """On the same legs: logdet is not trace; map_trace adds what the map gained, so it exceeds
     trace where landmarks were seen; true_error looks at the truth and nothing else."""
     out = {}
-    for kind in ("trace", "logdet", "map_trace", "true_error"):
+    for kind in ("trace", "logdet", "map_trace", "map_uncertainty", "true_error"):
         cfg = _cfg(**{"mdp.reward": f'"{kind}"', "world.landmarks": 12})
         sim = LegSimulator(cfg)
         sc = Scenarios.sample(cfg, 5, 10, 1)
         state = BatchState.fresh(cfg, sc)
         out[kind] = sim.run(state, sc, 0, np.full(10, 3))
-    t, lg, mt, te = (out[k] for k in ("trace", "logdet", "map_trace", "true_error"))
+    t, lg, mt, mu, te = (out[k] for k in ("trace", "logdet", "map_trace", "map_uncertainty",
+                                          "true_error"))
     np.testing.assert_array_equal(t.failed, lg.failed)
     # a fresh filter: log det of diag(0.05^2, 0.05^2, 0.02^2)
     assert lg.uncertainty_before[0] == pytest.approx(math.log(0.05**4 * 0.02**2), rel=1e-12)
@@ -247,5 +258,10 @@ def test_reward_measures_differ_as_they_should():
     # map trace: the map only starts to count once a landmark is in it
     assert np.all(mt.uncertainty_after > t.uncertainty_after)
     np.testing.assert_allclose(mt.uncertainty_before, t.uncertainty_before, rtol=1e-12)
+    # map uncertainty: every landmark starts at its prior, and a leg that maps some is paid
+    np.testing.assert_allclose(mu.uncertainty_before,
+                               t.uncertainty_before + 12 * 2 * cfg.world.size ** 2 / 12,
+                               rtol=1e-12)
+    assert np.all(mu.reward > 100)
     # the truth: the start error is the seeded draw from the prior
     assert np.all(te.uncertainty_before > 0) and not np.allclose(te.reward, t.reward)

@@ -114,12 +114,17 @@ def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
 
 
 def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0,
-                true_error: float | np.ndarray = 0.0):
+                true_error: float | np.ndarray = 0.0,
+                map_uncertainty_: float | np.ndarray = 0.0):
     """The scalar whose decrease over a leg is the leg's reward.
 
     ``trace``: trace of the pose covariance (..., 3, 3); ``logdet``: its log-determinant;
-    ``map_trace``: the trace of the pose plus the given trace of the map block; ``true_error``:
-    the given squared pose error against the truth (position plus heading).
+    ``map_trace``: the trace of the pose plus the given trace of the map block (seen landmarks
+    only, so seeing a new landmark *raises* it); ``map_uncertainty``: the trace of the pose plus
+    the given map uncertainty, in which an unseen landmark counts at its uniform prior (see
+    :func:`map_uncertainty`), so a leg is rewarded for the landmarks it brings into the map: the
+    map-aware reward that asks for coverage; ``true_error``: the given squared pose error
+    against the truth (position plus heading).
     """
     pose_cov = np.asarray(pose_cov, dtype=float)
     if kind == "trace":
@@ -128,6 +133,8 @@ def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0,
         return np.linalg.slogdet(pose_cov)[1]
     if kind == "map_trace":
         return np.trace(pose_cov, axis1=-2, axis2=-1) + map_trace_
+    if kind == "map_uncertainty":
+        return np.trace(pose_cov, axis1=-2, axis2=-1) + map_uncertainty_
     if kind == "true_error":
         return np.asarray(true_error, dtype=float)
     raise ValueError(f"unknown reward {kind!r}")

@@ -107,6 +107,9 @@ class LegSimulator:
         kind = self.cfg.mdp.reward
         if kind == "true_error":
             return uncertainty(kind, state.pose_cov, true_error=state.true_pose_error())
+        if kind == "map_uncertainty":
+            return uncertainty(kind, state.pose_cov,
+                               map_uncertainty_=state.map_uncertainty(self.cfg.world.size))
         return uncertainty(kind, state.pose_cov, state.map_trace())
 
     def run(self, state: BatchState, scenarios: Scenarios, leg: int | np.ndarray, actions,

@@ -94,6 +94,12 @@ class BatchState:
         """Sum of the landmark variances of seen landmarks, (B,)."""
         return metrics.map_trace(self.P)
 
+    def map_uncertainty(self, world_size: float) -> np.ndarray:
+        """Map uncertainty with the unseen-landmark prior (:func:`metrics.map_uncertainty`),
+        (B,)."""
+        seen = self.seen
+        return metrics.map_uncertainty(self.P, seen.shape[1] - seen.sum(axis=1), world_size)
+
     def landmark_estimates(self) -> np.ndarray:
         """(B, N, 2) landmark estimates in landmark order; NaN where unseen."""
         B, N = self.slot_of.shape
@@ -113,12 +119,11 @@ class BatchState:
         """The judging metrics per pair, each (B,): the paper's three (sec. V) and the truth
         beside them; see :mod:`slampilot.models.metrics`."""
         seen = self.seen
-        unseen = seen.shape[1] - seen.sum(axis=1)
         truth = scenarios.landmarks[self.scenario]
         pos, head = metrics.pose_errors(self.true_pose, self.mu)
         return {
             "pose_uncertainty": metrics.pose_trace(self.P),
-            "map_uncertainty": metrics.map_uncertainty(self.P, unseen, world_size),
+            "map_uncertainty": self.map_uncertainty(world_size),
             "map_sse": metrics.map_sse(self.landmark_estimates(), truth, seen, world_size),
             "pose_error_sq": pos + head,
             "position_error_sq": pos,
