@@ -107,7 +107,7 @@ class PsdpConfig:
     # Where step t >= 2 starts: "fresh" (the paper: a fresh filter and an empty map) or
     # "hand_rollin" (after driving legs 1 .. t-1 with the hand controller, so the filter has
     # mapped and the robot arrives with a real heading: the states pi_t meets).
-    start_states: str = "fresh"
+    start_states: str = "hand_rollin"
     # Labels from the roll-out values: "argmax" (the paper), "smoothed" (argmax of the values
     # averaged over the smooth_k nearest start states in feature space) or "regret_weighted"
     # (argmax, each sample weighted by its best value minus its mean value).
@@ -511,6 +511,12 @@ def validate(cfg: Config) -> None:
     _require(p.labels in ("argmax", "smoothed", "regret_weighted"), "psdp.labels",
              "one of argmax, smoothed, regret_weighted", p.labels)
     _in_range("psdp.smooth_k", p.smooth_k, 1, 100_000)
+    # A roll-in builds its map on the first roll-out's landmarks; roll-outs with landmarks of
+    # their own would then observe landmarks the map holds elsewhere.
+    _require(not (p.resample_landmarks and p.start_states == "hand_rollin" and p.horizon > 1),
+             "psdp.resample_landmarks", 'false when psdp.start_states = "hand_rollin" and '
+             "psdp.horizon > 1 (a roll-in's map holds the first roll-out's landmarks)",
+             p.resample_landmarks)
     _in_range("svm.C", v.C, 0, 1e6, lo_open=True)
     _in_range("svm.C", v.C, 1e-6)
     _in_range("svm.gamma", v.gamma, 0, 1e6, lo_open=True)

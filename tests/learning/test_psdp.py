@@ -19,6 +19,7 @@ from slampilot.controllers import HandController, PolicyController, drive
 from slampilot.learning import psdp
 from slampilot.learning.svm import OneStepClassifier
 from slampilot.models.features import features
+from slampilot.models.follower import HAND
 from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 # 12 actions, 5 landmarks: a brute-force recomputation stays cheap.
@@ -85,23 +86,31 @@ def _brute_force_values(cfg, t: int, chunk: int, later) -> tuple[np.ndarray, np.
     kind = cfg.mdp.reward
     values = np.zeros((n, A))
     feats = np.zeros((n, 3 * k))
+    # With hand roll-in, step t starts after legs 1 .. t-1 driven by the hand controller.
+    rollin = t - 1 if cfg.psdp.start_states == "hand_rollin" else 0
     for i in range(n):
         own = psdp.sample_start_states(cfg, t, first + i, 1)  # this start state alone
         assert len(own) == m2
-        feats[i] = features(own.start[0], own.waypoints[0, :k])
         for a in range(A):
             per_stream = []
             for r in range(m2):
                 sc = own.subset([r])
-                state = BatchState.fresh(cfg, sc)
+                # the roll-in is driven once, on the first roll-out's noise; every roll-out
+                # goes on from where it ends
+                first_sc = own.subset([0])
+                state = BatchState.fresh(cfg, first_sc if rollin else sc)
+                for j in range(rollin):
+                    sim.run(state, first_sc, j, np.array([HAND]))
+                if a == 0 and r == 0:
+                    feats[i] = features(state.estimate[0], sc.waypoints[0, rollin:rollin + k])
                 total = 0.0
                 action = np.array([a])
                 for j in range(legs):
                     if j > 0:
-                        f = features(state.estimate, sc.waypoints[:, j:j + k])
+                        f = features(state.estimate, sc.waypoints[:, rollin + j:rollin + j + k])
                         action = later[j - 1].predict(f)
                     before = _measure(kind, state, cfg.world.size)
-                    out = sim.run(state, sc, j, action)
+                    out = sim.run(state, sc, rollin + j, action)
                     after = _measure(kind, state, cfg.world.size)
                     total += before - after - penalty * float(out.failed[0])
                 per_stream.append(total)
@@ -126,8 +135,13 @@ def _lowest_argmax(values: np.ndarray) -> np.ndarray:
     (("mdp.reward=map_trace", "psdp.horizon=2"), 1),
     (("mdp.reward=true_error",), 1),
     (("mdp.reward=map_uncertainty", "psdp.horizon=2"), 1),
+    # the paper's start states: every step from a fresh filter and an empty map
+    (("psdp.horizon=2", "psdp.start_states=fresh"), 2),
+    (("psdp.horizon=3", "psdp.start_states=fresh"), 2),
+    (("psdp.horizon=3", "psdp.start_states=fresh", "psdp.m2=2"), 1),
 ], ids=["T1", "T2-step2", "T2-step1", "T2-step1-m2", "T3-step2", "T3-step1", "logdet",
-        "map_trace-T2", "true_error", "map_uncertainty-T2"])
+        "map_trace-T2", "true_error", "map_uncertainty-T2", "fresh-T2-step2", "fresh-T3-step2",
+        "fresh-T3-step1-m2"])
 def test_labels_are_argmax_of_brute_force_values(extra, t):
     cfg = _cfg(*extra)
     later = list(_later_policies(*extra))[t - 1:]
@@ -140,7 +154,9 @@ def test_labels_are_argmax_of_brute_force_values(extra, t):
         np.testing.assert_allclose(res.values, values, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(res.labels, _lowest_argmax(values))
         np.testing.assert_allclose(res.features, feats, rtol=0, atol=1e-12)
-        assert res.legs == cfg.psdp.chunk * cfg.psdp.m2 * cfg.n_actions * (cfg.psdp.horizon - t + 1)
+        rollin = t - 1 if cfg.psdp.start_states == "hand_rollin" else 0
+        assert res.legs == cfg.psdp.chunk * (cfg.psdp.m2 * cfg.n_actions
+                                             * (cfg.psdp.horizon - t + 1) + rollin)
         # The values must actually discriminate between actions (else argmax is vacuous).
         assert np.all(np.ptp(values, axis=1) > 1e-6)
 

@@ -1,6 +1,6 @@
 """PSDP's options beyond the paper: start states after a hand roll-in, cost-sensitive labels,
-roll-outs that resample the landmarks.  Each is checked against an independent computation;
-the defaults are the paper's and leave every policy byte unchanged."""
+roll-outs that resample the landmarks.  Each is checked against an independent computation
+(the values under each start distribution against a brute force in ``test_psdp.py``)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_hand_rollin_starts_where_the_hand_controller_arrives():
     assert psdp.legs_per_step(cfg, 2) == 12 * cfg.n_actions + 12
     assert psdp.legs_per_step(cfg, 1) == 12 * cfg.n_actions * 2
     # Step 1 still starts fresh; the fresh option gives other start states for step 2.
-    fresh = psdp.step_chunk(_cfg(), 2, 0, [])
+    fresh = psdp.step_chunk(_cfg("psdp.start_states=fresh"), 2, 0, [])
     assert not np.array_equal(fresh.features, res.features)
 
 
@@ -70,8 +70,8 @@ def test_regret_weights():
 
 
 def test_resampled_landmarks_only_change_the_later_rollouts():
-    cfg = _cfg("psdp.m2=3", "psdp.resample_landmarks=true")
-    same = psdp.sample_start_states(_cfg("psdp.m2=3"), 1, 0, 4)
+    cfg = _cfg("psdp.m2=3", "psdp.resample_landmarks=true", "psdp.start_states=fresh")
+    same = psdp.sample_start_states(_cfg("psdp.m2=3", "psdp.start_states=fresh"), 1, 0, 4)
     sc = psdp.sample_start_states(cfg, 1, 0, 4)
     first = np.arange(0, 12, 3)
     np.testing.assert_array_equal(sc.landmarks[first], same.landmarks[first])
@@ -82,7 +82,7 @@ def test_resampled_landmarks_only_change_the_later_rollouts():
         np.testing.assert_array_equal(same.landmarks[first + r], same.landmarks[first])
 
 
-@pytest.mark.parametrize("over", ["psdp.start_states=hand_rollin", "psdp.labels=smoothed",
+@pytest.mark.parametrize("over", ["psdp.start_states=fresh", "psdp.labels=smoothed",
                                   "psdp.labels=regret_weighted"])
 def test_options_train_deterministically(over):
     cfg = _cfg(over, "psdp.smooth_k=4")
@@ -93,7 +93,11 @@ def test_options_train_deterministically(over):
 
 @pytest.mark.parametrize("over, key", [("psdp.start_states=uniform", "psdp.start_states"),
                                        ("psdp.labels=soft", "psdp.labels"),
-                                       ("psdp.smooth_k=0", "psdp.smooth_k")])
+                                       ("psdp.smooth_k=0", "psdp.smooth_k"),
+                                       # a hand roll-in's map holds the first roll-out's
+                                       # landmarks (SMALL has T = 2)
+                                       ("psdp.resample_landmarks=true",
+                                        "psdp.resample_landmarks")])
 def test_bad_option_is_a_config_error(over, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         _cfg(over)

@@ -21,7 +21,7 @@ import numpy as np
 from ..config import Config, config_from_dict
 from ..errors import SlampilotError
 from ..fileio import ExclusiveLock, atomic_write_bytes, atomic_write_json
-from .psdp import ChunkResult
+from .psdp import ChunkResult, rollin_legs
 from .svm import OneStepClassifier
 
 CHECKPOINT_FORMAT = "slampilot-checkpoint"
@@ -145,7 +145,7 @@ class Checkpoint:
         p = cfg.psdp
         n = min(p.chunk, p.m1 - c * p.chunk)
         A, F = cfg.n_actions, 3 * cfg.lookahead
-        legs = n * p.m2 * A * (p.horizon - t + 1)
+        legs = n * (p.m2 * A * (p.horizon - t + 1) + rollin_legs(cfg, t))
         missing = [k for k in ("features", "labels", "values", "legs") if k not in a]
         if missing:
             return f"missing array(s) {', '.join(missing)}"
