@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import importlib
 import json
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -19,10 +20,12 @@ import pytest
 
 from slampilot.config import load_config
 from slampilot.controllers import FixedAction, HandController, drive
+from slampilot.learning.policy_file import load_policy
 from slampilot.sim import LegSimulator, Scenarios
 
 # The module, not the function of the same name that ``slampilot`` exports.
 rp = importlib.import_module("slampilot.reproduce")
+REPO = Path(__file__).resolve().parents[1]
 
 CLAIMS = ["Fig. 1", "Fig. 3(a)", "Fig. 3(b)", "Fig. 3(b) SSE", "Fig. 4", "Fig. 5(a)",
           "Fig. 5(b)", "Fig. 5(b) pose vs chained", "Fig. 5(b) map vs chained",
@@ -99,14 +102,18 @@ def _holding() -> dict:
             "trans_noisy_no_landmarks": {"length_ratio": 1.20, "turning_ratio": 1.20}}
     fig4 = {"learned": {"map_uncertainty": 1020.0, "map_sse": 1000.0},
             "hand": {"map_uncertainty": 1030.0, "map_sse": 1001.0}}
+    ceiling = {"trials": 300, "actions": 160, "any_action_better_pose": 0.97,
+               "any_action_better_map": 0.98, "any_action_better_both": 0.94,
+               "best_constant_action": 143, "best_constant_better_pose": 0.94,
+               "best_constant_better_map": 0.91}
     return {"ev1": ev1, "ev5a": ev5a, "ev5b": ev5b, "curv": curv, "fig4": fig4,
             "timing": {"one_step": 13.0, "four_step": 196.0}, "svm_s": 1.29,
-            "decision_ms": 0.1}
+            "decision_ms": 0.1, "ceiling": ceiling}
 
 
 def _verdicts(r: dict) -> list[bool]:
     claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
-                        r["svm_s"], r["decision_ms"], "quick")
+                        r["svm_s"], r["decision_ms"], "quick", r["ceiling"])
     assert len(claims) == len(CLAIMS)
     return [c["holds"] for c in claims]
 
@@ -114,7 +121,7 @@ def _verdicts(r: dict) -> list[bool]:
 def test_every_claim_holds_on_the_holding_results():
     r = _holding()
     claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
-                        r["svm_s"], r["decision_ms"], "quick")
+                        r["svm_s"], r["decision_ms"], "quick", r["ceiling"])
     assert [c["holds"] for c in claims] == [True] * len(CLAIMS)
     assert [c["figure"] for c in claims] == ["Fig. 1", "Fig. 3(a)", "Fig. 3(b)", "Fig. 3(b)",
                                               "Fig. 4", "Fig. 5(a)", "Fig. 5(b)", "Fig. 5(b)",
@@ -205,7 +212,7 @@ def test_timing_claims_of_reused_policies_hold_and_say_so():
     r = _holding()
     r["timing"] = {"reused": ["one_step", "four_step"]}
     claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
-                        r["svm_s"], r["decision_ms"], "paper")
+                        r["svm_s"], r["decision_ms"], "paper", r["ceiling"])
     assert claims[10]["holds"] and claims[10]["measured"] == "reused from an earlier run"
     assert claims[11]["holds"] and claims[11]["measured"] == "reused from an earlier run"
 
@@ -213,17 +220,20 @@ def test_timing_claims_of_reused_policies_hold_and_say_so():
 def test_report_table_is_the_claims():
     r = _holding()
     claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
-                        r["svm_s"], r["decision_ms"], "quick")
+                        r["svm_s"], r["decision_ms"], "quick", r["ceiling"])
     claims[2]["holds"] = False
     ctrl = {"pose_uncertainty": {"mean": 0.1}, "pose_error_sq": {"mean": 0.2},
             "pose_nees": {"mean": 3.0}, "map_uncertainty": {"mean": 10.0},
             "map_sse": {"mean": 5.0}, "map_nees": {"mean": None},
             "path_length_m": {"mean": 9.0}, "failures": 0, "decision_ms": 0.01}
     res = {"scale": "quick", "slampilot_version": "x", "wall_s": 1.0, "settings": {},
+           "config": "the built-in defaults",
            "claims": claims, "training_s": {"one_step": 1.0}, "svm_fit_s": 0.1,
            "decision_ms_four_step": 0.1,
            **{k: {"controllers": {"learned": ctrl}} for k in ("fig3", "fig5a", "fig5b")}}
-    text = rp._report(res, {"turn_noisy": "a.png", "trans_noisy": "b.png"})
+    text = rp._report(res, {"turn_noisy": "a.png", "trans_noisy": "b.png",
+                            "turn_noisy_no_landmarks": "c.png",
+                            "trans_noisy_no_landmarks": "d.png"})
     rows = [line for line in text.splitlines()
             if line.startswith("| ") and line.endswith((" | yes |", " | NO |"))]
     assert len(rows) == len(CLAIMS)
@@ -257,6 +267,32 @@ def test_action_means_against_driving_every_action_alone():
                                                              rel=1e-12)
 
 
+def test_grid_ceiling_against_driving_every_action_alone():
+    cfg = load_config(None, SMALL_ACTIONS + ["world.landmarks=6"])
+    sim = LegSimulator(cfg)
+    sets = [Scenarios.sample(cfg, 9, 11, 1), Scenarios.sample(cfg, 10, 5, 1)]
+    got = rp.grid_ceiling(sim, sets)
+    pose, mapu = [], []
+    for trials in sets:
+        hand = drive(sim, HandController(), trials)
+        per = [drive(sim, FixedAction(a), trials) for a in range(sim.n_actions)]
+        pose.append(np.array([r.pose_uncertainty < hand.pose_uncertainty for r in per]).T)
+        mapu.append(np.array([r.map_uncertainty < hand.map_uncertainty for r in per]).T)
+    pose, mapu = np.concatenate(pose), np.concatenate(mapu)  # (trials, actions)
+    assert got["trials"] == 16 and got["actions"] == sim.n_actions
+    assert got["any_action_better_pose"] == pytest.approx(pose.any(axis=1).mean(), abs=1e-15)
+    assert got["any_action_better_map"] == pytest.approx(mapu.any(axis=1).mean(), abs=1e-15)
+    assert got["any_action_better_both"] == pytest.approx((pose & mapu).any(axis=1).mean(),
+                                                          abs=1e-15)
+    best = got["best_constant_action"]
+    assert pose[:, best].mean() == pose.mean(axis=0).max()
+    assert got["best_constant_better_pose"] == pytest.approx(pose[:, best].mean(), abs=1e-15)
+    # a bound: no action beats hand on both more often than some action beats it on one
+    assert got["any_action_better_both"] <= min(got["any_action_better_pose"],
+                                                got["any_action_better_map"])
+    assert 0 < got["any_action_better_pose"] <= 1
+
+
 # -- the whole command, tiny ----------------------------------------------------------------------
 
 @pytest.mark.slow
@@ -276,7 +312,8 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
     for c in res["claims"]:
         assert f"| {c['figure']} | {c['paper']} | {c['measured']} | " \
                f"{'yes' if c['holds'] else 'NO'} |" in report
-    for name in ("fig1_turn_noisy.png", "fig1_trans_noisy.png", "fig3a_uncertainty.png",
+    for name in ("fig1_turn_noisy.png", "fig1_trans_noisy.png", "fig1_turn_noisy_no_landmarks.png",
+                 "fig1_trans_noisy_no_landmarks.png", "fig3a_uncertainty.png",
                  "fig3b_fraction_better.png", "fig4_four_waypoints.png", "fig5a_chained_6.png",
                  "fig5b_four_step.png"):
         assert (out / name).stat().st_size > 1000, name
@@ -302,3 +339,19 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
         for name, c in res[key]["controllers"].items():
             for m in ("pose_uncertainty", "map_uncertainty", "map_sse"):
                 assert again[key]["controllers"][name][m] == c[m]
+    assert again["fig3_grid_ceiling"] == res["fig3_grid_ceiling"]
+    assert 0 < res["fig3_grid_ceiling"]["any_action_better_pose"] <= 1
+    assert load_policy(out / "policies" / "four_step.policy").config.psdp.start_states \
+        == "hand_rollin"
+    # The paper's own protocol, from its file: every policy is trained in it and the report
+    # names it.
+    kr = load_config(REPO / "configs" / "kollar-roy-2006.toml")
+    other = rp.reproduce("tiny", tmp_path / "kr", workers=1, config=kr,
+                         config_name="`configs/kollar-roy-2006.toml`")
+    assert "reused" not in other["training_s"]
+    assert other["base_config"]["filter"] == {"kind": "ekf", "sense_at_start": False}
+    four = load_policy(tmp_path / "kr" / "policies" / "four_step.policy").config
+    assert four.psdp.start_states == "fresh" and four.filter.kind == "ekf"
+    assert "from `configs/kollar-roy-2006.toml`" in (tmp_path / "kr" / "report.md").read_text()
+    assert other["fig3"]["controllers"]["hand"] != res["fig3"]["controllers"]["hand"]
+

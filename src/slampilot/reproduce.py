@@ -66,13 +66,21 @@ def _train(cfg: Config, path: Path, label: str, workers, log: dict,
 
 
 def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=None,
-              callback: ProgressCallback | None = None) -> dict:
+              callback: ProgressCallback | None = None, config: Config | None = None,
+              config_name: str | None = None) -> dict:
     """Run every experiment; return the results dict (also written to ``out/results.json``).
 
     Parameters
     ----------
     scale : {"quick", "paper"}
         See :data:`SCALES`.
+    config : Config, optional
+        The setting every experiment starts from (default: the built-in defaults, which are
+        ``configs/paper.toml``); ``configs/kollar-roy-2006.toml`` is the paper's own protocol.
+        The scale sets ``psdp.m1`` and the experiments set the horizon, noise and landmarks
+        they are about.
+    config_name : str, optional
+        How the report names ``config`` (its file).
     out : path
         Folder for the report, figures, results and policies.
     workers : int, optional
@@ -90,21 +98,23 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     (out / "policies").mkdir(parents=True, exist_ok=True)
     # One run per folder: a second one is refused while this one runs.
     with ExclusiveLock(out / LOCK_NAME, f"the output folder {out}"):
-        return _reproduce(sc, scale, out, workers, callback)
+        return _reproduce(sc, scale, out, workers, callback, config or Config(),
+                          config_name or "the built-in defaults (configs/paper.toml)")
 
 
 LOCK_NAME = ".slampilot-reproduce.lock"
 """The lock file a reproduction holds in its output folder while it runs."""
 
 
-def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
+def _reproduce(sc: Scale, scale: str, out: Path, workers, callback, base: Config,
+               config_name: str) -> dict:
     from .controllers import HandController, PolicyController, drive
     from .evaluation import evaluate
+    from .evaluation.comparison import evaluation_scenarios
     from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
     from .sim import LegSimulator, Scenarios
 
     t_start = time.perf_counter()
-    base = Config()
     timing: dict = {}
 
     # -- training --------------------------------------------------------------------------------
@@ -134,6 +144,9 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
     # -- figure 3: one-step vs hand over landmark counts ------------------------------------------
     ev1 = evaluate(pol1, cfg1, trials=sc.trials, legs=1, landmark_counts=counts, seed=seed,
                    callback=callback)
+    # What any policy over the action set could reach on the same trials, in hindsight.
+    ceiling = grid_ceiling(LegSimulator(cfg1), evaluation_scenarios(cfg1, sc.trials, 1, counts,
+                                                                    seed))
     # -- figure 5(a): one-step chained over 6 destinations ---------------------------------------
     ev5a = evaluate(pol1, cfg1, trials=sc.trials, legs=6, landmark_counts=counts, seed=seed + 1,
                     callback=callback)
@@ -158,14 +171,13 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
                       "fraction_better_pose_error": float(np.mean(learned.pose_error_sq
                                                                   < hand.pose_error_sq)),
                       **action_means(sim, trials)}
-        if name.endswith("no_landmarks"):
-            continue
         one = trials.subset([0])
         rec = [drive(sim, PolicyController(pol), one, record=True),
                drive(sim, HandController(), one, record=True)]
         p = f"fig1_{name}.png"
-        title = ("turning noisy (noise.rot=0.4, noise.trans=0.01)" if name == "turn_noisy"
+        title = ("turning noisy (noise.rot=0.4, noise.trans=0.01)" if name.startswith("turn")
                  else "translation noisy (noise.rot=0.02, noise.trans=0.5)")
+        title += ", no landmarks" if name.endswith("no_landmarks") else ", 15 landmarks"
         plot_trial_comparison(cfg, one, rec, out / p, title=f"Fig. 1, {title}")
         fig1_paths[name] = p
 
@@ -198,10 +210,12 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
         pol4.act(pose, waypoints)
     decision_ms = (time.perf_counter() - t0) / reps * 1e3
 
-    claims = _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale)
+    claims = _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale, ceiling)
     results = {
         "slampilot_version": __version__,
         "scale": scale,
+        "config": config_name,
+        "base_config": base.to_dict(),
         "settings": sc.__dict__,
         "wall_s": time.perf_counter() - t_start,
         "training_s": timing,
@@ -209,6 +223,7 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback) -> dict:
         "decision_ms_four_step": decision_ms,
         "fig1": curv,
         "fig3": ev1.to_dict(),
+        "fig3_grid_ceiling": ceiling,
         "fig4": fig4,
         "fig5a": ev5a.to_dict(),
         "fig5b": ev5b.to_dict(),
@@ -258,6 +273,48 @@ def action_means(sim, trials) -> dict:
             "best_spline_mean_length_m": float(d[1 + best]), "hand_mean_length_m": float(d[0])}
 
 
+def grid_ceiling(sim, scenario_sets) -> dict:
+    """How often *some* spline of the action set beats the hand controller, trial by trial.
+
+    Every action and the hand controller drive every one-leg trial on the same noise; a trial
+    counts for the ceiling when at least one action ends with a lower pose (map, both)
+    uncertainty than hand's.  No policy over the action set can beat hand in more trials than
+    this, whatever it knows: the bound behind figure 3(b)'s fractions.  Also the best single
+    action's fractions (a constant policy).
+
+    Parameters
+    ----------
+    sim : LegSimulator
+    scenario_sets : list of Scenarios
+        One-leg trials (those of figure 3: one set per landmark count).
+    """
+    from .sim import BatchState
+
+    A = sim.n_actions
+    pose, mapu = [], []
+    for trials in scenario_sets:
+        S = len(trials)
+        for lo in range(0, S, 8):  # a few trials at a time: S (A + 1) filters at once
+            sub = trials.subset(np.arange(lo, min(S, lo + 8)))
+            n = len(sub)
+            st = BatchState.fresh(sim.cfg, sub, np.repeat(np.arange(n), A + 1))
+            sim.run(st, sub, 0, np.tile(np.r_[-1, np.arange(A)], n))
+            m = st.metrics(sub, sim.cfg.world.size)
+            pose.append(m["pose_uncertainty"].reshape(n, A + 1))
+            mapu.append(m["map_uncertainty"].reshape(n, A + 1))
+    pose, mapu = np.concatenate(pose), np.concatenate(mapu)
+    better_p = pose[:, 1:] < pose[:, :1]
+    better_m = mapu[:, 1:] < mapu[:, :1]
+    both = better_p & better_m
+    best = int(np.argmax(better_p.mean(axis=0)))
+    return {"trials": int(len(pose)), "actions": A, "any_action_better_pose": float(better_p.any(1).mean()),
+            "any_action_better_map": float(better_m.any(1).mean()),
+            "any_action_better_both": float(both.any(1).mean()),
+            "best_constant_action": best,
+            "best_constant_better_pose": float(better_p[:, best].mean()),
+            "best_constant_better_map": float(better_m[:, best].mean())}
+
+
 def _svm_seconds(folder: Path) -> float:
     """Longest SVM fit of any step, from the training logs."""
     best = 0.0
@@ -289,7 +346,7 @@ def _mean(ev, name, metric):
     return ev.mean(name, metric)
 
 
-def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
+def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale, ceiling):
     c = []
 
     def add(figure, paper, measured, holds):
@@ -324,8 +381,15 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
         f"on the truth, squared pose error {pe[0]:.4f} vs {pe[1]:.4f}",
         pu[0] < pu[1] and mu[0] < mu[1])
     fp, fm = _fb(ev1, "pose_uncertainty"), _fb(ev1, "map_uncertainty")
+    cp, cm, cb = (ceiling[k] for k in ("any_action_better_pose", "any_action_better_map",
+                                          "any_action_better_both"))
     add("Fig. 3(b)", "pose and map uncertainty better nearly 98% of the time",
-        f"pose better in {100 * fp:.1f}%, map in {100 * fm:.1f}% of trials",
+        f"pose better in {100 * fp:.1f}%, map in {100 * fm:.1f}% of trials. The bound on the "
+        f"same trials: the best of the {ceiling['actions']} splines in hindsight (chosen per trial, "
+        f"knowing its noise) beats hand on pose in {100 * cp:.1f}%, on map in {100 * cm:.1f}%, "
+        f"on both in {100 * cb:.1f}%; the best single spline "
+        f"({ceiling['best_constant_action']}) on pose in "
+        f"{100 * ceiling['best_constant_better_pose']:.1f}%",
         fp >= 0.95 and fm >= 0.95)
     sse = _fb_by(ev1, "map_sse")
     ns = sorted(sse)
@@ -382,8 +446,8 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale):
 def _report(res: dict, fig1_paths: dict) -> str:
     lines = [f"# slampilot reproduction of Kollar & Roy (ICRA 2006), `{res['scale']}` scale", "",
              f"Made by `slampilot reproduce --scale {res['scale']}` (slampilot "
-             f"{res['slampilot_version']}) in {res['wall_s']:.0f} s of wall time. "
-             f"Settings: {json.dumps(res['settings'])}.", "",
+             f"{res['slampilot_version']}) in {res['wall_s']:.0f} s of wall time, from "
+             f"{res['config']}. Settings: {json.dumps(res['settings'])}.", "",
              "## Claims", "", "| figure | paper reported | we measured | holds |",
              "| --- | --- | --- | --- |"]
     for c in res["claims"]:
@@ -393,7 +457,10 @@ def _report(res: dict, fig1_paths: dict) -> str:
               "see the discussion in `docs/reproduction.md`.", "",
               "## Figure 1: learned paths under two noise regimes", "",
               f"![turning noisy]({fig1_paths['turn_noisy']})",
-              f"![translation noisy]({fig1_paths['trans_noisy']})", "",
+              f"![translation noisy]({fig1_paths['trans_noisy']})",
+              f"![turning noisy, no landmarks]({fig1_paths['turn_noisy_no_landmarks']})",
+              f"![translation noisy, no landmarks]({fig1_paths['trans_noisy_no_landmarks']})",
+              "",
               "## Figure 3(a): one-step policy vs hand", "", "![fig3a](fig3a_uncertainty.png)", "",
               "## Figure 3(b): fraction of trials better than hand, by landmark count", "",
               "![fig3b](fig3b_fraction_better.png)", "",

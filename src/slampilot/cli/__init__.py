@@ -466,7 +466,13 @@ def _cmd_reproduce(args) -> int:
 
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
-        res = reproduce(args.scale, args.out, workers=args.workers, callback=bars)
+        cfg = _config(args)
+        name = None
+        if args.config is not None or args.overrides:
+            name = (f"`{args.config}`" if args.config is not None else "the built-in defaults")
+            name += "".join(f" `--set {o}`" for o in args.overrides)
+        res = reproduce(args.scale, args.out, workers=args.workers, callback=bars, config=cfg,
+                        config_name=name)
     finally:
         bars.close()
     held = sum(c["holds"] for c in res["claims"])
@@ -486,6 +492,7 @@ def _add_reproduce_parser(sub) -> None:
                    help="output folder (default: reproduce-out)")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes for training (default: all cores)")
+    _add_config_args(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_reproduce)
 
