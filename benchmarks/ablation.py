@@ -4,14 +4,17 @@
 
 Trains, with the paper's protocol (m1 start states, 160 actions, m2 = 1) and the default
 consistent filter, one-step policies with each labelling (``psdp.labels``: the paper's argmax,
-labels smoothed over the 50 nearest start states, regret-weighted samples) in the default
-regime and in the translation-noisy regime of figure 1, and four-step policies with each start
+labels smoothed over the 50 nearest start states, regret-weighted samples), with more roll-outs
+per action (``psdp.m2 = 3``, with and without new landmarks per roll-out), with more start
+states (m1 = 2000) and with each other reward (``mdp.reward``: the map-aware
+``map_uncertainty``, the truth's ``true_error``), and four-step policies with each start
 distribution (``psdp.start_states``: the paper's fresh filters, or the states reached by driving
-the earlier legs with the hand controller).  Every policy is judged on the same seeded trials
-as ``slampilot reproduce`` (figure 3: one leg; figure 5(b): four legs, against the chained
-one-step policy of the same labelling), on belief and truth, and figure 1's path-length and
-turning ratios are measured for each labelling.  Writes ``docs/ablation.md`` and
-``DIR/ablation.json``; policies are kept in ``DIR`` and reused by a rerun.
+the earlier legs with the hand controller), with the lookahead features cut to one waypoint
+and with the map-aware reward.  Every policy is judged on the same seeded trials as
+``slampilot reproduce`` (figure 3: one leg; figure 5(b): four legs, against the chained
+one-step policy), on belief and truth; figure 1's path-length and turning ratios are measured
+for each labelling.  Writes ``docs/ablation.md`` and ``DIR/ablation.json``; policies are kept in
+``DIR`` and reused by a rerun.
 """
 
 from __future__ import annotations
@@ -32,9 +35,33 @@ from slampilot.sim import LegSimulator, Scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = 20060515  # the evaluation seeds of slampilot reproduce
-LABELS = {"argmax": {}, "smoothed": {"labels": "smoothed", "smooth_k": 50},
-          "regret_weighted": {"labels": "regret_weighted"}}
-STARTS = {"fresh": {}, "hand_rollin": {"start_states": "hand_rollin"}}
+LABELS = {"argmax": {}, "smoothed": {"psdp": {"labels": "smoothed", "smooth_k": 50}},
+          "regret_weighted": {"psdp": {"labels": "regret_weighted"}}}
+# One-step choices beyond the labels: each row changes one thing from the argmax row.
+ONE_STEP = {"m2 = 3": {"psdp": {"m2": 3}},
+            "m2 = 3, new landmarks per roll-out": {"psdp": {"m2": 3,
+                                                            "resample_landmarks": True}},
+            "m1 = 2000": {"psdp": {"m1": 2000}},
+            "reward map_uncertainty": {"mdp": {"reward": "map_uncertainty"}},
+            "reward true_error": {"mdp": {"reward": "true_error"}}}
+# Four-step choices: the start distribution, then from the default (hand roll-in) one change.
+FOUR_STEP = {"fresh (the paper)": {"psdp": {"start_states": "fresh"}},
+             "hand_rollin (default)": {"psdp": {"start_states": "hand_rollin"}},
+             "hand_rollin, lookahead 1": {"psdp": {"start_states": "hand_rollin"},
+                                          "mdp": {"lookahead": 1}},
+             "hand_rollin, reward map_uncertainty": {"psdp": {"start_states": "hand_rollin"},
+                                                     "mdp": {"reward": "map_uncertainty"}}}
+
+
+def _with(base: Config, over: dict, **psdp) -> Config:
+    """``base`` with the sections of ``over`` and the given psdp keys replaced."""
+    sections = {k: dict(v) for k, v in over.items()}
+    sections["psdp"] = {**psdp, **sections.get("psdp", {})}
+    return base.replace(**sections)
+
+
+def _file(name: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in name).strip("_")
 
 
 def _policy(cfg: Config, path: Path, log: dict, name: str):
@@ -50,6 +77,7 @@ def _policy(cfg: Config, path: Path, log: dict, name: str):
 
 
 def _summary(rep, names=("learned", "hand", "chained")) -> dict:
+    """Means (with Student-t 95% intervals) and fractions better (with Wilson 95% intervals)."""
     d = rep.to_dict()
     out = {}
     for n in names:
@@ -57,14 +85,30 @@ def _summary(rep, names=("learned", "hand", "chained")) -> dict:
             c = d["controllers"][n]
             out[n] = {m: c[m]["mean"] for m in ("pose_uncertainty", "pose_error_sq", "pose_nees",
                                                  "map_uncertainty", "map_sse")}
-    out["fraction_better"] = {m: d["fraction_better"][m]["value"]
-                              for m in ("pose_uncertainty", "map_uncertainty", "map_sse",
-                                        "pose_error_sq")}
+            out[n + "_ci95"] = {m: c[m]["ci95"] for m in ("pose_uncertainty", "pose_error_sq",
+                                                           "map_uncertainty")}
+    frac = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq")
+    out["fraction_better"] = {m: d["fraction_better"][m]["value"] for m in frac}
+    out["fraction_better_ci95"] = {m: d["fraction_better"][m]["ci95"] for m in frac}
     if "chained" in d["controllers"]:
-        out["beats_chained"] = {m: d["learned_beats"]["chained"][m]["value"]
-                                for m in ("pose_uncertainty", "map_uncertainty",
-                                          "pose_error_sq")}
+        beats = d["learned_beats"]["chained"]
+        chained = ("pose_uncertainty", "map_uncertainty", "pose_error_sq")
+        out["beats_chained"] = {m: beats[m]["value"] for m in chained}
+        out["beats_chained_ci95"] = {m: beats[m]["ci95"] for m in chained}
+        out["ties_chained"] = {m: beats[m]["ties"] for m in chained}
     return out
+
+
+def _pct(d: dict, key: str, m: str) -> str:
+    """A fraction with its interval: ``92.7% [89.1, 95.1]``."""
+    lo, hi = d[key + "_ci95"][m]
+    return f"{100 * d[key][m]:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _mean(d: dict, who: str, m: str, fmt: str = ".4f") -> str:
+    """A mean with the half-width of its interval: ``0.2087 +- 0.0913``."""
+    lo, hi = d[who + "_ci95"][m]
+    return f"{format(d[who][m], fmt)} +- {format((hi - lo) / 2, fmt)}"
 
 
 def _fig1(pol, cfg, trials: int) -> dict:
@@ -95,22 +139,26 @@ def main(argv=None) -> int:
     res: dict = {"one_step": {}, "fig1": {}, "four_step": {}}
     one = {}
     for name, over in LABELS.items():
-        cfg = base.replace(psdp={"m1": args.m1, **over})
+        cfg = _with(base, over, m1=args.m1)
         pol = _policy(cfg, out / f"one_{name}.policy", log, f"one_{name}")
         one[name] = pol
         res["one_step"][name] = _summary(evaluate(pol, cfg, args.trials, 1, counts, SEED))
         fig = {}
         for regime, noise in (("turn_noisy", TURN_NOISY), ("trans_noisy", TRANS_NOISY)):
             for lm in (15, 0):
-                c = base.replace(psdp={"m1": args.m1, **over}, noise=noise,
-                                 world={"landmarks": lm})
+                c = _with(base, {**over, "noise": noise, "world": {"landmarks": lm}},
+                          m1=args.m1)
                 pr = _policy(c, out / f"fig1_{name}_{regime}_{lm}.policy", log,
                              f"fig1_{name}_{regime}_{lm}")
                 fig[f"{regime}_{lm}"] = _fig1(pr, c, args.trials)
         res["fig1"][name] = fig
-    for name, over in STARTS.items():
-        cfg = base.replace(psdp={"m1": args.m1, "horizon": 4, **over})
-        pol = _policy(cfg, out / f"four_{name}.policy", log, f"four_{name}")
+    for name, over in ONE_STEP.items():
+        cfg = _with(base, over, m1=args.m1)  # a row's own psdp.m1 wins
+        pol = _policy(cfg, out / f"one_{_file(name)}.policy", log, f"one_{name}")
+        res["one_step"][name] = _summary(evaluate(pol, cfg, args.trials, 1, counts, SEED))
+    for name, over in FOUR_STEP.items():
+        cfg = _with(base, over, m1=args.m1, horizon=4)
+        pol = _policy(cfg, out / f"four_{_file(name)}.policy", log, f"four_{name}")
         rep = evaluate(pol, cfg, args.trials, 4, counts, SEED + 2, chained_policy=one["argmax"])
         res["four_step"][name] = _summary(rep)
     res["training_s"] = log
@@ -125,21 +173,25 @@ def main(argv=None) -> int:
 def report(res: dict) -> str:
     s = res["settings"]
     lines = ["# Ablation: PSDP's choices against the paper's claims", "",
-             f"Made by `python benchmarks/ablation.py` (m1 = {s['m1']}, 160 actions, m2 = 1, "
+             f"Made by `python benchmarks/ablation.py` (m1 = {s['m1']}, 160 actions, m2 = 1 unless a row says otherwise, "
              f"{s['trials']} evaluation trials on the seeds of `slampilot reproduce`, the default "
              f"consistent filter; {res['wall_s']:.0f} s on a shared 2-core machine).", "",
-             "## Labels, one-step policy (figure 3 trials, one leg)", "",
-             "| labels | pose trace learned / hand | true pose error^2 learned / hand | "
+             "## One-step policy (figure 3 trials, one leg)", "",
+             "Each row changes one thing from the paper's protocol (argmax labels, m2 = 1, "
+             "m1 = 1000, the pose-trace reward). Fractions are of trials in which learned beats "
+             "hand; with 300 trials a fraction near 90% has a Wilson 95% interval of about "
+             "+-3.5 points.", "",
+             "| one-step choice | pose trace learned / hand | true pose error^2 learned / hand | "
              "better on pose | better on map | better on SSE | better on true error |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for name, d in res["one_step"].items():
-        fb = d["fraction_better"]
-        lines.append(f"| {name} | {d['learned']['pose_uncertainty']:.4f} / "
-                     f"{d['hand']['pose_uncertainty']:.4f} | {d['learned']['pose_error_sq']:.4f} / "
-                     f"{d['hand']['pose_error_sq']:.4f} | {100 * fb['pose_uncertainty']:.1f}% | "
-                     f"{100 * fb['map_uncertainty']:.1f}% | {100 * fb['map_sse']:.1f}% | "
-                     f"{100 * fb['pose_error_sq']:.1f}% |")
-    lines += ["", "## Labels, figure 1 (path length and total turning, learned over hand)", "",
+        lines.append(f"| {name} | {_mean(d, 'learned', 'pose_uncertainty')} / "
+                     f"{d['hand']['pose_uncertainty']:.4f} | "
+                     f"{_mean(d, 'learned', 'pose_error_sq')} / {d['hand']['pose_error_sq']:.4f} | "
+                     + " | ".join(_pct(d, "fraction_better", m) for m in
+                                  ("pose_uncertainty", "map_uncertainty", "map_sse",
+                                   "pose_error_sq")) + " |")
+    lines += ["", "## Figure 1 by labels (path length and total turning, learned over hand)", "",
               "| labels | turning noisy, 15 lm | translation noisy, 15 lm | turning noisy, none "
               "| translation noisy, none |", "| --- | --- | --- | --- | --- |"]
     for name, fig in res["fig1"].items():
@@ -148,22 +200,26 @@ def report(res: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", "Each cell: length ratio / turning ratio. The paper's claim: the turning-noisy "
               "ratios higher, the translation-noisy length ratio near 1 (<= 1.15).", "",
-              "## Start states, four-step policy (figure 5(b) trials, four legs)", "",
-              "| start states | pose trace four-step / chained / hand | map uncertainty four-step "
-              "/ chained | true pose error^2 four-step / chained | four-step beats chained: "
-              "pose, map, true error |", "| --- | --- | --- | --- | --- |"]
+              "## Four-step policy (figure 5(b) trials, four legs)", "",
+              "| four-step choice | pose trace four-step / chained / hand | map uncertainty "
+              "four-step / chained | true pose error^2 four-step / chained | four-step beats "
+              "chained: pose | map | true error |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for name, d in res["four_step"].items():
-        lrn, ch, h, bc = d["learned"], d["chained"], d["hand"], d["beats_chained"]
-        lines.append(f"| {name} | {lrn['pose_uncertainty']:.4f} / {ch['pose_uncertainty']:.4f} / "
-                     f"{h['pose_uncertainty']:.4f} | {lrn['map_uncertainty']:.1f} / "
-                     f"{ch['map_uncertainty']:.1f} | {lrn['pose_error_sq']:.4f} / "
-                     f"{ch['pose_error_sq']:.4f} | {100 * bc['pose_uncertainty']:.1f}%, "
-                     f"{100 * bc['map_uncertainty']:.1f}%, {100 * bc['pose_error_sq']:.1f}% |")
+        lrn, ch, h = d["learned"], d["chained"], d["hand"]
+        lines.append(f"| {name} | {_mean(d, 'learned', 'pose_uncertainty')} / "
+                     f"{ch['pose_uncertainty']:.4f} / {h['pose_uncertainty']:.4f} | "
+                     f"{_mean(d, 'learned', 'map_uncertainty', '.1f')} / "
+                     f"{ch['map_uncertainty']:.1f} | {_mean(d, 'learned', 'pose_error_sq')} / "
+                     f"{ch['pose_error_sq']:.4f} | "
+                     + " | ".join(_pct(d, "beats_chained", m) for m in
+                                  ("pose_uncertainty", "map_uncertainty", "pose_error_sq"))
+                     + " |")
     lines += ["", "The chained one-step policy is the argmax-labelled one of the first table, the "
-              "same for both rows; fractions count ties as not better.", ""]
+              "same for every row; fractions count ties as not better (a four-step and a chained "
+              "policy that take the same actions tie).", ""]
     a, sm, rw = (res["one_step"][k] for k in ("argmax", "smoothed", "regret_weighted"))
     fa, fs = res["fig1"]["argmax"], res["fig1"]["smoothed"]
-    fr, hr = res["four_step"]["fresh"], res["four_step"]["hand_rollin"]
+    fr, hr = res["four_step"]["fresh (the paper)"], res["four_step"]["hand_rollin (default)"]
     lines += [
         "## What the numbers say", "",
         f"- **The start distribution accounts for the four-step policy's loss to the chained one "
