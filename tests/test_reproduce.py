@@ -79,7 +79,8 @@ def _holding() -> dict:
     ev1 = FakeEval(
         means={("learned", "pose_uncertainty"): 0.15, ("hand", "pose_uncertainty"): 0.40,
                ("learned", "map_uncertainty"): 2350.0, ("hand", "map_uncertainty"): 2410.0,
-               ("learned", "pose_error_sq"): 0.2, ("hand", "pose_error_sq"): 0.3},
+               ("learned", "pose_error_sq"): 0.2, ("hand", "pose_error_sq"): 0.3,
+               ("oracle", "pose_uncertainty"): 0.12},
         fb={"pose_uncertainty": 0.97, "map_uncertainty": 0.96},
         fb_by={"map_sse": {5: 0.62, 10: 0.70, 15: 0.80}},
         gain=0.9, speedup=1500.0, decision_ms={"learned": 0.01, "oracle": 15.0})
@@ -105,7 +106,10 @@ def _holding() -> dict:
     ceiling = {"trials": 300, "actions": 160, "any_action_better_pose": 0.97,
                "any_action_better_map": 0.98, "any_action_better_both": 0.94,
                "best_constant_action": 143, "best_constant_better_pose": 0.94,
-               "best_constant_better_map": 0.91}
+               "best_constant_better_map": 0.91, "best_constant_pose_uncertainty": 0.2,
+               "best_mean_action": 151, "best_mean_pose_uncertainty": 0.13,
+               "best_mean_better_pose": 0.7, "hindsight_pose_uncertainty": 0.09,
+               "learned_top_action": 143, "learned_top_action_share": 0.9}
     return {"ev1": ev1, "ev5a": ev5a, "ev5b": ev5b, "curv": curv, "fig4": fig4,
             "timing": {"one_step": 13.0, "four_step": 196.0}, "svm_s": 1.29,
             "decision_ms": 0.1, "ceiling": ceiling}
@@ -215,6 +219,12 @@ def test_timing_claims_of_reused_policies_hold_and_say_so():
                         r["svm_s"], r["decision_ms"], "paper", r["ceiling"])
     assert claims[10]["holds"] and claims[10]["measured"] == "reused from an earlier run"
     assert claims[11]["holds"] and claims[11]["measured"] == "reused from an earlier run"
+    # with their training logs, reused policies report the time those logs hold
+    r["timing"]["logged"] = {"one_step": 12.4, "four_step": 6 * 3600.0}
+    claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
+                        r["svm_s"], r["decision_ms"], "paper", r["ceiling"])
+    assert claims[10]["holds"] and claims[10]["measured"].startswith("12 s at paper scale (")
+    assert not claims[11]["holds"] and "training log" in claims[11]["measured"]
 
 
 def test_report_table_is_the_claims():
@@ -272,10 +282,11 @@ def test_grid_ceiling_against_driving_every_action_alone():
     sim = LegSimulator(cfg)
     sets = [Scenarios.sample(cfg, 9, 11, 1), Scenarios.sample(cfg, 10, 5, 1)]
     got = rp.grid_ceiling(sim, sets)
-    pose, mapu = [], []
+    pose, mapu, traces_by_set = [], [], []
     for trials in sets:
         hand = drive(sim, HandController(), trials)
         per = [drive(sim, FixedAction(a), trials) for a in range(sim.n_actions)]
+        traces_by_set.append(per)
         pose.append(np.array([r.pose_uncertainty < hand.pose_uncertainty for r in per]).T)
         mapu.append(np.array([r.map_uncertainty < hand.map_uncertainty for r in per]).T)
     pose, mapu = np.concatenate(pose), np.concatenate(mapu)  # (trials, actions)
@@ -287,6 +298,15 @@ def test_grid_ceiling_against_driving_every_action_alone():
     best = got["best_constant_action"]
     assert pose[:, best].mean() == pose.mean(axis=0).max()
     assert got["best_constant_better_pose"] == pytest.approx(pose[:, best].mean(), abs=1e-15)
+    # the best action on average, and the per-trial best in hindsight, from the traces
+    traces = np.array([np.concatenate([r.pose_uncertainty for r in per_set])
+                       for per_set in zip(*traces_by_set)])  # (actions, trials)
+    assert got["best_mean_action"] == int(np.argmin(traces.mean(axis=1)))
+    assert got["best_mean_pose_uncertainty"] == pytest.approx(traces.mean(axis=1).min(),
+                                                              rel=1e-12)
+    assert got["hindsight_pose_uncertainty"] == pytest.approx(traces.min(axis=0).mean(),
+                                                              rel=1e-12)
+    assert got["hindsight_pose_uncertainty"] <= got["best_mean_pose_uncertainty"]
     # a bound: no action beats hand on both more often than some action beats it on one
     assert got["any_action_better_both"] <= min(got["any_action_better_pose"],
                                                 got["any_action_better_map"])
@@ -333,6 +353,9 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
     # Rerun: policies reused, same measurements (timings aside).
     again = rp.reproduce("tiny", out, workers=1)
     assert sorted(again["training_s"]["reused"]) == sorted(names)
+    logged = json.loads((out / "policies" / "one_step.policy.log.json").read_text())["steps"]
+    assert again["training_s"]["logged"]["one_step"] == pytest.approx(
+        sum(v["seconds"] for v in logged.values()), rel=1e-12)
     for key in ("fig1", "fig4"):
         assert again[key] == res[key]
     for key in ("fig3", "fig5a", "fig5b"):

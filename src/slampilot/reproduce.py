@@ -55,6 +55,9 @@ def _train(cfg: Config, path: Path, label: str, workers, log: dict,
             pol = Policy.load(path)
             if pol.config == cfg:
                 log.setdefault("reused", []).append(label)
+                logged = _logged_seconds(path)
+                if logged is not None:
+                    log.setdefault("logged", {})[label] = logged
                 return pol
         except SlampilotError:
             pass
@@ -63,6 +66,18 @@ def _train(cfg: Config, path: Path, label: str, workers, log: dict,
                 callback=callback)
     log[label] = time.perf_counter() - t0
     return pol
+
+
+def _logged_seconds(policy_path: Path) -> float | None:
+    """The PSDP steps' seconds in a policy's training log (None without a readable one): what
+    a reused policy's training took when it was made."""
+    from .learning.training import log_path
+
+    try:
+        steps = json.loads(log_path(policy_path).read_text())["steps"]
+        return float(sum(float(v["seconds"]) for v in steps.values()))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
 
 
 def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=None,
@@ -144,9 +159,15 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback, base: Config
     # -- figure 3: one-step vs hand over landmark counts ------------------------------------------
     ev1 = evaluate(pol1, cfg1, trials=sc.trials, legs=1, landmark_counts=counts, seed=seed,
                    callback=callback)
-    # What any policy over the action set could reach on the same trials, in hindsight.
-    ceiling = grid_ceiling(LegSimulator(cfg1), evaluation_scenarios(cfg1, sc.trials, 1, counts,
-                                                                    seed))
+    # What any policy over the action set could reach on the same trials, in hindsight, and
+    # which actions the learned policy takes there.
+    sets1 = evaluation_scenarios(cfg1, sc.trials, 1, counts, seed)
+    sim1 = LegSimulator(cfg1)
+    ceiling = grid_ceiling(sim1, sets1)
+    taken = np.concatenate([drive(sim1, PolicyController(pol1), s).actions[:, 0] for s in sets1])
+    top = np.bincount(taken[taken >= 0], minlength=sim1.n_actions)
+    ceiling["learned_top_action"] = int(np.argmax(top))
+    ceiling["learned_top_action_share"] = float(top.max() / len(taken))
     # -- figure 5(a): one-step chained over 6 destinations ---------------------------------------
     ev5a = evaluate(pol1, cfg1, trials=sc.trials, legs=6, landmark_counts=counts, seed=seed + 1,
                     callback=callback)
@@ -306,13 +327,20 @@ def grid_ceiling(sim, scenario_sets) -> dict:
     better_p = pose[:, 1:] < pose[:, :1]
     better_m = mapu[:, 1:] < mapu[:, :1]
     both = better_p & better_m
-    best = int(np.argmax(better_p.mean(axis=0)))
-    return {"trials": int(len(pose)), "actions": A, "any_action_better_pose": float(better_p.any(1).mean()),
+    best = int(np.argmax(better_p.mean(axis=0)))  # the spline that beats hand most often
+    mean_best = int(np.argmin(pose[:, 1:].mean(axis=0)))  # ... and the best one on average
+    return {"trials": int(len(pose)), "actions": A,
+            "any_action_better_pose": float(better_p.any(1).mean()),
             "any_action_better_map": float(better_m.any(1).mean()),
             "any_action_better_both": float(both.any(1).mean()),
             "best_constant_action": best,
             "best_constant_better_pose": float(better_p[:, best].mean()),
-            "best_constant_better_map": float(better_m[:, best].mean())}
+            "best_constant_better_map": float(better_m[:, best].mean()),
+            "best_constant_pose_uncertainty": float(pose[:, 1 + best].mean()),
+            "best_mean_action": mean_best,
+            "best_mean_pose_uncertainty": float(pose[:, 1 + mean_best].mean()),
+            "best_mean_better_pose": float(better_p[:, mean_best].mean()),
+            "hindsight_pose_uncertainty": float(pose[:, 1:].min(axis=1).mean())}
 
 
 def _svm_seconds(folder: Path) -> float:
@@ -424,19 +452,40 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale, ceil
     sp = ev1.oracle.decision_speedup
     sp6 = ev5a.oracle.decision_speedup
     ms = ev1.controllers["learned"].decision_ms, ev1.controllers["oracle"].decision_ms
+    hand_pu, oracle_pu = _mean(ev1, "hand", "pose_uncertainty"), _mean(ev1, "oracle",
+                                                                          "pose_uncertainty")
+
+    def gain(v):  # the oracle's gain fraction of a mean pose uncertainty
+        return (hand_pu - v) / (hand_pu - oracle_pu) if hand_pu != oracle_pu else float("nan")
+
     add("beyond the paper", "(not in the paper) learned one-step captures >= 80% of the planning "
         "oracle's gain over hand and decides >= 1000x faster",
         f"gain fraction {g:.2f} (mean pose uncertainty); one-leg trials: {ms[0]:.3f} vs "
         f"{ms[1]:.2f} ms per decision, {sp:.0f}x faster (the oracle is cheap while its map is "
-        f"empty); 6-leg trials: {sp6:.0f}x faster", g >= 0.8 and sp >= 1000)
-    one = timing.get("one_step")
-    four = timing.get("four_step")
-    add("timing", "one-step training 30-60 min (m1 = 1000, 2006 hardware)",
-        "reused from an earlier run" if one is None else f"{one:.0f} s at {scale} scale",
+        f"empty); 6-leg trials: {sp6:.0f}x faster. The learned policy takes spline "
+        f"{ceiling['learned_top_action']} in {100 * ceiling['learned_top_action_share']:.0f}% "
+        f"of these trials; the spline that beats hand most often "
+        f"({ceiling['best_constant_action']}) has gain fraction "
+        f"{gain(ceiling['best_constant_pose_uncertainty']):.2f}, the best spline on average "
+        f"({ceiling['best_mean_action']}) {gain(ceiling['best_mean_pose_uncertainty']):.2f} "
+        f"but beats hand in only {100 * ceiling['best_mean_better_pose']:.0f}% of trials",
+        g >= 0.8 and sp >= 1000)
+    logged = timing.get("logged", {})
+
+    def trained(label):
+        """The measured text and seconds of one policy's training (a reused policy's from its
+        training log)."""
+        if label in timing:
+            return f"{timing[label]:.0f} s at {scale} scale", timing[label]
+        if label in logged:
+            return (f"{logged[label]:.0f} s at {scale} scale (the PSDP steps in the training "
+                    f"log of the reused policy)", logged[label])
+        return "reused from an earlier run", None
+
+    (one_text, one), (four_text, four) = trained("one_step"), trained("four_step")
+    add("timing", "one-step training 30-60 min (m1 = 1000, 2006 hardware)", one_text,
         one is None or one < 1800)
-    add("timing", "four-step training about 5 h",
-        "reused from an earlier run" if four is None else f"{four:.0f} s at {scale} scale",
-        four is None or four < 5 * 3600)
+    add("timing", "four-step training about 5 h", four_text, four is None or four < 5 * 3600)
     add("timing", "one SVM < 1 min", f"longest SVM fit {svm_s:.2f} s", svm_s < 60)
     add("timing", "one decision: milliseconds", f"{decision_ms:.3f} ms (four-step policy)",
         decision_ms < 10)
