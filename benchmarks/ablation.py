@@ -30,7 +30,8 @@ from slampilot.controllers import HandController, PolicyController, drive
 from slampilot.evaluation import evaluate
 from slampilot.learning.policy_file import load_policy
 from slampilot.learning.training import train
-from slampilot.reproduce import TRANS_NOISY, TURN_NOISY, path_shape
+from slampilot.evaluation.comparison import evaluation_scenarios
+from slampilot.reproduce import TRANS_NOISY, TURN_NOISY, grid_ceiling, path_shape
 from slampilot.sim import LegSimulator, Scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,6 +45,13 @@ ONE_STEP = {"m2 = 3": {"psdp": {"m2": 3}},
             "m1 = 2000": {"psdp": {"m1": 2000}},
             "reward map_uncertainty": {"mdp": {"reward": "map_uncertainty"}},
             "reward true_error": {"mdp": {"reward": "true_error"}}}
+# The filter protocol under the one-step policy: the textbook EKF or the right-invariant one,
+# with or without a first measurement from the start pose (the paper: textbook, none).
+FILTERS = {"inekf, first look (default)": {},
+           "inekf, no first look": {"filter": {"sense_at_start": False}},
+           "textbook ekf, first look": {"filter": {"kind": "ekf"}},
+           "textbook ekf, no first look (the paper)": {"filter": {"kind": "ekf",
+                                                                  "sense_at_start": False}}}
 # Four-step choices: the start distribution, then from the default (hand roll-in) one change.
 FOUR_STEP = {"fresh (the paper)": {"psdp": {"start_states": "fresh"}},
              "hand_rollin (default)": {"psdp": {"start_states": "hand_rollin"}},
@@ -51,6 +59,9 @@ FOUR_STEP = {"fresh (the paper)": {"psdp": {"start_states": "fresh"}},
                                           "mdp": {"lookahead": 1}},
              "hand_rollin, reward map_uncertainty": {"psdp": {"start_states": "hand_rollin"},
                                                      "mdp": {"reward": "map_uncertainty"}}}
+
+
+SECTIONS = ("one_step", "fig1", "four_step", "filters")
 
 
 def _with(base: Config, over: dict, **psdp) -> Config:
@@ -124,6 +135,9 @@ def main(argv=None) -> int:
     p.add_argument("--m1", type=int, default=1000)
     p.add_argument("--trials", type=int, default=300)
     p.add_argument("--doc", default=str(ROOT / "docs" / "ablation.md"))
+    p.add_argument("--sections", default=",".join(SECTIONS),
+                   help="which tables to (re)measure, comma-separated (default: all); the "
+                        "others keep an earlier run's results from OUT/ablation.json")
     p.add_argument("--from-json", default=None, metavar="FILE",
                    help="only write the doc again from an earlier run's ablation.json")
     args = p.parse_args(argv)
@@ -132,37 +146,58 @@ def main(argv=None) -> int:
         return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    sections = [x for x in args.sections.split(",") if x]
+    unknown = sorted(set(sections) - set(SECTIONS))
+    if unknown:
+        p.error(f"unknown section(s) {', '.join(unknown)}; choose from {', '.join(SECTIONS)}")
     t_start = time.perf_counter()
     base = Config()
     counts = list(base.eval.landmarks)
     log: dict = {}
-    res: dict = {"one_step": {}, "fig1": {}, "four_step": {}}
-    one = {}
-    for name, over in LABELS.items():
-        cfg = _with(base, over, m1=args.m1)
-        pol = _policy(cfg, out / f"one_{name}.policy", log, f"one_{name}")
-        one[name] = pol
-        res["one_step"][name] = _summary(evaluate(pol, cfg, args.trials, 1, counts, SEED))
-        fig = {}
-        for regime, noise in (("turn_noisy", TURN_NOISY), ("trans_noisy", TRANS_NOISY)):
-            for lm in (15, 0):
-                c = _with(base, {**over, "noise": noise, "world": {"landmarks": lm}},
-                          m1=args.m1)
-                pr = _policy(c, out / f"fig1_{name}_{regime}_{lm}.policy", log,
-                             f"fig1_{name}_{regime}_{lm}")
-                fig[f"{regime}_{lm}"] = _fig1(pr, c, args.trials)
-        res["fig1"][name] = fig
-    for name, over in ONE_STEP.items():
-        cfg = _with(base, over, m1=args.m1)  # a row's own psdp.m1 wins
-        pol = _policy(cfg, out / f"one_{_file(name)}.policy", log, f"one_{name}")
-        res["one_step"][name] = _summary(evaluate(pol, cfg, args.trials, 1, counts, SEED))
-    for name, over in FOUR_STEP.items():
-        cfg = _with(base, over, m1=args.m1, horizon=4)
-        pol = _policy(cfg, out / f"four_{_file(name)}.policy", log, f"four_{name}")
-        rep = evaluate(pol, cfg, args.trials, 4, counts, SEED + 2, chained_policy=one["argmax"])
-        res["four_step"][name] = _summary(rep)
-    res["training_s"] = log
-    res["wall_s"] = time.perf_counter() - t_start
+    # A run of some sections keeps the others' results from an earlier run in the same folder.
+    previous = out / "ablation.json"
+    res: dict = json.loads(previous.read_text()) if previous.exists() else {}
+    for key in SECTIONS:
+        res.setdefault(key, {})
+
+    def one_step_argmax():
+        cfg = _with(base, {}, m1=args.m1)
+        return cfg, _policy(cfg, out / "one_argmax.policy", log, "one_argmax")
+
+    if "one_step" in sections:
+        for name, over in {**LABELS, **ONE_STEP}.items():
+            cfg = _with(base, over, m1=args.m1)  # a row's own psdp.m1 wins
+            pol = _policy(cfg, out / f"one_{_file(name)}.policy", log, f"one_{name}")
+            res["one_step"][name] = _summary(evaluate(pol, cfg, args.trials, 1, counts, SEED))
+    if "fig1" in sections:
+        for name, over in LABELS.items():
+            fig = {}
+            for regime, noise in (("turn_noisy", TURN_NOISY), ("trans_noisy", TRANS_NOISY)):
+                for lm in (15, 0):
+                    c = _with(base, {**over, "noise": noise, "world": {"landmarks": lm}},
+                              m1=args.m1)
+                    pr = _policy(c, out / f"fig1_{name}_{regime}_{lm}.policy", log,
+                                 f"fig1_{name}_{regime}_{lm}")
+                    fig[f"{regime}_{lm}"] = _fig1(pr, c, args.trials)
+            res["fig1"][name] = fig
+    if "four_step" in sections:
+        _, chained = one_step_argmax()
+        for name, over in FOUR_STEP.items():
+            cfg = _with(base, over, m1=args.m1, horizon=4)
+            pol = _policy(cfg, out / f"four_{_file(name)}.policy", log, f"four_{name}")
+            rep = evaluate(pol, cfg, args.trials, 4, counts, SEED + 2, chained_policy=chained)
+            res["four_step"][name] = _summary(rep)
+    if "filters" in sections:
+        for name, over in FILTERS.items():
+            cfg = _with(base, over, m1=args.m1)
+            pol = _policy(cfg, out / f"filter_{_file(name)}.policy", log, f"filter_{name}")
+            res["filters"][name] = {
+                **_summary(evaluate(pol, cfg, args.trials, 1, counts, SEED)),
+                "bound": grid_ceiling(LegSimulator(cfg),
+                                      evaluation_scenarios(cfg, args.trials, 1, counts, SEED))}
+    res.setdefault("training_s", {}).update(log)
+    res.setdefault("wall_s_by_section", {})[args.sections] = time.perf_counter() - t_start
+    res["wall_s"] = sum(res["wall_s_by_section"].values())
     res["settings"] = {"m1": args.m1, "trials": args.trials}
     (out / "ablation.json").write_text(json.dumps(res, indent=1))
     Path(args.doc).write_text(report(res))
@@ -191,6 +226,23 @@ def report(res: dict) -> str:
                      + " | ".join(_pct(d, "fraction_better", m) for m in
                                   ("pose_uncertainty", "map_uncertainty", "map_sse",
                                    "pose_error_sq")) + " |")
+    lines += ["", "## Figure 3(b) by filter protocol (one-step policy, one leg)", "",
+              "The bound: on the same trials, how often the best of the 160 splines in "
+              "hindsight (chosen per trial, knowing its noise) beats hand; no policy over the "
+              "action set can do better.", "",
+              "| filter | pose trace learned / hand | true pose error^2 learned / hand | "
+              "better on pose | better on map | bound: pose | bound: map | best spline on "
+              "average: its mean pose trace |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, d in res.get("filters", {}).items():
+        b = d["bound"]
+        lines.append(f"| {name} | {_mean(d, 'learned', 'pose_uncertainty')} / "
+                     f"{d['hand']['pose_uncertainty']:.4f} | "
+                     f"{_mean(d, 'learned', 'pose_error_sq')} / {d['hand']['pose_error_sq']:.4f} | "
+                     f"{_pct(d, 'fraction_better', 'pose_uncertainty')} | "
+                     f"{_pct(d, 'fraction_better', 'map_uncertainty')} | "
+                     f"{100 * b['any_action_better_pose']:.1f}% | "
+                     f"{100 * b['any_action_better_map']:.1f}% | "
+                     f"spline {b['best_mean_action']}: {b['best_mean_pose_uncertainty']:.4f} |")
     lines += ["", "## Figure 1 by labels (path length and total turning, learned over hand)", "",
               "| labels | turning noisy, 15 lm | translation noisy, 15 lm | turning noisy, none "
               "| translation noisy, none |", "| --- | --- | --- | --- | --- |"]
