@@ -59,7 +59,8 @@ OUTLIER_FLOOR_M = 0.3
 
 @njit(cache=True)
 def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_slot, n_seen,
-                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path, invariant=True):
+                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path, invariant=True,
+                noise_step=0.0, innovations=None):
     """Run the filter over one whole log, in place.
 
     Parameters
@@ -81,6 +82,16 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
         Out: the pose estimate at each odometry timestamp.
     invariant : bool
         The right-invariant update (``filter.kind = "inekf"``) or the textbook one.
+    noise_step : float
+        0 (the replay's own convention): ``coef`` is per log step, whatever its length.  A
+        positive value (s) makes ``coef`` per step of that length instead: the std of a piece
+        of ``dt`` seconds is scaled by ``sqrt(noise_step / dt)``, so its variance is that of a
+        ``noise_step`` step at the same speed times ``dt / noise_step`` and the accumulated
+        variance no longer depends on how finely the log is cut (see
+        :mod:`slampilot.realdata.noisefit`).
+    innovations : (R, 4) float64, optional
+        Out: one row per accepted update, up to R of them: time, NIS, ``log det S`` of the
+        innovation covariance, landmark index.
 
     Returns
     -------
@@ -113,7 +124,8 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             dt = t_to - t_prev
             if dt > 0.0:
                 n = 3 + 2 * n_seen[0]
-                ekf_predict(mu, P, n, v * dt, w * dt, coef, 1.0)
+                scale = np.sqrt(noise_step / dt) if noise_step > 0.0 else 1.0
+                ekf_predict(mu, P, n, v * dt, w * dt, coef, scale)
                 if floor_var_xy > 0.0 or floor_var_th > 0.0:
                     P[0, 0] += floor_var_xy * dt
                     P[1, 1] += floor_var_xy * dt
@@ -121,6 +133,9 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
                 t_prev = t_to
             if not fuse:
                 break
+            logdet = 0.0
+            if innovations is not None and slot_of[m_j[im]] >= 0:
+                logdet = innovation_logdet(mu, P, 3 + 2 * slot_of[m_j[im]], var_r, var_b)
             nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, m_j[im], m_r[im], m_b[im],
                               var_r, var_b, gate, invariant)
             if nis == -1.0:
@@ -128,10 +143,45 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             elif nis == -2.0:
                 counts[2] += 1
             else:
+                if innovations is not None and counts[1] < innovations.shape[0]:
+                    row = counts[1]
+                    innovations[row, 0] = m_t[im]
+                    innovations[row, 1] = nis
+                    innovations[row, 2] = logdet
+                    innovations[row, 3] = m_j[im]
                 counts[1] += 1
                 nis_sum += nis
             im += 1
     return counts, nis_sum
+
+
+@njit(cache=True)
+def innovation_logdet(mu, P, i, var_r, var_b):
+    """``log det S`` of the range-bearing innovation of the landmark whose state starts at
+    index ``i``, before the update.
+
+    ``H`` is non-zero only on the pose (0, 1, 2) and the landmark (``i``, ``i + 1``), so ``S =
+    H P H^T + R`` needs only that 5 x 5 block of ``P``; the NIS itself comes from
+    :func:`slampilot.models.ekf.ekf_observe`, this is the other half of the Gaussian
+    log-likelihood of the innovation.
+    """
+    dx = mu[i] - mu[0]
+    dy = mu[i + 1] - mu[1]
+    q = dx * dx + dy * dy
+    sq = np.sqrt(q)
+    idx = (0, 1, 2, i, i + 1)
+    h0 = (-dx / sq, -dy / sq, 0.0, dx / sq, dy / sq)
+    h1 = (dy / q, -dx / q, -1.0, -dy / q, dx / q)
+    s00 = var_r
+    s01 = 0.0
+    s11 = var_b
+    for a in range(5):
+        for b in range(5):
+            p = P[idx[a], idx[b]]
+            s00 += h0[a] * p * h0[b]
+            s01 += h0[a] * p * h1[b]
+            s11 += h1[a] * p * h1[b]
+    return np.log(s00 * s11 - s01 * s01)
 
 
 def _warm_up() -> None:

@@ -1,0 +1,471 @@
+"""A robot's noise, learned from its own log: maximum innovation likelihood over the replay.
+
+The log has odometry and range-bearing sightings but no ground-truth path, so the noise is
+judged by what the filter predicts: with the right noise the innovations ``nu`` of the
+re-sightings are zero-mean Gaussians with the covariance ``S`` the filter states, and their
+log-likelihood (the prediction-error decomposition of the log's likelihood)
+
+    log L = sum_k -1/2 (nu_k^T S_k^-1 nu_k + log det S_k + 2 log 2 pi)
+
+is largest there.  Every evaluation is one run of the replay's compiled loop
+(:func:`slampilot.realdata.replay.replay_loop`, about 0.01 s for a whole 25-minute log), which
+records each accepted update's NIS and ``log det S``; SciPy's L-BFGS-B maximises ``log L``
+over the logarithms of the coefficients (so each stays positive) inside :data:`BOUNDS`.
+
+Units
+-----
+The replay splits the log at every odometry row and every sighting (about 10 ms), and a
+motion noise proportional to each piece would depend on how finely the log happens to be cut.
+The fit therefore scales each piece of ``dt`` seconds by ``sqrt(step / dt)`` (``noise_step`` of
+the replay loop): the coefficients are then per step of ``step`` seconds, the simulator's
+``robot.dt`` (0.2 s by default), directly comparable with SPEC's defaults and usable by
+``train`` as they are.  The proportional model carries them to the simulator's speed; that
+the noise per step grows in proportion to the step's length is the model's own assumption
+(SPEC, paper eqs. 5-6), not something this log can check beyond the robot's own speeds.
+
+Uncertainty
+-----------
+A weighted-likelihood bootstrap over log segments: the fitted part of the log is cut into
+``segments`` pieces of equal duration, each replicate draws segment weights from a multinomial
+(resampling segments with replacement) and refits, starting from the estimate; the 2.5 and
+97.5 percentiles of the replicates are the interval.  The filter always runs over the whole
+fitted part (its state is carried through), only the weights of the segments' log-likelihood
+terms change, so one evaluation still costs one replay.
+
+Cross terms
+-----------
+The four-coefficient odometry form adds translation noise per radian turned and rotation noise
+per metre driven.  Both are fitted (from a start beside the two-coefficient fit) and kept only
+when identified: the likelihood-ratio statistic against the two-coefficient fit exceeds the
+chi-square(2) 95% point (conservative: the null lies on the boundary) and neither ends at its
+lower bound; otherwise they are reported as not identified and written as 0.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from ..errors import ArgumentError, DataError
+from ..progress import ProgressCallback, report
+from .mrclam import MrclamLog
+from .replay import _warm_up, replay_loop
+
+#: The fitted quantities, in the order of every parameter vector here.
+PARAMS = ("trans", "rot", "trans_from_rot", "rot_from_trans", "range_std", "bearing_std")
+MOTION = PARAMS[:4]
+SENSOR = PARAMS[4:]
+CROSS = ("trans_from_rot", "rot_from_trans")
+
+#: SPEC's defaults (config ``[noise]`` and ``[sensor]``), per 0.2 s step.
+SPEC_DEFAULTS = {"trans": 0.05, "rot": 0.2, "trans_from_rot": 0.0, "rot_from_trans": 0.0,
+                 "range_std": 0.1, "bearing_std": 0.02}
+
+#: Search bounds of each quantity (the optimiser works on their logarithms).  The lower bound
+#: of a cross term stands for "none": a fit that ends there has not found one.
+BOUNDS = {"trans": (1e-4, 5.0), "rot": (1e-4, 5.0), "trans_from_rot": (1e-5, 1.0),
+          "rot_from_trans": (1e-4, 5.0), "range_std": (1e-3, 5.0), "bearing_std": (1e-4, 1.0)}
+
+#: Where the optimiser starts: SPEC's defaults, a cross term at a tenth of its direct term.
+_START = {"trans": 0.05, "rot": 0.2, "trans_from_rot": 0.005, "rot_from_trans": 0.02,
+          "range_std": 0.1, "bearing_std": 0.02}
+
+#: The fewest re-sightings (accepted updates) in the fitted part: below it six coefficients
+#: and their bootstrap over segments mean little.
+MIN_UPDATES = 200
+#: The fewest segments of the bootstrap.
+MIN_SEGMENTS = 4
+#: The quantile of the measured ranges and |bearings| taken as the sensor's reach.
+GEOMETRY_QUANTILE = 0.99
+_LOG_2PI = math.log(2.0 * math.pi)
+_FAIL = 1e12  # the objective of settings under which the filter fails numerically
+
+
+def check_log(log: MrclamLog, until: float | None = None) -> None:
+    """Refuse a log the noise cannot be fitted from, with a one-line :class:`DataError`.
+
+    ``until``: the end of the part to fit (default: the whole log).
+    """
+    if len(log.meas_time) == 0:
+        raise DataError(f"robot {log.robot}: no landmark is seen in the measurement log; the "
+                        f"noise cannot be fitted without sightings")
+    odo = log.odometry
+    if np.ptp(odo[:, 1]) == 0.0 and np.ptp(odo[:, 2]) == 0.0:
+        raise DataError(f"robot {log.robot}: the odometry is constant (v = {odo[0, 1]:g}, "
+                        f"w = {odo[0, 2]:g} throughout); the motion noise is not identifiable")
+    end = odo[-1, 0] if until is None else until
+    seen = log.meas_landmark[(log.meas_time >= odo[0, 0]) & (log.meas_time < end)]
+    # A re-sighting is a sighting of a landmark seen before: sightings minus distinct landmarks.
+    resightings = len(seen) - len(np.unique(seen))
+    if resightings < MIN_UPDATES:
+        raise DataError(f"robot {log.robot}: the log is too short to fit: {resightings} "
+                        f"re-sightings of a landmark in the part fitted, need at least "
+                        f"{MIN_UPDATES}")
+
+
+def innovations(log: MrclamLog, values: dict, step: float, until: float | None = None,
+                kind: str = "inekf") -> np.ndarray:
+    """Run the replay's filter with the noise ``values`` and return its innovation record.
+
+    Parameters
+    ----------
+    log : MrclamLog
+    values : dict
+        The six :data:`PARAMS` (cross terms may be 0).
+    step : float
+        Seconds per step the motion coefficients are given for (see the module text).
+    until : float, optional
+        Stop at this time (the end of the fitted part); default: the whole log.
+    kind : {"inekf", "ekf"}
+
+    Returns
+    -------
+    (R, 4) float64
+        Per accepted update: time, NIS, ``log det S``, landmark index.
+
+    Raises
+    ------
+    FloatingPointError
+        The filter failed numerically (the caller decides what that means).
+    """
+    odo = log.odometry
+    mt = log.meas_time
+    if until is not None:
+        k = int(np.searchsorted(odo[:, 0], until, side="right"))
+        odo = odo[:max(k, 2)]
+        keep = mt < until
+        mt, mj, mr, mb = mt[keep], log.meas_landmark[keep], log.meas_range[keep], \
+            log.meas_bearing[keep]
+    else:
+        mj, mr, mb = log.meas_landmark, log.meas_range, log.meas_bearing
+    N = len(log.landmark_subjects)
+    D = 3 + 2 * N
+    mu, P = np.zeros(D), np.zeros((D, D))
+    slot_of = np.full(N, -1, dtype=np.int64)
+    lm_of_slot = np.full(N, -1, dtype=np.int64)
+    coef = np.array([values["trans"], values["rot"], values["trans_from_rot"],
+                     values["rot_from_trans"], 0.0, 0.0])
+    rec = np.empty((len(mt), 4))
+    with np.errstate(all="ignore"):
+        counts, _ = replay_loop(
+            np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
+            np.ascontiguousarray(odo[:, 2]), np.ascontiguousarray(mt),
+            np.ascontiguousarray(mj), np.ascontiguousarray(mr), np.ascontiguousarray(mb),
+            mu, P, slot_of, lm_of_slot, np.zeros(1, dtype=np.int64), coef,
+            float(values["range_std"]) ** 2, float(values["bearing_std"]) ** 2, np.inf, 0.0, 0.0,
+            np.zeros((len(odo), 3)), kind == "inekf", float(step), rec)
+    rec = rec[:counts[1]]
+    if not np.isfinite(rec).all() or not np.isfinite(mu).all():
+        raise FloatingPointError("the filter's innovations are not finite")
+    return rec
+
+
+def loglik_terms(rec: np.ndarray) -> np.ndarray:
+    """Each update's Gaussian innovation log-likelihood (2 dof), shape (R,)."""
+    return -0.5 * (rec[:, 1] + rec[:, 2] + 2.0 * _LOG_2PI)
+
+
+def nis_band(n: int, dof: int = 2, level: float = 0.95) -> tuple[float, float]:
+    """The two-sided ``level`` band of the mean NIS of ``n`` independent ``dof``-dof updates of a
+    consistent filter: ``chi2(dof n) / n`` quantiles."""
+    a = (1.0 - level) / 2.0
+    return (float(stats.chi2.ppf(a, dof * n) / n), float(stats.chi2.ppf(1.0 - a, dof * n) / n))
+
+
+def sensor_geometry(log: MrclamLog, quantile: float = GEOMETRY_QUANTILE) -> dict:
+    """The sensor's reach as the log shows it: ``max_range`` (m) and ``fov_deg`` (twice the
+    bearing reach), each the ``quantile`` of the measured ranges and |bearings| (a high
+    quantile rather than the maximum, so a few misreads do not set them)."""
+    if len(log.meas_range) == 0:
+        raise DataError(f"robot {log.robot}: no landmark is seen in the measurement log")
+    r = float(np.quantile(log.meas_range, quantile))
+    b = float(np.quantile(np.abs(np.angle(np.exp(1j * log.meas_bearing))), quantile))
+    return {"max_range": r, "fov_deg": min(360.0, 2.0 * math.degrees(b)), "quantile": quantile}
+
+
+# -- the fit -------------------------------------------------------------------------------------
+
+class _Objective:
+    """``-log L`` per update over the log of the free coefficients, with segment weights."""
+
+    def __init__(self, log, step, until, kind, free, fixed, edges):
+        self.log, self.step, self.until, self.kind = log, step, until, kind
+        self.free, self.fixed, self.edges = free, fixed, edges
+        self.weights = np.ones(len(edges) - 1)
+        self.evaluations = 0
+        self._cache: dict = {}
+
+    def values(self, theta) -> dict:
+        out = dict(self.fixed)
+        out.update({name: float(math.exp(t)) for name, t in zip(self.free, theta)})
+        return out
+
+    def segment_logliks(self, theta) -> np.ndarray | None:
+        key = tuple(float(t) for t in theta)
+        if key not in self._cache:
+            self.evaluations += 1
+            try:
+                rec = innovations(self.log, self.values(theta), self.step, self.until, self.kind)
+            except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
+                self._cache[key] = None
+            else:
+                seg = np.clip(np.searchsorted(self.edges, rec[:, 0], side="right") - 1, 0,
+                              len(self.edges) - 2)
+                self._cache[key] = np.bincount(seg, weights=loglik_terms(rec),
+                                               minlength=len(self.edges) - 1)
+            if len(self._cache) > 4096:
+                self._cache.clear()
+        return self._cache[key]
+
+    def __call__(self, theta) -> float:
+        seg = self.segment_logliks(theta)
+        if seg is None:
+            return _FAIL
+        val = -float(self.weights @ seg) / self.scale
+        return val if math.isfinite(val) else _FAIL
+
+    scale = 1.0
+
+
+def _minimise(obj: _Objective, theta0) -> np.ndarray:
+    bounds = [(math.log(BOUNDS[n][0]), math.log(BOUNDS[n][1])) for n in obj.free]
+    theta0 = np.clip(np.asarray(theta0, dtype=float), [b[0] for b in bounds],
+                     [b[1] for b in bounds])
+    res = optimize.minimize(obj, theta0, method="L-BFGS-B", bounds=bounds,
+                            options={"eps": 1e-6, "maxiter": 200, "ftol": 1e-12, "gtol": 1e-7})
+    return np.asarray(res.x, dtype=float)
+
+
+@dataclass
+class NoiseFit:
+    """One robot's fitted noise and the evidence for it.
+
+    Attributes
+    ----------
+    robot : int
+    step_s : float
+        Seconds per step of the motion coefficients.
+    fit_until : float
+        Log time (s, the log's clock) where the fitted part ends; the rest is held out.
+    fit_fraction : float
+    values : dict
+        The six :data:`PARAMS`; cross terms 0 when not identified.
+    intervals : dict
+        name -> (low, high), the bootstrap's 95% percentile interval (None for a cross term not
+        identified).
+    loglik, loglik_spec : float
+        Innovation log-likelihood of the fitted part with the fitted values and with
+        :data:`SPEC_DEFAULTS` (each in its own replay: the re-sightings are the same).
+    updates : int
+        Re-sightings in the fitted part.
+    cross_terms : dict
+        ``identified`` (bool), ``lr`` (likelihood-ratio statistic against the two-coefficient
+        fit), ``threshold``, ``values`` (the four-coefficient fit's cross terms).
+    heldout : dict
+        On the held-out rest: ``updates``, ``mean_nis``, ``band`` (95%), ``inside``,
+        ``loglik``, ``loglik_spec``, ``mean_nis_spec``.
+    geometry : dict
+        :func:`sensor_geometry`.
+    bootstrap, segments, evaluations : int
+    runtime_s : float
+    replicates : (B, 6) ndarray
+    """
+
+    robot: int
+    step_s: float
+    fit_until: float
+    fit_fraction: float
+    values: dict
+    intervals: dict
+    loglik: float
+    loglik_spec: float
+    updates: int
+    cross_terms: dict
+    heldout: dict
+    geometry: dict
+    bootstrap: int
+    segments: int
+    evaluations: int
+    runtime_s: float
+    kind: str = "inekf"
+    replicates: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def loglik_gain(self) -> float:
+        """Log-likelihood gained on the fitted part against SPEC's defaults."""
+        return self.loglik - self.loglik_spec
+
+    def summary(self) -> dict:
+        """A JSON-ready report."""
+        return {"robot": self.robot, "step_s": self.step_s, "fit_until": self.fit_until,
+                "fit_fraction": self.fit_fraction, "filter_kind": self.kind,
+                "values": dict(self.values),
+                "intervals": {k: (None if v is None else [float(v[0]), float(v[1])])
+                              for k, v in self.intervals.items()},
+                "spec_defaults": dict(SPEC_DEFAULTS),
+                "loglik": self.loglik, "loglik_spec": self.loglik_spec,
+                "loglik_gain": self.loglik_gain, "updates": self.updates,
+                "cross_terms": dict(self.cross_terms), "heldout": dict(self.heldout),
+                "geometry": dict(self.geometry), "bootstrap": self.bootstrap,
+                "segments": self.segments, "evaluations": self.evaluations,
+                "runtime_s": self.runtime_s}
+
+
+def _check_args(step, fit_fraction, segments, bootstrap):
+    if not (isinstance(step, (int, float)) and 0 < step <= 10 and math.isfinite(step)):
+        raise ArgumentError("step", f"must be in (0, 10] seconds, got {step!r}")
+    if not 0.1 <= fit_fraction <= 1.0:
+        raise ArgumentError("fit_fraction", f"must be between 0.1 and 1, got {fit_fraction!r}")
+    if not MIN_SEGMENTS <= segments <= 1000:
+        raise ArgumentError("segments", f"must be between {MIN_SEGMENTS} and 1000, got "
+                            f"{segments!r}")
+    if not 0 <= bootstrap <= 10_000:
+        raise ArgumentError("bootstrap", f"must be between 0 and 10000, got {bootstrap!r}")
+
+
+def heldout_check(log: MrclamLog, values: dict, step: float, split: float,
+                  kind: str = "inekf") -> dict:
+    """Run the whole log with ``values`` and judge the updates after ``split`` (s, log time):
+    ``updates``, ``mean_nis``, 95% ``band``, ``inside``, ``loglik``."""
+    rec = innovations(log, values, step, None, kind)
+    held = rec[rec[:, 0] >= split]
+    n = len(held)
+    if n == 0:
+        return {"updates": 0, "mean_nis": None, "band": None, "inside": None, "loglik": None}
+    lo, hi = nis_band(n)
+    m = float(held[:, 1].mean())
+    return {"updates": n, "mean_nis": m, "band": [lo, hi], "inside": bool(lo <= m <= hi),
+            "loglik": float(loglik_terms(held).sum())}
+
+
+def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 20,
+              bootstrap: int = 30, rng: np.random.Generator | None = None,
+              cross_terms: str = "auto", kind: str = "inekf",
+              callback: ProgressCallback | None = None) -> NoiseFit:
+    """Fit one robot's motion and sensor noise to its log by maximum innovation likelihood.
+
+    Parameters
+    ----------
+    log : MrclamLog
+    step : float
+        Seconds per step of the motion coefficients (the simulator's ``robot.dt``).
+    fit_fraction : float
+        Fit on this first fraction of the log's duration; the rest is held out and judged
+        (1: fit on everything, no held-out check).
+    segments : int
+        Segments of the fitted part for the bootstrap.
+    bootstrap : int
+        Bootstrap replicates (0: no intervals).
+    rng : numpy.random.Generator, optional
+        For the bootstrap's segment draws (default: ``default_rng(0)``).
+    cross_terms : {"auto", "fit", "none"}
+        Fit the four-coefficient form and keep the cross terms only when identified (auto),
+        always (fit), or fit the two-coefficient form only (none).
+    kind : {"inekf", "ekf"}
+    callback : ProgressCallback, optional
+
+    Raises
+    ------
+    DataError
+        A log the noise cannot be fitted from (:func:`check_log`), or a filter that fails with
+        every setting tried.
+    ArgumentError
+        A parameter out of range.
+    """
+    _check_args(step, fit_fraction, segments, bootstrap)
+    if cross_terms not in ("auto", "fit", "none"):
+        raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
+    if kind not in ("inekf", "ekf"):
+        raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    t_start, t_end = float(log.odometry[0, 0]), float(log.odometry[-1, 0])
+    until = t_start + fit_fraction * (t_end - t_start)
+    check_log(log, until if fit_fraction < 1.0 else None)
+    fit_end = until if fit_fraction < 1.0 else None
+    _warm_up()
+    t0 = time.perf_counter()
+    edges = np.linspace(t_start, until, segments + 1)
+    edges[-1] = np.inf
+
+    def objective(free):
+        fixed = {n: SPEC_DEFAULTS[n] for n in PARAMS if n not in free}
+        return _Objective(log, step, fit_end, kind, free, fixed, edges)
+
+    task = f"fit noise, robot {log.robot}"
+    report(callback, task, 0, bootstrap + 2, unit="fit", note="two-coefficient fit")
+    # The two-coefficient fit (cross terms exactly 0), then the four-coefficient one from it.
+    two = objective(("trans", "rot") + SENSOR)
+    two.fixed.update({n: 0.0 for n in CROSS})
+    spec_seg = two.segment_logliks([math.log(SPEC_DEFAULTS[n]) for n in two.free])
+    if spec_seg is None:
+        raise DataError(f"robot {log.robot}: numerical failure in the filter with SPEC's "
+                        f"default noise")
+    two.scale = max(1.0, abs(float(spec_seg.sum())))
+    theta2 = _minimise(two, [math.log(_START[n]) for n in two.free])
+    seg2 = two.segment_logliks(theta2)
+    if seg2 is None:
+        raise DataError(f"robot {log.robot}: numerical failure in the filter at every setting "
+                        f"tried")
+    ll2 = float(seg2.sum())
+    four = None
+    cross = {"identified": False, "lr": None, "threshold": float(stats.chi2.ppf(0.95, 2)),
+             "values": None}
+    chosen, theta = two, theta2
+    if cross_terms != "none":
+        report(callback, task, 1, bootstrap + 2, unit="fit", note="four-coefficient fit")
+        four = objective(PARAMS)
+        four.scale = two.scale
+        v2 = two.values(theta2)
+        start4 = [math.log(v2[n]) if n not in CROSS else math.log(_START[n]) for n in PARAMS]
+        theta4 = _minimise(four, start4)
+        seg4 = four.segment_logliks(theta4)
+        if seg4 is not None:
+            ll4 = float(seg4.sum())
+            v4 = four.values(theta4)
+            at_floor = [v4[n] <= BOUNDS[n][0] * 1.01 for n in CROSS]
+            lr = max(0.0, 2.0 * (ll4 - ll2))
+            cross.update(lr=lr, values={n: v4[n] for n in CROSS},
+                         identified=bool(lr > cross["threshold"] and not any(at_floor)))
+            if cross_terms == "fit" or cross["identified"]:
+                chosen, theta = four, theta4
+    report(callback, task, 2, bootstrap + 2, unit="fit", note="bootstrap")
+    values = chosen.values(theta)
+    seg_best = chosen.segment_logliks(theta)
+    reps = np.empty((bootstrap, len(PARAMS)))
+    for b in range(bootstrap):
+        chosen.weights = rng.multinomial(segments, np.full(segments, 1.0 / segments)) \
+            .astype(float)
+        vb = chosen.values(_minimise(chosen, theta))
+        reps[b] = [vb[n] for n in PARAMS]
+        report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
+    chosen.weights = np.ones(segments)
+    evaluations = two.evaluations + (four.evaluations if four is not None else 0)
+    intervals = {}
+    for i, n in enumerate(PARAMS):
+        if n not in chosen.free or bootstrap == 0:
+            intervals[n] = None
+        else:
+            lo, hi = np.percentile(reps[:, i], [2.5, 97.5])
+            intervals[n] = (float(lo), float(hi))
+    heldout: dict = {"updates": 0}
+    if fit_fraction < 1.0:
+        try:
+            heldout = heldout_check(log, values, step, until, kind)
+            spec = heldout_check(log, SPEC_DEFAULTS, step, until, kind)
+            heldout.update(loglik_spec=spec["loglik"], mean_nis_spec=spec["mean_nis"])
+        except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
+            raise DataError(f"robot {log.robot}: numerical failure in the filter over the "
+                            f"held-out part") from None
+    report(callback, task, bootstrap + 2, bootstrap + 2, unit="fit", finished=True)
+    return NoiseFit(robot=log.robot, step_s=float(step), fit_until=until,
+                    fit_fraction=float(fit_fraction), values=values, intervals=intervals,
+                    loglik=float(seg_best.sum()), loglik_spec=float(spec_seg.sum()),
+                    updates=int(len(innovations(log, values, step, fit_end, kind))),
+                    cross_terms=cross, heldout=heldout, geometry=sensor_geometry(log),
+                    bootstrap=int(bootstrap), segments=int(segments),
+                    evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
+                    replicates=reps)
