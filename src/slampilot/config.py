@@ -316,6 +316,11 @@ def _merge(tree: dict[str, Any], key: str, value: Any) -> None:
     sub[name] = value
 
 
+PROVENANCE = "provenance"
+"""A table a config may carry to say where it came from (``slampilot fit-noise`` writes one);
+the loader checks that it is a table and otherwise ignores it."""
+
+
 def config_from_dict(data: dict[str, Any], overrides: Iterable[str] = ()) -> Config:
     """Build and validate a :class:`Config` from nested dicts plus ``key=value`` overrides."""
     tree: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
@@ -330,6 +335,11 @@ def config_from_dict(data: dict[str, Any], overrides: Iterable[str] = ()) -> Con
             if seed < 0:
                 raise ConfigError(f"config: seed must be >= 0, got {seed}")
             kwargs["seed"] = seed
+            continue
+        if name == PROVENANCE:
+            # Where a config (fragment) came from: recorded by whoever wrote it, never read.
+            if not isinstance(value, dict):
+                raise ConfigError(f"config: {PROVENANCE} must be a table")
             continue
         if name not in _SECTIONS:
             raise ConfigError(f"config: unknown key {name!r}")

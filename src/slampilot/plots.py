@@ -326,3 +326,44 @@ def write_evaluation_plots(report, comparison, cfg, policy, directory) -> list[s
                                 f"(pose unc. {res[0].pose_uncertainty[0]:.4f} vs "
                                 f"{res[1].pose_uncertainty[0]:.4f})")
     return [str(p) for p in written]
+
+
+def plot_noise_fits(fits, path: str | Path) -> None:
+    """The noise fits of several robots side by side (:class:`slampilot.realdata.noisefit.
+    NoiseFit`): one panel per coefficient (estimate, 95% bootstrap interval, SPEC's default as a
+    dashed line) and one of the held-out mean NIS against its 95% band."""
+    from .realdata.noisefit import PARAMS, SPEC_DEFAULTS
+
+    fig, axes = plt.subplots(1, len(PARAMS) + 1, figsize=(2.3 * (len(PARAMS) + 1), 3.4))
+    robots = [f.robot for f in fits]
+    x = np.arange(len(fits))
+    for ax, n in zip(axes, PARAMS):
+        vals = np.array([f.values[n] for f in fits])
+        lo = np.array([f.intervals[n][0] if f.intervals.get(n) else v
+                       for f, v in zip(fits, vals)])
+        hi = np.array([f.intervals[n][1] if f.intervals.get(n) else v
+                       for f, v in zip(fits, vals)])
+        ax.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="o", color="tab:blue", capsize=3)
+        ax.axhline(SPEC_DEFAULTS[n], ls="--", color="0.4", lw=1, label="SPEC default")
+        ax.set_title(n, fontsize=9)
+        ax.set_xticks(x, [str(r) for r in robots])
+        ax.set_xlabel("robot")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    ax = axes[-1]
+    for i, f in enumerate(fits):
+        if not f.heldout.get("updates"):
+            continue
+        lo, hi = f.heldout["band"]
+        ax.fill_between([i - 0.3, i + 0.3], lo, hi, color="tab:green", alpha=0.3, lw=0)
+        ax.plot(i, f.heldout["mean_nis"], "o", color="tab:blue")
+        ax.plot(i, f.heldout["mean_nis_spec"], "x", color="tab:red",
+                label="SPEC defaults" if i == 0 else None)
+    ax.set_yscale("log")
+    ax.set_xticks(x, [str(r) for r in robots])
+    ax.set_xlabel("robot")
+    ax.set_title("held-out mean NIS", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -14,6 +14,7 @@ import time
 from .. import __version__
 from ..config import load_config
 from ..errors import ArgumentError, SlampilotError
+from . import fit_noise
 
 # Library parameter -> the flag that sets it, for every command.
 FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "--resume",
@@ -26,6 +27,7 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
          "reference_legs": "--reference-legs"}
+FLAGS.update(fit_noise.FLAGS)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -191,29 +193,55 @@ def _add_replay_parser(sub) -> None:
     p.add_argument("--robot", "-r", type=int, required=True, help="robot number, 1..5")
     p.add_argument("--json", metavar="OUT", default=None, help="write the report as JSON")
     p.add_argument("--plot", metavar="PNG", default=None, help="write a map figure")
-    p.add_argument("--trans-noise", type=_nonnegative_float, default=0.2,
+    p.add_argument("--trans-noise", type=_nonnegative_float, default=None,
                    help="odometry translation std per metre of each log step (default 0.2)")
-    p.add_argument("--rot-noise", type=_nonnegative_float, default=0.2,
+    p.add_argument("--rot-noise", type=_nonnegative_float, default=None,
                    help="odometry rotation std per radian of each log step (default 0.2)")
-    p.add_argument("--trans-from-rot", type=_nonnegative_float, default=0.0,
+    p.add_argument("--trans-from-rot", type=_nonnegative_float, default=None,
                    help="cross term: translation std per radian turned (default 0)")
-    p.add_argument("--rot-from-trans", type=_nonnegative_float, default=0.0,
+    p.add_argument("--rot-from-trans", type=_nonnegative_float, default=None,
                    help="cross term: rotation std per metre driven (default 0)")
     p.add_argument("--floor-xy", type=_nonnegative_float, default=0.0,
                    help="random-walk position noise, m per sqrt(s), so a robot standing still "
                         "still loses certainty (default 0: off)")
     p.add_argument("--floor-rot", type=_nonnegative_float, default=0.0,
                    help="random-walk heading noise, rad per sqrt(s) (default 0: off)")
-    p.add_argument("--range-std", type=_positive_float, default=0.1,
+    p.add_argument("--range-std", type=_positive_float, default=None,
                    help="range noise std, m (default 0.1)")
-    p.add_argument("--bearing-std", type=_positive_float, default=0.05,
+    p.add_argument("--bearing-std", type=_positive_float, default=None,
                    help="bearing noise std, rad (default 0.05)")
     p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
                    help="EKF update: right-invariant (default) or textbook (filter.kind)")
     p.add_argument("--gate", type=_positive_float, default=None,
                    help="chi-square gate on the innovation of re-sightings, e.g. 13.8 "
                         "(default: none)")
+    _add_config_args(p)
     p.set_defaults(func=_cmd_replay_mrclam)
+
+
+# The replay's noise flags and their defaults (per log step); a --config replaces them all.
+_REPLAY_NOISE = {"trans_noise": 0.2, "rot_noise": 0.2, "trans_from_rot": 0.0,
+                 "rot_from_trans": 0.0, "range_std": 0.1, "bearing_std": 0.05}
+
+
+def _replay_noise(args) -> dict:
+    """The replay's noise: the flags (per log step), or a config's ``[noise]`` and ``[sensor]``
+    stds per ``robot.dt`` step (e.g. a ``slampilot fit-noise`` fragment) and its filter kind."""
+    given = [k for k in _REPLAY_NOISE if getattr(args, k) is not None]
+    if args.config is None and not args.overrides:
+        vals = {k: (_REPLAY_NOISE[k] if getattr(args, k) is None else getattr(args, k))
+                for k in _REPLAY_NOISE}
+        return {"motion": (vals["trans_noise"], vals["rot_noise"], vals["trans_from_rot"],
+                           vals["rot_from_trans"]), "range_std": vals["range_std"],
+                "bearing_std": vals["bearing_std"], "kind": args.filter_kind, "noise_step": 0.0}
+    if given:
+        raise ArgumentError(given[0], "cannot be combined with --config or --set: the config "
+                                      "gives the noise")
+    cfg = _config(args)
+    n = cfg.noise
+    return {"motion": (n.trans, n.rot, n.trans_from_rot, n.rot_from_trans),
+            "range_std": cfg.sensor.range_std, "bearing_std": cfg.sensor.bearing_std,
+            "kind": cfg.filter.kind, "noise_step": cfg.robot.dt}
 
 
 def _cmd_replay_mrclam(args) -> int:
@@ -223,14 +251,15 @@ def _cmd_replay_mrclam(args) -> int:
 
     from ..realdata.mrclam import input_files
 
-    _check_outputs({"json": args.json, "plot": args.plot}, input_files(args.dir, args.robot))
+    _check_outputs({"json": args.json, "plot": args.plot},
+                   {**input_files(args.dir, args.robot), "the config": args.config})
+    noise = _replay_noise(args)
     result = replay_mrclam(
-        args.dir, args.robot,
-        motion=OdometryModel(args.trans_noise, args.rot_noise, args.trans_from_rot,
-                             args.rot_from_trans),
-        range_std=args.range_std, bearing_std=args.bearing_std,
+        args.dir, args.robot, motion=OdometryModel(*noise["motion"]),
+        range_std=noise["range_std"], bearing_std=noise["bearing_std"],
         gate=float("inf") if args.gate is None else args.gate,
-        floor_xy=args.floor_xy, floor_rot=args.floor_rot, kind=args.filter_kind)
+        floor_xy=args.floor_xy, floor_rot=args.floor_rot, kind=noise["kind"],
+        noise_step=noise["noise_step"])
     # Write the outputs before printing, so a failure to write is the only thing reported.
     if args.plot:
         from ..plots import plot_replay
@@ -556,6 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     # -- replay (real data) --
     _add_replay_parser(sub)
+    fit_noise.add_parser(sub, _Parser, _positive_float)
     # -- drive --
     _add_drive_parser(sub)
     _add_train_parsers(sub)

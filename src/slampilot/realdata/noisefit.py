@@ -37,8 +37,9 @@ Cross terms
 The four-coefficient odometry form adds translation noise per radian turned and rotation noise
 per metre driven.  Both are fitted (from a start beside the two-coefficient fit) and kept only
 when identified: the likelihood-ratio statistic against the two-coefficient fit exceeds the
-chi-square(2) 95% point (conservative: the null lies on the boundary) and neither ends at its
-lower bound; otherwise they are reported as not identified and written as 0.
+chi-square(2) 95% point (conservative: the null lies on the boundary), and then only those that
+do not end at their lower bound (the fit is redone with the other held at 0); a term not
+identified is reported so and written as 0.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ from scipy import optimize, stats
 from ..errors import ArgumentError, DataError
 from ..progress import ProgressCallback, report
 from .mrclam import MrclamLog
-from .replay import _warm_up, replay_loop
+from .replay import replay_loop
 
 #: The fitted quantities, in the order of every parameter vector here.
 PARAMS = ("trans", "rot", "trans_from_rot", "rot_from_trans", "range_std", "bearing_std")
@@ -263,8 +264,9 @@ class NoiseFit:
     updates : int
         Re-sightings in the fitted part.
     cross_terms : dict
-        ``identified`` (bool), ``lr`` (likelihood-ratio statistic against the two-coefficient
-        fit), ``threshold``, ``values`` (the four-coefficient fit's cross terms).
+        ``identified`` (bool), ``terms`` (those kept), ``lr`` (likelihood-ratio statistic of
+        the four-coefficient fit against the two-coefficient one), ``threshold``, ``values``
+        (the four-coefficient fit's cross terms).
     heldout : dict
         On the held-out rest: ``updates``, ``mean_nis``, ``band`` (95%), ``inside``,
         ``loglik``, ``loglik_spec``, ``mean_nis_spec``.
@@ -386,7 +388,6 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
     until = t_start + fit_fraction * (t_end - t_start)
     check_log(log, until if fit_fraction < 1.0 else None)
     fit_end = until if fit_fraction < 1.0 else None
-    _warm_up()
     t0 = time.perf_counter()
     edges = np.linspace(t_start, until, segments + 1)
     edges[-1] = np.inf
@@ -413,7 +414,7 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
     ll2 = float(seg2.sum())
     four = None
     cross = {"identified": False, "lr": None, "threshold": float(stats.chi2.ppf(0.95, 2)),
-             "values": None}
+             "values": None, "terms": []}
     chosen, theta = two, theta2
     if cross_terms != "none":
         report(callback, task, 1, bootstrap + 2, unit="fit", note="four-coefficient fit")
@@ -426,12 +427,23 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
         if seg4 is not None:
             ll4 = float(seg4.sum())
             v4 = four.values(theta4)
-            at_floor = [v4[n] <= BOUNDS[n][0] * 1.01 for n in CROSS]
             lr = max(0.0, 2.0 * (ll4 - ll2))
-            cross.update(lr=lr, values={n: v4[n] for n in CROSS},
-                         identified=bool(lr > cross["threshold"] and not any(at_floor)))
-            if cross_terms == "fit" or cross["identified"]:
+            # A term that ends at its lower bound is not there, whatever the other one does.
+            kept = tuple(n for n in CROSS if cross_terms == "fit" or v4[n] > BOUNDS[n][0] * 1.01)
+            found = lr > cross["threshold"] and bool(kept)
+            cross.update(lr=lr, values={n: v4[n] for n in CROSS}, identified=bool(found),
+                         terms=list(kept) if found else [])
+            if cross_terms == "fit":
                 chosen, theta = four, theta4
+            elif found and len(kept) == len(CROSS):
+                chosen, theta = four, theta4
+            elif found:
+                # Refit with the term that is not there held at exactly 0.
+                three = objective(("trans", "rot") + kept + SENSOR)
+                three.fixed.update({n: 0.0 for n in CROSS if n not in kept})
+                three.scale = two.scale
+                theta = _minimise(three, [math.log(v4[n]) for n in three.free])
+                chosen = three
     report(callback, task, 2, bootstrap + 2, unit="fit", note="bootstrap")
     values = chosen.values(theta)
     seg_best = chosen.segment_logliks(theta)
@@ -443,7 +455,8 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
         reps[b] = [vb[n] for n in PARAMS]
         report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
     chosen.weights = np.ones(segments)
-    evaluations = two.evaluations + (four.evaluations if four is not None else 0)
+    evaluations = two.evaluations + (four.evaluations if four is not None else 0) + \
+        (chosen.evaluations if chosen is not two and chosen is not four else 0)
     intervals = {}
     for i, n in enumerate(PARAMS):
         if n not in chosen.free or bootstrap == 0:
@@ -469,3 +482,56 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
                     bootstrap=int(bootstrap), segments=int(segments),
                     evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
                     replicates=reps)
+
+
+# -- the config fragment ---------------------------------------------------------------------------
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(float(value))
+    return str(value)
+
+
+def config_fragment(fit: NoiseFit, dataset: str, date: str) -> str:
+    """The TOML config fragment of a fit: ``[robot] dt`` (the step the coefficients are per),
+    ``[noise]``, ``[sensor]`` (the fitted stds and the reach :func:`sensor_geometry` found)
+    and a ``[provenance]`` table (which the config loader accepts and ignores) with the data,
+    the robot, the date and the figures.
+
+    Any key not given keeps its default when the fragment is loaded as a config.
+    """
+    v = fit.values
+    ho = fit.heldout
+    prov = {"source": "slampilot fit-noise", "dataset": dataset, "robot": fit.robot,
+            "date": date, "filter_kind": fit.kind, "step_s": fit.step_s,
+            "fit_fraction": fit.fit_fraction, "updates": fit.updates,
+            "loglik": fit.loglik, "loglik_spec_defaults": fit.loglik_spec,
+            "loglik_gain": fit.loglik_gain,
+            "cross_terms_identified": bool(fit.cross_terms["identified"]),
+            "bootstrap": fit.bootstrap, "segments": fit.segments,
+            "geometry_quantile": fit.geometry["quantile"]}
+    if fit.cross_terms["lr"] is not None:
+        prov["cross_terms_lr"] = fit.cross_terms["lr"]
+    if ho.get("updates"):
+        prov.update(heldout_updates=ho["updates"], heldout_mean_nis=ho["mean_nis"],
+                    heldout_band=list(ho["band"]), heldout_inside=ho["inside"])
+    lines = [f"# Noise of MRCLAM robot {fit.robot}, fitted from its log by slampilot fit-noise "
+             f"(maximum innovation likelihood).",
+             f"# Motion coefficients are per robot.dt = {fit.step_s:g} s step; use with "
+             f"--config.", "", "[robot]", f"dt = {_toml(fit.step_s)}", "", "[noise]"]
+    lines += [f"{n} = {_toml(v[n])}" for n in MOTION]
+    lines += ["", "[sensor]", f"range_std = {_toml(v['range_std'])}",
+              f"bearing_std = {_toml(v['bearing_std'])}",
+              f"max_range = {_toml(fit.geometry['max_range'])}",
+              f"fov_deg = {_toml(fit.geometry['fov_deg'])}", "", "[provenance]"]
+    lines += [f"{k} = {_toml(x)}" for k, x in prov.items()]
+    for n in PARAMS:
+        if fit.intervals.get(n) is not None:
+            lines.append(f"interval_{n} = {_toml(list(fit.intervals[n]))}")
+    return "\n".join(lines) + "\n"

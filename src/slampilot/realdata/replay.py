@@ -320,7 +320,7 @@ class ReplayResult:
 def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
                range_std: float = DEFAULT_RANGE_STD, bearing_std: float = DEFAULT_BEARING_STD,
                gate: float = np.inf, floor_xy: float = 0.0, floor_rot: float = 0.0,
-               kind: str = "inekf") -> ReplayResult:
+               kind: str = "inekf", noise_step: float = 0.0) -> ReplayResult:
     """Run EKF-SLAM over a loaded log and judge its map against the ground truth.
 
     Parameters
@@ -336,6 +336,9 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         Random-walk process noise std per sqrt(second) (m, rad); 0: off.
     kind : {"inekf", "ekf"}
         The filter's update (``filter.kind``).
+    noise_step : float
+        0: the motion coefficients are per log step (this module's convention); positive: per
+        step of that many seconds (a config's ``robot.dt``; see :func:`replay_loop`).
     """
     if kind not in ("ekf", "inekf"):
         raise DataError(f"filter kind must be ekf or inekf, got {kind!r}")
@@ -362,7 +365,8 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
                 np.ascontiguousarray(odo[:, 2]), log.meas_time, log.meas_landmark,
                 log.meas_range, log.meas_bearing, mu, P, slot_of, lm_of_slot, n_seen,
                 motion.as_array(), float(range_std) ** 2, float(bearing_std) ** 2, float(gate),
-                float(floor_xy) ** 2, float(floor_rot) ** 2, path, kind == "inekf")
+                float(floor_xy) ** 2, float(floor_rot) ** 2, path, kind == "inekf",
+                float(noise_step))
     except (ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise _numerical_failure(log.robot, f"{type(exc).__name__}: {exc}") from None
     runtime = time.perf_counter() - t0

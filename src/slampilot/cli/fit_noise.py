@@ -1,0 +1,162 @@
+"""``slampilot fit-noise mrclam DIR --robot N --out FILE.toml``: a robot's noise from its log.
+
+Fits one robot (``--robot``) or several (``--robots``, the ``--robot`` one among them) with
+:func:`slampilot.realdata.noisefit.fit_noise`, writes the ``--robot`` fit as a config fragment
+that ``train``, ``evaluate``, ``drive`` and ``replay`` take with ``--config``, and prints the
+estimates side by side.
+"""
+
+from __future__ import annotations
+
+import datetime
+import sys
+from pathlib import Path
+
+from ..errors import SlampilotError
+
+FLAGS = {"step": "--step", "fit_fraction": "--fit-fraction", "segments": "--segments",
+         "bootstrap": "--bootstrap", "cross_terms": "--cross-terms"}
+"""Library parameters of this command -> their flags (merged into the CLI's table)."""
+
+
+def _parse_robots(text: str) -> list[int]:
+    try:
+        robots = [int(p) for p in text.split(",")]
+    except ValueError:
+        raise SlampilotError(f"--robots: expected comma-separated robot numbers, got "
+                             f"{text!r}") from None
+    if len(set(robots)) != len(robots):
+        raise SlampilotError(f"--robots: robots must be distinct, got {text!r}")
+    return robots
+
+
+def add_parser(sub, parser_class, check_float) -> None:
+    """Register ``fit-noise`` on the subparsers ``sub``."""
+    p_fit = sub.add_parser("fit-noise", help="fit a robot's motion and sensor noise to its log")
+    fit_sub = p_fit.add_subparsers(dest="fit_command", metavar="DATASET",
+                                   parser_class=parser_class)
+    p_fit.set_defaults(_actions=fit_sub, _parser=p_fit)
+    p = fit_sub.add_parser(
+        "mrclam", help="UTIAS MRCLAM data set: fit one robot's noise (or several robots')",
+        description="Maximise the innovation log-likelihood of the replay's EKF-SLAM over the "
+                    "motion-noise coefficients and the range and bearing std, with bootstrap "
+                    "intervals over log segments; judge the fit on the held-out rest of the "
+                    "log; write the fit as a config fragment.")
+    p.add_argument("dir", metavar="DIR",
+                   help="data set folder, e.g. ../shared/data/mrclam/MRCLAM_Dataset1")
+    p.add_argument("--robot", "-r", type=int, required=True,
+                   help="robot whose fit is written to --out, 1..5")
+    p.add_argument("--robots", default=None, metavar="N,N,...",
+                   help="also fit these robots and report them side by side (default: --robot)")
+    p.add_argument("--out", required=True, metavar="FILE.toml", help="config fragment to write")
+    p.add_argument("--json", default=None, metavar="OUT", help="write every fit as JSON")
+    p.add_argument("--plot", default=None, metavar="PNG",
+                   help="write the estimates and held-out NIS of every robot fitted")
+    p.add_argument("--step", type=check_float, default=0.2,
+                   help="seconds per step of the motion coefficients, the simulator's robot.dt "
+                        "(default 0.2)")
+    p.add_argument("--fit-fraction", type=float, default=0.7,
+                   help="fit on this first fraction of the log, judge on the rest (default 0.7)")
+    p.add_argument("--segments", type=int, default=20,
+                   help="log segments of the bootstrap (default 20)")
+    p.add_argument("--bootstrap", type=int, default=30,
+                   help="bootstrap replicates for the intervals (default 30; 0: none)")
+    p.add_argument("--cross-terms", choices=["auto", "fit", "none"], default="auto",
+                   help="four-coefficient form: keep the cross terms when identified (auto, "
+                        "default), always (fit), or fit two coefficients only (none)")
+    p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
+                   help="EKF update (filter.kind; default inekf)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def report_text(fits) -> str:
+    """The side-by-side table the command prints."""
+    from ..realdata.noisefit import PARAMS, SPEC_DEFAULTS
+
+    def cell(fit, n):
+        v = fit.values[n]
+        iv = fit.intervals.get(n)
+        return f"{v:.4g}" + (f" [{iv[0]:.3g}, {iv[1]:.3g}]" if iv is not None else "")
+
+    head = f"{'':<16}" + "".join(f"{'robot ' + str(f.robot):>26}" for f in fits) + \
+        f"{'SPEC default':>14}"
+    lines = [f"noise per {fits[0].step_s:g} s step, fitted on the first "
+             f"{fits[0].fit_fraction:.0%} of each log; estimate [95% bootstrap interval]", "",
+             head, "-" * len(head)]
+    for n in PARAMS:
+        lines.append(f"{n:<16}" + "".join(f"{cell(f, n):>26}" for f in fits) +
+                     f"{SPEC_DEFAULTS[n]:>14g}")
+
+    def row(name, fn):
+        lines.append(f"{name:<16}" + "".join(f"{fn(f):>26}" for f in fits))
+
+    row("cross terms", lambda f: (",".join(t.split("_")[0] + "<-" + t.split("_")[-1]
+                                           for t in f.cross_terms["terms"])
+                                  if f.cross_terms["identified"] else
+                                  "not identified") +
+        ("" if f.cross_terms["lr"] is None else f" (LR {f.cross_terms['lr']:.0f})"))
+    row("log L gained", lambda f: f"{f.loglik_gain:.1f} ({f.updates} upd.)")
+    row("held-out NIS", lambda f: "-" if not f.heldout.get("updates") else
+        f"{f.heldout['mean_nis']:.3f} ({f.heldout['updates']} upd.)")
+    row("  95% band", lambda f: "-" if not f.heldout.get("updates") else
+        f"[{f.heldout['band'][0]:.3f}, {f.heldout['band'][1]:.3f}] " +
+        ("in" if f.heldout["inside"] else "OUT"))
+    row("  with SPEC", lambda f: "-" if not f.heldout.get("updates") else
+        f"{f.heldout['mean_nis_spec']:.3f}")
+    row("max range (m)", lambda f: f"{f.geometry['max_range']:.2f}")
+    row("fov (deg)", lambda f: f"{f.geometry['fov_deg']:.1f}")
+    row("fit time (s)", lambda f: f"{f.runtime_s:.1f}")
+    return "\n".join(lines) + "\n"
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from ..config import load_config
+    from ..fileio import atomic_write_json, atomic_write_text, check_outputs
+    from ..realdata.mrclam import check_folder, input_files, load_robot
+    from ..realdata.noisefit import config_fragment, fit_noise
+    from . import TqdmProgress
+
+    robots = [args.robot] if args.robots is None else _parse_robots(args.robots)
+    if args.robot not in robots:
+        raise SlampilotError(f"--robots: must include --robot {args.robot}, got {args.robots!r}")
+    inputs = {}
+    for r in robots:
+        inputs.update({f"{k} of robot {r}": p for k, p in input_files(args.dir, r).items()})
+    if Path(args.out).suffix.lower() != ".toml":
+        raise SlampilotError(f"--out: {args.out}: the config fragment must be a .toml file")
+    check_outputs({"out": args.out, "json": args.json, "plot": args.plot}, inputs)
+    if args.plot:
+        from ..plots import figure_format
+        figure_format(args.plot)  # an unusable suffix fails before the work, not after
+    folder = check_folder(args.dir)
+    bars = TqdmProgress(enabled=not args.quiet, leave=False)
+    fits = []
+    seeds = np.random.SeedSequence(args.seed).spawn(len(robots))
+    try:
+        for r, ss in zip(robots, seeds):
+            fits.append(fit_noise(load_robot(folder, r), step=args.step,
+                                  fit_fraction=args.fit_fraction, segments=args.segments,
+                                  bootstrap=args.bootstrap, rng=np.random.default_rng(ss),
+                                  cross_terms=args.cross_terms, kind=args.filter_kind,
+                                  callback=bars))
+    finally:
+        bars.close()
+    main_fit = fits[robots.index(args.robot)]
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    text = config_fragment(main_fit, folder.resolve().name, date)
+    atomic_write_text(args.out, text)
+    load_config(args.out)  # the fragment must load as a config; a failure here is a bug
+    if args.plot:
+        from ..plots import plot_noise_fits
+        plot_noise_fits(fits, args.plot)
+    if args.json:
+        atomic_write_json(args.json, {"dataset": folder.resolve().name, "date": date,
+                                "written": str(args.out), "robot": args.robot,
+                                "fits": [f.summary() for f in fits]})
+    sys.stdout.write(report_text(fits))
+    sys.stdout.write(f"\nwrote {args.out} (robot {args.robot})\n")
+    return 0

@@ -1,0 +1,180 @@
+"""``slampilot fit-noise mrclam``: the fragment it writes, the commands that take it, bad logs.
+
+Runs on synthetic logs written in MRCLAM format to ``tmp_path`` (see :func:`write_log`).
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_noisefit import simulate_log
+from test_replay import write_synthetic
+
+from slampilot.cli import main
+from slampilot.config import load_config
+
+
+def write_log(folder: Path, log, robot: int = 1, sightings: bool = True) -> None:
+    """Write ``log`` (a :class:`MrclamLog`) as an MRCLAM data set folder; barcodes are
+    ``100 + subject``.  ``sightings=False`` writes only sightings of another robot."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "Barcodes.dat").write_text(
+        "# subject barcode\n" + "".join(f"{s} {100 + s}\n" for s in range(1, 21)))
+    (folder / "Landmark_Groundtruth.dat").write_text(
+        "# subject x y sx sy\n" + "".join(f"{6 + j} {float(x)!r} {float(y)!r} 0.001 0.001\n"
+                                          for j, (x, y) in enumerate(log.landmarks_true)))
+    (folder / f"Robot{robot}_Odometry.dat").write_text(
+        "# time v w\n" + "".join(f"{float(t)!r} {float(v)!r} {float(w)!r}\n" for t, v, w in log.odometry))
+    if sightings:
+        rows = zip(log.meas_time, log.meas_landmark, log.meas_range, log.meas_bearing)
+        text = "".join(f"{float(t)!r} {106 + j} {float(r)!r} {float(b)!r}\n" for t, j, r, b in rows)
+    else:
+        text = "".join(f"{float(t)!r} 102 2.0 0.1\n" for t in log.odometry[::50, 0])
+    (folder / f"Robot{robot}_Measurement.dat").write_text("# time barcode range bearing\n" + text)
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    f = tmp_path_factory.mktemp("noisy") / "data"
+    write_log(f, simulate_log(seconds=600.0, seed=11))
+    return f
+
+
+@pytest.fixture(scope="module")
+def fitted(folder, tmp_path_factory):
+    out = tmp_path_factory.mktemp("fit")
+    argv = ["fit-noise", "mrclam", str(folder), "--robot", "1", "--bootstrap", "2",
+            "--segments", "4", "--out", str(out / "noise.toml"), "--json",
+            str(out / "fit.json"), "--plot", str(out / "fit.png"), "--quiet"]
+    rc = main(argv)
+    assert rc == 0
+    return out
+
+
+def _run(capsys, *argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _one_line_error(rc, err, *needles):
+    assert rc != 0
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("slampilot: error:"), err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+
+
+def test_fit_noise_writes_a_fragment_json_and_plot(fitted):
+    frag = tomllib.loads((fitted / "noise.toml").read_text())
+    assert set(frag) == {"robot", "noise", "sensor", "provenance"}
+    assert frag["provenance"]["robot"] == 1 and frag["provenance"]["dataset"] == "data"
+    rep = json.loads((fitted / "fit.json").read_text())
+    assert rep["fits"][0]["values"]["trans"] == frag["noise"]["trans"]
+    assert rep["fits"][0]["heldout"]["updates"] > 0
+    assert (fitted / "fit.png").stat().st_size > 1000
+
+
+def test_the_fragment_merges_onto_the_defaults(fitted):
+    cfg = load_config(fitted / "noise.toml")
+    frag = tomllib.loads((fitted / "noise.toml").read_text())
+    assert cfg.noise.rot == frag["noise"]["rot"]
+    assert cfg.sensor.range_std == frag["sensor"]["range_std"]
+    assert cfg.world.size == 35.0 and cfg.psdp.horizon == 1 and cfg.svm.C == 5.0
+
+
+def test_drive_and_config_show_accept_the_fragment(fitted, capsys):
+    rc, out, err = _run(capsys, "drive", "--config", fitted / "noise.toml", "--json",
+                        fitted / "drive.json")
+    assert rc == 0, err
+    rc, out, err = _run(capsys, "config", "show", fitted / "noise.toml")
+    assert rc == 0 and "provenance" not in out
+
+
+@pytest.mark.slow
+def test_train_and_evaluate_accept_the_fragment(fitted, capsys):
+    pol = fitted / "p.policy"
+    rc, out, err = _run(capsys, "train", fitted / "noise.toml", "--set", "psdp.m1=4",
+                        "--workers", "1", "--out", pol, "--quiet")
+    assert rc == 0, err
+    rc, out, err = _run(capsys, "evaluate", pol, "--config", fitted / "noise.toml",
+                        "--trials", "2", "--landmarks", "15", "--quiet")
+    assert rc == 0, err
+
+
+def test_replay_takes_the_fragment_and_refuses_it_with_noise_flags(folder, fitted, capsys):
+    rc, out, err = _run(capsys, "replay", "mrclam", folder, "--robot", "1", "--config",
+                        fitted / "noise.toml")
+    assert rc == 0, err
+    # The fragment's noise per robot.dt step gives the fitted part's consistent NIS of ~2.
+    nis = float([ln for ln in out.splitlines() if ln.startswith("mean NIS:")][0].split()[2])
+    assert 1.7 < nis < 2.4
+    rc, out, err = _run(capsys, "replay", "mrclam", folder, "--robot", "1", "--config",
+                        fitted / "noise.toml", "--trans-noise", "0.3")
+    _one_line_error(rc, err, "--trans-noise", "--config")
+
+
+def test_a_provenance_that_is_not_a_table_is_refused(tmp_path, capsys):
+    p = tmp_path / "c.toml"
+    p.write_text('provenance = "x"\n')
+    rc, out, err = _run(capsys, "config", "show", p)
+    _one_line_error(rc, err, "provenance must be a table")
+
+
+# -- bad logs and bad arguments: one line, nothing written ----------------------------------------
+
+def _fit(capsys, folder, out, *extra):
+    return _run(capsys, "fit-noise", "mrclam", folder, "--robot", "1", "--out", out,
+                "--bootstrap", "0", "--quiet", *extra)
+
+
+def test_constant_odometry_is_a_one_line_error(tmp_path, capsys):
+    write_synthetic(tmp_path / "circle")  # one command throughout
+    rc, out, err = _fit(capsys, tmp_path / "circle", tmp_path / "n.toml")
+    _one_line_error(rc, err, "odometry is constant")
+    assert not (tmp_path / "n.toml").exists()
+
+
+def test_no_landmark_seen_is_a_one_line_error(tmp_path, capsys):
+    write_log(tmp_path / "blind", simulate_log(seconds=60.0), sightings=False)
+    rc, out, err = _fit(capsys, tmp_path / "blind", tmp_path / "n.toml")
+    _one_line_error(rc, err, "no landmark is seen")
+    assert not (tmp_path / "n.toml").exists()
+
+
+def test_too_short_a_log_is_a_one_line_error(tmp_path, capsys):
+    write_log(tmp_path / "short", simulate_log(seconds=15.0))
+    rc, out, err = _fit(capsys, tmp_path / "short", tmp_path / "n.toml")
+    _one_line_error(rc, err, "too short to fit")
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (("--robots", "2,3"), "must include --robot 1"),
+    (("--robots", "1,x"), "--robots"),
+    (("--fit-fraction", "0.01"), "--fit-fraction"),
+    (("--segments", "2"), "--segments"),
+    (("--bootstrap", "-3"), "--bootstrap"),
+])
+def test_bad_arguments_are_one_line_errors(folder, tmp_path, capsys, extra, needle):
+    rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", *extra)
+    _one_line_error(rc, err, needle)
+
+
+def test_output_over_an_input_is_refused(folder, tmp_path, capsys):
+    rc, out, err = _run(capsys, "fit-noise", "mrclam", folder, "--robot", "1", "--out",
+                        tmp_path / "n.toml", "--json", folder / "Robot1_Odometry.dat")
+    _one_line_error(rc, err, "odometry")
+    rc, out, err = _fit(capsys, folder, tmp_path / "n.txt")
+    _one_line_error(rc, err, ".toml")
+
+
+def test_missing_robot_is_a_one_line_error(folder, tmp_path, capsys):
+    rc, out, err = _run(capsys, "fit-noise", "mrclam", folder, "--robot", "4", "--out",
+                        tmp_path / "n.toml")
+    _one_line_error(rc, err, "robot 4")
+    assert not np.any([p.name == "n.toml" for p in tmp_path.iterdir()])

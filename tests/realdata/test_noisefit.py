@@ -1,0 +1,314 @@
+"""Noise fitted from a log (``slampilot.realdata.noisefit``): the likelihood, its units, the fit.
+
+Synthetic logs are simulated here with known noise under the model the fit assumes, so the
+fit must recover it; the MRCLAM checks need ``../shared/data/mrclam/MRCLAM_Dataset1`` and skip
+without it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slampilot.errors import ArgumentError, DataError
+from slampilot.realdata.mrclam import MrclamLog, load_robot
+from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, config_fragment, fit_noise,
+                                         heldout_check, innovations, loglik_terms, nis_band,
+                                         sensor_geometry)
+from slampilot.realdata.replay import innovation_logdet, replay_loop
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
+needs_data = pytest.mark.skipif(
+    not (DATA / "Barcodes.dat").exists(),
+    reason="MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1 (beside the repo)")
+
+TRUE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_trans": 0.0,
+        "range_std": 0.05, "bearing_std": 0.02}
+STEP = 0.2
+
+
+def simulate_log(seconds: float = 900.0, noise: dict = TRUE, seed: int = 0, dt: float = 0.05,
+                 every: int = 10, robot: int = 1) -> MrclamLog:
+    """A log of a robot driving varying arcs among 15 landmarks, with motion noise drawn from
+    exactly the model the fit assumes (per ``STEP`` s, scaled to each ``dt`` piece) and Gaussian
+    range-bearing noise; sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds / dt)
+    t = 1000.0 + dt * np.arange(n)
+    # Commands change every 5 s: forward speed and turn rate, with a pull back to the middle.
+    lms = rng.uniform(-5.0, 5.0, size=(15, 2))
+    odo = np.empty((n, 3))
+    odo[:, 0] = t
+    pose = np.zeros(3)
+    mt, mj, mr, mb = [], [], [], []
+    v = w = 0.0
+    scale = math.sqrt(STEP / dt)
+    for k in range(n):
+        if k % int(5.0 / dt) == 0:
+            v = rng.uniform(0.05, 0.3)
+            to_mid = math.atan2(-pose[1], -pose[0]) - pose[2]
+            to_mid = (to_mid + math.pi) % (2 * math.pi) - math.pi
+            w = float(np.clip(0.5 * to_mid + rng.normal(0, 0.2), -0.5, 0.5)) \
+                if np.hypot(pose[0], pose[1]) > 3.0 else rng.uniform(-0.5, 0.5)
+        odo[k, 1:] = v, w
+        if k % every == 0:
+            d = lms - pose[:2]
+            r = np.hypot(d[:, 0], d[:, 1])
+            b = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
+            for j in np.nonzero((r > 0.5) & (r < 4.0))[0]:
+                mt.append(t[k])
+                mj.append(j)
+                mr.append(r[j] + rng.normal(0, noise["range_std"]))
+                mb.append((b[j] + rng.normal(0, noise["bearing_std"]) + math.pi)
+                          % (2 * math.pi) - math.pi)
+        dtr, drt = v * dt, w * dt
+        st = (noise["trans"] * abs(dtr) + noise["trans_from_rot"] * abs(drt)) * scale
+        sr = (noise["rot"] * abs(drt) + noise["rot_from_trans"] * abs(dtr)) * scale
+        dtr += rng.normal(0, st)
+        drt += rng.normal(0, sr)
+        pose = np.array([pose[0] + dtr * math.cos(pose[2]), pose[1] + dtr * math.sin(pose[2]),
+                         pose[2] + drt])
+    # Landmarks in the robot's start frame are the map's; the ground truth is that frame.
+    return MrclamLog(robot=robot, odometry=odo, meas_time=np.array(mt),
+                     meas_landmark=np.array(mj, dtype=np.int64), meas_range=np.array(mr),
+                     meas_bearing=np.array(mb), landmarks_true=lms,
+                     landmarks_true_std=np.zeros((15, 2)))
+
+
+@pytest.fixture(scope="module")
+def synthetic():
+    return simulate_log()
+
+
+# -- the pieces --------------------------------------------------------------------------------
+
+def test_innovation_logdet_is_that_of_h_p_ht_plus_r():
+    rng = np.random.default_rng(1)
+    D = 3 + 2 * 3
+    A = rng.normal(size=(D, D))
+    P = A @ A.T * 0.01
+    mu = rng.normal(size=D) * 3
+    i = 5
+    dx, dy = mu[i] - mu[0], mu[i + 1] - mu[1]
+    q = dx * dx + dy * dy
+    H = np.zeros((2, D))
+    H[0, [0, 1, i, i + 1]] = [-dx / math.sqrt(q), -dy / math.sqrt(q), dx / math.sqrt(q),
+                              dy / math.sqrt(q)]
+    H[1, [0, 1, 2, i, i + 1]] = [dy / q, -dx / q, -1.0, -dy / q, dx / q]
+    S = H @ P @ H.T + np.diag([0.01, 0.0004])
+    assert innovation_logdet(mu, P, i, 0.01, 0.0004) == pytest.approx(
+        math.log(np.linalg.det(S)), rel=1e-12)
+
+
+def _pose_var_after(dt: float, noise_step: float) -> np.ndarray:
+    """Pose variance after 20 s of a constant arc cut into ``dt`` pieces."""
+    t = np.arange(0.0, 20.0 + dt / 2, dt)
+    N = 1
+    mu, P = np.zeros(5), np.zeros((5, 5))
+    none_f, none_i = np.zeros(0), np.zeros(0, dtype=np.int64)
+    replay_loop(t, np.full(t.size, 0.2), np.full(t.size, 0.1), none_f, none_i, none_f, none_f,
+                mu, P, np.full(N, -1, np.int64), np.full(N, -1, np.int64),
+                np.zeros(1, np.int64), np.array([0.3, 0.3, 0.0, 0.0, 0.0, 0.0]), 0.01, 0.01,
+                np.inf, 0.0, 0.0, np.zeros((t.size, 3)), True, noise_step)
+    return np.diag(P)[:3]
+
+
+def test_noise_per_fixed_step_does_not_depend_on_how_the_log_is_cut():
+    """With ``noise_step`` the heading variance after 20 s is the same for 10 ms and 50 ms
+    pieces, and equals that of 0.2 s steps (100 steps of std 0.3 * 0.02 rad); without it, the
+    finer log accumulates five times less (the replay's per-log-step convention)."""
+    fine, coarse = _pose_var_after(0.01, STEP), _pose_var_after(0.05, STEP)
+    assert fine[2] == pytest.approx(100 * (0.3 * 0.1 * STEP) ** 2, rel=1e-9)
+    assert coarse[2] == pytest.approx(fine[2], rel=1e-9)
+    np.testing.assert_allclose(fine[:2], coarse[:2], rtol=0.02)
+    raw_fine, raw_coarse = _pose_var_after(0.01, 0.0), _pose_var_after(0.05, 0.0)
+    assert raw_coarse[2] == pytest.approx(5 * raw_fine[2], rel=1e-9)
+
+
+def test_nis_band_is_the_chi_square_quantiles_of_the_mean():
+    lo, hi = nis_band(1000)
+    assert lo < 2.0 < hi
+    assert hi - lo == pytest.approx(2 * 1.96 * math.sqrt(4 / 1000), rel=0.02)
+    rng = np.random.default_rng(2)
+    means = rng.chisquare(2, size=(4000, 1000)).mean(axis=1)
+    assert np.mean((means >= lo) & (means <= hi)) == pytest.approx(0.95, abs=0.015)
+
+
+def test_innovation_record_matches_the_replays_nis(synthetic):
+    rec = innovations(synthetic, TRUE, STEP)
+    assert rec.shape[1] == 4 and len(rec) > 1000
+    assert np.all(np.diff(rec[:, 0]) >= 0)
+    assert np.isfinite(loglik_terms(rec)).all()
+    # The replay's own NIS sum over the same run.
+    N = 15
+    D = 3 + 2 * N
+    mu, P = np.zeros(D), np.zeros((D, D))
+    odo = synthetic.odometry
+    counts, nis_sum = replay_loop(
+        odo[:, 0].copy(), odo[:, 1].copy(), odo[:, 2].copy(), synthetic.meas_time,
+        synthetic.meas_landmark, synthetic.meas_range, synthetic.meas_bearing, mu, P,
+        np.full(N, -1, np.int64), np.full(N, -1, np.int64), np.zeros(1, np.int64),
+        np.array([0.3, 0.3, 0, 0, 0, 0.0]), 0.05**2, 0.02**2, np.inf, 0.0, 0.0,
+        np.zeros((len(odo), 3)), True, STEP)
+    assert counts[1] == len(rec)
+    assert rec[:, 1].sum() == pytest.approx(nis_sum, rel=1e-12)
+
+
+# -- the fit -----------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def synthetic_fit(synthetic):
+    return fit_noise(synthetic, step=STEP, bootstrap=8, segments=8, cross_terms="auto",
+                     rng=np.random.default_rng(5))
+
+
+def test_fit_recovers_the_noise_that_made_the_log(synthetic_fit):
+    fit = synthetic_fit
+    for name in ("trans", "rot", "range_std", "bearing_std"):
+        assert fit.values[name] == pytest.approx(TRUE[name], rel=0.25), name
+        lo, hi = fit.intervals[name]
+        assert lo <= fit.values[name] <= hi
+    assert not fit.cross_terms["identified"]  # there are none in this log
+    assert fit.values["trans_from_rot"] == 0.0 and fit.values["rot_from_trans"] == 0.0
+    assert fit.loglik_gain > 0
+
+
+def test_held_out_nis_is_inside_its_band_with_the_fit_and_outside_with_wrong_noise(
+        synthetic, synthetic_fit):
+    fit = synthetic_fit
+    assert fit.heldout["updates"] > 500
+    assert fit.heldout["inside"], fit.heldout
+    wrong = dict(fit.values, range_std=fit.values["range_std"] / 5,
+                 bearing_std=fit.values["bearing_std"] / 5)
+    bad = heldout_check(synthetic, wrong, STEP, fit.fit_until)
+    assert not bad["inside"] and bad["mean_nis"] > bad["band"][1]
+    big = dict(fit.values, trans=fit.values["trans"] * 10, rot=fit.values["rot"] * 10,
+               range_std=fit.values["range_std"] * 5, bearing_std=fit.values["bearing_std"] * 5)
+    bad = heldout_check(synthetic, big, STEP, fit.fit_until)
+    assert not bad["inside"] and bad["mean_nis"] < bad["band"][0]
+
+
+def test_loglik_is_highest_near_the_truth(synthetic):
+    def ll(values):
+        return loglik_terms(innovations(synthetic, values, STEP)).sum()
+
+    at_truth = ll(TRUE)
+    for name in ("trans", "rot", "range_std", "bearing_std"):
+        for factor in (0.3, 3.0):
+            assert ll(dict(TRUE, **{name: TRUE[name] * factor})) < at_truth, (name, factor)
+
+
+def test_the_fit_is_deterministic(synthetic):
+    short = simulate_log(seconds=300.0, seed=3)
+    a = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
+                  cross_terms="none")
+    b = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
+                  cross_terms="none")
+    assert a.values == b.values and a.intervals == b.intervals
+
+
+def test_cross_terms_are_found_when_the_log_has_them():
+    noise = dict(TRUE, rot_from_trans=0.5)
+    fit = fit_noise(simulate_log(noise=noise, seed=4), bootstrap=0, cross_terms="auto")
+    assert fit.cross_terms["identified"], fit.cross_terms
+    assert fit.values["rot_from_trans"] == pytest.approx(0.5, rel=0.35)
+
+
+def test_config_fragment_loads_and_carries_the_fit(synthetic_fit, tmp_path):
+    from slampilot.config import load_config
+
+    path = tmp_path / "noise.toml"
+    path.write_text(config_fragment(synthetic_fit, "synthetic", "2026-01-01T00:00:00Z"))
+    cfg = load_config(path)
+    assert cfg.noise.trans == synthetic_fit.values["trans"]
+    assert cfg.sensor.bearing_std == synthetic_fit.values["bearing_std"]
+    assert cfg.sensor.max_range == synthetic_fit.geometry["max_range"]
+    assert cfg.robot.dt == STEP
+    # Everything the fragment does not set keeps its default.
+    assert cfg.world.size == 35.0 and cfg.psdp.m1 == 1000
+    import tomllib
+    prov = tomllib.loads(path.read_text())["provenance"]
+    assert prov["dataset"] == "synthetic" and prov["robot"] == 1
+    assert prov["loglik_gain"] == pytest.approx(synthetic_fit.loglik_gain)
+
+
+def test_sensor_geometry_is_the_quantile_of_the_sightings(synthetic):
+    g = sensor_geometry(synthetic)
+    assert g["max_range"] == pytest.approx(np.quantile(synthetic.meas_range, 0.99))
+    assert 300 < g["fov_deg"] <= 360  # the simulated sensor sees all round
+
+
+# -- bad logs ------------------------------------------------------------------------------------
+
+def _with(log: MrclamLog, **changes) -> MrclamLog:
+    import dataclasses
+    return dataclasses.replace(log, **changes)
+
+
+def test_bad_logs_are_refused(synthetic):
+    empty = np.zeros(0)
+    with pytest.raises(DataError, match="no landmark is seen"):
+        check_log(_with(synthetic, meas_time=empty, meas_landmark=np.zeros(0, np.int64),
+                        meas_range=empty, meas_bearing=empty))
+    const = synthetic.odometry.copy()
+    const[:, 1:] = [0.1, 0.0]
+    with pytest.raises(DataError, match="odometry is constant"):
+        check_log(_with(synthetic, odometry=const))
+    short = _with(synthetic, odometry=synthetic.odometry[:300])
+    with pytest.raises(DataError, match="too short to fit"):
+        fit_noise(short)
+
+
+def test_bad_arguments_name_the_parameter(synthetic):
+    for kw, param in (({"step": 0.0}, "step"), ({"fit_fraction": 0.0}, "fit_fraction"),
+                      ({"segments": 1}, "segments"), ({"bootstrap": -1}, "bootstrap"),
+                      ({"cross_terms": "x"}, "cross_terms")):
+        with pytest.raises(ArgumentError) as exc:
+            fit_noise(synthetic, **kw)
+        assert exc.value.param == param
+
+
+# -- MRCLAM ---------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def mrclam_fits():
+    return {r: fit_noise(load_robot(DATA, r), bootstrap=0) for r in (1, 2, 3, 4, 5)}
+
+
+@needs_data
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
+def test_mrclam_fit_beats_spec_defaults_on_held_out_data(mrclam_fits, robot):
+    """On every robot the fit gains likelihood on the fitted part and on the held-out rest, and
+    its held-out mean NIS is nearer the consistent 2 than SPEC's defaults'."""
+    fit = mrclam_fits[robot]
+    ho = fit.heldout
+    assert fit.loglik_gain > 0
+    assert ho["loglik"] > ho["loglik_spec"]
+    assert abs(math.log(ho["mean_nis"] / 2)) < abs(math.log(ho["mean_nis_spec"] / 2))
+
+
+@needs_data
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
+def test_mrclam_badly_wrong_noise_is_outside_the_band(mrclam_fits, robot):
+    fit = mrclam_fits[robot]
+    log = load_robot(DATA, robot)
+    for factor in (0.2, 5.0):
+        wrong = {k: v * factor for k, v in fit.values.items()}
+        ho = heldout_check(log, wrong, fit.step_s, fit.fit_until)
+        assert not ho["inside"], (factor, ho)
+
+
+def test_spec_defaults_are_the_configs():
+    from slampilot.config import Config
+
+    cfg = Config()
+    assert SPEC_DEFAULTS == {"trans": cfg.noise.trans, "rot": cfg.noise.rot,
+                             "trans_from_rot": cfg.noise.trans_from_rot,
+                             "rot_from_trans": cfg.noise.rot_from_trans,
+                             "range_std": cfg.sensor.range_std,
+                             "bearing_std": cfg.sensor.bearing_std}
