@@ -343,7 +343,9 @@ def plot_noise_fits(fits, path: str | Path) -> None:
                        for f, v in zip(fits, vals)])
         hi = np.array([f.intervals[n][1] if f.intervals.get(n) else v
                        for f, v in zip(fits, vals)])
-        ax.errorbar(x, vals, yerr=[vals - lo, hi - vals], fmt="o", color="tab:blue", capsize=3)
+        # A percentile interval need not contain the estimate: lines, not error bars.
+        ax.vlines(x, lo, hi, color="tab:blue", lw=2, alpha=0.5)
+        ax.plot(x, vals, "o", color="tab:blue")
         ax.axhline(SPEC_DEFAULTS[n], ls="--", color="0.4", lw=1, label="SPEC default")
         ax.set_title(n, fontsize=9)
         ax.set_xticks(x, [str(r) for r in robots])

@@ -312,3 +312,14 @@ def test_spec_defaults_are_the_configs():
                              "rot_from_trans": cfg.noise.rot_from_trans,
                              "range_std": cfg.sensor.range_std,
                              "bearing_std": cfg.sensor.bearing_std}
+
+
+def test_a_full_evaluation_cache_is_emptied_not_lost(monkeypatch):
+    """The optimiser's cache is emptied when full; the point just computed is still returned."""
+    from slampilot.realdata import noisefit
+
+    monkeypatch.setattr(noisefit, "_CACHE_SIZE", 2)
+    short = simulate_log(seconds=300.0, seed=3)
+    fit = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
+                    cross_terms="none")
+    assert fit.evaluations > 10 and np.isfinite(fit.loglik)

@@ -84,6 +84,7 @@ MIN_SEGMENTS = 4
 GEOMETRY_QUANTILE = 0.99
 _LOG_2PI = math.log(2.0 * math.pi)
 _FAIL = 1e12  # the objective of settings under which the filter fails numerically
+_CACHE_SIZE = 4096  # evaluations kept per objective (a few MB)
 
 
 def check_log(log: MrclamLog, until: float | None = None) -> None:
@@ -206,21 +207,24 @@ class _Objective:
         return out
 
     def segment_logliks(self, theta) -> np.ndarray | None:
+        """Per-segment log-likelihood at ``theta`` (None: the filter failed numerically);
+        cached, since the optimiser asks again for points it has seen."""
         key = tuple(float(t) for t in theta)
-        if key not in self._cache:
-            self.evaluations += 1
-            try:
-                rec = innovations(self.log, self.values(theta), self.step, self.until, self.kind)
-            except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
-                self._cache[key] = None
-            else:
-                seg = np.clip(np.searchsorted(self.edges, rec[:, 0], side="right") - 1, 0,
-                              len(self.edges) - 2)
-                self._cache[key] = np.bincount(seg, weights=loglik_terms(rec),
-                                               minlength=len(self.edges) - 1)
-            if len(self._cache) > 4096:
-                self._cache.clear()
-        return self._cache[key]
+        if key in self._cache:
+            return self._cache[key]
+        self.evaluations += 1
+        try:
+            rec = innovations(self.log, self.values(theta), self.step, self.until, self.kind)
+        except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
+            out = None
+        else:
+            seg = np.clip(np.searchsorted(self.edges, rec[:, 0], side="right") - 1, 0,
+                          len(self.edges) - 2)
+            out = np.bincount(seg, weights=loglik_terms(rec), minlength=len(self.edges) - 1)
+        if len(self._cache) >= _CACHE_SIZE:
+            self._cache.clear()
+        self._cache[key] = out
+        return out
 
     def __call__(self, theta) -> float:
         seg = self.segment_logliks(theta)

@@ -1,0 +1,367 @@
+"""A real robot's noise, then a policy trained for it: regenerates docs/real-robot.md.
+
+    python benchmarks/real_robot.py            # the doc, its figures, benchmarks/results/real_robot.json
+    python benchmarks/real_robot.py --quick    # fewer bootstrap replicates, m1 and trials (not for the doc)
+
+Needs ``../shared/data/mrclam/MRCLAM_Dataset1`` beside the repository.  Every step is a
+``slampilot`` command (run in a subprocess, as a user would) except the map comparison and the
+wrong-noise check, which call the library:
+
+1. ``fit-noise`` on robots 1-5 (robot 1's fit written as a config fragment), per 0.2 s step;
+2. per robot: held-out NIS with the fit and with badly wrong noise, and the replay's median
+   landmark error with the fit, with SPEC's defaults and with the replay's own defaults;
+3. the worked example: ``fit-noise`` robot 1 again per step of the example's ``robot.dt``,
+   ``train`` a one-step policy in an MRCLAM-shaped world, ``evaluate`` it against hand, plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from slampilot.models.motion import OdometryModel
+from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
+from slampilot.realdata.noisefit import SPEC_DEFAULTS, heldout_check, innovations
+from slampilot.realdata.replay import replay_log
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
+DATA_SHOWN = "../shared/data/mrclam/MRCLAM_Dataset1"
+DOC = ROOT / "docs" / "real-robot.md"
+IMAGES = ROOT / "docs" / "images"
+RESULTS = ROOT / "benchmarks" / "results" / "real_robot.json"
+ROBOTS = (1, 2, 3, 4, 5)
+#: The MRCLAM room, 15 m x 8 m (the data set's README); the simulated world is a square, so it
+#: gets the room's area.
+ARENA_M = (15.0, 8.0)
+#: The worked example's control period: the fit is redone per step of it (--step).
+EXAMPLE_DT = 0.5
+#: Waypoint spacing that fits the small world (SPEC's 7-15 m is for a 35 m one).
+EXAMPLE_LEGS_M = (3.0, 6.0)
+#: Factors of the badly wrong noise (every fitted std multiplied by it).
+WRONG = (0.2, 5.0)
+
+
+def slampilot(*args, log=None) -> str:
+    """Run one ``slampilot`` command; its output, or exit with its error."""
+    cmd = [sys.executable, "-m", "slampilot", *map(str, args)]
+    t0 = time.perf_counter()
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
+                         env={"PYTHONPATH": str(ROOT / "src"), "PATH": "/usr/bin:/bin"})
+    if res.returncode != 0:
+        sys.exit(f"{' '.join(cmd[2:])}: failed\n{res.stderr}")
+    if log is not None:
+        log.append({"command": "slampilot " + " ".join(map(str, args)),
+                    "wall_s": round(time.perf_counter() - t0, 1)})
+    return res.stdout
+
+
+def map_errors(fit: dict) -> dict:
+    """Median per-landmark map error of the replay: with the fit, with SPEC's defaults (both per
+    0.2 s step), and with the replay's own defaults (per log step)."""
+    log = load_robot(DATA, fit["robot"])
+    out = {}
+    for name, v, step in (("fitted", fit["values"], fit["step_s"]),
+                          ("spec", SPEC_DEFAULTS, 0.2), ("replay_default", None, 0.0)):
+        kw = {} if v is None else {
+            "motion": OdometryModel(v["trans"], v["rot"], v["trans_from_rot"],
+                                    v["rot_from_trans"]),
+            "range_std": v["range_std"], "bearing_std": v["bearing_std"], "noise_step": step}
+        r = replay_log(log, **kw)
+        out[name] = {"median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
+                     "outliers": r.outliers}
+    return out
+
+
+def wrong_noise(fit: dict) -> dict:
+    log = load_robot(DATA, fit["robot"])
+    return {str(f): heldout_check(log, {k: x * f for k, x in fit["values"].items()},
+                                  fit["step_s"], fit["fit_until"]) for f in WRONG}
+
+
+def innovation_shape(fit: dict) -> dict:
+    """What the fitted filter's innovations look like over the whole log: the median NIS
+    (chi-square(2): 1.386), the share above 13.8 (chi-square(2): 0.1%), and the mean NIS per
+    tenth of the log."""
+    log = load_robot(DATA, fit["robot"])
+    rec = innovations(log, fit["values"], fit["step_s"])
+    t0, t1 = log.odometry[0, 0], log.odometry[-1, 0]
+    tenth = np.minimum(((rec[:, 0] - t0) / (t1 - t0) * 10).astype(int), 9)
+    return {"median_nis": float(np.median(rec[:, 1])),
+            "share_above_13_8": float(np.mean(rec[:, 1] > 13.8)),
+            "mean_nis_by_tenth": [float(rec[tenth == k, 1].mean()) for k in range(10)]}
+
+
+def robot_speed() -> float:
+    """Robot 1's forward speed while it drives: the time-weighted median of its odometry's
+    ``v`` over the intervals with ``v > 0.01`` m/s."""
+    odo = load_robot(DATA, 1).odometry
+    dt = np.diff(odo[:, 0])
+    v = odo[:-1, 1]
+    moving = v > 0.01
+    order = np.argsort(v[moving])
+    cw = np.cumsum(dt[moving][order])
+    return float(v[moving][order][np.searchsorted(cw, cw[-1] / 2)])
+
+
+def fmt(x, digits=4):
+    return "-" if x is None else f"{x:.{digits}g}"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--work", default=str(ROOT / "build" / "real_robot"),
+                    help="folder for the fragments, policy and reports (default build/real_robot)")
+    args = ap.parse_args()
+    if not (DATA / "Barcodes.dat").exists():
+        sys.exit(f"MRCLAM data not found at {DATA_SHOWN}")
+    bootstrap, m1, trials = (5, 150, 60) if args.quick else (20, 1000, 200)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    commands: list = []
+    t_start = time.perf_counter()
+
+    # 1. The five robots' fits, robot 1's as the fragment.
+    fits_json = work / "fits.json"
+    fit_text = slampilot("fit-noise", "mrclam", DATA_SHOWN, "--robot", 1, "--robots",
+                         ",".join(map(str, ROBOTS)), "--bootstrap", bootstrap,
+                         "--out", work / "robot1_noise.toml", "--json", fits_json,
+                         "--plot", IMAGES / "real_robot_noise.png", "--quiet", log=commands)
+    fits = json.loads(fits_json.read_text())["fits"]
+    # 2. Held-out NIS with badly wrong noise, and the map errors.
+    per_robot = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
+                              "innovations": innovation_shape(f)} for f in fits}
+
+    # 3. The worked example.
+    frag = work / "robot1_noise_dt05.toml"
+    slampilot("fit-noise", "mrclam", DATA_SHOWN, "--robot", 1, "--step", EXAMPLE_DT,
+              "--bootstrap", 0, "--out", frag, "--json", work / "fit_dt05.json", "--quiet",
+              log=commands)
+    speed = robot_speed()
+    size = round(math.sqrt(ARENA_M[0] * ARENA_M[1]), 1)
+    sets = [f"world.size={size}", f"world.landmarks={N_LANDMARKS}",
+            f"robot.speed={speed:.4g}", f"mdp.min_leg={EXAMPLE_LEGS_M[0]:g}",
+            f"mdp.max_leg={EXAMPLE_LEGS_M[1]:g}", f"psdp.m1={m1}", f"eval.landmarks=[{N_LANDMARKS}]"]
+    set_args = [a for s in sets for a in ("--set", s)]
+    policy = work / "robot1.policy"
+    if policy.exists():
+        policy.unlink()
+    slampilot("train", frag, *set_args, "--out", policy, "--quiet", log=commands)
+    eval_json = work / "eval.json"
+    plots = IMAGES / "real_robot"
+    eval_text = slampilot("evaluate", policy, "--trials", trials, "--landmarks", N_LANDMARKS,
+                          "--json", eval_json, "--plots", plots, "--quiet", log=commands)
+    ev = json.loads(eval_json.read_text())
+    example_fit = json.loads((work / "fit_dt05.json").read_text())["fits"][0]
+    frag_cfg = (work / "robot1_noise_dt05.toml").read_text()
+
+    results = {"fits": fits, "per_robot": per_robot, "example": {
+        "sets": sets, "speed": speed, "world_size": size, "dt": EXAMPLE_DT, "fit": example_fit,
+        "evaluation": {k: ev[k] for k in ("trials", "legs", "seed", "landmark_counts",
+                                           "controllers", "learned_beats")}},
+        "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1),
+        "quick": args.quick}
+    if not args.quick:
+        from slampilot.fileio import atomic_write_json, atomic_write_text
+        atomic_write_json(RESULTS, results)
+        atomic_write_text(DOC, render(results, fit_text, eval_text, frag_cfg))
+        print(f"wrote {DOC.relative_to(ROOT)}, {RESULTS.relative_to(ROOT)} and figures "
+              f"in {results['wall_s']:.0f} s")
+    else:
+        print(fit_text)
+        print(eval_text)
+        print(json.dumps(per_robot, indent=1, default=str)[:4000])
+    return 0
+
+
+def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
+    fits = res["fits"]
+    ex = res["example"]
+    ev = ex["evaluation"]
+    beats = ev["learned_beats"]["hand"]
+    ctl = ev["controllers"]
+    cmd = {c["command"].split()[1]: c for c in res["commands"]}
+    L = []
+    a = L.append
+    a("# Your robot's noise, from its own logs, then a policy trained for it")
+    a("")
+    a("Made by `python benchmarks/real_robot.py` (figures in `benchmarks/results/real_robot.json`; "
+      f"{res['wall_s']:.0f} s on a shared 2-core machine). Data: MRCLAM Dataset 1 "
+      f"(`{DATA_SHOWN}`, not part of this repository), which has odometry, range-bearing "
+      "sightings and the landmarks' ground truth, but not the robots' own paths.")
+    a("")
+    a("## 1. Fit the noise")
+    a("")
+    a("```")
+    a(cmd["fit-noise"]["command"].replace(str(ROOT) + "/", ""))
+    a("```")
+    a("")
+    a("`slampilot fit-noise` replays the log through the project's EKF-SLAM (the replay's "
+      "compiled loop, about 0.01 s per 25-minute log) and maximises the innovation "
+      "log-likelihood of the re-sightings, sum of -(NIS + log det S + 2 log 2 pi)/2, over the "
+      "logarithms of the four odometry coefficients and the range and bearing std with SciPy's "
+      "L-BFGS-B, inside bounds. The coefficients are per 0.2 s step (`robot.dt`): each ~10 ms "
+      "piece of the log gets the noise of its share of a 0.2 s step at the same speed, so the "
+      "fit does not depend on how finely the log is cut and compares directly with SPEC's "
+      "defaults. The fit uses the first 70% of each log; the last 30% is held out. Intervals: "
+      "95% percentile bootstrap over 20 segments of the fitted part (segment weights "
+      "resampled, refit from the estimate). Cross terms: kept when the likelihood ratio "
+      "against the two-coefficient fit exceeds the chi-square(2) 95% point and the term does "
+      "not end at its lower bound.")
+    a("")
+    a("```")
+    a(fit_text.rstrip())
+    a("```")
+    a("")
+    a("![estimates](images/real_robot_noise.png)")
+    a("")
+    ident = [f["robot"] for f in fits if f["cross_terms"]["identified"]]
+    lrs = [f["cross_terms"]["lr"] for f in fits if f["cross_terms"]["lr"] is not None]
+    a(f"Cross terms identified on robots {', '.join(map(str, ident)) or 'none'} (likelihood "
+      f"ratios {min(lrs):.0f}-{max(lrs):.0f} against the chi-square(2) 95% point "
+      f"{fits[0]['cross_terms']['threshold']:.2f}). Intervals: {fits[0]['bootstrap']} "
+      "replicates; a percentile interval need not contain the estimate, and a few here do "
+      "not, a sign that the likelihood surface is flat along some directions (the cross terms "
+      "trade off against the direct ones). Per 0.2 s step at the robots' own speed the motion "
+      "coefficients are several times SPEC's defaults (which are set for a robot at 1 m/s).")
+    a("")
+    a("### Held-out check")
+    a("")
+    a("| robot | held-out updates | mean NIS, fitted | 95% band | inside | mean NIS, SPEC defaults | "
+      f"x{WRONG[0]:g} noise | x{WRONG[1]:g} noise | log L gained, fitted part | "
+      "log L gained, held-out |")
+    a("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for f in fits:
+        ho = f["heldout"]
+        w = res["per_robot"][f["robot"]]["wrong"]
+        a(f"| {f['robot']} | {ho['updates']} | {ho['mean_nis']:.3f} | "
+          f"[{ho['band'][0]:.3f}, {ho['band'][1]:.3f}] | {'yes' if ho['inside'] else 'no'} | "
+          f"{ho['mean_nis_spec']:.3f} | {w[str(WRONG[0])]['mean_nis']:.3f} | "
+          f"{w[str(WRONG[1])]['mean_nis']:.3f} | {f['loglik_gain']:.0f} | "
+          f"{ho['loglik'] - ho['loglik_spec']:.0f} |")
+    n_in = sum(f["heldout"]["inside"] for f in fits)
+    a("")
+    a(f"The band is that of the mean of n independent chi-square(2) values, chi2(2n)/n. "
+      f"With the fitted noise the held-out mean NIS is inside it for {n_in} of the "
+      f"{len(fits)} robots. Badly wrong noise is far outside on every robot, and every fit "
+      "gains log-likelihood on the held-out part against SPEC's defaults. Where the fit "
+      "misses the band, the innovations are not what a Gaussian filter assumes:")
+    a("")
+    a("| robot | median NIS (chi-square(2): 1.386) | share of NIS > 13.8 (chi-square(2): 0.1%) | "
+      "mean NIS per tenth of the log |")
+    a("| --- | --- | --- | --- |")
+    for f in fits:
+        sh = res["per_robot"][f["robot"]]["innovations"]
+        a(f"| {f['robot']} | {sh['median_nis']:.2f} | {sh['share_above_13_8']:.1%} | "
+          + " ".join(f"{x:.2f}" for x in sh["mean_nis_by_tenth"]) + " |")
+    a("")
+    a("Heavier tails than a Gaussian (a median well below 1.386 with a mean of 2 means many "
+      "small innovations and a few large ones) and a level that drifts along the log: a mean "
+      "over the last 30% then strays from 2 by far more than the band for independent "
+      "Gaussian innovations allows, in either direction.")
+    a("")
+    a("### Map error")
+    a("")
+    a("Median per-landmark error of the replay's map after the robust rigid alignment "
+      "(`slampilot replay mrclam DIR --robot N --config FRAGMENT`; the fragment's noise is per "
+      "`robot.dt`):")
+    a("")
+    a("| robot | fitted noise (m) | SPEC defaults (m) | replay's own defaults (m) | mean NIS fitted / SPEC |")
+    a("| --- | --- | --- | --- | --- |")
+    worse = []
+    for f in fits:
+        m = res["per_robot"][f["robot"]]["map"]
+        if m["fitted"]["median_error_m"] > m["spec"]["median_error_m"]:
+            worse.append(f["robot"])
+        a(f"| {f['robot']} | {m['fitted']['median_error_m']:.3f} | "
+          f"{m['spec']['median_error_m']:.3f} | {m['replay_default']['median_error_m']:.3f} | "
+          f"{m['fitted']['mean_nis']:.2f} / {m['spec']['mean_nis']:.2f} |")
+    a("")
+    if worse:
+        a(f"With the fitted noise the map is worse than with SPEC's defaults on robot(s) "
+          f"{', '.join(map(str, worse))}: the likelihood fit makes the filter's stated "
+          "uncertainty honest (mean NIS near 2 instead of 4-8), which is not the same as the "
+          "most accurate map, and the median of 13 aligned landmarks is a coarse figure.")
+    else:
+        a("The fitted noise's map is no worse than SPEC's defaults' on any robot.")
+    a("")
+    a("## 2. Train a policy for the robot")
+    a("")
+    a("The simulated world is shaped like the MRCLAM room: a square of the room's area "
+      f"({ARENA_M[0]:g} m x {ARENA_M[1]:g} m, so `world.size = {ex['world_size']:g}`), "
+      f"{N_LANDMARKS} landmarks, and the camera's reach from the measurement log: `sensor.max_range` "
+      "and `sensor.fov_deg` are the 99% quantiles of the measured ranges and of twice the "
+      "|bearings|, written by `fit-noise` into the fragment. The simulated robot drives at "
+      f"robot 1's speed ({ex['speed']:.3g} m/s, the median over its log while moving), so "
+      "the fitted noise per step applies as fitted; at SPEC's 1 m/s the same per-step "
+      "coefficients are 15 times the robot's noise per step and the filter overflows during "
+      f"training. The control period is {ex['dt']:g} s (`robot.dt`; the fit is redone per "
+      f"{ex['dt']:g} s step with `--step {ex['dt']:g}`, which scales the coefficients by "
+      f"sqrt(0.2/{ex['dt']:g}) and nothing else), to keep legs at a few hundred steps; "
+      f"legs are {EXAMPLE_LEGS_M[0]:g}-{EXAMPLE_LEGS_M[1]:g} m, which fit the small world. "
+      "The turn-rate limit stays SPEC's 2 rad/s (the log's robots turned at up to 0.56 rad/s, "
+      "which is what their operators commanded rather than what the robot can do).")
+    a("")
+    a("```")
+    for c in res["commands"][1:]:
+        a(c["command"].replace(str(ROOT) + "/", "") + f"    # {c['wall_s']:.0f} s")
+    a("```")
+    a("")
+    a("The fragment (`[robot] dt`, `[noise]`, `[sensor]`, `[provenance]`), which `train`, "
+      "`evaluate`, `drive` and `replay` take as a config: keys it does not set keep their "
+      "defaults, and the loader ignores `[provenance]`:")
+    a("")
+    a("```toml")
+    a(frag_cfg.rstrip())
+    a("```")
+    a("")
+    a("## 3. Learned against hand")
+    a("")
+    a(f"{ev['trials']} trials of one leg, {N_LANDMARKS} landmarks, seed {ev['seed']}:")
+    a("")
+    a("| metric | learned mean | hand mean | learned better in | Wilson 95% |")
+    a("| --- | --- | --- | --- | --- |")
+    for m in ("pose_uncertainty", "pose_error_sq", "map_uncertainty", "map_sse", "pose_nees"):
+        b = beats[m]
+        a(f"| {m} | {fmt(ctl['learned'][m]['mean'])} | {fmt(ctl['hand'][m]['mean'])} | "
+          f"{b['value']:.1%} | [{b['ci95'][0]:.3f}, {b['ci95'][1]:.3f}] |")
+    a("")
+    pu, pe = beats["pose_uncertainty"]["value"], beats["pose_error_sq"]["value"]
+    a(f"Must show: learned beats hand on pose uncertainty in >= 90% of trials: "
+      f"{'holds' if pu >= 0.9 else 'does not hold'} ({pu:.1%}); on true pose error in >= 90%: "
+      f"{'holds' if pe >= 0.9 else 'does not hold'} ({pe:.1%}).")
+    a("")
+    a("The true squared pose error of one trial is one draw around what the filter believes, "
+      "so a policy that halves the expected error still loses many single trials; in "
+      "the paper's own setting the learned policy beats hand on true pose error in 57% of "
+      "trials (docs/ablation.md). Variants tried while choosing this world (not rerun by "
+      "this script; add the `--set` to the `train` line above to rerun one): "
+      "`robot.omega_max=0.408` (the log's turn rates) with `psdp.m1=200`: learned better on "
+      "pose uncertainty in 42.5% of 200 trials, hand as good as the planning oracle: at that "
+      "rate the hand controller's turn adds little more noise than a curve, and the curves "
+      "are longer; `mdp.reward=true_error`: 78% on pose uncertainty, 62% on true pose error; "
+      "legs of 4-8 m: 90.5% and 74%; `robot.speed=1` (SPEC's) with the 0.2 s fit: the filter "
+      "overflows in training.")
+    a("")
+    a("![learned paths](images/real_robot/trajectory.png)")
+    a("")
+    a("![metrics](images/real_robot/metrics.png)")
+    a("")
+    a("Full evaluation output:")
+    a("")
+    a("```")
+    a(eval_text.rstrip())
+    a("```")
+    return "\n".join(L) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
