@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
 from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
 from slampilot.realdata.noisefit import SPEC_DEFAULTS, heldout_check, innovations
@@ -120,7 +121,12 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--work", default=str(ROOT / "build" / "real_robot"),
                     help="folder for the fragments, policy and reports (default build/real_robot)")
+    ap.add_argument("--render-only", action="store_true",
+                    help="rewrite the doc from benchmarks/results/real_robot.json, running nothing")
     args = ap.parse_args()
+    if args.render_only:
+        write_doc(json.loads(RESULTS.read_text()))
+        return 0
     if not (DATA / "Barcodes.dat").exists():
         sys.exit(f"MRCLAM data not found at {DATA_SHOWN}")
     bootstrap, m1, trials = (5, 150, 60) if args.quick else (20, 1000, 200)
@@ -168,13 +174,11 @@ def main() -> int:
         "evaluation": {k: ev[k] for k in ("trials", "legs", "seed", "landmark_counts",
                                            "controllers", "learned_beats")}},
         "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1),
-        "quick": args.quick}
+        "quick": args.quick, "texts": {"fit": fit_text, "evaluate": eval_text,
+                                        "fragment": frag_cfg}}
     if not args.quick:
-        from slampilot.fileio import atomic_write_json, atomic_write_text
         atomic_write_json(RESULTS, results)
-        atomic_write_text(DOC, render(results, fit_text, eval_text, frag_cfg))
-        print(f"wrote {DOC.relative_to(ROOT)}, {RESULTS.relative_to(ROOT)} and figures "
-              f"in {results['wall_s']:.0f} s")
+        write_doc(results)
     else:
         print(fit_text)
         print(eval_text)
@@ -182,13 +186,21 @@ def main() -> int:
     return 0
 
 
+def write_doc(results: dict) -> None:
+    t = results["texts"]
+    atomic_write_text(DOC, render(results, t["fit"], t["evaluate"], t["fragment"]))
+    print(f"wrote {DOC.relative_to(ROOT)} and {RESULTS.relative_to(ROOT)}; figures in "
+          f"{IMAGES.relative_to(ROOT)}")
+
+
 def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
+    # JSON keys are strings: per-robot tables are looked up by str(robot).
+    res = dict(res, per_robot={int(k): v for k, v in res["per_robot"].items()})
     fits = res["fits"]
     ex = res["example"]
     ev = ex["evaluation"]
     beats = ev["learned_beats"]["hand"]
     ctl = ev["controllers"]
-    cmd = {c["command"].split()[1]: c for c in res["commands"]}
     L = []
     a = L.append
     a("# Your robot's noise, from its own logs, then a policy trained for it")
@@ -201,7 +213,7 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     a("## 1. Fit the noise")
     a("")
     a("```")
-    a(cmd["fit-noise"]["command"].replace(str(ROOT) + "/", ""))
+    a(res["commands"][0]["command"].replace(str(ROOT) + "/", ""))
     a("```")
     a("")
     a("`slampilot fit-noise` replays the log through the project's EKF-SLAM (the replay's "

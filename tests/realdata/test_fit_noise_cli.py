@@ -178,3 +178,14 @@ def test_missing_robot_is_a_one_line_error(folder, tmp_path, capsys):
                         tmp_path / "n.toml")
     _one_line_error(rc, err, "robot 4")
     assert not np.any([p.name == "n.toml" for p in tmp_path.iterdir()])
+
+
+def test_fit_noise_without_a_data_set_is_its_usage_error(capsys):
+    rc, out, err = _run(capsys, "fit-noise")
+    assert rc == 2 and out == ""
+    assert "usage: slampilot fit-noise" in err and "mrclam" in err
+
+
+def test_a_step_out_of_range_names_its_flag(folder, tmp_path, capsys):
+    rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--step", "20")
+    _one_line_error(rc, err, "--step")
