@@ -125,7 +125,7 @@ def main() -> int:
                     help="rewrite the doc from benchmarks/results/real_robot.json, running nothing")
     args = ap.parse_args()
     if args.render_only:
-        write_doc(json.loads(RESULTS.read_text()))
+        write_doc(repo_relative(json.loads(RESULTS.read_text())))
         return 0
     if not (DATA / "Barcodes.dat").exists():
         sys.exit(f"MRCLAM data not found at {DATA_SHOWN}")
@@ -176,6 +176,7 @@ def main() -> int:
         "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1),
         "quick": args.quick, "texts": {"fit": fit_text, "evaluate": eval_text,
                                         "fragment": frag_cfg}}
+    results = repo_relative(results)
     if not args.quick:
         atomic_write_json(RESULTS, results)
         write_doc(results)
@@ -184,6 +185,18 @@ def main() -> int:
         print(eval_text)
         print(json.dumps(per_robot, indent=1, default=str)[:4000])
     return 0
+
+
+def repo_relative(obj):
+    """``obj`` with every path inside the repository written relative to it (the doc and the
+    results name no path of the machine they were made on)."""
+    if isinstance(obj, str):
+        return obj.replace(str(ROOT) + "/", "")
+    if isinstance(obj, dict):
+        return {k: repo_relative(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [repo_relative(v) for v in obj]
+    return obj
 
 
 def write_doc(results: dict) -> None:
