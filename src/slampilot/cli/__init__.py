@@ -176,13 +176,20 @@ def _cmd_config_show(args) -> int:
 
 # -- replay (real data) ----------------------------------------------------------------------------
 
+def add_dataset_command(sub, name: str, help: str):
+    """A command whose action is a data set (``replay mrclam``, ``fit-noise mrclam``): its
+    subparsers, to which each data set is added."""
+    cmd = sub.add_parser(name, help=help)
+    datasets = cmd.add_subparsers(dest=f"{name.replace('-', '_')}_command", metavar="DATASET",
+                                  parser_class=_Parser)
+    cmd.set_defaults(_actions=datasets, _parser=cmd)
+    return datasets
+
+
 def _add_replay_parser(sub) -> None:
     # Defaults come from slampilot.replay, imported lazily there; repeated here as literals so
     # building the parser does not compile anything.
-    p_replay = sub.add_parser("replay", help="run EKF-SLAM over a real robot log")
-    replay_sub = p_replay.add_subparsers(dest="replay_command", metavar="DATASET",
-                                         parser_class=_Parser)
-    p_replay.set_defaults(_actions=replay_sub, _parser=p_replay)
+    replay_sub = add_dataset_command(sub, "replay", "run EKF-SLAM over a real robot log")
     p = replay_sub.add_parser(
         "mrclam", help="UTIAS MRCLAM data set: map one robot's log, judge it against ground truth",
         description="Replay RobotN_Odometry.dat and RobotN_Measurement.dat through EKF-SLAM, "
@@ -585,7 +592,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     # -- replay (real data) --
     _add_replay_parser(sub)
-    fit_noise.add_parser(sub, _Parser, _positive_float)
+    fit_noise.add_parser(sub, _positive_float)
     # -- drive --
     _add_drive_parser(sub)
     _add_train_parsers(sub)

@@ -30,12 +30,13 @@ def _parse_robots(text: str) -> list[int]:
     return robots
 
 
-def add_parser(sub, parser_class, check_float) -> None:
-    """Register ``fit-noise`` on the subparsers ``sub``."""
-    p_fit = sub.add_parser("fit-noise", help="fit a robot's motion and sensor noise to its log")
-    fit_sub = p_fit.add_subparsers(dest="fit_command", metavar="DATASET",
-                                   parser_class=parser_class)
-    p_fit.set_defaults(_actions=fit_sub, _parser=p_fit)
+def add_parser(sub, check_float) -> None:
+    """Register ``fit-noise`` on the subparsers ``sub``; ``check_float`` is the argparse type of
+    a positive finite number."""
+    from . import add_dataset_command
+
+    fit_sub = add_dataset_command(sub, "fit-noise",
+                                  "fit a robot's motion and sensor noise to its log")
     p = fit_sub.add_parser(
         "mrclam", help="UTIAS MRCLAM data set: fit one robot's noise (or several robots')",
         description="Maximise the innovation log-likelihood of the replay's EKF-SLAM over the "
