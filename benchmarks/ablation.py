@@ -272,6 +272,13 @@ def report(res: dict) -> str:
     a, sm, rw = (res["one_step"][k] for k in ("argmax", "smoothed", "regret_weighted"))
     fa, fs = res["fig1"]["argmax"], res["fig1"]["smoothed"]
     fr, hr = res["four_step"]["fresh (the paper)"], res["four_step"]["hand_rollin (default)"]
+    l1 = res["four_step"]["hand_rollin, lookahead 1"]
+    m4 = res["four_step"]["hand_rollin, reward map_uncertainty"]
+    mu, te = res["one_step"]["reward map_uncertainty"], res["one_step"]["reward true_error"]
+    filt = res["filters"]
+    fd, fi = filt["inekf, first look (default)"], filt["inekf, no first look"]
+    fe, fk = filt["textbook ekf, first look"], filt["textbook ekf, no first look (the paper)"]
+    db = fd["bound"]
     lines += [
         "## What the numbers say", "",
         f"- **The start distribution accounts for the four-step policy's loss to the chained one "
@@ -298,9 +305,45 @@ def report(res: dict) -> str:
         f"of trials against {100 * a['fraction_better']['pose_uncertainty']:.1f}% with the "
         f"paper's argmax labels; regret weights behave alike "
         f"({rw['learned']['pose_uncertainty']:.4f}, "
-        f"{100 * rw['fraction_better']['pose_uncertainty']:.1f}%). Why the fraction falls while "
-        f"the mean improves has not been measured yet; the paper's claim is the fraction, so "
-        f"argmax stays the default.",
+        f"{100 * rw['fraction_better']['pose_uncertainty']:.1f}%). The grid on the same trials "
+        f"says why (filter table, default row): the spline that beats hand most often, "
+        f"{db['best_constant_action']}, beats it in {100 * db['best_constant_better_pose']:.1f}% "
+        f"of trials with a mean trace of {db['best_constant_pose_uncertainty']:.4f}, while the "
+        f"best spline on average, {db['best_mean_action']}, has "
+        f"{db['best_mean_pose_uncertainty']:.4f} but beats hand in only "
+        f"{100 * db['best_mean_better_pose']:.1f}%. Argmax labels from one roll-out teach the "
+        f"most frequent winner, smoothed labels the best on average. The paper's claims are "
+        f"fractions, so argmax stays the default.",
+        f"- **More roll-outs, more start states, other rewards do not move the fractions.** "
+        f"m2 = 3 gives {_pct(res['one_step']['m2 = 3'], 'fraction_better', 'pose_uncertainty')} "
+        f"better on pose (new landmarks per roll-out: "
+        f"{_pct(res['one_step']['m2 = 3, new landmarks per roll-out'], 'fraction_better', 'pose_uncertainty')}), "
+        f"m1 = 2000 {_pct(res['one_step']['m1 = 2000'], 'fraction_better', 'pose_uncertainty')}. "
+        f"The map-aware reward lowers the mean map uncertainty to "
+        f"{mu['learned']['map_uncertainty']:.1f} (argmax on the trace: "
+        f"{a['learned']['map_uncertainty']:.1f}) but is better than hand on the map in "
+        f"{_pct(mu, 'fraction_better', 'map_uncertainty')} of trials and on pose in "
+        f"{_pct(mu, 'fraction_better', 'pose_uncertainty')}; the truth as reward is worse on "
+        f"every fraction ({_pct(te, 'fraction_better', 'pose_uncertainty')} on pose). The "
+        f"features cannot see the landmarks, so no label or reward lets the policy choose, "
+        f"trial by trial, the path that sees more of them.",
+        f"- **Figure 3(b)'s pose fraction depends on the filter's first look.** Without a "
+        f"measurement before the first command the hand controller turns in place with nothing "
+        f"to anchor its heading: its mean trace is {fk['hand']['pose_uncertainty']:.4f} with "
+        f"the textbook EKF and {fi['hand']['pose_uncertainty']:.4f} with the invariant one, "
+        f"against {fd['hand']['pose_uncertainty']:.4f} with the default first look, and the "
+        f"learned policy beats it in {100 * fk['fraction_better']['pose_uncertainty']:.1f}% and "
+        f"{100 * fi['fraction_better']['pose_uncertainty']:.1f}% of trials (the paper: about "
+        f"98%). With the first look the bound itself, the best spline in hindsight, beats hand "
+        f"on pose in only {100 * fd['bound']['any_action_better_pose']:.1f}% (invariant) and "
+        f"{100 * fe['bound']['any_action_better_pose']:.1f}% (textbook) of trials. The kind of "
+        f"update matters less than the first look for this figure.",
+        f"- **Four-step lookahead and reward.** With the features of one waypoint instead of "
+        f"four, the hand-roll-in four-step policy's mean pose trace is "
+        f"{l1['learned']['pose_uncertainty']:.4f} against {hr['learned']['pose_uncertainty']:.4f} "
+        f"and its map uncertainty {l1['learned']['map_uncertainty']:.1f} against "
+        f"{hr['learned']['map_uncertainty']:.1f}; with the map-aware reward "
+        f"{m4['learned']['pose_uncertainty']:.4f} and {m4['learned']['map_uncertainty']:.1f}.",
         f"- **Figure 1 with landmarks.** Smoothed labels bring the translation-noisy length "
         f"ratio with 15 landmarks from {fa['trans_noisy_15']['length_ratio']:.3f} to "
         f"{fs['trans_noisy_15']['length_ratio']:.3f} (the claim asks <= 1.15) while the "
