@@ -128,6 +128,50 @@ class EvalConfig:
 
 
 @dataclass(frozen=True)
+class ObstaclesConfig:
+    # Discs sampled per world (0: an empty world, the paper's setting), radius U[min, max] m,
+    # each at least `clearance` m from every landmark and the start pose.
+    count: int = 0
+    min_radius: float = 0.5
+    max_radius: float = 2.0
+    clearance: float = 1.0
+    # An obstacle file (models/obstacles.py: one "x y r" per line) used instead of sampling.
+    file: str = ""
+    # Landmarks behind an obstacle are not measured (line of sight).
+    occlusion: bool = False
+    # The corridor of a leg (paper sec. IV-D): width w around the straight segment from the
+    # leg's start to its waypoint; leaving it (distance > w / 2) costs corridor_penalty.  The
+    # kernel checks it only when the penalty is > 0 or an exploration counts exits.
+    corridor_width: float = 2.0
+    corridor_penalty: float = 0.0
+    # Subtracted from the reward of a leg whose true path runs into an obstacle.
+    collision_penalty: float = 0.0
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    cell: float = 0.5  # side of a coverage-grid cell, m
+    waypoints: int = 0  # waypoints planned ahead (k); 0 means the config's lookahead
+    coverage_goal: float = 0.99  # exploration stops at this coverage of the free cells
+    min_step: float = 2.0  # a planned waypoint is at least this far from the one before, m
+    max_legs: int = 200  # legs of one exploration at most
+    landmark_weight: float = 100.0  # infogain: m^2 of area worth one m^2 of landmark variance
+    travel_offset: float = 2.0  # infogain: score = gain / (distance + travel_offset)
+    rings: int = 4  # infogain: candidate rings between min_step and mdp.max_leg
+    directions: int = 24  # infogain: candidates per ring
+    min_frontier: int = 3  # frontier cells in a region the frontier planner considers
+
+
+MAX_OBSTACLES = 1000
+"""The most discs a world holds (``obstacles.count``, or an obstacle file)."""
+
+OPTIONAL_SECTIONS = ("obstacles", "explore")
+"""Sections left out of :meth:`Config.to_dict` while they hold their defaults, so that a config
+without obstacles is stored (in policy files, checkpoints and reports) exactly as before they
+existed."""
+
+
+@dataclass(frozen=True)
 class Config:
     world: WorldConfig = field(default_factory=WorldConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -140,6 +184,8 @@ class Config:
     psdp: PsdpConfig = field(default_factory=PsdpConfig)
     svm: SvmConfig = field(default_factory=SvmConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    obstacles: ObstaclesConfig = field(default_factory=ObstaclesConfig)
+    explore: ExploreConfig = field(default_factory=ExploreConfig)
     seed: int = 0
 
     # -- derived values -------------------------------------------------------------------------
@@ -159,6 +205,8 @@ class Config:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if dataclasses.is_dataclass(value):
+                if f.name in OPTIONAL_SECTIONS and value == type(value)():
+                    continue
                 out[f.name] = {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
             else:
                 out[f.name] = _plain(value)
@@ -202,7 +250,7 @@ class Config:
                 value = {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
             if not isinstance(value, dict):
                 raise ConfigError(f"config: {name} must be given as a dict of its keys")
-            tree[name] = {**tree[name], **value}
+            tree[name] = {**tree.get(name, {}), **value}
         return config_from_dict(tree)
 
     def with_overrides(self, overrides: Iterable[str]) -> "Config":
@@ -521,3 +569,27 @@ def validate(cfg: Config) -> None:
              list(e.landmarks))
     _require(len(set(e.landmarks)) == len(e.landmarks), "eval.landmarks", "distinct counts",
              list(e.landmarks))
+    _validate_obstacles(cfg)
+
+
+def _validate_obstacles(cfg: Config) -> None:
+    """The ``[obstacles]`` and ``[explore]`` sections."""
+    o, x = cfg.obstacles, cfg.explore
+    _in_range("obstacles.count", o.count, 0, MAX_OBSTACLES)
+    _in_range("obstacles.min_radius", o.min_radius, 0, 1e3, lo_open=True)
+    _in_range("obstacles.max_radius", o.max_radius, o.min_radius, 1e3)
+    _in_range("obstacles.clearance", o.clearance, 0, 1e3)
+    _in_range("obstacles.corridor_width", o.corridor_width, 0, 1e4, lo_open=True)
+    _in_range("obstacles.corridor_penalty", o.corridor_penalty, 0, 1e6)
+    _in_range("obstacles.collision_penalty", o.collision_penalty, 0, 1e6)
+    _in_range("explore.cell", x.cell, 1e-3, 1e3)
+    _in_range("explore.waypoints", x.waypoints, 0, 20)
+    _in_range("explore.coverage_goal", x.coverage_goal, 0, 1, lo_open=True)
+    _in_range("explore.min_step", x.min_step, 2 * cfg.controller.arrival_radius, 1e4,
+              lo_open=True)
+    _in_range("explore.max_legs", x.max_legs, 1, 10_000)
+    _in_range("explore.landmark_weight", x.landmark_weight, 0, 1e9)
+    _in_range("explore.travel_offset", x.travel_offset, 0, 1e3, lo_open=True)
+    _in_range("explore.rings", x.rings, 1, 50)
+    _in_range("explore.directions", x.directions, 4, 360)
+    _in_range("explore.min_frontier", x.min_frontier, 1, 100_000)

@@ -46,6 +46,24 @@ class LegResultArrays(NamedTuple):
     distance: np.ndarray  #: (B,) distance actually driven, m
 
 
+class LegEvents(NamedTuple):
+    """The obstacles legs drive among, and what happened to each leg there (the compiled
+    kernel's; paper sec. IV-D).  Build it with :meth:`empty`."""
+
+    obstacles: np.ndarray  #: (S, K, 3) discs (x, y, r) per world, read; K = 0: none
+    corridor_exit: np.ndarray  #: (B,) bool, the true path left the leg's corridor
+    collided: np.ndarray  #: (B,) bool, the true path ran into an obstacle (the leg failed)
+    deviation: np.ndarray  #: (B,) largest distance from the corridor's centre line, m (0: unchecked)
+
+    @classmethod
+    def empty(cls, legs: int, obstacles: np.ndarray | None = None) -> "LegEvents":
+        """Zeroed events for ``legs`` legs among ``obstacles`` (default: none)."""
+        obs = np.zeros((1, 0, 3)) if obstacles is None else np.ascontiguousarray(
+            obstacles, dtype=np.float64)
+        return cls(obs, np.zeros(legs, dtype=np.bool_), np.zeros(legs, dtype=np.bool_),
+                   np.zeros(legs))
+
+
 class Recording(NamedTuple):
     """Per-step recordings: (B, M + 1, ...) when recording, else (1, 1, ...) placeholders."""
 

@@ -11,6 +11,9 @@ stages, each a small compiled function below:
 4. :func:`sense_and_update` -- every landmark in range and field of view is measured and fused;
 5. :func:`record_step` -- optionally, the true and estimated pose and the pose covariance.
 
+Between 2 and 3, a true position inside an obstacle is a collision (the leg ends), and when
+corridors are checked, the distance from the leg's corridor line is tracked (paper sec. IV-D).
+
 :func:`run_legs_kernel` runs ``numba.prange`` over the legs of a batch; :func:`run_one_leg` is
 one leg.  The stage functions (and the filter's kernels they call) are inlined into
 :func:`run_one_leg` by numba (``inline="always"``): as separate compiled functions, their calls
@@ -31,6 +34,7 @@ from ..models.follower import (SEARCH_AHEAD_M, SPLINE_RESOLUTION, closest_index,
                                step_cap)
 from ..models.geometry import wrap
 from ..models.motion import motion_mean_std
+from ..models.obstacles import inside_any_nb, segment_blocked_nb, segment_distance_nb
 from ..models.splines import spline_polyline
 
 
@@ -88,8 +92,9 @@ def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
 
 @njit(cache=True, inline="always")
 def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot, n_seen, prm,
-                     work):
-    """Measure every landmark within range and field of view of the true pose and fuse each
+                     work, discs):
+    """Measure every landmark within range and field of view of the true pose (and, with
+    ``prm.occlude``, in line of sight past the obstacles ``discs`` (K, 3)) and fuse each
     measurement into filter ``b`` in landmark order; ``ez_k`` (N, 2) are this step's draws.
     Works on the upper triangle of ``P[b]`` (see :func:`run_one_leg`)."""
     max_range = prm.max_range
@@ -106,6 +111,9 @@ def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot
             continue
         brg = wrap(np.arctan2(dy, dx) - tth)
         if abs(brg) > prm.half_fov:
+            continue
+        if prm.occlude > 0.0 and segment_blocked_nb(discs, tx, ty, landmarks[j, 0],
+                                                    landmarks[j, 1]):
             continue
         zr = rng + prm.range_std * ez_k[j, 0]
         zb = wrap(brg + prm.bearing_std * ez_k[j, 1])
@@ -128,11 +136,18 @@ def record_step(rec, b, step, tx, ty, tth, mu, P):
 
 @njit(cache=True)
 def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, coef_true,
-                coef_filt, rec, record):
+                coef_filt, rec, record, discs):
     """Drive leg ``b`` of the batch ``st`` to its waypoint ``(wx, wy)``.
 
-    ``landmarks`` (N, 2) is the leg's world, ``em`` (M, 2) and ``ez`` (M, N, 2) its noise
-    streams.  Returns ``(steps, failed, distance travelled)``.
+    ``landmarks`` (N, 2) is the leg's world and ``discs`` (K, 3) its obstacles, ``em`` (M, 2)
+    and ``ez`` (M, N, 2) its noise streams.  Returns ``(steps, failed, distance travelled,
+    left the corridor, collided, largest distance from the corridor's centre line)``.
+
+    A true step that would end inside an obstacle is a collision: the robot stays where it
+    was (the filter, which only knows the commands, still predicts the motion), the step's
+    measurements are fused, and the leg ends as failed.  The corridor (the segment from the
+    start estimate to the waypoint) is checked at every step only when
+    ``prm.corridor_half > 0``; the distance is the true position's.
 
     During the leg the filter's covariance lives in the upper triangle of ``P[b]`` only (the
     ``*_upper`` kernels of :mod:`slampilot.models.ekf`, whose inner loops then run along
@@ -153,7 +168,7 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         # A fresh robot looks around before it moves.  The last row of the leg's measurement
         # stream is never reached by a step (the cap is below M), so it is this look's noise.
         sense_and_update(b, tx, ty, tth, landmarks, ez[M - 1], mu, P, st.slot_of,
-                         st.lm_of_slot, st.n_seen, prm, work)
+                         st.lm_of_slot, st.n_seen, prm, work, discs)
     st.sensed[b] = True
 
     ex = mu[b, 0]
@@ -168,20 +183,32 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     steps = 0
     dist = 0.0
     arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
+    sx = ex
+    sy = ey
+    check_corridor = prm.corridor_half > 0.0
+    n_discs = discs.shape[0]
+    collided = False
+    deviation = 0.0
     if record:
         record_step(rec, b, 0, tx, ty, tth, mu, P)
-    while not arrived and steps < cap:
+    while not arrived and steps < cap and not collided:
         u_trans, u_rot, idx, turning, e_prev = control(
             action, mu[b, 0], mu[b, 1], mu[b, 2], wx, wy, pts, cum, idx, turning, first, e_prev,
             prm)
         first = False
         k = steps % M  # streams are periodic past their length
+        px, py, pth = tx, ty, tth
         tx, ty, tth, d = true_motion(tx, ty, tth, u_trans, u_rot, coef_true, em[k, 0], em[k, 1])
+        if n_discs > 0 and inside_any_nb(discs, tx, ty):
+            tx, ty, tth, d = px, py, pth, 0.0
+            collided = True
         dist += d
+        if check_corridor:
+            deviation = max(deviation, segment_distance_nb(tx, ty, sx, sy, wx, wy))
         ekf_predict_upper(mu[b], P[b], 3 + 2 * st.n_seen[b], u_trans, u_rot, coef_filt,
                           prm.filter_scale)
         sense_and_update(b, tx, ty, tth, landmarks, ez[k], mu, P, st.slot_of, st.lm_of_slot,
-                         st.n_seen, prm, work)
+                         st.n_seen, prm, work, discs)
         steps += 1
         ex = mu[b, 0]
         ey = mu[b, 1]
@@ -192,11 +219,13 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     st.true_pose[b, 0] = tx
     st.true_pose[b, 1] = ty
     st.true_pose[b, 2] = tth
-    return steps, not arrived, dist
+    return (steps, collided or not arrived, dist, deviation > prm.corridor_half and check_corridor,
+            collided, deviation)
 
 
 @njit(parallel=True, cache=True)
-def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec, record):
+def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec, record,
+                    events):
     """Advance every leg of a batch, in parallel.
 
     Parameters
@@ -213,20 +242,33 @@ def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec
         Steps, failure flags and distances, (B,) each, written.
     rec : Recording
         Per-step recordings (``B x (M + 1)``), written when ``record``.
+    events : LegEvents
+        The worlds' obstacles (read; ``(S, 0, 3)`` for none) and the corridor exits,
+        collisions and corridor deviations of the legs, (B,) each, written.
     """
     # Arrays taken out of their tuples before the parallel loop: numba's parfor pass loses
     # writes made through a tuple attribute inside a prange body (seen with numba 0.68).
     steps_out, failed_out, dist_out = out.steps, out.failed, out.distance
     landmarks, lm_index, waypoints, actions = (legs.landmarks, legs.lm_index, legs.waypoints,
                                                legs.actions)
+    # One by one: unpacked from one tuple expression like the groups above, these writes were
+    # lost too (numba 0.68).
+    obstacles = events.obstacles
+    exits_out = events.corridor_exit
+    collided_out = events.collided
+    deviation_out = events.deviation
+    has_obstacles = obstacles.shape[1] > 0
     eps_motion, eps_meas, noise_index, leg_index = (legs.eps_motion, legs.eps_meas,
                                                     legs.noise_index, legs.leg_index)
     for b in prange(st.true_pose.shape[0]):
-        s, f, d = run_one_leg(b, st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1],
-                              actions[b], action_params,
-                              eps_motion[noise_index[b], leg_index[b]],
-                              eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt,
-                              rec, record)
+        s, f, d, x, c, dev = run_one_leg(
+            b, st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1], actions[b],
+            action_params, eps_motion[noise_index[b], leg_index[b]],
+            eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt, rec, record,
+            obstacles[lm_index[b] if has_obstacles else 0])
         steps_out[b] = s
         failed_out[b] = f
         dist_out[b] = d
+        exits_out[b] = x
+        collided_out[b] = c
+        deviation_out[b] = dev

@@ -37,6 +37,8 @@ class KernelParams(NamedTuple):
     gate: float  #: chi-square gate on re-sightings (inf: none)
     invariant: float  #: 1.0 for the right-invariant update (filter.kind = "inekf"), else 0.0
     sense_at_start: float  #: 1.0: a filter that has not sensed yet does so before moving
+    corridor_half: float = 0.0  #: half the corridor width, m; 0.0: corridors not checked
+    occlude: float = 0.0  #: 1.0: obstacles hide the landmarks behind them
 
 
 def kernel_params(cfg: Config) -> KernelParams:
@@ -52,7 +54,10 @@ def kernel_params(cfg: Config) -> KernelParams:
         var_range=float(s.range_std**2), var_bearing=float(s.bearing_std**2),
         filter_scale=float(cfg.noise.filter_scale), gate=float(np.inf),
         invariant=1.0 if cfg.filter.kind == "inekf" else 0.0,
-        sense_at_start=1.0 if cfg.filter.sense_at_start else 0.0)
+        sense_at_start=1.0 if cfg.filter.sense_at_start else 0.0,
+        corridor_half=(float(cfg.obstacles.corridor_width / 2.0)
+                       if cfg.obstacles.corridor_penalty > 0.0 else 0.0),
+        occlude=1.0 if cfg.obstacles.occlusion else 0.0)
 
 
 @functools.lru_cache(maxsize=64)

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from ..errors import ArgumentError
+from ..errors import ArgumentError, ConfigError
 from ..models.geometry import wrap_angle
-from ..models.world import sample_landmarks, sample_pose, sample_waypoints
+from ..models.obstacles import read_obstacle_file, sample_discs
+from ..models.world import MAX_TRIES, sample_landmarks, sample_pose, sample_waypoints
 from . import memory
 from .params import max_steps
 
@@ -66,6 +67,9 @@ class Scenarios:
     start_true : (S, 3)
         The true start pose, drawn from the filter's prior N(start, P0) (SPEC: "the true start
         pose of a trial is drawn from the filter's prior"); shared by every controller.
+    obstacles : (S, K, 3)
+        Disc obstacles ``(x, y, r)`` of every world (``K = 0``: none, the default); see
+        :mod:`slampilot.models.obstacles`.
     """
 
     landmarks: np.ndarray
@@ -74,6 +78,11 @@ class Scenarios:
     eps_motion: np.ndarray
     eps_meas: np.ndarray
     start_true: np.ndarray
+    obstacles: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.obstacles is None:
+            self.obstacles = np.zeros((len(self.start), 0, 3))
 
     def __len__(self) -> int:
         return len(self.start)
@@ -139,7 +148,8 @@ class Scenarios:
             ez[i] = rng.standard_normal((legs, M, N, 2))
             # Drawn last, so that every draw before it is the same as without it.
             true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
-        return cls(lm, start, wps, em, ez, true)
+        obstacles = world_obstacles(cfg, rngs, lm, start, true)
+        return cls(lm, start, wps, em, ez, true, obstacles)
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
@@ -150,7 +160,8 @@ class Scenarios:
                      f"{M} steps x {N} landmark(s)",
                      f"{memory.STEP_KEYS}, the landmark count or the number of trials")
         return Scenarios(self.landmarks[idx], self.start[idx], self.waypoints[idx],
-                         self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx])
+                         self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx],
+                         self.obstacles[idx])
 
 
 def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:
@@ -158,3 +169,36 @@ def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:
     true = np.asarray(start, dtype=np.float64) + np.asarray(std) * rng.standard_normal(3)
     true[2] = wrap_angle(true[2])
     return true
+
+
+def world_obstacles(cfg: Config, rngs, landmarks, start, start_true) -> np.ndarray:
+    """The obstacles of every world, (S, K, 3): none (``obstacles.count = 0`` and no file), the
+    discs of ``obstacles.file`` (the same in every world), or ``obstacles.count`` discs sampled
+    from each world's generator after all its other draws (so that a world's landmarks, start,
+    waypoints and noise are the same with obstacles as without).
+
+    With a file, a start pose within ``obstacles.clearance`` of a disc is drawn again (and its
+    true pose with it) from the world's generator.
+    """
+    o, W = cfg.obstacles, cfg.world.size
+    S = len(rngs)
+    if not o.file and o.count == 0:
+        return np.zeros((S, 0, 3))
+    if o.file:
+        discs = read_obstacle_file(o.file, W)
+        for i, rng in enumerate(rngs):
+            for _ in range(MAX_TRIES):
+                gap = np.hypot(*(discs[:, :2] - start[i, :2]).T) - discs[:, 2]
+                if not len(discs) or gap.min() >= o.clearance:
+                    break
+                start[i] = sample_pose(rng, W)
+                start_true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
+            else:
+                raise ConfigError(f"config: no start pose clear of the obstacles of {o.file} "
+                                  f"after {MAX_TRIES} draws; lower obstacles.clearance")
+        return np.ascontiguousarray(np.broadcast_to(discs, (S,) + discs.shape))
+    out = np.empty((S, o.count, 3))
+    for i, rng in enumerate(rngs):
+        keep = np.concatenate([landmarks[i], start[i, None, :2], start_true[i, None, :2]])
+        out[i] = sample_discs(rng, o.count, W, o.min_radius, o.max_radius, keep, o.clearance)
+    return out

@@ -27,7 +27,7 @@ from ..models.metrics import uncertainty
 from ..models.motion import OdometryModel
 from ..models.splines import ActionSet
 from . import memory
-from .arrays import LegArrays, LegResultArrays, Recording, contiguous_int
+from .arrays import LegArrays, LegEvents, LegResultArrays, Recording, contiguous_int
 from .kernel import run_legs_kernel
 from .params import kernel_params, max_steps
 from .scenarios import Scenarios
@@ -47,6 +47,9 @@ class LegOutcome:
     true_path: np.ndarray | None = None
     est_path: np.ndarray | None = None
     pose_covs: np.ndarray | None = None
+    corridor_exit: np.ndarray | None = None  #: (B,) bool (all False when unchecked)
+    collided: np.ndarray | None = None  #: (B,) bool
+    deviation: np.ndarray | None = None  #: (B,) largest distance from the corridor line, m
 
     def path(self, b: int, which: str = "true") -> np.ndarray:
         """The recorded path of leg ``b``: (steps + 1, 3)."""
@@ -72,6 +75,10 @@ class LegSimulator:
     cfg : Config
     threads : int, optional
         Numba threads for the kernel (default: numba's default, all cores).
+    corridors : bool
+        Check every leg's corridor (``obstacles.corridor_width``) and report exits even when
+        ``obstacles.corridor_penalty`` is 0 (an exploration counts them); a penalty > 0
+        checks them anyway.
 
     Examples
     --------
@@ -88,12 +95,16 @@ class LegSimulator:
 
     cfg: Config
     threads: int | None = None
+    corridors: bool = False
     actions: ActionSet = field(init=False)
 
     def __post_init__(self):
         self.actions = ActionSet.from_config(self.cfg.actions)
         self.action_params = self.actions.params
         self.params = kernel_params(self.cfg)
+        if self.corridors:
+            self.params = self.params._replace(
+                corridor_half=float(self.cfg.obstacles.corridor_width / 2.0))
         self.coef_true = OdometryModel.from_config(self.cfg.noise).as_array()
         self.coef_filter = self.coef_true.copy()
         self.max_steps = max_steps(self.cfg)
@@ -144,16 +155,36 @@ class LegSimulator:
                                                                          dtype=np.float64),
                          actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx)
         before = self.uncertainty(state)
-        res, rec = self.advance(state, legs, record=record)
+        events = None
+        if (scenarios.obstacles.shape[1] > 0 or self.params.corridor_half > 0.0
+                or self.params.occlude > 0.0):
+            if type(self).advance is not LegSimulator.advance:
+                raise SlampilotError(f"{type(self).__name__}: obstacles, occlusion and "
+                                     f"corridors need the compiled backend (LegSimulator)")
+            events = LegEvents.empty(B, scenarios.obstacles)
+            res, rec = self.advance(state, legs, record=record, events=events)
+        else:
+            res, rec = self.advance(state, legs, record=record)
         after = self.uncertainty(state)
         reward = leg_reward(before, after, res.failed, self.cfg.mdp.failure_penalty)
-        out = LegOutcome(res.steps, res.failed, res.distance, before, after, reward)
+        o = self.cfg.obstacles
+        if events is None:
+            events = LegEvents.empty(B)
+        else:
+            # Only when on: a penalty of 0 leaves every reward as it was, bit for bit.
+            if o.corridor_penalty > 0.0:
+                reward = reward - o.corridor_penalty * events.corridor_exit
+            if o.collision_penalty > 0.0:
+                reward = reward - o.collision_penalty * events.collided
+        out = LegOutcome(res.steps, res.failed, res.distance, before, after, reward,
+                         corridor_exit=events.corridor_exit, collided=events.collided,
+                         deviation=events.deviation)
         if record:
             out.true_path, out.est_path, out.pose_covs = rec
         return out
 
-    def advance(self, state: BatchState, legs: LegArrays, record: bool = False
-                ) -> tuple[LegResultArrays, Recording]:
+    def advance(self, state: BatchState, legs: LegArrays, record: bool = False,
+                events: LegEvents | None = None) -> tuple[LegResultArrays, Recording]:
         """Advance every pair of ``state`` through one leg; the method each backend provides.
 
         Parameters
@@ -165,6 +196,9 @@ class LegSimulator:
             :meth:`run` validates what it builds).
         record : bool
             Fill per-step recordings of ``max_steps + 1`` steps.
+        events : LegEvents, optional
+            The worlds' obstacles, and where the corridor exits and collisions are written
+            (default: no obstacles, results dropped).  Only the compiled backend takes it.
 
         Returns
         -------
@@ -182,12 +216,14 @@ class LegSimulator:
         out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),
                               np.zeros(B))
         rec = Recording.empty(B, self.max_steps, record)
+        if events is None:
+            events = LegEvents.empty(B)
         prev = numba.get_num_threads()
         if self.threads is not None:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
             run_legs_kernel(state.arrays(), legs, self.action_params, self.params,
-                            self.coef_true, self.coef_filter, out, rec, bool(record))
+                            self.coef_true, self.coef_filter, out, rec, bool(record), events)
         finally:
             if self.threads is not None:
                 numba.set_num_threads(prev)

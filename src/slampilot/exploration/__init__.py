@@ -1,0 +1,23 @@
+"""Exploration: a coverage grid, high-level planners that choose waypoints with free corridors,
+and the loop that drives a controller leg by leg through a world with obstacles (paper
+sec. IV-D and the planner the paper assumes).
+
+=============  ==============================================================================
+``grid``       ``CoverageGrid``: cells seen, obstacles found, frontier cells, coverage
+``planners``   ``FrontierPlanner`` (Yamauchi 1997), ``InfoGainPlanner``; ``planner_from_name``
+``explore``    ``explore``: one seeded world, until the budget or full coverage; ``Exploration``
+``compare``    ``compare_explorations``: (planner, controller) pairs on the same seeded worlds
+``figures``    the exploration figure and animation (matplotlib, imported on use)
+=============  ==============================================================================
+
+Above ``evaluation`` in the layering: it uses ``sim``, ``controllers`` and
+``evaluation.statistics``.
+"""
+
+from .explore import Exploration, LegFrame, explore
+from .grid import CoverageGrid
+from .planners import (PLANNERS, FrontierPlanner, InfoGainPlanner, MapView, Planner,
+                       planner_from_name)
+
+__all__ = ["CoverageGrid", "Exploration", "FrontierPlanner", "InfoGainPlanner", "LegFrame",
+           "MapView", "PLANNERS", "Planner", "explore", "planner_from_name"]

@@ -1,0 +1,301 @@
+"""The exploration loop: plan the next waypoints, drive one leg with a controller, update the
+map, until the budget in metres is spent or the world is covered.
+
+One exploration is one world (landmarks, obstacles, start pose and noise streams drawn from the
+seed by :meth:`~slampilot.sim.scenarios.Scenarios.sample`, leg ``l`` driving on noise stream
+``l``), so every (planner, controller) pair explored on the same seed meets the same world and
+the same noise.  Each leg:
+
+1. the planner reads the robot's belief (:class:`~slampilot.exploration.planners.MapView`) and
+   returns the next k waypoints with free corridors (receding horizon: the plan is made again
+   after every leg, because the map has changed; a plan whose corridors a newly found obstacle
+   blocks is counted as replanned for an obstacle);
+2. the controller chooses the leg's action from the estimate and the k waypoints;
+3. the compiled engine drives the leg among the true obstacles, checking its corridor;
+4. obstacles within sensor range of the true path are found (noiseless: their positions enter
+   the map exactly, a simplification), and the cells seen from the estimated path are marked.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import Config
+from ..controllers.base import Controller
+from ..controllers.trials import check_finite
+from ..errors import ArgumentError, SlampilotError
+from ..models.obstacles import segments_clearance
+from ..progress import ProgressCallback, report
+from ..sim.scenarios import Scenarios, check_seed
+from ..sim.simulator import LegSimulator
+from ..sim.state import BatchState
+from .grid import CoverageGrid
+from .planners import MapView, Planner
+
+MAX_CELLS = 4_000_000
+"""The most coverage-grid cells (``(world.size / explore.cell)^2``)."""
+
+
+@dataclass
+class LegFrame:
+    """What one leg of an exploration drove and saw, for figures and animations."""
+
+    plan: np.ndarray  #: (k', 2) the waypoints planned at its start (the first is driven to)
+    start_estimate: np.ndarray  #: (3,)
+    true_path: np.ndarray  #: (steps + 1, 3)
+    est_path: np.ndarray  #: (steps + 1, 3)
+    pose_covs: np.ndarray  #: (steps + 1, 3, 3)
+    known_obstacles: np.ndarray  #: (K, 3) found by its end
+    landmarks: np.ndarray  #: (N, 2) estimates at its end, NaN where unmapped
+    landmark_covs: np.ndarray  #: (N, 2, 2) at its end, NaN where unmapped
+    seen: np.ndarray  #: (H, H) bool coverage grid at its end
+
+
+@dataclass
+class Exploration:
+    """The result of one exploration.
+
+    ``timeline`` holds one dict per leg (the metrics after it, cumulative where a count);
+    ``frames`` one :class:`LegFrame` per leg when recorded.
+    """
+
+    planner: str
+    controller: str
+    seed: object
+    budget_m: float
+    stop_reason: str
+    coverage: float
+    landmarks_mapped: int
+    map_sse: float
+    pose_error_sq: float
+    pose_trace: float
+    collisions: int
+    corridor_exits: int
+    path_length_m: float
+    legs: int
+    replans_for_obstacles: int
+    decision_s: float
+    leg_s: float
+    timeline: list[dict] = field(default_factory=list)
+    frames: list[LegFrame] = field(default_factory=list)
+    scenarios: Scenarios | None = None
+    grid: CoverageGrid | None = None
+
+    @property
+    def coverage_per_metre(self) -> float:
+        return self.coverage / self.path_length_m if self.path_length_m > 0 else float("nan")
+
+    def summary(self) -> dict:
+        """The JSON of ``slampilot explore``."""
+        return {"planner": self.planner, "controller": self.controller,
+                "seed": self.seed, "budget_m": self.budget_m, "stop_reason": self.stop_reason,
+                "coverage": self.coverage, "landmarks_mapped": self.landmarks_mapped,
+                "map_sse": self.map_sse, "pose_error_sq": self.pose_error_sq,
+                "pose_trace": self.pose_trace, "collisions": self.collisions,
+                "corridor_exits": self.corridor_exits, "path_length_m": self.path_length_m,
+                "legs": self.legs, "replans_for_obstacles": self.replans_for_obstacles,
+                "decision_ms_per_leg": 1e3 * self.decision_s / max(self.legs, 1),
+                "timeline": self.timeline}
+
+
+def exploration_legs(cfg: Config, budget_m: float) -> int:
+    """Noise streams one exploration draws: enough legs of ``explore.min_step`` for the budget,
+    at most ``explore.max_legs``."""
+    return int(min(cfg.explore.max_legs, math.ceil(budget_m / cfg.explore.min_step) + 1))
+
+
+def check_budget(budget_m) -> float:
+    """Refuse a budget that is not a finite number > 0.
+
+    Raises
+    ------
+    ArgumentError
+        For the parameter ``budget_m``.
+    """
+    try:
+        b = float(budget_m)
+    except (TypeError, ValueError):
+        raise ArgumentError("budget_m", f"must be a number of metres, got {budget_m!r}") \
+            from None
+    if not (math.isfinite(b) and b > 0):
+        raise ArgumentError("budget_m", f"must be a finite number of metres > 0, got {budget_m!r}")
+    return b
+
+
+def find_obstacles(true_obstacles, found: np.ndarray, positions, max_range: float) -> np.ndarray:
+    """Mark (in ``found``, (K,) bool) the obstacles whose edge came within ``max_range`` of
+    one of ``positions`` (P, 2); returns the indices newly found."""
+    d = np.asarray(true_obstacles, dtype=float).reshape(-1, 3)
+    if not len(d):
+        return np.zeros(0, dtype=np.int64)
+    p = np.asarray(positions, dtype=float).reshape(-1, 2)
+    gap = np.hypot(p[:, None, 0] - d[None, :, 0], p[:, None, 1] - d[None, :, 1]) - d[None, :, 2]
+    near = np.any(gap <= max_range, axis=0)
+    new = np.flatnonzero(near & ~found)
+    found[new] = True
+    return new
+
+
+def _view(state: BatchState, grid: CoverageGrid, known: np.ndarray, dead_ends) -> MapView:
+    slots = state.slot_of[0]
+    seen = np.flatnonzero(slots >= 0)
+    s = slots[seen]
+    lm = np.stack([state.mu[0, 3 + 2 * s], state.mu[0, 4 + 2 * s]], axis=-1)
+    traces = state.P[0, 3 + 2 * s, 3 + 2 * s] + state.P[0, 4 + 2 * s, 4 + 2 * s]
+    return MapView(state.mu[0, :3].copy(), grid, known, lm, traces,
+                   np.array(dead_ends, dtype=float).reshape(-1, 2))
+
+
+def _landmark_covs(state: BatchState) -> np.ndarray:
+    N = state.slot_of.shape[1]
+    out = np.full((N, 2, 2), np.nan)
+    for j in np.flatnonzero(state.slot_of[0] >= 0):
+        i = 3 + 2 * int(state.slot_of[0, j])
+        out[j] = state.P[0, i:i + 2, i:i + 2]
+    return out
+
+
+def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: float, seed,
+            record: bool = False, sim: LegSimulator | None = None,
+            callback: ProgressCallback | None = None) -> Exploration:
+    """Explore one seeded world until ``budget_m`` metres are driven (the leg that crosses the
+    budget is finished), ``explore.coverage_goal`` is reached or no frontier is left.
+
+    Parameters
+    ----------
+    cfg : Config
+        The world (``[world]``, ``[obstacles]``), the robot and the exploration settings.
+    planner : Planner
+    controller : Controller
+        E.g. ``controllers.from_spec("hand", cfg)`` or ``from_spec("policy:FILE", cfg)``.
+    budget_m : float
+    seed : int or list of int
+        The world and its noise (the same seed: the same world for every pair).
+    record : bool
+        Keep a :class:`LegFrame` per leg (for figures and animations).
+    sim : LegSimulator, optional
+        Must check corridors (``corridors=True``); built when not given.
+    callback : ProgressCallback, optional
+        Progress in metres driven.
+
+    Examples
+    --------
+    >>> from slampilot import Config
+    >>> from slampilot.controllers import from_spec
+    >>> from slampilot.exploration import explore, planner_from_name
+    >>> cfg = Config().replace(obstacles={"count": 5})
+    >>> run = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg),
+    ...               budget_m=40.0, seed=3)
+    >>> run.path_length_m >= 40.0 or run.stop_reason != "budget", 0.0 < run.coverage <= 1.0
+    (True, True)
+    """
+    check_seed(seed)
+    budget = check_budget(budget_m)
+    W = cfg.world.size
+    if (W / cfg.explore.cell) ** 2 > MAX_CELLS:
+        raise SlampilotError(f"config: explore.cell {cfg.explore.cell:g} gives more than "
+                             f"{MAX_CELLS} cells over the {W:g} m world; raise explore.cell")
+    sim = LegSimulator(cfg, corridors=True) if sim is None else sim
+    if sim.params.corridor_half <= 0.0:
+        raise SlampilotError("explore: the simulator must check corridors "
+                             "(LegSimulator(cfg, corridors=True))")
+    k = max(cfg.explore.waypoints or cfg.lookahead, 1)
+    max_legs = exploration_legs(cfg, budget)
+    sc = Scenarios.sample(cfg, seed, 1, max_legs, extra_waypoints=k)
+    state = BatchState.fresh(cfg, sc)
+    true_obs = sc.obstacles[0]
+    found = np.zeros(len(true_obs), dtype=bool)
+    grid = CoverageGrid.for_world(cfg, true_obs)
+    max_range = cfg.sensor.max_range
+    half_w = cfg.obstacles.corridor_width / 2.0
+    stride = max(1, int(cfg.explore.cell / (cfg.robot.speed * cfg.robot.dt)))
+
+    # The look from the start pose: obstacles in range, then the cells in view.
+    find_obstacles(true_obs, found, state.true_pose[:, :2], max_range)
+    grid.mark_occupied(true_obs[found])
+    grid.mark_seen(state.mu[:, :3], true_obs[found])
+
+    timeline: list[dict] = []
+    frames: list[LegFrame] = []
+    path = 0.0
+    collisions = exits = replans = 0
+    decision_s = leg_s = 0.0
+    dead_ends: list[np.ndarray] = []
+    stop = "max_legs"
+    for leg in range(max_legs):
+        if path >= budget:
+            stop = "budget"
+            break
+        if grid.coverage() >= cfg.explore.coverage_goal:
+            stop = "coverage"
+            break
+        view = _view(state, grid, true_obs[found], dead_ends)
+        t0 = time.perf_counter()
+        plan = planner.plan(view, k)
+        dt_plan = time.perf_counter() - t0
+        if not len(plan):
+            stop = "no_frontier"
+            break
+        wps = np.concatenate([plan, np.repeat(plan[-1:], k - len(plan), axis=0)])
+        sc.waypoints[0, leg:leg + k] = wps
+        t0 = time.perf_counter()
+        action = controller.choose(sim, state, sc, leg, leg + k)
+        dt_plan += time.perf_counter() - t0
+        decision_s += dt_plan
+        start_est = state.mu[0, :3].copy()
+        t0 = time.perf_counter()
+        out = sim.run(state, sc, leg, action, record=True, waypoints=wps[None, 0])
+        leg_s += time.perf_counter() - t0
+        true_path, est_path = out.path(0, "true"), out.path(0, "est")
+        new = find_obstacles(true_obs, found, true_path[:, :2], max_range)
+        if len(new):
+            grid.mark_occupied(true_obs[new])
+            # The rest of the plan made at this leg's start, checked against what was found.
+            rest = np.concatenate([wps[:1], plan[1:]])
+            if len(rest) > 1 and np.any(segments_clearance(true_obs[new], rest[:-1], rest[1:])
+                                        <= half_w):
+                replans += 1
+        added = grid.mark_seen(np.concatenate([est_path[::stride], est_path[-1:]]),
+                               true_obs[found])
+        if added == 0:
+            dead_ends.append(wps[0].copy())
+        path += float(out.distance[0])
+        collided, exited = bool(out.collided[0]), bool(out.corridor_exit[0])
+        collisions += collided
+        exits += exited
+        m = state.metrics(sc, W)
+        check_finite({k_: v for k_, v in m.items() if k_ != "map_nees"},
+                     f"exploration leg {leg + 1}")
+        timeline.append({
+            "leg": leg + 1, "waypoint": [float(v) for v in wps[0]],
+            "planned": [[float(a), float(b)] for a, b in plan],
+            "action": int(action[0]), "steps": int(out.steps[0]),
+            "failed": bool(out.failed[0]), "collided": collided, "corridor_exit": exited,
+            "corridor_deviation_m": float(out.deviation[0]),
+            "obstacles_found": int(found.sum()), "path_length_m": path,
+            "coverage": grid.coverage(), "landmarks_mapped": int(state.n_seen[0]),
+            "map_sse": float(m["map_sse"][0]), "pose_error_sq": float(m["pose_error_sq"][0]),
+            "pose_trace": float(m["pose_uncertainty"][0]),
+            "decision_ms": 1e3 * dt_plan})
+        if record:
+            n = int(out.steps[0]) + 1
+            frames.append(LegFrame(plan.copy(), start_est, true_path.copy(), est_path.copy(),
+                                   out.pose_covs[0, :n].copy(), true_obs[found].copy(),
+                                   state.landmark_estimates()[0], _landmark_covs(state),
+                                   grid.seen.copy()))
+        report(callback, "explore", int(min(path, budget)), int(math.ceil(budget)), "m",
+               note=f"coverage {grid.coverage():.0%}")
+    else:
+        stop = "budget" if path >= budget else "max_legs"
+    report(callback, "explore", int(math.ceil(budget)), int(math.ceil(budget)), "m",
+           finished=True)
+    m = state.metrics(sc, W)
+    return Exploration(planner.name, controller.name, seed if not isinstance(seed, np.ndarray)
+                       else seed.tolist(), budget, stop, grid.coverage(), int(state.n_seen[0]),
+                       float(m["map_sse"][0]), float(m["pose_error_sq"][0]),
+                       float(m["pose_uncertainty"][0]), collisions, exits, path, len(timeline),
+                       replans, decision_s, leg_s, timeline, frames, sc, grid)

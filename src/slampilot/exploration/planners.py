@@ -1,0 +1,272 @@
+"""High-level exploration planners: where to drive next, as the next k waypoints.
+
+Every planner implements :meth:`Planner.next_waypoint` on a :class:`MapView` (the robot's
+estimate, its coverage grid, the obstacles found so far, its landmark estimates);
+:meth:`Planner.plan` chains it ``k`` times, each time on a copy of the grid in which the
+waypoint just chosen has been "seen" (the sensor disc swept along the corridor), which is what
+a planner expects to know when it gets there.  Every planned corridor -- the strip of width
+``obstacles.corridor_width`` around the straight segment between consecutive waypoints -- is
+clear of the found obstacles, and its centre line runs through seen cells only, so no unknown
+obstacle can lie on it either (an obstacle is found as soon as it is within sensor range, the
+range at which cells are seen).
+
+* :class:`FrontierPlanner` -- nearest frontier (Yamauchi 1997; the strategy of ROS
+  ``explore_lite``): frontier cells grouped into 8-connected regions, regions smaller than
+  ``explore.min_frontier`` cells dropped, the nearest frontier cell with a valid corridor.
+* :class:`InfoGainPlanner` -- information gain against travel: candidates on rings around the
+  robot and the nearest cell of each frontier region, scored by the unseen area expected in view
+  along the corridor plus ``explore.landmark_weight`` times the covariance trace of the mapped
+  landmarks in range of it (what re-observing them can remove), divided by the corridor's
+  length plus ``explore.travel_offset``; only corridors that see new area are chosen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..config import Config
+from ..errors import SlampilotError
+from ..models.obstacles import segment_distance, segments_clearance
+from .grid import CoverageGrid
+
+
+@dataclass
+class MapView:
+    """What a planner may read: the robot's belief.
+
+    Attributes
+    ----------
+    pose : (3,)
+        The estimated pose.
+    grid : CoverageGrid
+    known_obstacles : (K, 3)
+        Obstacles found so far.
+    landmarks : (n, 2)
+        Estimates of the mapped landmarks.
+    landmark_traces : (n,)
+        Trace of each mapped landmark's 2x2 covariance.
+    dead_ends : (D, 2)
+        Waypoints reached that showed nothing new (cells hidden from every pose the planner
+        expects, e.g. behind obstacles): targets within ``explore.min_step`` of one are not
+        chosen again.
+    """
+
+    pose: np.ndarray
+    grid: CoverageGrid
+    known_obstacles: np.ndarray
+    landmarks: np.ndarray
+    landmark_traces: np.ndarray
+    dead_ends: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """The config values the planners read."""
+
+    half_width: float
+    min_step: float
+    min_leg: float
+    max_leg: float
+    max_range: float
+    margin: float
+    landmark_weight: float
+    travel_offset: float
+    rings: int
+    directions: int
+    min_frontier: int
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "PlannerSettings":
+        x = cfg.explore
+        return cls(cfg.obstacles.corridor_width / 2.0, x.min_step,
+                   max(cfg.mdp.min_leg, x.min_step), max(cfg.mdp.max_leg, x.min_step), cfg.sensor.max_range,
+                   cfg.controller.arrival_radius, x.landmark_weight, x.travel_offset, x.rings,
+                   x.directions, x.min_frontier)
+
+
+def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
+    """Mask (C,) of the targets (C, 2) reachable from ``view.pose`` by a valid corridor: at least
+    ``min_step`` away, inside the world by the arrival radius, clear of the found obstacles by
+    half the corridor width, centre line through seen cells, not near a dead end."""
+    t = np.asarray(targets, dtype=float).reshape(-1, 2)
+    if not len(t):
+        return np.zeros(0, dtype=bool)
+    start = view.pose[:2]
+    W = view.grid.size
+    dist = np.hypot(*(t - start).T)
+    ok = (dist >= s.min_step) & np.all((t >= s.margin) & (t <= W - s.margin), axis=1)
+    ok &= segments_clearance(view.known_obstacles, start[None], t) > s.half_width
+    dead = np.asarray(view.dead_ends, dtype=float).reshape(-1, 2)
+    if len(dead):
+        ok &= np.min(np.hypot(t[:, None, 0] - dead[:, 0], t[:, None, 1] - dead[:, 1]),
+                     axis=1) >= s.min_step
+    if ok.any():
+        step = view.grid.cell / 2.0
+        n = int(np.ceil(dist[ok].max() / step)) + 1
+        frac = np.linspace(0.0, 1.0, n)
+        pts = start + frac[None, :, None] * (t[ok] - start)[:, None, :]
+        sub = view.grid.is_seen(pts).all(axis=1)
+        ok[np.flatnonzero(ok)[~sub]] = False
+    return ok
+
+
+def frontier_targets(grid: CoverageGrid, min_cells: int, position) -> np.ndarray:
+    """The frontier cells of the regions of at least ``min_cells`` cells, nearest first from
+    ``position``, and each region's nearest cell marked: returns ``(cells (F, 2),
+    region_nearest (F,) bool)``."""
+    from scipy import ndimage
+
+    mask = grid.frontier()
+    labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=int))
+    if n == 0:
+        return np.zeros((0, 2)), np.zeros(0, dtype=bool)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    keep = sizes >= min_cells
+    keep[0] = False
+    ii, jj = np.nonzero(keep[labels])
+    cells = grid.centres[ii, jj]
+    lab = labels[ii, jj]
+    d = np.hypot(*(cells - np.asarray(position)[:2]).T)
+    order = np.lexsort((ii, jj, d))  # distance first; ties by cell, so the order is exact
+    cells, lab = cells[order], lab[order]
+    first = np.zeros(len(lab), dtype=bool)
+    _, idx = np.unique(lab, return_index=True)
+    first[idx] = True
+    return cells, first
+
+
+SIGHT_SPACING = 2.0
+"""Metres between the poses along a corridor from which a planner expects to look."""
+
+
+def expected_sight(grid: CoverageGrid, start, end, known_obstacles) -> tuple[CoverageGrid, int]:
+    """A copy of ``grid`` with the cells marked that the sensor would see from poses along
+    the segment ``start -> end`` (every :data:`SIGHT_SPACING` m and at its end, heading along
+    it, occluded by the known obstacles as the grid occludes), and how many cells that adds:
+    what a planner expects to know once there."""
+    a, b = np.asarray(start, dtype=float)[:2], np.asarray(end, dtype=float)[:2]
+    length = float(np.hypot(*(b - a)))
+    n = max(int(np.ceil(length / SIGHT_SPACING)), 1)
+    frac = np.arange(1, n + 1) / n
+    heading = float(np.arctan2(b[1] - a[1], b[0] - a[0]))
+    poses = np.column_stack([a[0] + frac * (b[0] - a[0]), a[1] + frac * (b[1] - a[1]),
+                             np.full(n, heading)])
+    out = grid.copy()
+    added = out.mark_seen(poses, known_obstacles)
+    return out, added
+
+
+class Planner:
+    """Chooses the next waypoints of an exploration.  Subclasses implement
+    :meth:`next_waypoint`; ``name`` labels results."""
+
+    name = "planner"
+
+    def __init__(self, cfg: Config):
+        self.settings = PlannerSettings.from_config(cfg)
+
+    def next_waypoint(self, view: MapView) -> np.ndarray | None:
+        """The next waypoint (2,), or None when nothing is left to explore from ``view``."""
+        raise NotImplementedError
+
+    def plan(self, view: MapView, k: int) -> np.ndarray:
+        """The next ``k`` waypoints (k', 2), ``k' <= k`` (0: nothing left to explore)."""
+        out = []
+        for _ in range(int(k)):
+            wp = self.next_waypoint(view)
+            if wp is None:
+                break
+            out.append(wp)
+            grid, _ = expected_sight(view.grid, view.pose, wp, view.known_obstacles)
+            heading = float(np.arctan2(wp[1] - view.pose[1], wp[0] - view.pose[0]))
+            view = replace(view, pose=np.array([wp[0], wp[1], heading]), grid=grid)
+        return np.array(out, dtype=float).reshape(-1, 2)
+
+
+class FrontierPlanner(Planner):
+    """Nearest frontier (Yamauchi 1997): the closest frontier cell with a valid corridor."""
+
+    name = "frontier"
+
+    def next_waypoint(self, view):
+        s = self.settings
+        cells, _ = frontier_targets(view.grid, s.min_frontier, view.pose)
+        if not len(cells):
+            return None
+        # Nearest first: test in blocks so that a near valid frontier costs little.
+        for i in range(0, len(cells), 256):
+            ok = valid_corridors(view, s, cells[i:i + 256])
+            if ok.any():
+                return cells[i + int(np.argmax(ok))].copy()
+        return None
+
+
+class InfoGainPlanner(Planner):
+    """Expected coverage gain plus landmark-uncertainty reduction, per metre of travel."""
+
+    name = "infogain"
+
+    def candidates(self, view: MapView) -> np.ndarray:
+        """Ring samples around the robot (``explore.rings`` radii from ``mdp.min_leg`` to
+        ``mdp.max_leg``: the legs a policy is trained on; ``explore.directions`` bearings from
+        its heading) and the nearest cell of each frontier region; (C, 2)."""
+        s = self.settings
+        radii = np.linspace(s.min_leg, s.max_leg, s.rings)
+        angles = view.pose[2] + np.arange(s.directions) * (2.0 * np.pi / s.directions)
+        ring = view.pose[:2] + radii[:, None, None] * np.stack(
+            [np.cos(angles), np.sin(angles)], axis=-1)[None]
+        cells, first = frontier_targets(view.grid, s.min_frontier, view.pose)
+        return np.concatenate([ring.reshape(-1, 2), cells[first]])
+
+    def scores(self, view: MapView, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Coverage gain (C,) in m^2 (cells :func:`expected_sight` adds), landmark gain (C,) in
+        m^2 of variance (the covariance traces of the mapped landmarks within sensor range of
+        the corridor), and score (C,) of the corridors from the robot to ``targets`` (C, 2)."""
+        s = self.settings
+        g = view.grid
+        start = view.pose[:2]
+        t = np.asarray(targets, dtype=float).reshape(-1, 2)
+        lm = np.asarray(view.landmarks, dtype=float).reshape(-1, 2)
+        area = np.zeros(len(t))
+        lm_gain = np.zeros(len(t))
+        for c, target in enumerate(t):
+            area[c] = g.cell ** 2 * expected_sight(g, start, target, view.known_obstacles)[1]
+            if len(lm):
+                near = segment_distance(lm, start, target) <= s.max_range
+                lm_gain[c] = float(np.sum(view.landmark_traces[near]))
+        length = np.hypot(*(t - start).T)
+        return area, lm_gain, (area + s.landmark_weight * lm_gain) / (length + s.travel_offset)
+
+    def next_waypoint(self, view):
+        cand = self.candidates(view)
+        ok = valid_corridors(view, self.settings, cand)
+        if not ok.any():
+            return None
+        cand = cand[ok]
+        area, _, score = self.scores(view, cand)
+        # Only corridors that see something new are candidates: the landmark term chooses
+        # among ways to explore, it does not make the robot shuttle between known landmarks
+        # (and with nothing unseen in reach of any corridor the exploration is done).
+        explores = area > 0
+        if not explores.any():
+            return None
+        return cand[int(np.argmax(np.where(explores, score, -np.inf)))].copy()
+
+
+PLANNERS = {"frontier": FrontierPlanner, "infogain": InfoGainPlanner}
+"""Planners by name (the ``--planner`` of ``slampilot explore``)."""
+
+
+def planner_from_name(name: str, cfg: Config) -> Planner:
+    """A planner by name, for ``cfg``.
+
+    Raises
+    ------
+    SlampilotError
+        An unknown name.
+    """
+    if name not in PLANNERS:
+        raise SlampilotError(f"planner {name!r}: expected one of {', '.join(PLANNERS)}")
+    return PLANNERS[name](cfg)

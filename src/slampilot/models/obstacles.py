@@ -1,0 +1,231 @@
+"""Obstacles: discs in the world, their geometry, how they are sampled and the file they are read
+from.
+
+An obstacle is a disc ``(x, y, r)``; a world's obstacles are an array (K, 3).  The robot is a
+point: its true path *collides* when it enters a disc (distance to the centre < r).  A landmark
+is *occluded* from a position when the segment between them passes through a disc.  A leg's
+*corridor* (paper sec. IV-D) is the strip of width ``w`` around the straight segment from the
+leg's start to its waypoint; the robot leaves it when its distance to the segment exceeds
+``w / 2``.
+
+The compiled functions (``*_nb``) are what the leg kernel inlines; the NumPy functions are the
+same tests over arrays, for the planners and the tests.
+
+Obstacle file format
+--------------------
+A text file, one disc per line: ``x y r`` in metres, separated by spaces or commas; ``#``
+starts a comment; blank lines are skipped.  Every number must be finite, ``r > 0`` and the
+centre inside the world.  At most :data:`MAX_OBSTACLES` discs.  For example::
+
+    # two pillars and a round table
+    10 10 1.5
+    20.5, 8, 0.8
+    25 25 2.0   # the table
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from ..config import MAX_OBSTACLES
+from ..errors import ConfigError, DataError
+
+MAX_FILE_BYTES = 1 << 20
+"""The largest obstacle file read."""
+
+SAMPLE_TRIES = 10_000
+"""Draws of one disc before :func:`sample_discs` gives up."""
+
+NO_OBSTACLES = np.zeros((0, 3))
+"""A world without obstacles."""
+
+
+# -- compiled tests (inlined into the leg kernel) -------------------------------------------------
+
+@njit(cache=True, inline="always")
+def inside_any_nb(discs, x, y):
+    """True when ``(x, y)`` lies strictly inside one of ``discs`` (K, 3)."""
+    for i in range(discs.shape[0]):
+        dx = x - discs[i, 0]
+        dy = y - discs[i, 1]
+        if dx * dx + dy * dy < discs[i, 2] * discs[i, 2]:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def segment_blocked_nb(discs, ax, ay, bx, by):
+    """True when the segment from ``(ax, ay)`` to ``(bx, by)`` passes strictly through one of
+    ``discs`` (K, 3) (a segment that only touches a disc is not blocked)."""
+    ux = bx - ax
+    uy = by - ay
+    uu = ux * ux + uy * uy
+    for i in range(discs.shape[0]):
+        cx = discs[i, 0] - ax
+        cy = discs[i, 1] - ay
+        t = 0.0
+        if uu > 0.0:
+            t = min(max((cx * ux + cy * uy) / uu, 0.0), 1.0)
+        dx = cx - t * ux
+        dy = cy - t * uy
+        if dx * dx + dy * dy < discs[i, 2] * discs[i, 2]:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def segment_distance_nb(px, py, ax, ay, bx, by):
+    """Distance from ``(px, py)`` to the segment from ``(ax, ay)`` to ``(bx, by)``."""
+    ux = bx - ax
+    uy = by - ay
+    uu = ux * ux + uy * uy
+    t = 0.0
+    if uu > 0.0:
+        t = min(max(((px - ax) * ux + (py - ay) * uy) / uu, 0.0), 1.0)
+    dx = px - ax - t * ux
+    dy = py - ay - t * uy
+    return np.sqrt(dx * dx + dy * dy)
+
+
+# -- the same tests over arrays ------------------------------------------------------------------
+
+def segment_distance(points, a, b) -> np.ndarray:
+    """Distance of ``points`` (..., 2) to the segment from ``a`` (2,) to ``b`` (2,); (...)."""
+    p = np.asarray(points, dtype=float)
+    a = np.asarray(a, dtype=float)
+    u = np.asarray(b, dtype=float) - a
+    uu = float(u @ u)
+    rel = p - a
+    t = np.zeros(p.shape[:-1]) if uu == 0.0 else np.clip(rel @ u / uu, 0.0, 1.0)
+    return np.hypot(rel[..., 0] - t * u[0], rel[..., 1] - t * u[1])
+
+
+def inside_any(discs, points) -> np.ndarray:
+    """Mask (...) of ``points`` (..., 2) strictly inside one of ``discs`` (K, 3)."""
+    d = np.asarray(discs, dtype=float).reshape(-1, 3)
+    p = np.asarray(points, dtype=float)
+    if len(d) == 0:
+        return np.zeros(p.shape[:-1], dtype=bool)
+    q = (p[..., None, 0] - d[:, 0]) ** 2 + (p[..., None, 1] - d[:, 1]) ** 2
+    return np.any(q < d[:, 2] ** 2, axis=-1)
+
+
+def segments_clearance(discs, a, b) -> np.ndarray:
+    """Gap between each segment ``a[i] -> b[i]`` ((S, 2) each) and the nearest disc's edge,
+    (S,): negative when the segment passes through a disc, ``inf`` without discs."""
+    d = np.asarray(discs, dtype=float).reshape(-1, 3)
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.atleast_2d(np.asarray(b, dtype=float))
+    a, b = np.broadcast_arrays(a, b)
+    if len(d) == 0:
+        return np.full(len(a), np.inf)
+    u = b - a  # (S, 2)
+    uu = np.einsum("si,si->s", u, u)
+    rel = d[None, :, :2] - a[:, None, :]  # (S, K, 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(uu[:, None] > 0, np.einsum("ski,si->sk", rel, u) / uu[:, None], 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    gap = np.hypot(rel[..., 0] - t * u[:, None, 0], rel[..., 1] - t * u[:, None, 1]) - d[:, 2]
+    return gap.min(axis=1)
+
+
+def segments_blocked(discs, a, b) -> np.ndarray:
+    """Mask (S,): the segment ``a[i] -> b[i]`` passes strictly through a disc (the array form
+    of :func:`segment_blocked_nb`, used for line of sight)."""
+    return segments_clearance(discs, a, b) < 0.0
+
+
+# -- worlds --------------------------------------------------------------------------------------
+
+def sample_discs(rng: np.random.Generator, count: int, size: float, min_radius: float,
+                 max_radius: float, keep_clear, clearance: float) -> np.ndarray:
+    """``count`` discs, radius ``U[min_radius, max_radius]``, centres uniform over the world,
+    each at least ``clearance`` from every point of ``keep_clear`` (P, 2) (landmarks, the start
+    pose) and not overlapping another disc; (count, 3).
+
+    Raises
+    ------
+    ConfigError
+        A disc could not be placed in :data:`SAMPLE_TRIES` draws (too many or too large discs
+        for the world).
+    """
+    keep = np.asarray(keep_clear, dtype=float).reshape(-1, 2)
+    out = np.empty((count, 3))
+    for i in range(count):
+        for _ in range(SAMPLE_TRIES):
+            r = rng.uniform(min_radius, max_radius)
+            c = rng.uniform(0.0, size, size=2)
+            if len(keep) and np.min(np.hypot(*(keep - c).T)) < r + clearance:
+                continue
+            if i and np.min(np.hypot(*(out[:i, :2] - c).T) - out[:i, 2]) < r:
+                continue
+            out[i] = (c[0], c[1], r)
+            break
+        else:
+            raise ConfigError(f"config: obstacle {i + 1} of {count} could not be placed in "
+                              f"{SAMPLE_TRIES} draws clear of the landmarks and the start; lower "
+                              f"obstacles.count, obstacles.max_radius or obstacles.clearance")
+    return out
+
+
+def read_obstacle_file(path, size: float) -> np.ndarray:
+    """The discs of an obstacle file (see the module's docstring), (K, 3).
+
+    Raises
+    ------
+    DataError
+        A missing or unreadable file, or a line that is not three numbers ``x y r`` with a
+        positive radius and the centre inside the ``size`` m world; the message names the file
+        and the line.
+    """
+    from ..fileio import NotRegularFileError, describe_os_error, read_bounded
+
+    p = Path(path)
+    try:
+        raw = read_bounded(p, MAX_FILE_BYTES)
+    except FileNotFoundError:
+        raise DataError(f"obstacles: {p}: no such file") from None
+    except NotRegularFileError as exc:
+        raise DataError(f"obstacles: {p}: {exc.strerror}") from None
+    except OSError as exc:
+        raise DataError(f"obstacles: {p}: cannot read ({describe_os_error(exc)})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DataError(f"obstacles: {p}: not UTF-8 text ({exc.reason} at byte {exc.start})") \
+            from None
+    discs = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        body = line.split("#", 1)[0].replace(",", " ").split()
+        if not body:
+            continue
+        where = f"obstacles: {p} line {n}"
+        if len(body) != 3:
+            raise DataError(f"{where}: expected three numbers x y r, got {len(body)} fields")
+        try:
+            x, y, r = (float(v) for v in body)
+        except ValueError:
+            raise DataError(f"{where}: not a number in {line.strip()!r}") from None
+        if not all(math.isfinite(v) for v in (x, y, r)):
+            raise DataError(f"{where}: values must be finite, got {line.strip()!r}")
+        if r <= 0:
+            raise DataError(f"{where}: the radius must be > 0, got {r:g}")
+        if not (0.0 <= x <= size and 0.0 <= y <= size):
+            raise DataError(f"{where}: centre ({x:g}, {y:g}) is outside the {size:g} m world")
+        discs.append((x, y, r))
+        if len(discs) > MAX_OBSTACLES:
+            raise DataError(f"obstacles: {p}: more than {MAX_OBSTACLES} discs")
+    return np.array(discs, dtype=float).reshape(-1, 3)
+
+
+def write_obstacle_file(path, discs) -> None:
+    """Write ``discs`` (K, 3) in the obstacle file format (atomically)."""
+    from ..fileio import atomic_write_text
+
+    lines = ["# x y r (m): one disc per line"]
+    lines += [f"{x!r} {y!r} {r!r}" for x, y, r in np.asarray(discs, dtype=float).reshape(-1, 3)]
+    atomic_write_text(path, "\n".join(lines) + "\n")
