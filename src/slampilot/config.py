@@ -154,7 +154,7 @@ class ExploreConfig:
     waypoints: int = 0  # waypoints planned ahead (k); 0 means the config's lookahead
     coverage_goal: float = 0.99  # exploration stops at this coverage of the free cells
     min_step: float = 2.0  # a planned waypoint is at least this far from the one before, m
-    max_legs: int = 200  # legs of one exploration at most
+    max_legs: int = 60  # legs of one exploration at most (its noise streams)
     landmark_weight: float = 100.0  # infogain: m^2 of area worth one m^2 of landmark variance
     travel_offset: float = 2.0  # infogain: score = gain / (distance + travel_offset)
     rings: int = 4  # infogain: candidate rings between min_step and mdp.max_leg

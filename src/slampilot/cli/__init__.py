@@ -25,7 +25,8 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "trans_from_rot": "--trans-from-rot", "rot_from_trans": "--rot-from-trans",
          "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
-         "reference_legs": "--reference-legs"}
+         "reference_legs": "--reference-legs", "budget_m": "--budget-m", "pairs": "--pairs",
+         "worlds": "--worlds"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -539,6 +540,12 @@ def _add_bench_parser(sub) -> None:
     p.set_defaults(func=_cmd_bench)
 
 
+def _cmd_explore(args) -> int:
+    from .explore import run_explore
+
+    return run_explore(args, _config, _check_outputs, _write_json, _write_plot, TqdmProgress)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -562,6 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_evaluate_parser(sub)
     _add_reproduce_parser(sub)
     _add_bench_parser(sub)
+    from .explore import add_explore_parser
+    add_explore_parser(sub, _add_config_args, _cmd_explore)
     return parser
 
 

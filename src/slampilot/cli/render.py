@@ -133,6 +133,41 @@ def drive_report(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def exploration_report(r: dict) -> str:
+    """What ``slampilot explore`` prints: one run's metrics, or a comparison's table."""
+    if "pairs" in r:
+        hdr = (f"{'pair':<34}{'coverage':>10}{'cov/100m':>10}{'map_sse':>10}{'pose_err':>10}"
+               f"{'collide':>9}{'exits':>7}{'metres':>8}")
+        lines = [f"{r['worlds']} worlds, budget {r['budget_m']:g} m, seed {r['seed']} "
+                 f"(means; 95% intervals in the JSON)", hdr]
+        for name, p in r["pairs"].items():
+            lines.append(f"{name:<34}{p['coverage']['mean']:>10.3f}"
+                         f"{100 * p['coverage_per_metre']['mean']:>10.3f}"
+                         f"{p['map_sse']['mean']:>10.3f}{p['pose_error_sq']['mean']:>10.4f}"
+                         f"{p['collisions_total']:>9}{p['corridor_exits_total']:>7}"
+                         f"{p['path_length_m']['mean']:>8.1f}")
+        for vs, d in r["fraction_better"].items():
+            lines.append(f"{vs}: first better on pose_error_sq "
+                         f"{d['pose_error_sq']['value']:.2f}, map_sse {d['map_sse']['value']:.2f}, "
+                         f"coverage/m {d['coverage_per_metre']['value']:.2f}")
+        return "\n".join(lines) + "\n"
+    lines = [f"planner            {r['planner']}   controller {r['controller']}   (seed "
+             f"{r['seed']}, stopped: {r['stop_reason']})",
+             f"coverage           {r['coverage']:.3f}  of the free cells",
+             f"path_length_m      {r['path_length_m']:.1f}  (budget {r['budget_m']:g}, "
+             f"{r['legs']} legs)",
+             f"landmarks_mapped   {r['landmarks_mapped']}",
+             f"map_sse            {r['map_sse']:.4f} m^2",
+             f"pose_error_sq      {r['pose_error_sq']:.5f}  (true)",
+             f"pose_trace         {r['pose_trace']:.5f}",
+             f"collisions         {r['collisions']}",
+             f"corridor_exits     {r['corridor_exits']}",
+             f"replans            {r['replans_for_obstacles']}  (plans cut by a found obstacle)",
+             f"decision           {r['decision_ms_per_leg']:.1f} ms per leg (planner + "
+             f"controller)"]
+    return "\n".join(lines) + "\n"
+
+
 def legs_lines(r: dict) -> list[str]:
     """The engine-against-reference lines of a bench result (``slampilot bench`` and the full
     harness ``benchmarks/engine.py`` both print them)."""

@@ -102,12 +102,6 @@ class Exploration:
                 "timeline": self.timeline}
 
 
-def exploration_legs(cfg: Config, budget_m: float) -> int:
-    """Noise streams one exploration draws: enough legs of ``explore.min_step`` for the budget,
-    at most ``explore.max_legs``."""
-    return int(min(cfg.explore.max_legs, math.ceil(budget_m / cfg.explore.min_step) + 1))
-
-
 def check_budget(budget_m) -> float:
     """Refuse a budget that is not a finite number > 0.
 
@@ -204,7 +198,9 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         raise SlampilotError("explore: the simulator must check corridors "
                              "(LegSimulator(cfg, corridors=True))")
     k = max(cfg.explore.waypoints or cfg.lookahead, 1)
-    max_legs = exploration_legs(cfg, budget)
+    # Always explore.max_legs noise streams, whatever the budget: the world (its obstacles are
+    # drawn after the noise) and every leg's noise then depend on the seed alone.
+    max_legs = cfg.explore.max_legs
     sc = Scenarios.sample(cfg, seed, 1, max_legs, extra_waypoints=k)
     state = BatchState.fresh(cfg, sc)
     true_obs = sc.obstacles[0]

@@ -1,0 +1,93 @@
+"""``slampilot explore``: explore one seeded world with a planner and a controller, or compare
+(planner, controller) pairs over many worlds (``--compare``)."""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import SlampilotError
+
+DEFAULT_PAIRS = "frontier:hand,infogain:hand"
+
+
+def add_explore_parser(sub, add_config_args, cmd) -> None:
+    """Register ``explore`` on the subparsers ``sub``."""
+    p = sub.add_parser(
+        "explore", help="explore a world with obstacles: a planner chooses waypoints, a "
+                        "controller drives between them",
+        description="Plan waypoints with free corridors (nearest frontier or information gain), "
+                    "drive each leg with a controller on the engine, until the budget in metres "
+                    "or full coverage.  Obstacles come from the [obstacles] config keys (e.g. "
+                    "--set obstacles.count=8).  With --compare, run several (planner, "
+                    "controller) pairs on the same seeded worlds and compare them.")
+    add_config_args(p)
+    p.add_argument("--planner", default="frontier", choices=["frontier", "infogain"],
+                   help="high-level planner (default: frontier)")
+    p.add_argument("--controller", default="hand",
+                   help="hand | oracle | action:K | policy:FILE (default: hand)")
+    p.add_argument("--budget-m", dest="budget_m", type=float, default=150.0, metavar="METRES",
+                   help="metres to drive at most (default 150)")
+    p.add_argument("--seed", type=int, default=None, help="world seed (default: config seed)")
+    p.add_argument("--json", default=None, metavar="OUT", help="write the result as JSON")
+    p.add_argument("--plot", default=None, metavar="PNG", help="write the final map")
+    p.add_argument("--animate", default=None, metavar="OUT.gif",
+                   help="write an animation of the run (GIF)")
+    p.add_argument("--compare", action="store_true",
+                   help="compare --pairs over --worlds seeded worlds instead of one run")
+    p.add_argument("--pairs", default=DEFAULT_PAIRS, metavar="PLANNER:CONTROLLER,...",
+                   help=f"pairs for --compare (default {DEFAULT_PAIRS})")
+    p.add_argument("--worlds", type=int, default=50, help="worlds for --compare (default 50)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd)
+
+
+def run_explore(args, config, check_outputs, write_json, write_plot, progress) -> int:
+    """The command (the helpers are the command line's, passed in to keep one copy)."""
+    from ..controllers import from_spec
+    from ..exploration import explore, planner_from_name
+    from .render import exploration_report
+
+    specs = [args.controller]
+    if args.compare:
+        from ..exploration.compare import parse_pairs
+        pairs = parse_pairs(args.pairs)
+        specs = [c for _, c in pairs]
+        if args.plot or args.animate:
+            raise SlampilotError("--plot and --animate draw one run: leave out --compare")
+        if args.worlds < 1:
+            raise SlampilotError(f"--worlds must be >= 1, got {args.worlds}")
+    inputs = {"the config": args.config}
+    for i, spec in enumerate(specs):
+        if spec.startswith("policy:"):
+            inputs[f"policy {i + 1}"] = spec.split(":", 1)[1]
+    check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate}, inputs)
+    if args.animate and not args.animate.lower().endswith(".gif"):
+        raise SlampilotError(f"--animate: {args.animate}: expected a .gif file")
+    cfg = config(args)
+    seed = cfg.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise SlampilotError(f"--seed must be >= 0, got {seed}")
+    bars = progress(enabled=not args.quiet, leave=False)
+    try:
+        if args.compare:
+            from ..exploration.compare import compare_explorations
+            res = compare_explorations(cfg, pairs, args.worlds, args.budget_m, seed,
+                                       callback=bars)
+        else:
+            run = explore(cfg, planner_from_name(args.planner, cfg),
+                          from_spec(args.controller, cfg), args.budget_m, seed,
+                          record=bool(args.plot or args.animate), callback=bars)
+            res = run.summary()
+    finally:
+        bars.close()
+    if not args.compare:
+        if args.plot:
+            from ..exploration.figures import plot_explorations
+            write_plot(args.plot, lambda: plot_explorations(cfg, [run], args.plot))
+        if args.animate:
+            from ..exploration.figures import animate_exploration
+            write_plot(args.animate, lambda: animate_exploration(cfg, run, args.animate))
+    if args.json:
+        write_json(args.json, res)
+    sys.stdout.write(exploration_report(res))
+    return 0

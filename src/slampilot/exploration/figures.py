@@ -1,0 +1,163 @@
+"""Figures of explorations: the map at the end (one panel per run) and an animation of one run
+(matplotlib's animation with its Pillow writer; no other dependency).
+
+Both need runs made with ``record=True`` (their :class:`~slampilot.exploration.LegFrame` s).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SlampilotError
+from ..fileio import atomic_save_figure
+from ..plots import covariance_ellipse, plt, save_figure
+from .explore import Exploration
+
+
+def _corridor(ax, a, b, half_width: float, **kw):
+    """The corridor of a leg: a rectangle of width ``2 half_width`` around ``a -> b``."""
+    from matplotlib.patches import Polygon
+
+    a, b = np.asarray(a, dtype=float)[:2], np.asarray(b, dtype=float)[:2]
+    d = b - a
+    n = float(np.hypot(*d))
+    if n == 0.0:
+        return None
+    perp = np.array([-d[1], d[0]]) / n * half_width
+    poly = Polygon([a + perp, b + perp, b - perp, a - perp], closed=True, **kw)
+    ax.add_patch(poly)
+    return poly
+
+
+def _discs(ax, discs, **kw):
+    from matplotlib.patches import Circle
+
+    return [ax.add_patch(Circle((x, y), r, **kw)) for x, y, r in np.asarray(discs).reshape(-1, 3)]
+
+
+def _require_frames(run: Exploration) -> None:
+    if not run.frames:
+        raise SlampilotError("exploration figures need a run made with record=True")
+
+
+def draw_exploration(ax, cfg, run: Exploration, legs: int | None = None,
+                     title: str | None = None) -> None:
+    """Draw ``run`` up to the end of leg ``legs`` (default: all) on ``ax``: coverage (grey is
+    unseen), true obstacles (hatched) and found ones (dark), true landmarks (x) and their
+    estimates with 2-sigma ellipses, the true path (black) and the estimate (blue), each leg's
+    corridor and the waypoints planned at its start."""
+    _require_frames(run)
+    n = len(run.frames) if legs is None else legs
+    W = cfg.world.size
+    frame = run.frames[n - 1]
+    ax.imshow(~frame.seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
+              alpha=0.8)
+    _discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.5", lw=0.8)
+    _discs(ax, frame.known_obstacles, color="0.25", alpha=0.9)
+    half = cfg.obstacles.corridor_width / 2.0
+    for f in run.frames[:n]:
+        _corridor(ax, f.start_estimate, f.plan[0], half, color="tab:green", alpha=0.15, lw=0)
+        ax.plot(f.true_path[:, 0], f.true_path[:, 1], "k-", lw=1.0)
+        ax.plot(f.est_path[:, 0], f.est_path[:, 1], "-", color="tab:blue", lw=0.8)
+    ax.plot(*frame.plan.T, "o--", color="tab:green", ms=4, lw=0.8, mfc="none")
+    lm = run.scenarios.landmarks[0]
+    ax.plot(lm[:, 0], lm[:, 1], "kx", ms=5)
+    for mean, cov in zip(frame.landmarks, frame.landmark_covs):
+        if np.isfinite(mean).all():
+            ax.plot(*mean, ".", color="tab:red", ms=4)
+            covariance_ellipse(ax, mean, cov, color="tab:red", lw=0.8)
+    ax.set_xlim(0, W)
+    ax.set_ylim(0, W)
+    ax.set_aspect("equal")
+    tl = run.timeline[n - 1]
+    ax.set_title(title or f"{run.planner} + {run.controller}", fontsize=9)
+    ax.set_xlabel(f"{tl['path_length_m']:.0f} m, coverage {tl['coverage']:.0%}, "
+                  f"map SSE {tl['map_sse']:.2f}, collisions {sum(t['collided'] for t in run.timeline[:n])}",
+                  fontsize=8)
+
+
+def plot_explorations(cfg, runs: list[Exploration], path, titles=None) -> None:
+    """One panel per run (the same world, typically), written to ``path``."""
+    for run in runs:
+        _require_frames(run)
+    cols = min(len(runs), 2) if len(runs) != 3 else 3
+    rows = int(np.ceil(len(runs) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.8 * rows), squeeze=False)
+    for i, run in enumerate(runs):
+        draw_exploration(axes.flat[i], cfg, run, title=None if titles is None else titles[i])
+    for ax in axes.flat[len(runs):]:
+        ax.axis("off")
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 12) -> int:
+    """Write an animated GIF of ``run`` to ``path``: the true robot (black) and its estimate
+    (blue, with the 2-sigma ellipse of its position), obstacles as found, landmarks as they are
+    mapped (with ellipses), the planned waypoints and the current corridor, one frame every
+    ``every`` time steps.  Returns the number of frames.
+
+    Raises
+    ------
+    SlampilotError
+        ``path`` does not end in ``.gif`` or the run was not recorded.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    _require_frames(run)
+    if Path(path).suffix.lower() != ".gif":
+        raise SlampilotError(f"--animate: {path}: expected a .gif file")
+    W = cfg.world.size
+    half = cfg.obstacles.corridor_width / 2.0
+    ticks = [(i, s) for i, f in enumerate(run.frames)
+             for s in list(range(0, len(f.true_path), every)) + [len(f.true_path) - 1]]
+    fig, ax = plt.subplots(figsize=(6, 6.2))
+
+    def draw(t):
+        i, s = ticks[t]
+        f = run.frames[i]
+        prev = run.frames[i - 1] if i else None
+        ax.clear()
+        seen = prev.seen if prev is not None else np.zeros_like(f.seen)
+        ax.imshow(~seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
+                  alpha=0.8)
+        _discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.6", lw=0.6)
+        known = prev.known_obstacles if prev is not None else np.zeros((0, 3))
+        _discs(ax, known, color="0.25", alpha=0.9)
+        _corridor(ax, f.start_estimate, f.plan[0], half, color="tab:green", alpha=0.2, lw=0)
+        ax.plot(*np.vstack([f.start_estimate[:2], f.plan]).T, "o--", color="tab:green", ms=4,
+                lw=0.8, mfc="none")
+        for g in run.frames[:i]:
+            ax.plot(g.true_path[:, 0], g.true_path[:, 1], "k-", lw=0.6, alpha=0.5)
+        ax.plot(f.true_path[:s + 1, 0], f.true_path[:s + 1, 1], "k-", lw=1.0)
+        ax.plot(f.est_path[:s + 1, 0], f.est_path[:s + 1, 1], "-", color="tab:blue", lw=0.8)
+        tp, ep = f.true_path[s], f.est_path[s]
+        ax.plot(*tp[:2], "ko", ms=5)
+        ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
+        covariance_ellipse(ax, ep[:2], f.pose_covs[s, :2, :2], color="tab:blue", lw=1.0)
+        lm = run.scenarios.landmarks[0]
+        ax.plot(lm[:, 0], lm[:, 1], "x", color="0.4", ms=4)
+        if prev is not None:
+            for mean, cov in zip(prev.landmarks, prev.landmark_covs):
+                if np.isfinite(mean).all():
+                    ax.plot(*mean, ".", color="tab:red", ms=4)
+                    covariance_ellipse(ax, mean, cov, color="tab:red", lw=0.8)
+        ax.set_xlim(0, W)
+        ax.set_ylim(0, W)
+        ax.set_aspect("equal")
+        ax.set_title(f"{run.planner} + {run.controller}: leg {i + 1}, "
+                     f"{run.timeline[i]['path_length_m']:.0f} m", fontsize=9)
+        return []
+
+    anim = FuncAnimation(fig, draw, frames=len(ticks), blit=False)
+
+    def save(tmp):
+        anim.save(tmp, writer=PillowWriter(fps=fps))
+
+    try:
+        atomic_save_figure(path, save)
+    finally:
+        plt.close(fig)
+    return len(ticks)
