@@ -142,7 +142,7 @@ class ObstaclesConfig:
     # The corridor of a leg (paper sec. IV-D): width w around the straight segment from the
     # leg's start to its waypoint; leaving it (distance > w / 2) costs corridor_penalty.  The
     # kernel checks it only when the penalty is > 0 or an exploration counts exits.
-    corridor_width: float = 2.0
+    corridor_width: float = 3.0
     corridor_penalty: float = 0.0
     # Subtracted from the reward of a leg whose true path runs into an obstacle.
     collision_penalty: float = 0.0

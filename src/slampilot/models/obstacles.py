@@ -227,5 +227,6 @@ def write_obstacle_file(path, discs) -> None:
     from ..fileio import atomic_write_text
 
     lines = ["# x y r (m): one disc per line"]
-    lines += [f"{x!r} {y!r} {r!r}" for x, y, r in np.asarray(discs, dtype=float).reshape(-1, 3)]
+    lines += [f"{float(x)!r} {float(y)!r} {float(r)!r}"
+              for x, y, r in np.asarray(discs, dtype=float).reshape(-1, 3)]
     atomic_write_text(path, "\n".join(lines) + "\n")

@@ -1,0 +1,221 @@
+"""Obstacle geometry, the obstacle file format, and obstacles in the compiled leg kernel:
+collisions end a leg with the robot outside every disc, occlusion hides landmarks, the corridor
+is measured as the distance of the true path from the leg's line, and with the penalty off (or
+no obstacles) every result is the same bit for bit as without the check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from slampilot import BatchState, Config, LegSimulator, Scenarios
+from slampilot.config import load_config
+from slampilot.errors import ConfigError, DataError
+from slampilot.models.obstacles import (inside_any, inside_any_nb, read_obstacle_file,
+                                        sample_discs, segment_blocked_nb, segment_distance,
+                                        segment_distance_nb, segments_blocked,
+                                        segments_clearance, write_obstacle_file)
+
+coord = st.floats(-5.0, 40.0, allow_nan=False)
+radius = st.floats(0.05, 5.0, allow_nan=False)
+
+
+@given(ax=coord, ay=coord, bx=coord, by=coord, cx=coord, cy=coord, r=radius)
+def test_segment_blocked_agrees_with_dense_sampling(ax, ay, bx, by, cx, cy, r):
+    disc = np.array([[cx, cy, r]])
+    a, b = np.array([ax, ay]), np.array([bx, by])
+    gap = float(segments_clearance(disc, a[None], b[None])[0])
+    # The compiled and the array forms agree, and both agree with the gap.
+    assert segment_blocked_nb(disc, ax, ay, bx, by) == bool(segments_blocked(disc, a[None],
+                                                                             b[None])[0])
+    assert segment_blocked_nb(disc, ax, ay, bx, by) == (gap < 0.0)
+    # The gap is the nearest sampled point's distance to the edge, to within the sampling step.
+    t = np.linspace(0.0, 1.0, 4001)[:, None]
+    pts = a + t * (b - a)
+    sampled = float(np.min(np.hypot(*(pts - [cx, cy]).T)) - r)
+    step = float(np.hypot(*(b - a))) / 4000
+    assert sampled - step - 1e-9 <= gap <= sampled + 1e-9
+
+
+@given(px=coord, py=coord, ax=coord, ay=coord, bx=coord, by=coord)
+def test_segment_distance_compiled_equals_array(px, py, ax, ay, bx, by):
+    d_nb = segment_distance_nb(px, py, ax, ay, bx, by)
+    d_np = float(segment_distance(np.array([px, py]), [ax, ay], [bx, by]))
+    assert d_nb == pytest.approx(d_np, rel=1e-12, abs=1e-12)
+    # Never farther than either end, never negative.
+    assert 0.0 <= d_nb <= min(np.hypot(px - ax, py - ay), np.hypot(px - bx, py - by)) + 1e-12
+
+
+@given(x=coord, y=coord, cx=coord, cy=coord, r=radius)
+def test_inside_any_compiled_equals_array(x, y, cx, cy, r):
+    d = np.array([[cx, cy, r], [cx + 10.0, cy, r]])
+    assert inside_any_nb(d, x, y) == bool(inside_any(d, np.array([x, y])))
+    assert inside_any_nb(d, x, y) == (np.hypot(x - cx, y - cy) < r
+                                      or np.hypot(x - cx - 10.0, y - cy) < r)
+
+
+def test_no_discs_block_nothing():
+    empty = np.zeros((0, 3))
+    assert not segment_blocked_nb(empty, 0.0, 0.0, 1.0, 1.0)
+    assert not inside_any_nb(empty, 0.0, 0.0)
+    assert np.isinf(segments_clearance(empty, [[0.0, 0.0]], [[1.0, 1.0]])).all()
+
+
+def test_sampled_discs_keep_clear_and_do_not_overlap():
+    rng = np.random.default_rng(5)
+    keep = rng.uniform(0, 35, (15, 2))
+    d = sample_discs(rng, 10, 35.0, 0.5, 2.0, keep, 1.0)
+    assert d.shape == (10, 3)
+    assert np.all((d[:, 2] >= 0.5) & (d[:, 2] <= 2.0))
+    gaps = np.hypot(keep[:, None, 0] - d[:, 0], keep[:, None, 1] - d[:, 1]) - d[:, 2]
+    assert gaps.min() >= 1.0
+    centre = np.hypot(d[:, None, 0] - d[:, 0], d[:, None, 1] - d[:, 1])
+    np.fill_diagonal(centre, np.inf)
+    assert np.all(centre >= d[:, 2][:, None])  # no centre inside another disc
+    with pytest.raises(ConfigError, match="obstacles.count"):
+        sample_discs(np.random.default_rng(0), 50, 5.0, 2.0, 2.0, keep[:1] % 5, 1.0)
+
+
+def test_obstacle_file_round_trip(tmp_path):
+    p = tmp_path / "world.obstacles"
+    p.write_text("# pillars\n10 10 1.5\n\n20.5, 8, 0.8  # a comment\n")
+    d = read_obstacle_file(p, 35.0)
+    np.testing.assert_array_equal(d, [[10, 10, 1.5], [20.5, 8, 0.8]])
+    q = tmp_path / "copy.obstacles"
+    write_obstacle_file(q, d)
+    np.testing.assert_array_equal(read_obstacle_file(q, 35.0), d)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("10 10\n", r"line 1: expected three numbers x y r, got 2 fields"),
+    ("1 2 3\n10 x 1\n", r"line 2: not a number"),
+    ("10 10 0\n", r"line 1: the radius must be > 0"),
+    ("10 10 nan\n", r"line 1: values must be finite"),
+    ("50 10 1\n", r"line 1: centre \(50, 10\) is outside the 35 m world"),
+])
+def test_obstacle_file_errors_name_the_line(tmp_path, text, message):
+    p = tmp_path / "bad.obstacles"
+    p.write_text(text)
+    with pytest.raises(DataError, match=message):
+        read_obstacle_file(p, 35.0)
+
+
+def test_obstacle_file_missing_or_binary(tmp_path):
+    with pytest.raises(DataError, match="no such file"):
+        read_obstacle_file(tmp_path / "nope", 35.0)
+    p = tmp_path / "bin"
+    p.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(DataError, match="not UTF-8"):
+        read_obstacle_file(p, 35.0)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("obstacles.count=-1", "obstacles.count"), ("obstacles.min_radius=0", "obstacles.min_radius"),
+    ("obstacles.max_radius=0.1", "obstacles.max_radius"),
+    ("obstacles.corridor_width=0", "obstacles.corridor_width"),
+    ("obstacles.corridor_penalty=-1", "obstacles.corridor_penalty"),
+    ("explore.cell=0", "explore.cell"), ("explore.min_step=0.5", "explore.min_step"),
+    ("obstacles.colour=1", "obstacles.colour"),
+])
+def test_config_keys_are_validated(override, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        load_config(None, [override])
+
+
+def test_default_sections_are_not_stored():
+    # A config without obstacles is stored exactly as before the sections existed.
+    d = Config().to_dict()
+    assert "obstacles" not in d and "explore" not in d
+    cfg = Config().replace(obstacles={"count": 3})
+    assert cfg.to_dict()["obstacles"]["count"] == 3
+    assert load_config(None, ["obstacles.count=3"]) == cfg
+
+
+def _hash_run(sim, cfg, sc, actions):
+    state = BatchState.fresh(cfg, sc)
+    outs = [sim.run(state, sc, leg, actions) for leg in range(sc.legs)]
+    return state, outs
+
+
+def test_corridor_check_and_zero_penalty_change_nothing():
+    cfg = Config()
+    sc = Scenarios.sample(cfg, seed=2, count=40, legs=2)
+    actions = np.arange(40) % 161 - 1
+    s0, o0 = _hash_run(LegSimulator(cfg), cfg, sc, actions)
+    s1, o1 = _hash_run(LegSimulator(cfg, corridors=True), cfg, sc, actions)
+    for a, b in [(s0.mu, s1.mu), (s0.P, s1.P), (s0.true_pose, s1.true_pose)]:
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(o0, o1):
+        np.testing.assert_array_equal(a.reward, b.reward)
+        np.testing.assert_array_equal(a.steps, b.steps)
+    assert not o0[0].corridor_exit.any() and not o0[0].deviation.any()  # unchecked
+    assert o1[0].deviation.max() > 0  # checked
+    # The same draws with obstacles sampled on top: landmarks, start, waypoints, noise equal.
+    sc2 = Scenarios.sample(cfg.replace(obstacles={"count": 4}), seed=2, count=40, legs=2)
+    for name in ("landmarks", "start", "waypoints", "eps_motion", "eps_meas", "start_true"):
+        np.testing.assert_array_equal(getattr(sc, name), getattr(sc2, name))
+    assert sc2.obstacles.shape == (40, 4, 3)
+
+
+def test_corridor_penalty_is_subtracted_per_exit():
+    base = Config().replace(obstacles={"corridor_width": 2.0})
+    pen = base.replace(obstacles={"corridor_width": 2.0, "corridor_penalty": 7.0})
+    sc = Scenarios.sample(base, seed=4, count=60, legs=1)
+    actions = np.arange(60) * 3 % 160
+    _, (o0,) = _hash_run(LegSimulator(base, corridors=True), base, sc, actions)
+    _, (o1,) = _hash_run(LegSimulator(pen), pen, sc, actions)
+    np.testing.assert_array_equal(o0.corridor_exit, o1.corridor_exit)
+    assert 0 < o1.corridor_exit.sum() < 60
+    np.testing.assert_allclose(o0.reward - o1.reward, 7.0 * o1.corridor_exit, rtol=0, atol=1e-12)
+    # An exit is a true position farther than w / 2 from the leg's line.
+    np.testing.assert_array_equal(o1.corridor_exit, o1.deviation > 1.0)
+
+
+def test_recorded_deviation_is_the_true_paths_distance_from_the_line():
+    cfg = Config().replace(obstacles={"corridor_width": 2.0})
+    sim = LegSimulator(cfg, corridors=True)
+    sc = Scenarios.sample(cfg, seed=1, count=6, legs=1)
+    state = BatchState.fresh(cfg, sc)
+    start = state.mu[:, :2].copy()
+    out = sim.run(state, sc, 0, np.array([-1, 0, 17, 60, 101, 150]), record=True)
+    for b in range(6):
+        path = out.path(b, "true")[1:, :2]
+        want = segment_distance(path, start[b], sc.waypoints[b, 0]).max()
+        assert out.deviation[b] == pytest.approx(want, rel=1e-12)
+
+
+def test_collisions_end_the_leg_outside_every_obstacle():
+    cfg = Config().replace(obstacles={"count": 10, "max_radius": 2.5, "clearance": 0.5})
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, seed=7, count=200, legs=1)
+    state = BatchState.fresh(cfg, sc)
+    out = sim.run(state, sc, 0, np.arange(200) % 161 - 1, record=True)
+    assert out.collided.sum() > 5
+    assert np.all(out.failed[out.collided])
+    for b in range(200):
+        path = out.path(b, "true")[:, :2]
+        inside = inside_any(sc.obstacles[b], path)
+        assert not inside.any()  # a colliding step is taken back
+        if not out.collided[b]:
+            # A leg that did not collide never came inside: the same path is clear.
+            assert not inside.any()
+    # A collided leg stops early: the robot stands where it was when it hit.
+    b = int(np.flatnonzero(out.collided)[0])
+    np.testing.assert_array_equal(state.true_pose[b], out.path(b, "true")[-1])
+
+
+def test_occlusion_hides_landmarks_behind_obstacles():
+    cfg = Config().replace(world={"landmarks": 1})
+    occ = cfg.replace(obstacles={"occlusion": True})
+    sc = Scenarios.sample(cfg, seed=0, count=1, legs=1)
+    # A landmark 5 m ahead, a disc half-way between, the waypoint beside the robot's start
+    # so that the leg is short and the disc stays in the way.
+    sc.start[0] = sc.start_true[0] = (10.0, 10.0, 0.0)
+    sc.landmarks[0, 0] = (15.0, 10.0)
+    sc.waypoints[0, 0] = (10.0, 11.2)
+    sc.obstacles = np.array([[[12.5, 10.0, 1.5]]])
+    for c, seen in [(cfg, True), (occ, False)]:
+        state = BatchState.fresh(c, sc)
+        LegSimulator(c).run(state, sc, 0, np.array([-1]))
+        assert bool(state.seen[0, 0]) is seen
