@@ -1,0 +1,209 @@
+"""The coverage grid, the planners and the exploration loop: determinism (the same seed, the
+same bits), planned corridors that are valid in the map the robot has, the metrics the loop
+reports, the comparison, and ``slampilot explore`` with its one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from slampilot import Config
+from slampilot.cli import main
+from slampilot.controllers import from_spec
+from slampilot.errors import ArgumentError, SlampilotError
+from slampilot.exploration import (CoverageGrid, FrontierPlanner, InfoGainPlanner, MapView,
+                                   explore, planner_from_name)
+from slampilot.exploration.compare import compare_explorations, parse_pairs, world_seed
+from slampilot.exploration.explore import find_obstacles
+from slampilot.exploration.planners import valid_corridors
+from slampilot.models.obstacles import segments_clearance
+
+CFG = Config().replace(obstacles={"count": 6, "occlusion": True}, explore={"max_legs": 25})
+
+
+def _view(grid, pose, known=np.zeros((0, 3))):
+    return MapView(np.asarray(pose, dtype=float), grid, known, np.zeros((0, 2)), np.zeros(0))
+
+
+def test_grid_marks_the_sensor_disc_and_respects_occlusion():
+    cfg = Config().replace(obstacles={"occlusion": True})
+    disc = np.array([[16.0, 10.0, 1.0]])
+    grid = CoverageGrid.for_world(cfg, disc)
+    added = grid.mark_seen([[10.0, 10.0, 0.0]], disc)
+    d = np.hypot(grid.centres[..., 0] - 10.0, grid.centres[..., 1] - 10.0)
+    assert added == int(grid.seen.sum())
+    assert not grid.seen[d > cfg.sensor.max_range].any()
+    # Everything in range but behind the disc (the ray passes through it) is unseen.
+    assert grid.seen[(d <= 9.0) & (np.abs(grid.centres[..., 1] - 10.0) > 2.0)].all()
+    i, j = grid.index(np.array([15.8, 10.2]))  # inside the disc: its edge is in view
+    assert grid.seen[i, j]
+    without = CoverageGrid.for_world(cfg.replace(obstacles={"occlusion": False}), disc)
+    without.mark_seen([[10.0, 10.0, 0.0]], disc)
+    assert without.seen.sum() > grid.seen.sum()
+    assert np.array_equal(without.seen, d <= cfg.sensor.max_range)
+    # The frontier is the seen, unoccupied rim next to unseen cells.
+    f = grid.frontier()
+    assert f.any() and not (f & ~grid.seen).any()
+    assert 0.0 < grid.coverage() < 1.0
+
+
+def test_frontier_planner_goes_to_the_nearest_frontier_with_a_valid_corridor():
+    grid = CoverageGrid.for_world(CFG, np.zeros((0, 3)))
+    grid.mark_seen([[10.0, 10.0, 0.0]], np.zeros((0, 3)))
+    planner = FrontierPlanner(CFG)
+    wp = planner.next_waypoint(_view(grid, [10.0, 10.0, 0.0]))
+    f = grid.frontier()
+    d = np.hypot(*(grid.centres[f] - [10.0, 10.0]).T)
+    ok = valid_corridors(_view(grid, [10.0, 10.0, 0.0]), planner.settings, grid.centres[f])
+    assert np.hypot(*(wp - [10.0, 10.0])) == pytest.approx(d[ok].min())
+    # A known obstacle on the way to the nearest frontier moves the choice.
+    known = np.array([[wp[0], wp[1], 1.0]])
+    wp2 = planner.next_waypoint(_view(grid, [10.0, 10.0, 0.0], known))
+    assert segments_clearance(known, [[10.0, 10.0]], [wp2])[0] > planner.settings.half_width
+    # A fully seen world has no frontier left.
+    grid.seen[:] = True
+    assert planner.next_waypoint(_view(grid, [10.0, 10.0, 0.0])) is None
+    assert len(planner.plan(_view(grid, [10.0, 10.0, 0.0]), 3)) == 0
+
+
+def test_infogain_prefers_unseen_area_and_plans_valid_corridors():
+    grid = CoverageGrid.for_world(CFG, np.zeros((0, 3)))
+    # Seen: a wide band; the unseen part of the world is toward +y.
+    grid.seen[grid.centres[..., 1] < 20.0] = True
+    planner = InfoGainPlanner(CFG)
+    view = _view(grid, [17.5, 8.0, 0.0], np.array([[10.0, 12.0, 1.0]]))
+    cand = planner.candidates(view)
+    area, lm_gain, score = planner.scores(view, cand)
+    assert np.all(area >= 0) and np.all(lm_gain == 0)
+    up = cand[:, 1] > 14.0
+    assert area[up].mean() > area[~up].mean()
+    plan = planner.plan(view, 3)
+    assert 1 <= len(plan) <= 3
+    assert plan[0][1] > 8.0  # toward the unseen side
+    s = planner.settings
+    assert valid_corridors(view, s, plan[:1]).all()
+    starts = np.vstack([view.pose[:2], plan[:-1]])
+    assert np.all(segments_clearance(view.known_obstacles, starts, plan) > s.half_width)
+
+
+def test_find_obstacles_marks_those_in_range_once():
+    discs = np.array([[5.0, 0.0, 1.0], [30.0, 0.0, 1.0]])
+    found = np.zeros(2, dtype=bool)
+    assert find_obstacles(discs, found, [[0.0, 0.0]], 10.0).tolist() == [0]
+    assert find_obstacles(discs, found, [[0.0, 0.0], [19.5, 0.0]], 10.0).tolist() == [1]
+    assert find_obstacles(discs, found, [[0.0, 0.0]], 10.0).tolist() == []
+
+
+@pytest.mark.parametrize("planner", ["frontier", "infogain"])
+def test_exploration_is_deterministic_and_consistent(planner):
+    runs = [explore(CFG, planner_from_name(planner, CFG), from_spec("hand", CFG), 45.0, 11)
+            for _ in range(2)]
+    a, b = (r.summary() for r in runs)
+    for d in (a, b):
+        for t in d["timeline"]:
+            t.pop("decision_ms")
+        d.pop("decision_ms_per_leg")
+    assert a == b
+    r = runs[0]
+    assert r.path_length_m >= 45.0 or r.stop_reason in ("coverage", "no_frontier")
+    tl = a["timeline"]
+    assert r.collisions == sum(t["collided"] for t in tl)
+    assert r.corridor_exits == sum(t["corridor_exit"] for t in tl)
+    assert all(t2["coverage"] >= t1["coverage"] for t1, t2 in zip(tl, tl[1:]))
+    assert tl[-1]["path_length_m"] == pytest.approx(r.path_length_m)
+    assert 0 < r.coverage <= 1 and 0 <= r.landmarks_mapped <= CFG.world.landmarks
+    other = explore(CFG, planner_from_name(planner, CFG), from_spec("hand", CFG), 45.0, 12)
+    assert other.summary()["timeline"][0]["waypoint"] != tl[0]["waypoint"]
+
+
+def test_the_world_does_not_depend_on_the_budget():
+    short = explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 12.0, 4)
+    long = explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 40.0, 4)
+    np.testing.assert_array_equal(short.scenarios.obstacles, long.scenarios.obstacles)
+    assert short.timeline[0] | {"decision_ms": 0} == long.timeline[0] | {"decision_ms": 0}
+
+
+def test_explore_refuses_bad_budgets_and_seeds():
+    with pytest.raises(ArgumentError, match="budget_m"):
+        explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 0.0, 1)
+    with pytest.raises(ArgumentError, match="budget_m"):
+        explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), float("nan"), 1)
+    with pytest.raises(ArgumentError, match="seed"):
+        explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 10.0, -1)
+    with pytest.raises(SlampilotError, match="planner 'astar'"):
+        planner_from_name("astar", CFG)
+    with pytest.raises(ArgumentError, match="pairs"):
+        parse_pairs("frontier")
+    with pytest.raises(ArgumentError, match="pairs"):
+        parse_pairs("frontier:hand,frontier:hand")
+
+
+def test_compare_runs_every_pair_on_the_same_worlds():
+    pairs = [("frontier", "hand"), ("infogain", "hand")]
+    res = compare_explorations(CFG, pairs, 3, 30.0, seed=5)
+    assert set(res["pairs"]) == {"frontier+hand", "infogain+hand"}
+    fb = res["fraction_better"]["frontier+hand vs infogain+hand"]
+    assert fb["coverage"]["n"] == 3 and 0 <= fb["coverage"]["value"] <= 1
+    # World 1 of the comparison is explore() on world_seed(5, 1).
+    one = explore(CFG, InfoGainPlanner(CFG), from_spec("hand", CFG), 30.0, world_seed(5, 1))
+    assert res["per_world"]["infogain+hand"]["map_sse"][1] == one.map_sse
+    p = res["pairs"]["frontier+hand"]
+    assert p["coverage"]["ci95"][0] <= p["coverage"]["mean"] <= p["coverage"]["ci95"][1]
+
+
+def _cli(capsys, *argv):
+    rc = main(["explore", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
+    js, png, gif = tmp_path / "e.json", tmp_path / "e.png", tmp_path / "e.gif"
+    rc, out, err = _cli(capsys, "--set", "obstacles.count=4", "--set", "explore.max_legs=10",
+                        "--budget-m", 20, "--seed", 2, "--json", js, "--plot", png,
+                        "--animate", gif, "--quiet")
+    assert rc == 0, err
+    d = json.loads(js.read_text())
+    for key in ("coverage", "landmarks_mapped", "map_sse", "pose_error_sq", "pose_trace",
+                "collisions", "corridor_exits", "path_length_m", "timeline"):
+        assert key in d
+    assert d["timeline"] and "coverage" in d["timeline"][0]
+    assert png.read_bytes()[:4] == b"\x89PNG" and gif.read_bytes()[:3] == b"GIF"
+    assert "coverage" in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--budget-m", "0"], "--budget-m: must be a finite number of metres > 0"),
+    (["--budget-m", "nan"], "--budget-m: must be a finite number of metres > 0"),
+    (["--seed", "-3"], "--seed must be >= 0"),
+    (["--animate", "x.png"], "--animate: x.png: expected a .gif file"),
+    (["--compare", "--plot", "x.png"], "--plot and --animate draw one run"),
+    (["--compare", "--pairs", "frontier"], "--pairs: expected PLANNER:CONTROLLER"),
+    (["--compare", "--worlds", "0"], "--worlds must be >= 1"),
+    (["--controller", "policy:/nonexistent.policy"], "nonexistent.policy"),
+    (["--set", "obstacles.file=/nonexistent.obstacles"], "obstacles: /nonexistent.obstacles: "
+                                                          "no such file"),
+    (["--set", "obstacles.corridor_width=-1"], "obstacles.corridor_width must be > 0"),
+])
+def test_cli_bad_input_is_one_line(capsys, argv, message):
+    rc, out, err = _cli(capsys, *argv, "--quiet")
+    assert rc != 0
+    assert message in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_cli_refuses_an_output_that_is_the_config(capsys, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[obstacles]\ncount = 2\n")
+    rc, _, err = _cli(capsys, "--config", cfg, "--json", cfg, "--quiet")
+    assert rc != 0 and "c.toml" in err
+    assert cfg.read_text() == "[obstacles]\ncount = 2\n"
+
+
+def test_cli_bad_obstacle_file_names_the_line(capsys, tmp_path):
+    f = tmp_path / "w.obstacles"
+    f.write_text("10 10 1\n10 10\n")
+    rc, _, err = _cli(capsys, "--set", f"obstacles.file={f}", "--quiet")
+    assert rc != 0 and "line 2: expected three numbers" in err
