@@ -13,6 +13,9 @@ range at which cells are seen).
 * :class:`FrontierPlanner` -- nearest frontier (Yamauchi 1997; the strategy of ROS
   ``explore_lite``): frontier cells grouped into 8-connected regions, regions smaller than
   ``explore.min_frontier`` cells dropped, the nearest frontier cell with a valid corridor.
+
+When no target is reachable by one straight corridor, both planners step through seen space
+toward the frontier (:meth:`Planner.route_toward`: a greedy visibility-graph step).
 * :class:`InfoGainPlanner` -- information gain against travel: candidates on rings around the
   robot and the nearest cell of each frontier region, scored by the unseen area expected in view
   along the corridor plus ``explore.landmark_weight`` times the covariance trace of the mapped
@@ -171,6 +174,29 @@ class Planner:
         """The next waypoint (2,), or None when nothing is left to explore from ``view``."""
         raise NotImplementedError
 
+    def route_toward(self, view: MapView, goals) -> np.ndarray | None:
+        """A waypoint toward ``goals`` (G, 2) when none is reachable by a straight valid
+        corridor: among the seen free cells (every other one) that are, the one that minimises
+        the distance there plus its straight-line distance to the nearest goal, provided that
+        brings the robot nearer to a goal; None when none does."""
+        g = np.asarray(goals, dtype=float).reshape(-1, 2)
+        grid = view.grid
+        if not len(g):
+            return None
+        mask = grid.seen & ~grid.occupied
+        mask[1::2, :] = False
+        mask[:, 1::2] = False
+        cells = grid.centres[mask]
+        here = float(np.min(np.hypot(*(g - view.pose[:2]).T)))
+        left = np.min(np.hypot(cells[:, None, 0] - g[:, 0], cells[:, None, 1] - g[:, 1]), axis=1)
+        closer = left < here - grid.cell
+        cells, left = cells[closer], left[closer]
+        ok = valid_corridors(view, self.settings, cells)
+        if not ok.any():
+            return None
+        cost = np.hypot(*(cells[ok] - view.pose[:2]).T) + left[ok]
+        return cells[ok][int(np.argmin(cost))].copy()
+
     def plan(self, view: MapView, k: int) -> np.ndarray:
         """The next ``k`` waypoints (k', 2), ``k' <= k`` (0: nothing left to explore)."""
         out = []
@@ -200,7 +226,8 @@ class FrontierPlanner(Planner):
             ok = valid_corridors(view, s, cells[i:i + 256])
             if ok.any():
                 return cells[i + int(np.argmax(ok))].copy()
-        return None
+        # No frontier in straight sight: a step through seen space toward one.
+        return self.route_toward(view, cells)
 
 
 class InfoGainPlanner(Planner):
@@ -242,17 +269,19 @@ class InfoGainPlanner(Planner):
     def next_waypoint(self, view):
         cand = self.candidates(view)
         ok = valid_corridors(view, self.settings, cand)
-        if not ok.any():
-            return None
-        cand = cand[ok]
-        area, _, score = self.scores(view, cand)
-        # Only corridors that see something new are candidates: the landmark term chooses
-        # among ways to explore, it does not make the robot shuttle between known landmarks
-        # (and with nothing unseen in reach of any corridor the exploration is done).
-        explores = area > 0
-        if not explores.any():
-            return None
-        return cand[int(np.argmax(np.where(explores, score, -np.inf)))].copy()
+        if ok.any():
+            cand = cand[ok]
+            area, _, score = self.scores(view, cand)
+            # Only corridors that see something new are candidates: the landmark term chooses
+            # among ways to explore, it does not make the robot shuttle between known
+            # landmarks.
+            explores = area > 0
+            if explores.any():
+                return cand[int(np.argmax(np.where(explores, score, -np.inf)))].copy()
+        # Nothing new in reach of a straight corridor: a step through seen space toward the
+        # frontier (None when there is none: the exploration is done).
+        cells, _ = frontier_targets(view.grid, self.settings.min_frontier, view.pose)
+        return self.route_toward(view, cells)
 
 
 PLANNERS = {"frontier": FrontierPlanner, "infogain": InfoGainPlanner}
