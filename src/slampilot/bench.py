@@ -348,6 +348,9 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         fit_s = float("nan")
     say("decisions")
     dec = bench_decisions(policy, n_single=300 if quick else 2000, n_batch=10000)
+    say("exploration: one leg and one planner decision")
+    from .exploration.timing import bench_exploration
+    exploration = bench_exploration(cfg, budget_m=40.0 if quick else 100.0)
     proj = projected_from_rates(paper_config(cfg), legs_r["legs_per_second"],
                                 dec["batched_decisions_per_second"],
                                 0.0 if not np.isfinite(fit_s) else fit_s, cores)
@@ -364,6 +367,7 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         "policy": pol_info,
         "policy_horizon": policy.horizon,
         "protocol": proj,
+        "exploration": exploration,
         "quick": bool(quick),
         "cpu_count": cores,
         "numba_threads": int(numba.get_num_threads()),

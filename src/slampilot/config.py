@@ -157,6 +157,7 @@ class ExploreConfig:
     max_legs: int = 60  # legs of one exploration at most (its noise streams)
     landmark_weight: float = 100.0  # infogain: m^2 of area worth one m^2 of landmark variance
     travel_offset: float = 2.0  # infogain: score = gain / (distance + travel_offset)
+    min_gain: float = 10.0  # infogain: a corridor that shows less new area (m^2) is not one
     rings: int = 4  # infogain: candidate rings between min_step and mdp.max_leg
     directions: int = 24  # infogain: candidates per ring
     min_frontier: int = 3  # frontier cells in a region the frontier planner considers
@@ -590,6 +591,7 @@ def _validate_obstacles(cfg: Config) -> None:
     _in_range("explore.max_legs", x.max_legs, 1, 10_000)
     _in_range("explore.landmark_weight", x.landmark_weight, 0, 1e9)
     _in_range("explore.travel_offset", x.travel_offset, 0, 1e3, lo_open=True)
+    _in_range("explore.min_gain", x.min_gain, 0, 1e6)
     _in_range("explore.rings", x.rings, 1, 50)
     _in_range("explore.directions", x.directions, 4, 360)
     _in_range("explore.min_frontier", x.min_frontier, 1, 100_000)

@@ -207,3 +207,21 @@ def test_cli_bad_obstacle_file_names_the_line(capsys, tmp_path):
     f.write_text("10 10 1\n10 10\n")
     rc, _, err = _cli(capsys, "--set", f"obstacles.file={f}", "--quiet")
     assert rc != 0 and "line 2: expected three numbers" in err
+
+
+def test_path_distance_is_the_octile_distance_in_an_open_world():
+    from slampilot.exploration.planners import path_distance
+
+    grid = CoverageGrid.for_world(Config(), np.zeros((0, 3)))
+    grid.seen[:] = True
+    d = path_distance(grid, np.zeros((0, 3)), [[0.25, 0.25]])
+    i, j = np.meshgrid(np.arange(70), np.arange(70), indexing="ij")
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    octile = 0.5 * (np.sqrt(2.0) * lo + (hi - lo))
+    np.testing.assert_allclose(d, octile, atol=1e-9)
+    # A wall of unseen cells with one gap: paths go through the gap or not at all.
+    grid.seen[:, 35] = False
+    grid.seen[60, 35] = True
+    d = path_distance(grid, np.zeros((0, 3)), [[0.25, 0.25]])
+    assert np.isinf(d[:, 35][np.arange(70) != 60]).all()
+    assert d[0, 36] > 30.0 and np.isfinite(d[0, 69])

@@ -213,8 +213,17 @@ def bench_report(r: dict) -> str:
         f"  projected  {r['projected_paper_T4_s']:10.1f} s on {p['cores']} cores, from the "
         f"legs/s and decision rates above (python benchmarks/engine.py projects from real "
         f"chunk times and adds the cost model)",
-        f"{r['wall_seconds']:.0f} s",
     ]
+    x = r.get("exploration")
+    if x:
+        f, g = x["frontier"], x["infogain"]
+        lines += [
+            f"exploration ({x['obstacles']} obstacles, hand controller, {x['budget_m']:g} m)",
+            f"  leg        {f['leg_ms']:10.1f} ms/leg with frontier ({f['engine_ms']:.1f} ms "
+            f"of it the engine), {g['leg_ms']:.1f} ms/leg with infogain",
+            f"  decision   {f['decision_ms']:10.2f} ms frontier, {g['decision_ms']:.2f} ms "
+            f"infogain (median planner decision)"]
+    lines.append(f"{r['wall_seconds']:.0f} s")
     return "\n".join(lines) + "\n"
 
 

@@ -18,11 +18,13 @@ from ..sim.simulator import LegSimulator
 from .explore import Exploration, check_budget, explore
 from .planners import planner_from_name
 
-METRICS = ("coverage", "coverage_per_metre", "landmarks_mapped", "map_sse", "pose_error_sq",
-           "pose_trace", "collisions", "corridor_exits", "path_length_m", "legs")
+METRICS = ("coverage", "coverage_per_metre", "coverage_half_budget", "landmarks_mapped",
+           "map_sse", "pose_error_sq", "pose_trace", "collisions", "corridor_exits",
+           "path_length_m", "legs")
 """Per-world metrics summarised."""
 
-HIGHER_IS_BETTER = ("coverage", "coverage_per_metre", "landmarks_mapped")
+HIGHER_IS_BETTER = ("coverage", "coverage_per_metre", "coverage_half_budget",
+                    "landmarks_mapped")
 """Metrics where a larger value wins; for the rest the smaller one does."""
 
 INTERVALS = {"mean": "Student t, 95% (two-sided)", "fraction_better": "Wilson score, 95%",
@@ -73,6 +75,7 @@ def world_seed(seed: int, i: int) -> list[int]:
 def run_metrics(run: Exploration) -> dict[str, float]:
     """The per-world values of :data:`METRICS`."""
     return {"coverage": run.coverage, "coverage_per_metre": run.coverage_per_metre,
+            "coverage_half_budget": run.coverage_at(run.budget_m / 2.0),
             "landmarks_mapped": float(run.landmarks_mapped), "map_sse": run.map_sse,
             "pose_error_sq": run.pose_error_sq, "pose_trace": run.pose_trace,
             "collisions": float(run.collisions), "corridor_exits": float(run.corridor_exits),

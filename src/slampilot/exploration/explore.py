@@ -80,6 +80,7 @@ class Exploration:
     replans_for_obstacles: int
     decision_s: float
     leg_s: float
+    initial_coverage: float = 0.0
     timeline: list[dict] = field(default_factory=list)
     frames: list[LegFrame] = field(default_factory=list)
     scenarios: Scenarios | None = None
@@ -88,6 +89,13 @@ class Exploration:
     @property
     def coverage_per_metre(self) -> float:
         return self.coverage / self.path_length_m if self.path_length_m > 0 else float("nan")
+
+    def coverage_at(self, metres: float) -> float:
+        """Coverage after ``metres`` driven, interpolated linearly between legs (from the
+        coverage at the start; the last value past the end of the run)."""
+        path = [0.0] + [t["path_length_m"] for t in self.timeline]
+        cov = [self.initial_coverage] + [t["coverage"] for t in self.timeline]
+        return float(np.interp(metres, path, cov))
 
     def summary(self) -> dict:
         """The JSON of ``slampilot explore``."""
@@ -214,6 +222,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     find_obstacles(true_obs, found, state.true_pose[:, :2], max_range)
     grid.mark_occupied(true_obs[found])
     grid.mark_seen(state.mu[:, :3], true_obs[found])
+    initial = grid.coverage()
 
     timeline: list[dict] = []
     frames: list[LegFrame] = []
@@ -294,4 +303,4 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
                        else seed.tolist(), budget, stop, grid.coverage(), int(state.n_seen[0]),
                        float(m["map_sse"][0]), float(m["pose_error_sq"][0]),
                        float(m["pose_uncertainty"][0]), collisions, exits, path, len(timeline),
-                       replans, decision_s, leg_s, timeline, frames, sc, grid)
+                       replans, decision_s, leg_s, initial, timeline, frames, sc, grid)

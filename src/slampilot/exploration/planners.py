@@ -15,12 +15,14 @@ range at which cells are seen).
   ``explore.min_frontier`` cells dropped, the nearest frontier cell with a valid corridor.
 
 When no target is reachable by one straight corridor, both planners step through seen space
-toward the frontier (:meth:`Planner.route_toward`: a greedy visibility-graph step).
+toward the frontier (:meth:`Planner.route_toward`: the straight hop that minimises its length
+plus the grid path distance from its end to the frontier).
 * :class:`InfoGainPlanner` -- information gain against travel: candidates on rings around the
   robot and the nearest cell of each frontier region, scored by the unseen area expected in view
   along the corridor plus ``explore.landmark_weight`` times the covariance trace of the mapped
   landmarks in range of it (what re-observing them can remove), divided by the corridor's
-  length plus ``explore.travel_offset``; only corridors that see new area are chosen.
+  length plus ``explore.travel_offset``; only corridors that see at least
+  ``explore.min_gain`` m^2 of new area are chosen.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 
 from ..config import Config
 from ..errors import SlampilotError
-from ..models.obstacles import segment_distance, segments_clearance
+from ..models.obstacles import segment_distance, segments_gaps
 from .grid import CoverageGrid
 
 
@@ -76,6 +78,7 @@ class PlannerSettings:
     margin: float
     landmark_weight: float
     travel_offset: float
+    min_gain: float
     rings: int
     directions: int
     min_frontier: int
@@ -85,14 +88,15 @@ class PlannerSettings:
         x = cfg.explore
         return cls(cfg.obstacles.corridor_width / 2.0, x.min_step,
                    max(cfg.mdp.min_leg, x.min_step), max(cfg.mdp.max_leg, x.min_step), cfg.sensor.max_range,
-                   cfg.controller.arrival_radius, x.landmark_weight, x.travel_offset, x.rings,
-                   x.directions, x.min_frontier)
+                   cfg.controller.arrival_radius, x.landmark_weight, x.travel_offset,
+                   x.min_gain, x.rings, x.directions, x.min_frontier)
 
 
 def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
     """Mask (C,) of the targets (C, 2) reachable from ``view.pose`` by a valid corridor: at least
     ``min_step`` away, inside the world by the arrival radius, clear of the found obstacles by
-    half the corridor width, centre line through seen cells, not near a dead end."""
+    half the corridor width (one the robot is already nearer to than that, by half its gap),
+    centre line through seen cells (but for its last two cells), not near a dead end."""
     t = np.asarray(targets, dtype=float).reshape(-1, 2)
     if not len(t):
         return np.zeros(0, dtype=bool)
@@ -100,7 +104,14 @@ def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
     W = view.grid.size
     dist = np.hypot(*(t - start).T)
     ok = (dist >= s.min_step) & np.all((t >= s.margin) & (t <= W - s.margin), axis=1)
-    ok &= segments_clearance(view.known_obstacles, start[None], t) > s.half_width
+    # A robot that stands nearer than half a corridor to an obstacle (it arrived within the
+    # arrival radius of a waypoint, or started there) may pass it at half its gap now: the
+    # corridor is free but for the obstacle the robot is already beside.
+    known = view.known_obstacles
+    if len(known):
+        here = segments_gaps(known, start[None], start[None])[0]
+        need = np.where(here >= s.half_width, s.half_width, 0.5 * here)
+        ok &= np.all(segments_gaps(known, start[None], t) > need, axis=1)
     dead = np.asarray(view.dead_ends, dtype=float).reshape(-1, 2)
     if len(dead):
         ok &= np.min(np.hypot(t[:, None, 0] - dead[:, 0], t[:, None, 1] - dead[:, 1]),
@@ -110,7 +121,10 @@ def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
         n = int(np.ceil(dist[ok].max() / step)) + 1
         frac = np.linspace(0.0, 1.0, n)
         pts = start + frac[None, :, None] * (t[ok] - start)[:, None, :]
-        sub = view.grid.is_seen(pts).all(axis=1)
+        # The last cells before a target on a frontier may be unseen where the boundary of
+        # what is seen runs in steps across the line: within two cells of the end, allowed.
+        near_end = (1.0 - frac)[None, :] * dist[ok][:, None] <= 2.0 * view.grid.cell
+        sub = (view.grid.is_seen(pts) | near_end).all(axis=1)
         ok[np.flatnonzero(ok)[~sub]] = False
     return ok
 
@@ -138,6 +152,43 @@ def frontier_targets(grid: CoverageGrid, min_cells: int, position) -> np.ndarray
     _, idx = np.unique(lab, return_index=True)
     first[idx] = True
     return cells, first
+
+
+def path_distance(grid: CoverageGrid, known_obstacles, goals) -> np.ndarray:
+    """Distance (H, H) from every cell to the nearest of ``goals`` (G, 2) along 8-connected
+    paths through seen cells whose centres lie outside the known obstacles (Dijkstra); ``inf``
+    where no such path exists."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n = grid.seen.shape[0]
+    free = grid.seen & ~grid.occupied
+    if len(np.asarray(known_obstacles).reshape(-1, 3)):
+        from ..models.obstacles import inside_any
+        free &= ~inside_any(known_obstacles, grid.centres)
+    idx = np.arange(n * n).reshape(n, n)
+    rows, cols, w = [], [], []
+    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = free[max(0, -di):n - max(0, di), max(0, -dj):n - max(0, dj)]
+        b = free[max(0, di):n - max(0, -di) or None, max(0, dj):n - max(0, -dj) or None]
+        ia = idx[max(0, -di):n - max(0, di), max(0, -dj):n - max(0, dj)]
+        ib = idx[max(0, di):n - max(0, -di) or None, max(0, dj):n - max(0, -dj) or None]
+        both = a & b
+        rows.append(ia[both])
+        cols.append(ib[both])
+        w.append(np.full(int(both.sum()), grid.cell * np.hypot(di, dj)))
+    gi, gj = grid.index(np.asarray(goals, dtype=float).reshape(-1, 2))
+    src = np.unique(idx[gi, gj][free[gi, gj]])
+    if not len(src):
+        return np.full((n, n), np.inf)
+    # One virtual source (node n*n) joined to every goal at no cost.
+    rows.append(np.full(len(src), n * n))
+    cols.append(src)
+    w.append(np.full(len(src), 1e-12))
+    r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
+    graph = coo_matrix((ww, (r, c)), shape=(n * n + 1, n * n + 1)).tocsr()
+    d = dijkstra(graph, directed=False, indices=n * n)
+    return d[:n * n].reshape(n, n)
 
 
 SIGHT_SPACING = 2.0
@@ -177,20 +228,17 @@ class Planner:
     def route_toward(self, view: MapView, goals) -> np.ndarray | None:
         """A waypoint toward ``goals`` (G, 2) when none is reachable by a straight valid
         corridor: among the seen free cells (every other one) that are, the one that minimises
-        the distance there plus its straight-line distance to the nearest goal, provided that
-        brings the robot nearer to a goal; None when none does."""
-        g = np.asarray(goals, dtype=float).reshape(-1, 2)
+        the distance there plus the path distance from it to the nearest goal through seen free
+        cells (:func:`path_distance`); None when no such cell leads to a goal."""
         grid = view.grid
+        g = np.asarray(goals, dtype=float).reshape(-1, 2)
         if not len(g):
             return None
-        mask = grid.seen & ~grid.occupied
+        dist = path_distance(grid, view.known_obstacles, g)
+        mask = np.isfinite(dist)
         mask[1::2, :] = False
         mask[:, 1::2] = False
-        cells = grid.centres[mask]
-        here = float(np.min(np.hypot(*(g - view.pose[:2]).T)))
-        left = np.min(np.hypot(cells[:, None, 0] - g[:, 0], cells[:, None, 1] - g[:, 1]), axis=1)
-        closer = left < here - grid.cell
-        cells, left = cells[closer], left[closer]
+        cells, left = grid.centres[mask], dist[mask]
         ok = valid_corridors(view, self.settings, cells)
         if not ok.any():
             return None
@@ -272,10 +320,11 @@ class InfoGainPlanner(Planner):
         if ok.any():
             cand = cand[ok]
             area, _, score = self.scores(view, cand)
-            # Only corridors that see something new are candidates: the landmark term chooses
-            # among ways to explore, it does not make the robot shuttle between known
-            # landmarks.
-            explores = area > 0
+            # Only corridors that see at least explore.min_gain m^2 of new area are
+            # candidates: the landmark term chooses among ways to explore, it does not make the
+            # robot shuttle between known landmarks, nor do slivers behind obstacles keep it
+            # from the unexplored part of the world.
+            explores = area >= max(self.settings.min_gain, view.grid.cell ** 2)
             if explores.any():
                 return cand[int(np.argmax(np.where(explores, score, -np.inf)))].copy()
         # Nothing new in reach of a straight corridor: a step through seen space toward the

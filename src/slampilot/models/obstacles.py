@@ -114,23 +114,29 @@ def inside_any(discs, points) -> np.ndarray:
     return np.any(q < d[:, 2] ** 2, axis=-1)
 
 
-def segments_clearance(discs, a, b) -> np.ndarray:
-    """Gap between each segment ``a[i] -> b[i]`` ((S, 2) each) and the nearest disc's edge,
-    (S,): negative when the segment passes through a disc, ``inf`` without discs."""
+def segments_gaps(discs, a, b) -> np.ndarray:
+    """Gap between each segment ``a[i] -> b[i]`` ((S, 2) each) and the edge of each disc,
+    (S, K): negative where the segment passes through the disc."""
     d = np.asarray(discs, dtype=float).reshape(-1, 3)
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
     a, b = np.broadcast_arrays(a, b)
-    if len(d) == 0:
-        return np.full(len(a), np.inf)
     u = b - a  # (S, 2)
     uu = np.einsum("si,si->s", u, u)
     rel = d[None, :, :2] - a[:, None, :]  # (S, K, 2)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(uu[:, None] > 0, np.einsum("ski,si->sk", rel, u) / uu[:, None], 0.0)
     t = np.clip(t, 0.0, 1.0)
-    gap = np.hypot(rel[..., 0] - t * u[:, None, 0], rel[..., 1] - t * u[:, None, 1]) - d[:, 2]
-    return gap.min(axis=1)
+    return np.hypot(rel[..., 0] - t * u[:, None, 0], rel[..., 1] - t * u[:, None, 1]) - d[:, 2]
+
+
+def segments_clearance(discs, a, b) -> np.ndarray:
+    """Gap between each segment ``a[i] -> b[i]`` ((S, 2) each) and the nearest disc's edge,
+    (S,): negative when the segment passes through a disc, ``inf`` without discs."""
+    gaps = segments_gaps(discs, a, b)
+    if gaps.shape[1] == 0:
+        return np.full(gaps.shape[0], np.inf)
+    return gaps.min(axis=1)
 
 
 def segments_blocked(discs, a, b) -> np.ndarray:
