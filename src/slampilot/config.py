@@ -140,8 +140,9 @@ class ObstaclesConfig:
     # Landmarks behind an obstacle are not measured (line of sight).
     occlusion: bool = False
     # The corridor of a leg (paper sec. IV-D): width w around the straight segment from the
-    # leg's start to its waypoint; leaving it (distance > w / 2) costs corridor_penalty.  The
-    # kernel checks it only when the penalty is > 0 or an exploration counts exits.
+    # leg's start to its waypoint; leaving it (the estimate's distance > w / 2) costs
+    # corridor_penalty.  The kernel checks it only when the penalty is > 0 or an exploration
+    # counts exits.
     corridor_width: float = 3.0
     corridor_penalty: float = 0.0
     # Subtracted from the reward of a leg whose true path runs into an obstacle.

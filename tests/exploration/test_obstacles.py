@@ -168,11 +168,11 @@ def test_corridor_penalty_is_subtracted_per_exit():
     np.testing.assert_array_equal(o0.corridor_exit, o1.corridor_exit)
     assert 0 < o1.corridor_exit.sum() < 60
     np.testing.assert_allclose(o0.reward - o1.reward, 7.0 * o1.corridor_exit, rtol=0, atol=1e-12)
-    # An exit is a true position farther than w / 2 from the leg's line.
+    # An exit is an estimated position farther than w / 2 from the leg's line.
     np.testing.assert_array_equal(o1.corridor_exit, o1.deviation > 1.0)
 
 
-def test_recorded_deviation_is_the_true_paths_distance_from_the_line():
+def test_recorded_deviation_is_the_estimated_paths_distance_from_the_line():
     cfg = Config().replace(obstacles={"corridor_width": 2.0})
     sim = LegSimulator(cfg, corridors=True)
     sc = Scenarios.sample(cfg, seed=1, count=6, legs=1)
@@ -180,7 +180,7 @@ def test_recorded_deviation_is_the_true_paths_distance_from_the_line():
     start = state.mu[:, :2].copy()
     out = sim.run(state, sc, 0, np.array([-1, 0, 17, 60, 101, 150]), record=True)
     for b in range(6):
-        path = out.path(b, "true")[1:, :2]
+        path = out.path(b, "est")[1:, :2]
         want = segment_distance(path, start[b], sc.waypoints[b, 0]).max()
         assert out.deviation[b] == pytest.approx(want, rel=1e-12)
 

@@ -94,7 +94,8 @@ class PlannerSettings:
 
 def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
     """Mask (C,) of the targets (C, 2) reachable from ``view.pose`` by a valid corridor: at least
-    ``min_step`` away, inside the world by the arrival radius, clear of the found obstacles by
+    ``min_step`` and at most ``mdp.max_leg`` away (no longer than the legs a policy is trained
+    on), inside the world by the arrival radius, clear of the found obstacles by
     half the corridor width (one the robot is already nearer to than that, by half its gap),
     centre line through seen cells (but for its last two cells), not near a dead end."""
     t = np.asarray(targets, dtype=float).reshape(-1, 2)
@@ -103,7 +104,8 @@ def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
     start = view.pose[:2]
     W = view.grid.size
     dist = np.hypot(*(t - start).T)
-    ok = (dist >= s.min_step) & np.all((t >= s.margin) & (t <= W - s.margin), axis=1)
+    ok = (dist >= s.min_step) & (dist <= s.max_leg)
+    ok &= np.all((t >= s.margin) & (t <= W - s.margin), axis=1)
     # A robot that stands nearer than half a corridor to an obstacle (it arrived within the
     # arrival radius of a waypoint, or started there) may pass it at half its gap now: the
     # corridor is free but for the obstacle the robot is already beside.

@@ -5,8 +5,8 @@ An obstacle is a disc ``(x, y, r)``; a world's obstacles are an array (K, 3).  T
 point: its true path *collides* when it enters a disc (distance to the centre < r).  A landmark
 is *occluded* from a position when the segment between them passes through a disc.  A leg's
 *corridor* (paper sec. IV-D) is the strip of width ``w`` around the straight segment from the
-leg's start to its waypoint; the robot leaves it when its distance to the segment exceeds
-``w / 2``.
+leg's start estimate to its waypoint; the robot leaves it when its estimated position's
+distance to the segment exceeds ``w / 2``.
 
 The compiled functions (``*_nb``) are what the leg kernel inlines; the NumPy functions are the
 same tests over arrays, for the planners and the tests.

@@ -51,7 +51,7 @@ class LegEvents(NamedTuple):
     kernel's; paper sec. IV-D).  Build it with :meth:`empty`."""
 
     obstacles: np.ndarray  #: (S, K, 3) discs (x, y, r) per world, read; K = 0: none
-    corridor_exit: np.ndarray  #: (B,) bool, the true path left the leg's corridor
+    corridor_exit: np.ndarray  #: (B,) bool, the estimated path left the leg's corridor
     collided: np.ndarray  #: (B,) bool, the true path ran into an obstacle (the leg failed)
     deviation: np.ndarray  #: (B,) largest distance from the corridor's centre line, m (0: unchecked)
 

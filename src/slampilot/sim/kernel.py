@@ -11,8 +11,9 @@ stages, each a small compiled function below:
 4. :func:`sense_and_update` -- every landmark in range and field of view is measured and fused;
 5. :func:`record_step` -- optionally, the true and estimated pose and the pose covariance.
 
-Between 2 and 3, a true position inside an obstacle is a collision (the leg ends), and when
-corridors are checked, the distance from the leg's corridor line is tracked (paper sec. IV-D).
+Between 2 and 3, a true position inside an obstacle is a collision (the leg ends); after 4,
+when corridors are checked, the estimate's distance from the leg's corridor line is tracked
+(paper sec. IV-D).
 
 :func:`run_legs_kernel` runs ``numba.prange`` over the legs of a batch; :func:`run_one_leg` is
 one leg.  The stage functions (and the filter's kernels they call) are inlined into
@@ -147,7 +148,10 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     was (the filter, which only knows the commands, still predicts the motion), the step's
     measurements are fused, and the leg ends as failed.  The corridor (the segment from the
     start estimate to the waypoint) is checked at every step only when
-    ``prm.corridor_half > 0``; the distance is the true position's.
+    ``prm.corridor_half > 0``; the distance is the estimated position's: the corridor is a line
+    in the robot's map, and what a controller can keep to (its localisation error, which
+    grows over an exploration, is not its choice and is judged apart, by collisions of the
+    true path).
 
     During the leg the filter's covariance lives in the upper triangle of ``P[b]`` only (the
     ``*_upper`` kernels of :mod:`slampilot.models.ekf`, whose inner loops then run along
@@ -203,8 +207,6 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
             tx, ty, tth, d = px, py, pth, 0.0
             collided = True
         dist += d
-        if check_corridor:
-            deviation = max(deviation, segment_distance_nb(tx, ty, sx, sy, wx, wy))
         ekf_predict_upper(mu[b], P[b], 3 + 2 * st.n_seen[b], u_trans, u_rot, coef_filt,
                           prm.filter_scale)
         sense_and_update(b, tx, ty, tth, landmarks, ez[k], mu, P, st.slot_of, st.lm_of_slot,
@@ -212,6 +214,8 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         steps += 1
         ex = mu[b, 0]
         ey = mu[b, 1]
+        if check_corridor:
+            deviation = max(deviation, segment_distance_nb(ex, ey, sx, sy, wx, wy))
         arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
         if record and steps < rec.true_path.shape[1]:
             record_step(rec, b, steps, tx, ty, tth, mu, P)
