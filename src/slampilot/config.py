@@ -411,19 +411,12 @@ def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -
     A UTF-8 byte-order mark at the start of the file is accepted.  Only a regular file of at
     most :data:`MAX_CONFIG_BYTES` is read (a FIFO or a device is refused, not waited on).
     """
-    from .fileio import NotRegularFileError, describe_os_error, read_bounded
+    from .fileio import read_input
 
     data: dict[str, Any] = {}
     if path is not None:
         p = Path(path)
-        try:
-            raw = read_bounded(p, MAX_CONFIG_BYTES)
-        except FileNotFoundError:
-            raise ConfigError(f"config: {p}: no such file") from None
-        except NotRegularFileError as exc:
-            raise ConfigError(f"config: {p}: {exc.strerror}") from None
-        except OSError as exc:
-            raise ConfigError(f"config: {p}: cannot read ({describe_os_error(exc)})") from None
+        raw = read_input(p, MAX_CONFIG_BYTES, "config", ConfigError)
         try:
             # utf-8-sig: a byte-order mark (which some editors write) is not TOML's business.
             data = tomllib.loads(raw.decode("utf-8-sig"))

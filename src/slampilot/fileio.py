@@ -217,6 +217,19 @@ def read_bounded(path: str | Path, limit: int) -> bytes:
     return b"".join(chunks)
 
 
+def read_input(path: str | Path, limit: int, what: str, error: type) -> bytes:
+    """:func:`read_bounded`, every failure raised as ``error(f"{what}: {path}: ...")`` (one
+    line: no such file, not a regular file, too large, or why it cannot be read)."""
+    try:
+        return read_bounded(path, limit)
+    except FileNotFoundError:
+        raise error(f"{what}: {path}: no such file") from None
+    except NotRegularFileError as exc:
+        raise error(f"{what}: {path}: {exc.strerror}") from None
+    except OSError as exc:
+        raise error(f"{what}: {path}: cannot read ({describe_os_error(exc)})") from None
+
+
 def describe_os_error(exc: OSError) -> str:
     """A one-line description of an OS error: ``strerror`` (or the message)."""
     return exc.strerror or str(exc) or type(exc).__name__

@@ -12,8 +12,9 @@ the same noise.  Each leg:
    blocks is counted as replanned for an obstacle);
 2. the controller chooses the leg's action from the estimate and the k waypoints;
 3. the compiled engine drives the leg among the true obstacles, checking its corridor;
-4. obstacles within sensor range of the true path are found (noiseless: their positions enter
-   the map exactly, a simplification), and the cells seen from the estimated path are marked.
+4. obstacles within sensor range of the true path are found, each placed in the map at its
+   exact range and bearing from the estimated pose of the step that found it (so the map shares
+   the estimate's frame), and the cells seen from the estimated path are marked.
 """
 
 from __future__ import annotations
@@ -131,15 +132,36 @@ def check_budget(budget_m) -> float:
 def find_obstacles(true_obstacles, found: np.ndarray, positions, max_range: float) -> np.ndarray:
     """Mark (in ``found``, (K,) bool) the obstacles whose edge came within ``max_range`` of
     one of ``positions`` (P, 2); returns the indices newly found."""
+    return _find(true_obstacles, found, positions, max_range)[0]
+
+
+def _find(true_obstacles, found, positions, max_range):
+    """:func:`find_obstacles`, with the index into ``positions`` where each was found."""
     d = np.asarray(true_obstacles, dtype=float).reshape(-1, 3)
     if not len(d):
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     p = np.asarray(positions, dtype=float).reshape(-1, 2)
     gap = np.hypot(p[:, None, 0] - d[None, :, 0], p[:, None, 1] - d[None, :, 1]) - d[None, :, 2]
-    near = np.any(gap <= max_range, axis=0)
-    new = np.flatnonzero(near & ~found)
+    near = gap <= max_range
+    new = np.flatnonzero(near.any(axis=0) & ~found)
     found[new] = True
-    return new
+    return new, np.argmax(near[:, new], axis=0)
+
+
+def map_obstacles(true_obstacles, true_poses, est_poses) -> np.ndarray:
+    """Where the robot puts obstacles it senses: each disc (K, 3) seen from the true pose
+    (K, 3), placed at the same range and bearing from the estimated pose (K, 3).  The map then
+    shares the estimate's frame, as a real robot's does (its obstacle sensing is exact, its
+    pose is not)."""
+    d = np.asarray(true_obstacles, dtype=float).reshape(-1, 3)
+    t = np.asarray(true_poses, dtype=float).reshape(-1, 3)
+    e = np.asarray(est_poses, dtype=float).reshape(-1, 3)
+    rel = d[:, :2] - t[:, :2]
+    rot = e[:, 2] - t[:, 2]
+    c, s_ = np.cos(rot), np.sin(rot)
+    x = e[:, 0] + c * rel[:, 0] - s_ * rel[:, 1]
+    y = e[:, 1] + s_ * rel[:, 0] + c * rel[:, 1]
+    return np.column_stack([x, y, d[:, 2]])
 
 
 def _view(state: BatchState, grid: CoverageGrid, known: np.ndarray, dead_ends) -> MapView:
@@ -219,9 +241,13 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     stride = max(1, int(cfg.explore.cell / (cfg.robot.speed * cfg.robot.dt)))
 
     # The look from the start pose: obstacles in range, then the cells in view.
-    find_obstacles(true_obs, found, state.true_pose[:, :2], max_range)
-    grid.mark_occupied(true_obs[found])
-    grid.mark_seen(state.mu[:, :3], true_obs[found])
+    known = np.zeros((0, 3))  # the found obstacles as the robot maps them
+    new, _ = _find(true_obs, found, state.true_pose[:, :2], max_range)
+    if len(new):
+        known = map_obstacles(true_obs[new], np.repeat(state.true_pose, len(new), axis=0),
+                              np.repeat(state.mu[:, :3], len(new), axis=0))
+    grid.mark_occupied(known)
+    grid.mark_seen(state.mu[:, :3], known)
     initial = grid.coverage()
 
     timeline: list[dict] = []
@@ -238,7 +264,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         if grid.coverage() >= cfg.explore.coverage_goal:
             stop = "coverage"
             break
-        view = _view(state, grid, true_obs[found], dead_ends)
+        view = _view(state, grid, known, dead_ends)
         t0 = time.perf_counter()
         plan = planner.plan(view, k)
         dt_plan = time.perf_counter() - t0
@@ -256,16 +282,17 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         out = sim.run(state, sc, leg, action, record=True, waypoints=wps[None, 0])
         leg_s += time.perf_counter() - t0
         true_path, est_path = out.path(0, "true"), out.path(0, "est")
-        new = find_obstacles(true_obs, found, true_path[:, :2], max_range)
+        new, at = _find(true_obs, found, true_path[:, :2], max_range)
         if len(new):
-            grid.mark_occupied(true_obs[new])
+            mapped = map_obstacles(true_obs[new], true_path[at], est_path[at])
+            known = np.concatenate([known, mapped])
+            grid.mark_occupied(mapped)
             # The rest of the plan made at this leg's start, checked against what was found.
             rest = np.concatenate([wps[:1], plan[1:]])
-            if len(rest) > 1 and np.any(segments_clearance(true_obs[new], rest[:-1], rest[1:])
+            if len(rest) > 1 and np.any(segments_clearance(mapped, rest[:-1], rest[1:])
                                         <= half_w):
                 replans += 1
-        added = grid.mark_seen(np.concatenate([est_path[::stride], est_path[-1:]]),
-                               true_obs[found])
+        added = grid.mark_seen(np.concatenate([est_path[::stride], est_path[-1:]]), known)
         if added == 0:
             dead_ends.append(wps[0].copy())
         path += float(out.distance[0])
@@ -289,7 +316,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         if record:
             n = int(out.steps[0]) + 1
             frames.append(LegFrame(plan.copy(), start_est, true_path.copy(), est_path.copy(),
-                                   out.pose_covs[0, :n].copy(), true_obs[found].copy(),
+                                   out.pose_covs[0, :n].copy(), known.copy(),
                                    state.landmark_estimates()[0], _landmark_covs(state),
                                    grid.seen.copy()))
         report(callback, "explore", int(min(path, budget)), int(math.ceil(budget)), "m",

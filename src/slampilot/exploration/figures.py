@@ -37,6 +37,21 @@ def _discs(ax, discs, **kw):
     return [ax.add_patch(Circle((x, y), r, **kw)) for x, y, r in np.asarray(discs).reshape(-1, 3)]
 
 
+def _landmarks_and_frame(ax, W: float, run: Exploration, frame, true_colour: str) -> None:
+    """The true landmarks (x), the estimates of ``frame`` (a LegFrame, or None before the
+    first leg) with 2-sigma ellipses, and the axes of a map of the ``W`` m world."""
+    lm = run.scenarios.landmarks[0]
+    ax.plot(lm[:, 0], lm[:, 1], "x", color=true_colour, ms=5)
+    if frame is not None:
+        for mean, cov in zip(frame.landmarks, frame.landmark_covs):
+            if np.isfinite(mean).all():
+                ax.plot(*mean, ".", color="tab:red", ms=4)
+                covariance_ellipse(ax, mean, cov, color="tab:red", lw=0.8)
+    ax.set_xlim(0, W)
+    ax.set_ylim(0, W)
+    ax.set_aspect("equal")
+
+
 def _require_frames(run: Exploration) -> None:
     if not run.frames:
         raise SlampilotError("exploration figures need a run made with record=True")
@@ -62,15 +77,7 @@ def draw_exploration(ax, cfg, run: Exploration, legs: int | None = None,
         ax.plot(f.true_path[:, 0], f.true_path[:, 1], "k-", lw=1.0)
         ax.plot(f.est_path[:, 0], f.est_path[:, 1], "-", color="tab:blue", lw=0.8)
     ax.plot(*frame.plan.T, "o--", color="tab:green", ms=4, lw=0.8, mfc="none")
-    lm = run.scenarios.landmarks[0]
-    ax.plot(lm[:, 0], lm[:, 1], "kx", ms=5)
-    for mean, cov in zip(frame.landmarks, frame.landmark_covs):
-        if np.isfinite(mean).all():
-            ax.plot(*mean, ".", color="tab:red", ms=4)
-            covariance_ellipse(ax, mean, cov, color="tab:red", lw=0.8)
-    ax.set_xlim(0, W)
-    ax.set_ylim(0, W)
-    ax.set_aspect("equal")
+    _landmarks_and_frame(ax, W, run, frame, "k")
     tl = run.timeline[n - 1]
     ax.set_title(title or f"{run.planner} + {run.controller}", fontsize=9)
     ax.set_xlabel(f"{tl['path_length_m']:.0f} m, coverage {tl['coverage']:.0%}, "
@@ -137,16 +144,7 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
         ax.plot(*tp[:2], "ko", ms=5)
         ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
         covariance_ellipse(ax, ep[:2], f.pose_covs[s, :2, :2], color="tab:blue", lw=1.0)
-        lm = run.scenarios.landmarks[0]
-        ax.plot(lm[:, 0], lm[:, 1], "x", color="0.4", ms=4)
-        if prev is not None:
-            for mean, cov in zip(prev.landmarks, prev.landmark_covs):
-                if np.isfinite(mean).all():
-                    ax.plot(*mean, ".", color="tab:red", ms=4)
-                    covariance_ellipse(ax, mean, cov, color="tab:red", lw=0.8)
-        ax.set_xlim(0, W)
-        ax.set_ylim(0, W)
-        ax.set_aspect("equal")
+        _landmarks_and_frame(ax, W, run, prev, "0.4")
         ax.set_title(f"{run.planner} + {run.controller}: leg {i + 1}, "
                      f"{run.timeline[i]['path_length_m']:.0f} m", fontsize=9)
         return []

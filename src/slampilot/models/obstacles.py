@@ -188,17 +188,10 @@ def read_obstacle_file(path, size: float) -> np.ndarray:
         positive radius and the centre inside the ``size`` m world; the message names the file
         and the line.
     """
-    from ..fileio import NotRegularFileError, describe_os_error, read_bounded
+    from ..fileio import read_input
 
     p = Path(path)
-    try:
-        raw = read_bounded(p, MAX_FILE_BYTES)
-    except FileNotFoundError:
-        raise DataError(f"obstacles: {p}: no such file") from None
-    except NotRegularFileError as exc:
-        raise DataError(f"obstacles: {p}: {exc.strerror}") from None
-    except OSError as exc:
-        raise DataError(f"obstacles: {p}: cannot read ({describe_os_error(exc)})") from None
+    raw = read_input(p, MAX_FILE_BYTES, "obstacles", DataError)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
