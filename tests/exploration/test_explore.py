@@ -225,3 +225,15 @@ def test_path_distance_is_the_octile_distance_in_an_open_world():
     d = path_distance(grid, np.zeros((0, 3)), [[0.25, 0.25]])
     assert np.isinf(d[:, 35][np.arange(70) != 60]).all()
     assert d[0, 36] > 30.0 and np.isfinite(d[0, 69])
+
+
+def test_found_obstacles_are_mapped_in_the_estimates_frame():
+    from slampilot.exploration.explore import map_obstacles
+
+    disc = np.array([[12.0, 10.0, 1.0]])
+    true = np.array([[10.0, 10.0, 0.0]])
+    # An estimate 1 m east and turned by 90 degrees puts the disc 2 m "ahead" of it, rotated.
+    est = np.array([[11.0, 10.0, np.pi / 2]])
+    np.testing.assert_allclose(map_obstacles(disc, true, est), [[11.0, 12.0, 1.0]], atol=1e-12)
+    # A perfect estimate maps it where it is.
+    np.testing.assert_allclose(map_obstacles(disc, true, true), disc, atol=1e-12)
