@@ -237,3 +237,13 @@ def test_found_obstacles_are_mapped_in_the_estimates_frame():
     np.testing.assert_allclose(map_obstacles(disc, true, est), [[11.0, 12.0, 1.0]], atol=1e-12)
     # A perfect estimate maps it where it is.
     np.testing.assert_allclose(map_obstacles(disc, true, true), disc, atol=1e-12)
+
+
+def test_explore_docstring_example_runs():
+    import doctest
+    import importlib
+
+    module = importlib.import_module("slampilot.exploration.explore")
+
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0
