@@ -60,7 +60,7 @@ MIN_SCORE = 0.9
 # of them gets a fresh numba cache (see the module's text).
 COMPILED = {"models/geometry.py", "models/motion.py", "models/follower.py", "models/ekf.py",
             "models/splines.py", "models/features.py", "sim/kernel.py", "learning/svm.py",
-            "realdata/replay.py"}
+            "realdata/replay.py", "models/obstacles.py"}
 
 
 @dataclass(frozen=True)

@@ -219,3 +219,19 @@ def test_occlusion_hides_landmarks_behind_obstacles():
         state = BatchState.fresh(c, sc)
         LegSimulator(c).run(state, sc, 0, np.array([-1]))
         assert bool(state.seen[0, 0]) is seen
+
+
+def test_a_world_from_an_obstacle_file_keeps_its_start_clear(tmp_path):
+    f = tmp_path / "big.obstacles"
+    f.write_text("17.5 17.5 10\n5 5 2\n")
+    cfg = Config().replace(obstacles={"file": str(f), "clearance": 1.0})
+    sc = Scenarios.sample(cfg, seed=3, count=30, legs=1)
+    assert sc.obstacles.shape == (30, 2, 3)
+    np.testing.assert_array_equal(sc.obstacles[7], [[17.5, 17.5, 10.0], [5.0, 5.0, 2.0]])
+    gaps = np.hypot(sc.start[:, None, 0] - sc.obstacles[:, :, 0],
+                    sc.start[:, None, 1] - sc.obstacles[:, :, 1]) - sc.obstacles[:, :, 2]
+    assert gaps.min() >= 1.0
+    # The same seed gives the same worlds.
+    again = Scenarios.sample(cfg, seed=3, count=30, legs=1)
+    np.testing.assert_array_equal(sc.start, again.start)
+    np.testing.assert_array_equal(sc.start_true, again.start_true)

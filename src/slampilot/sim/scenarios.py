@@ -192,7 +192,8 @@ def world_obstacles(cfg: Config, rngs, landmarks, start, start_true) -> np.ndarr
                 if not len(discs) or gap.min() >= o.clearance:
                     break
                 start[i] = sample_pose(rng, W)
-                start_true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
+                redrawn = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
+                start_true[i] = redrawn
             else:
                 raise ConfigError(f"config: no start pose clear of the obstacles of {o.file} "
                                   f"after {MAX_TRIES} draws; lower obstacles.clearance")
