@@ -2,7 +2,7 @@
 
     python benchmarks/exploration.py [--worlds 50] [--budget 150] [--policies DIR]
 
-Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with the
+``--doc-only`` rewrites the page from the saved results.  Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with the
 paper's protocol (m1 = 1000, 160 actions, m2 = 1) and smoothed labels: one with the corridor
 penalty of sec. IV-D (``obstacles.corridor_penalty = 10``, corridor width 3 m) and the same one
 without it.  Then, in ``configs/explore.toml``'s worlds (eight disc obstacles, line of sight),
@@ -80,6 +80,63 @@ def _frac(d: dict) -> str:
     return f"{d['value']:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
+def _better(fb: dict, a: str, b: str, metric: str) -> dict:
+    """How often ``a`` beats ``b`` on ``metric`` (value, Wilson interval), whichever order the
+    report holds the pair in."""
+    if f"{a} vs {b}" in fb:
+        return fb[f"{a} vs {b}"][metric]
+    v = fb[f"{b} vs {a}"][metric]
+    wins = v["n"] - v["wins"] - v["ties"]
+    lo, hi = wilson_interval(wins, v["n"])
+    return {"value": wins / v["n"], "ci95": [lo, hi]}
+
+
+def findings(res: dict, exits: dict) -> list[str]:
+    """The claims of the issue, each stated with its numbers and whether it holds."""
+    fb, pairs = res["fraction_better"], res["pairs"]
+    out = []
+    for planner in ("frontier", "infogain"):
+        a, b = f"{planner}+policy:corridor", f"{planner}+hand"
+        pe, sse = _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
+        holds = pe["value"] > 0.5 and sse["value"] > 0.5
+        out.append(f"- Learned (corridor policy) against hand with {planner}: lower true pose "
+                   f"error in {_frac(pe)} of the worlds, lower map SSE in {_frac(sse)}; "
+                   f"coverage {pairs[a]['coverage']['mean']:.3f} against "
+                   f"{pairs[b]['coverage']['mean']:.3f}. "
+                   + ("**Holds**: better in most worlds." if holds else
+                      "**Does not hold**: the learned controller is not better in most worlds."))
+    ig, fr = pairs["infogain+hand"], pairs["frontier+hand"]
+    half = _better(fb, "infogain+hand", "frontier+hand", "coverage_half_budget")
+    per_m = _better(fb, "infogain+hand", "frontier+hand", "coverage_per_metre")
+    out.append(f"- Information gain against nearest frontier (hand): coverage after half the "
+               f"budget {ig['coverage_half_budget']['mean']:.3f} against "
+               f"{fr['coverage_half_budget']['mean']:.3f} (infogain higher in {_frac(half)} of "
+               f"the worlds); coverage per metre over the whole run "
+               f"{100 * ig['coverage_per_metre']['mean']:.3f} against "
+               f"{100 * fr['coverage_per_metre']['mean']:.3f} per 100 m (infogain higher in "
+               f"{_frac(per_m)})"
+               + (": infogain sees more in the first half, frontier finishes the last pockets "
+                  "in fewer metres." if half["value"] > 0.5 > per_m["value"] else
+                  (": infogain covers more per metre." if half["value"] > 0.5
+                   and per_m["value"] > 0.5 else ": infogain does not cover more per metre.")))
+    for planner in ("frontier", "infogain"):
+        p = pairs[f"{planner}+policy:corridor"]
+        ef = p["corridor_exit_fraction"]
+        ok = (ef["value"] or 0) <= 0.01 and p["collisions_total"] == 0
+        out.append(f"- Corridor policy with {planner}: corridor exits {p['corridor_exits_total']} "
+                   f"of {p['legs_total']} legs ({100 * (ef['value'] or 0):.1f}%), collisions "
+                   f"{p['collisions_total']}. " + ("**Holds** (<= 1%, none)." if ok else
+                                                   "**Does not hold** in full."))
+    pl = pairs["frontier+policy:plain"]
+    out.append(f"- The same policy trained without the penalty leaves its corridor on "
+               f"{pl['corridor_exits_total']} of {pl['legs_total']} legs and collides "
+               f"{pl['collisions_total']} times in {pl['worlds_with_collision']} worlds "
+               f"(frontier); on training legs, {exits['plain']['exits']} of "
+               f"{exits['plain']['legs']} exits against {exits['corridor']['exits']} for the "
+               "corridor policy.")
+    return out
+
+
 def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
     pairs = res["pairs"]
     fb = res["fraction_better"]
@@ -104,8 +161,9 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
         "A true step into an obstacle is a collision: the robot stays put and the leg fails.",
         "- **Map.** A 0.5 m coverage grid of the cells the sensor has seen from the estimated "
         "poses (range 10 m, line of sight past the obstacles found); an obstacle is found when "
-        "its edge comes within sensor range of the true path and enters the map at its true "
-        "position (a noiseless obstacle sensor: a simplification).",
+        "its edge comes within sensor range of the true path, and enters the map at its exact "
+        "range and bearing from the estimated pose of that step: the map shares the "
+        "estimate's frame, as a real robot's does, and carries its pose error.",
         "- **Corridors.** Every planned leg has a corridor of width 3 m "
         "(`obstacles.corridor_width`) around the straight segment from the start estimate to "
         "the waypoint: clear of the found obstacles by 1.5 m, and with its centre line through "
@@ -134,9 +192,15 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
         "",
         "![one exploration per pair](images/exploration.png)",
         "",
-        "Grey: unseen; hatched: true obstacles; dark: obstacles found; x: true landmarks, red: "
+        "Grey: unseen; hatched: true obstacles; dark: the obstacles as the robot mapped them "
+        "(offset from the truth by its pose error when it found them); x: true landmarks, red: "
         "their estimates with 2-sigma ellipses; black: true path; blue: estimated path; green: "
-        "the corridors.",
+        "the corridors. `slampilot explore --config configs/explore.toml --seed S --animate "
+        "OUT.gif` animates one run.",
+        "",
+        "## What it shows",
+        "",
+        *findings(res, exits),
         "",
         f"## {W} seeded worlds, budget {res['budget_m']:g} m",
         "",
@@ -246,7 +310,15 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=150.0)
     ap.add_argument("--policies", default=str(ROOT / "out" / "exploration"),
                     help="folder of the two policies (trained there when missing)")
+    ap.add_argument("--doc-only", action="store_true",
+                    help="rewrite docs/exploration.md from benchmarks/results/exploration.json")
     args = ap.parse_args(argv)
+    if args.doc_only:
+        d = json.loads((ROOT / "benchmarks" / "results" / "exploration.json").read_text())
+        atomic_write_text(ROOT / "docs" / "exploration.md",
+                          write_doc(d["comparison"], d["training_exits"], d["command"],
+                                    d["wall_s"]))
+        return 0
     t0 = time.perf_counter()
     folder = Path(args.policies)
     folder.mkdir(parents=True, exist_ok=True)
