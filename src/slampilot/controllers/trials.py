@@ -17,12 +17,17 @@ from ..sim.state import BatchState
 from .base import Controller
 
 
+CONTINUOUS = -2
+"""The action recorded for a leg whose spline parameters a continuous controller chose."""
+
+
 @dataclass
 class TrialResult:
     """Controllers' results on a set of trials; arrays have shape (S,) unless noted.
 
     ``legs`` holds one :class:`LegOutcome` per leg (with recordings when asked for), and
-    ``actions`` (S, legs) the action each leg took.  Beside the filter's belief (the trace
+    ``actions`` (S, legs) the action each leg took (:data:`CONTINUOUS` where a continuous
+    controller chose the spline's parameters themselves).  Beside the filter's belief (the trace
     metrics) the truth: ``pose_error_sq`` (squared position plus squared heading error, with its
     two parts), ``pose_nees`` and ``map_nees`` (per degree of freedom over the seen landmarks;
     NaN where none was seen).
@@ -95,10 +100,14 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
     decision_s = 0.0
     for leg in range(legs):
         t0 = time.perf_counter()
-        a = controller.choose(sim, state, scenarios, leg, legs)
+        a = np.asarray(controller.choose(sim, state, scenarios, leg, legs))
         decision_s += time.perf_counter() - t0
-        out = sim.run(state, scenarios, leg, a, record=record)
-        actions[:, leg] = a
+        if a.ndim == 2:  # a continuous controller: the spline parameters of every leg
+            out = sim.run(state, scenarios, leg, None, record=record, spline_params=a)
+            actions[:, leg] = CONTINUOUS
+        else:
+            out = sim.run(state, scenarios, leg, a, record=record)
+            actions[:, leg] = a
         dist += out.distance
         steps += out.steps
         failures += out.failed

@@ -32,6 +32,13 @@ def split_trials(trials: int, landmark_counts) -> list[int]:
     return [trials // k + (i < trials % k) for i in range(k)]
 
 
+def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
+    """The seed of evaluation trial ``i`` over ``n_landmarks`` landmarks (what
+    :func:`evaluation_scenarios` draws it from; the Gymnasium environments draw their episodes
+    the same way)."""
+    return np.random.SeedSequence([int(seed), 0xE7A1, int(n_landmarks)], spawn_key=(int(i),))
+
+
 def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int,
                          lookahead: int = 1) -> list[Scenarios]:
     """One :class:`Scenarios` set per landmark count, the trials split evenly over them.
@@ -55,8 +62,9 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
                  f"the noise streams of {int(trials)} trial(s) x {legs} leg(s) x {M} steps over "
                  f"landmark counts {counts}",
                  f"fewer trials, legs or landmark counts, or {memory.STEP_KEYS}")
-    return [Scenarios.sample(cfg, np.random.SeedSequence([int(seed), 0xE7A1, n]), s, legs,
-                             extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
+    return [Scenarios.from_generators(
+                cfg, [np.random.default_rng(trial_seed(seed, n, i)) for i in range(s)], legs,
+                extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
             for n, s in zip(counts, per)]
 
 

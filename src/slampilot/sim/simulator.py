@@ -63,6 +63,25 @@ def leg_reward(before: np.ndarray, after: np.ndarray, failed: np.ndarray,
     return before - after - failure_penalty * failed
 
 
+def check_spline_params(spline_params, B: int) -> np.ndarray:
+    """``spline_params`` as a contiguous (B, 3) float64 array of finite ``(m0, delta, m1)`` with
+    positive tangent scales.
+
+    Raises
+    ------
+    SlampilotError
+        Another shape, a non-finite value or a tangent scale <= 0.
+    """
+    p = np.ascontiguousarray(spline_params, dtype=np.float64)
+    if p.shape != (B, 3):
+        raise SlampilotError(f"spline_params: expected shape ({B}, 3), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise SlampilotError("spline_params: values must be finite")
+    if np.any(p[:, 0] <= 0) or np.any(p[:, 2] <= 0):
+        raise SlampilotError("spline_params: the tangent scales m0 and m1 must be > 0")
+    return p
+
+
 @dataclass
 class LegSimulator:
     """Drives batches of legs for one config with the compiled kernel.
@@ -110,7 +129,7 @@ class LegSimulator:
         return uncertainty(kind, state.pose_cov, state.map_trace())
 
     def run(self, state: BatchState, scenarios: Scenarios, leg: int | np.ndarray, actions,
-            record: bool = False, waypoints=None) -> LegOutcome:
+            record: bool = False, waypoints=None, spline_params=None) -> LegOutcome:
         """Drive every pair of ``state`` through its leg ``leg`` with the given actions.
 
         Parameters
@@ -127,12 +146,27 @@ class LegSimulator:
             Keep the true and estimated paths and the pose covariances of every step.
         waypoints : (B, 2), optional
             Override the scenarios' waypoints.
+        spline_params : (B, 3) float, optional
+            Drive leg ``b`` along the spline ``(m0, delta, m1) = spline_params[b]`` (any values,
+            not only the action set's); ``actions`` must then be None.  The noise streams are
+            read modulo their length, so a spline longer than any of the action set's reuses
+            its leg's noise past ``max_steps``.
         """
         B = len(state)
+        params = None
+        if spline_params is not None:
+            params = check_spline_params(spline_params, B)
+            if actions is not None:
+                raise SlampilotError("give either actions or spline_params, not both")
+            if type(self).advance is not LegSimulator.advance:
+                raise SlampilotError(f"{type(self).__name__}: spline parameters per leg need "
+                                     f"the compiled engine")
+            actions = np.arange(B)
         actions = contiguous_int(actions, B)
-        if np.any(actions >= self.n_actions) or np.any(actions < HAND):
+        n_actions = self.n_actions if params is None else B
+        if np.any(actions >= n_actions) or np.any(actions < HAND):
             bad = int(actions[(actions >= self.n_actions) | (actions < HAND)][0])
-            raise SlampilotError(f"action index {bad} out of range 0..{self.n_actions - 1} "
+            raise SlampilotError(f"action index {bad} out of range 0..{n_actions - 1} "
                                  f"(or -1 for the hand controller)")
         leg_idx = contiguous_int(leg, B)
         if np.any(leg_idx < 0) or np.any(leg_idx >= scenarios.legs):
@@ -144,7 +178,10 @@ class LegSimulator:
                                                                          dtype=np.float64),
                          actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx)
         before = self.uncertainty(state)
-        res, rec = self.advance(state, legs, record=record)
+        if params is None:
+            res, rec = self.advance(state, legs, record=record)
+        else:
+            res, rec = self.advance(state, legs, record=record, action_params=params)
         after = self.uncertainty(state)
         reward = leg_reward(before, after, res.failed, self.cfg.mdp.failure_penalty)
         out = LegOutcome(res.steps, res.failed, res.distance, before, after, reward)
@@ -152,8 +189,8 @@ class LegSimulator:
             out.true_path, out.est_path, out.pose_covs = rec
         return out
 
-    def advance(self, state: BatchState, legs: LegArrays, record: bool = False
-                ) -> tuple[LegResultArrays, Recording]:
+    def advance(self, state: BatchState, legs: LegArrays, record: bool = False,
+                action_params: np.ndarray | None = None) -> tuple[LegResultArrays, Recording]:
         """Advance every pair of ``state`` through one leg; the method each backend provides.
 
         Parameters
@@ -165,6 +202,8 @@ class LegSimulator:
             :meth:`run` validates what it builds).
         record : bool
             Fill per-step recordings of ``max_steps + 1`` steps.
+        action_params : (A', 3) float, optional
+            The splines ``legs.actions`` index (default: the config's action set).
 
         Returns
         -------
@@ -186,7 +225,9 @@ class LegSimulator:
         if self.threads is not None:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
-            run_legs_kernel(state.arrays(), legs, self.action_params, self.params,
+            run_legs_kernel(state.arrays(), legs,
+                            self.action_params if action_params is None else action_params,
+                            self.params,
                             self.coef_true, self.coef_filter, out, rec, bool(record))
         finally:
             if self.threads is not None:

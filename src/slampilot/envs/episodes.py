@@ -1,0 +1,172 @@
+"""Episodes of the decision problem, many at once: the core of every environment here.
+
+An episode is ``T`` legs of one trial: a fresh filter at the trial's start estimate, one decision
+(a spline) per waypoint, the config's leg reward after each leg.  Episode ``j`` of a
+sub-environment seeded with ``seed`` is evaluation trial ``j // K`` over landmark count
+``counts[j % K]`` (``K`` counts, taken in turn): the trial that ``evaluate`` with that seed
+draws (:func:`slampilot.evaluation.comparison.trial_seed`), so a policy trained in an
+environment is judged on trials drawn the same way, and an environment seeded like an
+evaluation replays its trials.
+
+:class:`EpisodeBatch` runs ``B`` such episodes in lockstep (every episode has ``T`` legs, so
+they start and end together): one call of the compiled leg kernel per step, whatever ``B``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..controllers.policy import lookahead_waypoints
+from ..errors import SlampilotError
+from ..evaluation.comparison import trial_seed
+from ..models.features import features
+from ..sim.scenarios import Scenarios
+from ..sim.simulator import LegSimulator
+from ..sim.state import BatchState
+
+METRICS = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq",
+           "position_error_sq", "heading_error_sq", "pose_nees", "map_nees")
+"""The judging metrics an environment's ``info`` carries after every leg (the filter's belief
+and the truth; see :meth:`slampilot.sim.state.BatchState.metrics`)."""
+
+LEG_FIELDS = ("steps", "failed", "distance", "uncertainty_before", "uncertainty_after")
+"""What an environment's ``info`` carries about the leg just driven."""
+
+
+def spline_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """The box of spline parameters ``(m0, delta, m1)`` a continuous learner chooses from: the
+    action set's range of each tangent scale, and every arrival heading offset (-pi .. pi).
+
+    Returns
+    -------
+    low, high : (3,) float64
+    """
+    a = cfg.actions
+    low = np.array([min(a.start_tangent), -np.pi, min(a.arrival_tangent)])
+    high = np.array([max(a.start_tangent), np.pi, max(a.arrival_tangent)])
+    return low, high
+
+
+def observation_size(cfg: Config, remaining_in_obs: bool) -> int:
+    """Length of an observation: ``3 k`` features, and the legs-remaining fraction if asked."""
+    return 3 * cfg.lookahead + int(bool(remaining_in_obs))
+
+
+def check_counts(landmarks, cfg: Config) -> tuple[int, ...]:
+    """The landmark counts episodes are drawn over (default: ``world.landmarks``, the world
+    PSDP trains in)."""
+    if landmarks is None:
+        counts = (int(cfg.world.landmarks),)
+    elif isinstance(landmarks, (int, np.integer)) and not isinstance(landmarks, bool):
+        counts = (int(landmarks),)
+    else:
+        counts = tuple(int(n) for n in landmarks)
+    if not counts or any(n < 0 for n in counts) or len(set(counts)) != len(counts):
+        raise SlampilotError(f"landmarks: expected distinct counts >= 0, got {landmarks!r}")
+    return counts
+
+
+def check_env_seed(seed) -> int:
+    """A sub-environment's seed: an integer >= 0."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise SlampilotError(f"seed: expected an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+@dataclass
+class StepResult:
+    """What one step of ``B`` episodes gave: rewards (B,), whether the episodes ended, and the
+    per-episode info arrays (each (B,))."""
+
+    reward: np.ndarray
+    terminated: bool
+    info: dict[str, np.ndarray]
+
+
+class EpisodeBatch:
+    """``B`` episodes of ``legs`` legs in lockstep, driven by one kernel call per step.
+
+    Parameters
+    ----------
+    cfg : Config
+    legs : int
+        ``T``, legs per episode.
+    landmarks : tuple of int
+        Landmark counts taken in turn by successive episodes (one count when ``B > 1``: a
+        kernel call drives worlds of one size).
+    remaining_in_obs : bool
+        Append the legs remaining, as a fraction of ``T``, to the features: a single network
+        then knows which of the ``T`` decisions it takes (PSDP learns one policy per step).
+    threads : int, optional
+        Numba threads for the kernel.
+    """
+
+    def __init__(self, cfg: Config, legs: int, landmarks: tuple[int, ...],
+                 remaining_in_obs: bool, threads: int | None = None):
+        if legs < 1:
+            raise SlampilotError(f"legs: expected an episode of >= 1 legs, got {legs}")
+        self.cfg = cfg
+        self.legs = int(legs)
+        self.counts = tuple(landmarks)
+        self.remaining_in_obs = bool(remaining_in_obs)
+        self.sim = LegSimulator(cfg, threads=threads)
+        self.k = cfg.lookahead
+        self.scenarios: Scenarios | None = None
+        self.state: BatchState | None = None
+        self.leg = 0
+        self.landmark_count = np.zeros(0, dtype=np.int64)
+
+    @property
+    def n_actions(self) -> int:
+        return self.sim.n_actions
+
+    def begin(self, seeds, episodes) -> None:
+        """Start episode ``episodes[b]`` of the sub-environment seeded ``seeds[b]``, for each b."""
+        K = len(self.counts)
+        ns = [self.counts[int(j) % K] for j in episodes]
+        if len(set(ns)) > 1:
+            raise SlampilotError("episodes of one batch must have the same landmark count")
+        rngs = [np.random.default_rng(trial_seed(s, n, int(j) // K))
+                for s, n, j in zip(seeds, ns, episodes)]
+        self.scenarios = Scenarios.from_generators(self.cfg, rngs, self.legs,
+                                                   extra_waypoints=max(self.k - 1, 0),
+                                                   n_landmarks=ns[0])
+        self.state = BatchState.fresh(self.cfg, self.scenarios)
+        self.leg = 0
+        self.landmark_count = np.array(ns, dtype=np.int64)
+
+    def observation(self) -> np.ndarray:
+        """(B, F) float32: the features of the next ``k`` waypoints from the estimated pose (and
+        the legs remaining, counting the next one, over ``T``; 0 once the episode is over)."""
+        st, sc = self.state, self.scenarios
+        wps = lookahead_waypoints(sc, st.scenario, min(self.leg, sc.waypoints.shape[1] - 1),
+                                  self.k)
+        f = features(st.estimate, wps)
+        if self.remaining_in_obs:
+            left = np.full((len(st), 1), (self.legs - self.leg) / self.legs)
+            f = np.concatenate([f, left], axis=1)
+        return f.astype(np.float32)
+
+    def step(self, actions=None, spline_params=None) -> StepResult:
+        """Drive every episode's next leg with spline indices ``actions`` (B,) or spline
+        parameters ``spline_params`` (B, 3)."""
+        if self.state is None:
+            raise SlampilotError("step before reset")
+        if self.leg >= self.legs:
+            raise SlampilotError("step after the episode ended; reset first")
+        out = self.sim.run(self.state, self.scenarios, self.leg, actions,
+                           spline_params=spline_params)
+        self.leg += 1
+        m = self.state.metrics(self.scenarios, self.cfg.world.size)
+        info = {name: m[name] for name in METRICS}
+        info["steps"] = out.steps
+        info["failed"] = out.failed
+        info["distance"] = out.distance
+        info["uncertainty_before"] = out.uncertainty_before
+        info["uncertainty_after"] = out.uncertainty_after
+        info["leg"] = np.full(len(self.state), self.leg, dtype=np.int64)
+        info["landmarks"] = self.landmark_count.copy()
+        return StepResult(out.reward, self.leg >= self.legs, info)

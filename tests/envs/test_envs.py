@@ -1,0 +1,185 @@
+"""The Gymnasium environments: the checker, the vector API, seeding, and evaluate's trials."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium", reason="the Gymnasium environments need the optional "
+                                              "extra rl (pip install 'slampilot[rl]')")
+
+from gymnasium.utils.env_checker import check_env, data_equivalence  # noqa: E402
+from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
+from gymnasium.vector.utils import batch_space  # noqa: E402
+
+import slampilot.envs as envs  # noqa: E402
+from slampilot import Config  # noqa: E402
+from slampilot import OneStepClassifier, Policy, PolicyController  # noqa: E402
+from slampilot.errors import SlampilotError  # noqa: E402
+from slampilot.evaluation.comparison import compare, evaluation_scenarios  # noqa: E402
+from slampilot.models.splines import ActionSet  # noqa: E402
+
+T2 = Config().with_overrides(["psdp.horizon=2"])
+FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas", "start_true")
+
+
+def run_episode(env, seed, actions):
+    out = [env.reset(seed=seed)]
+    for a in actions:
+        out.append(env.step(a))
+    return out
+
+
+@pytest.mark.parametrize("cls", [envs.LegEnv, envs.LegContinuousEnv])
+@pytest.mark.parametrize("cfg", [Config(), T2], ids=["T1", "T2"])
+def test_check_env_passes(cls, cfg):
+    with warnings.catch_warnings():
+        # The range feature has no upper bound, and the continuous box is in the splines' own
+        # units (not [-1, 1]): the checker's advice, not a failure.
+        warnings.simplefilter("ignore")
+        check_env(cls(cfg))
+
+
+def test_registered_ids_make_the_environments():
+    assert isinstance(gym.make("slampilot/Leg-v0").unwrapped, envs.LegEnv)
+    assert isinstance(gym.make("slampilot/LegContinuous-v0").unwrapped, envs.LegContinuousEnv)
+    vec = gym.make_vec("slampilot/Leg-v0", 3, vectorization_mode="vector_entry_point")
+    assert isinstance(vec, envs.LegVectorEnv) and vec.num_envs == 3 and not vec.continuous
+    vec = gym.make_vec("slampilot/LegContinuous-v0", 2, vectorization_mode="vector_entry_point")
+    assert vec.continuous
+
+
+def test_spaces_and_an_episode():
+    env = envs.LegEnv(T2)
+    assert env.action_space.n == 160
+    assert env.observation_space.shape == (3 * 2 + 1,)  # k = T = 2 waypoints, legs remaining
+    obs, info = env.reset(seed=5)
+    assert obs in env.observation_space and obs[-1] == 1.0
+    obs, r, term, trunc, info = env.step(3)
+    assert not term and not trunc and obs[-1] == 0.5 and np.isfinite(r)
+    obs, r, term, trunc, info = env.step(3)
+    assert term and info["leg"] == 2
+    for key in envs.episodes.METRICS + envs.episodes.LEG_FIELDS:
+        assert key in info
+    assert info["pose_uncertainty"] > 0 and info["pose_error_sq"] >= 0
+    with pytest.raises(SlampilotError, match="after the episode"):
+        env.step(3)
+
+
+def test_reset_with_a_seed_reproduces_an_episode_bit_for_bit():
+    env = envs.LegEnv(T2)
+    a = run_episode(env, 11, [4, 90])
+    env.reset()  # another episode in between
+    env.step(7)
+    b = run_episode(env, 11, [4, 90])
+    assert data_equivalence(a, b, exact=True)
+    c = run_episode(env, 12, [4, 90])
+    assert not np.array_equal(a[0][0], c[0][0])
+
+
+def test_later_resets_run_the_next_episodes_of_the_seed():
+    env = envs.LegEnv(Config(), landmarks=(5, 10))
+    env.reset(seed=3)
+    first = env.batch.scenarios.landmarks.copy()
+    _, info = env.reset()
+    assert info == {"episode": 1, "landmarks": 10}
+    _, info = env.reset(seed=3)
+    assert info["episode"] == 0 and np.array_equal(env.batch.scenarios.landmarks, first)
+
+
+def test_episodes_are_evaluate_trials():
+    """Episode j over counts (5, 10) is evaluate's trial j // 2 of count (5, 10)[j % 2] (for a
+    policy of the config's lookahead), and an episode driven with the policy's action ends where
+    evaluate's drive of it does."""
+    cfg, seed, counts = T2, 21, (5, 10)
+    env = envs.LegEnv(cfg, landmarks=counts)
+    sets = evaluation_scenarios(cfg, 4, 2, counts, seed, cfg.lookahead)
+    policy = Policy(cfg, [OneStepClassifier.constant(42, n_features=6)] * 2)
+    comp = compare([PolicyController(policy, name="constant")], cfg, 4, 2, counts, seed,
+                   single=False)
+    for j in range(4):
+        env.reset(seed=seed) if j == 0 else env.reset()
+        ref = sets[j % 2].subset([j // 2])
+        for f in FIELDS:
+            assert np.array_equal(getattr(env.batch.scenarios, f), getattr(ref, f)), f
+        env.step(42)
+        *_, info = env.step(42)
+        res = comp.results["constant"][j % 2]
+        for m in ("pose_uncertainty", "map_uncertainty", "pose_error_sq", "map_sse"):
+            assert info[m] == getattr(res, m)[j // 2], m
+
+
+def test_continuous_env_on_the_grid_is_the_discrete_env():
+    params = ActionSet.from_config(Config().actions).params
+    d = run_episode(envs.LegEnv(T2), 8, [17, 130])
+    c = run_episode(envs.LegContinuousEnv(T2), 8, [params[17], params[130]])
+    assert data_equivalence(d, c, exact=True)
+
+
+def test_continuous_actions_are_clipped_to_the_box():
+    env = envs.LegContinuousEnv(Config())
+    lo, hi = env.action_space.low, env.action_space.high
+    assert lo[1] == np.float32(-np.pi) and hi[1] == np.float32(np.pi)
+    a = run_episode(env, 2, [np.array([9.0, 0.3, -4.0])])
+    b = run_episode(env, 2, [np.array([hi[0], 0.3, lo[2]])])
+    assert data_equivalence(a, b, exact=True)
+    env.reset(seed=2)
+    with pytest.raises(SlampilotError, match="finite"):
+        env.step(np.array([np.nan, 0.0, 1.0]))
+
+
+def test_bad_actions_and_arguments_are_one_line_errors():
+    env = envs.LegEnv(Config())
+    env.reset(seed=0)
+    for bad in (160, -1):
+        with pytest.raises(SlampilotError, match="not in"):
+            env.step(bad)
+    with pytest.raises(SlampilotError, match="landmarks"):
+        envs.LegEnv(Config(), landmarks=(5, 5))
+    with pytest.raises(SlampilotError, match="one landmark count"):
+        envs.LegVectorEnv(2, landmarks=(5, 10))
+    with pytest.raises(SlampilotError, match="num_envs"):
+        envs.LegVectorEnv(0)
+    vec = envs.LegVectorEnv(2)
+    with pytest.raises(SlampilotError, match="before reset"):
+        vec.step(np.array([0, 1]))
+    vec.reset(seed=0)
+    with pytest.raises(SlampilotError, match="action indices"):
+        vec.step(np.array([0, 160]))
+
+
+@pytest.mark.parametrize("continuous", [False, True], ids=["discrete", "continuous"])
+def test_vector_env_is_sync_vector_env_over_the_single_envs(continuous):
+    """Gymnasium's own vector environment over the single ones, in the same autoreset mode,
+    gives exactly what the batched one gives, across an autoreset."""
+    cls = envs.LegContinuousEnv if continuous else envs.LegEnv
+    n = 4
+    vec = envs.LegVectorEnv(n, continuous=continuous, config=T2)
+    ref = SyncVectorEnv([lambda: cls(T2) for _ in range(n)],
+                        autoreset_mode=AutoresetMode.SAME_STEP)
+    assert vec.metadata["autoreset_mode"] == ref.metadata["autoreset_mode"]
+    assert vec.single_observation_space == ref.single_observation_space
+    assert vec.single_action_space == ref.single_action_space
+    assert vec.observation_space == batch_space(vec.single_observation_space, n)
+    assert vec.action_space == batch_space(vec.single_action_space, n)
+    assert data_equivalence(vec.reset(seed=7), ref.reset(seed=7), exact=True)
+    vec.action_space.seed(1)
+    ends = 0
+    for _ in range(5):
+        act = vec.action_space.sample()
+        a, b = vec.step(act), ref.step(act)
+        assert a[0] in vec.observation_space
+        assert data_equivalence(a, b, exact=True)
+        ends += int(a[2].all())
+    assert ends == 2  # two episodes of two legs ended, each followed by its autoreset
+
+
+def test_vector_env_seeds_by_list_and_continues_without_one():
+    vec = envs.LegVectorEnv(2, config=T2)
+    a = vec.reset(seed=[30, 31])
+    b = vec.reset(seed=30)
+    assert data_equivalence(a, b, exact=True)
+    _, info = vec.reset()
+    assert info["episode"].tolist() == [1, 1]
