@@ -23,7 +23,7 @@ from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
 from ..evaluation.comparison import trial_seed
 from ..models.features import features
-from ..sim.scenarios import Scenarios
+from ..sim.scenarios import Scenarios, check_noise_memory
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 
@@ -31,6 +31,9 @@ METRICS = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq",
            "position_error_sq", "heading_error_sq", "pose_nees", "map_nees")
 """The judging metrics an environment's ``info`` carries after every leg (the filter's belief
 and the truth; see :meth:`slampilot.sim.state.BatchState.metrics`)."""
+
+DRAWS_PER_THREAD = 16
+"""Scenarios drawn per thread at least (fewer are drawn on the calling thread)."""
 
 LEG_FIELDS = ("steps", "failed", "distance", "uncertainty_before", "uncertainty_after")
 """What an environment's ``info`` carries about the leg just driven."""
@@ -118,6 +121,8 @@ class EpisodeBatch:
         self.state: BatchState | None = None
         self.leg = 0
         self.landmark_count = np.zeros(0, dtype=np.int64)
+        self._pool = None
+        self._pool_size = 0
 
     @property
     def n_actions(self) -> int:
@@ -129,14 +134,54 @@ class EpisodeBatch:
         ns = [self.counts[int(j) % K] for j in episodes]
         if len(set(ns)) > 1:
             raise SlampilotError("episodes of one batch must have the same landmark count")
-        rngs = [np.random.default_rng(trial_seed(s, n, int(j) // K))
-                for s, n, j in zip(seeds, ns, episodes)]
-        self.scenarios = Scenarios.from_generators(self.cfg, rngs, self.legs,
-                                                   extra_waypoints=max(self.k - 1, 0),
-                                                   n_landmarks=ns[0])
-        self.state = BatchState.fresh(self.cfg, self.scenarios)
+        seeds = [trial_seed(s, n, int(j) // K) for s, n, j in zip(seeds, ns, episodes)]
+        B = len(seeds)
+        sc = self.scenarios
+        if sc is None or len(sc) != B or sc.landmarks.shape[1] != ns[0]:
+            check_noise_memory(self.cfg, B, self.legs, ns[0])
+            # Kept from episode to episode: fresh arrays of this size cost page faults that
+            # take as long as the draws.
+            sc = self.scenarios = Scenarios.empty(self.cfg, B, self.legs, max(self.k - 1, 0),
+                                                  ns[0])
+        self._draw(sc, seeds)
+        self.state = BatchState.fresh(self.cfg, sc)
         self.leg = 0
         self.landmark_count = np.array(ns, dtype=np.int64)
+
+    def _draw(self, sc: Scenarios, seeds) -> None:
+        """Draw scenario ``b`` from ``seeds[b]``, for every b, on the kernel's thread count.
+
+        The noise of a leg takes longer to draw than the leg takes to drive, and NumPy's
+        generators release the GIL while they fill an array: threads (each scenario from its
+        own generator, so the numbers do not depend on which thread draws them) keep the
+        environment near the kernel's speed."""
+        import numba
+
+        B = len(seeds)
+        workers = min(self.sim.threads or numba.get_num_threads(), B // DRAWS_PER_THREAD)
+
+        def draw(lo: int, hi: int) -> None:
+            for b in range(lo, hi):
+                sc.draw(self.cfg, b, np.random.default_rng(seeds[b]))
+
+        if workers < 2:
+            draw(0, B)
+            return
+        if self._pool is None or self._pool_size != workers:
+            from concurrent.futures import ThreadPoolExecutor
+
+            if self._pool is not None:
+                self._pool.shutdown()
+            self._pool, self._pool_size = ThreadPoolExecutor(workers), workers
+        edges = np.linspace(0, B, workers + 1).astype(int)
+        for f in [self._pool.submit(draw, lo, hi) for lo, hi in zip(edges[:-1], edges[1:])]:
+            f.result()
+
+    def close(self) -> None:
+        """Stop the drawing threads."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def observation(self) -> np.ndarray:
         """(B, F) float32: the features of the next ``k`` waypoints from the estimated pose (and

@@ -140,3 +140,6 @@ class LegVectorEnv(VectorEnv):
             info = {**final, **self._begin()}
             obs = self.batch.observation()
         return obs, res.reward.astype(np.float64), terminated, truncated, info
+
+    def close_extras(self, **kwargs) -> None:
+        self.batch.close()

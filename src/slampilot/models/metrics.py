@@ -102,14 +102,20 @@ def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
     """
     B = mu.shape[0]
     out = np.full(B, np.nan)
-    for b in range(B):
-        seen = np.nonzero(slot_of[b] >= 0)[0]
-        if seen.size == 0:
-            continue
-        idx = np.stack([3 + 2 * slot_of[b, seen], 4 + 2 * slot_of[b, seen]], axis=1).ravel()
-        d = landmarks[b, seen].ravel() - mu[b, idx]
-        C = P[b][np.ix_(idx, idx)]
-        out[b] = float(d @ np.linalg.solve(C, d)) / idx.size
+    seen = slot_of >= 0
+    counts = seen.sum(axis=1)
+    # Filters that have seen the same number of landmarks are solved together (one batched
+    # LAPACK call: the same factorisation per matrix as one at a time, so the same bits).
+    for n in np.unique(counts[counts > 0]):
+        bs = np.flatnonzero(counts == n)
+        lm = np.nonzero(seen[bs])[1].reshape(bs.size, n)  # seen landmarks, in landmark order
+        slots = slot_of[bs[:, None], lm]
+        idx = np.stack([3 + 2 * slots, 4 + 2 * slots], axis=2).reshape(bs.size, 2 * n)
+        d = landmarks[bs[:, None], lm].reshape(bs.size, 2 * n) - mu[bs[:, None], idx]
+        C = P[bs[:, None, None], idx[:, :, None], idx[:, None, :]]
+        x = np.linalg.solve(C, d[:, :, None])[:, :, 0]
+        for i, b in enumerate(bs):
+            out[b] = float(d[i] @ x[i]) / (2 * n)
     return out
 
 

@@ -119,27 +119,38 @@ class Scenarios:
                         n_landmarks: int | None = None) -> "Scenarios":
         """One scenario per generator in ``rngs``, each drawn from its own generator only."""
         N = cfg.world.landmarks if n_landmarks is None else n_landmarks
-        W = cfg.world.size
-        M = max_steps(cfg)
         S = len(rngs)
         # One trial's draw is a temporary before it is copied in.
         check_noise_memory(cfg, S, legs, N, extra=min(S, 1))
-        lm = np.empty((S, N, 2))
-        start = np.empty((S, 3))
-        wps = np.empty((S, legs + extra_waypoints, 2))
-        em = np.empty((S, legs, M, 2))
-        ez = np.empty((S, legs, M, N, 2))
-        true = np.empty((S, 3))
+        out = cls.empty(cfg, S, legs, extra_waypoints, N)
         for i, rng in enumerate(rngs):
-            lm[i] = sample_landmarks(rng, N, W)
-            start[i] = sample_pose(rng, W)
-            wps[i] = sample_waypoints(rng, start[i], legs + extra_waypoints, cfg.mdp.min_leg,
-                                      cfg.mdp.max_leg, W)
-            em[i] = rng.standard_normal((legs, M, 2))
-            ez[i] = rng.standard_normal((legs, M, N, 2))
-            # Drawn last, so that every draw before it is the same as without it.
-            true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
-        return cls(lm, start, wps, em, ez, true)
+            out.draw(cfg, i, rng)
+        return out
+
+    @classmethod
+    def empty(cls, cfg: Config, count: int, legs: int, extra_waypoints: int,
+              n_landmarks: int) -> "Scenarios":
+        """Room for ``count`` scenarios (uninitialised; fill each with :meth:`draw`)."""
+        M = max_steps(cfg)
+        S, N = int(count), int(n_landmarks)
+        return cls(np.empty((S, N, 2)), np.empty((S, 3)), np.empty((S, legs + extra_waypoints, 2)),
+                   np.empty((S, legs, M, 2)), np.empty((S, legs, M, N, 2)), np.empty((S, 3)))
+
+    def draw(self, cfg: Config, i: int, rng: np.random.Generator) -> None:
+        """Draw scenario ``i`` in place from ``rng`` alone (the order of the draws is part of
+        every seeded result: landmarks, start, waypoints, motion noise, measurement noise, true
+        start)."""
+        W = cfg.world.size
+        self.landmarks[i] = sample_landmarks(rng, self.landmarks.shape[1], W)
+        self.start[i] = sample_pose(rng, W)
+        self.waypoints[i] = sample_waypoints(rng, self.start[i], self.waypoints.shape[1],
+                                             cfg.mdp.min_leg, cfg.mdp.max_leg, W)
+        # Straight into the streams: the same numbers as a fresh array of that shape, without
+        # the temporary and its copy (the noise is most of the cost of a scenario).
+        rng.standard_normal(out=self.eps_motion[i])
+        rng.standard_normal(out=self.eps_meas[i])
+        # Drawn last, so that every draw before it is the same as without it.
+        self.start_true[i] = sample_true_start(rng, self.start[i], cfg.mdp.initial_pose_std)
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
