@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from slampilot.config import Config
-from slampilot.evaluation.comparison import trial_seed
+from slampilot.sim.scenarios import trial_seed
 from slampilot.models.features import features
 from slampilot.sim import BatchState, LegSimulator, Scenarios
 

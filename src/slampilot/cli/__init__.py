@@ -25,7 +25,7 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "trans_from_rot": "--trans-from-rot", "rot_from_trans": "--rot-from-trans",
          "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
-         "reference_legs": "--reference-legs"}
+         "reference_legs": "--reference-legs", "algo": "--algo"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -390,6 +390,9 @@ def _cmd_train(args) -> int:
     from ..learning.training import log_path, train
 
     cfg = _config(args)
+    if args.algo != "psdp" or args.continuous:
+        from .train_network import train_network_command
+        return train_network_command(args, cfg, TqdmProgress(enabled=not args.quiet))
     t0 = time.perf_counter()
     bars = TqdmProgress(enabled=not args.quiet)
     try:
@@ -436,7 +439,7 @@ def _cmd_policy_info(args) -> int:
 
 
 def _add_train_parsers(sub) -> None:
-    p = sub.add_parser("train", help="learn a policy with PSDP")
+    p = sub.add_parser("train", help="learn a policy with PSDP (or a deep-RL baseline)")
     p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (repeatable)")
@@ -447,6 +450,8 @@ def _add_train_parsers(sub) -> None:
                    help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    from .train_network import add_network_arguments
+    add_network_arguments(p)
     p.set_defaults(func=_cmd_train)
 
     p_pol = sub.add_parser("policy", help="inspect policy files")

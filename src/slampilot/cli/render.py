@@ -10,6 +10,8 @@ from ..evaluation.report import METRICS
 def policy_info(policy, config: bool = True, top: int = 5) -> str:
     """:meth:`Policy.info` as text; ``top`` most frequent training labels per step."""
     d = policy.info()
+    if d.get("policy_kind") == "network":
+        return network_info(policy, d, config)
     lines = [f"{d['format']} format {d['format_version']} "
              f"(written by slampilot {d['library_version']})",
              f"horizon T = {d['horizon']}, lookahead {d['lookahead']} waypoints "
@@ -34,6 +36,25 @@ def policy_info(policy, config: bool = True, top: int = 5) -> str:
     if others:
         lines.append("")
         lines.append("training: " + json.dumps(others, sort_keys=True))
+    if config:
+        lines.append("")
+        lines.append("config:")
+        lines.extend("  " + ln if ln else "" for ln in policy.config.to_toml().splitlines())
+    return "\n".join(lines) + "\n"
+
+def network_info(policy, d: dict, config: bool) -> str:
+    """A network policy's :meth:`~slampilot.learning.network_policy.NetworkPolicy.info` as
+    text."""
+    layers = " -> ".join([str(d["inputs"])] + [f"{o} {a}" for _, o, a in d["layers"]])
+    lines = [f"{d['format']} format {d['format_version']}, network policy "
+             f"(written by slampilot {d['library_version']})",
+             f"trained by {d['algo']}, horizon T = {d['horizon']}, lookahead {d['lookahead']} "
+             f"waypoints{', legs remaining in the input' if d['remaining_in_obs'] else ''}",
+             f"layers: {layers}; head {d['head']}; {d['parameters']} parameters"]
+    if d["bounds"] is not None:
+        lines.append(f"spline parameters (m0, delta, m1) in {d['bounds'][0]} .. {d['bounds'][1]}")
+    if d["training"]:
+        lines.append("training: " + json.dumps(d["training"], sort_keys=True))
     if config:
         lines.append("")
         lines.append("config:")

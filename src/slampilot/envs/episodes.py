@@ -4,7 +4,7 @@ An episode is ``T`` legs of one trial: a fresh filter at the trial's start estim
 (a spline) per waypoint, the config's leg reward after each leg.  Episode ``j`` of a
 sub-environment seeded with ``seed`` is evaluation trial ``j // K`` over landmark count
 ``counts[j % K]`` (``K`` counts, taken in turn): the trial that ``evaluate`` with that seed
-draws (:func:`slampilot.evaluation.comparison.trial_seed`), so a policy trained in an
+draws (:func:`slampilot.sim.scenarios.trial_seed`), so a policy trained in an
 environment is judged on trials drawn the same way, and an environment seeded like an
 evaluation replays its trials.
 
@@ -21,9 +21,8 @@ import numpy as np
 from ..config import Config
 from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
-from ..evaluation.comparison import trial_seed
 from ..models.features import features
-from ..sim.scenarios import Scenarios, check_noise_memory
+from ..sim.scenarios import Scenarios, check_noise_memory, trial_seed
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 

@@ -67,6 +67,7 @@ class LegVectorEnv(VectorEnv):
         if len(counts) != 1:
             raise SlampilotError("landmarks: a vector environment takes one landmark count")
         self.config = cfg
+        self.render_mode = None
         self.continuous = bool(continuous)
         self.num_envs = int(num_envs)
         self.batch = EpisodeBatch(cfg, T, counts, remaining, threads)

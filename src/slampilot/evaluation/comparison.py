@@ -17,7 +17,7 @@ from ..learning import check_actions
 from ..progress import ProgressCallback, report
 from ..sim import memory
 from ..sim.params import max_steps
-from ..sim.scenarios import Scenarios, check_seed
+from ..sim.scenarios import Scenarios, check_seed, trial_seed
 from ..sim.simulator import LegSimulator
 
 def split_trials(trials: int, landmark_counts) -> list[int]:
@@ -30,13 +30,6 @@ def split_trials(trials: int, landmark_counts) -> list[int]:
         raise SlampilotError(f"trials ({trials}) must be at least the number of landmark "
                              f"counts ({k})")
     return [trials // k + (i < trials % k) for i in range(k)]
-
-
-def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
-    """The seed of evaluation trial ``i`` over ``n_landmarks`` landmarks (what
-    :func:`evaluation_scenarios` draws it from; the Gymnasium environments draw their episodes
-    the same way)."""
-    return np.random.SeedSequence([int(seed), 0xE7A1, int(n_landmarks)], spawn_key=(int(i),))
 
 
 def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int,

@@ -3,11 +3,13 @@
 =================  ===========================================================================
 ``svm``            ``OneStepClassifier``: a fitted SVC frozen into arrays, compiled prediction
 ``policy``         ``Policy``: the non-stationary policy pi_1 .. pi_T, deciding
+``network_policy`` ``NetworkPolicy``: a deep-RL baseline's network, run in NumPy
 ``policy_file``    the policy file format (zip of JSON and ``.npy``; no pickle)
 ``psdp``           PSDP: start states, roll-outs, labels, SVM fits, the backward loop
 ``executors``      where chunks run: in process, local worker processes, a Dask cluster
 ``checkpoint``     the checkpoint folder of a run
 ``training``       the ``train`` job: checkpoints, resume, executors, log
+``deep_rl``        ``train --algo ppo|dqn|sac``: Stable-Baselines3 on the vector environment
 =================  ===========================================================================
 
 Importing this package registers the ``policy:FILE`` controller spec
@@ -17,6 +19,7 @@ Importing this package registers the ``policy:FILE`` controller spec
 from ..controllers.policy import PolicyController
 from ..controllers.registry import register
 from ..errors import SlampilotError
+from .network_policy import NetworkPolicy
 from .policy import Policy
 from .policy_file import load_policy
 from .psdp import run_psdp, train_in_process
@@ -32,9 +35,11 @@ def _policy_controller(arg: str, cfg) -> PolicyController:
 
 def check_actions(policy: Policy, cfg, what: str) -> None:
     """Refuse a policy whose action set is not the config's (its labels would name other
-    splines)."""
+    splines); a continuous policy names no spline of the set."""
     import numpy as np
 
+    if getattr(policy, "continuous", False):
+        return
     from ..models.splines import ActionSet
 
     params = ActionSet.from_config(cfg.actions).params
@@ -48,5 +53,5 @@ def check_actions(policy: Policy, cfg, what: str) -> None:
 
 register("policy", _policy_controller, needs_argument=True)
 
-__all__ = ["OneStepClassifier", "Policy", "PolicyController", "check_actions", "load_policy",
+__all__ = ["NetworkPolicy", "OneStepClassifier", "Policy", "PolicyController", "check_actions", "load_policy",
            "run_psdp", "train", "train_in_process"]

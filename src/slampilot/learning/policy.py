@@ -56,12 +56,23 @@ def step_figures(labels, seconds: float, **extra) -> dict[str, Any]:
             "seconds": float(seconds), **extra}
 
 
-def _normalise_json(obj: Any, what: str) -> Any:
+def normalised_json(obj: Any, what: str) -> Any:
+    """``obj`` through JSON and back (tuples become lists), so that it compares equal after a
+    file round trip; ValueError naming ``what`` when it is not JSON-able."""
     try:
         text = json.dumps(obj, sort_keys=True, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{what} must be JSON-able (finite numbers, str keys): {exc}") from None
     return json.loads(text)
+
+
+def step_for_remaining(horizon: int, legs_remaining: int) -> int:
+    """0-based step of a ``horizon``-step policy for a leg with ``legs_remaining`` legs to go,
+    this one included: ``T - r`` when ``r <= T``, else 0 (``pi_1``)."""
+    r = operator.index(legs_remaining)
+    if r < 1:
+        raise ValueError(f"legs_remaining must be >= 1, got {r}")
+    return horizon - r if r <= horizon else 0
 
 
 class Policy:
@@ -133,7 +144,7 @@ class Policy:
         self._config = config
         self._steps = steps
         self._params = frozen(params)
-        self._training = _normalise_json(training, "policy: training figures")
+        self._training = normalised_json(training, "policy: training figures")
         self._written_by = written_by if isinstance(written_by, str) else None
 
     # -- properties -----------------------------------------------------------------------------
@@ -173,10 +184,7 @@ class Policy:
     def step_for_remaining(self, legs_remaining: int) -> int:
         """0-based step for a leg with ``legs_remaining`` legs to go, this one included:
         ``T - r`` (i.e. ``pi_{T-r+1}``) when ``r <= T``, else 0 (``pi_1``)."""
-        r = operator.index(legs_remaining)
-        if r < 1:
-            raise ValueError(f"legs_remaining must be >= 1, got {r}")
-        return self.horizon - r if r <= self.horizon else 0
+        return step_for_remaining(self.horizon, legs_remaining)
 
     def step_for_leg(self, leg_index: int, legs_total: int) -> int:
         """0-based step for leg ``leg_index`` (0-based) of a run of ``legs_total`` legs."""

@@ -25,6 +25,7 @@ from ..config import config_from_dict, migrate_renamed
 from ..errors import PolicyFileError, SlampilotError
 from ..fileio import (FileTooLargeError, NotRegularFileError, atomic_write_bytes,
                       describe_os_error, read_bounded)
+from .network_policy import HEADS, NetworkPolicy
 from .policy import Policy
 from .svm import ARRAY_DTYPES, ARRAY_NAMES, F8, OneStepClassifier
 
@@ -32,7 +33,10 @@ FORMAT_NAME = "slampilot-policy"
 FORMAT_VERSION = 1
 
 _HEADER = "policy.json"
-_ARRAY_DTYPES = {**ARRAY_DTYPES, "action_params": F8}
+_ARRAY_DTYPES = {**ARRAY_DTYPES, "action_params": F8, "weight": np.dtype("<f4"),
+                 "bias": np.dtype("<f4"), "action_low": F8, "action_high": F8}
+MAX_LAYERS = 64
+"""The most dense layers a network policy file may declare."""
 # Fixed zip metadata so that the same policy always gives the same bytes.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _ZIP_MODE = 0o100644 << 16  # regular file, rw-r--r--
@@ -49,19 +53,12 @@ def _members(policy) -> list[tuple[str, np.ndarray]]:
             out.append((f"steps/{t}/{name}.npy", getattr(s, name)))
     return out
 
-def policy_to_bytes(policy: Policy) -> bytes:
-    """The file contents of ``policy``; the same policy always gives the same bytes."""
-    blobs: list[tuple[str, bytes]] = []
-    manifest: dict[str, Any] = {}
-    for name, arr in _members(policy):
-        kind = name.rsplit("/", 1)[-1][:-4]
-        arr = np.ascontiguousarray(arr, dtype=_ARRAY_DTYPES[kind])
-        buf = io.BytesIO()
-        np.save(buf, arr, allow_pickle=False)
-        raw = buf.getvalue()
-        blobs.append((name, raw))
-        manifest[name] = {"sha256": hashlib.sha256(raw).hexdigest(),
-                          "dtype": arr.dtype.str, "shape": list(arr.shape)}
+def policy_to_bytes(policy) -> bytes:
+    """The file contents of ``policy`` (a PSDP :class:`Policy` or a
+    :class:`~slampilot.learning.network_policy.NetworkPolicy`); the same policy always gives
+    the same bytes."""
+    if isinstance(policy, NetworkPolicy):
+        return _archive(_network_header(policy), _network_members(policy))
     header = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
@@ -75,8 +72,25 @@ def policy_to_bytes(policy: Policy) -> bytes:
                    "n_features": s.n_features, "gamma": s.gamma}
                   for t, s in enumerate(policy.steps)],
         "training": policy.training,
-        "arrays": manifest,
     }
+    return _archive(header, _members(policy))
+
+
+def _archive(header: dict, members: list[tuple[str, np.ndarray]]) -> bytes:
+    """The zip of ``header`` (with the manifest of ``members`` added as ``arrays``) and the
+    members as ``.npy`` files."""
+    blobs: list[tuple[str, bytes]] = []
+    manifest: dict[str, Any] = {}
+    for name, arr in members:
+        kind = name.rsplit("/", 1)[-1][:-4]
+        arr = np.ascontiguousarray(arr, dtype=_ARRAY_DTYPES[kind])
+        buf = io.BytesIO()
+        np.save(buf, arr, allow_pickle=False)
+        raw = buf.getvalue()
+        blobs.append((name, raw))
+        manifest[name] = {"sha256": hashlib.sha256(raw).hexdigest(),
+                          "dtype": arr.dtype.str, "shape": list(arr.shape)}
+    header = {**header, "arrays": manifest}
     text = json.dumps(header, sort_keys=True, indent=1, allow_nan=False) + "\n"
     out = io.BytesIO()
     # Stored, not deflated: the bytes then depend on nothing but the content (no zlib
@@ -89,6 +103,31 @@ def policy_to_bytes(policy: Policy) -> bytes:
             zi.external_attr = _ZIP_MODE
             zf.writestr(zi, raw)
     return out.getvalue()
+
+
+def _network_members(policy: NetworkPolicy) -> list[tuple[str, np.ndarray]]:
+    out = []
+    for i, (w, b) in enumerate(zip(policy.weights, policy.biases)):
+        out += [(f"layers/{i}/weight.npy", w), (f"layers/{i}/bias.npy", b)]
+    if policy.bounds is not None:
+        out += [("action_low.npy", policy.bounds[0]), ("action_high.npy", policy.bounds[1])]
+    return out
+
+
+def _network_header(policy: NetworkPolicy) -> dict:
+    return {
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "policy_kind": NetworkPolicy.kind,
+        "library_version": __version__,
+        "config": policy.config.to_dict(),
+        "horizon": policy.horizon,
+        "lookahead": policy.lookahead,
+        "network": {"algo": policy.algo, "activations": list(policy.activations),
+                    "head": policy.head, "remaining_in_obs": policy.remaining_in_obs,
+                    "layers": len(policy.weights)},
+        "training": policy.training,
+    }
 
 
 def save_policy(policy: Policy, path: str | Path) -> None:
@@ -182,6 +221,11 @@ def _parse(data: bytes) -> Policy:
             cfg = config_from_dict(migrate_renamed(cfg_dict))  # files of 0.1.0 too
         except SlampilotError as exc:
             raise _bad(f"stored config is invalid: {exc}") from None
+        kind = header.get("policy_kind", "psdp")
+        if kind == NetworkPolicy.kind:
+            return _parse_network(header, cfg, names, read)
+        if kind != "psdp":
+            raise _bad(f"policy kind {kind!r} is not one this slampilot {__version__} reads")
         steps_meta = _field(header, "steps", list)
         T = len(steps_meta)
         if T != cfg.psdp.horizon or _field(header, "horizon", int) != T:
@@ -189,20 +233,9 @@ def _parse(data: bytes) -> Policy:
         if _field(header, "lookahead", int) != cfg.lookahead:
             raise _bad("stored lookahead does not match the config")
         training = _field(header, "training", dict)
-        manifest = _field(header, "arrays", dict)
-
         expected = ["action_params.npy"] + [f"steps/{t}/{a}.npy" for t in range(T)
                                             for a in ARRAY_NAMES]
-        if set(manifest) != set(expected):
-            raise _bad("the array manifest does not list the expected members")
-        extra = sorted(set(names) - set(expected) - {_HEADER})
-        missing = sorted(set(expected) - set(names))
-        if extra:
-            raise _bad(f"unexpected member(s): {', '.join(extra[:3])}")
-        if missing:
-            raise _bad(f"missing member(s): {', '.join(missing[:3])}")
-
-        arrays = {name: _read_array(name, manifest[name], read) for name in expected}
+        arrays = _read_members(header, expected, names, read)
 
     params = arrays["action_params.npy"]
     if list(params.shape) != _field(header, "action_params_shape", list):
@@ -226,6 +259,55 @@ def _parse(data: bytes) -> Policy:
     try:
         return Policy(cfg, steps, params=params, training=training,
                       written_by=header.get("library_version"))
+    except ValueError as exc:
+        raise _bad(str(exc)) from None
+
+
+def _read_members(header: dict, expected: list[str], names: list[str], read
+                  ) -> dict[str, np.ndarray]:
+    """The arrays ``expected``, checked against the manifest and the archive's members."""
+    manifest = _field(header, "arrays", dict)
+    if set(manifest) != set(expected):
+        raise _bad("the array manifest does not list the expected members")
+    extra = sorted(set(names) - set(expected) - {_HEADER})
+    missing = sorted(set(expected) - set(names))
+    if extra:
+        raise _bad(f"unexpected member(s): {', '.join(extra[:3])}")
+    if missing:
+        raise _bad(f"missing member(s): {', '.join(missing[:3])}")
+    return {name: _read_array(name, manifest[name], read) for name in expected}
+
+
+def _parse_network(header: dict, cfg, names: list[str], read) -> NetworkPolicy:
+    """A network policy: its layers and box from the arrays, the rest from the header."""
+    net = _field(header, "network", dict)
+    if _field(header, "lookahead", int) != cfg.lookahead:
+        raise _bad("stored lookahead does not match the config")
+    n_layers = _field(net, "layers", int)
+    if not 1 <= n_layers <= MAX_LAYERS:
+        raise _bad(f"network: {n_layers} layers (expected 1..{MAX_LAYERS})")
+    head = _field(net, "head", str)
+    if head not in HEADS:
+        raise _bad(f"network: unknown head {head!r}")
+    remaining = net.get("remaining_in_obs")
+    if not isinstance(remaining, bool):
+        raise _bad("metadata field 'remaining_in_obs' is missing or not a bool")
+    acts = _field(net, "activations", list)
+    if not all(isinstance(a, str) for a in acts):
+        raise _bad("network: activations must be strings")
+    expected = [f"layers/{i}/{p}.npy" for i in range(n_layers) for p in ("weight", "bias")]
+    if head != "argmax":
+        expected += ["action_low.npy", "action_high.npy"]
+    arrays = _read_members(header, expected, names, read)
+    low = arrays.get("action_low.npy")
+    high = arrays.get("action_high.npy")
+    try:
+        return NetworkPolicy(
+            cfg, [arrays[f"layers/{i}/weight.npy"] for i in range(n_layers)],
+            [arrays[f"layers/{i}/bias.npy"] for i in range(n_layers)], acts, head,
+            _field(header, "horizon", int), remaining, low=low, high=high,
+            algo=_field(net, "algo", str), training=_field(header, "training", dict),
+            written_by=header.get("library_version"))
     except ValueError as exc:
         raise _bad(str(exc)) from None
 

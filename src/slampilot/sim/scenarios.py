@@ -39,6 +39,13 @@ def check_seed(seed) -> None:
             raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
 
 
+def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
+    """The seed of evaluation trial ``i`` over ``n_landmarks`` landmarks (what
+    :func:`slampilot.evaluation.comparison.evaluation_scenarios` draws it from; the Gymnasium
+    environments draw their episodes the same way)."""
+    return np.random.SeedSequence([int(seed), 0xE7A1, int(n_landmarks)], spawn_key=(int(i),))
+
+
 def check_noise_memory(cfg: Config, count: int, legs: int, n_landmarks: int,
                        extra: int = 0) -> None:
     """Refuse noise streams for ``count`` trials (and ``extra`` trials' worth of temporaries)

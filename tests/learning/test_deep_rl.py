@@ -1,0 +1,98 @@
+"""Deep-RL baselines through Stable-Baselines3: tiny trainings, the exported NumPy network
+against the trained one, and the train command's deep-RL flags."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium", reason="the deep-RL baselines need the optional extra rl "
+                                        "(pip install 'slampilot[rl]')")
+pytest.importorskip("stable_baselines3", reason="the deep-RL baselines need the optional extra "
+                                                "rl (pip install 'slampilot[rl]')")
+
+from slampilot import Config  # noqa: E402
+from slampilot.cli import main  # noqa: E402
+from slampilot.envs import LegVectorEnv  # noqa: E402
+from slampilot.errors import ArgumentError, SlampilotError  # noqa: E402
+from slampilot.learning import deep_rl  # noqa: E402
+from slampilot.learning.deep_rl import DeepRLSettings, psdp_legs, train_network  # noqa: E402
+from slampilot.learning.policy_file import policy_from_bytes  # noqa: E402
+
+TINY = DeepRLSettings(envs=16, net=(16, 16), ppo_steps=8, ppo_batch=64, ppo_epochs=2,
+                      dqn_starts=64, dqn_batch=32, sac_starts=64, sac_batch=32,
+                      gradient_steps=1)
+
+
+@pytest.mark.parametrize("algo, continuous", [("ppo", False), ("dqn", False), ("sac", True),
+                                              ("ppo", True)])
+def test_exported_network_decides_as_the_trained_one(algo, continuous):
+    cfg = Config().with_overrides(["psdp.horizon=2"])
+    res = train_network(cfg, algo, continuous, legs=384, settings=TINY, snapshot_legs=[128])
+    assert res.legs >= 384 and [n for n, _ in res.snapshots] == [128]
+    pol = res.policy
+    assert pol.continuous == continuous and pol.horizon == 2 and pol.remaining_in_obs
+    obs = LegVectorEnv(256, continuous=continuous, config=cfg).reset(seed=5)[0]
+    sb3, _ = res.model.predict(obs, deterministic=True)
+    mine = pol.decide(obs)
+    if continuous:
+        np.testing.assert_allclose(mine, sb3, rtol=0, atol=1e-5)
+    else:
+        # float32 in both; an argmax may only flip where two outputs tie to rounding
+        q = pol.forward(obs)
+        top2 = np.sort(q, axis=1)[:, -2:]
+        close = top2[:, 1] - top2[:, 0] < 1e-5
+        assert np.array_equal(mine[~close], sb3[~close]) and close.mean() < 0.05
+    assert policy_from_bytes(pol.to_bytes()).to_bytes() == pol.to_bytes()
+
+
+def test_algorithms_must_fit_the_action_space():
+    for algo, cont in [("dqn", True), ("sac", False), ("psdp", True), ("a2c", False)]:
+        with pytest.raises(ArgumentError):
+            deep_rl.check_algo(algo, cont)
+    with pytest.raises(ArgumentError, match="budget"):
+        train_network(Config(), "ppo", legs=8, settings=TINY)
+
+
+def test_default_budget_is_psdps():
+    assert psdp_legs(Config()) == 160_000
+    assert psdp_legs(Config().with_overrides(["psdp.horizon=4"])) == 1_600_000
+
+
+def test_missing_extra_is_one_line(monkeypatch):
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    with pytest.raises(SlampilotError, match=r"extra rl"):
+        deep_rl.require_rl()
+
+
+def test_train_command_flag_errors(tmp_path, capsys):
+    out = str(tmp_path / "p.policy")
+    assert main(["train", "--algo", "dqn", "--continuous", "--out", out]) == 2
+    assert "--algo: dqn needs discrete" in capsys.readouterr().err
+    assert main(["train", "--algo", "sac", "--out", out]) == 2
+    capsys.readouterr()
+    assert main(["train", "--algo", "ppo", "--workers", "2", "--out", out]) != 0
+    assert "PSDP's" in capsys.readouterr().err
+    assert main(["train", "--algo", "ppo", "--legs", "0", "--out", out]) != 0
+    assert not (tmp_path / "p.policy").exists()
+
+
+@pytest.mark.slow
+def test_train_then_evaluate_and_drive_through_the_command_line(tmp_path):
+    out = tmp_path / "sac.policy"
+    cmd = [sys.executable, "-m", "slampilot"]
+    r = subprocess.run(cmd + ["train", "--algo", "sac", "--continuous", "--legs", "512",
+                              "--envs", "32", "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "sac (continuous) network policy" in r.stdout
+    assert (tmp_path / "sac.policy.log.json").exists()
+    r = subprocess.run(cmd + ["evaluate", str(out), "--trials", "4", "--landmarks", "5,10",
+                              "--quiet"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(cmd + ["drive", "--controller", f"policy:{out}", "--legs", "2"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "actions" in r.stdout, r.stderr
