@@ -10,7 +10,6 @@ and an address-space limit.  The last test fuzzes config values and ``--set`` st
 from __future__ import annotations
 
 import fcntl
-import io
 import json
 import math
 import os
@@ -18,7 +17,6 @@ import resource
 import subprocess
 import sys
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +24,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from _policy_zip import members_of, rezip
 from slampilot.cli import main
 from slampilot.config import Config
 from slampilot.learning import train_in_process
@@ -246,16 +245,7 @@ def test_train_with_infeasible_spacing_fails_fast(tmp_path):
 
 def _with_stored_config(data: bytes, change) -> bytes:
     """A policy file whose stored config is edited by ``change(dict)``."""
-    with zipfile.ZipFile(io.BytesIO(data)) as zf:
-        members = {i.filename: zf.read(i.filename) for i in zf.infolist()}
-    head = json.loads(members["policy.json"])
-    change(head["config"])
-    members["policy.json"] = json.dumps(head).encode()
-    out = io.BytesIO()
-    with zipfile.ZipFile(out, "w") as zf:
-        for name, raw in members.items():
-            zf.writestr(name, raw)
-    return out.getvalue()
+    return rezip(members_of(data), header=lambda head: change(head["config"]))
 
 
 def test_policy_storing_infeasible_spacing_fails_fast(small_policy, tmp_path):

@@ -3,15 +3,13 @@ file that tries to run code or lies about its contents.  Needs neither torch nor
 
 from __future__ import annotations
 
-import hashlib
 import io
-import json
 import pickle
-import zipfile
 
 import numpy as np
 import pytest
 
+from _policy_zip import members_of, rezip
 from slampilot import Config, load_policy
 from slampilot.controllers import drive, from_spec, make_trial
 from slampilot.controllers.trials import CONTINUOUS
@@ -139,26 +137,6 @@ def test_the_controllers_evaluate_and_drive_take_it(tmp_path):
 
 
 # -- hostile files ----------------------------------------------------------------------------
-
-def members_of(data: bytes) -> dict[str, bytes]:
-    with zipfile.ZipFile(io.BytesIO(data)) as zf:
-        return {i.filename: zf.read(i.filename) for i in zf.infolist()}
-
-
-def rezip(members: dict[str, bytes], header=None, rehash=()) -> bytes:
-    members = dict(members)
-    head = json.loads(members["policy.json"])
-    for name in rehash:
-        head["arrays"][name]["sha256"] = hashlib.sha256(members[name]).hexdigest()
-    if header is not None:
-        header(head)
-    members["policy.json"] = json.dumps(head).encode()
-    out = io.BytesIO()
-    with zipfile.ZipFile(out, "w") as zf:
-        for name, raw in members.items():
-            zf.writestr(name, raw)
-    return out.getvalue()
-
 
 def npy(arr, allow_pickle=False) -> bytes:
     buf = io.BytesIO()

@@ -429,7 +429,8 @@ def _cmd_policy_info(args) -> int:
         return 0
     sys.stdout.write(policy_info(policy, config=not args.brief))
     log = log_path(args.file)
-    if os.path.lexists(log):
+    # A network policy's log is its own (wall time, legs/s), shown in its training figures.
+    if os.path.lexists(log) and getattr(policy, "kind", "psdp") != "network":
         lines, problem = training_log(log)
         if problem:
             sys.stderr.write(f"slampilot: warning: {log}: {problem}; ignored\n")
