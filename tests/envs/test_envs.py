@@ -183,3 +183,12 @@ def test_vector_env_seeds_by_list_and_continues_without_one():
     assert data_equivalence(a, b, exact=True)
     _, info = vec.reset()
     assert info["episode"].tolist() == [1, 1]
+
+
+def test_docstring_examples():
+    import doctest
+
+    import slampilot.envs.single as single
+
+    result = doctest.testmod(single, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0

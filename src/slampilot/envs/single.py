@@ -101,7 +101,7 @@ class LegEnv(gym.Env):
     >>> import slampilot.envs
     >>> env = gym.make("slampilot/Leg-v0")
     >>> obs, info = env.reset(seed=3)
-    >>> obs.shape, env.action_space.n
+    >>> obs.shape, int(env.action_space.n)
     ((3,), 160)
     >>> obs, reward, terminated, truncated, info = env.step(17)
     >>> terminated, sorted(info)[:3]
