@@ -192,3 +192,19 @@ def test_docstring_examples():
 
     result = doctest.testmod(single, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_episodes_drawn_on_threads_are_the_serial_draws():
+    from slampilot.sim.scenarios import Scenarios, trial_seed
+
+    cfg = Config()
+    batch = envs.EpisodeBatch(cfg, 1, (15,), False, threads=2)
+    seeds, episodes = list(range(100, 140)), [3] * 40  # 40 >= 2 x 16: two drawing threads
+    batch.begin(seeds, episodes)
+    ref = Scenarios.from_generators(cfg, [np.random.default_rng(trial_seed(s, 15, 3))
+                                          for s in seeds], 1, n_landmarks=15)
+    for f in FIELDS:
+        assert np.array_equal(getattr(batch.scenarios, f), getattr(ref, f)), f
+    batch.begin(seeds[::-1], episodes)  # the kept arrays are refilled
+    assert np.array_equal(batch.scenarios.eps_meas[0], ref.eps_meas[-1])
+    batch.close()
