@@ -36,7 +36,7 @@ import numpy as np
 
 from slampilot.config import Config
 from slampilot.controllers import HandController, OracleController, PolicyController
-from slampilot.evaluation.comparison import compare
+from slampilot.evaluation.comparison import compare, split_trials
 from slampilot.evaluation.statistics import fraction_better, mean_interval
 from slampilot.learning import train_in_process
 from slampilot.learning.deep_rl import DeepRLSettings, psdp_legs, train_network
@@ -111,6 +111,26 @@ def run_horizon(T: int, scale: float, trials: int, say) -> dict:
                         "load_after": os.getloadavg()[0]}}
 
 
+def add_psdp_variant(T: int, labels: str, say) -> None:
+    """Train PSDP with ``psdp.labels = labels`` at the largest budget of the saved results of
+    ``T`` and judge it on the same held-out trials (a row of its own in the final table)."""
+    path = RESULTS / f"baselines_T{T}.json"
+    r = json.loads(path.read_text())
+    cfg = Config().with_overrides([f"psdp.horizon={T}"])
+    m1 = max(8, int(round(1000 * r["scale"])))
+    c = cfg.with_overrides([f"psdp.m1={m1}", f"psdp.labels={labels}"])
+    t0 = time.perf_counter()
+    pol = train_in_process(c)
+    wall = time.perf_counter() - t0
+    name = f"psdp-{labels.replace('_', '-')}"
+    say(f"T={T} {name} m1={m1}: {pol.training.get('legs')} legs in {wall:.0f} s")
+    r["final"][name] = judge(cfg, {name: pol}, r["trials"], T, single=True)[name]
+    r["wall_s"][name] = wall
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(r, indent=1))
+    tmp.replace(path)
+
+
 def summary(res: dict) -> dict:
     out = {}
     for m in METRICS:
@@ -126,32 +146,53 @@ def fmt_ci(v) -> str:
     return f"{v[0]:.4f} [{v[1]:.4f}, {v[2]:.4f}]"
 
 
+def median(x) -> float:
+    return float(np.median(np.asarray(x, dtype=float)))
+
+
 def section(r: dict) -> list[str]:
     T, fin = r["horizon"], r["final"]
     names = list(r["curves"])
     lines = [f"## T = {T}: {r['budget_legs']:,} legs each", "",
              f"Held-out: {r['trials']} trials of `evaluate` at the config's seed over "
-             f"{len(Config().eval.landmarks)} landmark counts, {T} leg(s) each; mean with its "
-             f"Student-t 95 % interval; `beats PSDP`: the fraction of trials with the lower "
-             f"value (Wilson 95 %).", "",
-             "| learner | pose uncertainty | true pose error (m^2 + rad^2) | beats PSDP on "
-             "uncertainty | beats PSDP on true error | failed legs | training wall, s | "
-             "decision, ms |", "|---|---|---|---|---|---:|---:|---:|"]
-    for n in names + ["hand", "oracle"]:
+             f"{len(Config().eval.landmarks)} landmark counts, {T} leg(s) each. Mean with its "
+             f"Student-t 95 % interval, and the median; `beats PSDP`: the fraction of trials "
+             f"on which the controller ends with the lower value (paired, Wilson 95 %).", "",
+             "| controller | pose uncertainty: mean | median | beats PSDP | true pose error "
+             "(m^2 + rad^2): mean | median | beats PSDP | failed legs | training wall, s | "
+             "decision, ms |", "|---|---|---:|---|---|---:|---|---:|---:|---:|"]
+    extra = [n for n in fin if n not in names and n not in ("hand", "oracle")]
+    for n in names + extra + ["hand", "oracle"]:
         s = summary(fin[n])
-        b = [fraction_better(fin[n][m], fin["psdp"][m]) for m in METRICS]
-        beat = ["-" if n == "psdp" else
-                f"{x['value']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}]" for x in b]
+        cells = []
+        for m in METRICS:
+            x = fraction_better(fin[n][m], fin["psdp"][m])
+            beat = "-" if n == "psdp" else \
+                f"{x['value']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}]"
+            cells += [fmt_ci(s[m]), f"{median(fin[n][m]):.4f}", beat]
         wall = r["wall_s"].get(n)
-        lines.append(f"| {n} | {fmt_ci(s['pose_uncertainty'])} | {fmt_ci(s['pose_error_sq'])} "
-                     f"| {beat[0]} | {beat[1]} | {s['failures']} | "
+        lines.append(f"| {n} | " + " | ".join(cells) + f" | {s['failures']} | "
                      f"{'-' if wall is None else f'{wall:.0f}'} | "
                      f"{fin[n].get('decision_ms', float('nan')):.3f} |")
-    lines += ["", f"Learning curves (T = {T}): legs simulated against held-out mean pose "
-                  f"uncertainty / true pose error (95 % intervals in the JSON).", "",
-              "| learner | " + " | ".join(f"{int(f * r['budget_legs']):,} legs" for f in
-                                           FRACTIONS) + " |",
-              "|---|" + "---|" * len(FRACTIONS)]
+    counts = list(Config().eval.landmarks)
+    per = np.cumsum([0] + split_trials(r["trials"], counts))
+    lines += ["", f"By landmark count (T = {T}): mean pose uncertainty, and in brackets the "
+                  f"fraction of those trials on which PSDP ends lower.", "",
+              "| controller | " + " | ".join(f"N = {n}" for n in counts) + " |",
+              "|---|" + "---:|" * len(counts)]
+    p = np.asarray(fin["psdp"]["pose_uncertainty"])
+    for n in names + extra + ["hand", "oracle"]:
+        x = np.asarray(fin[n]["pose_uncertainty"])
+        cells = [f"{x[a:b].mean():.3f}" + ("" if n == "psdp" else
+                                           f" ({np.mean(p[a:b] < x[a:b]):.2f})")
+                 for a, b in zip(per[:-1], per[1:])]
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    lines += ["", f"Learning curves (T = {T}): legs simulated against the held-out mean pose "
+                  f"uncertainty / mean true pose error (PSDP: one run per budget, m1 = "
+                  f"budget / (160 T (T + 1) / 2); the others: one run, its policy exported at "
+                  f"each budget; 95 % intervals in the JSON).", "",
+              "| learner | " + " | ".join(f"{p['legs']:,} legs" for p in r["curves"]["psdp"])
+              + " |", "|---|" + "---|" * len(r["curves"]["psdp"])]
     for n in names:
         cells = [f"{p['pose_uncertainty'][0]:.4f} / {p['pose_error_sq'][0]:.4f}"
                  for p in r["curves"][n]]
@@ -166,49 +207,63 @@ def write_doc(results: list[dict]) -> None:
         "Written by `python benchmarks/baselines.py` (see its docstring; `--report-only` "
         "rewrites this file from `benchmarks/results/baselines_T*.json`). Every learner is "
         "trained on the same machine, one after the other, for the same number of legs "
-        "simulated (one environment step is one leg, PSDP's roll-outs are counted leg by leg), "
-        "and judged on the same held-out trials. PSDP chooses among the 160 splines of the "
+        "simulated (one environment step is one leg; PSDP's roll-outs are counted leg by leg), "
+        "in the same training world (`world.landmarks` = 15 landmarks, fresh filters), and "
+        "judged on the same held-out trials. PSDP chooses among the 160 splines of the "
         "action set with one SVM per step; `ppo-discrete` and `dqn` choose among the same 160; "
         "`ppo-continuous` and `sac` choose the spline's parameters `(m0, delta, m1)` anywhere in "
         "the box around the grid; `oracle` is the one-step planning oracle over the grid (every "
-        "spline tried in its own noiseless model), the best a one-step planner gets from the "
-        "grid. Lower is better in every column but `beats PSDP`.",
+        "spline tried in its own noiseless model of its map), `hand` turns, then drives "
+        "straight. Lower is better in every column but `beats PSDP`. The deep-RL learners see "
+        "the legs remaining (over T) beside the features when T > 1; PSDP has one classifier "
+        "per step instead.",
         "",
     ]
     body = []
     for r in sorted(results, key=lambda r: r["horizon"]):
         body += section(r)
-        body += [f"Settings: {json.dumps(r['settings'], sort_keys=True)}; scale {r['scale']}; "
-                 f"machine: {r['machine']['cpus']} cores, load {r['machine']['load_after']:.1f} "
-                 f"at the end.", ""]
+        body += [f"Settings: {json.dumps(r['settings'], sort_keys=True)}; scale {r['scale']} "
+                 f"(m1 = {int(round(1000 * r['scale']))} for the largest PSDP run); machine: "
+                 f"{r['machine']['cpus']} cores, load {r['machine']['load_after']:.1f} at the "
+                 f"end (the wall times are of a loaded machine; compare them with each other).",
+                 ""]
     DOC.write_text("\n".join(head + body + verdict(results)) + "\n")
 
 
 def verdict(results: list[dict]) -> list[str]:
-    """The plain statement of who wins where, computed from the intervals."""
-    lines = ["## Who wins where", ""]
+    """Who wins where, computed from the results (the reading of it is in the docstring of
+    this section, written beside the figures)."""
+    lines = ["## Who wins where (computed)", ""]
     for r in sorted(results, key=lambda r: r["horizon"]):
-        fin = r["final"]
+        fin, T = r["final"], r["horizon"]
+        learners = list(r["curves"])
         for m, what in zip(METRICS, ("pose uncertainty", "true pose error")):
-            ranked = sorted(r["curves"], key=lambda n: summary(fin[n])[m][0])
-            best = ranked[0]
-            sb = summary(fin[best])[m]
-            rivals = [n for n in ranked[1:] if summary(fin[n])[m][1] <= sb[2]]
-            lines.append(f"- T = {r['horizon']}, {what}: lowest mean **{best}** "
-                         f"({sb[0]:.4f}); "
-                         + (f"its interval overlaps {', '.join(rivals)}." if rivals else
-                            "no other learner's interval overlaps it."))
-        cont = [n for n in ("ppo-continuous", "sac") if n in fin]
-        grid = [n for n in ("psdp", "ppo-discrete", "dqn", "oracle") if n in fin]
+            by_mean = min(learners, key=lambda n: summary(fin[n])[m][0])
+            by_median = min(learners, key=lambda n: median(fin[n][m]))
+            sb = summary(fin[by_mean])[m]
+            rivals = [n for n in learners if n != by_mean and summary(fin[n])[m][1] <= sb[2]]
+            wins = {n: fraction_better(fin["psdp"][m], fin[n][m]) for n in learners
+                    if n != "psdp"}
+            w = ", ".join(f"{n} {x['value']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}]"
+                          for n, x in wins.items())
+            lines.append(f"- T = {T}, {what}: lowest mean **{by_mean}** ({sb[0]:.4f}; "
+                         + (f"its interval overlaps {', '.join(rivals)}" if rivals else
+                            "no other learner's interval overlaps it")
+                         + f"); lowest median **{by_median}** ({median(fin[by_median][m]):.4f}); "
+                         f"PSDP ends lower than each on this fraction of the trials: {w}.")
         m = "pose_uncertainty"
-        best_grid = min(grid, key=lambda n: summary(fin[n])[m][0])
-        for n in cont:
-            fb = fraction_better(fin[n][m], fin[best_grid][m])
-            a, g = summary(fin[n])[m], summary(fin[best_grid])[m]
-            lines.append(f"- T = {r['horizon']}, any spline against the grid: {n} "
-                         f"{a[0]:.4f} against the best grid controller ({best_grid}) "
-                         f"{g[0]:.4f}; lower on {fb['value']:.2f} "
-                         f"[{fb['ci95'][0]:.2f}, {fb['ci95'][1]:.2f}] of the trials.")
+        for cont, grid in (("ppo-continuous", "ppo-discrete"), ("sac", "psdp"),
+                           ("ppo-continuous", "psdp"), ("sac", "oracle")):
+            if cont not in fin or grid not in fin:
+                continue
+            fb = fraction_better(fin[cont][m], fin[grid][m])
+            a, g = summary(fin[cont])[m], summary(fin[grid])[m]
+            lines.append(f"- T = {T}, any spline against the grid, pose uncertainty: {cont} "
+                         f"mean {a[0]:.4f} [{a[1]:.4f}, {a[2]:.4f}], median "
+                         f"{median(fin[cont][m]):.4f}, against {grid} {g[0]:.4f} "
+                         f"[{g[1]:.4f}, {g[2]:.4f}], median {median(fin[grid][m]):.4f}; "
+                         f"{cont} ends lower on {fb['value']:.2f} [{fb['ci95'][0]:.2f}, "
+                         f"{fb['ci95'][1]:.2f}] of the trials.")
     return lines + [""]
 
 
@@ -220,13 +275,19 @@ def main(argv=None) -> None:
                          "for T = 1)")
     ap.add_argument("--trials", type=int, default=300)
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--psdp-labels", default=None, metavar="LABELS",
+                    help="instead: add PSDP with psdp.labels=LABELS (e.g. regret_weighted) at "
+                         "the largest budget to the saved results of each --horizon")
     args = ap.parse_args(argv)
 
     def say(msg: str) -> None:
         sys.stderr.write(f"baselines: {time.strftime('%H:%M:%S')} {msg}\n")
 
     RESULTS.mkdir(parents=True, exist_ok=True)
-    if not args.report_only:
+    if args.psdp_labels:
+        for T in args.horizon or [1]:
+            add_psdp_variant(T, args.psdp_labels, say)
+    elif not args.report_only:
         for T in args.horizon or [1]:
             r = run_horizon(T, args.scale, args.trials, say)
             tmp = RESULTS / f"baselines_T{T}.json.tmp"
