@@ -227,7 +227,76 @@ def write_doc(results: list[dict]) -> None:
                  f"{r['machine']['cpus']} cores, load {r['machine']['load_after']:.1f} at the "
                  f"end (the wall times are of a loaded machine; compare them with each other).",
                  ""]
-    DOC.write_text("\n".join(head + body + verdict(results)) + "\n")
+    DOC.write_text("\n".join(head + body + verdict(results) + reading(results)) + "\n")
+
+
+def reading(results: list[dict]) -> list[str]:
+    """Why: the figures that explain the pattern, quoted from the results."""
+    r1 = next((r for r in results if r["horizon"] == 1), None)
+    if r1 is None or "psdp-regret-weighted" not in r1["final"]:
+        return []
+    fin = r1["final"]
+    m = "pose_uncertainty"
+    deep = [n for n in r1["curves"] if n != "psdp"]
+    win = {n: fraction_better(fin["psdp"][m], fin[n][m])["value"] for n in deep}
+    rw = summary(fin["psdp-regret-weighted"])[m]
+    rw_vs = fraction_better(fin["psdp-regret-weighted"][m], fin["psdp"][m])["value"]
+    p = summary(fin["psdp"])[m]
+    cont = fraction_better(fin["ppo-continuous"][m], fin["ppo-discrete"][m])["value"]
+    walls = r1["wall_s"]
+    overlap = all(summary(fin[n])[m][1] <= p[2] and p[1] <= summary(fin[n])[m][2]
+                  for n in deep)
+    err = {n: fraction_better(fin[n]["pose_error_sq"], fin["psdp"]["pose_error_sq"])
+           for n in deep}
+    err_lo = min(x["ci95"][0] for x in err.values())
+    err_hi = max(x["ci95"][1] for x in err.values())
+    lowest_mean = min(fin, key=lambda n: summary(fin[n])[m][0])
+    lowest_median = min(fin, key=lambda n: median(fin[n][m]))
+    grid_beats = {n: fraction_better(fin["psdp"][m], fin[n][m])["value"]
+                  for n in ("ppo-continuous", "sac")}
+    return [
+        "## Reading (T = 1)",
+        "",
+        f"- **PSDP wins the typical trial; the deep-RL learners win the mean.** PSDP ends with "
+        f"the lower pose uncertainty on {min(win.values()):.0%} to {max(win.values()):.0%} of "
+        f"the held-out trials against every deep-RL learner (lowest median of all "
+        f"controllers: {lowest_median}); the "
+        f"deep-RL learners' lower means come from the few trials with a large uncertainty "
+        f"(the sparse worlds, N = 5 and 10, and some of N = 25: see the table by landmark "
+        f"count), and {'every' if overlap else 'not every'} deep-RL mean interval overlaps "
+        f"PSDP's. The reason, we read, is the objective, not the learner (the check "
+        f"follows): "
+        f"PSDP's classifier counts every start state once whatever is at stake "
+        f"(the label is the best action; a state where the actions differ by 0.001 weighs as "
+        f"much as one where they differ by 1), while PPO, DQN and SAC maximise the expected "
+        f"reward, which the high-stakes states dominate. PSDP with `psdp.labels = "
+        f"\"regret_weighted\"` (each state weighted by its best value minus its mean value), "
+        f"at the same 160,000 legs, has the deep-RL learners' profile: mean {rw[0]:.4f} "
+        f"[{rw[1]:.4f}, {rw[2]:.4f}] against argmax-PSDP's {p[0]:.4f}, and it ends lower "
+        f"than argmax-PSDP on only {rw_vs:.0%} of the trials.",
+        f"- **True pose error** (which no learner sees in training: the reward is the trace's "
+        f"decrease): a deep-RL learner ends below PSDP on "
+        f"{min(x['value'] for x in err.values()):.2f} to "
+        f"{max(x['value'] for x in err.values()):.2f} of the trials (Wilson intervals within "
+        f"[{err_lo:.2f}, {err_hi:.2f}]){': no separation' if err_lo < 0.5 < err_hi else ''}.",
+        f"- **Any spline against the grid.** With the same learner and budget, choosing the "
+        f"spline's parameters in the box beats choosing among the 160 grid splines on the "
+        f"typical trial: ppo-continuous ends lower than ppo-discrete on {cont:.0%} of the "
+        f"trials. Against the grid's best it does not win: argmax-PSDP on the 160 splines "
+        f"ends lower than ppo-continuous on {grid_beats['ppo-continuous']:.0%} and than sac on "
+        f"{grid_beats['sac']:.0%} of the trials, and the lowest mean of all controllers is "
+        f"{lowest_mean}'s (table). At this budget a learner that can choose any spline "
+        f"does not beat the best grid policy.",
+        f"- **Cost.** At equal legs PSDP trains in {walls['psdp']:.0f} s against "
+        f"{min(walls[n] for n in deep):.0f} to {max(walls[n] for n in deep):.0f} s for the "
+        f"deep-RL learners on the same machine: PSDP rolls all 160 actions out from each "
+        f"start state on that state's noise (one scenario drawn per 160 legs, common random "
+        f"numbers), an environment draws a scenario for every episode (one per leg at T = 1; "
+        f"see benchmarks.md, the draws cost more than the legs), and the learners add their "
+        f"gradient steps. Decisions cost about the same (column `decision`: a 64 x 64 network "
+        f"in NumPy against the SVM), the oracle a hundred times more.",
+        "",
+    ]
 
 
 def verdict(results: list[dict]) -> list[str]:
