@@ -232,10 +232,16 @@ def write_doc(results: list[dict]) -> None:
 
 def reading(results: list[dict]) -> list[str]:
     """Why: the figures that explain the pattern, quoted from the results."""
-    r1 = next((r for r in results if r["horizon"] == 1), None)
-    if r1 is None or "psdp-regret-weighted" not in r1["final"]:
-        return []
-    fin = r1["final"]
+    out: list[str] = []
+    for r in sorted(results, key=lambda r: r["horizon"]):
+        if "psdp-regret-weighted" in r["final"]:
+            out += reading_one(r)
+    return out
+
+
+def reading_one(r1: dict) -> list[str]:
+    """The reading of one horizon's results."""
+    fin, T = r1["final"], r1["horizon"]
     m = "pose_uncertainty"
     deep = [n for n in r1["curves"] if n != "psdp"]
     win = {n: fraction_better(fin["psdp"][m], fin[n][m])["value"] for n in deep}
@@ -254,47 +260,66 @@ def reading(results: list[dict]) -> list[str]:
     lowest_median = min(fin, key=lambda n: median(fin[n][m]))
     grid_beats = {n: fraction_better(fin["psdp"][m], fin[n][m])["value"]
                   for n in ("ppo-continuous", "sac")}
+    below = [n for n in deep if summary(fin[n])[m][0] < p[0]]
+    above = [n for n in deep if n not in below]
+    rw_moves = rw[0] < 0.9 * p[0] and rw_vs < 0.3
+    curve = [c["pose_uncertainty"][0] for c in r1["curves"]["psdp"]]
+    flat = max(curve) - min(curve) < 0.01 * max(curve)
+    ties = np.mean(np.asarray(fin["psdp-regret-weighted"][m]) == np.asarray(fin["psdp"][m]))
+    mean_text = (f"mean below PSDP's: {', '.join(below) or 'none'}; above: "
+                 f"{', '.join(above) or 'none'}")
+    if rw_moves:
+        why = (f"PSDP with `psdp.labels = \"regret_weighted\"` (each state weighted by its "
+               f"best value minus its mean value) at the same {r1['budget_legs']:,} legs takes "
+               f"the deep-RL learners' profile: mean {rw[0]:.4f} [{rw[1]:.4f}, {rw[2]:.4f}] "
+               f"against argmax-PSDP's {p[0]:.4f}, and it ends lower than argmax-PSDP on only "
+               f"{rw_vs:.0%} of the trials. So what separates PSDP from the deep-RL learners "
+               f"here is the objective, not the learner: the classifier counts every start "
+               f"state once whatever is at stake, while PPO, DQN and SAC maximise the expected "
+               f"reward, which the few high-stakes states dominate.")
+    else:
+        why = (f"PSDP with `psdp.labels = \"regret_weighted\"` at the same "
+               f"{r1['budget_legs']:,} legs changes little here (mean {rw[0]:.4f} [{rw[1]:.4f}, "
+               f"{rw[2]:.4f}] against {p[0]:.4f}; the same result on {ties:.0%} of the trials)"
+               + (": PSDP's T-step policy hardly moves with its budget either (its learning "
+                  "curve is flat), so the weighting of its labels has little to move."
+                  if flat else "."))
     return [
-        "## Reading (T = 1)",
+        f"## Reading (T = {T})",
         "",
-        f"- **PSDP wins the typical trial; the deep-RL learners win the mean.** PSDP ends with "
-        f"the lower pose uncertainty on {min(win.values()):.0%} to {max(win.values()):.0%} of "
-        f"the held-out trials against every deep-RL learner (lowest median of all "
-        f"controllers: {lowest_median}); the "
-        f"deep-RL learners' lower means come from the few trials with a large uncertainty "
-        f"(the sparse worlds, N = 5 and 10, and some of N = 25: see the table by landmark "
-        f"count), and {'every' if overlap else 'not every'} deep-RL mean interval overlaps "
-        f"PSDP's. The reason, we read, is the objective, not the learner (the check "
-        f"follows): "
-        f"PSDP's classifier counts every start state once whatever is at stake "
-        f"(the label is the best action; a state where the actions differ by 0.001 weighs as "
-        f"much as one where they differ by 1), while PPO, DQN and SAC maximise the expected "
-        f"reward, which the high-stakes states dominate. PSDP with `psdp.labels = "
-        f"\"regret_weighted\"` (each state weighted by its best value minus its mean value), "
-        f"at the same 160,000 legs, has the deep-RL learners' profile: mean {rw[0]:.4f} "
-        f"[{rw[1]:.4f}, {rw[2]:.4f}] against argmax-PSDP's {p[0]:.4f}, and it ends lower "
-        f"than argmax-PSDP on only {rw_vs:.0%} of the trials.",
+        f"- **Typical trial and mean.** PSDP ends with the lower pose uncertainty on "
+        f"{min(win.values()):.0%} to {max(win.values()):.0%} of the held-out trials against "
+        f"every deep-RL learner; the lowest median of all controllers is {lowest_median}'s. "
+        f"The means are driven by the few trials with a large uncertainty (the sparse worlds, "
+        f"N = 5 and 10: table by landmark count): {mean_text}; "
+        f"{'every' if overlap else 'not every'} deep-RL mean interval overlaps PSDP's. "
+        + why,
         f"- **True pose error** (which no learner sees in training: the reward is the trace's "
         f"decrease): a deep-RL learner ends below PSDP on "
         f"{min(x['value'] for x in err.values()):.2f} to "
         f"{max(x['value'] for x in err.values()):.2f} of the trials (Wilson intervals within "
-        f"[{err_lo:.2f}, {err_hi:.2f}]){': no separation' if err_lo < 0.5 < err_hi else ''}.",
+        f"[{err_lo:.2f}, {err_hi:.2f}]){': no clear separation' if err_lo < 0.5 < err_hi else ''}.",
         f"- **Any spline against the grid.** With the same learner and budget, choosing the "
-        f"spline's parameters in the box beats choosing among the 160 grid splines on the "
-        f"typical trial: ppo-continuous ends lower than ppo-discrete on {cont:.0%} of the "
-        f"trials. Against the grid's best it does not win: argmax-PSDP on the 160 splines "
-        f"ends lower than ppo-continuous on {grid_beats['ppo-continuous']:.0%} and than sac on "
+        f"spline's parameters in the box "
+        f"{'beats' if cont > 0.5 else 'does not beat'} choosing among the 160 grid splines on "
+        f"the typical trial: ppo-continuous ends lower than ppo-discrete on {cont:.0%} of the "
+        f"trials. Against the grid's best: argmax-PSDP on the 160 splines ends lower than "
+        f"ppo-continuous on {grid_beats['ppo-continuous']:.0%} and than sac on "
         f"{grid_beats['sac']:.0%} of the trials, and the lowest mean of all controllers is "
-        f"{lowest_mean}'s (table). At this budget a learner that can choose any spline "
-        f"does not beat the best grid policy.",
+        f"{lowest_mean}'s (table). "
+        + ("At this budget a learner that can choose any spline does not beat the best grid "
+           "policy." if max(1 - v for v in grid_beats.values()) < 0.5 and lowest_mean not in
+           ("ppo-continuous", "sac") else "The continuous learners win somewhere: see the "
+           "table."),
         f"- **Cost.** At equal legs PSDP trains in {walls['psdp']:.0f} s against "
         f"{min(walls[n] for n in deep):.0f} to {max(walls[n] for n in deep):.0f} s for the "
         f"deep-RL learners on the same machine: PSDP rolls all 160 actions out from each "
-        f"start state on that state's noise (one scenario drawn per 160 legs, common random "
-        f"numbers), an environment draws a scenario for every episode (one per leg at T = 1; "
-        f"see benchmarks.md, the draws cost more than the legs), and the learners add their "
+        f"start state on that state's noise (one scenario drawn for 160 roll-outs, common "
+        f"random numbers), an environment draws a scenario for every episode of T legs (see "
+        f"benchmarks.md: the draws cost more than the legs), and the learners add their "
         f"gradient steps. Decisions cost about the same (column `decision`: a 64 x 64 network "
-        f"in NumPy against the SVM), the oracle a hundred times more.",
+        f"in NumPy against the SVM); the oracle's cost "
+        f"{fin['oracle']['decision_ms'] / fin['psdp']['decision_ms']:.0f} times PSDP's.",
         "",
     ]
 
