@@ -190,7 +190,8 @@ def section(r: dict) -> list[str]:
     lines += ["", f"Learning curves (T = {T}): legs simulated against the held-out mean pose "
                   f"uncertainty / mean true pose error (PSDP: one run per budget, m1 = "
                   f"budget / (160 T (T + 1) / 2); the others: one run, its policy exported at "
-                  f"each budget; 95 % intervals in the JSON).", "",
+                  f"each budget, within one vector step or one PPO roll-out of PSDP's legs; "
+                  f"exact legs and 95 % intervals in the JSON).", "",
               "| learner | " + " | ".join(f"{p['legs']:,} legs" for p in r["curves"]["psdp"])
               + " |", "|---|" + "---|" * len(r["curves"]["psdp"])]
     for n in names:
