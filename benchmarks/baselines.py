@@ -220,6 +220,24 @@ def write_doc(results: list[dict]) -> None:
         "per step instead.",
         "",
     ]
+    cmds = []
+    for r in sorted(results, key=lambda r: r["horizon"]):
+        cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} --scale "
+                    f"{r['scale']:g} --trials {r['trials']}")
+        if "psdp-regret-weighted" in r["final"]:
+            cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} "
+                        f"--psdp-labels regret_weighted")
+    paper = {r["horizon"]: psdp_legs(Config().with_overrides([f"psdp.horizon={r['horizon']}"]))
+             for r in results}
+    head += ["The results below were made by", "", "```", *cmds, "```", "",
+             "Budgets: " + "; ".join(
+                 f"T = {r['horizon']}: {r['budget_legs']:,} legs per learner "
+                 f"({r['budget_legs'] / paper[r['horizon']]:.3g} x the paper's "
+                 f"{paper[r['horizon']]:,})" for r in sorted(results, key=lambda r: r["horizon"]))
+             + ". Ten times the paper's budget was not run: the deep-RL runs alone took "
+             + " and ".join(f"{sum(v for k, v in r['wall_s'].items() if not k.startswith('psdp')) / 60:.0f} min"
+                            for r in sorted(results, key=lambda r: r["horizon"]))
+             + " at these budgets on the loaded 2-core machine.", ""]
     body = []
     for r in sorted(results, key=lambda r: r["horizon"]):
         body += section(r)
