@@ -201,6 +201,11 @@ def section(r: dict) -> list[str]:
     return lines + [""]
 
 
+def deep_rl_minutes(r: dict) -> float:
+    """Training wall time of the deep-RL learners of one horizon, minutes."""
+    return sum(v for k, v in r["wall_s"].items() if not k.startswith("psdp")) / 60
+
+
 def write_doc(results: list[dict]) -> None:
     head = [
         "# Deep RL against PSDP at equal budgets",
@@ -235,7 +240,7 @@ def write_doc(results: list[dict]) -> None:
                  f"({r['budget_legs'] / paper[r['horizon']]:.3g} x the paper's "
                  f"{paper[r['horizon']]:,})" for r in sorted(results, key=lambda r: r["horizon"]))
              + ". Ten times the paper's budget was not run: the deep-RL runs alone took "
-             + " and ".join(f"{sum(v for k, v in r['wall_s'].items() if not k.startswith('psdp')) / 60:.0f} min"
+             + " and ".join(f"{deep_rl_minutes(r):.0f} min"
                             for r in sorted(results, key=lambda r: r["horizon"]))
              + " at these budgets on the loaded 2-core machine.", ""]
     body = []
