@@ -17,7 +17,7 @@ from ..learning import check_actions
 from ..progress import ProgressCallback, report
 from ..sim import memory
 from ..sim.params import max_steps
-from ..sim.scenarios import Scenarios, check_seed
+from ..sim.scenarios import Scenarios, check_seed, trial_seed
 from ..sim.simulator import LegSimulator
 
 def split_trials(trials: int, landmark_counts) -> list[int]:
@@ -55,8 +55,9 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
                  f"the noise streams of {int(trials)} trial(s) x {legs} leg(s) x {M} steps over "
                  f"landmark counts {counts}",
                  f"fewer trials, legs or landmark counts, or {memory.STEP_KEYS}")
-    return [Scenarios.sample(cfg, np.random.SeedSequence([int(seed), 0xE7A1, n]), s, legs,
-                             extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
+    return [Scenarios.from_generators(
+                cfg, [np.random.default_rng(trial_seed(seed, n, i)) for i in range(s)], legs,
+                extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
             for n, s in zip(counts, per)]
 
 

@@ -40,6 +40,13 @@ def check_seed(seed) -> None:
             raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
 
 
+def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
+    """The seed of evaluation trial ``i`` over ``n_landmarks`` landmarks (what
+    :func:`slampilot.evaluation.comparison.evaluation_scenarios` draws it from; the Gymnasium
+    environments draw their episodes the same way)."""
+    return np.random.SeedSequence([int(seed), 0xE7A1, int(n_landmarks)], spawn_key=(int(i),))
+
+
 def check_noise_memory(cfg: Config, count: int, legs: int, n_landmarks: int,
                        extra: int = 0) -> None:
     """Refuse noise streams for ``count`` trials (and ``extra`` trials' worth of temporaries)
@@ -128,28 +135,39 @@ class Scenarios:
                         n_landmarks: int | None = None) -> "Scenarios":
         """One scenario per generator in ``rngs``, each drawn from its own generator only."""
         N = cfg.world.landmarks if n_landmarks is None else n_landmarks
-        W = cfg.world.size
-        M = max_steps(cfg)
         S = len(rngs)
         # One trial's draw is a temporary before it is copied in.
         check_noise_memory(cfg, S, legs, N, extra=min(S, 1))
-        lm = np.empty((S, N, 2))
-        start = np.empty((S, 3))
-        wps = np.empty((S, legs + extra_waypoints, 2))
-        em = np.empty((S, legs, M, 2))
-        ez = np.empty((S, legs, M, N, 2))
-        true = np.empty((S, 3))
+        out = cls.empty(cfg, S, legs, extra_waypoints, N)
         for i, rng in enumerate(rngs):
-            lm[i] = sample_landmarks(rng, N, W)
-            start[i] = sample_pose(rng, W)
-            wps[i] = sample_waypoints(rng, start[i], legs + extra_waypoints, cfg.mdp.min_leg,
-                                      cfg.mdp.max_leg, W)
-            em[i] = rng.standard_normal((legs, M, 2))
-            ez[i] = rng.standard_normal((legs, M, N, 2))
-            # Drawn last, so that every draw before it is the same as without it.
-            true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
-        obstacles = world_obstacles(cfg, rngs, lm, start, true)
-        return cls(lm, start, wps, em, ez, true, obstacles)
+            out.draw(cfg, i, rng)
+        out.obstacles = world_obstacles(cfg, rngs, out.landmarks, out.start, out.start_true)
+        return out
+
+    @classmethod
+    def empty(cls, cfg: Config, count: int, legs: int, extra_waypoints: int,
+              n_landmarks: int) -> "Scenarios":
+        """Room for ``count`` scenarios (uninitialised; fill each with :meth:`draw`)."""
+        M = max_steps(cfg)
+        S, N = int(count), int(n_landmarks)
+        return cls(np.empty((S, N, 2)), np.empty((S, 3)), np.empty((S, legs + extra_waypoints, 2)),
+                   np.empty((S, legs, M, 2)), np.empty((S, legs, M, N, 2)), np.empty((S, 3)))
+
+    def draw(self, cfg: Config, i: int, rng: np.random.Generator) -> None:
+        """Draw scenario ``i`` in place from ``rng`` alone (the order of the draws is part of
+        every seeded result: landmarks, start, waypoints, motion noise, measurement noise, true
+        start)."""
+        W = cfg.world.size
+        self.landmarks[i] = sample_landmarks(rng, self.landmarks.shape[1], W)
+        self.start[i] = sample_pose(rng, W)
+        self.waypoints[i] = sample_waypoints(rng, self.start[i], self.waypoints.shape[1],
+                                             cfg.mdp.min_leg, cfg.mdp.max_leg, W)
+        # Straight into the streams: the same numbers as a fresh array of that shape, without
+        # the temporary and its copy (the noise is most of the cost of a scenario).
+        rng.standard_normal(out=self.eps_motion[i])
+        rng.standard_normal(out=self.eps_meas[i])
+        # Drawn last, so that every draw before it is the same as without it.
+        self.start_true[i] = sample_true_start(rng, self.start[i], cfg.mdp.initial_pose_std)
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
