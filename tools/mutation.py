@@ -60,7 +60,7 @@ MIN_SCORE = 0.9
 # of them gets a fresh numba cache (see the module's text).
 COMPILED = {"models/geometry.py", "models/motion.py", "models/follower.py", "models/ekf.py",
             "models/splines.py", "models/features.py", "sim/kernel.py", "learning/svm.py",
-            "realdata/replay.py"}
+            "realdata/replay.py", "models/obstacles.py"}
 
 
 @dataclass(frozen=True)
@@ -139,8 +139,8 @@ MUTANTS: list[Mutant] = [
       "e[:, 2] = e[:, 2]",
       "the pose NEES uses an unwrapped heading error", T_METRICS),
     M("map-nees-per-landmark", "models/metrics.py",
-      "out[b] = float(d @ np.linalg.solve(C, d)) / idx.size",
-      "out[b] = float(d @ np.linalg.solve(C, d)) / seen.size",
+      "out[b] = float(d[i] @ x[i]) / (2 * n)",
+      "out[b] = float(d[i] @ x[i]) / n",
       "map NEES per landmark instead of per degree of freedom", T_METRICS),
     M("map-trace-pose-block", "models/metrics.py",
       'np.einsum("bii->b", P[:, :3, :3])\n\n\ndef map_uncertainty',
@@ -313,8 +313,8 @@ MUTANTS: list[Mutant] = [
       "the oracle may pick an action that fails its leg", T_EVAL),
     # -- scenarios, parameters, files, configuration ---------------------------------------------
     M("true-start-is-the-estimate", "sim/scenarios.py",
-      "true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)",
-      "true[i] = start[i]",
+      "self.start_true[i] = sample_true_start(rng, self.start[i], cfg.mdp.initial_pose_std)",
+      "self.start_true[i] = self.start[i]",
       "the true start pose is the filter's estimate (no draw from the prior)",
       "tests/sim/test_consistency.py::test_true_start_is_drawn_from_the_prior"),
     M("psdp-rollouts-share-true-start", "learning/psdp.py",

@@ -26,7 +26,8 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "trans_from_rot": "--trans-from-rot", "rot_from_trans": "--rot-from-trans",
          "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
-         "reference_legs": "--reference-legs"}
+         "reference_legs": "--reference-legs", "algo": "--algo", "budget_m": "--budget-m",
+         "pairs": "--pairs", "worlds": "--worlds"}
 FLAGS.update(fit_noise.FLAGS)
 
 
@@ -426,6 +427,9 @@ def _cmd_train(args) -> int:
     from ..learning.training import log_path, train
 
     cfg = _config(args)
+    if args.algo != "psdp" or args.continuous:
+        from .train_network import train_network_command
+        return train_network_command(args, cfg, TqdmProgress(enabled=not args.quiet))
     t0 = time.perf_counter()
     bars = TqdmProgress(enabled=not args.quiet)
     try:
@@ -462,7 +466,8 @@ def _cmd_policy_info(args) -> int:
         return 0
     sys.stdout.write(policy_info(policy, config=not args.brief))
     log = log_path(args.file)
-    if os.path.lexists(log):
+    # A network policy's log is its own (wall time, legs/s), shown in its training figures.
+    if os.path.lexists(log) and getattr(policy, "kind", "psdp") != "network":
         lines, problem = training_log(log)
         if problem:
             sys.stderr.write(f"slampilot: warning: {log}: {problem}; ignored\n")
@@ -472,7 +477,7 @@ def _cmd_policy_info(args) -> int:
 
 
 def _add_train_parsers(sub) -> None:
-    p = sub.add_parser("train", help="learn a policy with PSDP")
+    p = sub.add_parser("train", help="learn a policy with PSDP (or a deep-RL baseline)")
     p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (repeatable)")
@@ -483,6 +488,8 @@ def _add_train_parsers(sub) -> None:
                    help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    from .train_network import add_network_arguments
+    add_network_arguments(p)
     p.set_defaults(func=_cmd_train)
 
     p_pol = sub.add_parser("policy", help="inspect policy files")
@@ -582,6 +589,12 @@ def _add_bench_parser(sub) -> None:
     p.set_defaults(func=_cmd_bench)
 
 
+def _cmd_explore(args) -> int:
+    from .explore import run_explore
+
+    return run_explore(args, _config, _check_outputs, _write_json, _write_plot, TqdmProgress)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="slampilot",
                      description="Learn exploration trajectories that keep an EKF-SLAM map "
@@ -606,6 +619,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_evaluate_parser(sub)
     _add_reproduce_parser(sub)
     _add_bench_parser(sub)
+    from .explore import add_explore_parser
+    add_explore_parser(sub, _add_config_args, _cmd_explore)
     return parser
 
 

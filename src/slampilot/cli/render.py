@@ -10,6 +10,8 @@ from ..evaluation.report import METRICS
 def policy_info(policy, config: bool = True, top: int = 5) -> str:
     """:meth:`Policy.info` as text; ``top`` most frequent training labels per step."""
     d = policy.info()
+    if d.get("policy_kind") == "network":
+        return network_info(policy, d, config)
     lines = [f"{d['format']} format {d['format_version']} "
              f"(written by slampilot {d['library_version']})",
              f"horizon T = {d['horizon']}, lookahead {d['lookahead']} waypoints "
@@ -34,6 +36,25 @@ def policy_info(policy, config: bool = True, top: int = 5) -> str:
     if others:
         lines.append("")
         lines.append("training: " + json.dumps(others, sort_keys=True))
+    if config:
+        lines.append("")
+        lines.append("config:")
+        lines.extend("  " + ln if ln else "" for ln in policy.config.to_toml().splitlines())
+    return "\n".join(lines) + "\n"
+
+def network_info(policy, d: dict, config: bool) -> str:
+    """A network policy's :meth:`~slampilot.learning.network_policy.NetworkPolicy.info` as
+    text."""
+    layers = " -> ".join([str(d["inputs"])] + [f"{o} {a}" for _, o, a in d["layers"]])
+    lines = [f"{d['format']} format {d['format_version']}, network policy "
+             f"(written by slampilot {d['library_version']})",
+             f"trained by {d['algo']}, horizon T = {d['horizon']}, lookahead {d['lookahead']} "
+             f"waypoints{', legs remaining in the input' if d['remaining_in_obs'] else ''}",
+             f"layers: {layers}; head {d['head']}; {d['parameters']} parameters"]
+    if d["bounds"] is not None:
+        lines.append(f"spline parameters (m0, delta, m1) in {d['bounds'][0]} .. {d['bounds'][1]}")
+    if d["training"]:
+        lines.append("training: " + json.dumps(d["training"], sort_keys=True))
     if config:
         lines.append("")
         lines.append("config:")
@@ -133,6 +154,41 @@ def drive_report(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def exploration_report(r: dict) -> str:
+    """What ``slampilot explore`` prints: one run's metrics, or a comparison's table."""
+    if "pairs" in r:
+        hdr = (f"{'pair':<34}{'coverage':>10}{'cov/100m':>10}{'map_sse':>10}{'pose_err':>10}"
+               f"{'collide':>9}{'exits':>7}{'metres':>8}")
+        lines = [f"{r['worlds']} worlds, budget {r['budget_m']:g} m, seed {r['seed']} "
+                 f"(means; 95% intervals in the JSON)", hdr]
+        for name, p in r["pairs"].items():
+            lines.append(f"{name:<34}{p['coverage']['mean']:>10.3f}"
+                         f"{100 * p['coverage_per_metre']['mean']:>10.3f}"
+                         f"{p['map_sse']['mean']:>10.3f}{p['pose_error_sq']['mean']:>10.4f}"
+                         f"{p['collisions_total']:>9}{p['corridor_exits_total']:>7}"
+                         f"{p['path_length_m']['mean']:>8.1f}")
+        for vs, d in r["fraction_better"].items():
+            lines.append(f"{vs}: first better on pose_error_sq "
+                         f"{d['pose_error_sq']['value']:.2f}, map_sse {d['map_sse']['value']:.2f}, "
+                         f"coverage/m {d['coverage_per_metre']['value']:.2f}")
+        return "\n".join(lines) + "\n"
+    lines = [f"planner            {r['planner']}   controller {r['controller']}   (seed "
+             f"{r['seed']}, stopped: {r['stop_reason']})",
+             f"coverage           {r['coverage']:.3f}  of the free cells",
+             f"path_length_m      {r['path_length_m']:.1f}  (budget {r['budget_m']:g}, "
+             f"{r['legs']} legs)",
+             f"landmarks_mapped   {r['landmarks_mapped']}",
+             f"map_sse            {r['map_sse']:.4f} m^2",
+             f"pose_error_sq      {r['pose_error_sq']:.5f}  (true)",
+             f"pose_trace         {r['pose_trace']:.5f}",
+             f"collisions         {r['collisions']}",
+             f"corridor_exits     {r['corridor_exits']}",
+             f"replans            {r['replans_for_obstacles']}  (plans cut by a found obstacle)",
+             f"decision           {r['decision_ms_per_leg']:.1f} ms per leg (planner + "
+             f"controller)"]
+    return "\n".join(lines) + "\n"
+
+
 def legs_lines(r: dict) -> list[str]:
     """The engine-against-reference lines of a bench result (``slampilot bench`` and the full
     harness ``benchmarks/engine.py`` both print them)."""
@@ -178,8 +234,17 @@ def bench_report(r: dict) -> str:
         f"  projected  {r['projected_paper_T4_s']:10.1f} s on {p['cores']} cores, from the "
         f"legs/s and decision rates above (python benchmarks/engine.py projects from real "
         f"chunk times and adds the cost model)",
-        f"{r['wall_seconds']:.0f} s",
     ]
+    x = r.get("exploration")
+    if x:
+        f, g = x["frontier"], x["infogain"]
+        lines += [
+            f"exploration ({x['obstacles']} obstacles, hand controller, {x['budget_m']:g} m)",
+            f"  leg        {f['leg_ms']:10.1f} ms/leg with frontier ({f['engine_ms']:.1f} ms "
+            f"of it the engine), {g['leg_ms']:.1f} ms/leg with infogain",
+            f"  decision   {f['decision_ms']:10.2f} ms frontier, {g['decision_ms']:.2f} ms "
+            f"infogain (median planner decision)"]
+    lines.append(f"{r['wall_seconds']:.0f} s")
     return "\n".join(lines) + "\n"
 
 

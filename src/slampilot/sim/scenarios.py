@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from ..errors import ArgumentError
+from ..errors import ArgumentError, ConfigError
 from ..models.geometry import wrap_angle
-from ..models.world import sample_landmarks, sample_pose, sample_waypoints
+from ..models.obstacles import read_obstacle_file, sample_discs
+from ..models.world import MAX_TRIES, sample_landmarks, sample_pose, sample_waypoints
 from . import memory
 from .params import max_steps
 
@@ -37,6 +38,13 @@ def check_seed(seed) -> None:
             raise ArgumentError("seed", f"must be an integer >= 0, got {seed!r}")
         if s < 0:
             raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
+
+
+def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
+    """The seed of evaluation trial ``i`` over ``n_landmarks`` landmarks (what
+    :func:`slampilot.evaluation.comparison.evaluation_scenarios` draws it from; the Gymnasium
+    environments draw their episodes the same way)."""
+    return np.random.SeedSequence([int(seed), 0xE7A1, int(n_landmarks)], spawn_key=(int(i),))
 
 
 def check_noise_memory(cfg: Config, count: int, legs: int, n_landmarks: int,
@@ -66,6 +74,9 @@ class Scenarios:
     start_true : (S, 3)
         The true start pose, drawn from the filter's prior N(start, P0) (SPEC: "the true start
         pose of a trial is drawn from the filter's prior"); shared by every controller.
+    obstacles : (S, K, 3)
+        Disc obstacles ``(x, y, r)`` of every world (``K = 0``: none, the default); see
+        :mod:`slampilot.models.obstacles`.
     """
 
     landmarks: np.ndarray
@@ -74,6 +85,11 @@ class Scenarios:
     eps_motion: np.ndarray
     eps_meas: np.ndarray
     start_true: np.ndarray
+    obstacles: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.obstacles is None:
+            self.obstacles = np.zeros((len(self.start), 0, 3))
 
     def __len__(self) -> int:
         return len(self.start)
@@ -119,27 +135,39 @@ class Scenarios:
                         n_landmarks: int | None = None) -> "Scenarios":
         """One scenario per generator in ``rngs``, each drawn from its own generator only."""
         N = cfg.world.landmarks if n_landmarks is None else n_landmarks
-        W = cfg.world.size
-        M = max_steps(cfg)
         S = len(rngs)
         # One trial's draw is a temporary before it is copied in.
         check_noise_memory(cfg, S, legs, N, extra=min(S, 1))
-        lm = np.empty((S, N, 2))
-        start = np.empty((S, 3))
-        wps = np.empty((S, legs + extra_waypoints, 2))
-        em = np.empty((S, legs, M, 2))
-        ez = np.empty((S, legs, M, N, 2))
-        true = np.empty((S, 3))
+        out = cls.empty(cfg, S, legs, extra_waypoints, N)
         for i, rng in enumerate(rngs):
-            lm[i] = sample_landmarks(rng, N, W)
-            start[i] = sample_pose(rng, W)
-            wps[i] = sample_waypoints(rng, start[i], legs + extra_waypoints, cfg.mdp.min_leg,
-                                      cfg.mdp.max_leg, W)
-            em[i] = rng.standard_normal((legs, M, 2))
-            ez[i] = rng.standard_normal((legs, M, N, 2))
-            # Drawn last, so that every draw before it is the same as without it.
-            true[i] = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
-        return cls(lm, start, wps, em, ez, true)
+            out.draw(cfg, i, rng)
+        out.obstacles = world_obstacles(cfg, rngs, out.landmarks, out.start, out.start_true)
+        return out
+
+    @classmethod
+    def empty(cls, cfg: Config, count: int, legs: int, extra_waypoints: int,
+              n_landmarks: int) -> "Scenarios":
+        """Room for ``count`` scenarios (uninitialised; fill each with :meth:`draw`)."""
+        M = max_steps(cfg)
+        S, N = int(count), int(n_landmarks)
+        return cls(np.empty((S, N, 2)), np.empty((S, 3)), np.empty((S, legs + extra_waypoints, 2)),
+                   np.empty((S, legs, M, 2)), np.empty((S, legs, M, N, 2)), np.empty((S, 3)))
+
+    def draw(self, cfg: Config, i: int, rng: np.random.Generator) -> None:
+        """Draw scenario ``i`` in place from ``rng`` alone (the order of the draws is part of
+        every seeded result: landmarks, start, waypoints, motion noise, measurement noise, true
+        start)."""
+        W = cfg.world.size
+        self.landmarks[i] = sample_landmarks(rng, self.landmarks.shape[1], W)
+        self.start[i] = sample_pose(rng, W)
+        self.waypoints[i] = sample_waypoints(rng, self.start[i], self.waypoints.shape[1],
+                                             cfg.mdp.min_leg, cfg.mdp.max_leg, W)
+        # Straight into the streams: the same numbers as a fresh array of that shape, without
+        # the temporary and its copy (the noise is most of the cost of a scenario).
+        rng.standard_normal(out=self.eps_motion[i])
+        rng.standard_normal(out=self.eps_meas[i])
+        # Drawn last, so that every draw before it is the same as without it.
+        self.start_true[i] = sample_true_start(rng, self.start[i], cfg.mdp.initial_pose_std)
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
@@ -150,7 +178,8 @@ class Scenarios:
                      f"{M} steps x {N} landmark(s)",
                      f"{memory.STEP_KEYS}, the landmark count or the number of trials")
         return Scenarios(self.landmarks[idx], self.start[idx], self.waypoints[idx],
-                         self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx])
+                         self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx],
+                         self.obstacles[idx])
 
 
 def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:
@@ -158,3 +187,37 @@ def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:
     true = np.asarray(start, dtype=np.float64) + np.asarray(std) * rng.standard_normal(3)
     true[2] = wrap_angle(true[2])
     return true
+
+
+def world_obstacles(cfg: Config, rngs, landmarks, start, start_true) -> np.ndarray:
+    """The obstacles of every world, (S, K, 3): none (``obstacles.count = 0`` and no file), the
+    discs of ``obstacles.file`` (the same in every world), or ``obstacles.count`` discs sampled
+    from each world's generator after all its other draws (so that a world's landmarks, start,
+    waypoints and noise are the same with obstacles as without).
+
+    With a file, a start pose within ``obstacles.clearance`` of a disc is drawn again (and its
+    true pose with it) from the world's generator.
+    """
+    o, W = cfg.obstacles, cfg.world.size
+    S = len(rngs)
+    if not o.file and o.count == 0:
+        return np.zeros((S, 0, 3))
+    if o.file:
+        discs = read_obstacle_file(o.file, W)
+        for i, rng in enumerate(rngs):
+            for _ in range(MAX_TRIES):
+                gap = np.hypot(*(discs[:, :2] - start[i, :2]).T) - discs[:, 2]
+                if not len(discs) or gap.min() >= o.clearance:
+                    break
+                start[i] = sample_pose(rng, W)
+                redrawn = sample_true_start(rng, start[i], cfg.mdp.initial_pose_std)
+                start_true[i] = redrawn
+            else:
+                raise ConfigError(f"config: no start pose clear of the obstacles of {o.file} "
+                                  f"after {MAX_TRIES} draws; lower obstacles.clearance")
+        return np.ascontiguousarray(np.broadcast_to(discs, (S,) + discs.shape))
+    out = np.empty((S, o.count, 3))
+    for i, rng in enumerate(rngs):
+        keep = np.concatenate([landmarks[i], start[i, None, :2], start_true[i, None, :2]])
+        out[i] = sample_discs(rng, o.count, W, o.min_radius, o.max_radius, keep, o.clearance)
+    return out

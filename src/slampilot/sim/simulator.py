@@ -27,7 +27,7 @@ from ..models.metrics import uncertainty
 from ..models.motion import OdometryModel
 from ..models.splines import ActionSet
 from . import memory
-from .arrays import LegArrays, LegResultArrays, Recording, contiguous_int
+from .arrays import LegArrays, LegEvents, LegResultArrays, Recording, contiguous_int
 from .kernel import run_legs_kernel
 from .params import kernel_params, max_steps
 from .scenarios import Scenarios
@@ -47,6 +47,9 @@ class LegOutcome:
     true_path: np.ndarray | None = None
     est_path: np.ndarray | None = None
     pose_covs: np.ndarray | None = None
+    corridor_exit: np.ndarray | None = None  #: (B,) bool (all False when unchecked)
+    collided: np.ndarray | None = None  #: (B,) bool
+    deviation: np.ndarray | None = None  #: (B,) largest distance from the corridor line, m
 
     def path(self, b: int, which: str = "true") -> np.ndarray:
         """The recorded path of leg ``b``: (steps + 1, 3)."""
@@ -63,6 +66,25 @@ def leg_reward(before: np.ndarray, after: np.ndarray, failed: np.ndarray,
     return before - after - failure_penalty * failed
 
 
+def check_spline_params(spline_params, B: int) -> np.ndarray:
+    """``spline_params`` as a contiguous (B, 3) float64 array of finite ``(m0, delta, m1)`` with
+    positive tangent scales.
+
+    Raises
+    ------
+    SlampilotError
+        Another shape, a non-finite value or a tangent scale <= 0.
+    """
+    p = np.ascontiguousarray(spline_params, dtype=np.float64)
+    if p.shape != (B, 3):
+        raise SlampilotError(f"spline_params: expected shape ({B}, 3), got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise SlampilotError("spline_params: values must be finite")
+    if np.any(p[:, 0] <= 0) or np.any(p[:, 2] <= 0):
+        raise SlampilotError("spline_params: the tangent scales m0 and m1 must be > 0")
+    return p
+
+
 @dataclass
 class LegSimulator:
     """Drives batches of legs for one config with the compiled kernel.
@@ -72,6 +94,10 @@ class LegSimulator:
     cfg : Config
     threads : int, optional
         Numba threads for the kernel (default: numba's default, all cores).
+    corridors : bool
+        Check every leg's corridor (``obstacles.corridor_width``) and report exits even when
+        ``obstacles.corridor_penalty`` is 0 (an exploration counts them); a penalty > 0
+        checks them anyway.
 
     Examples
     --------
@@ -88,12 +114,16 @@ class LegSimulator:
 
     cfg: Config
     threads: int | None = None
+    corridors: bool = False
     actions: ActionSet = field(init=False)
 
     def __post_init__(self):
         self.actions = ActionSet.from_config(self.cfg.actions)
         self.action_params = self.actions.params
         self.params = kernel_params(self.cfg)
+        if self.corridors:
+            self.params = self.params._replace(
+                corridor_half=float(self.cfg.obstacles.corridor_width / 2.0))
         self.coef_true = OdometryModel.from_config(self.cfg.noise).as_array()
         self.coef_filter = self.coef_true.copy()
         self.max_steps = max_steps(self.cfg)
@@ -113,7 +143,7 @@ class LegSimulator:
         return uncertainty(kind, state.pose_cov, state.map_trace())
 
     def run(self, state: BatchState, scenarios: Scenarios, leg: int | np.ndarray, actions,
-            record: bool = False, waypoints=None) -> LegOutcome:
+            record: bool = False, waypoints=None, spline_params=None) -> LegOutcome:
         """Drive every pair of ``state`` through its leg ``leg`` with the given actions.
 
         Parameters
@@ -130,12 +160,27 @@ class LegSimulator:
             Keep the true and estimated paths and the pose covariances of every step.
         waypoints : (B, 2), optional
             Override the scenarios' waypoints.
+        spline_params : (B, 3) float, optional
+            Drive leg ``b`` along the spline ``(m0, delta, m1) = spline_params[b]`` (any values,
+            not only the action set's); ``actions`` must then be None.  The noise streams are
+            read modulo their length, so a spline longer than any of the action set's reuses
+            its leg's noise past ``max_steps``.
         """
         B = len(state)
+        params = None
+        if spline_params is not None:
+            params = check_spline_params(spline_params, B)
+            if actions is not None:
+                raise SlampilotError("give either actions or spline_params, not both")
+            if type(self).advance is not LegSimulator.advance:
+                raise SlampilotError(f"{type(self).__name__}: spline parameters per leg need "
+                                     f"the compiled engine")
+            actions = np.arange(B)
         actions = contiguous_int(actions, B)
-        if np.any(actions >= self.n_actions) or np.any(actions < HAND):
+        n_actions = self.n_actions if params is None else B
+        if np.any(actions >= n_actions) or np.any(actions < HAND):
             bad = int(actions[(actions >= self.n_actions) | (actions < HAND)][0])
-            raise SlampilotError(f"action index {bad} out of range 0..{self.n_actions - 1} "
+            raise SlampilotError(f"action index {bad} out of range 0..{n_actions - 1} "
                                  f"(or -1 for the hand controller)")
         leg_idx = contiguous_int(leg, B)
         if np.any(leg_idx < 0) or np.any(leg_idx >= scenarios.legs):
@@ -147,16 +192,40 @@ class LegSimulator:
                                                                          dtype=np.float64),
                          actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx)
         before = self.uncertainty(state)
-        res, rec = self.advance(state, legs, record=record)
+        events = None
+        if (scenarios.obstacles.shape[1] > 0 or self.params.corridor_half > 0.0
+                or self.params.occlude > 0.0):
+            if type(self).advance is not LegSimulator.advance:
+                raise SlampilotError(f"{type(self).__name__}: obstacles, occlusion and "
+                                     f"corridors need the compiled backend (LegSimulator)")
+            events = LegEvents.empty(B, scenarios.obstacles)
+            res, rec = self.advance(state, legs, record=record, events=events,
+                                    action_params=params)
+        elif params is None:
+            res, rec = self.advance(state, legs, record=record)
+        else:
+            res, rec = self.advance(state, legs, record=record, action_params=params)
         after = self.uncertainty(state)
         reward = leg_reward(before, after, res.failed, self.cfg.mdp.failure_penalty)
-        out = LegOutcome(res.steps, res.failed, res.distance, before, after, reward)
+        o = self.cfg.obstacles
+        if events is None:
+            events = LegEvents.empty(B)
+        else:
+            # Only when on: a penalty of 0 leaves every reward as it was, bit for bit.
+            if o.corridor_penalty > 0.0:
+                reward = reward - o.corridor_penalty * events.corridor_exit
+            if o.collision_penalty > 0.0:
+                reward = reward - o.collision_penalty * events.collided
+        out = LegOutcome(res.steps, res.failed, res.distance, before, after, reward,
+                         corridor_exit=events.corridor_exit, collided=events.collided,
+                         deviation=events.deviation)
         if record:
             out.true_path, out.est_path, out.pose_covs = rec
         return out
 
-    def advance(self, state: BatchState, legs: LegArrays, record: bool = False
-                ) -> tuple[LegResultArrays, Recording]:
+    def advance(self, state: BatchState, legs: LegArrays, record: bool = False,
+                action_params: np.ndarray | None = None,
+                events: LegEvents | None = None) -> tuple[LegResultArrays, Recording]:
         """Advance every pair of ``state`` through one leg; the method each backend provides.
 
         Parameters
@@ -168,6 +237,11 @@ class LegSimulator:
             :meth:`run` validates what it builds).
         record : bool
             Fill per-step recordings of ``max_steps + 1`` steps.
+        action_params : (A', 3) float, optional
+            The splines ``legs.actions`` index (default: the config's action set).
+        events : LegEvents, optional
+            The worlds' obstacles, and where the corridor exits and collisions are written
+            (default: no obstacles, results dropped).  Only the compiled backend takes it.
 
         Returns
         -------
@@ -185,12 +259,16 @@ class LegSimulator:
         out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),
                               np.zeros(B))
         rec = Recording.empty(B, self.max_steps, record)
+        if events is None:
+            events = LegEvents.empty(B)
         prev = numba.get_num_threads()
         if self.threads is not None:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
-            run_legs_kernel(state.arrays(), legs, self.action_params, self.params,
-                            self.coef_true, self.coef_filter, out, rec, bool(record))
+            run_legs_kernel(state.arrays(), legs,
+                            self.action_params if action_params is None else action_params,
+                            self.params,
+                            self.coef_true, self.coef_filter, out, rec, bool(record), events)
         finally:
             if self.threads is not None:
                 numba.set_num_threads(prev)

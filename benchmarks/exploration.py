@@ -1,0 +1,356 @@
+"""Exploration with obstacles: planners and controllers compared on the same seeded worlds.
+
+    python benchmarks/exploration.py [--worlds 50] [--budget 150] [--policies DIR]
+
+``--doc-only`` rewrites the page from the saved results.  Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with the
+paper's protocol (m1 = 1000, 160 actions, m2 = 1) and smoothed labels: one with the corridor
+penalty of sec. IV-D (``obstacles.corridor_penalty = 10``, corridor width 3 m) and the same one
+without it.  Then, in ``configs/explore.toml``'s worlds (eight disc obstacles, line of sight),
+explores ``--worlds`` seeded worlds with every (planner, controller) pair on the same worlds and
+noise, budget ``--budget`` m, and measures each policy's corridor exits on 1000 random legs of
+its training distribution.  Writes ``docs/exploration.md``, the figure
+``docs/images/exploration.png`` (one exploration per pair on world 0) and
+``benchmarks/results/exploration.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from slampilot.config import Config, load_config
+from slampilot.controllers import PolicyController, from_spec
+from slampilot.exploration import explore, planner_from_name
+from slampilot.exploration.compare import compare_explorations, world_seed
+from slampilot.evaluation.statistics import wilson_interval
+from slampilot.exploration.figures import plot_explorations
+from slampilot.fileio import atomic_write_json, atomic_write_text
+from slampilot.learning.policy_file import load_policy
+from slampilot.learning.training import train
+from slampilot.sim import BatchState, LegSimulator, Scenarios
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = 14
+POLICIES = {"corridor": {"psdp": {"labels": "smoothed"},
+                         "obstacles": {"corridor_penalty": 10.0}},
+            "plain": {"psdp": {"labels": "smoothed"}},
+            # The paper's argmax labels with the penalty: measured on training legs only.
+            "corridor_argmax": {"obstacles": {"corridor_penalty": 10.0}}}
+PAIRS = [("frontier", "hand"), ("frontier", "corridor"), ("frontier", "plain"),
+         ("infogain", "hand"), ("infogain", "corridor")]
+
+
+def _policy(name: str, folder: Path, log: dict):
+    cfg = Config().replace(**POLICIES[name])
+    path = folder / f"{name}.policy"
+    if path.exists() and load_policy(path).config == cfg:
+        return path
+    t0 = time.perf_counter()
+    train(cfg, path, workers=2)
+    log[name] = time.perf_counter() - t0
+    sys.stderr.write(f"trained {name} in {log[name]:.0f} s\n")
+    return path
+
+
+def training_exits(path: Path, n: int = 1000) -> dict:
+    """Corridor exits of a policy on ``n`` random first legs of its training distribution."""
+    cfg = Config().replace(obstacles={"corridor_penalty": 1.0})  # checked, width as trained
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, seed=[SEED, 99], count=n, legs=1)
+    state = BatchState.fresh(cfg, sc)
+    policy = load_policy(path)
+    actions = PolicyController(policy).choose(sim, state, sc, 0, 1)
+    out = sim.run(state, sc, 0, actions)
+    hand = sim.run(BatchState.fresh(cfg, sc), sc, 0, -1)
+    return {"legs": n, "exits": int(out.corridor_exit.sum()),
+            "hand_exits": int(hand.corridor_exit.sum()),
+            "classes": int(policy.steps[0].n_classes)}
+
+
+def _fmt(s: dict, digits: int = 3) -> str:
+    lo, hi = s["ci95"]
+    return f"{s['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _frac(d: dict) -> str:
+    lo, hi = d["ci95"]
+    return f"{d['value']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def _better(fb: dict, a: str, b: str, metric: str) -> dict:
+    """How often ``a`` beats ``b`` on ``metric`` (value, Wilson interval), whichever order the
+    report holds the pair in."""
+    if f"{a} vs {b}" in fb:
+        return fb[f"{a} vs {b}"][metric]
+    v = fb[f"{b} vs {a}"][metric]
+    wins = v["n"] - v["wins"] - v["ties"]
+    lo, hi = wilson_interval(wins, v["n"])
+    return {"value": wins / v["n"], "ci95": [lo, hi]}
+
+
+def findings(res: dict, exits: dict) -> list[str]:
+    """The claims of the issue, each stated with its numbers and whether it holds."""
+    fb, pairs = res["fraction_better"], res["pairs"]
+    out = []
+    for planner in ("frontier", "infogain"):
+        a, b = f"{planner}+policy:corridor", f"{planner}+hand"
+        pe, sse = _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
+        holds = pe["value"] > 0.5 and sse["value"] > 0.5
+        out.append(f"- Learned (corridor policy) against hand with {planner}: lower true pose "
+                   f"error in {_frac(pe)} of the worlds, lower map SSE in {_frac(sse)}; "
+                   f"coverage {pairs[a]['coverage']['mean']:.3f} against "
+                   f"{pairs[b]['coverage']['mean']:.3f}. "
+                   + ("**Holds**: better in most worlds." if holds else
+                      "**Does not hold**: the learned controller is not better in most worlds."))
+    ig, fr = pairs["infogain+hand"], pairs["frontier+hand"]
+    half = _better(fb, "infogain+hand", "frontier+hand", "coverage_half_budget")
+    per_m = _better(fb, "infogain+hand", "frontier+hand", "coverage_per_metre")
+    out.append(f"- Information gain against nearest frontier (hand): coverage after half the "
+               f"budget {ig['coverage_half_budget']['mean']:.3f} against "
+               f"{fr['coverage_half_budget']['mean']:.3f} (infogain higher in {_frac(half)} of "
+               f"the worlds); coverage per metre over the whole run "
+               f"{100 * ig['coverage_per_metre']['mean']:.3f} against "
+               f"{100 * fr['coverage_per_metre']['mean']:.3f} per 100 m (infogain higher in "
+               f"{_frac(per_m)})"
+               + (": infogain sees more in the first half, frontier finishes the last pockets "
+                  "in fewer metres." if half["value"] > 0.5 > per_m["value"] else
+                  (": infogain covers more per metre." if half["value"] > 0.5
+                   and per_m["value"] > 0.5 else ": infogain does not cover more per metre.")))
+    for planner in ("frontier", "infogain"):
+        p = pairs[f"{planner}+policy:corridor"]
+        ef = p["corridor_exit_fraction"]
+        ok = (ef["value"] or 0) <= 0.01 and p["collisions_total"] == 0
+        out.append(f"- Corridor policy with {planner}: corridor exits {p['corridor_exits_total']} "
+                   f"of {p['legs_total']} legs ({100 * (ef['value'] or 0):.1f}%), collisions "
+                   f"{p['collisions_total']}. " + ("**Holds** (<= 1%, none)." if ok else
+                                                   "**Does not hold** in full."))
+    pl = pairs["frontier+policy:plain"]
+    out.append(f"- The same policy trained without the penalty leaves its corridor on "
+               f"{pl['corridor_exits_total']} of {pl['legs_total']} legs and collides "
+               f"{pl['collisions_total']} times in {pl['worlds_with_collision']} worlds "
+               f"(frontier); on training legs, {exits['plain']['exits']} of "
+               f"{exits['plain']['legs']} exits against {exits['corridor']['exits']} for the "
+               "corridor policy.")
+    return out
+
+
+def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
+    pairs = res["pairs"]
+    fb = res["fraction_better"]
+    W = res["worlds"]
+    lines = [
+        "# Exploration with obstacles: planners and learned trajectories",
+        "",
+        f"Generated by `{cmd}` ({wall:.0f} s); every number below comes from that run "
+        "(`benchmarks/results/exploration.json` holds them all, per world).",
+        "",
+        "The paper learns how to drive between waypoints that \"some high-level exploration "
+        "planner\" chooses, and proposes (sec. IV-D) corridors and obstacle penalties without "
+        "building them. `slampilot explore` builds the whole loop: a planner chooses the next "
+        "k waypoints in the robot's map, a controller drives each leg on the engine among the "
+        "true obstacles, the map is updated, and the plan is made again.",
+        "",
+        "## What the parts do",
+        "",
+        "- **World.** `configs/explore.toml`: the paper's 35 m world, robot, sensor and 15 "
+        "landmarks, with eight disc obstacles (radius 0.5 to 2 m, at least 1 m from every "
+        "landmark and the start) that hide the landmarks behind them (`obstacles.occlusion`). "
+        "A true step into an obstacle is a collision: the robot stays put and the leg fails.",
+        "- **Map.** A 0.5 m coverage grid of the cells the sensor has seen from the estimated "
+        "poses (range 10 m, line of sight past the obstacles found); an obstacle is found when "
+        "its edge comes within sensor range of the true path, and enters the map at its exact "
+        "range and bearing from the estimated pose of that step: the map shares the "
+        "estimate's frame, as a real robot's does, and carries its pose error.",
+        "- **Corridors.** Every planned leg has a corridor of width 3 m "
+        "(`obstacles.corridor_width`) around the straight segment from the start estimate to "
+        "the waypoint: clear of the found obstacles by 1.5 m, and with its centre line through "
+        "seen cells, so no unknown obstacle can lie on it (obstacles are found at the range "
+        "cells are seen). The engine records the estimated path's largest distance from the "
+        "line (the corridor is a line in the robot's map, and what a controller can keep to; "
+        "its localisation error, which grows over an exploration, is judged by the "
+        "collisions of the true path); more than half the width is a corridor exit. Planned "
+        "legs are at most 15 m (`mdp.max_leg`, the legs the policies are trained on).",
+        "- **Nearest frontier** (Yamauchi 1997, as ROS `explore_lite`): frontier cells (seen, "
+        "free, next to unseen) grouped into 8-connected regions; the nearest frontier cell with "
+        "a valid corridor.",
+        "- **Information gain**: candidates on four rings from 7 to 15 m (the legs the "
+        "policies were trained on) in 24 directions, plus the nearest cell of each frontier "
+        "region; each scored by the area it expects to see along its corridor (the grid's own "
+        "sensor model, occlusion included) plus 100 x the covariance trace of the mapped "
+        "landmarks within range of it (what re-observing them can remove), divided by its "
+        "length + 2 m. Corridors that show less than 10 m^2 are not candidates.",
+        "- Both plan k waypoints ahead by chaining their choice on the map they expect, and "
+        "when nothing is reachable by one straight corridor they take the straight hop that "
+        "minimises its length plus the grid path distance (Dijkstra through seen cells) to the "
+        "frontier. The plan is made again after every leg (the map has changed); a plan whose "
+        "corridors a newly found obstacle blocks is counted as a replan.",
+        "",
+        "## One exploration per pair, world 0",
+        "",
+        "![one exploration per pair](images/exploration.png)",
+        "",
+        "Grey: unseen; hatched: true obstacles; dark: the obstacles as the robot mapped them "
+        "(offset from the truth by its pose error when it found them); x: true landmarks, red: "
+        "their estimates with 2-sigma ellipses; black: true path; blue: estimated path; green: "
+        "the corridors. `slampilot explore --config configs/explore.toml --seed S --animate "
+        "OUT.gif` animates one run.",
+        "",
+        "## What it shows",
+        "",
+        *findings(res, exits),
+        "",
+        f"## {W} seeded worlds, budget {res['budget_m']:g} m",
+        "",
+        "Every pair explores the same worlds with the same noise streams (leg l of world i "
+        "drives on noise stream l of world i). Means with Student-t 95% intervals; an "
+        "exploration stops at the budget (finishing its leg), at 99% coverage, or when no "
+        "frontier is left.",
+        "",
+        "| pair | coverage | coverage at half budget | map SSE (m^2) | true pose error | "
+        "pose trace | metres | legs | collisions | corridor exits (of legs) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, p in pairs.items():
+        ef = p["corridor_exit_fraction"]
+        lines.append(
+            f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['coverage_half_budget'])} | "
+            f"{_fmt(p['map_sse'], 2)} | {_fmt(p['pose_error_sq'], 4)} | "
+            f"{_fmt(p['pose_trace'], 4)} | {p['path_length_m']['mean']:.1f} | "
+            f"{p['legs']['mean']:.1f} | {p['collisions_total']} in "
+            f"{p['worlds_with_collision']} worlds | {p['corridor_exits_total']} of "
+            f"{p['legs_total']} ({100 * (ef['value'] or 0):.1f}%, "
+            f"[{100 * ef['ci95'][0]:.1f}, {100 * ef['ci95'][1]:.1f}]) |")
+    lines += [
+        "",
+        "### Learned against hand (same planner, same budget)",
+        "",
+        "Fraction of worlds in which the learned controller ends with the lower value (Wilson "
+        "95% interval):",
+        "",
+        "| comparison | true pose error | map SSE | pose trace | coverage higher |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+
+    def row(a, b, label):
+        key = f"{a} vs {b}" if f"{a} vs {b}" in fb else f"{b} vs {a}"
+        d = fb[key]
+        flip = not key.startswith(a)
+
+        def f(m):
+            v = d[m]
+            if not flip:
+                return _frac(v)
+            n, wins, ties = v["n"], v["wins"], v["ties"]
+            w = n - wins - ties
+            lo, hi = wilson_interval(w, n)
+            return f"{w / n:.2f} [{lo:.2f}, {hi:.2f}]"
+        return (f"| {label} | {f('pose_error_sq')} | {f('map_sse')} | {f('pose_trace')} | "
+                f"{f('coverage')} |")
+
+    lines += [row("frontier+policy:corridor", "frontier+hand", "corridor policy vs hand, frontier"),
+              row("frontier+policy:plain", "frontier+hand", "unpenalised policy vs hand, frontier"),
+              row("infogain+policy:corridor", "infogain+hand",
+                  "corridor policy vs hand, infogain"),
+              row("frontier+policy:corridor", "frontier+policy:plain",
+                  "corridor vs unpenalised policy, frontier")]
+    ig, fr = pairs["infogain+hand"], pairs["frontier+hand"]
+    d = fb["frontier+hand vs infogain+hand"]
+    lines += [
+        "",
+        "### Information gain against nearest frontier (hand controller)",
+        "",
+        f"- Coverage after half the budget ({res['budget_m'] / 2:g} m): infogain "
+        f"{_fmt(ig['coverage_half_budget'])}, frontier {_fmt(fr['coverage_half_budget'])}; "
+        f"frontier higher in {_frac(d['coverage_half_budget'])} of the worlds.",
+        f"- Coverage per metre over the whole run (coverage / metres driven, x100): infogain "
+        f"{100 * ig['coverage_per_metre']['mean']:.3f}, frontier "
+        f"{100 * fr['coverage_per_metre']['mean']:.3f}; frontier higher in "
+        f"{_frac(d['coverage_per_metre'])} of the worlds. Runs that reach 99% coverage stop "
+        "early, so this ratio also rewards finishing; the half-budget coverage compares them "
+        "at equal metres.",
+        f"- Final coverage: infogain {_fmt(ig['coverage'])} in "
+        f"{ig['path_length_m']['mean']:.1f} m, frontier {_fmt(fr['coverage'])} in "
+        f"{fr['path_length_m']['mean']:.1f} m.",
+        "",
+        "### Corridor-aware learning (sec. IV-D)",
+        "",
+        "Both explored policies: one step, m1 = 1000, m2 = 1, 160 actions, labels smoothed "
+        "over the 50 nearest start states (`psdp.labels = \"smoothed\"`). The corridor "
+        "policy's leg reward subtracts 10 for a leg whose estimate leaves the 3 m corridor "
+        "(`obstacles.corridor_penalty = 10`). The same penalty with the paper's argmax labels "
+        f"({exits['corridor_argmax']['classes']} classes for the SVM, against "
+        f"{exits['corridor']['classes']} smoothed) is in the last row, measured on training "
+        "legs only.",
+        "",
+        "| policy | exits on 1000 random training-distribution legs | exits in the "
+        "explorations (frontier) | collisions in the explorations (frontier) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for name in ("corridor", "plain"):
+        p = pairs[f"frontier+policy:{name}"]
+        e = exits[name]
+        lines.append(f"| {name} | {e['exits']} of {e['legs']} "
+                     f"({100 * e['exits'] / e['legs']:.1f}%) | {p['corridor_exits_total']} of "
+                     f"{p['legs_total']} | {p['collisions_total']} |")
+    e = exits["corridor_argmax"]
+    lines += [f"| hand (for scale) | {exits['corridor']['hand_exits']} of "
+              f"{exits['corridor']['legs']} | {fr['corridor_exits_total']} of "
+              f"{fr['legs_total']} | {fr['collisions_total']} |",
+              f"| corridor, argmax labels | {e['exits']} of {e['legs']} "
+              f"({100 * e['exits'] / e['legs']:.1f}%) | - | - |", ""]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worlds", type=int, default=50)
+    ap.add_argument("--budget", type=float, default=150.0)
+    ap.add_argument("--policies", default=str(ROOT / "out" / "exploration"),
+                    help="folder of the two policies (trained there when missing)")
+    ap.add_argument("--doc-only", action="store_true",
+                    help="rewrite docs/exploration.md from benchmarks/results/exploration.json")
+    args = ap.parse_args(argv)
+    if args.doc_only:
+        d = json.loads((ROOT / "benchmarks" / "results" / "exploration.json").read_text())
+        atomic_write_text(ROOT / "docs" / "exploration.md",
+                          write_doc(d["comparison"], d["training_exits"], d["command"],
+                                    d["wall_s"]))
+        return 0
+    t0 = time.perf_counter()
+    folder = Path(args.policies)
+    folder.mkdir(parents=True, exist_ok=True)
+    log: dict = {}
+    paths = {name: _policy(name, folder, log) for name in POLICIES}
+    cfg = load_config(ROOT / "configs" / "explore.toml")
+    specs = {"hand": "hand", **{n: f"policy:{p}" for n, p in paths.items()}}
+    pairs = [(p, specs[c]) for p, c in PAIRS]
+    names = {f"policy:{p}": f"policy:{n}" for n, p in paths.items()}
+    exits = {n: training_exits(p) for n, p in paths.items()}
+
+    def bar(p):
+        if p.done % 25 == 0 or p.finished:
+            sys.stderr.write(f"{p.task}: {p.done}/{p.total}\n")
+
+    res = compare_explorations(cfg, pairs, args.worlds, args.budget, SEED, names=names,
+                               callback=bar)
+    runs = [explore(cfg, planner_from_name(p, cfg), from_spec(c, cfg), args.budget,
+                    world_seed(SEED, 0), record=True) for p, c in pairs]
+    titles = [f"{p} + {names.get(c, c)}" for p, c in pairs]
+    plot_explorations(cfg, runs, ROOT / "docs" / "images" / "exploration.png", titles=titles)
+    wall = time.perf_counter() - t0
+    cmd = "python benchmarks/exploration.py" + (
+        f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
+        f" --budget {args.budget:g}" if args.budget != 150.0 else "")
+    atomic_write_json(ROOT / "benchmarks" / "results" / "exploration.json",
+                      {"command": cmd, "wall_s": wall, "training_s": log,
+                       "training_exits": exits, "comparison": res})
+    atomic_write_text(ROOT / "docs" / "exploration.md", write_doc(res, exits, cmd, wall))
+    sys.stdout.write(f"wrote docs/exploration.md ({wall:.0f} s)\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
