@@ -47,7 +47,8 @@ def test_bench_probe_cli(tmp_path, capsys):
     assert r["legs"]["agree"]
     assert r["legs"]["engine_legs"] == 300 and r["legs"]["reference_legs"] == 5
     p = r["protocol"]
-    assert p["counts"]["legs"] == 1_600_000 and p["counts"]["decisions"] == 960_000
+    # 1.6 million legs of roll-outs and 6,000 of the hand roll-in (m1 (t - 1) for step t)
+    assert p["counts"]["legs"] == 1_606_000 and p["counts"]["decisions"] == 960_000
     assert sum(p["parts_s"].values()) == pytest.approx(r["projected_paper_T4_s"])
     assert "projected" in text and "legs/s" in text
 
@@ -68,7 +69,8 @@ def test_engine_harness_quick(engine, tmp_path, capsys):
     assert all(v > 0 for v in cost["fraction_of"].values())
     assert all(v > 0 for v in cost["machine"].values() if isinstance(v, float))
     p = r["protocol"]
-    assert p["counts"]["legs"] == 1_600_000 and p["counts"]["decisions"] == 960_000
+    # 1.6 million legs of roll-outs and 6,000 of the hand roll-in (m1 (t - 1) for step t)
+    assert p["counts"]["legs"] == 1_606_000 and p["counts"]["decisions"] == 960_000
     assert sorted(p["chunk_times"]) == ["1", "2", "3", "4"]
     assert r["projected_paper_T4_from_rates_s"] > 0
     assert "projected" in text and "legs/s" in text and "GFLOP/s" in text
@@ -140,11 +142,13 @@ def test_bench_times_the_given_policy_file(tmp_path, capsys):
 
 
 def test_projection_from_rates_by_hand():
-    """The paper's T = 4 protocol (m1 = 1000, 160 actions, m2 = 1): 1.6 million legs at 10,000
-    legs/s, 960,000 batched decisions at 20,000 per second on each of 2 cores, 4 fits of 3 s."""
+    """The paper's T = 4 protocol (m1 = 1000, 160 actions, m2 = 1; the paper's fresh start
+    states): 1.6 million legs at 10,000 legs/s, 960,000 batched decisions at 20,000 per second on
+    each of 2 cores, 4 fits of 3 s."""
     from slampilot.bench import paper_config, projected_from_rates
 
-    p = projected_from_rates(paper_config(), 10_000.0, 20_000.0, 3.0, 2)
+    cfg = paper_config().replace(psdp={"start_states": "fresh"})
+    p = projected_from_rates(cfg, 10_000.0, 20_000.0, 3.0, 2)
     assert p["counts"]["legs"] == 1000 * 160 * (4 + 3 + 2 + 1) == 1_600_000
     assert p["counts"]["decisions"] == 1000 * 160 * (3 + 2 + 1 + 0) == 960_000
     assert p["parts_s"] == pytest.approx({"legs": 160.0, "decisions": 24.0, "fits": 12.0})

@@ -59,7 +59,10 @@ def test_algorithms_must_fit_the_action_space():
 
 def test_default_budget_is_psdps():
     assert psdp_legs(Config()) == 160_000
-    assert psdp_legs(Config().with_overrides(["psdp.horizon=4"])) == 1_600_000
+    assert psdp_legs(Config().with_overrides(["psdp.horizon=4", "psdp.start_states=fresh"])) \
+        == 1_600_000
+    # the default hand roll-in adds m1 (t - 1) legs before step t
+    assert psdp_legs(Config().with_overrides(["psdp.horizon=4"])) == 1_606_000
 
 
 def test_missing_extra_is_one_line(monkeypatch):

@@ -29,6 +29,7 @@ from ..config import Config
 from ..errors import ArgumentError, SlampilotError
 from ..progress import ProgressCallback, report
 from .network_policy import NetworkPolicy
+from .psdp import legs_per_step
 
 ALGOS = ("psdp", "ppo", "dqn", "sac")
 """What ``train --algo`` takes."""
@@ -52,10 +53,10 @@ def require_rl() -> None:
 
 
 def psdp_legs(cfg: Config) -> int:
-    """Legs PSDP simulates for ``cfg`` with fresh start states: ``m1 A m2 T (T + 1) / 2``
-    (step ``t`` rolls each action out for ``T - t + 1`` legs)."""
-    T = cfg.psdp.horizon
-    return cfg.psdp.m1 * cfg.n_actions * cfg.psdp.m2 * T * (T + 1) // 2
+    """Legs PSDP simulates for ``cfg``: ``m1 A m2 T (T + 1) / 2`` roll-out legs (step ``t``
+    rolls each action out for ``T - t + 1`` legs), plus the hand roll-in's legs
+    (:func:`slampilot.learning.psdp.legs_per_step`)."""
+    return int(sum(legs_per_step(cfg, t) for t in range(1, cfg.psdp.horizon + 1)))
 
 
 @dataclass(frozen=True)
