@@ -49,6 +49,10 @@ LEARNERS = [("ppo", False), ("dqn", False), ("ppo", True), ("sac", True)]
 METRICS = ("pose_uncertainty", "pose_error_sq")
 
 
+# PSDP as the paper runs it, every step from a fresh filter: the setting the saved results were
+# made with (before the hand roll-in became the default; docs/ablation.md measures the two).
+BASE = Config().replace(psdp={"start_states": "fresh"})
+
 def label(algo: str, continuous: bool) -> str:
     return f"{algo}-{'continuous' if continuous else 'discrete'}" if algo == "ppo" else algo
 
@@ -68,7 +72,7 @@ def judge(cfg, controllers: dict, trials: int, T: int, single: bool) -> dict:
 
 
 def run_horizon(T: int, scale: float, trials: int, say) -> dict:
-    cfg = Config().with_overrides([f"psdp.horizon={T}"])
+    cfg = BASE.with_overrides([f"psdp.horizon={T}"])
     m1_full = max(8, int(round(1000 * scale)))
     runs: dict = {"psdp": [], **{label(a, c): [] for a, c in LEARNERS}}
     finals: dict = {}
@@ -116,7 +120,7 @@ def add_psdp_variant(T: int, labels: str, say) -> None:
     ``T`` and judge it on the same held-out trials (a row of its own in the final table)."""
     path = RESULTS / f"baselines_T{T}.json"
     r = json.loads(path.read_text())
-    cfg = Config().with_overrides([f"psdp.horizon={T}"])
+    cfg = BASE.with_overrides([f"psdp.horizon={T}"])
     m1 = max(8, int(round(1000 * r["scale"])))
     c = cfg.with_overrides([f"psdp.m1={m1}", f"psdp.labels={labels}"])
     t0 = time.perf_counter()
@@ -232,9 +236,12 @@ def write_doc(results: list[dict]) -> None:
         if "psdp-regret-weighted" in r["final"]:
             cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} "
                         f"--psdp-labels regret_weighted")
-    paper = {r["horizon"]: psdp_legs(Config().with_overrides([f"psdp.horizon={r['horizon']}"]))
+    paper = {r["horizon"]: psdp_legs(BASE.with_overrides([f"psdp.horizon={r['horizon']}"]))
              for r in results}
     head += ["The results below were made by", "", "```", *cmds, "```", "",
+             "PSDP here starts every step from a fresh filter (`psdp.start_states = \"fresh\"`, "
+             "the paper's protocol), as it did when these results were made; the default hand "
+             "roll-in is measured in [`ablation.md`](ablation.md).", "",
              "Budgets: " + "; ".join(
                  f"T = {r['horizon']}: {r['budget_legs']:,} legs per learner "
                  f"({r['budget_legs'] / paper[r['horizon']]:.3g} x the paper's "
