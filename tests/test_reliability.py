@@ -357,6 +357,17 @@ def test_reproduce_out_read_only_or_under_a_file(tmp_path, capsys):
     one_line_error(rc, err, "--out", "not a folder")
 
 
+def test_reproduce_with_a_bad_config_is_one_line_before_any_work(tmp_path, capsys):
+    out = tmp_path / "rep"
+    rc, _, err = run(capsys, "reproduce", "--config", tmp_path / "missing.toml", "--out", out,
+                     "--quiet")
+    one_line_error(rc, err, "missing.toml")
+    rc, _, err = run(capsys, "reproduce", "--set", "psdp.start_states=uniform", "--out", out,
+                     "--quiet")
+    one_line_error(rc, err, "psdp.start_states")
+    assert not out.exists()
+
+
 def test_drive_plot_to_a_folder_or_a_read_only_folder(tmp_path, capsys):
     rc, out, err = run(capsys, "drive", "--set", "world.landmarks=3", "--plot", tmp_path)
     one_line_error(rc, err, "--plot", "folder")
