@@ -14,7 +14,10 @@ random spline actions from one seeded Generator), three loops drive ``--legs`` l
 
 Each loop runs once untimed first (compilation, caches), then the three alternate ``--repeats``
 times and the best time of each is kept.  The figure of merit is
-``vector_env / engine_kernel`` (the issue asks >= 0.5) and ``vector_env / engine``.
+``vector_env / engine_kernel`` (the issue asks >= 0.5) and ``vector_env / engine``.  A fourth
+timing draws only the standard normals of the same legs' noise streams on one thread; spread
+over the kernel's threads and added to the kernel's time, it bounds what any environment whose
+episodes are ``evaluate``'s trials can reach against the kernel alone.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import json
 import os
 import time
 
+import numba
 import numpy as np
 
 from slampilot.config import Config
@@ -64,6 +68,19 @@ def run_engine(cfg, sim, seed, n_envs, episodes, acts, T, n):
     return time.perf_counter() - t0
 
 
+def run_normals(sc, legs: int, T: int) -> float:
+    """Seconds to draw only the standard normals of ``legs`` legs' noise streams (the sizes of
+    ``sc``'s, one Generator on one thread): the floor under any episode that must be one of
+    ``evaluate``'s trials, whose streams are drawn whole whatever the leg's length."""
+    per_episode = sc.eps_meas[0].size + sc.eps_motion[0].size
+    out = np.empty(per_episode)
+    g = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for _ in range(-(-legs // T)):
+        g.standard_normal(out=out)
+    return time.perf_counter() - t0
+
+
 def run_env(vec, seed, acts):
     t0 = time.perf_counter()
     vec.reset(seed=seed)
@@ -98,8 +115,11 @@ def main(argv=None) -> dict:
     run_engine(cfg, sim, args.seed, B, 1, acts, T, n)
     run_env(vec, args.seed, acts[:T])
     load_before = os.getloadavg()[0]
-    best = {"engine_kernel": np.inf, "engine": np.inf, "vector_env": np.inf}
+    best = {"engine_kernel": np.inf, "engine": np.inf, "vector_env": np.inf,
+            "normals_only_one_thread": np.inf}
     for _ in range(args.repeats):
+        best["normals_only_one_thread"] = min(best["normals_only_one_thread"],
+                                              run_normals(pre[0], legs, T))
         best["engine_kernel"] = min(best["engine_kernel"], run_kernel(cfg, sim, pre, acts, T))
         best["engine"] = min(best["engine"], run_engine(cfg, sim, args.seed, B, episodes, acts,
                                                         T, n))
@@ -109,6 +129,10 @@ def main(argv=None) -> dict:
            "repeats": args.repeats, "seconds": best, "legs_per_second": rates,
            "vector_env_over_engine_kernel": rates["vector_env"] / rates["engine_kernel"],
            "vector_env_over_engine": rates["vector_env"] / rates["engine"],
+           # The best an environment can do that draws evaluate's streams: the draws spread
+           # perfectly over the kernel's threads and then the kernel, one after the other.
+           "draw_bound_over_engine_kernel": (1.0 / (1.0 + rates["engine_kernel"] / (
+               rates["normals_only_one_thread"] * numba.get_num_threads()))),
            "load_before": load_before, "load_after": os.getloadavg()[0]}
     print(f"T={T}, {B} sub-environments, {legs} legs, best of {args.repeats} "
           f"(load {load_before:.1f} -> {res['load_after']:.1f})")
@@ -116,6 +140,8 @@ def main(argv=None) -> dict:
         print(f"  {k:14s} {v:10,.0f} legs/s")
     print(f"  vector env / engine kernel: {res['vector_env_over_engine_kernel']:.2f}")
     print(f"  vector env / engine:        {res['vector_env_over_engine']:.2f}")
+    print(f"  bound from the draws alone / engine kernel: "
+          f"{res['draw_bound_over_engine_kernel']:.2f}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=1)
