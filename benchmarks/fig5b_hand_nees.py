@@ -1,0 +1,49 @@
+"""Which trials carry the hand controller's mean pose NEES on figure 5(b)'s four-leg trials.
+
+Usage: python benchmarks/fig5b_hand_nees.py [--top K]
+
+Drives the hand controller on the 300 four-leg trials of ``slampilot reproduce``'s figure 5(b)
+(the defaults, the same seeds) and prints the mean and median end-of-trial pose NEES, the K
+trials with the largest NEES (landmark count, NEES, true squared pose error, pose trace,
+landmarks seen), and the mean without the top three (docs/reproduction.md).
+"""
+
+import argparse
+
+import numpy as np
+
+from slampilot.config import Config
+from slampilot.controllers import HandController, drive
+from slampilot.evaluation.comparison import evaluation_scenarios
+from slampilot.sim import LegSimulator
+
+SEED = 20060515 + 2  # figure 5(b)'s trials in slampilot reproduce
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--top", type=int, default=5)
+    args = p.parse_args(argv)
+    cfg = Config().replace(psdp={"horizon": 4})
+    sim = LegSimulator(cfg)
+    rows = []
+    for sc in evaluation_scenarios(cfg, 300, 4, list(cfg.eval.landmarks), SEED,
+                                   lookahead=cfg.lookahead):
+        r = drive(sim, HandController(), sc)
+        seen = r.state.seen.sum(axis=1)
+        for i in range(len(sc)):
+            rows.append((sc.landmarks.shape[1], r.pose_nees[i], r.pose_error_sq[i],
+                         r.pose_uncertainty[i], seen[i]))
+    a = np.array(rows)
+    print(f"hand, {len(a)} four-leg trials: mean pose NEES {a[:, 1].mean():.2f}, "
+          f"median {np.median(a[:, 1]):.2f}, mean without the top 3 "
+          f"{np.sort(a[:, 1])[:-3].mean():.2f}")
+    for i in np.argsort(-a[:, 1])[:args.top]:
+        n, nees, err, trace, seen = a[i]
+        print(f"  {int(n):2d} landmarks: NEES {nees:8.1f}, true squared pose error {err:8.3f}, "
+              f"pose trace {trace:7.3f}, {int(seen)} landmarks seen")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
