@@ -5,7 +5,9 @@ Usage: python benchmarks/fig5b_hand_nees.py [--top K]
 Drives the hand controller on the 300 four-leg trials of ``slampilot reproduce``'s figure 5(b)
 (the defaults, the same seeds) and prints the mean and median end-of-trial pose NEES, the K
 trials with the largest NEES (landmark count, NEES, true squared pose error, pose trace,
-landmarks seen), and the mean without the top three (docs/reproduction.md).
+landmarks seen, the nearest landmark's distance from the true start), and the mean without the
+top three; then drives the worst trial again with its nearest landmark moved 2 m further in x,
+everything else the same (docs/reproduction.md).
 """
 
 import argparse
@@ -26,22 +28,32 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     cfg = Config().replace(psdp={"horizon": 4})
     sim = LegSimulator(cfg)
-    rows = []
+    rows, trials = [], []
     for sc in evaluation_scenarios(cfg, 300, 4, list(cfg.eval.landmarks), SEED,
                                    lookahead=cfg.lookahead):
         r = drive(sim, HandController(), sc)
         seen = r.state.seen.sum(axis=1)
+        nearest = np.linalg.norm(sc.landmarks - sc.start_true[:, None, :2], axis=2).min(axis=1)
         for i in range(len(sc)):
             rows.append((sc.landmarks.shape[1], r.pose_nees[i], r.pose_error_sq[i],
-                         r.pose_uncertainty[i], seen[i]))
+                         r.pose_uncertainty[i], seen[i], nearest[i]))
+            trials.append((sc, i))
     a = np.array(rows)
     print(f"hand, {len(a)} four-leg trials: mean pose NEES {a[:, 1].mean():.2f}, "
           f"median {np.median(a[:, 1]):.2f}, mean without the top 3 "
           f"{np.sort(a[:, 1])[:-3].mean():.2f}")
     for i in np.argsort(-a[:, 1])[:args.top]:
-        n, nees, err, trace, seen = a[i]
+        n, nees, err, trace, seen, near = a[i]
         print(f"  {int(n):2d} landmarks: NEES {nees:8.1f}, true squared pose error {err:8.3f}, "
-              f"pose trace {trace:7.3f}, {int(seen)} landmarks seen")
+              f"pose trace {trace:7.3f}, {int(seen)} landmarks seen, nearest landmark "
+              f"{near:.2f} m from the start")
+    sc, i = trials[int(np.argmax(a[:, 1]))]
+    one = sc.subset([i])
+    j = int(np.argmin(np.linalg.norm(one.landmarks[0] - one.start_true[0, :2], axis=1)))
+    one.landmarks[0, j, 0] += 2.0
+    r = drive(sim, HandController(), one)
+    print(f"the worst trial with its nearest landmark moved 2 m: NEES {r.pose_nees[0]:.2f}, "
+          f"true squared pose error {r.pose_error_sq[0]:.3f}")
     return 0
 
 
