@@ -277,17 +277,29 @@ def path_shape(learned, hand) -> dict:
                                                    / hand.path_length_m - 1.0))}
 
 
-def action_means(sim, trials) -> dict:
-    """Mean final pose uncertainty of the hand controller and of every spline action over the
-    same one-leg trials: what the learner could at best reach, per regime (figure 1)."""
+def every_action(sim, trials, chunk: int | None = None):
+    """Drive the hand controller and every spline action on each one-leg trial, on the same
+    noise; yield ``(sub, state, outcome)`` per block of ``chunk`` trials (default: all at
+    once), the ``A + 1`` pairs of a trial side by side, hand first."""
     from .sim import BatchState
 
     S, A = len(trials), sim.n_actions
-    idx = np.repeat(np.arange(S), A + 1)
-    acts = np.tile(np.r_[-1, np.arange(A)], S)
-    out = sim.run(BatchState.fresh(sim.cfg, trials, idx), trials, 0, acts)
-    u = out.uncertainty_after.reshape(S, A + 1).mean(axis=0)
-    d = out.distance.reshape(S, A + 1).mean(axis=0)
+    chunk = chunk or S
+    for lo in range(0, S, chunk):
+        sub = trials if chunk >= S else trials.subset(np.arange(lo, min(S, lo + chunk)))
+        n = len(sub)
+        state = BatchState.fresh(sim.cfg, sub, np.repeat(np.arange(n), A + 1))
+        outcome = sim.run(state, sub, 0, np.tile(np.r_[-1, np.arange(A)], n))
+        yield sub, state, outcome
+
+
+def action_means(sim, trials) -> dict:
+    """Mean final pose uncertainty of the hand controller and of every spline action over the
+    same one-leg trials: what the learner could at best reach, per regime (figure 1)."""
+    ((_, _, out),) = every_action(sim, trials)
+    A = sim.n_actions
+    u = out.uncertainty_after.reshape(-1, A + 1).mean(axis=0)
+    d = out.distance.reshape(-1, A + 1).mean(axis=0)
     best = int(np.argmin(u[1:]))
     return {"hand_mean_pose_uncertainty": float(u[0]),
             "best_spline": best, "best_spline_mean_pose_uncertainty": float(u[1 + best]),
@@ -309,20 +321,14 @@ def grid_ceiling(sim, scenario_sets) -> dict:
     scenario_sets : list of Scenarios
         One-leg trials (those of figure 3: one set per landmark count).
     """
-    from .sim import BatchState
-
     A = sim.n_actions
     pose, mapu = [], []
     for trials in scenario_sets:
-        S = len(trials)
-        for lo in range(0, S, 8):  # a few trials at a time: S (A + 1) filters at once
-            sub = trials.subset(np.arange(lo, min(S, lo + 8)))
-            n = len(sub)
-            st = BatchState.fresh(sim.cfg, sub, np.repeat(np.arange(n), A + 1))
-            sim.run(st, sub, 0, np.tile(np.r_[-1, np.arange(A)], n))
+        # a few trials at a time: a block holds 8 (A + 1) filters with their maps
+        for sub, st, _ in every_action(sim, trials, chunk=8):
             m = st.metrics(sub, sim.cfg.world.size)
-            pose.append(m["pose_uncertainty"].reshape(n, A + 1))
-            mapu.append(m["map_uncertainty"].reshape(n, A + 1))
+            pose.append(m["pose_uncertainty"].reshape(len(sub), A + 1))
+            mapu.append(m["map_uncertainty"].reshape(len(sub), A + 1))
     pose, mapu = np.concatenate(pose), np.concatenate(mapu)
     better_p = pose[:, 1:] < pose[:, :1]
     better_m = mapu[:, 1:] < mapu[:, :1]
