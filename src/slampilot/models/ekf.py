@@ -75,7 +75,7 @@ def ekf_predict_upper(mu, P, n, dtrans, drot, coef, scale):
     r00 = P[0, 0] + g02 * p02
     r01 = P[0, 1] + g02 * p12
     r11 = P[1, 1] + g12 * p12
-    for k in range(3, n):
+    for k in range(np.uint64(3), np.uint64(n)):  # unsigned: see the module text
         P[0, k] += g02 * P[2, k]
         P[1, k] += g12 * P[2, k]
     P[0, 2] = t02
@@ -133,8 +133,9 @@ def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate,
 @njit(cache=True, inline="always")
 def mirror_upper(P, n):
     """Copy the upper triangle of the active block ``P[:n, :n]`` onto its lower triangle."""
-    for k in range(n):
-        for m in range(k + 1, n):
+    un = np.uint64(n)
+    for k in range(un):
+        for m in range(k + np.uint64(1), un):
             P[m, k] = P[k, m]
 
 
@@ -236,12 +237,14 @@ def ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b,
     h10 = dy / q
     h11 = -dx / q
     # P H^T, (n, 2), as rows 0 and 1 of work.
-    for k in range(n):
+    un = np.uint64(n)
+    one, two, ui, ui1 = np.uint64(1), np.uint64(2), np.uint64(i), np.uint64(i + 1)
+    for k in range(un):
         pk0 = P[0, k]
-        pk1 = P[1, k] if k >= 1 else P[0, 1]
-        pk2 = P[2, k] if k >= 2 else P[k, 2]
-        pki = P[k, i] if k <= i else P[i, k]
-        pki1 = P[k, i + 1] if k <= i + 1 else P[i + 1, k]
+        pk1 = P[1, k] if k >= one else P[0, 1]
+        pk2 = P[2, k] if k >= two else P[k, 2]
+        pki = P[k, i] if k <= ui else P[i, k]
+        pki1 = P[k, i + 1] if k <= ui1 else P[i + 1, k]
         work[0, k] = h00 * (pk0 - pki) + h01 * (pk1 - pki1)
         work[1, k] = h10 * (pk0 - pki) + h11 * (pk1 - pki1) - pk2
     s00 = h00 * (work[0, 0] - work[0, i]) + h01 * (work[0, 1] - work[0, i + 1]) + var_r
@@ -258,7 +261,7 @@ def ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b,
     if nis > gate:
         return -2.0
     # K = P H^T S^-1 (rows 2 and 3 of work) and the mean.
-    for k in range(n):
+    for k in range(un):
         if invariant:
             work[4, k] = mu[k]
         k0 = work[0, k] * i00 + work[1, k] * i01
@@ -268,12 +271,7 @@ def ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b,
         mu[k] += k0 * nu0 + k1 * nu1
     mu[2] = wrap(mu[2])
     if not invariant:
-        # P -= K PHt^T on the upper triangle.
-        for k in range(n):
-            k0 = work[2, k]
-            k1 = work[3, k]
-            for m in range(k, n):
-                P[k, m] = P[k, m] - (k0 * work[0, m] + k1 * work[1, m])
+        textbook_upper(P, work, n)
         return nis
     # The right-invariant update: the mean through the exponential, the anchor vector c.
     invariant_mean(mu, n, work[4], work[5])
@@ -282,20 +280,74 @@ def ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b,
         work[6, m] = P[m, 2] - (work[2, m] * work[0, 2] + work[3, m] * work[1, 2])
     k0 = work[2, 2]
     k1 = work[3, 2]
-    for m in range(2, n):
+    for m in range(np.uint64(2), un):
         work[6, m] = P[2, m] - (k0 * work[0, m] + k1 * work[1, m])
     p22 = work[6, 2]
-    # One pass: the textbook update, then A (.) A^T, entry by entry.
-    for k in range(n):
-        k0 = work[2, k]
-        k1 = work[3, k]
-        ck = work[5, k]
-        pk = work[6, k]
-        qk = p22 * ck
-        for m in range(k, n):
-            v = P[k, m] - (k0 * work[0, m] + k1 * work[1, m])
-            P[k, m] = v + ck * work[6, m] + pk * work[5, m] + qk * work[5, m]
+    invariant_upper(P, work, n, p22)
     return nis
+
+
+@njit(cache=True, inline="always")
+def textbook_upper(P, work, n):
+    """``P -= K (P H^T)^T`` on the upper triangle of the active block, ``K`` in rows 2 and 3 of
+    ``work`` and ``P H^T`` in rows 0 and 1.
+
+    Two rows at a time: each entry of the work rows is loaded once for both (the pass is bound
+    by loads, not arithmetic); every entry goes through the same operations as one row at a
+    time.  Loop indices are unsigned so that no negative-index wrap-around is computed and the
+    inner loop runs in SIMD lanes.
+    """
+    k = 0
+    while k + 1 < n:
+        a0 = work[2, k]
+        a1 = work[3, k]
+        b0 = work[2, k + 1]
+        b1 = work[3, k + 1]
+        P[k, k] = P[k, k] - (a0 * work[0, k] + a1 * work[1, k])
+        for m in range(np.uint64(k + 1), np.uint64(n)):
+            w0 = work[0, m]
+            w1 = work[1, m]
+            P[k, m] = P[k, m] - (a0 * w0 + a1 * w1)
+            P[k + 1, m] = P[k + 1, m] - (b0 * w0 + b1 * w1)
+        k += 2
+    if k < n:
+        P[k, k] = P[k, k] - (work[2, k] * work[0, k] + work[3, k] * work[1, k])
+
+
+@njit(cache=True, inline="always")
+def invariant_upper(P, work, n, p22):
+    """The right-invariant update's covariance pass on the upper triangle: the textbook
+    update, then the re-anchoring ``A (.) A^T``, entry by entry (``work``: rows 0 and 1
+    ``P H^T``, 2 and 3 ``K``, 5 the anchor vector ``c``, 6 the textbook update's row 2;
+    ``p22`` its entry (2, 2)).  Two rows at a time, as :func:`textbook_upper`."""
+    k = 0
+    while k + 1 < n:
+        a0 = work[2, k]
+        a1 = work[3, k]
+        ac = work[5, k]
+        ap = work[6, k]
+        aq = p22 * ac
+        b0 = work[2, k + 1]
+        b1 = work[3, k + 1]
+        bc = work[5, k + 1]
+        bp = work[6, k + 1]
+        bq = p22 * bc
+        v = P[k, k] - (a0 * work[0, k] + a1 * work[1, k])
+        P[k, k] = v + ac * work[6, k] + ap * work[5, k] + aq * work[5, k]
+        for m in range(np.uint64(k + 1), np.uint64(n)):
+            w0 = work[0, m]
+            w1 = work[1, m]
+            w5 = work[5, m]
+            w6 = work[6, m]
+            v = P[k, m] - (a0 * w0 + a1 * w1)
+            P[k, m] = v + ac * w6 + ap * w5 + aq * w5
+            u = P[k + 1, m] - (b0 * w0 + b1 * w1)
+            P[k + 1, m] = u + bc * w6 + bp * w5 + bq * w5
+        k += 2
+    if k < n:
+        ac = work[5, k]
+        v = P[k, k] - (work[2, k] * work[0, k] + work[3, k] * work[1, k])
+        P[k, k] = v + ac * work[6, k] + work[6, k] * work[5, k] + (p22 * ac) * work[5, k]
 
 
 @njit(cache=True, inline="always")

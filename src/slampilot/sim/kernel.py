@@ -92,12 +92,13 @@ def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
 
 
 @njit(cache=True, inline="always")
-def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot, n_seen, prm,
+def sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, n_seen, prm,
                      work, discs):
     """Measure every landmark within range and field of view of the true pose (and, with
     ``prm.occlude``, in line of sight past the obstacles ``discs`` (K, 3)) and fuse each
-    measurement into filter ``b`` in landmark order; ``ez_k`` (N, 2) are this step's draws.
-    Works on the upper triangle of ``P[b]`` (see :func:`run_one_leg`)."""
+    measurement into one leg's filter (``mu`` (D,), ``P`` (D, D), ``slot_of`` and
+    ``lm_of_slot`` (N,), ``n_seen`` (1,)) in landmark order; ``ez[k]`` (N, 2) are this step's
+    draws.  Works on the upper triangle of ``P`` (see :func:`run_one_leg`)."""
     max_range = prm.max_range
     # Slightly above max_range^2, so that rounding never drops a landmark the sqrt test keeps.
     max_range2 = max_range * max_range * (1.0 + 1e-12)
@@ -116,28 +117,28 @@ def sense_and_update(b, tx, ty, tth, landmarks, ez_k, mu, P, slot_of, lm_of_slot
         if prm.occlude > 0.0 and segment_blocked_nb(discs, tx, ty, landmarks[j, 0],
                                                     landmarks[j, 1]):
             continue
-        zr = rng + prm.range_std * ez_k[j, 0]
-        zb = wrap(brg + prm.bearing_std * ez_k[j, 1])
-        ekf_observe_upper(mu[b], P[b], slot_of[b], lm_of_slot[b], n_seen[b:b + 1], j, zr, zb,
-                          prm.var_range, prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
+        zr = rng + prm.range_std * ez[k, j, 0]
+        zb = wrap(brg + prm.bearing_std * ez[k, j, 1])
+        ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, zr, zb, prm.var_range,
+                          prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
 
 
 @njit(cache=True, inline="always")
 def record_step(rec, b, step, tx, ty, tth, mu, P):
-    """Store step ``step`` of leg ``b``: true pose, estimated pose, pose covariance (read
-    from the upper triangle of ``P[b]``)."""
+    """Store step ``step`` of leg ``b``: true pose, estimated pose (from the leg's ``mu``
+    (D,)), pose covariance (read from the upper triangle of the leg's ``P`` (D, D))."""
     rec.true_path[b, step, 0] = tx
     rec.true_path[b, step, 1] = ty
     rec.true_path[b, step, 2] = tth
     for q in range(3):
-        rec.est_path[b, step, q] = mu[b, q]
+        rec.est_path[b, step, q] = mu[q]
         for r_ in range(3):
-            rec.pose_covs[b, step, q, r_] = P[b, min(q, r_), max(q, r_)]
+            rec.pose_covs[b, step, q, r_] = P[min(q, r_), max(q, r_)]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, coef_true,
-                coef_filt, rec, record, discs):
+                coef_filt, rec, record, discs, work, pts, cum):
     """Drive leg ``b`` of the batch ``st`` to its waypoint ``(wx, wy)``.
 
     ``landmarks`` (N, 2) is the leg's world and ``discs`` (K, 3) its obstacles, ``em`` (M, 2)
@@ -159,11 +160,15 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     ``P[b]`` is the full symmetric matrix between legs, the same bit for bit as with updates
     that mirror every entry.
     """
-    mu, P = st.mu, st.P
+    # The leg's own rows, taken once: a view made inside the step loop costs an atomic
+    # reference-count increment and decrement each time (8 % of the engine's time when the
+    # views were taken per measurement).
+    mu = st.mu[b]
+    P = st.P[b]
+    slot_of = st.slot_of[b]
+    lm_of_slot = st.lm_of_slot[b]
+    n_seen = st.n_seen[b:b + 1]
     M = em.shape[0]
-    work = np.empty((WORK_ROWS, P.shape[1]))
-    pts = np.empty((SPLINE_RESOLUTION, 2))
-    cum = np.empty(SPLINE_RESOLUTION)
     r_arrive2 = prm.arrival_radius * prm.arrival_radius
     tx = st.true_pose[b, 0]
     ty = st.true_pose[b, 1]
@@ -171,13 +176,13 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     if prm.sense_at_start > 0.0 and not st.sensed[b]:
         # A fresh robot looks around before it moves.  The last row of the leg's measurement
         # stream is never reached by a step (the cap is below M), so it is this look's noise.
-        sense_and_update(b, tx, ty, tth, landmarks, ez[M - 1], mu, P, st.slot_of,
-                         st.lm_of_slot, st.n_seen, prm, work, discs)
+        sense_and_update(tx, ty, tth, landmarks, ez, M - 1, mu, P, slot_of, lm_of_slot,
+                         n_seen, prm, work, discs)
     st.sensed[b] = True
 
-    ex = mu[b, 0]
-    ey = mu[b, 1]
-    total = plan(ex, ey, mu[b, 2], wx, wy, action, action_params, pts, cum)
+    ex = mu[0]
+    ey = mu[1]
+    total = plan(ex, ey, mu[2], wx, wy, action, action_params, pts, cum)
     cap = step_cap(total, prm.dtrans, prm.step_factor, prm.step_margin)
 
     idx = 0
@@ -197,8 +202,7 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         record_step(rec, b, 0, tx, ty, tth, mu, P)
     while not arrived and steps < cap and not collided:
         u_trans, u_rot, idx, turning, e_prev = control(
-            action, mu[b, 0], mu[b, 1], mu[b, 2], wx, wy, pts, cum, idx, turning, first, e_prev,
-            prm)
+            action, mu[0], mu[1], mu[2], wx, wy, pts, cum, idx, turning, first, e_prev, prm)
         first = False
         k = steps % M  # streams are periodic past their length
         px, py, pth = tx, ty, tth
@@ -207,19 +211,19 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
             tx, ty, tth, d = px, py, pth, 0.0
             collided = True
         dist += d
-        ekf_predict_upper(mu[b], P[b], 3 + 2 * st.n_seen[b], u_trans, u_rot, coef_filt,
+        ekf_predict_upper(mu, P, 3 + 2 * n_seen[0], u_trans, u_rot, coef_filt,
                           prm.filter_scale)
-        sense_and_update(b, tx, ty, tth, landmarks, ez[k], mu, P, st.slot_of, st.lm_of_slot,
-                         st.n_seen, prm, work, discs)
+        sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, n_seen,
+                         prm, work, discs)
         steps += 1
-        ex = mu[b, 0]
-        ey = mu[b, 1]
+        ex = mu[0]
+        ey = mu[1]
         if check_corridor:
             deviation = max(deviation, segment_distance_nb(ex, ey, sx, sy, wx, wy))
         arrived = (ex - wx) ** 2 + (ey - wy) ** 2 <= r_arrive2
         if record and steps < rec.true_path.shape[1]:
             record_step(rec, b, steps, tx, ty, tth, mu, P)
-    mirror_upper(P[b], 3 + 2 * st.n_seen[b])
+    mirror_upper(P, 3 + 2 * n_seen[0])
     st.true_pose[b, 0] = tx
     st.true_pose[b, 1] = ty
     st.true_pose[b, 2] = tth
@@ -269,7 +273,9 @@ def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec
             b, st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1], actions[b],
             action_params, eps_motion[noise_index[b], leg_index[b]],
             eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt, rec, record,
-            obstacles[lm_index[b] if has_obstacles else 0])
+            obstacles[lm_index[b] if has_obstacles else 0],
+            np.empty((WORK_ROWS, st.P.shape[1])), np.empty((SPLINE_RESOLUTION, 2)),
+            np.empty(SPLINE_RESOLUTION))
         steps_out[b] = s
         failed_out[b] = f
         dist_out[b] = d
