@@ -8,8 +8,9 @@ so the figures are latencies rather than throughputs:
 * ``wrap``: ``geometry.wrap`` (``(a + pi) % 2 pi - pi``: an fmod call), against the same with
   the fmod skipped for angles already in [-pi, pi) (``wrap_branch``, not bitwise the same);
 * ``atan2``, ``sin + cos``, ``sqrt``;
-* the engine's update loop (``bench._rank2_loop``: triangle, mirrored) and the same update on
-  whole contiguous rows (``bench._full_rows_loop``), microseconds per update at n = 13 (the mean
+* the engine's update loop (``costmodel.engine_update_loop``: the gain, then the engine's own
+  pass on the upper triangle) and the same update on whole contiguous rows
+  (``costmodel.full_rows_update_loop``), microseconds per update at n = 13 (the mean
   active dimension of an update at the default config) and n = 33 (all 15 landmarks).
 """
 
@@ -23,7 +24,7 @@ import time
 import numpy as np
 from numba import njit
 
-from engine import _full_rows_loop, _rank2_loop
+from slampilot.costmodel import engine_update_loop, full_rows_update_loop
 from slampilot.models.geometry import wrap
 
 
@@ -82,17 +83,18 @@ def main(argv=None) -> int:
         A = rng.standard_normal((n, n))
         P = A @ A.T
         mu = np.zeros(n)
-        pht = 1e-4 * rng.standard_normal((n, 2))
-        ph0, ph1 = pht[:, 0].copy(), pht[:, 1].copy()
+        work = 1e-4 * rng.standard_normal((7, n))
+        ph0, ph1 = work[0].copy(), work[1].copy()
         r = int(5e7 / (n * n))
-        _rank2_loop(P, mu, pht, 1.0, 0.1, 1.0, 0.1, 0.1, 1)
-        _full_rows_loop(P, mu, ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1, 1)
+        engine_update_loop(P, mu, work, 1.0, 0.1, 1.0, 0.1, 0.1, 1, False)
+        full_rows_update_loop(P, mu, ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1, 1)
         out["us_per_update"][f"engine loop n={n}"] = best(
-            lambda P=P, mu=mu, pht=pht, r=r: _rank2_loop(P, mu, pht, 1.0, 0.1, 1.0, 0.1, 0.1, r)
+            lambda P=P, mu=mu, work=work, r=r: engine_update_loop(P, mu, work, 1.0, 0.1, 1.0, 0.1,
+                                                                  0.1, r, False)
         ) / r * 1e6
         out["us_per_update"][f"full rows n={n}"] = best(
-            lambda P=P, mu=mu, ph0=ph0, ph1=ph1, r=r: _full_rows_loop(P, mu, ph0, ph1, 1.0, 0.1,
-                                                                      1.0, 0.1, 0.1, r)
+            lambda P=P, mu=mu, ph0=ph0, ph1=ph1, r=r: full_rows_update_loop(
+                P, mu, ph0, ph1, 1.0, 0.1, 1.0, 0.1, 0.1, r)
         ) / r * 1e6
     for k, v in out["ns_per_call"].items():
         print(f"{k:<14} {v:7.1f} ns")

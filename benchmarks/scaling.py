@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from engine import bench_cost_model, machine_rates
+from slampilot.costmodel import bench_cost_model, machine_rates
 from slampilot.config import load_config
 from slampilot.learning.psdp import fit_step, n_chunks, step_chunk
 

@@ -76,18 +76,18 @@ def test_engine_harness_quick(engine, tmp_path, capsys):
     assert "projected" in text and "legs/s" in text and "GFLOP/s" in text
 
 
-def test_flop_formulas(engine):
-    flops_predict, flops_init, flops_update = (engine.flops_predict, engine.flops_init,
-                                               engine.flops_update)
+def test_flop_formulas():
+    from slampilot.costmodel import flops_init, flops_predict, flops_update
+
     assert flops_predict(3) == 4 * 3 + 37 == 49
     assert flops_init(3) == 4 * 3 + 33 == 45
     assert flops_update(5) == 2 * 25 + 21 * 5 + 50 == 205
     assert np.array_equal(flops_update(np.array([3, 33])), [2 * 9 + 63 + 50, 2 * 1089 + 693 + 50])
 
 
-def test_leg_flops_by_hand(engine):
-    leg_flops, flops_predict, flops_init, flops_update = (
-        engine.leg_flops, engine.flops_predict, engine.flops_init, engine.flops_update)
+def test_leg_flops_by_hand():
+    from slampilot.costmodel import flops_init, flops_predict, flops_update, leg_flops
+
     path = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.4, 0.0, 0.0]])
     # Landmark 0 in range at both steps, landmark 1 out of range throughout.
     lm = np.array([[5.0, 0.0], [30.0, 30.0]])

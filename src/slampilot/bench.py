@@ -1,7 +1,10 @@
 """``slampilot bench``: a short probe of the engine's speed, measured side by side in one run.
 
 * legs per second of the compiled engine and of the plain NumPy reference on the same random
-  legs, their ratio, and a check that the two agree;
+  legs, their ratio, and a check that the two agree, for the default filter and the textbook
+  EKF;
+* the cost model (:mod:`slampilot.costmodel`): filter flops per leg counted from the kernel,
+  the engine's GFLOP/s on one thread and the machine's measured rate on the same operation;
 * decisions per second of a four-step policy, one state at a time and batched;
 * the projected wall time of the paper's four-step training from those rates.
 
@@ -329,15 +332,33 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
     t_start = time.perf_counter()
     say("legs: engine and reference")
     legs_r = bench_legs(cfg, legs, reference_legs, seed)
-    say("legs: the textbook filter on the same legs")
+    say("legs: the textbook filter on the same legs, engine and reference")
     old = cfg.replace(filter={"kind": "ekf", "sense_at_start": False})
-    textbook = bench_legs(old, legs, 0, seed)["legs_per_second"]
+    textbook_r = bench_legs(old, legs, reference_legs, seed)
+    textbook = textbook_r["legs_per_second"]
     default_again = bench_legs(cfg, legs, 0, seed)["legs_per_second"]
     filters = {"default": {"kind": cfg.filter.kind, "sense_at_start": cfg.filter.sense_at_start,
                            "legs_per_second": default_again},
                "textbook": {"kind": "ekf", "sense_at_start": False,
-                            "legs_per_second": textbook},
+                            "legs_per_second": textbook,
+                            "reference_legs_per_second": textbook_r["reference_legs_per_second"],
+                            "speedup_vs_reference": textbook_r["speedup_vs_reference"],
+                            "agree": textbook_r["agree"],
+                            "max_abs_diff": textbook_r["max_abs_diff"]},
                "cost_ratio": textbook / default_again}
+    say("cost model: flops per leg against the machine's rate, one thread")
+    from .costmodel import bench_cost_model, machine_rates  # it imports this module
+
+    rates = machine_rates(quick=True)
+    cost = {}
+    for name, c in (("default", cfg), ("textbook", old)):
+        cm = bench_cost_model(c, n_legs=300 if quick else 1000, seed=seed, later_legs=0,
+                              rates=rates, repeats=2)
+        cost[name] = {k: cm[k] for k in ("flops_per_leg", "achieved_gflops",
+                                         "engine_legs_per_second", "mean_n_at_update",
+                                         "updates_per_step", "peak_gflops_per_core",
+                                         "fraction_of_peak", "fraction_of", "seen_check")}
+    cost["machine"] = rates
     if policy is None:
         say("training the representative four-step policy")
         policy, pol_info = representative_policy(cfg, m1=200 if quick else 1000, threads=1,
@@ -363,6 +384,7 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         "projected_paper_T4_s": proj["seconds"],
         "legs": legs_r,
         "filters": filters,
+        "cost_model": cost,
         "decisions": dec,
         "policy": pol_info,
         "policy_horizon": policy.horizon,

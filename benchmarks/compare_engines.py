@@ -1,0 +1,143 @@
+"""The leg engine of this checkout against the engine of an earlier commit, side by side.
+
+    python benchmarks/compare_engines.py --base REV [--rounds 3] [--legs 2000] [--train 1,4]
+                                         [--json OUT]
+
+The earlier commit is checked out into a temporary git worktree (removed afterwards). Then, in
+alternating processes (``--rounds`` times each, best kept, so a load that comes and goes hits
+both alike), both trees drive the same ``--legs`` random first legs (``slampilot.bench``'s
+kind: random scenario, random action, fresh filter) on **one** numba thread, for the default
+filter and for the textbook EKF, and save their final states. Reported: legs/s of each, the
+ratio, and whether the two engines' results are the same bit for bit (means, covariances,
+true poses, steps, failures, distances, rewards).
+
+``--train 1,4`` also runs ``slampilot train`` of the paper's protocol with horizon 1 and 4 in
+both trees (all cores, the defaults otherwise), and compares the wall time and the policy
+files' bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+# Run in a child process with one tree's sources first on the path: legs/s on one thread,
+# best of a few repeats, and the final state saved for the bitwise check.
+CHILD = r"""
+import sys, time, numpy as np
+from slampilot.config import Config
+from slampilot.bench import random_legs
+from slampilot.sim import BatchState, LegSimulator, Scenarios
+kind, n, reps, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+cfg = Config()
+if kind == "ekf":
+    cfg = cfg.replace(filter={"kind": "ekf", "sense_at_start": False})
+sim = LegSimulator(cfg, threads=1)
+rngs, actions = random_legs(cfg, n, 0, sim.n_actions)
+sc = Scenarios.from_generators(cfg, rngs, 1)
+best = float("inf")
+for r in range(reps + 1):  # the first run compiles or loads the kernel: not timed
+    st = BatchState.fresh(cfg, sc)
+    t0 = time.perf_counter()
+    res = sim.run(st, sc, 0, actions)
+    if r:
+        best = min(best, time.perf_counter() - t0)
+np.savez(out, mu=st.mu, P=st.P, true_pose=st.true_pose, steps=res.steps, failed=res.failed,
+         distance=res.distance, reward=res.reward)
+print(n / best)
+"""
+
+
+def child(tree: Path, kind: str, legs: int, reps: int, out: Path) -> float:
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-c", CHILD, kind, str(legs), str(reps), str(out)],
+                       env=env, capture_output=True, text=True, check=True)
+    return float(r.stdout.strip().splitlines()[-1])
+
+
+def same_bits(a: Path, b: Path) -> dict:
+    import numpy as np
+
+    x, y = np.load(a), np.load(b)
+    return {k: bool(np.array_equal(x[k], y[k], equal_nan=True)) for k in x.files}
+
+
+def train(tree: Path, horizon: int, out: Path) -> float:
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "slampilot", "train", "--set",
+                    f"psdp.horizon={horizon}", "--out", str(out), "--quiet", "--force"],
+                   env=env, check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--base", required=True, help="the earlier commit (any git revision)")
+    p.add_argument("--rounds", type=int, default=3, help="alternating runs of each (default 3)")
+    p.add_argument("--legs", type=int, default=2000, help="legs per run (default 2000)")
+    p.add_argument("--reps", type=int, default=3, help="timed repeats within a run (default 3)")
+    p.add_argument("--train", default="", help="also time `slampilot train` at these horizons")
+    p.add_argument("--json", default=None, metavar="OUT")
+    args = p.parse_args(argv)
+    horizons = [int(h) for h in args.train.split(",") if h]
+    result = {"base": args.base, "head": subprocess.run(
+        ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+        text=True).stdout.strip(), "legs": args.legs, "rounds": args.rounds,
+        "load_before": os.getloadavg()[0], "engine": {}, "train": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        base = tmp / "base"
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base),
+                        args.base], check=True, capture_output=True)
+        try:
+            trees = {"base": base, "head": REPO}
+            for kind in ("inekf", "ekf"):
+                best = {"base": 0.0, "head": 0.0}
+                for _ in range(args.rounds):
+                    for name, tree in trees.items():
+                        rate = child(tree, kind, args.legs, args.reps, tmp / f"{name}_{kind}.npz")
+                        best[name] = max(best[name], rate)
+                bits = same_bits(tmp / f"base_{kind}.npz", tmp / f"head_{kind}.npz")
+                result["engine"][kind] = {
+                    "base_legs_per_second": best["base"], "head_legs_per_second": best["head"],
+                    "ratio": best["head"] / best["base"], "identical": bits,
+                    "all_identical": all(bits.values())}
+                print(f"{kind:>5}: base {best['base']:8.0f} legs/s, head {best['head']:8.0f} "
+                      f"legs/s on one thread: {best['head'] / best['base']:.2f}x; results "
+                      f"{'identical bit for bit' if all(bits.values()) else 'DIFFER: ' + str(bits)}")
+            for h in horizons:
+                secs, files = {}, {}
+                for name, tree in trees.items():
+                    files[name] = tmp / f"{name}_T{h}.policy"
+                    secs[name] = train(tree, h, files[name])
+                same = files["base"].read_bytes() == files["head"].read_bytes()
+                result["train"][str(h)] = {"base_s": secs["base"], "head_s": secs["head"],
+                                           "ratio": secs["base"] / secs["head"],
+                                           "same_policy_bytes": same}
+                print(f"train T={h}: base {secs['base']:.1f} s, head {secs['head']:.1f} s wall "
+                      f"({secs['base'] / secs['head']:.2f}x); policy bytes "
+                      f"{'the same' if same else 'DIFFER'}")
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
+                           capture_output=True)
+    result["load_after"] = os.getloadavg()[0]
+    print(f"load average {result['load_before']:.2f} -> {result['load_after']:.2f} on "
+          f"{os.cpu_count()} CPUs")
+    if args.json:
+        from slampilot.fileio import atomic_write_json
+
+        atomic_write_json(args.json, result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
