@@ -74,7 +74,7 @@ def train(tree: Path, horizon: int, out: Path) -> float:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"))
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "slampilot", "train", "--set",
-                    f"psdp.horizon={horizon}", "--out", str(out), "--quiet", "--force"],
+                    f"psdp.horizon={horizon}", "--out", str(out), "--quiet"],
                    env=env, check=True, capture_output=True)
     return time.perf_counter() - t0
 

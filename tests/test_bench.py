@@ -50,6 +50,14 @@ def test_bench_probe_cli(tmp_path, capsys):
     # 1.6 million legs of roll-outs and 6,000 of the hand roll-in (m1 (t - 1) for step t)
     assert p["counts"]["legs"] == 1_606_000 and p["counts"]["decisions"] == 960_000
     assert sum(p["parts_s"].values()) == pytest.approx(r["projected_paper_T4_s"])
+    t = r["filters"]["textbook"]
+    assert t["agree"] and t["speedup_vs_reference"] > 0
+    for kind in ("default", "textbook"):
+        c = r["cost_model"][kind]
+        assert c["seen_check"]["mismatched"] == 0
+        assert 0 < c["fraction_of_peak"] <= 1 and c["achieved_gflops"] > 0
+    assert r["cost_model"]["default"]["flops_per_leg"] > r["cost_model"]["textbook"]["flops_per_leg"]
+    assert "GFLOP/s" in text and "peak" in text
     assert "projected" in text and "legs/s" in text
 
 
@@ -153,3 +161,29 @@ def test_projection_from_rates_by_hand():
     assert p["counts"]["decisions"] == 1000 * 160 * (3 + 2 + 1 + 0) == 960_000
     assert p["parts_s"] == pytest.approx({"legs": 160.0, "decisions": 24.0, "fits": 12.0})
     assert p["seconds"] == pytest.approx(196.0)
+
+
+@pytest.mark.parametrize("invariant", [False, True])
+def test_engine_update_loop_is_the_engines_update(invariant):
+    """The cost model's loop runs the engine's own pass: one rep against the formula in NumPy
+    (upper triangle; the invariant pass adds c p2^T + p2 c^T + p22 c c^T)."""
+    from slampilot.costmodel import engine_update_loop, update_flops
+
+    rng = np.random.default_rng(4)
+    n = 11
+    A = rng.standard_normal((n, n))
+    P = A @ A.T
+    mu = rng.standard_normal(n)
+    work = rng.standard_normal((7, n))
+    i00, i01, i11, nu0, nu1 = 0.9, 0.1, 0.7, 0.3, -0.2
+    K = np.stack([work[0] * i00 + work[1] * i01, work[0] * i01 + work[1] * i11])
+    want = P - K.T @ work[:2]
+    if invariant:
+        c, p2 = work[5], work[6]
+        want = want + np.outer(c, p2) + np.outer(p2, c) + 1e-3 * np.outer(c, c)
+    got_P, got_mu, w = P.copy(), mu.copy(), work.copy()
+    engine_update_loop(got_P, got_mu, w, i00, i01, i11, nu0, nu1, 1, invariant)
+    iu = np.triu_indices(n)
+    np.testing.assert_allclose(got_P[iu], want[iu], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got_mu, mu + K.T @ [nu0, nu1], rtol=1e-12, atol=1e-12)
+    assert update_flops(n, invariant) == (5 * n * n + 16 * n if invariant else 2 * n * n + 12 * n)

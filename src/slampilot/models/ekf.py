@@ -13,6 +13,10 @@ Many filters share the same kernels through a leading batch axis: ``mu`` (B, D),
 ``slot_of`` and ``lm_of_slot`` (B, N), ``n_seen`` (B,).  The rollout engine advances thousands
 of such filters in parallel; :class:`EKFSLAM` is the one-filter convenience wrapper.
 
+Loops that index arrays use unsigned indices (``np.uint64``): numba then computes no
+negative-index wrap-around and LLVM vectorises the loops; the arithmetic, and so every bit of
+the result, is the same.
+
 Updates are sequential per landmark (in the order given) in the covariance form
 ``P - K S K^T``, computed on one triangle and mirrored, so ``P`` is exactly symmetric; the NumPy
 reference (:mod:`slampilot.models.reference`) uses the Joseph form and the tests hold the two

@@ -19,7 +19,12 @@ when corridors are checked, the estimate's distance from the leg's corridor line
 one leg.  The stage functions (and the filter's kernels they call) are inlined into
 :func:`run_one_leg` by numba (``inline="always"``): as separate compiled functions, their calls
 (each passing a dozen array structures and the parameter tuple) cost the engine 5 to 6 % of
-its speed against 0.1.0's single-function kernel, with the same results bit for bit.  Arrays travel in the named tuples of :mod:`slampilot.sim.arrays`; the parameters in a
+its speed against 0.1.0's single-function kernel, with the same results bit for bit.
+:func:`run_one_leg` is compiled without numba's reference counting (``_nrt=False``; its scratch
+arrays come from :func:`run_legs_kernel`): with it, the array arguments of every inlined stage
+were counted up and down atomically at each step and each measurement, 8 to 9 % of the
+engine's time (``docs/benchmarks.md``).  Arrays travel in the named tuples of
+:mod:`slampilot.sim.arrays`; the parameters in a
 :class:`~slampilot.sim.params.KernelParams`.  Noise is read from pre-drawn standard-normal
 streams, modulo their length (see :class:`~slampilot.sim.scenarios.Scenarios`).
 """
@@ -142,7 +147,9 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     """Drive leg ``b`` of the batch ``st`` to its waypoint ``(wx, wy)``.
 
     ``landmarks`` (N, 2) is the leg's world and ``discs`` (K, 3) its obstacles, ``em`` (M, 2)
-    and ``ez`` (M, N, 2) its noise streams.  Returns ``(steps, failed, distance travelled,
+    and ``ez`` (M, N, 2) its noise streams; ``work`` (WORK_ROWS, D), ``pts``
+    (SPLINE_RESOLUTION, 2) and ``cum`` (SPLINE_RESOLUTION,) are scratch space (this function
+    allocates nothing: it is compiled without reference counting).  Returns ``(steps, failed, distance travelled,
     left the corridor, collided, largest distance from the corridor's centre line)``.
 
     A true step that would end inside an obstacle is a collision: the robot stays where it
@@ -160,9 +167,7 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     ``P[b]`` is the full symmetric matrix between legs, the same bit for bit as with updates
     that mirror every entry.
     """
-    # The leg's own rows, taken once: a view made inside the step loop costs an atomic
-    # reference-count increment and decrement each time (8 % of the engine's time when the
-    # views were taken per measurement).
+    # The leg's own rows, taken once.
     mu = st.mu[b]
     P = st.P[b]
     slot_of = st.slot_of[b]
