@@ -173,6 +173,19 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
         "its localisation error, which grows over an exploration, is judged by the "
         "collisions of the true path); more than half the width is a corridor exit. Planned "
         "legs are at most 15 m (`mdp.max_leg`, the legs the policies are trained on).",
+        "- **Screening.** The policies were trained in empty worlds and choose their spline "
+        "from the estimate and the waypoints alone; every spline leaves along the robot's "
+        "heading. Before a leg, the chosen spline's nominal path is checked against the "
+        "mapped obstacles: one that comes nearer to one than 0.3 m + 1 sigma of the start "
+        "estimate's position (`explore.action_clearance`, `explore.clearance_sigmas`; at most "
+        "the corridor centre line's own gap) is replaced by the policy's allowed action with "
+        "the most one-vs-one votes that keeps to the corridor, the hand action when there is "
+        "none (`explore.screen_actions`; the JSON counts `actions_screened`). Without it the "
+        "corridor policy collided once in the comparison (frontier, world 20, first leg): the "
+        "start pose lies 1 m from a disc (`obstacles.clearance`) and faces it, the waypoint "
+        "is far to its right, and the chosen spline's nominal path ran through the mapped "
+        "disc while the estimate was still accurate (`python benchmarks/"
+        "exploration_collision.py` prints that leg).",
         "- **Nearest frontier** (Yamauchi 1997, as ROS `explore_lite`): frontier cells (seen, "
         "free, next to unseen) grouped into 8-connected regions; the nearest frontier cell with "
         "a valid corridor.",

@@ -166,6 +166,14 @@ class ExploreConfig:
     rings: int = 4  # infogain: candidate rings between min_step and mdp.max_leg
     directions: int = 24  # infogain: candidates per ring
     min_frontier: int = 3  # frontier cells in a region the frontier planner considers
+    # A spline action is not driven when its nominal path from the leg's start estimate comes
+    # nearer to a mapped obstacle than action_clearance + clearance_sigmas x sigma (sigma: the
+    # estimate's largest position standard deviation), or than the corridor's centre line
+    # does when that is less; the controller's best allowed action is (the hand action when
+    # none is).  exploration/screening.py.
+    screen_actions: bool = True
+    action_clearance: float = 0.3  # m
+    clearance_sigmas: float = 1.0
 
 
 MAX_OBSTACLES = 1000
@@ -608,3 +616,5 @@ def _validate_obstacles(cfg: Config) -> None:
     _in_range("explore.rings", x.rings, 1, 50)
     _in_range("explore.directions", x.directions, 4, 360)
     _in_range("explore.min_frontier", x.min_frontier, 1, 100_000)
+    _in_range("explore.action_clearance", x.action_clearance, 0, 1e3)
+    _in_range("explore.clearance_sigmas", x.clearance_sigmas, 0, 100)

@@ -117,6 +117,9 @@ def test_obstacle_file_missing_or_binary(tmp_path):
     ("obstacles.corridor_penalty=-1", "obstacles.corridor_penalty"),
     ("explore.cell=0", "explore.cell"), ("explore.min_step=0.5", "explore.min_step"),
     ("obstacles.colour=1", "obstacles.colour"),
+    ("explore.action_clearance=-0.1", "explore.action_clearance"),
+    ("explore.clearance_sigmas=-1", "explore.clearance_sigmas"),
+    ("explore.screen_actions=1", "explore.screen_actions"),
 ])
 def test_config_keys_are_validated(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

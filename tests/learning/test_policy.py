@@ -229,6 +229,36 @@ def test_act_and_act_batch_agree(policy):
     assert policy.act_batch(poses[:0], wps[:0]).shape == (0,)
 
 
+def test_votes_rank_the_predicted_class_first():
+    # The votes are libsvm's: each pair gives one, the first class with the most is the
+    # prediction (ties to the lowest index), for two classes and many, with ties exercised.
+    rng = np.random.default_rng(3)
+    for n, N, F in [(2, 40, 3), (3, 60, 2), (9, 150, 4), (30, 300, 3)]:
+        X, y = _problem(rng, n, N, F, structured=True)
+        clf = OneStepClassifier.fit(X, y, 5.0, 0.5)
+        Xt = np.vstack([X, rng.normal(size=(100, F)) * X.std(axis=0)])
+        v = clf.votes(Xt)
+        assert v.shape == (len(Xt), n) and v.dtype == np.int64
+        np.testing.assert_array_equal(v.sum(axis=1), n * (n - 1) // 2)
+        np.testing.assert_array_equal(np.argmax(v, axis=1), clf.predict_index(Xt))
+    np.testing.assert_array_equal(OneStepClassifier.constant(4, 3).votes(np.zeros((2, 3))),
+                                  [[1], [1]])
+
+
+def test_votes_batch_spans_the_actions(policy):
+    rng = np.random.default_rng(6)
+    poses, wps = _states(rng, policy.config, 30)
+    for step in range(policy.horizon):
+        v = policy.votes_batch(poses, wps, step)
+        assert v.shape == (30, policy.n_actions)
+        classes = policy.steps[step].classes
+        others = np.setdiff1d(np.arange(policy.n_actions), classes)
+        assert (v[:, others] == -1).all() and (v[:, classes] >= 0).all()
+        np.testing.assert_array_equal(np.argmax(v, axis=1), policy.act_batch(poses, wps, step))
+    with pytest.raises(ValueError, match="votes_batch"):
+        policy.votes_batch(poses, wps[:, :0], 0)
+
+
 def test_act_validates_shapes(policy):
     k = policy.lookahead
     pose, wps = np.array([1.0, 2.0, 0.3]), np.full((k, 2), 9.0)

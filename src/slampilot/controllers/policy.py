@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..models.follower import HAND
 from .base import Controller
 
 
@@ -39,3 +40,16 @@ class PolicyController(Controller):
         wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)
         step = self.policy.step_for_leg(leg, legs_total) if self.step is None else self.step
         return self.policy.act_batch(state.estimate, wps, step=step)
+
+    def choose_allowed(self, sim, state, scenarios, leg, legs_total, allowed):
+        """The allowed action with the most of the policy's one-vs-one votes (its own choice
+        when that is allowed; ties to the lowest index, as libsvm), the hand action where the
+        policy votes for none of them.  Needs ``votes_batch`` of the policy; without it, the
+        base class's rule."""
+        if not hasattr(self.policy, "votes_batch"):
+            return super().choose_allowed(sim, state, scenarios, leg, legs_total, allowed)
+        wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)
+        step = self.policy.step_for_leg(leg, legs_total) if self.step is None else self.step
+        votes = np.where(allowed, self.policy.votes_batch(state.estimate, wps, step=step), -1)
+        best = np.argmax(votes, axis=1)
+        return np.where(votes[np.arange(len(best)), best] >= 0, best, HAND).astype(np.int64)

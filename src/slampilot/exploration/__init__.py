@@ -5,6 +5,7 @@ sec. IV-D and the planner the paper assumes).
 =============  ==============================================================================
 ``grid``       ``CoverageGrid``: cells seen, obstacles found, frontier cells, coverage
 ``planners``   ``FrontierPlanner`` (Yamauchi 1997), ``InfoGainPlanner``; ``planner_from_name``
+``screening``  a leg's spline action checked against the mapped obstacles before it is driven
 ``explore``    ``explore``: one seeded world, until the budget or full coverage; ``Exploration``
 ``compare``    ``compare_explorations``: (planner, controller) pairs on the same seeded worlds
 ``figures``    the exploration figure and animation (matplotlib, imported on use)

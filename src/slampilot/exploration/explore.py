@@ -10,7 +10,9 @@ the same noise.  Each leg:
    returns the next k waypoints with free corridors (receding horizon: the plan is made again
    after every leg, because the map has changed; a plan whose corridors a newly found obstacle
    blocks is counted as replanned for an obstacle);
-2. the controller chooses the leg's action from the estimate and the k waypoints;
+2. the controller chooses the leg's action from the estimate and the k waypoints; a spline
+   that would run into (or too near) a mapped obstacle is replaced by the controller's best
+   allowed action (:mod:`~slampilot.exploration.screening`);
 3. the compiled engine drives the leg among the true obstacles, checking its corridor;
 4. obstacles within sensor range of the true path are found, each placed in the map at its
    exact range and bearing from the estimated pose of the step that found it (so the map shares
@@ -36,6 +38,7 @@ from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 from .grid import CoverageGrid
 from .planners import MapView, Planner
+from .screening import ScreenSettings, screen_action
 
 MAX_CELLS = 4_000_000
 """The most coverage-grid cells (``(world.size / explore.cell)^2``)."""
@@ -86,6 +89,7 @@ class Exploration:
     frames: list[LegFrame] = field(default_factory=list)
     scenarios: Scenarios | None = None
     grid: CoverageGrid | None = None
+    actions_screened: int = 0  #: legs whose chosen spline a mapped obstacle ruled out
 
     @property
     def coverage_per_metre(self) -> float:
@@ -107,6 +111,7 @@ class Exploration:
                 "pose_trace": self.pose_trace, "collisions": self.collisions,
                 "corridor_exits": self.corridor_exits, "path_length_m": self.path_length_m,
                 "legs": self.legs, "replans_for_obstacles": self.replans_for_obstacles,
+                "actions_screened": self.actions_screened,
                 "decision_ms_per_leg": 1e3 * self.decision_s / max(self.legs, 1),
                 "timeline": self.timeline}
 
@@ -253,7 +258,8 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     timeline: list[dict] = []
     frames: list[LegFrame] = []
     path = 0.0
-    collisions = exits = replans = 0
+    collisions = exits = replans = screened = 0
+    screen = ScreenSettings.from_config(cfg)
     decision_s = leg_s = 0.0
     dead_ends: list[np.ndarray] = []
     stop = "max_legs"
@@ -275,6 +281,9 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         sc.waypoints[0, leg:leg + k] = wps
         t0 = time.perf_counter()
         action = controller.choose(sim, state, sc, leg, leg + k)
+        action, was_screened = screen_action(screen, controller, sim, state, sc, leg, leg + k,
+                                             action, known, wps[0])
+        screened += was_screened
         dt_plan += time.perf_counter() - t0
         decision_s += dt_plan
         start_est = state.mu[0, :3].copy()
@@ -305,7 +314,8 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         timeline.append({
             "leg": leg + 1, "waypoint": [float(v) for v in wps[0]],
             "planned": [[float(a), float(b)] for a, b in plan],
-            "action": int(action[0]), "steps": int(out.steps[0]),
+            "action": int(action[0]), "action_screened": bool(was_screened),
+            "steps": int(out.steps[0]),
             "failed": bool(out.failed[0]), "collided": collided, "corridor_exit": exited,
             "corridor_deviation_m": float(out.deviation[0]),
             "obstacles_found": int(found.sum()), "path_length_m": path,
@@ -330,4 +340,5 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
                        else seed.tolist(), budget, stop, grid.coverage(), int(state.n_seen[0]),
                        float(m["map_sse"][0]), float(m["pose_error_sq"][0]),
                        float(m["pose_uncertainty"][0]), collisions, exits, path, len(timeline),
-                       replans, decision_s, leg_s, initial, timeline, frames, sc, grid)
+                       replans, decision_s, leg_s, initial, timeline, frames, sc, grid,
+                       actions_screened=screened)

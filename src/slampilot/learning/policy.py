@@ -285,6 +285,35 @@ class Policy:
             return np.zeros(0, dtype=np.int64)
         return self._steps[t].predict(features(poses, wps))
 
+    def votes_batch(self, poses, waypoints, step: int = 0) -> np.ndarray:
+        """The one-vs-one votes of ``pi_{step+1}`` for every action at ``M`` states: its
+        ranking of the actions, for a caller that must rule some out.
+
+        Parameters
+        ----------
+        poses : array_like, shape (M, 3)
+        waypoints : array_like, shape (M, k, 2)
+        step : int
+
+        Returns
+        -------
+        ndarray of int64, shape (M, A)
+            Votes per action, -1 for the actions the classifier never predicts (not among its
+            classes); the first action with the most votes is :meth:`act_batch`'s.
+        """
+        t = self._check_step(step)
+        poses = np.asarray(poses, dtype=np.float64)
+        wps = np.asarray(waypoints, dtype=np.float64)
+        M = poses.shape[0] if poses.ndim == 2 else -1
+        if poses.ndim != 2 or poses.shape[1] != 3 or wps.shape != (M, self.lookahead, 2):
+            raise ValueError(f"votes_batch: poses (M, 3) and waypoints (M, {self.lookahead}, 2)"
+                             f" expected, got {poses.shape} and {wps.shape}")
+        clf = self._steps[t]
+        out = np.full((M, self.n_actions), -1, dtype=np.int64)
+        if M:
+            out[:, clf.classes] = clf.votes(features(poses, wps))
+        return out
+
     # -- description ----------------------------------------------------------------------------
     @property
     def written_by(self) -> str | None:

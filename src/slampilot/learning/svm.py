@@ -374,6 +374,31 @@ class OneStepClassifier:
             out[m0:m0 + chunk] = G[:, i, j - 1] + G[:, j, i] + self.intercept
         return out
 
+    def votes(self, X) -> np.ndarray:
+        """libsvm's one-vs-one votes of every class for each row (NumPy reference path).
+
+        Parameters
+        ----------
+        X : array_like, shape (M, F)
+
+        Returns
+        -------
+        ndarray of int64, shape (M, n_classes)
+            The first class with the most votes is :meth:`predict_index`'s (libsvm breaks ties
+            by the lowest index); the others rank the policy's alternatives.
+        """
+        X = self._check_X(X, "votes")
+        n = self.n_classes
+        out = np.zeros((X.shape[0], n), dtype=np.int64)
+        if n == 1:
+            out[:, 0] = 1
+            return out
+        i, j = np.triu_indices(n, 1)
+        first = self.decision_values(X) > 0.0  # libsvm's orientation: a vote for class i
+        np.add.at(out, (slice(None), i), first.astype(np.int64))
+        np.add.at(out, (slice(None), j), (~first).astype(np.int64))
+        return out
+
 
 @njit(cache=True)
 def ovo_predict(X, svT, coefT, intercept, starts, gamma, out):

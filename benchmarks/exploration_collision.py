@@ -1,0 +1,92 @@
+"""The collisions of one (planner, controller) pair in the exploration benchmark's worlds, leg by
+leg: where the leg started (estimate and truth), the localisation error and its sigma, the
+nearest true obstacle and where the robot had mapped it, and the chosen spline's nominal gap.
+
+    python benchmarks/exploration_collision.py POLICY_OR_hand [--planner frontier]
+        [--worlds 20] [--no-screen]
+
+``--worlds`` takes a count (the first N worlds) or a list (``20,38``).  ``--no-screen`` turns
+``explore.screen_actions`` off: the behaviour before action screening.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from slampilot.config import load_config
+from slampilot.controllers import from_spec
+from slampilot.exploration import explore, planner_from_name
+from slampilot.exploration.compare import world_seed
+from slampilot.exploration.screening import spline_gaps
+from slampilot.models.obstacles import segments_clearance
+from slampilot.models.splines import ActionSet
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = 14  # benchmarks/exploration.py's
+
+
+def describe(cfg, run, leg: int) -> str:
+    f, t = run.frames[leg], run.timeline[leg]
+    a, b = f.start_estimate, np.array(t["waypoint"])
+    tp, ep = f.true_path, f.est_path
+    err = np.hypot(*(tp[:, :2] - ep[:, :2]).T)
+    sig = np.sqrt(np.linalg.eigvalsh(f.pose_covs[:, :2, :2])[:, -1])
+    true_obs, mapped = run.scenarios.obstacles[0], f.known_obstacles
+    gaps = np.hypot(tp[:, None, 0] - true_obs[:, 0], tp[:, None, 1] - true_obs[:, 1]) \
+        - true_obs[:, 2]
+    k, i = np.unravel_index(np.argmin(gaps), gaps.shape)
+    j = int(np.argmin(np.hypot(*(mapped[:, :2] - true_obs[i, :2]).T))) if len(mapped) else -1
+    lines = [f"leg {leg + 1}: action {t['action']} (screened {t['action_screened']}), "
+             f"{t['steps']} steps, estimate {t['corridor_deviation_m']:.2f} m from the line",
+             f"  start estimate {np.round(a, 2).tolist()}, true {np.round(tp[0], 2).tolist()}; "
+             f"waypoint {np.round(b, 2).tolist()} at bearing "
+             f"{np.degrees(np.angle(np.exp(1j * (np.arctan2(b[1] - a[1], b[0] - a[0]) - a[2])))):+.0f}"
+             " deg from the "
+             "heading",
+             f"  position error {err[0]:.2f} m at the start (sigma {sig[0]:.2f}), {err[k]:.2f} m "
+             f"at the collision (sigma {sig[k]:.2f})",
+             f"  true obstacle {np.round(true_obs[i], 2).tolist()}: "
+             f"{float(segments_clearance(true_obs[i:i + 1], a[None, :2], b[None])[0]):.2f} m "
+             "from the corridor line"]
+    if j >= 0:
+        nominal = spline_gaps(a, b, ActionSet.from_config(cfg.actions).params[[t["action"]]],
+                              mapped[j:j + 1])[0] if t["action"] >= 0 else float("nan")
+        lines.append(f"  mapped at {np.round(mapped[j], 2).tolist()} (offset "
+                     f"{np.hypot(*(mapped[j, :2] - true_obs[i, :2])):.2f} m); the chosen "
+                     f"spline's nominal gap to it {nominal:.2f} m (negative: through it)")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("controller", help="hand, or a policy file")
+    ap.add_argument("--planner", default="frontier")
+    ap.add_argument("--worlds", default="50")
+    ap.add_argument("--budget", type=float, default=150.0)
+    ap.add_argument("--no-screen", action="store_true")
+    args = ap.parse_args(argv)
+    cfg = load_config(ROOT / "configs" / "explore.toml")
+    if args.no_screen:
+        cfg = cfg.replace(explore={"screen_actions": False})
+    spec = args.controller if args.controller == "hand" else f"policy:{args.controller}"
+    worlds = ([int(w) for w in args.worlds.split(",")] if "," in args.worlds
+              else range(int(args.worlds)))
+    total = legs = 0
+    for w in worlds:
+        run = explore(cfg, planner_from_name(args.planner, cfg), from_spec(spec, cfg),
+                      args.budget, world_seed(SEED, w), record=True)
+        legs += run.legs
+        for leg, t in enumerate(run.timeline):
+            if t["collided"]:
+                total += 1
+                sys.stdout.write(f"world {w}, {describe(cfg, run, leg)}\n")
+    sys.stdout.write(f"{total} collisions in {legs} legs\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
