@@ -40,12 +40,12 @@ def describe(cfg, run, leg: int) -> str:
         - true_obs[:, 2]
     k, i = np.unravel_index(np.argmin(gaps), gaps.shape)
     j = int(np.argmin(np.hypot(*(mapped[:, :2] - true_obs[i, :2]).T))) if len(mapped) else -1
+    turn = np.degrees(np.angle(np.exp(1j * (np.arctan2(b[1] - a[1], b[0] - a[0]) - a[2]))))
     lines = [f"leg {leg + 1}: action {t['action']} (screened {t['action_screened']}), "
              f"{t['steps']} steps, estimate {t['corridor_deviation_m']:.2f} m from the line",
              f"  start estimate {np.round(a, 2).tolist()}, true {np.round(tp[0], 2).tolist()}; "
              f"waypoint {np.round(b, 2).tolist()} at bearing "
-             f"{np.degrees(np.angle(np.exp(1j * (np.arctan2(b[1] - a[1], b[0] - a[0]) - a[2])))):+.0f}"
-             " deg from the "
+             f"{turn:+.0f} deg from the "
              "heading",
              f"  position error {err[0]:.2f} m at the start (sigma {sig[0]:.2f}), {err[k]:.2f} m "
              f"at the collision (sigma {sig[k]:.2f})",
