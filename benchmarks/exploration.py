@@ -8,7 +8,9 @@ penalty of sec. IV-D (``obstacles.corridor_penalty = 10``, corridor width 3 m) a
 without it.  Then, in ``configs/explore.toml``'s worlds (eight disc obstacles, line of sight),
 explores ``--worlds`` seeded worlds with every (planner, controller) pair on the same worlds and
 noise, budget ``--budget`` m, and measures each policy's corridor exits on 1000 random legs of
-its training distribution.  Writes ``docs/exploration.md``, the figure
+its training distribution; explores the two policies again with ``explore.screen_actions`` off;
+and drives every leg of the hand controller's frontier explorations again from the same state
+with hand, the two corridor policies and the one-step oracle (leg by leg).  Writes ``docs/exploration.md``, the figure
 ``docs/images/exploration.png`` (one exploration per pair on world 0) and
 ``benchmarks/results/exploration.json``.
 """
@@ -21,8 +23,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from slampilot.config import Config, load_config
 from slampilot.controllers import PolicyController, from_spec
+from slampilot.controllers.base import Controller
+from slampilot.models.follower import HAND
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import compare_explorations, world_seed
 from slampilot.evaluation.statistics import wilson_interval
@@ -70,6 +76,61 @@ def training_exits(path: Path, n: int = 1000) -> dict:
             "classes": int(policy.steps[0].n_classes)}
 
 
+LEG_METRICS = ("pose_uncertainty", "pose_error_sq", "map_sse")
+PROBE_NOISE = 6
+"""Noise streams each probed leg is driven on (legs l .. l + 5 of its world)."""
+
+
+class _LegProbe(Controller):
+    """Drives the hand controller, and at the start of every leg first drives that leg from the
+    same state with hand and with each of ``rivals`` on :data:`PROBE_NOISE` noise streams, and
+    records each one's mean of :data:`LEG_METRICS` after it."""
+
+    name = "hand"
+
+    def __init__(self, cfg, rivals: dict, rows: list):
+        self.cfg, self.rivals, self.rows = cfg, rivals, rows
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        K = PROBE_NOISE
+        legs = (leg + np.arange(K)) % self.cfg.explore.max_legs
+        wps = np.repeat(scenarios.waypoints[:, leg], K, axis=0)
+        row = {"leg": int(leg)}
+        for name, c in [("hand", None), *self.rivals.items()]:
+            a = HAND if c is None else int(c.choose(sim, state, scenarios, leg, legs_total)[0])
+            copy = state.take(np.zeros(K, dtype=int))
+            sim.run(copy, scenarios, legs, np.full(K, a), waypoints=wps)
+            m = copy.metrics(scenarios, self.cfg.world.size)
+            row[name] = [float(np.mean(m[k])) for k in LEG_METRICS]
+        self.rows.append(row)
+        return np.full(len(state), HAND, dtype=np.int64)
+
+
+def leg_by_leg(cfg, rivals: dict, worlds: int, budget: float) -> dict:
+    """How often each of ``rivals`` (name -> controller spec) beats hand leg by leg in the hand
+    controller's frontier explorations of ``worlds`` worlds, from the same state and on the same
+    noise streams, on the first leg (a fresh filter: the training distribution) and the later
+    ones."""
+    rows: list = []
+    probe = _LegProbe(cfg, {n: from_spec(c, cfg) for n, c in rivals.items()}, rows)
+    for i in range(worlds):
+        explore(cfg, planner_from_name("frontier", cfg), probe, budget, world_seed(SEED, i))
+    first = np.array([r["leg"] == 0 for r in rows])
+    hand = np.array([r["hand"] for r in rows])
+    out = {"legs": len(rows), "first_legs": int(first.sum()), "noise_streams": PROBE_NOISE,
+           "rivals": {}}
+    for name in rivals:
+        x = np.array([r[name] for r in rows])
+        out["rivals"][name] = {
+            part: {k: {"better": float(np.mean(x[mask, j] < hand[mask, j])),
+                       "ci95": list(wilson_interval(int(np.sum(x[mask, j] < hand[mask, j])),
+                                                    int(mask.sum()))),
+                       "mean": float(np.mean(x[mask, j])), "hand_mean": float(np.mean(hand[mask, j]))}
+                   for j, k in enumerate(LEG_METRICS)}
+            for part, mask in (("first", first), ("later", ~first))}
+    return out
+
+
 def _fmt(s: dict, digits: int = 3) -> str:
     lo, hi = s["ci95"]
     return f"{s['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
@@ -91,7 +152,7 @@ def _better(fb: dict, a: str, b: str, metric: str) -> dict:
     return {"value": wins / v["n"], "ci95": [lo, hi]}
 
 
-def findings(res: dict, exits: dict) -> list[str]:
+def findings(res: dict, exits: dict, unscreened: dict | None = None) -> list[str]:
     """The claims of the issue, each stated with its numbers and whether it holds."""
     fb, pairs = res["fraction_better"], res["pairs"]
     out = []
@@ -131,13 +192,47 @@ def findings(res: dict, exits: dict) -> list[str]:
     out.append(f"- The same policy trained without the penalty leaves its corridor on "
                f"{pl['corridor_exits_total']} of {pl['legs_total']} legs and collides "
                f"{pl['collisions_total']} times in {pl['worlds_with_collision']} worlds "
-               f"(frontier); on training legs, {exits['plain']['exits']} of "
+               "(frontier"
+               + (f"; {unscreened['pairs']['frontier+policy:plain']['collisions_total']} times "
+                  f"in {unscreened['pairs']['frontier+policy:plain']['worlds_with_collision']}"
+                  " worlds without screening" if unscreened else "")
+               + f"); on training legs, {exits['plain']['exits']} of "
                f"{exits['plain']['legs']} exits against {exits['corridor']['exits']} for the "
                "corridor policy.")
     return out
 
 
-def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
+def _pct(d: dict) -> str:
+    lo, hi = d["ci95"]
+    return f"{d['better']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def why_findings(legs: dict) -> list[str]:
+    """What the leg-by-leg probe says about the learned controller's explorations."""
+    r = legs["rivals"]
+    a, c, o = r["corridor_argmax"], r["corridor"], r["oracle"]
+    return [
+        f"- Why not, leg by leg ({legs['legs']} legs of the hand controller's frontier "
+        f"explorations, each driven again from the same state by hand and by each rival on "
+        f"{legs['noise_streams']} noise streams): on the first leg, a fresh filter as in "
+        f"training, the argmax-label corridor policy beats hand on the pose trace in "
+        f"{_pct(a['first']['pose_uncertainty'])} of the legs and on true pose error in "
+        f"{_pct(a['first']['pose_error_sq'])}; on the later legs, whose filters hold a map "
+        f"and a grown covariance, in {_pct(a['later']['pose_uncertainty'])} and "
+        f"{_pct(a['later']['pose_error_sq'])} (the smoothed corridor policy: "
+        f"{_pct(c['later']['pose_uncertainty'])} and {_pct(c['later']['pose_error_sq'])}). "
+        "The policies' features are the waypoints' range and bearing alone: they carry a "
+        "shape that sees more of an unknown world, not where the mapped landmarks are. The "
+        "one-step oracle, which tries every spline in its own noiseless model of the map, "
+        f"beats hand on the later legs' trace in {_pct(o['later']['pose_uncertainty'])}, on "
+        f"true pose error in {_pct(o['later']['pose_error_sq'])} and on map SSE in "
+        f"{_pct(o['later']['map_sse'])}: mid-exploration the better spline depends on the "
+        "map, which a policy over these features cannot read.",
+    ]
+
+
+def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | None = None,
+              legs: dict | None = None) -> str:
     pairs = res["pairs"]
     fb = res["fraction_better"]
     W = res["worlds"]
@@ -213,7 +308,8 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
         "",
         "## What it shows",
         "",
-        *findings(res, exits),
+        *findings(res, exits, unscreened),
+        *(why_findings(legs) if legs else []),
         "",
         f"## {W} seeded worlds, budget {res['budget_m']:g} m",
         "",
@@ -314,6 +410,48 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float) -> str:
               f"{fr['legs_total']} | {fr['collisions_total']} |",
               f"| corridor, argmax labels | {e['exits']} of {e['legs']} "
               f"({100 * e['exits'] / e['legs']:.1f}%) | - | - |", ""]
+    if unscreened:
+        lines += [
+            "### Without screening (`explore.screen_actions = false`)",
+            "",
+            "The same worlds and noise with the policies' own choices driven whatever the map "
+            "holds:",
+            "",
+            "| pair | collisions, screened | collisions, unscreened | corridor exits, screened "
+            "| corridor exits, unscreened |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for name, u in unscreened["pairs"].items():
+            p = pairs[name]
+            lines.append(f"| {name} | {p['collisions_total']} in {p['worlds_with_collision']} "
+                         f"worlds | {u['collisions_total']} in {u['worlds_with_collision']} "
+                         f"worlds | {p['corridor_exits_total']} of {p['legs_total']} | "
+                         f"{u['corridor_exits_total']} of {u['legs_total']} |")
+        lines.append("")
+    if legs:
+        lines += [
+            "### Leg by leg from the same state",
+            "",
+            f"Every leg of the hand controller's frontier explorations ({legs['legs']} legs, "
+            f"{legs['first_legs']} of them first legs) driven again from its start state by "
+            f"hand and by each rival on {legs['noise_streams']} noise streams; the fraction of "
+            "legs in which the rival's mean after the leg is the lower (Wilson 95%), and the "
+            "means (rival / hand).",
+            "",
+            "| rival | legs | pose trace | true pose error | map SSE | mean trace | mean true "
+            "error |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for name, r in legs["rivals"].items():
+            for part in ("first", "later"):
+                d = r[part]
+                lines.append(
+                    f"| {name} | {part} | {_pct(d['pose_uncertainty'])} | "
+                    f"{_pct(d['pose_error_sq'])} | {_pct(d['map_sse'])} | "
+                    f"{d['pose_uncertainty']['mean']:.3f} / "
+                    f"{d['pose_uncertainty']['hand_mean']:.3f} | "
+                    f"{d['pose_error_sq']['mean']:.3f} / {d['pose_error_sq']['hand_mean']:.3f} |")
+        lines.append("")
     return "\n".join(lines) + "\n"
 
 
@@ -330,7 +468,7 @@ def main(argv=None) -> int:
         d = json.loads((ROOT / "benchmarks" / "results" / "exploration.json").read_text())
         atomic_write_text(ROOT / "docs" / "exploration.md",
                           write_doc(d["comparison"], d["training_exits"], d["command"],
-                                    d["wall_s"]))
+                                    d["wall_s"], d.get("unscreened"), d.get("leg_by_leg")))
         return 0
     t0 = time.perf_counter()
     folder = Path(args.policies)
@@ -349,6 +487,13 @@ def main(argv=None) -> int:
 
     res = compare_explorations(cfg, pairs, args.worlds, args.budget, SEED, names=names,
                                callback=bar)
+    off = cfg.replace(explore={"screen_actions": False})
+    unscreened = compare_explorations(
+        off, [("frontier", specs["corridor"]), ("frontier", specs["plain"])], args.worlds,
+        args.budget, SEED, names=names)
+    legs = leg_by_leg(cfg, {"corridor": specs["corridor"],
+                            "corridor_argmax": specs["corridor_argmax"], "oracle": "oracle"},
+                      args.worlds, args.budget)
     runs = [explore(cfg, planner_from_name(p, cfg), from_spec(c, cfg), args.budget,
                     world_seed(SEED, 0), record=True) for p, c in pairs]
     titles = [f"{p} + {names.get(c, c)}" for p, c in pairs]
@@ -359,8 +504,10 @@ def main(argv=None) -> int:
         f" --budget {args.budget:g}" if args.budget != 150.0 else "")
     atomic_write_json(ROOT / "benchmarks" / "results" / "exploration.json",
                       {"command": cmd, "wall_s": wall, "training_s": log,
-                       "training_exits": exits, "comparison": res})
-    atomic_write_text(ROOT / "docs" / "exploration.md", write_doc(res, exits, cmd, wall))
+                       "training_exits": exits, "comparison": res,
+                       "unscreened": unscreened, "leg_by_leg": legs})
+    atomic_write_text(ROOT / "docs" / "exploration.md",
+                      write_doc(res, exits, cmd, wall, unscreened, legs))
     sys.stdout.write(f"wrote docs/exploration.md ({wall:.0f} s)\n")
     return 0
 
