@@ -33,7 +33,8 @@ SPLINE_SAMPLES = 64
 
 @dataclass(frozen=True)
 class ScreenSettings:
-    """The config values screening reads."""
+    """The config values screening reads: ``explore.screen_actions``,
+    ``explore.action_clearance``, ``explore.clearance_sigmas`` and half the corridor width."""
 
     enabled: bool
     clearance: float
@@ -42,9 +43,9 @@ class ScreenSettings:
 
     @classmethod
     def from_config(cls, cfg: Config) -> "ScreenSettings":
-        x = cfg.explore
-        return cls(bool(x.screen_actions), float(x.action_clearance), float(x.clearance_sigmas),
-                   cfg.obstacles.corridor_width / 2.0)
+        return cls(enabled=cfg.explore.screen_actions, clearance=cfg.explore.action_clearance,
+                   sigmas=cfg.explore.clearance_sigmas,
+                   half_width=cfg.obstacles.corridor_width / 2.0)
 
 
 def nominal_splines(pose, waypoint, params) -> np.ndarray:

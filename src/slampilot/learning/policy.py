@@ -269,49 +269,42 @@ class Policy:
         ndarray of int64, shape (M,)
             Action indices; ``act(poses[m], waypoints[m], step)[0] == result[m]``.
         """
+        t, X = self._batch_features(poses, waypoints, step, "act_batch")
+        if X.shape[0] == 0:
+            return np.zeros(0, dtype=np.int64)
+        return self._steps[t].predict(X)
+
+    def _batch_features(self, poses, waypoints, step, who: str) -> tuple[int, np.ndarray]:
+        """The checked step and the features (M, 3 k) of ``M`` states."""
         t = self._check_step(step)
         poses = np.asarray(poses, dtype=np.float64)
         wps = np.asarray(waypoints, dtype=np.float64)
         k = self.lookahead
         if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"act_batch: poses must have shape (M, 3), got {poses.shape}")
+            raise ValueError(f"{who}: poses must have shape (M, 3), got {poses.shape}")
         M = poses.shape[0]
         if wps.shape != (M, k, 2):
-            raise ValueError(f"act_batch: waypoints must have shape ({M}, {k}, 2), "
+            raise ValueError(f"{who}: waypoints must have shape ({M}, {k}, 2), "
                              f"got {wps.shape}")
         if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(wps))):
-            raise ValueError("act_batch: poses and waypoints must be finite")
+            raise ValueError(f"{who}: poses and waypoints must be finite")
         if M == 0:
-            return np.zeros(0, dtype=np.int64)
-        return self._steps[t].predict(features(poses, wps))
+            return t, np.zeros((0, 3 * k))
+        return t, features(poses, wps)
 
     def votes_batch(self, poses, waypoints, step: int = 0) -> np.ndarray:
         """The one-vs-one votes of ``pi_{step+1}`` for every action at ``M`` states: its
         ranking of the actions, for a caller that must rule some out.
 
-        Parameters
-        ----------
-        poses : array_like, shape (M, 3)
-        waypoints : array_like, shape (M, k, 2)
-        step : int
-
-        Returns
-        -------
-        ndarray of int64, shape (M, A)
-            Votes per action, -1 for the actions the classifier never predicts (not among its
-            classes); the first action with the most votes is :meth:`act_batch`'s.
+        The arguments are :meth:`act_batch`'s.  Returns (M, A) int64: votes per action, -1
+        for the actions the classifier never predicts (not among its classes); the first
+        action with the most votes is :meth:`act_batch`'s.
         """
-        t = self._check_step(step)
-        poses = np.asarray(poses, dtype=np.float64)
-        wps = np.asarray(waypoints, dtype=np.float64)
-        M = poses.shape[0] if poses.ndim == 2 else -1
-        if poses.ndim != 2 or poses.shape[1] != 3 or wps.shape != (M, self.lookahead, 2):
-            raise ValueError(f"votes_batch: poses (M, 3) and waypoints (M, {self.lookahead}, 2)"
-                             f" expected, got {poses.shape} and {wps.shape}")
+        t, X = self._batch_features(poses, waypoints, step, "votes_batch")
         clf = self._steps[t]
-        out = np.full((M, self.n_actions), -1, dtype=np.int64)
-        if M:
-            out[:, clf.classes] = clf.votes(features(poses, wps))
+        out = np.full((X.shape[0], self.n_actions), -1, dtype=np.int64)
+        if X.shape[0]:
+            out[:, clf.classes] = clf.votes(X)
         return out
 
     # -- description ----------------------------------------------------------------------------
