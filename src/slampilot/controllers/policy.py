@@ -36,9 +36,14 @@ class PolicyController(Controller):
         self.name = name
         self.step = step
 
-    def choose(self, sim, state, scenarios, leg, legs_total):
+    def _inputs(self, state, scenarios, leg, legs_total):
+        """The lookahead waypoints (B, k, 2) and the policy step of leg ``leg``."""
         wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)
         step = self.policy.step_for_leg(leg, legs_total) if self.step is None else self.step
+        return wps, step
+
+    def choose(self, sim, state, scenarios, leg, legs_total):
+        wps, step = self._inputs(state, scenarios, leg, legs_total)
         return self.policy.act_batch(state.estimate, wps, step=step)
 
     def choose_allowed(self, sim, state, scenarios, leg, legs_total, allowed):
@@ -48,8 +53,7 @@ class PolicyController(Controller):
         base class's rule."""
         if not hasattr(self.policy, "votes_batch"):
             return super().choose_allowed(sim, state, scenarios, leg, legs_total, allowed)
-        wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)
-        step = self.policy.step_for_leg(leg, legs_total) if self.step is None else self.step
+        wps, step = self._inputs(state, scenarios, leg, legs_total)
         votes = np.where(allowed, self.policy.votes_batch(state.estimate, wps, step=step), -1)
         best = np.argmax(votes, axis=1)
         return np.where(votes[np.arange(len(best)), best] >= 0, best, HAND).astype(np.int64)
