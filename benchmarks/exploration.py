@@ -280,7 +280,8 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "start pose lies 1 m from a disc (`obstacles.clearance`) and faces it, the waypoint "
         "is far to its right, and the chosen spline's nominal path ran through the mapped "
         "disc while the estimate was still accurate (`python benchmarks/"
-        "exploration_collision.py` prints that leg).",
+        "exploration_collision.py out/exploration/corridor.policy --world 20 --no-screen` "
+        "prints that leg).",
         "- **Nearest frontier** (Yamauchi 1997, as ROS `explore_lite`): frontier cells (seen, "
         "free, next to unseen) grouped into 8-connected regions; the nearest frontier cell with "
         "a valid corridor.",

@@ -3,10 +3,10 @@ leg: where the leg started (estimate and truth), the localisation error and its 
 nearest true obstacle and where the robot had mapped it, and the chosen spline's nominal gap.
 
     python benchmarks/exploration_collision.py POLICY_OR_hand [--planner frontier]
-        [--worlds 20] [--no-screen]
+        [--worlds 50 | --world W ...] [--no-screen]
 
-``--worlds`` takes a count (the first N worlds) or a list (``20,38``).  ``--no-screen`` turns
-``explore.screen_actions`` off: the behaviour before action screening.
+``--worlds N``: the first N worlds; ``--world W`` (repeatable): those worlds only.
+``--no-screen`` turns ``explore.screen_actions`` off: the behaviour before action screening.
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("controller", help="hand, or a policy file")
     ap.add_argument("--planner", default="frontier")
-    ap.add_argument("--worlds", default="50")
+    ap.add_argument("--worlds", type=int, default=50)
+    ap.add_argument("--world", type=int, action="append", help="only this world (repeatable)")
     ap.add_argument("--budget", type=float, default=150.0)
     ap.add_argument("--no-screen", action="store_true")
     args = ap.parse_args(argv)
@@ -73,8 +74,7 @@ def main(argv=None) -> int:
     if args.no_screen:
         cfg = cfg.replace(explore={"screen_actions": False})
     spec = args.controller if args.controller == "hand" else f"policy:{args.controller}"
-    worlds = ([int(w) for w in args.worlds.split(",")] if "," in args.worlds
-              else range(int(args.worlds)))
+    worlds = args.world or range(args.worlds)
     total = legs = 0
     for w in worlds:
         run = explore(cfg, planner_from_name(args.planner, cfg), from_spec(spec, cfg),
