@@ -46,8 +46,10 @@ CASES = [
 ]
 
 
-# The filter the torch backend implements (the compiled engine's default is the invariant one).
+# Both filter kinds: the textbook EKF without the first look, and the default (the
+# right-invariant update, sensing before the first move).
 TEXTBOOK = {"filter.kind": '"ekf"', "filter.sense_at_start": "false"}
+FILTERS = {"textbook": TEXTBOOK, "default": {}}
 
 
 def _cfg(overrides):
@@ -82,9 +84,14 @@ def _assert_same(a: BatchState, b: BatchState, oa, ob, where: str) -> None:
                                rtol=0, atol=1e-12, err_msg=f"{where}: reward")
 
 
+@pytest.mark.parametrize("filt", list(FILTERS))
 @pytest.mark.parametrize("name, overrides, n_scen, seed", CASES, ids=[c[0] for c in CASES])
-def test_torch_matches_numba(name, overrides, n_scen, seed):
-    cfg, sim, tsim = _sims(tuple(sorted(overrides.items())))
+def test_torch_matches_numba(name, overrides, n_scen, seed, filt):
+    # the default filter's keys override the textbook ones that _cfg starts from
+    default = {"filter.kind": '"inekf"', "filter.sense_at_start": "true"}
+    cfg, sim, tsim = _sims(tuple(sorted({**overrides,
+                                         **(default if filt == "default" else {})}.items())))
+    assert (cfg.filter.kind == "inekf") == (filt == "default")
     sc = Scenarios.sample(cfg, seed, n_scen, 2)
     rng = np.random.default_rng([seed, 7])
     a = BatchState.fresh(cfg, sc)
@@ -224,6 +231,22 @@ def test_wrap_is_the_kernels_bit_for_bit():
     np.testing.assert_array_equal(got, np.array([wrap(x) for x in a]))
 
 
-def test_unsupported_filter_kind_is_a_clear_error():
-    with pytest.raises(SlampilotError, match="textbook filter only"):
-        TorchLegSimulator(load_config(), device="cpu")
+def test_default_filter_first_look_matches_on_used_and_fresh_filters():
+    """The default config (right-invariant update, first look) on a batch that mixes filters
+    that have sensed and fresh ones: only the fresh ones look, on both engines."""
+    cfg = load_config()
+    assert cfg.filter.kind == "inekf" and cfg.filter.sense_at_start
+    sim, tsim = LegSimulator(cfg), TorchLegSimulator(cfg, device="cpu", threads=1)
+    sc = Scenarios.sample(cfg, 41, 40, 2)
+    a, b = BatchState.fresh(cfg, sc), BatchState.fresh(cfg, sc)
+    half = np.arange(40) % 2 == 0
+    acts = np.random.default_rng(5).integers(HAND, sim.n_actions, 40)
+    a.sensed[half] = True  # as if these had looked already: no first look this leg
+    b.sensed[half] = True
+    oa = sim.run(a, sc, 0, acts, record=True)
+    ob = tsim.run(b, sc, 0, acts, record=True)
+    _assert_same(a, b, oa, ob, "mixed first look")
+    assert a.sensed.all() and b.sensed.all()
+    for name in ("true_path", "est_path", "pose_covs"):
+        np.testing.assert_allclose(getattr(ob, name), getattr(oa, name), rtol=0, atol=TOL,
+                                   err_msg=name)

@@ -26,6 +26,10 @@ index order.  Filters work on the leading ``3 + 2 n`` block of the slot-ordered 
 the largest landmark count in the batch; rows of the slots a leg has not filled are zero, which
 leaves every formula exactly as the kernel's.
 
+Both filter kinds are implemented: the textbook update and the right-invariant one (its mean
+through the SE(2) exponential and the covariance re-anchoring, ``_invariant_correction``), and
+a fresh filter's first look before it moves (``filter.sense_at_start``, ``_first_look``).
+
 The arithmetic is written operation for operation like the kernel (same association, no fused
 multiply-adds, no matrix products), in float64 by default, so the two engines agree to rounding:
 only the last-bit differences of the transcendental functions (``sin``, ``cos``, ``atan2`` from
@@ -118,9 +122,6 @@ class TorchLegSimulator(LegSimulator):
 
     def __init__(self, cfg, device=None, dtype=None, threads: int | None = None):
         torch = _torch()
-        if cfg.filter.kind != "ekf" or cfg.filter.sense_at_start:
-            raise SlampilotError("the torch backend implements the textbook filter only: set "
-                                 "filter.kind = \"ekf\" and filter.sense_at_start = false")
         super().__init__(cfg, threads)
         self.device = torch.device(default_device() if device is None else device)
         self.dtype = torch.float64 if dtype is None else dtype
@@ -213,6 +214,8 @@ class _Constants(NamedTuple):
     gate: float
     world: _Odometry  #: the true motion's model
     filter: _Odometry  #: the filter's motion model
+    invariant: bool  #: the right-invariant update (``filter.kind = "inekf"``)
+    sense_at_start: bool  #: a filter that has not sensed yet does so before it moves
 
     @classmethod
     def of(cls, sim) -> "_Constants":
@@ -225,7 +228,8 @@ class _Constants(NamedTuple):
                    float(prm.max_range), float(prm.half_fov), float(prm.range_std),
                    float(prm.bearing_std), float(prm.var_range), float(prm.var_bearing),
                    float(prm.filter_scale), float(prm.gate), _Odometry.of(sim.coef_true),
-                   _Odometry.of(sim.coef_filter))
+                   _Odometry.of(sim.coef_filter), bool(prm.invariant > 0.0),
+                   bool(prm.sense_at_start > 0.0))
 
 
 class _Window(NamedTuple):
@@ -269,6 +273,8 @@ def _simulate(sim, torch, state, legs, out, rec, record):
     c = _Constants.of(sim)
     M = legs.eps_motion.shape[2]
     F = _upload(torch, state, dev, dt)
+    if c.sense_at_start:
+        _first_look(torch, c, F, legs, state.sensed, M)
     nrec = rec.true_path.shape[1] if record else 0
     recs = _start_recording(torch, F, nrec) if record else None
     W = _start_legs(torch, sim, c, F, legs)
@@ -299,6 +305,23 @@ def _simulate(sim, torch, state, legs, out, rec, record):
         n_active = int(active.sum())
     _write_back(F, W, widx, torch.ones(len(widx), dtype=torch.bool, device=dev))
     _download(F, recs, state, out, rec)
+
+
+def _first_look(torch, c: _Constants, F, legs, sensed, M):
+    """The head of kernel.run_one_leg with ``filter.sense_at_start``: every filter that has not
+    sensed yet measures from its true start pose before it moves, with the last row of its
+    leg's measurement stream (a row no step reaches); in place on ``F``."""
+    dev, dt = F["mu"].device, F["mu"].dtype
+    look = _to_device(torch, ~np.asarray(sensed, dtype=bool), torch.bool, dev)
+    if not bool(look.any()):
+        return
+    ni, li = np.asarray(legs.noise_index), np.asarray(legs.leg_index)
+    W = dict(true=F["true"], mu=F["mu"], P=F["P"], slot=F["slot"], lms=F["lms"],
+             nseen=F["nseen"],
+             lm=_to_device(torch, legs.landmarks[np.asarray(legs.lm_index)], dt, dev))
+    _sense_and_update(torch, c, W, look, _to_device(torch, legs.eps_meas[ni, li, M - 1], dt,
+                                                    dev))
+    F["slot"], F["lms"], F["nseen"] = W["slot"], W["lms"], W["nseen"]  # mu, P: in place
 
 
 def _to_device(torch, a, dtype, dev):
@@ -581,6 +604,7 @@ def _download(F, recs, state, out, rec):
     state.slot_of[:] = F["slot"].cpu().numpy()
     state.lm_of_slot[:] = F["lms"].cpu().numpy()
     state.n_seen[:] = F["nseen"].cpu().numpy()
+    state.sensed[:] = True  # as the kernel: a filter that has driven a leg has sensed
     out.steps[:] = F["steps"].cpu().numpy()
     out.failed[:] = (~F["arrived"]).cpu().numpy()
     out.distance[:] = F["dist"].cpu().numpy()
@@ -702,6 +726,8 @@ def _update_seen(torch, c: _Constants, Pg, mg, zr_s, zb_s, idx2, skip, triu, sgn
     ph0, ph1 = ph0.contiguous(), ph1.contiguous()
     U = Pg - (k0[:, :, None] * ph0[:, None, :] + k1[:, :, None] * ph1[:, None, :])
     U = torch.where(triu, U, U.transpose(1, 2))  # the upper triangle, mirrored
+    if c.invariant:
+        U, mu_u = _invariant_correction(torch, U, mg, mu_u, triu)
     ok = None if skip is None else ~skip
     if c.gate != math.inf:
         n0_, n1_ = nu[:, 0], nu[:, 1]
@@ -711,6 +737,41 @@ def _update_seen(torch, c: _Constants, Pg, mg, zr_s, zb_s, idx2, skip, triu, sgn
     if ok is None:
         return U, mu_u
     return torch.where(ok[:, None, None], U, Pg), torch.where(ok[:, None], mu_u, mg)
+
+
+def _invariant_correction(torch, U, old, mu_u, triu):
+    """The right-invariant half of ``ekf_observe_upper`` (``models.ekf.invariant_mean`` and
+    ``invariant_upper``) on one wavefront round: ``U`` (nr, nm, nm) is the textbook update's
+    covariance (symmetric, from its upper triangle), ``old`` the means before the update and
+    ``mu_u`` after the textbook one.  Every position (the pose's and each slot's) moves through
+    the SE(2) exponential of the heading correction and the covariance is re-anchored,
+    ``P <- A P A^T`` with ``A = I + c e_2^T``, written out entry by entry as the kernel does.
+    Slots a filter has not filled are zero and stay zero.  Returns ``(P, mu)``."""
+    nr, nm = old.shape
+    phi = _wrap(torch, mu_u[:, 2] - old[:, 2])
+    cp, sp = torch.cos(phi), torch.sin(phi)
+    big = phi.abs() > 1e-9
+    safe = torch.where(big, phi, torch.ones_like(phi))
+    v0 = torch.where(big, sp / safe, 1.0 - phi * phi / 6.0)[:, None]
+    v1 = torch.where(big, -(1.0 - cp) / safe, -phi / 2.0)[:, None]
+    cp, sp, ph = cp[:, None], sp[:, None], phi[:, None]
+    ix = torch.tensor([0] + list(range(3, nm - 1, 2)), device=old.device)  # x of each position
+    ox, oy = old[:, ix], old[:, ix + 1]
+    ex = (mu_u[:, ix] - ox) + ph * oy
+    ey = (mu_u[:, ix + 1] - oy) - ph * ox
+    nx = cp * ox - sp * oy + v0 * ex + v1 * ey
+    ny = sp * ox + cp * oy - v1 * ex + v0 * ey
+    mu = mu_u.clone()
+    mu[:, ix] = nx
+    mu[:, ix + 1] = ny
+    a = torch.zeros_like(old)  # the anchor vector c
+    a[:, ix] = -(ny - oy)
+    a[:, ix + 1] = nx - ox
+    r2 = U[:, 2, :]  # row 2 of the textbook update
+    q = U[:, 2, 2:3] * a  # p22 c, per row
+    X = (U + a[:, :, None] * r2[:, None, :] + r2[:, :, None] * a[:, None, :]
+         + q[:, :, None] * a[:, None, :])
+    return torch.where(triu, X, X.transpose(1, 2)), mu
 
 
 def _initialise(torch, c: _Constants, Pn, mn, zr_s, zb_s, init, ii2):
