@@ -60,7 +60,7 @@ MIN_SCORE = 0.9
 # of them gets a fresh numba cache (see the module's text).
 COMPILED = {"models/geometry.py", "models/motion.py", "models/follower.py", "models/ekf.py",
             "models/splines.py", "models/features.py", "sim/kernel.py", "learning/svm.py",
-            "realdata/replay.py", "models/obstacles.py"}
+            "realdata/replay.py", "models/obstacles.py", "costmodel.py"}
 
 
 @dataclass(frozen=True)
@@ -393,9 +393,21 @@ MUTANTS: list[Mutant] = [
       "the kernel senses over twice its field of view",
       "tests/sim/test_simulator.py::test_engine_matches_reference",
       "tests/sim/test_backend_contract.py"),
+    M("ekf-two-rows-second-row-gain", "models/ekf.py",
+      "P[k + 1, m] = P[k + 1, m] - (b0 * w0 + b1 * w1)",
+      "P[k + 1, m] = P[k + 1, m] - (b0 * w0 + a1 * w1)",
+      "the second row of a two-row sweep of the textbook pass takes the first row's gain",
+      "tests/sim/test_simulator.py::test_engine_matches_reference",
+      "tests/models/test_ekf.py"),
+    M("ekf-invariant-odd-row-tail", "models/ekf.py",
+      "work[6, k] * work[5, k] + (p22 * ac) * work[5, k]",
+      "work[6, k] * work[5, k]",
+      "the last row of an odd-sized invariant pass misses its p22 c c term",
+      "tests/sim/test_simulator.py::test_engine_matches_reference",
+      "tests/models/test_ekf.py"),
     M("kernel-first-look-noise-row", "sim/kernel.py",
-      "ez[M - 1], mu, P, st.slot_of,",
-      "ez[0], mu, P, st.slot_of,",
+      "landmarks, ez, M - 1, mu, P,",
+      "landmarks, ez, 0, mu, P,",
       "the first look reuses the first step's measurement noise",
       "tests/sim/test_simulator.py::test_engine_matches_reference",
       "tests/sim/test_backend_contract.py"),
