@@ -125,7 +125,6 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback, base: Config
                config_name: str) -> dict:
     from .controllers import HandController, PolicyController, drive
     from .evaluation import evaluate
-    from .evaluation.comparison import evaluation_scenarios
     from .plots import plot_evaluation_metrics, plot_fraction_better, plot_trial_comparison
     from .sim import LegSimulator, Scenarios
 
@@ -157,11 +156,11 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback, base: Config
     seed = 20060515  # evaluation trials: disjoint from every training seed stream
 
     # -- figure 3: one-step vs hand over landmark counts ------------------------------------------
-    ev1 = evaluate(pol1, cfg1, trials=sc.trials, legs=1, landmark_counts=counts, seed=seed,
-                   callback=callback)
-    # What any policy over the action set could reach on the same trials, in hindsight, and
-    # which actions the learned policy takes there.
-    sets1 = evaluation_scenarios(cfg1, sc.trials, 1, counts, seed)
+    ev1, comp1 = evaluate(pol1, cfg1, trials=sc.trials, legs=1, landmark_counts=counts,
+                          seed=seed, callback=callback, return_comparison=True)
+    # What any policy over the action set could reach on the same trials (the evaluation's own,
+    # not drawn again), in hindsight, and which actions the learned policy takes there.
+    sets1 = comp1.scenarios
     sim1 = LegSimulator(cfg1)
     ceiling = grid_ceiling(sim1, sets1)
     taken = np.concatenate([drive(sim1, PolicyController(pol1), s).actions[:, 0] for s in sets1])
