@@ -220,14 +220,14 @@ def test_clear_error_without_torch(monkeypatch):
 
 def test_wrap_is_the_kernels_bit_for_bit():
     from slampilot.models.geometry import wrap
-    from slampilot.sim.torch_backend import _wrap
+    from slampilot.sim.torch_filter import wrap as torch_wrap
 
     rng = np.random.default_rng(0)
     a = np.concatenate([rng.uniform(-50, 50, 20000), rng.normal(0, 1e-12, 100) - np.pi,
                         np.pi + rng.normal(0, 1e-12, 100), [-np.pi, np.pi, 0.0, -0.0,
                                                             3 * np.pi, -3 * np.pi,
                                                             np.nextafter(-np.pi, -4)]])
-    got = _wrap(torch, torch.tensor(a, dtype=torch.float64)).numpy()
+    got = torch_wrap(torch, torch.tensor(a, dtype=torch.float64)).numpy()
     np.testing.assert_array_equal(got, np.array([wrap(x) for x in a]))
 
 
