@@ -113,7 +113,8 @@ def main(argv=None) -> int:
                     "all_identical": all(bits.values())}
                 print(f"{kind:>5}: base {best['base']:8.0f} legs/s, head {best['head']:8.0f} "
                       f"legs/s on one thread: {best['head'] / best['base']:.2f}x; results "
-                      f"{'identical bit for bit' if all(bits.values()) else 'DIFFER: ' + str(bits)}")
+                      + ("identical bit for bit" if all(bits.values())
+                         else f"DIFFER: {bits}"))
             for h in horizons:
                 secs, files = {}, {}
                 for name, tree in trees.items():

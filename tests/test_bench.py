@@ -56,7 +56,8 @@ def test_bench_probe_cli(tmp_path, capsys):
         c = r["cost_model"][kind]
         assert c["seen_check"]["mismatched"] == 0
         assert 0 < c["fraction_of_peak"] <= 1 and c["achieved_gflops"] > 0
-    assert r["cost_model"]["default"]["flops_per_leg"] > r["cost_model"]["textbook"]["flops_per_leg"]
+    cost = r["cost_model"]
+    assert cost["default"]["flops_per_leg"] > cost["textbook"]["flops_per_leg"]
     assert "GFLOP/s" in text and "peak" in text
     assert "projected" in text and "legs/s" in text
 

@@ -220,8 +220,9 @@ def bench_report(r: dict) -> str:
                      f"{f['cost_ratio']:.2f}x the time")
         t = f["textbook"]
         if t.get("speedup_vs_reference"):
-            lines.append(f"  textbook   {t['legs_per_second']:10.1f} legs/s against the reference's "
-                         f"{t['reference_legs_per_second']:.2f}: {t['speedup_vs_reference']:.1f} x "
+            lines.append(f"  textbook   {t['legs_per_second']:10.1f} legs/s against the "
+                         f"reference's {t['reference_legs_per_second']:.2f}: "
+                         f"{t['speedup_vs_reference']:.1f} x "
                          f"({'agree' if t['agree'] else 'DISAGREE'}, max |diff| "
                          f"{t['max_abs_diff']:.2g})")
     c = r.get("cost_model")
@@ -230,13 +231,15 @@ def bench_report(r: dict) -> str:
         lines.append("cost model (one thread; filter flops counted from the kernel)")
         for name in ("default", "textbook"):
             k = c[name]
-            lines.append(f"  {name:<10} {k['achieved_gflops']:10.2f} GFLOP/s ({k['flops_per_leg']:,.0f} "
-                         f"flops/leg at mean n = {k['mean_n_at_update']:.1f}, "
+            lines.append(f"  {name:<10} {k['achieved_gflops']:10.2f} GFLOP/s "
+                         f"({k['flops_per_leg']:,.0f} flops/leg at mean n = "
+                         f"{k['mean_n_at_update']:.1f}, "
                          f"{k['engine_legs_per_second']:.0f} legs/s): {k['fraction_of_peak']:.1%} "
                          f"of the peak")
         lines.append(f"  peak       {c['default']['peak_gflops_per_core']:10.2f} GFLOP/s per core "
                      f"(the update on whole rows {m['numba_full_rows_update_gflops']:.2f}, dgemm "
-                     f"{m['dgemm_small_n']}x{m['dgemm_small_n']} {m['dgemm_small_loop_gflops']:.2f}); "
+                     f"{m['dgemm_small_n']}x{m['dgemm_small_n']} "
+                     f"{m['dgemm_small_loop_gflops']:.2f}); "
                      f"the engine's own passes at n = {m['numba_rank2_update_n']}: "
                      f"{m['numba_rank2_update_gflops']:.2f} textbook, "
                      f"{m['numba_invariant_update_gflops']:.2f} invariant")
