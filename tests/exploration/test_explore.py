@@ -5,6 +5,7 @@ reports, the comparison, and ``slampilot explore`` with its one-line errors."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -170,6 +171,10 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
                 "collisions", "corridor_exits", "path_length_m", "timeline"):
         assert key in d
     assert d["timeline"] and "coverage" in d["timeline"][0]
+    # the truth's consistency beside the trace, per leg and at the end
+    assert math.isfinite(d["pose_nees"]) and d["pose_nees"] > 0
+    assert d["pose_nees"] == d["timeline"][-1]["pose_nees"]
+    assert "pose_nees" in out
     assert png.read_bytes()[:4] == b"\x89PNG" and gif.read_bytes()[:3] == b"GIF"
     assert "coverage" in out
 

@@ -181,6 +181,8 @@ def exploration_report(r: dict) -> str:
              f"map_sse            {r['map_sse']:.4f} m^2",
              f"pose_error_sq      {r['pose_error_sq']:.5f}  (true)",
              f"pose_trace         {r['pose_trace']:.5f}",
+             *([f"pose_nees          {r['pose_nees']:.3f}  (3 dof; 3 when the trace is honest)"]
+               if "pose_nees" in r else []),
              f"collisions         {r['collisions']}",
              f"corridor_exits     {r['corridor_exits']}",
              f"replans            {r['replans_for_obstacles']}  (plans cut by a found obstacle)",

@@ -90,6 +90,7 @@ class Exploration:
     scenarios: Scenarios | None = None
     grid: CoverageGrid | None = None
     actions_screened: int = 0  #: legs whose chosen spline a mapped obstacle ruled out
+    pose_nees: float = float("nan")  #: the final pose's NEES (3 dof): is the trace honest?
 
     @property
     def coverage_per_metre(self) -> float:
@@ -108,7 +109,8 @@ class Exploration:
                 "seed": self.seed, "budget_m": self.budget_m, "stop_reason": self.stop_reason,
                 "coverage": self.coverage, "landmarks_mapped": self.landmarks_mapped,
                 "map_sse": self.map_sse, "pose_error_sq": self.pose_error_sq,
-                "pose_trace": self.pose_trace, "collisions": self.collisions,
+                "pose_trace": self.pose_trace, "pose_nees": self.pose_nees,
+                "collisions": self.collisions,
                 "corridor_exits": self.corridor_exits, "path_length_m": self.path_length_m,
                 "legs": self.legs, "replans_for_obstacles": self.replans_for_obstacles,
                 "actions_screened": self.actions_screened,
@@ -322,6 +324,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
             "coverage": grid.coverage(), "landmarks_mapped": int(state.n_seen[0]),
             "map_sse": float(m["map_sse"][0]), "pose_error_sq": float(m["pose_error_sq"][0]),
             "pose_trace": float(m["pose_uncertainty"][0]),
+            "pose_nees": float(m["pose_nees"][0]),
             "decision_ms": 1e3 * dt_plan})
         if record:
             n = int(out.steps[0]) + 1
@@ -341,4 +344,4 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
                        float(m["map_sse"][0]), float(m["pose_error_sq"][0]),
                        float(m["pose_uncertainty"][0]), collisions, exits, path, len(timeline),
                        replans, decision_s, leg_s, initial, timeline, frames, sc, grid,
-                       actions_screened=screened)
+                       actions_screened=screened, pose_nees=float(m["pose_nees"][0]))
