@@ -19,7 +19,6 @@ files' bytes.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -88,7 +87,26 @@ def main(argv=None) -> int:
     p.add_argument("--train", default="", help="also time `slampilot train` at these horizons")
     p.add_argument("--json", default=None, metavar="OUT")
     args = p.parse_args(argv)
-    horizons = [int(h) for h in args.train.split(",") if h]
+    if min(args.rounds, args.legs, args.reps) < 1:
+        p.error("--rounds, --legs and --reps must be >= 1")
+    try:
+        horizons = [int(h) for h in args.train.split(",") if h]
+    except ValueError:
+        p.error(f"--train: expected comma-separated horizons, got {args.train!r}")
+    if any(h < 1 for h in horizons):
+        p.error("--train: horizons must be >= 1")
+    try:
+        return run(args, horizons)
+    except subprocess.CalledProcessError as e:
+        detail = (e.stderr or "").strip().splitlines()
+        sys.exit(f"compare_engines: {' '.join(map(str, e.cmd[:3]))} failed: "
+                 f"{detail[-1] if detail else 'exit status ' + str(e.returncode)}")
+    except OSError as e:
+        sys.exit(f"compare_engines: {e.filename or ''}: {e.strerror or e}")
+
+
+def run(args, horizons) -> int:
+    """The comparison itself (see the module's text)."""
     result = {"base": args.base, "head": subprocess.run(
         ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
         text=True).stdout.strip(), "legs": args.legs, "rounds": args.rounds,
@@ -97,7 +115,7 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         base = tmp / "base"
         subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base),
-                        args.base], check=True, capture_output=True)
+                        args.base], check=True, capture_output=True, text=True)
         try:
             trees = {"base": base, "head": REPO}
             for kind in ("inekf", "ekf"):

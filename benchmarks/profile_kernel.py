@@ -58,6 +58,8 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=8.0, help="sampling time (default 8)")
     p.add_argument("--top", type=int, default=30, help="lines shown (default 30)")
     args = p.parse_args(argv)
+    if not args.seconds > 0 or args.top < 1:
+        p.error("--seconds must be > 0 and --top >= 1")
     for tool in ("perf", "gdb"):
         if shutil.which(tool) is None:
             sys.exit(f"profile_kernel: needs {tool} on PATH")
@@ -73,8 +75,12 @@ def main(argv=None) -> int:
                     sys.exit("profile_kernel: the child process failed")
                 time.sleep(1)
             data = Path(tmp) / "perf.data"
-            subprocess.run(["perf", "record", "-F", "3000", "-p", str(proc.pid), "-o", str(data),
-                            "--", "sleep", str(args.seconds)], check=True, capture_output=True)
+            rec = subprocess.run(["perf", "record", "-F", "3000", "-p", str(proc.pid), "-o",
+                                  str(data), "--", "sleep", str(args.seconds)],
+                                 capture_output=True, text=True)
+            if rec.returncode != 0:
+                lines = rec.stderr.strip().splitlines()
+                sys.exit(f"profile_kernel: perf record failed: {lines[-1] if lines else ''}")
             rep = subprocess.run(["perf", "report", "-i", str(data), "--no-children", "--sort",
                                   "sym", "--stdio"], capture_output=True, text=True).stdout
             rows = [(float(m.group(1)), m.group(2).strip()) for m in
