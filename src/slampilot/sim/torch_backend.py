@@ -259,11 +259,12 @@ def _simulate(sim, torch, state, legs, out, rec, record):
     c = _Constants.of(sim)
     M = legs.eps_motion.shape[2]
     F = _upload(torch, state, dev, dt)
+    lm = _to_device(torch, legs.landmarks[np.asarray(legs.lm_index)], dt, dev)  # (B, N, 2)
     if c.sense_at_start:
-        _first_look(torch, c, F, legs, state.sensed, M)
+        _first_look(torch, c, F, lm, legs, state.sensed, M)
     nrec = rec.true_path.shape[1] if record else 0
     recs = _start_recording(torch, F, nrec) if record else None
-    W = _start_legs(torch, sim, c, F, legs)
+    W = _start_legs(torch, sim, c, F, lm, legs)
     widx = torch.arange(B, device=dev)  # the batch index of each working leg
     h_widx = np.arange(B)  # the same on the host, to index the noise streams there
     kk = torch.arange(SPLINE_RESOLUTION, device=dev)
@@ -293,18 +294,18 @@ def _simulate(sim, torch, state, legs, out, rec, record):
     _download(F, recs, state, out, rec)
 
 
-def _first_look(torch, c: _Constants, F, legs, sensed, M):
+def _first_look(torch, c: _Constants, F, lm, legs, sensed, M):
     """The head of kernel.run_one_leg with ``filter.sense_at_start``: every filter that has not
-    sensed yet measures from its true start pose before it moves, with the last row of its
-    leg's measurement stream (a row no step reaches); in place on ``F``."""
+    sensed yet measures from its true start pose (among the landmarks ``lm`` (B, N, 2)) before
+    it moves, with the last row of its leg's measurement stream (a row no step reaches); in
+    place on ``F``."""
     dev, dt = F["mu"].device, F["mu"].dtype
     look = _to_device(torch, ~np.asarray(sensed, dtype=bool), torch.bool, dev)
     if not bool(look.any()):
         return
     ni, li = np.asarray(legs.noise_index), np.asarray(legs.leg_index)
     W = dict(true=F["true"], mu=F["mu"], P=F["P"], slot=F["slot"], lms=F["lms"],
-             nseen=F["nseen"],
-             lm=_to_device(torch, legs.landmarks[np.asarray(legs.lm_index)], dt, dev))
+             nseen=F["nseen"], lm=lm)
     sense_and_update(torch, c, W, look, _to_device(torch, legs.eps_meas[ni, li, M - 1], dt,
                                                     dev))
     F["slot"], F["lms"], F["nseen"] = W["slot"], W["lms"], W["nseen"]  # mu, P: in place
@@ -343,13 +344,13 @@ def _start_recording(torch, F, nrec) -> dict:
     return recs
 
 
-def _start_legs(torch, sim, c: _Constants, F, legs) -> dict:
+def _start_legs(torch, sim, c: _Constants, F, lm, legs) -> dict:
     """The working set at the start of the legs: the batch state ``F`` (shared, not copied),
-    each leg's world, waypoint, planned path, step cap and controller state, and whether it
-    starts inside the arrival radius (the head of kernel.run_one_leg)."""
+    each leg's world (``lm`` (B, N, 2), on the device), waypoint, planned path, step cap and
+    controller state, and whether it starts inside the arrival radius (the head of
+    kernel.run_one_leg)."""
     dev, dt = sim.device, sim.dtype
     B = len(F["true"])
-    lm = _to_device(torch, legs.landmarks[np.asarray(legs.lm_index)], dt, dev)  # (B, N, 2)
     wp = _to_device(torch, legs.waypoints, dt, dev)
     act = _to_device(torch, legs.actions, torch.int64, dev)
     spline = act >= 0
