@@ -378,3 +378,129 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
     assert "from `configs/kollar-roy-2006.toml`" in (tmp_path / "kr" / "report.md").read_text()
     assert other["fig3"]["controllers"]["hand"] != res["fig3"]["controllers"]["hand"]
 
+
+
+# -- figure 3(b)'s knowledge ceilings ---------------------------------------------------------------
+
+def _redrawn(cfg, trials, seed, draws, knowledge):
+    """The documented recipe of the ceiling's draws, rebuilt here: per trial i its generator
+    trial_seed(seed, N, i); per draw the motion noise, the measurement noise, the true start,
+    and (first look, choosing draws only) the unseen landmarks placed anew."""
+    from slampilot.sim.scenarios import sample_true_start, trial_seed
+
+    N = trials.landmarks.shape[1]
+    K, J = draws
+    rep = trials.subset(np.repeat(np.arange(len(trials)), K + J))
+    for i in range(len(trials)):
+        rng = np.random.default_rng(trial_seed(seed, N, i))
+        seen = rp.first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
+        for d in range(K + J):
+            r = i * (K + J) + d
+            rep.eps_motion[r] = rng.standard_normal(rep.eps_motion.shape[1:])
+            rep.eps_meas[r] = rng.standard_normal(rep.eps_meas.shape[1:])
+            rep.start_true[r] = sample_true_start(rng, rep.start[r], cfg.mdp.initial_pose_std)
+            if knowledge == "first_look" and d < K:
+                rep.landmarks[r] = rp.unseen_moved(cfg, rng, trials.start_true[i],
+                                                   trials.landmarks[i], seen)
+    return rep
+
+
+@pytest.mark.parametrize("knowledge", ["layout", "first_look"])
+def test_knowledge_ceiling_against_driving_every_draw_alone(knowledge):
+    cfg = load_config(None, SMALL_ACTIONS + ["world.landmarks=5", "sensor.max_range=8.0"])
+    sim = LegSimulator(cfg)
+    A, K, J = sim.n_actions, 4, 2
+    sets = [Scenarios.sample(cfg, 21, 3, 1)]
+    got = rp.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge)
+    rep = _redrawn(cfg, sets[0], 77, (K, J), knowledge)
+    hand = drive(sim, HandController(), rep)
+    per = [drive(sim, FixedAction(a), rep) for a in range(A)]
+    bp = np.array([r.pose_uncertainty < hand.pose_uncertainty for r in per]).T.reshape(3, K + J, A)
+    bm = np.array([r.map_uncertainty < hand.map_uncertainty for r in per]).T.reshape(3, K + J, A)
+    own_h = drive(sim, HandController(), sets[0])
+    own = [drive(sim, FixedAction(a), sets[0]) for a in range(A)]
+    op = np.array([r.pose_uncertainty < own_h.pose_uncertainty for r in own]).T
+    om = np.array([r.map_uncertainty < own_h.map_uncertainty for r in own]).T
+    assert got["trials"] == 3 and got["select_draws"] == K and got["knowledge"] == knowledge
+    for name, rule in got["rules"].items():
+        if name == "both":
+            score = (bp[:, :K] & bm[:, :K]).mean(1)
+        else:
+            w = float(name[2:])
+            score = w * bp[:, :K].mean(1) + (1 - w) * bm[:, :K].mean(1)
+        a = np.argmax(score, axis=1)
+        rows = np.arange(3)
+        assert rule["pose"] == pytest.approx(bp[rows, K:, a].mean(), abs=1e-15), name
+        assert rule["map"] == pytest.approx(bm[rows, K:, a].mean(), abs=1e-15), name
+        assert rule["both"] == pytest.approx((bp[rows, K:, a] & bm[rows, K:, a]).mean(),
+                                             abs=1e-15), name
+        assert rule["own_pose"] == pytest.approx(op[rows, a].mean(), abs=1e-15), name
+        assert rule["own_map"] == pytest.approx(om[rows, a].mean(), abs=1e-15), name
+    # deterministic: the same seed, the same result; another seed draws other noise
+    assert rp.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge) == got
+
+
+def test_first_look_ceiling_is_the_layout_one_when_the_first_look_sees_everything():
+    # With a range that covers the world nothing is unseen: nothing is moved, nothing extra is
+    # drawn, and the two ceilings agree to the bit.
+    cfg = load_config(None, SMALL_ACTIONS + ["world.landmarks=4", "sensor.max_range=80.0"])
+    sim = LegSimulator(cfg)
+    sets = [Scenarios.sample(cfg, 5, 2, 1)]
+    a = rp.knowledge_ceiling(sim, sets, 3, 4, 1, knowledge="layout")
+    b = rp.knowledge_ceiling(sim, sets, 3, 4, 1, knowledge="first_look")
+    assert a["rules"] == b["rules"] and a["rules_quarter"] == b["rules_quarter"]
+
+
+def test_unseen_landmarks_move_outside_the_first_look_and_seen_ones_stay():
+    cfg = load_config(None, ["sensor.max_range=6.0", "sensor.fov_deg=120.0"])
+    rng = np.random.default_rng(4)
+    pose = np.array([17.0, 17.0, 0.7])
+    lm = rng.uniform(0, cfg.world.size, size=(40, 2))
+    seen = rp.first_look_sees(cfg, pose, lm)
+    d = lm - pose[:2]
+    brg = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
+    brg = (brg + np.pi) % (2 * np.pi) - np.pi
+    assert np.array_equal(seen, (np.hypot(*d.T) <= 6.0) & (np.abs(brg) <= np.deg2rad(60.0)))
+    assert 0 < seen.sum() < len(lm)
+    moved = rp.unseen_moved(cfg, rng, pose, lm, seen)
+    assert np.array_equal(moved[seen], lm[seen])
+    assert not (moved[~seen] == lm[~seen]).any()
+    assert not rp.first_look_sees(cfg, pose, moved[~seen]).any()
+    assert ((moved >= 0) & (moved <= cfg.world.size)).all()
+
+
+def test_knowledge_ceiling_refuses_bad_arguments():
+    from slampilot.errors import ArgumentError
+
+    cfg = load_config(None, SMALL_ACTIONS)
+    sim = LegSimulator(cfg)
+    sets = [Scenarios.sample(cfg, 5, 1, 1)]
+    with pytest.raises(ArgumentError, match="select_draws"):
+        rp.knowledge_ceiling(sim, sets, 0, 3, 1)
+    with pytest.raises(ArgumentError, match="knowledge: must be one of"):
+        rp.knowledge_ceiling(sim, sets, 0, 4, 1, knowledge="everything")
+
+
+def test_figure_3b_claim_and_report_carry_the_knowledge_ceilings():
+    r = _holding()
+    rule = {"pose": 0.952, "map": 0.941, "both": 0.9, "own_pose": 0.953, "own_map": 0.95,
+            "own_both": 0.91}
+    worse = {k: v - 0.2 for k, v in rule.items()}
+    kc = {kind: {"knowledge": kind, "select_draws": 32, "judge_draws": 16,
+                 "rules": {"w=0.25": rule, "w=1.00": worse},
+                 "rules_quarter": {"w=0.25": worse, "w=1.00": worse}}
+          for kind in rp.KNOWLEDGE}
+    before = _verdicts(r)
+    r["ceiling"] = {**r["ceiling"], "knowledge": kc}
+    assert _verdicts(r) == before  # the ceilings explain the verdict; they do not change it
+    claims = rp._claims(r["ev1"], r["ev5a"], r["ev5b"], r["curv"], r["fig4"], r["timing"],
+                        r["svm_s"], r["decision_ms"], "quick", r["ceiling"])
+    text = [c["measured"] for c in claims if c["figure"] == "Fig. 3(b)"][0]
+    assert "told only what its first look sees" in text and "rule w=0.25" in text
+    assert "on pose in 95.2% and on map in 94.1%" in text
+    assert rp.best_rule(kc["layout"]) == ("w=0.25", rule)
+    table = rp._knowledge_table({**r["ceiling"], "knowledge": kc},
+                                {"fraction_better": {"pose_uncertainty": {"value": 0.9},
+                                                     "map_uncertainty": {"value": 0.8}}})
+    assert "| the start, the waypoint and every landmark (32 draws) | w=0.25 | 95.2% | 94.1% |" \
+        in "\n".join(table)

@@ -21,7 +21,7 @@ from .config import Config
 from .errors import ArgumentError, SlampilotError
 from .fileio import ExclusiveLock, atomic_write_json, atomic_write_text, check_parent
 from .models.geometry import wrap_angle
-from .progress import ProgressCallback
+from .progress import ProgressCallback, report
 
 
 @dataclass(frozen=True)
@@ -31,11 +31,17 @@ class Scale:
     m1_four: int  # start states of the four-step policy
     trials: int  # evaluation trials (split over the landmark counts)
     fig1_trials: int
+    # Figure 3(b)'s knowledge ceilings (:func:`knowledge_ceiling`): noise draws per trial that
+    # choose the spline, and draws that judge the choice.
+    ceiling_select: int = 32
+    ceiling_judge: int = 16
 
 
 SCALES = {
-    "quick": Scale("quick", m1_one=400, m1_four=250, trials=180, fig1_trials=100),
-    "paper": Scale("paper", m1_one=1000, m1_four=1000, trials=300, fig1_trials=300),
+    "quick": Scale("quick", m1_one=400, m1_four=250, trials=180, fig1_trials=100,
+                   ceiling_select=8, ceiling_judge=4),
+    "paper": Scale("paper", m1_one=1000, m1_four=1000, trials=300, fig1_trials=300,
+                   ceiling_select=32, ceiling_judge=16),
 }
 
 # Figure 1: the same one-step learner under two motion-noise regimes.
@@ -167,6 +173,12 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback, base: Config
     top = np.bincount(taken[taken >= 0], minlength=sim1.n_actions)
     ceiling["learned_top_action"] = int(np.argmax(top))
     ceiling["learned_top_action_share"] = float(top.max() / len(taken))
+    # ... and what a policy could reach that knows the layout, or only the first look, but
+    # not the noise (redraws from their own seeds: the trials' own draws stay untouched).
+    ceiling["knowledge"] = {
+        kind: knowledge_ceiling(sim1, sets1, seed + 7 + j, sc.ceiling_select, sc.ceiling_judge,
+                                knowledge=kind, callback=callback)
+        for j, kind in enumerate(KNOWLEDGE)}
     # -- figure 5(a): one-step chained over 6 destinations ---------------------------------------
     ev5a = evaluate(pol1, cfg1, trials=sc.trials, legs=6, landmark_counts=counts, seed=seed + 1,
                     callback=callback)
@@ -348,6 +360,218 @@ def grid_ceiling(sim, scenario_sets) -> dict:
             "hindsight_pose_uncertainty": float(pose[:, 1:].min(axis=1).mean())}
 
 
+KNOWLEDGE_WEIGHTS = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+KNOWLEDGE = ("layout", "first_look")
+
+
+def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_draws: int,
+                      knowledge: str = "layout", block: int = 2,
+                      callback: ProgressCallback | None = None) -> dict:
+    """How often a policy that knows a given part of a trial could beat hand, at best.
+
+    A learned policy sees SPEC's features of the waypoint, and the filter knows at most the
+    landmarks of its first look.  With ``knowledge="layout"`` this policy is told everything
+    but the noise: every landmark's position, the start and the waypoint.  With
+    ``"first_look"`` it is told the start, the waypoint and the true positions of the
+    landmarks that the first look sees from the trial's true start (within range and field of
+    view), and nothing of the others, which it must average over: in each of its draws they
+    are placed anew, uniform over the world outside what the first look sees.  That is what
+    the robot could know at its decision, and a little more (exact positions).
+
+    For each one-leg trial, ``select_draws`` fresh draws of the noise (motion, measurements and
+    the true start, from the generator ``trial_seed(seed, N, i)``, with the unseen landmarks
+    for ``"first_look"``) are driven by hand and by every spline; the spline chosen is
+    the one with the highest ``w p_pose + (1 - w) p_map``, where ``p`` is the share of draws
+    on which it beats hand, for each ``w`` of :data:`KNOWLEDGE_WEIGHTS`, and, as a rule of its
+    own, the one that beats hand on both most often.  Each choice is then judged on
+    ``judge_draws`` further draws, independent of the ones that chose it, and on the trial's
+    own noise.  A choice from finitely many draws is a little worse than the best choice given
+    the layout, so this estimates the ceiling from below; ``select_draws`` and a quarter of
+    them are both reported so that the convergence can be read.
+
+    Parameters
+    ----------
+    sim : LegSimulator
+    scenario_sets : list of Scenarios
+        One-leg trials (figure 3's: one set per landmark count).
+    seed : int
+        Seed of the redraws (independent of the trials' own).
+    select_draws, judge_draws : int
+        Redraws that choose the spline (>= 4), and redraws that judge the choice (>= 1).
+    knowledge : {"layout", "first_look"}
+    block : int
+        Trials driven at a time (each holds ``(select_draws + judge_draws) (A + 1)`` filters).
+    callback : callable, optional
+        Receives a :class:`~slampilot.progress.Progress` per block of trials.
+
+    Returns
+    -------
+    dict
+        ``rules``: per rule (``"w=0.50"``, ..., ``"both"``) the mean over trials of the share
+        of judging draws on which the chosen spline beats hand on pose, on map and on both, and
+        the same on the trials' own noise; ``rules_quarter``: the same, chosen from the first
+        ``select_draws // 4`` draws.
+    """
+    from .sim.scenarios import sample_true_start, trial_seed
+
+    if select_draws < 4:
+        raise ArgumentError("select_draws", f"must be >= 4, got {select_draws}")
+    if judge_draws < 1:
+        raise ArgumentError("judge_draws", f"must be >= 1, got {judge_draws}")
+    if knowledge not in KNOWLEDGE:
+        raise ArgumentError("knowledge", f"must be one of {KNOWLEDGE}, got {knowledge!r}")
+    cfg = sim.cfg
+    A, K, J = sim.n_actions, int(select_draws), int(judge_draws)
+    D = K + J
+    own_p, own_m, red_p, red_m, counts = [], [], [], [], []
+    task = f"figure 3(b) ceiling, knowing the {knowledge.replace('_', ' ')}"
+    total, done = sum(len(t) for t in scenario_sets), 0
+    report(callback, task, 0, total, unit="trial")
+    for trials in scenario_sets:
+        N = trials.landmarks.shape[1]
+        for lo in range(0, len(trials), block):
+            idx = np.arange(lo, min(len(trials), lo + block))
+            rep = trials.subset(np.concatenate([idx, np.repeat(idx, D)]))
+            for j, i in enumerate(idx):  # copies of trial i: rows n + j D .. n + (j + 1) D
+                rng = np.random.default_rng(trial_seed(seed, N, int(i)))
+                seen = first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
+                for d in range(D):
+                    r = len(idx) + j * D + d
+                    rep.eps_motion[r] = rng.standard_normal(rep.eps_motion.shape[1:])
+                    rep.eps_meas[r] = rng.standard_normal(rep.eps_meas.shape[1:])
+                    rep.start_true[r] = sample_true_start(rng, rep.start[r],
+                                                          cfg.mdp.initial_pose_std)
+                    if knowledge == "first_look" and d < K:
+                        rep.landmarks[r] = unseen_moved(cfg, rng, trials.start_true[i],
+                                                        trials.landmarks[i], seen)
+            p, m = [], []
+            for sub, st, _ in every_action(sim, rep, chunk=8):
+                met = st.metrics(sub, sim.cfg.world.size)
+                p.append(met["pose_uncertainty"].reshape(len(sub), A + 1))
+                m.append(met["map_uncertainty"].reshape(len(sub), A + 1))
+            p, m = np.concatenate(p), np.concatenate(m)
+            n = len(idx)
+            bp, bm = p[:, 1:] < p[:, :1], m[:, 1:] < m[:, :1]  # (rows, A): beats hand
+            own_p.append(bp[:n]), own_m.append(bm[:n])
+            red_p.append(bp[n:].reshape(n, D, A)), red_m.append(bm[n:].reshape(n, D, A))
+            done += n
+            report(callback, task, done, total, unit="trial", finished=done == total)
+        counts.append(int(len(trials)))
+    own_p, own_m = np.concatenate(own_p), np.concatenate(own_m)
+    red_p, red_m = np.concatenate(red_p), np.concatenate(red_m)
+
+    def rules(k):
+        sp, sm = red_p[:, :k].mean(1), red_m[:, :k].mean(1)
+        sb = (red_p[:, :k] & red_m[:, :k]).mean(1)
+        jp, jm = red_p[:, K:], red_m[:, K:]
+        rows = np.arange(len(sp))
+        out = {}
+        scores = {f"w={w:.2f}": w * sp + (1 - w) * sm for w in KNOWLEDGE_WEIGHTS}
+        scores["both"] = sb
+        for name, score in scores.items():
+            a = np.argmax(score, axis=1)  # lowest action index among ties: deterministic
+            cp, cm = jp[rows, :, a], jm[rows, :, a]  # (trials, J)
+            out[name] = {"pose": float(cp.mean()), "map": float(cm.mean()),
+                         "both": float((cp & cm).mean()),
+                         "own_pose": float(own_p[rows, a].mean()),
+                         "own_map": float(own_m[rows, a].mean()),
+                         "own_both": float((own_p[rows, a] & own_m[rows, a]).mean())}
+        return out
+
+    return {"knowledge": knowledge, "trials": int(len(own_p)), "select_draws": K,
+            "judge_draws": J, "seed": int(seed), "landmark_trials": counts,
+            "rules": rules(K), "rules_quarter": rules(K // 4)}
+
+
+def first_look_sees(cfg: Config, pose, landmarks) -> np.ndarray:
+    """(N,) bool: the landmarks (N, 2) within the sensor's range and field of view of ``pose``
+    (obstacles aside: the worlds of figure 3 have none)."""
+    d = np.asarray(landmarks, dtype=np.float64) - np.asarray(pose[:2])
+    rng_ = np.hypot(d[:, 0], d[:, 1])
+    brg = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
+    return (rng_ <= cfg.sensor.max_range) & (np.abs(brg) <= np.deg2rad(cfg.sensor.fov_deg) / 2)
+
+
+def unseen_moved(cfg: Config, rng: np.random.Generator, pose, landmarks, seen) -> np.ndarray:
+    """``landmarks`` (N, 2) with every one not ``seen`` placed anew, uniform over the world
+    outside what the first look from ``pose`` sees (rejection sampling)."""
+    out = np.array(landmarks, dtype=np.float64)
+    for j in np.flatnonzero(~seen):
+        for _ in range(10_000):
+            p = rng.uniform(0.0, cfg.world.size, size=2)
+            if not first_look_sees(cfg, pose, p[None])[0]:
+                out[j] = p
+                break
+        else:
+            raise SlampilotError("knowledge ceiling: the first look sees the whole world; "
+                                 "nowhere to place an unseen landmark")
+    return out
+
+
+def best_rule(kc: dict) -> tuple[str, dict]:
+    """The rule of a :func:`knowledge_ceiling` result with the highest lower of its pose and
+    map fractions (on the judging draws): the one closest to beating hand on both."""
+    name = max(kc["rules"], key=lambda r: min(kc["rules"][r]["pose"], kc["rules"][r]["map"]))
+    return name, kc["rules"][name]
+
+
+def _knowledge_text(ceiling: dict) -> str:
+    kn = ceiling.get("knowledge")
+    if not kn:
+        return ""
+    parts = []
+    for kind, words in (("first_look", "only what its first look sees"),
+                        ("layout", "every landmark")):
+        name, r = best_rule(kn[kind])
+        parts.append(f"told {words} (but not the noise) and choosing by "
+                     f"{kn[kind]['select_draws']} simulated draws per trial, a policy beats hand "
+                     f"on pose in {100 * r['pose']:.1f}% and on map in {100 * r['map']:.1f}% "
+                     f"(rule {name}; on the trials' own noise {100 * r['own_pose']:.1f}% and "
+                     f"{100 * r['own_map']:.1f}%)")
+    return ". Knowledge ceilings: " + "; ".join(parts)
+
+
+def _knowledge_table(ceiling: dict, fig3: dict) -> list[str]:
+    """The report's table of figure 3(b)'s ceilings: what the learned policy reaches against
+    what a policy could that knows the first look, or the whole layout, or (in hindsight) the
+    noise too."""
+    kn = ceiling.get("knowledge")
+    if not kn:
+        return []
+    fb = {m: fig3["fraction_better"][m]["value"] for m in ("pose_uncertainty", "map_uncertainty")}
+    out = ["### What a policy would have to know", "",
+           "How often a policy beats hand on the same trials, by what it knows at its decision "
+           "(`slampilot.reproduce.knowledge_ceiling`). The ceilings choose, per trial, the "
+           "spline that beats hand most often over simulated draws of what the policy does not "
+           "know (the rule: weight w on pose, 1 - w on map, or beating on both), and are judged "
+           "on further draws of the noise on the trial's true layout. Choosing from finitely "
+           "many draws falls a little short of the best choice, so they are estimates from "
+           "below; the column from a quarter of the draws shows how far they still move.", "",
+           "| the policy knows | rule | better on pose | better on map | better on both | "
+           "on the trials' own noise: pose / map | from a quarter of the draws: pose / map |",
+           "| --- | --- | --- | --- | --- | --- | --- |",
+           f"| SPEC's features of the waypoint (the learned policy) | - | "
+           f"{100 * fb['pose_uncertainty']:.1f}% | {100 * fb['map_uncertainty']:.1f}% | - | - | - |"]
+    for kind, words in (("first_look", "the start, the waypoint and the landmarks of its first "
+                                       "look"),
+                        ("layout", "the start, the waypoint and every landmark")):
+        k = kn[kind]
+        for name in list(k["rules"]):
+            r, q = k["rules"][name], k["rules_quarter"][name]
+            out.append(f"| {words} ({k['select_draws']} draws) | {name} | "
+                       f"{100 * r['pose']:.1f}% | {100 * r['map']:.1f}% | "
+                       f"{100 * r['both']:.1f}% | {100 * r['own_pose']:.1f}% / "
+                       f"{100 * r['own_map']:.1f}% | {100 * q['pose']:.1f}% / "
+                       f"{100 * q['map']:.1f}% |")
+    out.append(f"| everything, the noise too (hindsight) | any spline | "
+               f"{100 * ceiling['any_action_better_pose']:.1f}% | "
+               f"{100 * ceiling['any_action_better_map']:.1f}% | "
+               f"{100 * ceiling['any_action_better_both']:.1f}% | - | - |")
+    return out + [""]
+
+
 def _svm_seconds(folder: Path) -> float:
     """Longest SVM fit of any step, from the training logs."""
     best = 0.0
@@ -422,7 +646,7 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale, ceil
         f"knowing its noise) beats hand on pose in {100 * cp:.1f}%, on map in {100 * cm:.1f}%, "
         f"on both in {100 * cb:.1f}%; the best single spline "
         f"({ceiling['best_constant_action']}) on pose in "
-        f"{100 * ceiling['best_constant_better_pose']:.1f}%",
+        f"{100 * ceiling['best_constant_better_pose']:.1f}%" + _knowledge_text(ceiling),
         fp >= 0.95 and fm >= 0.95)
     sse = _fb_by(ev1, "map_sse")
     ns = sorted(sse)
@@ -517,8 +741,9 @@ def _report(res: dict, fig1_paths: dict) -> str:
               "",
               "## Figure 3(a): one-step policy vs hand", "", "![fig3a](fig3a_uncertainty.png)", "",
               "## Figure 3(b): fraction of trials better than hand, by landmark count", "",
-              "![fig3b](fig3b_fraction_better.png)", "",
-              "## Figure 4: four waypoints", "", "![fig4](fig4_four_waypoints.png)", "",
+              "![fig3b](fig3b_fraction_better.png)", ""]
+    lines += _knowledge_table(res.get("fig3_grid_ceiling", {}), res["fig3"])
+    lines += ["## Figure 4: four waypoints", "", "![fig4](fig4_four_waypoints.png)", "",
               "## Figure 5(a): one-step policy chained over 6 destinations", "",
               "![fig5a](fig5a_chained_6.png)", "",
               "## Figure 5(b): true four-step policy", "", "![fig5b](fig5b_four_step.png)", "",
