@@ -29,7 +29,8 @@ from slampilot.controllers import (
 )
 from slampilot.evaluation import METRICS, Comparison, compare, evaluation_scenarios, summarize
 from slampilot.evaluation import comparison as comparison_module
-from slampilot.evaluation.statistics import bootstrap_gain_interval, fraction_better
+from slampilot.evaluation.statistics import (bootstrap_gain_interval, fraction_better,
+                                             win_probability_if_consistent)
 from slampilot.learning import load_policy
 from slampilot.sim import LegSimulator
 
@@ -42,6 +43,7 @@ POSE = {
 # Decision time: batched seconds per landmark set (decisions = trials, one leg), single ms.
 DECISION_S = {"learned": (0.002, 0.003), "hand": (0.0005, 0.0005), "oracle": (0.5, 0.5)}
 SINGLE_MS = {"learned": 0.5, "hand": 0.1, "oracle": 50.0}
+COV = {"learned": 1.0, "hand": 3.0, "oracle": 0.5}
 FAILURES = {"learned": ([0, 0, 0], [0, 0]), "hand": ([0, 2, 0], [1, 0]),
             "oracle": ([0, 0, 0], [0, 0])}
 
@@ -65,6 +67,9 @@ def _result(name: str, i: int) -> SimpleNamespace:
         failures=np.array(FAILURES[name][i]),
         decision_s=DECISION_S[name][i],
         decisions=n,
+        # final pose covariances: position variance 1 (learned) or 3 (hand) per axis, heading
+        # exactly known (a singular covariance)
+        state=SimpleNamespace(P=np.tile(np.diag([COV[name], COV[name], 0.0, 7.0]), (n, 1, 1))),
     )
     return r
 
@@ -139,6 +144,11 @@ def test_summary_figures_of_a_constructed_comparison():
     assert d["by_landmarks"]["5"]["oracle_gain_fraction"] == pytest.approx(4 / 7)
     assert d["fraction_better"]["pose_uncertainty"]["wins"] == 3
     assert d["controllers"]["hand"]["pose_uncertainty"]["mean"] == pytest.approx(6.0)
+    # The true-error share consistent filters predict: with isotropic 2-d errors of variance 1
+    # and 3 per axis the squared errors are exponential, P(learned < hand) = 3 / (1 + 3).
+    assert d["fraction_better_if_consistent"]["pose_error_sq"] == pytest.approx(0.75, abs=0.03)
+    assert rep.if_consistent == d["fraction_better_if_consistent"]
+    assert summarize(_comparison()).if_consistent == rep.if_consistent  # seeded: same bits
 
 
 def test_bootstrap_interval_is_paired():
@@ -199,6 +209,33 @@ def test_decision_times_on_a_fake_clock(monkeypatch):
     rep = summarize(comp, reference="costly", baseline="none")
     assert rep.controllers["costly"].decision_ms == pytest.approx(1e3 * 0.02 / 8)
     assert rep.controllers["costly"].decision_ms_single == pytest.approx(2.5)
+
+
+def test_win_probability_if_consistent_against_closed_forms():
+    rng = np.random.default_rng(3)
+    # 1-d: P(|a| < |b|) = (2 / pi) atan(sb / sa); 2-d isotropic: exponentials, sb^2/(sa^2+sb^2)
+    sa, sb = np.array([0.5, 1.0, 2.0]), np.array([1.0, 1.0, 0.7])
+    got = win_probability_if_consistent((sa ** 2)[:, None, None], (sb ** 2)[:, None, None],
+                                        rng, draws=200_000)
+    assert got == pytest.approx(2 / np.pi * np.arctan(sb / sa), abs=0.005)
+    ca = np.array([np.eye(2) * v for v in (1.0, 2.0)])
+    cb = np.array([np.eye(2) * v for v in (3.0, 2.0)])
+    got = win_probability_if_consistent(ca, cb, rng, draws=200_000)
+    assert got == pytest.approx([0.75, 0.5], abs=0.005)
+    # a rotated anisotropic covariance is judged by its eigenvalues, as its diagonal is
+    th = 0.6
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    c = np.diag([4.0, 0.25])
+    a1 = win_probability_if_consistent((R @ c @ R.T)[None], np.eye(2)[None],
+                                       np.random.default_rng(9), draws=50_000)
+    a2 = win_probability_if_consistent(c[None], np.eye(2)[None], np.random.default_rng(9),
+                                       draws=50_000)
+    assert a1 == pytest.approx(a2, abs=0.01)  # Monte-Carlo sd about 0.002
+    # not finite: NaN, not a number made up; bad shapes: an error
+    bad = np.full((1, 2, 2), np.nan)
+    assert np.isnan(win_probability_if_consistent(bad, np.eye(2)[None], rng)).all()
+    with pytest.raises(ValueError, match="covariances"):
+        win_probability_if_consistent(np.eye(2)[None], np.eye(3)[None], rng)
 
 
 def test_fraction_better_counts_strict_wins():

@@ -97,6 +97,12 @@ def evaluation_report(rep: dict) -> str:
         for other, fb in rep.get("learned_beats", {}).items():
             if other != "hand":
                 lines.append(frow(f"vs {other}", fb))
+        pred = (rep.get("fraction_better_if_consistent") or {}).get("pose_error_sq")
+        if pred is not None:
+            lines += ["", f"learned beats hand on true pose error in "
+                          f"{rep['fraction_better']['pose_error_sq']['value']:.3f} of trials; "
+                          f"consistent filters with the final pose covariances would in "
+                          f"{pred:.3f} (one error is one draw around the covariance)"]
     if "oracle_gain_fraction" in rep:
         gci = rep.get("oracle_gain_fraction_ci95") or [None, None]
         lines += ["", "learned's share of the oracle's gain over hand, (hand - learned) / "

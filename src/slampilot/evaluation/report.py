@@ -16,7 +16,8 @@ import numpy as np
 from ..errors import ArgumentError
 from ..progress import ProgressCallback
 from .comparison import Comparison, compare, make_controllers
-from .statistics import bootstrap_gain_interval, fraction_better, gain_fraction, mean_interval
+from .statistics import (bootstrap_gain_interval, fraction_better, gain_fraction, mean_interval,
+                         win_probability_if_consistent)
 
 METRICS = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq", "pose_nees",
            "map_nees", "path_length_m")
@@ -156,7 +157,10 @@ class EvaluationReport:
     ``controllers[name][metric].mean`` and friends; ``fraction_better[metric]`` (learned
     strictly below hand, ties count as not better); ``learned_beats[other][metric]`` the same
     against every other controller; ``by_landmarks[N]`` per landmark count; ``oracle`` the
-    oracle-gain figures.
+    oracle-gain figures; ``if_consistent["pose_error_sq"]`` the share of trials in which
+    learned's true pose error would be below hand's if both filters were consistent, predicted
+    from their final pose covariances (:func:`~slampilot.evaluation.statistics.
+    win_probability_if_consistent`), to read beside ``fraction_better["pose_error_sq"]``.
     """
 
     trials: int
@@ -168,6 +172,7 @@ class EvaluationReport:
     fraction_better: Mapping[str, FractionBetter] | None = None
     learned_beats: Mapping[str, Mapping[str, FractionBetter]] | None = None
     oracle: OracleGain | None = None
+    if_consistent: Mapping[str, float] | None = None
     policy: str | None = None
     plots: tuple[str, ...] | None = None
     extra: Mapping[str, object] = field(default_factory=dict)
@@ -185,6 +190,8 @@ class EvaluationReport:
             rep["learned_beats"] = {o: {m: f.to_dict() for m, f in d.items()}
                                     for o, d in self.learned_beats.items()}
         rep["by_landmarks"] = {str(n): b.to_dict() for n, b in self.by_landmarks.items()}
+        if self.if_consistent is not None:
+            rep["fraction_better_if_consistent"] = dict(self.if_consistent)
         if self.oracle is not None:
             o = self.oracle
             rep["oracle_gain_fraction"] = o.fraction
@@ -254,9 +261,19 @@ def summarize(comp: Comparison, reference: str = "learned", baseline: str = "han
                               else float("nan")),
             decision_speedup_single=(orc.decision_ms_single / ref.decision_ms_single
                                      if ref.decision_ms_single > 0 else float("nan")))
+    consistent = None
+    if have:
+        def pose_covs(name):
+            return np.concatenate([r.state.P[:, :3, :3] for r in comp.results[name]])
+
+        # Its own stream (not the trials'): the prediction leaves every measured number as is.
+        rng = np.random.default_rng(np.random.SeedSequence([comp.seed, 0x1F_C0_45]))
+        p = win_probability_if_consistent(pose_covs(reference), pose_covs(baseline), rng)
+        consistent = {"pose_error_sq": float(np.nanmean(p)) if np.isfinite(p).any()
+                      else float("nan")}
     total = sum(len(s) for s in comp.scenarios)
     return EvaluationReport(total, comp.legs, comp.seed, tuple(comp.landmark_counts), controllers,
-                            by, fb, beats, og)
+                            by, fb, beats, og, if_consistent=consistent)
 
 
 def evaluate(policy, cfg, trials: int, legs: int | None, landmark_counts, seed: int,

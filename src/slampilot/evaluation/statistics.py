@@ -61,6 +61,54 @@ def fraction_better(a, b) -> dict:
             "n": n}
 
 
+def win_probability_if_consistent(cov_a, cov_b, rng: np.random.Generator,
+                                  draws: int = 4096) -> np.ndarray:
+    """Per trial, how likely ``a``'s squared error is below ``b``'s if both filters were
+    consistent: ``P(e_a' e_a < e_b' e_b)`` for independent ``e_a ~ N(0, cov_a)``, ``e_b ~
+    N(0, cov_b)``, by Monte Carlo over ``draws`` pairs (the same standard normals for every
+    trial).
+
+    The true error of one trial is one draw around what the filter believes, so even a
+    controller whose covariance is far smaller loses some trials on the truth; this is the
+    share a consistent filter predicts, to set beside the share measured.  The two errors are
+    taken as independent (two controllers on the same noise streams drive different paths, so
+    their errors are correlated only in part).
+
+    Parameters
+    ----------
+    cov_a, cov_b : ndarray, shape (B, d, d)
+        Symmetric positive semi-definite covariances (e.g. the final pose covariances).
+    rng : numpy.random.Generator
+    draws : int
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        Probabilities in [0, 1]; NaN for a trial whose covariances are not finite.
+    """
+    cov_a, cov_b = np.asarray(cov_a, dtype=float), np.asarray(cov_b, dtype=float)
+    if cov_a.shape != cov_b.shape or cov_a.ndim != 3 or cov_a.shape[1] != cov_a.shape[2]:
+        raise ValueError(f"covariances must both be (B, d, d), got {cov_a.shape} and "
+                         f"{cov_b.shape}")
+    B, d = cov_a.shape[0], cov_a.shape[1]
+    out = np.full(B, np.nan)
+    ok = np.isfinite(cov_a).all(axis=(1, 2)) & np.isfinite(cov_b).all(axis=(1, 2))
+    if not ok.any():
+        return out
+    z = rng.standard_normal((2, int(draws), d))
+
+    def sq_norms(cov, zz):
+        # |L z|^2 for L = V sqrt(W) V' (cov = V W V'; a PSD covariance with a zero eigenvalue
+        # has no Cholesky factor) is |sqrt(W) V' z|^2.
+        w, v = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, 1, 2)))
+        y = np.einsum("bji,sj->bsi", v, zz) * np.sqrt(np.clip(w, 0.0, None))[:, None, :]
+        return np.sum(y * y, axis=2)
+
+    ea, eb = sq_norms(cov_a[ok], z[0]), sq_norms(cov_b[ok], z[1])
+    out[ok] = (ea < eb).mean(axis=1)
+    return out
+
+
 def gain_fraction(hand: float, learned: float, oracle: float) -> float:
     """``(hand - learned) / (hand - oracle)``: the share of the oracle's gain over hand that the
     learned controller gets (NaN when the oracle gains nothing)."""
