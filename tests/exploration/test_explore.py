@@ -152,6 +152,14 @@ def test_compare_runs_every_pair_on_the_same_worlds():
     assert res["per_world"]["infogain+hand"]["map_sse"][1] == one.map_sse
     p = res["pairs"]["frontier+hand"]
     assert p["coverage"]["ci95"][0] <= p["coverage"]["mean"] <= p["coverage"]["ci95"][1]
+    # the truth's consistency and the share consistent filters would predict, beside the trace
+    assert res["per_world"]["infogain+hand"]["pose_nees"][1] == one.pose_nees
+    assert one.pose_cov.shape == (3, 3) and np.trace(one.pose_cov) == pytest.approx(
+        one.pose_trace, rel=1e-12)
+    pred = res["fraction_better_if_consistent"]["frontier+hand vs infogain+hand"]
+    assert 0.0 <= pred["pose_error_sq"] <= 1.0
+    assert compare_explorations(CFG, pairs, 3, 30.0, seed=5)[
+        "fraction_better_if_consistent"] == res["fraction_better_if_consistent"]
 
 
 def _cli(capsys, *argv):

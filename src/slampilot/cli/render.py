@@ -160,23 +160,33 @@ def drive_report(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def num_or_dash(v, width: int = 8) -> str:
+    return f"{'-':>{width}}" if v is None else f"{v:>{width}.2f}"
+
+
 def exploration_report(r: dict) -> str:
     """What ``slampilot explore`` prints: one run's metrics, or a comparison's table."""
     if "pairs" in r:
         hdr = (f"{'pair':<34}{'coverage':>10}{'cov/100m':>10}{'map_sse':>10}{'pose_err':>10}"
-               f"{'collide':>9}{'exits':>7}{'metres':>8}")
+               f"{'trace':>9}{'NEES':>8}{'collide':>9}{'exits':>7}{'metres':>8}")
         lines = [f"{r['worlds']} worlds, budget {r['budget_m']:g} m, seed {r['seed']} "
                  f"(means; 95% intervals in the JSON)", hdr]
         for name, p in r["pairs"].items():
             lines.append(f"{name:<34}{p['coverage']['mean']:>10.3f}"
                          f"{100 * p['coverage_per_metre']['mean']:>10.3f}"
                          f"{p['map_sse']['mean']:>10.3f}{p['pose_error_sq']['mean']:>10.4f}"
+                         f"{p['pose_trace']['mean']:>9.4f}{num_or_dash(p['pose_nees']['mean'])}"
                          f"{p['collisions_total']:>9}{p['corridor_exits_total']:>7}"
                          f"{p['path_length_m']['mean']:>8.1f}")
+        pred = r.get("fraction_better_if_consistent", {})
         for vs, d in r["fraction_better"].items():
+            p = (pred.get(vs) or {}).get("pose_error_sq")
             lines.append(f"{vs}: first better on pose_error_sq "
-                         f"{d['pose_error_sq']['value']:.2f}, map_sse {d['map_sse']['value']:.2f}, "
-                         f"coverage/m {d['coverage_per_metre']['value']:.2f}")
+                         f"{d['pose_error_sq']['value']:.2f}"
+                         + ("" if p is None else f" (consistent filters: {p:.2f})")
+                         + f", pose_trace {d['pose_trace']['value']:.2f}, map_sse "
+                           f"{d['map_sse']['value']:.2f}, coverage/m "
+                           f"{d['coverage_per_metre']['value']:.2f}")
         return "\n".join(lines) + "\n"
     lines = [f"planner            {r['planner']}   controller {r['controller']}   (seed "
              f"{r['seed']}, stopped: {r['stop_reason']})",

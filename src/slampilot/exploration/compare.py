@@ -12,14 +12,14 @@ from ..config import Config
 from ..controllers.registry import from_spec
 from ..errors import ArgumentError
 from ..evaluation.report import FractionBetter, MetricSummary, finite_or_none
-from ..evaluation.statistics import wilson_interval
+from ..evaluation.statistics import win_probability_if_consistent, wilson_interval
 from ..progress import ProgressCallback, report
 from ..sim.simulator import LegSimulator
 from .explore import Exploration, check_budget, explore
 from .planners import planner_from_name
 
 METRICS = ("coverage", "coverage_per_metre", "coverage_half_budget", "landmarks_mapped",
-           "map_sse", "pose_error_sq", "pose_trace", "collisions", "corridor_exits",
+           "map_sse", "pose_error_sq", "pose_trace", "pose_nees", "collisions", "corridor_exits",
            "path_length_m", "legs")
 """Per-world metrics summarised."""
 
@@ -78,7 +78,7 @@ def run_metrics(run: Exploration) -> dict[str, float]:
             "coverage_half_budget": run.coverage_at(run.budget_m / 2.0),
             "landmarks_mapped": float(run.landmarks_mapped), "map_sse": run.map_sse,
             "pose_error_sq": run.pose_error_sq, "pose_trace": run.pose_trace,
-            "collisions": float(run.collisions), "corridor_exits": float(run.corridor_exits),
+            "pose_nees": run.pose_nees, "collisions": float(run.collisions), "corridor_exits": float(run.corridor_exits),
             "path_length_m": run.path_length_m, "legs": float(run.legs)}
 
 
@@ -100,7 +100,10 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
         ``worlds``, ``budget_m``, ``seed``, ``intervals``, ``pairs`` (per pair: each metric's
         mean/ci95/median/n, the total collisions, legs, corridor exits with the fraction of legs
         and its interval, worlds with a collision), ``fraction_better`` (``"A vs B"``: per
-        metric, how often A beats B), ``per_world`` (every value).
+        metric, how often A beats B), ``fraction_better_if_consistent`` (``"A vs B"``: the
+        share of worlds in which A's true pose error would be below B's if both filters were
+        consistent, from the final pose covariances, to read beside the share measured),
+        ``per_world`` (every value).
     """
     if isinstance(worlds, bool) or not isinstance(worlds, (int, np.integer)) or worlds < 1:
         raise ArgumentError("worlds", f"must be an integer >= 1, got {worlds!r}")
@@ -117,6 +120,7 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     sim = LegSimulator(cfg, corridors=True)
     per_world: dict[str, dict[str, list]] = {k: {m: [] for m in METRICS} for k in keys}
     legs = {k: 0 for k in keys}
+    covs: dict[str, list] = {k: [] for k in keys}
     total = worlds * len(pairs)
     for i in range(worlds):
         for (p, c), key in zip(pairs, keys):
@@ -125,6 +129,7 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
             for m, v in run_metrics(run).items():
                 per_world[key][m].append(v)
             legs[key] += run.legs
+            covs[key].append(run.pose_cov)
             report(callback, "explore worlds", i * len(pairs) + keys.index(key) + 1, total,
                    "run")
     report(callback, "explore worlds", total, total, "run", finished=True)
@@ -140,8 +145,13 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
             "legs_total": legs[key], "corridor_exits_total": exits,
             "corridor_exit_fraction": {"value": exits / legs[key] if legs[key] else None,
                                        "ci95": [lo, hi]}}
-    better = {}
-    for a, b in combinations(keys, 2):
+    better, consistent = {}, {}
+    for j, (a, b) in enumerate(combinations(keys, 2)):
+        # a stream of its own: the prediction changes none of the measured numbers
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x1F_C0_45, j]))
+        p = win_probability_if_consistent(np.array(covs[a]), np.array(covs[b]), rng)
+        consistent[f"{a} vs {b}"] = {"pose_error_sq": float(np.nanmean(p))
+                                     if np.isfinite(p).any() else None}
         d = {}
         for m in METRICS:
             x, y = np.asarray(per_world[a][m]), np.asarray(per_world[b][m])
@@ -152,4 +162,5 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     return finite_or_none({"worlds": int(worlds), "budget_m": budget, "seed": int(seed),
                            "intervals": INTERVALS, "higher_is_better": list(HIGHER_IS_BETTER),
                            "pairs": out_pairs, "fraction_better": better,
+                           "fraction_better_if_consistent": consistent,
                            "per_world": per_world})

@@ -91,6 +91,7 @@ class Exploration:
     grid: CoverageGrid | None = None
     actions_screened: int = 0  #: legs whose chosen spline a mapped obstacle ruled out
     pose_nees: float = float("nan")  #: the final pose's NEES (3 dof): is the trace honest?
+    pose_cov: np.ndarray | None = None  #: the final pose covariance (3, 3)
 
     @property
     def coverage_per_metre(self) -> float:
@@ -344,4 +345,5 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
                        float(m["map_sse"][0]), float(m["pose_error_sq"][0]),
                        float(m["pose_uncertainty"][0]), collisions, exits, path, len(timeline),
                        replans, decision_s, leg_s, initial, timeline, frames, sc, grid,
-                       actions_screened=screened, pose_nees=float(m["pose_nees"][0]))
+                       actions_screened=screened, pose_nees=float(m["pose_nees"][0]),
+                       pose_cov=np.array(state.P[0, :3, :3]))
