@@ -320,15 +320,17 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "frontier is left.",
         "",
         "| pair | coverage | coverage at half budget | map SSE (m^2) | true pose error | "
-        "pose trace | metres | legs | collisions | corridor exits (of legs) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "pose trace | pose NEES (3 when honest) | metres | legs | collisions | "
+        "corridor exits (of legs) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, p in pairs.items():
         ef = p["corridor_exit_fraction"]
         lines.append(
             f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['coverage_half_budget'])} | "
             f"{_fmt(p['map_sse'], 2)} | {_fmt(p['pose_error_sq'], 4)} | "
-            f"{_fmt(p['pose_trace'], 4)} | {p['path_length_m']['mean']:.1f} | "
+            f"{_fmt(p['pose_trace'], 4)} | {_fmt(p['pose_nees'], 3)} | "
+            f"{p['path_length_m']['mean']:.1f} | "
             f"{p['legs']['mean']:.1f} | {p['collisions_total']} in "
             f"{p['worlds_with_collision']} worlds | {p['corridor_exits_total']} of "
             f"{p['legs_total']} ({100 * (ef['value'] or 0):.1f}%, "
@@ -338,11 +340,17 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "### Learned against hand (same planner, same budget)",
         "",
         "Fraction of worlds in which the learned controller ends with the lower value (Wilson "
-        "95% interval):",
+        "95% interval). The predicted column is the share of worlds in which its true pose "
+        "error would be the lower if both filters were consistent, from the two final pose "
+        "covariances (Monte Carlo; `fraction_better_if_consistent` in the JSON): a world's "
+        "error is one draw around its covariance, so this is what the traces allow on the "
+        "truth:",
         "",
-        "| comparison | true pose error | map SSE | pose trace | coverage higher |",
-        "| --- | --- | --- | --- | --- |",
+        "| comparison | true pose error | ... predicted by consistent filters | map SSE | "
+        "pose trace | coverage higher |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
+    pred = res.get("fraction_better_if_consistent", {})
 
     def row(a, b, label):
         key = f"{a} vs {b}" if f"{a} vs {b}" in fb else f"{b} vs {a}"
@@ -357,8 +365,10 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
             w = n - wins - ties
             lo, hi = wilson_interval(w, n)
             return f"{w / n:.2f} [{lo:.2f}, {hi:.2f}]"
-        return (f"| {label} | {f('pose_error_sq')} | {f('map_sse')} | {f('pose_trace')} | "
-                f"{f('coverage')} |")
+        p = (pred.get(key) or {}).get("pose_error_sq")
+        p = "-" if p is None else f"{(1 - p) if flip else p:.2f}"
+        return (f"| {label} | {f('pose_error_sq')} | {p} | {f('map_sse')} | "
+                f"{f('pose_trace')} | {f('coverage')} |")
 
     lines += [row("frontier+policy:corridor", "frontier+hand", "corridor policy vs hand, frontier"),
               row("frontier+policy:plain", "frontier+hand", "unpenalised policy vs hand, frontier"),

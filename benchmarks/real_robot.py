@@ -123,6 +123,9 @@ def main() -> int:
                     help="folder for the fragments, policy and reports (default build/real_robot)")
     ap.add_argument("--render-only", action="store_true",
                     help="rewrite the doc from benchmarks/results/real_robot.json, running nothing")
+    ap.add_argument("--example-only", action="store_true",
+                    help="rerun only the worked example (step 3), keeping the five robots' fits "
+                         "and checks from benchmarks/results/real_robot.json")
     args = ap.parse_args()
     if args.render_only:
         write_doc(repo_relative(json.loads(RESULTS.read_text())))
@@ -135,16 +138,25 @@ def main() -> int:
     commands: list = []
     t_start = time.perf_counter()
 
-    # 1. The five robots' fits, robot 1's as the fragment.
-    fits_json = work / "fits.json"
-    fit_text = slampilot("fit-noise", "mrclam", DATA_SHOWN, "--robot", 1, "--robots",
-                         ",".join(map(str, ROBOTS)), "--bootstrap", bootstrap,
-                         "--out", work / "robot1_noise.toml", "--json", fits_json,
-                         "--plot", IMAGES / "real_robot_noise.png", "--quiet", log=commands)
-    fits = json.loads(fits_json.read_text())["fits"]
-    # 2. Held-out NIS with badly wrong noise, and the map errors.
-    per_robot = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
-                              "innovations": innovation_shape(f)} for f in fits}
+    if args.example_only:
+        if args.quick:
+            sys.exit("--example-only and --quick: choose one")
+        old = json.loads(RESULTS.read_text())
+        fits, fit_text = old["fits"], old["texts"]["fit"]
+        per_robot = {int(k): v for k, v in old["per_robot"].items()}
+        # the commands of steps 1-2 as they were run, with their times
+        commands += [c for c in old["commands"] if " --robots " in c["command"]]
+    else:
+        # 1. The five robots' fits, robot 1's as the fragment.
+        fits_json = work / "fits.json"
+        fit_text = slampilot("fit-noise", "mrclam", DATA_SHOWN, "--robot", 1, "--robots",
+                             ",".join(map(str, ROBOTS)), "--bootstrap", bootstrap,
+                             "--out", work / "robot1_noise.toml", "--json", fits_json,
+                             "--plot", IMAGES / "real_robot_noise.png", "--quiet", log=commands)
+        fits = json.loads(fits_json.read_text())["fits"]
+        # 2. Held-out NIS with badly wrong noise, and the map errors.
+        per_robot = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
+                                  "innovations": innovation_shape(f)} for f in fits}
 
     # 3. The worked example.
     frag = work / "robot1_noise_dt05.toml"
@@ -172,8 +184,11 @@ def main() -> int:
     results = {"fits": fits, "per_robot": per_robot, "example": {
         "sets": sets, "speed": speed, "world_size": size, "dt": EXAMPLE_DT, "fit": example_fit,
         "evaluation": {k: ev[k] for k in ("trials", "legs", "seed", "landmark_counts",
-                                           "controllers", "learned_beats")}},
-        "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1),
+                                           "controllers", "learned_beats",
+                                           "fraction_better_if_consistent")}},
+        "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1)
+        # with --example-only: the earlier run's time less its own worked example
+        + (old["wall_s"] - example_seconds(old["commands"]) if args.example_only else 0.0),
         "quick": args.quick, "texts": {"fit": fit_text, "evaluate": eval_text,
                                         "fragment": frag_cfg}}
     results = repo_relative(results)
@@ -185,6 +200,11 @@ def main() -> int:
         print(eval_text)
         print(json.dumps(per_robot, indent=1, default=str)[:4000])
     return 0
+
+
+def example_seconds(commands) -> float:
+    """Seconds of the worked example's commands (step 3) in a run's command log."""
+    return float(sum(c["wall_s"] for c in commands if " --robots " not in c["command"]))
 
 
 def repo_relative(obj):
@@ -364,8 +384,18 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       f"{'holds' if pu >= 0.9 else 'does not hold'} ({pu:.1%}); on true pose error in >= 90%: "
       f"{'holds' if pe >= 0.9 else 'does not hold'} ({pe:.1%}).")
     a("")
+    pred = (ev.get("fraction_better_if_consistent") or {}).get("pose_error_sq")
     a("The true squared pose error of one trial is one draw around what the filter believes, "
-      "so a policy that halves the expected error still loses many single trials; in "
+      "so a policy that halves the expected error still loses many single trials"
+      + ("" if pred is None else
+         f": if both filters were consistent, their final pose covariances predict learned "
+         f"better on true pose error in {pred:.1%} of these trials (Monte Carlo over each "
+         f"trial's two covariances, `fraction_better_if_consistent` in `slampilot evaluate "
+         f"--json`), against {pe:.1%} measured. At {pe:.1%} the policy does what its "
+         f"covariances allow; 90% would need hand's covariance about nine times learned's "
+         f"in nearly every trial (for two exponential squared errors P(a < b) = "
+         f"E b / (E a + E b))")
+      + "; in "
       "the paper's own setting the learned policy beats hand on true pose error in 57% of "
       "trials (docs/ablation.md). Variants tried while choosing this world (not rerun by "
       "this script; add the `--set` to the `train` line above to rerun one): "

@@ -319,7 +319,8 @@ def test_grid_ceiling_against_driving_every_action_alone():
 def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
     """Every stage runs, writes its files, and the claims in results.json are those of the
     report; a second run reuses the four policies and measures the same."""
-    tiny = rp.Scale("tiny", m1_one=12, m1_four=8, trials=6, fig1_trials=4)
+    tiny = rp.Scale("tiny", m1_one=12, m1_four=8, trials=6, fig1_trials=4, ceiling_select=4,
+                    ceiling_judge=2)
     monkeypatch.setitem(rp.SCALES, "tiny", tiny)
     out = tmp_path / "rep"
     res = rp.reproduce("tiny", out, workers=1)
@@ -364,6 +365,9 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
                 assert again[key]["controllers"][name][m] == c[m]
     assert again["fig3_grid_ceiling"] == res["fig3_grid_ceiling"]
     assert 0 < res["fig3_grid_ceiling"]["any_action_better_pose"] <= 1
+    kn = res["fig3_grid_ceiling"]["knowledge"]
+    assert set(kn) == set(rp.KNOWLEDGE) and kn["layout"]["select_draws"] == 4
+    assert "### What a policy would have to know" in report
     assert load_policy(out / "policies" / "four_step.policy").config.psdp.start_states \
         == "hand_rollin"
     # The paper's own protocol, from its file: every policy is trained in it and the report

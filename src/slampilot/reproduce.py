@@ -386,9 +386,10 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
     the one with the highest ``w p_pose + (1 - w) p_map``, where ``p`` is the share of draws
     on which it beats hand, for each ``w`` of :data:`KNOWLEDGE_WEIGHTS`, and, as a rule of its
     own, the one that beats hand on both most often.  Each choice is then judged on
-    ``judge_draws`` further draws, independent of the ones that chose it, and on the trial's
-    own noise.  A choice from finitely many draws is a little worse than the best choice given
-    the layout, so this estimates the ceiling from below; ``select_draws`` and a quarter of
+    ``judge_draws`` further draws of the noise on the trial's true layout, independent of the
+    ones that chose it, and on the trial's own noise.  A choice from finitely many draws is a
+    little worse than the best choice given what the policy knows, so this estimates the
+    ceiling from below; ``select_draws`` and a quarter of
     them are both reported so that the convergence can be read.
 
     Parameters

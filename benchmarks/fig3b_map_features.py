@@ -1,0 +1,112 @@
+"""Would features of the first look's landmarks lift figure 3(b)?  An offline probe.
+
+``python benchmarks/fig3b_map_features.py [--json OUT]``
+
+The one-step policy sees SPEC's features of the waypoint only.  This probe adds features of
+the landmarks that the first look sees from the trial's true start, placed in the leg's frame
+(origin at the start estimate, x towards the waypoint, lengths over the leg's length): their
+count, a 3 x 2 histogram along and across the leg (weights ``exp(-(v / 3 m)^2)`` of the lateral
+offset ``v``), the signed lateral pull of those ahead and the smallest lateral offset.  It
+refits the SVM (C and gamma of the defaults, argmax labels) on the same 1000 PSDP start states
+as ``slampilot train`` (``step_chunk``, whose values and labels are the policy's own) and judges
+each feature set on figure 3's 300 trials, where every spline and hand are driven on the
+trial's own noise (``every_action``): a chosen spline's outcome is looked up, not simulated
+again.  The positions are the true ones, which the filter knows only up to its first
+measurement, so this is an optimistic probe of such features; the decision is taken before
+the first look in the engine, so a policy that used them would have to decide after it.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from slampilot.config import Config
+from slampilot.evaluation.comparison import evaluation_scenarios
+from slampilot.fileio import atomic_write_json
+from slampilot.learning.psdp import n_chunks, sample_start_states, step_chunk
+from slampilot.learning.svm import OneStepClassifier
+from slampilot.models.features import features
+from slampilot.reproduce import SCALES, every_action, first_look_sees
+from slampilot.sim import LegSimulator
+
+SEED = 20060515  # figure 3's trials in `slampilot reproduce`
+KINDS = ("count", "count+bins", "count+side", "count+bins+side")
+
+
+def map_features(cfg, sc, kind: str) -> np.ndarray:
+    """(S, F) features of the first look's landmarks of each scenario of ``sc``."""
+    out = []
+    for i in range(len(sc.start)):
+        st, lm, wp = sc.start[i], sc.landmarks[i], sc.waypoints[i, 0]
+        d = lm[first_look_sees(cfg, sc.start_true[i], lm)] - st[:2]
+        g = wp - st[:2]
+        L = np.hypot(*g)
+        ex = g / L
+        ey = np.array([-ex[1], ex[0]])
+        u, v = d @ ex / L, d @ ey
+        f = [len(d) / 3.0] if "count" in kind else []
+        if "bins" in kind:
+            w = np.exp(-(v / 3.0) ** 2)
+            for lo, hi in ((-np.inf, 0.25), (0.25, 0.6), (0.6, np.inf)):
+                m = (u >= lo) & (u < hi)
+                f += [float(np.sum(w[m] * (v[m] > 0))), float(np.sum(w[m] * (v[m] <= 0)))]
+        if "side" in kind:
+            m = (u > -0.2) & (u < 1.2)
+            f += [float(np.sum(np.tanh(v[m] / 3.0) * np.exp(-np.abs(v[m]) / 5.0))),
+                  float(np.min(np.abs(v[m])) / 5.0) if m.any() else 2.0]
+        out.append(f)
+    return np.array(out)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    cfg = Config()
+    sim = LegSimulator(cfg)
+    A = sim.n_actions
+    X, V, starts = [], [], []
+    for c in range(n_chunks(cfg)):
+        r = step_chunk(cfg, 1, c, [])
+        X.append(r.features)
+        V.append(r.values)
+        starts.append(sample_start_states(cfg, 1, c * cfg.psdp.chunk, len(r.features)))
+    X, y = np.concatenate(X), np.argmax(np.concatenate(V), axis=1)
+    sets = evaluation_scenarios(cfg, SCALES["paper"].trials, 1, list(cfg.eval.landmarks), SEED)
+    pose, mapu = [], []
+    for s in sets:
+        for sub, st, _ in every_action(sim, s, chunk=50):
+            m = st.metrics(sub, cfg.world.size)
+            pose.append(m["pose_uncertainty"].reshape(len(sub), A + 1))
+            mapu.append(m["map_uncertainty"].reshape(len(sub), A + 1))
+    pose, mapu = np.concatenate(pose), np.concatenate(mapu)
+    Xe = np.concatenate([features(s.start, s.waypoints[:, 0:1]) for s in sets])
+    rows = np.arange(len(Xe))
+
+    def judge(Xt, Xeval):
+        a = OneStepClassifier.fit(Xt, y, cfg.svm.C, cfg.svm.gamma).predict(Xeval)
+        return {"pose": float((pose[rows, 1 + a] < pose[:, 0]).mean()),
+                "map": float((mapu[rows, 1 + a] < mapu[:, 0]).mean()),
+                "distinct_actions": int(len(np.unique(a))),
+                "top_action_share": float(np.bincount(a).max() / len(a))}
+
+    out = {"trials": int(len(Xe)), "start_states": int(len(X)),
+           "feature_sets": {"waypoint (SPEC)": judge(X, Xe)}}
+    for kind in KINDS:
+        Mt = np.concatenate([map_features(cfg, s, kind) for s in starts])
+        Me = np.concatenate([map_features(cfg, s, kind) for s in sets])
+        out["feature_sets"][f"waypoint + {kind}"] = judge(np.c_[X, Mt], np.c_[Xe, Me])
+    print(f"figure 3(b) offline, {out['trials']} trials; learned better than hand on")
+    for name, r in out["feature_sets"].items():
+        print(f"  {name:32s} pose {100 * r['pose']:5.1f}%  map {100 * r['map']:5.1f}%  "
+              f"({r['distinct_actions']} splines used, the top one in "
+              f"{100 * r['top_action_share']:.0f}%)")
+    if args.json:
+        atomic_write_json(args.json, out)
+    return out
+
+
+if __name__ == "__main__":
+    main()
