@@ -160,12 +160,24 @@ def findings(res: dict, exits: dict, unscreened: dict | None = None) -> list[str
         a, b = f"{planner}+policy:corridor", f"{planner}+hand"
         pe, sse = _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
         holds = pe["value"] > 0.5 and sse["value"] > 0.5
+        tr = _better(fb, a, b, "pose_trace")
+        key = f"{a} vs {b}" if f"{a} vs {b}" in fb else f"{b} vs {a}"
+        pred = (res.get("fraction_better_if_consistent", {}).get(key) or {}).get(
+            "pose_error_sq")
+        if pred is not None and not key.startswith(a):
+            pred = 1.0 - pred
+        why = ("" if pred is None else
+               f" Its final pose trace is the lower in only {_frac(tr)} of the worlds, and "
+               f"consistent filters with the two final covariances would give it the lower true "
+               f"pose error in {pred:.2f} of them: the truth cannot be expected to favour it "
+               f"while its own covariance does not.")
         out.append(f"- Learned (corridor policy) against hand with {planner}: lower true pose "
                    f"error in {_frac(pe)} of the worlds, lower map SSE in {_frac(sse)}; "
                    f"coverage {pairs[a]['coverage']['mean']:.3f} against "
                    f"{pairs[b]['coverage']['mean']:.3f}. "
                    + ("**Holds**: better in most worlds." if holds else
-                      "**Does not hold**: the learned controller is not better in most worlds."))
+                      "**Does not hold**: the learned controller is not better in most worlds.")
+                   + ("" if holds else why))
     ig, fr = pairs["infogain+hand"], pairs["frontier+hand"]
     half = _better(fb, "infogain+hand", "frontier+hand", "coverage_half_budget")
     per_m = _better(fb, "infogain+hand", "frontier+hand", "coverage_per_metre")

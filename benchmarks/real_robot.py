@@ -87,17 +87,37 @@ def wrong_noise(fit: dict) -> dict:
                                   fit["step_s"], fit["fit_until"]) for f in WRONG}
 
 
+RANGE_BINS_M = (0.0, 1.5, 2.5, 3.5, 5.0, float("inf"))
+
+
 def innovation_shape(fit: dict) -> dict:
     """What the fitted filter's innovations look like over the whole log: the median NIS
-    (chi-square(2): 1.386), the share above 13.8 (chi-square(2): 0.1%), and the mean NIS per
-    tenth of the log."""
+    (chi-square(2): 1.386), the share above 13.8 (chi-square(2): 0.1%), the mean NIS per
+    tenth of the log, and the mean NIS (with counts) per bin of measured range, in the fitted
+    part and in the held-out part: could a range-dependent sensor noise, fitted on the first
+    part, put the held-out mean in its band?"""
     log = load_robot(DATA, fit["robot"])
     rec = innovations(log, fit["values"], fit["step_s"])
     t0, t1 = log.odometry[0, 0], log.odometry[-1, 0]
     tenth = np.minimum(((rec[:, 0] - t0) / (t1 - t0) * 10).astype(int), 9)
+    # each accepted update's measured range, by its (time, landmark) in the log
+    ranges = {(t, j): r for t, j, r in zip(log.meas_time.tolist(), log.meas_landmark.tolist(),
+                                           log.meas_range.tolist())}
+    r = np.array([ranges[(t, int(j))] for t, j in zip(rec[:, 0].tolist(), rec[:, 3].tolist())])
+    held = rec[:, 0] >= fit["fit_until"]
+    by_range = {}
+    for part, m in (("fitted", ~held), ("held_out", held)):
+        rows = []
+        for lo, hi in zip(RANGE_BINS_M[:-1], RANGE_BINS_M[1:]):
+            s = m & (r >= lo) & (r < hi)
+            rows.append({"range_m": [lo, hi if hi < float("inf") else None],
+                         "updates": int(s.sum()),
+                         "mean_nis": float(rec[s, 1].mean()) if s.any() else None})
+        by_range[part] = rows
     return {"median_nis": float(np.median(rec[:, 1])),
             "share_above_13_8": float(np.mean(rec[:, 1] > 13.8)),
-            "mean_nis_by_tenth": [float(rec[tenth == k, 1].mean()) for k in range(10)]}
+            "mean_nis_by_tenth": [float(rec[tenth == k, 1].mean()) for k in range(10)],
+            "mean_nis_by_range": by_range}
 
 
 def robot_speed() -> float:
@@ -313,6 +333,36 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "over the last 30% then strays from 2 by far more than the band for independent "
       "Gaussian innovations allows, in either direction.")
     a("")
+    if all("mean_nis_by_range" in res["per_robot"][f["robot"]]["innovations"] for f in fits):
+        bins = RANGE_BINS_M
+        labels = [f"{lo:g}-{hi:g} m" if hi < float("inf") else f">= {lo:g} m"
+                  for lo, hi in zip(bins[:-1], bins[1:])]
+        a("The NIS also grows with the measured range, which a range-dependent sensor noise "
+          "could model. Mean NIS per range bin (updates in brackets), fitted part / held-out "
+          "part, with the fitted constant noise:")
+        a("")
+        a("| robot | " + " | ".join(labels) + " |")
+        a("| --- |" + " --- |" * len(labels))
+        shifted = 0
+        for f in fits:
+            br = res["per_robot"][f["robot"]]["innovations"]["mean_nis_by_range"]
+            cells, far = [], 0
+            for fb, hb in zip(br["fitted"], br["held_out"]):
+                cells.append(f"{fmt(fb['mean_nis'], 3)} ({fb['updates']}) / "
+                             f"{fmt(hb['mean_nis'], 3)} ({hb['updates']})")
+                if fb["mean_nis"] and hb["mean_nis"] and hb["updates"] >= 50 and \
+                        abs(hb["mean_nis"] / fb["mean_nis"] - 1) > 0.25:
+                    far += 1
+            shifted += far >= 2
+            a(f"| {f['robot']} | " + " | ".join(cells) + " |")
+        a("")
+        a(f"Within the same range bin the held-out mean differs from the fitted part's by more "
+          f"than 25% in at least two bins (of at least 50 updates) for {shifted} of the "
+          f"{len(fits)} robots. A range-dependent noise fitted on the first part would match "
+          f"the fitted part's column of each bin, so it would not bring those robots' "
+          f"held-out means into their bands: what moves is the level over time, not only "
+          f"its dependence on range.")
+        a("")
     a("### Map error")
     a("")
     a("Median per-landmark error of the replay's map after the robust rigid alignment "
