@@ -304,6 +304,16 @@ def test_evaluate_json_numbers_are_those_of_the_trials(policies, tmp_path, capsy
                 int(np.sum(a[ok] < b[ok]))
     h, lrn, o = (metric(c, "pose_uncertainty").mean() for c in ("hand", "learned", "oracle"))
     assert rep["oracle_gain_fraction"] == pytest.approx((h - lrn) / (h - o), rel=1e-9)
+    # The consistent-filter prediction, from the same trials' final pose covariances with the
+    # report's own stream, and its printed line.
+    covs = {c: np.concatenate([r.state.P[:, :3, :3] for r in raw[c]]) for c in ("learned", "hand")}
+    pred = win_probability_if_consistent(
+        covs["learned"], covs["hand"],
+        np.random.default_rng(np.random.SeedSequence([seed, 0x1F_C0_45])))
+    assert rep["fraction_better_if_consistent"]["pose_error_sq"] == pytest.approx(
+        pred.mean(), abs=1e-12)
+    assert f"consistent filters with the final pose covariances would in {pred.mean():.3f}" \
+        in text
     for i, n in enumerate(counts):
         h, lrn, o = (metric(c, "pose_uncertainty", i).mean()
                      for c in ("hand", "learned", "oracle"))
