@@ -168,6 +168,22 @@ def _cli(capsys, *argv):
     return rc, out, err
 
 
+def test_cli_compare_prints_the_truth_beside_the_trace(capsys, tmp_path):
+    js = tmp_path / "c.json"
+    rc, out, err = _cli(capsys, "--compare", "--pairs", "frontier:hand,infogain:hand",
+                        "--worlds", 2, "--budget-m", 20, "--set", "explore.max_legs=4",
+                        "--seed", 3, "--json", js, "--quiet")
+    assert rc == 0, err
+    d = json.loads(js.read_text())
+    head = next(line for line in out.splitlines() if line.startswith("pair"))
+    assert "trace" in head and "NEES" in head
+    pred = d["fraction_better_if_consistent"]["frontier+hand vs infogain+hand"]["pose_error_sq"]
+    assert f"(consistent filters: {pred:.2f})" in out
+    nees = d["pairs"]["frontier+hand"]["pose_nees"]["mean"]
+    assert f"{nees:8.2f}" in next(line for line in out.splitlines()
+                                  if line.startswith("frontier+hand "))
+
+
 def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
     js, png, gif = tmp_path / "e.json", tmp_path / "e.png", tmp_path / "e.gif"
     rc, out, err = _cli(capsys, "--set", "obstacles.count=4", "--set", "explore.max_legs=10",
