@@ -11,7 +11,13 @@ refits the SVM (C and gamma of the defaults, argmax labels) on the same 1000 PSD
 as ``slampilot train`` (``step_chunk``, whose values and labels are the policy's own) and judges
 each feature set on figure 3's 300 trials, where every spline and hand are driven on the
 trial's own noise (``every_action``): a chosen spline's outcome is looked up, not simulated
-again.  The positions are the true ones, which the filter knows only up to its first
+again.
+
+``--beat-labels K,W`` adds rows with labels aimed at the figure's own measure: hand and every
+spline are driven from each training state too, and a state's label is the spline with the
+highest ``W p_pose + (1 - W) p_map`` over its ``K`` nearest training states in the standardised
+feature space (``p``: the share of them on which the spline beats hand).  ``--m1`` trains on
+more start states.  The positions are the true ones, which the filter knows only up to its first
 measurement, so this is an optimistic probe of such features; the decision is taken before
 the first look in the engine, so a policy that used them would have to decide after it.
 """
@@ -21,6 +27,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from sklearn.neighbors import NearestNeighbors
 
 from slampilot.config import Config
 from slampilot.evaluation.comparison import evaluation_scenarios
@@ -62,9 +69,26 @@ def map_features(cfg, sc, kind: str) -> np.ndarray:
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--m1", type=int, default=None,
+                    help="start states to train on (default: the config's psdp.m1, 1000)")
+    ap.add_argument("--beat-labels", default=None, metavar="K,W",
+                    help="also fit on labels smoothed over K neighbours, weight W on pose")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
+    beat = None
+    if args.beat_labels:
+        try:
+            k, w = args.beat_labels.split(",")
+            beat = (int(k), float(w))
+        except ValueError:
+            ap.error(f"--beat-labels: expected K,W (e.g. 100,0.25), got {args.beat_labels!r}")
+        if beat[0] < 1 or not 0.0 <= beat[1] <= 1.0:
+            ap.error(f"--beat-labels: K must be >= 1 and W in [0, 1], got {args.beat_labels!r}")
     cfg = Config()
+    if args.m1 is not None:
+        if args.m1 < 10:
+            ap.error(f"--m1 must be >= 10, got {args.m1}")
+        cfg = cfg.replace(psdp={"m1": args.m1})
     sim = LegSimulator(cfg)
     A = sim.n_actions
     X, V, starts = [], [], []
@@ -85,19 +109,43 @@ def main(argv=None) -> dict:
     Xe = np.concatenate([features(s.start, s.waypoints[:, 0:1]) for s in sets])
     rows = np.arange(len(Xe))
 
-    def judge(Xt, Xeval):
-        a = OneStepClassifier.fit(Xt, y, cfg.svm.C, cfg.svm.gamma).predict(Xeval)
+    def judge(Xt, Xeval, labels=None):
+        labels = y if labels is None else labels
+        a = OneStepClassifier.fit(Xt, labels, cfg.svm.C, cfg.svm.gamma).predict(Xeval)
         return {"pose": float((pose[rows, 1 + a] < pose[:, 0]).mean()),
                 "map": float((mapu[rows, 1 + a] < mapu[:, 0]).mean()),
                 "distinct_actions": int(len(np.unique(a))),
                 "top_action_share": float(np.bincount(a).max() / len(a))}
 
-    out = {"trials": int(len(Xe)), "start_states": int(len(X)),
+    out = {"trials": int(len(Xe)), "start_states": int(len(X)), "beat_labels": beat,
            "feature_sets": {"waypoint (SPEC)": judge(X, Xe)}}
     for kind in KINDS:
         Mt = np.concatenate([map_features(cfg, s, kind) for s in starts])
         Me = np.concatenate([map_features(cfg, s, kind) for s in sets])
         out["feature_sets"][f"waypoint + {kind}"] = judge(np.c_[X, Mt], np.c_[Xe, Me])
+    if beat is not None:
+        # hand and every spline from each training state, on the state's own noise (the
+        # start states' first roll-out: what step_chunk drove with m2 = 1)
+        tp, tm = [], []
+        for s in starts:
+            for sub, st, _ in every_action(sim, s, chunk=50):
+                m = st.metrics(sub, cfg.world.size)
+                tp.append(m["pose_uncertainty"].reshape(len(sub), A + 1))
+                tm.append(m["map_uncertainty"].reshape(len(sub), A + 1))
+        tp, tm = np.concatenate(tp), np.concatenate(tm)
+        bp, bm = tp[:, 1:] < tp[:, :1], tm[:, 1:] < tm[:, :1]
+        k, w = beat
+        for kind in ("count", KINDS[-1]):
+            Mt = np.concatenate([map_features(cfg, s, kind) for s in starts])
+            Me = np.concatenate([map_features(cfg, s, kind) for s in sets])
+            Xt, Xv = np.c_[X, Mt], np.c_[Xe, Me]
+            _, near = NearestNeighbors(n_neighbors=min(k, len(Xt))).fit(
+                Xt / Xt.std(axis=0)).kneighbors(Xt / Xt.std(axis=0))
+            score = w * bp[near].mean(axis=1) + (1 - w) * bm[near].mean(axis=1)
+            # ties: the lower mean trace over the neighbours
+            labels = np.argmax(score - 1e-9 * tp[near, 1:].mean(axis=1), axis=1)
+            out["feature_sets"][f"waypoint + {kind}, beat-hand labels k={k} w={w:g}"] = \
+                judge(Xt, Xv, labels)
     print(f"figure 3(b) offline, {out['trials']} trials; learned better than hand on")
     for name, r in out["feature_sets"].items():
         print(f"  {name:32s} pose {100 * r['pose']:5.1f}%  map {100 * r['map']:5.1f}%  "
