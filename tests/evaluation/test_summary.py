@@ -236,6 +236,22 @@ def test_win_probability_if_consistent_against_closed_forms():
     assert np.isnan(win_probability_if_consistent(bad, np.eye(2)[None], rng)).all()
     with pytest.raises(ValueError, match="covariances"):
         win_probability_if_consistent(np.eye(2)[None], np.eye(3)[None], rng)
+    with pytest.raises(ValueError, match="draws"):
+        win_probability_if_consistent(np.eye(2)[None], np.eye(2)[None], rng, draws=0)
+
+
+def test_win_probability_is_the_same_in_blocks(monkeypatch):
+    # Trials are taken in blocks to bound memory; the blocks change no bit of the answer.
+    from slampilot.evaluation import statistics
+
+    rng = np.random.default_rng(1)
+    a = rng.standard_normal((7, 3, 3))
+    ca = a @ np.swapaxes(a, 1, 2)
+    cb = ca[::-1] * 1.5
+    whole = win_probability_if_consistent(ca, cb, np.random.default_rng(5), draws=300)
+    monkeypatch.setattr(statistics, "_MC_BLOCK_ELEMENTS", 2 * 300 * 3)  # two trials a block
+    assert np.array_equal(
+        win_probability_if_consistent(ca, cb, np.random.default_rng(5), draws=300), whole)
 
 
 def test_fraction_better_counts_strict_wins():

@@ -87,6 +87,8 @@ def win_probability_if_consistent(cov_a, cov_b, rng: np.random.Generator,
         Probabilities in [0, 1]; NaN for a trial whose covariances are not finite.
     """
     cov_a, cov_b = np.asarray(cov_a, dtype=float), np.asarray(cov_b, dtype=float)
+    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
+        raise ValueError(f"draws must be an integer >= 1, got {draws!r}")
     if cov_a.shape != cov_b.shape or cov_a.ndim != 3 or cov_a.shape[1] != cov_a.shape[2]:
         raise ValueError(f"covariances must both be (B, d, d), got {cov_a.shape} and "
                          f"{cov_b.shape}")
@@ -104,9 +106,17 @@ def win_probability_if_consistent(cov_a, cov_b, rng: np.random.Generator,
         y = np.einsum("bji,sj->bsi", v, zz) * np.sqrt(np.clip(w, 0.0, None))[:, None, :]
         return np.sum(y * y, axis=2)
 
-    ea, eb = sq_norms(cov_a[ok], z[0]), sq_norms(cov_b[ok], z[1])
-    out[ok] = (ea < eb).mean(axis=1)
+    # Blocks of trials, so that the (trials, draws, d) intermediates stay a few MB whatever
+    # the number of trials.
+    idx = np.flatnonzero(ok)
+    block = max(1, _MC_BLOCK_ELEMENTS // (int(draws) * d))
+    for lo in range(0, idx.size, block):
+        i = idx[lo:lo + block]
+        out[i] = (sq_norms(cov_a[i], z[0]) < sq_norms(cov_b[i], z[1])).mean(axis=1)
     return out
+
+
+_MC_BLOCK_ELEMENTS = 1 << 20
 
 
 def gain_fraction(hand: float, learned: float, oracle: float) -> float:
