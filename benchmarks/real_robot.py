@@ -69,8 +69,16 @@ def map_errors(fit: dict) -> dict:
     0.2 s step), and with the replay's own defaults (per log step)."""
     log = load_robot(DATA, fit["robot"])
     out = {}
-    for name, v, step in (("fitted", fit["values"], fit["step_s"]),
-                          ("spec", SPEC_DEFAULTS, 0.2), ("replay_default", None, 0.0)):
+    fv = fit["values"]
+    # ... and the two halves swapped: which half of the fit moves the map?
+    motion_fit_sensor_spec = {**fv, "range_std": SPEC_DEFAULTS["range_std"],
+                              "bearing_std": SPEC_DEFAULTS["bearing_std"]}
+    motion_spec_sensor_fit = {**SPEC_DEFAULTS, "range_std": fv["range_std"],
+                              "bearing_std": fv["bearing_std"]}
+    for name, v, step in (("fitted", fv, fit["step_s"]),
+                          ("spec", SPEC_DEFAULTS, 0.2), ("replay_default", None, 0.0),
+                          ("motion_fitted_sensor_spec", motion_fit_sensor_spec, fit["step_s"]),
+                          ("motion_spec_sensor_fitted", motion_spec_sensor_fit, 0.2)):
         kw = {} if v is None else {
             "motion": OdometryModel(v["trans"], v["rot"], v["trans_from_rot"],
                                     v["rot_from_trans"]),
@@ -388,6 +396,33 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     else:
         a("The fitted noise's map is no worse than SPEC's defaults' on any robot.")
     a("")
+    if all("motion_spec_sensor_fitted" in res["per_robot"][f["robot"]]["map"] for f in fits):
+        a("Which half of the fit moves the map: the same replays with the motion noise of one "
+          "and the sensor noise of the other (median per-landmark error, m; mean NIS):")
+        a("")
+        a("| robot | both fitted | motion fitted, sensor SPEC | motion SPEC, sensor fitted | "
+          "both SPEC |")
+        a("| --- | --- | --- | --- | --- |")
+        best_mix, mix_nis = 0, []
+        for f in fits:
+            m = res["per_robot"][f["robot"]]["map"]
+            cells = [m[k] for k in ("fitted", "motion_fitted_sensor_spec",
+                                    "motion_spec_sensor_fitted", "spec")]
+            best_mix += cells[2]["median_error_m"] < cells[3]["median_error_m"]
+            mix_nis.append(cells[2]["mean_nis"])
+            a(f"| {f['robot']} | " + " | ".join(f"{c['median_error_m']:.3f} ({c['mean_nis']:.2f})"
+                                            for c in cells) + " |")
+        a("")
+        lo_nis, hi_nis = min(mix_nis), max(mix_nis)
+        a(f"The fitted motion noise is what costs map accuracy: with SPEC's motion noise and the "
+          f"fitted sensor noise the map beats SPEC's defaults on {best_mix} of the "
+          f"{len(fits)} robots, but its mean NIS is {lo_nis:.1f} to {hi_nis:.1f}, while the "
+          f"fitted motion noise with SPEC's sensor noise maps about as badly as the whole fit. "
+          f"The likelihood fit raises the motion noise to several times SPEC's per step, where "
+          f"the mean NIS comes near 2. So on these logs honest uncertainty "
+          f"and the most accurate map ask for different motion noise. Why the larger motion "
+          f"noise maps worse is not measured here.")
+        a("")
     a("## 2. Train a policy for the robot")
     a("")
     a("The simulated world is shaped like the MRCLAM room: a square of the room's area "
