@@ -31,7 +31,8 @@ from slampilot.evaluation import evaluate
 from slampilot.learning.policy_file import load_policy
 from slampilot.learning.training import train
 from slampilot.evaluation.comparison import evaluation_scenarios
-from slampilot.reproduce import TRANS_NOISY, TURN_NOISY, grid_ceiling, path_shape
+from slampilot.evaluation.ceilings import grid_ceiling
+from slampilot.reproduce import TRANS_NOISY, TURN_NOISY, path_shape
 from slampilot.sim import LegSimulator, Scenarios
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -4,7 +4,7 @@
 [--judge 16] [--config C] [--json OUT]``
 
 ``slampilot reproduce --scale paper`` reports the ceilings at 32 choosing draws per trial
-(``slampilot.reproduce.knowledge_ceiling``): what a policy reaches over figure 3's 300 trials
+(``slampilot.evaluation.ceilings.knowledge_ceiling``): what a policy reaches over figure 3's 300 trials
 when it knows the first look's landmarks (or every landmark) but not the noise.  A choice from
 finitely many draws is a little worse than the best choice, so each figure is an estimate from
 below; this script reruns the same trials and seeds with more draws to show whether the
@@ -15,14 +15,14 @@ more (the same per-trial generators), and the judging draws follow them.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 
 from slampilot.config import load_config
 from slampilot.errors import SlampilotError
 from slampilot.evaluation.comparison import evaluation_scenarios
-from slampilot.reproduce import KNOWLEDGE, SCALES, best_rule, knowledge_ceiling
+from slampilot.evaluation.ceilings import KNOWLEDGE, best_rule, knowledge_ceiling
+from slampilot.reproduce import SCALES
 from slampilot.sim import LegSimulator
 
 SEED = 20060515  # figure 3's trials in `slampilot reproduce`

@@ -35,7 +35,8 @@ from slampilot.fileio import atomic_write_json
 from slampilot.learning.psdp import n_chunks, sample_start_states, step_chunk
 from slampilot.learning.svm import OneStepClassifier
 from slampilot.models.features import features
-from slampilot.reproduce import SCALES, every_action, first_look_sees
+from slampilot.evaluation.ceilings import every_action, first_look_sees
+from slampilot.reproduce import SCALES
 from slampilot.sim import LegSimulator
 
 SEED = 20060515  # figure 3's trials in `slampilot reproduce`

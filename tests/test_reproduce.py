@@ -25,6 +25,7 @@ from slampilot.sim import LegSimulator, Scenarios
 
 # The module, not the function of the same name that ``slampilot`` exports.
 rp = importlib.import_module("slampilot.reproduce")
+ceil = importlib.import_module("slampilot.evaluation.ceilings")
 REPO = Path(__file__).resolve().parents[1]
 
 CLAIMS = ["Fig. 1", "Fig. 3(a)", "Fig. 3(b)", "Fig. 3(b) SSE", "Fig. 4", "Fig. 5(a)",
@@ -263,7 +264,7 @@ def test_action_means_against_driving_every_action_alone():
     cfg = load_config(None, SMALL_ACTIONS + ["noise.rot=0.4", "noise.trans=0.01"])
     sim = LegSimulator(cfg)
     trials = Scenarios.sample(cfg, 8, 6, 1)
-    got = rp.action_means(sim, trials)
+    got = ceil.action_means(sim, trials)
     hand = drive(sim, HandController(), trials)
     per = [drive(sim, FixedAction(a), trials) for a in range(sim.n_actions)]
     u = np.array([r.pose_uncertainty.mean() for r in per])
@@ -281,7 +282,7 @@ def test_grid_ceiling_against_driving_every_action_alone():
     cfg = load_config(None, SMALL_ACTIONS + ["world.landmarks=6"])
     sim = LegSimulator(cfg)
     sets = [Scenarios.sample(cfg, 9, 11, 1), Scenarios.sample(cfg, 10, 5, 1)]
-    got = rp.grid_ceiling(sim, sets)
+    got = ceil.grid_ceiling(sim, sets)
     pose, mapu, traces_by_set = [], [], []
     for trials in sets:
         hand = drive(sim, HandController(), trials)
@@ -366,7 +367,7 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
     assert again["fig3_grid_ceiling"] == res["fig3_grid_ceiling"]
     assert 0 < res["fig3_grid_ceiling"]["any_action_better_pose"] <= 1
     kn = res["fig3_grid_ceiling"]["knowledge"]
-    assert set(kn) == set(rp.KNOWLEDGE) and kn["layout"]["select_draws"] == 4
+    assert set(kn) == set(ceil.KNOWLEDGE) and kn["layout"]["select_draws"] == 4
     assert "### What a policy would have to know" in report
     assert load_policy(out / "policies" / "four_step.policy").config.psdp.start_states \
         == "hand_rollin"
@@ -397,14 +398,14 @@ def _redrawn(cfg, trials, seed, draws, knowledge):
     rep = trials.subset(np.repeat(np.arange(len(trials)), K + J))
     for i in range(len(trials)):
         rng = np.random.default_rng(trial_seed(seed, N, i))
-        seen = rp.first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
+        seen = ceil.first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
         for d in range(K + J):
             r = i * (K + J) + d
             rep.eps_motion[r] = rng.standard_normal(rep.eps_motion.shape[1:])
             rep.eps_meas[r] = rng.standard_normal(rep.eps_meas.shape[1:])
             rep.start_true[r] = sample_true_start(rng, rep.start[r], cfg.mdp.initial_pose_std)
             if knowledge == "first_look" and d < K:
-                rep.landmarks[r] = rp.unseen_moved(cfg, rng, trials.start_true[i],
+                rep.landmarks[r] = ceil.unseen_moved(cfg, rng, trials.start_true[i],
                                                    trials.landmarks[i], seen)
     return rep
 
@@ -415,7 +416,7 @@ def test_knowledge_ceiling_against_driving_every_draw_alone(knowledge):
     sim = LegSimulator(cfg)
     A, K, J = sim.n_actions, 4, 2
     sets = [Scenarios.sample(cfg, 21, 3, 1)]
-    got = rp.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge)
+    got = ceil.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge)
     rep = _redrawn(cfg, sets[0], 77, (K, J), knowledge)
     hand = drive(sim, HandController(), rep)
     per = [drive(sim, FixedAction(a), rep) for a in range(A)]
@@ -441,7 +442,7 @@ def test_knowledge_ceiling_against_driving_every_draw_alone(knowledge):
         assert rule["own_pose"] == pytest.approx(op[rows, a].mean(), abs=1e-15), name
         assert rule["own_map"] == pytest.approx(om[rows, a].mean(), abs=1e-15), name
     # deterministic: the same seed, the same result; another seed draws other noise
-    assert rp.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge) == got
+    assert ceil.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge) == got
 
 
 def test_first_look_ceiling_is_the_layout_one_when_the_first_look_sees_everything():
@@ -450,8 +451,8 @@ def test_first_look_ceiling_is_the_layout_one_when_the_first_look_sees_everythin
     cfg = load_config(None, SMALL_ACTIONS + ["world.landmarks=4", "sensor.max_range=80.0"])
     sim = LegSimulator(cfg)
     sets = [Scenarios.sample(cfg, 5, 2, 1)]
-    a = rp.knowledge_ceiling(sim, sets, 3, 4, 1, knowledge="layout")
-    b = rp.knowledge_ceiling(sim, sets, 3, 4, 1, knowledge="first_look")
+    a = ceil.knowledge_ceiling(sim, sets, 3, 4, 1, knowledge="layout")
+    b = ceil.knowledge_ceiling(sim, sets, 3, 4, 1, knowledge="first_look")
     assert a["rules"] == b["rules"] and a["rules_quarter"] == b["rules_quarter"]
 
 
@@ -460,16 +461,16 @@ def test_unseen_landmarks_move_outside_the_first_look_and_seen_ones_stay():
     rng = np.random.default_rng(4)
     pose = np.array([17.0, 17.0, 0.7])
     lm = rng.uniform(0, cfg.world.size, size=(40, 2))
-    seen = rp.first_look_sees(cfg, pose, lm)
+    seen = ceil.first_look_sees(cfg, pose, lm)
     d = lm - pose[:2]
     brg = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
     brg = (brg + np.pi) % (2 * np.pi) - np.pi
     assert np.array_equal(seen, (np.hypot(*d.T) <= 6.0) & (np.abs(brg) <= np.deg2rad(60.0)))
     assert 0 < seen.sum() < len(lm)
-    moved = rp.unseen_moved(cfg, rng, pose, lm, seen)
+    moved = ceil.unseen_moved(cfg, rng, pose, lm, seen)
     assert np.array_equal(moved[seen], lm[seen])
     assert not (moved[~seen] == lm[~seen]).any()
-    assert not rp.first_look_sees(cfg, pose, moved[~seen]).any()
+    assert not ceil.first_look_sees(cfg, pose, moved[~seen]).any()
     assert ((moved >= 0) & (moved <= cfg.world.size)).all()
 
 
@@ -480,9 +481,9 @@ def test_knowledge_ceiling_refuses_bad_arguments():
     sim = LegSimulator(cfg)
     sets = [Scenarios.sample(cfg, 5, 1, 1)]
     with pytest.raises(ArgumentError, match="select_draws"):
-        rp.knowledge_ceiling(sim, sets, 0, 3, 1)
+        ceil.knowledge_ceiling(sim, sets, 0, 3, 1)
     with pytest.raises(ArgumentError, match="knowledge: must be one of"):
-        rp.knowledge_ceiling(sim, sets, 0, 4, 1, knowledge="everything")
+        ceil.knowledge_ceiling(sim, sets, 0, 4, 1, knowledge="everything")
 
 
 def test_figure_3b_claim_and_report_carry_the_knowledge_ceilings():
@@ -493,7 +494,7 @@ def test_figure_3b_claim_and_report_carry_the_knowledge_ceilings():
     kc = {kind: {"knowledge": kind, "select_draws": 32, "judge_draws": 16,
                  "rules": {"w=0.25": rule, "w=1.00": worse},
                  "rules_quarter": {"w=0.25": worse, "w=1.00": worse}}
-          for kind in rp.KNOWLEDGE}
+          for kind in ceil.KNOWLEDGE}
     before = _verdicts(r)
     r["ceiling"] = {**r["ceiling"], "knowledge": kc}
     assert _verdicts(r) == before  # the ceilings explain the verdict; they do not change it
@@ -502,7 +503,7 @@ def test_figure_3b_claim_and_report_carry_the_knowledge_ceilings():
     text = [c["measured"] for c in claims if c["figure"] == "Fig. 3(b)"][0]
     assert "told only what its first look sees" in text and "rule w=0.25" in text
     assert "on pose in 95.2% and on map in 94.1%" in text
-    assert rp.best_rule(kc["layout"]) == ("w=0.25", rule)
+    assert ceil.best_rule(kc["layout"]) == ("w=0.25", rule)
     table = rp._knowledge_table({**r["ceiling"], "knowledge": kc},
                                 {"fraction_better": {"pose_uncertainty": {"value": 0.9},
                                                      "map_uncertainty": {"value": 0.8}}})

@@ -11,7 +11,7 @@ The package reads as the method, each layer using only the ones before it::
     sim/                    scenarios, batch state, the compiled leg kernel, the simulator
     controllers/            hand, fixed action, learned policy, planning oracle; drive a trial
     learning/               SVM classifiers, the policy and its file, PSDP, the training job
-    evaluation/             controllers on common trials, statistics, the report
+    evaluation/             controllers on common trials, statistics, the report, ceilings
     realdata/               MRCLAM logs and the filter replayed over them
     reproduce, plots, cli   the paper's experiments, the figures, the command line
 

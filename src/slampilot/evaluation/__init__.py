@@ -4,6 +4,8 @@
 ``comparison``     every controller driven on the same seeded trials (common random numbers)
 ``statistics``     Student-t and Wilson intervals, win fractions, the oracle-gain share
 ``report``         ``EvaluationReport`` and friends (typed, with ``to_dict()``); ``evaluate``
+``ceilings``       figure 3(b)'s ceilings: every action on each trial, in hindsight or knowing
+                   only part of the trial
 =================  ===========================================================================
 """
 
