@@ -158,6 +158,7 @@ def test_compare_runs_every_pair_on_the_same_worlds():
         one.pose_trace, rel=1e-12)
     pred = res["fraction_better_if_consistent"]["frontier+hand vs infogain+hand"]
     assert 0.0 <= pred["pose_error_sq"] <= 1.0
+    assert "pose_nees" not in fb  # summarised, but neither lower nor higher is better
     assert compare_explorations(CFG, pairs, 3, 30.0, seed=5)[
         "fraction_better_if_consistent"] == res["fraction_better_if_consistent"]
 

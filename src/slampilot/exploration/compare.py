@@ -27,6 +27,10 @@ HIGHER_IS_BETTER = ("coverage", "coverage_per_metre", "coverage_half_budget",
                     "landmarks_mapped")
 """Metrics where a larger value wins; for the rest the smaller one does."""
 
+NOT_RANKED = ("pose_nees",)
+"""Metrics summarised but not in ``fraction_better``: a consistent filter's NEES is 3, and
+neither a lower nor a higher one is better."""
+
 INTERVALS = {"mean": "Student t, 95% (two-sided)", "fraction_better": "Wilson score, 95%",
              "corridor_exit_fraction": "Wilson score, 95%, over legs"}
 
@@ -78,7 +82,8 @@ def run_metrics(run: Exploration) -> dict[str, float]:
             "coverage_half_budget": run.coverage_at(run.budget_m / 2.0),
             "landmarks_mapped": float(run.landmarks_mapped), "map_sse": run.map_sse,
             "pose_error_sq": run.pose_error_sq, "pose_trace": run.pose_trace,
-            "pose_nees": run.pose_nees, "collisions": float(run.collisions), "corridor_exits": float(run.corridor_exits),
+            "pose_nees": run.pose_nees, "collisions": float(run.collisions),
+            "corridor_exits": float(run.corridor_exits),
             "path_length_m": run.path_length_m, "legs": float(run.legs)}
 
 
@@ -153,7 +158,7 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
         consistent[f"{a} vs {b}"] = {"pose_error_sq": float(np.nanmean(p))
                                      if np.isfinite(p).any() else None}
         d = {}
-        for m in METRICS:
+        for m in (m for m in METRICS if m not in NOT_RANKED):
             x, y = np.asarray(per_world[a][m]), np.asarray(per_world[b][m])
             if m in HIGHER_IS_BETTER:
                 x, y = -x, -y
