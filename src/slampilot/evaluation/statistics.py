@@ -61,6 +61,10 @@ def fraction_better(a, b) -> dict:
             "n": n}
 
 
+#: Elements of one block of :func:`win_probability_if_consistent`'s (trials, draws, d) arrays.
+_MC_BLOCK_ELEMENTS = 1 << 20
+
+
 def win_probability_if_consistent(cov_a, cov_b, rng: np.random.Generator,
                                   draws: int = 4096) -> np.ndarray:
     """Per trial, how likely ``a``'s squared error is below ``b``'s if both filters were
@@ -114,9 +118,6 @@ def win_probability_if_consistent(cov_a, cov_b, rng: np.random.Generator,
         i = idx[lo:lo + block]
         out[i] = (sq_norms(cov_a[i], z[0]) < sq_norms(cov_b[i], z[1])).mean(axis=1)
     return out
-
-
-_MC_BLOCK_ELEMENTS = 1 << 20
 
 
 def gain_fraction(hand: float, learned: float, oracle: float) -> float:
