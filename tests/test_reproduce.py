@@ -366,6 +366,9 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
                 assert again[key]["controllers"][name][m] == c[m]
     assert again["fig3_grid_ceiling"] == res["fig3_grid_ceiling"]
     assert 0 < res["fig3_grid_ceiling"]["any_action_better_pose"] <= 1
+    pred = res["fig3"]["fraction_better_if_consistent"]["pose_error_sq"]
+    assert (f"consistent filters with the final pose covariances would in {100 * pred:.1f}%"
+            in report)
     kn = res["fig3_grid_ceiling"]["knowledge"]
     assert set(kn) == set(ceil.KNOWLEDGE) and kn["layout"]["select_draws"] == 4
     assert "### What a policy would have to know" in report

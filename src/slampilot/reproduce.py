@@ -540,6 +540,13 @@ def _report(res: dict, fig1_paths: dict) -> str:
                          f"{f('map_nees', '.2f')} | {f('path_length_m', '.2f')} | "
                          f"{c['failures']} | {'-' if ms is None else format(ms, '.3f')} |")
         lines.append("")
+        fb = (res[key].get("fraction_better") or {}).get("pose_error_sq")
+        pred = (res[key].get("fraction_better_if_consistent") or {}).get("pose_error_sq")
+        if fb and pred is not None:
+            lines += [f"Learned beats hand on true pose error in {100 * fb['value']:.1f}% of "
+                      f"the trials; consistent filters with the final pose covariances would "
+                      f"in {100 * pred:.1f}% (one trial's error is one draw around its "
+                      f"covariance).", ""]
     lines += ["", "## Training time", ""]
     for k, v in res["training_s"].items():
         if isinstance(v, float):
