@@ -68,6 +68,18 @@ def map_features(cfg, sc, kind: str) -> np.ndarray:
     return np.array(out)
 
 
+def outcomes(sim, scenario_sets) -> tuple[np.ndarray, np.ndarray]:
+    """Final pose and map uncertainty, (S, A + 1) each (hand first), of hand and every spline
+    on each one-leg trial of ``scenario_sets``, on the trial's own noise."""
+    pose, mapu = [], []
+    for s in scenario_sets:
+        for sub, st, _ in every_action(sim, s, chunk=50):
+            m = st.metrics(sub, sim.cfg.world.size)
+            pose.append(m["pose_uncertainty"].reshape(len(sub), sim.n_actions + 1))
+            mapu.append(m["map_uncertainty"].reshape(len(sub), sim.n_actions + 1))
+    return np.concatenate(pose), np.concatenate(mapu)
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--m1", type=int, default=None,
@@ -91,7 +103,6 @@ def main(argv=None) -> dict:
             ap.error(f"--m1 must be >= 10, got {args.m1}")
         cfg = cfg.replace(psdp={"m1": args.m1})
     sim = LegSimulator(cfg)
-    A = sim.n_actions
     X, V, starts = [], [], []
     for c in range(n_chunks(cfg)):
         r = step_chunk(cfg, 1, c, [])
@@ -100,13 +111,7 @@ def main(argv=None) -> dict:
         starts.append(sample_start_states(cfg, 1, c * cfg.psdp.chunk, len(r.features)))
     X, y = np.concatenate(X), np.argmax(np.concatenate(V), axis=1)
     sets = evaluation_scenarios(cfg, SCALES["paper"].trials, 1, list(cfg.eval.landmarks), SEED)
-    pose, mapu = [], []
-    for s in sets:
-        for sub, st, _ in every_action(sim, s, chunk=50):
-            m = st.metrics(sub, cfg.world.size)
-            pose.append(m["pose_uncertainty"].reshape(len(sub), A + 1))
-            mapu.append(m["map_uncertainty"].reshape(len(sub), A + 1))
-    pose, mapu = np.concatenate(pose), np.concatenate(mapu)
+    pose, mapu = outcomes(sim, sets)
     Xe = np.concatenate([features(s.start, s.waypoints[:, 0:1]) for s in sets])
     rows = np.arange(len(Xe))
 
@@ -127,13 +132,7 @@ def main(argv=None) -> dict:
     if beat is not None:
         # hand and every spline from each training state, on the state's own noise (the
         # start states' first roll-out: what step_chunk drove with m2 = 1)
-        tp, tm = [], []
-        for s in starts:
-            for sub, st, _ in every_action(sim, s, chunk=50):
-                m = st.metrics(sub, cfg.world.size)
-                tp.append(m["pose_uncertainty"].reshape(len(sub), A + 1))
-                tm.append(m["map_uncertainty"].reshape(len(sub), A + 1))
-        tp, tm = np.concatenate(tp), np.concatenate(tm)
+        tp, tm = outcomes(sim, starts)
         bp, bm = tp[:, 1:] < tp[:, :1], tm[:, 1:] < tm[:, :1]
         k, w = beat
         for kind in ("count", KINDS[-1]):
