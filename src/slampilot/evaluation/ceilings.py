@@ -18,7 +18,7 @@ import numpy as np
 
 from ..config import Config
 from ..errors import ArgumentError, SlampilotError
-from ..models.geometry import wrap_angle
+from ..models.sensor import RangeBearingSensor
 from ..progress import ProgressCallback, report
 
 __all__ = ["KNOWLEDGE", "KNOWLEDGE_WEIGHTS", "action_means", "best_rule", "every_action",
@@ -225,11 +225,10 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
 
 def first_look_sees(cfg: Config, pose, landmarks) -> np.ndarray:
     """(N,) bool: the landmarks (N, 2) within the sensor's range and field of view of ``pose``
-    (obstacles aside: the worlds of figure 3 have none)."""
-    d = np.asarray(landmarks, dtype=np.float64) - np.asarray(pose[:2])
-    rng_ = np.hypot(d[:, 0], d[:, 1])
-    brg = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
-    return (rng_ <= cfg.sensor.max_range) & (np.abs(brg) <= np.deg2rad(cfg.sensor.fov_deg) / 2)
+    (:meth:`~slampilot.models.sensor.RangeBearingSensor.visible`; obstacles aside: the worlds
+    of figure 3 have none)."""
+    return RangeBearingSensor.from_config(cfg.sensor).visible(
+        np.asarray(pose, dtype=np.float64), np.asarray(landmarks, dtype=np.float64))
 
 
 def unseen_moved(cfg: Config, rng: np.random.Generator, pose, landmarks, seen) -> np.ndarray:
