@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from slampilot.config import load_config
 from slampilot.errors import SlampilotError
@@ -40,6 +41,8 @@ def main(argv=None) -> dict:
         draws = [int(d) for d in args.draws.split(",")]
     except ValueError:
         ap.error(f"--draws: expected integers separated by commas, got {args.draws!r}")
+    if args.json and args.config and Path(args.json).resolve() == Path(args.config).resolve():
+        ap.error("--json would overwrite the --config it reads")
     cfg = load_config(args.config)
     sim = LegSimulator(cfg)
     sets = evaluation_scenarios(cfg, SCALES["paper"].trials, 1, list(cfg.eval.landmarks), SEED)
@@ -53,15 +56,20 @@ def main(argv=None) -> dict:
         out["runs"][str(k)] = r
         name, best = best_rule(r)
         print(f"{args.knowledge}, {k} choosing draws ({r['seconds']:.0f} s): best rule {name}: "
-              f"pose {100 * best['pose']:.1f}%, map {100 * best['map']:.1f}%")
+              f"pose {100 * best['pose']:.1f}%, map {100 * best['map']:.1f}%; hand's pose NEES "
+              f"{r['hand_pose_nees']:.2f}")
         for rule, v in r["rules"].items():
             print(f"  {rule:7s} pose {100 * v['pose']:5.1f}%  map {100 * v['map']:5.1f}%  "
-                  f"both {100 * v['both']:5.1f}%")
+                  f"both {100 * v['both']:5.1f}%  true error {100 * v['true_error']:5.1f}%  "
+                  f"NEES {v['pose_nees']:.2f}")
         sys.stdout.flush()
     if args.json:
         from slampilot.fileio import atomic_write_json
 
-        atomic_write_json(args.json, out)
+        try:
+            atomic_write_json(args.json, out)
+        except OSError as e:
+            sys.exit(f"error: cannot write {args.json}: {e.strerror or e}")
     return out
 
 

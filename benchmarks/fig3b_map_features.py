@@ -25,6 +25,7 @@ the first look in the engine, so a policy that used them would have to decide af
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 from sklearn.neighbors import NearestNeighbors
@@ -68,16 +69,19 @@ def map_features(cfg, sc, kind: str) -> np.ndarray:
     return np.array(out)
 
 
-def outcomes(sim, scenario_sets) -> tuple[np.ndarray, np.ndarray]:
-    """Final pose and map uncertainty, (S, A + 1) each (hand first), of hand and every spline
-    on each one-leg trial of ``scenario_sets``, on the trial's own noise."""
-    pose, mapu = [], []
+OUTCOMES = ("pose_uncertainty", "map_uncertainty", "pose_error_sq", "pose_nees")
+
+
+def outcomes(sim, scenario_sets) -> dict[str, np.ndarray]:
+    """Per metric of :data:`OUTCOMES`, (S, A + 1) (hand first): hand and every spline on each
+    one-leg trial of ``scenario_sets``, on the trial's own noise."""
+    out: dict[str, list] = {k: [] for k in OUTCOMES}
     for s in scenario_sets:
         for sub, st, _ in every_action(sim, s, chunk=50):
             m = st.metrics(sub, sim.cfg.world.size)
-            pose.append(m["pose_uncertainty"].reshape(len(sub), sim.n_actions + 1))
-            mapu.append(m["map_uncertainty"].reshape(len(sub), sim.n_actions + 1))
-    return np.concatenate(pose), np.concatenate(mapu)
+            for k in OUTCOMES:
+                out[k].append(m[k].reshape(len(sub), sim.n_actions + 1))
+    return {k: np.concatenate(v) for k, v in out.items()}
 
 
 def main(argv=None) -> dict:
@@ -111,7 +115,8 @@ def main(argv=None) -> dict:
         starts.append(sample_start_states(cfg, 1, c * cfg.psdp.chunk, len(r.features)))
     X, y = np.concatenate(X), np.argmax(np.concatenate(V), axis=1)
     sets = evaluation_scenarios(cfg, SCALES["paper"].trials, 1, list(cfg.eval.landmarks), SEED)
-    pose, mapu = outcomes(sim, sets)
+    ev = outcomes(sim, sets)
+    pose, mapu = ev["pose_uncertainty"], ev["map_uncertainty"]
     Xe = np.concatenate([features(s.start, s.waypoints[:, 0:1]) for s in sets])
     rows = np.arange(len(Xe))
 
@@ -120,10 +125,15 @@ def main(argv=None) -> dict:
         a = OneStepClassifier.fit(Xt, labels, cfg.svm.C, cfg.svm.gamma).predict(Xeval)
         return {"pose": float((pose[rows, 1 + a] < pose[:, 0]).mean()),
                 "map": float((mapu[rows, 1 + a] < mapu[:, 0]).mean()),
+                # on the truth, beside the traces
+                "true_error": float((ev["pose_error_sq"][rows, 1 + a]
+                                     < ev["pose_error_sq"][:, 0]).mean()),
+                "pose_nees": float(np.nanmean(ev["pose_nees"][rows, 1 + a])),
                 "distinct_actions": int(len(np.unique(a))),
                 "top_action_share": float(np.bincount(a).max() / len(a))}
 
     out = {"trials": int(len(Xe)), "start_states": int(len(X)), "beat_labels": beat,
+           "hand_pose_nees": float(np.nanmean(ev["pose_nees"][:, 0])),
            "feature_sets": {"waypoint (SPEC)": judge(X, Xe)}}
     for kind in KINDS:
         Mt = np.concatenate([map_features(cfg, s, kind) for s in starts])
@@ -132,7 +142,8 @@ def main(argv=None) -> dict:
     if beat is not None:
         # hand and every spline from each training state, on the state's own noise (the
         # start states' first roll-out: what step_chunk drove with m2 = 1)
-        tp, tm = outcomes(sim, starts)
+        tr = outcomes(sim, starts)
+        tp, tm = tr["pose_uncertainty"], tr["map_uncertainty"]
         bp, bm = tp[:, 1:] < tp[:, :1], tm[:, 1:] < tm[:, :1]
         k, w = beat
         for kind in ("count", KINDS[-1]):
@@ -149,10 +160,15 @@ def main(argv=None) -> dict:
     print(f"figure 3(b) offline, {out['trials']} trials; learned better than hand on")
     for name, r in out["feature_sets"].items():
         print(f"  {name:32s} pose {100 * r['pose']:5.1f}%  map {100 * r['map']:5.1f}%  "
+              f"true error {100 * r['true_error']:5.1f}%  NEES {r['pose_nees']:.2f} "
               f"({r['distinct_actions']} splines used, the top one in "
               f"{100 * r['top_action_share']:.0f}%)")
+    print(f"  hand's mean pose NEES: {out['hand_pose_nees']:.2f}")
     if args.json:
-        atomic_write_json(args.json, out)
+        try:
+            atomic_write_json(args.json, out)
+        except OSError as e:
+            sys.exit(f"error: cannot write {args.json}: {e.strerror or e}")
     return out
 
 

@@ -372,6 +372,8 @@ def test_reproduce_at_a_tiny_scale(tmp_path, monkeypatch):
     kn = res["fig3_grid_ceiling"]["knowledge"]
     assert set(kn) == set(ceil.KNOWLEDGE) and kn["layout"]["select_draws"] == 4
     assert "### What a policy would have to know" in report
+    assert "better on true pose error | pose NEES (hand's) |" in report
+    assert 0 <= kn["first_look"]["rules"]["w=0.50"]["true_error"] <= 1
     assert load_policy(out / "policies" / "four_step.policy").config.psdp.start_states \
         == "hand_rollin"
     # The paper's own protocol, from its file: every policy is trained in it and the report
@@ -425,10 +427,13 @@ def test_knowledge_ceiling_against_driving_every_draw_alone(knowledge):
     per = [drive(sim, FixedAction(a), rep) for a in range(A)]
     bp = np.array([r.pose_uncertainty < hand.pose_uncertainty for r in per]).T.reshape(3, K + J, A)
     bm = np.array([r.map_uncertainty < hand.map_uncertainty for r in per]).T.reshape(3, K + J, A)
+    bt = np.array([r.pose_error_sq < hand.pose_error_sq for r in per]).T.reshape(3, K + J, A)
+    nees = np.array([r.pose_nees for r in per]).T.reshape(3, K + J, A)
     own_h = drive(sim, HandController(), sets[0])
     own = [drive(sim, FixedAction(a), sets[0]) for a in range(A)]
     op = np.array([r.pose_uncertainty < own_h.pose_uncertainty for r in own]).T
     om = np.array([r.map_uncertainty < own_h.map_uncertainty for r in own]).T
+    ot = np.array([r.pose_error_sq < own_h.pose_error_sq for r in own]).T
     assert got["trials"] == 3 and got["select_draws"] == K and got["knowledge"] == knowledge
     for name, rule in got["rules"].items():
         if name == "both":
@@ -444,6 +449,13 @@ def test_knowledge_ceiling_against_driving_every_draw_alone(knowledge):
                                              abs=1e-15), name
         assert rule["own_pose"] == pytest.approx(op[rows, a].mean(), abs=1e-15), name
         assert rule["own_map"] == pytest.approx(om[rows, a].mean(), abs=1e-15), name
+        # on the truth: true pose error below hand's on the judging draws and the trial's own
+        # noise, and the chosen spline's mean pose NEES on the judging draws
+        assert rule["true_error"] == pytest.approx(bt[rows, K:, a].mean(), abs=1e-15), name
+        assert rule["own_true_error"] == pytest.approx(ot[rows, a].mean(), abs=1e-15), name
+        assert rule["pose_nees"] == pytest.approx(nees[rows, K:, a].mean(), rel=1e-12), name
+    assert got["hand_pose_nees"] == pytest.approx(hand.pose_nees.reshape(3, K + J)[:, K:].mean(),
+                                                  rel=1e-12)
     # deterministic: the same seed, the same result; another seed draws other noise
     assert ceil.knowledge_ceiling(sim, sets, 77, K, J, knowledge=knowledge) == got
 

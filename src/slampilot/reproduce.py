@@ -313,6 +313,16 @@ def _knowledge_table(ceiling: dict, fig3: dict) -> list[str]:
     if not kn:
         return []
     fb = {m: fig3["fraction_better"][m]["value"] for m in ("pose_uncertainty", "map_uncertainty")}
+
+    def pct(x):
+        return "-" if x is None else f"{100 * x:.1f}%"
+
+    def nees(x):
+        return "-" if x is None else f"{x:.2f}"
+
+    learned_true = (fig3["fraction_better"].get("pose_error_sq") or {}).get("value")
+    learned_nees = ((fig3.get("controllers") or {}).get("learned") or {}).get(
+        "pose_nees", {}).get("mean")
     out = ["### What a policy would have to know", "",
            "How often a policy beats hand on the same trials, by what it knows at its decision "
            "(`slampilot.evaluation.ceilings.knowledge_ceiling`). The ceilings choose, per trial, the "
@@ -320,12 +330,16 @@ def _knowledge_table(ceiling: dict, fig3: dict) -> list[str]:
            "know (the rule: weight w on pose, 1 - w on map, or beating on both), and are judged "
            "on further draws of the noise on the trial's true layout. Choosing from finitely "
            "many draws falls a little short of the best choice, so they are estimates from "
-           "below; the column from a quarter of the draws shows how far they still move.", "",
+           "below; the column from a quarter of the draws shows how far they still move. On "
+           "the truth: how often the chosen spline's true squared pose error is below hand's, "
+           "and its mean pose NEES (a consistent filter: 3).", "",
            "| the policy knows | rule | better on pose | better on map | better on both | "
-           "on the trials' own noise: pose / map | from a quarter of the draws: pose / map |",
-           "| --- | --- | --- | --- | --- | --- | --- |",
+           "on the trials' own noise: pose / map | from a quarter of the draws: pose / map | "
+           "better on true pose error | pose NEES (hand's) |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
            f"| SPEC's features of the waypoint (the learned policy) | - | "
-           f"{100 * fb['pose_uncertainty']:.1f}% | {100 * fb['map_uncertainty']:.1f}% | - | - | - |"]
+           f"{100 * fb['pose_uncertainty']:.1f}% | {100 * fb['map_uncertainty']:.1f}% | - | - | - "
+           f"| {pct(learned_true)} (the trials' own noise) | {nees(learned_nees)} |"]
     for kind, words in (("first_look", "the start, the waypoint and the landmarks of its first "
                                        "look"),
                         ("layout", "the start, the waypoint and every landmark")):
@@ -336,11 +350,12 @@ def _knowledge_table(ceiling: dict, fig3: dict) -> list[str]:
                        f"{100 * r['pose']:.1f}% | {100 * r['map']:.1f}% | "
                        f"{100 * r['both']:.1f}% | {100 * r['own_pose']:.1f}% / "
                        f"{100 * r['own_map']:.1f}% | {100 * q['pose']:.1f}% / "
-                       f"{100 * q['map']:.1f}% |")
+                       f"{100 * q['map']:.1f}% | {pct(r.get('true_error'))} | "
+                       f"{nees(r.get('pose_nees'))} ({nees(k.get('hand_pose_nees'))}) |")
     out.append(f"| everything, the noise too (hindsight) | any spline | "
                f"{100 * ceiling['any_action_better_pose']:.1f}% | "
                f"{100 * ceiling['any_action_better_map']:.1f}% | "
-               f"{100 * ceiling['any_action_better_both']:.1f}% | - | - |")
+               f"{100 * ceiling['any_action_better_both']:.1f}% | - | - | - | - |")
     return out + [""]
 
 

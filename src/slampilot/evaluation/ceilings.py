@@ -149,8 +149,10 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
     dict
         ``rules``: per rule (``"w=0.50"``, ..., ``"both"``) the mean over trials of the share
         of judging draws on which the chosen spline beats hand on pose, on map and on both, and
-        the same on the trials' own noise; ``rules_quarter``: the same, chosen from the first
-        ``select_draws // 4`` draws.
+        the same on the trials' own noise, and on the truth: how often the chosen spline's
+        true squared pose error is below hand's (``true_error``, ``own_true_error``) and its
+        mean pose NEES on the judging draws (``pose_nees``; hand's: ``hand_pose_nees``);
+        ``rules_quarter``: the same, chosen from the first ``select_draws // 4`` draws.
     """
     from ..sim.scenarios import sample_true_start, trial_seed
 
@@ -164,6 +166,7 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
     A, K, J = sim.n_actions, int(select_draws), int(judge_draws)
     D = K + J
     own_p, own_m, red_p, red_m, counts = [], [], [], [], []
+    own_t, red_t, red_nees = [], [], []  # the truth: true pose error beats hand; pose NEES
     task = f"figure 3(b) ceiling, knowing the {knowledge.replace('_', ' ')}"
     total, done = sum(len(t) for t in scenario_sets), 0
     report(callback, task, 0, total, unit="trial")
@@ -184,21 +187,25 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
                     if knowledge == "first_look" and d < K:
                         rep.landmarks[r] = unseen_moved(cfg, rng, trials.start_true[i],
                                                         trials.landmarks[i], seen)
-            p, m = [], []
+            p, m, e, nees = [], [], [], []
             for sub, st, _ in every_action(sim, rep, chunk=8):
                 met = st.metrics(sub, sim.cfg.world.size)
-                p.append(met["pose_uncertainty"].reshape(len(sub), A + 1))
-                m.append(met["map_uncertainty"].reshape(len(sub), A + 1))
-            p, m = np.concatenate(p), np.concatenate(m)
+                for out, key in ((p, "pose_uncertainty"), (m, "map_uncertainty"),
+                                 (e, "pose_error_sq"), (nees, "pose_nees")):
+                    out.append(met[key].reshape(len(sub), A + 1))
+            p, m, e, nees = (np.concatenate(x) for x in (p, m, e, nees))
             n = len(idx)
             bp, bm = p[:, 1:] < p[:, :1], m[:, 1:] < m[:, :1]  # (rows, A): beats hand
-            own_p.append(bp[:n]), own_m.append(bm[:n])
+            bt = e[:, 1:] < e[:, :1]
+            own_p.append(bp[:n]), own_m.append(bm[:n]), own_t.append(bt[:n])
             red_p.append(bp[n:].reshape(n, D, A)), red_m.append(bm[n:].reshape(n, D, A))
+            red_t.append(bt[n:].reshape(n, D, A)), red_nees.append(nees[n:].reshape(n, D, A + 1))
             done += n
             report(callback, task, done, total, unit="trial", finished=done == total)
         counts.append(int(len(trials)))
     own_p, own_m = np.concatenate(own_p), np.concatenate(own_m)
     red_p, red_m = np.concatenate(red_p), np.concatenate(red_m)
+    own_t, red_t, red_nees = np.concatenate(own_t), np.concatenate(red_t), np.concatenate(red_nees)
 
     def rules(k):
         sp, sm = red_p[:, :k].mean(1), red_m[:, :k].mean(1)
@@ -215,11 +222,17 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
                          "both": float((cp & cm).mean()),
                          "own_pose": float(own_p[rows, a].mean()),
                          "own_map": float(own_m[rows, a].mean()),
-                         "own_both": float((own_p[rows, a] & own_m[rows, a]).mean())}
+                         "own_both": float((own_p[rows, a] & own_m[rows, a]).mean()),
+                         # on the truth: the chosen spline's true pose error below hand's, and
+                         # its mean pose NEES (consistent: 3), on the judging draws
+                         "true_error": float(red_t[rows, K:, a].mean()),
+                         "own_true_error": float(own_t[rows, a].mean()),
+                         "pose_nees": float(np.nanmean(red_nees[rows, K:, 1 + a]))}
         return out
 
     return {"knowledge": knowledge, "trials": int(len(own_p)), "select_draws": K,
             "judge_draws": J, "seed": int(seed), "landmark_trials": counts,
+            "hand_pose_nees": float(np.nanmean(red_nees[:, K:, 0])),
             "rules": rules(K), "rules_quarter": rules(K // 4)}
 
 
