@@ -152,6 +152,16 @@ def _better(fb: dict, a: str, b: str, metric: str) -> dict:
     return {"value": wins / v["n"], "ci95": [lo, hi]}
 
 
+def _predicted(res: dict, a: str, b: str) -> float | None:
+    """The share of worlds in which ``a``'s true pose error would be below ``b``'s if both
+    filters were consistent, whichever order the report holds the pair in (None if absent)."""
+    pred = res.get("fraction_better_if_consistent", {})
+    if f"{a} vs {b}" in pred:
+        return (pred[f"{a} vs {b}"] or {}).get("pose_error_sq")
+    p = (pred.get(f"{b} vs {a}") or {}).get("pose_error_sq")
+    return None if p is None else 1.0 - p
+
+
 def findings(res: dict, exits: dict, unscreened: dict | None = None) -> list[str]:
     """The claims of the issue, each stated with its numbers and whether it holds."""
     fb, pairs = res["fraction_better"], res["pairs"]
@@ -161,11 +171,7 @@ def findings(res: dict, exits: dict, unscreened: dict | None = None) -> list[str
         pe, sse = _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
         holds = pe["value"] > 0.5 and sse["value"] > 0.5
         tr = _better(fb, a, b, "pose_trace")
-        key = f"{a} vs {b}" if f"{a} vs {b}" in fb else f"{b} vs {a}"
-        pred = (res.get("fraction_better_if_consistent", {}).get(key) or {}).get(
-            "pose_error_sq")
-        if pred is not None and not key.startswith(a):
-            pred = 1.0 - pred
+        pred = _predicted(res, a, b)
         why = ("" if pred is None else
                f" Its final pose trace is the lower in only {_frac(tr)} of the worlds, and "
                f"consistent filters with the two final covariances would give it the lower true "
@@ -362,23 +368,11 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "pose trace | coverage higher |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
-    pred = res.get("fraction_better_if_consistent", {})
-
     def row(a, b, label):
-        key = f"{a} vs {b}" if f"{a} vs {b}" in fb else f"{b} vs {a}"
-        d = fb[key]
-        flip = not key.startswith(a)
-
         def f(m):
-            v = d[m]
-            if not flip:
-                return _frac(v)
-            n, wins, ties = v["n"], v["wins"], v["ties"]
-            w = n - wins - ties
-            lo, hi = wilson_interval(w, n)
-            return f"{w / n:.2f} [{lo:.2f}, {hi:.2f}]"
-        p = (pred.get(key) or {}).get("pose_error_sq")
-        p = "-" if p is None else f"{(1 - p) if flip else p:.2f}"
+            return _frac(_better(fb, a, b, m))
+        p = _predicted(res, a, b)
+        p = "-" if p is None else f"{p:.2f}"
         return (f"| {label} | {f('pose_error_sq')} | {p} | {f('map_sse')} | "
                 f"{f('pose_trace')} | {f('coverage')} |")
 
