@@ -85,6 +85,24 @@ def test_predict_equals_sklearn_on_random_problems():
     assert ties > 100  # the comparison did exercise libsvm's tie-breaking
 
 
+def test_prediction_of_a_row_does_not_depend_on_its_batch():
+    # The compiled predictor decides rows four at a time and the rest one at a time: every
+    # split of the same rows must give the same classes (so results do not depend on how work
+    # is chunked over workers), and the same as scikit-learn.
+    rng = np.random.default_rng(11)
+    for n, N, F in [(2, 40, 3), (9, 150, 4), (60, 400, 12)]:
+        X, y = _problem(rng, n, N, F, structured=True)
+        svc = _svc(X, y, 5.0, 0.3)
+        clf = OneStepClassifier.from_svc(svc)
+        Xt = np.vstack([X, rng.normal(size=(37, F)) * X.std(axis=0)])
+        whole = clf.predict(Xt)
+        np.testing.assert_array_equal(whole, svc.predict(Xt))
+        for size in (1, 2, 3, 4, 5, 7):
+            parts = [clf.predict(Xt[m:m + size]) for m in range(0, len(Xt), size)]
+            np.testing.assert_array_equal(np.concatenate(parts), whole)
+        np.testing.assert_array_equal(clf.predict(Xt[::-1]), whole[::-1])
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 12), F=st.integers(1, 6),
        extra=st.integers(0, 80), structured=st.booleans())

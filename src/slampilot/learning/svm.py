@@ -400,6 +400,12 @@ class OneStepClassifier:
         return out
 
 
+LANES = 4
+"""States decided together by :func:`ovo_predict`: the dual coefficients (``L x (n - 1)``, 1.2 MB
+for a 1000-support-vector, 153-class step, more than L1 and most of L2) are streamed once per
+four states instead of once per state."""
+
+
 @njit(cache=True)
 def ovo_predict(X, svT, coefT, intercept, starts, gamma, out):
     """libsvm's one-vs-one vote for each row of ``X`` (M, F) into ``out`` (M,) (class index).
@@ -408,60 +414,135 @@ def ovo_predict(X, svT, coefT, intercept, starts, gamma, out):
     RBF kernel row, then per class ``c`` the partial sums ``G[c, r] = sum_{k in c} coefT[k, r]
     K[k]`` (each pair involving ``c`` needs exactly one of them, so no work is wasted: the cost
     is libsvm's, L (n-1) multiply-adds), then the pairwise votes.
+
+    Rows are decided :data:`LANES` at a time, each coefficient row loaded once for the four;
+    the rows left over (all of them for a single decision) go one at a time.  Every state's
+    numbers go through the same operations in the same order either way, so a row's vote does
+    not depend on the rows decided with it (tested).  Loop indices are
+    unsigned: with signed ones numba computes a negative-index wrap-around at every access and
+    the vote loop's strided ``G[j, i]`` loads are not vectorised (1.5x on 153 classes,
+    ``docs/benchmarks.md``).
     """
     M, F = X.shape
-    L = svT.shape[1]
+    uL = np.uint64(svT.shape[1])
     n = starts.shape[0] - 1
-    R = n - 1
-    K = np.empty(L)
-    G = np.empty((n, R))
+    un = np.uint64(n)
+    uR = np.uint64(n - 1)
+    one, two, three, four = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(4)
+    K = np.empty((LANES, svT.shape[1]))
+    G = np.empty((LANES, n, n - 1))
     votes = np.empty(n, dtype=np.int64)
-    for m in range(M):
-        for k in range(L):
-            K[k] = 0.0
+    K0, K1, K2, K3 = K[0], K[1], K[2], K[3]
+    full = M - M % LANES
+    for m0 in range(0, full, LANES):
+        r1, r2, r3 = m0 + 1, m0 + 2, m0 + 3
+        for k in range(uL):
+            K0[k] = 0.0
+            K1[k] = 0.0
+            K2[k] = 0.0
+            K3[k] = 0.0
         # |x - s|^2 from the differences, as libsvm does (no cancellation near s); the loop
         # over support vectors is innermost so that it runs in SIMD lanes.
         for f in range(F):
-            xf = X[m, f]
-            for k in range(L):
-                d = xf - svT[f, k]
-                K[k] += d * d
-        for k in range(L):
-            K[k] = math.exp(-gamma * K[k])
-        for c in range(n):
-            g = G[c]
-            for r in range(R):
-                g[r] = 0.0
-            k = starts[c]
-            e = starts[c + 1]
+            x0, x1, x2, x3 = X[m0, f], X[r1, f], X[r2, f], X[r3, f]
+            for k in range(uL):
+                s = svT[f, k]
+                d0, d1, d2, d3 = x0 - s, x1 - s, x2 - s, x3 - s
+                K0[k] += d0 * d0
+                K1[k] += d1 * d1
+                K2[k] += d2 * d2
+                K3[k] += d3 * d3
+        for k in range(uL):
+            K0[k] = math.exp(-gamma * K0[k])
+            K1[k] = math.exp(-gamma * K1[k])
+            K2[k] = math.exp(-gamma * K2[k])
+            K3[k] = math.exp(-gamma * K3[k])
+        for c in range(un):
+            g0, g1, g2, g3 = G[0, c], G[1, c], G[2, c], G[3, c]
+            for r in range(uR):
+                g0[r] = 0.0
+                g1[r] = 0.0
+                g2[r] = 0.0
+                g3[r] = 0.0
+            k = np.uint64(starts[c])
+            e = np.uint64(starts[c + one])
             # Four support vectors per sweep of g: a quarter of the loads and stores of g;
             # left-to-right addition keeps the summation order of one-at-a-time.
-            while k + 4 <= e:
-                k1, k2, k3, k4 = K[k], K[k + 1], K[k + 2], K[k + 3]
-                c1, c2, c3, c4 = coefT[k], coefT[k + 1], coefT[k + 2], coefT[k + 3]
-                for r in range(R):
-                    g[r] = g[r] + c1[r] * k1 + c2[r] * k2 + c3[r] * k3 + c4[r] * k4
-                k += 4
+            while k + four <= e:
+                c1, c2, c3, c4 = coefT[k], coefT[k + one], coefT[k + two], coefT[k + three]
+                a1, a2, a3, a4 = K0[k], K0[k + one], K0[k + two], K0[k + three]
+                b1, b2, b3, b4 = K1[k], K1[k + one], K1[k + two], K1[k + three]
+                e1, e2, e3, e4 = K2[k], K2[k + one], K2[k + two], K2[k + three]
+                f1, f2, f3, f4 = K3[k], K3[k + one], K3[k + two], K3[k + three]
+                for r in range(uR):
+                    q1, q2, q3, q4 = c1[r], c2[r], c3[r], c4[r]
+                    g0[r] = g0[r] + q1 * a1 + q2 * a2 + q3 * a3 + q4 * a4
+                    g1[r] = g1[r] + q1 * b1 + q2 * b2 + q3 * b3 + q4 * b4
+                    g2[r] = g2[r] + q1 * e1 + q2 * e2 + q3 * e3 + q4 * e4
+                    g3[r] = g3[r] + q1 * f1 + q2 * f2 + q3 * f3 + q4 * f4
+                k += four
             while k < e:
-                kv = K[k]
                 ck = coefT[k]
-                for r in range(R):
-                    g[r] += ck[r] * kv
-                k += 1
-        for i in range(n):
-            votes[i] = 0
-        p = 0
-        for i in range(n):
-            wins = 0
-            for j in range(i + 1, n):
-                # Branch-free: the sign is a coin flip across pairs, a branch mispredicts.
-                s = 1 if G[i, j - 1] + G[j, i] + intercept[p] > 0.0 else 0
-                wins += s
-                votes[j] += 1 - s
-                p += 1
-            votes[i] += wins
-        best = 0
-        for i in range(1, n):
-            if votes[i] > votes[best]:  # strict: ties keep the lowest index, as libsvm
-                best = i
-        out[m] = best
+                a, b, d, h = K0[k], K1[k], K2[k], K3[k]
+                for r in range(uR):
+                    q = ck[r]
+                    g0[r] += q * a
+                    g1[r] += q * b
+                    g2[r] += q * d
+                    g3[r] += q * h
+                k += one
+        for lane in range(LANES):
+            out[m0 + lane] = ovo_vote(G[lane], intercept, un, votes)
+    for m in range(full, M):  # one lane: the same operations as each lane above
+        for k in range(uL):
+            K0[k] = 0.0
+        for f in range(F):
+            x0 = X[m, f]
+            for k in range(uL):
+                d0 = x0 - svT[f, k]
+                K0[k] += d0 * d0
+        for k in range(uL):
+            K0[k] = math.exp(-gamma * K0[k])
+        for c in range(un):
+            g0 = G[0, c]
+            for r in range(uR):
+                g0[r] = 0.0
+            k = np.uint64(starts[c])
+            e = np.uint64(starts[c + one])
+            while k + four <= e:
+                c1, c2, c3, c4 = coefT[k], coefT[k + one], coefT[k + two], coefT[k + three]
+                a1, a2, a3, a4 = K0[k], K0[k + one], K0[k + two], K0[k + three]
+                for r in range(uR):
+                    g0[r] = g0[r] + c1[r] * a1 + c2[r] * a2 + c3[r] * a3 + c4[r] * a4
+                k += four
+            while k < e:
+                ck = coefT[k]
+                a = K0[k]
+                for r in range(uR):
+                    g0[r] += ck[r] * a
+                k += one
+        out[m] = ovo_vote(G[0], intercept, un, votes)
+
+
+@njit(cache=True, inline="always")
+def ovo_vote(G, intercept, un, votes):
+    """The class index that wins libsvm's one-vs-one vote on one state's partial sums ``G``
+    (n, n-1); ``un`` is ``n`` (unsigned) and ``votes`` (n,) scratch."""
+    one = np.uint64(1)
+    for i in range(un):
+        votes[i] = 0
+    p = np.uint64(0)
+    for i in range(un):
+        wins = 0
+        for j in range(i + one, un):
+            # Branch-free: the sign is a coin flip across pairs, a branch mispredicts.
+            s = 1 if G[i, j - one] + G[j, i] + intercept[p + j - i - one] > 0.0 else 0
+            wins += s
+            votes[j] += 1 - s
+        p += un - i - one
+        votes[i] += wins
+    best = 0
+    for i in range(1, votes.shape[0]):
+        if votes[i] > votes[best]:  # strict: ties keep the lowest index, as libsvm
+            best = i
+    return best
