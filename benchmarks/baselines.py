@@ -47,6 +47,9 @@ DOC = ROOT / "docs" / "baselines.md"
 FRACTIONS = (0.125, 0.25, 0.5, 1.0)
 LEARNERS = [("ppo", False), ("dqn", False), ("ppo", True), ("sac", True)]
 METRICS = ("pose_uncertainty", "pose_error_sq")
+# Reported beside the ranked metrics, not ranked: a NEES is right near the state's dimension
+# (3 for the pose), not when low.
+NOT_RANKED = ("pose_nees",)
 
 
 # PSDP as the paper runs it, every step from a fresh filter: the setting the saved results were
@@ -64,14 +67,22 @@ def judge(cfg, controllers: dict, trials: int, T: int, single: bool) -> dict:
     comp = compare(ctrls, cfg, trials, T, list(cfg.eval.landmarks), cfg.seed, single=single)
     out = {}
     for c in ctrls:
-        out[c.name] = {m: comp.metric(c.name, m).tolist() for m in METRICS}
+        out[c.name] = {m: comp.metric(c.name, m).tolist() for m in METRICS + NOT_RANKED}
         out[c.name]["failures"] = int(comp.metric(c.name, "failures").sum())
         if c.name in comp.single_decision_ms:
             out[c.name]["decision_ms"] = comp.single_decision_ms[c.name]
     return out
 
 
-def run_horizon(T: int, scale: float, trials: int, say) -> dict:
+def keep_policy(keep: Path | None, T: int, name: str, policy) -> None:
+    """Save a final policy as ``keep/T{T}_{name}.policy`` (slampilot's own no-pickle format), so
+    that new metrics can be judged later without training again."""
+    if keep is not None:
+        keep.mkdir(parents=True, exist_ok=True)
+        policy.save(keep / f"T{T}_{name}.policy")
+
+
+def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None) -> dict:
     cfg = BASE.with_overrides([f"psdp.horizon={T}"])
     m1_full = max(8, int(round(1000 * scale)))
     runs: dict = {"psdp": [], **{label(a, c): [] for a, c in LEARNERS}}
@@ -90,6 +101,7 @@ def run_horizon(T: int, scale: float, trials: int, say) -> dict:
         runs["psdp"].append({"legs": legs, "wall_s": wall, **summary(res)})
         if f == 1.0:
             finals["psdp"], walls["psdp"] = pol, wall
+            keep_policy(keep, T, "psdp", pol)
     budget = runs["psdp"][-1]["legs"]
     settings = DeepRLSettings(gradient_steps=8)
     for algo, cont in LEARNERS:
@@ -104,6 +116,7 @@ def run_horizon(T: int, scale: float, trials: int, say) -> dict:
             runs[name].append({"legs": int(legs), **summary(res)})
         runs[name][-1]["wall_s"] = wall
         finals[name], walls[name] = tr.policy, wall
+        keep_policy(keep, T, name, tr.policy)
     # The final policies side by side on the same trials, with hand and the oracle.
     finals_res = judge(cfg, {**finals, "hand": HandController(), "oracle": OracleController()},
                        trials, T, single=True)
@@ -115,7 +128,7 @@ def run_horizon(T: int, scale: float, trials: int, say) -> dict:
                         "load_after": os.getloadavg()[0]}}
 
 
-def add_psdp_variant(T: int, labels: str, say) -> None:
+def add_psdp_variant(T: int, labels: str, say, keep: Path | None = None) -> None:
     """Train PSDP with ``psdp.labels = labels`` at the largest budget of the saved results of
     ``T`` and judge it on the same held-out trials (a row of its own in the final table)."""
     path = RESULTS / f"baselines_T{T}.json"
@@ -128,6 +141,7 @@ def add_psdp_variant(T: int, labels: str, say) -> None:
     wall = time.perf_counter() - t0
     name = f"psdp-{labels.replace('_', '-')}"
     say(f"T={T} {name} m1={m1}: {pol.training.get('legs')} legs in {wall:.0f} s")
+    keep_policy(keep, T, name, pol)
     r["final"][name] = judge(cfg, {name: pol}, r["trials"], T, single=True)[name]
     r["wall_s"][name] = wall
     tmp = path.with_suffix(".json.tmp")
@@ -137,7 +151,7 @@ def add_psdp_variant(T: int, labels: str, say) -> None:
 
 def summary(res: dict) -> dict:
     out = {}
-    for m in METRICS:
+    for m in METRICS + tuple(n for n in NOT_RANKED if n in res):  # older results lack NEES
         mean, ci = mean_interval(res[m])
         out[m] = [mean, ci[0], ci[1]]
     out["failures"] = res["failures"]
@@ -157,14 +171,21 @@ def median(x) -> float:
 def section(r: dict) -> list[str]:
     T, fin = r["horizon"], r["final"]
     names = list(r["curves"])
+    nees = all("pose_nees" in v for v in fin.values())
     lines = [f"## T = {T}: {r['budget_legs']:,} legs each", "",
              f"Held-out: {r['trials']} trials of `evaluate` at the config's seed over "
              f"{len(Config().eval.landmarks)} landmark counts, {T} leg(s) each. Mean with its "
              f"Student-t 95 % interval, and the median; `beats PSDP`: the fraction of trials "
-             f"on which the controller ends with the lower value (paired, Wilson 95 %).", "",
+             f"on which the controller ends with the lower value (paired, Wilson 95 %)."
+             + (" Pose NEES: the final pose error's NEES against the filter's own pose "
+                "covariance, mean and median (3 for a consistent filter; not ranked)."
+                if nees else ""), "",
              "| controller | pose uncertainty: mean | median | beats PSDP | true pose error "
-             "(m^2 + rad^2): mean | median | beats PSDP | failed legs | training wall, s | "
-             "decision, ms |", "|---|---|---:|---|---|---:|---|---:|---:|---:|"]
+             "(m^2 + rad^2): mean | median | beats PSDP | "
+             + ("pose NEES: mean | median | " if nees else "")
+             + "failed legs | training wall, s | decision, ms |",
+             "|---|---|---:|---|---|---:|---|" + ("---|---:|" if nees else "")
+             + "---:|---:|---:|"]
     extra = [n for n in fin if n not in names and n not in ("hand", "oracle")]
     for n in names + extra + ["hand", "oracle"]:
         s = summary(fin[n])
@@ -174,6 +195,8 @@ def section(r: dict) -> list[str]:
             beat = "-" if n == "psdp" else \
                 f"{x['value']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}]"
             cells += [fmt_ci(s[m]), f"{median(fin[n][m]):.4f}", beat]
+        if nees:
+            cells += [fmt_ci(s["pose_nees"]), f"{median(fin[n]['pose_nees']):.2f}"]
         wall = r["wall_s"].get(n)
         lines.append(f"| {n} | " + " | ".join(cells) + f" | {s['failures']} | "
                      f"{'-' if wall is None else f'{wall:.0f}'} | "
@@ -330,6 +353,7 @@ def reading_one(r1: dict) -> list[str]:
         f"{min(x['value'] for x in err.values()):.2f} to "
         f"{max(x['value'] for x in err.values()):.2f} of the trials (Wilson intervals within "
         f"[{err_lo:.2f}, {err_hi:.2f}]){': no clear separation' if err_lo < 0.5 < err_hi else ''}.",
+        *nees_reading(fin),
         f"- **Any spline against the grid.** With the same learner and budget, choosing the "
         f"spline's parameters in the box "
         f"{'beats' if cont > 0.5 else 'does not beat'} choosing among the 160 grid splines on "
@@ -353,6 +377,22 @@ def reading_one(r1: dict) -> list[str]:
         f"{fin['oracle']['decision_ms'] / fin['psdp']['decision_ms']:.0f} times PSDP's.",
         "",
     ]
+
+
+def nees_reading(fin: dict) -> list[str]:
+    """One bullet on the filters' consistency at the end of the held-out trials (none for
+    results saved before the NEES was recorded)."""
+    if not all("pose_nees" in v for v in fin.values()):
+        return []
+    nees = {n: summary(v)["pose_nees"][0] for n, v in fin.items()}
+    med = {n: median(v["pose_nees"]) for n, v in fin.items()}
+    lo, hi = min(nees, key=nees.get), max(nees, key=nees.get)
+    return [f"- **Consistency.** The filter's final pose NEES (3 for a consistent filter) has "
+            f"a mean from {nees[lo]:.2f} ({lo}) to {nees[hi]:.2f} ({hi}) and a median from "
+            f"{min(med.values()):.2f} to {max(med.values()):.2f} across the controllers "
+            f"(hand: mean {nees['hand']:.2f}, median {med['hand']:.2f}). The trace is the "
+            f"filter's own belief; a NEES above 3 means the belief is tighter than the truth, "
+            f"which is why the true pose error is reported beside it."]
 
 
 def verdict(results: list[dict]) -> list[str]:
@@ -400,6 +440,8 @@ def main(argv=None) -> None:
                          "for T = 1)")
     ap.add_argument("--trials", type=int, default=300)
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR",
+                    help="also save every final policy into DIR (slampilot policy files)")
     ap.add_argument("--psdp-labels", default=None, metavar="LABELS",
                     help="instead: add PSDP with psdp.labels=LABELS (e.g. regret_weighted) at "
                          "the largest budget to the saved results of each --horizon")
@@ -411,10 +453,10 @@ def main(argv=None) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     if args.psdp_labels:
         for T in args.horizon or [1]:
-            add_psdp_variant(T, args.psdp_labels, say)
+            add_psdp_variant(T, args.psdp_labels, say, args.keep)
     elif not args.report_only:
         for T in args.horizon or [1]:
-            r = run_horizon(T, args.scale, args.trials, say)
+            r = run_horizon(T, args.scale, args.trials, say, args.keep)
             tmp = RESULTS / f"baselines_T{T}.json.tmp"
             tmp.write_text(json.dumps(r, indent=1))
             tmp.replace(RESULTS / f"baselines_T{T}.json")
