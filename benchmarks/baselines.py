@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import chi2
 
 from slampilot.config import Config
 from slampilot.controllers import HandController, OracleController, PolicyController
@@ -50,6 +51,9 @@ METRICS = ("pose_uncertainty", "pose_error_sq")
 # Reported beside the ranked metrics, not ranked: a NEES is right near the state's dimension
 # (3 for the pose), not when low.
 NOT_RANKED = ("pose_nees",)
+NEES_BAND = tuple(float(v) for v in chi2.ppf([0.025, 0.975], 3))
+"""Where 95 % of a consistent filter's 3-dof pose NEES values fall."""
+NEES_MEDIAN = float(chi2.median(3))
 
 
 # PSDP as the paper runs it, every step from a fresh filter: the setting the saved results were
@@ -82,10 +86,14 @@ def keep_policy(keep: Path | None, T: int, name: str, policy) -> None:
         policy.save(keep / f"T{T}_{name}.policy")
 
 
-def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None) -> dict:
+def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None,
+                learners=None) -> dict:
+    """Train PSDP and the deep-RL ``learners`` (default: all of :data:`LEARNERS`) at budgets up
+    to ``scale`` x the paper's m1 and judge them (the saved results' structure)."""
+    learners = LEARNERS if learners is None else learners
     cfg = BASE.with_overrides([f"psdp.horizon={T}"])
     m1_full = max(8, int(round(1000 * scale)))
-    runs: dict = {"psdp": [], **{label(a, c): [] for a, c in LEARNERS}}
+    runs: dict = {"psdp": [], **{label(a, c): [] for a, c in learners}}
     finals: dict = {}
     walls: dict = {}
     # PSDP: one run per budget (PSDP has no anytime policy: m1 fixes the budget).
@@ -104,7 +112,7 @@ def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None
             keep_policy(keep, T, "psdp", pol)
     budget = runs["psdp"][-1]["legs"]
     settings = DeepRLSettings(gradient_steps=8)
-    for algo, cont in LEARNERS:
+    for algo, cont in learners:
         name = label(algo, cont)
         t0 = time.perf_counter()
         tr = train_network(cfg, algo, cont, legs=budget, settings=settings,
@@ -121,6 +129,7 @@ def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None
     finals_res = judge(cfg, {**finals, "hand": HandController(), "oracle": OracleController()},
                        trials, T, single=True)
     return {"horizon": T, "scale": scale, "budget_legs": budget, "trials": trials,
+            "learners": [label(a, c) for a, c in learners],
             "settings": {k: (list(v) if isinstance(v, tuple) else v)
                          for k, v in settings.__dict__.items()},
             "curves": runs, "wall_s": walls, "final": finals_res,
@@ -178,13 +187,15 @@ def section(r: dict) -> list[str]:
              f"Student-t 95 % interval, and the median; `beats PSDP`: the fraction of trials "
              f"on which the controller ends with the lower value (paired, Wilson 95 %)."
              + (" Pose NEES: the final pose error's NEES against the filter's own pose "
-                "covariance, mean and median (3 for a consistent filter; not ranked)."
-                if nees else ""), "",
+                f"covariance: its mean (3 for a consistent filter), its median ({NEES_MEDIAN:.2f}) and the share of "
+                "trials inside the chi-square (3 dof) 95 % band "
+                f"[{NEES_BAND[0]:.3f}, {NEES_BAND[1]:.2f}] (0.95 for a consistent filter); "
+                "not ranked." if nees else ""), "",
              "| controller | pose uncertainty: mean | median | beats PSDP | true pose error "
              "(m^2 + rad^2): mean | median | beats PSDP | "
-             + ("pose NEES: mean | median | " if nees else "")
+             + ("pose NEES: mean | median | in band | " if nees else "")
              + "failed legs | training wall, s | decision, ms |",
-             "|---|---|---:|---|---|---:|---|" + ("---|---:|" if nees else "")
+             "|---|---|---:|---|---|---:|---|" + ("---:|---:|---:|" if nees else "")
              + "---:|---:|---:|"]
     extra = [n for n in fin if n not in names and n not in ("hand", "oracle")]
     for n in names + extra + ["hand", "oracle"]:
@@ -196,7 +207,8 @@ def section(r: dict) -> list[str]:
                 f"{x['value']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}]"
             cells += [fmt_ci(s[m]), f"{median(fin[n][m]):.4f}", beat]
         if nees:
-            cells += [fmt_ci(s["pose_nees"]), f"{median(fin[n]['pose_nees']):.2f}"]
+            cells += [f"{s['pose_nees'][0]:.2f}", f"{median(fin[n]['pose_nees']):.2f}",
+                      f"{in_band(fin[n]['pose_nees']):.2f}"]
         wall = r["wall_s"].get(n)
         lines.append(f"| {n} | " + " | ".join(cells) + f" | {s['failures']} | "
                      f"{'-' if wall is None else f'{wall:.0f}'} | "
@@ -228,9 +240,31 @@ def section(r: dict) -> list[str]:
     return lines + [""]
 
 
+def order(r: dict) -> tuple[int, int]:
+    """Sections by horizon, then budget."""
+    return r["horizon"], r["budget_legs"]
+
+
 def deep_rl_minutes(r: dict) -> float:
     """Training wall time of the deep-RL learners of one horizon, minutes."""
     return sum(v for k, v in r["wall_s"].items() if not k.startswith("psdp")) / 60
+
+
+def budget_note(results: list[dict], paper: dict) -> str:
+    """Which horizons were run at ten times the paper's budget, and what the others cost."""
+    big = [r for r in results if r["budget_legs"] >= 10 * paper[r["horizon"]]]
+    rest = [r for r in results if r not in big]
+    note = " ".join(f"Ten times the paper's budget was run for T = {r['horizon']} with "
+                    f"{', '.join(r['learners'])} against PSDP (its own section below; "
+                    f"{deep_rl_minutes(r):.0f} min of deep-RL training)." for r in big)
+    if rest:
+        cpus = rest[0]["machine"]["cpus"]
+        took = " and ".join(f"{deep_rl_minutes(r):.0f} min" for r in sorted(rest, key=order))
+        note += (f" At the other budgets the deep-RL runs took {took} on the same {cpus}-core "
+                 f"machine." if big else
+                 f"Ten times the paper's budget was not run: the deep-RL runs alone took {took} "
+                 f"at these budgets on the {cpus}-core machine.")
+    return note.strip()
 
 
 def write_doc(results: list[dict]) -> None:
@@ -253,9 +287,13 @@ def write_doc(results: list[dict]) -> None:
         "",
     ]
     cmds = []
-    for r in sorted(results, key=lambda r: r["horizon"]):
+    for r in sorted(results, key=order):
+        subset = r.get("learners", [label(a, c) for a, c in LEARNERS])
         cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} --scale "
-                    f"{r['scale']:g} --trials {r['trials']}")
+                    f"{r['scale']:g} --trials {r['trials']}"
+                    + (f" --learners {','.join(subset)}"
+                       if subset != [label(a, c) for a, c in LEARNERS] else "")
+                    + (f" --suffix {r['suffix']}" if r.get("suffix") else ""))
         if "psdp-regret-weighted" in r["final"]:
             cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} "
                         f"--psdp-labels regret_weighted")
@@ -268,13 +306,10 @@ def write_doc(results: list[dict]) -> None:
              "Budgets: " + "; ".join(
                  f"T = {r['horizon']}: {r['budget_legs']:,} legs per learner "
                  f"({r['budget_legs'] / paper[r['horizon']]:.3g} x the paper's "
-                 f"{paper[r['horizon']]:,})" for r in sorted(results, key=lambda r: r["horizon"]))
-             + ". Ten times the paper's budget was not run: the deep-RL runs alone took "
-             + " and ".join(f"{deep_rl_minutes(r):.0f} min"
-                            for r in sorted(results, key=lambda r: r["horizon"]))
-             + " at these budgets on the loaded 2-core machine.", ""]
+                 f"{paper[r['horizon']]:,})" for r in sorted(results, key=order))
+             + ". " + budget_note(results, paper), ""]
     body = []
-    for r in sorted(results, key=lambda r: r["horizon"]):
+    for r in sorted(results, key=order):
         body += section(r)
         body += [f"Settings: {json.dumps(r['settings'], sort_keys=True)}; scale {r['scale']} "
                  f"(m1 = {int(round(1000 * r['scale']))} for the largest PSDP run); machine: "
@@ -287,10 +322,50 @@ def write_doc(results: list[dict]) -> None:
 def reading(results: list[dict]) -> list[str]:
     """Why: the figures that explain the pattern, quoted from the results."""
     out: list[str] = []
-    for r in sorted(results, key=lambda r: r["horizon"]):
+    for r in sorted(results, key=order):
         if "psdp-regret-weighted" in r["final"]:
             out += reading_one(r)
+        base = [b for b in results if b["horizon"] == r["horizon"]
+                and b["budget_legs"] < r["budget_legs"] and "psdp-regret-weighted" in b["final"]]
+        if base and r["budget_legs"] >= 5 * base[0]["budget_legs"]:
+            out += reading_scaled(r, base[0])
     return out
+
+
+def reading_scaled(r: dict, base: dict) -> list[str]:
+    """What a larger budget changed, against the saved results at the smaller one."""
+    T, m = r["horizon"], "pose_uncertainty"
+    fin, fin0 = r["final"], base["final"]
+    times = r["budget_legs"] / base["budget_legs"]
+    rows = []
+    for n in r["learners"] + ["psdp"]:
+        now, then = summary(fin[n]), summary(fin0[n]) if n in fin0 else None
+        rows.append(f"{n} {then[m][0]:.4f} -> {now[m][0]:.4f} (true pose error "
+                    f"{then['pose_error_sq'][0]:.4f} -> {now['pose_error_sq'][0]:.4f})"
+                    if then else f"{n} {now[m][0]:.4f}")
+    vs = {n: fraction_better(fin[n][m], fin["psdp"][m]) for n in r["learners"]}
+    vs_true = {n: fraction_better(fin[n]["pose_error_sq"], fin["psdp"]["pose_error_sq"])
+               for n in r["learners"]}
+    vs_oracle = {n: fraction_better(fin[n][m], fin["oracle"][m]) for n in r["learners"]}
+    lowest = min(fin, key=lambda n: summary(fin[n])[m][0])
+    beats = [n for n in r["learners"] if vs[n]["ci95"][0] > 0.5]
+    return [
+        f"## Reading (T = {T}, {times:.0f} x the budget)",
+        "",
+        f"- **Mean pose uncertainty, {base['budget_legs']:,} -> {r['budget_legs']:,} legs:** "
+        + "; ".join(rows) + ".",
+        "- **Any spline against the grid.** On pose uncertainty, "
+        + "; ".join(f"{n} ends lower than PSDP on {x['value']:.2f} [{x['ci95'][0]:.2f}, "
+                    f"{x['ci95'][1]:.2f}] of the trials (true pose error: "
+                    f"{vs_true[n]['value']:.2f}) and lower than the one-step oracle on "
+                    f"{vs_oracle[n]['value']:.2f}" for n, x in vs.items())
+        + f". The lowest mean is {lowest}'s. "
+        + (f"At this budget {' and '.join(beats)} beat{'s' if len(beats) == 1 else ''} the "
+           f"grid's PSDP on the typical trial." if beats else
+           "At this budget no learner that chooses any spline beats the grid's PSDP on the "
+           "typical trial (no Wilson interval above 0.5)."),
+        "",
+    ]
 
 
 def reading_one(r1: dict) -> list[str]:
@@ -379,27 +454,37 @@ def reading_one(r1: dict) -> list[str]:
     ]
 
 
+def in_band(nees) -> float:
+    """Share of the NEES values inside :data:`NEES_BAND`."""
+    x = np.asarray(nees, dtype=float)
+    return float(np.mean((x >= NEES_BAND[0]) & (x <= NEES_BAND[1])))
+
+
 def nees_reading(fin: dict) -> list[str]:
     """One bullet on the filters' consistency at the end of the held-out trials (none for
     results saved before the NEES was recorded)."""
     if not all("pose_nees" in v for v in fin.values()):
         return []
-    nees = {n: summary(v)["pose_nees"][0] for n, v in fin.items()}
     med = {n: median(v["pose_nees"]) for n, v in fin.items()}
-    lo, hi = min(nees, key=nees.get), max(nees, key=nees.get)
-    return [f"- **Consistency.** The filter's final pose NEES (3 for a consistent filter) has "
-            f"a mean from {nees[lo]:.2f} ({lo}) to {nees[hi]:.2f} ({hi}) and a median from "
-            f"{min(med.values()):.2f} to {max(med.values()):.2f} across the controllers "
-            f"(hand: mean {nees['hand']:.2f}, median {med['hand']:.2f}). The trace is the "
-            f"filter's own belief; a NEES above 3 means the belief is tighter than the truth, "
-            f"which is why the true pose error is reported beside it."]
+    band = {n: in_band(v["pose_nees"]) for n, v in fin.items()}
+    worst = max(fin, key=lambda n: float(np.max(fin[n]["pose_nees"])))
+    top = float(np.max(fin[worst]["pose_nees"]))
+    mean = summary(fin[worst])["pose_nees"][0]
+    return [f"- **Consistency.** Across the controllers the final pose NEES has a median "
+            f"from {min(med.values()):.2f} to {max(med.values()):.2f} ({NEES_MEDIAN:.2f} for a "
+            f"consistent filter) and {min(band.values()):.0%} to {max(band.values()):.0%} of "
+            f"the trials inside the 95 % band. The largest single NEES is {worst}'s, "
+            f"{top:,.0f}, which alone adds {top / len(fin[worst]['pose_nees']):.1f} to its "
+            f"mean of {mean:.2f}. The trace is the filter's own belief; a NEES above 3 means the belief "
+            f"is tighter than the truth, which is why the true pose error is reported beside "
+            f"it."]
 
 
 def verdict(results: list[dict]) -> list[str]:
     """Who wins where, computed from the results (the reading of it is in the docstring of
     this section, written beside the figures)."""
     lines = ["## Who wins where (computed)", ""]
-    for r in sorted(results, key=lambda r: r["horizon"]):
+    for r in sorted(results, key=order):
         fin, T = r["final"], r["horizon"]
         learners = list(r["curves"])
         for m, what in zip(METRICS, ("pose uncertainty", "true pose error")):
@@ -442,10 +527,24 @@ def main(argv=None) -> None:
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR",
                     help="also save every final policy into DIR (slampilot policy files)")
+    ap.add_argument("--learners", default=None, metavar="NAMES",
+                    help="only these deep-RL learners, comma-separated (default: "
+                         + ",".join(label(a, c) for a, c in LEARNERS) + ")")
+    ap.add_argument("--suffix", default="", metavar="S",
+                    help="write benchmarks/results/baselines_T{T}{S}.json (default: no suffix)")
     ap.add_argument("--psdp-labels", default=None, metavar="LABELS",
                     help="instead: add PSDP with psdp.labels=LABELS (e.g. regret_weighted) at "
                          "the largest budget to the saved results of each --horizon")
     args = ap.parse_args(argv)
+    names = {label(a, c): (a, c) for a, c in LEARNERS}
+    learners = None
+    if args.learners:
+        try:
+            learners = [names[n] for n in args.learners.split(",")]
+        except KeyError as e:
+            ap.error(f"--learners: unknown learner {e.args[0]!r} (one of {', '.join(names)})")
+    if not all(c.isalnum() or c in "_-" for c in args.suffix):
+        ap.error("--suffix: letters, digits, '_' and '-' only")
 
     def say(msg: str) -> None:
         sys.stderr.write(f"baselines: {time.strftime('%H:%M:%S')} {msg}\n")
@@ -456,11 +555,13 @@ def main(argv=None) -> None:
             add_psdp_variant(T, args.psdp_labels, say, args.keep)
     elif not args.report_only:
         for T in args.horizon or [1]:
-            r = run_horizon(T, args.scale, args.trials, say, args.keep)
-            tmp = RESULTS / f"baselines_T{T}.json.tmp"
+            r = run_horizon(T, args.scale, args.trials, say, args.keep, learners)
+            r["suffix"] = args.suffix
+            out = RESULTS / f"baselines_T{T}{args.suffix}.json"
+            tmp = out.with_suffix(".json.tmp")
             tmp.write_text(json.dumps(r, indent=1))
-            tmp.replace(RESULTS / f"baselines_T{T}.json")
-            say(f"wrote {RESULTS / f'baselines_T{T}.json'}")
+            tmp.replace(out)
+            say(f"wrote {out}")
     found = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("baselines_T*.json"))]
     write_doc(found)
     say(f"wrote {DOC}")
