@@ -402,8 +402,8 @@ class OneStepClassifier:
 
 LANES = 4
 """States decided together by :func:`ovo_predict`: the dual coefficients (``L x (n - 1)``, 1.2 MB
-for a 1000-support-vector, 153-class step, more than L1 and most of L2) are streamed once per
-four states instead of once per state."""
+for a 1000-support-vector, 153-class step, far larger than L1) are streamed once per four
+states instead of once per state."""
 
 
 @njit(cache=True)
@@ -419,9 +419,9 @@ def ovo_predict(X, svT, coefT, intercept, starts, gamma, out):
     the rows left over (all of them for a single decision) go one at a time.  Every state's
     numbers go through the same operations in the same order either way, so a row's vote does
     not depend on the rows decided with it (tested).  Loop indices are
-    unsigned: with signed ones numba computes a negative-index wrap-around at every access and
-    the vote loop's strided ``G[j, i]`` loads are not vectorised (1.5x on 153 classes,
-    ``docs/benchmarks.md``).
+    unsigned: with signed ones numba computes a negative-index wrap-around at every access,
+    and the vote loop, with its strided ``G[j, i]`` loads, is not vectorised
+    (``docs/benchmarks.md``, "Decisions four states at a time").
     """
     M, F = X.shape
     uL = np.uint64(svT.shape[1])
