@@ -332,6 +332,16 @@ def reading(results: list[dict]) -> list[str]:
     return out
 
 
+CONTINUOUS = ("ppo-continuous", "sac")
+"""The learners that choose the spline's parameters anywhere in the box."""
+
+
+def paired_difference(a, b) -> list[float]:
+    """Mean of ``a - b`` over the same trials, with its Student-t 95 % interval."""
+    mean, ci = mean_interval(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+    return [mean, ci[0], ci[1]]
+
+
 def reading_scaled(r: dict, base: dict) -> list[str]:
     """What a larger budget changed, against the saved results at the smaller one."""
     T, m = r["horizon"], "pose_uncertainty"
@@ -343,29 +353,47 @@ def reading_scaled(r: dict, base: dict) -> list[str]:
         rows.append(f"{n} {then[m][0]:.4f} -> {now[m][0]:.4f} (true pose error "
                     f"{then['pose_error_sq'][0]:.4f} -> {now['pose_error_sq'][0]:.4f})"
                     if then else f"{n} {now[m][0]:.4f}")
-    vs = {n: fraction_better(fin[n][m], fin["psdp"][m]) for n in r["learners"]}
-    vs_true = {n: fraction_better(fin[n]["pose_error_sq"], fin["psdp"]["pose_error_sq"])
-               for n in r["learners"]}
-    vs_oracle = {n: fraction_better(fin[n][m], fin["oracle"][m]) for n in r["learners"]}
-    lowest = min(fin, key=lambda n: summary(fin[n])[m][0])
-    beats = [n for n in r["learners"] if vs[n]["ci95"][0] > 0.5]
-    return [
-        f"## Reading (T = {T}, {times:.0f} x the budget)",
-        "",
-        f"- **Mean pose uncertainty, {base['budget_legs']:,} -> {r['budget_legs']:,} legs:** "
-        + "; ".join(rows) + ".",
-        "- **Any spline against the grid.** On pose uncertainty, "
-        + "; ".join(f"{n} ends lower than PSDP on {x['value']:.2f} [{x['ci95'][0]:.2f}, "
-                    f"{x['ci95'][1]:.2f}] of the trials (true pose error: "
-                    f"{vs_true[n]['value']:.2f}) and lower than the one-step oracle on "
-                    f"{vs_oracle[n]['value']:.2f}" for n, x in vs.items())
-        + f". The lowest mean is {lowest}'s. "
-        + (f"At this budget {' and '.join(beats)} beat{'s' if len(beats) == 1 else ''} the "
-           f"grid's PSDP on the typical trial." if beats else
-           "At this budget no learner that chooses any spline beats the grid's PSDP on the "
-           "typical trial (no Wilson interval above 0.5)."),
-        "",
-    ]
+    out = [f"## Reading (T = {T}, {times:.0f} x the budget)", "",
+           f"- **Mean pose uncertainty, {base['budget_legs']:,} -> {r['budget_legs']:,} "
+           f"legs:** " + "; ".join(rows) + "."]
+    cont = [n for n in r["learners"] if n in CONTINUOUS]
+    disc = [n for n in r["learners"] if n not in CONTINUOUS]
+    typical, on_mean = [], []
+    for n in cont:
+        parts = []
+        for ref in ("psdp", "oracle"):
+            x = fraction_better(fin[n][m], fin[ref][m])
+            d = paired_difference(fin[n][m], fin[ref][m])
+            parts.append(f"against {'PSDP' if ref == 'psdp' else 'the one-step oracle'} it "
+                         f"ends lower on {x['value']:.2f} [{x['ci95'][0]:.2f}, "
+                         f"{x['ci95'][1]:.2f}] of the trials, and its mean is "
+                         f"{'lower' if d[0] < 0 else 'higher'} by {abs(d[0]):.4f} (paired "
+                         f"interval of the difference [{d[1]:.4f}, {d[2]:.4f}])")
+            if ref == "psdp":
+                typical.append(x["ci95"][0] > 0.5)
+                on_mean.append(d[2] < 0)
+        true = fraction_better(fin[n]["pose_error_sq"], fin["psdp"]["pose_error_sq"])
+        out.append(f"- **{n} (any spline) against the grid.** Pose uncertainty: "
+                   + "; ".join(parts) + f". On true pose error it ends below PSDP on "
+                   f"{true['value']:.2f} [{true['ci95'][0]:.2f}, {true['ci95'][1]:.2f}].")
+    if cont:
+        won = [n for n, w in zip(cont, typical) if w]
+        mean_won = [n for n, w in zip(cont, on_mean) if w]
+        out.append("- **So, at this budget:** "
+                   + (f"{' and '.join(won)} beat{'s' if len(won) == 1 else ''} the grid's "
+                      f"PSDP on the typical trial" if won else
+                      "no learner that chooses any spline beats the grid's PSDP on the "
+                      "typical trial (no Wilson interval above 0.5)")
+                   + ("; on the mean, " + " and ".join(mean_won) + " "
+                      + ("is" if len(mean_won) == 1 else "are") + " below PSDP with a paired "
+                      "interval that excludes 0" if mean_won else
+                      "; no continuous learner's mean is below PSDP's with a paired interval "
+                      "that excludes 0") + ".")
+    if disc:
+        out.append("- **The discrete learners** (the grid's 160 splines): PSDP ends lower than "
+                   + ", ".join(f"{n} on {fraction_better(fin['psdp'][m], fin[n][m])['value']:.2f}"
+                               for n in disc) + " of the trials.")
+    return out + [""]
 
 
 def reading_one(r1: dict) -> list[str]:
@@ -486,6 +514,8 @@ def verdict(results: list[dict]) -> list[str]:
     lines = ["## Who wins where (computed)", ""]
     for r in sorted(results, key=order):
         fin, T = r["final"], r["horizon"]
+        shared = sum(x["horizon"] == T for x in results) > 1
+        tag = f"T = {T}" + (f" ({r['budget_legs']:,} legs)" if shared else "")
         learners = list(r["curves"])
         for m, what in zip(METRICS, ("pose uncertainty", "true pose error")):
             by_mean = min(learners, key=lambda n: summary(fin[n])[m][0])
@@ -496,7 +526,7 @@ def verdict(results: list[dict]) -> list[str]:
                     if n != "psdp"}
             w = ", ".join(f"{n} {x['value']:.2f} [{x['ci95'][0]:.2f}, {x['ci95'][1]:.2f}]"
                           for n, x in wins.items())
-            lines.append(f"- T = {T}, {what}: lowest mean **{by_mean}** ({sb[0]:.4f}; "
+            lines.append(f"- {tag}, {what}: lowest mean **{by_mean}** ({sb[0]:.4f}; "
                          + (f"its interval overlaps {', '.join(rivals)}" if rivals else
                             "no other learner's interval overlaps it")
                          + f"); lowest median **{by_median}** ({median(fin[by_median][m]):.4f}); "
@@ -508,7 +538,7 @@ def verdict(results: list[dict]) -> list[str]:
                 continue
             fb = fraction_better(fin[cont][m], fin[grid][m])
             a, g = summary(fin[cont])[m], summary(fin[grid])[m]
-            lines.append(f"- T = {T}, any spline against the grid, pose uncertainty: {cont} "
+            lines.append(f"- {tag}, any spline against the grid, pose uncertainty: {cont} "
                          f"mean {a[0]:.4f} [{a[1]:.4f}, {a[2]:.4f}], median "
                          f"{median(fin[cont][m]):.4f}, against {grid} {g[0]:.4f} "
                          f"[{g[1]:.4f}, {g[2]:.4f}], median {median(fin[grid][m]):.4f}; "
