@@ -86,6 +86,51 @@ def keep_policy(keep: Path | None, T: int, name: str, policy) -> None:
         policy.save(keep / f"T{T}_{name}.policy")
 
 
+SETTINGS = DeepRLSettings(gradient_steps=8)
+"""The deep-RL learners' settings in every run of this script."""
+
+
+def train_learners(cfg, learners, budget: int, trials: int, say, keep, runs: dict,
+                   finals: dict, walls: dict) -> None:
+    """Train each deep-RL learner for ``budget`` legs, judge its snapshots and its final
+    policy on the held-out trials, and record them in ``runs``, ``finals`` and ``walls``."""
+    T = cfg.psdp.horizon
+    for algo, cont in learners:
+        name = label(algo, cont)
+        t0 = time.perf_counter()
+        tr = train_network(cfg, algo, cont, legs=budget, settings=SETTINGS,
+                           snapshot_legs=[int(budget * f) for f in FRACTIONS[:-1]])
+        wall = time.perf_counter() - t0
+        say(f"T={T} {name}: {tr.legs} legs in {wall:.0f} s")
+        runs[name] = []
+        for legs, pol in tr.snapshots + [(tr.legs, tr.policy)]:
+            res = judge(cfg, {name: pol}, trials, T, single=False)[name]
+            runs[name].append({"legs": int(legs), **summary(res)})
+        runs[name][-1]["wall_s"] = wall
+        finals[name], walls[name] = tr.policy, wall
+        keep_policy(keep, T, name, tr.policy)
+
+
+def extend_horizon(path: Path, learners, say, keep: Path | None = None) -> None:
+    """Add deep-RL ``learners`` to the saved results ``path``, at its budget and on its trials
+    (PSDP, hand and the oracle are not run again)."""
+    r = json.loads(path.read_text())
+    T = r["horizon"]
+    cfg = BASE.with_overrides([f"psdp.horizon={T}"])
+    new = [(a, c) for a, c in learners if label(a, c) not in r["final"]]
+    finals: dict = {}
+    train_learners(cfg, new, r["budget_legs"], r["trials"], say, keep, r["curves"], finals,
+                   r["wall_s"])
+    r["final"].update(judge(cfg, finals, r["trials"], T, single=True))
+    r["learners"] = [label(a, c) for a, c in LEARNERS
+                     if label(a, c) in r["learners"] or (a, c) in new]
+    r.setdefault("extensions", []).append([label(a, c) for a, c in new])
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(r, indent=1))
+    tmp.replace(path)
+    say(f"extended {path}")
+
+
 def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None,
                 learners=None) -> dict:
     """Train PSDP and the deep-RL ``learners`` (default: all of :data:`LEARNERS`) at budgets up
@@ -111,27 +156,14 @@ def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None
             finals["psdp"], walls["psdp"] = pol, wall
             keep_policy(keep, T, "psdp", pol)
     budget = runs["psdp"][-1]["legs"]
-    settings = DeepRLSettings(gradient_steps=8)
-    for algo, cont in learners:
-        name = label(algo, cont)
-        t0 = time.perf_counter()
-        tr = train_network(cfg, algo, cont, legs=budget, settings=settings,
-                           snapshot_legs=[int(budget * f) for f in FRACTIONS[:-1]])
-        wall = time.perf_counter() - t0
-        say(f"T={T} {name}: {tr.legs} legs in {wall:.0f} s")
-        for legs, pol in tr.snapshots + [(tr.legs, tr.policy)]:
-            res = judge(cfg, {name: pol}, trials, T, single=False)[name]
-            runs[name].append({"legs": int(legs), **summary(res)})
-        runs[name][-1]["wall_s"] = wall
-        finals[name], walls[name] = tr.policy, wall
-        keep_policy(keep, T, name, tr.policy)
+    train_learners(cfg, learners, budget, trials, say, keep, runs, finals, walls)
     # The final policies side by side on the same trials, with hand and the oracle.
     finals_res = judge(cfg, {**finals, "hand": HandController(), "oracle": OracleController()},
                        trials, T, single=True)
     return {"horizon": T, "scale": scale, "budget_legs": budget, "trials": trials,
             "learners": [label(a, c) for a, c in learners],
             "settings": {k: (list(v) if isinstance(v, tuple) else v)
-                         for k, v in settings.__dict__.items()},
+                         for k, v in SETTINGS.__dict__.items()},
             "curves": runs, "wall_s": walls, "final": finals_res,
             "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                         "load_after": os.getloadavg()[0]}}
@@ -288,12 +320,16 @@ def write_doc(results: list[dict]) -> None:
     ]
     cmds = []
     for r in sorted(results, key=order):
-        subset = r.get("learners", [label(a, c) for a, c in LEARNERS])
+        added = [n for ext in r.get("extensions", []) for n in ext]
+        subset = [n for n in r.get("learners", [label(a, c) for a, c in LEARNERS])
+                  if n not in added]
+        suffix = f" --suffix {r['suffix']}" if r.get("suffix") else ""
         cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} --scale "
                     f"{r['scale']:g} --trials {r['trials']}"
                     + (f" --learners {','.join(subset)}"
-                       if subset != [label(a, c) for a, c in LEARNERS] else "")
-                    + (f" --suffix {r['suffix']}" if r.get("suffix") else ""))
+                       if subset != [label(a, c) for a, c in LEARNERS] else "") + suffix)
+        cmds += [f"python benchmarks/baselines.py --horizon {r['horizon']} --extend "
+                 f"--learners {','.join(ext)}{suffix}" for ext in r.get("extensions", [])]
         if "psdp-regret-weighted" in r["final"]:
             cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} "
                         f"--psdp-labels regret_weighted")
@@ -562,6 +598,9 @@ def main(argv=None) -> None:
                          + ",".join(label(a, c) for a, c in LEARNERS) + ")")
     ap.add_argument("--suffix", default="", metavar="S",
                     help="write benchmarks/results/baselines_T{T}{S}.json (default: no suffix)")
+    ap.add_argument("--extend", action="store_true",
+                    help="add the --learners to the saved results of each --horizon (and "
+                         "--suffix) instead of a new run")
     ap.add_argument("--psdp-labels", default=None, metavar="LABELS",
                     help="instead: add PSDP with psdp.labels=LABELS (e.g. regret_weighted) at "
                          "the largest budget to the saved results of each --horizon")
@@ -580,7 +619,15 @@ def main(argv=None) -> None:
         sys.stderr.write(f"baselines: {time.strftime('%H:%M:%S')} {msg}\n")
 
     RESULTS.mkdir(parents=True, exist_ok=True)
-    if args.psdp_labels:
+    if args.extend:
+        if learners is None:
+            ap.error("--extend needs --learners")
+        for T in args.horizon or [1]:
+            path = RESULTS / f"baselines_T{T}{args.suffix}.json"
+            if not path.is_file():
+                ap.error(f"--extend: no saved results {path.name}")
+            extend_horizon(path, learners, say, args.keep)
+    elif args.psdp_labels:
         for T in args.horizon or [1]:
             add_psdp_variant(T, args.psdp_labels, say, args.keep)
     elif not args.report_only:
