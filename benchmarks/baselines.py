@@ -82,8 +82,11 @@ def keep_policy(keep: Path | None, T: int, name: str, policy) -> None:
     """Save a final policy as ``keep/T{T}_{name}.policy`` (slampilot's own no-pickle format), so
     that new metrics can be judged later without training again."""
     if keep is not None:
-        keep.mkdir(parents=True, exist_ok=True)
-        policy.save(keep / f"T{T}_{name}.policy")
+        try:
+            keep.mkdir(parents=True, exist_ok=True)
+            policy.save(keep / f"T{T}_{name}.policy")
+        except OSError as e:
+            sys.exit(f"baselines: cannot save into --keep {keep}: {e.strerror or e}")
 
 
 SETTINGS = DeepRLSettings(gradient_steps=8)
