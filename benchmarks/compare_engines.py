@@ -13,7 +13,9 @@ true poses, steps, failures, distances, rewards).
 
 ``--train 1,4`` also runs ``slampilot train`` of the paper's protocol with horizon 1 and 4 in
 both trees (all cores, the defaults otherwise), and compares the wall time and the policy
-files' bytes.
+files: their bytes, and their content (every array member byte for byte, and the header with
+each stored config read as the library reads it, so a config key added since the base, at its
+default, does not count as a difference).
 """
 
 from __future__ import annotations
@@ -67,6 +69,27 @@ def same_bits(a: Path, b: Path) -> dict:
 
     x, y = np.load(a), np.load(b)
     return {k: bool(np.array_equal(x[k], y[k], equal_nan=True)) for k in x.files}
+
+
+def same_policy_content(a: Path, b: Path) -> bool:
+    """Whether two policy files hold the same policy: every member but the header byte for
+    byte, and the headers equal once each stored config is loaded (defaults filled in)."""
+    import json
+    import zipfile
+
+    from slampilot.config import config_from_dict, migrate_renamed
+
+    with zipfile.ZipFile(a) as za, zipfile.ZipFile(b) as zb:
+        names = sorted(za.namelist())
+        if names != sorted(zb.namelist()):
+            return False
+        heads = []
+        for z in (za, zb):
+            head = json.loads(z.read("policy.json"))
+            head["config"] = config_from_dict(migrate_renamed(head["config"])).to_dict()
+            heads.append(head)
+        return heads[0] == heads[1] and all(za.read(n) == zb.read(n) for n in names
+                                            if n != "policy.json")
 
 
 def train(tree: Path, horizon: int, out: Path) -> float:
@@ -139,12 +162,15 @@ def run(args, horizons) -> int:
                     files[name] = tmp / f"{name}_T{h}.policy"
                     secs[name] = train(tree, h, files[name])
                 same = files["base"].read_bytes() == files["head"].read_bytes()
+                content = same_policy_content(files["base"], files["head"])
                 result["train"][str(h)] = {"base_s": secs["base"], "head_s": secs["head"],
                                            "ratio": secs["base"] / secs["head"],
-                                           "same_policy_bytes": same}
+                                           "same_policy_bytes": same,
+                                           "same_policy_content": content}
                 print(f"train T={h}: base {secs['base']:.1f} s, head {secs['head']:.1f} s wall "
                       f"({secs['base'] / secs['head']:.2f}x); policy bytes "
-                      f"{'the same' if same else 'DIFFER'}")
+                      f"{'the same' if same else 'differ'}, policy "
+                      f"{'the same' if content else 'DIFFERS'}")
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
                            capture_output=True)

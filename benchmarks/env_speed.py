@@ -1,23 +1,27 @@
 """Legs per second of the Gymnasium vector environment against the raw engine, side by side.
 
-``python benchmarks/env_speed.py [--envs 256] [--legs 20000] [--horizon 1] [--json OUT]``
+``python benchmarks/env_speed.py [--envs 256] [--legs 20000] [--horizon 1]
+[--streams tables|counter] [--json OUT]``
 
-In one run, on the same config and the same episodes (sub-environment ``i`` seeded ``seed + i``,
-random spline actions from one seeded Generator), three loops drive ``--legs`` legs:
+In one run, on the same episodes (sub-environment ``i`` seeded ``seed + i``, random spline
+actions from one seeded Generator), these loops drive ``--legs`` legs:
 
-* ``engine_kernel``: ``LegSimulator.run`` alone on scenarios drawn beforehand (what
-  ``slampilot bench`` times: drawing the noise is not timed);
-* ``engine``: the raw engine doing the environment's work without its interface: draw each
-  episode's scenarios and noise (``Scenarios.from_generators``), fresh filters, ``run`` per leg,
-  the features of the next observation;
-* ``vector_env``: ``LegVectorEnv.step`` with autoreset, info metrics and all.
+* ``engine_kernel``: ``LegSimulator.run`` alone on tables-layout scenarios drawn beforehand
+  (what ``slampilot bench`` times: drawing the noise is not timed);
+* ``engine_kernel_counter`` (with ``--streams counter``): the same on counter-noise scenarios
+  drawn beforehand (the kernel computes the normals it reads);
+* ``engine``: the raw engine doing the environment's work without its interface, with the
+  environment's noise layout: draw each episode's scenarios (``Scenarios.from_generators``),
+  fresh filters, ``run`` per leg, the features of the next observation;
+* ``vector_env``: ``LegVectorEnv.step`` with autoreset, info metrics and all, with
+  ``noise.streams`` set to ``--streams``.
 
-Each loop runs once untimed first (compilation, caches), then the three alternate ``--repeats``
+Each loop runs once untimed first (compilation, caches), then they alternate ``--repeats``
 times and the best time of each is kept.  The figure of merit is
-``vector_env / engine_kernel`` (the issue asks >= 0.5) and ``vector_env / engine``.  A fourth
-timing draws only the standard normals of the same legs' noise streams on one thread; spread
-over the kernel's threads and added to the kernel's time, it bounds what any environment whose
-episodes are ``evaluate``'s trials can reach against the kernel alone.
+``vector_env / engine_kernel`` (the issue asks >= 0.5) and ``vector_env / engine``.  Another
+timing draws only the standard normals of the same legs' tables on one thread; spread over the
+kernel's threads and added to the kernel's time, it bounds what any environment whose episodes
+are the tables layout's trials can reach against the kernel alone.
 """
 
 from __future__ import annotations
@@ -96,36 +100,53 @@ def main(argv=None) -> dict:
     ap.add_argument("--horizon", type=int, default=1)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--streams", choices=("tables", "counter"), default="tables",
+                    help="the environment's noise layout (noise.streams)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     from slampilot.envs import LegVectorEnv
 
     cfg = Config().with_overrides([f"psdp.horizon={args.horizon}"])
+    env_cfg = cfg.with_overrides([f"noise.streams={args.streams}"])
     T, B, n = args.horizon, args.envs, cfg.world.landmarks
     episodes = max(1, args.legs // (B * T))
     legs = episodes * B * T
     sim = LegSimulator(cfg)
     acts = actions_for(np.random.default_rng(args.seed), episodes * T, B, sim.n_actions)
-    pre = [Scenarios.from_generators(cfg, episode_rngs(args.seed, B, e, n), T,
-                                     extra_waypoints=cfg.lookahead - 1, n_landmarks=n)
-           for e in range(episodes)]
-    vec = LegVectorEnv(B, config=cfg)
+
+    def predraw(c):
+        return [Scenarios.from_generators(c, episode_rngs(args.seed, B, e, n), T,
+                                          extra_waypoints=c.lookahead - 1, n_landmarks=n)
+                for e in range(episodes)]
+
+    pre = predraw(cfg)
+    counter = args.streams == "counter"
+    pre_counter = predraw(env_cfg) if counter else None
+    vec = LegVectorEnv(B, config=env_cfg)
     # Warm-up: compile / load every kernel outside the timings.
     run_kernel(cfg, sim, pre[:1], acts, T)
-    run_engine(cfg, sim, args.seed, B, 1, acts, T, n)
+    if counter:
+        run_kernel(env_cfg, sim, pre_counter[:1], acts, T)
+    run_engine(env_cfg, sim, args.seed, B, 1, acts, T, n)
     run_env(vec, args.seed, acts[:T])
     load_before = os.getloadavg()[0]
     best = {"engine_kernel": np.inf, "engine": np.inf, "vector_env": np.inf,
             "normals_only_one_thread": np.inf}
+    if counter:
+        best["engine_kernel_counter"] = np.inf
     for _ in range(args.repeats):
         best["normals_only_one_thread"] = min(best["normals_only_one_thread"],
                                               run_normals(pre[0], legs, T))
         best["engine_kernel"] = min(best["engine_kernel"], run_kernel(cfg, sim, pre, acts, T))
-        best["engine"] = min(best["engine"], run_engine(cfg, sim, args.seed, B, episodes, acts,
-                                                        T, n))
+        if counter:
+            best["engine_kernel_counter"] = min(best["engine_kernel_counter"],
+                                                run_kernel(env_cfg, sim, pre_counter, acts, T))
+        best["engine"] = min(best["engine"], run_engine(env_cfg, sim, args.seed, B, episodes,
+                                                        acts, T, n))
         best["vector_env"] = min(best["vector_env"], run_env(vec, args.seed, acts))
     rates = {k: legs / v for k, v in best.items()}
-    res = {"config": {"horizon": T, "num_envs": B, "landmarks": n}, "legs": legs,
+    res = {"config": {"horizon": T, "num_envs": B, "landmarks": n, "streams": args.streams},
+           "legs": legs,
            "repeats": args.repeats, "seconds": best, "legs_per_second": rates,
            "vector_env_over_engine_kernel": rates["vector_env"] / rates["engine_kernel"],
            "vector_env_over_engine": rates["vector_env"] / rates["engine"],
@@ -140,6 +161,15 @@ def main(argv=None) -> dict:
         print(f"  {k:14s} {v:10,.0f} legs/s")
     print(f"  vector env / engine kernel: {res['vector_env_over_engine_kernel']:.2f}")
     print(f"  vector env / engine:        {res['vector_env_over_engine']:.2f}")
+    if counter:
+        res["vector_env_over_engine_kernel_counter"] = (rates["vector_env"]
+                                                        / rates["engine_kernel_counter"])
+        res["engine_kernel_counter_over_engine_kernel"] = (rates["engine_kernel_counter"]
+                                                           / rates["engine_kernel"])
+        print(f"  vector env / engine kernel on counter noise: "
+              f"{res['vector_env_over_engine_kernel_counter']:.2f}")
+        print(f"  engine kernel, counter noise / tables: "
+              f"{res['engine_kernel_counter_over_engine_kernel']:.2f}")
     print(f"  bound from the draws alone / engine kernel: "
           f"{res['draw_bound_over_engine_kernel']:.2f}")
     if args.json:

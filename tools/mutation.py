@@ -60,7 +60,7 @@ MIN_SCORE = 0.9
 # of them gets a fresh numba cache (see the module's text).
 COMPILED = {"models/geometry.py", "models/motion.py", "models/follower.py", "models/ekf.py",
             "models/splines.py", "models/features.py", "sim/kernel.py", "learning/svm.py",
-            "realdata/replay.py", "models/obstacles.py", "costmodel.py"}
+            "realdata/replay.py", "models/obstacles.py", "costmodel.py", "sim/counter_noise.py"}
 
 
 @dataclass(frozen=True)
@@ -422,11 +422,26 @@ MUTANTS: list[Mutant] = [
       "tests/sim/test_simulator.py::test_engine_matches_reference",
       "tests/models/test_ekf.py"),
     M("kernel-first-look-noise-row", "sim/kernel.py",
-      "landmarks, ez, M - 1, mu, P,",
-      "landmarks, ez, 0, mu, P,",
+      "landmarks, ez, LOOK_STEP if counter else M - 1, mu, P,",
+      "landmarks, ez, LOOK_STEP if counter else 0, mu, P,",
       "the first look reuses the first step's measurement noise",
       "tests/sim/test_simulator.py::test_engine_matches_reference",
       "tests/sim/test_backend_contract.py"),
+    M("counter-noise-landmark-slot", "sim/kernel.py",
+      "e_r, e_b = normal_pair(key, leg, k, j + 1)",
+      "e_r, e_b = normal_pair(key, leg, k, j)",
+      "under counter noise, landmark 0's measurement reuses the step's motion noise",
+      "tests/sim/test_counter_noise.py"),
+    M("counter-noise-look-step", "sim/kernel.py",
+      "landmarks, ez, LOOK_STEP if counter else M - 1, mu, P,",
+      "landmarks, ez, 0 if counter else M - 1, mu, P,",
+      "under counter noise, the first look reuses the first step's measurement noise",
+      "tests/sim/test_counter_noise.py"),
+    M("splitmix-shift", "sim/counter_noise.py",
+      "z = (z ^ (z >> np.uint64(27))) * _MIX2",
+      "z = (z ^ (z >> np.uint64(26))) * _MIX2",
+      "a wrong shift in the SplitMix64 mix",
+      "tests/sim/test_counter_noise.py"),
     M("follower-step-cap-margin", "models/follower.py",
       "return int(step_factor * length / dtrans) + int(step_margin)",
       "return int(step_factor * length / dtrans) - int(step_margin)",

@@ -98,7 +98,7 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
         failed[lo:hi] = out.failed
         if lo < n_reference_legs:
             k = min(hi, n_reference_legs) - lo
-            ref_scenarios.append(sc.subset(np.arange(k)))
+            ref_scenarios.append(sc.subset(np.arange(k)).as_tables(cfg))  # what it reads
             kept += [(state.true_pose[b].copy(), *to_landmark_order(state.mu[b], state.P[b],
                                                                     state.slot_of[b]),
                       int(out.steps[b]), bool(out.failed[b])) for b in range(k)]

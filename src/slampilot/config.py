@@ -43,6 +43,10 @@ class NoiseConfig:
     rot_bias: float = 0.0
     # The filter assumes noise std scaled by this factor (1.0: the true model).
     filter_scale: float = 1.0
+    # Where the standard normals come from: "tables" pre-drawn per trial (every seeded figure
+    # of the project), or "counter", computed by the kernel from one key per trial when a leg
+    # needs them (slampilot.sim.counter_noise: the same statistics, much less work and memory).
+    streams: str = "tables"
 
 
 @dataclass(frozen=True)
@@ -523,6 +527,8 @@ def validate(cfg: Config) -> None:
     _in_range("noise.trans_bias", n.trans_bias, -1, 10, lo_open=True)
     _in_range("noise.rot_bias", n.rot_bias, -1, 10, lo_open=True)
     _in_range("noise.filter_scale", n.filter_scale, 0, 100, lo_open=True)
+    _require(n.streams in ("tables", "counter"), "noise.streams", "one of tables, counter",
+             n.streams)
     _in_range("sensor.max_range", s.max_range, 0, 1e4, lo_open=True)
     _require(0 < s.fov_deg <= 360, "sensor.fov_deg", "in (0, 360]", s.fov_deg)
     _in_range("sensor.range_std", s.range_std, 0, 1e3, lo_open=True)

@@ -22,7 +22,16 @@ from slampilot.evaluation.comparison import compare, evaluation_scenarios  # noq
 from slampilot.models.splines import ActionSet  # noqa: E402
 
 T2 = Config().with_overrides(["psdp.horizon=2"])
+T2_COUNTER = T2.with_overrides(["noise.streams=counter"])  # noise computed from one key a trial
 FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas", "start_true")
+
+
+def same_scenarios(a, b) -> None:
+    for f in FIELDS:
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert (a.noise_keys is None) == (b.noise_keys is None)
+    if a.noise_keys is not None:
+        assert np.array_equal(a.noise_keys, b.noise_keys)
 
 
 def run_episode(env, seed, actions):
@@ -33,7 +42,7 @@ def run_episode(env, seed, actions):
 
 
 @pytest.mark.parametrize("cls", [envs.LegEnv, envs.LegContinuousEnv])
-@pytest.mark.parametrize("cfg", [Config(), T2], ids=["T1", "T2"])
+@pytest.mark.parametrize("cfg", [Config(), T2, T2_COUNTER], ids=["T1", "T2", "T2-counter"])
 def test_check_env_passes(cls, cfg):
     with warnings.catch_warnings():
         # The range feature has no upper bound, and the continuous box is in the splines' own
@@ -89,11 +98,12 @@ def test_later_resets_run_the_next_episodes_of_the_seed():
     assert info["episode"] == 0 and np.array_equal(env.batch.scenarios.landmarks, first)
 
 
-def test_episodes_are_evaluate_trials():
+@pytest.mark.parametrize("cfg", [T2, T2_COUNTER], ids=["tables", "counter"])
+def test_episodes_are_evaluate_trials(cfg):
     """Episode j over counts (5, 10) is evaluate's trial j // 2 of count (5, 10)[j % 2] (for a
     policy of the config's lookahead), and an episode driven with the policy's action ends where
-    evaluate's drive of it does."""
-    cfg, seed, counts = T2, 21, (5, 10)
+    evaluate's drive of it does, with either noise layout."""
+    seed, counts = 21, (5, 10)
     env = envs.LegEnv(cfg, landmarks=counts)
     sets = evaluation_scenarios(cfg, 4, 2, counts, seed, cfg.lookahead)
     policy = Policy(cfg, [OneStepClassifier.constant(42, n_features=6)] * 2)
@@ -102,8 +112,7 @@ def test_episodes_are_evaluate_trials():
     for j in range(4):
         env.reset(seed=seed) if j == 0 else env.reset()
         ref = sets[j % 2].subset([j // 2])
-        for f in FIELDS:
-            assert np.array_equal(getattr(env.batch.scenarios, f), getattr(ref, f)), f
+        same_scenarios(env.batch.scenarios, ref)
         env.step(42)
         *_, info = env.step(42)
         res = comp.results["constant"][j % 2]
@@ -150,14 +159,15 @@ def test_bad_actions_and_arguments_are_one_line_errors():
         vec.step(np.array([0, 160]))
 
 
+@pytest.mark.parametrize("cfg", [T2, T2_COUNTER], ids=["tables", "counter"])
 @pytest.mark.parametrize("continuous", [False, True], ids=["discrete", "continuous"])
-def test_vector_env_is_sync_vector_env_over_the_single_envs(continuous):
+def test_vector_env_is_sync_vector_env_over_the_single_envs(continuous, cfg):
     """Gymnasium's own vector environment over the single ones, in the same autoreset mode,
     gives exactly what the batched one gives, across an autoreset."""
     cls = envs.LegContinuousEnv if continuous else envs.LegEnv
     n = 4
-    vec = envs.LegVectorEnv(n, continuous=continuous, config=T2)
-    ref = SyncVectorEnv([lambda: cls(T2) for _ in range(n)],
+    vec = envs.LegVectorEnv(n, continuous=continuous, config=cfg)
+    ref = SyncVectorEnv([lambda: cls(cfg) for _ in range(n)],
                         autoreset_mode=AutoresetMode.SAME_STEP)
     assert vec.metadata["autoreset_mode"] == ref.metadata["autoreset_mode"]
     assert vec.single_observation_space == ref.single_observation_space
@@ -194,17 +204,19 @@ def test_docstring_examples():
     assert result.attempted > 0 and result.failed == 0
 
 
-def test_episodes_drawn_on_threads_are_the_serial_draws():
+@pytest.mark.parametrize("cfg", [Config(), Config().with_overrides(["noise.streams=counter"])],
+                         ids=["tables", "counter"])
+def test_episodes_drawn_on_threads_are_the_serial_draws(cfg):
     from slampilot.sim.scenarios import Scenarios, trial_seed
 
-    cfg = Config()
     batch = envs.EpisodeBatch(cfg, 1, (15,), False, threads=2)
     seeds, episodes = list(range(100, 140)), [3] * 40  # 40 >= 2 x 16: two drawing threads
     batch.begin(seeds, episodes)
     ref = Scenarios.from_generators(cfg, [np.random.default_rng(trial_seed(s, 15, 3))
                                           for s in seeds], 1, n_landmarks=15)
-    for f in FIELDS:
-        assert np.array_equal(getattr(batch.scenarios, f), getattr(ref, f)), f
+    same_scenarios(batch.scenarios, ref)
     batch.begin(seeds[::-1], episodes)  # the kept arrays are refilled
     assert np.array_equal(batch.scenarios.eps_meas[0], ref.eps_meas[-1])
+    if ref.counter:
+        assert batch.scenarios.noise_keys[0] == ref.noise_keys[-1]
     batch.close()

@@ -180,8 +180,7 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
                 seen = first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
                 for d in range(D):
                     r = len(idx) + j * D + d
-                    rep.eps_motion[r] = rng.standard_normal(rep.eps_motion.shape[1:])
-                    rep.eps_meas[r] = rng.standard_normal(rep.eps_meas.shape[1:])
+                    rep.redraw_noise(r, rng)
                     rep.start_true[r] = sample_true_start(rng, rep.start[r],
                                                           cfg.mdp.initial_pose_std)
                     if knowledge == "first_look" and d < K:

@@ -16,7 +16,7 @@ from ..errors import SlampilotError
 from ..learning import check_actions
 from ..progress import ProgressCallback, report
 from ..sim import memory
-from ..sim.params import max_steps
+from ..sim.params import max_steps, stream_steps
 from ..sim.scenarios import Scenarios, check_seed, trial_seed
 from ..sim.simulator import LegSimulator
 
@@ -50,7 +50,8 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
     per = split_trials(int(trials), counts)
     # Every set is made before any is driven: refuse the whole before allocating a part.
     M = max_steps(cfg)
-    memory.check(sum(memory.noise_bytes(s + 1, legs, M, n) for n, s in zip(counts, per))
+    rows = stream_steps(cfg)
+    memory.check(sum(memory.noise_bytes(s + 1, legs, rows, n) for n, s in zip(counts, per))
                  + max(memory.filter_bytes(s, n) for n, s in zip(counts, per)),
                  f"the noise streams of {int(trials)} trial(s) x {legs} leg(s) x {M} steps over "
                  f"landmark counts {counts}",

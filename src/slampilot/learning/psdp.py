@@ -65,8 +65,7 @@ def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenario
     # know.
     for i, rng in enumerate(rngs):
         for r in range(1, m2):
-            sc.eps_motion[i * m2 + r] = rng.standard_normal(sc.eps_motion.shape[1:])
-            sc.eps_meas[i * m2 + r] = rng.standard_normal(sc.eps_meas.shape[1:])
+            sc.redraw_noise(i * m2 + r, rng)
             sc.start_true[i * m2 + r] = sample_true_start(rng, sc.start[i * m2 + r],
                                                           cfg.mdp.initial_pose_std)
             if cfg.psdp.resample_landmarks:
@@ -143,12 +142,12 @@ def check_chunk_memory(cfg: Config) -> None:
     """Refuse a config whose largest chunk would exceed the memory limit, before any work
     (:mod:`slampilot.sim.memory`): its noise streams and its ``chunk x m2 x A`` filters."""
     from ..sim import memory
-    from ..sim.params import max_steps
+    from ..sim.params import max_steps, stream_steps
 
     n = min(cfg.psdp.chunk, cfg.psdp.m1)
     S, T, N = n * cfg.psdp.m2, cfg.psdp.horizon, cfg.world.landmarks
     M = max_steps(cfg)
-    need = (memory.noise_bytes(S + n + 1, T, M, N)
+    need = (memory.noise_bytes(S + n + 1, T, stream_steps(cfg), N)
             + memory.filter_bytes(S * cfg.n_actions, N))
     memory.check(need, f"one training chunk ({n} start states x m2 = {cfg.psdp.m2} x "
                        f"{cfg.n_actions} actions, {T} leg(s) of up to {M} steps, {N} landmarks)",

@@ -1,7 +1,10 @@
 """The leg simulator: trials with common random numbers, batch state, the compiled kernel.
 
 =====================  =======================================================================
-``scenarios``          trials to drive: landmarks, start poses, waypoints, pre-drawn noise
+``counter_noise``      standard normals computed from a trial's key and their address (leg,
+                       step, landmark): the noise of ``noise.streams = "counter"``
+``scenarios``          trials to drive: landmarks, start poses, waypoints, and their noise
+                       (pre-drawn tables, or counter keys)
 ``state``              the batch of robot-plus-filter pairs and the metrics read off it
 ``params``             the kernel's parameters as one typed structure; the noise-stream length
 ``arrays``             the named tuples of arrays every backend reads and writes

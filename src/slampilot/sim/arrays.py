@@ -25,6 +25,10 @@ class FilterArrays(NamedTuple):
     sensed: np.ndarray  #: (B,) bool, the filter has taken measurements
 
 
+NO_KEYS = np.zeros(0, dtype=np.uint64)
+"""The noise keys of legs that read tables (``noise.streams = "tables"``)."""
+
+
 class LegArrays(NamedTuple):
     """What each leg drives in: its world, target, action and noise."""
 
@@ -36,6 +40,9 @@ class LegArrays(NamedTuple):
     eps_meas: np.ndarray  #: (S2, L, M, N, 2) standard-normal measurement draws
     noise_index: np.ndarray  #: (B,) int64, first index into the streams
     leg_index: np.ndarray  #: (B,) int64, second index into the streams
+    #: (S2,) uint64 counter-noise keys, indexed like the tables' first axis (then the tables
+    #: are not read); empty (the default): the tables are the noise
+    noise_keys: np.ndarray = NO_KEYS
 
 
 class LegResultArrays(NamedTuple):

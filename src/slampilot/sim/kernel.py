@@ -26,7 +26,9 @@ were counted up and down atomically at each step and each measurement, 8 to 9 % 
 engine's time (``docs/benchmarks.md``).  Arrays travel in the named tuples of
 :mod:`slampilot.sim.arrays`; the parameters in a
 :class:`~slampilot.sim.params.KernelParams`.  Noise is read from pre-drawn standard-normal
-streams, modulo their length (see :class:`~slampilot.sim.scenarios.Scenarios`).
+tables, modulo their length, or, when the legs carry noise keys (``noise.streams =
+"counter"``), computed from the leg's key at each step and each measurement
+(:mod:`slampilot.sim.counter_noise`; see :class:`~slampilot.sim.scenarios.Scenarios`).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from ..models.geometry import wrap
 from ..models.motion import motion_mean_std
 from ..models.obstacles import inside_any_nb, segment_blocked_nb, segment_distance_nb
 from ..models.splines import spline_polyline
+from .counter_noise import LOOK_STEP, normal_pair
 
 
 @njit(cache=True, inline="always")
@@ -98,12 +101,14 @@ def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
 
 @njit(cache=True, inline="always")
 def sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, n_seen, prm,
-                     work, discs):
+                     work, discs, counter, key, leg):
     """Measure every landmark within range and field of view of the true pose (and, with
     ``prm.occlude``, in line of sight past the obstacles ``discs`` (K, 3)) and fuse each
     measurement into one leg's filter (``mu`` (D,), ``P`` (D, D), ``slot_of`` and
-    ``lm_of_slot`` (N,), ``n_seen`` (1,)) in landmark order; ``ez[k]`` (N, 2) are this step's
-    draws.  Works on the upper triangle of ``P`` (see :func:`run_one_leg`)."""
+    ``lm_of_slot`` (N,), ``n_seen`` (1,)) in landmark order.  This step's draws are
+    ``ez[k]`` (N, 2), or with ``counter`` the normals of (``leg``, step ``k``, landmark ``j``)
+    of ``key``'s stream, computed only for the landmarks measured.  Works on the upper triangle
+    of ``P`` (see :func:`run_one_leg`)."""
     max_range = prm.max_range
     # Slightly above max_range^2, so that rounding never drops a landmark the sqrt test keeps.
     max_range2 = max_range * max_range * (1.0 + 1e-12)
@@ -122,8 +127,13 @@ def sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, 
         if prm.occlude > 0.0 and segment_blocked_nb(discs, tx, ty, landmarks[j, 0],
                                                     landmarks[j, 1]):
             continue
-        zr = rng + prm.range_std * ez[k, j, 0]
-        zb = wrap(brg + prm.bearing_std * ez[k, j, 1])
+        if counter:
+            e_r, e_b = normal_pair(key, leg, k, j + 1)
+        else:
+            e_r = ez[k, j, 0]
+            e_b = ez[k, j, 1]
+        zr = rng + prm.range_std * e_r
+        zb = wrap(brg + prm.bearing_std * e_b)
         ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, j, zr, zb, prm.var_range,
                           prm.var_bearing, prm.gate, work, prm.invariant > 0.0)
 
@@ -143,11 +153,12 @@ def record_step(rec, b, step, tx, ty, tth, mu, P):
 
 @njit(cache=True, _nrt=False)
 def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, coef_true,
-                coef_filt, rec, record, discs, work, pts, cum):
+                coef_filt, rec, record, discs, work, pts, cum, counter, key, leg):
     """Drive leg ``b`` of the batch ``st`` to its waypoint ``(wx, wy)``.
 
     ``landmarks`` (N, 2) is the leg's world and ``discs`` (K, 3) its obstacles, ``em`` (M, 2)
-    and ``ez`` (M, N, 2) its noise streams; ``work`` (WORK_ROWS, D), ``pts``
+    and ``ez`` (M, N, 2) its noise tables; with ``counter`` the noise is instead leg ``leg``'s
+    of the stream keyed ``key`` (uint64), and the tables are not read; ``work`` (WORK_ROWS, D), ``pts``
     (SPLINE_RESOLUTION, 2) and ``cum`` (SPLINE_RESOLUTION,) are scratch space (this function
     allocates nothing: it is compiled without reference counting).  Returns ``(steps, failed,
     distance travelled, left the corridor, collided, largest distance from the corridor's
@@ -181,9 +192,10 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     tth = st.true_pose[b, 2]
     if prm.sense_at_start > 0.0 and not st.sensed[b]:
         # A fresh robot looks around before it moves.  The last row of the leg's measurement
-        # stream is never reached by a step (the cap is below M), so it is this look's noise.
-        sense_and_update(tx, ty, tth, landmarks, ez, M - 1, mu, P, slot_of, lm_of_slot,
-                         n_seen, prm, work, discs)
+        # table is never reached by a step (the cap is below M), so it is this look's noise;
+        # counter noise has a step index of its own for it.
+        sense_and_update(tx, ty, tth, landmarks, ez, LOOK_STEP if counter else M - 1, mu, P,
+                         slot_of, lm_of_slot, n_seen, prm, work, discs, counter, key, leg)
     st.sensed[b] = True
 
     ex = mu[0]
@@ -210,9 +222,16 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         u_trans, u_rot, idx, turning, e_prev = control(
             action, mu[0], mu[1], mu[2], wx, wy, pts, cum, idx, turning, first, e_prev, prm)
         first = False
-        k = steps % M  # streams are periodic past their length
         px, py, pth = tx, ty, tth
-        tx, ty, tth, d = true_motion(tx, ty, tth, u_trans, u_rot, coef_true, em[k, 0], em[k, 1])
+        if counter:
+            # Periodic past 2**20 - 1 steps, as tables are past their length.
+            k = steps if steps < LOOK_STEP else steps % LOOK_STEP
+            e_t, e_r = normal_pair(key, leg, k, 0)
+        else:
+            k = steps % M  # tables are periodic past their length
+            e_t = em[k, 0]
+            e_r = em[k, 1]
+        tx, ty, tth, d = true_motion(tx, ty, tth, u_trans, u_rot, coef_true, e_t, e_r)
         if n_discs > 0 and inside_any_nb(discs, tx, ty):
             tx, ty, tth, d = px, py, pth, 0.0
             collided = True
@@ -220,7 +239,7 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
         ekf_predict_upper(mu, P, 3 + 2 * n_seen[0], u_trans, u_rot, coef_filt,
                           prm.filter_scale)
         sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, n_seen,
-                         prm, work, discs)
+                         prm, work, discs, counter, key, leg)
         steps += 1
         ex = mu[0]
         ey = mu[1]
@@ -274,14 +293,17 @@ def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec
     has_obstacles = obstacles.shape[1] > 0
     eps_motion, eps_meas, noise_index, leg_index = (legs.eps_motion, legs.eps_meas,
                                                     legs.noise_index, legs.leg_index)
+    noise_keys = legs.noise_keys
+    counter = noise_keys.shape[0] > 0
     for b in prange(st.true_pose.shape[0]):
+        key = noise_keys[noise_index[b]] if counter else np.uint64(0)
         s, f, d, x, c, dev = run_one_leg(
             b, st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1], actions[b],
             action_params, eps_motion[noise_index[b], leg_index[b]],
             eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt, rec, record,
             obstacles[lm_index[b] if has_obstacles else 0],
             np.empty((WORK_ROWS, st.P.shape[1])), np.empty((SPLINE_RESOLUTION, 2)),
-            np.empty(SPLINE_RESOLUTION))
+            np.empty(SPLINE_RESOLUTION), counter, key, leg_index[b])
         steps_out[b] = s
         failed_out[b] = f
         dist_out[b] = d

@@ -76,3 +76,9 @@ def max_steps(cfg: Config) -> int:
     longest = ratio * (cfg.mdp.max_leg + 2.0 * cfg.controller.arrival_radius)
     c, r = cfg.controller, cfg.robot
     return int(np.ceil(c.step_factor * longest / (r.speed * r.dt))) + c.step_margin + 1
+
+
+def stream_steps(cfg: Config) -> int:
+    """Rows per leg of a trial's noise tables: :func:`max_steps` with ``noise.streams =
+    "tables"``, 1 (zeroed placeholders the kernel never reads) with ``"counter"``."""
+    return 1 if cfg.noise.streams == "counter" else max_steps(cfg)

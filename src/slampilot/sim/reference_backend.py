@@ -52,6 +52,10 @@ class ReferenceLegSimulator(LegSimulator):
                 self.coef_true, OdometryModel.from_config(self.cfg.noise).as_array()):
             raise SlampilotError("the reference backend reads its parameters from the config: "
                                  "params and coef_true must be the config's")
+        if legs.noise_keys.shape[0] > 0:
+            raise SlampilotError(f"{type(self).__name__} reads noise tables, not counter keys: "
+                                 f"drive Scenarios with LegSimulator.run, or pass "
+                                 f"Scenarios.as_tables()")
         B = len(state)
         out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),
                               np.zeros(B))

@@ -1,10 +1,17 @@
-"""Trials to drive, with their noise drawn up front (common random numbers).
+"""Trials to drive, with their noise fixed up front (common random numbers).
 
-All noise comes from pre-drawn standard-normal streams owned by a :class:`Scenarios` set: for
-scenario ``s`` and leg ``l``, ``eps_motion[s, l, k]`` drives the motion noise of time step ``k``
-and ``eps_meas[s, l, k, j]`` the measurement of landmark ``j`` at that step.  Every controller
-driven on the same scenario therefore sees the same landmarks and the same noise, so differences
-between them are the controllers'.
+All noise comes from standard-normal streams owned by a :class:`Scenarios` set, in one of two
+layouts (``noise.streams``):
+
+* ``"tables"`` (the default): pre-drawn tables; for scenario ``s`` and leg ``l``,
+  ``eps_motion[s, l, k]`` drives the motion noise of time step ``k`` and
+  ``eps_meas[s, l, k, j]`` the measurement of landmark ``j`` at that step;
+* ``"counter"``: one key per scenario, ``noise_keys[s]``, from which the kernel computes the
+  normals of each (leg, step, landmark) when it needs them (:mod:`slampilot.sim.counter_noise`);
+  the tables are then zero-length placeholders.
+
+Every controller driven on the same scenario sees the same landmarks and the same noise either
+way, so differences between them are the controllers'.
 """
 
 from __future__ import annotations
@@ -19,7 +26,8 @@ from ..models.geometry import wrap_angle
 from ..models.obstacles import read_obstacle_file, sample_discs
 from ..models.world import MAX_TRIES, sample_landmarks, sample_pose, sample_waypoints
 from . import memory
-from .params import max_steps
+from .counter_noise import draw_key, tables
+from .params import max_steps, stream_steps
 
 
 def check_seed(seed) -> None:
@@ -51,7 +59,7 @@ def check_noise_memory(cfg: Config, count: int, legs: int, n_landmarks: int,
                        extra: int = 0) -> None:
     """Refuse noise streams for ``count`` trials (and ``extra`` trials' worth of temporaries)
     that would exceed the memory limit (:mod:`slampilot.sim.memory`)."""
-    M = max_steps(cfg)
+    M = stream_steps(cfg)
     memory.check(memory.noise_bytes(count + extra, legs, M, n_landmarks),
                  f"the noise streams of {count} trial(s) x {legs} leg(s) x {M} steps x "
                  f"{n_landmarks} landmark(s)",
@@ -71,12 +79,17 @@ class Scenarios:
         ``K >= legs``: leg ``l`` drives to waypoint ``l``; later ones are the lookahead.
     eps_motion : (S, legs, M, 2)
     eps_meas : (S, legs, M, N, 2)
+        The tables of standard normals (``M = max_steps``), or placeholders with ``M = 1``
+        under counter noise.
     start_true : (S, 3)
         The true start pose, drawn from the filter's prior N(start, P0) (SPEC: "the true start
         pose of a trial is drawn from the filter's prior"); shared by every controller.
     obstacles : (S, K, 3)
         Disc obstacles ``(x, y, r)`` of every world (``K = 0``: none, the default); see
         :mod:`slampilot.models.obstacles`.
+    noise_keys : (S,) uint64 or None
+        Each scenario's key under counter noise (``noise.streams = "counter"``); None with
+        tables.
     """
 
     landmarks: np.ndarray
@@ -86,10 +99,16 @@ class Scenarios:
     eps_meas: np.ndarray
     start_true: np.ndarray
     obstacles: np.ndarray | None = None
+    noise_keys: np.ndarray | None = None
 
     def __post_init__(self):
         if self.obstacles is None:
             self.obstacles = np.zeros((len(self.start), 0, 3))
+
+    @property
+    def counter(self) -> bool:
+        """Whether the noise is counter-based (keys) rather than tables."""
+        return self.noise_keys is not None
 
     def __len__(self) -> int:
         return len(self.start)
@@ -148,26 +167,55 @@ class Scenarios:
     def empty(cls, cfg: Config, count: int, legs: int, extra_waypoints: int,
               n_landmarks: int) -> "Scenarios":
         """Room for ``count`` scenarios (uninitialised; fill each with :meth:`draw`)."""
-        M = max_steps(cfg)
+        M = stream_steps(cfg)
         S, N = int(count), int(n_landmarks)
+        keys = np.zeros(S, dtype=np.uint64) if cfg.noise.streams == "counter" else None
+        # Counter noise: the kernel never reads the (zeroed) one-row placeholders.
+        make = np.zeros if keys is not None else np.empty
         return cls(np.empty((S, N, 2)), np.empty((S, 3)), np.empty((S, legs + extra_waypoints, 2)),
-                   np.empty((S, legs, M, 2)), np.empty((S, legs, M, N, 2)), np.empty((S, 3)))
+                   make((S, legs, M, 2)), make((S, legs, M, N, 2)), np.empty((S, 3)),
+                   noise_keys=keys)
 
     def draw(self, cfg: Config, i: int, rng: np.random.Generator) -> None:
         """Draw scenario ``i`` in place from ``rng`` alone (the order of the draws is part of
-        every seeded result: landmarks, start, waypoints, motion noise, measurement noise, true
-        start)."""
+        every seeded result: landmarks, start, waypoints, noise (the tables' motion, then
+        measurement normals, or the counter key), true start).
+
+        The landmarks, start and waypoints are the same under either noise layout; the noise
+        and the true start, drawn after it, are not."""
         W = cfg.world.size
         self.landmarks[i] = sample_landmarks(rng, self.landmarks.shape[1], W)
         self.start[i] = sample_pose(rng, W)
         self.waypoints[i] = sample_waypoints(rng, self.start[i], self.waypoints.shape[1],
                                              cfg.mdp.min_leg, cfg.mdp.max_leg, W)
+        self.redraw_noise(i, rng)
+        # Drawn last, so that every draw before it is the same as without it.
+        self.start_true[i] = sample_true_start(rng, self.start[i], cfg.mdp.initial_pose_std)
+
+    def redraw_noise(self, i: int, rng: np.random.Generator) -> None:
+        """New noise for scenario ``i`` from ``rng``: its tables drawn again, or a new key."""
+        if self.noise_keys is not None:
+            self.noise_keys[i] = draw_key(rng)
+            return
         # Straight into the streams: the same numbers as a fresh array of that shape, without
         # the temporary and its copy (the noise is most of the cost of a scenario).
         rng.standard_normal(out=self.eps_motion[i])
         rng.standard_normal(out=self.eps_meas[i])
-        # Drawn last, so that every draw before it is the same as without it.
-        self.start_true[i] = sample_true_start(rng, self.start[i], cfg.mdp.initial_pose_std)
+
+    def as_tables(self, cfg: Config) -> "Scenarios":
+        """These scenarios with the tables layout: under counter noise, copies whose tables
+        hold the numbers the kernel computes from the keys (for the backends that read tables);
+        with tables, ``self``."""
+        if self.noise_keys is None:
+            return self
+        M, N = max_steps(cfg), self.landmarks.shape[1]
+        memory.check(memory.noise_bytes(len(self), self.legs, M, N),
+                     f"the counter noise of {len(self)} trial(s) x {self.legs} leg(s) x {M} steps "
+                     f"x {N} landmark(s) as tables",
+                     f"{memory.STEP_KEYS}, the landmark count or the number of trials")
+        eps_motion, eps_meas = tables(self.noise_keys, self.legs, M, N)
+        return Scenarios(self.landmarks.copy(), self.start.copy(), self.waypoints.copy(),
+                         eps_motion, eps_meas, self.start_true.copy(), self.obstacles.copy())
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
@@ -179,7 +227,8 @@ class Scenarios:
                      f"{memory.STEP_KEYS}, the landmark count or the number of trials")
         return Scenarios(self.landmarks[idx], self.start[idx], self.waypoints[idx],
                          self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx],
-                         self.obstacles[idx])
+                         self.obstacles[idx],
+                         None if self.noise_keys is None else self.noise_keys[idx])
 
 
 def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:

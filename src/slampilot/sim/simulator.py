@@ -27,7 +27,7 @@ from ..models.metrics import uncertainty
 from ..models.motion import OdometryModel
 from ..models.splines import ActionSet
 from . import memory
-from .arrays import LegArrays, LegEvents, LegResultArrays, Recording, contiguous_int
+from .arrays import NO_KEYS, LegArrays, LegEvents, LegResultArrays, Recording, contiguous_int
 from .kernel import run_legs_kernel
 from .params import kernel_params, max_steps
 from .scenarios import Scenarios
@@ -151,7 +151,8 @@ class LegSimulator:
         state : BatchState
             Updated in place.
         scenarios : Scenarios
-            Landmarks and noise streams (``state.scenario`` indexes them).
+            Landmarks and noise streams (``state.scenario`` indexes them), in either layout
+            (a backend that reads tables is given counter noise as tables).
         leg : int or (B,) int
             Which leg of each scenario: its noise stream, and its waypoint unless given.
         actions : (B,) int
@@ -188,9 +189,15 @@ class LegSimulator:
         if waypoints is None:
             waypoints = scenarios.waypoints[state.scenario, leg_idx]
         scen = np.ascontiguousarray(state.scenario)
+        keys = NO_KEYS
+        if scenarios.counter:
+            if type(self).advance is LegSimulator.advance:
+                keys = np.ascontiguousarray(scenarios.noise_keys, dtype=np.uint64)
+            else:  # a backend that reads tables gets the same numbers as tables
+                scenarios = scenarios.as_tables(self.cfg)
         legs = LegArrays(scenarios.landmarks, scen, np.ascontiguousarray(waypoints,
                                                                          dtype=np.float64),
-                         actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx)
+                         actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx, keys)
         before = self.uncertainty(state)
         events = None
         if (scenarios.obstacles.shape[1] > 0 or self.params.corridor_half > 0.0

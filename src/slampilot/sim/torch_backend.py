@@ -142,6 +142,10 @@ class TorchLegSimulator(LegSimulator):
     def advance(self, state, legs, record: bool = False):
         """:meth:`LegSimulator.advance` with PyTorch: the arrays are copied to the device, the
         legs simulated there, and the results copied back into the same NumPy arrays."""
+        if legs.noise_keys.shape[0] > 0:
+            raise SlampilotError(f"{type(self).__name__} reads noise tables, not counter keys: "
+                                 f"drive Scenarios with LegSimulator.run, or pass "
+                                 f"Scenarios.as_tables()")
         torch = _torch()
         B = len(state)
         out = LegResultArrays(np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.bool_),

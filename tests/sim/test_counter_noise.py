@@ -1,0 +1,187 @@
+"""Counter-based noise (``noise.streams = "counter"``): the normals themselves, the kernel that
+computes them on demand against the same numbers as tables, the backends that read tables,
+the filter's consistency on them, and every place that draws or redraws a trial's noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from slampilot.config import Config
+from slampilot.errors import ConfigError, SlampilotError
+from slampilot.models.follower import HAND
+from slampilot.sim import BatchState, LegArrays, LegSimulator, Scenarios
+from slampilot.sim.counter_noise import LOOK_STEP, draw_key, normal_pair, splitmix64, tables
+from slampilot.sim.reference_backend import ReferenceLegSimulator
+
+COUNTER = Config().with_overrides(["noise.streams=counter"])
+
+
+def _keys(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.array([draw_key(rng) for _ in range(n)], dtype=np.uint64)
+
+
+def _splitmix64_python(seed, n):
+    """SplitMix64 in Python integers, as Vigna's ``splitmix64.c`` writes it."""
+    mask, x, out = (1 << 64) - 1, seed, []
+    for _ in range(n):
+        x = (x + 0x9E3779B97F4A7C15) & mask
+        z = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        out.append(z ^ (z >> 31))
+    return out
+
+
+def test_splitmix64_is_splitmix64():
+    # Seeded with 1234567, SplitMix64 starts 6457827717110365317, 3203168211198807973,
+    # 9817491932198370423 (the test vector of Rosetta Code's SplitMix64 task).
+    assert _splitmix64_python(1234567, 3) == [6457827717110365317, 3203168211198807973,
+                                              9817491932198370423]
+    for seed in (1234567, 0, (1 << 64) - 1, 0xDEADBEEFCAFEF00D):
+        got = [int(splitmix64(np.uint64(seed), np.uint64(i))) for i in range(50)]
+        assert got == _splitmix64_python(seed, 50)
+
+
+def test_normals_have_the_standard_normal_distribution():
+    m, z = tables(_keys(40), 2, 300, 10)
+    x = np.concatenate([m.ravel(), z.ravel()])  # 528,000 normals
+    n = x.size
+    assert abs(x.mean()) < 5 / np.sqrt(n)
+    assert abs(x.var() - 1) < 5 * np.sqrt(2 / n)
+    assert abs(stats.skew(x)) < 5 * np.sqrt(6 / n)
+    assert abs(stats.kurtosis(x)) < 5 * np.sqrt(24 / n)
+    assert stats.kstest(x, "norm").pvalue > 1e-3
+    # the tails: |z| > 3 as often as a normal's (0.27 %)
+    tail = np.mean(np.abs(x) > 3)
+    assert abs(tail - 2 * stats.norm.sf(3)) < 5 * np.sqrt(2 * stats.norm.sf(3) / n)
+
+
+def test_normals_are_independent_across_addresses_and_keys():
+    m, z = tables(_keys(20), 3, 200, 6)
+    # Neighbours in every direction of the address, and the pair's two members.
+    pairs = [(z[..., 0], z[..., 1]),
+             (z[:, :, :, :-1, 0], z[:, :, :, 1:, 0]),  # landmark j, j + 1
+             (z[:, :, :-2, :, 0], z[:, :, 1:-1, :, 0]),  # step k, k + 1
+             (z[:, :-1, :-1, :, 0], z[:, 1:, :-1, :, 0]),  # leg l, l + 1
+             (z[:-1, :, :-1, :, 0], z[1:, :, :-1, :, 0]),  # key s, s + 1
+             (m[:, :, :-1, 0], z[:, :, :-1, 0, 0])]  # motion, first landmark
+    for a, b in pairs:
+        r = np.corrcoef(a.ravel(), b.ravel())[0, 1]
+        assert abs(r) < 5 / np.sqrt(a.size), r
+
+
+def test_every_address_has_its_own_numbers():
+    key = _keys(1)[0]
+    seen = {normal_pair(key, leg, step, slot)
+            for leg in range(3) for step in (0, 1, 2, LOOK_STEP) for slot in range(20)}
+    assert len(seen) == 3 * 4 * 20
+
+
+def test_tables_hold_the_look_in_their_last_row():
+    key = _keys(1)
+    m, z = tables(key, 2, 50, 4)
+    assert tuple(z[0, 1, 49, 3]) == normal_pair(key[0], 1, LOOK_STEP, 4)
+    assert tuple(z[0, 1, 7, 0]) == normal_pair(key[0], 1, 7, 1)
+    assert tuple(m[0, 1, 7]) == normal_pair(key[0], 1, 7, 0)
+
+
+def test_counter_scenarios_keep_the_worlds_and_carry_keys_not_tables():
+    tab = Scenarios.sample(Config(), 9, 30, 2, extra_waypoints=1)
+    cnt = Scenarios.sample(COUNTER, 9, 30, 2, extra_waypoints=1)
+    for f in ("landmarks", "start", "waypoints"):
+        assert np.array_equal(getattr(tab, f), getattr(cnt, f)), f
+    assert tab.noise_keys is None and not tab.counter
+    assert cnt.counter and cnt.noise_keys.dtype == np.uint64 and len(set(cnt.noise_keys)) == 30
+    assert cnt.eps_meas.shape == (30, 2, 1, 15, 2) and not cnt.eps_meas.any()
+    assert np.array_equal(Scenarios.sample(COUNTER, 9, 30, 2, extra_waypoints=1).noise_keys,
+                          cnt.noise_keys)
+    sub = cnt.subset([4, 4, 0])
+    assert np.array_equal(sub.noise_keys, cnt.noise_keys[[4, 4, 0]])
+    assert tab.as_tables(Config()) is tab
+
+
+def _drive(sim, sc, actions, legs):
+    state = BatchState.fresh(sim.cfg, sc)
+    outs = [sim.run(state, sc, leg, actions) for leg in range(legs)]
+    return state, outs
+
+
+@pytest.mark.parametrize("kind", ["inekf", "ekf"])
+def test_kernel_on_keys_is_the_kernel_on_the_same_numbers_as_tables(kind):
+    """The kernel computing each normal when it needs it drives exactly the legs it drives on
+    tables holding those normals (so counter noise is common random numbers too)."""
+    cfg = COUNTER.with_overrides([f"filter.kind={kind}"])
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, 4, 48, 2)
+    actions = np.random.default_rng(1).integers(HAND, sim.n_actions, 48)
+    a, outs_a = _drive(sim, sc, actions, 2)
+    b, outs_b = _drive(sim, sc.as_tables(cfg), actions, 2)
+    for f in ("true_pose", "mu", "P", "slot_of", "n_seen"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    for oa, ob in zip(outs_a, outs_b):
+        assert np.array_equal(oa.steps, ob.steps) and np.array_equal(oa.reward, ob.reward)
+    assert a.n_seen.min() > 0  # the legs measured landmarks: their noise was read
+
+
+def test_reference_backend_drives_counter_scenarios_as_tables():
+    cfg = COUNTER
+    sc = Scenarios.sample(cfg, 6, 6, 2)
+    actions = np.array([HAND, 0, 12, 77, 151, 159])
+    a, _ = _drive(LegSimulator(cfg), sc, actions, 2)
+    b, _ = _drive(ReferenceLegSimulator(cfg), sc, actions, 2)
+    assert np.array_equal(a.n_seen, b.n_seen)
+    assert np.allclose(a.mu, b.mu, atol=1e-9, equal_nan=True)
+    assert np.allclose(a.P, b.P, atol=1e-9)
+
+
+def test_a_backend_that_reads_tables_refuses_keys():
+    cfg = COUNTER
+    sc = Scenarios.sample(cfg, 6, 2, 1)
+    state = BatchState.fresh(cfg, sc)
+    legs = LegArrays(sc.landmarks, np.arange(2), sc.waypoints[:, 0].copy(),
+                     np.zeros(2, dtype=np.int64), sc.eps_motion, sc.eps_meas, np.arange(2),
+                     np.zeros(2, dtype=np.int64), sc.noise_keys)
+    with pytest.raises(SlampilotError, match="reads noise tables, not counter keys"):
+        ReferenceLegSimulator(cfg).advance(state, legs)
+
+
+@pytest.mark.parametrize("action", [HAND, 12], ids=["hand", "straight spline"])
+def test_filter_is_consistent_on_counter_noise(action):
+    """Monte-Carlo NEES of the default filter on counter noise, with the bounds the tables'
+    test uses (tests/sim/test_consistency.py)."""
+    trials = 800
+    sim = LegSimulator(COUNTER)
+    sc = Scenarios.sample(COUNTER, 20261217, trials, 1)
+    state = BatchState.fresh(COUNTER, sc)
+    out = sim.run(state, sc, 0, np.full(trials, action))
+    assert not out.failed.any()
+    m = state.metrics(sc, COUNTER.world.size)
+    assert m["pose_nees"].mean() <= 4.5
+    assert 2.0 <= np.median(m["pose_nees"]) <= 2.8
+    assert np.nanmean(m["map_nees"]) <= 2.5
+    # and the truth is as far from the estimate as with tables, on the same worlds
+    tab = Scenarios.sample(Config(), 20261217, trials, 1)
+    st_t = BatchState.fresh(Config(), tab)
+    LegSimulator(Config()).run(st_t, tab, 0, np.full(trials, action))
+    e_c, e_t = m["pose_error_sq"], st_t.metrics(tab, 35.0)["pose_error_sq"]
+    assert stats.mannwhitneyu(e_c, e_t).pvalue > 1e-3
+
+
+def test_training_with_counter_noise_is_seeded_and_redraws_keys_per_rollout(tmp_path):
+    from slampilot.learning.psdp import sample_start_states, train_in_process
+
+    cfg = COUNTER.with_overrides(["psdp.m1=10", "psdp.m2=2", "psdp.chunk=5"])
+    sc = sample_start_states(cfg, 1, 0, 5)
+    assert sc.counter and len(set(sc.noise_keys)) == 10  # each roll-out its own noise
+    a = train_in_process(cfg, threads=1).to_bytes()
+    b = train_in_process(cfg, threads=1).to_bytes()
+    assert a == b
+    tab = train_in_process(cfg.with_overrides(["noise.streams=tables"]), threads=1)
+    assert tab.config.noise.streams == "tables"
+
+
+def test_bad_streams_value_is_a_config_error():
+    with pytest.raises(ConfigError, match="noise.streams"):
+        Config().with_overrides(["noise.streams=lazy"])
