@@ -207,13 +207,18 @@ def test_docstring_examples():
 @pytest.mark.parametrize("cfg", [Config(), Config().with_overrides(["noise.streams=counter"])],
                          ids=["tables", "counter"])
 def test_episodes_drawn_on_threads_are_the_serial_draws(cfg):
+    """The episodes a batch draws (on threads with tables) are the trials drawn one by one."""
+    from slampilot.sim.counter_noise import trial_keys
     from slampilot.sim.scenarios import Scenarios, trial_seed
 
     batch = envs.EpisodeBatch(cfg, 1, (15,), False, threads=2)
     seeds, episodes = list(range(100, 140)), [3] * 40  # 40 >= 2 x 16: two drawing threads
     batch.begin(seeds, episodes)
-    ref = Scenarios.from_generators(cfg, [np.random.default_rng(trial_seed(s, 15, 3))
-                                          for s in seeds], 1, n_landmarks=15)
+    if cfg.noise.streams == "counter":  # one compiled fill of every episode from its key
+        ref = Scenarios.from_keys(cfg, trial_keys(seeds, 15, 3), 1, n_landmarks=15)
+    else:
+        ref = Scenarios.from_generators(cfg, [np.random.default_rng(trial_seed(s, 15, 3))
+                                              for s in seeds], 1, n_landmarks=15)
     same_scenarios(batch.scenarios, ref)
     batch.begin(seeds[::-1], episodes)  # the kept arrays are refilled
     assert np.array_equal(batch.scenarios.eps_meas[0], ref.eps_meas[-1])

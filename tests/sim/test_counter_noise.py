@@ -12,7 +12,8 @@ from slampilot.config import Config
 from slampilot.errors import ConfigError, SlampilotError
 from slampilot.models.follower import HAND
 from slampilot.sim import BatchState, LegArrays, LegSimulator, Scenarios
-from slampilot.sim.counter_noise import LOOK_STEP, draw_key, normal_pair, splitmix64, tables
+from slampilot.sim.counter_noise import (LOOK_STEP, draw_key, normal_pair, splitmix64, tables,
+                                         fill_worlds, trial_keys)
 from slampilot.sim.reference_backend import ReferenceLegSimulator
 
 COUNTER = Config().with_overrides(["noise.streams=counter"])
@@ -87,19 +88,66 @@ def test_tables_hold_the_look_in_their_last_row():
     assert tuple(m[0, 1, 7]) == normal_pair(key[0], 1, 7, 0)
 
 
-def test_counter_scenarios_keep_the_worlds_and_carry_keys_not_tables():
-    tab = Scenarios.sample(Config(), 9, 30, 2, extra_waypoints=1)
+def test_counter_scenarios_carry_keys_not_tables():
     cnt = Scenarios.sample(COUNTER, 9, 30, 2, extra_waypoints=1)
-    for f in ("landmarks", "start", "waypoints"):
-        assert np.array_equal(getattr(tab, f), getattr(cnt, f)), f
+    tab = Scenarios.sample(Config(), 9, 30, 2, extra_waypoints=1)
     assert tab.noise_keys is None and not tab.counter
     assert cnt.counter and cnt.noise_keys.dtype == np.uint64 and len(set(cnt.noise_keys)) == 30
     assert cnt.eps_meas.shape == (30, 2, 1, 15, 2) and not cnt.eps_meas.any()
-    assert np.array_equal(Scenarios.sample(COUNTER, 9, 30, 2, extra_waypoints=1).noise_keys,
-                          cnt.noise_keys)
+    again = Scenarios.sample(COUNTER, 9, 30, 2, extra_waypoints=1)
+    for f in ("landmarks", "start", "waypoints", "start_true", "noise_keys"):
+        assert np.array_equal(getattr(again, f), getattr(cnt, f)), f
     sub = cnt.subset([4, 4, 0])
     assert np.array_equal(sub.noise_keys, cnt.noise_keys[[4, 4, 0]])
+    assert np.array_equal(sub.waypoints, cnt.waypoints[[4, 4, 0]])
     assert tab.as_tables(Config()) is tab
+
+
+def test_counter_worlds_have_the_tables_distribution():
+    """Landmarks and start uniform over the world, headings uniform, waypoints min_leg to
+    max_leg apart inside the world, the true start from the prior: the distribution of
+    :mod:`slampilot.models.world`, compared with the tables layout's own draws."""
+    cfg, n = COUNTER, 3000
+    W, m = cfg.world.size, cfg.mdp
+    cnt = Scenarios.from_keys(cfg, trial_keys(5, 15, np.arange(n)), 3)
+    tab = Scenarios.sample(Config(), 5, n, 3)
+    lm = cnt.landmarks.reshape(-1, 2) / W
+    for c in range(2):
+        assert stats.kstest(lm[:, c], "uniform").pvalue > 1e-3
+        assert stats.kstest(cnt.start[:, c] / W, "uniform").pvalue > 1e-3
+    assert stats.kstest((cnt.start[:, 2] + np.pi) / (2 * np.pi), "uniform").pvalue > 1e-3
+    prev = np.concatenate([cnt.start[:, None, :2], cnt.waypoints[:, :-1]], axis=1)
+    d = np.linalg.norm(cnt.waypoints - prev, axis=-1)
+    assert d.min() >= m.min_leg - 1e-9 and d.max() <= m.max_leg + 1e-9
+    assert cnt.waypoints.min() >= 0 and cnt.waypoints.max() <= W
+    # the waypoints' positions (conditioned on staying inside) as the tables layout's
+    for c in range(2):
+        assert stats.ks_2samp(cnt.waypoints[:, :, c].ravel(),
+                              tab.waypoints[:, :, c].ravel()).pvalue > 1e-3
+    z = (cnt.start_true - cnt.start) / np.asarray(m.initial_pose_std)
+    z[:, 2] = ((cnt.start_true[:, 2] - cnt.start[:, 2] + np.pi) % (2 * np.pi) - np.pi) \
+        / m.initial_pose_std[2]
+    assert np.allclose((z ** 2).mean(axis=0), 1.0, atol=0.12)
+    assert stats.kstest(z.ravel(), "norm").pvalue > 1e-3
+
+
+def test_trial_keys_are_distinct_and_depend_on_every_argument():
+    k = trial_keys(3, 15, np.arange(1000))
+    assert len(set(k.tolist())) == 1000
+    assert trial_keys(3, 15, 7)[0] == k[7]
+    assert trial_keys(4, 15, 7)[0] != k[7] and trial_keys(3, 16, 7)[0] != k[7]
+    assert np.array_equal(trial_keys([3, 3], [15, 15], [7, 8]), k[7:9])
+
+
+def test_a_waypoint_that_cannot_fit_is_reported():
+    # No config the validation accepts gets here (mdp.min_leg < world.size / sqrt(2)): the
+    # compiled fill says which row failed, and Scenarios turns it into a ConfigError.
+    S, N, K = 3, 2, 2
+    arrays = (np.zeros((S, N, 2)), np.zeros((S, 3)), np.zeros((S, K, 2)), np.zeros((S, 3)))
+    keys = trial_keys(1, N, np.arange(S))
+    assert fill_worlds(keys, np.arange(S), 10.0, 2.0, 3.0, (0.1, 0.1, 0.1), *arrays) == -1
+    assert fill_worlds(keys[1:], np.array([1, 2]), 10.0, 20.0, 30.0, (0.1, 0.1, 0.1),
+                       *arrays) == 1
 
 
 def _drive(sim, sc, actions, legs):
@@ -149,8 +197,10 @@ def test_a_backend_that_reads_tables_refuses_keys():
 
 @pytest.mark.parametrize("action", [HAND, 12], ids=["hand", "straight spline"])
 def test_filter_is_consistent_on_counter_noise(action):
-    """Monte-Carlo NEES of the default filter on counter noise, with the bounds the tables'
-    test uses (tests/sim/test_consistency.py)."""
+    """Monte-Carlo NEES of the default filter on counter noise: the pose bounds of the tables'
+    test (tests/sim/test_consistency.py), and the same distributions of NEES and true error as
+    on tables trials.  The mean map NEES is not bounded here: it is heavy-tailed (over five
+    seeds of 800 hand legs it ranged 1.4-2.3 on tables and 1.1-2.5 on counter noise)."""
     trials = 800
     sim = LegSimulator(COUNTER)
     sc = Scenarios.sample(COUNTER, 20261217, trials, 1)
@@ -160,13 +210,14 @@ def test_filter_is_consistent_on_counter_noise(action):
     m = state.metrics(sc, COUNTER.world.size)
     assert m["pose_nees"].mean() <= 4.5
     assert 2.0 <= np.median(m["pose_nees"]) <= 2.8
-    assert np.nanmean(m["map_nees"]) <= 2.5
-    # and the truth is as far from the estimate as with tables, on the same worlds
+    assert np.nanmedian(m["map_nees"]) <= 1.2
     tab = Scenarios.sample(Config(), 20261217, trials, 1)
     st_t = BatchState.fresh(Config(), tab)
     LegSimulator(Config()).run(st_t, tab, 0, np.full(trials, action))
-    e_c, e_t = m["pose_error_sq"], st_t.metrics(tab, 35.0)["pose_error_sq"]
-    assert stats.mannwhitneyu(e_c, e_t).pvalue > 1e-3
+    m_t = st_t.metrics(tab, Config().world.size)
+    for key in ("pose_nees", "map_nees", "pose_error_sq", "map_sse"):
+        a, b = m[key], m_t[key]
+        assert stats.mannwhitneyu(a[np.isfinite(a)], b[np.isfinite(b)]).pvalue > 1e-3, key
 
 
 def test_training_with_counter_noise_is_seeded_and_redraws_keys_per_rollout(tmp_path):

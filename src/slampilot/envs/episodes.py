@@ -4,7 +4,8 @@ An episode is ``T`` legs of one trial: a fresh filter at the trial's start estim
 (a spline) per waypoint, the config's leg reward after each leg.  Episode ``j`` of a
 sub-environment seeded with ``seed`` is evaluation trial ``j // K`` over landmark count
 ``counts[j % K]`` (``K`` counts, taken in turn): the trial that ``evaluate`` with that seed
-draws (:func:`slampilot.sim.scenarios.trial_seed`), so a policy trained in an
+draws (:func:`slampilot.sim.scenarios.trial_seed`, or with ``noise.streams = "counter"``
+:func:`slampilot.sim.counter_noise.trial_keys`), so a policy trained in an
 environment is judged on trials drawn the same way, and an environment seeded like an
 evaluation replays its trials.
 
@@ -22,6 +23,7 @@ from ..config import Config
 from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
 from ..models.features import features
+from ..sim.counter_noise import trial_keys
 from ..sim.scenarios import Scenarios, check_noise_memory, trial_seed
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
@@ -133,8 +135,8 @@ class EpisodeBatch:
         ns = [self.counts[int(j) % K] for j in episodes]
         if len(set(ns)) > 1:
             raise SlampilotError("episodes of one batch must have the same landmark count")
-        seeds = [trial_seed(s, n, int(j) // K) for s, n, j in zip(seeds, ns, episodes)]
-        B = len(seeds)
+        trials = [int(j) // K for j in episodes]
+        B = len(ns)
         sc = self.scenarios
         if sc is None or len(sc) != B or sc.landmarks.shape[1] != ns[0]:
             check_noise_memory(self.cfg, B, self.legs, ns[0])
@@ -142,7 +144,11 @@ class EpisodeBatch:
             # take as long as the draws.
             sc = self.scenarios = Scenarios.empty(self.cfg, B, self.legs, max(self.k - 1, 0),
                                                   ns[0])
-        self._draw(sc, seeds)
+        if sc.counter:
+            # Every episode's world and noise key in one compiled call.
+            sc.fill_from_keys(self.cfg, np.arange(B), trial_keys(seeds, ns, trials))
+        else:
+            self._draw(sc, [trial_seed(s, n, t) for s, n, t in zip(seeds, ns, trials)])
         self.state = BatchState.fresh(self.cfg, sc)
         self.leg = 0
         self.landmark_count = np.array(ns, dtype=np.int64)

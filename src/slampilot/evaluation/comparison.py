@@ -16,6 +16,7 @@ from ..errors import SlampilotError
 from ..learning import check_actions
 from ..progress import ProgressCallback, report
 from ..sim import memory
+from ..sim.counter_noise import trial_keys
 from ..sim.params import max_steps, stream_steps
 from ..sim.scenarios import Scenarios, check_seed, trial_seed
 from ..sim.simulator import LegSimulator
@@ -56,9 +57,13 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
                  f"the noise streams of {int(trials)} trial(s) x {legs} leg(s) x {M} steps over "
                  f"landmark counts {counts}",
                  f"fewer trials, legs or landmark counts, or {memory.STEP_KEYS}")
+    extra = max(int(lookahead) - 1, 0)
+    if cfg.noise.streams == "counter":
+        return [Scenarios.from_keys(cfg, trial_keys(int(seed), n, np.arange(s)), legs, extra, n)
+                for n, s in zip(counts, per)]
     return [Scenarios.from_generators(
                 cfg, [np.random.default_rng(trial_seed(seed, n, i)) for i in range(s)], legs,
-                extra_waypoints=max(int(lookahead) - 1, 0), n_landmarks=n)
+                extra_waypoints=extra, n_landmarks=n)
             for n, s in zip(counts, per)]
 
 

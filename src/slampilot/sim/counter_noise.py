@@ -1,4 +1,4 @@
-"""Counter-based noise: each standard normal a leg needs, computed when the leg needs it.
+"""Counter-based trials: each random number a trial needs, computed from its key and address.
 
 With ``noise.streams = "tables"`` (the default) every trial carries pre-drawn standard-normal
 tables, ``legs x M x (N + 1) x 2`` of them (:class:`~slampilot.sim.scenarios.Scenarios`),
@@ -12,6 +12,14 @@ that address alone: slot 0 is the motion noise of the step, slot ``j + 1`` the r
 bearing noise of landmark ``j``.  The value at an address does not depend on which other
 addresses were read, so legs that drive different paths on the same trial still share their
 noise (common random numbers), exactly as with tables.
+
+The trial's world (landmarks, start pose, waypoints, true start) comes from the same key, at
+addresses of a leg no trial drives (:data:`WORLD_LEG`), in one compiled call for a whole batch
+(:func:`fill_worlds`): a counter trial costs microseconds to make, where a tables trial's draws
+take longer than its legs take to drive.  Its distribution is the tables layout's
+(:mod:`slampilot.models.world`), its numbers are others: a counter trial is another trial.
+Evaluation trial ``i`` over ``n`` landmarks with seed ``seed`` has the key
+:func:`trial_keys` gives (the environments' episodes use the same keys).
 
 The generator is SplitMix64 (Steele, Lea & Flood, OOPSLA 2014; the seeding generator of
 ``java.util.SplittableRandom`` and of xoshiro): the 64-bit output number ``i`` of the stream
@@ -30,6 +38,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..models.geometry import wrap
+
 STEP_BITS = 20
 """Bits of a step's index in an address: a leg of at most ``2**20 - 1`` steps."""
 
@@ -44,6 +54,16 @@ MAX_STEPS = LOOK_STEP
 
 MAX_LANDMARKS = (1 << SLOT_BITS) - 2
 """Worlds of more landmarks than this cannot use counter noise."""
+
+WORLD_LEG = (1 << 27) - 1
+"""The leg index of a trial's world draws (no trial has this many legs)."""
+
+MAX_TRIES = 100_000
+"""Draws of one waypoint before :func:`fill_worlds` gives up (as
+:data:`slampilot.models.world.MAX_TRIES`)."""
+
+_SLOT_LANDMARKS, _SLOT_START, _SLOT_TRUE_START, _SLOT_WAYPOINTS = 0, 1, 2, 16
+_TRIAL_TAG = np.uint64(0xE7A1)  # trial_seed's tag: evaluation trials
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -67,15 +87,30 @@ def splitmix64(key, i):
 
 
 @njit(cache=True, inline="always")
+def _address(leg, step, slot):
+    return ((np.uint64(leg) << np.uint64(STEP_BITS + SLOT_BITS))
+            | (np.uint64(step) << np.uint64(SLOT_BITS)) | np.uint64(slot))
+
+
+@njit(cache=True, inline="always")
+def uniform_pair(key, leg, step, slot):
+    """Two uniforms in [0, 1) (53-bit) at address (``leg``, ``step``, ``slot``) of ``key``'s
+    stream (the same two outputs :func:`normal_pair` transforms)."""
+    i = _address(leg, step, slot) << np.uint64(1)
+    h1 = splitmix64(key, i)
+    h2 = splitmix64(key, i | np.uint64(1))
+    return (np.float64(h1 >> np.uint64(11)) * _INV_2_53,
+            np.float64(h2 >> np.uint64(11)) * _INV_2_53)
+
+
+@njit(cache=True, inline="always")
 def normal_pair(key, leg, step, slot):
     """The two standard normals at address (``leg``, ``step``, ``slot``) of ``key``'s stream.
 
     ``key`` is a uint64; ``leg``, ``step`` and ``slot`` are integers >= 0 below
     ``2**27``, ``2**STEP_BITS`` and ``2**SLOT_BITS``.  Returns ``(z0, z1)``, float64.
     """
-    address = ((np.uint64(leg) << np.uint64(STEP_BITS + SLOT_BITS))
-               | (np.uint64(step) << np.uint64(SLOT_BITS)) | np.uint64(slot))
-    i = address << np.uint64(1)
+    i = _address(leg, step, slot) << np.uint64(1)
     h1 = splitmix64(key, i)
     h2 = splitmix64(key, i | np.uint64(1))
     # u1 in (0, 1] (the log is finite), u2 in [0, 1): 53-bit uniforms.
@@ -125,3 +160,98 @@ def tables(keys, legs: int, M: int, N: int) -> tuple[np.ndarray, np.ndarray]:
     eps_meas = np.empty((S, int(legs), int(M), int(N), 2))
     _fill_tables(keys, int(legs), int(M), int(N), eps_motion, eps_meas)
     return eps_motion, eps_meas
+
+
+@njit(cache=True)
+def _trial_keys(seeds, counts, trials, out):
+    for b in range(seeds.shape[0]):
+        h = splitmix64(np.uint64(seeds[b]), _TRIAL_TAG)
+        h = splitmix64(h, np.uint64(counts[b]))
+        out[b] = splitmix64(h, np.uint64(trials[b]))
+
+
+def trial_keys(seeds, counts, trials) -> np.ndarray:
+    """The keys of evaluation trials ``trials[b]`` over ``counts[b]`` landmarks with seeds
+    ``seeds[b]`` (each broadcast against the others; integers >= 0): what
+    :func:`slampilot.sim.scenarios.trial_seed` is to the tables layout.
+
+    Returns
+    -------
+    (B,) uint64
+    """
+    s, c, t = np.broadcast_arrays(np.asarray(seeds), np.asarray(counts), np.asarray(trials))
+    out = np.empty(s.size, dtype=np.uint64)
+    _trial_keys(np.ascontiguousarray(s.ravel(), dtype=np.uint64),
+                np.ascontiguousarray(c.ravel(), dtype=np.uint64),
+                np.ascontiguousarray(t.ravel(), dtype=np.uint64), out)
+    return out
+
+
+@njit(cache=True)
+def _fill_worlds(keys, rows, size, min_leg, max_leg, pose_std, landmarks, start, waypoints,
+                 start_true):
+    for r in range(rows.shape[0]):
+        s = rows[r]
+        key = keys[r]
+        for j in range(landmarks.shape[1]):
+            u0, u1 = uniform_pair(key, WORLD_LEG, j, _SLOT_LANDMARKS)
+            landmarks[s, j, 0] = size * u0
+            landmarks[s, j, 1] = size * u1
+        u0, u1 = uniform_pair(key, WORLD_LEG, 0, _SLOT_START)
+        u2, _ = uniform_pair(key, WORLD_LEG, 1, _SLOT_START)
+        start[s, 0] = size * u0
+        start[s, 1] = size * u1
+        start[s, 2] = -np.pi + _TWO_PI * u2
+        px = start[s, 0]
+        py = start[s, 1]
+        for w in range(waypoints.shape[1]):
+            placed = False
+            qx = px
+            qy = py
+            for attempt in range(MAX_TRIES):
+                u0, u1 = uniform_pair(key, WORLD_LEG, attempt, _SLOT_WAYPOINTS + w)
+                d = min_leg + (max_leg - min_leg) * u0
+                a = -np.pi + _TWO_PI * u1
+                qx = px + d * np.cos(a)
+                qy = py + d * np.sin(a)
+                if 0.0 <= qx <= size and 0.0 <= qy <= size:
+                    placed = True
+                    break
+            if not placed:
+                return s
+            waypoints[s, w, 0] = qx
+            waypoints[s, w, 1] = qy
+            px = qx
+            py = qy
+        z0, z1 = normal_pair(key, WORLD_LEG, 0, _SLOT_TRUE_START)
+        z2, _ = normal_pair(key, WORLD_LEG, 1, _SLOT_TRUE_START)
+        start_true[s, 0] = start[s, 0] + pose_std[0] * z0
+        start_true[s, 1] = start[s, 1] + pose_std[1] * z1
+        start_true[s, 2] = wrap(start[s, 2] + pose_std[2] * z2)
+    return -1
+
+
+def fill_worlds(keys, rows, size: float, min_leg: float, max_leg: float, pose_std,
+                landmarks, start, waypoints, start_true) -> int:
+    """Fill rows ``rows`` of the world arrays from the trials' keys, in place.
+
+    Landmarks uniform over the ``size`` square; a start pose uniform over it with a uniform
+    heading; each waypoint ``U[min_leg, max_leg]`` from the one before in a uniform direction,
+    drawn again until inside the world; the true start from N(start, diag(pose_std^2)).
+
+    Parameters
+    ----------
+    keys : (R,) uint64
+    rows : (R,) int64
+    landmarks : (S, N, 2); start, start_true : (S, 3); waypoints : (S, K, 2)
+
+    Returns
+    -------
+    int
+        -1, or the first row whose waypoint could not be placed in :data:`MAX_TRIES` draws.
+    """
+    return int(_fill_worlds(np.ascontiguousarray(keys, dtype=np.uint64),
+                            np.ascontiguousarray(rows, dtype=np.int64), float(size),
+                            float(min_leg), float(max_leg),
+                            np.ascontiguousarray(pose_std, dtype=np.float64), landmarks, start,
+                            waypoints, start_true))

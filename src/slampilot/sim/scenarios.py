@@ -8,7 +8,8 @@ layouts (``noise.streams``):
   ``eps_meas[s, l, k, j]`` the measurement of landmark ``j`` at that step;
 * ``"counter"``: one key per scenario, ``noise_keys[s]``, from which the kernel computes the
   normals of each (leg, step, landmark) when it needs them (:mod:`slampilot.sim.counter_noise`);
-  the tables are then zero-length placeholders.
+  the tables are then one-row placeholders, and the world (landmarks, start, waypoints, true
+  start) comes from the trial's key too, in one compiled call for many trials.
 
 Every controller driven on the same scenario sees the same landmarks and the same noise either
 way, so differences between them are the controllers'.
@@ -26,7 +27,7 @@ from ..models.geometry import wrap_angle
 from ..models.obstacles import read_obstacle_file, sample_discs
 from ..models.world import MAX_TRIES, sample_landmarks, sample_pose, sample_waypoints
 from . import memory
-from .counter_noise import draw_key, tables
+from .counter_noise import MAX_LANDMARKS, draw_key, fill_worlds, tables
 from .params import max_steps, stream_steps
 
 
@@ -155,6 +156,10 @@ class Scenarios:
         """One scenario per generator in ``rngs``, each drawn from its own generator only."""
         N = cfg.world.landmarks if n_landmarks is None else n_landmarks
         S = len(rngs)
+        if cfg.noise.streams == "counter":
+            # The trial's key is its generator's first draw; everything else comes from it.
+            return cls.from_keys(cfg, np.array([draw_key(r) for r in rngs], dtype=np.uint64),
+                                 legs, extra_waypoints, N)
         # One trial's draw is a temporary before it is copied in.
         check_noise_memory(cfg, S, legs, N, extra=min(S, 1))
         out = cls.empty(cfg, S, legs, extra_waypoints, N)
@@ -162,6 +167,51 @@ class Scenarios:
             out.draw(cfg, i, rng)
         out.obstacles = world_obstacles(cfg, rngs, out.landmarks, out.start, out.start_true)
         return out
+
+    @classmethod
+    def from_keys(cls, cfg: Config, keys, legs: int, extra_waypoints: int = 0,
+                  n_landmarks: int | None = None) -> "Scenarios":
+        """One counter-noise scenario per key (``noise.streams = "counter"``): its world from
+        the key (:func:`~slampilot.sim.counter_noise.fill_worlds`), its noise key the key
+        itself, its obstacles (``obstacles.count`` or ``obstacles.file``) from a generator
+        seeded with the key.
+
+        Parameters
+        ----------
+        keys : (S,) uint64
+            E.g. :func:`~slampilot.sim.counter_noise.trial_keys` for evaluation trials.
+        """
+        if cfg.noise.streams != "counter":
+            raise ConfigError("Scenarios.from_keys: needs noise.streams = \"counter\"")
+        N = cfg.world.landmarks if n_landmarks is None else int(n_landmarks)
+        keys = np.ascontiguousarray(keys, dtype=np.uint64).ravel()
+        check_noise_memory(cfg, len(keys), legs, N)
+        out = cls.empty(cfg, len(keys), legs, extra_waypoints, N)
+        out.fill_from_keys(cfg, np.arange(len(keys)), keys)
+        if cfg.obstacles.file or cfg.obstacles.count:
+            rngs = [np.random.default_rng(int(k)) for k in keys]
+            out.obstacles = world_obstacles(cfg, rngs, out.landmarks, out.start, out.start_true)
+        return out
+
+    def fill_from_keys(self, cfg: Config, rows, keys) -> None:
+        """Make scenarios ``rows`` the counter trials of ``keys`` in place: their worlds from
+        the keys, and the keys as their noise keys (obstacles are not redrawn)."""
+        if self.noise_keys is None:
+            raise ConfigError("Scenarios.fill_from_keys: these scenarios have noise tables")
+        if self.landmarks.shape[1] > MAX_LANDMARKS or self.waypoints.shape[1] > MAX_LANDMARKS:
+            raise ConfigError(f"noise.streams = \"counter\": at most {MAX_LANDMARKS} landmarks "
+                              f"and waypoints a trial")
+        rows = np.asarray(rows, dtype=np.int64)
+        m = cfg.mdp
+        bad = fill_worlds(keys, rows, cfg.world.size, m.min_leg, m.max_leg,
+                          m.initial_pose_std, self.landmarks, self.start, self.waypoints,
+                          self.start_true)
+        if bad >= 0:
+            raise ConfigError(f"config: no waypoint {m.min_leg:g} to {m.max_leg:g} m from the one "
+                              f"before lies inside the {cfg.world.size:g} m world after "
+                              f"{MAX_TRIES} draws; lower mdp.min_leg and mdp.max_leg or raise "
+                              f"world.size")
+        self.noise_keys[rows] = keys
 
     @classmethod
     def empty(cls, cfg: Config, count: int, legs: int, extra_waypoints: int,
@@ -181,8 +231,11 @@ class Scenarios:
         every seeded result: landmarks, start, waypoints, noise (the tables' motion, then
         measurement normals, or the counter key), true start).
 
-        The landmarks, start and waypoints are the same under either noise layout; the noise
-        and the true start, drawn after it, are not."""
+        Under counter noise the trial's key is ``rng``'s first draw and the rest comes from the
+        key (:meth:`fill_from_keys`)."""
+        if self.noise_keys is not None:
+            self.fill_from_keys(cfg, [i], np.array([draw_key(rng)], dtype=np.uint64))
+            return
         W = cfg.world.size
         self.landmarks[i] = sample_landmarks(rng, self.landmarks.shape[1], W)
         self.start[i] = sample_pose(rng, W)
