@@ -236,3 +236,37 @@ def test_training_with_counter_noise_is_seeded_and_redraws_keys_per_rollout(tmp_
 def test_bad_streams_value_is_a_config_error():
     with pytest.raises(ConfigError, match="noise.streams"):
         Config().with_overrides(["noise.streams=lazy"])
+
+
+def test_commands_run_on_counter_trials(tmp_path, capsys):
+    """``evaluate``-style comparisons, ``drive`` and ``explore`` (with obstacles) on counter
+    trials: seeded, finite, and the evaluation's trials are the keyed ones."""
+    import json
+
+    from slampilot.cli import main
+    from slampilot.controllers import HandController
+    from slampilot.evaluation import compare, evaluation_scenarios
+    from slampilot.controllers import from_spec
+    from slampilot.exploration.explore import explore
+    from slampilot.exploration.planners import planner_from_name
+
+    cfg = COUNTER.with_overrides(["psdp.horizon=2"])
+    sets = evaluation_scenarios(cfg, 12, 2, (5, 15), 3, cfg.lookahead)
+    assert all(s.counter for s in sets)
+    assert np.array_equal(sets[1].noise_keys, trial_keys(3, 15, np.arange(6)))
+    runs = [compare([HandController()], cfg, 12, 2, (5, 15), 3) for _ in range(2)]
+    for res_a, res_b in zip(runs[0].results["hand"], runs[1].results["hand"]):
+        assert np.all(np.isfinite(res_a.pose_uncertainty)) and np.all(res_a.pose_nees > 0)
+        assert np.array_equal(res_a.pose_error_sq, res_b.pose_error_sq)
+
+    out = tmp_path / "d.json"
+    assert main(["drive", "--set", "noise.streams=counter", "--controller", "hand", "--legs", "2",
+                 "--seed", "4", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["pose_uncertainty"] > 0 and np.isfinite(d["pose_error_sq"])
+
+    ecfg = COUNTER.with_overrides(["obstacles.count=5"])
+    a, b = (explore(ecfg, planner_from_name("frontier", ecfg), from_spec("hand", ecfg), 45.0, 1)
+            for _ in range(2))
+    assert a.path_length_m > 0 and a.coverage > 0
+    assert (a.pose_error_sq, a.map_sse, a.coverage) == (b.pose_error_sq, b.map_sse, b.coverage)
