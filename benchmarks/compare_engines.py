@@ -12,7 +12,8 @@ ratio, and whether the two engines' results are the same bit for bit (means, cov
 true poses, steps, failures, distances, rewards).
 
 ``--train 1,4`` also runs ``slampilot train`` of the paper's protocol with horizon 1 and 4 in
-both trees (all cores, the defaults otherwise), and compares the wall time and the policy
+both trees (all cores, the defaults otherwise; alternating, ``--rounds`` times each, the best
+wall time kept), and compares the wall time and the policy
 files: their bytes, and their content (every array member byte for byte, and the header with
 each stored config read as the library reads it, so a config key added since the base, at its
 default, does not count as a difference).
@@ -157,10 +158,11 @@ def run(args, horizons) -> int:
                       + ("identical bit for bit" if all(bits.values())
                          else f"DIFFER: {bits}"))
             for h in horizons:
-                secs, files = {}, {}
-                for name, tree in trees.items():
-                    files[name] = tmp / f"{name}_T{h}.policy"
-                    secs[name] = train(tree, h, files[name])
+                secs, files = {"base": float("inf"), "head": float("inf")}, {}
+                for _ in range(args.rounds):  # alternating, best kept
+                    for name, tree in trees.items():
+                        files[name] = tmp / f"{name}_T{h}.policy"
+                        secs[name] = min(secs[name], train(tree, h, files[name]))
                 same = files["base"].read_bytes() == files["head"].read_bytes()
                 content = same_policy_content(files["base"], files["head"])
                 result["train"][str(h)] = {"base_s": secs["base"], "head_s": secs["head"],

@@ -347,6 +347,24 @@ def test_workers_die_with_their_parent_and_ignore_ctrl_c():
         assert _stat(info["pid"]) is None or _stat(info["pid"])[0] in "ZXx"  # joined
 
 
+@pytest.mark.slow
+def test_started_workers_are_set_up_before_the_first_map():
+    """``start`` spawns the workers (and has them load the kernel) ahead of the first map, which
+    then runs on those same processes, set up as always."""
+    ex = LocalProcesses(2)
+    try:
+        ex.start()
+        spawned = set((ex.pool._processes or {}).keys())
+        assert spawned
+        infos = list(ex.map(_worker_setup, [(i,) for i in range(4)]))
+        assert {info["pid"] for info in infos} <= set(ex.pool._processes.keys())
+        assert spawned <= set(ex.pool._processes.keys())
+    finally:
+        ex.close()
+    for info in infos:
+        assert info["ppid"] == os.getpid() and info["sigint"] and info["numba_threads"] == 1
+
+
 WATCHDOG_SCRIPT = '''
 import json, sys, threading
 from slampilot.learning.executors import LocalProcesses

@@ -106,6 +106,20 @@ def _sigint_blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def _warm_worker(threads=None) -> None:
+    """Import the training code and load the leg kernel (from numba's cache): a worker's start-up,
+    done while the parent is still busy with its own."""
+    import numpy as np
+
+    from ..config import Config
+    from ..sim import BatchState, LegSimulator, Scenarios
+    from . import psdp  # noqa: F401
+
+    cfg = Config()
+    sc = Scenarios.sample(cfg, 0, 1, 1)
+    LegSimulator(cfg, threads=threads).run(BatchState.fresh(cfg, sc), sc, 0, np.zeros(1, int))
+
+
 class InProcess:
     """Runs chunks here, one after another, on ``threads`` numba threads (default: all)."""
 
@@ -151,6 +165,14 @@ class LocalProcesses:
                                             initializer=_init_worker,
                                             initargs=(os.getpid(), death_signal))
         return self.pool
+
+    def start(self) -> None:
+        """Spawn the workers now and have them import and load the kernel, so that their
+        start-up (about 2 s) overlaps whatever this process does before the first :meth:`map`."""
+        pool = self._start()
+        with _sigint_blocked():  # workers are spawned by submit
+            for _ in range(self.n):
+                pool.submit(_warm_worker, 1)
 
     def map(self, fn, args_list):
         from concurrent.futures import as_completed

@@ -118,10 +118,6 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
     out = Path(out)
     check_training_outputs(out, inputs)
     check_chunk_memory(cfg)
-    # Imported now rather than inside the first SVM fit: CPython ends with SIGINT (status -2,
-    # not the 130 of the command line's message) when a Ctrl-C lands in this import (in a
-    # namedtuple's eval), even though it is caught.
-    import sklearn.svm  # noqa: F401
 
     ckpt = _Checkpointed(out, cfg, resume, on_chunk)
     try:
@@ -129,6 +125,13 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
         executor = None
         try:
             executor = make_executor(workers, scheduler)
+            if hasattr(executor, "start"):
+                executor.start()  # local workers start up while this process imports
+            # Imported now rather than inside the first SVM fit: CPython ends with SIGINT
+            # (status -2, not the 130 of the command line's message) when a Ctrl-C lands in this
+            # import (in a namedtuple's eval), even though it is caught.
+            import sklearn.svm  # noqa: F401
+
             policy = run_psdp(cfg, executor, store=ckpt, callback=callback, log=log)
         except BaseException:
             # A run that fails before finishing any chunk (e.g. an unreachable scheduler)
