@@ -63,6 +63,9 @@ MAX_TRIES = 100_000
 :data:`slampilot.models.world.MAX_TRIES`)."""
 
 _SLOT_LANDMARKS, _SLOT_START, _SLOT_TRUE_START, _SLOT_WAYPOINTS = 0, 1, 2, 16
+
+MAX_WAYPOINTS = (1 << SLOT_BITS) - _SLOT_WAYPOINTS
+"""Trials of more waypoints than this cannot use counter noise."""
 _TRIAL_TAG = np.uint64(0xE7A1)  # trial_seed's tag: evaluation trials
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)

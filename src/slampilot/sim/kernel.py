@@ -158,11 +158,11 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
 
     ``landmarks`` (N, 2) is the leg's world and ``discs`` (K, 3) its obstacles, ``em`` (M, 2)
     and ``ez`` (M, N, 2) its noise tables; with ``counter`` the noise is instead leg ``leg``'s
-    of the stream keyed ``key`` (uint64), and the tables are not read; ``work`` (WORK_ROWS, D), ``pts``
-    (SPLINE_RESOLUTION, 2) and ``cum`` (SPLINE_RESOLUTION,) are scratch space (this function
-    allocates nothing: it is compiled without reference counting).  Returns ``(steps, failed,
-    distance travelled, left the corridor, collided, largest distance from the corridor's
-    centre line)``.
+    of the stream keyed ``key`` (uint64), and the tables are not read.  ``work``
+    (WORK_ROWS, D), ``pts`` (SPLINE_RESOLUTION, 2) and ``cum`` (SPLINE_RESOLUTION,) are
+    scratch space (this function allocates nothing: it is compiled without reference
+    counting).  Returns ``(steps, failed, distance travelled, left the corridor, collided,
+    largest distance from the corridor's centre line)``.
 
     A true step that would end inside an obstacle is a collision: the robot stays where it
     was (the filter, which only knows the commands, still predicts the motion), the step's

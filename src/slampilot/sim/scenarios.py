@@ -27,7 +27,7 @@ from ..models.geometry import wrap_angle
 from ..models.obstacles import read_obstacle_file, sample_discs
 from ..models.world import MAX_TRIES, sample_landmarks, sample_pose, sample_waypoints
 from . import memory
-from .counter_noise import MAX_LANDMARKS, draw_key, fill_worlds, tables
+from .counter_noise import MAX_LANDMARKS, MAX_WAYPOINTS, draw_key, fill_worlds, tables
 from .params import max_steps, stream_steps
 
 
@@ -198,9 +198,9 @@ class Scenarios:
         the keys, and the keys as their noise keys (obstacles are not redrawn)."""
         if self.noise_keys is None:
             raise ConfigError("Scenarios.fill_from_keys: these scenarios have noise tables")
-        if self.landmarks.shape[1] > MAX_LANDMARKS or self.waypoints.shape[1] > MAX_LANDMARKS:
+        if self.landmarks.shape[1] > MAX_LANDMARKS or self.waypoints.shape[1] > MAX_WAYPOINTS:
             raise ConfigError(f"noise.streams = \"counter\": at most {MAX_LANDMARKS} landmarks "
-                              f"and waypoints a trial")
+                              f"and {MAX_WAYPOINTS} waypoints a trial")
         rows = np.asarray(rows, dtype=np.int64)
         m = cfg.mdp
         bad = fill_worlds(keys, rows, cfg.world.size, m.min_leg, m.max_leg,
