@@ -365,6 +365,21 @@ def test_started_workers_are_set_up_before_the_first_map():
         assert info["ppid"] == os.getpid() and info["sigint"] and info["numba_threads"] == 1
 
 
+@pytest.mark.slow
+def test_started_workers_are_stopped_by_close_before_any_map():
+    """A run refused (or interrupted) after ``start`` and before its first map does not wait for
+    the workers' start-up: ``close`` stops them."""
+    ex = LocalProcesses(2)
+    ex.start()
+    procs = list((ex.pool._processes or {}).values())
+    assert procs
+    ex.close()
+    assert ex.pool is None
+    for p in procs:
+        p.join(timeout=10)
+        assert not p.is_alive()
+
+
 WATCHDOG_SCRIPT = '''
 import json, sys, threading
 from slampilot.learning.executors import LocalProcesses

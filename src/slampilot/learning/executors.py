@@ -150,6 +150,7 @@ class LocalProcesses:
         self.name = f"{self.n} local processes"
         self.pool = None
         self._mapping = 0  # maps started and not yet finished
+        self._warming = False  # started, and no map yet: nothing of the caller's is running
 
     def _start(self):
         import multiprocessing as mp
@@ -173,11 +174,13 @@ class LocalProcesses:
         with _sigint_blocked():  # workers are spawned by submit
             for _ in range(self.n):
                 pool.submit(_warm_worker, 1)
+        self._warming = True
 
     def map(self, fn, args_list):
         from concurrent.futures import as_completed
 
         pool = self._start()
+        self._warming = False
         self._mapping += 1
         finished = False
         try:
@@ -194,7 +197,7 @@ class LocalProcesses:
 
     def _stop(self):
         """Stop the workers now (chunks in flight are lost) and shut the pool down."""
-        pool, self.pool, self._mapping = self.pool, None, 0
+        pool, self.pool, self._mapping, self._warming = self.pool, None, 0, False
         if pool is None:
             return
         # Futures are not cancelled one by one: the pool's manager thread could then fail on
@@ -209,8 +212,9 @@ class LocalProcesses:
 
     def close(self):
         """Shut the pool down: wait for its workers to exit, or stop them when a :meth:`map` is
-        still under way (its caller gave up on it, e.g. after an interrupt)."""
-        if self._mapping:
+        still under way (its caller gave up on it, e.g. after an interrupt) or none has run
+        since :meth:`start` (the run was refused before its work)."""
+        if self._mapping or self._warming:
             self._stop()
         elif self.pool is not None:
             pool, self.pool = self.pool, None
