@@ -23,7 +23,8 @@ from slampilot.models.splines import ActionSet  # noqa: E402
 
 T2 = Config().with_overrides(["psdp.horizon=2"])
 T2_COUNTER = T2.with_overrides(["noise.streams=counter"])  # noise computed from one key a trial
-FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas", "start_true")
+FIELDS = ("landmarks", "start", "waypoints", "eps_motion", "eps_meas", "start_true", "obstacles")
+T2_OBSTACLES = T2.with_overrides(["obstacles.count=8", "obstacles.max_radius=3"])
 
 
 def same_scenarios(a, b) -> None:
@@ -98,11 +99,13 @@ def test_later_resets_run_the_next_episodes_of_the_seed():
     assert info["episode"] == 0 and np.array_equal(env.batch.scenarios.landmarks, first)
 
 
-@pytest.mark.parametrize("cfg", [T2, T2_COUNTER], ids=["tables", "counter"])
+@pytest.mark.parametrize("cfg", [T2, T2_COUNTER, T2_OBSTACLES,
+                                 T2_OBSTACLES.with_overrides(["noise.streams=counter"])],
+                         ids=["tables", "counter", "obstacles", "obstacles-counter"])
 def test_episodes_are_evaluate_trials(cfg):
     """Episode j over counts (5, 10) is evaluate's trial j // 2 of count (5, 10)[j % 2] (for a
     policy of the config's lookahead), and an episode driven with the policy's action ends where
-    evaluate's drive of it does, with either noise layout."""
+    evaluate's drive of it does, with either noise layout, with obstacles too."""
     seed, counts = 21, (5, 10)
     env = envs.LegEnv(cfg, landmarks=counts)
     sets = evaluation_scenarios(cfg, 4, 2, counts, seed, cfg.lookahead)
@@ -118,6 +121,8 @@ def test_episodes_are_evaluate_trials(cfg):
         res = comp.results["constant"][j % 2]
         for m in ("pose_uncertainty", "map_uncertainty", "pose_error_sq", "map_sse"):
             assert info[m] == getattr(res, m)[j // 2], m
+    if cfg.obstacles.count:
+        assert env.batch.scenarios.obstacles.shape == (1, 8, 3)
 
 
 def test_continuous_env_on_the_grid_is_the_discrete_env():

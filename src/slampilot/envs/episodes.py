@@ -24,7 +24,7 @@ from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
 from ..models.features import features
 from ..sim.counter_noise import trial_keys
-from ..sim.scenarios import Scenarios, check_noise_memory, trial_seed
+from ..sim.scenarios import Scenarios, check_noise_memory, obstacle_generators, trial_seed
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 
@@ -36,7 +36,8 @@ and the truth; see :meth:`slampilot.sim.state.BatchState.metrics`)."""
 DRAWS_PER_THREAD = 16
 """Scenarios drawn per thread at least (fewer are drawn on the calling thread)."""
 
-LEG_FIELDS = ("steps", "failed", "distance", "uncertainty_before", "uncertainty_after")
+LEG_FIELDS = ("steps", "failed", "distance", "uncertainty_before", "uncertainty_after",
+              "collided", "corridor_exit")
 """What an environment's ``info`` carries about the leg just driven."""
 
 
@@ -146,15 +147,20 @@ class EpisodeBatch:
                                                   ns[0])
         if sc.counter:
             # Every episode's world and noise key in one compiled call.
-            sc.fill_from_keys(self.cfg, np.arange(B), trial_keys(seeds, ns, trials))
+            keys = trial_keys(seeds, ns, trials)
+            sc.fill_from_keys(self.cfg, np.arange(B), keys)
+            rngs = obstacle_generators(self.cfg, keys)
         else:
-            self._draw(sc, [trial_seed(s, n, t) for s, n, t in zip(seeds, ns, trials)])
+            rngs = self._draw(sc, [trial_seed(s, n, t) for s, n, t in zip(seeds, ns, trials)])
+        # The obstacles evaluate's trials have, from the same generators after the same draws.
+        sc.draw_obstacles(self.cfg, rngs)
         self.state = BatchState.fresh(self.cfg, sc)
         self.leg = 0
         self.landmark_count = np.array(ns, dtype=np.int64)
 
-    def _draw(self, sc: Scenarios, seeds) -> None:
-        """Draw scenario ``b`` from ``seeds[b]``, for every b, on the kernel's thread count.
+    def _draw(self, sc: Scenarios, seeds) -> list:
+        """Draw scenario ``b`` from ``seeds[b]``, for every b, on the kernel's thread count;
+        returns the generators, each after its scenario's draws.
 
         The noise of a leg takes longer to draw than the leg takes to drive, and NumPy's
         generators release the GIL while they fill an array: threads (each scenario from its
@@ -165,13 +171,15 @@ class EpisodeBatch:
         B = len(seeds)
         workers = min(self.sim.threads or numba.get_num_threads(), B // DRAWS_PER_THREAD)
 
+        rngs = [np.random.default_rng(s) for s in seeds]
+
         def draw(lo: int, hi: int) -> None:
             for b in range(lo, hi):
-                sc.draw(self.cfg, b, np.random.default_rng(seeds[b]))
+                sc.draw(self.cfg, b, rngs[b])
 
         if workers < 2:
             draw(0, B)
-            return
+            return rngs
         if self._pool is None or self._pool_size != workers:
             from concurrent.futures import ThreadPoolExecutor
 
@@ -181,6 +189,7 @@ class EpisodeBatch:
         edges = np.linspace(0, B, workers + 1).astype(int)
         for f in [self._pool.submit(draw, lo, hi) for lo, hi in zip(edges[:-1], edges[1:])]:
             f.result()
+        return rngs
 
     def close(self) -> None:
         """Stop the drawing threads."""
@@ -217,6 +226,8 @@ class EpisodeBatch:
         info["distance"] = out.distance
         info["uncertainty_before"] = out.uncertainty_before
         info["uncertainty_after"] = out.uncertainty_after
+        info["collided"] = out.collided  # with obstacles (obstacles.count or obstacles.file)
+        info["corridor_exit"] = out.corridor_exit  # checked when obstacles.corridor_penalty > 0
         info["leg"] = np.full(len(self.state), self.leg, dtype=np.int64)
         info["landmarks"] = self.landmark_count.copy()
         return StepResult(out.reward, self.leg >= self.legs, info)

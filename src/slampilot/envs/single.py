@@ -105,7 +105,7 @@ class LegEnv(gym.Env):
     ((3,), 160)
     >>> obs, reward, terminated, truncated, info = env.step(17)
     >>> terminated, sorted(info)[:3]
-    (True, ['distance', 'failed', 'heading_error_sq'])
+    (True, ['collided', 'corridor_exit', 'distance'])
     """
 
     metadata = {"render_modes": []}

@@ -165,7 +165,7 @@ class Scenarios:
         out = cls.empty(cfg, S, legs, extra_waypoints, N)
         for i, rng in enumerate(rngs):
             out.draw(cfg, i, rng)
-        out.obstacles = world_obstacles(cfg, rngs, out.landmarks, out.start, out.start_true)
+        out.draw_obstacles(cfg, rngs)
         return out
 
     @classmethod
@@ -188,10 +188,13 @@ class Scenarios:
         check_noise_memory(cfg, len(keys), legs, N)
         out = cls.empty(cfg, len(keys), legs, extra_waypoints, N)
         out.fill_from_keys(cfg, np.arange(len(keys)), keys)
-        if cfg.obstacles.file or cfg.obstacles.count:
-            rngs = [np.random.default_rng(int(k)) for k in keys]
-            out.obstacles = world_obstacles(cfg, rngs, out.landmarks, out.start, out.start_true)
+        out.draw_obstacles(cfg, obstacle_generators(cfg, keys))
         return out
+
+    def draw_obstacles(self, cfg: Config, rngs) -> None:
+        """The worlds' obstacles from the generators ``rngs`` (one per scenario, after every
+        other draw of the scenario): see :func:`world_obstacles`."""
+        self.obstacles = world_obstacles(cfg, rngs, self.landmarks, self.start, self.start_true)
 
     def fill_from_keys(self, cfg: Config, rows, keys) -> None:
         """Make scenarios ``rows`` the counter trials of ``keys`` in place: their worlds from
@@ -282,6 +285,14 @@ class Scenarios:
                          self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx],
                          self.obstacles[idx],
                          None if self.noise_keys is None else self.noise_keys[idx])
+
+
+def obstacle_generators(cfg: Config, keys) -> list:
+    """The generators a counter trial's obstacles come from: one seeded with each key (none
+    made when the config has no obstacles)."""
+    if not cfg.obstacles.file and cfg.obstacles.count == 0:
+        return [None] * len(keys)
+    return [np.random.default_rng(int(k)) for k in keys]
 
 
 def sample_true_start(rng: np.random.Generator, start, std) -> np.ndarray:
