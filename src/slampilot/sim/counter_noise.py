@@ -47,10 +47,9 @@ SLOT_BITS = 16
 """Bits of a slot's index: at most ``2**16 - 2`` landmarks."""
 
 LOOK_STEP = (1 << STEP_BITS) - 1
-"""The step index of the look a fresh robot takes before it moves (no leg reaches it)."""
-
-MAX_STEPS = LOOK_STEP
-"""Legs of more steps than this cannot use counter noise (their addresses would collide)."""
+"""The step index of the look a fresh robot takes before it moves.  No leg of the action set
+reaches it; a longer one (spline parameters of its own) reads the noise of its steps again
+from step 0 past it, as a table is read again past its length."""
 
 MAX_LANDMARKS = (1 << SLOT_BITS) - 2
 """Worlds of more landmarks than this cannot use counter noise."""
@@ -66,6 +65,7 @@ _SLOT_LANDMARKS, _SLOT_START, _SLOT_TRUE_START, _SLOT_WAYPOINTS = 0, 1, 2, 16
 
 MAX_WAYPOINTS = (1 << SLOT_BITS) - _SLOT_WAYPOINTS
 """Trials of more waypoints than this cannot use counter noise."""
+
 _TRIAL_TAG = np.uint64(0xE7A1)  # trial_seed's tag: evaluation trials
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
