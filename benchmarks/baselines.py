@@ -89,6 +89,17 @@ def keep_policy(keep: Path | None, T: int, name: str, policy) -> None:
             sys.exit(f"baselines: cannot save into --keep {keep}: {e.strerror or e}")
 
 
+def write_results(path: Path, r: dict) -> None:
+    """Write one run's results to ``path`` whole or not at all (a temporary file beside it,
+    then renamed); an OS error ends the script in one line."""
+    tmp = path.with_suffix(".json.tmp")
+    try:
+        tmp.write_text(json.dumps(r, indent=1))
+        tmp.replace(path)
+    except OSError as e:
+        sys.exit(f"baselines: cannot write {path}: {e.strerror or e}")
+
+
 SETTINGS = DeepRLSettings(gradient_steps=8)
 """The deep-RL learners' settings in every run of this script."""
 
@@ -128,9 +139,7 @@ def extend_horizon(path: Path, learners, say, keep: Path | None = None) -> None:
     r["learners"] = [label(a, c) for a, c in LEARNERS
                      if label(a, c) in r["learners"] or (a, c) in new]
     r.setdefault("extensions", []).append([label(a, c) for a, c in new])
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(r, indent=1))
-    tmp.replace(path)
+    write_results(path, r)
     say(f"extended {path}")
 
 
@@ -188,9 +197,7 @@ def add_psdp_variant(T: int, labels: str, say, keep: Path | None = None) -> None
     keep_policy(keep, T, name, pol)
     r["final"][name] = judge(cfg, {name: pol}, r["trials"], T, single=True)[name]
     r["wall_s"][name] = wall
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(r, indent=1))
-    tmp.replace(path)
+    write_results(path, r)
 
 
 def summary(res: dict) -> dict:
@@ -638,9 +645,7 @@ def main(argv=None) -> None:
             r = run_horizon(T, args.scale, args.trials, say, args.keep, learners)
             r["suffix"] = args.suffix
             out = RESULTS / f"baselines_T{T}{args.suffix}.json"
-            tmp = out.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(r, indent=1))
-            tmp.replace(out)
+            write_results(out, r)
             say(f"wrote {out}")
     found = [json.loads(p.read_text()) for p in sorted(RESULTS.glob("baselines_T*.json"))]
     write_doc(found)

@@ -27,7 +27,6 @@ are the tables layout's trials can reach against the kernel alone.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 
@@ -173,8 +172,15 @@ def main(argv=None) -> dict:
     print(f"  bound from the draws alone / engine kernel: "
           f"{res['draw_bound_over_engine_kernel']:.2f}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        from slampilot.errors import SlampilotError
+        from slampilot.fileio import atomic_write_json, describe_os_error
+
+        try:
+            atomic_write_json(args.json, res)  # whole or not at all
+        except OSError as exc:
+            raise SystemExit(f"env_speed: cannot write {args.json}: {describe_os_error(exc)}")
+        except SlampilotError as exc:
+            raise SystemExit(f"env_speed: {exc}")
     return res
 
 

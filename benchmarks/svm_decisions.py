@@ -68,11 +68,9 @@ def main(argv=None) -> int:
             sv = clf.support_vectors
             X = np.ascontiguousarray(sv[rng.integers(0, len(sv), args.states)]
                                      + 0.3 * rng.standard_normal((args.states, sv.shape[1])))
-            # The kernel's layouts, built from the classifier's public arrays as it builds them.
-            arrays = (np.ascontiguousarray(clf.support_vectors.T),
-                      np.ascontiguousarray(clf.dual_coef.T), clf.intercept,
-                      np.concatenate([[0], np.cumsum(clf.n_support)]).astype(np.int64),
-                      clf.gamma)
+            svT, coefT, starts = head.kernel_layouts(clf.support_vectors, clf.dual_coef,
+                                                     clf.n_support)
+            arrays = (svT, coefT, clf.intercept, starts, clf.gamma)
             a, b, one = (np.empty(args.states, np.int64), np.empty(args.states, np.int64),
                          np.empty(1, np.int64))
             base.ovo_predict(X, *arrays, a)

@@ -34,6 +34,20 @@ def frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def kernel_layouts(support_vectors, dual_coef, n_support):
+    """The arrays :func:`ovo_predict` reads, from a classifier's public ones: features-major
+    support vectors and SV-major coefficients (its innermost loops then run along contiguous
+    memory, and so in SIMD) and each class's first support vector.
+
+    Returns
+    -------
+    svT : (F, L), coefT : (L, C - 1), starts : (C + 1,) int64
+    """
+    return (np.ascontiguousarray(np.asarray(support_vectors).T),
+            np.ascontiguousarray(np.asarray(dual_coef).T),
+            np.concatenate([[0], np.cumsum(n_support)]).astype(np.int64))
+
+
 @dataclass(frozen=True, eq=False)
 class OneStepClassifier:
     """A fitted RBF-kernel SVC, one-vs-one, frozen into arrays (libsvm's own layout).
@@ -142,11 +156,10 @@ class OneStepClassifier:
         setf("intercept", frozen(intercept))
         setf("gamma", gamma)
         setf("n_features", n_features)
-        # Layouts for the compiled kernel: features-major support vectors and SV-major
-        # coefficients make its innermost loops contiguous (and so SIMD).
-        setf("_svT", np.ascontiguousarray(sv.T))
-        setf("_coefT", np.ascontiguousarray(coef.T))
-        setf("_starts", np.concatenate([[0], np.cumsum(n_support)]).astype(np.int64))
+        svT, coefT, starts = kernel_layouts(sv, coef, n_support)
+        setf("_svT", svT)
+        setf("_coefT", coefT)
+        setf("_starts", starts)
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod

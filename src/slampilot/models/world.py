@@ -42,13 +42,19 @@ def sample_waypoints(rng: np.random.Generator, start, k: int, min_leg: float, ma
             if 0.0 <= p[0] <= size and 0.0 <= p[1] <= size:
                 break
         else:
-            raise ConfigError(f"config: no waypoint {min_leg:g} to {max_leg:g} m from "
-                              f"({prev[0]:.3g}, {prev[1]:.3g}) lies inside the {size:g} m world "
-                              f"after {MAX_TRIES} draws; lower mdp.min_leg and mdp.max_leg or "
-                              f"raise world.size")
+            raise no_waypoint_error(min_leg, max_leg, size,
+                                    f"({prev[0]:.3g}, {prev[1]:.3g})")
         out[i] = p
         prev = p
     return out
+
+
+def no_waypoint_error(min_leg: float, max_leg: float, size: float, origin: str) -> ConfigError:
+    """The error of a waypoint that :data:`MAX_TRIES` draws did not place ``min_leg`` to
+    ``max_leg`` from ``origin`` (a description of the point before) inside the world."""
+    return ConfigError(f"config: no waypoint {min_leg:g} to {max_leg:g} m from {origin} lies "
+                       f"inside the {size:g} m world after {MAX_TRIES} draws; lower mdp.min_leg "
+                       f"and mdp.max_leg or raise world.size")
 
 
 def inside(points, size: float) -> np.ndarray:

@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from ..models.geometry import wrap
+from ..models.world import MAX_TRIES
 
 STEP_BITS = 20
 """Bits of a step's index in an address: a leg of at most ``2**20 - 1`` steps."""
@@ -56,10 +57,6 @@ MAX_LANDMARKS = (1 << SLOT_BITS) - 2
 
 WORLD_LEG = (1 << 27) - 1
 """The leg index of a trial's world draws (no trial has this many legs)."""
-
-MAX_TRIES = 100_000
-"""Draws of one waypoint before :func:`fill_worlds` gives up (as
-:data:`slampilot.models.world.MAX_TRIES`)."""
 
 _SLOT_LANDMARKS, _SLOT_START, _SLOT_TRUE_START, _SLOT_WAYPOINTS = 0, 1, 2, 16
 
@@ -113,12 +110,9 @@ def normal_pair(key, leg, step, slot):
     ``key`` is a uint64; ``leg``, ``step`` and ``slot`` are integers >= 0 below
     ``2**27``, ``2**STEP_BITS`` and ``2**SLOT_BITS``.  Returns ``(z0, z1)``, float64.
     """
-    i = _address(leg, step, slot) << np.uint64(1)
-    h1 = splitmix64(key, i)
-    h2 = splitmix64(key, i | np.uint64(1))
-    # u1 in (0, 1] (the log is finite), u2 in [0, 1): 53-bit uniforms.
-    u1 = (np.float64(h1 >> np.uint64(11)) + 1.0) * _INV_2_53
-    u2 = np.float64(h2 >> np.uint64(11)) * _INV_2_53
+    u0, u2 = uniform_pair(key, leg, step, slot)
+    # u1 in (0, 1], so the log is finite; the sum is exact (u0 is a multiple of 2**-53).
+    u1 = u0 + _INV_2_53
     r = np.sqrt(-2.0 * np.log(u1))
     a = _TWO_PI * u2
     return r * np.cos(a), r * np.sin(a)
@@ -251,7 +245,8 @@ def fill_worlds(keys, rows, size: float, min_leg: float, max_leg: float, pose_st
     Returns
     -------
     int
-        -1, or the first row whose waypoint could not be placed in :data:`MAX_TRIES` draws.
+        -1, or the first row whose waypoint could not be placed in
+        :data:`slampilot.models.world.MAX_TRIES` draws.
     """
     return int(_fill_worlds(np.ascontiguousarray(keys, dtype=np.uint64),
                             np.ascontiguousarray(rows, dtype=np.int64), float(size),

@@ -25,7 +25,8 @@ from ..config import Config
 from ..errors import ArgumentError, ConfigError
 from ..models.geometry import wrap_angle
 from ..models.obstacles import read_obstacle_file, sample_discs
-from ..models.world import MAX_TRIES, sample_landmarks, sample_pose, sample_waypoints
+from ..models.world import (MAX_TRIES, no_waypoint_error, sample_landmarks, sample_pose,
+                            sample_waypoints)
 from . import memory
 from .counter_noise import MAX_LANDMARKS, MAX_WAYPOINTS, draw_key, fill_worlds, tables
 from .params import max_steps, stream_steps
@@ -210,10 +211,7 @@ class Scenarios:
                           m.initial_pose_std, self.landmarks, self.start, self.waypoints,
                           self.start_true)
         if bad >= 0:
-            raise ConfigError(f"config: no waypoint {m.min_leg:g} to {m.max_leg:g} m from the one "
-                              f"before lies inside the {cfg.world.size:g} m world after "
-                              f"{MAX_TRIES} draws; lower mdp.min_leg and mdp.max_leg or raise "
-                              f"world.size")
+            raise no_waypoint_error(m.min_leg, m.max_leg, cfg.world.size, "the one before")
         self.noise_keys[rows] = keys
 
     @classmethod
