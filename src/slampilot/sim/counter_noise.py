@@ -3,8 +3,8 @@
 With ``noise.streams = "tables"`` (the default) every trial carries pre-drawn standard-normal
 tables, ``legs x M x (N + 1) x 2`` of them (:class:`~slampilot.sim.scenarios.Scenarios`),
 although a leg reads only the rows of the steps it drives and, at each of those, the entries
-of the landmarks in view: about one in twenty.  Drawing those tables costs more than driving
-the legs (``docs/benchmarks.md``, the environment's speed).
+of the landmarks in view.  Drawing those tables costs more than driving the legs
+(``docs/benchmarks.md``, the environment's speed).
 
 With ``noise.streams = "counter"`` a trial carries one 64-bit key instead, and the kernel
 computes the pair of standard normals of (leg ``l``, step ``k``, slot ``s``) from the key and
