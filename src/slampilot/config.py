@@ -21,6 +21,9 @@ from .errors import ConfigError
 class WorldConfig:
     size: float = 35.0  # side of the square world, m
     landmarks: int = 15
+    # A landmark file (models/world.py: one "x y" per line): the same landmarks in every world
+    # instead of uniform draws; it must hold `landmarks` of them.
+    landmark_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -188,6 +191,9 @@ OPTIONAL_SECTIONS = ("obstacles", "explore")
 without obstacles is stored (in policy files, checkpoints and reports) exactly as before they
 existed."""
 
+OPTIONAL_KEYS = {"world": {"landmark_file": ""}}
+"""Keys left out of :meth:`Config.to_dict` while they hold these defaults, for the same reason."""
+
 
 @dataclass(frozen=True)
 class Config:
@@ -225,7 +231,9 @@ class Config:
             if dataclasses.is_dataclass(value):
                 if f.name in OPTIONAL_SECTIONS and value == type(value)():
                     continue
-                out[f.name] = {k: _plain(v) for k, v in dataclasses.asdict(value).items()}
+                skip = OPTIONAL_KEYS.get(f.name, {})
+                out[f.name] = {k: _plain(v) for k, v in dataclasses.asdict(value).items()
+                               if not (k in skip and v == skip[k])}
             else:
                 out[f.name] = _plain(value)
         return out
@@ -517,6 +525,8 @@ def validate(cfg: Config) -> None:
     _in_range("seed", cfg.seed, 0, MAX_SEED)
     _in_range("world.size", w.size, 0, 1e4, lo_open=True)
     _require(0 <= w.landmarks <= 500, "world.landmarks", "between 0 and 500", w.landmarks)
+    _require(not w.landmark_file or w.landmarks > 0, "world.landmarks",
+             "> 0 with world.landmark_file", w.landmarks)
     _in_range("robot.speed", r.speed, 0, 100, lo_open=True)
     _in_range("robot.speed", r.speed, 1e-3)
     _in_range("robot.dt", r.dt, 0, 10, lo_open=True)
@@ -583,6 +593,9 @@ def validate(cfg: Config) -> None:
     _require(not (p.resample_landmarks and p.start_states == "hand_rollin" and p.horizon > 1),
              "psdp.resample_landmarks", 'false when psdp.start_states = "hand_rollin" and '
              "psdp.horizon > 1 (a roll-in's map holds the first roll-out's landmarks)",
+             p.resample_landmarks)
+    _require(not (p.resample_landmarks and w.landmark_file), "psdp.resample_landmarks",
+             "false with world.landmark_file (every world has the file's landmarks)",
              p.resample_landmarks)
     _in_range("svm.C", v.C, 0, 1e6, lo_open=True)
     _in_range("svm.C", v.C, 1e-6)

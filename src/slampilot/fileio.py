@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import errno
 import json
+import math
 import os
 import stat
 import tempfile
@@ -228,6 +229,61 @@ def read_input(path: str | Path, limit: int, what: str, error: type) -> bytes:
         raise error(f"{what}: {path}: {exc.strerror}") from None
     except OSError as exc:
         raise error(f"{what}: {path}: cannot read ({describe_os_error(exc)})") from None
+
+
+_COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four"}
+
+
+def read_number_rows(path: str | Path, limit: int, what: str, error: type, fields: str,
+                     max_rows: int, row_name: str = "rows") -> list[tuple[int, tuple[float, ...]]]:
+    """The rows of a small text file of numbers: one row per line, the numbers separated by
+    spaces or commas, ``#`` starting a comment, blank lines skipped (the obstacle and landmark
+    file formats).
+
+    Parameters
+    ----------
+    limit : int
+        The largest file read, bytes.
+    what : str
+        The message's first word (``obstacles``, ``landmarks``).
+    error : type
+        The exception raised, with a one-line message naming the file and the line.
+    fields : str
+        The names of a row's numbers, space-separated (``"x y r"``): a row must hold exactly
+        these, each finite.
+    max_rows : int
+        At most this many rows (``row_name`` in the message: ``"discs"``).
+
+    Returns
+    -------
+    list of (line number, numbers)
+    """
+    p = Path(path)
+    raw = read_input(p, limit, what, error)
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what}: {p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    names = fields.split()
+    rows = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        body = line.split("#", 1)[0].replace(",", " ").split()
+        if not body:
+            continue
+        where = f"{what}: {p} line {n}"
+        if len(body) != len(names):
+            count = _COUNT_WORDS.get(len(names), str(len(names)))
+            raise error(f"{where}: expected {count} numbers {fields}, got {len(body)} fields")
+        try:
+            values = tuple(float(v) for v in body)
+        except ValueError:
+            raise error(f"{where}: not a number in {line.strip()!r}") from None
+        if not all(math.isfinite(v) for v in values):
+            raise error(f"{where}: values must be finite, got {line.strip()!r}")
+        rows.append((n, values))
+        if len(rows) > max_rows:
+            raise error(f"{what}: {p}: more than {max_rows} {row_name}")
+    return rows
 
 
 def describe_os_error(exc: OSError) -> str:

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import __version__
 from .config import Config
-from .errors import ArgumentError, SlampilotError
+from .errors import ArgumentError, ConfigError, SlampilotError
 from .fileio import ExclusiveLock, atomic_write_json, atomic_write_text, check_parent
 from .evaluation.ceilings import KNOWLEDGE, action_means, best_rule, grid_ceiling, knowledge_ceiling
 from .models.geometry import wrap_angle
@@ -112,6 +112,9 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     """
     if scale not in SCALES:
         raise ArgumentError("scale", f"must be one of {', '.join(SCALES)}, got {scale!r}")
+    if config is not None and config.world.landmark_file:
+        raise ConfigError("reproduce: the paper's experiments draw worlds of 5 to 30 landmarks; "
+                          "world.landmark_file fixes them (use evaluate, drive or explore)")
     sc = SCALES[scale]
     out = Path(out)
     if out.exists() and not out.is_dir():

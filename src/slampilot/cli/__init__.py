@@ -101,6 +101,13 @@ def _write_json(path, obj) -> None:
         raise SlampilotError(f"{path}: cannot write JSON ({exc.strerror or exc})") from None
 
 
+def world_inputs(cfg) -> dict:
+    """The files a config's worlds are read from (its landmark and obstacle files), as inputs
+    that no output may overwrite."""
+    return {"the landmark file": cfg.world.landmark_file or None,
+            "the obstacle file": cfg.obstacles.file or None}
+
+
 def _check_outputs(outputs: dict, inputs: dict) -> None:
     """Refuse outputs that are inputs (or each other) before the work: see
     :func:`slampilot.fileio.check_outputs`; a figure's suffix is checked too."""
@@ -289,12 +296,14 @@ def _cmd_drive(args) -> int:
 
     policy_path = (args.controller.split(":", 1)[1] if args.controller.startswith("policy:")
                    else None)
-    _check_outputs({"json": args.json, "plot": args.plot},
-                   {"the config": args.config, "the policy": policy_path or None})
+    outputs = {"json": args.json, "plot": args.plot}
+    inputs = {"the config": args.config, "the policy": policy_path or None}
+    _check_outputs(outputs, inputs)
     cfg = _config(args)
     if policy_path and args.config is None:
         from ..learning import load_policy
         cfg = _policy_config(args, load_policy(policy_path))
+    _check_outputs(outputs, {**inputs, **world_inputs(cfg)})
     controller = from_spec(args.controller, cfg)
     legs = args.legs if args.legs is not None else max(cfg.lookahead, 1)
     if legs < 1:
@@ -350,19 +359,26 @@ def _cmd_evaluate(args) -> int:
         if Path(args.plots).exists() and not Path(args.plots).is_dir():
             raise SlampilotError(f"--plots: {args.plots} exists and is not a folder")
         plot_paths = evaluation_plot_paths(args.plots)
-    _check_outputs({"json": args.json, "plots": plot_paths},
-                   {"the policy": args.policy, "the chained policy": args.chained,
-                    "the config": args.config})
+    outputs = {"json": args.json, "plots": plot_paths}
+    inputs = {"the policy": args.policy, "the chained policy": args.chained,
+              "the config": args.config}
+    _check_outputs(outputs, inputs)
     policy = load_policy(args.policy)
     chained = load_policy(args.chained) if args.chained else None
     cfg = _policy_config(args, policy)
+    _check_outputs(outputs, {**inputs, **world_inputs(cfg)})
     trials = cfg.eval.trials if args.trials is None else args.trials
     if trials < 1:
         raise SlampilotError(f"--trials must be >= 1, got {trials}")
     legs = (cfg.eval.legs or policy.horizon) if args.legs is None else args.legs
     if legs < 1:
         raise SlampilotError(f"--legs must be >= 1, got {legs}")
-    counts = list(cfg.eval.landmarks) if args.landmarks is None else _parse_counts(args.landmarks)
+    if args.landmarks is not None:
+        counts = _parse_counts(args.landmarks)
+    elif cfg.world.landmark_file:  # one layout: its own count, whatever eval.landmarks says
+        counts = [cfg.world.landmarks]
+    else:
+        counts = list(cfg.eval.landmarks)
     if trials < len(counts):
         raise SlampilotError(f"--trials {trials}: need at least one trial per landmark count "
                              f"({len(counts)} counts)")
@@ -408,7 +424,8 @@ def _add_evaluate_parser(sub) -> None:
     p.add_argument("--legs", type=int, default=None,
                    help="legs per trial (default: eval.legs, 0 meaning the policy horizon)")
     p.add_argument("--landmarks", default=None, metavar="N,N,...",
-                   help="landmark counts to split the trials over (default: eval.landmarks)")
+                   help="landmark counts to split the trials over (default: eval.landmarks; "
+                        "world.landmarks with world.landmark_file)")
     p.add_argument("--seed", type=int, default=None, help="trial seed (default: config seed)")
     p.add_argument("--chained", default=None, metavar="POLICY",
                    help="a separately trained one-step policy to chain on every leg (default: "
@@ -434,7 +451,8 @@ def _cmd_train(args) -> int:
     bars = TqdmProgress(enabled=not args.quiet)
     try:
         policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, callback=bars, inputs={"the config": args.config})
+                       resume=args.resume, callback=bars,
+                       inputs={"the config": args.config, **world_inputs(cfg)})
     except CheckpointExistsError as exc:
         raise SlampilotError(f"{exc}; to resume, rerun with --resume") from None
     except KeyboardInterrupt:

@@ -45,6 +45,7 @@ def run_explore(args, config, check_outputs, write_json, write_plot, progress) -
     """The command (the helpers are the command line's, passed in to keep one copy)."""
     from ..controllers import from_spec
     from ..exploration import explore, planner_from_name
+    from . import world_inputs
     from .render import exploration_report
 
     specs = [args.controller]
@@ -64,6 +65,8 @@ def run_explore(args, config, check_outputs, write_json, write_plot, progress) -
     if args.animate and not args.animate.lower().endswith(".gif"):
         raise SlampilotError(f"--animate: {args.animate}: expected a .gif file")
     cfg = config(args)
+    check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
+                  {**inputs, **world_inputs(cfg)})
     seed = cfg.seed if args.seed is None else args.seed
     if seed < 0:
         raise SlampilotError(f"--seed must be >= 0, got {seed}")

@@ -30,6 +30,7 @@ def train_network_command(args, cfg, bars) -> int:
 
     from ..learning.deep_rl import DeepRLSettings, check_algo, require_rl, train_network_file
     from ..learning.training import log_path
+    from . import world_inputs
 
     check_algo(args.algo, args.continuous)
     if args.resume or args.workers is not None or args.scheduler is not None:
@@ -46,7 +47,8 @@ def train_network_command(args, cfg, bars) -> int:
     t0 = time.perf_counter()
     try:
         res = train_network_file(cfg, args.out, args.algo, args.continuous, args.legs, settings,
-                                 callback=bars, inputs={"the config": args.config})
+                                 callback=bars,
+                                 inputs={"the config": args.config, **world_inputs(cfg)})
     except KeyboardInterrupt:
         bars.close()
         sys.stderr.write("slampilot: interrupted; no policy written\n")

@@ -111,13 +111,18 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
     LockHeldError
         Another run is training to the same ``out``.
     ConfigError
-        A chunk would need more memory than the limit (:mod:`slampilot.sim.memory`).
+        A chunk would need more memory than the limit (:mod:`slampilot.sim.memory`), or the
+        landmark file holds another number of landmarks than ``world.landmarks``.
+    DataError
+        The landmark or obstacle file cannot be read or is malformed.
     """
+    from ..sim.scenarios import check_world_files
     from .psdp import check_chunk_memory
 
     out = Path(out)
     check_training_outputs(out, inputs)
     check_chunk_memory(cfg)
+    check_world_files(cfg)
 
     ckpt = _Checkpointed(out, cfg, resume, on_chunk)
     try:

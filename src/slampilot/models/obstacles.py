@@ -25,7 +25,6 @@ centre inside the world.  At most :data:`MAX_OBSTACLES` discs.  For example::
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -188,36 +187,17 @@ def read_obstacle_file(path, size: float) -> np.ndarray:
         positive radius and the centre inside the ``size`` m world; the message names the file
         and the line.
     """
-    from ..fileio import read_input
+    from ..fileio import read_number_rows
 
-    p = Path(path)
-    raw = read_input(p, MAX_FILE_BYTES, "obstacles", DataError)
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise DataError(f"obstacles: {p}: not UTF-8 text ({exc.reason} at byte {exc.start})") \
-            from None
     discs = []
-    for n, line in enumerate(text.splitlines(), start=1):
-        body = line.split("#", 1)[0].replace(",", " ").split()
-        if not body:
-            continue
-        where = f"obstacles: {p} line {n}"
-        if len(body) != 3:
-            raise DataError(f"{where}: expected three numbers x y r, got {len(body)} fields")
-        try:
-            x, y, r = (float(v) for v in body)
-        except ValueError:
-            raise DataError(f"{where}: not a number in {line.strip()!r}") from None
-        if not all(math.isfinite(v) for v in (x, y, r)):
-            raise DataError(f"{where}: values must be finite, got {line.strip()!r}")
+    for n, (x, y, r) in read_number_rows(path, MAX_FILE_BYTES, "obstacles", DataError, "x y r",
+                                         MAX_OBSTACLES, "discs"):
+        where = f"obstacles: {Path(path)} line {n}"
         if r <= 0:
             raise DataError(f"{where}: the radius must be > 0, got {r:g}")
         if not (0.0 <= x <= size and 0.0 <= y <= size):
             raise DataError(f"{where}: centre ({x:g}, {y:g}) is outside the {size:g} m world")
         discs.append((x, y, r))
-        if len(discs) > MAX_OBSTACLES:
-            raise DataError(f"obstacles: {p}: more than {MAX_OBSTACLES} discs")
     return np.array(discs, dtype=float).reshape(-1, 3)
 
 

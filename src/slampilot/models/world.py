@@ -1,10 +1,40 @@
-"""The world: a square of side ``size`` with point landmarks; start poses and waypoints."""
+"""The world: a square of side ``size`` with point landmarks; start poses and waypoints.
+
+Landmarks are drawn uniformly in every world, or, with ``world.landmark_file``, are the same
+fixed layout in every world: a place whose landmarks (beacons, fiducials, a surveyed map) are
+known, explored or driven in with every other draw (start, waypoints, noise) as usual.
+
+Landmark file format
+--------------------
+A text file, one landmark per line: ``x y`` in metres, separated by spaces or commas; ``#``
+starts a comment; blank lines are skipped.  Every number must be finite and the landmark inside
+the world (``0 <= x, y <= world.size``); at most :data:`MAX_LAYOUT_LANDMARKS` of them (the
+limit of ``world.landmarks``), at least one.  The number of landmarks must be
+``world.landmarks``.  For example::
+
+    # four beacons in the corners of a 20 m hall, one on the pillar
+    1 1
+    19, 1
+    1 19
+    19 19
+    10 10.5   # the pillar
+"""
 
 from __future__ import annotations
 
+import os
+from functools import lru_cache
+from pathlib import Path
+
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
+
+MAX_LAYOUT_LANDMARKS = 500
+"""The most landmarks a landmark file holds (the limit of ``world.landmarks``)."""
+
+MAX_LAYOUT_BYTES = 1 << 20
+"""The largest landmark file read."""
 
 MAX_TRIES = 100_000
 """Draws of one waypoint before :func:`sample_waypoints` gives up (a config the validation lets
@@ -61,3 +91,55 @@ def inside(points, size: float) -> np.ndarray:
     """Mask of points (..., 2) inside the world."""
     p = np.asarray(points, dtype=float)
     return np.all((p >= 0.0) & (p <= size), axis=-1)
+
+
+def read_landmark_file(path, size: float) -> np.ndarray:
+    """The landmarks of a landmark file (see the module's docstring), shape (N, 2).
+
+    Raises
+    ------
+    DataError
+        A missing or unreadable file, an empty one, or a line that is not two finite numbers
+        ``x y`` inside the ``size`` m world; the message names the file and the line.
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)
+        stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
+    except OSError:
+        stamp = None  # read_landmark_rows reports it
+    return _read_landmarks(os.fspath(p), float(size), stamp).copy()
+
+
+@lru_cache(maxsize=8)
+def _read_landmarks(path: str, size: float, stamp) -> np.ndarray:
+    # Cached by the file's modification time, size and inode: every chunk of a training run and
+    # every batch of trials builds its worlds from the same file.
+    from ..fileio import read_number_rows
+
+    rows = read_number_rows(path, MAX_LAYOUT_BYTES, "landmarks", DataError, "x y",
+                            MAX_LAYOUT_LANDMARKS, "landmarks")
+    if not rows:
+        raise DataError(f"landmarks: {path}: no landmark in the file")
+    for n, (x, y) in rows:
+        if not (0.0 <= x <= size and 0.0 <= y <= size):
+            raise DataError(f"landmarks: {path} line {n}: ({x:g}, {y:g}) is outside the "
+                            f"{size:g} m world")
+    return np.array([xy for _, xy in rows], dtype=float).reshape(-1, 2)
+
+
+def fixed_layout(path, size: float, n: int) -> np.ndarray:
+    """The landmark file's layout for worlds of ``n`` landmarks, shape (n, 2).
+
+    Raises
+    ------
+    DataError
+        As :func:`read_landmark_file`.
+    ConfigError
+        The file holds another number of landmarks than ``n``.
+    """
+    layout = read_landmark_file(path, size)
+    if len(layout) != n:
+        raise ConfigError(f"world.landmark_file: {path} holds {len(layout)} landmark(s), but the "
+                          f"worlds have {n} (set world.landmarks = {len(layout)})")
+    return layout

@@ -25,8 +25,8 @@ from ..config import Config
 from ..errors import ArgumentError, ConfigError
 from ..models.geometry import wrap_angle
 from ..models.obstacles import read_obstacle_file, sample_discs
-from ..models.world import (MAX_TRIES, no_waypoint_error, sample_landmarks, sample_pose,
-                            sample_waypoints)
+from ..models.world import (MAX_TRIES, fixed_layout, no_waypoint_error, sample_landmarks,
+                            sample_pose, sample_waypoints)
 from . import memory
 from .counter_noise import MAX_LANDMARKS, MAX_WAYPOINTS, draw_key, fill_worlds, tables
 from .params import max_steps, stream_steps
@@ -212,6 +212,9 @@ class Scenarios:
                           self.start_true)
         if bad >= 0:
             raise no_waypoint_error(m.min_leg, m.max_leg, cfg.world.size, "the one before")
+        if cfg.world.landmark_file:  # the key's landmarks replaced, its other draws kept
+            self.landmarks[rows] = fixed_layout(cfg.world.landmark_file, cfg.world.size,
+                                                self.landmarks.shape[1])
         self.noise_keys[rows] = keys
 
     @classmethod
@@ -239,6 +242,8 @@ class Scenarios:
             return
         W = cfg.world.size
         self.landmarks[i] = sample_landmarks(rng, self.landmarks.shape[1], W)
+        if cfg.world.landmark_file:  # drawn all the same: every later draw is as without it
+            self.landmarks[i] = fixed_layout(cfg.world.landmark_file, W, self.landmarks.shape[1])
         self.start[i] = sample_pose(rng, W)
         self.waypoints[i] = sample_waypoints(rng, self.start[i], self.waypoints.shape[1],
                                              cfg.mdp.min_leg, cfg.mdp.max_leg, W)
@@ -283,6 +288,22 @@ class Scenarios:
                          self.eps_motion[idx], self.eps_meas[idx], self.start_true[idx],
                          self.obstacles[idx],
                          None if self.noise_keys is None else self.noise_keys[idx])
+
+
+def check_world_files(cfg: Config) -> None:
+    """Read the config's landmark and obstacle files now, so that a bad one is reported before
+    any work (they are otherwise read when worlds are made, e.g. in a training run's workers).
+
+    Raises
+    ------
+    DataError, ConfigError
+        As :func:`~slampilot.models.world.fixed_layout` and
+        :func:`~slampilot.models.obstacles.read_obstacle_file`.
+    """
+    if cfg.world.landmark_file:
+        fixed_layout(cfg.world.landmark_file, cfg.world.size, cfg.world.landmarks)
+    if cfg.obstacles.file:
+        read_obstacle_file(cfg.obstacles.file, cfg.world.size)
 
 
 def obstacle_generators(cfg: Config, keys) -> list:
