@@ -11,7 +11,9 @@ wrong-noise check, which call the library:
 2. per robot: held-out NIS with the fit and with badly wrong noise, and the replay's median
    landmark error with the fit, with SPEC's defaults and with the replay's own defaults;
 3. the worked example: ``fit-noise`` robot 1 again per step of the example's ``robot.dt``,
-   ``train`` a one-step policy in an MRCLAM-shaped world, ``evaluate`` it against hand, plots.
+   ``train`` a one-step policy in an MRCLAM-shaped world, ``evaluate`` it against hand, plots;
+4. the room's own landmarks (``world.landmark_file``, written from the data set's landmark
+   ground truth): the example's policy ``evaluate``d there, and one ``train``ed there.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ ARENA_M = (15.0, 8.0)
 EXAMPLE_DT = 0.5
 #: Waypoint spacing that fits the small world (SPEC's 7-15 m is for a 35 m one).
 EXAMPLE_LEGS_M = (3.0, 6.0)
+#: The room's landmarks span 5.7 m x 11.1 m: the square world that holds them with a margin.
+ARENA_WORLD_M = 12.0
 #: Factors of the badly wrong noise (every fitted std multiplied by it).
 WRONG = (0.2, 5.0)
 
@@ -209,14 +213,37 @@ def main() -> int:
     example_fit = json.loads((work / "fit_dt05.json").read_text())["fits"][0]
     frag_cfg = (work / "robot1_noise_dt05.toml").read_text()
 
+    # 4. The room's own landmark layout.
+    layout = work / "arena_landmarks.txt"
+    arena = write_arena_layout(layout, ARENA_WORLD_M)
+    arena_sets = [f"world.size={ARENA_WORLD_M:g}", f"world.landmark_file={layout}"]
+    arena_args = [a for s in arena_sets for a in ("--set", s)]
+    arena_commands: list = []
+    arena_policy = work / "arena.policy"
+    if arena_policy.exists():
+        arena_policy.unlink()
+    room_args = [a for s in sets if not s.startswith("world.size=") for a in ("--set", s)]
+    slampilot("train", frag, *room_args, *arena_args, "--out", arena_policy, "--quiet",
+              log=arena_commands)
+    arena["sets"], arena["evaluations"] = arena_sets, {}
+    for name, pol in (("random_worlds", policy), ("the_room", arena_policy)):
+        js = work / f"arena_eval_{name}.json"
+        slampilot("evaluate", pol, *arena_args, "--trials", trials, "--json", js, "--quiet",
+                  log=arena_commands)
+        e = json.loads(js.read_text())
+        arena["evaluations"][name] = {k: e[k] for k in ("trials", "seed", "controllers",
+                                                        "learned_beats",
+                                                        "fraction_better_if_consistent")}
+    arena["commands"] = arena_commands
+
     results = {"fits": fits, "per_robot": per_robot, "example": {
         "sets": sets, "speed": speed, "world_size": size, "dt": EXAMPLE_DT, "fit": example_fit,
         "evaluation": {k: ev[k] for k in ("trials", "legs", "seed", "landmark_counts",
                                            "controllers", "learned_beats",
                                            "fraction_better_if_consistent")}},
-        "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1)
+        "arena": arena, "commands": commands, "wall_s": round(time.perf_counter() - t_start, 1)
         # with --example-only: the earlier run's time less its own worked example
-        + (old["wall_s"] - example_seconds(old["commands"]) if args.example_only else 0.0),
+        + (old["wall_s"] - example_seconds(old) if args.example_only else 0.0),
         "quick": args.quick, "texts": {"fit": fit_text, "evaluate": eval_text,
                                         "fragment": frag_cfg}}
     results = repo_relative(results)
@@ -230,9 +257,25 @@ def main() -> int:
     return 0
 
 
-def example_seconds(commands) -> float:
-    """Seconds of the worked example's commands (step 3) in a run's command log."""
-    return float(sum(c["wall_s"] for c in commands if " --robots " not in c["command"]))
+def write_arena_layout(path: Path, size: float) -> dict:
+    """Write the MRCLAM room's 15 landmarks (the data set's ground truth, the same for every
+    robot) as a landmark file, centred in a ``size`` m world; returns how."""
+    xy = load_robot(DATA, 1).landmarks_true
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    shift = size / 2.0 - (lo + hi) / 2.0
+    lines = [f"# The {len(xy)} landmarks of MRCLAM Dataset 1 (Landmark_Groundtruth.dat), x y "
+             f"in metres,", f"# shifted by ({shift[0]:.4f}, {shift[1]:.4f}) m into a {size:g} m "
+             "world (benchmarks/real_robot.py)."]
+    lines += [f"{x:.6f} {y:.6f}" for x, y in xy + shift]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return {"layout": str(path), "world_size": size, "span_m": (hi - lo).tolist(),
+            "shift_m": shift.tolist()}
+
+
+def example_seconds(results: dict) -> float:
+    """Seconds of the worked example's commands (steps 3 and 4) in a run's results."""
+    return float(sum(c["wall_s"] for c in results["commands"] if " --robots " not in c["command"])
+                 + sum(c["wall_s"] for c in results.get("arena", {}).get("commands", [])))
 
 
 def repo_relative(obj):
@@ -500,7 +543,48 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     a("```")
     a(eval_text.rstrip())
     a("```")
+    if "arena" in res:
+        render_arena(res["arena"], a)
     return "\n".join(L) + "\n"
+
+
+def render_arena(ar: dict, a) -> None:
+    """Section 4: the room's own landmarks."""
+    span = ar["span_m"]
+    a("")
+    a("## 4. In the room's own landmark layout")
+    a("")
+    a(f"The worlds above draw their 15 landmarks anew in each trial. The room's own landmarks "
+      f"(the data set's ground truth, spanning {span[0]:.1f} m x {span[1]:.1f} m) go into a "
+      f"landmark file, centred in a {ar['world_size']:g} m world (`world.landmark_file`, "
+      f"format in `models/world.py`): every trial then has those landmarks, with its start, "
+      f"waypoints and noise drawn as before. Both the policy of section 2 (trained on random "
+      f"layouts) and one trained on the room's layout are judged there, on the same trials:")
+    a("")
+    a("```")
+    for c in ar["commands"]:
+        a(c["command"].replace(str(ROOT) + "/", "") + f"    # {c['wall_s']:.0f} s")
+    a("```")
+    a("")
+    a("| policy | trials | pose uncertainty, learned / hand | learned better on pose "
+      "uncertainty | on true pose error | ... predicted by consistent filters | on map "
+      "uncertainty |")
+    a("| --- | --- | --- | --- | --- | --- | --- |")
+    names = {"random_worlds": "trained on random layouts (section 2)",
+             "the_room": "trained on the room's layout"}
+    for key, ev in ar["evaluations"].items():
+        b, c = ev["learned_beats"]["hand"], ev["controllers"]
+        pred = (ev.get("fraction_better_if_consistent") or {}).get("pose_error_sq")
+        cell = lambda m: f"{b[m]['value']:.1%} [{b[m]['ci95'][0]:.3f}, {b[m]['ci95'][1]:.3f}]"
+        a(f"| {names.get(key, key)} | {ev['trials']} | "
+          f"{fmt(c['learned']['pose_uncertainty']['mean'])} / "
+          f"{fmt(c['hand']['pose_uncertainty']['mean'])} | {cell('pose_uncertainty')} | "
+          f"{cell('pose_error_sq')} | {'-' if pred is None else f'{pred:.1%}'} | "
+          f"{cell('map_uncertainty')} |")
+    a("")
+    a("The policy's features are the waypoint's range and bearing from the estimate, not where "
+      "the landmarks are, so a policy trained on the room's layout can learn only what that "
+      "layout does on average; the two rows say how much that is worth here.")
 
 
 if __name__ == "__main__":
