@@ -5,6 +5,13 @@ robot passed (the filter's estimate: the grid is the robot's belief), and, with
 ``obstacles.occlusion``, in line of sight past the obstacles found so far.  A cell is
 *occupied* when its centre lies inside a found obstacle.  Coverage is the fraction of the
 world's free cells (centres outside every true obstacle) that are seen.
+
+A cell is *cleared* when its centre has been within sensor range of a passed pose in any
+direction (in line of sight, as for seen): obstacles are found by range alone, whatever the
+field of view, so no unknown obstacle lies in a cleared cell, and the planners' corridors run
+through cleared cells.  With a 360-degree sensor the cleared cells are the seen ones (one
+array); with a camera's field of view they are more, and a robot that starts facing a wall
+still has room to plan its first leg in.
 """
 
 from __future__ import annotations
@@ -33,6 +40,9 @@ class CoverageGrid:
     free : (H, H) bool
         Outside every true obstacle (the denominator of :meth:`coverage`; the planners never
         read it).
+    cleared : (H, H) bool
+        Within range of a passed pose in any direction (see the module's docstring): ``seen``
+        itself, the same array, when the field of view is 360 degrees.
     """
 
     cell: float
@@ -44,6 +54,16 @@ class CoverageGrid:
     seen: np.ndarray
     occupied: np.ndarray
     free: np.ndarray
+    cleared: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.cleared is None:
+            self.cleared = self.seen if self.full_view else np.zeros_like(self.seen)
+
+    @property
+    def full_view(self) -> bool:
+        """Whether the field of view is 360 degrees (the cleared cells are the seen ones)."""
+        return self.half_fov >= np.pi
 
     @classmethod
     def for_world(cls, cfg: Config, true_obstacles) -> "CoverageGrid":
@@ -65,7 +85,8 @@ class CoverageGrid:
 
     def copy(self) -> "CoverageGrid":
         return CoverageGrid(self.cell, self.size, self.max_range, self.half_fov, self.occlusion,
-                            self.centres, self.seen.copy(), self.occupied.copy(), self.free)
+                            self.centres, self.seen.copy(), self.occupied.copy(), self.free,
+                            None if self.full_view else self.cleared.copy())
 
     def index(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Row and column of the cells holding ``points`` (..., 2), clipped to the grid."""
@@ -77,14 +98,23 @@ class CoverageGrid:
 
     def is_seen(self, points) -> np.ndarray:
         """Mask (...) of ``points`` (..., 2) in seen cells (points outside the world: False)."""
+        return self._lookup(self.seen, points)
+
+    def is_cleared(self, points) -> np.ndarray:
+        """Mask (...) of ``points`` (..., 2) in cleared cells (points outside the world:
+        False)."""
+        return self._lookup(self.cleared, points)
+
+    def _lookup(self, mask, points) -> np.ndarray:
         p = np.asarray(points, dtype=float)
         i, j = self.index(p)
         inside = np.all((p >= 0.0) & (p <= self.size), axis=-1)
-        return self.seen[i, j] & inside
+        return mask[i, j] & inside
 
     def mark_seen(self, poses, known_obstacles) -> int:
-        """Mark the cells seen from each pose of ``poses`` (P, 3); returns how many cells were
-        newly seen.  ``known_obstacles`` (K, 3) block the view when the grid occludes."""
+        """Mark the cells seen (and cleared) from each pose of ``poses`` (P, 3); returns how
+        many cells were newly seen.  ``known_obstacles`` (K, 3) block the view when the grid
+        occludes."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         known = np.asarray(known_obstacles, dtype=float).reshape(-1, 3)
         n = self.seen.shape[0]
@@ -97,19 +127,26 @@ class CoverageGrid:
             c = self.centres[i0:i1, j0:j1]
             dx, dy = c[..., 0] - x, c[..., 1] - y
             ok = dx * dx + dy * dy <= self.max_range ** 2
-            if self.half_fov < np.pi:
+            self._hide_occluded(known, x, y, c, ok)
+            if not self.full_view:
+                # Cleared: in range and in line of sight, any direction; seen: also in view.
+                self.cleared[i0:i1, j0:j1] |= ok
                 bearing = np.angle(np.exp(1j * (np.arctan2(dy, dx) - th)))
                 ok &= np.abs(bearing) <= self.half_fov
-            if self.occlusion and len(known) and ok.any():
-                ii, jj = np.nonzero(ok)
-                ends = c[ii, jj]
-                blocked = segments_blocked(known, np.broadcast_to([x, y], ends.shape), ends)
-                # A cell inside an obstacle is seen when its edge is: the ray to its centre
-                # passes through that obstacle only.
-                blocked &= ~inside_any(known, ends)
-                ok[ii[blocked], jj[blocked]] = False
             self.seen[i0:i1, j0:j1] |= ok
         return int(self.seen.sum()) - before
+
+    def _hide_occluded(self, known, x, y, c, ok) -> None:
+        """Unmark the cells of ``ok`` (over the centres ``c``) that the known obstacles hide
+        from ``(x, y)``, when the grid occludes."""
+        if self.occlusion and len(known) and ok.any():
+            ii, jj = np.nonzero(ok)
+            ends = c[ii, jj]
+            blocked = segments_blocked(known, np.broadcast_to([x, y], ends.shape), ends)
+            # A cell inside an obstacle is seen when its edge is: the ray to its centre
+            # passes through that obstacle only.
+            blocked &= ~inside_any(known, ends)
+            ok[ii[blocked], jj[blocked]] = False
 
     def mark_occupied(self, discs) -> None:
         """Mark the cells inside ``discs`` (K, 3) (newly found obstacles) as occupied."""

@@ -6,15 +6,16 @@ estimate, its coverage grid, the obstacles found so far, its landmark estimates)
 waypoint just chosen has been "seen" (the sensor disc swept along the corridor), which is what
 a planner expects to know when it gets there.  Every planned corridor -- the strip of width
 ``obstacles.corridor_width`` around the straight segment between consecutive waypoints -- is
-clear of the found obstacles, and its centre line runs through seen cells only, so no unknown
-obstacle can lie on it either (an obstacle is found as soon as it is within sensor range, the
-range at which cells are seen).
+clear of the found obstacles, and its centre line runs through cleared cells only (within
+sensor range of a passed pose in any direction; the seen cells when the field of view is 360
+degrees), so no unknown obstacle can lie on it either (an obstacle is found as soon as it is
+within sensor range, whatever the field of view).
 
 * :class:`FrontierPlanner` -- nearest frontier (Yamauchi 1997; the strategy of ROS
   ``explore_lite``): frontier cells grouped into 8-connected regions, regions smaller than
   ``explore.min_frontier`` cells dropped, the nearest frontier cell with a valid corridor.
 
-When no target is reachable by one straight corridor, both planners step through seen space
+When no target is reachable by one straight corridor, both planners step through cleared space
 toward the frontier (:meth:`Planner.route_toward`: the straight hop that minimises its length
 plus the grid path distance from its end to the frontier).
 * :class:`InfoGainPlanner` -- information gain against travel: candidates on rings around the
@@ -97,7 +98,8 @@ def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
     ``min_step`` and at most ``mdp.max_leg`` away (no longer than the legs a policy is trained
     on), inside the world by the arrival radius, clear of the found obstacles by
     half the corridor width (one the robot is already nearer to than that, by half its gap),
-    centre line through seen cells (but for its last two cells), not near a dead end."""
+    centre line through cleared cells (but for its last two cells; see
+    :mod:`~slampilot.exploration.grid`), not near a dead end."""
     t = np.asarray(targets, dtype=float).reshape(-1, 2)
     if not len(t):
         return np.zeros(0, dtype=bool)
@@ -126,7 +128,7 @@ def valid_corridors(view: MapView, s: PlannerSettings, targets) -> np.ndarray:
         # The last cells before a target on a frontier may be unseen where the boundary of
         # what is seen runs in steps across the line: within two cells of the end, allowed.
         near_end = (1.0 - frac)[None, :] * dist[ok][:, None] <= 2.0 * view.grid.cell
-        sub = (view.grid.is_seen(pts) | near_end).all(axis=1)
+        sub = (view.grid.is_cleared(pts) | near_end).all(axis=1)
         ok[np.flatnonzero(ok)[~sub]] = False
     return ok
 
@@ -158,13 +160,13 @@ def frontier_targets(grid: CoverageGrid, min_cells: int, position) -> np.ndarray
 
 def path_distance(grid: CoverageGrid, known_obstacles, goals) -> np.ndarray:
     """Distance (H, H) from every cell to the nearest of ``goals`` (G, 2) along 8-connected
-    paths through seen cells whose centres lie outside the known obstacles (Dijkstra); ``inf``
-    where no such path exists."""
+    paths through cleared cells whose centres lie outside the known obstacles (Dijkstra);
+    ``inf`` where no such path exists."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
     n = grid.seen.shape[0]
-    free = grid.seen & ~grid.occupied
+    free = grid.cleared & ~grid.occupied
     if len(np.asarray(known_obstacles).reshape(-1, 3)):
         from ..models.obstacles import inside_any
         free &= ~inside_any(known_obstacles, grid.centres)
@@ -229,8 +231,8 @@ class Planner:
 
     def route_toward(self, view: MapView, goals) -> np.ndarray | None:
         """A waypoint toward ``goals`` (G, 2) when none is reachable by a straight valid
-        corridor: among the seen free cells (every other one) that are, the one that minimises
-        the distance there plus the path distance from it to the nearest goal through seen free
+        corridor: among the cleared free cells (every other one) that are, the one that minimises
+        the distance there plus the path distance from it to the nearest goal through cleared free
         cells (:func:`path_distance`); None when no such cell leads to a goal."""
         grid = view.grid
         g = np.asarray(goals, dtype=float).reshape(-1, 2)
@@ -276,7 +278,7 @@ class FrontierPlanner(Planner):
             ok = valid_corridors(view, s, cells[i:i + 256])
             if ok.any():
                 return cells[i + int(np.argmax(ok))].copy()
-        # No frontier in straight sight: a step through seen space toward one.
+        # No frontier in straight sight: a step through cleared space toward one.
         return self.route_toward(view, cells)
 
 
@@ -329,7 +331,7 @@ class InfoGainPlanner(Planner):
             explores = area >= max(self.settings.min_gain, view.grid.cell ** 2)
             if explores.any():
                 return cand[int(np.argmax(np.where(explores, score, -np.inf)))].copy()
-        # Nothing new in reach of a straight corridor: a step through seen space toward the
+        # Nothing new in reach of a straight corridor: a step through cleared space toward the
         # frontier (None when there is none: the exploration is done).
         cells, _ = frontier_targets(view.grid, self.settings.min_frontier, view.pose)
         return self.route_toward(view, cells)
