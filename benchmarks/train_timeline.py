@@ -1,0 +1,50 @@
+"""When a one-step ``slampilot train`` does what (issue 16: where its wall time goes).
+
+    python benchmarks/train_timeline.py [--runs 2] [--set KEY=VALUE ...]
+
+Runs ``slampilot.learning.training.train`` (2 local worker processes, as the command) with a
+progress callback that stamps every report, and prints, from this script's start: the imports,
+the first report (the workers spawned and scikit-learn imported: nothing has been computed yet),
+the first finished chunk, the last one, and the end (the SVM fit and the policy written).
+"""
+
+from __future__ import annotations
+
+import time
+
+T0 = time.perf_counter()
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from slampilot.config import load_config  # noqa: E402
+from slampilot.learning.training import train  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    args = ap.parse_args()
+    cfg = load_config(None, args.overrides)
+    imported = time.perf_counter() - T0
+    print(f"imports done at {imported:.2f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.runs):
+            marks = []
+            t0 = time.perf_counter()
+            train(cfg, Path(tmp) / f"run{r}.policy",
+                  callback=lambda p: marks.append((time.perf_counter() - t0, p.done)))
+            end = time.perf_counter() - t0
+            first_chunk = next(t for t, done in marks if done > 0)
+            last_chunk = min(t for t, done in marks if done == marks[-1][1])
+            print(f"run {r + 1}, from train's call: first report {marks[0][0]:.2f} s, first "
+                  f"chunk done {first_chunk:.2f} s, last chunk done {last_chunk:.2f} s, end "
+                  f"{end:.2f} s ({marks[-1][1]} legs)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
