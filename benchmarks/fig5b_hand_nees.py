@@ -1,20 +1,22 @@
 """Which trials carry the hand controller's mean pose NEES on figure 5(b)'s four-leg trials.
 
-Usage: python benchmarks/fig5b_hand_nees.py [--top K]
+Usage: python benchmarks/fig5b_hand_nees.py [--top K] [--set KEY=VALUE ...]
 
 Drives the hand controller on the 300 four-leg trials of ``slampilot reproduce``'s figure 5(b)
 (the defaults, the same seeds) and prints the mean and median end-of-trial pose NEES, the K
 trials with the largest NEES (landmark count, NEES, true squared pose error, pose trace,
 landmarks seen, the nearest landmark's distance from the true start), and the mean without the
 top three; then drives the worst trial again with its nearest landmark moved 2 m further in x,
-everything else the same (docs/reproduction.md).
+everything else the same (docs/reproduction.md).  ``--set`` changes the config the trials are
+driven in (the trials themselves stay those of the defaults), e.g. ``--set sensor.min_range=0.5``
+for a sensor blind within half a metre.
 """
 
 import argparse
 
 import numpy as np
 
-from slampilot.config import Config
+from slampilot.config import Config, load_config
 from slampilot.controllers import HandController, drive
 from slampilot.evaluation.comparison import evaluation_scenarios
 from slampilot.sim import LegSimulator
@@ -25,11 +27,13 @@ SEED = 20060515 + 2  # figure 5(b)'s trials in slampilot reproduce
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--top", type=int, default=5)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args(argv)
-    cfg = Config().replace(psdp={"horizon": 4})
+    trial_cfg = Config().replace(psdp={"horizon": 4})
+    cfg = load_config(None, ["psdp.horizon=4", *args.overrides])
     sim = LegSimulator(cfg)
     rows, trials = [], []
-    for sc in evaluation_scenarios(cfg, 300, 4, list(cfg.eval.landmarks), SEED,
+    for sc in evaluation_scenarios(trial_cfg, 300, 4, list(cfg.eval.landmarks), SEED,
                                    lookahead=cfg.lookahead):
         r = drive(sim, HandController(), sc)
         seen = r.state.seen.sum(axis=1)

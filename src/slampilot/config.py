@@ -55,6 +55,8 @@ class NoiseConfig:
 @dataclass(frozen=True)
 class SensorConfig:
     max_range: float = 10.0
+    # Landmarks nearer than this are not measured (a camera's or a lidar's blind zone; 0: none).
+    min_range: float = 0.0
     fov_deg: float = 360.0
     range_std: float = 0.1
     bearing_std: float = 0.02
@@ -191,7 +193,7 @@ OPTIONAL_SECTIONS = ("obstacles", "explore")
 without obstacles is stored (in policy files, checkpoints and reports) exactly as before they
 existed."""
 
-OPTIONAL_KEYS = {"world": {"landmark_file": ""}}
+OPTIONAL_KEYS = {"world": {"landmark_file": ""}, "sensor": {"min_range": 0.0}}
 """Keys left out of :meth:`Config.to_dict` while they hold these defaults, for the same reason."""
 
 
@@ -540,6 +542,8 @@ def validate(cfg: Config) -> None:
     _require(n.streams in ("tables", "counter"), "noise.streams", "one of tables, counter",
              n.streams)
     _in_range("sensor.max_range", s.max_range, 0, 1e4, lo_open=True)
+    _require(0 <= s.min_range < s.max_range, "sensor.min_range", "in [0, sensor.max_range)",
+             s.min_range)
     _require(0 < s.fov_deg <= 360, "sensor.fov_deg", "in (0, 360]", s.fov_deg)
     _in_range("sensor.range_std", s.range_std, 0, 1e3, lo_open=True)
     _in_range("sensor.range_std", s.range_std, 1e-6)

@@ -96,13 +96,13 @@ INVARIANT_FLOPS = (6, 37, 8)
 
 
 def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float,
-              first_look: bool = False, invariant: bool = False) -> dict:
+              first_look: bool = False, invariant: bool = False, min_range: float = 0.0) -> dict:
     """Flops of one leg, recomputed from its true path.
 
     At step ``s`` (1-based) the kernel moves the true pose to ``path[s]``, predicts at the
     active dimension of that moment, then goes through the landmarks in index order: each one
-    within ``max_range`` and ``half_fov`` of ``path[s]`` is initialised if unseen (the active
-    dimension grows by 2) or updated. This repeats that bookkeeping.
+    within ``min_range`` to ``max_range`` and ``half_fov`` of ``path[s]`` is initialised if
+    unseen (the active dimension grows by 2) or updated. This repeats that bookkeeping.
 
     Parameters
     ----------
@@ -142,7 +142,7 @@ def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float,
     dx = lm[None, :, 0] - p[:, 0:1]
     dy = lm[None, :, 1] - p[:, 1:2]
     rng = np.sqrt(dx * dx + dy * dy)
-    inrange = ~(rng > max_range)
+    inrange = ~(rng > max_range) & ~(rng < min_range)
     brg = wrap_angle(np.arctan2(dy, dx) - p[:, 2:3])
     vis = inrange & ~(np.abs(brg) > half_fov)                       # (S, N)
     # Seen before step s: at the start, or visible at an earlier step.
@@ -184,7 +184,8 @@ def count_batch(sim, state, sc, out, seen0, check=True, first_look=None):
         if int(out.steps[b]) >= out.true_path.shape[1]:
             truncated += 1  # past the recording (never at the default config)
         r = leg_flops(out.path(b), sc.landmarks[state.scenario[b]], seen0[b],
-                      sim.cfg.sensor.max_range, half_fov, bool(first_look[b]), invariant)
+                      sim.cfg.sensor.max_range, half_fov, bool(first_look[b]), invariant,
+                      sim.cfg.sensor.min_range)
         if check and not np.array_equal(r["seen"], state.slot_of[b] >= 0):
             mismatched += 1
         rows.append(r)

@@ -226,6 +226,7 @@ def test_config_fragment_loads_and_carries_the_fit(synthetic_fit, tmp_path):
     assert cfg.noise.trans == synthetic_fit.values["trans"]
     assert cfg.sensor.bearing_std == synthetic_fit.values["bearing_std"]
     assert cfg.sensor.max_range == synthetic_fit.geometry["max_range"]
+    assert cfg.sensor.min_range == synthetic_fit.geometry["min_range"] > 0
     assert cfg.robot.dt == STEP
     # Everything the fragment does not set keeps its default.
     assert cfg.world.size == 35.0 and cfg.psdp.m1 == 1000
@@ -238,6 +239,8 @@ def test_config_fragment_loads_and_carries_the_fit(synthetic_fit, tmp_path):
 def test_sensor_geometry_is_the_quantile_of_the_sightings(synthetic):
     g = sensor_geometry(synthetic)
     assert g["max_range"] == pytest.approx(np.quantile(synthetic.meas_range, 0.99))
+    assert g["min_range"] == pytest.approx(np.quantile(synthetic.meas_range, 0.01))
+    assert 0 < g["min_range"] < g["max_range"]
     assert 300 < g["fov_deg"] <= 360  # the simulated sensor sees all round
 
 

@@ -193,3 +193,49 @@ def test_explore_on_the_layout(layout_file, capsys, tmp_path):
                  "--budget-m", "30", "--json", str(out), "--quiet"]) == 0
     res = json.loads(out.read_text())
     assert 0 < res["landmarks_mapped"] <= 5
+
+
+# -- a sensor's blind zone: sensor.min_range ------------------------------------------------------
+
+NEAR = np.array([[10.0, 10.0], [10.8, 10.0], [12.5, 10.0], [10.0, 13.5], [20.0, 20.0]])
+
+
+@pytest.mark.parametrize("streams", ["tables", "counter"])
+@pytest.mark.parametrize("kind", ["inekf", "ekf"])
+def test_no_landmark_nearer_than_min_range_is_measured(tmp_path, streams, kind):
+    """Hand and spline legs that start on a landmark, facing another 0.8 m away: a landmark is
+    in a leg's map only if the true path came within ``min_range`` to ``max_range`` of it at
+    some recorded step; without the blind zone the same legs' first look maps both."""
+    p = tmp_path / "near.txt"
+    p.write_text("\n".join(f"{x} {y}" for x, y in NEAR))
+    base = {"world": {"landmark_file": str(p), "landmarks": len(NEAR), "size": 30.0},
+            "noise": {"streams": streams}, "filter": {"kind": kind},
+            "mdp": {"min_leg": 3.0, "max_leg": 6.0}}
+    blind = Config().replace(**base, sensor={"min_range": 2.0, "max_range": 6.0})
+    sc = Scenarios.sample(blind, 5, 40, 1)
+    # Start every leg at landmark 0, facing landmark 1 (0.8 m away): both are in the blind zone.
+    sc.start[:] = [10.0, 10.0, 0.0]
+    sc.start_true[:] = [10.0, 10.0, 0.0]
+    actions = np.arange(40) % 3 - 1  # hand (-1) and splines 0, 1
+    st = BatchState.fresh(blind, sc)
+    out = LegSimulator(blind, threads=1).run(st, sc, 0, actions, record=True)
+    for b in range(40):
+        path = out.path(b)[:int(out.steps[b]) + 1, :2]
+        dist = np.linalg.norm(path[:, None, :] - NEAR[None], axis=-1)  # (steps + 1, N)
+        could = ((dist >= 2.0) & (dist <= 6.0)).any(axis=0)
+        mapped = st.slot_of[b] >= 0
+        assert not (mapped & ~could).any(), (b, mapped, could)
+    # The blind zone is what keeps them out: without it the first look maps landmark 1.
+    seeing = Config().replace(**base, sensor={"max_range": 6.0})
+    st0 = BatchState.fresh(seeing, sc)
+    LegSimulator(seeing, threads=1).run(st0, sc, 0, actions)
+    assert (st0.slot_of[:, 1] >= 0).all() and (st0.slot_of[:, 0] >= 0).all()
+
+
+def test_min_range_config():
+    with pytest.raises(ConfigError, match="sensor.min_range"):
+        Config().replace(sensor={"min_range": 10.0})
+    with pytest.raises(ConfigError, match="sensor.min_range"):
+        Config().replace(sensor={"min_range": -0.1})
+    assert "min_range" not in Config().to_dict()["sensor"]
+    assert Config().replace(sensor={"min_range": 0.5}).to_dict()["sensor"]["min_range"] == 0.5

@@ -107,6 +107,7 @@ def report_text(fits) -> str:
     row("  with SPEC", lambda f: "-" if not f.heldout.get("updates") else
         f"{f.heldout['mean_nis_spec']:.3f}")
     row("max range (m)", lambda f: f"{f.geometry['max_range']:.2f}")
+    row("min range (m)", lambda f: f"{f.geometry['min_range']:.2f}")
     row("fov (deg)", lambda f: f"{f.geometry['fov_deg']:.1f}")
     row("fit time (s)", lambda f: f"{f.runtime_s:.1f}")
     return "\n".join(lines) + "\n"

@@ -127,7 +127,8 @@ def _sense(cfg, pose, ekf: ReferenceEKF, landmarks, eps) -> None:
     rng = np.hypot(d[:, 0], d[:, 1])
     brg = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])
     for j in range(len(landmarks)):
-        if rng[j] > s.max_range or abs(brg[j]) > np.deg2rad(s.fov_deg) / 2.0:
+        if (rng[j] > s.max_range or rng[j] < s.min_range
+                or abs(brg[j]) > np.deg2rad(s.fov_deg) / 2.0):
             continue
         z = np.array([rng[j] + s.range_std * eps[j, 0],
                       wrap_angle(brg[j] + s.bearing_std * eps[j, 1])])

@@ -21,16 +21,20 @@ class RangeBearingSensor:
         Full field of view in degrees, centred on the heading (360: all around).
     range_std, bearing_std : float
         Measurement noise std (m, rad).
+    min_range : float
+        Metres: nearer landmarks are not measured (0: none).
     """
 
     max_range: float = 10.0
     fov_deg: float = 360.0
     range_std: float = 0.1
     bearing_std: float = 0.02
+    min_range: float = 0.0
 
     @classmethod
     def from_config(cls, sensor) -> "RangeBearingSensor":
-        return cls(sensor.max_range, sensor.fov_deg, sensor.range_std, sensor.bearing_std)
+        return cls(sensor.max_range, sensor.fov_deg, sensor.range_std, sensor.bearing_std,
+                   sensor.min_range)
 
     @property
     def R(self) -> np.ndarray:
@@ -53,9 +57,11 @@ class RangeBearingSensor:
                          wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2])], axis=-1)
 
     def visible(self, pose, landmarks):
-        """Boolean mask (N,) of landmarks inside range and field of view."""
+        """Boolean mask (N,) of landmarks inside range (``min_range`` to ``max_range``) and
+        field of view."""
         z = self.expected(pose, landmarks)
-        return (z[:, 0] <= self.max_range) & (np.abs(z[:, 1]) <= self.half_fov + 1e-12)
+        return ((z[:, 0] <= self.max_range) & (z[:, 0] >= self.min_range)
+                & (np.abs(z[:, 1]) <= self.half_fov + 1e-12))
 
     def measure(self, pose, landmarks, eps):
         """Noisy measurements given standard-normal draws ``eps`` (N, 2); bearings wrapped."""

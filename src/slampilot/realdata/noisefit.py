@@ -181,12 +181,16 @@ def nis_band(n: int, dof: int = 2, level: float = 0.95) -> tuple[float, float]:
 def sensor_geometry(log: MrclamLog, quantile: float = GEOMETRY_QUANTILE) -> dict:
     """The sensor's reach as the log shows it: ``max_range`` (m) and ``fov_deg`` (twice the
     bearing reach), each the ``quantile`` of the measured ranges and |bearings| (a high
-    quantile rather than the maximum, so a few misreads do not set them)."""
+    quantile rather than the maximum, so a few misreads do not set them), and ``min_range``
+    (m), the ``1 - quantile`` quantile of the ranges: the blind zone nearer than which the
+    sensor reports nothing (MRCLAM's cameras: about 1 m)."""
     if len(log.meas_range) == 0:
         raise DataError(f"robot {log.robot}: no landmark is seen in the measurement log")
     r = float(np.quantile(log.meas_range, quantile))
+    near = float(np.quantile(log.meas_range, 1.0 - quantile))
     b = float(np.quantile(np.abs(np.angle(np.exp(1j * log.meas_bearing))), quantile))
-    return {"max_range": r, "fov_deg": min(360.0, 2.0 * math.degrees(b)), "quantile": quantile}
+    return {"max_range": r, "min_range": min(near, 0.5 * r),
+            "fov_deg": min(360.0, 2.0 * math.degrees(b)), "quantile": quantile}
 
 
 # -- the fit -------------------------------------------------------------------------------------
@@ -533,6 +537,7 @@ def config_fragment(fit: NoiseFit, dataset: str, date: str) -> str:
     lines += ["", "[sensor]", f"range_std = {_toml(v['range_std'])}",
               f"bearing_std = {_toml(v['bearing_std'])}",
               f"max_range = {_toml(fit.geometry['max_range'])}",
+              f"min_range = {_toml(fit.geometry['min_range'])}",
               f"fov_deg = {_toml(fit.geometry['fov_deg'])}", "", "[provenance]"]
     lines += [f"{k} = {_toml(x)}" for k, x in prov.items()]
     for n in PARAMS:

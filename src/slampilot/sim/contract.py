@@ -54,12 +54,16 @@ class ContractCase(NamedTuple):
     seed: int
 
 
-#: The default configs: the defaults; a limited field of view; few landmarks on short legs.
+#: The default configs: the defaults; a limited field of view; few landmarks on short legs; a
+#: sensor blind within 1.5 m, in a small world where legs often pass that near a landmark.
 DEFAULT_CASES = (
     ContractCase("default", {}, 101),
     ContractCase("fov-90", {"sensor.fov_deg": 90}, 102),
     ContractCase("few-landmarks", {"world.size": 12, "world.landmarks": 3, "mdp.min_leg": 2,
                                    "mdp.max_leg": 4, "sensor.max_range": 5}, 103),
+    ContractCase("min-range", {"world.size": 12, "world.landmarks": 8, "mdp.min_leg": 2,
+                               "mdp.max_leg": 4, "sensor.max_range": 5,
+                               "sensor.min_range": 1.5}, 104),
 )
 
 LEGS = 2  #: legs driven one after the other from each start: a fresh filter, then a used one

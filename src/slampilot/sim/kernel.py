@@ -102,7 +102,8 @@ def true_motion(tx, ty, tth, u_trans, u_rot, coef, eps_t, eps_r):
 @njit(cache=True, inline="always")
 def sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, n_seen, prm,
                      work, discs, counter, key, leg):
-    """Measure every landmark within range and field of view of the true pose (and, with
+    """Measure every landmark within range (``prm.min_range`` to ``prm.max_range``) and field of
+    view of the true pose (and, with
     ``prm.occlude``, in line of sight past the obstacles ``discs`` (K, 3)) and fuse each
     measurement into one leg's filter (``mu`` (D,), ``P`` (D, D), ``slot_of`` and
     ``lm_of_slot`` (N,), ``n_seen`` (1,)) in landmark order.  This step's draws are
@@ -119,7 +120,7 @@ def sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, 
         if q > max_range2:  # most landmarks are out of range: skip their sqrt
             continue
         rng = np.sqrt(q)
-        if rng > max_range:
+        if rng > max_range or rng < prm.min_range:
             continue
         brg = wrap(np.arctan2(dy, dx) - tth)
         if abs(brg) > prm.half_fov:

@@ -39,6 +39,7 @@ class KernelParams(NamedTuple):
     sense_at_start: float  #: 1.0: a filter that has not sensed yet does so before moving
     corridor_half: float = 0.0  #: half the corridor width, m; 0.0: corridors not checked
     occlude: float = 0.0  #: 1.0: obstacles hide the landmarks behind them
+    min_range: float = 0.0  #: landmarks nearer than this are not measured, m
 
 
 def kernel_params(cfg: Config) -> KernelParams:
@@ -57,7 +58,7 @@ def kernel_params(cfg: Config) -> KernelParams:
         sense_at_start=1.0 if cfg.filter.sense_at_start else 0.0,
         corridor_half=(float(cfg.obstacles.corridor_width / 2.0)
                        if cfg.obstacles.corridor_penalty > 0.0 else 0.0),
-        occlude=1.0 if cfg.obstacles.occlusion else 0.0)
+        occlude=1.0 if cfg.obstacles.occlusion else 0.0, min_range=float(s.min_range))
 
 
 @functools.lru_cache(maxsize=64)

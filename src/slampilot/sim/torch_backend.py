@@ -212,6 +212,7 @@ class _Constants(NamedTuple):
     filter: _Odometry  #: the filter's motion model
     invariant: bool  #: the right-invariant update (``filter.kind = "inekf"``)
     sense_at_start: bool  #: a filter that has not sensed yet does so before it moves
+    min_range: float  #: landmarks nearer than this are not measured
 
     @classmethod
     def of(cls, sim) -> "_Constants":
@@ -225,7 +226,7 @@ class _Constants(NamedTuple):
                    float(prm.bearing_std), float(prm.var_range), float(prm.var_bearing),
                    float(prm.filter_scale), float(prm.gate), _Odometry.of(sim.coef_true),
                    _Odometry.of(sim.coef_filter), bool(prm.invariant > 0.0),
-                   bool(prm.sense_at_start > 0.0))
+                   bool(prm.sense_at_start > 0.0), float(prm.min_range))
 
 
 class _Window(NamedTuple):

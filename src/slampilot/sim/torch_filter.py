@@ -73,8 +73,8 @@ def ekf_predict(torch, c, W, active, ex, ey, eth, u_trans, u_rot):
 
 
 def sense_and_update(torch, c, W, active, ez):
-    """kernel.sense_and_update: every landmark within range and field of view of the true
-    pose is measured (draws ``ez`` (Bw, N, 2)) and fused, each leg's in landmark order."""
+    """kernel.sense_and_update: every landmark within range (``min_range`` to ``max_range``) and
+    field of view of the true pose is measured (draws ``ez`` (Bw, N, 2)) and fused, each leg's in landmark order."""
     tp = W["true"]
     tx, ty, tth = tp[:, 0], tp[:, 1], tp[:, 2]
     lm = W["lm"]
@@ -82,7 +82,8 @@ def sense_and_update(torch, c, W, active, ez):
     ldy = lm[:, :, 1] - ty[:, None]
     rng = torch.sqrt(ldx * ldx + ldy * ldy)
     brg = wrap(torch, torch.atan2(ldy, ldx) - tth[:, None])
-    vis = active[:, None] & ~(rng > c.max_range) & ~(brg.abs() > c.half_fov)
+    vis = (active[:, None] & ~(rng > c.max_range) & ~(rng < c.min_range)
+           & ~(brg.abs() > c.half_fov))
     if lm.shape[1]:
         fuse(torch, c, W, vis, rng, brg, ez)
 
