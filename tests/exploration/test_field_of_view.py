@@ -77,3 +77,17 @@ def test_camera_with_obstacles():
                                                  "max_radius": 0.6, "occlusion": True})
     res = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 60.0, 0)
     assert res.legs > 0 and res.coverage > 0.5
+
+
+def test_a_camera_robot_that_has_seen_nothing_turns_and_looks():
+    """Seed 18 starts 0.2% covered: facing out of the world, its camera sees almost nothing.
+    A frontier of seen cells alone would be empty (the exploration stopped before any leg);
+    the frontier of known-free (cleared) cells next to unseen ones gives it somewhere to go."""
+    cfg = Config().replace(**CAMERA)
+    res = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 60.0, 18)
+    assert res.initial_coverage < 0.005
+    assert res.legs > 0 and res.coverage >= 0.9, (res.stop_reason, res.coverage)
+    grid = CoverageGrid.for_world(cfg, np.zeros((0, 3)))
+    assert not grid.frontier().any()  # nothing cleared, nothing seen: no frontier
+    grid.mark_seen([[6.0, 0.3, -np.pi / 2]], np.zeros((0, 3)))  # facing the edge
+    assert grid.seen.sum() <= 2 and grid.frontier().sum() > 50

@@ -155,15 +155,17 @@ class CoverageGrid:
             self.occupied |= inside_any(d, self.centres)
 
     def frontier(self) -> np.ndarray:
-        """Mask of frontier cells (Yamauchi 1997): seen, not occupied, with an unseen
-        4-neighbour inside the world."""
+        """Mask of frontier cells (Yamauchi 1997): known free (cleared, not occupied), with an
+        unseen 4-neighbour inside the world.  With a 360-degree sensor the cleared cells are the
+        seen ones; with a camera a robot that has seen nothing yet (it started facing out of
+        the world) still has a frontier around it, toward which it turns and looks."""
         unseen = ~self.seen
         nb = np.zeros_like(unseen)
         nb[1:, :] |= unseen[:-1, :]
         nb[:-1, :] |= unseen[1:, :]
         nb[:, 1:] |= unseen[:, :-1]
         nb[:, :-1] |= unseen[:, 1:]
-        return self.seen & ~self.occupied & nb
+        return self.cleared & ~self.occupied & nb
 
     def coverage(self) -> float:
         """Fraction of the free cells that are seen."""
