@@ -50,6 +50,11 @@ EXAMPLE_DT = 0.5
 EXAMPLE_LEGS_M = (3.0, 6.0)
 #: The room's landmarks span 5.7 m x 11.1 m: the square world that holds them with a margin.
 ARENA_WORLD_M = 12.0
+#: The room explored: worlds, budget and the small obstacles sampled in each.
+ARENA_WORLDS = 50
+ARENA_BUDGET_M = 60.0
+ARENA_OBSTACLES = ("obstacles.count=3", "obstacles.min_radius=0.3", "obstacles.max_radius=0.6",
+                   "obstacles.occlusion=true")
 #: Factors of the badly wrong noise (every fitted std multiplied by it).
 WRONG = (0.2, 5.0)
 
@@ -234,6 +239,21 @@ def main() -> int:
         arena["evaluations"][name] = {k: e[k] for k in ("trials", "seed", "controllers",
                                                         "learned_beats",
                                                         "fraction_better_if_consistent")}
+    # ... and explored: both policies and hand, frontier planner, the same worlds and noise, a
+    # few small obstacles (tables, other robots) sampled in each.
+    explore_json = work / "arena_explore.json"
+    pairs = (f"frontier:hand,frontier:policy:{policy},frontier:policy:{arena_policy}")
+    explore_sets = [*room_args, *arena_args,
+                    *(a for s in ARENA_OBSTACLES for a in ("--set", s))]
+    slampilot("explore", "--config", frag, *explore_sets, "--compare", "--worlds",
+              ARENA_WORLDS if not args.quick else 10, "--pairs", pairs, "--budget-m",
+              ARENA_BUDGET_M, "--json", explore_json, "--quiet", log=arena_commands)
+    ex_res = json.loads(explore_json.read_text())
+    arena["explore"] = {k: ex_res[k] for k in ("worlds", "budget_m", "seed", "pairs",
+                                                "fraction_better",
+                                                "fraction_better_if_consistent")}
+    arena["explore"]["obstacles"] = list(ARENA_OBSTACLES)
+    arena["explore"]["collision_worlds"] = collision_worlds(ex_res["per_world"])
     arena["commands"] = arena_commands
 
     results = {"fits": fits, "per_robot": per_robot, "example": {
@@ -255,6 +275,19 @@ def main() -> int:
         print(eval_text)
         print(json.dumps(per_robot, indent=1, default=str)[:4000])
     return 0
+
+
+def collision_worlds(per_world: dict) -> dict:
+    """Per pair: the worlds with a collision, and the median final true squared pose error in
+    them and in the others (is a collision a localisation failure?)."""
+    out = {}
+    for pair, m in per_world.items():
+        col, err = np.array(m["collisions"]), np.array(m["pose_error_sq"])
+        hit = col > 0
+        out[pair] = {"worlds": int(hit.sum()), "collisions": int(col.sum()),
+                     "median_error_sq_with": float(np.median(err[hit])) if hit.any() else None,
+                     "median_error_sq_without": float(np.median(err[~hit]))}
+    return out
 
 
 def write_arena_layout(path: Path, size: float) -> dict:
@@ -587,6 +620,68 @@ def render_arena(ar: dict, a) -> None:
     a("The policy's features are the waypoint's range and bearing from the estimate, not where "
       "the landmarks are, so a policy trained on the room's layout can learn only what that "
       "layout does on average; the two rows say how much that is worth here.")
+    if "explore" in ar:
+        render_arena_exploration(ar["explore"], a)
+
+
+def render_arena_exploration(ex: dict, a) -> None:
+    """Section 4, continued: the room explored by the frontier planner."""
+    a("")
+    a(f"**Exploring the room.** The last command above explores the room in {ex['worlds']} "
+      f"seeded worlds (the room's landmarks in each; its start, noise and "
+      f"{'three small obstacles' if 'obstacles.count=3' in ex['obstacles'] else 'obstacles'} "
+      f"drawn per world, the same for every pair) with the nearest-frontier planner, up to "
+      f"{ex['budget_m']:g} m: hand and both policies drive the legs it plans, through the "
+      f"camera's field of view (`docs/exploration.md`). Means over the worlds:")
+    a("")
+    a("| pair | coverage | map SSE (m^2) | true pose error^2 | pose trace | pose NEES | "
+      "collisions | corridor exits | metres |")
+    a("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, m in ex["pairs"].items():
+        short = name.replace("frontier+policy:", "policy ").replace("frontier+", "")
+        a(f"| {short} | {m['coverage']['mean']:.3f} | {fmt(m['map_sse']['mean'])} | "
+          f"{fmt(m['pose_error_sq']['mean'])} (median {fmt(m['pose_error_sq']['median'])}) | "
+          f"{fmt(m['pose_trace']['mean'])} | {m['pose_nees']['mean']:.2f} | "
+          f"{m['collisions']['mean'] * ex['worlds']:.0f} | "
+          f"{m['corridor_exits']['mean'] * ex['worlds']:.0f} | "
+          f"{m['path_length_m']['mean']:.1f} |")
+    a("")
+    a("Fraction of the worlds in which hand ends with the lower value (Wilson 95%; ties, such "
+      "as equal coverage, count for neither):")
+    a("")
+    a("| comparison | true pose error | ... predicted by consistent filters | map SSE | "
+      "coverage |")
+    a("| --- | --- | --- | --- | --- |")
+    for pair, fb in ex["fraction_better"].items():
+        if not pair.startswith("frontier+hand vs"):
+            continue
+        pred = ex["fraction_better_if_consistent"][pair]["pose_error_sq"]
+        cell = lambda m: (f"{fb[m]['value']:.2f} [{fb[m]['ci95'][0]:.2f}, "
+                          f"{fb[m]['ci95'][1]:.2f}]")
+        other = pair.split(" vs ")[1].replace("frontier+policy:", "policy ")
+        a(f"| hand vs {other} | {cell('pose_error_sq')} | {pred:.2f} | {cell('map_sse')} | "
+          f"{cell('coverage')} |")
+    a("")
+    a("Neither policy beats hand in most of the room's explorations: as in the paper's "
+      "world (`docs/exploration.md`), one world's final error is one draw around a "
+      "covariance that the controller changes little over a whole exploration, and the "
+      "consistent-filter column says the traces allow no more. The means are carried by "
+      "the few worlds whose filter diverged (the medians are far lower).")
+    cw = ex.get("collision_worlds")
+    if cw:
+        hit = {k: v for k, v in cw.items() if v["worlds"]}
+        if hit:
+            w = [v["median_error_sq_with"] for v in hit.values()]
+            wo = [v["median_error_sq_without"] for v in hit.values()]
+            counts = ", ".join(str(v["worlds"]) for v in hit.values())
+            a("")
+            a("The collisions are localisation failures: in the worlds where a pair collides "
+              f"({counts} worlds for the pairs in the table's order), its final true squared "
+              f"pose error has a median of "
+              f"{min(w):.2f} to {max(w):.2f} m^2, against {min(wo):.2f} to {max(wo):.2f} in "
+              "its other worlds: the robot maps an obstacle where its estimate puts it and "
+              "drives into the true one. These policies were trained without the corridor "
+              "penalty or obstacles.")
 
 
 if __name__ == "__main__":
