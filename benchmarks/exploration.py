@@ -250,7 +250,7 @@ def why_findings(legs: dict) -> list[str]:
 
 
 def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | None = None,
-              legs: dict | None = None) -> str:
+              legs: dict | None = None, office: dict | None = None) -> str:
     pairs = res["pairs"]
     fb = res["fraction_better"]
     W = res["worlds"]
@@ -271,7 +271,12 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "- **World.** `configs/explore.toml`: the paper's 35 m world, robot, sensor and 15 "
         "landmarks, with eight disc obstacles (radius 0.5 to 2 m, at least 1 m from every "
         "landmark and the start) that hide the landmarks behind them (`obstacles.occlusion`). "
-        "A true step into an obstacle is a collision: the robot stays put and the leg fails.",
+        "A true step into an obstacle is a collision: the robot stays put and the leg fails. "
+        "An obstacle file (`obstacles.file`, format in `models/obstacles.py`) gives every "
+        "world the same discs and walls (a wall is a row of overlapping discs; the office "
+        "floor below), and `world.landmark_file` the same landmarks (one `x y` per line, "
+        "`models/world.py`), with each world's start, waypoints and noise drawn as before "
+        "(`docs/real-robot.md`, section 4, explores the MRCLAM room's own landmarks).",
         "- **Map.** A 0.5 m coverage grid of the cells the sensor has seen from the estimated "
         "poses (range 10 m, line of sight past the obstacles found); an obstacle is found when "
         "its edge comes within sensor range of the true path, and enters the map at its exact "
@@ -280,8 +285,23 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "- **Corridors.** Every planned leg has a corridor of width 3 m "
         "(`obstacles.corridor_width`) around the straight segment from the start estimate to "
         "the waypoint: clear of the found obstacles by 1.5 m, and with its centre line through "
-        "seen cells, so no unknown obstacle can lie on it (obstacles are found at the range "
-        "cells are seen). The engine records the estimated path's largest distance from the "
+        "cleared cells (within sensor range of a passed pose, in any direction), so no unknown "
+        "obstacle can lie on it (obstacles are found by range, whatever the field of view). "
+        "With this world's 360-degree sensor the cleared cells are the seen ones. With a "
+        "camera's field of view (`sensor.fov_deg`) they are more: before they were told "
+        "apart, a robot that started facing the edge of a small world (12 m, 65 degrees, "
+        "6.8 m range, legs of 3-6 m: the MRCLAM room of `docs/real-robot.md`) found no "
+        "corridor through its seen wedge and stopped before its first leg in 3 of 4 seeds "
+        "(coverage 0.014 to 0.108; `slampilot explore --set world.size=12 --set "
+        "sensor.fov_deg=65 --set sensor.max_range=6.8 --set mdp.min_leg=3 --set "
+        "mdp.max_leg=6 --seed S`); now every seed covers the world. Frontiers likewise are "
+        "the known-free (cleared) cells next to unseen ones, so a camera that starts facing "
+        "out of the world (seed 18 of that world starts 0.2% covered) turns toward one and "
+        "looks (`tests/exploration/test_field_of_view.py`). Explorations with a 360-degree "
+        "sensor are unchanged by both (the JSON of `slampilot explore --config "
+        "configs/explore.toml --seed 3 --planner infogain --budget-m 80` and `--seed 5 "
+        "--planner frontier` is the same before and after, timings aside). "
+        "The engine records the estimated path's largest distance from the "
         "line (the corridor is a line in the robot's map, and what a controller can keep to; "
         "its localisation error, which grows over an exploration, is judged by the "
         "collisions of the true path); more than half the width is a corridor exit. Planned "
@@ -469,7 +489,94 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
                     f"{d['pose_uncertainty']['hand_mean']:.3f} | "
                     f"{d['pose_error_sq']['mean']:.3f} / {d['pose_error_sq']['hand_mean']:.3f} |")
         lines.append("")
+    if office:
+        lines += office_section(office)
     return "\n".join(lines) + "\n"
+
+
+OFFICE = ROOT / "configs" / "office.obstacles"
+OFFICE_RESULTS = ROOT / "benchmarks" / "results" / "exploration_office.json"
+#: Worlds of the office comparison (at the default --worlds): twice the open world's, as a
+#: first run of 50 put the two controllers within its intervals of each other.
+OFFICE_WORLDS = 100
+
+
+def office_section(off: dict) -> list[str]:
+    """The office floor: walls with doorways, hand against the corridor policy."""
+    res = off["comparison"]
+    pairs, fb = res["pairs"], res["fraction_better"]
+    lines = [
+        "## An office floor with walls",
+        "",
+        f"`{off['command']}` ({off['wall_s']:.0f} s; `{OFFICE_RESULTS.relative_to(ROOT)}`): "
+        "the same robot and sensor in `configs/office.obstacles`, a 35 m floor split by a "
+        "0.3 m wall with two 5 m doorways, its upper half split again with one, and three "
+        f"pillars; {res['worlds']} seeded worlds (the floor is the same in each; landmarks, "
+        f"start and noise are drawn per world), nearest frontier, {res['budget_m']:g} m.",
+        "",
+        "![an office floor, frontier and hand](images/exploration_office.png)",
+        "",
+        "| pair | coverage | map SSE (m^2) | true pose error | pose trace | pose NEES | metres | "
+        "collisions | corridor exits (of legs) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, p in pairs.items():
+        lines.append(f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['map_sse'], 2)} | "
+                     f"{_fmt(p['pose_error_sq'])} | {_fmt(p['pose_trace'])} | "
+                     f"{_fmt(p['pose_nees'], 3)} | {p['path_length_m']['mean']:.1f} | "
+                     f"{p['collisions_total']} in {p['worlds_with_collision']} worlds | "
+                     f"{p['corridor_exits_total']} of {p['legs_total']} |")
+    a, b = "frontier+policy:corridor", "frontier+hand"
+    pe, sse = _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
+    pred = _predicted(res, a, b)
+    holds = pe["value"] > 0.5 and sse["value"] > 0.5
+    firm = pe["ci95"][0] > 0.5 and sse["ci95"][0] > 0.5
+    verdict = ("**holds here, and its intervals are above one half**" if firm else
+               "**holds here on the point estimates, but an interval reaches below one half**"
+               if holds else "**does not hold here**")
+    lines += [
+        "",
+        f"The corridor policy ends with the lower true pose error than hand in "
+        f"{_frac(pe)} of the worlds (consistent filters with the final covariances: "
+        f"{pred:.2f}) and the lower map SSE in {_frac(sse)}. Learned better than hand in most "
+        f"worlds on both: {verdict}.",
+        "",
+    ]
+    pw = res.get("per_world", {})
+    for name in pairs:
+        m = pw.get(name)
+        if not m:
+            continue
+        col, err = np.array(m["collisions"]), np.array(m["pose_error_sq"])
+        if (col > 0).any():
+            hit, rest = float(np.median(err[col > 0])), float(np.median(err[col == 0]))
+            lines.append(f"- {name}: collisions in {int((col > 0).sum())} world(s); the final "
+                         f"true squared pose error there is {hit:.2f} m^2 (median), against "
+                         f"{rest:.2f} in the other worlds"
+                         + (": a localisation failure (the robot maps a wall where its "
+                            "estimate puts it)." if hit > 5 * rest else "."))
+    lines.append("")
+    return lines
+
+
+def run_office(args, paths: dict) -> dict:
+    """The office floor's comparison, its figure and its results file."""
+    t0 = time.perf_counter()
+    cfg = load_config(ROOT / "configs" / "explore.toml", [f"obstacles.file={OFFICE}"])
+    pairs = [("frontier", "hand"), ("frontier", f"policy:{paths['corridor']}")]
+    names = {f"policy:{paths['corridor']}": "policy:corridor"}
+    worlds = OFFICE_WORLDS if args.worlds == 50 else args.worlds
+    res = compare_explorations(cfg, pairs, worlds, args.budget, SEED, names=names)
+    run = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), args.budget,
+                  world_seed(SEED, 1), record=True)
+    plot_explorations(cfg, [run], ROOT / "docs" / "images" / "exploration_office.png",
+                      titles=["frontier + hand, world 1"])
+    cmd = "python benchmarks/exploration.py --office" + (
+        f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
+        f" --budget {args.budget:g}" if args.budget != 150.0 else "")
+    out = {"command": cmd, "wall_s": time.perf_counter() - t0, "comparison": res}
+    atomic_write_json(OFFICE_RESULTS, out)
+    return out
 
 
 def main(argv=None) -> int:
@@ -480,12 +587,22 @@ def main(argv=None) -> int:
                     help="folder of the two policies (trained there when missing)")
     ap.add_argument("--doc-only", action="store_true",
                     help="rewrite docs/exploration.md from benchmarks/results/exploration.json")
+    ap.add_argument("--office", action="store_true",
+                    help="run only the office floor (configs/office.obstacles) and rewrite the "
+                         "doc with it")
     args = ap.parse_args(argv)
+    office = (json.loads(OFFICE_RESULTS.read_text()) if OFFICE_RESULTS.exists() else None)
+    if args.office:
+        folder = Path(args.policies)
+        folder.mkdir(parents=True, exist_ok=True)
+        office = run_office(args, {"corridor": _policy("corridor", folder, {})})
+        args.doc_only = True
     if args.doc_only:
         d = json.loads((ROOT / "benchmarks" / "results" / "exploration.json").read_text())
         atomic_write_text(ROOT / "docs" / "exploration.md",
                           write_doc(d["comparison"], d["training_exits"], d["command"],
-                                    d["wall_s"], d.get("unscreened"), d.get("leg_by_leg")))
+                                    d["wall_s"], d.get("unscreened"), d.get("leg_by_leg"),
+                                    office))
         return 0
     t0 = time.perf_counter()
     folder = Path(args.policies)
@@ -523,8 +640,9 @@ def main(argv=None) -> int:
                       {"command": cmd, "wall_s": wall, "training_s": log,
                        "training_exits": exits, "comparison": res,
                        "unscreened": unscreened, "leg_by_leg": legs})
+    office = run_office(args, paths)
     atomic_write_text(ROOT / "docs" / "exploration.md",
-                      write_doc(res, exits, cmd, wall, unscreened, legs))
+                      write_doc(res, exits, cmd, wall, unscreened, legs, office))
     sys.stdout.write(f"wrote docs/exploration.md ({wall:.0f} s)\n")
     return 0
 

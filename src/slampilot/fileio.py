@@ -231,11 +231,12 @@ def read_input(path: str | Path, limit: int, what: str, error: type) -> bytes:
         raise error(f"{what}: {path}: cannot read ({describe_os_error(exc)})") from None
 
 
-_COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four"}
+_COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five"}
 
 
 def read_number_rows(path: str | Path, limit: int, what: str, error: type, fields: str,
-                     max_rows: int, row_name: str = "rows") -> list[tuple[int, tuple[float, ...]]]:
+                     max_rows: int, row_name: str = "rows",
+                     keyed: Mapping[str, str] | None = None) -> list[tuple]:
     """The rows of a small text file of numbers: one row per line, the numbers separated by
     spaces or commas, ``#`` starting a comment, blank lines skipped (the obstacle and landmark
     file formats).
@@ -253,10 +254,15 @@ def read_number_rows(path: str | Path, limit: int, what: str, error: type, field
         these, each finite.
     max_rows : int
         At most this many rows (``row_name`` in the message: ``"discs"``).
+    keyed : mapping, optional
+        Rows of other kinds, each starting with its keyword: keyword -> the names of its
+        numbers (``{"wall": "x1 y1 x2 y2 thickness"}``).
 
     Returns
     -------
-    list of (line number, numbers)
+    list
+        ``(line number, numbers)`` per row; with ``keyed``, ``(line number, keyword or None,
+        numbers)``.
     """
     p = Path(path)
     raw = read_input(p, limit, what, error)
@@ -264,23 +270,30 @@ def read_number_rows(path: str | Path, limit: int, what: str, error: type, field
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise error(f"{what}: {p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    names = fields.split()
+    kinds = dict(keyed or {})
     rows = []
     for n, line in enumerate(text.splitlines(), start=1):
         body = line.split("#", 1)[0].replace(",", " ").split()
         if not body:
             continue
         where = f"{what}: {p} line {n}"
+        key = body[0].lower() if body[0].lower() in kinds else None
+        if key is not None:
+            body = body[1:]
+        spec = fields if key is None else kinds[key]
+        names = spec.split()
         if len(body) != len(names):
             count = _COUNT_WORDS.get(len(names), str(len(names)))
-            raise error(f"{where}: expected {count} numbers {fields}, got {len(body)} fields")
+            start = "" if key is None else f"{key}: "
+            raise error(f"{where}: {start}expected {count} numbers {spec}, got {len(body)} "
+                        f"fields")
         try:
             values = tuple(float(v) for v in body)
         except ValueError:
             raise error(f"{where}: not a number in {line.strip()!r}") from None
         if not all(math.isfinite(v) for v in values):
             raise error(f"{where}: values must be finite, got {line.strip()!r}")
-        rows.append((n, values))
+        rows.append((n, values) if keyed is None else (n, key, values))
         if len(rows) > max_rows:
             raise error(f"{what}: {p}: more than {max_rows} {row_name}")
     return rows

@@ -13,14 +13,23 @@ same tests over arrays, for the planners and the tests.
 
 Obstacle file format
 --------------------
-A text file, one disc per line: ``x y r`` in metres, separated by spaces or commas; ``#``
-starts a comment; blank lines are skipped.  Every number must be finite, ``r > 0`` and the
-centre inside the world.  At most :data:`MAX_OBSTACLES` discs.  For example::
+A text file, one obstacle per line: a disc ``x y r``, or a wall ``wall x1 y1 x2 y2 thickness``,
+in metres, separated by spaces or commas; ``#`` starts a comment; blank lines are skipped.
+Every number must be finite, ``r > 0``, the centre and a wall's ends inside the world.  A wall
+becomes a row of overlapping discs of radius ``thickness / 2``, their centres ``thickness / 2``
+apart from end to end (:func:`wall_discs`), so that everything the discs do (collisions,
+occlusion, corridors, the planners' maps) a wall does; its band is at least ``0.87 x
+thickness`` wide everywhere, and the thickness must be at least
+:data:`WALL_STEP_FACTOR` times the robot's step (``robot.speed x robot.dt``), so that no step
+crosses a wall without ending inside it.  At most :data:`MAX_OBSTACLES` discs, walls' included.
+For example::
 
-    # two pillars and a round table
+    # two pillars, a round table and a wall with a 4 m doorway
     10 10 1.5
     20.5, 8, 0.8
     25 25 2.0   # the table
+    wall 0 17.5 15 17.5 0.3
+    wall 19 17.5 35 17.5 0.3
 """
 
 from __future__ import annotations
@@ -35,6 +44,10 @@ from ..errors import ConfigError, DataError
 
 MAX_FILE_BYTES = 1 << 20
 """The largest obstacle file read."""
+
+WALL_STEP_FACTOR = 1.5
+"""A wall is at least this many robot steps thick: its narrowest band (``0.87 x thickness``)
+is then wider than a step, so a true step cannot jump across it."""
 
 SAMPLE_TRIES = 10_000
 """Draws of one disc before :func:`sample_discs` gives up."""
@@ -177,27 +190,63 @@ def sample_discs(rng: np.random.Generator, count: int, size: float, min_radius: 
     return out
 
 
-def read_obstacle_file(path, size: float) -> np.ndarray:
-    """The discs of an obstacle file (see the module's docstring), (K, 3).
+def wall_discs(x1: float, y1: float, x2: float, y2: float, thickness: float) -> np.ndarray:
+    """The discs a wall from ``(x1, y1)`` to ``(x2, y2)`` is made of, (K, 3): radius
+    ``thickness / 2``, centres at most that far apart from end to end (so that neighbouring
+    discs overlap and the band between them is at least ``sqrt(3) / 2 x thickness`` wide)."""
+    r = 0.5 * float(thickness)
+    length = float(np.hypot(x2 - x1, y2 - y1))
+    n = int(np.ceil(length / r)) + 1 if length > 0.0 else 1
+    t = np.linspace(0.0, 1.0, n)
+    return np.column_stack([x1 + t * (x2 - x1), y1 + t * (y2 - y1), np.full(n, r)])
+
+
+def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
+    """The discs of an obstacle file (see the module's docstring), its walls as rows of discs,
+    (K, 3).
+
+    Parameters
+    ----------
+    min_wall : float
+        The thinnest wall allowed, m (:data:`WALL_STEP_FACTOR` times the robot's step).
 
     Raises
     ------
     DataError
-        A missing or unreadable file, or a line that is not three numbers ``x y r`` with a
-        positive radius and the centre inside the ``size`` m world; the message names the file
-        and the line.
+        A missing or unreadable file, or a line that is neither three numbers ``x y r`` with a
+        positive radius and the centre inside the ``size`` m world nor a wall with its ends
+        inside it and at least ``min_wall`` thick; more than :data:`MAX_OBSTACLES` discs.  The
+        message names the file and the line.
     """
     from ..fileio import read_number_rows
 
     discs = []
-    for n, (x, y, r) in read_number_rows(path, MAX_FILE_BYTES, "obstacles", DataError, "x y r",
-                                         MAX_OBSTACLES, "discs"):
+    for n, kind, v in read_number_rows(path, MAX_FILE_BYTES, "obstacles", DataError, "x y r",
+                                       MAX_OBSTACLES, "discs",
+                                       keyed={"wall": "x1 y1 x2 y2 thickness"}):
         where = f"obstacles: {Path(path)} line {n}"
-        if r <= 0:
-            raise DataError(f"{where}: the radius must be > 0, got {r:g}")
-        if not (0.0 <= x <= size and 0.0 <= y <= size):
-            raise DataError(f"{where}: centre ({x:g}, {y:g}) is outside the {size:g} m world")
-        discs.append((x, y, r))
+        if kind == "wall":
+            x1, y1, x2, y2, t = v
+            if t <= 0.0 or t < min_wall * (1.0 - 1e-9):  # 1.5 x 0.2 is 0.30000000000000004
+                need = f" (at least {min_wall:g}: {WALL_STEP_FACTOR:g} robot steps)" \
+                    if min_wall > 0 else ""
+                raise DataError(f"{where}: the wall's thickness {t:g} is too thin{need}")
+            for x, y in ((x1, y1), (x2, y2)):
+                if not (0.0 <= x <= size and 0.0 <= y <= size):
+                    raise DataError(f"{where}: the wall's end ({x:g}, {y:g}) is outside the "
+                                    f"{size:g} m world")
+            discs.extend(map(tuple, wall_discs(x1, y1, x2, y2, t)))
+        else:
+            x, y, r = v
+            if r <= 0:
+                raise DataError(f"{where}: the radius must be > 0, got {r:g}")
+            if not (0.0 <= x <= size and 0.0 <= y <= size):
+                raise DataError(f"{where}: centre ({x:g}, {y:g}) is outside the {size:g} m "
+                                f"world")
+            discs.append((x, y, r))
+        if len(discs) > MAX_OBSTACLES:
+            raise DataError(f"obstacles: {Path(path)}: more than {MAX_OBSTACLES} discs (walls "
+                            f"included, line {n})")
     return np.array(discs, dtype=float).reshape(-1, 3)
 
 

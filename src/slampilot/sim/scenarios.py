@@ -24,7 +24,7 @@ import numpy as np
 from ..config import Config
 from ..errors import ArgumentError, ConfigError
 from ..models.geometry import wrap_angle
-from ..models.obstacles import read_obstacle_file, sample_discs
+from ..models.obstacles import WALL_STEP_FACTOR, read_obstacle_file, sample_discs
 from ..models.world import (MAX_TRIES, fixed_layout, no_waypoint_error, sample_landmarks,
                             sample_pose, sample_waypoints)
 from . import memory
@@ -290,6 +290,12 @@ class Scenarios:
                          None if self.noise_keys is None else self.noise_keys[idx])
 
 
+def thinnest_wall(cfg: Config) -> float:
+    """The thinnest wall an obstacle file may hold for this robot, m: no true step may cross
+    one (:data:`~slampilot.models.obstacles.WALL_STEP_FACTOR` steps)."""
+    return WALL_STEP_FACTOR * cfg.robot.speed * cfg.robot.dt
+
+
 def check_world_files(cfg: Config) -> None:
     """Read the config's landmark and obstacle files now, so that a bad one is reported before
     any work (they are otherwise read when worlds are made, e.g. in a training run's workers).
@@ -303,7 +309,7 @@ def check_world_files(cfg: Config) -> None:
     if cfg.world.landmark_file:
         fixed_layout(cfg.world.landmark_file, cfg.world.size, cfg.world.landmarks)
     if cfg.obstacles.file:
-        read_obstacle_file(cfg.obstacles.file, cfg.world.size)
+        read_obstacle_file(cfg.obstacles.file, cfg.world.size, thinnest_wall(cfg))
 
 
 def obstacle_generators(cfg: Config, keys) -> list:
@@ -335,7 +341,7 @@ def world_obstacles(cfg: Config, rngs, landmarks, start, start_true) -> np.ndarr
     if not o.file and o.count == 0:
         return np.zeros((S, 0, 3))
     if o.file:
-        discs = read_obstacle_file(o.file, W)
+        discs = read_obstacle_file(o.file, W, thinnest_wall(cfg))
         for i, rng in enumerate(rngs):
             for _ in range(MAX_TRIES):
                 gap = np.hypot(*(discs[:, :2] - start[i, :2]).T) - discs[:, 2]
