@@ -542,21 +542,40 @@ def office_section(off: dict) -> list[str]:
         f"worlds on both: {verdict}.",
         "",
     ]
-    pw = res.get("per_world", {})
-    for name in pairs:
-        m = pw.get(name)
-        if not m:
-            continue
-        col, err = np.array(m["collisions"]), np.array(m["pose_error_sq"])
-        if (col > 0).any():
-            hit, rest = float(np.median(err[col > 0])), float(np.median(err[col == 0]))
-            lines.append(f"- {name}: collisions in {int((col > 0).sum())} world(s); the final "
-                         f"true squared pose error there is {hit:.2f} m^2 (median), against "
-                         f"{rest:.2f} in the other worlds"
-                         + (": a localisation failure (the robot maps a wall where its "
-                            "estimate puts it)." if hit > 5 * rest else "."))
+    for c in off.get("collisions", []):
+        lines.append(
+            f"- {c['pair']}, world {c['world']}: {c['collisions']} collision(s), the first on "
+            f"leg {c['first_leg']}. Before it the estimate's true squared error reached "
+            f"{c['max_error_sq_before']:.2f} m^2 (leg {c['max_error_leg']}), and at the "
+            f"collision it was {c['error_sq_at']:.2f} m^2: the obstacles near its path were "
+            "mapped where the estimate of that moment put them, and a later re-observation "
+            "that corrects the estimate does not move them.")
     lines.append("")
     return lines
+
+
+def collision_diagnosis(cfg, pairs, names, res, budget) -> list[dict]:
+    """For each pair that collides, its first colliding world explored again with its
+    timeline: the largest true squared pose error before the first collision and the error at
+    it (is a collision a mapping error made earlier, or a wrong pose now?)."""
+    out = []
+    for planner, spec in pairs:
+        name = f"{planner}+{names.get(spec, spec)}"
+        col = np.array(res["per_world"][name]["collisions"])
+        if not (col > 0).any():
+            continue
+        w = int(np.flatnonzero(col > 0)[0])
+        run = explore(cfg, planner_from_name(planner, cfg), from_spec(spec, cfg), budget,
+                      world_seed(SEED, w))
+        tl = run.timeline
+        first = next(i for i, row in enumerate(tl) if row["collided"])
+        before = [row["pose_error_sq"] for row in tl[:first]] or [0.0]
+        k = int(np.argmax(before))
+        out.append({"pair": name, "world": w, "collisions": int(col[w]),
+                    "first_leg": tl[first]["leg"], "max_error_sq_before": float(before[k]),
+                    "max_error_leg": tl[k]["leg"] if first else 0,
+                    "error_sq_at": float(tl[first]["pose_error_sq"])})
+    return out
 
 
 def run_office(args, paths: dict) -> dict:
@@ -571,10 +590,12 @@ def run_office(args, paths: dict) -> dict:
                   world_seed(SEED, 1), record=True)
     plot_explorations(cfg, [run], ROOT / "docs" / "images" / "exploration_office.png",
                       titles=["frontier + hand, world 1"])
+    diagnosis = collision_diagnosis(cfg, pairs, names, res, args.budget)
     cmd = "python benchmarks/exploration.py --office" + (
         f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
         f" --budget {args.budget:g}" if args.budget != 150.0 else "")
-    out = {"command": cmd, "wall_s": time.perf_counter() - t0, "comparison": res}
+    out = {"command": cmd, "wall_s": time.perf_counter() - t0, "comparison": res,
+           "collisions": diagnosis}
     atomic_write_json(OFFICE_RESULTS, out)
     return out
 

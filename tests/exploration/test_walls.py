@@ -135,3 +135,22 @@ def test_a_thin_wall_is_refused_in_one_line(tmp_path, capsys):
     assert main(["drive", "--set", f"obstacles.file={p}"]) != 0
     err = capsys.readouterr().err
     assert "too thin (at least 0.3: 1.5 robot steps)" in err and err.count("\n") == 1
+
+
+def test_after_a_bump_the_robot_maps_the_wall_again():
+    """World 64 of the office comparison (docs/exploration.md): hand's estimate drifts while it
+    maps a wall, a re-observation then corrects the estimate but not the wall, and every later
+    plan drove into the true wall (42 collisions before obstacles were re-mapped after a bump).
+    Re-mapped from where the robot stopped, the wall is avoided after the first collision."""
+    from pathlib import Path
+
+    from slampilot.config import load_config
+    from slampilot.exploration.compare import world_seed
+
+    root = Path(__file__).resolve().parents[2]
+    cfg = load_config(root / "configs" / "explore.toml",
+                      [f"obstacles.file={root / 'configs' / 'office.obstacles'}"])
+    res = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 150.0,
+                  world_seed(14, 64))
+    assert 1 <= res.collisions <= 2
+    assert res.coverage > 0.95

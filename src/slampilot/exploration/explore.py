@@ -250,10 +250,12 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
 
     # The look from the start pose: obstacles in range, then the cells in view.
     known = np.zeros((0, 3))  # the found obstacles as the robot maps them
+    row_of = np.full(len(true_obs), -1, dtype=np.int64)  # each found obstacle's row in known
     new, _ = _find(true_obs, found, state.true_pose[:, :2], max_range)
     if len(new):
         known = map_obstacles(true_obs[new], np.repeat(state.true_pose, len(new), axis=0),
                               np.repeat(state.mu[:, :3], len(new), axis=0))
+        row_of[new] = np.arange(len(new))
     grid.mark_occupied(known)
     grid.mark_seen(state.mu[:, :3], known)
     initial = grid.coverage()
@@ -297,8 +299,22 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         new, at = _find(true_obs, found, true_path[:, :2], max_range)
         if len(new):
             mapped = map_obstacles(true_obs[new], true_path[at], est_path[at])
+            row_of[new] = len(known) + np.arange(len(new))
             known = np.concatenate([known, mapped])
             grid.mark_occupied(mapped)
+        if out.collided[0]:
+            # A bump: the robot senses the obstacles around it again from where it stopped,
+            # and maps them where its estimate of now puts them.  Mapped once when first
+            # found, with the estimate of that moment, they could stay metres from the truth
+            # after a re-observation corrected the estimate, and the next plans would drive
+            # into the same wall again.
+            near = np.flatnonzero(found & (np.hypot(*(true_obs[:, :2] - state.true_pose[0, :2]).T)
+                                           - true_obs[:, 2] <= max_range))
+            known[row_of[near]] = map_obstacles(
+                true_obs[near], np.repeat(state.true_pose, len(near), axis=0),
+                np.repeat(state.mu[:, :3], len(near), axis=0))
+            grid.occupied[:] = False
+            grid.mark_occupied(known)
             # The rest of the plan made at this leg's start, checked against what was found.
             rest = np.concatenate([wps[:1], plan[1:]])
             if len(rest) > 1 and np.any(segments_clearance(mapped, rest[:-1], rest[1:])
