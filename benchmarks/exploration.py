@@ -542,14 +542,21 @@ def office_section(off: dict) -> list[str]:
         f"worlds on both: {verdict}.",
         "",
     ]
+    if off.get("collisions"):
+        lines += ["Where the collisions come from: the first colliding world of each pair, "
+                  "explored again with its timeline (after a bump the robot maps the obstacles "
+                  "around it again from where it stopped, so one bump is rarely followed by "
+                  "another):", ""]
     for c in off.get("collisions", []):
+        corrected = c["error_sq_at"] < 0.2 * c["max_error_sq_before"]
         lines.append(
             f"- {c['pair']}, world {c['world']}: {c['collisions']} collision(s), the first on "
             f"leg {c['first_leg']}. Before it the estimate's true squared error reached "
-            f"{c['max_error_sq_before']:.2f} m^2 (leg {c['max_error_leg']}), and at the "
-            f"collision it was {c['error_sq_at']:.2f} m^2: the obstacles near its path were "
-            "mapped where the estimate of that moment put them, and a later re-observation "
-            "that corrects the estimate does not move them.")
+            f"{c['max_error_sq_before']:.2f} m^2 (leg {c['max_error_leg']}); at the collision "
+            f"it was {c['error_sq_at']:.2f} m^2. "
+            + ("The obstacles near the path were mapped with the drifted estimate, and the "
+               "re-observation that corrected the pose did not move them." if corrected else
+               "The robot was still that far from where it believed it was."))
     lines.append("")
     return lines
 

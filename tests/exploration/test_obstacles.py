@@ -93,12 +93,19 @@ def test_obstacle_file_round_trip(tmp_path):
     ("10 10 0\n", r"line 1: the radius must be > 0"),
     ("10 10 nan\n", r"line 1: values must be finite"),
     ("50 10 1\n", r"line 1: centre \(50, 10\) is outside the 35 m world"),
+    ("wall 0 1 2 3\n", r"line 1: wall: expected five numbers x1 y1 x2 y2 thickness, got 4"),
+    ("wall 0 1 2 3 0.1\n", r"line 1: the wall's thickness 0.1 is too thin \(at least 0.3: "
+                           r"1.5 robot steps\)"),
+    ("wall 0 1 2 3 0\n", r"line 1: the wall's thickness 0 is too thin"),
+    ("1 1 1\nwall 0 1 40 3 0.5\n", r"line 2: the wall's end \(40, 3\) is outside the 35 m"),
+    ("wall 0 1 2 x 0.5\n", r"line 1: not a number"),
 ])
 def test_obstacle_file_errors_name_the_line(tmp_path, text, message):
     p = tmp_path / "bad.obstacles"
     p.write_text(text)
-    with pytest.raises(DataError, match=message):
-        read_obstacle_file(p, 35.0)
+    with pytest.raises(DataError, match=message) as err:
+        read_obstacle_file(p, 35.0, 0.3)  # the thinnest wall at SPEC's 0.2 m step
+    assert "\n" not in str(err.value)
 
 
 def test_obstacle_file_missing_or_binary(tmp_path):

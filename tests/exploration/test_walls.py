@@ -47,22 +47,6 @@ def test_walls_in_the_file(tmp_path):
                                                          wall_discs(19, 17.5, 35, 17.5, 0.3)]))
 
 
-@pytest.mark.parametrize("text, message", [
-    ("wall 0 1 2 3\n", r"line 1: wall: expected five numbers x1 y1 x2 y2 thickness, got 4"),
-    ("wall 0 1 2 3 0.1\n", r"line 1: the wall's thickness 0.1 is too thin \(at least 0.3: "
-                           r"1.5 robot steps\)"),
-    ("wall 0 1 2 3 0\n", r"line 1: the wall's thickness 0 is too thin"),
-    ("1 1 1\nwall 0 1 40 3 0.5\n", r"line 2: the wall's end \(40, 3\) is outside the 35 m"),
-    ("wall 0 1 2 x 0.5\n", r"line 1: not a number"),
-])
-def test_bad_walls_name_the_line(tmp_path, text, message):
-    p = tmp_path / "bad.obstacles"
-    p.write_text(text)
-    with pytest.raises(DataError, match=message) as err:
-        read_obstacle_file(p, 35.0, 0.3)
-    assert "\n" not in str(err.value)
-
-
 def test_too_many_discs_from_walls(tmp_path):
     p = tmp_path / "long.obstacles"
     # Each 35 m wall of 0.3 m is 235 discs: five of them pass the limit.
