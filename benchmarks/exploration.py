@@ -452,7 +452,15 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
             "### Without screening (`explore.screen_actions = false`)",
             "",
             "The same worlds and noise with the policies' own choices driven whatever the map "
-            "holds:",
+            "holds. A collision ends the leg with the robot where it stopped, facing what it "
+            "hit; unscreened, a policy whose splines leave along the heading drives into it "
+            "again on the next leg, leg after leg, so the collision counts include those "
+            "repeats and the worlds with a collision are the figure to compare. (Before the "
+            "robot mapped the obstacles around it again after a bump, such an exploration "
+            "ended at its first collision: its estimate lay inside the disc as first mapped "
+            "(world 25 of the plain policy: 0.055 m inside it, the true pose 0.088 m outside "
+            "the true disc), no corridor left it and the planner stopped; then 38 collisions "
+            "in 30 worlds for the plain policy.)",
             "",
             "| pair | collisions, screened | collisions, unscreened | corridor exits, screened "
             "| corridor exits, unscreened |",
