@@ -601,10 +601,10 @@ def render_arena(ar: dict, a) -> None:
         a(c["command"].replace(str(ROOT) + "/", "") + f"    # {c['wall_s']:.0f} s")
     a("```")
     a("")
-    a("| policy | trials | pose uncertainty, learned / hand | learned better on pose "
-      "uncertainty | on true pose error | ... predicted by consistent filters | on map "
-      "uncertainty |")
-    a("| --- | --- | --- | --- | --- | --- | --- |")
+    a("| policy | trials | pose uncertainty, learned / hand | true pose error^2, learned / hand "
+      "| pose NEES, learned / hand | learned better on pose uncertainty | on true pose error "
+      "| ... predicted by consistent filters | on map uncertainty |")
+    a("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     names = {"random_worlds": "trained on random layouts (section 2)",
              "the_room": "trained on the room's layout"}
     for key, ev in ar["evaluations"].items():
@@ -613,7 +613,11 @@ def render_arena(ar: dict, a) -> None:
         cell = lambda m: f"{b[m]['value']:.1%} [{b[m]['ci95'][0]:.3f}, {b[m]['ci95'][1]:.3f}]"
         a(f"| {names.get(key, key)} | {ev['trials']} | "
           f"{fmt(c['learned']['pose_uncertainty']['mean'])} / "
-          f"{fmt(c['hand']['pose_uncertainty']['mean'])} | {cell('pose_uncertainty')} | "
+          f"{fmt(c['hand']['pose_uncertainty']['mean'])} | "
+          f"{fmt(c['learned']['pose_error_sq']['mean'])} / "
+          f"{fmt(c['hand']['pose_error_sq']['mean'])} | "
+          f"{c['learned']['pose_nees']['mean']:.2f} / {c['hand']['pose_nees']['mean']:.2f} | "
+          f"{cell('pose_uncertainty')} | "
           f"{cell('pose_error_sq')} | {'-' if pred is None else f'{pred:.1%}'} | "
           f"{cell('map_uncertainty')} |")
     a("")

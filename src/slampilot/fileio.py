@@ -234,6 +234,29 @@ def read_input(path: str | Path, limit: int, what: str, error: type) -> bytes:
 _COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five"}
 
 
+def cached_by_file(fn: Callable) -> Callable:
+    """``fn(path, *args)`` (a parse of a small input file into an array) cached by the path, the
+    arguments and the file's modification time, size and inode, so that an edited file is read
+    again; each call returns a copy.  For files that every batch of worlds reads (the landmark
+    and obstacle files)."""
+    import functools
+
+    @functools.lru_cache(maxsize=8)
+    def cached(path: str, stamp, *args):
+        return fn(path, *args)
+
+    @functools.wraps(fn)
+    def wrapper(path, *args):
+        try:
+            st = os.stat(path)
+            stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
+        except OSError:
+            stamp = None  # fn's own read reports it
+        return cached(os.fspath(path), stamp, *args).copy()
+
+    return wrapper
+
+
 def read_number_rows(path: str | Path, limit: int, what: str, error: type, fields: str,
                      max_rows: int, row_name: str = "rows",
                      keyed: Mapping[str, str] | None = None) -> list[tuple]:

@@ -41,6 +41,7 @@ from numba import njit
 
 from ..config import MAX_OBSTACLES
 from ..errors import ConfigError, DataError
+from ..fileio import cached_by_file, read_number_rows
 
 MAX_FILE_BYTES = 1 << 20
 """The largest obstacle file read."""
@@ -201,9 +202,10 @@ def wall_discs(x1: float, y1: float, x2: float, y2: float, thickness: float) -> 
     return np.column_stack([x1 + t * (x2 - x1), y1 + t * (y2 - y1), np.full(n, r)])
 
 
+@cached_by_file
 def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
     """The discs of an obstacle file (see the module's docstring), its walls as rows of discs,
-    (K, 3).
+    (K, 3); read once per version of the file (:func:`~slampilot.fileio.cached_by_file`).
 
     Parameters
     ----------
@@ -218,8 +220,6 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
         inside it and at least ``min_wall`` thick; more than :data:`MAX_OBSTACLES` discs.  The
         message names the file and the line.
     """
-    from ..fileio import read_number_rows
-
     discs = []
     for n, kind, v in read_number_rows(path, MAX_FILE_BYTES, "obstacles", DataError, "x y r",
                                        MAX_OBSTACLES, "discs",

@@ -22,13 +22,10 @@ limit of ``world.landmarks``), at least one.  The number of landmarks must be
 
 from __future__ import annotations
 
-import os
-from functools import lru_cache
-from pathlib import Path
-
 import numpy as np
 
 from ..errors import ConfigError, DataError
+from ..fileio import cached_by_file, read_number_rows
 
 MAX_LAYOUT_LANDMARKS = 500
 """The most landmarks a landmark file holds (the limit of ``world.landmarks``)."""
@@ -93,8 +90,11 @@ def inside(points, size: float) -> np.ndarray:
     return np.all((p >= 0.0) & (p <= size), axis=-1)
 
 
+@cached_by_file
 def read_landmark_file(path, size: float) -> np.ndarray:
-    """The landmarks of a landmark file (see the module's docstring), shape (N, 2).
+    """The landmarks of a landmark file (see the module's docstring), shape (N, 2); read once
+    per version of the file (:func:`~slampilot.fileio.cached_by_file`: every chunk of a training
+    run and every batch of trials builds its worlds from it).
 
     Raises
     ------
@@ -102,21 +102,6 @@ def read_landmark_file(path, size: float) -> np.ndarray:
         A missing or unreadable file, an empty one, or a line that is not two finite numbers
         ``x y`` inside the ``size`` m world; the message names the file and the line.
     """
-    p = Path(path)
-    try:
-        st = os.stat(p)
-        stamp = (st.st_mtime_ns, st.st_size, st.st_ino)
-    except OSError:
-        stamp = None  # read_landmark_rows reports it
-    return _read_landmarks(os.fspath(p), float(size), stamp).copy()
-
-
-@lru_cache(maxsize=8)
-def _read_landmarks(path: str, size: float, stamp) -> np.ndarray:
-    # Cached by the file's modification time, size and inode: every chunk of a training run and
-    # every batch of trials builds its worlds from the same file.
-    from ..fileio import read_number_rows
-
     rows = read_number_rows(path, MAX_LAYOUT_BYTES, "landmarks", DataError, "x y",
                             MAX_LAYOUT_LANDMARKS, "landmarks")
     if not rows:
