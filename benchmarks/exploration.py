@@ -1,18 +1,23 @@
 """Exploration with obstacles: planners and controllers compared on the same seeded worlds.
 
     python benchmarks/exploration.py [--worlds 50] [--budget 150] [--policies DIR]
+    python benchmarks/exploration.py --office | --oracle | --doc-only
 
-``--doc-only`` rewrites the page from the saved results.  Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with the
-paper's protocol (m1 = 1000, 160 actions, m2 = 1) and smoothed labels: one with the corridor
-penalty of sec. IV-D (``obstacles.corridor_penalty = 10``, corridor width 3 m) and the same one
-without it.  Then, in ``configs/explore.toml``'s worlds (eight disc obstacles, line of sight),
-explores ``--worlds`` seeded worlds with every (planner, controller) pair on the same worlds and
-noise, budget ``--budget`` m, and measures each policy's corridor exits on 1000 random legs of
-its training distribution; explores the two policies again with ``explore.screen_actions`` off;
-and drives every leg of the hand controller's frontier explorations again from the same state
-with hand, the two corridor policies and the one-step oracle (leg by leg).  Writes ``docs/exploration.md``, the figure
-``docs/images/exploration.png`` (one exploration per pair on world 0) and
-``benchmarks/results/exploration.json``.
+Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with
+the paper's protocol (m1 = 1000, 160 actions, m2 = 1) and smoothed labels: one with the
+corridor penalty of sec. IV-D (``obstacles.corridor_penalty = 10``, corridor width 3 m) and the
+same one without it.  Then, in ``configs/explore.toml``'s worlds (eight disc obstacles, line of
+sight), explores ``--worlds`` seeded worlds with every (planner, controller) pair on the same
+worlds and noise, budget ``--budget`` m, and measures each policy's corridor exits on 1000
+random legs of its training distribution; explores the two policies again with
+``explore.screen_actions`` off; drives every leg of the hand controller's frontier explorations
+again from the same state with hand, the two corridor policies and the one-step oracle (leg by
+leg); explores the office floor (``--office`` alone); and explores with the planning oracle as
+the controller, with what winning most worlds on the truth would take (``--oracle`` alone).
+Writes ``docs/exploration.md``, the figures ``docs/images/exploration.png`` (one exploration
+per pair on world 0) and ``docs/images/exploration_office.png``, and
+``benchmarks/results/exploration*.json``; ``--doc-only`` rewrites the page from the saved
+results.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from slampilot.controllers.base import Controller
 from slampilot.models.follower import HAND
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import compare_explorations, world_seed
-from slampilot.evaluation.statistics import wilson_interval
+from slampilot.evaluation.statistics import win_probability_if_consistent, wilson_interval
 from slampilot.exploration.figures import plot_explorations
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.learning.policy_file import load_policy
@@ -250,7 +255,8 @@ def why_findings(legs: dict) -> list[str]:
 
 
 def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | None = None,
-              legs: dict | None = None, office: dict | None = None) -> str:
+              legs: dict | None = None, office: dict | None = None,
+              oracle: dict | None = None) -> str:
     pairs = res["pairs"]
     fb = res["fraction_better"]
     W = res["worlds"]
@@ -349,6 +355,7 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "",
         *findings(res, exits, unscreened),
         *(why_findings(legs) if legs else []),
+        *(oracle_finding(oracle) if oracle else []),
         "",
         f"## {W} seeded worlds, budget {res['budget_m']:g} m",
         "",
@@ -497,6 +504,8 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
                     f"{d['pose_uncertainty']['hand_mean']:.3f} | "
                     f"{d['pose_error_sq']['mean']:.3f} / {d['pose_error_sq']['hand_mean']:.3f} |")
         lines.append("")
+    if oracle:
+        lines += oracle_section(oracle)
     if office:
         lines += office_section(office)
     return "\n".join(lines) + "\n"
@@ -569,6 +578,180 @@ def office_section(off: dict) -> list[str]:
     return lines
 
 
+ORACLE_RESULTS = ROOT / "benchmarks" / "results" / "exploration_oracle.json"
+#: Worlds of the oracle comparison (at the default --worlds).
+ORACLE_WORLDS = 100
+#: Scales r of hand's final pose covariance at which the share of worlds a controller with
+#: covariance r x hand's would win on the truth (consistent filters) is tabulated.
+SCALES = (1.0, 0.9, 0.75, 0.6, 0.5, 0.4, 0.25)
+
+
+def win_share_at_scale(covs: np.ndarray, r: float, seed: int) -> float:
+    """The share of worlds in which a controller whose final pose covariance were ``r`` times
+    hand's (``covs``, (W, 3, 3)) would end with the lower true pose error, both filters
+    consistent: the mean of :func:`win_probability_if_consistent` over the worlds (the same
+    draws for every ``r``, so the share is monotone in ``r``)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5CA1E]))
+    return float(np.nanmean(win_probability_if_consistent(r * covs, covs, rng)))
+
+
+def needed_share(worlds: int) -> float:
+    """The least share of ``worlds`` wins whose Wilson 95% interval lies above one half."""
+    for k in range(worlds + 1):
+        if wilson_interval(k, worlds)[0] > 0.5:
+            return k / worlds
+    return float("nan")
+
+
+def needed_scale(covs: np.ndarray, share: float, seed: int) -> float:
+    """The largest scale r of hand's covariance that still wins ``share`` of the worlds on the
+    truth (bisection on the monotone :func:`win_share_at_scale`)."""
+    lo, hi = 1e-3, 1.0
+    if win_share_at_scale(covs, hi, seed) >= share:
+        return hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if win_share_at_scale(covs, mid, seed) >= share:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def run_oracle(args) -> dict:
+    """Hand against the planning oracle (pose trace, and whole-covariance trace) in the open
+    world's exploration, and what a controller would need to win most worlds on the truth."""
+    t0 = time.perf_counter()
+    cfg = load_config(ROOT / "configs" / "explore.toml")
+    pairs = [("frontier", "hand"), ("frontier", "oracle"), ("frontier", "oracle:map_trace")]
+    worlds = ORACLE_WORLDS if args.worlds == 50 else args.worlds
+    res = compare_explorations(cfg, pairs, worlds, args.budget, SEED)
+    hand = np.asarray(res["final_pose_cov"]["frontier+hand"])
+    share = needed_share(worlds)
+    scale = needed_scale(hand, share, SEED)
+    ratios = {}
+    for rival in ("frontier+oracle", "frontier+oracle:map_trace"):
+        r = (np.asarray(res["per_world"][rival]["pose_trace"])
+             / np.asarray(res["per_world"]["frontier+hand"]["pose_trace"]))
+        ratios[rival] = {"median": float(np.median(r)), "below_1": float(np.mean(r < 1.0)),
+                         "at_or_below_needed": float(np.mean(r <= scale)),
+                         "quartiles": [float(q) for q in np.quantile(r, [0.25, 0.75])]}
+    cmd = "python benchmarks/exploration.py --oracle" + (
+        f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
+        f" --budget {args.budget:g}" if args.budget != 150.0 else "")
+    out = {"command": cmd, "wall_s": time.perf_counter() - t0, "comparison": res,
+           "scales": {f"{r:g}": win_share_at_scale(hand, r, SEED) for r in SCALES},
+           "needed_share": share, "needed_scale": scale, "trace_ratios": ratios}
+    atomic_write_json(ORACLE_RESULTS, out)
+    return out
+
+
+def oracle_finding(orc: dict) -> list[str]:
+    """The oracle's whole explorations, in one line for the findings."""
+    res = orc["comparison"]
+    fb = res["fraction_better"]
+    o_pe = _better(fb, "frontier+oracle", "frontier+hand", "pose_error_sq")
+    o_sse = _better(fb, "frontier+oracle", "frontier+hand", "map_sse")
+    return [f"- The planning oracle as the controller ({res['worlds']} worlds, frontier; "
+            "below): lower true pose error than hand in "
+            f"{_frac(o_pe)} of the worlds, lower map SSE in {_frac(o_sse)}, with its final "
+            f"pose trace {orc['trace_ratios']['frontier+oracle']['median']:.2f} times hand's at "
+            "the median; winning most worlds on the truth would take about "
+            f"{orc['needed_scale']:.2f} times hand's in every world."]
+
+
+def oracle_section(orc: dict) -> list[str]:
+    """What the best leg planner at hand does in a whole exploration, and what winning most
+    worlds on the truth would take."""
+    res = orc["comparison"]
+    pairs, fb, W = res["pairs"], res["fraction_better"], res["worlds"]
+    lines = [
+        "## The planning oracle as the controller",
+        "",
+        f"`{orc['command']}` ({orc['wall_s']:.0f} s; `{ORACLE_RESULTS.relative_to(ROOT)}`): "
+        f"the same worlds and noise ({W} of them, nearest frontier, {res['budget_m']:g} m), "
+        "driven by hand and by the one-step planning oracle, which tries every spline and hand "
+        "in its own noiseless model of its map at every waypoint and takes the one with the "
+        "least predicted pose trace (`oracle`), or the least trace of the whole covariance, "
+        "pose and mapped landmarks (`oracle:map_trace`, which also pays for tightening the "
+        "map). No policy over the waypoints' range and bearing can choose better legs by its "
+        "own filter's measure than a planner that reads the map, so this asks whether better "
+        "legs, as the filter judges them, make a better exploration.",
+        "",
+        "| pair | coverage | map SSE (m^2) | true pose error | pose trace | pose NEES | metres | "
+        "collisions | corridor exits (of legs) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, p in pairs.items():
+        lines.append(f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['map_sse'], 2)} | "
+                     f"{_fmt(p['pose_error_sq'])} | {_fmt(p['pose_trace'])} | "
+                     f"{_fmt(p['pose_nees'], 3)} | {p['path_length_m']['mean']:.1f} | "
+                     f"{p['collisions_total']} in {p['worlds_with_collision']} worlds | "
+                     f"{p['corridor_exits_total']} of {p['legs_total']} |")
+    lines += ["", "Fraction of worlds in which the oracle ends with the lower value than hand "
+              "(Wilson 95%), and its final pose trace over hand's per world:", "",
+              "| oracle | true pose error | ... predicted by consistent filters | map SSE | "
+              "pose trace | trace ratio, median [quartiles] |",
+              "| --- | --- | --- | --- | --- | --- |"]
+    for rival in ("frontier+oracle", "frontier+oracle:map_trace"):
+        tr = orc["trace_ratios"][rival]
+        q = tr["quartiles"]
+        lines.append(
+            f"| {rival.split('+', 1)[1]} | {_frac(_better(fb, rival, 'frontier+hand', 'pose_error_sq'))} | "
+            f"{_predicted(res, rival, 'frontier+hand'):.2f} | "
+            f"{_frac(_better(fb, rival, 'frontier+hand', 'map_sse'))} | "
+            f"{_frac(_better(fb, rival, 'frontier+hand', 'pose_trace'))} | "
+            f"{tr['median']:.2f} [{q[0]:.2f}, {q[1]:.2f}] |")
+    sc = orc["scales"]
+    share, scale = orc["needed_share"], orc["needed_scale"]
+    t = orc["trace_ratios"]["frontier+oracle"]
+    lines += [
+        "",
+        "What winning most worlds on the truth takes: if a controller's final pose covariance "
+        "were r times hand's in every world and both filters were consistent, it would end "
+        "with the lower true pose error in this share of the worlds (Monte Carlo over hand's "
+        "final covariances of this run; a world's error is one draw around its covariance):",
+        "",
+        "| r | " + " | ".join(sc) + " |",
+        "| --- | " + " | ".join("---" for _ in sc) + " |",
+        "| share of worlds won | " + " | ".join(f"{v:.2f}" for v in sc.values()) + " |",
+        "",
+        f"Over {W} worlds the Wilson interval clears one half from a share of {share:.2f} on, "
+        f"which takes r <= {scale:.2f} in every world. The oracle's final trace is below "
+        f"hand's in {t['below_1']:.2f} of the worlds and at or below {scale:.2f} times hand's "
+        f"in {t['at_or_below_needed']:.2f}.",
+        "",
+    ]
+    o_pe = _better(fb, "frontier+oracle", "frontier+hand", "pose_error_sq")
+    o_sse = _better(fb, "frontier+oracle", "frontier+hand", "map_sse")
+    m_pe = _better(fb, "frontier+oracle:map_trace", "frontier+hand", "pose_error_sq")
+    m_sse = _better(fb, "frontier+oracle:map_trace", "frontier+hand", "map_sse")
+    firm = [min(pe["ci95"][0], sse["ci95"][0]) > 0.5 for pe, sse in ((o_pe, o_sse),
+                                                                      (m_pe, m_sse))]
+    if any(firm):
+        lines.append("So a controller that reads the map wins most worlds on both measures of "
+                     "the truth here, with intervals above one half: the policies' features, "
+                     "which cannot read it, are what falls short.")
+    else:
+        lines.append(
+            "Even the oracle, which chooses each leg with the map that the policies cannot "
+            f"read, ends with the lower true pose error in {_frac(o_pe)} of the worlds and "
+            f"the lower map SSE in {_frac(o_sse)} ({_frac(m_pe)} and {_frac(m_sse)} when it "
+            "asks for the map too): for neither objective do both intervals lie above one "
+            "half. "
+            "Choosing each leg for the least uncertainty at its waypoint, which is what the "
+            "paper's reward asks, moves the final pose covariance by a factor of "
+            f"{t['median']:.2f} at the median, and a world's final error is one draw around "
+            "that covariance; winning most worlds takes a factor near "
+            f"{scale:.2f} in every world. A policy learned over the waypoints' range and "
+            "bearing chooses with less than the oracle knows, so this claim of issue 14 is out "
+            "of reach of leg-by-leg choices for the paper's reward in this setting; the "
+            "paper's own comparisons are of short trials from a fresh filter, where the "
+            "learned legs' share is larger (the leg-by-leg table above).")
+    lines.append("")
+    return lines
+
+
 def collision_diagnosis(cfg, pairs, names, res, budget) -> list[dict]:
     """For each pair that collides, its first colliding world explored again with its
     timeline: the largest true squared pose error before the first collision and the error at
@@ -626,8 +809,15 @@ def main(argv=None) -> int:
     ap.add_argument("--office", action="store_true",
                     help="run only the office floor (configs/office.obstacles) and rewrite the "
                          "doc with it")
+    ap.add_argument("--oracle", action="store_true",
+                    help="run only hand against the planning oracle in the open world and "
+                         "rewrite the doc with it")
     args = ap.parse_args(argv)
     office = (json.loads(OFFICE_RESULTS.read_text()) if OFFICE_RESULTS.exists() else None)
+    oracle = (json.loads(ORACLE_RESULTS.read_text()) if ORACLE_RESULTS.exists() else None)
+    if args.oracle:
+        oracle = run_oracle(args)
+        args.doc_only = True
     if args.office:
         folder = Path(args.policies)
         folder.mkdir(parents=True, exist_ok=True)
@@ -638,7 +828,7 @@ def main(argv=None) -> int:
         atomic_write_text(ROOT / "docs" / "exploration.md",
                           write_doc(d["comparison"], d["training_exits"], d["command"],
                                     d["wall_s"], d.get("unscreened"), d.get("leg_by_leg"),
-                                    office))
+                                    office, oracle))
         return 0
     t0 = time.perf_counter()
     folder = Path(args.policies)
@@ -677,8 +867,9 @@ def main(argv=None) -> int:
                        "training_exits": exits, "comparison": res,
                        "unscreened": unscreened, "leg_by_leg": legs})
     office = run_office(args, paths)
+    oracle = run_oracle(args)
     atomic_write_text(ROOT / "docs" / "exploration.md",
-                      write_doc(res, exits, cmd, wall, unscreened, legs, office))
+                      write_doc(res, exits, cmd, wall, unscreened, legs, office, oracle))
     sys.stdout.write(f"wrote docs/exploration.md ({wall:.0f} s)\n")
     return 0
 

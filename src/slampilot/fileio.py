@@ -24,7 +24,7 @@ import stat
 import tempfile
 import threading
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping, NamedTuple
 
 from .errors import ArgumentError, SlampilotError
 
@@ -257,9 +257,20 @@ def cached_by_file(fn: Callable) -> Callable:
     return wrapper
 
 
+class NumberRow(NamedTuple):
+    """One row of a number file (:func:`read_number_rows`)."""
+
+    line: int
+    """Its line number, from 1."""
+    keyword: str | None
+    """The row's keyword (``"wall"``), lower case; None for a plain row."""
+    values: tuple[float, ...]
+    """Its numbers, finite."""
+
+
 def read_number_rows(path: str | Path, limit: int, what: str, error: type, fields: str,
                      max_rows: int, row_name: str = "rows",
-                     keyed: Mapping[str, str] | None = None) -> list[tuple]:
+                     keyed: Mapping[str, str] | None = None) -> list[NumberRow]:
     """The rows of a small text file of numbers: one row per line, the numbers separated by
     spaces or commas, ``#`` starting a comment, blank lines skipped (the obstacle and landmark
     file formats).
@@ -283,9 +294,8 @@ def read_number_rows(path: str | Path, limit: int, what: str, error: type, field
 
     Returns
     -------
-    list
-        ``(line number, numbers)`` per row; with ``keyed``, ``(line number, keyword or None,
-        numbers)``.
+    list of NumberRow
+        One per row, in file order.
     """
     p = Path(path)
     raw = read_input(p, limit, what, error)
@@ -316,7 +326,7 @@ def read_number_rows(path: str | Path, limit: int, what: str, error: type, field
             raise error(f"{where}: not a number in {line.strip()!r}") from None
         if not all(math.isfinite(v) for v in values):
             raise error(f"{where}: values must be finite, got {line.strip()!r}")
-        rows.append((n, values) if keyed is None else (n, key, values))
+        rows.append(NumberRow(n, key, values))
         if len(rows) > max_rows:
             raise error(f"{what}: {p}: more than {max_rows} {row_name}")
     return rows

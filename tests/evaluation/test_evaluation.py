@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 
 from slampilot.cli import main
 from slampilot.config import load_config
-from slampilot.controllers import Controller, FixedAction, HandController, drive
+from slampilot.controllers import Controller, FixedAction, HandController, drive, from_spec
 from slampilot.controllers.oracle import FAR_AWAY, OracleController
+from slampilot.controllers.registry import known_specs
 from slampilot.errors import SlampilotError
 from slampilot.evaluation import METRICS, compare, evaluation_scenarios
 from slampilot.evaluation.comparison import split_trials
@@ -232,6 +234,56 @@ def test_oracle_knows_nothing_of_landmarks_it_has_not_seen():
     np.testing.assert_array_equal(c10, c0)
     np.testing.assert_array_equal(f10, f0)
     np.testing.assert_array_equal(v10, v0)
+
+
+def test_oracle_map_trace_objective_is_the_whole_covariance_trace(small):
+    """``oracle:map_trace`` scores each candidate by the trace of the whole predicted covariance
+    (pose and seen landmarks), checked against each candidate driven in the oracle's model; the
+    pose-trace oracle's values are the pose block's part of the same predictions."""
+    cfg, sim = small
+    sc, state = _mid_trial(cfg, sim, n=3, seed=5)
+    wps = sc.waypoints[:, 1]
+    whole = from_spec("oracle:map_trace", cfg)
+    assert whole.name == "oracle:map_trace" and whole.objective == "map_trace"
+    v_whole, f_whole, cand = whole.predict(sim, state, wps)
+    v_pose, f_pose, _ = OracleController().predict(sim, state, wps)
+    np.testing.assert_array_equal(f_whole, f_pose)
+    N = sc.landmarks.shape[1]
+    M = sc.eps_motion.shape[2]
+    for b in range(len(state)):
+        lm = state.landmark_estimates()[b]
+        lm[np.isnan(lm)] = FAR_AWAY
+        world = Scenarios(lm[None], state.mu[b:b + 1, :3].copy(), wps[b:b + 1, None].copy(),
+                          np.zeros((1, 1, M, 2)), np.zeros((1, 1, M, N, 2)),
+                          state.mu[b:b + 1, :3].copy())
+        trial = state.take(np.full(len(cand), b))
+        trial.scenario[:] = 0
+        trial.true_pose = trial.mu[:, :3].copy()
+        sim.run(trial, world, 0, cand)
+        np.testing.assert_allclose(v_whole[b], np.einsum("bii->b", trial.P), rtol=1e-12)
+        np.testing.assert_allclose(v_pose[b], np.einsum("bii->b", trial.P[:, :3, :3]),
+                                   rtol=1e-12)
+    # The map block counts: the two objectives differ, and the map part is positive.
+    assert np.all(v_whole > v_pose)
+    np.testing.assert_array_equal(whole.choose(sim, state, sc, 1, 2),
+                                  whole.pick(v_whole, f_whole, cand))
+
+
+def test_oracle_objective_is_checked():
+    with pytest.raises(ValueError, match="oracle objective 'logdet'"):
+        OracleController(objective="logdet")
+    with pytest.raises(SlampilotError, match="oracle:OBJECTIVE with OBJECTIVE one of trace"):
+        from_spec("oracle:logdet", _cfg())
+    assert from_spec("oracle:trace", _cfg()).name == "oracle"
+
+
+def test_controller_specs_name_their_arguments():
+    assert known_specs() == ["hand", "oracle[:OBJECTIVE]", "action:K", "policy:FILE"]
+    for spec, message in [("hand:3", "hand takes no argument"), ("action", "expected action:K"),
+                          ("policy", "expected policy:FILE"),
+                          ("nope", "expected hand, oracle[:OBJECTIVE], action:K, policy:FILE")]:
+        with pytest.raises(SlampilotError, match=re.escape(message)):
+            from_spec(spec, _cfg())
 
 
 def test_oracle_chunked_equals_one_call(small):

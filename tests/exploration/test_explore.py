@@ -156,6 +156,8 @@ def test_compare_runs_every_pair_on_the_same_worlds():
     assert res["per_world"]["infogain+hand"]["pose_nees"][1] == one.pose_nees
     assert one.pose_cov.shape == (3, 3) and np.trace(one.pose_cov) == pytest.approx(
         one.pose_trace, rel=1e-12)
+    np.testing.assert_array_equal(res["final_pose_cov"]["infogain+hand"][1], one.pose_cov)
+    assert np.shape(res["final_pose_cov"]["frontier+hand"]) == (3, 3, 3)
     pred = res["fraction_better_if_consistent"]["frontier+hand vs infogain+hand"]
     assert 0.0 <= pred["pose_error_sq"] <= 1.0
     assert "pose_nees" not in fb  # summarised, but neither lower nor higher is better

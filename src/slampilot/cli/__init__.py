@@ -296,14 +296,14 @@ def _cmd_drive(args) -> int:
 
     policy_path = (args.controller.split(":", 1)[1] if args.controller.startswith("policy:")
                    else None)
-    outputs = {"json": args.json, "plot": args.plot}
-    inputs = {"the config": args.config, "the policy": policy_path or None}
-    _check_outputs(outputs, inputs)
     cfg = _config(args)
     if policy_path and args.config is None:
         from ..learning import load_policy
         cfg = _policy_config(args, load_policy(policy_path))
-    _check_outputs(outputs, {**inputs, **world_inputs(cfg)})
+    # One check once the config names its world files; reading the inputs writes nothing.
+    _check_outputs({"json": args.json, "plot": args.plot},
+                   {"the config": args.config, "the policy": policy_path or None,
+                    **world_inputs(cfg)})
     controller = from_spec(args.controller, cfg)
     legs = args.legs if args.legs is not None else max(cfg.lookahead, 1)
     if legs < 1:
@@ -331,7 +331,7 @@ def _add_drive_parser(sub) -> None:
     p = sub.add_parser("drive", help="drive one trial with a controller and print its metrics")
     _add_config_args(p)
     p.add_argument("--controller", default="hand",
-                   help="hand | oracle | action:K | policy:FILE (default: hand)")
+                   help="hand | oracle[:map_trace] | action:K | policy:FILE (default: hand)")
     p.add_argument("--legs", type=int, default=None,
                    help="legs to drive (default: the config's lookahead)")
     p.add_argument("--seed", type=int, default=None, help="trial seed (default: config seed)")
@@ -359,14 +359,13 @@ def _cmd_evaluate(args) -> int:
         if Path(args.plots).exists() and not Path(args.plots).is_dir():
             raise SlampilotError(f"--plots: {args.plots} exists and is not a folder")
         plot_paths = evaluation_plot_paths(args.plots)
-    outputs = {"json": args.json, "plots": plot_paths}
-    inputs = {"the policy": args.policy, "the chained policy": args.chained,
-              "the config": args.config}
-    _check_outputs(outputs, inputs)
     policy = load_policy(args.policy)
     chained = load_policy(args.chained) if args.chained else None
     cfg = _policy_config(args, policy)
-    _check_outputs(outputs, {**inputs, **world_inputs(cfg)})
+    # One check once the config names its world files; reading the inputs writes nothing.
+    _check_outputs({"json": args.json, "plots": plot_paths},
+                   {"the policy": args.policy, "the chained policy": args.chained,
+                    "the config": args.config, **world_inputs(cfg)})
     trials = cfg.eval.trials if args.trials is None else args.trials
     if trials < 1:
         raise SlampilotError(f"--trials must be >= 1, got {trials}")

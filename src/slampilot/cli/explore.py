@@ -24,7 +24,7 @@ def add_explore_parser(sub, add_config_args, cmd) -> None:
     p.add_argument("--planner", default="frontier", choices=["frontier", "infogain"],
                    help="high-level planner (default: frontier)")
     p.add_argument("--controller", default="hand",
-                   help="hand | oracle | action:K | policy:FILE (default: hand)")
+                   help="hand | oracle[:map_trace] | action:K | policy:FILE (default: hand)")
     p.add_argument("--budget-m", dest="budget_m", type=float, default=150.0, metavar="METRES",
                    help="metres to drive at most (default 150)")
     p.add_argument("--seed", type=int, default=None, help="world seed (default: config seed)")
@@ -61,10 +61,10 @@ def run_explore(args, config, check_outputs, write_json, write_plot, progress) -
     for i, spec in enumerate(specs):
         if spec.startswith("policy:"):
             inputs[f"policy {i + 1}"] = spec.split(":", 1)[1]
-    check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate}, inputs)
     if args.animate and not args.animate.lower().endswith(".gif"):
         raise SlampilotError(f"--animate: {args.animate}: expected a .gif file")
     cfg = config(args)
+    # One check once the config names its world files; reading the inputs writes nothing.
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
                   {**inputs, **world_inputs(cfg)})
     seed = cfg.seed if args.seed is None else args.seed

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..models.metrics import pose_trace
+from ..models.metrics import map_trace, pose_trace
 from ..sim.arrays import LegArrays
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 from .base import Controller
+
+#: What the oracle can minimise at the waypoint: the filter's predicted pose trace (the paper's
+#: reward), or the pose trace plus the seen landmarks' variances (the whole covariance's trace:
+#: a candidate that re-observes mapped landmarks and tightens them scores better).
+OBJECTIVES = ("trace", "map_trace")
 
 #: Where the oracle puts the landmarks its filter has not seen yet: far outside any world, so
 #: that its noiseless look-ahead never observes them (its model of the world is its own map).
@@ -27,9 +32,9 @@ class OracleController(Controller):
     landmark it has not seen is unknown to it and is put :data:`FAR_AWAY`, so it is never
     observed), and every noise stream is zero.  The filter then follows the *expected* path and
     its covariance is the covariance the filter expects to have at the waypoint.  The oracle
-    picks the candidate with the least trace of the final pose covariance (a candidate that fails
-    to arrive in the model is only picked if all fail); ties go to the lowest action index (the
-    hand controller is index -1).
+    picks the candidate with the least predicted ``objective`` at the waypoint (a candidate that
+    fails to arrive in the model is only picked if all fail); ties go to the lowest action index
+    (the hand controller is index -1).
 
     All ``B x C`` candidate legs of a batch go through the compiled kernel in one call; a batch
     too large for ``max_bytes`` of covariance copies is cut into as few calls as needed.
@@ -45,17 +50,27 @@ class OracleController(Controller):
         A diagnostic variant (default False): put the landmarks the filter has not seen yet at
         their true positions, so the oracle plans with knowledge of where they are.  Seen
         landmarks stay at the filter's estimates either way.
+    objective : {"trace", "map_trace"}
+        What to minimise at the waypoint (:data:`OBJECTIVES`): the pose covariance's trace (the
+        default, the paper's reward), or the trace of the whole covariance, pose and seen
+        landmarks (``oracle:map_trace`` on the command line).
     """
 
     name = "oracle"
 
     def __init__(self, include_hand: bool = True, max_bytes: int = 1 << 30,
-                 knows_unseen: bool = False):
+                 knows_unseen: bool = False, objective: str = "trace"):
+        if objective not in OBJECTIVES:
+            raise ValueError(f"oracle objective {objective!r}: expected one of "
+                             + ", ".join(OBJECTIVES))
         self.include_hand = bool(include_hand)
         self.max_bytes = int(max_bytes)
         self.knows_unseen = bool(knows_unseen)
+        self.objective = objective
         if self.knows_unseen:
             self.name = "oracle_known_map"
+        if objective != "trace":
+            self.name = f"{self.name}:{objective}"
 
     def candidates(self, sim: LegSimulator) -> np.ndarray:
         """The candidate actions, in increasing index order (-1 is the hand controller)."""
@@ -79,7 +94,7 @@ class OracleController(Controller):
         Returns
         -------
         values : (B, C) float
-            Predicted trace of the pose covariance at the waypoint.
+            The predicted objective at the waypoint (the pose covariance's trace by default).
         failed : (B, C) bool
             The candidate did not arrive within its step cap in the model.
         candidates : (C,) int
@@ -115,7 +130,10 @@ class OracleController(Controller):
             zeros = np.zeros(n * C, dtype=np.int64)
             res, _ = sim.advance(cs, LegArrays(landmarks, lm_index, wps, actions, eps_motion,
                                                eps_meas, zeros, zeros))
-            values[lo:hi] = pose_trace(cs.P).reshape(n, C)
+            v = pose_trace(cs.P)
+            if self.objective == "map_trace":
+                v = v + map_trace(cs.P)
+            values[lo:hi] = v.reshape(n, C)
             failed[lo:hi] = res.failed.reshape(n, C)
         return values, failed, cand
 

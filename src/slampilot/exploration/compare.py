@@ -108,7 +108,8 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
         metric, how often A beats B), ``fraction_better_if_consistent`` (``"A vs B"``: the
         share of worlds in which A's true pose error would be below B's if both filters were
         consistent, from the final pose covariances, to read beside the share measured),
-        ``per_world`` (every value).
+        ``per_world`` (every value), ``final_pose_cov`` (per pair, each world's final 3 x 3
+        pose covariance).
     """
     if isinstance(worlds, bool) or not isinstance(worlds, (int, np.integer)) or worlds < 1:
         raise ArgumentError("worlds", f"must be an integer >= 1, got {worlds!r}")
@@ -168,4 +169,5 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
                            "intervals": INTERVALS, "higher_is_better": list(HIGHER_IS_BETTER),
                            "pairs": out_pairs, "fraction_better": better,
                            "fraction_better_if_consistent": consistent,
-                           "per_world": per_world})
+                           "per_world": per_world,
+                           "final_pose_cov": {k: np.asarray(covs[k]).tolist() for k in keys}})

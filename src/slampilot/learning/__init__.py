@@ -51,7 +51,7 @@ def check_actions(policy: Policy, cfg, what: str) -> None:
         raise SlampilotError(f"{what}: {detail} (use the actions it was trained on)")
 
 
-register("policy", _policy_controller, needs_argument=True)
+register("policy", _policy_controller, needs_argument=True, argument="FILE")
 
 __all__ = ["NetworkPolicy", "OneStepClassifier", "Policy", "PolicyController", "check_actions", "load_policy",
            "run_psdp", "train", "train_in_process"]

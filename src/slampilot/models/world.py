@@ -106,11 +106,11 @@ def read_landmark_file(path, size: float) -> np.ndarray:
                             MAX_LAYOUT_LANDMARKS, "landmarks")
     if not rows:
         raise DataError(f"landmarks: {path}: no landmark in the file")
-    for n, (x, y) in rows:
+    for n, _, (x, y) in rows:
         if not (0.0 <= x <= size and 0.0 <= y <= size):
             raise DataError(f"landmarks: {path} line {n}: ({x:g}, {y:g}) is outside the "
                             f"{size:g} m world")
-    return np.array([xy for _, xy in rows], dtype=float).reshape(-1, 2)
+    return np.array([row.values for row in rows], dtype=float).reshape(-1, 2)
 
 
 def fixed_layout(path, size: float, n: int) -> np.ndarray:
