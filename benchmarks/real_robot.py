@@ -2,13 +2,16 @@
 
     python benchmarks/real_robot.py            # the doc, its figures, benchmarks/results/real_robot.json
     python benchmarks/real_robot.py --quick    # fewer bootstrap replicates, m1 and trials (not for the doc)
+    python benchmarks/real_robot.py --checks-only   # step 2 again from the saved fits (seconds)
+    python benchmarks/real_robot.py --render-only   # the doc from the saved results
 
 Needs ``../shared/data/mrclam/MRCLAM_Dataset1`` beside the repository.  Every step is a
 ``slampilot`` command (run in a subprocess, as a user would) except the map comparison and the
 wrong-noise check, which call the library:
 
 1. ``fit-noise`` on robots 1-5 (robot 1's fit written as a config fragment), per 0.2 s step;
-2. per robot: held-out NIS with the fit and with badly wrong noise, and the replay's median
+2. per robot: held-out NIS with the fit and with badly wrong noise, the innovations' shape (by
+   tenth of the log, by range, standing still against moving), and the replay's median
    landmark error with the fit, with SPEC's defaults and with the replay's own defaults;
 3. the worked example: ``fit-noise`` robot 1 again per step of the example's ``robot.dt``,
    ``train`` a one-step policy in an MRCLAM-shaped world, ``evaluate`` it against hand, plots;
@@ -31,7 +34,7 @@ import numpy as np
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
 from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
-from slampilot.realdata.noisefit import SPEC_DEFAULTS, heldout_check, innovations
+from slampilot.realdata.noisefit import SPEC_DEFAULTS, heldout_check, innovations, nis_band
 from slampilot.realdata.replay import replay_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,7 +137,31 @@ def innovation_shape(fit: dict) -> dict:
     return {"median_nis": float(np.median(rec[:, 1])),
             "share_above_13_8": float(np.mean(rec[:, 1] > 13.8)),
             "mean_nis_by_tenth": [float(rec[tenth == k, 1].mean()) for k in range(10)],
-            "mean_nis_by_range": by_range}
+            "mean_nis_by_range": by_range, "by_motion": by_motion(log, rec, held)}
+
+
+#: Odometry below both of these (|v| m/s, |w| rad/s) counts as standing still.
+STILL_V, STILL_W = 0.01, 0.01
+
+
+def by_motion(log, rec: np.ndarray, held: np.ndarray) -> dict:
+    """The updates made while the robot stands still (the odometry row in force has |v| <
+    :data:`STILL_V` and |w| < :data:`STILL_W`) against those made while it moves, in the
+    fitted and the held-out part: count and mean NIS; and the held-out mean NIS of the moving
+    updates alone with its 95% band.  Standing still, the robot sights the same landmarks from
+    the same place again and again: the filter's model takes each sighting's error as new and
+    independent, which a sighting repeated from one spot is not."""
+    odo = log.odometry
+    k = np.clip(np.searchsorted(odo[:, 0], rec[:, 0], side="right") - 1, 0, len(odo) - 1)
+    still = (np.abs(odo[k, 1]) < STILL_V) & (np.abs(odo[k, 2]) < STILL_W)
+    out = {}
+    for part, h in (("fitted", ~held), ("held_out", held)):
+        out[part] = {name: {"updates": int(np.sum(h & m)),
+                            "mean_nis": float(rec[h & m, 1].mean()) if np.any(h & m) else None}
+                     for name, m in (("still", still), ("moving", ~still))}
+    n = int(np.sum(held & ~still))
+    out["held_out_moving_band"] = list(nis_band(n)) if n else None
+    return out
 
 
 def robot_speed() -> float:
@@ -160,6 +187,9 @@ def main() -> int:
                     help="folder for the fragments, policy and reports (default build/real_robot)")
     ap.add_argument("--render-only", action="store_true",
                     help="rewrite the doc from benchmarks/results/real_robot.json, running nothing")
+    ap.add_argument("--checks-only", action="store_true",
+                    help="redo only the per-robot checks (step 2) from the fits saved in "
+                         "benchmarks/results/real_robot.json, keep the rest, rewrite the doc")
     ap.add_argument("--example-only", action="store_true",
                     help="rerun only the worked example (step 3), keeping the five robots' fits "
                          "and checks from benchmarks/results/real_robot.json")
@@ -169,6 +199,19 @@ def main() -> int:
         return 0
     if not (DATA / "Barcodes.dat").exists():
         sys.exit(f"MRCLAM data not found at {DATA_SHOWN}")
+    if args.checks_only:
+        if args.quick or args.example_only:
+            sys.exit("--checks-only runs step 2 alone: leave out --quick and --example-only")
+        old = json.loads(RESULTS.read_text())
+        t0 = time.perf_counter()
+        old["per_robot"] = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
+                                         "innovations": innovation_shape(f)}
+                            for f in old["fits"]}
+        sys.stderr.write(f"step 2 redone in {time.perf_counter() - t0:.0f} s\n")
+        old = repo_relative(old)
+        atomic_write_json(RESULTS, old)
+        write_doc(old)
+        return 0
     bootstrap, m1, trials = (5, 150, 60) if args.quick else (20, 1000, 200)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
@@ -447,6 +490,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
           f"held-out means into their bands: what moves is the level over time, not only "
           f"its dependence on range.")
         a("")
+    if all("by_motion" in res["per_robot"][f["robot"]]["innovations"] for f in fits):
+        render_by_motion(res, fits, a)
     a("### Map error")
     a("")
     a("Median per-landmark error of the replay's map after the robust rigid alignment "
@@ -581,6 +626,59 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     if "arena" in res:
         render_arena(res["arena"], a)
     return "\n".join(L) + "\n"
+
+
+def render_by_motion(res: dict, fits: list, a) -> None:
+    """The held-out NIS while standing still and while moving."""
+    a(f"Where the level moves: the updates made while the robot stands still (odometry below "
+      f"{STILL_V:g} m/s and {STILL_W:g} rad/s) against those made while it moves. Mean NIS "
+      "(updates in brackets):")
+    a("")
+    a("| robot | fitted part, still | fitted part, moving | held out, still | held out, moving "
+      "| held-out share still | 95% band of the moving held-out mean | inside |")
+    a("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    still_heavy, inside_moving = [], 0
+    fits_by = {f["robot"]: f for f in fits}
+    for f in fits:
+        bm = res["per_robot"][f["robot"]]["innovations"]["by_motion"]
+        fi, ho, band = bm["fitted"], bm["held_out"], bm["held_out_moving_band"]
+        n_held = ho["still"]["updates"] + ho["moving"]["updates"]
+        share = ho["still"]["updates"] / n_held if n_held else 0.0
+        inside = band is not None and ho["moving"]["mean_nis"] is not None and \
+            band[0] <= ho["moving"]["mean_nis"] <= band[1]
+        inside_moving += inside
+        if share >= 0.2:
+            still_heavy.append((f["robot"], share, ho["still"]["mean_nis"]))
+
+        def cell(d):
+            return ("-" if d["mean_nis"] is None else f"{d['mean_nis']:.2f}") + \
+                f" ({d['updates']})"
+        a(f"| {f['robot']} | {cell(fi['still'])} | {cell(fi['moving'])} | {cell(ho['still'])} | "
+          f"{cell(ho['moving'])} | {share:.0%} | "
+          + ("-" if band is None else f"[{band[0]:.3f}, {band[1]:.3f}]")
+          + f" | {'yes' if inside else 'no'} |")
+    a("")
+    if still_heavy:
+        who = ", ".join(str(r) for r, _, _ in still_heavy)
+        shares = ", ".join(f"{s:.0%}" for _, s, _ in still_heavy)
+        nis = ", ".join(f"{m:.2f}" for _, _, m in still_heavy)
+        moved = ", ".join(
+            f"{fits_by[r]['heldout']['mean_nis']:.2f} -> "
+            f"{res['per_robot'][r]['innovations']['by_motion']['held_out']['moving']['mean_nis']:.2f}"
+            for r, _, _ in still_heavy)
+        a(f"Robots {who} stand still for much of the held-out part ({shares} of its updates), "
+          "while their fitted parts are driven almost throughout. Standing still, a robot "
+          "sights the same landmarks from the same place again and again, and the filter's "
+          "model takes each sighting's error as new and independent of the last; the mean NIS "
+          f"of those updates is far from 2, in both directions ({nis}). Without them the "
+          f"held-out mean moves toward 2 on these robots ({moved}), but the moving updates' "
+          f"mean is inside its band for {inside_moving} of the {len(fits)} robots even then: "
+          "the moving level drifts too (robot 1's most), so the noise of these logs is not "
+          "the stationary white noise the model assumes, whether the robot stands or drives.")
+    else:
+        a(f"No robot stands still for a fifth of its held-out part; the moving updates' mean "
+          f"is inside its band for {inside_moving} of the {len(fits)} robots.")
+    a("")
 
 
 def render_arena(ar: dict, a) -> None:
