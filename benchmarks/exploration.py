@@ -1,7 +1,7 @@
 """Exploration with obstacles: planners and controllers compared on the same seeded worlds.
 
     python benchmarks/exploration.py [--worlds 50] [--budget 150] [--policies DIR]
-    python benchmarks/exploration.py --office | --oracle | --doc-only
+    python benchmarks/exploration.py --office | --oracle | --views | --doc-only
 
 Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with
 the paper's protocol (m1 = 1000, 160 actions, m2 = 1) and smoothed labels: one with the
@@ -12,8 +12,9 @@ worlds and noise, budget ``--budget`` m, and measures each policy's corridor exi
 random legs of its training distribution; explores the two policies again with
 ``explore.screen_actions`` off; drives every leg of the hand controller's frontier explorations
 again from the same state with hand, the two corridor policies and the one-step oracle (leg by
-leg); explores the office floor (``--office`` alone); and explores with the planning oracle as
-the controller, with what winning most worlds on the truth would take (``--oracle`` alone).
+leg); explores the office floor (``--office`` alone); explores with the planning oracle as
+the controller, with what winning most worlds on the truth would take (``--oracle`` alone);
+and compares where the map keeps an obstacle (``explore.obstacle_view``, ``--views`` alone).
 Writes ``docs/exploration.md``, the figures ``docs/images/exploration.png`` (one exploration
 per pair on world 0) and ``docs/images/exploration_office.png``, and
 ``benchmarks/results/exploration*.json``; ``--doc-only`` rewrites the page from the saved
@@ -256,7 +257,7 @@ def why_findings(legs: dict) -> list[str]:
 
 def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | None = None,
               legs: dict | None = None, office: dict | None = None,
-              oracle: dict | None = None) -> str:
+              oracle: dict | None = None, views: dict | None = None) -> str:
     pairs = res["pairs"]
     fb = res["fraction_better"]
     W = res["worlds"]
@@ -356,6 +357,7 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         *findings(res, exits, unscreened),
         *(why_findings(legs) if legs else []),
         *(oracle_finding(oracle) if oracle else []),
+        *(views_finding(views) if views else []),
         "",
         f"## {W} seeded worlds, budget {res['budget_m']:g} m",
         "",
@@ -508,6 +510,8 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         lines += oracle_section(oracle)
     if office:
         lines += office_section(office)
+    if views:
+        lines += views_section(views)
     return "\n".join(lines) + "\n"
 
 
@@ -776,6 +780,157 @@ def collision_diagnosis(cfg, pairs, names, res, budget) -> list[dict]:
     return out
 
 
+VIEWS_RESULTS = ROOT / "benchmarks" / "results" / "exploration_views.json"
+#: Worlds of the obstacle-view comparison (at the default --worlds), per floor.
+VIEWS_WORLDS = 100
+
+
+def leg_collisions(cfg, planner: str, spec: str, budget: float, world: int) -> list[dict]:
+    """Every collision of one exploration, with the leg's position error (true against
+    estimated) at its start and end and the largest change of that error in one step (a
+    re-observation that corrects the estimate mid-leg)."""
+    run = explore(cfg, planner_from_name(planner, cfg), from_spec(spec, cfg), budget,
+                  world_seed(SEED, world), record=True)
+    out = []
+    for row, f in zip(run.timeline, run.frames):
+        if row["collided"]:
+            err = f.est_path[:, :2] - f.true_path[:, :2]
+            out.append({"world": world, "leg": row["leg"], "action": row["action"],
+                        "error_start_m": float(np.hypot(*err[0])),
+                        "error_end_m": float(np.hypot(*err[-1])),
+                        "largest_step_change_m": float(np.max(np.hypot(*np.diff(err,
+                                                                                axis=0).T)))})
+    return out
+
+
+def run_views(args, paths: dict) -> dict:
+    """Both obstacle views (``explore.obstacle_view``) on both floors, hand and the corridor
+    policy, and every collision of the latest view diagnosed."""
+    t0 = time.perf_counter()
+    worlds = VIEWS_WORLDS if args.worlds == 50 else args.worlds
+    spec = f"policy:{paths['corridor']}"
+    pairs = [("frontier", "hand"), ("frontier", spec)]
+    names = {spec: "policy:corridor"}
+    floors = {"open": [], "office": [f"obstacles.file={OFFICE}"]}
+    out = {"worlds": worlds, "budget_m": args.budget, "floors": {}}
+    for floor, sets in floors.items():
+        out["floors"][floor] = {}
+        for view in ("first", "latest"):
+            cfg = load_config(ROOT / "configs" / "explore.toml",
+                              sets + [f"explore.obstacle_view={view}"])
+            res = compare_explorations(cfg, pairs, worlds, args.budget, SEED, names=names)
+            row = {"pairs": {k: {"collisions": v["collisions_total"],
+                                 "worlds_with_collision": v["worlds_with_collision"],
+                                 "legs": v["legs_total"],
+                                 "pose_error_sq_median": v["pose_error_sq"]["median"],
+                                 "map_sse_median": v["map_sse"]["median"],
+                                 "coverage": v["coverage"]["mean"],
+                                 "collision_worlds": [int(w) for w in np.flatnonzero(
+                                     res["per_world"][k]["collisions"])]}
+                             for k, v in res["pairs"].items()}}
+            if view == "latest":
+                row["collisions"] = [
+                    {"pair": key, **c}
+                    for (planner, sp), key in zip(pairs, res["pairs"])
+                    for w in np.flatnonzero(res["per_world"][key]["collisions"])
+                    for c in leg_collisions(cfg, planner, sp, args.budget, int(w))]
+            out["floors"][floor][view] = row
+    out["command"] = "python benchmarks/exploration.py --views" + (
+        f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
+        f" --budget {args.budget:g}" if args.budget != 150.0 else "")
+    out["wall_s"] = time.perf_counter() - t0
+    atomic_write_json(VIEWS_RESULTS, out)
+    return out
+
+
+def views_finding(v: dict) -> list[str]:
+    """The obstacle views in one line for the findings."""
+    tot = {view: sum(p["collisions"] for fl in v["floors"].values()
+                     for p in fl[view]["pairs"].values()) for view in ("first", "latest")}
+    cor = v["floors"].get("open", {}).get("first", {}).get("pairs", {}).get(
+        "frontier+policy:corridor")
+    extra = ""
+    if cor is not None and v["worlds"] > 50 and cor["collision_worlds"]:
+        extra = (f" Over {v['worlds']} open worlds the corridor policy collides "
+                 f"{cor['collisions']} times (worlds {', '.join(map(str, cor['collision_worlds']))}).")
+    cols = [c for fl in v["floors"].values() for c in fl["latest"]["collisions"]]
+    far = sum(c["error_start_m"] >= 0.9 for c in cols)
+    return [f"- Where the map keeps an obstacle (below): first view {tot['first']} collisions, "
+            f"latest view {tot['latest']}, over {v['worlds']} worlds of each floor for hand and "
+            f"the corridor policy; {far} of the latest view's {len(cols)} come on legs that "
+            "start with the estimate 0.9 m or more from the truth." + extra]
+
+
+def views_section(v: dict) -> list[str]:
+    """Where the map keeps an obstacle: first view against latest view."""
+    lines = [
+        "## Where the map keeps an obstacle",
+        "",
+        f"`{v['command']}` ({v['wall_s']:.0f} s; `{VIEWS_RESULTS.relative_to(ROOT)}`): "
+        "`explore.obstacle_view = \"first\"` (the default) maps an obstacle where the "
+        "estimate put it when first found and again after a bump; `\"latest\"` maps every "
+        "obstacle the robot passes again at the end of each leg, where the estimate put it "
+        "when the robot last had it in range, so the map of the obstacles follows the "
+        "estimate as re-observations correct it. The same "
+        f"{v['worlds']} worlds and noise per floor (nearest frontier, {v['budget_m']:g} m).",
+        "",
+        "| floor | pair | collisions (worlds), first view | collisions (worlds), latest view "
+        "| median true pose error, first / latest | median map SSE, first / latest |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    total = {"first": 0, "latest": 0}
+    for floor, views in v["floors"].items():
+        for pair in views["first"]["pairs"]:
+            f, l_ = views["first"]["pairs"][pair], views["latest"]["pairs"][pair]
+            total["first"] += f["collisions"]
+            total["latest"] += l_["collisions"]
+            lines.append(
+                f"| {floor} | {pair} | {f['collisions']} ({f['worlds_with_collision']}) | "
+                f"{l_['collisions']} ({l_['worlds_with_collision']}) | "
+                f"{f['pose_error_sq_median']:.3f} / {l_['pose_error_sq_median']:.3f} | "
+                f"{f['map_sse_median']:.2f} / {l_['map_sse_median']:.2f} |")
+    cols = [c for views in v["floors"].values() for c in views["latest"]["collisions"]]
+    far = [c for c in cols if c["error_start_m"] >= 0.9]
+    jumps = [c for c in far if c["largest_step_change_m"] >= 1.0]
+    near = [c for c in cols if c["error_start_m"] < 0.9]
+    lines += [
+        "",
+        f"All together {total['first']} collisions with the first view and {total['latest']} "
+        "with the latest. With the latest view each obstacle is mapped where the estimate "
+        "saw it on the last leg that passed it, so what is left is the robot's own error: "
+        f"of the latest view's {len(cols)} collisions, {len(far)} happen on legs "
+        "that start with a position error of "
+        + (f"{min(c['error_start_m'] for c in far):.2f} to "
+           f"{max(c['error_start_m'] for c in far):.2f} m" if far else "-")
+        + f", and on {len(jumps)} of them a re-observation moves the estimate by "
+        + (f"{min(c['largest_step_change_m'] for c in jumps):.1f} to "
+           f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step"
+           if jumps else "-")
+        + " during the colliding leg (the leg's spline, planned in the estimate's frame, is "
+        "then driven on toward the obstacle). The other "
+        f"{len(near)} start within 0.9 m of the truth"
+        + (" (" + ", ".join(f"{c['pair']} world {c['world']}: {c['error_start_m']:.2f} m, "
+                            f"action {c['action']}" for c in near) + ")" if near else "")
+        + ". The first group is not a matter of where the map keeps the obstacles, and the "
+        "two views collide about equally often; the first view stays the default, so the "
+        "results above stand.",
+        "",
+    ]
+    opened = v["floors"].get("open", {}).get("first", {}).get("pairs", {})
+    cor = opened.get("frontier+policy:corridor")
+    if cor is not None and v["worlds"] > 50:
+        first50 = [w for w in cor["collision_worlds"] if w < 50]
+        later = [w for w in cor["collision_worlds"] if w >= 50]
+        if not first50 and later:
+            lines += [
+                f"The open floor's first-view rows are the comparison's 50 worlds above and "
+                f"{v['worlds'] - 50} more: the corridor policy, which never collides in the "
+                f"first 50, collides {cor['collisions']} times in worlds "
+                f"{', '.join(map(str, later))}, so its record of no collision holds for "
+                "those 50 worlds, not for every world.", ""]
+    return lines
+
+
 def run_office(args, paths: dict) -> dict:
     """The office floor's comparison, its figure and its results file."""
     t0 = time.perf_counter()
@@ -809,12 +964,21 @@ def main(argv=None) -> int:
     ap.add_argument("--office", action="store_true",
                     help="run only the office floor (configs/office.obstacles) and rewrite the "
                          "doc with it")
+    ap.add_argument("--views", action="store_true",
+                    help="run only the obstacle-view comparison (first against latest, both "
+                         "floors) and rewrite the doc with it")
     ap.add_argument("--oracle", action="store_true",
                     help="run only hand against the planning oracle in the open world and "
                          "rewrite the doc with it")
     args = ap.parse_args(argv)
     office = (json.loads(OFFICE_RESULTS.read_text()) if OFFICE_RESULTS.exists() else None)
     oracle = (json.loads(ORACLE_RESULTS.read_text()) if ORACLE_RESULTS.exists() else None)
+    views = (json.loads(VIEWS_RESULTS.read_text()) if VIEWS_RESULTS.exists() else None)
+    if args.views:
+        folder = Path(args.policies)
+        folder.mkdir(parents=True, exist_ok=True)
+        views = run_views(args, {"corridor": _policy("corridor", folder, {})})
+        args.doc_only = True
     if args.oracle:
         oracle = run_oracle(args)
         args.doc_only = True
@@ -828,7 +992,7 @@ def main(argv=None) -> int:
         atomic_write_text(ROOT / "docs" / "exploration.md",
                           write_doc(d["comparison"], d["training_exits"], d["command"],
                                     d["wall_s"], d.get("unscreened"), d.get("leg_by_leg"),
-                                    office, oracle))
+                                    office, oracle, views))
         return 0
     t0 = time.perf_counter()
     folder = Path(args.policies)
@@ -868,8 +1032,9 @@ def main(argv=None) -> int:
                        "unscreened": unscreened, "leg_by_leg": legs})
     office = run_office(args, paths)
     oracle = run_oracle(args)
+    views = run_views(args, paths)
     atomic_write_text(ROOT / "docs" / "exploration.md",
-                      write_doc(res, exits, cmd, wall, unscreened, legs, office, oracle))
+                      write_doc(res, exits, cmd, wall, unscreened, legs, office, oracle, views))
     sys.stdout.write(f"wrote docs/exploration.md ({wall:.0f} s)\n")
     return 0
 

@@ -183,6 +183,14 @@ class ExploreConfig:
     screen_actions: bool = True
     action_clearance: float = 0.3  # m
     clearance_sigmas: float = 1.0
+    # Where the map keeps a found obstacle: "first", where the estimate put it when first
+    # found, mapped again after a bump; "latest", where the estimate put it when the robot last
+    # had it in range (every leg maps the obstacles it passes again).  docs/exploration.md
+    # measures both: they collide about equally often.
+    obstacle_view: str = "first"
+
+
+OBSTACLE_VIEWS = ("first", "latest")
 
 
 MAX_OBSTACLES = 1000
@@ -641,3 +649,5 @@ def _validate_obstacles(cfg: Config) -> None:
     _in_range("explore.min_frontier", x.min_frontier, 1, 100_000)
     _in_range("explore.action_clearance", x.action_clearance, 0, 1e3)
     _in_range("explore.clearance_sigmas", x.clearance_sigmas, 0, 100)
+    _require(x.obstacle_view in OBSTACLE_VIEWS, "explore.obstacle_view",
+             "one of " + ", ".join(OBSTACLE_VIEWS), x.obstacle_view)

@@ -271,6 +271,92 @@ def test_found_obstacles_are_mapped_in_the_estimates_frame():
     np.testing.assert_allclose(map_obstacles(disc, true, true), disc, atol=1e-12)
 
 
+def test_last_sightings_gives_the_last_index_in_range():
+    from slampilot.exploration.explore import last_sightings
+
+    discs = np.array([[5.0, 0.0, 1.0], [30.0, 0.0, 1.0], [0.0, 40.0, 1.0]])
+    path = np.array([[0.0, 0.0], [10.0, 0.0], [14.0, 0.0], [25.0, 0.0]])
+    sensed, last = last_sightings(discs, path, 10.0)
+    # edge gaps: disc 0 is 4, 4, 8 and 19 m away (in range up to point 2); disc 1 is 24, 19, 15
+    # and 4 m away (point 3 only); disc 2 is never within 10 m
+    assert sensed.tolist() == [True, True, False]
+    assert last.tolist() == [2, 3, -1]
+    s2, l2 = last_sightings(np.zeros((0, 3)), path, 10.0)
+    assert s2.shape == (0,) and l2.shape == (0,)
+
+
+def _sighting_maps(run, max_range, which):
+    """Each found obstacle as mapped from its first or last sighting over the whole run."""
+    from slampilot.exploration.explore import map_obstacles
+
+    true = np.concatenate([f.true_path for f in run.frames])
+    est = np.concatenate([f.est_path for f in run.frames])
+    obs = run.scenarios.obstacles[0]
+    gap = np.hypot(true[:, None, 0] - obs[None, :, 0], true[:, None, 1] - obs[None, :, 1]) \
+        - obs[None, :, 2]
+    near = gap <= max_range
+    seen = np.flatnonzero(near.any(axis=0))
+    idx = (np.argmax(near[:, seen], axis=0) if which == "first"
+           else len(true) - 1 - np.argmax(near[::-1, seen], axis=0))
+    return map_obstacles(obs[seen], true[idx], est[idx])
+
+
+def _rows(a):
+    a = np.asarray(a).reshape(-1, 3)
+    return a[np.lexsort(a.T[::-1])]
+
+
+@pytest.mark.parametrize("view", ["latest", "first"])
+def test_obstacles_are_mapped_from_their_latest_or_first_sighting(view):
+    """``explore.obstacle_view``: with "latest" every found obstacle sits where the estimate put
+    it when the robot last had it in range; with "first" where it was first found (re-mapped
+    only after a bump: this run has none)."""
+    cfg = CFG.replace(explore={"obstacle_view": view})
+    run = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 60.0, 11,
+                  record=True)
+    assert run.collisions == 0 and len(run.frames) > 3
+    known = run.frames[-1].known_obstacles
+    assert len(known) >= 3
+    np.testing.assert_allclose(_rows(known), _rows(_sighting_maps(run, cfg.sensor.max_range,
+                                                                  view)), atol=1e-12)
+    other = "first" if view == "latest" else "latest"
+    assert not np.allclose(_rows(known), _rows(_sighting_maps(run, cfg.sensor.max_range,
+                                                              other)), atol=1e-6)
+
+
+@pytest.mark.parametrize("view", ["latest", "first"])
+def test_replans_count_the_plans_cut_by_a_newly_found_obstacle(view):
+    """A plan of several waypoints is cut when an obstacle found on its first leg lies within
+    half a corridor of the rest of it; the count is the number of legs where that happened,
+    recomputed here from the recorded legs (the obstacles each leg added to the map)."""
+    cfg = Config().replace(obstacles={"count": 20, "occlusion": True},
+                           explore={"max_legs": 25, "waypoints": 3, "obstacle_view": view},
+                           sensor={"max_range": 4.0})
+    run = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 60.0, 2,
+                  record=True)
+    half_w = cfg.obstacles.corridor_width / 2.0
+    cut, before = 0, None
+    for f in run.frames:
+        # (the first leg's map also holds what the start look found, which the plan avoids:
+        # its corridors are free of every obstacle known when it was made)
+        added = f.known_obstacles if before is None else f.known_obstacles[len(before):]
+        plan = f.plan
+        if len(added) and len(plan) > 1 and np.any(
+                segments_clearance(added, plan[:-1], plan[1:]) <= half_w):
+            cut += 1
+        before = f.known_obstacles
+    assert run.replans_for_obstacles == cut > 0
+
+
+def test_obstacle_view_is_validated():
+    from slampilot.config import load_config
+    from slampilot.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"explore\.obstacle_view must be one of first, latest"):
+        load_config(None, ["explore.obstacle_view=sideways"])
+    assert "explore" not in Config().replace(explore={"obstacle_view": "first"}).to_dict()
+
+
 def test_explore_docstring_example_runs():
     import doctest
     import importlib

@@ -55,6 +55,57 @@ def test_inside_any_compiled_equals_array(x, y, cx, cy, r):
                                       or np.hypot(x - cx - 10.0, y - cy) < r)
 
 
+def _gaps_numpy(d, a, b):
+    """The array formula of the gaps, written out here as the reference."""
+    u = b - a
+    uu = np.einsum("si,si->s", u, u)
+    rel = d[None, :, :2] - a[:, None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(uu[:, None] > 0, np.einsum("ski,si->sk", rel, u) / uu[:, None], 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.hypot(rel[..., 0] - t * u[:, None, 0], rel[..., 1] - t * u[:, None, 1]) - d[:, 2]
+
+
+def test_compiled_line_of_sight_and_inside_equal_the_array_formulas_bit_for_bit():
+    """The compiled forms that the coverage grid calls decide exactly as the array formulas,
+    including discs whose edge is within a few ulps of the segment (where a squared-distance
+    shortcut alone could go the other way)."""
+    rng = np.random.default_rng(7)
+    S, K = 3000, 40
+    a = rng.uniform(0, 35, (S, 2))
+    b = a + rng.uniform(-6, 6, (S, 2))
+    b[:50] = a[:50]  # zero-length segments
+    d = np.column_stack([rng.uniform(0, 35, (K, 2)), rng.uniform(0.05, 3, K)])
+    want = (_gaps_numpy(d, a, b) < 0.0).any(axis=1)
+    np.testing.assert_array_equal(segments_blocked(d, a, b), want)
+    assert want.any() and not want.all()
+    np.testing.assert_array_equal(segments_blocked(d, a, b), segments_clearance(d, a, b) < 0.0)
+    # A disc put on the edge of segment s: its radius the distance to the closest point,
+    # nudged by -2..2 ulps; the compiled test decides each as the formula does.
+    gaps = _gaps_numpy(d, a, b)
+    decided = set()
+    for s_ in range(200):
+        k = s_ % K
+        r = gaps[s_, k] + d[k, 2]
+        radii = [r]
+        for step in (np.inf, 0.0):
+            x = r
+            for _ in range(2):
+                x = np.nextafter(x, step)
+                radii.append(x)
+        for radius in radii:
+            one = np.array([[d[k, 0], d[k, 1], radius]])
+            ref = _gaps_numpy(one, a[s_:s_ + 1], b[s_:s_ + 1])[0, 0] < 0.0
+            assert segments_blocked(one, a[s_:s_ + 1], b[s_:s_ + 1])[0] == ref
+            decided.add(bool(ref))
+    assert decided == {True, False}
+    pts = rng.uniform(0, 35, (50, 60, 2))
+    q = (pts[..., None, 0] - d[:, 0]) ** 2 + (pts[..., None, 1] - d[:, 1]) ** 2
+    np.testing.assert_array_equal(inside_any(d, pts), np.any(q < d[:, 2] ** 2, axis=-1))
+    assert inside_any(d, pts).shape == (50, 60)
+    assert inside_any(np.zeros((0, 3)), pts).shape == (50, 60)
+
+
 def test_no_discs_block_nothing():
     empty = np.zeros((0, 3))
     assert not segment_blocked_nb(empty, 0.0, 0.0, 1.0, 1.0)

@@ -156,6 +156,20 @@ def _find(true_obstacles, found, positions, max_range):
     return new, np.argmax(near[:, new], axis=0)
 
 
+def last_sightings(true_obstacles, positions, max_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """Which obstacles (K, 3) came within ``max_range`` of one of ``positions`` (P, 2) (their
+    edge did), and the last index into ``positions`` where each did (-1 for the others)."""
+    d = np.asarray(true_obstacles, dtype=float).reshape(-1, 3)
+    p = np.asarray(positions, dtype=float).reshape(-1, 2)
+    if not len(d) or not len(p):
+        return np.zeros(len(d), dtype=bool), np.full(len(d), -1, dtype=np.int64)
+    gap = np.hypot(p[:, None, 0] - d[None, :, 0], p[:, None, 1] - d[None, :, 1]) - d[None, :, 2]
+    near = gap <= max_range
+    sensed = near.any(axis=0)
+    last = len(p) - 1 - np.argmax(near[::-1], axis=0)
+    return sensed, np.where(sensed, last, -1).astype(np.int64)
+
+
 def map_obstacles(true_obstacles, true_poses, est_poses) -> np.ndarray:
     """Where the robot puts obstacles it senses: each disc (K, 3) seen from the true pose
     (K, 3), placed at the same range and bearing from the estimated pose (K, 3).  The map then
@@ -247,6 +261,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     max_range = cfg.sensor.max_range
     half_w = cfg.obstacles.corridor_width / 2.0
     stride = max(1, int(cfg.explore.cell / (cfg.robot.speed * cfg.robot.dt)))
+    latest_view = cfg.explore.obstacle_view == "latest"
 
     # The look from the start pose: obstacles in range, then the cells in view.
     known = np.zeros((0, 3))  # the found obstacles as the robot maps them
@@ -296,30 +311,42 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         out = sim.run(state, sc, leg, action, record=True, waypoints=wps[None, 0])
         leg_s += time.perf_counter() - t0
         true_path, est_path = out.path(0, "true"), out.path(0, "est")
-        new, at = _find(true_obs, found, true_path[:, :2], max_range)
+        if latest_view:
+            # Every obstacle in range on this leg is mapped from where the robot last had it
+            # in range, where the estimate of that moment puts it: the map of the obstacles
+            # follows the estimate as re-observations correct it.
+            sensed, at = last_sightings(true_obs, true_path[:, :2], max_range)
+            new = np.flatnonzero(sensed & ~found)
+            again = np.flatnonzero(sensed & found)
+            found |= sensed
+            new_at, again_at = at[new], at[again]
+        else:
+            new, new_at = _find(true_obs, found, true_path[:, :2], max_range)
+            again = np.zeros(0, dtype=np.int64)
+            if out.collided[0]:
+                # A bump: the robot senses the obstacles around it again from where it
+                # stopped (the leg's last recorded pose: a collision ends the leg where it
+                # is), and maps them, those just found too, where its estimate of now puts
+                # them.
+                gap = np.hypot(*(true_obs[:, :2] - state.true_pose[0, :2]).T) - true_obs[:, 2]
+                again = np.flatnonzero(found & (gap <= max_range))
+            again_at = np.full(len(again), len(true_path) - 1, dtype=np.int64)
         if len(new):
-            mapped = map_obstacles(true_obs[new], true_path[at], est_path[at])
+            mapped = map_obstacles(true_obs[new], true_path[new_at], est_path[new_at])
             row_of[new] = len(known) + np.arange(len(new))
             known = np.concatenate([known, mapped])
-            grid.mark_occupied(mapped)
-        if out.collided[0]:
-            # A bump: the robot senses the obstacles around it again from where it stopped,
-            # and maps them where its estimate of now puts them.  Mapped once when first
-            # found, with the estimate of that moment, they could stay metres from the truth
-            # after a re-observation corrected the estimate, and the next plans would drive
-            # into the same wall again.
-            near = np.flatnonzero(found & (np.hypot(*(true_obs[:, :2] - state.true_pose[0, :2]).T)
-                                           - true_obs[:, 2] <= max_range))
-            known[row_of[near]] = map_obstacles(
-                true_obs[near], np.repeat(state.true_pose, len(near), axis=0),
-                np.repeat(state.mu[:, :3], len(near), axis=0))
-            grid.occupied[:] = False
-            grid.mark_occupied(known)
             # The rest of the plan made at this leg's start, checked against what was found.
             rest = np.concatenate([wps[:1], plan[1:]])
             if len(rest) > 1 and np.any(segments_clearance(mapped, rest[:-1], rest[1:])
                                         <= half_w):
                 replans += 1
+        if len(again):
+            known[row_of[again]] = map_obstacles(true_obs[again], true_path[again_at],
+                                                 est_path[again_at])
+            grid.occupied[:] = False
+            grid.mark_occupied(known)
+        elif len(new):
+            grid.mark_occupied(known[row_of[new]])
         added = grid.mark_seen(np.concatenate([est_path[::stride], est_path[-1:]]), known)
         if added == 0:
             dead_ends.append(wps[0].copy())

@@ -118,13 +118,25 @@ def segment_distance(points, a, b) -> np.ndarray:
 
 
 def inside_any(discs, points) -> np.ndarray:
-    """Mask (...) of ``points`` (..., 2) strictly inside one of ``discs`` (K, 3)."""
-    d = np.asarray(discs, dtype=float).reshape(-1, 3)
+    """Mask (...) of ``points`` (..., 2) strictly inside one of ``discs`` (K, 3).
+
+    Compiled (:func:`_inside_any_points_nb`): the coverage grid asks it for thousands of cells
+    against the hundreds of discs of a floor's walls at every leg.
+    """
+    d = np.ascontiguousarray(np.asarray(discs, dtype=float).reshape(-1, 3))
     p = np.asarray(points, dtype=float)
-    if len(d) == 0:
-        return np.zeros(p.shape[:-1], dtype=bool)
-    q = (p[..., None, 0] - d[:, 0]) ** 2 + (p[..., None, 1] - d[:, 1]) ** 2
-    return np.any(q < d[:, 2] ** 2, axis=-1)
+    out = np.zeros(p.shape[:-1], dtype=bool)
+    if len(d) and out.size:
+        _inside_any_points_nb(d, np.ascontiguousarray(p.reshape(-1, 2)), out.reshape(-1))
+    return out
+
+
+@njit(cache=True)
+def _inside_any_points_nb(discs, points, out):
+    """``out[s]``: ``points[s]`` (S, 2) lies strictly inside one of ``discs`` (K, 3) (the
+    squared distance below the squared radius, as :func:`inside_any_nb`)."""
+    for s in range(points.shape[0]):
+        out[s] = inside_any_nb(discs, points[s, 0], points[s, 1])
 
 
 def segments_gaps(discs, a, b) -> np.ndarray:
@@ -153,9 +165,58 @@ def segments_clearance(discs, a, b) -> np.ndarray:
 
 
 def segments_blocked(discs, a, b) -> np.ndarray:
-    """Mask (S,): the segment ``a[i] -> b[i]`` passes strictly through a disc (the array form
-    of :func:`segment_blocked_nb`, used for line of sight)."""
-    return segments_clearance(discs, a, b) < 0.0
+    """Mask (S,): the segment ``a[i] -> b[i]`` passes strictly through a disc: the gap of
+    :func:`segments_gaps` is negative for one of them (used for line of sight).
+
+    Compiled (:func:`_segments_blocked_nb`, which stops at the first blocking disc): the
+    coverage grid tests every cell in view against every known obstacle.
+    """
+    d = np.ascontiguousarray(np.asarray(discs, dtype=float).reshape(-1, 3))
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    b = np.atleast_2d(np.asarray(b, dtype=float))
+    a, b = np.broadcast_arrays(a, b)
+    out = np.zeros(a.shape[0], dtype=bool)
+    if len(d) and len(out):
+        _segments_blocked_nb(d, np.ascontiguousarray(a), np.ascontiguousarray(b), out)
+    return out
+
+
+#: Relative margin of the squared-distance shortcut of :func:`_segments_blocked_nb`: outside
+#: ``r^2 (1 -+ margin)`` the comparison of ``hypot`` with ``r`` cannot go the other way.
+_SQ_MARGIN = 1e-10
+
+
+@njit(cache=True)
+def _segments_blocked_nb(discs, a, b, out):
+    """``out[s]``: the segment ``a[s] -> b[s]`` ((S, 2) each) has a negative gap to one of
+    ``discs`` (K, 3), with the gap computed as :func:`segments_gaps` does (``hypot`` of the
+    offset from the closest point, minus the radius), so the two agree bit for bit.  Most discs
+    are decided by the squared distance alone; ``hypot`` is called only within a relative
+    :data:`_SQ_MARGIN` of the edge."""
+    for s in range(a.shape[0]):
+        ax = a[s, 0]
+        ay = a[s, 1]
+        ux = b[s, 0] - ax
+        uy = b[s, 1] - ay
+        uu = ux * ux + uy * uy
+        blocked = False
+        for k in range(discs.shape[0]):
+            rx = discs[k, 0] - ax
+            ry = discs[k, 1] - ay
+            t = 0.0
+            if uu > 0.0:
+                t = min(max((rx * ux + ry * uy) / uu, 0.0), 1.0)
+            dx = rx - t * ux
+            dy = ry - t * uy
+            r = discs[k, 2]
+            q = dx * dx + dy * dy
+            rr = r * r
+            if q >= rr * (1.0 + _SQ_MARGIN):
+                continue
+            if q <= rr * (1.0 - _SQ_MARGIN) or np.hypot(dx, dy) - r < 0.0:
+                blocked = True
+                break
+        out[s] = blocked
 
 
 # -- worlds --------------------------------------------------------------------------------------
