@@ -35,7 +35,7 @@ from slampilot.config import Config, load_config
 from slampilot.controllers import PolicyController, from_spec
 from slampilot.controllers.base import Controller
 from slampilot.models.follower import HAND
-from slampilot.exploration import explore, planner_from_name
+from slampilot.exploration import collision_legs, explore, planner_from_name
 from slampilot.exploration.compare import compare_explorations, world_seed
 from slampilot.evaluation.statistics import win_probability_if_consistent, wilson_interval
 from slampilot.exploration.figures import plot_explorations
@@ -786,21 +786,11 @@ VIEWS_WORLDS = 100
 
 
 def leg_collisions(cfg, planner: str, spec: str, budget: float, world: int) -> list[dict]:
-    """Every collision of one exploration, with the leg's position error (true against
-    estimated) at its start and end and the largest change of that error in one step (a
-    re-observation that corrects the estimate mid-leg)."""
+    """Every collision of one exploration, explored again with recording:
+    :func:`slampilot.exploration.collision_legs` with the world's number."""
     run = explore(cfg, planner_from_name(planner, cfg), from_spec(spec, cfg), budget,
                   world_seed(SEED, world), record=True)
-    out = []
-    for row, f in zip(run.timeline, run.frames):
-        if row["collided"]:
-            err = f.est_path[:, :2] - f.true_path[:, :2]
-            out.append({"world": world, "leg": row["leg"], "action": row["action"],
-                        "error_start_m": float(np.hypot(*err[0])),
-                        "error_end_m": float(np.hypot(*err[-1])),
-                        "largest_step_change_m": float(np.max(np.hypot(*np.diff(err,
-                                                                                axis=0).T)))})
-    return out
+    return [{"world": world, **c} for c in collision_legs(run)]
 
 
 def run_views(args, paths: dict) -> dict:

@@ -31,6 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
+from slampilot.config import load_config
+from slampilot.controllers import from_spec
+from slampilot.exploration import collision_legs, explore, planner_from_name
+from slampilot.exploration.compare import world_seed
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
 from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
@@ -187,6 +191,9 @@ def main() -> int:
                     help="folder for the fragments, policy and reports (default build/real_robot)")
     ap.add_argument("--render-only", action="store_true",
                     help="rewrite the doc from benchmarks/results/real_robot.json, running nothing")
+    ap.add_argument("--collisions-only", action="store_true",
+                    help="redo only the diagnosis of the room's collisions from the saved "
+                         "results and the policies in --work, rewrite the doc")
     ap.add_argument("--checks-only", action="store_true",
                     help="redo only the per-robot checks (step 2) from the fits saved in "
                          "benchmarks/results/real_robot.json, keep the rest, rewrite the doc")
@@ -199,6 +206,24 @@ def main() -> int:
         return 0
     if not (DATA / "Barcodes.dat").exists():
         sys.exit(f"MRCLAM data not found at {DATA_SHOWN}")
+    if args.collisions_only:
+        old = json.loads(RESULTS.read_text())
+        work = Path(args.work)
+        ex = old["arena"]["explore"]
+        ex_res = json.loads((work / "arena_explore.json").read_text())
+        if "explore_sets" not in ex:  # results from before the sets were stored
+            cmd = next(c["command"] for c in old["arena"]["commands"]
+                       if c["command"].startswith("slampilot explore "))
+            words = cmd.split()
+            ex["explore_sets"] = [x for i, w in enumerate(words) if w == "--set"
+                                  for x in ("--set", words[i + 1])]
+        cfg = room_explore_config(work / "robot1_noise_dt05.toml", ex["explore_sets"])
+        ex["collision_legs"] = collision_diagnosis(
+            cfg, ex_res, room_specs(work / "robot1.policy", work / "arena.policy"))
+        old = repo_relative(old)
+        atomic_write_json(RESULTS, old)
+        write_doc(old)
+        return 0
     if args.checks_only:
         if args.quick or args.example_only:
             sys.exit("--checks-only runs step 2 alone: leave out --quick and --example-only")
@@ -297,6 +322,9 @@ def main() -> int:
                                                 "fraction_better_if_consistent")}
     arena["explore"]["obstacles"] = list(ARENA_OBSTACLES)
     arena["explore"]["collision_worlds"] = collision_worlds(ex_res["per_world"])
+    arena["explore"]["collision_legs"] = collision_diagnosis(
+        room_explore_config(frag, explore_sets), ex_res, room_specs(policy, arena_policy))
+    arena["explore"]["explore_sets"] = explore_sets
     arena["commands"] = arena_commands
 
     results = {"fits": fits, "per_robot": per_robot, "example": {
@@ -318,6 +346,31 @@ def main() -> int:
         print(eval_text)
         print(json.dumps(per_robot, indent=1, default=str)[:4000])
     return 0
+
+
+def collision_diagnosis(cfg, ex_res: dict, specs: dict) -> list[dict]:
+    """Every collision of the room's explorations, its world explored again with the legs
+    recorded (:func:`slampilot.exploration.collision_legs`): the estimate's position error at
+    the colliding leg's start and end, and its largest one-step change."""
+    out = []
+    for pair, m in ex_res["per_world"].items():
+        spec = specs[pair]
+        for w in np.flatnonzero(m["collisions"]):
+            run = explore(cfg, planner_from_name("frontier", cfg), from_spec(spec, cfg),
+                          ex_res["budget_m"], world_seed(ex_res["seed"], int(w)), record=True)
+            out += [{"pair": pair, "world": int(w), **c} for c in collision_legs(run)]
+    return out
+
+
+def room_specs(policy: Path, arena_policy: Path) -> dict:
+    """The room's exploration pairs, by their names in the comparison, and their controllers."""
+    return {"frontier+hand": "hand", "frontier+policy:robot1": f"policy:{policy}",
+            "frontier+policy:arena": f"policy:{arena_policy}"}
+
+
+def room_explore_config(frag: Path, explore_sets: list):
+    """The config of the room's explorations, as the ``explore`` command builds it."""
+    return load_config(frag, [explore_sets[i + 1] for i in range(0, len(explore_sets), 2)])
 
 
 def collision_worlds(per_world: dict) -> dict:
@@ -770,19 +823,44 @@ def render_arena_exploration(ex: dict, a) -> None:
       "consistent-filter column says the traces allow no more. The means are carried by "
       "the few worlds whose filter diverged (the medians are far lower).")
     cw = ex.get("collision_worlds")
-    if cw:
+    legs = ex.get("collision_legs")
+    if cw and legs is not None and legs:
+        counts = ", ".join(str(v["collisions"]) for v in cw.values())
+        far = [c for c in legs if c["error_start_m"] >= 0.9]
+        jumps = [c for c in far if c["largest_step_change_m"] >= 1.0]
+        near = [c for c in legs if c["error_start_m"] < 0.9]
+        a("")
+        a(f"Where the collisions come from ({counts} for the pairs in the table's order), each "
+          "colliding world explored again with its legs recorded: "
+          f"{len(far)} of the {len(legs)} colliding legs start with the estimate "
+          + (f"{min(c['error_start_m'] for c in far):.2f} to "
+             f"{max(c['error_start_m'] for c in far):.2f} m from the truth" if far else "-")
+          + (f", and on {len(jumps)} of those a re-observation moves the estimate by "
+             f"{min(c['largest_step_change_m'] for c in jumps):.1f} to "
+             f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step during the "
+             "leg" if jumps else "")
+          + f"; {len(near)} start within 0.9 m of it"
+          + (f" (at {min(c['error_start_m'] for c in near):.2f} to "
+             f"{max(c['error_start_m'] for c in near):.2f} m)" if near else "")
+          + ". In the worlds where a pair collides its final true squared pose error has a "
+          "median of "
+          + ", ".join(f"{v['median_error_sq_with']:.2f}" for v in cw.values() if v["worlds"])
+          + " m^2, against "
+          + ", ".join(f"{v['median_error_sq_without']:.2f}" for v in cw.values() if v["worlds"])
+          + " in its other worlds. These policies were trained without the corridor penalty "
+          "or obstacles.")
+    elif cw:
         hit = {k: v for k, v in cw.items() if v["worlds"]}
         if hit:
             w = [v["median_error_sq_with"] for v in hit.values()]
             wo = [v["median_error_sq_without"] for v in hit.values()]
             counts = ", ".join(str(v["worlds"]) for v in hit.values())
             a("")
-            a("The collisions are localisation failures: in the worlds where a pair collides "
+            a("In the worlds where a pair collides "
               f"({counts} worlds for the pairs in the table's order), its final true squared "
               f"pose error has a median of "
               f"{min(w):.2f} to {max(w):.2f} m^2, against {min(wo):.2f} to {max(wo):.2f} in "
-              "its other worlds: the robot maps an obstacle where its estimate puts it and "
-              "drives into the true one. These policies were trained without the corridor "
+              "its other worlds. These policies were trained without the corridor "
               "penalty or obstacles.")
 
 

@@ -348,6 +348,31 @@ def test_replans_count_the_plans_cut_by_a_newly_found_obstacle(view):
     assert run.replans_for_obstacles == cut > 0
 
 
+def test_collision_legs_reads_the_recorded_legs():
+    from pathlib import Path
+
+    from slampilot.config import load_config
+    from slampilot.exploration import collision_legs
+
+    root = Path(__file__).resolve().parents[2]
+    cfg = load_config(root / "configs" / "explore.toml")
+    # Open world 95 of the documented comparison: hand collides once (docs/exploration.md).
+    run = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 150.0,
+                  world_seed(14, 95), record=True)
+    legs = collision_legs(run)
+    assert len(legs) == run.collisions >= 1
+    for c in legs:
+        f = run.frames[c["leg"] - 1]
+        assert run.timeline[c["leg"] - 1]["collided"] and c["action"] == -1
+        err = np.hypot(*(f.est_path[:, :2] - f.true_path[:, :2]).T)
+        assert c["error_start_m"] == pytest.approx(err[0]) and c["error_end_m"] == pytest.approx(
+            err[-1])
+        assert c["largest_step_change_m"] >= abs(err[-1] - err[0]) / len(err) - 1e-12
+    quiet = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 20.0, 3)
+    with pytest.raises(ArgumentError, match="record=True"):
+        collision_legs(quiet)
+
+
 def test_obstacle_view_is_validated():
     from slampilot.config import load_config
     from slampilot.errors import ConfigError

@@ -6,7 +6,8 @@ sec. IV-D and the planner the paper assumes).
 ``grid``       ``CoverageGrid``: cells seen, obstacles found, frontier cells, coverage
 ``planners``   ``FrontierPlanner`` (Yamauchi 1997), ``InfoGainPlanner``; ``planner_from_name``
 ``screening``  a leg's spline action checked against the mapped obstacles before it is driven
-``explore``    ``explore``: one seeded world, until the budget or full coverage; ``Exploration``
+``explore``    ``explore``: one seeded world, until the budget or full coverage; ``Exploration``;
+               ``collision_legs``: what the estimate did on each colliding leg
 ``compare``    ``compare_explorations``: (planner, controller) pairs on the same seeded worlds
 ``figures``    the exploration figure and animation (matplotlib, imported on use)
 =============  ==============================================================================
@@ -15,10 +16,11 @@ Above ``evaluation`` in the layering: it uses ``sim``, ``controllers`` and
 ``evaluation.statistics``.
 """
 
-from .explore import Exploration, LegFrame, explore
+from .explore import Exploration, LegFrame, collision_legs, explore
 from .grid import CoverageGrid
 from .planners import (PLANNERS, FrontierPlanner, InfoGainPlanner, MapView, Planner,
                        planner_from_name)
 
 __all__ = ["CoverageGrid", "Exploration", "FrontierPlanner", "InfoGainPlanner", "LegFrame",
-           "MapView", "PLANNERS", "Planner", "explore", "planner_from_name"]
+           "MapView", "PLANNERS", "Planner", "collision_legs", "explore",
+           "planner_from_name"]

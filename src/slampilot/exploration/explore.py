@@ -119,6 +119,31 @@ class Exploration:
                 "timeline": self.timeline}
 
 
+def collision_legs(run: "Exploration") -> list[dict]:
+    """Every collision of a recorded exploration (``explore(..., record=True)``), with what the
+    estimate was doing: per colliding leg its number and action, the estimate's position error
+    (estimated against true, m) at the leg's start and at its end, and the largest change of
+    that error in one step (a re-observation that moved the estimate mid-leg).
+
+    Raises
+    ------
+    ArgumentError
+        The run was not recorded.
+    """
+    if len(run.frames) != len(run.timeline):
+        raise ArgumentError("run", "collision_legs needs a recorded run (record=True)")
+    out = []
+    for row, f in zip(run.timeline, run.frames):
+        if row["collided"]:
+            err = f.est_path[:, :2] - f.true_path[:, :2]
+            step = np.hypot(*np.diff(err, axis=0).T) if len(err) > 1 else np.zeros(1)
+            out.append({"leg": row["leg"], "action": row["action"],
+                        "error_start_m": float(np.hypot(*err[0])),
+                        "error_end_m": float(np.hypot(*err[-1])),
+                        "largest_step_change_m": float(step.max())})
+    return out
+
+
 def check_budget(budget_m) -> float:
     """Refuse a budget that is not a finite number > 0.
 
