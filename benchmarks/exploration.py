@@ -793,21 +793,30 @@ def leg_collisions(cfg, planner: str, spec: str, budget: float, world: int) -> l
     return [{"world": world, **c} for c in collision_legs(run)]
 
 
+#: The obstacle-map variants compared: (name, obstacle view, stop_jump m).  The last is the
+#: default of ``[explore]``.
+VARIANTS = (("first view", "first", 0.0), ("first view, legs cut", "first", 1.0),
+            ("latest view", "latest", 0.0), ("latest view, legs cut", "latest", 1.0))
+
+
 def run_views(args, paths: dict) -> dict:
-    """Both obstacle views (``explore.obstacle_view``) on both floors, hand and the corridor
-    policy, and every collision of the latest view diagnosed."""
+    """Where the map keeps an obstacle (``explore.obstacle_view``) and whether a leg stops when
+    its estimate jumps (``explore.stop_jump``), on both floors, hand and the corridor policy;
+    every collision of the default (the last variant) and of the first view diagnosed."""
     t0 = time.perf_counter()
     worlds = VIEWS_WORLDS if args.worlds == 50 else args.worlds
     spec = f"policy:{paths['corridor']}"
     pairs = [("frontier", "hand"), ("frontier", spec)]
     names = {spec: "policy:corridor"}
     floors = {"open": [], "office": [f"obstacles.file={OFFICE}"]}
-    out = {"worlds": worlds, "budget_m": args.budget, "floors": {}}
+    out = {"worlds": worlds, "budget_m": args.budget, "floors": {},
+           "variants": [list(v) for v in VARIANTS]}
     for floor, sets in floors.items():
         out["floors"][floor] = {}
-        for view in ("first", "latest"):
+        for name, view, jump in VARIANTS:
             cfg = load_config(ROOT / "configs" / "explore.toml",
-                              sets + [f"explore.obstacle_view={view}"])
+                              sets + [f"explore.obstacle_view={view}",
+                                      f"explore.stop_jump={jump}"])
             res = compare_explorations(cfg, pairs, worlds, args.budget, SEED, names=names)
             row = {"pairs": {k: {"collisions": v["collisions_total"],
                                  "worlds_with_collision": v["worlds_with_collision"],
@@ -818,13 +827,13 @@ def run_views(args, paths: dict) -> dict:
                                  "collision_worlds": [int(w) for w in np.flatnonzero(
                                      res["per_world"][k]["collisions"])]}
                              for k, v in res["pairs"].items()}}
-            if view == "latest":
+            if name in (VARIANTS[0][0], VARIANTS[-1][0]):
                 row["collisions"] = [
                     {"pair": key, **c}
                     for (planner, sp), key in zip(pairs, res["pairs"])
                     for w in np.flatnonzero(res["per_world"][key]["collisions"])
                     for c in leg_collisions(cfg, planner, sp, args.budget, int(w))]
-            out["floors"][floor][view] = row
+            out["floors"][floor][name] = row
     out["command"] = "python benchmarks/exploration.py --views" + (
         f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
         f" --budget {args.budget:g}" if args.budget != 150.0 else "")
@@ -833,91 +842,107 @@ def run_views(args, paths: dict) -> dict:
     return out
 
 
+def _totals(v: dict) -> dict:
+    return {name: sum(p["collisions"] for fl in v["floors"].values()
+                      for p in fl[name]["pairs"].values()) for name, _, _ in VARIANTS}
+
+
 def views_finding(v: dict) -> list[str]:
-    """The obstacle views in one line for the findings."""
-    tot = {view: sum(p["collisions"] for fl in v["floors"].values()
-                     for p in fl[view]["pairs"].values()) for view in ("first", "latest")}
-    cor = v["floors"].get("open", {}).get("first", {}).get("pairs", {}).get(
-        "frontier+policy:corridor")
+    """The obstacle-map variants in one line for the findings."""
+    tot = _totals(v)
+    first, default = VARIANTS[0][0], VARIANTS[-1][0]
+    cor = v["floors"]["open"][default]["pairs"].get("frontier+policy:corridor")
     extra = ""
-    if cor is not None and v["worlds"] > 50 and cor["collision_worlds"]:
-        extra = (f" Over {v['worlds']} open worlds the corridor policy collides "
-                 f"{cor['collisions']} times (worlds {', '.join(map(str, cor['collision_worlds']))}).")
-    cols = [c for fl in v["floors"].values() for c in fl["latest"]["collisions"]]
-    far = sum(c["error_start_m"] >= 0.9 for c in cols)
-    return [f"- Where the map keeps an obstacle (below): first view {tot['first']} collisions, "
-            f"latest view {tot['latest']}, over {v['worlds']} worlds of each floor for hand and "
-            f"the corridor policy; {far} of the latest view's {len(cols)} come on legs that "
-            "start with the estimate 0.9 m or more from the truth." + extra]
+    if cor is not None and cor["collision_worlds"]:
+        extra = (f" The corridor policy still collides {cor['collisions']} times over "
+                 f"{v['worlds']} open worlds (worlds "
+                 f"{', '.join(map(str, cor['collision_worlds']))}).")
+    return [f"- Where the map keeps an obstacle, and legs cut when the estimate jumps (below; "
+            f"the default): {tot[default]} collisions over {v['worlds']} worlds of each floor "
+            f"for hand and the corridor policy, against {tot[first]} with obstacles kept where "
+            "first found." + extra]
 
 
 def views_section(v: dict) -> list[str]:
-    """Where the map keeps an obstacle: first view against latest view."""
+    """The obstacle-map variants: where an obstacle is kept, and legs cut on a jump."""
+    first, default = VARIANTS[0][0], VARIANTS[-1][0]
     lines = [
-        "## Where the map keeps an obstacle",
+        "## Where the map keeps an obstacle, and legs cut when the estimate jumps",
         "",
         f"`{v['command']}` ({v['wall_s']:.0f} s; `{VIEWS_RESULTS.relative_to(ROOT)}`): "
-        "`explore.obstacle_view = \"first\"` (the default) maps an obstacle where the "
-        "estimate put it when first found and again after a bump; `\"latest\"` maps every "
-        "obstacle the robot passes again at the end of each leg, where the estimate put it "
-        "when the robot last had it in range, so the map of the obstacles follows the "
-        "estimate as re-observations correct it. The same "
-        f"{v['worlds']} worlds and noise per floor (nearest frontier, {v['budget_m']:g} m).",
+        "`explore.obstacle_view = \"first\"` maps an obstacle where the estimate put it when "
+        "first found (and again after a bump); `\"latest\"` maps every obstacle the robot "
+        "passes again at the end of each leg, where the estimate put it when the robot last "
+        "had it in range, so the map of the obstacles follows the estimate as "
+        "re-observations correct it. `explore.stop_jump = 1` cuts a leg after a step whose "
+        "estimate moved more than 1 m beyond the robot's own step (a re-observation that "
+        "corrected a drifted estimate: the spline planned in the old estimate's frame would "
+        "be driven on), and the plan is made again from the corrected estimate; the leg is "
+        "found by driving it on a copy of the filter first (the same noise, the same steps). "
+        "The 1 m was set before these runs, not tuned on them. The same "
+        f"{v['worlds']} worlds and noise per floor (nearest frontier, {v['budget_m']:g} m). "
+        "Collisions (worlds with one):",
         "",
-        "| floor | pair | collisions (worlds), first view | collisions (worlds), latest view "
-        "| median true pose error, first / latest | median map SSE, first / latest |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| floor | pair | " + " | ".join(n for n, _, _ in VARIANTS) + " |",
+        "| --- | --- |" + " --- |" * len(VARIANTS),
     ]
-    total = {"first": 0, "latest": 0}
-    for floor, views in v["floors"].items():
-        for pair in views["first"]["pairs"]:
-            f, l_ = views["first"]["pairs"][pair], views["latest"]["pairs"][pair]
-            total["first"] += f["collisions"]
-            total["latest"] += l_["collisions"]
-            lines.append(
-                f"| {floor} | {pair} | {f['collisions']} ({f['worlds_with_collision']}) | "
-                f"{l_['collisions']} ({l_['worlds_with_collision']}) | "
-                f"{f['pose_error_sq_median']:.3f} / {l_['pose_error_sq_median']:.3f} | "
-                f"{f['map_sse_median']:.2f} / {l_['map_sse_median']:.2f} |")
-    cols = [c for views in v["floors"].values() for c in views["latest"]["collisions"]]
-    far = [c for c in cols if c["error_start_m"] >= 0.9]
-    jumps = [c for c in far if c["largest_step_change_m"] >= 1.0]
-    near = [c for c in cols if c["error_start_m"] < 0.9]
-    lines += [
-        "",
-        f"All together {total['first']} collisions with the first view and {total['latest']} "
-        "with the latest. With the latest view each obstacle is mapped where the estimate "
-        "saw it on the last leg that passed it, so what is left is the robot's own error: "
-        f"of the latest view's {len(cols)} collisions, {len(far)} happen on legs "
-        "that start with a position error of "
+    for floor, rows in v["floors"].items():
+        for pair in rows[first]["pairs"]:
+            cells = [f"{rows[n]['pairs'][pair]['collisions']} "
+                     f"({rows[n]['pairs'][pair]['worlds_with_collision']})"
+                     for n, _, _ in VARIANTS]
+            lines.append(f"| {floor} | {pair} | " + " | ".join(cells) + " |")
+    tot = _totals(v)
+    lines += ["", "| all | | " + " | ".join(str(tot[n]) for n, _, _ in VARIANTS) + " |", ""]
+
+    def diagnose(cols):
+        far = [c for c in cols if c["error_start_m"] >= 0.9]
+        jumps = [c for c in far if c["largest_step_change_m"] >= 1.0]
+        near = [c for c in cols if c["error_start_m"] < 0.9]
+        return far, jumps, near
+
+    fcols = [c for fl in v["floors"].values() for c in fl[first]["collisions"]]
+    far, jumps, near = diagnose(fcols)
+    lines.append(
+        f"Where the first view's {len(fcols)} collisions come from (each colliding world "
+        f"explored again with its legs recorded): {len(far)} happen on legs that start with "
+        "the estimate "
         + (f"{min(c['error_start_m'] for c in far):.2f} to "
-           f"{max(c['error_start_m'] for c in far):.2f} m" if far else "-")
-        + f", and on {len(jumps)} of them a re-observation moves the estimate by "
-        + (f"{min(c['largest_step_change_m'] for c in jumps):.1f} to "
-           f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step"
-           if jumps else "-")
-        + " during the colliding leg (the leg's spline, planned in the estimate's frame, is "
-        "then driven on toward the obstacle). The other "
-        f"{len(near)} start within 0.9 m of the truth"
-        + (" (" + ", ".join(f"{c['pair']} world {c['world']}: {c['error_start_m']:.2f} m, "
-                            f"action {c['action']}" for c in near) + ")" if near else "")
-        + ". The first group is not a matter of where the map keeps the obstacles, and the "
-        "two views collide about equally often; the first view stays the default, so the "
-        "results above stand.",
-        "",
-    ]
-    opened = v["floors"].get("open", {}).get("first", {}).get("pairs", {})
-    cor = opened.get("frontier+policy:corridor")
+           f"{max(c['error_start_m'] for c in far):.2f} m from the truth" if far else "-")
+        + (f", {len(jumps)} of those with a re-observation that moves the estimate by "
+           f"{min(c['largest_step_change_m'] for c in jumps):.1f} to "
+           f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step during the "
+           "colliding leg" if jumps else "")
+        + f"; {len(near)} start within 0.9 m of it.")
+    names = [n for n, _, _ in VARIANTS]
+    alone = [tot[n] for n in names[1:-1]]
+    if tot[default] < min(tot[first], *alone):
+        lines[-1] += (
+            f" Cutting legs alone gives {tot[names[1]]} collisions and the latest view alone "
+            f"{tot[names[2]]}, against {tot[first]}: a cut leg replanned among obstacles "
+            "drawn where a drifted estimate put them, or obstacles redrawn while the leg "
+            "planned in the old frame is driven on, still meets them; together "
+            f"{tot[default]}.")
+    dcols = [c for fl in v["floors"].values() for c in fl[default]["collisions"]]
+    far, jumps, near = diagnose(dcols)
+    lines += ["", (
+        f"The default's {len(dcols)} collisions: "
+        + "; ".join(f"{c['pair']}, {floor} world {c['world']}, leg {c['leg']}: the estimate "
+                    f"{c['error_start_m']:.2f} m from the truth at the leg's start, "
+                    f"{c['error_end_m']:.2f} m at the collision, largest one-step change "
+                    f"{c['largest_step_change_m']:.2f} m"
+                    for floor, fl in v["floors"].items() for c in fl[default]["collisions"])
+        + "." if dcols else "The default has no collision."), ""]
+    cor = v["floors"]["open"][first]["pairs"].get("frontier+policy:corridor")
     if cor is not None and v["worlds"] > 50:
         first50 = [w for w in cor["collision_worlds"] if w < 50]
         later = [w for w in cor["collision_worlds"] if w >= 50]
         if not first50 and later:
             lines += [
-                f"The open floor's first-view rows are the comparison's 50 worlds above and "
-                f"{v['worlds'] - 50} more: the corridor policy, which never collides in the "
-                f"first 50, collides {cor['collisions']} times in worlds "
-                f"{', '.join(map(str, later))}, so its record of no collision holds for "
-                "those 50 worlds, not for every world.", ""]
+                "The open floor's rows are the comparison's 50 worlds above and "
+                f"{v['worlds'] - 50} more: with the first view the corridor policy, which "
+                f"never collides in the first 50, collides {cor['collisions']} times in worlds "
+                f"{', '.join(map(str, later))}.", ""]
     return lines
 
 

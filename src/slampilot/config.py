@@ -183,14 +183,18 @@ class ExploreConfig:
     screen_actions: bool = True
     action_clearance: float = 0.3  # m
     clearance_sigmas: float = 1.0
-    # Where the map keeps a found obstacle: "first", where the estimate put it when first
-    # found, mapped again after a bump; "latest", where the estimate put it when the robot last
-    # had it in range (every leg maps the obstacles it passes again).  docs/exploration.md
-    # measures both: they collide about equally often.
-    obstacle_view: str = "first"
+    # Where the map keeps a found obstacle: "latest", where the estimate put it when the robot
+    # last had it in range (every leg maps the obstacles it passes again); "first", where the
+    # estimate put it when first found, mapped again after a bump.
+    obstacle_view: str = "latest"
+    # A leg stops (and the plan is made again) after a step whose estimate moved more than
+    # this beyond the robot's own step (a re-observation that corrected a drifted estimate);
+    # m, 0: never.  With the latest view, a third of the collisions of the first view without
+    # cuts (docs/exploration.md).
+    stop_jump: float = 1.0
 
 
-OBSTACLE_VIEWS = ("first", "latest")
+OBSTACLE_VIEWS = ("latest", "first")
 
 
 MAX_OBSTACLES = 1000
@@ -649,5 +653,6 @@ def _validate_obstacles(cfg: Config) -> None:
     _in_range("explore.min_frontier", x.min_frontier, 1, 100_000)
     _in_range("explore.action_clearance", x.action_clearance, 0, 1e3)
     _in_range("explore.clearance_sigmas", x.clearance_sigmas, 0, 100)
+    _in_range("explore.stop_jump", x.stop_jump, 0, 1e4)
     _require(x.obstacle_view in OBSTACLE_VIEWS, "explore.obstacle_view",
              "one of " + ", ".join(OBSTACLE_VIEWS), x.obstacle_view)

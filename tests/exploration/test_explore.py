@@ -355,8 +355,10 @@ def test_collision_legs_reads_the_recorded_legs():
     from slampilot.exploration import collision_legs
 
     root = Path(__file__).resolve().parents[2]
-    cfg = load_config(root / "configs" / "explore.toml")
-    # Open world 95 of the documented comparison: hand collides once (docs/exploration.md).
+    cfg = load_config(root / "configs" / "explore.toml",
+                      ["explore.obstacle_view=first", "explore.stop_jump=0"])
+    # Open world 95, obstacles kept where first found and legs never cut: hand collides once
+    # (docs/exploration.md).
     run = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 150.0,
                   world_seed(14, 95), record=True)
     legs = collision_legs(run)
@@ -377,9 +379,12 @@ def test_obstacle_view_is_validated():
     from slampilot.config import load_config
     from slampilot.errors import ConfigError
 
-    with pytest.raises(ConfigError, match=r"explore\.obstacle_view must be one of first, latest"):
+    with pytest.raises(ConfigError, match=r"explore\.obstacle_view must be one of latest, first"):
         load_config(None, ["explore.obstacle_view=sideways"])
-    assert "explore" not in Config().replace(explore={"obstacle_view": "first"}).to_dict()
+    with pytest.raises(ConfigError, match=r"explore\.stop_jump"):
+        load_config(None, ["explore.stop_jump=-1"])
+    assert "explore" not in Config().replace(explore={"obstacle_view": "latest",
+                                                      "stop_jump": 1.0}).to_dict()
 
 
 def test_explore_docstring_example_runs():

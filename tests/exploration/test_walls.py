@@ -132,9 +132,16 @@ def test_after_a_bump_the_robot_maps_the_wall_again():
     from slampilot.exploration.compare import world_seed
 
     root = Path(__file__).resolve().parents[2]
+    office = f"obstacles.file={root / 'configs' / 'office.obstacles'}"
+    # Obstacles kept where first found, legs never cut: the bump's re-mapping alone.
     cfg = load_config(root / "configs" / "explore.toml",
-                      [f"obstacles.file={root / 'configs' / 'office.obstacles'}"])
+                      [office, "explore.obstacle_view=first", "explore.stop_jump=0"])
     res = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 150.0,
                   world_seed(14, 64))
     assert 1 <= res.collisions <= 2
     assert res.coverage > 0.95
+    # The defaults (the latest view, legs cut when the estimate jumps): no collision there.
+    cfg = load_config(root / "configs" / "explore.toml", [office])
+    res = explore(cfg, planner_from_name("frontier", cfg), from_spec("hand", cfg), 150.0,
+                  world_seed(14, 64))
+    assert res.collisions == 0 and res.coverage > 0.95

@@ -202,6 +202,8 @@ def exploration_report(r: dict) -> str:
              f"collisions         {r['collisions']}",
              f"corridor_exits     {r['corridor_exits']}",
              f"replans            {r['replans_for_obstacles']}  (plans cut by a found obstacle)",
+             *([f"legs_cut           {r['legs_cut']}  (legs ended when the estimate jumped)"]
+               if r.get("legs_cut") else []),
              f"decision           {r['decision_ms_per_leg']:.1f} ms per leg (planner + "
              f"controller)"]
     return "\n".join(lines) + "\n"

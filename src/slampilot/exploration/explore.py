@@ -92,6 +92,7 @@ class Exploration:
     actions_screened: int = 0  #: legs whose chosen spline a mapped obstacle ruled out
     pose_nees: float = float("nan")  #: the final pose's NEES (3 dof): is the trace honest?
     pose_cov: np.ndarray | None = None  #: the final pose covariance (3, 3)
+    legs_cut: int = 0  #: legs ended early when a re-observation moved the estimate
 
     @property
     def coverage_per_metre(self) -> float:
@@ -114,9 +115,24 @@ class Exploration:
                 "collisions": self.collisions,
                 "corridor_exits": self.corridor_exits, "path_length_m": self.path_length_m,
                 "legs": self.legs, "replans_for_obstacles": self.replans_for_obstacles,
-                "actions_screened": self.actions_screened,
+                "actions_screened": self.actions_screened, "legs_cut": self.legs_cut,
                 "decision_ms_per_leg": 1e3 * self.decision_s / max(self.legs, 1),
                 "timeline": self.timeline}
+
+
+def jump_step(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, action,
+              waypoint, threshold: float) -> int | None:
+    """The step after which the next leg should stop: the first step whose estimate moves by
+    more than ``threshold`` m (a re-observation that corrected it), found by driving the leg
+    on a copy of ``state`` (the same noise, so the leg itself drives the same steps up to
+    there); None when no step does.  The estimate is what the robot knows: the leg is cut
+    where the robot sees its own estimate jump, and the plan is made again from there."""
+    probe = state.take(np.zeros(1, dtype=np.int64))
+    out = sim.run(probe, sc, leg, action, record=True, waypoints=np.asarray(waypoint)[None])
+    est = out.path(0, "est")
+    moved = np.hypot(*np.diff(est[:, :2], axis=0).T)
+    over = np.flatnonzero(moved > threshold)
+    return int(over[0]) + 1 if len(over) else None
 
 
 def collision_legs(run: "Exploration") -> list[dict]:
@@ -287,6 +303,8 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     half_w = cfg.obstacles.corridor_width / 2.0
     stride = max(1, int(cfg.explore.cell / (cfg.robot.speed * cfg.robot.dt)))
     latest_view = cfg.explore.obstacle_view == "latest"
+    stop_jump = cfg.explore.stop_jump
+    dtrans = cfg.robot.speed * cfg.robot.dt
 
     # The look from the start pose: obstacles in range, then the cells in view.
     known = np.zeros((0, 3))  # the found obstacles as the robot maps them
@@ -303,7 +321,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     timeline: list[dict] = []
     frames: list[LegFrame] = []
     path = 0.0
-    collisions = exits = replans = screened = 0
+    collisions = exits = replans = screened = cut = 0
     screen = ScreenSettings.from_config(cfg)
     decision_s = leg_s = 0.0
     dead_ends: list[np.ndarray] = []
@@ -333,8 +351,15 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         decision_s += dt_plan
         start_est = state.mu[0, :3].copy()
         t0 = time.perf_counter()
-        out = sim.run(state, sc, leg, action, record=True, waypoints=wps[None, 0])
+        limit = None
+        if stop_jump > 0.0:
+            limit = jump_step(sim, state, sc, leg, action, wps[0], dtrans + stop_jump)
+        out = sim.run(state, sc, leg, action, record=True, waypoints=wps[None, 0],
+                      step_limit=None if limit is None else [limit])
         leg_s += time.perf_counter() - t0
+        was_cut = limit is not None and int(out.steps[0]) == limit and bool(out.failed[0]) \
+            and not bool(out.collided[0])
+        cut += was_cut
         true_path, est_path = out.path(0, "true"), out.path(0, "est")
         if latest_view:
             # Every obstacle in range on this leg is mapped from where the robot last had it
@@ -373,7 +398,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         elif len(new):
             grid.mark_occupied(known[row_of[new]])
         added = grid.mark_seen(np.concatenate([est_path[::stride], est_path[-1:]]), known)
-        if added == 0:
+        if added == 0 and not was_cut:  # a leg cut short did not try its waypoint
             dead_ends.append(wps[0].copy())
         path += float(out.distance[0])
         collided, exited = bool(out.collided[0]), bool(out.corridor_exit[0])
@@ -387,7 +412,8 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
             "planned": [[float(a), float(b)] for a, b in plan],
             "action": int(action[0]), "action_screened": bool(was_screened),
             "steps": int(out.steps[0]),
-            "failed": bool(out.failed[0]), "collided": collided, "corridor_exit": exited,
+            "failed": bool(out.failed[0]), "cut_on_jump": bool(was_cut),
+            "collided": collided, "corridor_exit": exited,
             "corridor_deviation_m": float(out.deviation[0]),
             "obstacles_found": int(found.sum()), "path_length_m": path,
             "coverage": grid.coverage(), "landmarks_mapped": int(state.n_seen[0]),
@@ -414,4 +440,4 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
                        float(m["pose_uncertainty"][0]), collisions, exits, path, len(timeline),
                        replans, decision_s, leg_s, initial, timeline, frames, sc, grid,
                        actions_screened=screened, pose_nees=float(m["pose_nees"][0]),
-                       pose_cov=np.array(state.P[0, :3, :3]))
+                       pose_cov=np.array(state.P[0, :3, :3]), legs_cut=cut)

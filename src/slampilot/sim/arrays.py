@@ -61,14 +61,21 @@ class LegEvents(NamedTuple):
     corridor_exit: np.ndarray  #: (B,) bool, the estimated path left the leg's corridor
     collided: np.ndarray  #: (B,) bool, the true path ran into an obstacle (the leg failed)
     deviation: np.ndarray  #: (B,) largest distance from the corridor's centre line, m (0: unchecked)
+    #: (B,) int64, read: leg b stops after ``step_limit[b]`` steps if it has not ended before
+    #: (an exploration that cuts a leg short); (0,): no limit
+    step_limit: np.ndarray
 
     @classmethod
-    def empty(cls, legs: int, obstacles: np.ndarray | None = None) -> "LegEvents":
-        """Zeroed events for ``legs`` legs among ``obstacles`` (default: none)."""
+    def empty(cls, legs: int, obstacles: np.ndarray | None = None,
+              step_limit: np.ndarray | None = None) -> "LegEvents":
+        """Zeroed events for ``legs`` legs among ``obstacles`` (default: none), with no step
+        limit unless ``step_limit`` ((legs,) int, each >= 0) is given."""
         obs = np.zeros((1, 0, 3)) if obstacles is None else np.ascontiguousarray(
             obstacles, dtype=np.float64)
+        limit = (np.zeros(0, dtype=np.int64) if step_limit is None
+                 else np.ascontiguousarray(step_limit, dtype=np.int64).reshape(legs))
         return cls(obs, np.zeros(legs, dtype=np.bool_), np.zeros(legs, dtype=np.bool_),
-                   np.zeros(legs))
+                   np.zeros(legs), limit)
 
 
 class Recording(NamedTuple):

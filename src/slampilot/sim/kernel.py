@@ -154,7 +154,7 @@ def record_step(rec, b, step, tx, ty, tth, mu, P):
 
 @njit(cache=True, _nrt=False)
 def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, coef_true,
-                coef_filt, rec, record, discs, work, pts, cum, counter, key, leg):
+                coef_filt, rec, record, discs, work, pts, cum, counter, key, leg, stop_after):
     """Drive leg ``b`` of the batch ``st`` to its waypoint ``(wx, wy)``.
 
     ``landmarks`` (N, 2) is the leg's world and ``discs`` (K, 3) its obstacles, ``em`` (M, 2)
@@ -162,8 +162,10 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     of the stream keyed ``key`` (uint64), and the tables are not read.  ``work``
     (WORK_ROWS, D), ``pts`` (SPLINE_RESOLUTION, 2) and ``cum`` (SPLINE_RESOLUTION,) are
     scratch space (this function allocates nothing: it is compiled without reference
-    counting).  Returns ``(steps, failed, distance travelled, left the corridor, collided,
-    largest distance from the corridor's centre line)``.
+    counting).  ``stop_after >= 0`` ends the leg after that many steps if it has not ended
+    before (it then fails unless it arrived); -1: no such limit.  Returns ``(steps, failed,
+    distance travelled, left the corridor, collided, largest distance from the corridor's
+    centre line)``.
 
     A true step that would end inside an obstacle is a collision: the robot stays where it
     was (the filter, which only knows the commands, still predicts the motion), the step's
@@ -203,6 +205,8 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     ey = mu[1]
     total = plan(ex, ey, mu[2], wx, wy, action, action_params, pts, cum)
     cap = step_cap(total, prm.dtrans, prm.step_factor, prm.step_margin)
+    if 0 <= stop_after < cap:  # a leg cut short (stop_after < 0: none)
+        cap = stop_after
 
     idx = 0
     turning = action < 0
@@ -291,6 +295,8 @@ def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec
     exits_out = events.corridor_exit
     collided_out = events.collided
     deviation_out = events.deviation
+    step_limit = events.step_limit
+    has_limit = step_limit.shape[0] > 0
     has_obstacles = obstacles.shape[1] > 0
     eps_motion, eps_meas, noise_index, leg_index = (legs.eps_motion, legs.eps_meas,
                                                     legs.noise_index, legs.leg_index)
@@ -304,7 +310,8 @@ def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec
             eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt, rec, record,
             obstacles[lm_index[b] if has_obstacles else 0],
             np.empty((WORK_ROWS, st.P.shape[1])), np.empty((SPLINE_RESOLUTION, 2)),
-            np.empty(SPLINE_RESOLUTION), counter, key, leg_index[b])
+            np.empty(SPLINE_RESOLUTION), counter, key, leg_index[b],
+            step_limit[b] if has_limit else -1)
         steps_out[b] = s
         failed_out[b] = f
         dist_out[b] = d

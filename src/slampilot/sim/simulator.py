@@ -143,7 +143,8 @@ class LegSimulator:
         return uncertainty(kind, state.pose_cov, state.map_trace())
 
     def run(self, state: BatchState, scenarios: Scenarios, leg: int | np.ndarray, actions,
-            record: bool = False, waypoints=None, spline_params=None) -> LegOutcome:
+            record: bool = False, waypoints=None, spline_params=None,
+            step_limit=None) -> LegOutcome:
         """Drive every pair of ``state`` through its leg ``leg`` with the given actions.
 
         Parameters
@@ -166,6 +167,10 @@ class LegSimulator:
             not only the action set's); ``actions`` must then be None.  The noise streams are
             read modulo their length, so a spline longer than any of the action set's reuses
             its leg's noise past ``max_steps``.
+        step_limit : int or (B,) int, optional
+            End leg ``b`` after ``step_limit[b]`` steps if it has not ended before (it then
+            fails unless it arrived); the compiled engine only.  An exploration cuts a leg short
+            with it.
         """
         B = len(state)
         params = None
@@ -198,14 +203,19 @@ class LegSimulator:
         legs = LegArrays(scenarios.landmarks, scen, np.ascontiguousarray(waypoints,
                                                                          dtype=np.float64),
                          actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx, keys)
+        if step_limit is not None:
+            step_limit = contiguous_int(step_limit, B)
+            if np.any(step_limit < 0):
+                raise SlampilotError(f"step_limit must be >= 0, got {int(step_limit.min())}")
         before = self.uncertainty(state)
         events = None
         if (scenarios.obstacles.shape[1] > 0 or self.params.corridor_half > 0.0
-                or self.params.occlude > 0.0):
+                or self.params.occlude > 0.0 or step_limit is not None):
             if type(self).advance is not LegSimulator.advance:
-                raise SlampilotError(f"{type(self).__name__}: obstacles, occlusion and "
-                                     f"corridors need the compiled backend (LegSimulator)")
-            events = LegEvents.empty(B, scenarios.obstacles)
+                raise SlampilotError(f"{type(self).__name__}: obstacles, occlusion, "
+                                     f"corridors and step limits need the compiled backend "
+                                     f"(LegSimulator)")
+            events = LegEvents.empty(B, scenarios.obstacles, step_limit)
             res, rec = self.advance(state, legs, record=record, events=events,
                                     action_params=params)
         elif params is None:
