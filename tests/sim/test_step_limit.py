@@ -102,3 +102,32 @@ def test_jump_step_leaves_the_state_alone():
     jump_step(sim, state, sc, 0, np.array([-1]), sc.waypoints[0, 0], 0.0)
     for x, y in zip(before, (state.mu, state.P, state.true_pose)):
         np.testing.assert_array_equal(x, y)
+
+
+def test_no_cut_where_the_estimate_lands_outside_the_world():
+    """A cut that would leave the robot believing it is outside the world (no cells there to
+    plan from) is not made: the MRCLAM room's world 38 once stopped there with no frontier."""
+    cfg = _office()
+    sim = LegSimulator(cfg, corridors=True)
+    sc = Scenarios.sample(cfg, 3, 1, 2)
+    state = BatchState.fresh(cfg, sc)
+    # Near the edge, facing out: a spline leaves along the heading, out of the world, and
+    # comes back; a zero threshold would cut at the first step that moves.
+    state.mu[0, :3] = [0.05, 17.0, np.pi]
+    state.true_pose[0] = [0.05, 17.0, np.pi]
+    wp = np.array([5.0, 17.0])
+    checked = 0
+    for a in range(0, sim.n_actions, 7):
+        probe = state.take(np.zeros(1, dtype=np.int64))
+        est = sim.run(probe, sc, 0, np.array([a]), record=True,
+                      waypoints=wp[None]).path(0, "est")
+        outside = (est[1:, 0] < 0.0) | (est[1:, 0] > cfg.world.size)
+        if not outside[0]:
+            continue
+        checked += 1
+        k = jump_step(sim, state, sc, 0, np.array([a]), wp, 0.0)
+        assert k is None or not outside[k - 1]
+        moved = np.hypot(*np.diff(est[:, :2], axis=0).T)
+        first_inside = np.flatnonzero(~outside & (moved > 0.0))
+        assert k == (int(first_inside[0]) + 1 if len(first_inside) else None)
+    assert checked >= 3

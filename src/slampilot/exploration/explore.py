@@ -123,15 +123,19 @@ class Exploration:
 def jump_step(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, action,
               waypoint, threshold: float) -> int | None:
     """The step after which the next leg should stop: the first step whose estimate moves by
-    more than ``threshold`` m (a re-observation that corrected it), found by driving the leg
-    on a copy of ``state`` (the same noise, so the leg itself drives the same steps up to
-    there); None when no step does.  The estimate is what the robot knows: the leg is cut
+    more than ``threshold`` m (a re-observation that corrected it) and lands inside the world,
+    found by driving the leg on a copy of ``state`` (the same noise, so the leg itself drives
+    the same steps up to there); None when no step does.  The estimate is what the robot knows: the leg is cut
     where the robot sees its own estimate jump, and the plan is made again from there."""
     probe = state.take(np.zeros(1, dtype=np.int64))
     out = sim.run(probe, sc, leg, action, record=True, waypoints=np.asarray(waypoint)[None])
     est = out.path(0, "est")
     moved = np.hypot(*np.diff(est[:, :2], axis=0).T)
-    over = np.flatnonzero(moved > threshold)
+    # Not where the estimate lands outside the world: the map has no cells there to plan
+    # from, and the leg, driven on, comes back to its waypoint inside.
+    W = sim.cfg.world.size
+    inside = np.all((est[1:, :2] >= 0.0) & (est[1:, :2] <= W), axis=1)
+    over = np.flatnonzero((moved > threshold) & inside)
     return int(over[0]) + 1 if len(over) else None
 
 
