@@ -22,6 +22,7 @@ default, does not count as a difference).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -129,6 +130,18 @@ def main(argv=None) -> int:
         sys.exit(f"compare_engines: {e.filename or ''}: {e.strerror or e}")
 
 
+@contextlib.contextmanager
+def base_worktree(rev: str, where: Path):
+    """``rev`` checked out into a detached git worktree at ``where`` (removed afterwards)."""
+    subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(where), rev],
+                   check=True, capture_output=True, text=True)
+    try:
+        yield where
+    finally:
+        subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(where)],
+                       capture_output=True)
+
+
 def run(args, horizons) -> int:
     """The comparison itself (see the module's text)."""
     result = {"base": args.base, "head": subprocess.run(
@@ -137,10 +150,7 @@ def run(args, horizons) -> int:
         "load_before": os.getloadavg()[0], "engine": {}, "train": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        base = tmp / "base"
-        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base),
-                        args.base], check=True, capture_output=True, text=True)
-        try:
+        with base_worktree(args.base, tmp / "base") as base:
             trees = {"base": base, "head": REPO}
             for kind in ("inekf", "ekf"):
                 best = {"base": 0.0, "head": 0.0}
@@ -173,9 +183,6 @@ def run(args, horizons) -> int:
                       f"({secs['base'] / secs['head']:.2f}x); policy bytes "
                       f"{'the same' if same else 'differ'}, policy "
                       f"{'the same' if content else 'DIFFERS'}")
-        finally:
-            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
-                           capture_output=True)
     result["load_after"] = os.getloadavg()[0]
     print(f"load average {result['load_before']:.2f} -> {result['load_after']:.2f} on "
           f"{os.cpu_count()} CPUs")

@@ -23,6 +23,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from compare_engines import base_worktree  # noqa: E402 - the scripts' folder is on the path
+
 REPO = Path(__file__).resolve().parents[1]
 FLOORS = {"open": [], "office": [f"obstacles.file={REPO / 'configs' / 'office.obstacles'}"]}
 
@@ -80,10 +82,7 @@ def main(argv=None) -> int:
            "floors": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        base = tmp / "base"
-        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base),
-                        args.base], check=True, capture_output=True)
-        try:
+        with base_worktree(args.base, tmp / "base") as base:
             for floor, sets in FLOORS.items():
                 best = {"base": None, "this": None}
                 for r in range(args.rounds):
@@ -108,13 +107,15 @@ def main(argv=None) -> int:
                       f"{row['this_decision_s']:.3f} s, engine {row['base_engine_s']:.3f} -> "
                       f"{row['this_engine_s']:.3f} s; results "
                       f"{'identical' if row['same_results'] else 'DIFFER'}")
-        finally:
-            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
-                           capture_output=True)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except subprocess.CalledProcessError as e:
+        sys.exit(f"compare_explore: {' '.join(map(str, e.cmd[:3]))}...: failed\n{e.stderr}")
+    except OSError as e:
+        sys.exit(f"compare_explore: {e.filename or ''}: {e.strerror or e}")

@@ -522,6 +522,20 @@ OFFICE_RESULTS = ROOT / "benchmarks" / "results" / "exploration_office.json"
 OFFICE_WORLDS = 100
 
 
+def pairs_table(pairs: dict) -> list[str]:
+    """The per-pair table of the office and oracle sections."""
+    lines = ["| pair | coverage | map SSE (m^2) | true pose error | pose trace | pose NEES | "
+             "metres | collisions | corridor exits (of legs) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, p in pairs.items():
+        lines.append(f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['map_sse'], 2)} | "
+                     f"{_fmt(p['pose_error_sq'])} | {_fmt(p['pose_trace'])} | "
+                     f"{_fmt(p['pose_nees'], 3)} | {p['path_length_m']['mean']:.1f} | "
+                     f"{p['collisions_total']} in {p['worlds_with_collision']} worlds | "
+                     f"{p['corridor_exits_total']} of {p['legs_total']} |")
+    return lines
+
+
 def office_section(off: dict) -> list[str]:
     """The office floor: walls with doorways, hand against the corridor policy."""
     res = off["comparison"]
@@ -537,16 +551,8 @@ def office_section(off: dict) -> list[str]:
         "",
         "![an office floor, frontier and hand](images/exploration_office.png)",
         "",
-        "| pair | coverage | map SSE (m^2) | true pose error | pose trace | pose NEES | metres | "
-        "collisions | corridor exits (of legs) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, p in pairs.items():
-        lines.append(f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['map_sse'], 2)} | "
-                     f"{_fmt(p['pose_error_sq'])} | {_fmt(p['pose_trace'])} | "
-                     f"{_fmt(p['pose_nees'], 3)} | {p['path_length_m']['mean']:.1f} | "
-                     f"{p['collisions_total']} in {p['worlds_with_collision']} worlds | "
-                     f"{p['corridor_exits_total']} of {p['legs_total']} |")
+    lines += pairs_table(pairs)
     a, b = "frontier+policy:corridor", "frontier+hand"
     pe, sse = _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
     pred = _predicted(res, a, b)
@@ -682,16 +688,8 @@ def oracle_section(orc: dict) -> list[str]:
         "own filter's measure than a planner that reads the map, so this asks whether better "
         "legs, as the filter judges them, make a better exploration.",
         "",
-        "| pair | coverage | map SSE (m^2) | true pose error | pose trace | pose NEES | metres | "
-        "collisions | corridor exits (of legs) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for name, p in pairs.items():
-        lines.append(f"| {name} | {_fmt(p['coverage'])} | {_fmt(p['map_sse'], 2)} | "
-                     f"{_fmt(p['pose_error_sq'])} | {_fmt(p['pose_trace'])} | "
-                     f"{_fmt(p['pose_nees'], 3)} | {p['path_length_m']['mean']:.1f} | "
-                     f"{p['collisions_total']} in {p['worlds_with_collision']} worlds | "
-                     f"{p['corridor_exits_total']} of {p['legs_total']} |")
+    lines += pairs_table(pairs)
     lines += ["", "Fraction of worlds in which the oracle ends with the lower value than hand "
               "(Wilson 95%), and its final pose trace over hand's per world:", "",
               "| oracle | true pose error | ... predicted by consistent filters | map SSE | "

@@ -35,6 +35,7 @@ from slampilot.config import load_config
 from slampilot.controllers import from_spec
 from slampilot.exploration import collision_legs, explore, planner_from_name
 from slampilot.exploration.compare import world_seed
+from slampilot.evaluation.statistics import wilson_interval
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
 from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
@@ -779,6 +780,12 @@ def render_arena(ar: dict, a) -> None:
         render_arena_exploration(ar["explore"], a)
 
 
+def _span(values) -> str:
+    """``"a to b"`` of the values, or the one value."""
+    lo, hi = min(values), max(values)
+    return f"{lo:.2f}" if lo == hi else f"{lo:.2f} to {hi:.2f}"
+
+
 def render_arena_exploration(ex: dict, a) -> None:
     """Section 4, continued: the room explored by the frontier planner."""
     a("")
@@ -817,11 +824,34 @@ def render_arena_exploration(ex: dict, a) -> None:
         a(f"| hand vs {other} | {cell('pose_error_sq')} | {pred:.2f} | {cell('map_sse')} | "
           f"{cell('coverage')} |")
     a("")
-    a("Neither policy beats hand in most of the room's explorations: as in the paper's "
-      "world (`docs/exploration.md`), one world's final error is one draw around a "
-      "covariance that the controller changes little over a whole exploration, and the "
-      "consistent-filter column says the traces allow no more. The means are carried by "
-      "the few worlds whose filter diverged (the medians are far lower).")
+    wins = []  # (policy, metric, share, lower bound) where the policy beats hand
+    for pair, fb in ex["fraction_better"].items():
+        if not pair.startswith("frontier+hand vs"):
+            continue
+        other = pair.split(" vs ")[1].replace("frontier+policy:", "policy ")
+        for m, label in (("pose_error_sq", "true pose error"), ("map_sse", "map SSE")):
+            v = fb[m]
+            share = (v["n"] - v["wins"] - v["ties"]) / v["n"]
+            lo = wilson_interval(v["n"] - v["wins"] - v["ties"], v["n"])[0]
+            if share > 0.5:
+                wins.append((other, label, share, lo))
+    firm = [w for w in wins if w[3] > 0.5]
+    if firm:
+        a("A policy beats hand in most of the room's explorations, with the interval above "
+          "one half, on " + "; ".join(f"{o}: {lbl}, {sh:.2f} of the worlds (lower bound "
+                                      f"{lo:.2f})" for o, lbl, sh, lo in firm)
+          + (". Where it leads elsewhere the interval reaches below one half ("
+             + "; ".join(f"{o}: {lbl}, {sh:.2f}" for o, lbl, sh, lo in wins if lo <= 0.5)
+             + ")" if any(lo <= 0.5 for *_, lo in wins) else "")
+          + ". The means are carried by the few worlds whose filter diverged (the medians "
+          "are far lower).")
+    else:
+        a("Neither policy beats hand in most of the room's explorations with an interval above "
+          "one half: as in the paper's world (`docs/exploration.md`), one world's final error "
+          "is one draw around a covariance that the controller changes little over a whole "
+          "exploration, and the consistent-filter column says the traces allow no more. The "
+          "means are carried by the few worlds whose filter diverged (the medians are far "
+          "lower).")
     cw = ex.get("collision_worlds")
     legs = ex.get("collision_legs")
     if cw and legs is not None and legs:
@@ -833,15 +863,13 @@ def render_arena_exploration(ex: dict, a) -> None:
         a(f"Where the collisions come from ({counts} for the pairs in the table's order), each "
           "colliding world explored again with its legs recorded: "
           f"{len(far)} of the {len(legs)} colliding legs start with the estimate "
-          + (f"{min(c['error_start_m'] for c in far):.2f} to "
-             f"{max(c['error_start_m'] for c in far):.2f} m from the truth" if far else "-")
+          + (_span([c["error_start_m"] for c in far]) + " m from the truth" if far else "-")
           + (f", and on {len(jumps)} of those a re-observation moves the estimate by "
              f"{min(c['largest_step_change_m'] for c in jumps):.1f} to "
              f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step during the "
              "leg" if jumps else "")
           + f"; {len(near)} start within 0.9 m of it"
-          + (f" (at {min(c['error_start_m'] for c in near):.2f} to "
-             f"{max(c['error_start_m'] for c in near):.2f} m)" if near else "")
+          + (f" (at {_span([c['error_start_m'] for c in near])} m)" if near else "")
           + ". In the worlds where a pair collides its final true squared pose error has a "
           "median of "
           + ", ".join(f"{v['median_error_sq_with']:.2f}" for v in cw.values() if v["worlds"])

@@ -166,6 +166,23 @@ def _mid_trial(cfg, sim, n=3, landmarks=10, seed=5):
     return sc, state
 
 
+def _in_the_oracles_model(sim, sc, state, b, wps, cand):
+    """State ``b`` driven with every candidate, one at a time, through the public
+    ``LegSimulator.run``: the world is the filter's map with no noise, the truth its estimate.
+    Returns the driven states and the outcome."""
+    N = sc.landmarks.shape[1]
+    M = sc.eps_motion.shape[2]
+    lm = state.landmark_estimates()[b]
+    lm[np.isnan(lm)] = FAR_AWAY
+    world = Scenarios(lm[None], state.mu[b:b + 1, :3].copy(), wps[b:b + 1, None].copy(),
+                      np.zeros((1, 1, M, 2)), np.zeros((1, 1, M, N, 2)),
+                      state.mu[b:b + 1, :3].copy())
+    trial = state.take(np.full(len(cand), b))
+    trial.scenario[:] = 0
+    trial.true_pose = trial.mu[:, :3].copy()
+    return trial, sim.run(trial, world, 0, cand)
+
+
 def test_oracle_prediction_matches_brute_force(small):
     cfg, sim = small
     sc, state = _mid_trial(cfg, sim)
@@ -177,20 +194,8 @@ def test_oracle_prediction_matches_brute_force(small):
         np.testing.assert_array_equal(x, y)  # the real filters are untouched
     assert cand[0] == HAND and len(cand) == sim.n_actions + 1
     chosen = oracle.choose(sim, state, sc, 1, 2)
-    N = sc.landmarks.shape[1]
-    M = sc.eps_motion.shape[2]
     for b in range(len(state)):
-        # One state at a time, through the public LegSimulator.run: the world is the filter's
-        # map with no noise, the truth its estimate.
-        lm = state.landmark_estimates()[b]
-        lm[np.isnan(lm)] = FAR_AWAY
-        world = Scenarios(lm[None], state.mu[b:b + 1, :3].copy(), wps[b:b + 1, None].copy(),
-                          np.zeros((1, 1, M, 2)), np.zeros((1, 1, M, N, 2)),
-                          state.mu[b:b + 1, :3].copy())
-        trial = state.take(np.full(len(cand), b))
-        trial.scenario[:] = 0
-        trial.true_pose = trial.mu[:, :3].copy()
-        out = sim.run(trial, world, 0, cand)
+        trial, out = _in_the_oracles_model(sim, sc, state, b, wps, cand)
         brute = np.einsum("bii->b", trial.P[:, :3, :3])
         np.testing.assert_allclose(values[b], brute, rtol=1e-12, atol=0)
         np.testing.assert_array_equal(failed[b], out.failed)
@@ -248,18 +253,8 @@ def test_oracle_map_trace_objective_is_the_whole_covariance_trace(small):
     v_whole, f_whole, cand = whole.predict(sim, state, wps)
     v_pose, f_pose, _ = OracleController().predict(sim, state, wps)
     np.testing.assert_array_equal(f_whole, f_pose)
-    N = sc.landmarks.shape[1]
-    M = sc.eps_motion.shape[2]
     for b in range(len(state)):
-        lm = state.landmark_estimates()[b]
-        lm[np.isnan(lm)] = FAR_AWAY
-        world = Scenarios(lm[None], state.mu[b:b + 1, :3].copy(), wps[b:b + 1, None].copy(),
-                          np.zeros((1, 1, M, 2)), np.zeros((1, 1, M, N, 2)),
-                          state.mu[b:b + 1, :3].copy())
-        trial = state.take(np.full(len(cand), b))
-        trial.scenario[:] = 0
-        trial.true_pose = trial.mu[:, :3].copy()
-        sim.run(trial, world, 0, cand)
+        trial, _ = _in_the_oracles_model(sim, sc, state, b, wps, cand)
         np.testing.assert_allclose(v_whole[b], np.einsum("bii->b", trial.P), rtol=1e-12)
         np.testing.assert_allclose(v_pose[b], np.einsum("bii->b", trial.P[:, :3, :3]),
                                    rtol=1e-12)
