@@ -978,8 +978,8 @@ def main(argv=None) -> int:
                     help="run only the office floor (configs/office.obstacles) and rewrite the "
                          "doc with it")
     ap.add_argument("--views", action="store_true",
-                    help="run only the obstacle-view comparison (first against latest, both "
-                         "floors) and rewrite the doc with it")
+                    help="run only the obstacle-map variants (first or latest view, legs cut or "
+                         "not, both floors) and rewrite the doc with them")
     ap.add_argument("--oracle", action="store_true",
                     help="run only hand against the planning oracle in the open world and "
                          "rewrite the doc with it")
@@ -987,18 +987,19 @@ def main(argv=None) -> int:
     office = (json.loads(OFFICE_RESULTS.read_text()) if OFFICE_RESULTS.exists() else None)
     oracle = (json.loads(ORACLE_RESULTS.read_text()) if ORACLE_RESULTS.exists() else None)
     views = (json.loads(VIEWS_RESULTS.read_text()) if VIEWS_RESULTS.exists() else None)
-    if args.views:
+    def corridor_only():
         folder = Path(args.policies)
         folder.mkdir(parents=True, exist_ok=True)
-        views = run_views(args, {"corridor": _policy("corridor", folder, {})})
+        return {"corridor": _policy("corridor", folder, {})}
+
+    if args.views:
+        views = run_views(args, corridor_only())
         args.doc_only = True
     if args.oracle:
         oracle = run_oracle(args)
         args.doc_only = True
     if args.office:
-        folder = Path(args.policies)
-        folder.mkdir(parents=True, exist_ok=True)
-        office = run_office(args, {"corridor": _policy("corridor", folder, {})})
+        office = run_office(args, corridor_only())
         args.doc_only = True
     if args.doc_only:
         d = json.loads((ROOT / "benchmarks" / "results" / "exploration.json").read_text())

@@ -188,14 +188,20 @@ def find_obstacles(true_obstacles, found: np.ndarray, positions, max_range: floa
     return _find(true_obstacles, found, positions, max_range)[0]
 
 
-def _find(true_obstacles, found, positions, max_range):
-    """:func:`find_obstacles`, with the index into ``positions`` where each was found."""
+def _in_range(true_obstacles, positions, max_range: float) -> np.ndarray:
+    """(P, K) bool: the edge of obstacle k (``true_obstacles`` (K, 3)) lies within
+    ``max_range`` of position p (``positions`` (P, 2)): what the robot senses from there."""
     d = np.asarray(true_obstacles, dtype=float).reshape(-1, 3)
-    if not len(d):
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     p = np.asarray(positions, dtype=float).reshape(-1, 2)
     gap = np.hypot(p[:, None, 0] - d[None, :, 0], p[:, None, 1] - d[None, :, 1]) - d[None, :, 2]
-    near = gap <= max_range
+    return gap <= max_range
+
+
+def _find(true_obstacles, found, positions, max_range):
+    """:func:`find_obstacles`, with the index into ``positions`` where each was found."""
+    if not len(found):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    near = _in_range(true_obstacles, positions, max_range)
     new = np.flatnonzero(near.any(axis=0) & ~found)
     found[new] = True
     return new, np.argmax(near[:, new], axis=0)
@@ -204,14 +210,12 @@ def _find(true_obstacles, found, positions, max_range):
 def last_sightings(true_obstacles, positions, max_range: float) -> tuple[np.ndarray, np.ndarray]:
     """Which obstacles (K, 3) came within ``max_range`` of one of ``positions`` (P, 2) (their
     edge did), and the last index into ``positions`` where each did (-1 for the others)."""
-    d = np.asarray(true_obstacles, dtype=float).reshape(-1, 3)
-    p = np.asarray(positions, dtype=float).reshape(-1, 2)
-    if not len(d) or not len(p):
-        return np.zeros(len(d), dtype=bool), np.full(len(d), -1, dtype=np.int64)
-    gap = np.hypot(p[:, None, 0] - d[None, :, 0], p[:, None, 1] - d[None, :, 1]) - d[None, :, 2]
-    near = gap <= max_range
+    near = _in_range(true_obstacles, positions, max_range)
+    P, K = near.shape
+    if not K or not P:
+        return np.zeros(K, dtype=bool), np.full(K, -1, dtype=np.int64)
     sensed = near.any(axis=0)
-    last = len(p) - 1 - np.argmax(near[::-1], axis=0)
+    last = P - 1 - np.argmax(near[::-1], axis=0)
     return sensed, np.where(sensed, last, -1).astype(np.int64)
 
 
@@ -382,8 +386,8 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
                 # stopped (the leg's last recorded pose: a collision ends the leg where it
                 # is), and maps them, those just found too, where its estimate of now puts
                 # them.
-                gap = np.hypot(*(true_obs[:, :2] - state.true_pose[0, :2]).T) - true_obs[:, 2]
-                again = np.flatnonzero(found & (gap <= max_range))
+                again = np.flatnonzero(found & _in_range(true_obs, state.true_pose[:, :2],
+                                                         max_range)[0])
             again_at = np.full(len(again), len(true_path) - 1, dtype=np.int64)
         if len(new):
             mapped = map_obstacles(true_obs[new], true_path[new_at], est_path[new_at])
