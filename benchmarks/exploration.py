@@ -315,12 +315,17 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "legs are at most 15 m (`mdp.max_leg`, the legs the policies are trained on).",
         "- **Screening.** The policies were trained in empty worlds and choose their spline "
         "from the estimate and the waypoints alone; every spline leaves along the robot's "
-        "heading. Before a leg, the chosen spline's nominal path is checked against the "
-        "mapped obstacles: one that comes nearer to one than 0.3 m + 1 sigma of the start "
-        "estimate's position (`explore.action_clearance`, `explore.clearance_sigmas`; at most "
-        "the corridor centre line's own gap) is replaced by the policy's allowed action with "
-        "the most one-vs-one votes that keeps to the corridor, the hand action when there is "
-        "none (`explore.screen_actions`; the JSON counts `actions_screened`). Without it the "
+        "heading. Before a leg, the path the follower drives along the chosen spline in the "
+        "filter's noiseless model (from the start estimate, its turn-rate limit included; "
+        "`explore.screen_path`) is checked against the mapped obstacles: one that comes nearer "
+        "to one than 0.3 m + 1 sigma of the start estimate's position "
+        "(`explore.action_clearance`, `explore.clearance_sigmas`; at most the hand action's "
+        "own driven gap) is replaced by the policy's allowed action with the most one-vs-one "
+        "votes whose driven path keeps to the corridor, the hand action when there is none "
+        "(`explore.screen_actions`; the JSON counts `actions_screened`). Screening the spline "
+        "curve instead (`explore.screen_path = \"nominal\"`, the behaviour before) misses "
+        "the legs whose waypoint lies behind the robot: the spline doubles back in a hairpin "
+        "that the follower drives as a loop about 1 m wide (below). Without screening the "
         "corridor policy collided once in the comparison (frontier, world 20, first leg): the "
         "start pose lies 1 m from a disc (`obstacles.clearance`) and faces it, the waypoint "
         "is far to its right, and the chosen spline's nominal path ran through the mapped "
@@ -791,10 +796,14 @@ def leg_collisions(cfg, planner: str, spec: str, budget: float, world: int) -> l
     return [{"world": world, **c} for c in collision_legs(run)]
 
 
-#: The obstacle-map variants compared: (name, obstacle view, stop_jump m).  The last is the
-#: default of ``[explore]``.
-VARIANTS = (("first view", "first", 0.0), ("first view, legs cut", "first", 1.0),
-            ("latest view", "latest", 0.0), ("latest view, legs cut", "latest", 1.0))
+#: The obstacle-map variants compared: (name, obstacle view, stop_jump m, screened path).  The
+#: last is the default of ``[explore]``; the one before it screens the nominal spline instead
+#: of the driven path (``explore.screen_path``, the behaviour before).
+VARIANTS = (("first view", "first", 0.0, "driven"),
+            ("first view, legs cut", "first", 1.0, "driven"),
+            ("latest view", "latest", 0.0, "driven"),
+            ("latest view, legs cut, nominal screen", "latest", 1.0, "nominal"),
+            ("latest view, legs cut", "latest", 1.0, "driven"))
 
 
 def run_views(args, paths: dict) -> dict:
@@ -811,10 +820,11 @@ def run_views(args, paths: dict) -> dict:
            "variants": [list(v) for v in VARIANTS]}
     for floor, sets in floors.items():
         out["floors"][floor] = {}
-        for name, view, jump in VARIANTS:
+        for name, view, jump, screen in VARIANTS:
             cfg = load_config(ROOT / "configs" / "explore.toml",
                               sets + [f"explore.obstacle_view={view}",
-                                      f"explore.stop_jump={jump}"])
+                                      f"explore.stop_jump={jump}",
+                                      f"explore.screen_path={screen}"])
             res = compare_explorations(cfg, pairs, worlds, args.budget, SEED, names=names)
             row = {"pairs": {k: {"collisions": v["collisions_total"],
                                  "worlds_with_collision": v["worlds_with_collision"],
@@ -825,7 +835,7 @@ def run_views(args, paths: dict) -> dict:
                                  "collision_worlds": [int(w) for w in np.flatnonzero(
                                      res["per_world"][k]["collisions"])]}
                              for k, v in res["pairs"].items()}}
-            if name in (VARIANTS[0][0], VARIANTS[-1][0]):
+            if name in (VARIANTS[0][0], VARIANTS[-2][0], VARIANTS[-1][0]):
                 row["collisions"] = [
                     {"pair": key, **c}
                     for (planner, sp), key in zip(pairs, res["pairs"])
@@ -842,7 +852,7 @@ def run_views(args, paths: dict) -> dict:
 
 def _totals(v: dict) -> dict:
     return {name: sum(p["collisions"] for fl in v["floors"].values()
-                      for p in fl[name]["pairs"].values()) for name, _, _ in VARIANTS}
+                      for p in fl[name]["pairs"].values()) for name, *_ in VARIANTS}
 
 
 def views_finding(v: dict) -> list[str]:
@@ -855,6 +865,12 @@ def views_finding(v: dict) -> list[str]:
         extra = (f" The corridor policy still collides {cor['collisions']} times over "
                  f"{v['worlds']} open worlds (worlds "
                  f"{', '.join(map(str, cor['collision_worlds']))}).")
+    nominal = VARIANTS[-2][0]
+    ncor = v["floors"]["open"][nominal]["pairs"].get("frontier+policy:corridor")
+    if ncor is not None:
+        extra += (f" Screening the spline curve instead of the driven path: {tot[nominal]} "
+                  f"collisions, the corridor policy's {ncor['collisions']} of them in open "
+                  "worlds " + (", ".join(map(str, ncor["collision_worlds"])) or "-") + ".")
     return [f"- Where the map keeps an obstacle, and legs cut when the estimate jumps (below; "
             f"the default): {tot[default]} collisions over {v['worlds']} worlds of each floor "
             f"for hand and the corridor policy, against {tot[first]} with obstacles kept where "
@@ -877,21 +893,23 @@ def views_section(v: dict) -> list[str]:
         "corrected a drifted estimate: the spline planned in the old estimate's frame would "
         "be driven on), and the plan is made again from the corrected estimate; the leg is "
         "found by driving it on a copy of the filter first (the same noise, the same steps). "
-        "The 1 m was set before these runs, not tuned on them. The same "
+        "The 1 m was set before these runs, not tuned on them. Every variant but one "
+        "screens the driven path (above); the nominal screen's column screens the spline "
+        "curve, as before the driven screen, with the default's view and cuts. The same "
         f"{v['worlds']} worlds and noise per floor (nearest frontier, {v['budget_m']:g} m). "
         "Collisions (worlds with one):",
         "",
-        "| floor | pair | " + " | ".join(n for n, _, _ in VARIANTS) + " |",
+        "| floor | pair | " + " | ".join(n for n, *_ in VARIANTS) + " |",
         "| --- | --- |" + " --- |" * len(VARIANTS),
     ]
     for floor, rows in v["floors"].items():
         for pair in rows[first]["pairs"]:
             cells = [f"{rows[n]['pairs'][pair]['collisions']} "
                      f"({rows[n]['pairs'][pair]['worlds_with_collision']})"
-                     for n, _, _ in VARIANTS]
+                     for n, *_ in VARIANTS]
             lines.append(f"| {floor} | {pair} | " + " | ".join(cells) + " |")
     tot = _totals(v)
-    lines += ["", "| all | | " + " | ".join(str(tot[n]) for n, _, _ in VARIANTS) + " |", ""]
+    lines += ["", "| all | | " + " | ".join(str(tot[n]) for n, *_ in VARIANTS) + " |", ""]
 
     def diagnose(cols):
         far = [c for c in cols if c["error_start_m"] >= 0.9]
@@ -912,8 +930,8 @@ def views_section(v: dict) -> list[str]:
            f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step during the "
            "colliding leg" if jumps else "")
         + f"; {len(near)} start within 0.9 m of it.")
-    names = [n for n, _, _ in VARIANTS]
-    alone = [tot[n] for n in names[1:-1]]
+    names = [n for n, *_ in VARIANTS]
+    alone = [tot[n] for n in names[1:3]]
     if tot[default] < min(tot[first], *alone):
         lines[-1] += (
             f" Cutting legs alone gives {tot[names[1]]} collisions and the latest view alone "
@@ -931,6 +949,24 @@ def views_section(v: dict) -> list[str]:
                     f"{c['largest_step_change_m']:.2f} m"
                     for floor, fl in v["floors"].items() for c in fl[default]["collisions"])
         + "." if dcols else "The default has no collision."), ""]
+    ncols = [c for fl in v["floors"].values() for c in fl[VARIANTS[-2][0]]["collisions"]
+             if c["pair"] != "frontier+hand"]
+    if ncols:
+        lines += [(
+            f"With the nominal screen the corridor policy collides {len(ncols)} times: "
+            + "; ".join(f"{floor} world {c['world']}, leg {c['leg']} (action {c['action']}, "
+                        f"the estimate {c['error_start_m']:.2f} m from the truth at the leg's "
+                        f"start, {c['error_end_m']:.2f} m at the collision)"
+                        for floor, fl in v["floors"].items()
+                        for c in fl[VARIANTS[-2][0]]["collisions"]
+                        if c["pair"] != "frontier+hand")
+            + ". `python benchmarks/exploration_collision.py out/exploration/corridor.policy "
+            "--screen-path nominal --world W` prints each such leg with the chosen spline's gap "
+            "as a curve and as driven; in open world 38 (leg 11) the robot stood 0.8 m from a "
+            "mapped disc with its waypoint 160 degrees off its heading, the spline kept 0.58 m "
+            "from the disc as a curve and its driven loop entered it "
+            "(`tests/exploration/test_screening.py` replays that leg). The hand action is "
+            "never screened, so its rows of the two columns agree."), ""]
     cor = v["floors"]["open"][first]["pairs"].get("frontier+policy:corridor")
     if cor is not None and v["worlds"] > 50:
         first50 = [w for w in cor["collision_worlds"] if w < 50]

@@ -3,10 +3,11 @@ leg: where the leg started (estimate and truth), the localisation error and its 
 nearest true obstacle and where the robot had mapped it, and the chosen spline's nominal gap.
 
     python benchmarks/exploration_collision.py POLICY_OR_hand [--planner frontier]
-        [--worlds 50 | --world W ...] [--no-screen]
+        [--worlds 50 | --world W ...] [--no-screen | --screen-path nominal]
 
 ``--worlds N``: the first N worlds; ``--world W`` (repeatable): those worlds only.
-``--no-screen`` turns ``explore.screen_actions`` off: the behaviour before action screening.
+``--no-screen`` turns ``explore.screen_actions`` off: the behaviour before action screening;
+``--screen-path nominal`` screens the spline curve instead of the driven path.
 """
 
 from __future__ import annotations
@@ -15,21 +16,27 @@ import argparse
 import sys
 from pathlib import Path
 
+import importlib
+
 import numpy as np
 
 from slampilot.config import load_config
 from slampilot.controllers import from_spec
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
-from slampilot.exploration.screening import spline_gaps
-from slampilot.models.obstacles import segments_clearance
+from slampilot.exploration.screening import driven_paths, screen_action, spline_gaps
+from slampilot.models.obstacles import polylines_clearance, segments_clearance
 from slampilot.models.splines import ActionSet
 
 ROOT = Path(__file__).resolve().parents[1]
+# The module, not the function that the package re-exports under the same name.
+explore_module = importlib.import_module("slampilot.exploration.explore")
 SEED = 14  # benchmarks/exploration.py's
 
 
-def describe(cfg, run, leg: int) -> str:
+def describe(cfg, run, leg: int, driven: dict) -> str:
+    """One colliding leg in words; ``driven`` maps a leg number to the chosen action's driven
+    path (positions, points) as screening saw it."""
     f, t = run.frames[leg], run.timeline[leg]
     a, b = f.start_estimate, np.array(t["waypoint"])
     tp, ep = f.true_path, f.est_path
@@ -55,9 +62,13 @@ def describe(cfg, run, leg: int) -> str:
     if j >= 0:
         nominal = spline_gaps(a, b, ActionSet.from_config(cfg.actions).params[[t["action"]]],
                               mapped[j:j + 1])[0] if t["action"] >= 0 else float("nan")
+        path = driven.get(leg)
+        drove = (float(polylines_clearance(mapped[j:j + 1], path[0][None], [path[1]])[0])
+                 if path is not None else float("nan"))
         lines.append(f"  mapped at {np.round(mapped[j], 2).tolist()} (offset "
                      f"{np.hypot(*(mapped[j, :2] - true_obs[i, :2])):.2f} m); the chosen "
-                     f"spline's nominal gap to it {nominal:.2f} m (negative: through it)")
+                     f"spline's gap to it {nominal:.2f} m as a curve, {drove:.2f} m as driven "
+                     "in the filter's noiseless model (negative: through it)")
     return "\n".join(lines)
 
 
@@ -69,21 +80,36 @@ def main(argv=None) -> int:
     ap.add_argument("--world", type=int, action="append", help="only this world (repeatable)")
     ap.add_argument("--budget", type=float, default=150.0)
     ap.add_argument("--no-screen", action="store_true")
+    ap.add_argument("--screen-path", choices=("driven", "nominal"), default="driven")
     args = ap.parse_args(argv)
     cfg = load_config(ROOT / "configs" / "explore.toml")
-    if args.no_screen:
-        cfg = cfg.replace(explore={"screen_actions": False})
+    cfg = cfg.replace(explore={"screen_actions": not args.no_screen,
+                               "screen_path": args.screen_path})
     spec = args.controller if args.controller == "hand" else f"policy:{args.controller}"
     worlds = args.world or range(args.worlds)
     total = legs = 0
     for w in worlds:
-        run = explore(cfg, planner_from_name(args.planner, cfg), from_spec(spec, cfg),
-                      args.budget, world_seed(SEED, w), record=True)
+        driven = {}
+
+        def spy(s, controller, sim, state, sc, leg, *rest):
+            # The driven path of the action each leg drives, from the leg's start state.
+            action, screened = screen_action(s, controller, sim, state, sc, leg, *rest)
+            a = int(np.asarray(action).reshape(-1)[0])
+            paths, n = driven_paths(sim, state, sc.waypoints[0, leg], [a])
+            driven[leg] = (paths[0, :n[0]], int(n[0]))
+            return action, screened
+
+        explore_module.screen_action = spy
+        try:
+            run = explore(cfg, planner_from_name(args.planner, cfg), from_spec(spec, cfg),
+                          args.budget, world_seed(SEED, w), record=True)
+        finally:
+            explore_module.screen_action = screen_action
         legs += run.legs
         for leg, t in enumerate(run.timeline):
             if t["collided"]:
                 total += 1
-                sys.stdout.write(f"world {w}, {describe(cfg, run, leg)}\n")
+                sys.stdout.write(f"world {w}, {describe(cfg, run, leg, driven)}\n")
     sys.stdout.write(f"{total} collisions in {legs} legs\n")
     return 0
 

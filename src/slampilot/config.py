@@ -175,14 +175,19 @@ class ExploreConfig:
     rings: int = 4  # infogain: candidate rings between min_step and mdp.max_leg
     directions: int = 24  # infogain: candidates per ring
     min_frontier: int = 3  # frontier cells in a region the frontier planner considers
-    # A spline action is not driven when its nominal path from the leg's start estimate comes
-    # nearer to a mapped obstacle than action_clearance + clearance_sigmas x sigma (sigma: the
-    # estimate's largest position standard deviation), or than the corridor's centre line
-    # does when that is less; the controller's best allowed action is (the hand action when
-    # none is).  exploration/screening.py.
+    # A spline action is not driven when its path from the leg's start estimate comes nearer
+    # to a mapped obstacle than action_clearance + clearance_sigmas x sigma (sigma: the
+    # estimate's largest position standard deviation), or than the hand action's path does
+    # when that is less; the controller's best allowed action is (the hand action when none
+    # is).  exploration/screening.py.
     screen_actions: bool = True
     action_clearance: float = 0.3  # m
     clearance_sigmas: float = 1.0
+    # Which path is screened: "driven", the path the follower drives along the spline in the
+    # filter's noiseless model (its turn-rate limit included: a spline that doubles back is
+    # driven as a loop); "nominal", the spline curve itself, with the corridor's centre line
+    # for the hand action (the behaviour before; docs/exploration.md measures both).
+    screen_path: str = "driven"
     # Where the map keeps a found obstacle: "latest", where the estimate put it when the robot
     # last had it in range (every leg maps the obstacles it passes again); "first", where the
     # estimate put it when first found, mapped again after a bump.
@@ -195,6 +200,7 @@ class ExploreConfig:
 
 
 OBSTACLE_VIEWS = ("latest", "first")
+SCREEN_PATHS = ("driven", "nominal")
 
 
 MAX_OBSTACLES = 1000
@@ -656,3 +662,5 @@ def _validate_obstacles(cfg: Config) -> None:
     _in_range("explore.stop_jump", x.stop_jump, 0, 1e4)
     _require(x.obstacle_view in OBSTACLE_VIEWS, "explore.obstacle_view",
              "one of " + ", ".join(OBSTACLE_VIEWS), x.obstacle_view)
+    _require(x.screen_path in SCREEN_PATHS, "explore.screen_path",
+             "one of " + ", ".join(SCREEN_PATHS), x.screen_path)

@@ -12,9 +12,9 @@ from hypothesis import given, strategies as st
 from slampilot import BatchState, Config, LegSimulator, Scenarios
 from slampilot.config import load_config
 from slampilot.errors import ConfigError, DataError
-from slampilot.models.obstacles import (inside_any, inside_any_nb, read_obstacle_file,
-                                        sample_discs, segment_blocked_nb, segment_distance,
-                                        segment_distance_nb, segments_blocked,
+from slampilot.models.obstacles import (inside_any, inside_any_nb, polylines_clearance,
+                                        read_obstacle_file, sample_discs, segment_blocked_nb,
+                                        segment_distance, segment_distance_nb, segments_blocked,
                                         segments_clearance, write_obstacle_file)
 
 coord = st.floats(-5.0, 40.0, allow_nan=False)
@@ -104,6 +104,26 @@ def test_compiled_line_of_sight_and_inside_equal_the_array_formulas_bit_for_bit(
     np.testing.assert_array_equal(inside_any(d, pts), np.any(q < d[:, 2] ** 2, axis=-1))
     assert inside_any(d, pts).shape == (50, 60)
     assert inside_any(np.zeros((0, 3)), pts).shape == (50, 60)
+
+
+def test_polylines_clearance_is_the_least_segment_gap():
+    rng = np.random.default_rng(8)
+    discs = np.column_stack([rng.uniform(0, 20, (12, 2)), rng.uniform(0.2, 2.0, 12)])
+    paths = np.cumsum(rng.normal(0.0, 0.4, (30, 25, 2)), axis=1) + 10.0
+    lengths = rng.integers(1, 26, 30)
+    got = polylines_clearance(discs, paths, lengths)
+    for c in range(30):
+        p = paths[c, :lengths[c]]
+        if len(p) == 1:  # a single point: its own gap
+            want = float(np.min(np.hypot(*(discs[:, :2] - p[0]).T) - discs[:, 2]))
+        else:
+            want = float(segments_clearance(discs, p[:-1], p[1:]).min())
+        assert got[c] == pytest.approx(want, rel=1e-12, abs=1e-12)
+    assert polylines_clearance(np.zeros((0, 3)), paths, lengths).tolist() == [np.inf] * 30
+    with pytest.raises(ValueError, match="lengths must be 1 to 25"):
+        polylines_clearance(discs, paths, np.zeros(30, dtype=int))
+    with pytest.raises(ValueError, match="expected"):
+        polylines_clearance(discs, paths[:, :, :1], lengths)
 
 
 def test_no_discs_block_nothing():

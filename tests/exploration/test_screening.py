@@ -1,6 +1,7 @@
 """Screening a leg's spline against the mapped obstacles: the nominal splines' gaps and
-corridor deviations as numerics, the gap required from the pose uncertainty, the controllers'
-best allowed action, and the exploration whose first leg ran into an obstacle without it."""
+corridor deviations as numerics, the driven paths of the filter's noiseless model, the gap
+required from the pose uncertainty, the controllers' best allowed action, and the explorations
+that ran into an obstacle without it."""
 
 from __future__ import annotations
 
@@ -13,9 +14,11 @@ from slampilot.controllers.hand import FixedAction
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
 from slampilot.exploration.screening import (SPLINE_SAMPLES, ScreenSettings, allowed_actions,
-                                             corridor_deviations, required_gap, spline_gaps)
+                                             corridor_deviations, driven_paths,
+                                             nominal_splines, path_deviations, required_gap,
+                                             screen_action, spline_gaps)
 from slampilot.models.follower import HAND
-from slampilot.models.obstacles import segment_distance
+from slampilot.models.obstacles import polylines_clearance, segment_distance
 from slampilot.models.splines import ActionSet, coefficients, evaluate
 
 CFG = Config().replace(obstacles={"count": 8, "occlusion": True})  # configs/explore.toml
@@ -123,3 +126,83 @@ def test_screening_keeps_the_start_beside_an_obstacle_from_a_collision():
     assert run.collisions == 0 and run.actions_screened >= 1
     hand = explore(CFG, planner_from_name("frontier", CFG), from_spec("hand", CFG), 8.0, seed)
     assert hand.actions_screened == 0
+
+
+def _standing(cfg, pose):
+    """A fresh one-pair state whose estimate and truth are ``pose``."""
+    from slampilot import BatchState, LegSimulator, Scenarios
+
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, seed=1, count=1, legs=1)
+    state = BatchState.fresh(cfg, sc)
+    state.mu[0, :3] = pose
+    state.true_pose[0] = pose
+    return sim, sc, state
+
+
+# A waypoint 4 m away at 160 degrees from the heading: every spline doubles back.
+POSE = np.array([10.0, 10.0, 0.0])
+BEHIND = POSE[:2] + 4.0 * np.array([np.cos(np.radians(160)), np.sin(np.radians(160))])
+
+
+def test_driven_paths_are_the_noiseless_legs_of_the_model():
+    sim, sc, state = _standing(CFG, POSE)
+    before = state.mu.copy(), state.P.copy()
+    paths, n = driven_paths(sim, state, BEHIND, [HAND, 3, 80])
+    np.testing.assert_array_equal(state.mu, before[0])  # the state is not touched
+    np.testing.assert_array_equal(state.P, before[1])
+    np.testing.assert_allclose(paths[:, 0], np.repeat(POSE[None, :2], 3, axis=0))
+    for c in range(3):  # each arrives within the arrival radius
+        assert np.hypot(*(paths[c, n[c] - 1] - BEHIND)) <= CFG.controller.arrival_radius + 1e-9
+    # A continuous spline is driven as the indexed one with the same parameters, bit for bit.
+    p3, n3 = driven_paths(sim, state, BEHIND, [0], action_params=sim.actions.params[[3]])
+    assert n3[0] == n[1]
+    np.testing.assert_array_equal(p3[0, :n3[0]], paths[1, :n[1]])
+    # Deviations: the driven hand path turns on the spot, then keeps to the line.
+    dev = path_deviations(paths, n, POSE[:2], BEHIND)
+    assert dev[0] < 0.05 < dev[1]
+
+
+def test_a_hairpin_is_driven_as_a_loop_the_nominal_screen_misses():
+    # Action 3 doubles back: the follower, held to the turn-rate limit, drives a loop that
+    # passes about 1 m from the spline curve.  A disc put on the loop is 0.7 m clear of the
+    # curve, so the nominal screen lets the action drive into it; the driven screen does not.
+    sim, sc, state = _standing(CFG, POSE)
+    paths, n = driven_paths(sim, state, BEHIND, [3])
+    curve = nominal_splines(POSE, BEHIND, sim.actions.params[[3]])[0]
+    p = paths[0, :n[0]]
+    off = np.min(np.hypot(p[:, None, 0] - curve[:, 0], p[:, None, 1] - curve[:, 1]), axis=1)
+    assert off.max() > 0.9
+    disc = np.array([[*p[np.argmax(off)], 0.3]])
+    assert spline_gaps(POSE, BEHIND, sim.actions.params[[3]], disc)[0] > 0.5
+    driven = screen_action(S, FixedAction(3), sim, state, sc, 0, 1, np.array([3]), disc, BEHIND)
+    assert driven[1] and int(np.asarray(driven[0])[0]) == HAND
+    nominal = ScreenSettings(True, S.clearance, S.sigmas, S.half_width, "nominal")
+    kept = screen_action(nominal, FixedAction(3), sim, state, sc, 0, 1, np.array([3]), disc,
+                         BEHIND)
+    assert not kept[1] and int(np.asarray(kept[0])[0]) == 3
+    # The same action with the disc off its loop is driven as chosen.
+    far = disc + [[0.0, 5.0, 0.0]]
+    assert not screen_action(S, FixedAction(3), sim, state, sc, 0, 1, np.array([3]), far,
+                             BEHIND)[1]
+
+
+def test_screening_keeps_the_corridor_policys_u_turn_off_an_obstacle():
+    # World 38 of the exploration benchmark, leg 11 of the corridor policy (docs/exploration.md):
+    # the robot stands 0.8 m from a mapped disc with its waypoint behind it; the spline chosen
+    # under the nominal screen (action 74) keeps 0.58 m from the disc as a curve but its driven
+    # loop enters it, and the leg collided.  From that leg's start estimate, its covariance and
+    # the disc as mapped: the nominal screen allows 74, the driven screen does not.
+    cfg = CFG
+    sim, sc, state = _standing(cfg, np.array([7.03, 2.83, 1.07]))
+    state.P[0, :3, :3] = [[0.5044, -0.1463, -0.0606], [-0.1463, 0.1669, 0.0367],
+                          [-0.0606, 0.0367, 0.0468]]
+    disc = np.array([[4.66, 3.41, 1.61]])
+    wp = np.array([5.25, 1.25])
+    assert spline_gaps(state.mu[0, :3], wp, sim.actions.params[[74]], disc)[0] > 0.4
+    nominal = ScreenSettings(True, S.clearance, S.sigmas, S.half_width, "nominal")
+    assert not screen_action(nominal, FixedAction(74), sim, state, sc, 0, 1, np.array([74]),
+                             disc, wp)[1]
+    paths, n = driven_paths(sim, state, wp, [74])
+    assert polylines_clearance(disc, paths, n)[0] < 0.0
+    assert screen_action(S, FixedAction(74), sim, state, sc, 0, 1, np.array([74]), disc, wp)[1]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..models.metrics import map_trace, pose_trace
-from ..sim.arrays import LegArrays
+from ..sim.arrays import LegArrays, LegResultArrays, Recording
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
 from .base import Controller
@@ -18,6 +18,61 @@ OBJECTIVES = ("trace", "map_trace")
 #: Where the oracle puts the landmarks its filter has not seen yet: far outside any world, so
 #: that its noiseless look-ahead never observes them (its model of the world is its own map).
 FAR_AWAY = 1.0e9
+
+
+# -- legs in the filter's own noiseless model ------------------------------------------------
+
+def model_legs(sim: LegSimulator, state: BatchState, rows, waypoints, actions, *,
+               unseen_at=None, record: bool = False, action_params=None
+               ) -> tuple[BatchState, LegResultArrays, Recording]:
+    """Drive legs in the filter's noiseless model of the world: the expected legs.
+
+    Leg ``i`` starts from a copy of pair ``rows[i]`` of ``state`` whose true pose is its
+    estimate; the world's landmarks are that filter's estimates (the unseen ones put
+    :data:`FAR_AWAY`, or at ``unseen_at``), and every noise stream is zero.  The recorded true
+    path of such a leg is the path the follower expects to drive (its turn-rate limit
+    included), and the copy's covariance at the end is the covariance the filter expects.
+
+    Parameters
+    ----------
+    sim : LegSimulator
+    state : BatchState
+        Not modified.
+    rows : (L,) int
+        The pair of ``state`` each leg starts from (repeats allowed).
+    waypoints : (L, 2)
+    actions : (L,) int
+        Indices into ``action_params`` (default: the config's action set); -1 is the hand
+        controller.
+    unseen_at : (B, N, 2), optional
+        Where to put the landmarks each filter has not seen (default: :data:`FAR_AWAY`).
+    record : bool
+        Record every step's pose (the expected paths).
+    action_params : (A', 3), optional
+
+    Returns
+    -------
+    state : BatchState
+        The ``L`` copies after their legs.
+    results : LegResultArrays
+    recording : Recording
+    """
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+    used, lm_index = np.unique(rows, return_inverse=True)
+    landmarks = state.landmark_estimates()[used]
+    fill = FAR_AWAY if unseen_at is None else np.asarray(unseen_at, dtype=np.float64)[used]
+    landmarks = np.ascontiguousarray(np.where(np.isnan(landmarks), fill, landmarks))
+    N = state.slot_of.shape[1]
+    cs = state.take(rows)  # copies
+    cs.true_pose = cs.mu[:, :3].copy()  # never a view of mu (N = 0)
+    # Zero noise: streams of length one suffice (the kernel reads them modulo their length).
+    zeros = np.zeros(len(rows), dtype=np.int64)
+    legs = LegArrays(landmarks, np.ascontiguousarray(lm_index, dtype=np.int64),
+                     np.ascontiguousarray(np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)),
+                     np.ascontiguousarray(np.asarray(actions, dtype=np.int64).reshape(-1)),
+                     np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1, N, 2)), zeros, zeros)
+    res, rec = sim.advance(cs, legs, record=record, action_params=action_params)
+    return cs, res, rec
 
 
 # -- the planning oracle ----------------------------------------------------------------------
@@ -102,12 +157,25 @@ class OracleController(Controller):
         """
         cand = self.candidates(sim)
         B, C = len(state), len(cand)
-        N = state.slot_of.shape[1]
         D = state.P.shape[1]
         values = np.empty((B, C))
         failed = np.zeros((B, C), dtype=np.bool_)
         if B == 0:
             return values, failed, cand
+        waypoints = np.asarray(waypoints, dtype=np.float64).reshape(B, 2)
+        per_call = max(1, self.max_bytes // max(1, C * D * D * 8))
+        for lo in range(0, B, per_call):
+            hi = min(B, lo + per_call)
+            n = hi - lo
+            rows = np.repeat(np.arange(lo, hi), C)
+            cs, res, _ = model_legs(sim, state, rows, waypoints[rows], np.tile(cand, n),
+                                    unseen_at=unseen_at)
+            v = pose_trace(cs.P)
+            if self.objective == "map_trace":
+                v = v + map_trace(cs.P)
+            values[lo:hi] = v.reshape(n, C)
+            failed[lo:hi] = res.failed.reshape(n, C)
+        return values, failed, cand
         waypoints = np.asarray(waypoints, dtype=np.float64).reshape(B, 2)
         # The oracle's world: its own map, unseen landmarks out of reach.
         lm_all = state.landmark_estimates()

@@ -219,6 +219,54 @@ def _segments_blocked_nb(discs, a, b, out):
         out[s] = blocked
 
 
+def polylines_clearance(discs, paths, lengths) -> np.ndarray:
+    """Least gap between each polyline and the edges of ``discs`` (K, 3).
+
+    Parameters
+    ----------
+    discs : (K, 3)
+    paths : (C, S, 2)
+        Polyline ``c`` is ``paths[c, :lengths[c]]`` (its segments between consecutive points;
+        a single point's own distance).
+    lengths : (C,) int
+        Points of each polyline, 1 to S.
+
+    Returns
+    -------
+    (C,)
+        Negative where a polyline passes through a disc; ``inf`` without discs.
+    """
+    d = np.ascontiguousarray(np.asarray(discs, dtype=float).reshape(-1, 3))
+    p = np.ascontiguousarray(np.asarray(paths, dtype=float))
+    n = np.ascontiguousarray(np.asarray(lengths, dtype=np.int64).reshape(-1))
+    if p.ndim != 3 or p.shape[2] != 2 or len(n) != p.shape[0]:
+        raise ValueError(f"paths of shape {p.shape} with {len(n)} lengths: expected (C, S, 2) "
+                         "and (C,)")
+    if len(n) and (n.min() < 1 or n.max() > p.shape[1]):
+        raise ValueError(f"polyline lengths must be 1 to {p.shape[1]}")
+    out = np.full(len(n), np.inf)
+    if len(d):
+        _polylines_clearance_nb(d, p, n, out)
+    return out
+
+
+@njit(cache=True)
+def _polylines_clearance_nb(discs, paths, lengths, out):
+    """``out[c]``: the least of ``segment_distance_nb - r`` over the segments of polyline ``c``
+    and the discs."""
+    for c in range(paths.shape[0]):
+        m = lengths[c]
+        best = np.inf
+        for i in range(max(m - 1, 1)):
+            j = min(i + 1, m - 1)
+            for k in range(discs.shape[0]):
+                g = segment_distance_nb(discs[k, 0], discs[k, 1], paths[c, i, 0], paths[c, i, 1],
+                                        paths[c, j, 0], paths[c, j, 1]) - discs[k, 2]
+                if g < best:
+                    best = g
+        out[c] = best
+
+
 # -- worlds --------------------------------------------------------------------------------------
 
 def sample_discs(rng: np.random.Generator, count: int, size: float, min_radius: float,
