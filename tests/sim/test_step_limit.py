@@ -14,7 +14,7 @@ from slampilot.controllers import from_spec
 from slampilot.errors import SlampilotError
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
-from slampilot.exploration.explore import jump_step
+from slampilot.exploration.explore import drive_leg, jump_step
 from slampilot.sim.reference_backend import ReferenceLegSimulator
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -131,3 +131,29 @@ def test_no_cut_where_the_estimate_lands_outside_the_world():
         first_inside = np.flatnonzero(~outside & (moved > 0.0))
         assert k == (int(first_inside[0]) + 1 if len(first_inside) else None)
     assert checked >= 3
+
+
+def test_a_leg_driven_on_a_copy_is_the_leg():
+    """drive_leg keeps the copy it drove when the leg is not cut, and drives a cut leg again
+    with the step limit: either way the same state and outcome as driving the leg directly."""
+    cfg = _office()
+    sim = LegSimulator(cfg, corridors=True)
+    sc = Scenarios.sample(cfg, 3, 1, 2)
+    fields = ("true_pose", "mu", "P", "slot_of", "lm_of_slot", "n_seen", "sensed")
+    seen = set()
+    for a in range(0, sim.n_actions, 9):
+        for threshold in (0.0, 0.05, 0.3):
+            state, direct = BatchState.fresh(cfg, sc), BatchState.fresh(cfg, sc)
+            wp = sc.waypoints[0, 0]
+            k = jump_step(sim, state, sc, 0, np.array([a]), wp, threshold) if threshold else None
+            out, limit = drive_leg(sim, state, sc, 0, np.array([a]), wp, threshold)
+            assert limit == k
+            seen.add(limit is None)
+            ref = sim.run(direct, sc, 0, np.array([a]), record=True, waypoints=wp[None],
+                          step_limit=None if k is None else [k])
+            for f in fields:
+                np.testing.assert_array_equal(getattr(state, f), getattr(direct, f))
+            for f in ("steps", "failed", "distance", "true_path", "est_path", "pose_covs",
+                      "collided", "corridor_exit", "deviation", "reward"):
+                np.testing.assert_array_equal(getattr(out, f), getattr(ref, f))
+    assert seen == {True, False}  # both branches ran

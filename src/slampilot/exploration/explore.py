@@ -120,23 +120,47 @@ class Exploration:
                 "timeline": self.timeline}
 
 
+def first_jump(est_path, threshold: float, world_size: float) -> int | None:
+    """The step after which a leg with the estimated path ``est_path`` (S, 3) should stop: the
+    first step whose estimate moves by more than ``threshold`` m (a re-observation that
+    corrected it) and lands inside the world; None when no step does."""
+    moved = np.hypot(*np.diff(est_path[:, :2], axis=0).T)
+    # Not where the estimate lands outside the world: the map has no cells there to plan
+    # from, and the leg, driven on, comes back to its waypoint inside.
+    inside = np.all((est_path[1:, :2] >= 0.0) & (est_path[1:, :2] <= world_size), axis=1)
+    over = np.flatnonzero((moved > threshold) & inside)
+    return int(over[0]) + 1 if len(over) else None
+
+
 def jump_step(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, action,
               waypoint, threshold: float) -> int | None:
-    """The step after which the next leg should stop: the first step whose estimate moves by
-    more than ``threshold`` m (a re-observation that corrected it) and lands inside the world,
-    found by driving the leg on a copy of ``state`` (the same noise, so the leg itself drives
-    the same steps up to there); None when no step does.  The estimate is what the robot knows: the leg is cut
+    """The step after which the next leg should stop (:func:`first_jump`), found by driving the
+    leg on a copy of ``state`` (the same noise, so the leg itself drives the same steps up to
+    there); None when no step does.  The estimate is what the robot knows: the leg is cut
     where the robot sees its own estimate jump, and the plan is made again from there."""
     probe = state.take(np.zeros(1, dtype=np.int64))
     out = sim.run(probe, sc, leg, action, record=True, waypoints=np.asarray(waypoint)[None])
-    est = out.path(0, "est")
-    moved = np.hypot(*np.diff(est[:, :2], axis=0).T)
-    # Not where the estimate lands outside the world: the map has no cells there to plan
-    # from, and the leg, driven on, comes back to its waypoint inside.
-    W = sim.cfg.world.size
-    inside = np.all((est[1:, :2] >= 0.0) & (est[1:, :2] <= W), axis=1)
-    over = np.flatnonzero((moved > threshold) & inside)
-    return int(over[0]) + 1 if len(over) else None
+    return first_jump(out.path(0, "est"), threshold, sim.cfg.world.size)
+
+
+def drive_leg(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, action,
+              waypoint, threshold: float):
+    """Drive leg ``leg`` of the one-pair ``state`` (updated in place) toward ``waypoint``,
+    cut after the step :func:`first_jump` finds (``threshold`` > 0; 0: never cut).
+
+    The leg is driven on a copy first; when it is not cut, the copy is the leg (the same noise
+    and the same steps) and is kept, so only a cut leg is driven twice.  Returns the recorded
+    :class:`~slampilot.sim.simulator.LegOutcome` and the step limit (None: not cut)."""
+    wp = np.asarray(waypoint, dtype=float)[None]
+    if threshold <= 0.0:
+        return sim.run(state, sc, leg, action, record=True, waypoints=wp), None
+    probe = state.take(np.zeros(1, dtype=np.int64))
+    out = sim.run(probe, sc, leg, action, record=True, waypoints=wp)
+    limit = first_jump(out.path(0, "est"), threshold, sim.cfg.world.size)
+    if limit is None:
+        state.put(np.zeros(1, dtype=np.int64), probe)
+        return out, None
+    return sim.run(state, sc, leg, action, record=True, waypoints=wp, step_limit=[limit]), limit
 
 
 def collision_legs(run: "Exploration") -> list[dict]:
@@ -359,11 +383,8 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         decision_s += dt_plan
         start_est = state.mu[0, :3].copy()
         t0 = time.perf_counter()
-        limit = None
-        if stop_jump > 0.0:
-            limit = jump_step(sim, state, sc, leg, action, wps[0], dtrans + stop_jump)
-        out = sim.run(state, sc, leg, action, record=True, waypoints=wps[None, 0],
-                      step_limit=None if limit is None else [limit])
+        out, limit = drive_leg(sim, state, sc, leg, action, wps[0],
+                               dtrans + stop_jump if stop_jump > 0.0 else 0.0)
         leg_s += time.perf_counter() - t0
         was_cut = limit is not None and int(out.steps[0]) == limit and bool(out.failed[0]) \
             and not bool(out.collided[0])

@@ -70,6 +70,14 @@ class BatchState:
                           self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx],
                           self.sensed[idx])
 
+    def put(self, idx, other: "BatchState") -> None:
+        """Write the pairs of ``other`` into pairs ``idx`` (distinct) of this state, in place:
+        the inverse of :meth:`take` (a leg driven on a copy, kept)."""
+        idx = np.asarray(idx)
+        for name in ("true_pose", "mu", "P", "slot_of", "lm_of_slot", "n_seen", "scenario",
+                     "sensed"):
+            getattr(self, name)[idx] = getattr(other, name)
+
     def arrays(self) -> FilterArrays:
         """The arrays the simulator backends update in place (views, not copies)."""
         return FilterArrays(self.true_pose, self.mu, self.P, self.slot_of, self.lm_of_slot,
