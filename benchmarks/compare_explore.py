@@ -1,12 +1,12 @@
 """Whole explorations of this checkout against those of an earlier commit, side by side.
 
     python benchmarks/compare_explore.py --base REV [--rounds 3] [--worlds 4] [--json OUT]
-                                         [--set KEY=VALUE ...]
+                                         [--set KEY=VALUE ...] [--controller SPEC]
 
 The earlier commit is checked out into a temporary git worktree (removed afterwards). Then, in
 alternating processes (``--rounds`` times each, the best kept, so a load that comes and goes
 hits both alike), both trees explore the same ``--worlds`` seeded worlds (frontier planner,
-hand controller, 150 m) on two floors: ``configs/explore.toml``'s open world of eight discs,
+``--controller``, default hand, 150 m) on two floors: ``configs/explore.toml``'s open world of eight discs,
 and the office floor of ``configs/office.obstacles`` (walls: 260 discs). Reported: seconds per
 exploration in each tree, the ratio, the time inside the engine and the planner, and whether
 the explorations' results (every timeline entry but its decision time) are the same.
@@ -36,9 +36,9 @@ from slampilot.controllers import from_spec
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
 repo, worlds, out = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-sets = json.loads(sys.argv[4])
+sets, spec = json.loads(sys.argv[4]), sys.argv[5]
 cfg = load_config(repo / "configs" / "explore.toml", sets)
-planner, hand = planner_from_name("frontier", cfg), from_spec("hand", cfg)
+planner, hand = planner_from_name("frontier", cfg), from_spec(spec, cfg)
 explore(cfg, planner, hand, 20.0, world_seed(14, 0))  # compiles or loads the kernels
 runs, wall = [], 0.0
 for i in range(worlds):
@@ -55,10 +55,11 @@ json.dump({"wall_s": wall, "runs": runs}, open(out, "w"))
 """
 
 
-def child(tree: Path, worlds: int, sets: list, out: Path) -> dict:
+def child(tree: Path, worlds: int, sets: list, out: Path, spec: str = "hand") -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"))
     subprocess.run([sys.executable, "-c", CHILD, str(REPO), str(worlds), str(out),
-                    json.dumps(sets)], env=env, capture_output=True, text=True, check=True)
+                    json.dumps(sets), spec], env=env, capture_output=True, text=True,
+                   check=True)
     return json.loads(out.read_text())
 
 
@@ -75,11 +76,13 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a config override for this checkout only")
     ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--controller", default="hand",
+                    help="the controller spec both trees explore with (default hand)")
     args = ap.parse_args(argv)
     if args.rounds < 1 or args.worlds < 1:
         sys.exit("--rounds and --worlds must be >= 1")
     out = {"base": args.base, "rounds": args.rounds, "worlds": args.worlds, "set": args.set,
-           "floors": {}}
+           "controller": args.controller, "floors": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         with base_worktree(args.base, tmp / "base") as base:
@@ -87,7 +90,8 @@ def main(argv=None) -> int:
                 best = {"base": None, "this": None}
                 for r in range(args.rounds):
                     for name, tree, extra in (("base", base, []), ("this", REPO, args.set)):
-                        res = child(tree, args.worlds, sets + extra, tmp / f"{name}.json")
+                        res = child(tree, args.worlds, sets + extra, tmp / f"{name}.json",
+                                    args.controller)
                         if best[name] is None or res["wall_s"] < best[name]["wall_s"]:
                             best[name] = res
                 b, t = best["base"], best["this"]

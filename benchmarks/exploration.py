@@ -965,8 +965,15 @@ def views_section(v: dict) -> list[str]:
             "as a curve and as driven; in open world 38 (leg 11) the robot stood 0.8 m from a "
             "mapped disc with its waypoint 160 degrees off its heading, the spline kept 0.58 m "
             "from the disc as a curve and its driven loop entered it "
-            "(`tests/exploration/test_screening.py` replays that leg). The hand action is "
-            "never screened, so its rows of the two columns agree."), ""]
+            "(`tests/exploration/test_screening.py` replays that leg; the figure is "
+            "`python benchmarks/exploration_collision.py out/exploration/corridor.policy "
+            "--world 38 --screen-path nominal --plot docs/images/screening_loop.png`). The "
+            "hand action is never screened, so its rows of the two columns agree."), "",
+            "![a spline's hairpin driven as a loop](images/screening_loop.png)", "",
+            "Hatched: the true disc; dashed circle: the disc as mapped; green: the chosen "
+            "spline as a curve; orange: the path the follower drives along it in the filter's "
+            "noiseless model (the default screen's path); black and blue: the true and the "
+            "estimated path of the leg, which collided.", ""]
     cor = v["floors"]["open"][first]["pairs"].get("frontier+policy:corridor")
     if cor is not None and v["worlds"] > 50:
         first50 = [w for w in cor["collision_worlds"] if w < 50]

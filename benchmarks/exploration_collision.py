@@ -3,11 +3,14 @@ leg: where the leg started (estimate and truth), the localisation error and its 
 nearest true obstacle and where the robot had mapped it, and the chosen spline's nominal gap.
 
     python benchmarks/exploration_collision.py POLICY_OR_hand [--planner frontier]
-        [--worlds 50 | --world W ...] [--no-screen | --screen-path nominal]
+        [--worlds 50 | --world W ...] [--no-screen | --screen-path nominal] [--plot PNG]
 
 ``--worlds N``: the first N worlds; ``--world W`` (repeatable): those worlds only.
 ``--no-screen`` turns ``explore.screen_actions`` off: the behaviour before action screening;
-``--screen-path nominal`` screens the spline curve instead of the driven path.
+``--screen-path nominal`` screens the spline curve instead of the driven path.  ``--plot``
+draws the first four colliding legs: the true and the mapped discs, the chosen spline as a
+curve and as the follower drives it in the filter's noiseless model, and the true and
+estimated paths.
 """
 
 from __future__ import annotations
@@ -72,6 +75,40 @@ def describe(cfg, run, leg: int, driven: dict) -> str:
     return "\n".join(lines)
 
 
+def plot_legs(cfg, legs: list, path) -> None:
+    """The colliding legs ``legs`` ((world, run, leg, driven path) each), side by side."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from slampilot.exploration.screening import nominal_splines
+    from slampilot.plots import save_figure
+
+    params = ActionSet.from_config(cfg.actions).params
+    fig, axes = plt.subplots(1, len(legs), figsize=(5.0 * len(legs), 5.0), squeeze=False)
+    for ax, (w, run, leg, drove) in zip(axes[0], legs):
+        f, t = run.frames[leg], run.timeline[leg]
+        a, b = f.start_estimate, np.array(t["waypoint"])
+        centre = f.true_path[0, :2]
+        for x, y, r in run.scenarios.obstacles[0]:
+            ax.add_patch(Circle((x, y), r, facecolor="0.8", edgecolor="0.4", hatch="//"))
+        for x, y, r in f.known_obstacles:
+            ax.add_patch(Circle((x, y), r, fill=False, edgecolor="k", linestyle="--"))
+        if t["action"] >= 0:
+            curve = nominal_splines(a, b, params[[t["action"]]])[0]
+            ax.plot(*curve.T, color="tab:green", label=f"spline {t['action']} as a curve")
+        ax.plot(*drove[0].T, color="tab:orange", linewidth=4, alpha=0.6,
+                label="as driven in the filter's model")
+        ax.plot(*f.true_path[:, :2].T, color="k", label="true path")
+        ax.plot(*f.est_path[:, :2].T, color="tab:blue", linestyle="--", label="estimated path")
+        ax.plot(*b, "r*", markersize=10, label="waypoint")
+        ax.set_xlim(centre[0] - 4.0, centre[0] + 4.0)
+        ax.set_ylim(centre[1] - 4.0, centre[1] + 4.0)
+        ax.set_aspect("equal")
+        ax.set_title(f"world {w}, leg {leg + 1}")
+        ax.legend(loc="lower left", fontsize=7)
+    save_figure(fig, path)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("controller", help="hand, or a policy file")
@@ -81,6 +118,7 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=150.0)
     ap.add_argument("--no-screen", action="store_true")
     ap.add_argument("--screen-path", choices=("driven", "nominal"), default="driven")
+    ap.add_argument("--plot", help="draw the first four colliding legs here")
     args = ap.parse_args(argv)
     cfg = load_config(ROOT / "configs" / "explore.toml")
     cfg = cfg.replace(explore={"screen_actions": not args.no_screen,
@@ -88,6 +126,7 @@ def main(argv=None) -> int:
     spec = args.controller if args.controller == "hand" else f"policy:{args.controller}"
     worlds = args.world or range(args.worlds)
     total = legs = 0
+    drawn = []
     for w in worlds:
         driven = {}
 
@@ -110,7 +149,12 @@ def main(argv=None) -> int:
             if t["collided"]:
                 total += 1
                 sys.stdout.write(f"world {w}, {describe(cfg, run, leg, driven)}\n")
+                if len(drawn) < 4:
+                    drawn.append((w, run, leg, driven[leg]))
     sys.stdout.write(f"{total} collisions in {legs} legs\n")
+    if args.plot and drawn:
+        plot_legs(cfg, drawn, args.plot)
+        sys.stdout.write(f"wrote {args.plot}\n")
     return 0
 
 
