@@ -860,16 +860,23 @@ def render_arena_exploration(ex: dict, a) -> None:
         jumps = [c for c in far if c["largest_step_change_m"] >= 1.0]
         near = [c for c in legs if c["error_start_m"] < 0.9]
         a("")
+        near_at = (f" (at {_span([c['error_start_m'] for c in near])} m; "
+                   f"{_span([c['error_end_m'] for c in near])} m at the collision)"
+                   if near else "")
+        if far:
+            where = (f"{len(far)} of the {len(legs)} colliding legs start with the estimate "
+                     + _span([c["error_start_m"] for c in far]) + " m from the truth"
+                     + (f", and on {len(jumps)} of those a re-observation moves the estimate "
+                        f"by {min(c['largest_step_change_m'] for c in jumps):.1f} to "
+                        f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step "
+                        "during the leg" if jumps else "")
+                     + f"; {len(near)} start within 0.9 m of it" + near_at)
+        else:
+            where = ("the colliding leg starts" if len(legs) == 1
+                     else f"all {len(legs)} colliding legs start") + (
+                " with the estimate within 0.9 m of the truth" + near_at)
         a(f"Where the collisions come from ({counts} for the pairs in the table's order), each "
-          "colliding world explored again with its legs recorded: "
-          f"{len(far)} of the {len(legs)} colliding legs start with the estimate "
-          + (_span([c["error_start_m"] for c in far]) + " m from the truth" if far else "-")
-          + (f", and on {len(jumps)} of those a re-observation moves the estimate by "
-             f"{min(c['largest_step_change_m'] for c in jumps):.1f} to "
-             f"{max(c['largest_step_change_m'] for c in jumps):.1f} m in one step during the "
-             "leg" if jumps else "")
-          + f"; {len(near)} start within 0.9 m of it"
-          + (f" (at {_span([c['error_start_m'] for c in near])} m)" if near else "")
+          "colliding world explored again with its legs recorded: " + where
           + ". In the worlds where a pair collides its final true squared pose error has a "
           "median of "
           + ", ".join(f"{v['median_error_sq_with']:.2f}" for v in cw.values() if v["worlds"])
