@@ -27,6 +27,7 @@ import math
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +40,8 @@ from slampilot.evaluation.statistics import wilson_interval
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
 from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
-from slampilot.realdata.noisefit import SPEC_DEFAULTS, heldout_check, innovations, nis_band
+from slampilot.realdata.noisefit import (SPEC_DEFAULTS, heldout_check, innovations,
+                                         loglik_terms, nis_band)
 from slampilot.realdata.replay import replay_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,6 +106,192 @@ def map_errors(fit: dict) -> dict:
         out[name] = {"median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
                      "outliers": r.outliers}
     return out
+
+
+#: Why the fitted motion noise maps worse: the map replayed with the fitted noise while one
+#: thing changes: the measured ranges scaled (a camera whose ranges are off by a factor), the
+#: odometry's forward and turn rates scaled (its own scale errors, ``OdometryModel``'s
+#: biases), or the fitted motion noise scaled.
+RANGE_SCALES = (0.96, 0.98, 1.0, 1.02, 1.04, 1.06)
+ODOMETRY_BIASES = (-0.05, 0.05)
+MOTION_SCALES = (0.1, 0.2, 0.5, 1.0, 2.0)
+
+
+def map_sensitivity(fit: dict) -> dict:
+    """Median map error and mean NIS of the replay with the fitted noise (per ``RANGE_SCALES``
+    of the measured ranges, ``ODOMETRY_BIASES`` of each odometry rate, ``MOTION_SCALES`` of
+    the motion noise), and the fitted part's innovation log-likelihood of the log's readings
+    with the ranges read as scaled (relative to the log's own ranges; alone, and with the
+    odometry's forward rate scaled with them): does the likelihood see a range scale the map
+    asks for?"""
+    log = load_robot(DATA, fit["robot"])
+    v, step = fit["values"], fit["step_s"]
+
+    def replay(k=1.0, trans_bias=0.0, rot_bias=0.0, scale=1.0):
+        lg = replace(log, meas_range=log.meas_range * scale) if scale != 1.0 else log
+        om = OdometryModel(v["trans"] * k, v["rot"] * k, v["trans_from_rot"] * k,
+                           v["rot_from_trans"] * k, trans_bias, rot_bias)
+        r = replay_log(lg, om, v["range_std"], v["bearing_std"], noise_step=step)
+        return {"median_error_m": r.median_error_m, "mean_nis": r.mean_nis}
+
+    def loglik(scale, forward=1.0):
+        odo = log.odometry.copy()
+        odo[:, 1] *= forward
+        lg = replace(log, meas_range=log.meas_range * scale, odometry=odo)
+        rec = innovations(lg, v, step, fit["fit_until"])
+        # The likelihood of the readings as recorded: the density of a reading scaled by
+        # ``scale`` carries the change of variables, log(scale) per range in an update.
+        return float(loglik_terms(rec).sum() + len(rec) * math.log(scale))
+
+    ll = {sc: loglik(sc) for sc in RANGE_SCALES}
+    # The ranges and the odometry's forward rate scaled together: the whole log at another
+    # size, which the innovations can tell from the log's own only through the noise terms.
+    both = {sc: loglik(sc, sc) for sc in RANGE_SCALES}
+    return {
+        "range_scale": [{"scale": sc, **replay(scale=sc), "loglik_fitted_part": ll[sc] - ll[1.0],
+                         "loglik_with_odometry_scaled": both[sc] - both[1.0],
+                         "small_motion_noise": replay(k=MOTION_SCALES[0], scale=sc)}
+                        for sc in RANGE_SCALES],
+        "odometry_bias": [{"trans_bias": b, **replay(trans_bias=b)} for b in ODOMETRY_BIASES]
+        + [{"rot_bias": b, **replay(rot_bias=b)} for b in ODOMETRY_BIASES],
+        "motion_scale": [{"scale": k, **replay(k=k)} for k in MOTION_SCALES]}
+
+
+def sens_section(a, fits: list, res: dict) -> None:
+    """The doc's paragraph on what moves the fitted filter's map (:func:`map_sensitivity`)."""
+    sens = {f["robot"]: res["per_robot"][f["robot"]]["sensitivity"] for f in fits}
+    spec = {f["robot"]: res["per_robot"][f["robot"]]["map"]["spec"]["median_error_m"]
+            for f in fits}
+    a("What moves the fitted filter's map: the same replay with the fitted noise while the "
+      "measured ranges are scaled by a factor (a camera whose ranges are off by a few percent), "
+      "and the fitted part's innovation log-likelihood of the readings at each factor, "
+      "relative to the log's own ranges (median per-landmark error, m; mean NIS; "
+      "log-likelihood, explained below):")
+    a("")
+    a("| robot | " + " | ".join(f"ranges x {r['scale']:g}" for r in sens[fits[0]["robot"]]
+                                ["range_scale"]) + " | SPEC's defaults |")
+    a("| --- |" + " --- |" * (len(RANGE_SCALES) + 1))
+    best = {}
+    for f in fits:
+        rows = sens[f["robot"]]["range_scale"]
+        best[f["robot"]] = min(rows, key=lambda r: r["median_error_m"])
+        a(f"| {f['robot']} | " + " | ".join(
+            f"{r['median_error_m']:.3f} ({r['mean_nis']:.2f}; {r['loglik_fitted_part']:+.0f})"
+            for r in rows) + f" | {spec[f['robot']]:.3f} |")
+    a("")
+    a("The odometry's own scale (its forward and turn rates x 0.95 and x 1.05, "
+      "`OdometryModel`'s biases) and the motion noise's size (x " + ", ".join(
+          f"{k:g}" for k in MOTION_SCALES) + ") with the log's ranges:")
+    a("")
+    a("| robot | " + " | ".join(
+        (f"forward x {1 + r['trans_bias']:g}" if "trans_bias" in r
+         else f"turn x {1 + r['rot_bias']:g}") for r in sens[fits[0]["robot"]]["odometry_bias"])
+      + " | " + " | ".join(f"motion noise x {r['scale']:g}"
+                           for r in sens[fits[0]["robot"]]["motion_scale"]) + " |")
+    a("| --- |" + " --- |" * (2 * len(ODOMETRY_BIASES) + len(MOTION_SCALES)))
+    odo_change = []
+    for f in fits:
+        sv = sens[f["robot"]]
+        base = next(r for r in sv["range_scale"] if r["scale"] == 1.0)["median_error_m"]
+        odo_change += [abs(r["median_error_m"] - base) for r in sv["odometry_bias"]]
+        a(f"| {f['robot']} | " + " | ".join(
+            f"{r['median_error_m']:.3f} ({r['mean_nis']:.2f})"
+            for r in sv["odometry_bias"] + sv["motion_scale"]) + " |")
+    a("")
+    k0 = MOTION_SCALES[0]
+    a(f"The same range factors with the motion noise x {k0:g} (median error, m):")
+    a("")
+    a("| robot | " + " | ".join(f"ranges x {sc:g}" for sc in RANGE_SCALES) + " |")
+    a("| --- |" + " --- |" * len(RANGE_SCALES))
+    spread_small, nearer = [], []
+    for f in fits:
+        rows = sens[f["robot"]]["range_scale"]
+        errs = [r["small_motion_noise"]["median_error_m"] for r in rows]
+        spread_small.append(max(errs) - min(errs))
+        best_small = RANGE_SCALES[int(np.argmin(errs))]
+        if abs(best_small - 1.0) < abs(best[f["robot"]]["scale"] - 1.0):
+            nearer.append(f["robot"])
+        a(f"| {f['robot']} | " + " | ".join(f"{e:.3f}" for e in errs) + " |")
+    a("")
+    rows_all = [r for f in fits for r in sens[f["robot"]]["range_scale"]]
+    ll_span = max(abs(r["loglik_fitted_part"]) for r in rows_all)
+    ll_joint = max(abs(r["loglik_with_odometry_scaled"] - r["loglik_fitted_part"])
+                   for r in rows_all)
+    gains = [f["loglik_gain"] for f in fits]
+    moved = [f["robot"] for f in fits if best[f["robot"]]["scale"] != 1.0]
+    kept = [f["robot"] for f in fits if best[f["robot"]]["scale"] == 1.0]
+    beats = [f["robot"] for f in fits if best[f["robot"]]["median_error_m"] <= spec[f["robot"]]]
+    small_rows = [sens[f["robot"]]["motion_scale"][0] for f in fits]
+    falls = [f["robot"] for f, r in zip(fits, small_rows)
+             if r["median_error_m"] < res["per_robot"][f["robot"]]["map"]["fitted"][
+                 "median_error_m"]]
+
+    worse_than_spec = [f["robot"] for f in fits
+                       if res["per_robot"][f["robot"]]["map"]["fitted"]["median_error_m"]
+                       > spec[f["robot"]]]
+
+    def robots(rs):
+        if not rs:
+            return "no robot"
+        if len(rs) == len(fits):
+            return "every robot"
+        return ("robots " if len(rs) > 1 else "robot ") + ", ".join(map(str, rs))
+
+    a("On " + robots(moved) + " the fitted noise maps better with the ranges read larger ("
+      + "; ".join(f"robot {r}: x {best[r]['scale']:g}, {best[r]['median_error_m']:.3f} m "
+                  f"against {res['per_robot'][r]['map']['fitted']['median_error_m']:.3f}"
+                  if best[r]["scale"] > 1.0 else
+                  f"robot {r}: x {best[r]['scale']:g}, {best[r]['median_error_m']:.3f} m"
+                  for r in moved)
+      + ")" + (f", on {robots(kept)} at the log's own ranges" if kept else "")
+      + f"; at its best factor it maps as well as SPEC's defaults or better on {len(beats)} "
+      f"of the {len(fits)} robots. 5% on the odometry's forward or turn rate moves the fitted "
+      f"noise's map by at most {max(odo_change):.3f} m: at that motion noise the map's "
+      "geometry comes from the measurements, and its size from the measured ranges. With the "
+      f"motion noise x {k0:g} the range factors still move the map error by up to "
+      f"{max(spread_small):.3f} m on a robot, its best factor is nearer 1 on "
+      f"{robots(nearer)}, and at the log's own ranges it maps better than the fitted noise on "
+      f"{robots(falls)}, with a mean NIS of "
+      f"{min(r['mean_nis'] for r in small_rows):.1f} to "
+      f"{max(r['mean_nis'] for r in small_rows):.1f}, as if the odometry's geometry, which a "
+      "small motion noise weighs more, held the map part of the way against the ranges' "
+      "scale. " + gap_sentence(worse_than_spec, best, spec, res)
+      + " The innovation likelihood cannot find that scale: the log-likelihood of the readings "
+      "as recorded (with the change of variables, log of the factor per range read) moves by "
+      f"at most {ll_span:.0f} over these factors, against the {min(gains):.0f} to "
+      f"{max(gains):.0f} the fit gains over SPEC's defaults, and by at most {ll_joint:.0f} "
+      "more with the odometry's forward rate scaled with the ranges: a reading scaled by a "
+      "factor has its error scaled by it, which the innovations cannot tell from the log's "
+      "own. Setting the scale takes a known length, such as the landmarks' ground truth, "
+      "which a fit from the robot's own logs does not have.")
+    a("")
+
+
+def gap_sentence(worse: list, best: dict, spec: dict, res: dict) -> str:
+    """How much of each robot's gap to SPEC's map (``worse``: the robots whose fitted map is
+    the worse) the best range factor closes: all of it, part of it, or none."""
+    whole = [r for r in worse if best[r]["median_error_m"] <= spec[r]]
+    part = [r for r in worse if r not in whole and best[r]["scale"] != 1.0]
+    none = [r for r in worse if best[r]["scale"] == 1.0]
+    def named(rs):
+        return ("robots " if len(rs) > 1 else "robot ") + ", ".join(map(str, rs))
+
+    said = []
+    if whole:
+        said.append("on " + named(whole) + " the range scale accounts for "
+                    "the whole gap to SPEC's map (the best factor maps as well or better)")
+    if part:
+        said.append("on " + named(part) + " for part of it ("
+                    + "; ".join(f"{best[r]['median_error_m']:.3f} m at its best factor against "
+                                f"{spec[r]:.3f}" for r in part) + ")")
+    if none:
+        said.append("on " + named(none) + " for none of it (a factor "
+                    "of 1 maps best there, and the fitted map stays worse than SPEC's for a "
+                    "reason these replays do not show)")
+    if not said:
+        return "The fitted noise maps no worse than SPEC's defaults on any robot."
+    text = "Of the robots whose fitted noise maps worse than SPEC's defaults, " + "; ".join(said)
+    return text + "."
 
 
 def wrong_noise(fit: dict) -> dict:
@@ -231,7 +419,8 @@ def main() -> int:
         old = json.loads(RESULTS.read_text())
         t0 = time.perf_counter()
         old["per_robot"] = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
-                                         "innovations": innovation_shape(f)}
+                                         "innovations": innovation_shape(f),
+                                         "sensitivity": map_sensitivity(f)}
                             for f in old["fits"]}
         sys.stderr.write(f"step 2 redone in {time.perf_counter() - t0:.0f} s\n")
         old = repo_relative(old)
@@ -262,7 +451,8 @@ def main() -> int:
         fits = json.loads(fits_json.read_text())["fits"]
         # 2. Held-out NIS with badly wrong noise, and the map errors.
         per_robot = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
-                                  "innovations": innovation_shape(f)} for f in fits}
+                                  "innovations": innovation_shape(f),
+                                  "sensitivity": map_sensitivity(f)} for f in fits}
 
     # 3. The worked example.
     frag = work / "robot1_noise_dt05.toml"
@@ -595,9 +785,10 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
           f"fitted motion noise with SPEC's sensor noise maps about as badly as the whole fit. "
           f"The likelihood fit raises the motion noise to several times SPEC's per step, where "
           f"the mean NIS comes near 2. So on these logs honest uncertainty "
-          f"and the most accurate map ask for different motion noise. Why the larger motion "
-          f"noise maps worse is not measured here.")
+          f"and the most accurate map ask for different motion noise.")
         a("")
+    if all("sensitivity" in res["per_robot"][f["robot"]] for f in fits):
+        sens_section(a, fits, res)
     a("## 2. Train a policy for the robot")
     a("")
     a("The simulated world is shaped like the MRCLAM room: a square of the room's area "
