@@ -176,34 +176,6 @@ class OracleController(Controller):
             values[lo:hi] = v.reshape(n, C)
             failed[lo:hi] = res.failed.reshape(n, C)
         return values, failed, cand
-        waypoints = np.asarray(waypoints, dtype=np.float64).reshape(B, 2)
-        # The oracle's world: its own map, unseen landmarks out of reach.
-        lm_all = state.landmark_estimates()
-        lm_all = np.where(np.isnan(lm_all), FAR_AWAY if unseen_at is None else unseen_at,
-                          lm_all)
-        # Zero noise: streams of length one suffice (the kernel reads them modulo their length).
-        eps_motion = np.zeros((1, 1, 1, 2))
-        eps_meas = np.zeros((1, 1, 1, N, 2))
-        per_call = max(1, self.max_bytes // max(1, C * D * D * 8))
-        for lo in range(0, B, per_call):
-            hi = min(B, lo + per_call)
-            n = hi - lo
-            rep = np.repeat(np.arange(lo, hi), C)
-            cs = state.take(rep)  # copies
-            cs.true_pose = cs.mu[:, :3].copy()  # never a view of mu (N = 0)
-            landmarks = np.ascontiguousarray(lm_all[lo:hi])
-            lm_index = np.repeat(np.arange(n, dtype=np.int64), C)
-            wps = np.ascontiguousarray(np.repeat(waypoints[lo:hi], C, axis=0))
-            actions = np.ascontiguousarray(np.tile(cand, n))
-            zeros = np.zeros(n * C, dtype=np.int64)
-            res, _ = sim.advance(cs, LegArrays(landmarks, lm_index, wps, actions, eps_motion,
-                                               eps_meas, zeros, zeros))
-            v = pose_trace(cs.P)
-            if self.objective == "map_trace":
-                v = v + map_trace(cs.P)
-            values[lo:hi] = v.reshape(n, C)
-            failed[lo:hi] = res.failed.reshape(n, C)
-        return values, failed, cand
 
     @staticmethod
     def pick(values: np.ndarray, failed: np.ndarray, candidates: np.ndarray) -> np.ndarray:
