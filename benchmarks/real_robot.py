@@ -114,6 +114,7 @@ def map_errors(fit: dict) -> dict:
 #: biases), or the fitted motion noise scaled.
 RANGE_SCALES = (0.96, 0.98, 1.0, 1.02, 1.04, 1.06)
 ODOMETRY_BIASES = (-0.05, 0.05)
+BEARING_OFFSETS = (-0.04, 0.04)  # rad, added to every measured bearing (a camera turned)
 MOTION_SCALES = (0.1, 0.2, 0.5, 1.0, 2.0)
 
 
@@ -127,8 +128,9 @@ def map_sensitivity(fit: dict) -> dict:
     log = load_robot(DATA, fit["robot"])
     v, step = fit["values"], fit["step_s"]
 
-    def replay(k=1.0, trans_bias=0.0, rot_bias=0.0, scale=1.0):
-        lg = replace(log, meas_range=log.meas_range * scale) if scale != 1.0 else log
+    def replay(k=1.0, trans_bias=0.0, rot_bias=0.0, scale=1.0, bearing=0.0):
+        lg = replace(log, meas_range=log.meas_range * scale,
+                     meas_bearing=log.meas_bearing + bearing) if scale != 1.0 or bearing else log
         om = OdometryModel(v["trans"] * k, v["rot"] * k, v["trans_from_rot"] * k,
                            v["rot_from_trans"] * k, trans_bias, rot_bias)
         r = replay_log(lg, om, v["range_std"], v["bearing_std"], noise_step=step)
@@ -153,7 +155,8 @@ def map_sensitivity(fit: dict) -> dict:
                          "small_motion_noise": replay(k=MOTION_SCALES[0], scale=sc)}
                         for sc in RANGE_SCALES],
         "odometry_bias": [{"trans_bias": b, **replay(trans_bias=b)} for b in ODOMETRY_BIASES]
-        + [{"rot_bias": b, **replay(rot_bias=b)} for b in ODOMETRY_BIASES],
+        + [{"rot_bias": b, **replay(rot_bias=b)} for b in ODOMETRY_BIASES]
+        + [{"bearing_offset": b, **replay(bearing=b)} for b in BEARING_OFFSETS],
         "motion_scale": [{"scale": k, **replay(k=k)} for k in MOTION_SCALES]}
 
 
@@ -180,20 +183,30 @@ def sens_section(a, fits: list, res: dict) -> None:
             for r in rows) + f" | {spec[f['robot']]:.3f} |")
     a("")
     a("The odometry's own scale (its forward and turn rates x 0.95 and x 1.05, "
-      "`OdometryModel`'s biases) and the motion noise's size (x " + ", ".join(
-          f"{k:g}" for k in MOTION_SCALES) + ") with the log's ranges:")
+      "`OdometryModel`'s biases), a camera turned on the robot (every bearing "
+      + " and ".join(f"{b:+g}" for b in BEARING_OFFSETS) + " rad) and the motion noise's size "
+      "(x " + ", ".join(f"{k:g}" for k in MOTION_SCALES) + ") with the log's ranges:")
     a("")
-    a("| robot | " + " | ".join(
-        (f"forward x {1 + r['trans_bias']:g}" if "trans_bias" in r
-         else f"turn x {1 + r['rot_bias']:g}") for r in sens[fits[0]["robot"]]["odometry_bias"])
+
+    def head(r):
+        if "trans_bias" in r:
+            return f"forward x {1 + r['trans_bias']:g}"
+        if "rot_bias" in r:
+            return f"turn x {1 + r['rot_bias']:g}"
+        return f"bearing {r['bearing_offset']:+g} rad"
+
+    a("| robot | " + " | ".join(head(r) for r in sens[fits[0]["robot"]]["odometry_bias"])
       + " | " + " | ".join(f"motion noise x {r['scale']:g}"
                            for r in sens[fits[0]["robot"]]["motion_scale"]) + " |")
-    a("| --- |" + " --- |" * (2 * len(ODOMETRY_BIASES) + len(MOTION_SCALES)))
-    odo_change = []
+    a("| --- |" + " --- |" * (2 * len(ODOMETRY_BIASES) + len(BEARING_OFFSETS)
+                              + len(MOTION_SCALES)))
+    odo_change, bearing_change = [], []
     for f in fits:
         sv = sens[f["robot"]]
         base = next(r for r in sv["range_scale"] if r["scale"] == 1.0)["median_error_m"]
-        odo_change += [abs(r["median_error_m"] - base) for r in sv["odometry_bias"]]
+        for r in sv["odometry_bias"]:
+            (bearing_change if "bearing_offset" in r else odo_change).append(
+                abs(r["median_error_m"] - base))
         a(f"| {f['robot']} | " + " | ".join(
             f"{r['median_error_m']:.3f} ({r['mean_nis']:.2f})"
             for r in sv["odometry_bias"] + sv["motion_scale"]) + " |")
@@ -247,7 +260,10 @@ def sens_section(a, fits: list, res: dict) -> None:
       + f"; at its best factor it maps as well as SPEC's defaults or better on {len(beats)} "
       f"of the {len(fits)} robots. 5% on the odometry's forward or turn rate moves the fitted "
       f"noise's map by at most {max(odo_change):.3f} m: at that motion noise the map's "
-      "geometry comes from the measurements, and its size from the measured ranges. With the "
+      "geometry comes from the measurements, and its size from the measured ranges; a turned "
+      f"camera ({max(abs(b) for b in BEARING_OFFSETS):g} rad) moves it by at most "
+      f"{max(bearing_change):.3f} m. "
+      "With the "
       f"motion noise x {k0:g} the range factors still move the map error by up to "
       f"{max(spread_small):.3f} m on a robot, its best factor is nearer 1 on "
       f"{robots(nearer)}, and at the log's own ranges it maps better than the fitted noise on "
