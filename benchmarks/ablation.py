@@ -365,4 +365,6 @@ def report(res: dict) -> str:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from _script import run_script
+
+    run_script(main)

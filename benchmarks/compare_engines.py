@@ -194,4 +194,6 @@ def run(args, horizons) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from _script import run_script
+
+    run_script(main)

@@ -25,6 +25,9 @@ from pathlib import Path
 
 from compare_engines import base_worktree  # noqa: E402 - the scripts' folder is on the path
 
+from slampilot.errors import SlampilotError
+from slampilot.fileio import atomic_write_json, check_outputs
+
 REPO = Path(__file__).resolve().parents[1]
 FLOORS = {"open": [], "office": [f"obstacles.file={REPO / 'configs' / 'office.obstacles'}"]}
 
@@ -81,6 +84,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.rounds < 1 or args.worlds < 1:
         sys.exit("--rounds and --worlds must be >= 1")
+    # Before the minutes of exploring: the figures must not land on an input.
+    policy = args.controller.partition(":")[2] if args.controller.startswith("policy:") else None
+    check_outputs({"json": args.json}, {"the policy": policy})
     out = {"base": args.base, "rounds": args.rounds, "worlds": args.worlds, "set": args.set,
            "controller": args.controller, "floors": {}}
     with tempfile.TemporaryDirectory() as tmp:
@@ -112,7 +118,7 @@ def main(argv=None) -> int:
                       f"{row['this_engine_s']:.3f} s; results "
                       f"{'identical' if row['same_results'] else 'DIFFER'}")
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=1) + "\n")
+        atomic_write_json(args.json, out)
     return 0
 
 
@@ -123,3 +129,5 @@ if __name__ == "__main__":
         sys.exit(f"compare_explore: {' '.join(map(str, e.cmd[:3]))}...: failed\n{e.stderr}")
     except OSError as e:
         sys.exit(f"compare_explore: {e.filename or ''}: {e.strerror or e}")
+    except SlampilotError as e:
+        sys.exit(f"compare_explore: {e}")

@@ -58,4 +58,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from _script import run_script
+
+    run_script(main)

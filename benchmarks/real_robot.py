@@ -1107,4 +1107,6 @@ def render_arena_exploration(ex: dict, a) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from _script import run_script
+
+    run_script(main)

@@ -147,4 +147,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from _script import run_script
+
+    run_script(main)

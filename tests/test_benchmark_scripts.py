@@ -1,0 +1,77 @@
+"""The benchmark scripts end on an OS error or a refused value with one line and status 1, not a
+traceback: each runs its ``main`` through ``benchmarks/_script.py``'s ``run_script``."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+#: Scripts with their own handler around main, or no main (top-level probes that only print).
+OWN_HANDLER = {"compare_explore.py", "fig3b_knowledge_ceiling.py"}
+NO_MAIN = {"fig3b_ceiling_hand_nees.py", "fig3b_map_losses.py"}
+
+
+@pytest.fixture(scope="module")
+def script_module():
+    path = BENCH / "_script.py"
+    if not path.is_file():
+        pytest.skip("benchmarks/ is not beside the tests (not a repository checkout)")
+    spec = importlib.util.spec_from_file_location("slampilot_bench_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_every_script_with_a_main_runs_it_through_the_handler(script_module):
+    scripts = [p for p in sorted(BENCH.glob("*.py")) if not p.name.startswith("_")]
+    assert len(scripts) >= 25
+    for p in scripts:
+        text = p.read_text()
+        if p.name in NO_MAIN:
+            assert "def main" not in text, p.name
+            continue
+        tail = text[text.index('if __name__ == "__main__":'):]
+        if p.name in OWN_HANDLER:
+            assert re.search(r"except (OSError|SlampilotError)", tail), p.name
+        else:
+            assert "run_script(main)" in tail, p.name
+
+
+def test_run_script_turns_errors_into_one_line(script_module, tmp_path, capsys):
+    from slampilot.errors import SlampilotError
+
+    def missing():
+        open(tmp_path / "no" / "such.json")
+
+    def refused():
+        raise SlampilotError("config: world.size must be > 0")
+
+    for main, text in ((missing, "such.json: No such file or directory"),
+                       (refused, "world.size must be > 0")):
+        with pytest.raises(SystemExit) as e:
+            script_module.run_script(main)
+        assert isinstance(e.value.code, str) and text in e.value.code
+        assert "\n" not in e.value.code
+    for ret, code in ((None, 0), (3, 3), ({"results": 1}, 0)):
+        with pytest.raises(SystemExit) as e:
+            script_module.run_script(lambda: ret)
+        assert e.value.code == code
+
+
+def test_a_script_that_cannot_write_its_results_exits_with_one_line(tmp_path):
+    if not (BENCH / "compare_engines.py").is_file():
+        pytest.skip("benchmarks/ is not beside the tests")
+    out = tmp_path / "missing-folder" / "x.json"
+    # micro_ops.py times a few compiled operations (seconds), then writes its --json.
+    res = subprocess.run([sys.executable, str(BENCH / "micro_ops.py"), "--json", str(out)],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode != 0
+    assert "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [
+        f"micro_ops.py: {out}: No such file or directory"], res.stderr
