@@ -27,7 +27,6 @@ import cProfile
 import json
 import os
 import pstats
-import sys
 import time
 
 import numpy as np

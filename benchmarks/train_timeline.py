@@ -15,7 +15,6 @@ import time
 T0 = time.perf_counter()
 
 import argparse  # noqa: E402
-import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
