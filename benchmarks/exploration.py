@@ -209,7 +209,7 @@ def findings(res: dict, exits: dict, unscreened: dict | None = None) -> list[str
         ef = p["corridor_exit_fraction"]
         ok = (ef["value"] or 0) <= 0.01 and p["collisions_total"] == 0
         out.append(f"- Corridor policy with {planner}: corridor exits {p['corridor_exits_total']} "
-                   f"of {p['legs_total']} legs ({100 * (ef['value'] or 0):.1f}%), collisions "
+                   f"of {p['legs_total']} legs ({100 * (ef['value'] or 0):.2f}%), collisions "
                    f"{p['collisions_total']}. " + ("**Holds** (<= 1%, none)." if ok else
                                                    "**Does not hold** in full."))
     pl = pairs["frontier+policy:plain"]
@@ -962,18 +962,22 @@ def views_section(v: dict) -> list[str]:
                         if c["pair"] != "frontier+hand")
             + ". `python benchmarks/exploration_collision.py out/exploration/corridor.policy "
             "--screen-path nominal --world W` prints each such leg with the chosen spline's gap "
-            "as a curve and as driven; in open world 38 (leg 11) the robot stood 0.8 m from a "
-            "mapped disc with its waypoint 160 degrees off its heading, the spline kept 0.58 m "
-            "from the disc as a curve and its driven loop entered it "
-            "(`tests/exploration/test_screening.py` replays that leg; the figure is "
-            "`python benchmarks/exploration_collision.py out/exploration/corridor.policy "
-            "--world 38 --screen-path nominal --plot docs/images/screening_loop.png`). The "
-            "hand action is never screened, so its rows of the two columns agree."), "",
-            "![a spline's hairpin driven as a loop](images/screening_loop.png)", "",
-            "Hatched: the true disc; dashed circle: the disc as mapped; green: the chosen "
-            "spline as a curve; orange: the path the follower drives along it in the filter's "
-            "noiseless model (the default screen's path); black and blue: the true and the "
-            "estimated path of the leg, which collided.", ""]
+            "as a curve and as driven. The hand action is never screened, so its rows of the "
+            "two columns agree."), ""]
+        if any(c["world"] == 38 and c["leg"] == 11
+               for c in v["floors"]["open"][VARIANTS[-2][0]]["collisions"]):
+            lines += [
+                "In open world 38 (leg 11) the robot's start estimate stood 0.83 m from a mapped "
+                "disc with its waypoint 160 degrees off its heading; the spline kept 0.58 m "
+                "from the disc as a curve, and its driven loop entered it (-0.11 m; "
+                "`tests/exploration/test_screening.py` replays the leg, and `python "
+                "benchmarks/exploration_collision.py out/exploration/corridor.policy --world "
+                "38 --screen-path nominal --plot docs/images/screening_loop.png` draws it):",
+                "", "![a spline's hairpin driven as a loop](images/screening_loop.png)", "",
+                "Hatched: the true disc; dashed circle: the disc as mapped; green: the chosen "
+                "spline as a curve; orange: the path the follower drives along it in the "
+                "filter's noiseless model (the default screen's path); black and blue: the true "
+                "and the estimated path of the leg, which collided.", ""]
     cor = v["floors"]["open"][first]["pairs"].get("frontier+policy:corridor")
     if cor is not None and v["worlds"] > 50:
         first50 = [w for w in cor["collision_worlds"] if w < 50]

@@ -68,8 +68,10 @@ def describe(cfg, run, leg: int, driven: dict) -> str:
         path = driven.get(leg)
         drove = (float(polylines_clearance(mapped[j:j + 1], path[0][None], [path[1]])[0])
                  if path is not None else float("nan"))
+        start_gap = float(np.hypot(*(a[:2] - mapped[j, :2])) - mapped[j, 2])
         lines.append(f"  mapped at {np.round(mapped[j], 2).tolist()} (offset "
-                     f"{np.hypot(*(mapped[j, :2] - true_obs[i, :2])):.2f} m); the chosen "
+                     f"{np.hypot(*(mapped[j, :2] - true_obs[i, :2])):.2f} m; the start "
+                     f"estimate {start_gap:.2f} m from its edge); the chosen "
                      f"spline's gap to it {nominal:.2f} m as a curve, {drove:.2f} m as driven "
                      "in the filter's noiseless model (negative: through it)")
     return "\n".join(lines)
