@@ -22,28 +22,37 @@ from slampilot.sim.scenarios import sample_true_start, trial_seed
 SEED = 20060515  # figure 3's trials in `slampilot reproduce`
 K, J = 128, 16
 
-cfg = Config()
-sim = LegSimulator(cfg)
-sets = evaluation_scenarios(cfg, 300, 1, list(cfg.eval.landmarks), SEED)
-seed = SEED + 7 + KNOWLEDGE.index("first_look")  # the seed the script gives this ceiling
-values = []
-for trials in sets:
-    N = trials.landmarks.shape[1]
-    rep = trials.subset(np.repeat(np.arange(len(trials)), J))
-    for i in range(len(trials)):
-        rng = np.random.default_rng(trial_seed(seed, N, i))
-        seen = first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
-        for d in range(K + J):  # the same draws, in the same order, as the ceiling's
-            em = rng.standard_normal(rep.eps_motion.shape[1:])
-            ez = rng.standard_normal(rep.eps_meas.shape[1:])
-            start = sample_true_start(rng, trials.start[i], cfg.mdp.initial_pose_std)
-            if d < K:
-                unseen_moved(cfg, rng, trials.start_true[i], trials.landmarks[i], seen)
-            else:
-                r = i * J + d - K
-                rep.eps_motion[r], rep.eps_meas[r], rep.start_true[r] = em, ez, start
-    values.append(drive(sim, HandController(), rep).pose_nees)
-v = np.sort(np.concatenate(values))
-print(f"hand's pose NEES over {v.size} judging draws: mean {v.mean():.2f}, median "
-      f"{np.median(v):.2f}, largest {', '.join(f'{x:.0f}' for x in v[-5:][::-1])}; mean "
-      f"without the five largest {v[:-5].mean():.2f}")
+
+def main() -> int:
+    cfg = Config()
+    sim = LegSimulator(cfg)
+    sets = evaluation_scenarios(cfg, 300, 1, list(cfg.eval.landmarks), SEED)
+    seed = SEED + 7 + KNOWLEDGE.index("first_look")  # the seed the script gives this ceiling
+    values = []
+    for trials in sets:
+        N = trials.landmarks.shape[1]
+        rep = trials.subset(np.repeat(np.arange(len(trials)), J))
+        for i in range(len(trials)):
+            rng = np.random.default_rng(trial_seed(seed, N, i))
+            seen = first_look_sees(cfg, trials.start_true[i], trials.landmarks[i])
+            for d in range(K + J):  # the same draws, in the same order, as the ceiling's
+                em = rng.standard_normal(rep.eps_motion.shape[1:])
+                ez = rng.standard_normal(rep.eps_meas.shape[1:])
+                start = sample_true_start(rng, trials.start[i], cfg.mdp.initial_pose_std)
+                if d < K:
+                    unseen_moved(cfg, rng, trials.start_true[i], trials.landmarks[i], seen)
+                else:
+                    r = i * J + d - K
+                    rep.eps_motion[r], rep.eps_meas[r], rep.start_true[r] = em, ez, start
+        values.append(drive(sim, HandController(), rep).pose_nees)
+    v = np.sort(np.concatenate(values))
+    print(f"hand's pose NEES over {v.size} judging draws: mean {v.mean():.2f}, median "
+          f"{np.median(v):.2f}, largest {', '.join(f'{x:.0f}' for x in v[-5:][::-1])}; mean "
+          f"without the five largest {v[:-5].mean():.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    from _script import run_script
+
+    run_script(main)

@@ -16,23 +16,32 @@ from slampilot.controllers import PolicyController
 from slampilot.controllers import HandController, drive
 from slampilot.sim import LegSimulator, Scenarios
 
-path = sys.argv[1] if len(sys.argv) > 1 else "docs/reproduction/policies/one_step.policy"
-pol = Policy.load(path)
-sim = LegSimulator(pol.config)
-lost = fewer = same = same_pose = n = 0
-for N in (5, 10, 15, 20, 25, 30):
-    sc = Scenarios.sample(pol.config, 20060515, 50, legs=1, n_landmarks=N)
-    learned = drive(sim, PolicyController(pol), sc)
-    hand = drive(sim, HandController(), sc)
-    seen_l = (learned.state.slot_of >= 0).sum(axis=1)
-    seen_h = (hand.state.slot_of >= 0).sum(axis=1)
-    loss = learned.map_uncertainty >= hand.map_uncertainty
-    lost += int(loss.sum())
-    fewer += int((loss & (seen_l < seen_h)).sum())
-    as_many = loss & (seen_l == seen_h)
-    same += int(as_many.sum())
-    same_pose += int((as_many & (learned.pose_uncertainty >= hand.pose_uncertainty)).sum())
-    n += len(sc)
-print(f"learned not better on map uncertainty in {lost} of {n} trials; "
-      f"in {fewer} of those it saw fewer landmarks than hand, in {same} as many ({same_pose} of "
-      f"these also not better on pose uncertainty)")
+
+def main() -> int:
+    path = sys.argv[1] if len(sys.argv) > 1 else "docs/reproduction/policies/one_step.policy"
+    pol = Policy.load(path)
+    sim = LegSimulator(pol.config)
+    lost = fewer = same = same_pose = n = 0
+    for N in (5, 10, 15, 20, 25, 30):
+        sc = Scenarios.sample(pol.config, 20060515, 50, legs=1, n_landmarks=N)
+        learned = drive(sim, PolicyController(pol), sc)
+        hand = drive(sim, HandController(), sc)
+        seen_l = (learned.state.slot_of >= 0).sum(axis=1)
+        seen_h = (hand.state.slot_of >= 0).sum(axis=1)
+        loss = learned.map_uncertainty >= hand.map_uncertainty
+        lost += int(loss.sum())
+        fewer += int((loss & (seen_l < seen_h)).sum())
+        as_many = loss & (seen_l == seen_h)
+        same += int(as_many.sum())
+        same_pose += int((as_many & (learned.pose_uncertainty >= hand.pose_uncertainty)).sum())
+        n += len(sc)
+    print(f"learned not better on map uncertainty in {lost} of {n} trials; "
+          f"in {fewer} of those it saw fewer landmarks than hand, in {same} as many ({same_pose} of "
+          f"these also not better on pose uncertainty)")
+    return 0
+
+
+if __name__ == "__main__":
+    from _script import run_script
+
+    run_script(main)

@@ -12,9 +12,8 @@ from pathlib import Path
 import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
-#: Scripts with their own handler around main, or no main (top-level probes that only print).
+#: Scripts with their own handler around main.
 OWN_HANDLER = {"compare_explore.py", "fig3b_knowledge_ceiling.py"}
-NO_MAIN = {"fig3b_ceiling_hand_nees.py", "fig3b_map_losses.py"}
 
 
 @pytest.fixture(scope="module")
@@ -33,9 +32,6 @@ def test_every_script_with_a_main_runs_it_through_the_handler(script_module):
     assert len(scripts) >= 25
     for p in scripts:
         text = p.read_text()
-        if p.name in NO_MAIN:
-            assert "def main" not in text, p.name
-            continue
         tail = text[text.index('if __name__ == "__main__":'):]
         if p.name in OWN_HANDLER:
             assert re.search(r"except (OSError|SlampilotError)", tail), p.name
