@@ -226,6 +226,28 @@ def findings(res: dict, exits: dict, unscreened: dict | None = None) -> list[str
     return out
 
 
+def unscreened_sentence(unscreened: dict | None) -> str:
+    """Where the corridor policy collides without screening (the comparison's worlds), and the
+    first leg of world 20, which shows why a screen is needed at all."""
+    if not unscreened:
+        return ""
+    pair = "frontier+policy:corridor"
+    worlds = [i for i, c in enumerate(unscreened["per_world"][pair]["collisions"]) if c]
+    text = (f" Without screening the corridor policy collides in {len(worlds)} of the "
+            f"{unscreened['worlds']} worlds of the comparison"
+            + (f" ({', '.join(map(str, worlds))}; "
+               f"{unscreened['pairs'][pair]['collisions_total']} times, as it drives into what "
+               "it hit again: below)" if worlds else ""))
+    if 20 in worlds:
+        text += (". In world 20, on the first leg, the start pose lies 1.1 m from a disc "
+                 "(`obstacles.clearance`) and faces it, the waypoint is 95 degrees to its "
+                 "right, and the chosen spline runs through the mapped disc, as a curve and as "
+                 "driven, while the estimate is 0.04 m from the truth (`python benchmarks/"
+                 "exploration_collision.py out/exploration/corridor.policy --world 20 "
+                 "--no-screen` prints that leg)")
+    return text + "."
+
+
 def _pct(d: dict) -> str:
     lo, hi = d["ci95"]
     return f"{d['better']:.2f} [{lo:.2f}, {hi:.2f}]"
@@ -325,13 +347,8 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "(`explore.screen_actions`; the JSON counts `actions_screened`). Screening the spline "
         "curve instead (`explore.screen_path = \"nominal\"`, the behaviour before) misses "
         "the legs whose waypoint lies behind the robot: the spline doubles back in a hairpin "
-        "that the follower drives as a loop about 1 m wide (below). Without screening the "
-        "corridor policy collided once in the comparison (frontier, world 20, first leg): the "
-        "start pose lies 1 m from a disc (`obstacles.clearance`) and faces it, the waypoint "
-        "is far to its right, and the chosen spline's nominal path ran through the mapped "
-        "disc while the estimate was still accurate (`python benchmarks/"
-        "exploration_collision.py out/exploration/corridor.policy --world 20 --no-screen` "
-        "prints that leg).",
+        "that the follower drives as a loop about 1 m wide (below)." + unscreened_sentence(
+            unscreened),
         "- **Nearest frontier** (Yamauchi 1997, as ROS `explore_lite`): frontier cells (seen, "
         "free, next to unseen) grouped into 8-connected regions; the nearest frontier cell with "
         "a valid corridor.",
