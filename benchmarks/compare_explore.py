@@ -87,8 +87,12 @@ def main(argv=None) -> int:
     # Before the minutes of exploring: the figures must not land on an input.
     policy = args.controller.partition(":")[2] if args.controller.startswith("policy:") else None
     check_outputs({"json": args.json}, {"the policy": policy})
+    shown = args.controller
+    if policy is not None and Path(policy).resolve().is_relative_to(REPO):
+        # the figures name the policy as the repository sees it, not as this machine does
+        shown = "policy:" + Path(policy).resolve().relative_to(REPO).as_posix()
     out = {"base": args.base, "rounds": args.rounds, "worlds": args.worlds, "set": args.set,
-           "controller": args.controller, "floors": {}}
+           "controller": shown, "floors": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         with base_worktree(args.base, tmp / "base") as base:
