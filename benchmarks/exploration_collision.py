@@ -28,6 +28,8 @@ from slampilot.controllers import from_spec
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
 from slampilot.exploration.screening import driven_paths, screen_action, spline_gaps
+from slampilot.fileio import check_outputs
+from slampilot.plots import figure_format
 from slampilot.models.obstacles import polylines_clearance, segments_clearance
 from slampilot.models.splines import ActionSet
 
@@ -122,6 +124,10 @@ def main(argv=None) -> int:
     ap.add_argument("--screen-path", choices=("driven", "nominal"), default="driven")
     ap.add_argument("--plot", help="draw the first four colliding legs here")
     args = ap.parse_args(argv)
+    if args.plot:  # before the explorations: the figure must not land on the policy read
+        figure_format(args.plot)
+        check_outputs({"plot": args.plot},
+                      {"the policy": None if args.controller == "hand" else args.controller})
     cfg = load_config(ROOT / "configs" / "explore.toml")
     cfg = cfg.replace(explore={"screen_actions": not args.no_screen,
                                "screen_path": args.screen_path})

@@ -138,9 +138,15 @@ def jump_step(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, act
     leg on a copy of ``state`` (the same noise, so the leg itself drives the same steps up to
     there); None when no step does.  The estimate is what the robot knows: the leg is cut
     where the robot sees its own estimate jump, and the plan is made again from there."""
+    return _probe(sim, state, sc, leg, action, waypoint, threshold)[2]
+
+
+def _probe(sim, state, sc, leg, action, waypoint, threshold):
+    """Leg ``leg`` driven on a copy of the one-pair ``state``: ``(copy, outcome, step limit)``."""
     probe = state.take(np.zeros(1, dtype=np.int64))
-    out = sim.run(probe, sc, leg, action, record=True, waypoints=np.asarray(waypoint)[None])
-    return first_jump(out.path(0, "est"), threshold, sim.cfg.world.size)
+    out = sim.run(probe, sc, leg, action, record=True,
+                  waypoints=np.asarray(waypoint, dtype=float)[None])
+    return probe, out, first_jump(out.path(0, "est"), threshold, sim.cfg.world.size)
 
 
 def drive_leg(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, action,
@@ -154,9 +160,7 @@ def drive_leg(sim: LegSimulator, state: BatchState, sc: Scenarios, leg: int, act
     wp = np.asarray(waypoint, dtype=float)[None]
     if threshold <= 0.0:
         return sim.run(state, sc, leg, action, record=True, waypoints=wp), None
-    probe = state.take(np.zeros(1, dtype=np.int64))
-    out = sim.run(probe, sc, leg, action, record=True, waypoints=wp)
-    limit = first_jump(out.path(0, "est"), threshold, sim.cfg.world.size)
+    probe, out, limit = _probe(sim, state, sc, leg, action, waypoint, threshold)
     if limit is None:
         state.put(np.zeros(1, dtype=np.int64), probe)
         return out, None

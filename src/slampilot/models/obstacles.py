@@ -71,6 +71,16 @@ def inside_any_nb(discs, x, y):
 
 
 @njit(cache=True, inline="always")
+def closest_offset_nb(cx, cy, ux, uy, uu):
+    """The offset ``(dx, dy)`` of a point ``(cx, cy)`` from the closest point of the segment from
+    the origin to ``(ux, uy)`` (``uu = ux^2 + uy^2``): the one formula of every disc test here."""
+    t = 0.0
+    if uu > 0.0:
+        t = min(max((cx * ux + cy * uy) / uu, 0.0), 1.0)
+    return cx - t * ux, cy - t * uy
+
+
+@njit(cache=True, inline="always")
 def segment_blocked_nb(discs, ax, ay, bx, by):
     """True when the segment from ``(ax, ay)`` to ``(bx, by)`` passes strictly through one of
     ``discs`` (K, 3) (a segment that only touches a disc is not blocked)."""
@@ -78,13 +88,7 @@ def segment_blocked_nb(discs, ax, ay, bx, by):
     uy = by - ay
     uu = ux * ux + uy * uy
     for i in range(discs.shape[0]):
-        cx = discs[i, 0] - ax
-        cy = discs[i, 1] - ay
-        t = 0.0
-        if uu > 0.0:
-            t = min(max((cx * ux + cy * uy) / uu, 0.0), 1.0)
-        dx = cx - t * ux
-        dy = cy - t * uy
+        dx, dy = closest_offset_nb(discs[i, 0] - ax, discs[i, 1] - ay, ux, uy, uu)
         if dx * dx + dy * dy < discs[i, 2] * discs[i, 2]:
             return True
     return False
@@ -201,13 +205,7 @@ def _segments_blocked_nb(discs, a, b, out):
         uu = ux * ux + uy * uy
         blocked = False
         for k in range(discs.shape[0]):
-            rx = discs[k, 0] - ax
-            ry = discs[k, 1] - ay
-            t = 0.0
-            if uu > 0.0:
-                t = min(max((rx * ux + ry * uy) / uu, 0.0), 1.0)
-            dx = rx - t * ux
-            dy = ry - t * uy
+            dx, dy = closest_offset_nb(discs[k, 0] - ax, discs[k, 1] - ay, ux, uy, uu)
             r = discs[k, 2]
             q = dx * dx + dy * dy
             rr = r * r
