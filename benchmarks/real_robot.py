@@ -39,8 +39,8 @@ from slampilot.exploration.compare import world_seed
 from slampilot.evaluation.statistics import wilson_interval
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
-from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
-from slampilot.realdata.noisefit import (SPEC_DEFAULTS, heldout_check, innovations,
+from slampilot.realdata.mrclam import N_LANDMARKS, load_robot, with_latency
+from slampilot.realdata.noisefit import (SPEC_DEFAULTS, fit_noise, heldout_check, innovations,
                                          loglik_terms, nis_band)
 from slampilot.realdata.replay import replay_log
 
@@ -89,19 +89,24 @@ def map_errors(fit: dict) -> dict:
     log = load_robot(DATA, fit["robot"])
     out = {}
     fv = fit["values"]
+    lat = fit.get("latency_s", 0.0)
     # ... and the two halves swapped: which half of the fit moves the map?
     motion_fit_sensor_spec = {**fv, "range_std": SPEC_DEFAULTS["range_std"],
                               "bearing_std": SPEC_DEFAULTS["bearing_std"]}
     motion_spec_sensor_fit = {**SPEC_DEFAULTS, "range_std": fv["range_std"],
                               "bearing_std": fv["bearing_std"]}
-    for name, v, step in (("fitted", fv, fit["step_s"]),
-                          ("spec", SPEC_DEFAULTS, 0.2), ("replay_default", None, 0.0),
-                          ("motion_fitted_sensor_spec", motion_fit_sensor_spec, fit["step_s"]),
-                          ("motion_spec_sensor_fitted", motion_spec_sensor_fit, 0.2)):
+    # The fit's latency goes with every replay that uses a fitted half; SPEC's defaults have
+    # none (and once with it: does the latency alone move the map?).
+    for name, v, step, latency in (
+            ("fitted", fv, fit["step_s"], lat), ("spec", SPEC_DEFAULTS, 0.2, 0.0),
+            ("replay_default", None, 0.0, 0.0), ("spec_with_latency", SPEC_DEFAULTS, 0.2, lat),
+            ("motion_fitted_sensor_spec", motion_fit_sensor_spec, fit["step_s"], lat),
+            ("motion_spec_sensor_fitted", motion_spec_sensor_fit, 0.2, lat)):
         kw = {} if v is None else {
             "motion": OdometryModel(v["trans"], v["rot"], v["trans_from_rot"],
                                     v["rot_from_trans"]),
-            "range_std": v["range_std"], "bearing_std": v["bearing_std"], "noise_step": step}
+            "range_std": v["range_std"], "bearing_std": v["bearing_std"], "noise_step": step,
+            "latency": latency}
         r = replay_log(log, **kw)
         out[name] = {"median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
                      "outliers": r.outliers}
@@ -126,21 +131,21 @@ def map_sensitivity(fit: dict) -> dict:
     odometry's forward rate scaled with them): does the likelihood see a range scale the map
     asks for?"""
     log = load_robot(DATA, fit["robot"])
-    v, step = fit["values"], fit["step_s"]
+    v, step, lat = fit["values"], fit["step_s"], fit.get("latency_s", 0.0)
 
     def replay(k=1.0, trans_bias=0.0, rot_bias=0.0, scale=1.0, bearing=0.0):
         lg = replace(log, meas_range=log.meas_range * scale,
                      meas_bearing=log.meas_bearing + bearing) if scale != 1.0 or bearing else log
         om = OdometryModel(v["trans"] * k, v["rot"] * k, v["trans_from_rot"] * k,
                            v["rot_from_trans"] * k, trans_bias, rot_bias)
-        r = replay_log(lg, om, v["range_std"], v["bearing_std"], noise_step=step)
+        r = replay_log(lg, om, v["range_std"], v["bearing_std"], noise_step=step, latency=lat)
         return {"median_error_m": r.median_error_m, "mean_nis": r.mean_nis}
 
     def loglik(scale, forward=1.0):
         odo = log.odometry.copy()
         odo[:, 1] *= forward
         lg = replace(log, meas_range=log.meas_range * scale, odometry=odo)
-        rec = innovations(lg, v, step, fit["fit_until"])
+        rec = innovations(lg, v, step, fit["fit_until"], latency=lat)
         # The likelihood of the readings as recorded: the density of a reading scaled by
         # ``scale`` carries the change of variables, log(scale) per range in an update.
         return float(loglik_terms(rec).sum() + len(rec) * math.log(scale))
@@ -310,10 +315,58 @@ def gap_sentence(worse: list, best: dict, spec: dict, res: dict) -> str:
     return text + "."
 
 
+#: The latencies (s) tried in each tenth of a log, the fitted noise held.
+LATENCY_PROFILE = tuple(round(0.025 * i, 3) for i in range(25))
+
+
+def latency_check(fit: dict) -> dict:
+    """What the sensor's latency changes: the robot fitted again without one, against the fit
+    with it: the noise, the log-likelihood of the fitted part and of the held-out part (every
+    update, those while moving, those while standing still), the held-out mean NIS and the
+    map; and the best latency in each tenth of the log with the fitted noise held (a fixed
+    delay, or a clock that drifts?)."""
+    log = load_robot(DATA, fit["robot"])
+    step, lat = fit["step_s"], fit.get("latency_s", 0.0)
+    none = fit_noise(log, step=step, bootstrap=0, latency="none",
+                     kind=fit["filter_kind"]).summary()
+    odo = log.odometry
+
+    def parts(values, latency):
+        rec = innovations(log, values, step, latency=latency)
+        held = rec[:, 0] >= fit["fit_until"]
+        k = np.clip(np.searchsorted(odo[:, 0], rec[:, 0], side="right") - 1, 0, len(odo) - 1)
+        still = (np.abs(odo[k, 1]) < STILL_V) & (np.abs(odo[k, 2]) < STILL_W)
+        ll = loglik_terms(rec)
+        return {"held_out": float(ll[held].sum()),
+                "held_out_moving": float(ll[held & ~still].sum()),
+                "held_out_still": float(ll[held & still].sum()),
+                "held_out_mean_nis": float(rec[held, 1].mean()),
+                "held_out_moving_mean_nis": float(rec[held & ~still, 1].mean())}
+
+    v = none["values"]
+    r = replay_log(log, OdometryModel(v["trans"], v["rot"], v["trans_from_rot"],
+                                      v["rot_from_trans"]), v["range_std"], v["bearing_std"],
+                   noise_step=step)
+    t0, t1 = odo[0, 0], odo[-1, 0]
+    per_tenth = np.zeros((len(LATENCY_PROFILE), 10))
+    for i, x in enumerate(LATENCY_PROFILE):
+        rec = innovations(log, fit["values"], step, latency=x)
+        tenth = np.clip(((rec[:, 0] + x - t0) / (t1 - t0) * 10).astype(int), 0, 9)
+        per_tenth[i] = np.bincount(tenth, loglik_terms(rec), 10)
+    return {"latency_s": lat, "interval": fit.get("latency_interval"),
+            "test": fit.get("latency_test"),
+            "best_by_tenth": [LATENCY_PROFILE[i] for i in per_tenth.argmax(axis=0)],
+            "with": parts(fit["values"], lat), "without": {
+                "values": v, "loglik": none["loglik"], "heldout": none["heldout"],
+                "median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
+                "cross_terms": none["cross_terms"]["terms"], **parts(v, 0.0)}}
+
+
 def wrong_noise(fit: dict) -> dict:
     log = load_robot(DATA, fit["robot"])
     return {str(f): heldout_check(log, {k: x * f for k, x in fit["values"].items()},
-                                  fit["step_s"], fit["fit_until"]) for f in WRONG}
+                                  fit["step_s"], fit["fit_until"],
+                                  latency=fit.get("latency_s", 0.0)) for f in WRONG}
 
 
 RANGE_BINS_M = (0.0, 1.5, 2.5, 3.5, 5.0, float("inf"))
@@ -325,11 +378,11 @@ def innovation_shape(fit: dict) -> dict:
     tenth of the log, and the mean NIS (with counts) per bin of measured range, in the fitted
     part and in the held-out part: could a range-dependent sensor noise, fitted on the first
     part, put the held-out mean in its band?"""
-    log = load_robot(DATA, fit["robot"])
+    log = with_latency(load_robot(DATA, fit["robot"]), fit.get("latency_s", 0.0))
     rec = innovations(log, fit["values"], fit["step_s"])
     t0, t1 = log.odometry[0, 0], log.odometry[-1, 0]
     tenth = np.minimum(((rec[:, 0] - t0) / (t1 - t0) * 10).astype(int), 9)
-    # each accepted update's measured range, by its (time, landmark) in the log
+    # each accepted update's measured range, by its (time, landmark) in the (shifted) log
     ranges = {(t, j): r for t, j, r in zip(log.meas_time.tolist(), log.meas_landmark.tolist(),
                                            log.meas_range.tolist())}
     r = np.array([ranges[(t, int(j))] for t, j in zip(rec[:, 0].tolist(), rec[:, 3].tolist())])
@@ -385,6 +438,13 @@ def robot_speed() -> float:
     return float(v[moving][order][np.searchsorted(cw, cw[-1] / 2)])
 
 
+def per_robot_checks(fit: dict) -> dict:
+    """Step 2 for one robot's fit."""
+    return {"wrong": wrong_noise(fit), "map": map_errors(fit),
+            "innovations": innovation_shape(fit), "sensitivity": map_sensitivity(fit),
+            "latency": latency_check(fit)}
+
+
 def fmt(x, digits=4):
     return "-" if x is None else f"{x:.{digits}g}"
 
@@ -434,10 +494,7 @@ def main() -> int:
             sys.exit("--checks-only runs step 2 alone: leave out --quick and --example-only")
         old = json.loads(RESULTS.read_text())
         t0 = time.perf_counter()
-        old["per_robot"] = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
-                                         "innovations": innovation_shape(f),
-                                         "sensitivity": map_sensitivity(f)}
-                            for f in old["fits"]}
+        old["per_robot"] = {f["robot"]: per_robot_checks(f) for f in old["fits"]}
         sys.stderr.write(f"step 2 redone in {time.perf_counter() - t0:.0f} s\n")
         old = repo_relative(old)
         atomic_write_json(RESULTS, old)
@@ -466,9 +523,7 @@ def main() -> int:
                              "--plot", IMAGES / "real_robot_noise.png", "--quiet", log=commands)
         fits = json.loads(fits_json.read_text())["fits"]
         # 2. Held-out NIS with badly wrong noise, and the map errors.
-        per_robot = {f["robot"]: {"wrong": wrong_noise(f), "map": map_errors(f),
-                                  "innovations": innovation_shape(f),
-                                  "sensitivity": map_sensitivity(f)} for f in fits}
+        per_robot = {f["robot"]: per_robot_checks(f) for f in fits}
 
     # 3. The worked example.
     frag = work / "robot1_noise_dt05.toml"
@@ -667,7 +722,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "95% percentile bootstrap over 20 segments of the fitted part (segment weights "
       "resampled, refit from the estimate). Cross terms: kept when the likelihood ratio "
       "against the two-coefficient fit exceeds the chi-square(2) 95% point and the term does "
-      "not end at its lower bound.")
+      "not end at its lower bound. The sensor's latency (below) is fitted with them: each "
+      "sighting is placed that many seconds before its time stamp.")
     a("")
     a("```")
     a(fit_text.rstrip())
@@ -685,6 +741,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "trade off against the direct ones). Per 0.2 s step at the robots' own speed the motion "
       "coefficients are several times SPEC's defaults (which are set for a robot at 1 m/s).")
     a("")
+    if all("latency" in res["per_robot"][f["robot"]] for f in fits):
+        render_latency(res, fits, a)
     a("### Held-out check")
     a("")
     a("| robot | held-out updates | mean NIS, fitted | 95% band | inside | mean NIS, SPEC defaults | "
@@ -887,6 +945,84 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     if "arena" in res:
         render_arena(res["arena"], a)
     return "\n".join(L) + "\n"
+
+
+def render_latency(res: dict, fits: list, a) -> None:
+    """The camera's latency: the fit with it against the fit without it."""
+    rows = [(f, res["per_robot"][f["robot"]]["latency"]) for f in fits]
+    a("### The camera's latency")
+    a("")
+    a("A camera that stamps an image when its processing ends has seen the landmark from where "
+      "the robot was a moment earlier; a sighting taken while turning at w rad/s then lands "
+      "w times that delay off in bearing. `fit-noise` places every sighting `latency` seconds "
+      "before its stamp (`--latency auto`, the default: searched over a grid from -0.5 to "
+      "0.5 s, then fitted with the noise, kept when its likelihood ratio against none exceeds "
+      "the chi-square(1) 95% point, 3.84; the cross terms are then chosen again with it) and "
+      "writes it to the fragment as `sensor.latency`, which `slampilot replay` applies; the "
+      "simulated sensor reads at once. Against the same robots fitted with `--latency none` "
+      "(log-likelihood gained by the latency; the best latency of each tenth of the log with "
+      "the fitted noise held, from 0 to 0.6 s):")
+    a("")
+    a("| robot | latency (s) [95%] | LR | best per tenth of the log (s) | log L gained: fitted "
+      "part / held out / held out, moving / held out, still | rot, with / without | "
+      "rot_from_trans, with / without | bearing_std, with / without | held-out mean NIS, "
+      "with / without | map error (m), with / without |")
+    a("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for f, lc in rows:
+        w, o = lc["with"], lc["without"]
+        iv = lc["interval"]
+        m = res["per_robot"][f["robot"]]["map"]["fitted"]["median_error_m"]
+        a(f"| {f['robot']} | {lc['latency_s']:.3f}"
+          + (f" [{iv[0]:.3f}, {iv[1]:.3f}]" if iv else "") + f" | {lc['test']['lr']:.0f} | "
+          + " ".join(f"{x:g}" for x in lc["best_by_tenth"]) + " | "
+          f"{f['loglik'] - o['loglik']:.0f} / {w['held_out'] - o['held_out']:.0f} / "
+          f"{w['held_out_moving'] - o['held_out_moving']:.0f} / "
+          f"{w['held_out_still'] - o['held_out_still']:.0f} | "
+          f"{f['values']['rot']:.3f} / {o['values']['rot']:.3f} | "
+          f"{f['values']['rot_from_trans']:.3f} / {o['values']['rot_from_trans']:.3f} | "
+          f"{f['values']['bearing_std']:.4f} / {o['values']['bearing_std']:.4f} | "
+          f"{f['heldout']['mean_nis']:.3f} / {o['heldout']['mean_nis']:.3f} | "
+          f"{m:.3f} / {o['median_error_m']:.3f} |")
+    a("")
+    ident = [f["robot"] for f, lc in rows if lc["test"]["identified"]]
+    lats = [lc["latency_s"] for f, lc in rows if lc["test"]["identified"]]
+    tenths = [x for f, lc in rows for x in lc["best_by_tenth"]]
+    inner = sorted(tenths)[len(tenths) // 10: len(tenths) - len(tenths) // 10]
+    better_held = [f["robot"] for f, lc in rows
+                   if lc["with"]["held_out"] > lc["without"]["held_out"]]
+    better_moving = [f["robot"] for f, lc in rows
+                     if lc["with"]["held_out_moving"] > lc["without"]["held_out_moving"]]
+    worse_held = [f["robot"] for f, lc in rows if f["robot"] not in better_held]
+    rot_ratio = [lc["without"]["values"]["rot"] / f["values"]["rot"] for f, lc in rows]
+    rft_ratio = [lc["without"]["values"]["rot_from_trans"] / f["values"]["rot_from_trans"]
+                 for f, lc in rows if f["values"]["rot_from_trans"] > 0]
+    n_in = sum(f["heldout"]["inside"] for f in fits)
+    n_in_without = sum(lc["without"]["heldout"]["inside"] for f, lc in rows)
+
+    def robots(rs):
+        return ("robot " if len(rs) == 1 else "robots ") + ", ".join(map(str, rs))
+
+    text = (f"The latency is identified on {len(ident)} of the {len(fits)} robots"
+            + (f", {min(lats):.3f} to {max(lats):.3f} s" if lats else "")
+            + f"; 80% of the 50 tenths' best latencies lie in [{inner[0]:g}, {inner[-1]:g}] s, "
+            "so it is a fixed delay of the camera's stamps, not a clock that drifts along the "
+            "log. Without it the fit stands in for it with motion noise: the rotation noise "
+            f"per radian turned is {min(rot_ratio):.2f} to {max(rot_ratio):.2f} times the "
+            "value fitted with the latency"
+            + (f", the rotation noise per metre driven {min(rft_ratio):.2f} to "
+               f"{max(rft_ratio):.2f} times" if rft_ratio else "")
+            + ". With the latency "
+            f"the fit predicts the held-out part better on {robots(better_held)}, and its "
+            f"updates made while moving on {robots(better_moving)}")
+    if worse_held:
+        text += (f"; on {robots(worse_held)} the held-out part as a whole predicts worse, "
+                 "from the updates made while standing still (the last column of the "
+                 "log-likelihood above), where repeated sightings from one spot are not the "
+                 "independent errors the filter assumes (below)")
+    text += (f". Held-out mean NIS inside its band: {n_in} of {len(fits)} robots with the "
+             f"latency, {n_in_without} without it.")
+    a(text)
+    a("")
 
 
 def render_by_motion(res: dict, fits: list, a) -> None:

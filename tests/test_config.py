@@ -249,6 +249,9 @@ def test_configs_of_earlier_versions_migrate():
     ("sensor.max_range=1e300", "sensor.max_range"),
     ("sensor.range_std=1e-300", "sensor.range_std"),
     ("sensor.bearing_std=1e300", "sensor.bearing_std"),
+    ("sensor.latency=5.5", "sensor.latency"),
+    ("sensor.latency=-1e300", "sensor.latency"),
+    ("sensor.latency=nan", "sensor.latency"),
     ("controller.kp=1e300", "controller.kp"),
     ("mdp.failure_penalty=1e300", "mdp.failure_penalty"),
     ("mdp.initial_pose_std=[1e-300, 1.0, 1.0]", "mdp.initial_pose_std"),
@@ -305,3 +308,13 @@ def test_config_that_is_not_a_regular_file(tmp_path):
     big.write_bytes(b"#" * (2 << 20))
     with pytest.raises(ConfigError, match="larger than"):
         load_config(big)
+
+
+def test_sensor_latency_is_stored_only_when_set():
+    """A config without a latency is stored (in policy files, reports) as before the key
+    existed; one with a latency keeps it."""
+    from slampilot.config import Config
+
+    assert "latency" not in Config().to_dict()["sensor"]
+    cfg = load_config(None, ["sensor.latency=0.21"])
+    assert cfg.sensor.latency == 0.21 and cfg.to_dict()["sensor"]["latency"] == 0.21

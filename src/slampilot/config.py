@@ -60,6 +60,11 @@ class SensorConfig:
     fov_deg: float = 360.0
     range_std: float = 0.1
     bearing_std: float = 0.02
+    # Seconds by which a real sensor's recorded reading times lag the moment each reading was
+    # taken (a camera that stamps an image when its processing ends).  The replay of a log
+    # places each reading that long before its stamp; the simulated sensor reads at once, so the
+    # simulator, training and evaluation ignore it.  `slampilot fit-noise` estimates it.
+    latency: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -203,6 +208,9 @@ OBSTACLE_VIEWS = ("latest", "first")
 SCREEN_PATHS = ("driven", "nominal")
 
 
+MAX_LATENCY_S = 5.0
+"""The largest ``sensor.latency`` either way: beyond it the clocks disagree, not a delay."""
+
 MAX_OBSTACLES = 1000
 """The most discs a world holds (``obstacles.count``, or an obstacle file)."""
 
@@ -211,7 +219,7 @@ OPTIONAL_SECTIONS = ("obstacles", "explore")
 without obstacles is stored (in policy files, checkpoints and reports) exactly as before they
 existed."""
 
-OPTIONAL_KEYS = {"world": {"landmark_file": ""}, "sensor": {"min_range": 0.0}}
+OPTIONAL_KEYS = {"world": {"landmark_file": ""}, "sensor": {"min_range": 0.0, "latency": 0.0}}
 """Keys left out of :meth:`Config.to_dict` while they hold these defaults, for the same reason."""
 
 
@@ -563,6 +571,8 @@ def validate(cfg: Config) -> None:
     _require(0 <= s.min_range < s.max_range, "sensor.min_range", "in [0, sensor.max_range)",
              s.min_range)
     _require(0 < s.fov_deg <= 360, "sensor.fov_deg", "in (0, 360]", s.fov_deg)
+    _require(math.isfinite(s.latency) and abs(s.latency) <= MAX_LATENCY_S, "sensor.latency",
+             f"in [-{MAX_LATENCY_S:g}, {MAX_LATENCY_S:g}] seconds", s.latency)
     _in_range("sensor.range_std", s.range_std, 0, 1e3, lo_open=True)
     _in_range("sensor.range_std", s.range_std, 1e-6)
     _in_range("sensor.bearing_std", s.bearing_std, 0, 10, lo_open=True)

@@ -117,6 +117,50 @@ def test_replay_takes_the_fragment_and_refuses_it_with_noise_flags(folder, fitte
     rc, out, err = _run(capsys, "replay", "mrclam", folder, "--robot", "1", "--config",
                         fitted / "noise.toml", "--trans-noise", "0.3")
     _one_line_error(rc, err, "--trans-noise", "--config")
+    rc, out, err = _run(capsys, "replay", "mrclam", folder, "--robot", "1", "--config",
+                        fitted / "noise.toml", "--latency", "0.1")
+    _one_line_error(rc, err, "--latency", "--config")
+
+
+def test_the_fragment_carries_the_latency_and_replay_applies_it(tmp_path, capsys):
+    """A log whose sightings are stamped 0.2 s late: fit-noise writes the latency it finds
+    as sensor.latency, and the replay with the fragment is the replay with --latency."""
+    data = tmp_path / "late"
+    write_log(data, simulate_log(seconds=600.0, seed=11, latency=0.2))
+    rc, out, err = _run(capsys, "fit-noise", "mrclam", data, "--robot", "1", "--bootstrap",
+                        "0", "--out", tmp_path / "late.toml", "--quiet")
+    assert rc == 0, err
+    assert "latency (s)" in out
+    frag = tomllib.loads((tmp_path / "late.toml").read_text())
+    lat = frag["sensor"]["latency"]
+    assert abs(lat - 0.2) < 0.03 and frag["provenance"]["latency_identified"]
+    assert load_config(tmp_path / "late.toml").sensor.latency == lat
+    rc, _, err = _run(capsys, "replay", "mrclam", data, "--robot", "1", "--config",
+                      tmp_path / "late.toml", "--json", tmp_path / "a.json")
+    assert rc == 0, err
+    rc, _, err = _run(capsys, "replay", "mrclam", data, "--robot", "1", "--config",
+                      tmp_path / "late.toml", "--set", "sensor.latency=0", "--json",
+                      tmp_path / "c.json")
+    assert rc == 0, err
+    a = json.loads((tmp_path / "a.json").read_text())
+    c = json.loads((tmp_path / "c.json").read_text())
+    assert a["latency_s"] == lat and c["latency_s"] == 0.0
+    # The command's replay is the library's with the fragment's noise and latency ...
+    from slampilot.models.motion import OdometryModel
+    from slampilot.realdata.mrclam import load_robot
+    from slampilot.realdata.replay import replay_log
+
+    n, sn = frag["noise"], frag["sensor"]
+    direct = replay_log(load_robot(data, 1), OdometryModel(
+        n["trans"], n["rot"], n["trans_from_rot"], n["rot_from_trans"]), sn["range_std"],
+        sn["bearing_std"], noise_step=frag["robot"]["dt"], latency=lat)
+    assert a["mean_nis"] == direct.mean_nis and a["median_error_m"] == direct.median_error_m
+    # ... and the latency matters: without it the same noise is less consistent.
+    assert abs(a["mean_nis"] - 2.0) < abs(c["mean_nis"] - 2.0)
+    rc, _, err = _run(capsys, "replay", "mrclam", data, "--robot", "1", "--latency", lat,
+                      "--json", tmp_path / "b.json")
+    assert rc == 0, err
+    assert json.loads((tmp_path / "b.json").read_text())["latency_s"] == lat
 
 
 def test_a_provenance_that_is_not_a_table_is_refused(tmp_path, capsys):
@@ -159,6 +203,9 @@ def test_too_short_a_log_is_a_one_line_error(tmp_path, capsys):
     (("--fit-fraction", "0.01"), "--fit-fraction"),
     (("--segments", "2"), "--segments"),
     (("--bootstrap", "-3"), "--bootstrap"),
+    (("--latency", "9"), "--latency"),
+    (("--latency", "inf"), "--latency"),
+    (("--latency", "nan"), "--latency"),
 ])
 def test_bad_arguments_are_one_line_errors(folder, tmp_path, capsys, extra, needle):
     rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", *extra)
@@ -189,3 +236,11 @@ def test_fit_noise_without_a_data_set_is_its_usage_error(capsys):
 def test_a_step_out_of_range_names_its_flag(folder, tmp_path, capsys):
     rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--step", "20")
     _one_line_error(rc, err, "--step")
+
+
+def test_a_latency_that_is_not_a_number_is_a_usage_error(folder, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:  # argparse's exit, as for any flag's type
+        _fit(capsys, folder, tmp_path / "n.toml", "--latency", "soon")
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "--latency" in err
+    assert not (tmp_path / "n.toml").exists()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from slampilot.errors import ArgumentError, DataError
-from slampilot.realdata.mrclam import MrclamLog, load_robot
+from slampilot.realdata.mrclam import MrclamLog, load_robot, with_latency
 from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, config_fragment, fit_noise,
                                          heldout_check, innovations, loglik_terms, nis_band,
                                          sensor_geometry)
@@ -31,10 +31,11 @@ STEP = 0.2
 
 
 def simulate_log(seconds: float = 900.0, noise: dict = TRUE, seed: int = 0, dt: float = 0.05,
-                 every: int = 10, robot: int = 1) -> MrclamLog:
+                 every: int = 10, robot: int = 1, latency: float = 0.0) -> MrclamLog:
     """A log of a robot driving varying arcs among 15 landmarks, with motion noise drawn from
     exactly the model the fit assumes (per ``STEP`` s, scaled to each ``dt`` piece) and Gaussian
-    range-bearing noise; sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows."""
+    range-bearing noise; sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows, each
+    stamped ``latency`` seconds after it was taken."""
     rng = np.random.default_rng(seed)
     n = int(seconds / dt)
     t = 1000.0 + dt * np.arange(n)
@@ -59,7 +60,7 @@ def simulate_log(seconds: float = 900.0, noise: dict = TRUE, seed: int = 0, dt: 
             r = np.hypot(d[:, 0], d[:, 1])
             b = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
             for j in np.nonzero((r > 0.5) & (r < 4.0))[0]:
-                mt.append(t[k])
+                mt.append(t[k] + latency)
                 mj.append(j)
                 mr.append(r[j] + rng.normal(0, noise["range_std"]))
                 mb.append((b[j] + rng.normal(0, noise["bearing_std"]) + math.pi)
@@ -165,7 +166,7 @@ def synthetic_fit(synthetic):
                      rng=np.random.default_rng(5))
 
 
-def test_fit_recovers_the_noise_that_made_the_log(synthetic_fit):
+def test_fit_recovers_the_noise_that_made_the_log(synthetic, synthetic_fit):
     fit = synthetic_fit
     for name in ("trans", "rot", "range_std", "bearing_std"):
         assert fit.values[name] == pytest.approx(TRUE[name], rel=0.25), name
@@ -174,6 +175,54 @@ def test_fit_recovers_the_noise_that_made_the_log(synthetic_fit):
     assert not fit.cross_terms["identified"]  # there are none in this log
     assert fit.values["trans_from_rot"] == 0.0 and fit.values["rot_from_trans"] == 0.0
     assert fit.loglik_gain > 0
+    # Nor a latency: it was searched, not found, and the fit is the one without it.
+    assert fit.latency_test["fitted"] and not fit.latency_test["identified"]
+    assert fit.latency == 0.0 and fit.latency_interval is None
+    assert fit.values == fit_noise(synthetic, step=STEP, bootstrap=0, segments=8,
+                                   latency="none").values
+
+
+@pytest.mark.slow
+def test_fit_recovers_a_sensor_latency():
+    """Sightings stamped 0.2 s after they were taken: the fit finds the delay, with an interval
+    that holds it, and the noise that made the log; without the latency the rotation noise is
+    inflated to absorb the bearing errors of readings taken while turning."""
+    log = simulate_log(seed=6, latency=0.2)
+    fit = fit_noise(log, step=STEP, bootstrap=8, segments=8, rng=np.random.default_rng(2))
+    assert fit.latency_test["identified"] and fit.latency_test["lr"] > 100
+    assert fit.latency == pytest.approx(0.2, abs=0.02)
+    lo, hi = fit.latency_interval
+    assert lo <= 0.2 <= hi and lo <= fit.latency <= hi
+    for name in ("trans", "rot", "range_std", "bearing_std"):
+        assert fit.values[name] == pytest.approx(TRUE[name], rel=0.1), name
+    assert fit.replicates.shape == (8, 7)
+    none = fit_noise(log, step=STEP, bootstrap=0, latency="none")
+    assert none.latency == 0.0 and not none.latency_test["fitted"]
+    assert none.values["rot"] > 1.2 * fit.values["rot"]
+    assert fit.loglik > none.loglik + 100
+    # A latency given is held: the fit at the true one is as good as the fitted one.
+    held = fit_noise(log, step=STEP, bootstrap=0, latency=0.2)
+    assert held.latency == 0.2 and not held.latency_test["fitted"]
+    assert held.loglik == pytest.approx(fit.loglik, abs=5.0)
+
+
+def test_with_latency_moves_every_sighting_back_and_keeps_the_order(synthetic):
+    shifted = with_latency(synthetic, 0.25)
+    np.testing.assert_array_equal(shifted.meas_time, synthetic.meas_time - 0.25)
+    assert np.all(np.diff(shifted.meas_time) >= 0)
+    np.testing.assert_array_equal(shifted.meas_bearing, synthetic.meas_bearing)
+    assert with_latency(synthetic, 0.0) is synthetic
+    for bad in (float("nan"), float("inf"), 5.5, -6.0, "soon", None):
+        with pytest.raises(ArgumentError) as exc:
+            with_latency(synthetic, bad)
+        assert exc.value.param == "latency"
+
+
+def test_the_innovations_with_a_latency_are_those_of_the_shifted_log(synthetic):
+    a = innovations(synthetic, TRUE, STEP, latency=0.13)
+    b = innovations(with_latency(synthetic, 0.13), TRUE, STEP)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, innovations(synthetic, TRUE, STEP))
 
 
 def test_held_out_nis_is_inside_its_band_with_the_fit_and_outside_with_wrong_noise(
@@ -268,7 +317,9 @@ def test_bad_logs_are_refused(synthetic):
 def test_bad_arguments_name_the_parameter(synthetic):
     for kw, param in (({"step": 0.0}, "step"), ({"fit_fraction": 0.0}, "fit_fraction"),
                       ({"segments": 1}, "segments"), ({"bootstrap": -1}, "bootstrap"),
-                      ({"cross_terms": "x"}, "cross_terms")):
+                      ({"cross_terms": "x"}, "cross_terms"), ({"latency": "x"}, "latency"),
+                      ({"latency": 7.0}, "latency"), ({"latency": True}, "latency"),
+                      ({"latency": float("nan")}, "latency")):
         with pytest.raises(ArgumentError) as exc:
             fit_noise(synthetic, **kw)
         assert exc.value.param == param
@@ -292,8 +343,41 @@ def test_mrclam_fit_beats_spec_defaults_on_held_out_data(mrclam_fits, robot):
     ho = fit.heldout
     assert fit.loglik_gain > 0
     assert ho["loglik"] > ho["loglik_spec"]
-    rec = innovations(load_robot(DATA, robot), fit.values, fit.step_s, fit.fit_until)
+    rec = innovations(load_robot(DATA, robot), fit.values, fit.step_s, fit.fit_until,
+                      latency=fit.latency)
     assert rec[:, 1].mean() == pytest.approx(2.0, abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def mrclam_fits_without_latency():
+    return {r: fit_noise(load_robot(DATA, r), bootstrap=0, latency="none")
+            for r in (1, 2, 3, 4, 5)}
+
+
+@needs_data
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
+def test_mrclam_sightings_lag_the_odometry(mrclam_fits, mrclam_fits_without_latency, robot):
+    """Every robot's camera stamps its sightings about 0.2 s late: the latency is identified
+    (likelihood ratio in the hundreds or more), and the fit with it predicts the held-out
+    updates made while the robot moves better than the fit without it.  (Robot 3's held-out
+    part as a whole predicts worse with it, from its last minutes standing still, where the
+    mean NIS is above 7 with either fit: docs/real-robot.md.)"""
+    fit, none = mrclam_fits[robot], mrclam_fits_without_latency[robot]
+    assert fit.latency_test["identified"] and fit.latency_test["lr"] > 100
+    assert 0.1 < fit.latency < 0.35
+    assert fit.loglik > none.loglik
+    log = load_robot(DATA, robot)
+
+    def held_out_moving(f):
+        rec = innovations(log, f.values, f.step_s, latency=f.latency)
+        k = np.searchsorted(log.odometry[:, 0], rec[:, 0], side="right") - 1
+        moving = (np.abs(log.odometry[k, 1]) >= 0.01) | (np.abs(log.odometry[k, 2]) >= 0.01)
+        return loglik_terms(rec[(rec[:, 0] >= f.fit_until) & moving]).sum()
+
+    assert held_out_moving(fit) > held_out_moving(none)
+    if robot != 3:
+        assert fit.heldout["loglik"] > none.heldout["loglik"]
 
 
 @needs_data
@@ -304,7 +388,7 @@ def test_mrclam_badly_wrong_noise_is_outside_the_band(mrclam_fits, robot):
     log = load_robot(DATA, robot)
     for factor in (0.2, 5.0):
         wrong = {k: v * factor for k, v in fit.values.items()}
-        ho = heldout_check(log, wrong, fit.step_s, fit.fit_until)
+        ho = heldout_check(log, wrong, fit.step_s, fit.fit_until, latency=fit.latency)
         assert not ho["inside"], (factor, ho)
 
 

@@ -24,7 +24,7 @@ needs_data = pytest.mark.skipif(
     reason="MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1 (beside the repo)")
 
 JSON_KEYS = {"robot", "landmarks_mapped", "median_error_m", "rmse_m", "per_landmark", "outliers",
-             "runtime_s"}
+             "runtime_s", "updates", "gated", "mean_nis", "filter_kind", "latency_s"}
 
 
 # -- a small synthetic data set in MRCLAM format ---------------------------------------------------

@@ -148,6 +148,20 @@ _positive_float = _finite_float(allow_zero=False)
 _nonnegative_float = _finite_float(allow_zero=True)
 
 
+def _latency_seconds(text: str) -> float:
+    """An argparse type: a sensor latency, finite seconds within ``config.MAX_LATENCY_S``."""
+    from ..config import MAX_LATENCY_S
+
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not abs(val) <= MAX_LATENCY_S:
+        raise argparse.ArgumentTypeError(f"must be in [-{MAX_LATENCY_S:g}, {MAX_LATENCY_S:g}] "
+                                         f"seconds: {text!r}")
+    return val
+
+
 def _parse_floats(text: str, flag: str, n: int | None = None) -> list[float]:
     import math
 
@@ -227,6 +241,9 @@ def _add_replay_parser(sub) -> None:
                    help="bearing noise std, rad (default 0.05)")
     p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
                    help="EKF update: right-invariant (default) or textbook (filter.kind)")
+    p.add_argument("--latency", type=_latency_seconds, default=None,
+                   help="seconds by which each sighting's recorded time lags the moment it was "
+                        "taken (sensor.latency; default 0)")
     p.add_argument("--gate", type=_positive_float, default=None,
                    help="chi-square gate on the innovation of re-sightings, e.g. 13.8 "
                         "(default: none)")
@@ -248,7 +265,10 @@ def _replay_noise(args) -> dict:
                 for k in _REPLAY_NOISE}
         return {"motion": (vals["trans_noise"], vals["rot_noise"], vals["trans_from_rot"],
                            vals["rot_from_trans"]), "range_std": vals["range_std"],
-                "bearing_std": vals["bearing_std"], "kind": args.filter_kind, "noise_step": 0.0}
+                "bearing_std": vals["bearing_std"], "kind": args.filter_kind, "noise_step": 0.0,
+                "latency": 0.0 if args.latency is None else args.latency}
+    if args.latency is not None:
+        given.append("latency")
     if given:
         raise ArgumentError(given[0], "cannot be combined with --config or --set: the config "
                                       "gives the noise")
@@ -256,7 +276,7 @@ def _replay_noise(args) -> dict:
     n = cfg.noise
     return {"motion": (n.trans, n.rot, n.trans_from_rot, n.rot_from_trans),
             "range_std": cfg.sensor.range_std, "bearing_std": cfg.sensor.bearing_std,
-            "kind": cfg.filter.kind, "noise_step": cfg.robot.dt}
+            "kind": cfg.filter.kind, "noise_step": cfg.robot.dt, "latency": cfg.sensor.latency}
 
 
 def _cmd_replay_mrclam(args) -> int:
@@ -274,7 +294,7 @@ def _cmd_replay_mrclam(args) -> int:
         range_std=noise["range_std"], bearing_std=noise["bearing_std"],
         gate=float("inf") if args.gate is None else args.gate,
         floor_xy=args.floor_xy, floor_rot=args.floor_rot, kind=noise["kind"],
-        noise_step=noise["noise_step"])
+        noise_step=noise["noise_step"], latency=noise["latency"])
     # Write the outputs before printing, so a failure to write is the only thing reported.
     if args.plot:
         from ..plots import plot_replay

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..errors import SlampilotError
 
 FLAGS = {"step": "--step", "fit_fraction": "--fit-fraction", "segments": "--segments",
-         "bootstrap": "--bootstrap", "cross_terms": "--cross-terms"}
+         "bootstrap": "--bootstrap", "cross_terms": "--cross-terms", "latency": "--latency"}
 """Library parameters of this command -> their flags (merged into the CLI's table)."""
 
 
@@ -28,6 +28,20 @@ def _parse_robots(text: str) -> list[int]:
     if len(set(robots)) != len(robots):
         raise SlampilotError(f"--robots: robots must be distinct, got {text!r}")
     return robots
+
+
+def _parse_latency(text: str):
+    """``--latency``: auto, fit, none, or a number of seconds (its range is the library's
+    check, which names the flag)."""
+    import argparse
+
+    if text in ("auto", "fit", "none"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected auto, fit, none or seconds, got "
+                                         f"{text!r}") from None
 
 
 def add_parser(sub, check_float) -> None:
@@ -65,6 +79,11 @@ def add_parser(sub, check_float) -> None:
     p.add_argument("--cross-terms", choices=["auto", "fit", "none"], default="auto",
                    help="four-coefficient form: keep the cross terms when identified (auto, "
                         "default), always (fit), or fit two coefficients only (none)")
+    p.add_argument("--latency", type=_parse_latency, default="auto",
+                   metavar="auto|fit|none|SECONDS",
+                   help="the sensor's latency, the delay between a reading and its time stamp: "
+                        "fitted and kept when identified (auto, default), always fitted (fit), "
+                        "0 (none), or held at SECONDS; written as sensor.latency")
     p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
                    help="EKF update (filter.kind; default inekf)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
@@ -98,6 +117,15 @@ def report_text(fits) -> str:
                                   if f.cross_terms["identified"] else
                                   "not identified") +
         ("" if f.cross_terms["lr"] is None else f" (LR {f.cross_terms['lr']:.0f})"))
+    def latency(f):
+        t = f.latency_test
+        iv = f.latency_interval
+        text = f"{f.latency:.3f}" + (f" [{iv[0]:.3f}, {iv[1]:.3f}]" if iv is not None else "")
+        if t.get("lr") is not None:
+            text += f" (LR {t['lr']:.0f})" if t["identified"] else " (not identified)"
+        return text
+
+    row("latency (s)", latency)
     row("log L gained", lambda f: f"{f.loglik_gain:.1f} ({f.updates} upd.)")
     row("held-out NIS", lambda f: "-" if not f.heldout.get("updates") else
         f"{f.heldout['mean_nis']:.3f} ({f.heldout['updates']} upd.)")
@@ -144,7 +172,7 @@ def run(args) -> int:
                                   fit_fraction=args.fit_fraction, segments=args.segments,
                                   bootstrap=args.bootstrap, rng=np.random.default_rng(ss),
                                   cross_terms=args.cross_terms, kind=args.filter_kind,
-                                  callback=bars))
+                                  latency=args.latency, callback=bars))
     finally:
         bars.close()
     main_fit = fits[robots.index(args.robot)]

@@ -136,6 +136,8 @@ def replay_report(result) -> str:
             f"outliers:         {', '.join(map(str, result.outliers)) or 'none'}",
             f"mean NIS:         {result.mean_nis:.2f} over {result.updates} updates "
             f"(2 dof; {result.kind} filter)",
+            f"sensor latency:   {result.latency:.3f} s (sightings placed that long before "
+            f"their stamps)",
             f"runtime:          {result.runtime_s:.3f} s "
             f"(filter only; {result.updates} updates, {result.gated} gated)"]
     return "\n".join(out) + "\n"

@@ -20,12 +20,13 @@ for a malformed line).
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataError
+from ..config import MAX_LATENCY_S
+from ..errors import ArgumentError, DataError
 from ..fileio import NotRegularFileError, describe_os_error, open_regular
 
 #: Subjects 1-5 are the robots, 6-20 the landmarks (landmark index = subject - 6).
@@ -351,3 +352,28 @@ def load_robot(folder: str | Path, robot: int) -> MrclamLog:
                      landmarks_true=xy_true, landmarks_true_std=std_true,
                      skipped_robot=int(is_robot.sum()),
                      skipped_unknown=int((~is_robot & ~is_lm).sum()))
+
+
+def with_latency(log: MrclamLog, latency: float) -> MrclamLog:
+    """The log with each sighting taken ``latency`` seconds before its recorded time.
+
+    A camera that stamps a reading when its processing ends has seen the world where the robot
+    was that long before; the replay places each reading at ``meas_time - latency`` on the
+    odometry's clock (a negative latency: the sensor's clock runs behind).  The sightings keep
+    their order, so the log stays time-ordered.  ``latency = 0`` returns ``log`` itself.
+
+    Raises
+    ------
+    ArgumentError
+        ``latency`` not a finite number of at most :data:`MAX_LATENCY_S` seconds either way.
+    """
+    try:
+        value = float(latency)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (np.isfinite(value) and abs(value) <= MAX_LATENCY_S):
+        raise ArgumentError("latency", f"must be a finite number of seconds in "
+                                       f"[-{MAX_LATENCY_S:g}, {MAX_LATENCY_S:g}], got {latency!r}")
+    if value == 0.0:
+        return log
+    return replace(log, meas_time=log.meas_time - value)

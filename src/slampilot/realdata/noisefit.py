@@ -32,6 +32,18 @@ A weighted-likelihood bootstrap over log segments: the fitted part of the log is
 fitted part (its state is carried through), only the weights of the segments' log-likelihood
 terms change, so one evaluation still costs one replay.
 
+Latency
+-------
+A camera that stamps each reading when its processing ends has seen the landmark from where
+the robot was a moment before.  The fit can place every sighting ``latency`` seconds before its
+recorded time (:func:`~slampilot.realdata.mrclam.with_latency`) and estimate that delay with the
+noise: a reading taken while turning at ``w`` rad/s lands ``w * latency`` off in bearing, which
+the innovations show and a larger rotation noise would otherwise absorb.  The latency is fitted
+after the two-coefficient noise (from the best of a grid of :data:`LATENCY_GRID`), kept when its
+likelihood-ratio statistic against no latency exceeds the chi-square(1) 95% point, and then
+fitted with the cross terms and bootstrapped like the coefficients.  The replay's loop splits
+the odometry at each sighting's time, so the likelihood is continuous in the latency.
+
 Cross terms
 -----------
 The four-coefficient odometry form adds translation noise per radian turned and rotation noise
@@ -53,7 +65,7 @@ from scipy import optimize, stats
 
 from ..errors import ArgumentError, DataError
 from ..progress import ProgressCallback, report
-from .mrclam import MrclamLog
+from .mrclam import MAX_LATENCY_S, MrclamLog, with_latency
 from .replay import replay_loop
 
 #: The fitted quantities, in the order of every parameter vector here.
@@ -70,6 +82,12 @@ SPEC_DEFAULTS = {"trans": 0.05, "rot": 0.2, "trans_from_rot": 0.0, "rot_from_tra
 #: of a cross term stands for "none": a fit that ends there has not found one.
 BOUNDS = {"trans": (1e-4, 5.0), "rot": (1e-4, 5.0), "trans_from_rot": (1e-5, 1.0),
           "rot_from_trans": (1e-4, 5.0), "range_std": (1e-3, 5.0), "bearing_std": (1e-4, 1.0)}
+
+#: The latency (s) is searched in these bounds (not on a logarithm: it may be 0 or negative),
+#: and first over this grid, whose best point starts the optimiser.
+LATENCY_BOUNDS = (-1.0, 1.0)
+LATENCY_GRID = tuple(round(-0.5 + 0.1 * i, 1) for i in range(11))
+assert LATENCY_BOUNDS[1] <= MAX_LATENCY_S
 
 #: Where the optimiser starts: SPEC's defaults, a cross term at a tenth of its direct term.
 _START = {"trans": 0.05, "rot": 0.2, "trans_from_rot": 0.005, "rot_from_trans": 0.02,
@@ -110,7 +128,7 @@ def check_log(log: MrclamLog, until: float | None = None) -> None:
 
 
 def innovations(log: MrclamLog, values: dict, step: float, until: float | None = None,
-                kind: str = "inekf") -> np.ndarray:
+                kind: str = "inekf", latency: float = 0.0) -> np.ndarray:
     """Run the replay's filter with the noise ``values`` and return its innovation record.
 
     Parameters
@@ -123,17 +141,21 @@ def innovations(log: MrclamLog, values: dict, step: float, until: float | None =
     until : float, optional
         Stop at this time (the end of the fitted part); default: the whole log.
     kind : {"inekf", "ekf"}
+    latency : float
+        Seconds by which each sighting's recorded time lags the moment it was taken.
 
     Returns
     -------
     (R, 4) float64
-        Per accepted update: time, NIS, ``log det S``, landmark index.
+        Per accepted update: time (the sighting's, on the odometry's clock), NIS,
+        ``log det S``, landmark index.
 
     Raises
     ------
     FloatingPointError
         The filter failed numerically (the caller decides what that means).
     """
+    log = with_latency(log, latency)
     odo = log.odometry
     mt = log.meas_time
     if until is not None:
@@ -196,19 +218,33 @@ def sensor_geometry(log: MrclamLog, quantile: float = GEOMETRY_QUANTILE) -> dict
 # -- the fit -------------------------------------------------------------------------------------
 
 class _Objective:
-    """``-log L`` per update over the log of the free coefficients, with segment weights."""
+    """``-log L`` per update over the log of the free coefficients (and the latency itself,
+    when ``"latency"`` is among ``free``), with segment weights."""
 
-    def __init__(self, log, step, until, kind, free, fixed, edges):
+    def __init__(self, log, step, until, kind, free, fixed, edges, latency=0.0):
         self.log, self.step, self.until, self.kind = log, step, until, kind
         self.free, self.fixed, self.edges = free, fixed, edges
+        self.latency = latency  # when not free
         self.weights = np.ones(len(edges) - 1)
         self.evaluations = 0
         self._cache: dict = {}
 
+    def split(self, theta) -> tuple[dict, float]:
+        """The six coefficients and the latency at ``theta``."""
+        out, latency = dict(self.fixed), self.latency
+        for name, t in zip(self.free, theta):
+            if name == "latency":
+                latency = float(t)
+            else:
+                out[name] = float(math.exp(t))
+        return out, latency
+
     def values(self, theta) -> dict:
-        out = dict(self.fixed)
-        out.update({name: float(math.exp(t)) for name, t in zip(self.free, theta)})
-        return out
+        return self.split(theta)[0]
+
+    def start(self, values: dict, latency: float) -> list[float]:
+        """``theta`` of the given coefficients and latency (the optimiser's start)."""
+        return [latency if n == "latency" else math.log(values[n]) for n in self.free]
 
     def segment_logliks(self, theta) -> np.ndarray | None:
         """Per-segment log-likelihood at ``theta`` (None: the filter failed numerically);
@@ -217,8 +253,9 @@ class _Objective:
         if key in self._cache:
             return self._cache[key]
         self.evaluations += 1
+        values, latency = self.split(theta)
         try:
-            rec = innovations(self.log, self.values(theta), self.step, self.until, self.kind)
+            rec = innovations(self.log, values, self.step, self.until, self.kind, latency)
         except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
             out = None
         else:
@@ -240,13 +277,50 @@ class _Objective:
     scale = 1.0
 
 
+_LBFGSB = {"eps": 1e-6, "maxiter": 200, "ftol": 1e-12, "gtol": 1e-7}
+#: Rounds of the latency's alternation, and how far one round's search of it reaches (s).
+_LATENCY_ROUNDS = 4
+_LATENCY_REACH = 0.3
+
+
 def _minimise(obj: _Objective, theta0) -> np.ndarray:
-    bounds = [(math.log(BOUNDS[n][0]), math.log(BOUNDS[n][1])) for n in obj.free]
-    theta0 = np.clip(np.asarray(theta0, dtype=float), [b[0] for b in bounds],
-                     [b[1] for b in bounds])
-    res = optimize.minimize(obj, theta0, method="L-BFGS-B", bounds=bounds,
-                            options={"eps": 1e-6, "maxiter": 200, "ftol": 1e-12, "gtol": 1e-7})
-    return np.asarray(res.x, dtype=float)
+    """The optimum of ``obj`` from ``theta0``: L-BFGS-B over the logarithms of the
+    coefficients.  With the latency free, the coefficients (L-BFGS-B, the latency held) and the
+    latency (bounded Brent search, the coefficients held) take turns: the likelihood has a kink
+    wherever a sighting crosses an odometry time stamp, where a finite-difference gradient in the
+    latency misleads the quasi-Newton step."""
+    bounds = [LATENCY_BOUNDS if n == "latency" else
+              (math.log(BOUNDS[n][0]), math.log(BOUNDS[n][1])) for n in obj.free]
+    theta = np.clip(np.asarray(theta0, dtype=float), [b[0] for b in bounds],
+                    [b[1] for b in bounds])
+    if "latency" not in obj.free:
+        res = optimize.minimize(obj, theta, method="L-BFGS-B", bounds=bounds, options=_LBFGSB)
+        return np.asarray(res.x, dtype=float)
+    i = obj.free.index("latency")
+    rest = [k for k in range(len(theta)) if k != i]
+
+    def at(values, k):
+        t = theta.copy()
+        t[k] = values
+        return t
+
+    best = obj(theta)
+    for _ in range(_LATENCY_ROUNDS):
+        res = optimize.minimize(lambda x: obj(at(x, rest)), theta[rest], method="L-BFGS-B",
+                                bounds=[bounds[k] for k in rest], options=_LBFGSB)
+        if res.fun <= obj(theta):
+            theta[rest] = res.x
+        lo = max(LATENCY_BOUNDS[0], theta[i] - _LATENCY_REACH)
+        hi = min(LATENCY_BOUNDS[1], theta[i] + _LATENCY_REACH)
+        found = optimize.minimize_scalar(lambda x: obj(at(x, i)), bounds=(lo, hi),
+                                         method="bounded", options={"xatol": 1e-5})
+        if found.fun < obj(theta):
+            theta[i] = found.x
+        val = obj(theta)
+        if best - val <= 1e-12 * max(1.0, abs(best)):
+            break
+        best = val
+    return theta
 
 
 @dataclass
@@ -282,7 +356,16 @@ class NoiseFit:
         :func:`sensor_geometry`.
     bootstrap, segments, evaluations : int
     runtime_s : float
-    replicates : (B, 6) ndarray
+    replicates : (B, 7) ndarray
+        The bootstrap's estimates: the six :data:`PARAMS`, then the latency.
+    latency : float
+        The sensor's latency (s) the fit used: fitted, given, or 0.
+    latency_interval : (float, float) or None
+        Its bootstrap interval, when it was fitted and kept.
+    latency_test : dict
+        ``fitted`` (whether it was searched), ``identified``, ``lr`` (likelihood-ratio
+        statistic of the two-coefficient fit with a latency against the one without),
+        ``threshold``, ``value`` (the latency of that test's fit).
     """
 
     robot: int
@@ -303,6 +386,9 @@ class NoiseFit:
     runtime_s: float
     kind: str = "inekf"
     replicates: np.ndarray = field(repr=False, default=None)
+    latency: float = 0.0
+    latency_interval: tuple | None = None
+    latency_test: dict = field(default_factory=dict)
 
     @property
     def loglik_gain(self) -> float:
@@ -322,7 +408,10 @@ class NoiseFit:
                 "cross_terms": dict(self.cross_terms), "heldout": dict(self.heldout),
                 "geometry": dict(self.geometry), "bootstrap": self.bootstrap,
                 "segments": self.segments, "evaluations": self.evaluations,
-                "runtime_s": self.runtime_s}
+                "runtime_s": self.runtime_s, "latency_s": self.latency,
+                "latency_interval": (None if self.latency_interval is None
+                                     else [float(x) for x in self.latency_interval]),
+                "latency_test": dict(self.latency_test)}
 
 
 def _check_args(step, fit_fraction, segments, bootstrap):
@@ -338,10 +427,11 @@ def _check_args(step, fit_fraction, segments, bootstrap):
 
 
 def heldout_check(log: MrclamLog, values: dict, step: float, split: float,
-                  kind: str = "inekf") -> dict:
-    """Run the whole log with ``values`` and judge the updates after ``split`` (s, log time):
-    ``updates``, ``mean_nis``, 95% ``band``, ``inside``, ``loglik``."""
-    rec = innovations(log, values, step, None, kind)
+                  kind: str = "inekf", latency: float = 0.0) -> dict:
+    """Run the whole log with ``values`` (and the sensor's ``latency``) and judge the updates
+    after ``split`` (s, log time): ``updates``, ``mean_nis``, 95% ``band``, ``inside``,
+    ``loglik``."""
+    rec = innovations(log, values, step, None, kind, latency)
     held = rec[rec[:, 0] >= split]
     n = len(held)
     if n == 0:
@@ -355,6 +445,7 @@ def heldout_check(log: MrclamLog, values: dict, step: float, split: float,
 def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 20,
               bootstrap: int = 30, rng: np.random.Generator | None = None,
               cross_terms: str = "auto", kind: str = "inekf",
+              latency: str | float = "auto",
               callback: ProgressCallback | None = None) -> NoiseFit:
     """Fit one robot's motion and sensor noise to its log by maximum innovation likelihood.
 
@@ -376,6 +467,10 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
         Fit the four-coefficient form and keep the cross terms only when identified (auto),
         always (fit), or fit the two-coefficient form only (none).
     kind : {"inekf", "ekf"}
+    latency : {"auto", "fit", "none"} or float
+        The sensor's latency (s; see the module text): fitted and kept only when identified
+        (auto), always fitted (fit), 0 (none: the fit of a log whose clocks agree), or held at
+        the given number of seconds.
     callback : ProgressCallback, optional
 
     Raises
@@ -391,6 +486,16 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
         raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
     if kind not in ("inekf", "ekf"):
         raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
+    fit_latency = isinstance(latency, str)
+    if fit_latency and latency not in ("auto", "fit", "none"):
+        raise ArgumentError("latency", f"must be auto, fit, none or a number of seconds, got "
+                                       f"{latency!r}")
+    if isinstance(latency, bool) or not (fit_latency or isinstance(latency, (int, float))):
+        raise ArgumentError("latency", f"must be auto, fit, none or a number of seconds, got "
+                                       f"{latency!r}")
+    held_latency = 0.0 if fit_latency else float(latency)
+    with_latency(log, held_latency)  # refuses a latency out of range, before any work
+    fit_latency = fit_latency and latency != "none"
     rng = np.random.default_rng(0) if rng is None else rng
     t_start, t_end = float(log.odometry[0, 0]), float(log.odometry[-1, 0])
     until = t_start + fit_fraction * (t_end - t_start)
@@ -400,16 +505,22 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
     edges = np.linspace(t_start, until, segments + 1)
     edges[-1] = np.inf
 
-    def objective(free):
+    made: list[_Objective] = []
+
+    def objective(free, at_latency=held_latency):
         fixed = {n: SPEC_DEFAULTS[n] for n in PARAMS if n not in free}
-        return _Objective(log, step, fit_end, kind, free, fixed, edges)
+        made.append(_Objective(log, step, fit_end, kind, free, fixed, edges, at_latency))
+        return made[-1]
 
     task = f"fit noise, robot {log.robot}"
     report(callback, task, 0, bootstrap + 2, unit="fit", note="two-coefficient fit")
     # The two-coefficient fit (cross terms exactly 0), then the four-coefficient one from it.
     two = objective(("trans", "rot") + SENSOR)
     two.fixed.update({n: 0.0 for n in CROSS})
-    spec_seg = two.segment_logliks([math.log(SPEC_DEFAULTS[n]) for n in two.free])
+    # SPEC's defaults have no latency: they are judged with the log's own times.
+    spec_obj = objective(two.free, 0.0)
+    spec_obj.fixed.update({n: 0.0 for n in CROSS})
+    spec_seg = spec_obj.segment_logliks([math.log(SPEC_DEFAULTS[n]) for n in two.free])
     if spec_seg is None:
         raise DataError(f"robot {log.robot}: numerical failure in the filter with SPEC's "
                         f"default noise")
@@ -420,51 +531,84 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
         raise DataError(f"robot {log.robot}: numerical failure in the filter at every setting "
                         f"tried")
     ll2 = float(seg2.sum())
-    four = None
-    cross = {"identified": False, "lr": None, "threshold": float(stats.chi2.ppf(0.95, 2)),
-             "values": None, "terms": []}
-    chosen, theta = two, theta2
-    if cross_terms != "none":
+    cross_threshold = float(stats.chi2.ppf(0.95, 2))
+
+    def choose_cross(two, theta2, ll2, extra):
+        """The cross terms chosen on top of the fit ``two`` (of ``extra`` beside the two
+        coefficients and the sensor): (objective, theta, log L, the ``cross_terms`` report)."""
+        cross = {"identified": False, "lr": None, "threshold": cross_threshold,
+                 "values": None, "terms": []}
+        if cross_terms == "none":
+            return two, theta2, ll2, cross
         report(callback, task, 1, bootstrap + 2, unit="fit", note="four-coefficient fit")
-        four = objective(PARAMS)
+        four = objective(PARAMS + extra)
         four.scale = two.scale
-        v2 = two.values(theta2)
-        start4 = [math.log(v2[n]) if n not in CROSS else math.log(_START[n]) for n in PARAMS]
-        theta4 = _minimise(four, start4)
+        v2, lat2 = two.split(theta2)
+        theta4 = _minimise(four, four.start({**v2, **{n: _START[n] for n in CROSS}}, lat2))
         seg4 = four.segment_logliks(theta4)
-        if seg4 is not None:
-            ll4 = float(seg4.sum())
-            v4 = four.values(theta4)
-            lr = max(0.0, 2.0 * (ll4 - ll2))
-            # A term that ends at its lower bound is not there, whatever the other one does.
-            kept = tuple(n for n in CROSS if cross_terms == "fit" or v4[n] > BOUNDS[n][0] * 1.01)
-            found = lr > cross["threshold"] and bool(kept)
-            cross.update(lr=lr, values={n: v4[n] for n in CROSS}, identified=bool(found),
-                         terms=list(kept) if found else [])
-            if cross_terms == "fit":
-                chosen, theta = four, theta4
-            elif found and len(kept) == len(CROSS):
-                chosen, theta = four, theta4
-            elif found:
-                # Refit with the term that is not there held at exactly 0.
-                three = objective(("trans", "rot") + kept + SENSOR)
-                three.fixed.update({n: 0.0 for n in CROSS if n not in kept})
-                three.scale = two.scale
-                theta = _minimise(three, [math.log(v4[n]) for n in three.free])
-                chosen = three
+        if seg4 is None:
+            return two, theta2, ll2, cross
+        ll4 = float(seg4.sum())
+        v4 = four.values(theta4)
+        lr = max(0.0, 2.0 * (ll4 - ll2))
+        # A term that ends at its lower bound is not there, whatever the other one does.
+        kept = tuple(n for n in CROSS if cross_terms == "fit" or v4[n] > BOUNDS[n][0] * 1.01)
+        found = lr > cross["threshold"] and bool(kept)
+        cross.update(lr=lr, values={n: v4[n] for n in CROSS}, identified=bool(found),
+                     terms=list(kept) if found else [])
+        if cross_terms == "fit" or (found and len(kept) == len(CROSS)):
+            return four, theta4, ll4, cross
+        if not found:
+            return two, theta2, ll2, cross
+        # Refit with the term that is not there held at exactly 0.
+        three = objective(("trans", "rot") + kept + SENSOR + extra)
+        three.fixed.update({n: 0.0 for n in CROSS if n not in kept})
+        three.scale = two.scale
+        theta3 = _minimise(three, three.start(v4, four.split(theta4)[1]))
+        seg3 = three.segment_logliks(theta3)
+        return three, theta3, (ll4 if seg3 is None else float(seg3.sum())), cross
+
+    chosen, theta, ll_chosen, cross = choose_cross(two, theta2, ll2, ())
+    lat_test = {"fitted": bool(fit_latency), "identified": False, "lr": None,
+                "threshold": float(stats.chi2.ppf(0.95, 1)), "value": None}
+    if fit_latency:
+        # The latency added to the form just chosen, from the best point of a grid: kept when
+        # its likelihood ratio against none says it is there (or always, with "fit"); then the
+        # cross terms are chosen again with it, since each can stand in for the other.
+        report(callback, task, 1, bootstrap + 2, unit="fit", note="latency")
+        with_lat = objective(chosen.free + ("latency",))
+        with_lat.fixed = dict(chosen.fixed)
+        with_lat.scale = two.scale
+        v0 = chosen.values(theta)
+        grid = [with_lat(with_lat.start(v0, lat)) for lat in LATENCY_GRID]
+        theta_l = _minimise(with_lat, with_lat.start(v0, LATENCY_GRID[int(np.argmin(grid))]))
+        seg_l = with_lat.segment_logliks(theta_l)
+        if seg_l is not None:
+            lr = max(0.0, 2.0 * (float(seg_l.sum()) - ll_chosen))
+            found = lr > lat_test["threshold"]
+            lat_found = with_lat.split(theta_l)[1]
+            lat_test.update(lr=lr, identified=bool(found), value=lat_found)
+            if found or latency == "fit":
+                two_l = objective(two.free + ("latency",))
+                two_l.fixed = dict(two.fixed)
+                two_l.scale = two.scale
+                theta2l = _minimise(two_l, two_l.start(two.values(theta2), lat_found))
+                seg2l = two_l.segment_logliks(theta2l)
+                if seg2l is not None:
+                    chosen, theta, ll_chosen, cross = choose_cross(
+                        two_l, theta2l, float(seg2l.sum()), ("latency",))
     report(callback, task, 2, bootstrap + 2, unit="fit", note="bootstrap")
-    values = chosen.values(theta)
+    values, fitted_latency = chosen.split(theta)
     seg_best = chosen.segment_logliks(theta)
-    reps = np.empty((bootstrap, len(PARAMS)))
+    reps = np.empty((bootstrap, len(PARAMS) + 1))
     for b in range(bootstrap):
         chosen.weights = rng.multinomial(segments, np.full(segments, 1.0 / segments)) \
             .astype(float)
-        vb = chosen.values(_minimise(chosen, theta))
-        reps[b] = [vb[n] for n in PARAMS]
+        vb, lb = chosen.split(_minimise(chosen, theta))
+        reps[b] = [vb[n] for n in PARAMS] + [lb]
         report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
     chosen.weights = np.ones(segments)
-    evaluations = two.evaluations + (four.evaluations if four is not None else 0) + \
-        (chosen.evaluations if chosen is not two and chosen is not four else 0)
+    evaluations = sum(o.evaluations for o in made)
     intervals = {}
     for i, n in enumerate(PARAMS):
         if n not in chosen.free or bootstrap == 0:
@@ -472,10 +616,14 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
         else:
             lo, hi = np.percentile(reps[:, i], [2.5, 97.5])
             intervals[n] = (float(lo), float(hi))
+    latency_interval = None
+    if "latency" in chosen.free and bootstrap > 0:
+        lo, hi = np.percentile(reps[:, -1], [2.5, 97.5])
+        latency_interval = (float(lo), float(hi))
     heldout: dict = {"updates": 0}
     if fit_fraction < 1.0:
         try:
-            heldout = heldout_check(log, values, step, until, kind)
+            heldout = heldout_check(log, values, step, until, kind, fitted_latency)
             spec = heldout_check(log, SPEC_DEFAULTS, step, until, kind)
             heldout.update(loglik_spec=spec["loglik"], mean_nis_spec=spec["mean_nis"])
         except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
@@ -485,11 +633,13 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
     return NoiseFit(robot=log.robot, step_s=float(step), fit_until=until,
                     fit_fraction=float(fit_fraction), values=values, intervals=intervals,
                     loglik=float(seg_best.sum()), loglik_spec=float(spec_seg.sum()),
-                    updates=int(len(innovations(log, values, step, fit_end, kind))),
+                    updates=int(len(innovations(log, values, step, fit_end, kind,
+                                                fitted_latency))),
                     cross_terms=cross, heldout=heldout, geometry=sensor_geometry(log),
                     bootstrap=int(bootstrap), segments=int(segments),
                     evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
-                    replicates=reps)
+                    replicates=reps, latency=float(fitted_latency),
+                    latency_interval=latency_interval, latency_test=lat_test)
 
 
 # -- the config fragment ---------------------------------------------------------------------------
@@ -526,6 +676,9 @@ def config_fragment(fit: NoiseFit, dataset: str, date: str) -> str:
             "geometry_quantile": fit.geometry["quantile"]}
     if fit.cross_terms["lr"] is not None:
         prov["cross_terms_lr"] = fit.cross_terms["lr"]
+    if fit.latency_test.get("lr") is not None:
+        prov.update(latency_identified=bool(fit.latency_test["identified"]),
+                    latency_lr=fit.latency_test["lr"])
     if ho.get("updates"):
         prov.update(heldout_updates=ho["updates"], heldout_mean_nis=ho["mean_nis"],
                     heldout_band=list(ho["band"]), heldout_inside=ho["inside"])
@@ -538,9 +691,12 @@ def config_fragment(fit: NoiseFit, dataset: str, date: str) -> str:
               f"bearing_std = {_toml(v['bearing_std'])}",
               f"max_range = {_toml(fit.geometry['max_range'])}",
               f"min_range = {_toml(fit.geometry['min_range'])}",
-              f"fov_deg = {_toml(fit.geometry['fov_deg'])}", "", "[provenance]"]
+              f"fov_deg = {_toml(fit.geometry['fov_deg'])}",
+              f"latency = {_toml(float(fit.latency))}", "", "[provenance]"]
     lines += [f"{k} = {_toml(x)}" for k, x in prov.items()]
     for n in PARAMS:
         if fit.intervals.get(n) is not None:
             lines.append(f"interval_{n} = {_toml(list(fit.intervals[n]))}")
+    if fit.latency_interval is not None:
+        lines.append(f"interval_latency = {_toml(list(fit.latency_interval))}")
     return "\n".join(lines) + "\n"

@@ -38,7 +38,7 @@ from ..errors import ArgumentError, DataError
 from ..models.ekf import ekf_observe, ekf_predict, to_landmark_order
 from ..models.geometry import wrap_angle
 from ..models.motion import OdometryModel
-from .mrclam import MrclamLog, load_robot
+from .mrclam import MrclamLog, load_robot, with_latency
 
 # Chosen on Dataset 1 by a coarse sweep (0.01..10) over all five robots: the median error is
 # flat (within ~0.03 m) from 0.1 to 1 and worst for the largest robot-5 values; cross terms, a
@@ -276,8 +276,9 @@ def robust_align(est, true, max_iter: int = 5):
 class ReplayResult:
     """What one replay found.
 
-    The first seven attributes are the report (and exactly the keys of :meth:`summary`); the
-    rest are there for plotting and inspection.
+    The first seven attributes, with ``updates``, ``gated``, ``mean_nis``, ``kind`` and
+    ``latency``, are the report (:meth:`summary`); the rest are there for plotting and
+    inspection.
     """
 
     robot: int
@@ -307,20 +308,26 @@ class ReplayResult:
     kind: str = "inekf"
     skipped_robot: int = 0
     skipped_unknown: int = 0
+    latency: float = 0.0  #: s, each sighting placed that long before its stamp
 
     def summary(self) -> dict:
         """The JSON report: ``robot, landmarks_mapped, median_error_m, rmse_m, per_landmark,
-        outliers, runtime_s``."""
+        outliers, runtime_s, updates, gated, mean_nis`` (None without an update),
+        ``filter_kind, latency_s``."""
         return {"robot": self.robot, "landmarks_mapped": self.landmarks_mapped,
                 "median_error_m": self.median_error_m, "rmse_m": self.rmse_m,
                 "per_landmark": [dict(d) for d in self.per_landmark],
-                "outliers": list(self.outliers), "runtime_s": self.runtime_s}
+                "outliers": list(self.outliers), "runtime_s": self.runtime_s,
+                "updates": int(self.updates), "gated": int(self.gated),
+                "mean_nis": float(self.mean_nis) if self.updates else None,
+                "filter_kind": self.kind, "latency_s": float(self.latency)}
 
 
 def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
                range_std: float = DEFAULT_RANGE_STD, bearing_std: float = DEFAULT_BEARING_STD,
                gate: float = np.inf, floor_xy: float = 0.0, floor_rot: float = 0.0,
-               kind: str = "inekf", noise_step: float = 0.0) -> ReplayResult:
+               kind: str = "inekf", noise_step: float = 0.0,
+               latency: float = 0.0) -> ReplayResult:
     """Run EKF-SLAM over a loaded log and judge its map against the ground truth.
 
     Parameters
@@ -339,6 +346,9 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
     noise_step : float
         0: the motion coefficients are per log step (this module's convention); positive: per
         step of that many seconds (a config's ``robot.dt``; see :func:`replay_loop`).
+    latency : float
+        Seconds by which each sighting's recorded time lags the moment it was taken
+        (``sensor.latency``; :func:`~slampilot.realdata.mrclam.with_latency`).
     """
     if kind not in ("ekf", "inekf"):
         raise DataError(f"filter kind must be ekf or inekf, got {kind!r}")
@@ -346,6 +356,7 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         motion = OdometryModel(DEFAULT_TRANS_NOISE, DEFAULT_ROT_NOISE, DEFAULT_TRANS_FROM_ROT,
                                DEFAULT_ROT_FROM_TRANS)
     check_settings(motion, range_std, bearing_std, gate, floor_xy, floor_rot)
+    log = with_latency(log, latency)
     N = len(log.landmark_subjects)
     D = 3 + 2 * N
     mu = np.zeros(D)
@@ -413,7 +424,7 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         updates=int(counts[1]), gated=int(counts[2]),
         mean_nis=float(nis_sum / counts[1]) if counts[1] else float("nan"), kind=kind,
         skipped_robot=log.skipped_robot,
-        skipped_unknown=log.skipped_unknown)
+        skipped_unknown=log.skipped_unknown, latency=float(latency))
 
 
 def _numerical_failure(robot: int, what: str) -> DataError:
