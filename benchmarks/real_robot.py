@@ -255,13 +255,19 @@ def sens_section(a, fits: list, res: dict) -> None:
             return "every robot"
         return ("robots " if len(rs) > 1 else "robot ") + ", ".join(map(str, rs))
 
-    a("On " + robots(moved) + " the fitted noise maps better with the ranges read larger ("
-      + "; ".join(f"robot {r}: x {best[r]['scale']:g}, {best[r]['median_error_m']:.3f} m "
-                  f"against {res['per_robot'][r]['map']['fitted']['median_error_m']:.3f}"
-                  if best[r]["scale"] > 1.0 else
-                  f"robot {r}: x {best[r]['scale']:g}, {best[r]['median_error_m']:.3f} m"
-                  for r in moved)
-      + ")" + (f", on {robots(kept)} at the log's own ranges" if kept else "")
+    def read(rs, how):
+        return (f"on {robots(rs)} the fitted noise maps better with the ranges read {how} ("
+                + "; ".join(f"robot {r}: x {best[r]['scale']:g}, "
+                            f"{best[r]['median_error_m']:.3f} m against "
+                            f"{res['per_robot'][r]['map']['fitted']['median_error_m']:.3f}"
+                            for r in rs) + ")")
+
+    larger = [r for r in moved if best[r]["scale"] > 1.0]
+    smaller = [r for r in moved if best[r]["scale"] < 1.0]
+    said = [read(larger, "larger")] if larger else []
+    said += [read(smaller, "smaller")] if smaller else []
+    said += [f"on {robots(kept)} at the log's own ranges"] if kept else []
+    a(", ".join(said)[0].upper() + ", ".join(said)[1:]
       + f"; at its best factor it maps as well as SPEC's defaults or better on {len(beats)} "
       f"of the {len(fits)} robots. 5% on the odometry's forward or turn rate moves the fitted "
       f"noise's map by at most {max(odo_change):.3f} m: at that motion noise the map's "

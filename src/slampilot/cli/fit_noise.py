@@ -100,17 +100,18 @@ def report_text(fits) -> str:
         iv = fit.intervals.get(n)
         return f"{v:.4g}" + (f" [{iv[0]:.3g}, {iv[1]:.3g}]" if iv is not None else "")
 
-    head = f"{'':<16}" + "".join(f"{'robot ' + str(f.robot):>26}" for f in fits) + \
+    W = 32  # a column: an estimate and its interval, or a latency with its interval and LR
+    head = f"{'':<16}" + "".join(f"{'robot ' + str(f.robot):>{W}}" for f in fits) + \
         f"{'SPEC default':>14}"
     lines = [f"noise per {fits[0].step_s:g} s step, fitted on the first "
              f"{fits[0].fit_fraction:.0%} of each log; estimate [95% bootstrap interval]", "",
              head, "-" * len(head)]
     for n in PARAMS:
-        lines.append(f"{n:<16}" + "".join(f"{cell(f, n):>26}" for f in fits) +
+        lines.append(f"{n:<16}" + "".join(f"{cell(f, n):>{W}}" for f in fits) +
                      f"{SPEC_DEFAULTS[n]:>14g}")
 
     def row(name, fn):
-        lines.append(f"{name:<16}" + "".join(f"{fn(f):>26}" for f in fits))
+        lines.append(f"{name:<16}" + "".join(f"{fn(f):>{W}}" for f in fits))
 
     row("cross terms", lambda f: (",".join(t.split("_")[0] + "<-" + t.split("_")[-1]
                                            for t in f.cross_terms["terms"])
