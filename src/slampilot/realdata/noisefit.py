@@ -38,11 +38,13 @@ A camera that stamps each reading when its processing ends has seen the landmark
 the robot was a moment before.  The fit can place every sighting ``latency`` seconds before its
 recorded time (:func:`~slampilot.realdata.mrclam.with_latency`) and estimate that delay with the
 noise: a reading taken while turning at ``w`` rad/s lands ``w * latency`` off in bearing, which
-the innovations show and a larger rotation noise would otherwise absorb.  The latency is fitted
-after the two-coefficient noise (from the best of a grid of :data:`LATENCY_GRID`), kept when its
-likelihood-ratio statistic against no latency exceeds the chi-square(1) 95% point, and then
-fitted with the cross terms and bootstrapped like the coefficients.  The replay's loop splits
-the odometry at each sighting's time, so the likelihood is continuous in the latency.
+the innovations show and a larger rotation noise would otherwise absorb.  The latency is added
+to the form chosen without it (the cross terms below), fitted from the best point of a grid of
+:data:`LATENCY_GRID`, and kept when its likelihood-ratio statistic against no latency exceeds the
+chi-square(1) 95% point; then the cross terms are chosen again with it (each can stand in for
+the other) and it is bootstrapped like the coefficients.  The replay's loop splits the odometry
+at each sighting's time, so the likelihood is continuous in the latency, with a kink wherever a
+sighting crosses an odometry time stamp (see :func:`_minimise`).
 
 Cross terms
 -----------
@@ -364,7 +366,7 @@ class NoiseFit:
         Its bootstrap interval, when it was fitted and kept.
     latency_test : dict
         ``fitted`` (whether it was searched), ``identified``, ``lr`` (likelihood-ratio
-        statistic of the two-coefficient fit with a latency against the one without),
+        statistic of the form chosen without a latency, refitted with one, against it),
         ``threshold``, ``value`` (the latency of that test's fit).
     """
 
