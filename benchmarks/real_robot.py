@@ -362,6 +362,8 @@ def latency_check(fit: dict) -> dict:
     return {"latency_s": lat, "interval": fit.get("latency_interval"),
             "test": fit.get("latency_test"),
             "best_by_tenth": [LATENCY_PROFILE[i] for i in per_tenth.argmax(axis=0)],
+            "profile": {"latency_s": list(LATENCY_PROFILE),
+                        "loglik": per_tenth.sum(axis=1).tolist()},
             "with": parts(fit["values"], lat), "without": {
                 "values": v, "loglik": none["loglik"], "heldout": none["heldout"],
                 "median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
@@ -953,6 +955,36 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     return "\n".join(L) + "\n"
 
 
+def plot_latency(rows: list, path: Path) -> None:
+    """The whole log's innovation log-likelihood against the latency, the fitted noise held
+    (relative to its best), and the best latency of each tenth of the log."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9.5, 3.4))
+    for f, lc in rows:
+        pr = lc["profile"]
+        ll = np.array(pr["loglik"])
+        line, = ax.plot(pr["latency_s"], ll - ll.max(), label=f"robot {f['robot']}")
+        ax.axvline(lc["latency_s"], color=line.get_color(), lw=0.8, ls=":")
+        bx.plot(np.arange(1, 11), lc["best_by_tenth"], "o-", color=line.get_color(), ms=3)
+    ax.set_ylim(-1500, 50)
+    ax.set_xlabel("latency (s)")
+    ax.set_ylabel("log L - its best (whole log)")
+    ax.set_title("fitted noise held; dotted: the fit's latency", fontsize=9)
+    ax.legend(fontsize=7)
+    bx.set_xlabel("tenth of the log")
+    bx.set_ylabel("best latency (s)")
+    bx.set_ylim(0, max(LATENCY_PROFILE))
+    bx.set_title("best latency per tenth of each log", fontsize=9)
+    for x in (ax, bx):
+        x.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def render_latency(res: dict, fits: list, a) -> None:
     """The camera's latency: the fit with it against the fit without it."""
     rows = [(f, res["per_robot"][f["robot"]]["latency"]) for f in fits]
@@ -1029,6 +1061,10 @@ def render_latency(res: dict, fits: list, a) -> None:
              f"latency, {n_in_without} without it.")
     a(text)
     a("")
+    if all("profile" in lc for f, lc in rows):
+        plot_latency(rows, IMAGES / "real_robot_latency.png")
+        a("![the log-likelihood against the latency](images/real_robot_latency.png)")
+        a("")
 
 
 def render_by_motion(res: dict, fits: list, a) -> None:

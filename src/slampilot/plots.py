@@ -331,23 +331,30 @@ def write_evaluation_plots(report, comparison, cfg, policy, directory) -> list[s
 def plot_noise_fits(fits, path: str | Path) -> None:
     """The noise fits of several robots side by side (:class:`slampilot.realdata.noisefit.
     NoiseFit`): one panel per coefficient (estimate, 95% bootstrap interval, SPEC's default as a
-    dashed line) and one of the held-out mean NIS against its 95% band."""
+    dashed line), one of the sensor's latency when it was searched, and one of the held-out mean
+    NIS against its 95% band."""
     from .realdata.noisefit import PARAMS, SPEC_DEFAULTS
 
-    fig, axes = plt.subplots(1, len(PARAMS) + 1, figsize=(2.3 * (len(PARAMS) + 1), 3.4))
+    names = list(PARAMS) + (["latency"] if any(f.latency_test.get("fitted") for f in fits)
+                            else [])
+    fig, axes = plt.subplots(1, len(names) + 1, figsize=(2.3 * (len(names) + 1), 3.4))
     robots = [f.robot for f in fits]
     x = np.arange(len(fits))
-    for ax, n in zip(axes, PARAMS):
-        vals = np.array([f.values[n] for f in fits])
-        lo = np.array([f.intervals[n][0] if f.intervals.get(n) else v
-                       for f, v in zip(fits, vals)])
-        hi = np.array([f.intervals[n][1] if f.intervals.get(n) else v
-                       for f, v in zip(fits, vals)])
+    for ax, n in zip(axes, names):
+        if n == "latency":
+            vals = np.array([f.latency for f in fits])
+            ivs = [f.latency_interval for f in fits]
+        else:
+            vals = np.array([f.values[n] for f in fits])
+            ivs = [f.intervals.get(n) for f in fits]
+        lo = np.array([iv[0] if iv else v for iv, v in zip(ivs, vals)])
+        hi = np.array([iv[1] if iv else v for iv, v in zip(ivs, vals)])
         # A percentile interval need not contain the estimate: lines, not error bars.
         ax.vlines(x, lo, hi, color="tab:blue", lw=2, alpha=0.5)
         ax.plot(x, vals, "o", color="tab:blue")
-        ax.axhline(SPEC_DEFAULTS[n], ls="--", color="0.4", lw=1, label="SPEC default")
-        ax.set_title(n, fontsize=9)
+        ax.axhline(SPEC_DEFAULTS.get(n, 0.0), ls="--", color="0.4", lw=1,
+                   label="SPEC default")
+        ax.set_title("latency (s)" if n == "latency" else n, fontsize=9)
         ax.set_xticks(x, [str(r) for r in robots])
         ax.set_xlabel("robot")
         ax.grid(True, alpha=0.3)
