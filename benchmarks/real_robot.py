@@ -1004,12 +1004,14 @@ def render_latency(res: dict, fits: list, a) -> None:
     a("| robot | latency (s) [95%] | LR | best per tenth of the log (s) | log L gained: fitted "
       "part / held out / held out, moving / held out, still | rot, with / without | "
       "rot_from_trans, with / without | bearing_std, with / without | held-out mean NIS, "
-      "with / without | map error (m), with / without |")
-    a("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+      "with / without | map error (m), with / without | map error with SPEC's noise (m), "
+      "with / without |")
+    a("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for f, lc in rows:
         w, o = lc["with"], lc["without"]
         iv = lc["interval"]
-        m = res["per_robot"][f["robot"]]["map"]["fitted"]["median_error_m"]
+        mp = res["per_robot"][f["robot"]]["map"]
+        m = mp["fitted"]["median_error_m"]
         a(f"| {f['robot']} | {lc['latency_s']:.3f}"
           + (f" [{iv[0]:.3f}, {iv[1]:.3f}]" if iv else "") + f" | {lc['test']['lr']:.0f} | "
           + " ".join(f"{x:g}" for x in lc["best_by_tenth"]) + " | "
@@ -1020,7 +1022,9 @@ def render_latency(res: dict, fits: list, a) -> None:
           f"{f['values']['rot_from_trans']:.3f} / {o['values']['rot_from_trans']:.3f} | "
           f"{f['values']['bearing_std']:.4f} / {o['values']['bearing_std']:.4f} | "
           f"{f['heldout']['mean_nis']:.3f} / {o['heldout']['mean_nis']:.3f} | "
-          f"{m:.3f} / {o['median_error_m']:.3f} |")
+          f"{m:.3f} / {o['median_error_m']:.3f} | "
+          f"{mp['spec_with_latency']['median_error_m']:.3f} / "
+          f"{mp['spec']['median_error_m']:.3f} |")
     a("")
     ident = [f["robot"] for f, lc in rows if lc["test"]["identified"]]
     lats = [lc["latency_s"] for f, lc in rows if lc["test"]["identified"]]
@@ -1057,8 +1061,16 @@ def render_latency(res: dict, fits: list, a) -> None:
                  "from the updates made while standing still (the last column of the "
                  "log-likelihood above), where repeated sightings from one spot are not the "
                  "independent errors the filter assumes (below)")
-    text += (f". Held-out mean NIS inside its band: {n_in} of {len(fits)} robots with the "
-             f"latency, {n_in_without} without it.")
+    maps = [(res["per_robot"][f["robot"]]["map"], lc) for f, lc in rows]
+    spec_better = [f["robot"] for (mp, lc), (f, _) in zip(maps, rows)
+                   if mp["spec_with_latency"]["median_error_m"] < mp["spec"]["median_error_m"]]
+    fit_better = [f["robot"] for (mp, lc), (f, _) in zip(maps, rows)
+                  if mp["fitted"]["median_error_m"] < lc["without"]["median_error_m"] - 5e-4]
+    text += (f". The map gains too: with SPEC's noise the latency lowers the median landmark "
+             f"error on {robots(spec_better) if spec_better else 'no robot'}, with the fitted "
+             f"noise on {robots(fit_better) if fit_better else 'no robot'} (by more than "
+             f"0.0005 m; the others within it). Held-out mean NIS inside its band: {n_in} of "
+             f"{len(fits)} robots with the latency, {n_in_without} without it.")
     a(text)
     a("")
     if all("profile" in lc for f, lc in rows):
