@@ -325,6 +325,49 @@ def gap_sentence(worse: list, best: dict, spec: dict, res: dict) -> str:
 LATENCY_PROFILE = tuple(round(0.025 * i, 3) for i in range(25))
 
 
+def longest_standstill(log, fit: dict, values_without: dict) -> dict:
+    """The longest stretch of the held-out part in which the robot stands still (every
+    odometry row below :data:`STILL_V` and :data:`STILL_W`): where in the log it lies, and per
+    landmark sighted in it the accepted updates, the spread of the measured ranges and the
+    median NIS with the fit; and the stretch's log-likelihood with the fit less that of the
+    fit without a latency."""
+    odo = log.odometry
+    still = (np.abs(odo[:, 1]) < STILL_V) & (np.abs(odo[:, 2]) < STILL_W)
+    still &= odo[:, 0] >= fit["fit_until"]
+    best, start = (0, 0), None
+    for k, s in enumerate(np.append(still, False)):
+        if s and start is None:
+            start = k
+        elif not s and start is not None:
+            if k - start > best[1] - best[0]:
+                best = (start, k)
+            start = None
+    if best[1] == best[0]:
+        return {}
+    # a row is in force until the next row's time stamp
+    ta, tb = odo[best[0], 0], odo[min(best[1], len(odo) - 1), 0]
+    lat = fit.get("latency_s", 0.0)
+    shifted = with_latency(log, lat)
+    rec = innovations(log, fit["values"], fit["step_s"], latency=lat)
+    rec0 = innovations(log, values_without, fit["step_s"])
+    inside = (rec[:, 0] >= ta) & (rec[:, 0] < tb)
+    inside0 = (rec0[:, 0] >= ta) & (rec0[:, 0] < tb)
+    m_in = (shifted.meas_time >= ta) & (shifted.meas_time < tb)
+    per = []
+    for j in np.unique(rec[inside, 3]).astype(int):
+        sel = inside & (rec[:, 3] == j)
+        per.append({"subject": int(log.landmark_subjects[j]), "updates": int(sel.sum()),
+                    "range_sd_m": float(shifted.meas_range[m_in & (shifted.meas_landmark == j)]
+                                        .std()),
+                    "median_nis": float(np.median(rec[sel, 1]))})
+    t0, t1 = odo[0, 0], odo[-1, 0]
+    return {"from_fraction": float((ta - t0) / (t1 - t0)),
+            "to_fraction": float((tb - t0) / (t1 - t0)), "seconds": float(tb - ta),
+            "landmarks": per,
+            "loglik_gain": float(loglik_terms(rec[inside]).sum()
+                                 - loglik_terms(rec0[inside0]).sum())}
+
+
 def latency_check(fit: dict) -> dict:
     """What the sensor's latency changes: the robot fitted again without one, against the fit
     with it: the noise, the log-likelihood of the fitted part and of the held-out part (every
@@ -364,6 +407,7 @@ def latency_check(fit: dict) -> dict:
             "best_by_tenth": [LATENCY_PROFILE[i] for i in per_tenth.argmax(axis=0)],
             "profile": {"latency_s": list(LATENCY_PROFILE),
                         "loglik": per_tenth.sum(axis=1).tolist()},
+            "held_out_standstill": longest_standstill(log, fit, v),
             "with": parts(fit["values"], lat), "without": {
                 "values": v, "loglik": none["loglik"], "heldout": none["heldout"],
                 "median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
@@ -1061,6 +1105,26 @@ def render_latency(res: dict, fits: list, a) -> None:
                  "from the updates made while standing still (the last column of the "
                  "log-likelihood above), where repeated sightings from one spot are not the "
                  "independent errors the filter assumes (below)")
+        for r in worse_held:
+            lc_r = next(lc for f, lc in rows if f["robot"] == r)
+            st = lc_r.get("held_out_standstill") or {}
+            held_gain = lc_r["with"]["held_out"] - lc_r["without"]["held_out"]
+            if st.get("landmarks"):
+                lms = st["landmarks"]
+                text += (f". Robot {r}'s longest held-out standstill ({st['seconds']:.0f} s, "
+                         f"from {st['from_fraction']:.0%} to {st['to_fraction']:.0%} of its "
+                         f"log) sights landmark{'s' if len(lms) > 1 else ''} "
+                         + ", ".join(str(x["subject"]) for x in lms) + " from one spot ("
+                         + ", ".join(str(x["updates"]) for x in lms) + " updates); "
+                         "their ranges spread by "
+                         f"{min(x['range_sd_m'] for x in lms):.3f}-"
+                         f"{max(x['range_sd_m'] for x in lms):.3f} m, yet their median NIS "
+                         f"is {min(x['median_nis'] for x in lms):.1f}-"
+                         f"{max(x['median_nis'] for x in lms):.1f}: readings that agree with "
+                         "each other and not with the map, an offset that repeating them "
+                         "cannot average away. There the fit with the latency scores "
+                         f"{st['loglik_gain']:+.0f} in log-likelihood against the fit without "
+                         f"it (the whole held-out part: {held_gain:+.0f})")
     maps = [(res["per_robot"][f["robot"]]["map"], lc) for f, lc in rows]
     spec_better = [f["robot"] for (mp, lc), (f, _) in zip(maps, rows)
                    if mp["spec_with_latency"]["median_error_m"] < mp["spec"]["median_error_m"]]

@@ -361,8 +361,8 @@ def test_mrclam_sightings_lag_the_odometry(mrclam_fits, mrclam_fits_without_late
     """Every robot's camera stamps its sightings about 0.2 s late: the latency is identified
     (likelihood ratio in the hundreds or more), and the fit with it predicts the held-out
     updates made while the robot moves better than the fit without it.  (Robot 3's held-out
-    part as a whole predicts worse with it, from its last minutes standing still, where the
-    mean NIS is above 7 with either fit: docs/real-robot.md.)"""
+    part as a whole predicts worse with it, from its longest standstill, where four landmarks
+    are sighted hundreds of times from one spot: docs/real-robot.md.)"""
     fit, none = mrclam_fits[robot], mrclam_fits_without_latency[robot]
     assert fit.latency_test["identified"] and fit.latency_test["lr"] > 100
     assert 0.1 < fit.latency < 0.35
