@@ -244,3 +244,36 @@ def test_a_latency_that_is_not_a_number_is_a_usage_error(folder, tmp_path, capsy
     err = capsys.readouterr().err
     assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "--latency" in err
     assert not (tmp_path / "n.toml").exists()
+
+
+@pytest.mark.slow
+def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
+    """--workers 2 fits two robots at once in spawned processes: the same fits, the same
+    fragment and the same table as one after another here."""
+    data = tmp_path / "two"
+    log = simulate_log(seconds=400.0, seed=12, latency=0.1)
+    write_log(data, log, robot=1)
+    write_log(data, log, robot=2)
+    out = {}
+    for w in (1, 2):
+        rc, text, err = _run(capsys, "fit-noise", "mrclam", data, "--robot", "2", "--robots",
+                             "1,2", "--bootstrap", "2", "--segments", "4", "--workers", w,
+                             "--out", tmp_path / f"w{w}.toml", "--json", tmp_path / f"w{w}.json",
+                             "--quiet")
+        assert rc == 0, err
+        fits = json.loads((tmp_path / f"w{w}.json").read_text())["fits"]
+        for f in fits:
+            f.pop("runtime_s")
+        out[w] = (fits, [ln for ln in text.splitlines()
+                         if not ln.startswith(("fit time", "wrote"))])
+    assert out[1] == out[2]
+    assert [f["robot"] for f in out[2][0]] == [1, 2]
+    strip = [ln for ln in (tmp_path / "w1.toml").read_text().splitlines()
+             if not ln.startswith("date")]
+    assert strip == [ln for ln in (tmp_path / "w2.toml").read_text().splitlines()
+                     if not ln.startswith("date")]
+
+
+def test_workers_below_one_is_a_one_line_error(folder, tmp_path, capsys):
+    rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--workers", "0")
+    _one_line_error(rc, err, "--workers")

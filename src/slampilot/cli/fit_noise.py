@@ -87,8 +87,23 @@ def add_parser(sub, check_float) -> None:
     p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
                    help="EKF update (filter.kind; default inekf)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="fit up to this many robots at once, in worker processes (default 1: "
+                        "one after another here, with a progress bar per fit); the fits are the "
+                        "same either way")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
+
+
+def _fit_robot(folder, robot, options, seed, threads=None):
+    """One robot's fit (in a worker process when ``--workers`` > 1; ``threads``, the
+    executor's numba thread count, is not used: the replay runs on one)."""
+    import numpy as np
+
+    from ..realdata.mrclam import load_robot
+    from ..realdata.noisefit import fit_noise
+
+    return robot, fit_noise(load_robot(folder, robot), rng=np.random.default_rng(seed), **options)
 
 
 def report_text(fits) -> str:
@@ -147,8 +162,8 @@ def run(args) -> int:
 
     from ..config import load_config
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
-    from ..realdata.mrclam import check_folder, input_files, load_robot
-    from ..realdata.noisefit import config_fragment, fit_noise
+    from ..realdata.mrclam import check_folder, input_files
+    from ..realdata.noisefit import config_fragment
     from . import TqdmProgress
 
     robots = [args.robot] if args.robots is None else _parse_robots(args.robots)
@@ -164,16 +179,35 @@ def run(args) -> int:
         from ..plots import figure_format
         figure_format(args.plot)  # an unusable suffix fails before the work, not after
     folder = check_folder(args.dir)
+    if args.workers < 1:
+        raise SlampilotError(f"--workers: must be >= 1, got {args.workers}")
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
-    fits = []
     seeds = np.random.SeedSequence(args.seed).spawn(len(robots))
+    options = {"step": args.step, "fit_fraction": args.fit_fraction, "segments": args.segments,
+               "bootstrap": args.bootstrap, "cross_terms": args.cross_terms,
+               "kind": args.filter_kind, "latency": args.latency}
+    workers = min(args.workers, len(robots))
     try:
-        for r, ss in zip(robots, seeds):
-            fits.append(fit_noise(load_robot(folder, r), step=args.step,
-                                  fit_fraction=args.fit_fraction, segments=args.segments,
-                                  bootstrap=args.bootstrap, rng=np.random.default_rng(ss),
-                                  cross_terms=args.cross_terms, kind=args.filter_kind,
-                                  latency=args.latency, callback=bars))
+        if workers == 1:
+            fits = [_fit_robot(folder, r, {**options, "callback": bars}, ss)[1]
+                    for r, ss in zip(robots, seeds)]
+        else:
+            from ..learning.executors import make_executor
+            from ..progress import report
+
+            # Each robot's fit draws from its own seed, so the pool's order changes nothing.
+            by_robot = {}
+            ex = make_executor(workers)
+            try:
+                report(bars, "fit noise", 0, len(robots), unit="robot")
+                for r, fit in ex.map(_fit_robot, [(folder, r, options, ss)
+                                                  for r, ss in zip(robots, seeds)]):
+                    by_robot[r] = fit
+                    report(bars, "fit noise", len(by_robot), len(robots), unit="robot",
+                           note=f"robot {r}", finished=len(by_robot) == len(robots))
+            finally:
+                ex.close()
+            fits = [by_robot[r] for r in robots]
     finally:
         bars.close()
     main_fit = fits[robots.index(args.robot)]
