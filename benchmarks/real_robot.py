@@ -325,15 +325,22 @@ def gap_sentence(worse: list, best: dict, spec: dict, res: dict) -> str:
 LATENCY_PROFILE = tuple(round(0.025 * i, 3) for i in range(25))
 
 
-def longest_standstill(log, fit: dict, values_without: dict) -> dict:
+def standing_still(odo: np.ndarray, times: np.ndarray | None = None) -> np.ndarray:
+    """Whether the robot stands still (|v| < :data:`STILL_V` and |w| < :data:`STILL_W`): per
+    odometry row, or at each of ``times`` (by the row in force then)."""
+    k = slice(None) if times is None else \
+        np.clip(np.searchsorted(odo[:, 0], times, side="right") - 1, 0, len(odo) - 1)
+    return (np.abs(odo[k, 1]) < STILL_V) & (np.abs(odo[k, 2]) < STILL_W)
+
+
+def longest_standstill(log, fit: dict, rec: np.ndarray, rec_without: np.ndarray) -> dict:
     """The longest stretch of the held-out part in which the robot stands still (every
     odometry row below :data:`STILL_V` and :data:`STILL_W`): where in the log it lies, and per
     landmark sighted in it the accepted updates, the spread of the measured ranges and the
     median NIS with the fit; and the stretch's log-likelihood with the fit less that of the
-    fit without a latency."""
+    fit without a latency (``rec`` and ``rec_without``: their innovation records)."""
     odo = log.odometry
-    still = (np.abs(odo[:, 1]) < STILL_V) & (np.abs(odo[:, 2]) < STILL_W)
-    still &= odo[:, 0] >= fit["fit_until"]
+    still = standing_still(odo) & (odo[:, 0] >= fit["fit_until"])
     best, start = (0, 0), None
     for k, s in enumerate(np.append(still, False)):
         if s and start is None:
@@ -346,12 +353,9 @@ def longest_standstill(log, fit: dict, values_without: dict) -> dict:
         return {}
     # a row is in force until the next row's time stamp
     ta, tb = odo[best[0], 0], odo[min(best[1], len(odo) - 1), 0]
-    lat = fit.get("latency_s", 0.0)
-    shifted = with_latency(log, lat)
-    rec = innovations(log, fit["values"], fit["step_s"], latency=lat)
-    rec0 = innovations(log, values_without, fit["step_s"])
+    shifted = with_latency(log, fit.get("latency_s", 0.0))
     inside = (rec[:, 0] >= ta) & (rec[:, 0] < tb)
-    inside0 = (rec0[:, 0] >= ta) & (rec0[:, 0] < tb)
+    inside0 = (rec_without[:, 0] >= ta) & (rec_without[:, 0] < tb)
     m_in = (shifted.meas_time >= ta) & (shifted.meas_time < tb)
     per = []
     for j in np.unique(rec[inside, 3]).astype(int):
@@ -365,7 +369,7 @@ def longest_standstill(log, fit: dict, values_without: dict) -> dict:
             "to_fraction": float((tb - t0) / (t1 - t0)), "seconds": float(tb - ta),
             "landmarks": per,
             "loglik_gain": float(loglik_terms(rec[inside]).sum()
-                                 - loglik_terms(rec0[inside0]).sum())}
+                                 - loglik_terms(rec_without[inside0]).sum())}
 
 
 def latency_check(fit: dict) -> dict:
@@ -380,11 +384,9 @@ def latency_check(fit: dict) -> dict:
                      kind=fit["filter_kind"]).summary()
     odo = log.odometry
 
-    def parts(values, latency):
-        rec = innovations(log, values, step, latency=latency)
+    def parts(rec):
         held = rec[:, 0] >= fit["fit_until"]
-        k = np.clip(np.searchsorted(odo[:, 0], rec[:, 0], side="right") - 1, 0, len(odo) - 1)
-        still = (np.abs(odo[k, 1]) < STILL_V) & (np.abs(odo[k, 2]) < STILL_W)
+        still = standing_still(odo, rec[:, 0])
         ll = loglik_terms(rec)
         return {"held_out": float(ll[held].sum()),
                 "held_out_moving": float(ll[held & ~still].sum()),
@@ -393,6 +395,8 @@ def latency_check(fit: dict) -> dict:
                 "held_out_moving_mean_nis": float(rec[held & ~still, 1].mean())}
 
     v = none["values"]
+    rec_with = innovations(log, fit["values"], step, latency=lat)
+    rec_without = innovations(log, v, step)
     r = replay_log(log, OdometryModel(v["trans"], v["rot"], v["trans_from_rot"],
                                       v["rot_from_trans"]), v["range_std"], v["bearing_std"],
                    noise_step=step)
@@ -407,11 +411,11 @@ def latency_check(fit: dict) -> dict:
             "best_by_tenth": [LATENCY_PROFILE[i] for i in per_tenth.argmax(axis=0)],
             "profile": {"latency_s": list(LATENCY_PROFILE),
                         "loglik": per_tenth.sum(axis=1).tolist()},
-            "held_out_standstill": longest_standstill(log, fit, v),
-            "with": parts(fit["values"], lat), "without": {
+            "held_out_standstill": longest_standstill(log, fit, rec_with, rec_without),
+            "with": parts(rec_with), "without": {
                 "values": v, "loglik": none["loglik"], "heldout": none["heldout"],
                 "median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
-                "cross_terms": none["cross_terms"]["terms"], **parts(v, 0.0)}}
+                "cross_terms": none["cross_terms"]["terms"], **parts(rec_without)}}
 
 
 def wrong_noise(fit: dict) -> dict:
@@ -465,9 +469,7 @@ def by_motion(log, rec: np.ndarray, held: np.ndarray) -> dict:
     updates alone with its 95% band.  Standing still, the robot sights the same landmarks from
     the same place again and again: the filter's model takes each sighting's error as new and
     independent, which a sighting repeated from one spot is not."""
-    odo = log.odometry
-    k = np.clip(np.searchsorted(odo[:, 0], rec[:, 0], side="right") - 1, 0, len(odo) - 1)
-    still = (np.abs(odo[k, 1]) < STILL_V) & (np.abs(odo[k, 2]) < STILL_W)
+    still = standing_still(log.odometry, rec[:, 0])
     out = {}
     for part, h in (("fitted", ~held), ("held_out", held)):
         out[part] = {name: {"updates": int(np.sum(h & m)),

@@ -268,12 +268,12 @@ class Config:
 
     def to_toml(self) -> str:
         d = self.to_dict()
-        lines = [f"seed = {_toml_value(d.pop('seed'))}"]
+        lines = [f"seed = {toml_value(d.pop('seed'))}"]
         for section, values in d.items():
             lines.append("")
             lines.append(f"[{section}]")
             for key, value in values.items():
-                lines.append(f"{key} = {_toml_value(value)}")
+                lines.append(f"{key} = {toml_value(value)}")
         return "\n".join(lines) + "\n"
 
     def replace(self, **changes: Any) -> "Config":
@@ -319,15 +319,17 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
+    """One value as TOML writes it: booleans, strings (escaped), floats (``repr``, so they read
+    back exactly, NumPy's included), lists; anything else as ``str``."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, float):
-        return repr(value)
+        return repr(float(value))
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
     return str(value)
 
 

@@ -15,7 +15,8 @@ import pytest
 
 from slampilot.errors import ArgumentError, DataError
 from slampilot.realdata.mrclam import MrclamLog, load_robot, with_latency
-from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, config_fragment, fit_noise,
+from slampilot.realdata.fragment import config_fragment
+from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise,
                                          heldout_check, innovations, loglik_terms, nis_band,
                                          sensor_geometry)
 from slampilot.realdata.replay import innovation_logdet, replay_loop

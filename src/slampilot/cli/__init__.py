@@ -148,20 +148,6 @@ _positive_float = _finite_float(allow_zero=False)
 _nonnegative_float = _finite_float(allow_zero=True)
 
 
-def _latency_seconds(text: str) -> float:
-    """An argparse type: a sensor latency, finite seconds within ``config.MAX_LATENCY_S``."""
-    from ..config import MAX_LATENCY_S
-
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not abs(val) <= MAX_LATENCY_S:
-        raise argparse.ArgumentTypeError(f"must be in [-{MAX_LATENCY_S:g}, {MAX_LATENCY_S:g}] "
-                                         f"seconds: {text!r}")
-    return val
-
-
 def _parse_floats(text: str, flag: str, n: int | None = None) -> list[float]:
     import math
 
@@ -241,7 +227,7 @@ def _add_replay_parser(sub) -> None:
                    help="bearing noise std, rad (default 0.05)")
     p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
                    help="EKF update: right-invariant (default) or textbook (filter.kind)")
-    p.add_argument("--latency", type=_latency_seconds, default=None,
+    p.add_argument("--latency", type=float, default=None,
                    help="seconds by which each sighting's recorded time lags the moment it was "
                         "taken (sensor.latency; default 0)")
     p.add_argument("--gate", type=_positive_float, default=None,

@@ -163,7 +163,7 @@ def run(args) -> int:
     from ..config import load_config
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
     from ..realdata.mrclam import check_folder, input_files
-    from ..realdata.noisefit import config_fragment
+    from ..realdata.fragment import config_fragment
     from . import TqdmProgress
 
     robots = [args.robot] if args.robots is None else _parse_robots(args.robots)

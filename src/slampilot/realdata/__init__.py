@@ -4,6 +4,7 @@
 ``mrclam``         MRCLAM Dataset files: odometry, measurements, barcodes, landmark ground truth
 ``replay``         EKF-SLAM over one robot's log, robust rigid alignment, per-landmark errors
 ``noisefit``       a robot's motion and sensor noise by maximum innovation likelihood over the replay
+``fragment``       the config fragment a noise fit writes (TOML, with its provenance)
 =================  ===========================================================================
 """
 

@@ -489,10 +489,8 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
     if kind not in ("inekf", "ekf"):
         raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
     fit_latency = isinstance(latency, str)
-    if fit_latency and latency not in ("auto", "fit", "none"):
-        raise ArgumentError("latency", f"must be auto, fit, none or a number of seconds, got "
-                                       f"{latency!r}")
-    if isinstance(latency, bool) or not (fit_latency or isinstance(latency, (int, float))):
+    if (latency not in ("auto", "fit", "none") if fit_latency
+            else isinstance(latency, bool) or not isinstance(latency, (int, float))):
         raise ArgumentError("latency", f"must be auto, fit, none or a number of seconds, got "
                                        f"{latency!r}")
     held_latency = 0.0 if fit_latency else float(latency)
@@ -642,63 +640,3 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
                     evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
                     replicates=reps, latency=float(fitted_latency),
                     latency_interval=latency_interval, latency_test=lat_test)
-
-
-# -- the config fragment ---------------------------------------------------------------------------
-
-def _toml(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, float):
-        return repr(float(value))
-    return str(value)
-
-
-def config_fragment(fit: NoiseFit, dataset: str, date: str) -> str:
-    """The TOML config fragment of a fit: ``[robot] dt`` (the step the coefficients are per),
-    ``[noise]``, ``[sensor]`` (the fitted stds and the reach :func:`sensor_geometry` found)
-    and a ``[provenance]`` table (which the config loader accepts and ignores) with the data,
-    the robot, the date and the figures.
-
-    Any key not given keeps its default when the fragment is loaded as a config.
-    """
-    v = fit.values
-    ho = fit.heldout
-    prov = {"source": "slampilot fit-noise", "dataset": dataset, "robot": fit.robot,
-            "date": date, "filter_kind": fit.kind, "step_s": fit.step_s,
-            "fit_fraction": fit.fit_fraction, "updates": fit.updates,
-            "loglik": fit.loglik, "loglik_spec_defaults": fit.loglik_spec,
-            "loglik_gain": fit.loglik_gain,
-            "cross_terms_identified": bool(fit.cross_terms["identified"]),
-            "bootstrap": fit.bootstrap, "segments": fit.segments,
-            "geometry_quantile": fit.geometry["quantile"]}
-    if fit.cross_terms["lr"] is not None:
-        prov["cross_terms_lr"] = fit.cross_terms["lr"]
-    if fit.latency_test.get("lr") is not None:
-        prov.update(latency_identified=bool(fit.latency_test["identified"]),
-                    latency_lr=fit.latency_test["lr"])
-    if ho.get("updates"):
-        prov.update(heldout_updates=ho["updates"], heldout_mean_nis=ho["mean_nis"],
-                    heldout_band=list(ho["band"]), heldout_inside=ho["inside"])
-    lines = [f"# Noise of MRCLAM robot {fit.robot}, fitted from its log by slampilot fit-noise "
-             f"(maximum innovation likelihood).",
-             f"# Motion coefficients are per robot.dt = {fit.step_s:g} s step; use with "
-             f"--config.", "", "[robot]", f"dt = {_toml(fit.step_s)}", "", "[noise]"]
-    lines += [f"{n} = {_toml(v[n])}" for n in MOTION]
-    lines += ["", "[sensor]", f"range_std = {_toml(v['range_std'])}",
-              f"bearing_std = {_toml(v['bearing_std'])}",
-              f"max_range = {_toml(fit.geometry['max_range'])}",
-              f"min_range = {_toml(fit.geometry['min_range'])}",
-              f"fov_deg = {_toml(fit.geometry['fov_deg'])}",
-              f"latency = {_toml(float(fit.latency))}", "", "[provenance]"]
-    lines += [f"{k} = {_toml(x)}" for k, x in prov.items()]
-    for n in PARAMS:
-        if fit.intervals.get(n) is not None:
-            lines.append(f"interval_{n} = {_toml(list(fit.intervals[n]))}")
-    if fit.latency_interval is not None:
-        lines.append(f"interval_latency = {_toml(list(fit.latency_interval))}")
-    return "\n".join(lines) + "\n"
