@@ -6,11 +6,13 @@ from __future__ import annotations
 import sys
 
 from ..errors import SlampilotError
+from .common import (TqdmProgress, add_config_args, check_outputs, config_from_args,
+                     world_inputs, write_json, write_plot)
 
 DEFAULT_PAIRS = "frontier:hand,infogain:hand"
 
 
-def add_explore_parser(sub, add_config_args, cmd) -> None:
+def add_parser(sub) -> None:
     """Register ``explore`` on the subparsers ``sub``."""
     p = sub.add_parser(
         "explore", help="explore a world with obstacles: a planner chooses waypoints, a "
@@ -38,14 +40,12 @@ def add_explore_parser(sub, add_config_args, cmd) -> None:
                    help=f"pairs for --compare (default {DEFAULT_PAIRS})")
     p.add_argument("--worlds", type=int, default=50, help="worlds for --compare (default 50)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd)
+    p.set_defaults(func=run)
 
 
-def run_explore(args, config, check_outputs, write_json, write_plot, progress) -> int:
-    """The command (the helpers are the command line's, passed in to keep one copy)."""
+def run(args) -> int:
     from ..controllers import from_spec
     from ..exploration import explore, planner_from_name
-    from . import world_inputs
     from .render import exploration_report
 
     specs = [args.controller]
@@ -63,14 +63,14 @@ def run_explore(args, config, check_outputs, write_json, write_plot, progress) -
             inputs[f"policy {i + 1}"] = spec.split(":", 1)[1]
     if args.animate and not args.animate.lower().endswith(".gif"):
         raise SlampilotError(f"--animate: {args.animate}: expected a .gif file")
-    cfg = config(args)
+    cfg = config_from_args(args)
     # One check once the config names its world files; reading the inputs writes nothing.
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
                   {**inputs, **world_inputs(cfg)})
     seed = cfg.seed if args.seed is None else args.seed
     if seed < 0:
         raise SlampilotError(f"--seed must be >= 0, got {seed}")
-    bars = progress(enabled=not args.quiet, leave=False)
+    bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
         if args.compare:
             from ..exploration.compare import compare_explorations

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import SlampilotError
+from .common import TqdmProgress, add_dataset_command, positive_float
 
 FLAGS = {"step": "--step", "fit_fraction": "--fit-fraction", "segments": "--segments",
          "bootstrap": "--bootstrap", "cross_terms": "--cross-terms", "latency": "--latency"}
@@ -44,11 +45,8 @@ def _parse_latency(text: str):
                                          f"{text!r}") from None
 
 
-def add_parser(sub, check_float) -> None:
-    """Register ``fit-noise`` on the subparsers ``sub``; ``check_float`` is the argparse type of
-    a positive finite number."""
-    from . import add_dataset_command
-
+def add_parser(sub) -> None:
+    """Register ``fit-noise`` on the subparsers ``sub``."""
     fit_sub = add_dataset_command(sub, "fit-noise",
                                   "fit a robot's motion and sensor noise to its log")
     p = fit_sub.add_parser(
@@ -67,7 +65,7 @@ def add_parser(sub, check_float) -> None:
     p.add_argument("--json", default=None, metavar="OUT", help="write every fit as JSON")
     p.add_argument("--plot", default=None, metavar="PNG",
                    help="write the estimates and held-out NIS of every robot fitted")
-    p.add_argument("--step", type=check_float, default=0.2,
+    p.add_argument("--step", type=positive_float, default=0.2,
                    help="seconds per step of the motion coefficients, the simulator's robot.dt "
                         "(default 0.2)")
     p.add_argument("--fit-fraction", type=float, default=0.7,
@@ -164,7 +162,6 @@ def run(args) -> int:
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
     from ..realdata.mrclam import check_folder, input_files
     from ..realdata.fragment import config_fragment
-    from . import TqdmProgress
 
     robots = [args.robot] if args.robots is None else _parse_robots(args.robots)
     if args.robot not in robots:

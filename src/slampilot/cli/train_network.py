@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import SlampilotError
+from .common import world_inputs
 
 
 def add_network_arguments(p) -> None:
@@ -30,7 +31,6 @@ def train_network_command(args, cfg, bars) -> int:
 
     from ..learning.deep_rl import DeepRLSettings, check_algo, require_rl, train_network_file
     from ..learning.training import log_path
-    from . import world_inputs
 
     check_algo(args.algo, args.continuous)
     if args.resume or args.workers is not None or args.scheduler is not None:

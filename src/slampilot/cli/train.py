@@ -1,0 +1,93 @@
+"""``slampilot train`` (PSDP, or a deep-RL baseline through :mod:`.train_network`) and
+``slampilot policy info``."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from ..errors import SlampilotError
+from .common import (Parser, TqdmProgress, config_from_args, world_inputs)
+
+
+def run_train(args) -> int:
+    from ..learning.checkpoint import CheckpointExistsError
+    from ..learning.training import log_path, train
+
+    cfg = config_from_args(args)
+    if args.algo != "psdp" or args.continuous:
+        from .train_network import train_network_command
+        return train_network_command(args, cfg, TqdmProgress(enabled=not args.quiet))
+    t0 = time.perf_counter()
+    bars = TqdmProgress(enabled=not args.quiet)
+    try:
+        policy = train(cfg, args.out, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, callback=bars,
+                       inputs={"the config": args.config, **world_inputs(cfg)})
+    except CheckpointExistsError as exc:
+        raise SlampilotError(f"{exc}; to resume, rerun with --resume") from None
+    except KeyboardInterrupt:
+        bars.close()
+        sys.stderr.write("slampilot: interrupted; finished chunks are kept: rerun with --resume "
+                         "to continue\n")
+        return 130
+    finally:
+        bars.close()
+    wall = time.perf_counter() - t0
+    legs = policy.training.get("legs", 0)
+    sys.stdout.write(f"wrote {args.out}: {policy.horizon}-step policy, "
+                     f"{cfg.psdp.m1} start states x {cfg.n_actions} actions x m2={cfg.psdp.m2}, "
+                     f"{legs} legs in {wall:.1f} s (log: {log_path(args.out)})\n")
+    return 0
+
+
+def run_policy_info(args) -> int:
+    import json
+    import os
+
+    from ..learning import load_policy
+    from ..learning.training import log_path
+    from .render import policy_info, training_log
+
+    policy = load_policy(args.file)
+    if args.json:
+        sys.stdout.write(json.dumps(policy.info(), indent=2) + "\n")
+        return 0
+    sys.stdout.write(policy_info(policy, config=not args.brief))
+    log = log_path(args.file)
+    # A network policy's log is its own (wall time, legs/s), shown in its training figures.
+    if os.path.lexists(log) and getattr(policy, "kind", "psdp") != "network":
+        lines, problem = training_log(log)
+        if problem:
+            sys.stderr.write(f"slampilot: warning: {log}: {problem}; ignored\n")
+        for line in lines:
+            sys.stdout.write(line + "\n")
+    return 0
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("train", help="learn a policy with PSDP (or a deep-RL baseline)")
+    p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value (repeatable)")
+    p.add_argument("--out", required=True, metavar="FILE", help="policy file to write")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: all cores; 1: in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    from .train_network import add_network_arguments
+    add_network_arguments(p)
+    p.set_defaults(func=run_train)
+
+    p_pol = sub.add_parser("policy", help="inspect policy files")
+    pol_sub = p_pol.add_subparsers(dest="policy_command", metavar="ACTION", parser_class=Parser)
+    p_pol.set_defaults(_actions=pol_sub, _parser=p_pol)
+    p_info = pol_sub.add_parser("info", help="what a policy file holds")
+    p_info.add_argument("file")
+    p_info.add_argument("--json", action="store_true", help="machine-readable output")
+    p_info.add_argument("--brief", action="store_true", help="leave out the config")
+    p_info.set_defaults(func=run_policy_info)
+
+
