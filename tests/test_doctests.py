@@ -10,7 +10,8 @@ import pytest
 MODULES = ["slampilot", "slampilot.config", "slampilot.sim.scenarios", "slampilot.sim.simulator",
            "slampilot.sim.reference_backend", "slampilot.sim.contract",
            "slampilot.controllers.trials", "slampilot.controllers.registry",
-           "slampilot.learning.policy", "slampilot.learning.psdp"]
+           "slampilot.learning.policy", "slampilot.learning.psdp",
+           "slampilot.learning.estimator"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -2,6 +2,9 @@
 
 =================  ===========================================================================
 ``svm``            ``OneStepClassifier``: a fitted SVC frozen into arrays, compiled prediction
+``estimator``      ``FrozenSVC``: that classifier as a scikit-learn estimator, for tuning C and
+                   gamma with scikit-learn's model selection (imported on its own: it loads
+                   scikit-learn)
 ``policy``         ``Policy``: the non-stationary policy pi_1 .. pi_T, deciding
 ``network_policy`` ``NetworkPolicy``: a deep-RL baseline's network, run in NumPy
 ``policy_file``    the policy file format (zip of JSON and ``.npy``; no pickle)
