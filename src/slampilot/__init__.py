@@ -10,9 +10,12 @@ The package reads as the method, each layer using only the ones before it::
     models/                 geometry, motion, sensor, world, splines, features, EKF-SLAM, metrics
     sim/                    scenarios, batch state, the compiled leg kernel, the simulator
     controllers/            hand, fixed action, learned policy, planning oracle; drive a trial
+    envs/                   the problem as Gymnasium environments (the extra rl)
     learning/               SVM classifiers, the policy and its file, PSDP, the training job
     evaluation/             controllers on common trials, statistics, the report, ceilings
-    realdata/               MRCLAM logs and the filter replayed over them
+    exploration/            worlds with obstacles, frontier and information-gain planners,
+                            the explore loop
+    realdata/               MRCLAM logs, the filter replayed over them, noise fitted to them
     reproduce, plots, cli   the paper's experiments, the figures, the command line
 
 Everything a user needs is importable from here (loaded on first use, so that

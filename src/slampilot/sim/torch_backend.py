@@ -129,7 +129,9 @@ class TorchLegSimulator(LegSimulator):
         self.dtype = torch.float64 if dtype is None else dtype
         if not self.dtype.is_floating_point:
             raise SlampilotError(f"dtype must be a floating type, got {self.dtype}")
-        self._params_t = torch.as_tensor(self.action_params, dtype=self.dtype, device=self.device)
+        # The action set's spline parameters on the device, (A, 3), read by every leg's plan.
+        self.action_params_t = torch.as_tensor(self.action_params, dtype=self.dtype,
+                                               device=self.device)
 
     def __repr__(self) -> str:
         return (f"TorchLegSimulator(device={str(self.device)!r}, dtype={self.dtype}, "
@@ -362,8 +364,8 @@ def _start_legs(torch, sim, c: _Constants, F, lm, legs) -> dict:
     mu = F["mu"]
     ex, ey, eth = mu[:, 0], mu[:, 1], mu[:, 2]
     wx, wy = wp[:, 0], wp[:, 1]
-    px, py, cum, total = _plan(torch, ex, ey, eth, wx, wy, sim._params_t[act.clamp(min=0)],
-                               spline)
+    px, py, cum, total = _plan(torch, ex, ey, eth, wx, wy,
+                               sim.action_params_t[act.clamp(min=0)], spline)
     cap = (c.step_factor * total / c.dtrans).to(torch.int64) + c.step_margin
     d0x, d0y = ex - wx, ey - wy
     F["arrived"] = d0x * d0x + d0y * d0y <= c.r_arrive2
