@@ -7,7 +7,7 @@ import sys
 import time
 
 from ..errors import SlampilotError
-from .common import (Parser, TqdmProgress, config_from_args, world_inputs)
+from .common import Parser, TqdmProgress, check_outputs, config_from_args, world_inputs
 
 
 def run_train(args) -> int:
@@ -65,6 +65,24 @@ def run_policy_info(args) -> int:
     return 0
 
 
+def run_policy_export(args) -> int:
+    from pathlib import Path
+
+    from ..fileio import atomic_write_text
+    from ..learning import load_policy
+    from ..learning.export_c import policy_header
+
+    if Path(args.out).suffix.lower() != ".h":
+        raise SlampilotError(f"--c: {args.out}: expected a .h file")
+    check_outputs({"out": args.out}, {"the policy": args.file})
+    policy = load_policy(args.file)
+    text = policy_header(policy, source=Path(args.file).name)
+    atomic_write_text(args.out, text)
+    sys.stdout.write(f"wrote {args.out}: {policy.horizon}-step policy, {policy.n_actions} "
+                     f"actions, {len(text) / 1e6:.1f} MB of C\n")
+    return 0
+
+
 def add_parsers(sub) -> None:
     p = sub.add_parser("train", help="learn a policy with PSDP (or a deep-RL baseline)")
     p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
@@ -81,7 +99,7 @@ def add_parsers(sub) -> None:
     add_network_arguments(p)
     p.set_defaults(func=run_train)
 
-    p_pol = sub.add_parser("policy", help="inspect policy files")
+    p_pol = sub.add_parser("policy", help="inspect policy files, export them to C")
     pol_sub = p_pol.add_subparsers(dest="policy_command", metavar="ACTION", parser_class=Parser)
     p_pol.set_defaults(_actions=pol_sub, _parser=p_pol)
     p_info = pol_sub.add_parser("info", help="what a policy file holds")
@@ -89,5 +107,15 @@ def add_parsers(sub) -> None:
     p_info.add_argument("--json", action="store_true", help="machine-readable output")
     p_info.add_argument("--brief", action="store_true", help="leave out the config")
     p_info.set_defaults(func=run_policy_info)
+    p_exp = pol_sub.add_parser(
+        "export", help="write a PSDP policy as one C header (its decisions and splines)",
+        description="Write a self-contained C99 header with every step's SVM, the action set "
+                    "and sp_features, sp_step_for_remaining, sp_decide and sp_spline, so a "
+                    "robot's controller can decide without Python (build it with "
+                    "-O3 -ffp-contract=off to decide exactly as slampilot does).")
+    p_exp.add_argument("file", help="policy file from slampilot train")
+    p_exp.add_argument("--c", dest="out", required=True, metavar="OUT.h",
+                       help="the C header to write")
+    p_exp.set_defaults(func=run_policy_export)
 
 
