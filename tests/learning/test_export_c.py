@@ -10,6 +10,7 @@ import pytest
 
 from slampilot.cli import main
 from slampilot.config import Config
+from slampilot.errors import SlampilotError
 from slampilot.learning import Policy, load_policy
 from slampilot.learning.export_c import policy_header
 from slampilot.learning.psdp import train_in_process
@@ -138,3 +139,11 @@ def test_the_command_writes_a_header_and_refuses_bad_outputs(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and "expected a .h file" in err[0]
     assert load_policy(pol).horizon == 1  # the input is untouched
+
+
+def test_only_psdp_policies_export():
+    class Network:
+        kind = "network"
+
+    with pytest.raises(SlampilotError, match="only PSDP policies export to C"):
+        policy_header(Network(), "net.policy")
