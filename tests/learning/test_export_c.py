@@ -147,3 +147,105 @@ def test_only_psdp_policies_export():
 
     with pytest.raises(SlampilotError, match="only PSDP policies export to C"):
         policy_header(Network(), "net.policy")
+
+
+FOLLOWER_HARNESS = r"""
+#include <stdio.h>
+#include "policy.h"
+/* stdin: per leg "action x y theta wx wy n", then n lines "ex ey etheta" (the estimate at each
+ * step); stdout: the start's status, then per estimate "status u_trans u_rot". */
+int main(void)
+{
+    static sp_leg_t leg;
+    int action, n;
+    double pose[3], wp[2];
+    while (scanf("%d %lf %lf %lf %lf %lf %d", &action, &pose[0], &pose[1], &pose[2], &wp[0],
+                 &wp[1], &n) == 7) {
+        printf("%d\n", sp_leg_start(&leg, pose, wp, action));
+        for (int i = 0; i < n; i++) {
+            double est[3], ut = 0.0, ur = 0.0;
+            if (scanf("%lf %lf %lf", &est[0], &est[1], &est[2]) != 3) return 2;
+            int st = sp_leg_command(&leg, est, &ut, &ur);
+            printf("%d %a %a\n", st, ut, ur);
+        }
+    }
+    return 0;
+}
+"""
+
+
+def _python_leg(cfg, policy, start, wp, action, wobble, drift=0.0):
+    """The engine's controller (kernel.plan, kernel.control) driving a noiseless estimate that
+    turns off its command by ``wobble`` and ``drift`` each step: the estimates and each step's (status,
+    command), with the kernel's arrival and step-cap rules."""
+    from slampilot.models.follower import SPLINE_RESOLUTION, step_cap
+    from slampilot.sim import kernel
+    from slampilot.sim.params import kernel_params
+
+    prm = kernel_params(cfg)
+    pts, cum = np.empty((SPLINE_RESOLUTION, 2)), np.empty(SPLINE_RESOLUTION)
+    x, y, th = start
+    total = kernel.plan(x, y, th, wp[0], wp[1], action, policy.params, pts, cum)
+    cap = step_cap(total, prm.dtrans, prm.step_factor, prm.step_margin)
+    r2 = prm.arrival_radius ** 2
+    start_status = 1 if (x - wp[0]) ** 2 + (y - wp[1]) ** 2 <= r2 else 0
+    idx, turning, first, e_prev, steps = 0, action < 0, True, 0.0, 0
+    estimates, expected = [], []
+    for i in range(cap + 3):  # a few past the cap: the C leg must say it failed
+        estimates.append((x, y, th))
+        if (x - wp[0]) ** 2 + (y - wp[1]) ** 2 <= r2:
+            expected.append((1, 0.0, 0.0))
+            break
+        if steps >= cap:
+            expected.append((2, 0.0, 0.0))
+            break
+        ut, ur, idx, turning, e_prev = kernel.control(action, x, y, th, wp[0], wp[1], pts, cum,
+                                                      idx, turning, first, e_prev, prm)
+        first = False
+        steps += 1
+        expected.append((0, ut, ur))
+        th = th + ur + wobble * np.sin(0.7 * i) + drift
+        x, y = x + ut * np.cos(th), y + ut * np.sin(th)
+    return start_status, estimates, expected
+
+
+@needs_cc
+def test_the_leg_controller_in_c_commands_as_the_engine(tmp_path):
+    cfg = Config()
+    policy = Policy(cfg, [OneStepClassifier.constant(0, n_features=3)])
+    (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
+    (tmp_path / "leg.c").write_text(FOLLOWER_HARNESS)
+    exe = tmp_path / "leg"
+    subprocess.run([CC, "-std=c99", "-O3", "-ffp-contract=off", "-o", str(exe),
+                    str(tmp_path / "leg.c"), "-lm"], check=True, cwd=tmp_path,
+                   capture_output=True)
+    rng = np.random.default_rng(3)
+    legs, text = [], []
+    for j in range(40):
+        start = (rng.uniform(5, 30), rng.uniform(5, 30), rng.uniform(-np.pi, np.pi))
+        ang, dist = rng.uniform(-np.pi, np.pi), rng.uniform(3, 15)
+        wp = (start[0] + dist * np.cos(ang), start[1] + dist * np.sin(ang))
+        action = -1 if j % 4 == 0 else int(rng.integers(0, policy.n_actions))
+        wobble = 0.0 if j % 5 == 0 else rng.uniform(0.0, 0.3)
+        if j == 1:
+            wp = (start[0] + 0.1, start[1])  # already there
+        drift = 0.6 if j in (2, 3) else 0.0  # more than the turn limit: it circles and fails
+        st, est, exp = _python_leg(cfg, policy, start, wp, action, wobble, drift)
+        legs.append((st, exp))
+        text.append(" ".join([str(action)] + [float(v).hex() for v in (*start, *wp)]
+                             + [str(len(est))]))
+        text += [" ".join(float(v).hex() for v in e) for e in est]
+    out = subprocess.run([str(exe)], input="\n".join(text) + "\n", capture_output=True,
+                         text=True, check=True).stdout.split("\n")
+    pos, statuses = 0, set()
+    for st, exp in legs:
+        assert int(out[pos]) == st
+        pos += 1
+        for status, ut, ur in exp:
+            f = out[pos].split()
+            pos += 1
+            assert int(f[0]) == status
+            statuses.add(status)
+            if status == 0:
+                assert (float.fromhex(f[1]), float.fromhex(f[2])) == (ut, ur)  # bit for bit
+    assert statuses == {0, 1, 2}  # driving, arrived and failed legs were all compared

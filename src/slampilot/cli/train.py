@@ -108,10 +108,12 @@ def add_parsers(sub) -> None:
     p_info.add_argument("--brief", action="store_true", help="leave out the config")
     p_info.set_defaults(func=run_policy_info)
     p_exp = pol_sub.add_parser(
-        "export", help="write a PSDP policy as one C header (its decisions and splines)",
-        description="Write a self-contained C99 header with every step's SVM, the action set "
-                    "and sp_features, sp_step_for_remaining, sp_decide and sp_spline, so a "
-                    "robot's controller can decide without Python (build it with "
+        "export", help="write a PSDP policy as one C header (decisions, splines, the leg's "
+                       "controller)",
+        description="Write a self-contained C99 header with every step's SVM, the action set, "
+                    "the controller's gains and sp_features, sp_step_for_remaining, sp_decide, "
+                    "sp_spline, sp_leg_start and sp_leg_command, so a robot can decide and "
+                    "drive its legs without Python (build it with "
                     "-O3 -ffp-contract=off to decide exactly as slampilot does).")
     p_exp.add_argument("file", help="policy file from slampilot train")
     p_exp.add_argument("--c", dest="out", required=True, metavar="OUT.h",

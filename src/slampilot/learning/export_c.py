@@ -12,8 +12,13 @@ needs at each waypoint:
     the action, by libsvm's one-vs-one vote (:meth:`~slampilot.learning.svm.OneStepClassifier.
     predict`), with ``work`` a caller's array of ``SP_WORK`` doubles (no allocation, reentrant);
 ``sp_spline(pose, waypoint, action, coef)``
-    the chosen spline's cubic coefficients (:func:`slampilot.models.splines.coefficients`),
-    which the robot then follows with its own P-D loop (:mod:`slampilot.models.follower`).
+    the chosen spline's cubic coefficients (:func:`slampilot.models.splines.coefficients`);
+``sp_leg_start(leg, pose, waypoint, action)``, ``sp_leg_command(leg, pose, &u_trans, &u_rot)``
+    the leg's low-level controller, the engine's own (:func:`slampilot.sim.kernel.plan` and
+    :func:`~slampilot.sim.kernel.control`): the P-D follower along the chosen spline, or the
+    hand controller for action -1, one odometry command per ``robot.dt`` from the current
+    estimate, until the estimate is within ``controller.arrival_radius`` of the waypoint or the
+    leg's step cap is reached; its gains and limits are the policy's config's.
 
 Every number goes through the same operations in the same order as the compiled Python path,
 so a build without floating-point contraction (``-O3 -ffp-contract=off`` for GCC and Clang; the
@@ -26,9 +31,165 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SlampilotError
+from ..models.follower import SEARCH_AHEAD_M, SPLINE_RESOLUTION
 from .svm import kernel_layouts
 
 __all__ = ["policy_header"]
+
+_FOLLOWER = r"""
+/* -- the leg's controller: the engine's P-D follower and hand controller ------------------- */
+
+#define SP_RESOLUTION SPLINE_RESOLUTION_VALUE
+static const double sp_dtrans = DTRANS;            /* m per step while driving */
+static const double sp_max_turn = MAX_TURN;        /* rad per step */
+static const double sp_look = LOOK;                /* follower lookahead, m */
+static const double sp_kp = KP, sp_kd = KD;        /* heading P-D gains */
+static const double sp_arrival_radius = ARRIVAL;   /* m */
+static const double sp_step_factor = STEP_FACTOR, sp_step_margin = STEP_MARGIN;
+static const double sp_turn_tol = TURN_TOL;        /* the hand controller's tolerance, rad */
+static const double sp_search_ahead = SEARCH_AHEAD;
+static const double sp_pi = 0x1.921fb54442d18p+1, sp_two_pi = 0x1.921fb54442d18p+2;
+
+enum { SP_DRIVING = 0, SP_ARRIVED = 1, SP_FAILED = 2 };
+
+typedef struct {
+    int action, turning, first;
+    int64_t idx, steps, cap;
+    double wx, wy, e_prev;
+    double pts[SP_RESOLUTION][2], cum[SP_RESOLUTION];
+} sp_leg_t;
+
+static inline double sp_wrap(double a)  /* to [-pi, pi) */
+{
+    double y = a + sp_pi;
+    if (0.0 <= y && y < sp_two_pi) return y - sp_pi;
+    double r = fmod(y, sp_two_pi);
+    if (r != 0.0) { if (r < 0.0) r += sp_two_pi; } else r = 0.0;
+    double w = r - sp_pi;
+    if (w >= sp_pi) w -= sp_two_pi;
+    return w;
+}
+
+static inline double sp_heading_error(double x, double y, double th, double tx, double ty)
+{
+    return sp_wrap(atan2(ty - y, tx - x) - th);
+}
+
+static inline double sp_pd_turn(double e, double e_prev)
+{
+    double u = sp_kp * e + sp_kd * (e - e_prev);
+    return u > sp_max_turn ? sp_max_turn : (u < -sp_max_turn ? -sp_max_turn : u);
+}
+
+/* Start a leg from the estimate `pose` to `waypoint` with `action` (a spline, or -1 for the
+ * hand controller).  SP_ARRIVED if the estimate is already there, -1 for a bad action. */
+static inline int sp_leg_start(sp_leg_t *leg, const double pose[3],
+                               const double waypoint[2], int action)
+{
+    if (action < -1 || action >= SP_ACTIONS) return -1;
+    double x = pose[0], y = pose[1], th = pose[2], wx = waypoint[0], wy = waypoint[1], total;
+    leg->action = action;
+    leg->wx = wx;
+    leg->wy = wy;
+    if (action >= 0) {
+        const double *a = sp_action_params + 3 * action;
+        double dx = wx - x, dy = wy - y, L = sqrt(dx * dx + dy * dy);
+        double phi = atan2(dy, dx) + a[1];
+        double t0x = a[0] * L * cos(th), t0y = a[0] * L * sin(th);
+        double t1x = a[2] * L * cos(phi), t1y = a[2] * L * sin(phi);
+        double ax = 2.0 * (x - wx) + t0x + t1x, ay = 2.0 * (y - wy) + t0y + t1y;
+        double bx = 3.0 * (wx - x) - 2.0 * t0x - t1x, by = 3.0 * (wy - y) - 2.0 * t0y - t1y;
+        total = 0.0;
+        for (int k = 0; k < SP_RESOLUTION; k++) {
+            double t = (double)k / (double)(SP_RESOLUTION - 1);
+            leg->pts[k][0] = ((ax * t + bx) * t + t0x) * t + x;
+            leg->pts[k][1] = ((ay * t + by) * t + t0y) * t + y;
+            if (k > 0) {
+                double ex = leg->pts[k][0] - leg->pts[k - 1][0];
+                double ey = leg->pts[k][1] - leg->pts[k - 1][1];
+                total += sqrt(ex * ex + ey * ey);
+            }
+        }
+        leg->cum[0] = 0.0;
+        for (int k = 1; k < SP_RESOLUTION; k++) {
+            double dx2 = leg->pts[k][0] - leg->pts[k - 1][0];
+            double dy2 = leg->pts[k][1] - leg->pts[k - 1][1];
+            leg->cum[k] = leg->cum[k - 1] + sqrt(dx2 * dx2 + dy2 * dy2);
+        }
+    } else {
+        total = sqrt((wx - x) * (wx - x) + (wy - y) * (wy - y));
+    }
+    leg->cap = (int64_t)(sp_step_factor * total / sp_dtrans) + (int64_t)sp_step_margin;
+    leg->idx = 0;
+    leg->turning = action < 0;
+    leg->first = 1;
+    leg->e_prev = 0.0;
+    leg->steps = 0;
+    double d0x = x - wx, d0y = y - wy;
+    return d0x * d0x + d0y * d0y <= sp_arrival_radius * sp_arrival_radius ? SP_ARRIVED
+                                                                          : SP_DRIVING;
+}
+
+/* The odometry command (distance, rotation) for the next robot.dt from the current estimate
+ * `pose`: SP_DRIVING with the command, or SP_ARRIVED / SP_FAILED (the step cap) and none. */
+static inline int sp_leg_command(sp_leg_t *leg, const double pose[3], double *u_trans,
+                                 double *u_rot)
+{
+    double ex = pose[0], ey = pose[1], eth = pose[2], wx = leg->wx, wy = leg->wy, e;
+    double dx = ex - wx, dy = ey - wy;
+    if (dx * dx + dy * dy <= sp_arrival_radius * sp_arrival_radius) return SP_ARRIVED;
+    if (leg->steps >= leg->cap) return SP_FAILED;
+    leg->steps++;
+    if (leg->action >= 0) {
+        /* the closest polyline vertex, from the last one up to a reach along the spline */
+        int64_t start = leg->idx, best = start;
+        double qx = leg->pts[start][0] - ex, qy = leg->pts[start][1] - ey;
+        double bd = qx * qx + qy * qy, limit = leg->cum[start] + (sp_look + sp_search_ahead);
+        for (int64_t k = start + 1; k < SP_RESOLUTION; k++) {
+            if (leg->cum[k] > limit) break;
+            qx = leg->pts[k][0] - ex;
+            qy = leg->pts[k][1] - ey;
+            double d = qx * qx + qy * qy;
+            if (d < bd) { bd = d; best = k; }
+        }
+        leg->idx = best;
+        /* the point sp_look further along */
+        double s = leg->cum[best] + sp_look, gx, gy;
+        if (s >= leg->cum[SP_RESOLUTION - 1]) {
+            gx = leg->pts[SP_RESOLUTION - 1][0];
+            gy = leg->pts[SP_RESOLUTION - 1][1];
+        } else {
+            int64_t k = best;
+            while (k < SP_RESOLUTION - 1 && leg->cum[k + 1] < s) k++;
+            double seg = leg->cum[k + 1] - leg->cum[k];
+            double f = seg <= 0.0 ? 0.0 : (s - leg->cum[k]) / seg;
+            gx = leg->pts[k][0] + f * (leg->pts[k + 1][0] - leg->pts[k][0]);
+            gy = leg->pts[k][1] + f * (leg->pts[k + 1][1] - leg->pts[k][1]);
+        }
+        e = sp_heading_error(ex, ey, eth, gx, gy);
+        if (leg->first) leg->e_prev = e;
+        *u_trans = sp_dtrans;
+        *u_rot = sp_pd_turn(e, leg->e_prev);
+    } else {
+        e = sp_heading_error(ex, ey, eth, wx, wy);
+        if (leg->turning && fabs(e) <= sp_turn_tol) {
+            leg->turning = 0;
+            leg->first = 1;
+        }
+        if (leg->turning) {
+            *u_trans = 0.0;
+            *u_rot = e < -sp_max_turn ? -sp_max_turn : (e > sp_max_turn ? sp_max_turn : e);
+        } else {
+            if (leg->first) leg->e_prev = e;
+            *u_trans = sp_dtrans;
+            *u_rot = sp_pd_turn(e, leg->e_prev);
+        }
+    }
+    leg->first = 0;
+    leg->e_prev = e;
+    return SP_DRIVING;
+}
+"""
 
 _PER_LINE = 4
 
@@ -61,7 +222,10 @@ def policy_header(policy, source: str = "a policy") -> str:
                              f"{getattr(policy, 'kind', 'another kind')})")
     from .. import __version__
 
+    from ..sim.params import kernel_params
+
     T, k = policy.horizon, policy.lookahead
+    prm = kernel_params(policy.config)
     F = 3 * k
     params = np.asarray(policy.params, dtype=np.float64)
     parts = [f"""/* {source}: a {T}-step slampilot policy over {len(params)} spline actions,
@@ -131,7 +295,8 @@ static const sp_step_t sp_steps[SP_HORIZON] = {{
 
 /* The learner's features of a state: per waypoint its range and the cosine and sine of its
  * bearing in the robot's frame.  pose: x, y, theta; waypoints: SP_LOOKAHEAD (x, y) pairs. */
-static void sp_features(const double pose[3], const double waypoints[], double x[SP_FEATURES])
+static inline void sp_features(const double pose[3], const double waypoints[],
+                               double x[SP_FEATURES])
 {{
     double c = cos(pose[2]), s = sin(pose[2]);
     for (int i = 0; i < SP_LOOKAHEAD; i++) {{
@@ -145,14 +310,14 @@ static void sp_features(const double pose[3], const double waypoints[], double x
 }}
 
 /* The 0-based step that decides a leg with legs_remaining legs to go, this one included. */
-static int sp_step_for_remaining(int legs_remaining)
+static inline int sp_step_for_remaining(int legs_remaining)
 {{
     return legs_remaining <= SP_HORIZON ? SP_HORIZON - legs_remaining : 0;
 }}
 
 /* The action (index into sp_action_params) that step `step` chooses at features x: libsvm's
  * one-vs-one vote, ties to the lowest class.  work: SP_WORK doubles.  -1 for a bad step. */
-static int sp_decide(int step, const double x[SP_FEATURES], double work[SP_WORK])
+static inline int sp_decide(int step, const double x[SP_FEATURES], double work[SP_WORK])
 {{
     if (step < 0 || step >= SP_HORIZON) return -1;
     const sp_step_t *m = &sp_steps[step];
@@ -201,8 +366,8 @@ static int sp_decide(int step, const double x[SP_FEATURES], double work[SP_WORK]
 /* The cubic coefficients of action `action` from pose to waypoint: x(s) = a s^3 + b s^2 + c s
  * + d for s in [0, 1], coef[0] for x and coef[1] for y, each (a, b, c, d).  0 on success, -1
  * for a waypoint at the robot's position or a bad action. */
-static int sp_spline(const double pose[3], const double waypoint[2], int action,
-                     double coef[2][4])
+static inline int sp_spline(const double pose[3], const double waypoint[2], int action,
+                            double coef[2][4])
 {{
     if (action < 0 || action >= SP_ACTIONS) return -1;
     const double *a = sp_action_params + 3 * action;
@@ -222,7 +387,15 @@ static int sp_spline(const double pose[3], const double waypoint[2], int action,
     coef[1][3] = y;
     return 0;
 }}
-
-#endif /* SLAMPILOT_POLICY_H */
 """)
+    values = {"SPLINE_RESOLUTION_VALUE": str(SPLINE_RESOLUTION),
+              "SEARCH_AHEAD": float(SEARCH_AHEAD_M).hex(), "DTRANS": prm.dtrans.hex(),
+              "MAX_TURN": prm.max_turn.hex(), "LOOK": prm.look.hex(), "KP": prm.kp.hex(),
+              "KD": prm.kd.hex(), "ARRIVAL": prm.arrival_radius.hex(),
+              "STEP_FACTOR": prm.step_factor.hex(), "STEP_MARGIN": prm.step_margin.hex(),
+              "TURN_TOL": prm.turn_tol.hex()}
+    text = _FOLLOWER
+    for key in sorted(values, key=len, reverse=True):  # longest first: no name inside another
+        text = text.replace(key, values[key])
+    parts.append(text + "\n#endif /* SLAMPILOT_POLICY_H */\n")
     return "".join(parts)
