@@ -176,8 +176,8 @@ int main(void)
 
 def _python_leg(cfg, policy, start, wp, action, wobble, drift=0.0):
     """The engine's controller (kernel.plan, kernel.control) driving a noiseless estimate that
-    turns off its command by ``wobble`` and ``drift`` each step: the estimates and each step's (status,
-    command), with the kernel's arrival and step-cap rules."""
+    turns off its command by ``wobble`` and ``drift`` each step: the estimates and each step's
+    (status, command), with the kernel's arrival and step-cap rules."""
     from slampilot.models.follower import SPLINE_RESOLUTION, step_cap
     from slampilot.sim import kernel
     from slampilot.sim.params import kernel_params
