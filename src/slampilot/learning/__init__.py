@@ -57,5 +57,5 @@ def check_actions(policy: Policy, cfg, what: str) -> None:
 
 register("policy", _policy_controller, needs_argument=True, argument="FILE")
 
-__all__ = ["NetworkPolicy", "OneStepClassifier", "Policy", "PolicyController", "check_actions", "load_policy",
-           "run_psdp", "train", "train_in_process"]
+__all__ = ["NetworkPolicy", "OneStepClassifier", "Policy", "PolicyController", "check_actions",
+           "load_policy", "run_psdp", "train", "train_in_process"]
