@@ -54,6 +54,7 @@ class TqdmProgress:
 
 
 def add_config_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
+    """``--config FILE`` (or a positional config) and repeatable ``--set KEY=VALUE``."""
     if positional:
         p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
     else:
@@ -63,6 +64,7 @@ def add_config_args(p: argparse.ArgumentParser, positional: bool = False) -> Non
 
 
 def config_from_args(args):
+    """The config of :func:`add_config_args`'s flags, validated."""
     return load_config(args.config, args.overrides)
 
 
@@ -132,6 +134,7 @@ nonnegative_float = finite_float(allow_zero=True)
 
 
 def parse_floats(text: str, flag: str, n: int | None = None) -> list[float]:
+    """``flag``'s comma-separated finite numbers (exactly ``n`` of them when given)."""
     import math
 
     try:
@@ -146,6 +149,7 @@ def parse_floats(text: str, flag: str, n: int | None = None) -> list[float]:
 
 
 def parse_counts(text: str) -> list[int]:
+    """``--landmarks``: distinct landmark counts from 0 to 500."""
     try:
         vals = [int(p.strip()) for p in text.split(",")]
     except ValueError:
