@@ -386,6 +386,11 @@ MUTANTS: list[Mutant] = [
       "double u = sp_kp * e;",
       "the C header's leg controller drops the P-D loop's derivative term",
       "tests/learning/test_export_c.py"),
+    M("c-ekf-anchor-sign", "learning/export_c.py",
+      "SP_W(f, 5, a) = -(ny - oy);",
+      "SP_W(f, 5, a) = (ny - oy);",
+      "the C header's right-invariant update re-anchors the covariance with the wrong sign",
+      "tests/learning/test_export_c.py"),
     # -- reports for people: text and figures -------------------------------------------------
     M("render-fraction-better-text", "cli/render.py",
       "f\"    {fb[m]['value']:6.3f} [",

@@ -249,3 +249,95 @@ def test_the_leg_controller_in_c_commands_as_the_engine(tmp_path):
             if status == 0:
                 assert (float.fromhex(f[1]), float.fromhex(f[2])) == (ut, ur)  # bit for bit
     assert statuses == {0, 1, 2}  # driving, arrived and failed legs were all compared
+
+
+FILTER_HARNESS = r"""
+#include <stdio.h>
+#include "policy.h"
+/* stdin: "i x y th" then "p dtrans drot", "o j range bearing" or "g gate" lines; stdout: each
+ * observation's return value, then "n_seen", mu (SP_D) and P (SP_D x SP_D). */
+int main(void)
+{
+    static sp_ekf_t f;
+    char op;
+    double a, b, c, cov[9] = {0};
+    if (scanf(" %c %lf %lf %lf", &op, &a, &b, &c) != 4) return 2;
+    cov[0] = 0x1p-8; cov[4] = 0x1p-8; cov[8] = 0x1p-10;
+    double pose[3] = {a, b, c};
+    sp_ekf_init(&f, pose, cov);
+    while (scanf(" %c", &op) == 1) {
+        if (op == 'p' && scanf("%lf %lf", &a, &b) == 2) sp_ekf_predict(&f, a, b);
+        else if (op == 'o' && scanf("%lf %lf %lf", &a, &b, &c) == 3)
+            printf("%a\n", sp_ekf_observe(&f, (int64_t)a, b, c));
+        else if (op == 'g' && scanf("%lf", &a) == 1) f.gate = a;
+        else return 3;
+    }
+    printf("%lld\n", (long long)f.n_seen);
+    for (int k = 0; k < SP_D; k++) printf("%a ", f.mu[k]);
+    printf("\n");
+    for (int k = 0; k < SP_D * SP_D; k++) printf("%a ", f.P[k]);
+    printf("\n");
+    return 0;
+}
+"""
+
+
+@needs_cc
+@pytest.mark.parametrize("kind", ["inekf", "ekf"])
+def test_the_filter_in_c_is_the_engines_bit_for_bit(tmp_path, kind):
+    from slampilot.models.ekf import filter_from_config
+
+    cfg = Config().replace(filter={"kind": kind}, noise={"trans_from_rot": 0.01})
+    policy = Policy(cfg, [OneStepClassifier.constant(0, n_features=3)])
+    (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
+    (tmp_path / "ekf.c").write_text(FILTER_HARNESS)
+    exe = tmp_path / "ekf"
+    subprocess.run([CC, "-std=c99", "-O3", "-ffp-contract=off", "-o", str(exe),
+                    str(tmp_path / "ekf.c"), "-lm"], check=True, cwd=tmp_path,
+                   capture_output=True)
+    rng = np.random.default_rng(5 if kind == "inekf" else 6)
+    N = cfg.world.landmarks
+    lms = rng.uniform(0, 35, (N, 2))
+    true = np.array([17.0, 17.0, 0.3])
+    cov = np.diag([2.0 ** -8, 2.0 ** -8, 2.0 ** -10])
+    f = filter_from_config(cfg, pose=true.copy(), pose_cov=cov)
+    lines = ["i " + " ".join(float(v).hex() for v in true)]
+    returns = []
+    for step in range(120):
+        if step == 80:
+            f.gate = 3.0  # from here on, some re-sightings are rejected
+            lines.append(f"g {float(3.0).hex()}")
+        u = (rng.uniform(0.0, 0.2), rng.uniform(-0.4, 0.4))
+        f.predict(u)
+        lines.append(f"p {float(u[0]).hex()} {float(u[1]).hex()}")
+        th = true[2] + u[1] + 0.05 * rng.normal()
+        true = np.array([true[0] + u[0] * np.cos(true[2]), true[1] + u[0] * np.sin(true[2]), th])
+        for j in rng.choice(N, size=3, replace=False):
+            d = lms[j] - true[:2]
+            z = (np.hypot(*d) + 0.1 * rng.normal(),
+                 np.arctan2(d[1], d[0]) - true[2] + 0.02 * rng.normal())
+            returns.append(f.observe(int(j), z))
+            lines.append(f"o {int(j)} {float(z[0]).hex()} {float(z[1]).hex()}")
+    out = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True,
+                         text=True, check=True).stdout.split("\n")
+    got = [float.fromhex(v) for v in out[:len(returns)]]
+    assert got == returns  # every NIS, initialisation (-1) and rejection (-2), bit for bit
+    assert -1.0 in returns and -2.0 in returns and max(returns) > 0
+    assert int(out[len(returns)]) == int(f.n_seen_[0]) == N
+    mu = np.array([float.fromhex(v) for v in out[len(returns) + 1].split()])
+    P = np.array([float.fromhex(v) for v in out[len(returns) + 2].split()]).reshape(len(mu), -1)
+    np.testing.assert_array_equal(mu, f.mu_)
+    np.testing.assert_array_equal(P, f.P_)
+
+
+@needs_cc
+def test_a_bad_landmark_index_in_c(tmp_path):
+    policy = Policy(Config(), [OneStepClassifier.constant(0, n_features=3)])
+    (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
+    (tmp_path / "ekf.c").write_text(FILTER_HARNESS)
+    subprocess.run([CC, "-std=c99", "-o", str(tmp_path / "ekf"), str(tmp_path / "ekf.c"),
+                    "-lm"], check=True, cwd=tmp_path, capture_output=True)
+    out = subprocess.run([str(tmp_path / "ekf")], input="i 0 0 0\no -1 1 0\no 15 1 0\n",
+                         capture_output=True, text=True, check=True).stdout.split("\n")
+    assert [float.fromhex(v) for v in out[:2]] == [-3.0, -3.0]
+    assert int(out[2]) == 0

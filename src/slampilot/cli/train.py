@@ -109,11 +109,12 @@ def add_parsers(sub) -> None:
     p_info.set_defaults(func=run_policy_info)
     p_exp = pol_sub.add_parser(
         "export", help="write a PSDP policy as one C header (decisions, splines, the leg's "
-                       "controller)",
+                       "controller, the filter)",
         description="Write a self-contained C99 header with every step's SVM, the action set, "
                     "the controller's gains and sp_features, sp_step_for_remaining, sp_decide, "
-                    "sp_spline, sp_leg_start and sp_leg_command, so a robot can decide and "
-                    "drive its legs without Python (build it with "
+                    "sp_spline, sp_leg_start, sp_leg_command and the EKF-SLAM filter "
+                    "(sp_ekf_init, sp_ekf_predict, sp_ekf_observe), so a robot can decide, "
+                    "drive its legs and map without Python (build it with "
                     "-O3 -ffp-contract=off to decide exactly as slampilot does).")
     p_exp.add_argument("file", help="policy file from slampilot train")
     p_exp.add_argument("--c", dest="out", required=True, metavar="OUT.h",

@@ -8,7 +8,7 @@
 ``policy``         ``Policy``: the non-stationary policy pi_1 .. pi_T, deciding
 ``network_policy`` ``NetworkPolicy``: a deep-RL baseline's network, run in NumPy
 ``policy_file``    the policy file format (zip of JSON and ``.npy``; no pickle)
-``export_c``       a PSDP policy as one C header: its decisions and the leg's controller
+``export_c``       a PSDP policy as one C header: decisions, the leg's controller, the filter
 ``psdp``           PSDP: start states, roll-outs, labels, SVM fits, the backward loop
 ``executors``      where chunks run: in process, local worker processes, a Dask cluster
 ``checkpoint``     the checkpoint folder of a run

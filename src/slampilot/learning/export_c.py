@@ -1,8 +1,8 @@
-"""A PSDP policy as one C header: its decisions and splines on a robot without Python.
+"""A PSDP policy as one C header: its decisions, legs and filter on a robot without Python.
 
 :func:`policy_header` writes a self-contained C99 header (``<math.h>`` and ``<stdint.h>`` only)
 holding every step's frozen SVM and the action set, with the functions a robot's controller
-needs at each waypoint:
+needs:
 
 ``sp_features(pose, waypoints, x)``
     the learner's features of the state (:func:`slampilot.models.features.features`);
@@ -18,12 +18,18 @@ needs at each waypoint:
     :func:`~slampilot.sim.kernel.control`): the P-D follower along the chosen spline, or the
     hand controller for action -1, one odometry command per ``robot.dt`` from the current
     estimate, until the estimate is within ``controller.arrival_radius`` of the waypoint or the
-    leg's step cap is reached; its gains and limits are the policy's config's.
+    leg's step cap is reached; its gains and limits are the policy's config's;
+``sp_ekf_init``, ``sp_ekf_predict``, ``sp_ekf_observe``
+    the engine's EKF-SLAM (:mod:`slampilot.models.ekf`, the config's ``filter.kind``, motion
+    and sensor noise): odometry and range-bearing sightings of numbered landmarks in, the
+    estimate the decisions and the controller read out (up to ``SP_MAX_LANDMARKS``, the
+    config's ``world.landmarks`` unless defined before the include).
 
 Every number goes through the same operations in the same order as the compiled Python path,
 so a build without floating-point contraction (``-O3 -ffp-contract=off`` for GCC and Clang; the
-header says so) decides exactly as :meth:`slampilot.learning.policy.Policy.act` does and gives
-the same coefficients (``tests/learning/test_export_c.py`` compiles it and compares).
+header says so) decides exactly as :meth:`slampilot.learning.policy.Policy.act` does, and
+commands and filters exactly as the engine does (``tests/learning/test_export_c.py`` compiles
+it and compares, bit for bit).
 """
 
 from __future__ import annotations
@@ -35,6 +41,229 @@ from ..models.follower import SEARCH_AHEAD_M, SPLINE_RESOLUTION
 from .svm import kernel_layouts
 
 __all__ = ["policy_header"]
+
+_FILTER = r"""
+/* -- the filter: the engine's EKF-SLAM (models/ekf.py), its models from the policy's config -- */
+
+#ifndef SP_MAX_LANDMARKS
+#define SP_MAX_LANDMARKS MAX_LANDMARKS_VALUE      /* the config's world.landmarks */
+#endif
+#define SP_D (3 + 2 * SP_MAX_LANDMARKS)
+/* odometry noise: std_trans = a_t |dt| + a_tr |dr|, std_rot = a_r |dr| + a_rt |dt|, then the
+ * filter's scale; executed mean = command * (1 + bias) */
+static const double sp_motion[6] = {MOTION_COEF};  /* a_t, a_r, a_tr, a_rt, biases */
+static const double sp_motion_scale = MOTION_SCALE;
+static const double sp_var_range = VAR_RANGE, sp_var_bearing = VAR_BEARING;
+static const int sp_invariant = INVARIANT;           /* filter.kind: 1 inekf, 0 ekf */
+
+typedef struct {
+    double mu[SP_D], P[SP_D * SP_D];      /* pose, then one (x, y) per slot; P dense, row-major */
+    double work[7 * SP_D];
+    int64_t slot_of[SP_MAX_LANDMARKS];    /* landmark -> slot, -1 unseen */
+    int64_t lm_of_slot[SP_MAX_LANDMARKS];
+    int64_t n_seen;
+    double gate;                          /* chi-square gate on re-sightings (INFINITY: none) */
+} sp_ekf_t;
+
+#define SP_P(f, a, b) ((f)->P[(a) * SP_D + (b)])
+#define SP_W(f, r, k) ((f)->work[(r) * SP_D + (k)])
+
+/* A filter at `pose` with pose covariance `pose_cov` (3 x 3, row-major), no landmark seen. */
+static inline void sp_ekf_init(sp_ekf_t *f, const double pose[3], const double pose_cov[9])
+{
+    for (int64_t k = 0; k < SP_D; k++) f->mu[k] = 0.0;
+    for (int64_t k = 0; k < SP_D * SP_D; k++) f->P[k] = 0.0;
+    for (int a = 0; a < 3; a++) {
+        f->mu[a] = pose[a];
+        for (int b = 0; b < 3; b++) SP_P(f, a, b) = pose_cov[3 * a + b];
+    }
+    for (int64_t j = 0; j < SP_MAX_LANDMARKS; j++) f->slot_of[j] = f->lm_of_slot[j] = -1;
+    f->n_seen = 0;
+    f->gate = INFINITY;
+}
+
+/* Propagate through a commanded odometry increment (distance, rotation). */
+static inline void sp_ekf_predict(sp_ekf_t *f, double dtrans, double drot)
+{
+    int64_t n = 3 + 2 * f->n_seen;
+    double at = fabs(dtrans), ar = fabs(drot);
+    double mt = dtrans * (1.0 + sp_motion[4]), mr = drot * (1.0 + sp_motion[5]);
+    double st = sp_motion[0] * at + sp_motion[2] * ar, sr = sp_motion[1] * ar + sp_motion[3] * at;
+    st *= sp_motion_scale;
+    sr *= sp_motion_scale;
+    double th = f->mu[2], c = cos(th), s = sin(th);
+    f->mu[0] += mt * c;
+    f->mu[1] += mt * s;
+    f->mu[2] = sp_wrap(th + mr);
+    double g02 = -mt * s, g12 = mt * c;
+    double p22 = SP_P(f, 2, 2), p02 = SP_P(f, 0, 2), p12 = SP_P(f, 1, 2);
+    double t02 = p02 + g02 * p22, t12 = p12 + g12 * p22;
+    double r00 = SP_P(f, 0, 0) + g02 * p02, r01 = SP_P(f, 0, 1) + g02 * p12;
+    double r11 = SP_P(f, 1, 1) + g12 * p12;
+    for (int64_t k = 3; k < n; k++) {
+        SP_P(f, 0, k) += g02 * SP_P(f, 2, k);
+        SP_P(f, 1, k) += g12 * SP_P(f, 2, k);
+    }
+    SP_P(f, 0, 2) = t02;
+    SP_P(f, 1, 2) = t12;
+    double vt = st * st;
+    SP_P(f, 0, 0) = r00 + g02 * t02 + c * c * vt;
+    SP_P(f, 0, 1) = r01 + g12 * t02 + c * s * vt;
+    SP_P(f, 1, 1) = r11 + g12 * t12 + s * s * vt;
+    SP_P(f, 2, 2) = p22 + sr * sr;
+    for (int64_t k = 0; k < n; k++) SP_P(f, k, 0) = SP_P(f, 0, k);
+    for (int64_t k = 1; k < n; k++) SP_P(f, k, 1) = SP_P(f, 1, k);
+}
+
+static inline void sp_ekf_mirror(sp_ekf_t *f, int64_t n)
+{
+    for (int64_t k = 0; k < n; k++)
+        for (int64_t m = k + 1; m < n; m++) SP_P(f, m, k) = SP_P(f, k, m);
+}
+
+/* Fuse a range-bearing measurement (m, rad) of landmark j (0 .. SP_MAX_LANDMARKS - 1): a
+ * landmark seen for the first time is initialised from it.  Returns the update's normalised
+ * innovation squared, -1 for an initialisation, -2 for a measurement the gate rejected, -3
+ * for a bad landmark index. */
+static inline double sp_ekf_observe(sp_ekf_t *f, int64_t j, double r, double b)
+{
+    if (j < 0 || j >= SP_MAX_LANDMARKS) return -3.0;
+    double *mu = f->mu;
+    int64_t s_idx = f->slot_of[j], n = 3 + 2 * f->n_seen;
+    if (s_idx < 0) {
+        int64_t i = n;
+        double a = mu[2] + b, ca = cos(a), sa = sin(a);
+        mu[i] = mu[0] + r * ca;
+        mu[i + 1] = mu[1] + r * sa;
+        double g0 = -r * sa, g1 = r * ca;
+        for (int64_t k = 0; k < n; k++) {
+            double p1k = k >= 1 ? SP_P(f, 1, k) : SP_P(f, 0, 1);
+            double p2k = k >= 2 ? SP_P(f, 2, k) : SP_P(f, k, 2);
+            double v0 = SP_P(f, 0, k) + g0 * p2k, v1 = p1k + g1 * p2k;
+            SP_P(f, i, k) = v0;
+            SP_P(f, i + 1, k) = v1;
+            SP_P(f, k, i) = v0;
+            SP_P(f, k, i + 1) = v1;
+        }
+        double p00 = SP_P(f, i, 0) + g0 * SP_P(f, i, 2);
+        double p01 = SP_P(f, i, 1) + g1 * SP_P(f, i, 2);
+        double p11 = SP_P(f, i + 1, 1) + g1 * SP_P(f, i + 1, 2);
+        double rr = r * r * sp_var_bearing;
+        p00 += ca * ca * sp_var_range + sa * sa * rr;
+        p01 += ca * sa * sp_var_range - sa * ca * rr;
+        p11 += sa * sa * sp_var_range + ca * ca * rr;
+        SP_P(f, i, i) = p00;
+        SP_P(f, i, i + 1) = p01;
+        SP_P(f, i + 1, i) = p01;
+        SP_P(f, i + 1, i + 1) = p11;
+        f->slot_of[j] = f->n_seen;
+        f->lm_of_slot[f->n_seen] = j;
+        f->n_seen += 1;
+        sp_ekf_mirror(f, 3 + 2 * f->n_seen);
+        return -1.0;
+    }
+    int64_t i = 3 + 2 * s_idx;
+    double dx = mu[i] - mu[0], dy = mu[i + 1] - mu[1], q = dx * dx + dy * dy, sq = sqrt(q);
+    double h00 = -dx / sq, h01 = -dy / sq, h10 = dy / q, h11 = -dx / q;
+    for (int64_t k = 0; k < n; k++) {
+        double pk0 = SP_P(f, 0, k);
+        double pk1 = k >= 1 ? SP_P(f, 1, k) : SP_P(f, 0, 1);
+        double pk2 = k >= 2 ? SP_P(f, 2, k) : SP_P(f, k, 2);
+        double pki = k <= i ? SP_P(f, k, i) : SP_P(f, i, k);
+        double pki1 = k <= i + 1 ? SP_P(f, k, i + 1) : SP_P(f, i + 1, k);
+        SP_W(f, 0, k) = h00 * (pk0 - pki) + h01 * (pk1 - pki1);
+        SP_W(f, 1, k) = h10 * (pk0 - pki) + h11 * (pk1 - pki1) - pk2;
+    }
+    double s00 = h00 * (SP_W(f, 0, 0) - SP_W(f, 0, i)) + h01 * (SP_W(f, 0, 1) - SP_W(f, 0, i + 1))
+                 + sp_var_range;
+    double s01 = h00 * (SP_W(f, 1, 0) - SP_W(f, 1, i)) + h01 * (SP_W(f, 1, 1) - SP_W(f, 1, i + 1));
+    double s11 = h10 * (SP_W(f, 1, 0) - SP_W(f, 1, i)) + h11 * (SP_W(f, 1, 1) - SP_W(f, 1, i + 1))
+                 - SP_W(f, 1, 2) + sp_var_bearing;
+    double det = s00 * s11 - s01 * s01;
+    double i00 = s11 / det, i01 = -s01 / det, i11 = s00 / det;
+    double nu0 = r - sq, nu1 = sp_wrap(b - (atan2(dy, dx) - mu[2]));
+    double nis = nu0 * (i00 * nu0 + i01 * nu1) + nu1 * (i01 * nu0 + i11 * nu1);
+    if (nis > f->gate) return -2.0;
+    for (int64_t k = 0; k < n; k++) {
+        if (sp_invariant) SP_W(f, 4, k) = mu[k];
+        double k0 = SP_W(f, 0, k) * i00 + SP_W(f, 1, k) * i01;
+        double k1 = SP_W(f, 0, k) * i01 + SP_W(f, 1, k) * i11;
+        SP_W(f, 2, k) = k0;
+        SP_W(f, 3, k) = k1;
+        mu[k] += k0 * nu0 + k1 * nu1;
+    }
+    mu[2] = sp_wrap(mu[2]);
+    int64_t k = 0;
+    if (!sp_invariant) {  /* P -= K (P H^T)^T on the upper triangle, two rows at a time */
+        for (; k + 1 < n; k += 2) {
+            double a0 = SP_W(f, 2, k), a1 = SP_W(f, 3, k), b0 = SP_W(f, 2, k + 1);
+            double b1 = SP_W(f, 3, k + 1);
+            SP_P(f, k, k) = SP_P(f, k, k) - (a0 * SP_W(f, 0, k) + a1 * SP_W(f, 1, k));
+            for (int64_t m = k + 1; m < n; m++) {
+                double w0 = SP_W(f, 0, m), w1 = SP_W(f, 1, m);
+                SP_P(f, k, m) = SP_P(f, k, m) - (a0 * w0 + a1 * w1);
+                SP_P(f, k + 1, m) = SP_P(f, k + 1, m) - (b0 * w0 + b1 * w1);
+            }
+        }
+        if (k < n)
+            SP_P(f, k, k) = SP_P(f, k, k) - (SP_W(f, 2, k) * SP_W(f, 0, k)
+                                             + SP_W(f, 3, k) * SP_W(f, 1, k));
+        sp_ekf_mirror(f, n);
+        return nis;
+    }
+    /* the right-invariant update: the mean through the exponential, the anchor vector c */
+    double phi = sp_wrap(mu[2] - SP_W(f, 4, 2)), cp = cos(phi), sp = sin(phi), v0, v1;
+    if (fabs(phi) > 1e-9) {
+        v0 = sp / phi;
+        v1 = -(1.0 - cp) / phi;
+    } else {
+        v0 = 1.0 - phi * phi / 6.0;
+        v1 = -phi / 2.0;
+    }
+    SP_W(f, 5, 2) = 0.0;
+    for (int64_t a = 0; a < n; a = a == 0 ? 3 : a + 2) {
+        double ox = SP_W(f, 4, a), oy = SP_W(f, 4, a + 1);
+        double ex = (mu[a] - ox) + phi * oy, ey = (mu[a + 1] - oy) - phi * ox;
+        double nx = cp * ox - sp * oy + v0 * ex + v1 * ey;
+        double ny = sp * ox + cp * oy - v1 * ex + v0 * ey;
+        mu[a] = nx;
+        mu[a + 1] = ny;
+        SP_W(f, 5, a) = -(ny - oy);
+        SP_W(f, 5, a + 1) = nx - ox;
+    }
+    for (int m = 0; m < 2; m++)
+        SP_W(f, 6, m) = SP_P(f, m, 2) - (SP_W(f, 2, m) * SP_W(f, 0, 2)
+                                         + SP_W(f, 3, m) * SP_W(f, 1, 2));
+    double kk0 = SP_W(f, 2, 2), kk1 = SP_W(f, 3, 2);
+    for (int64_t m = 2; m < n; m++)
+        SP_W(f, 6, m) = SP_P(f, 2, m) - (kk0 * SP_W(f, 0, m) + kk1 * SP_W(f, 1, m));
+    double p22 = SP_W(f, 6, 2);
+    for (; k + 1 < n; k += 2) {
+        double a0 = SP_W(f, 2, k), a1 = SP_W(f, 3, k), ac = SP_W(f, 5, k), ap = SP_W(f, 6, k);
+        double aq = p22 * ac;
+        double b0 = SP_W(f, 2, k + 1), b1 = SP_W(f, 3, k + 1), bc = SP_W(f, 5, k + 1);
+        double bp = SP_W(f, 6, k + 1), bq = p22 * bc;
+        double v = SP_P(f, k, k) - (a0 * SP_W(f, 0, k) + a1 * SP_W(f, 1, k));
+        SP_P(f, k, k) = v + ac * SP_W(f, 6, k) + ap * SP_W(f, 5, k) + aq * SP_W(f, 5, k);
+        for (int64_t m = k + 1; m < n; m++) {
+            double w0 = SP_W(f, 0, m), w1 = SP_W(f, 1, m), w5 = SP_W(f, 5, m);
+            double w6 = SP_W(f, 6, m);
+            double vv = SP_P(f, k, m) - (a0 * w0 + a1 * w1);
+            SP_P(f, k, m) = vv + ac * w6 + ap * w5 + aq * w5;
+            double u = SP_P(f, k + 1, m) - (b0 * w0 + b1 * w1);
+            SP_P(f, k + 1, m) = u + bc * w6 + bp * w5 + bq * w5;
+        }
+    }
+    if (k < n) {
+        double ac = SP_W(f, 5, k);
+        double v = SP_P(f, k, k) - (SP_W(f, 2, k) * SP_W(f, 0, k) + SP_W(f, 3, k) * SP_W(f, 1, k));
+        SP_P(f, k, k) = v + ac * SP_W(f, 6, k) + SP_W(f, 6, k) * SP_W(f, 5, k)
+                        + (p22 * ac) * SP_W(f, 5, k);
+    }
+    sp_ekf_mirror(f, n);
+    return nis;
+}
+"""
 
 _FOLLOWER = r"""
 /* -- the leg's controller: the engine's P-D follower and hand controller ------------------- */
@@ -231,8 +460,8 @@ def policy_header(policy, source: str = "a policy") -> str:
     parts = [f"""/* {source}: a {T}-step slampilot policy over {len(params)} spline actions,
  * {k} waypoint(s) of lookahead; written by slampilot {__version__}.
  *
- * Build without floating-point contraction (GCC, Clang: -O3 -ffp-contract=off) to decide exactly
- * as slampilot's Policy.act does.  The data are static: include this header in one file.
+ * Build without floating-point contraction (GCC, Clang: -O3 -ffp-contract=off) to decide,
+ * drive and filter exactly as slampilot does.  The data are static: include it in one file.
  */
 #ifndef SLAMPILOT_POLICY_H
 #define SLAMPILOT_POLICY_H
@@ -394,7 +623,19 @@ static inline int sp_spline(const double pose[3], const double waypoint[2], int 
               "KD": prm.kd.hex(), "ARRIVAL": prm.arrival_radius.hex(),
               "STEP_FACTOR": prm.step_factor.hex(), "STEP_MARGIN": prm.step_margin.hex(),
               "TURN_TOL": prm.turn_tol.hex()}
-    text = _FOLLOWER
+    from ..models.motion import OdometryModel
+    from ..models.sensor import RangeBearingSensor
+
+    cfg = policy.config
+    sensor = RangeBearingSensor.from_config(cfg.sensor)
+    coef = OdometryModel.from_config(cfg.noise).as_array()
+    values.update({"MAX_LANDMARKS_VALUE": str(cfg.world.landmarks),
+                   "MOTION_COEF": ", ".join(float(v).hex() for v in coef),
+                   "MOTION_SCALE": float(cfg.noise.filter_scale).hex(),
+                   "VAR_RANGE": float(sensor.range_std ** 2).hex(),
+                   "VAR_BEARING": float(sensor.bearing_std ** 2).hex(),
+                   "INVARIANT": "1" if cfg.filter.kind == "inekf" else "0"})
+    text = _FOLLOWER + _FILTER
     for key in sorted(values, key=len, reverse=True):  # longest first: no name inside another
         text = text.replace(key, values[key])
     parts.append(text + "\n#endif /* SLAMPILOT_POLICY_H */\n")
