@@ -341,3 +341,11 @@ def test_a_bad_landmark_index_in_c(tmp_path):
                          capture_output=True, text=True, check=True).stdout.split("\n")
     assert [float.fromhex(v) for v in out[:2]] == [-3.0, -3.0]
     assert int(out[2]) == 0
+    # A robot with more landmarks than the config's world: SP_MAX_LANDMARKS before the include.
+    subprocess.run([CC, "-std=c99", "-DSP_MAX_LANDMARKS=40", "-o", str(tmp_path / "ekf40"),
+                    str(tmp_path / "ekf.c"), "-lm"], check=True, cwd=tmp_path,
+                   capture_output=True)
+    out = subprocess.run([str(tmp_path / "ekf40")], input="i 0 0 0\no 15 1 0\no 39 2 0\n",
+                         capture_output=True, text=True, check=True).stdout.split("\n")
+    assert [float.fromhex(v) for v in out[:2]] == [-1.0, -1.0]  # both initialised
+    assert int(out[2]) == 2 and len(out[3].split()) == 3 + 2 * 40
