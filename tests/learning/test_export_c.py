@@ -48,13 +48,14 @@ int main(void)
 """
 
 
-def _build(tmp_path, policy):
+def _build(tmp_path, policy, harness=HARNESS, name="decide",
+           flags=("-O3", "-ffp-contract=off")):
+    """The header of ``policy`` and ``harness`` compiled in ``tmp_path``: the executable."""
     (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
-    (tmp_path / "main.c").write_text(HARNESS)
-    exe = tmp_path / "decide"
-    subprocess.run([CC, "-std=c99", "-O3", "-ffp-contract=off", "-o", str(exe),
-                    str(tmp_path / "main.c"), "-lm"], check=True, cwd=tmp_path,
-                   capture_output=True)
+    (tmp_path / f"{name}.c").write_text(harness)
+    exe = tmp_path / name
+    subprocess.run([CC, "-std=c99", *flags, "-o", str(exe), str(tmp_path / f"{name}.c"), "-lm"],
+                   check=True, cwd=tmp_path, capture_output=True)
     return exe
 
 
@@ -109,7 +110,7 @@ def test_constant_steps_and_bad_arguments_in_c(tmp_path):
     policy = Policy(cfg, [OneStepClassifier.constant(17, n_features=3)])
     exe = _build(tmp_path, policy)
     assert _compare(exe, policy, n=20) == {17}
-    (tmp_path / "bad.c").write_text(r"""
+    bad = _build(tmp_path, policy, r"""
 #include <stdio.h>
 #include "policy.h"
 int main(void)
@@ -120,10 +121,8 @@ int main(void)
            sp_spline(pose, pose, 0, coef), sp_spline(pose, x, SP_ACTIONS, coef));
     return 0;
 }
-""")
-    subprocess.run([CC, "-std=c99", "-o", str(tmp_path / "bad"), str(tmp_path / "bad.c"), "-lm"],
-                   check=True, cwd=tmp_path, capture_output=True)
-    out = subprocess.run([str(tmp_path / "bad")], capture_output=True, text=True).stdout
+""", "bad", flags=())
+    out = subprocess.run([str(bad)], capture_output=True, text=True).stdout
     assert out.split() == ["-1", "-1", "-1", "-1"]  # bad steps, a zero-length leg, bad action
 
 
@@ -213,12 +212,7 @@ def _python_leg(cfg, policy, start, wp, action, wobble, drift=0.0):
 def test_the_leg_controller_in_c_commands_as_the_engine(tmp_path):
     cfg = Config()
     policy = Policy(cfg, [OneStepClassifier.constant(0, n_features=3)])
-    (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
-    (tmp_path / "leg.c").write_text(FOLLOWER_HARNESS)
-    exe = tmp_path / "leg"
-    subprocess.run([CC, "-std=c99", "-O3", "-ffp-contract=off", "-o", str(exe),
-                    str(tmp_path / "leg.c"), "-lm"], check=True, cwd=tmp_path,
-                   capture_output=True)
+    exe = _build(tmp_path, policy, FOLLOWER_HARNESS, "leg")
     rng = np.random.default_rng(3)
     legs, text = [], []
     for j in range(40):
@@ -289,12 +283,7 @@ def test_the_filter_in_c_is_the_engines_bit_for_bit(tmp_path, kind):
 
     cfg = Config().replace(filter={"kind": kind}, noise={"trans_from_rot": 0.01})
     policy = Policy(cfg, [OneStepClassifier.constant(0, n_features=3)])
-    (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
-    (tmp_path / "ekf.c").write_text(FILTER_HARNESS)
-    exe = tmp_path / "ekf"
-    subprocess.run([CC, "-std=c99", "-O3", "-ffp-contract=off", "-o", str(exe),
-                    str(tmp_path / "ekf.c"), "-lm"], check=True, cwd=tmp_path,
-                   capture_output=True)
+    exe = _build(tmp_path, policy, FILTER_HARNESS, "ekf")
     rng = np.random.default_rng(5 if kind == "inekf" else 6)
     N = cfg.world.landmarks
     lms = rng.uniform(0, 35, (N, 2))
@@ -333,19 +322,14 @@ def test_the_filter_in_c_is_the_engines_bit_for_bit(tmp_path, kind):
 @needs_cc
 def test_a_bad_landmark_index_in_c(tmp_path):
     policy = Policy(Config(), [OneStepClassifier.constant(0, n_features=3)])
-    (tmp_path / "policy.h").write_text(policy_header(policy, "test.policy"))
-    (tmp_path / "ekf.c").write_text(FILTER_HARNESS)
-    subprocess.run([CC, "-std=c99", "-o", str(tmp_path / "ekf"), str(tmp_path / "ekf.c"),
-                    "-lm"], check=True, cwd=tmp_path, capture_output=True)
-    out = subprocess.run([str(tmp_path / "ekf")], input="i 0 0 0\no -1 1 0\no 15 1 0\n",
+    exe = _build(tmp_path, policy, FILTER_HARNESS, "ekf", flags=())
+    out = subprocess.run([str(exe)], input="i 0 0 0\no -1 1 0\no 15 1 0\n",
                          capture_output=True, text=True, check=True).stdout.split("\n")
     assert [float.fromhex(v) for v in out[:2]] == [-3.0, -3.0]
     assert int(out[2]) == 0
     # A robot with more landmarks than the config's world: SP_MAX_LANDMARKS before the include.
-    subprocess.run([CC, "-std=c99", "-DSP_MAX_LANDMARKS=40", "-o", str(tmp_path / "ekf40"),
-                    str(tmp_path / "ekf.c"), "-lm"], check=True, cwd=tmp_path,
-                   capture_output=True)
-    out = subprocess.run([str(tmp_path / "ekf40")], input="i 0 0 0\no 15 1 0\no 39 2 0\n",
+    exe = _build(tmp_path, policy, FILTER_HARNESS, "ekf40", flags=("-DSP_MAX_LANDMARKS=40",))
+    out = subprocess.run([str(exe)], input="i 0 0 0\no 15 1 0\no 39 2 0\n",
                          capture_output=True, text=True, check=True).stdout.split("\n")
     assert [float.fromhex(v) for v in out[:2]] == [-1.0, -1.0]  # both initialised
     assert int(out[2]) == 2 and len(out[3].split()) == 3 + 2 * 40
