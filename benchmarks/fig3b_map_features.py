@@ -146,16 +146,20 @@ def main(argv=None) -> dict:
         tp, tm = tr["pose_uncertainty"], tr["map_uncertainty"]
         bp, bm = tp[:, 1:] < tp[:, :1], tm[:, 1:] < tm[:, :1]
         k, w = beat
-        for kind in ("count", KINDS[-1]):
-            Mt = np.concatenate([map_features(cfg, s, kind) for s in starts])
-            Me = np.concatenate([map_features(cfg, s, kind) for s in sets])
-            Xt, Xv = np.c_[X, Mt], np.c_[Xe, Me]
+        for kind in (None, "count", KINDS[-1]):  # None: the waypoint's features alone
+            if kind is None:
+                Xt, Xv = X, Xe
+            else:
+                Mt = np.concatenate([map_features(cfg, s, kind) for s in starts])
+                Me = np.concatenate([map_features(cfg, s, kind) for s in sets])
+                Xt, Xv = np.c_[X, Mt], np.c_[Xe, Me]
             _, near = NearestNeighbors(n_neighbors=min(k, len(Xt))).fit(
                 Xt / Xt.std(axis=0)).kneighbors(Xt / Xt.std(axis=0))
             score = w * bp[near].mean(axis=1) + (1 - w) * bm[near].mean(axis=1)
             # ties: the lower mean trace over the neighbours
             labels = np.argmax(score - 1e-9 * tp[near, 1:].mean(axis=1), axis=1)
-            out["feature_sets"][f"waypoint + {kind}, beat-hand labels k={k} w={w:g}"] = \
+            name = "waypoint (SPEC)" if kind is None else f"waypoint + {kind}"
+            out["feature_sets"][f"{name}, beat-hand labels k={k} w={w:g}"] = \
                 judge(Xt, Xv, labels)
     print(f"figure 3(b) offline, {out['trials']} trials; learned better than hand on")
     for name, r in out["feature_sets"].items():
