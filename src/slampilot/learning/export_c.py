@@ -46,15 +46,15 @@ _FILTER = r"""
 /* -- the filter: the engine's EKF-SLAM (models/ekf.py), its models from the policy's config -- */
 
 #ifndef SP_MAX_LANDMARKS
-#define SP_MAX_LANDMARKS MAX_LANDMARKS_VALUE      /* the config's world.landmarks */
+#define SP_MAX_LANDMARKS @MAX_LANDMARKS_VALUE@      /* the config's world.landmarks */
 #endif
 #define SP_D (3 + 2 * SP_MAX_LANDMARKS)
 /* odometry noise: std_trans = a_t |dt| + a_tr |dr|, std_rot = a_r |dr| + a_rt |dt|, then the
  * filter's scale; executed mean = command * (1 + bias) */
-static const double sp_motion[6] = {MOTION_COEF};  /* a_t, a_r, a_tr, a_rt, biases */
-static const double sp_motion_scale = MOTION_SCALE;
-static const double sp_var_range = VAR_RANGE, sp_var_bearing = VAR_BEARING;
-static const int sp_invariant = INVARIANT;           /* filter.kind: 1 inekf, 0 ekf */
+static const double sp_motion[6] = {@MOTION_COEF@};  /* a_t, a_r, a_tr, a_rt, biases */
+static const double sp_motion_scale = @MOTION_SCALE@;
+static const double sp_var_range = @VAR_RANGE@, sp_var_bearing = @VAR_BEARING@;
+static const int sp_invariant = @INVARIANT@;           /* filter.kind: 1 inekf, 0 ekf */
 
 typedef struct {
     double mu[SP_D], P[SP_D * SP_D];      /* pose, then one (x, y) per slot; P dense, row-major */
@@ -268,15 +268,15 @@ static inline double sp_ekf_observe(sp_ekf_t *f, int64_t j, double r, double b)
 _FOLLOWER = r"""
 /* -- the leg's controller: the engine's P-D follower and hand controller ------------------- */
 
-#define SP_RESOLUTION SPLINE_RESOLUTION_VALUE
-static const double sp_dtrans = DTRANS;            /* m per step while driving */
-static const double sp_max_turn = MAX_TURN;        /* rad per step */
-static const double sp_look = LOOK;                /* follower lookahead, m */
-static const double sp_kp = KP, sp_kd = KD;        /* heading P-D gains */
-static const double sp_arrival_radius = ARRIVAL;   /* m */
-static const double sp_step_factor = STEP_FACTOR, sp_step_margin = STEP_MARGIN;
-static const double sp_turn_tol = TURN_TOL;        /* the hand controller's tolerance, rad */
-static const double sp_search_ahead = SEARCH_AHEAD;
+#define SP_RESOLUTION @SPLINE_RESOLUTION_VALUE@
+static const double sp_dtrans = @DTRANS@;            /* m per step while driving */
+static const double sp_max_turn = @MAX_TURN@;        /* rad per step */
+static const double sp_look = @LOOK@;                /* follower lookahead, m */
+static const double sp_kp = @KP@, sp_kd = @KD@;        /* heading P-D gains */
+static const double sp_arrival_radius = @ARRIVAL@;   /* m */
+static const double sp_step_factor = @STEP_FACTOR@, sp_step_margin = @STEP_MARGIN@;
+static const double sp_turn_tol = @TURN_TOL@;        /* the hand controller's tolerance, rad */
+static const double sp_search_ahead = @SEARCH_AHEAD@;
 static const double sp_pi = 0x1.921fb54442d18p+1, sp_two_pi = 0x1.921fb54442d18p+2;
 
 enum { SP_DRIVING = 0, SP_ARRIVED = 1, SP_FAILED = 2 };
@@ -321,6 +321,9 @@ static inline int sp_leg_start(sp_leg_t *leg, const double pose[3],
     leg->wx = wx;
     leg->wy = wy;
     if (action >= 0) {
+        /* sp_spline's terms, but with the leg's length by sqrt, as the engine's
+         * spline_polyline takes it (splines.coefficients uses hypot): not shared, so that each
+         * stays bit for bit its Python twin. */
         const double *a = sp_action_params + 3 * action;
         double dx = wx - x, dy = wy - y, L = sqrt(dx * dx + dy * dy);
         double phi = atan2(dy, dx) + a[1];
@@ -328,7 +331,10 @@ static inline int sp_leg_start(sp_leg_t *leg, const double pose[3],
         double t1x = a[2] * L * cos(phi), t1y = a[2] * L * sin(phi);
         double ax = 2.0 * (x - wx) + t0x + t1x, ay = 2.0 * (y - wy) + t0y + t1y;
         double bx = 3.0 * (wx - x) - 2.0 * t0x - t1x, by = 3.0 * (wy - y) - 2.0 * t0y - t1y;
-        total = 0.0;
+        /* The polyline and its cumulative length in one pass: the engine sums the length
+         * twice (spline_polyline's total, cumulative_length's cum) by the same additions in
+         * the same order, so its total is cum's last entry, bit for bit. */
+        leg->cum[0] = 0.0;
         for (int k = 0; k < SP_RESOLUTION; k++) {
             double t = (double)k / (double)(SP_RESOLUTION - 1);
             leg->pts[k][0] = ((ax * t + bx) * t + t0x) * t + x;
@@ -336,15 +342,10 @@ static inline int sp_leg_start(sp_leg_t *leg, const double pose[3],
             if (k > 0) {
                 double ex = leg->pts[k][0] - leg->pts[k - 1][0];
                 double ey = leg->pts[k][1] - leg->pts[k - 1][1];
-                total += sqrt(ex * ex + ey * ey);
+                leg->cum[k] = leg->cum[k - 1] + sqrt(ex * ex + ey * ey);
             }
         }
-        leg->cum[0] = 0.0;
-        for (int k = 1; k < SP_RESOLUTION; k++) {
-            double dx2 = leg->pts[k][0] - leg->pts[k - 1][0];
-            double dy2 = leg->pts[k][1] - leg->pts[k - 1][1];
-            leg->cum[k] = leg->cum[k - 1] + sqrt(dx2 * dx2 + dy2 * dy2);
-        }
+        total = leg->cum[SP_RESOLUTION - 1];
     } else {
         total = sqrt((wx - x) * (wx - x) + (wy - y) * (wy - y));
     }
@@ -636,7 +637,8 @@ static inline int sp_spline(const double pose[3], const double waypoint[2], int 
                    "VAR_BEARING": float(sensor.bearing_std ** 2).hex(),
                    "INVARIANT": "1" if cfg.filter.kind == "inekf" else "0"})
     text = _FOLLOWER + _FILTER
-    for key in sorted(values, key=len, reverse=True):  # longest first: no name inside another
-        text = text.replace(key, values[key])
+    for key, value in values.items():
+        text = text.replace(f"@{key}@", value)
+    assert "@" not in text, "a template marker without a value"
     parts.append(text + "\n#endif /* SLAMPILOT_POLICY_H */\n")
     return "".join(parts)
