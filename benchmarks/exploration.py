@@ -1,7 +1,7 @@
 """Exploration with obstacles: planners and controllers compared on the same seeded worlds.
 
     python benchmarks/exploration.py [--worlds 50] [--budget 150] [--policies DIR]
-    python benchmarks/exploration.py --office | --oracle | --views | --doc-only
+    python benchmarks/exploration.py --office | --oracle | --views | --rolled-in | --doc-only
 
 Trains (or reuses, from ``--policies``, when their configs match) two one-step policies with
 the paper's protocol (m1 = 1000, 160 actions, m2 = 1) and smoothed labels: one with the
@@ -14,7 +14,9 @@ random legs of its training distribution; explores the two policies again with
 again from the same state with hand, the two corridor policies and the one-step oracle (leg by
 leg); explores the office floor (``--office`` alone); explores with the planning oracle as
 the controller, with what winning most worlds on the truth would take (``--oracle`` alone);
-and compares where the map keeps an obstacle (``explore.obstacle_view``, ``--views`` alone).
+compares where the map keeps an obstacle (``explore.obstacle_view``, ``--views`` alone); and
+explores with the corridor policy's settings trained on rolled-in start states, the last step
+of a four-step policy (``--rolled-in`` alone).
 Writes ``docs/exploration.md``, the figures ``docs/images/exploration.png`` (one exploration
 per pair on world 0) and ``docs/images/exploration_office.png``, and
 ``benchmarks/results/exploration*.json``; ``--doc-only`` rewrites the page from the saved
@@ -55,8 +57,8 @@ PAIRS = [("frontier", "hand"), ("frontier", "corridor"), ("frontier", "plain"),
          ("infogain", "hand"), ("infogain", "corridor")]
 
 
-def _policy(name: str, folder: Path, log: dict):
-    cfg = Config().replace(**POLICIES[name])
+def _policy(name: str, folder: Path, log: dict, overrides: dict | None = None):
+    cfg = Config().replace(**(POLICIES[name] if overrides is None else overrides))
     path = folder / f"{name}.policy"
     if path.exists() and load_policy(path).config == cfg:
         return path
@@ -277,9 +279,26 @@ def why_findings(legs: dict) -> list[str]:
     ]
 
 
+def leg_table(legs: dict) -> list[str]:
+    """The leg-by-leg table: per rival, first and later legs, how often it beats hand."""
+    lines = ["| rival | legs | pose trace | true pose error | map SSE | mean trace | mean true "
+             "error |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, r in legs["rivals"].items():
+        for part in ("first", "later"):
+            d = r[part]
+            lines.append(
+                f"| {name} | {part} | {_pct(d['pose_uncertainty'])} | "
+                f"{_pct(d['pose_error_sq'])} | {_pct(d['map_sse'])} | "
+                f"{d['pose_uncertainty']['mean']:.3f} / "
+                f"{d['pose_uncertainty']['hand_mean']:.3f} | "
+                f"{d['pose_error_sq']['mean']:.3f} / {d['pose_error_sq']['hand_mean']:.3f} |")
+    return lines
+
+
 def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | None = None,
               legs: dict | None = None, office: dict | None = None,
-              oracle: dict | None = None, views: dict | None = None) -> str:
+              oracle: dict | None = None, views: dict | None = None,
+              rolled_in: dict | None = None) -> str:
     pairs = res["pairs"]
     fb = res["fraction_better"]
     W = res["worlds"]
@@ -379,6 +398,7 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         *findings(res, exits, unscreened),
         *(why_findings(legs) if legs else []),
         *(oracle_finding(oracle) if oracle else []),
+        *(rolled_in_finding(rolled_in) if rolled_in else []),
         *(views_finding(views) if views else []),
         "",
         f"## {W} seeded worlds, budget {res['budget_m']:g} m",
@@ -514,22 +534,13 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
             "legs in which the rival's mean after the leg is the lower (Wilson 95%), and the "
             "means (rival / hand).",
             "",
-            "| rival | legs | pose trace | true pose error | map SSE | mean trace | mean true "
-            "error |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
+            *leg_table(legs),
+            "",
         ]
-        for name, r in legs["rivals"].items():
-            for part in ("first", "later"):
-                d = r[part]
-                lines.append(
-                    f"| {name} | {part} | {_pct(d['pose_uncertainty'])} | "
-                    f"{_pct(d['pose_error_sq'])} | {_pct(d['map_sse'])} | "
-                    f"{d['pose_uncertainty']['mean']:.3f} / "
-                    f"{d['pose_uncertainty']['hand_mean']:.3f} | "
-                    f"{d['pose_error_sq']['mean']:.3f} / {d['pose_error_sq']['hand_mean']:.3f} |")
-        lines.append("")
     if oracle:
         lines += oracle_section(oracle)
+    if rolled_in:
+        lines += rolled_in_section(rolled_in)
     if office:
         lines += office_section(office)
     if views:
@@ -772,6 +783,119 @@ def oracle_section(orc: dict) -> list[str]:
             "of reach of leg-by-leg choices for the paper's reward in this setting; the "
             "paper's own comparisons are of short trials from a fresh filter, where the "
             "learned legs' share is larger (the leg-by-leg table above).")
+    lines.append("")
+    return lines
+
+
+ROLLED_IN_RESULTS = ROOT / "benchmarks" / "results" / "exploration_rolled_in.json"
+#: The corridor policy's settings, as a four-step policy whose steps see one waypoint each:
+#: PSDP trains its last step, pi_4, on the states the hand controller reaches after three legs
+#: (``psdp.start_states = "hand_rollin"``, the default), filters that hold a map and a grown
+#: covariance, as an exploration's later legs do.  An exploration plans one waypoint ahead, so
+#: the controller drives every leg with the policy's step for one leg left: pi_4.
+ROLLED_IN = {"psdp": {"labels": "smoothed", "horizon": 4}, "mdp": {"lookahead": 1},
+             "obstacles": {"corridor_penalty": 10.0}}
+
+
+def run_rolled_in(args) -> dict:
+    """The corridor policy against the same settings trained on rolled-in start states (the
+    last step of a four-step policy), whole explorations with both planners and leg by leg."""
+    t0 = time.perf_counter()
+    folder = Path(args.policies)
+    folder.mkdir(parents=True, exist_ok=True)
+    log: dict = {}
+    paths = {"corridor": _policy("corridor", folder, log),
+             "rolled_in": _policy("corridor_rolled_in", folder, log, ROLLED_IN)}
+    cfg = load_config(ROOT / "configs" / "explore.toml")
+    specs = {n: f"policy:{p}" for n, p in paths.items()}
+    names = {f"policy:{p}": f"policy:{n}" for n, p in paths.items()}
+    pairs = [(planner, c) for planner in ("frontier", "infogain")
+             for c in ("hand", specs["corridor"], specs["rolled_in"])]
+    res = compare_explorations(cfg, pairs, args.worlds, args.budget, SEED, names=names)
+    legs = leg_by_leg(cfg, specs, args.worlds, args.budget)
+    cmd = "python benchmarks/exploration.py --rolled-in" + (
+        f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
+        f" --budget {args.budget:g}" if args.budget != 150.0 else "")
+    out = {"command": cmd, "wall_s": time.perf_counter() - t0, "training_s": log,
+           "comparison": res, "leg_by_leg": legs}
+    atomic_write_json(ROLLED_IN_RESULTS, out)
+    return out
+
+
+def _rolled_in_wins(fb: dict, planner: str) -> tuple[dict, dict]:
+    """How often the rolled-in policy beats hand on true pose error and on map SSE."""
+    a, b = f"{planner}+policy:rolled_in", f"{planner}+hand"
+    return _better(fb, a, b, "pose_error_sq"), _better(fb, a, b, "map_sse")
+
+
+def rolled_in_finding(rin: dict) -> list[str]:
+    """The rolled-in policy's explorations, in one line for the findings."""
+    fb = rin["comparison"]["fraction_better"]
+    r = rin["leg_by_leg"]["rivals"]["rolled_in"]["later"]
+    wins = {p: _rolled_in_wins(fb, p) for p in ("frontier", "infogain")}
+    parts = [f"{p}: true pose error {_frac(pe)}, map SSE {_frac(sse)}"
+             for p, (pe, sse) in wins.items()]
+    firm = [p for p, (pe, sse) in wins.items() if min(pe["ci95"][0], sse["ci95"][0]) > 0.5]
+    verdict = (f"Better than hand in most worlds on both, with intervals above one half, with "
+               f"{' and '.join(firm)}." if firm else
+               "Not better than hand in most worlds on both with either planner.")
+    return [f"- Trained on the states an exploration meets (the corridor policy's settings, "
+            "its start states after three hand legs; below): lower than hand's in the "
+            f"fraction of the worlds, {'; '.join(parts)}; on the later legs, leg by leg, it "
+            f"beats hand on the pose trace in {_pct(r['pose_uncertainty'])}. {verdict}"]
+
+
+def rolled_in_section(rin: dict) -> list[str]:
+    """Whether the learned controller's later legs improve when it is trained on states like
+    theirs."""
+    res, legs = rin["comparison"], rin["leg_by_leg"]
+    fb, W = res["fraction_better"], res["worlds"]
+    lines = [
+        "## Trained on the states an exploration meets",
+        "",
+        f"`{rin['command']}` ({rin['wall_s']:.0f} s with its training; "
+        f"`{ROLLED_IN_RESULTS.relative_to(ROOT)}`): the corridor policy beats hand on the pose "
+        "trace of the later legs, whose filters hold a map and a grown covariance, in "
+        f"{_pct(legs['rivals']['corridor']['later']['pose_uncertainty'])} of them (leg by "
+        "leg, below), while it was trained on fresh filters. The rival has the corridor policy's settings "
+        "(smoothed labels, the corridor penalty, one waypoint in its features) but is the last "
+        "step, pi_4, of a four-step policy (`psdp.horizon = 4`, `mdp.lookahead = 1`): PSDP "
+        "trains pi_4 on the states the hand controller reaches after three legs, whose "
+        "filters hold a partly built map; planning one waypoint ahead, an exploration drives "
+        f"every leg with it. The same {W} worlds and noise as above, both planners, "
+        f"{res['budget_m']:g} m:",
+        "",
+    ]
+    lines += pairs_table(res["pairs"])
+    lines += ["", "Fraction of worlds in which each policy ends with the lower value than hand "
+              "with the same planner (Wilson 95%):", "",
+              "| policy | planner | true pose error | ... predicted by consistent filters | "
+              "map SSE | pose trace | coverage higher |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name in ("corridor", "rolled_in"):
+        for p in ("frontier", "infogain"):
+            a, b = f"{p}+policy:{name}", f"{p}+hand"
+            lines.append(
+                f"| {name} | {p} | {_frac(_better(fb, a, b, 'pose_error_sq'))} | "
+                f"{_predicted(res, a, b):.2f} | {_frac(_better(fb, a, b, 'map_sse'))} | "
+                f"{_frac(_better(fb, a, b, 'pose_trace'))} | "
+                f"{_frac(_better(fb, a, b, 'coverage'))} |")
+    lines += ["", f"Leg by leg ({legs['legs']} legs of hand's frontier explorations, "
+              f"{legs['noise_streams']} noise streams each, as above):", "",
+              *leg_table(legs)]
+    c, ri = legs["rivals"]["corridor"]["later"], legs["rivals"]["rolled_in"]["later"]
+    lines += ["", "On the later legs the rolled-in policy beats hand on the pose trace in "
+              f"{_pct(ri['pose_uncertainty'])} of the legs against the corridor policy's "
+              f"{_pct(c['pose_uncertainty'])}, and on true pose error in "
+              f"{_pct(ri['pose_error_sq'])} against {_pct(c['pose_error_sq'])}."]
+    if ri["pose_uncertainty"]["ci95"][0] > 0.5:
+        lines[-1] += (" Trained on such states it wins most later legs by its own filter's "
+                      "measure, where the corridor policy does not.")
+    else:
+        lines[-1] += (" Matching the training states to the exploration's does not give the "
+                      "policy what its features lack: where the mapped landmarks lie, on which "
+                      "the better spline of a later leg depends (the oracle's rows of the "
+                      "leg-by-leg table).")
     lines.append("")
     return lines
 
@@ -1047,10 +1171,15 @@ def main(argv=None) -> int:
     ap.add_argument("--oracle", action="store_true",
                     help="run only hand against the planning oracle in the open world and "
                          "rewrite the doc with it")
+    ap.add_argument("--rolled-in", action="store_true",
+                    help="run only the corridor policy against the same settings trained on "
+                         "rolled-in start states, and rewrite the doc with it")
     args = ap.parse_args(argv)
     office = (json.loads(OFFICE_RESULTS.read_text()) if OFFICE_RESULTS.exists() else None)
     oracle = (json.loads(ORACLE_RESULTS.read_text()) if ORACLE_RESULTS.exists() else None)
     views = (json.loads(VIEWS_RESULTS.read_text()) if VIEWS_RESULTS.exists() else None)
+    rolled_in = (json.loads(ROLLED_IN_RESULTS.read_text()) if ROLLED_IN_RESULTS.exists()
+                 else None)
     def corridor_only():
         folder = Path(args.policies)
         folder.mkdir(parents=True, exist_ok=True)
@@ -1062,6 +1191,9 @@ def main(argv=None) -> int:
     if args.oracle:
         oracle = run_oracle(args)
         args.doc_only = True
+    if args.rolled_in:
+        rolled_in = run_rolled_in(args)
+        args.doc_only = True
     if args.office:
         office = run_office(args, corridor_only())
         args.doc_only = True
@@ -1070,7 +1202,7 @@ def main(argv=None) -> int:
         atomic_write_text(ROOT / "docs" / "exploration.md",
                           write_doc(d["comparison"], d["training_exits"], d["command"],
                                     d["wall_s"], d.get("unscreened"), d.get("leg_by_leg"),
-                                    office, oracle, views))
+                                    office, oracle, views, rolled_in))
         return 0
     t0 = time.perf_counter()
     folder = Path(args.policies)
@@ -1111,8 +1243,10 @@ def main(argv=None) -> int:
     office = run_office(args, paths)
     oracle = run_oracle(args)
     views = run_views(args, paths)
+    rolled_in = run_rolled_in(args)
     atomic_write_text(ROOT / "docs" / "exploration.md",
-                      write_doc(res, exits, cmd, wall, unscreened, legs, office, oracle, views))
+                      write_doc(res, exits, cmd, wall, unscreened, legs, office, oracle, views,
+                                rolled_in))
     sys.stdout.write(f"wrote docs/exploration.md ({wall:.0f} s)\n")
     return 0
 
