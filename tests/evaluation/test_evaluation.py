@@ -372,6 +372,20 @@ def test_evaluate_end_to_end(policies, tmp_path, capsys):
         assert (plots / f).stat().st_size > 1000
 
 
+def test_evaluate_with_no_landmarks_prints_its_table(policies, tmp_path, capsys):
+    # With no landmark nothing is mapped: map NEES has no value and no fraction, which the
+    # table shows as a dash (it used to end the command with a traceback after the JSON).
+    p1, _ = policies
+    out = tmp_path / "r.json"
+    assert main(["evaluate", str(p1), "--trials", "3", "--landmarks", "0", "--json", str(out),
+                 "--quiet"]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["fraction_better"]["map_nees"]["value"] is None
+    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("all ")]
+    assert len(rows) == 1 and "- [    -,     -]" in rows[0]
+    assert rows[0].count("[") == len(METRICS)
+
+
 def test_evaluate_multistep_has_chained(policies, tmp_path, capsys):
     p1, p2 = policies
     out = tmp_path / "r.json"

@@ -86,10 +86,14 @@ def evaluation_report(rep: dict) -> str:
         lines += ["", "fraction of trials in which learned beats hand [Wilson 95%]:",
                   f"{'landmarks':<10}" + "".join(f" {m:>27}" for m in METRICS)]
 
+        def cell(f):
+            # None where no trial has the metric (map NEES with no landmark mapped)
+            if f["value"] is None:
+                return f"    {'-':>6} [{'-':>5}, {'-':>5}]"
+            return f"    {f['value']:6.3f} [{f['ci95'][0]:.3f}, {f['ci95'][1]:.3f}]"
+
         def frow(label, fb):
-            return f"{label:<10}" + "".join(
-                f"    {fb[m]['value']:6.3f} [{fb[m]['ci95'][0]:.3f}, {fb[m]['ci95'][1]:.3f}]"
-                for m in METRICS)
+            return f"{label:<10}" + "".join(cell(fb[m]) for m in METRICS)
 
         for n, d in rep["by_landmarks"].items():
             lines.append(frow(f"{n} ({d['trials']})", d["fraction_better"]))
