@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -98,6 +99,17 @@ def test_bad_override_raises_config_error_naming_key(override, key):
     msg = str(exc.value)
     assert key in msg
     assert "\n" not in msg
+
+
+@pytest.mark.parametrize("overrides, needle", [
+    (["world.size=0.5"], "mdp.max_leg must be < world.size = 0.5, got 15.0"),
+    (["mdp.min_leg=50"], "mdp.max_leg must be >= mdp.min_leg = 50.0, got 15"),
+    (["mdp.min_leg=0.4"], "mdp.min_leg must be > controller.arrival_radius = 0.5, got 0.4"),
+])
+def test_a_rule_between_two_keys_names_the_other_value(overrides, needle):
+    # The key that breaks a rule between two keys may not be the one the user set.
+    with pytest.raises(ConfigError, match=re.escape(needle)):
+        load_config(None, overrides)
 
 
 def test_bad_values_in_file_raise_naming_key(tmp_path):

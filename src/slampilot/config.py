@@ -599,9 +599,11 @@ def validate(cfg: Config) -> None:
              f"at most {MAX_ACTIONS} actions (the product of the lengths of start_tangent, "
              f"heading_offsets_deg and arrival_tangent)", cfg.n_actions)
     _in_range("mdp.lookahead", m.lookahead, 0, 100)
-    _require(m.min_leg > c.arrival_radius, "mdp.min_leg", "> controller.arrival_radius", m.min_leg)
-    _require(m.max_leg >= m.min_leg, "mdp.max_leg", ">= mdp.min_leg", m.max_leg)
-    _require(m.max_leg < w.size, "mdp.max_leg", "< world.size", m.max_leg)
+    _require(m.min_leg > c.arrival_radius, "mdp.min_leg",
+             f"> controller.arrival_radius = {_show(c.arrival_radius)}", m.min_leg)
+    _require(m.max_leg >= m.min_leg, "mdp.max_leg", f">= mdp.min_leg = {_show(m.min_leg)}",
+             m.max_leg)
+    _require(m.max_leg < w.size, "mdp.max_leg", f"< world.size = {_show(w.size)}", m.max_leg)
     # From the centre of the world no point lies farther than a corner, size / sqrt(2): a
     # waypoint at least min_leg away could not always be placed.
     reach = w.size / math.sqrt(2.0)
