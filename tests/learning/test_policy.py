@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.svm import SVC
 
+from _fifo import release_blocked_readers
 from slampilot.cli.render import policy_info
 from slampilot.config import config_from_dict
 from slampilot.errors import PolicyFileError
@@ -589,26 +590,6 @@ def test_policy_file_of_version_0_1_0_loads():
     assert all(a.same_as(b) for a, b in zip(p.steps, again.steps))
 
 
-def _release_blocked_readers(fifo, seconds: float = 3.0) -> None:
-    """For ``seconds``, let any reader blocked on ``fifo`` see end of file (so that code which
-    waits on a FIFO fails this test instead of hanging it)."""
-    import os
-    import threading
-    import time
-
-    def run():
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            try:
-                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
-            except OSError:
-                time.sleep(0.01)
-                continue
-            os.close(fd)
-
-    threading.Thread(target=run, daemon=True).start()
-
-
 def _address_space_limit(extra: int):
     """A context manager: the address space of this process capped at its size now plus
     ``extra`` bytes (so that code which reads without bound fails fast instead of taking the
@@ -639,7 +620,7 @@ def test_devices_fifos_and_huge_files_are_refused(tmp_path, policy_bytes, monkey
 
     fifo = tmp_path / "fifo.policy"
     os.mkfifo(fifo)
-    _release_blocked_readers(fifo)
+    release_blocked_readers(fifo)
     with pytest.raises(PolicyFileError, match="FIFO, not a regular file"):
         Policy.load(fifo)  # refused at once, not waited on
     if os.path.exists("/dev/zero") and os.path.exists("/proc/self/status"):

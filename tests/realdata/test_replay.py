@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _fifo import release_blocked_readers
 from slampilot.cli import main
 from slampilot.errors import DataError
 from slampilot.realdata.mrclam import load_robot, read_table
@@ -403,29 +404,9 @@ def test_read_table_refuses_what_is_not_a_regular_file(tmp_path):
 
     fifo = tmp_path / "fifo.dat"
     os.mkfifo(fifo)
-    _release_blocked_readers(fifo)
+    release_blocked_readers(fifo)
     with pytest.raises(DataError, match="FIFO"):
         read_table(fifo, 3)
-
-
-def _release_blocked_readers(fifo, seconds: float = 3.0) -> None:
-    """For ``seconds``, let any reader blocked on ``fifo`` see end of file (so that code which
-    waits on a FIFO fails this test instead of hanging it)."""
-    import os
-    import threading
-    import time
-
-    def run():
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            try:
-                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
-            except OSError:
-                time.sleep(0.01)
-                continue
-            os.close(fd)
-
-    threading.Thread(target=run, daemon=True).start()
 
 
 
