@@ -524,3 +524,20 @@ def test_figure_3b_claim_and_report_carry_the_knowledge_ceilings():
                                                      "map_uncertainty": {"value": 0.8}}})
     assert "| the start, the waypoint and every landmark (32 draws) | w=0.25 | 95.2% | 94.1% |" \
         in "\n".join(table)
+
+
+def test_decision_time_on_a_fake_clock(monkeypatch):
+    """The four-step policy's time per decision with a clock that moves 2 ms per decision: one
+    untimed call first (it compiles or loads the kernels), then the mean of the timed ones."""
+    now = [0.0]
+
+    class Policy:
+        calls = 0
+
+        def act(self, pose, waypoints):
+            Policy.calls += 1
+            now[0] += 0.002
+
+    monkeypatch.setattr(rp, "time", SimpleNamespace(perf_counter=lambda: now[0]))
+    assert rp.decision_time_ms(Policy(), None, None, reps=7) == pytest.approx(2.0)
+    assert Policy.calls == 8

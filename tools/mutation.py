@@ -393,8 +393,8 @@ MUTANTS: list[Mutant] = [
       "tests/learning/test_export_c.py"),
     # -- reports for people: text and figures -------------------------------------------------
     M("render-fraction-better-text", "cli/render.py",
-      "f\"    {fb[m]['value']:6.3f} [",
-      "f\"    {1 - fb[m]['value']:6.3f} [",
+      "return f\"    {f['value']:6.3f} [",
+      "return f\"    {1 - f['value']:6.3f} [",
       "evaluate prints the fraction of trials in which learned loses", T_EVAL, T_SUMMARY),
     M("plot-fraction-better-interval", "plots.py",
       "lo = np.array([by[c].fraction_better[m].ci95[0] for c in counts], dtype=float)",
@@ -406,8 +406,8 @@ MUTANTS: list[Mutant] = [
       "one-state decision time the mean, not the median", T_EVAL, T_SUMMARY),
     # -- wall-clock figures: reported, never asserted (expected to survive; docs/testing.md) ---
     M("reproduce-decision-time-reps", "reproduce.py",
-      "decision_ms = (time.perf_counter() - t0) / reps * 1e3",
-      "decision_ms = (time.perf_counter() - t0) / (reps - 1) * 1e3",
+      "return (time.perf_counter() - t0) / reps * 1e3",
+      "return (time.perf_counter() - t0) / (reps - 1) * 1e3",
       "reproduce's time per decision divided by one repetition too few", T_REPRO, *FAST),
     M("training-log-rate-includes-fit", "learning/psdp.py",
       '"legs_per_second": legs_run / max(wall - fit_s, 1e-9)}',

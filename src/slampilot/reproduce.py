@@ -238,13 +238,7 @@ def _reproduce(sc: Scale, scale: str, out: Path, workers, callback, base: Config
                          title="Fig. 5(b), true four-step policy vs hand")
 
     # -- timing -----------------------------------------------------------------------------------
-    pose, waypoints = _decision_probe(cfg4)
-    pol4.act(pose, waypoints)  # compile (or load) the kernels before timing
-    t0 = time.perf_counter()
-    reps = 200
-    for _ in range(reps):
-        pol4.act(pose, waypoints)
-    decision_ms = (time.perf_counter() - t0) / reps * 1e3
+    decision_ms = decision_time_ms(pol4, *_decision_probe(cfg4))
 
     claims = _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale, ceiling)
     results = {
@@ -372,6 +366,16 @@ def _svm_seconds(folder: Path) -> float:
         except (ValueError, KeyError, TypeError):
             continue
     return best
+
+
+def decision_time_ms(policy, pose, waypoints, reps: int = 200) -> float:
+    """Milliseconds per decision of ``policy.act(pose, waypoints)``: the mean of ``reps`` timed
+    calls after one untimed call, which compiles (or loads) the kernels."""
+    policy.act(pose, waypoints)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        policy.act(pose, waypoints)
+    return (time.perf_counter() - t0) / reps * 1e3
 
 
 def _decision_probe(cfg: Config):

@@ -97,6 +97,19 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path, capsys, reference
     assert not all(s.same_as(o) for s, o in zip(p_ref.steps, p_other.steps))
 
 
+def test_training_log_rates_leave_out_the_svm_fit(tmp_path):
+    # The log's legs per second is the roll-outs' rate: the SVM fit's seconds are not in it.
+    out = tmp_path / "p.policy"
+    assert main(_train_argv(out, TINY, "--workers", "1")) == 0
+    log = json.loads(training.log_path(out).read_text())
+    assert log["executor"] == "in-process" and set(log["steps"]) == {"1", "2"}
+    for t, step in log["steps"].items():
+        assert step["seconds"] > step["svm_seconds"] > 0
+        assert step["legs_run"] == psdp.legs_per_step(load_config(None, TINY), int(t))
+        assert step["legs_per_second"] == pytest.approx(
+            step["legs_run"] / (step["seconds"] - step["svm_seconds"]), rel=1e-12)
+
+
 @pytest.mark.slow
 def test_two_local_workers_give_the_same_bytes(tmp_path, reference):
     out = tmp_path / "p.policy"
