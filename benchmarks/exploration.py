@@ -840,9 +840,9 @@ def rolled_in_finding(rin: dict) -> list[str]:
                f"{' and '.join(firm)}." if firm else
                "Not better than hand in most worlds on both with either planner.")
     return [f"- Trained on the states an exploration meets (the corridor policy's settings, "
-            "its start states after three hand legs; below): lower than hand's in the "
-            f"fraction of the worlds, {'; '.join(parts)}; on the later legs, leg by leg, it "
-            f"beats hand on the pose trace in {_pct(r['pose_uncertainty'])}. {verdict}"]
+            "its start states after three hand legs; below): the fraction of the worlds in "
+            f"which it ends lower than hand, {'; '.join(parts)}; on the later legs, leg by leg, "
+            f"it beats hand on the pose trace in {_pct(r['pose_uncertainty'])}. {verdict}"]
 
 
 def rolled_in_section(rin: dict) -> list[str]:
