@@ -1,11 +1,16 @@
 """When a one-step ``slampilot train`` does what (issue 16: where its wall time goes).
 
-    python benchmarks/train_timeline.py [--runs 2] [--set KEY=VALUE ...]
+    python benchmarks/train_timeline.py [--runs 2] [--start-method spawn|fork] [--set KEY=VALUE ...]
 
 Runs ``slampilot.learning.training.train`` (2 local worker processes, as the command) with a
 progress callback that stamps every report, and prints, from this script's start: the imports,
 the first report (the workers spawned and scikit-learn imported: nothing has been computed yet),
 the first finished chunk, the last one, and the end (the SVM fit and the policy written).
+
+``--start-method fork`` starts the workers by forking this process instead of spawning fresh
+interpreters (the package always spawns): an experiment on what the workers' own start-up costs.
+It is safe here only because this process has run no parallel numba kernel, whose GNU OpenMP
+threads a forked child cannot survive.
 """
 
 from __future__ import annotations
@@ -25,8 +30,14 @@ from slampilot.learning.training import train  # noqa: E402
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument("--start-method", choices=("spawn", "fork"), default="spawn")
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     args = ap.parse_args()
+    if args.start_method == "fork":
+        import multiprocessing
+
+        get_context = multiprocessing.get_context  # the executor asks it for "spawn"
+        multiprocessing.get_context = lambda method=None: get_context("fork")
     cfg = load_config(None, args.overrides)
     imported = time.perf_counter() - T0
     print(f"imports done at {imported:.2f} s")
