@@ -409,7 +409,6 @@ def test_read_table_refuses_what_is_not_a_regular_file(tmp_path):
         read_table(fifo, 3)
 
 
-
 # -- ground truth (reliability issue, case 17) -----------------------------------------------------
 
 def test_duplicate_ground_truth_subject_is_refused(synth, capsys):
