@@ -184,6 +184,23 @@ def test_cli_broken_and_missing_files_are_one_line_exit_2(capsys, tmp_path):
     _cli_error(capsys, ["config", "show", str(binary)], "binary.toml")
 
 
+def test_a_positional_config_may_also_be_given_as_a_flag(capsys, tmp_path):
+    # `train` and `config show` take their config positionally; every other command takes
+    # --config, so they take it too, and refuse it given both ways.
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[noise]\nrot = 0.35\n")
+    shown = []
+    for argv in (["config", "show", str(cfg)], ["config", "show", "--config", str(cfg)],
+                 ["config", "show", "-c", str(cfg)]):
+        assert main(argv) == 0
+        shown.append(capsys.readouterr().out)
+    assert shown[0] == shown[1] == shown[2] and "rot = 0.35" in shown[0]
+    _cli_error(capsys, ["config", "show", str(cfg), "--config", str(cfg)], "given twice")
+    _cli_error(capsys, ["train", str(cfg), "-c", str(cfg), "--out", str(tmp_path / "p.policy")],
+               "--config: given twice")
+    assert not (tmp_path / "p.policy").exists()
+
+
 def test_cli_config_show_round_trips(capsys, tmp_path):
     for overrides in ([], ["noise.rot=0.35", "world.landmarks=9", "actions.arrival_tangent=[0.5, 1.5]",
                            "mdp.reward=map_trace", "noise.trans_from_rot=1e-05", "seed=12"]):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from ..config import load_config
-from ..errors import SlampilotError
+from ..errors import ArgumentError, SlampilotError
 
 __all__ = ["Parser", "TqdmProgress", "add_config_args", "add_dataset_command", "check_outputs",
            "config_from_args", "finite_float", "nonnegative_float", "parse_counts",
@@ -54,17 +54,34 @@ class TqdmProgress:
 
 
 def add_config_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
-    """``--config FILE`` (or a positional config) and repeatable ``--set KEY=VALUE``."""
-    if positional:
-        p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
-    else:
-        p.add_argument("--config", "-c", default=None, help="TOML config (default: built-in)")
+    """``--config FILE`` (with ``positional``, a positional config as well) and repeatable
+    ``--set KEY=VALUE``."""
+    add_config_arg(p, positional)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. --set noise.rot=0.4 (repeatable)")
 
 
+def add_config_arg(p: argparse.ArgumentParser, positional: bool = False) -> None:
+    """``--config FILE``; with ``positional``, the config may also be given without the flag
+    (``slampilot train robot.toml``), as every command but those takes it with the flag."""
+    if positional:
+        p.add_argument("config", nargs="?", default=None,
+                       help="TOML config (default: built-in); or --config")
+        p.add_argument("--config", "-c", dest="config_flag", default=None, metavar="CONFIG",
+                       help="the same config, as a flag")
+    else:
+        p.add_argument("--config", "-c", default=None, help="TOML config (default: built-in)")
+
+
 def config_from_args(args):
-    """The config of :func:`add_config_args`'s flags, validated."""
+    """The config of :func:`add_config_args`'s flags, validated.  A config given both ways
+    (positional and ``--config``) is refused: which one was meant is not known."""
+    flag = getattr(args, "config_flag", None)
+    if flag is not None:
+        if args.config is not None:
+            raise ArgumentError("config", f"given twice ({args.config} and --config {flag}); "
+                                "give it once")
+        args.config = flag
     return load_config(args.config, args.overrides)
 
 

@@ -7,7 +7,8 @@ import sys
 import time
 
 from ..errors import SlampilotError
-from .common import Parser, TqdmProgress, check_outputs, config_from_args, world_inputs
+from .common import (Parser, TqdmProgress, add_config_arg, check_outputs, config_from_args,
+                     world_inputs)
 
 
 def run_train(args) -> int:
@@ -85,7 +86,7 @@ def run_policy_export(args) -> int:
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("train", help="learn a policy with PSDP (or a deep-RL baseline)")
-    p.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in)")
+    add_config_arg(p, positional=True)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (repeatable)")
     p.add_argument("--out", required=True, metavar="FILE", help="policy file to write")
