@@ -54,16 +54,8 @@ class TqdmProgress:
 
 
 def add_config_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
-    """``--config FILE`` (with ``positional``, a positional config as well) and repeatable
-    ``--set KEY=VALUE``."""
-    add_config_arg(p, positional)
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. --set noise.rot=0.4 (repeatable)")
-
-
-def add_config_arg(p: argparse.ArgumentParser, positional: bool = False) -> None:
-    """``--config FILE``; with ``positional``, the config may also be given without the flag
-    (``slampilot train robot.toml``), as every command but those takes it with the flag."""
+    """``--config FILE`` and repeatable ``--set KEY=VALUE``; with ``positional``, the config may
+    also be given without the flag (``slampilot train robot.toml``)."""
     if positional:
         p.add_argument("config", nargs="?", default=None,
                        help="TOML config (default: built-in); or --config")
@@ -71,6 +63,8 @@ def add_config_arg(p: argparse.ArgumentParser, positional: bool = False) -> None
                        help="the same config, as a flag")
     else:
         p.add_argument("--config", "-c", default=None, help="TOML config (default: built-in)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set noise.rot=0.4 (repeatable)")
 
 
 def config_from_args(args):

@@ -7,7 +7,7 @@ import sys
 import time
 
 from ..errors import SlampilotError
-from .common import (Parser, TqdmProgress, add_config_arg, check_outputs, config_from_args,
+from .common import (Parser, TqdmProgress, add_config_args, check_outputs, config_from_args,
                      world_inputs)
 
 
@@ -86,9 +86,7 @@ def run_policy_export(args) -> int:
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("train", help="learn a policy with PSDP (or a deep-RL baseline)")
-    add_config_arg(p, positional=True)
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value (repeatable)")
+    add_config_args(p, positional=True)
     p.add_argument("--out", required=True, metavar="FILE", help="policy file to write")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: all cores; 1: in this process)")
