@@ -111,6 +111,16 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.rounds < 1:
         p.error("--rounds must be >= 1")
+    try:
+        return run(args)
+    except subprocess.CalledProcessError as e:
+        detail = (e.stderr or "").strip().splitlines()
+        sys.exit(f"cold_start: {' '.join(map(str, e.cmd[:3]))} failed: "
+                 f"{detail[-1] if detail else 'exit status ' + str(e.returncode)}")
+
+
+def run(args) -> int:
+    """The measurement itself (see the module's text)."""
     from compare_engines import base_worktree
 
     result = {"workload": args.workload, "base": args.base, "load_before": os.getloadavg()[0],
@@ -133,6 +143,8 @@ def main(argv=None) -> int:
 
         a, b = (result["trees"][n]["legs"] for n in ("base", "head"))
         result["legs_identical"] = all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    for rec in result["trees"].values():
+        rec.pop("legs", None)  # compared above; the JSON keeps the compile record
         print("the legs' results: " + ("identical bit for bit" if result["legs_identical"]
                                        else "DIFFER"))
     result["load_after"] = os.getloadavg()[0]
