@@ -6,15 +6,23 @@ filter, the motion model and the follower) would keep running stale code after t
 module changed.  The cache folder is therefore keyed by a hash of every source file of the
 package, subpackages included: any change to any module gives a fresh folder.  A
 ``NUMBA_CACHE_DIR`` set by the user wins.
+
+Each version of the package (each edit, for a developer) so leaves a folder behind (10 to 25 MB
+of compiled kernels).  A process marks its own folder as used when it starts, and removes the
+package's other folders that no process has used for :data:`STALE_DAYS` days.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import shutil
+import time
 from pathlib import Path
 
 PACKAGE_ROOT = Path(__file__).parent
+#: A cache folder that no process has used for this many days is removed.
+STALE_DAYS = 30
 
 
 def source_files(root: Path = PACKAGE_ROOT) -> list[Path]:
@@ -41,6 +49,31 @@ def configure() -> None:
     folder = base / "slampilot" / f"numba-{source_hash()}"
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder)  # used now: another version's process will not prune it
     except OSError:
         return  # not writable: numba falls back to its own locations
     numba.config.CACHE_DIR = str(folder)
+    prune_stale(folder.parent, keep=folder)
+
+
+def prune_stale(root: Path, keep: Path, max_age_days: float = STALE_DAYS,
+                now: float | None = None) -> list[Path]:
+    """Remove the ``numba-*`` folders under ``root`` other than ``keep`` that were last used
+    (their modification time, which :func:`configure` sets) more than ``max_age_days`` ago;
+    returns those removed.  Whatever cannot be read or removed is left as it is: pruning never
+    stops a command."""
+    now = time.time() if now is None else now
+    removed = []
+    try:
+        folders = [d for d in root.glob("numba-*") if d.is_dir() and d != keep]
+    except OSError:
+        return removed
+    for d in folders:
+        try:
+            if now - d.stat().st_mtime <= max_age_days * 86400:
+                continue
+            shutil.rmtree(d)
+        except OSError:
+            continue
+        removed.append(d)
+    return removed
