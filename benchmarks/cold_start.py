@@ -121,7 +121,7 @@ def main(argv=None) -> int:
 
 def run(args) -> int:
     """The measurement itself (see the module's text)."""
-    from compare_engines import base_worktree
+    from compare_engines import base_worktree, finish
 
     result = {"workload": args.workload, "base": args.base, "load_before": os.getloadavg()[0],
               "trees": {}}
@@ -143,18 +143,11 @@ def run(args) -> int:
 
         a, b = (result["trees"][n]["legs"] for n in ("base", "head"))
         result["legs_identical"] = all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
-    for rec in result["trees"].values():
-        rec.pop("legs", None)  # compared above; the JSON keeps the compile record
         print("the legs' results: " + ("identical bit for bit" if result["legs_identical"]
                                        else "DIFFER"))
-    result["load_after"] = os.getloadavg()[0]
-    print(f"load average {result['load_before']:.2f} -> {result['load_after']:.2f} on "
-          f"{os.cpu_count()} CPUs")
-    if args.json:
-        from slampilot.fileio import atomic_write_json
-
-        atomic_write_json(args.json, result)
-    return 0
+    for rec in result["trees"].values():
+        rec.pop("legs", None)  # compared above; the JSON keeps the compile record
+    return finish(result, args.json)
 
 
 if __name__ == "__main__":

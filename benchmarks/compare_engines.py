@@ -183,13 +183,19 @@ def run(args, horizons) -> int:
                       f"({secs['base'] / secs['head']:.2f}x); policy bytes "
                       f"{'the same' if same else 'differ'}, policy "
                       f"{'the same' if content else 'DIFFERS'}")
+    return finish(result, args.json)
+
+
+def finish(result: dict, out: str | None) -> int:
+    """Add the load average after the run to ``result``, print it beside the one before (its
+    ``load_before``), and write ``result`` to ``out`` when given; 0."""
     result["load_after"] = os.getloadavg()[0]
     print(f"load average {result['load_before']:.2f} -> {result['load_after']:.2f} on "
           f"{os.cpu_count()} CPUs")
-    if args.json:
+    if out:
         from slampilot.fileio import atomic_write_json
 
-        atomic_write_json(args.json, result)
+        atomic_write_json(out, result)
     return 0
 
 

@@ -76,7 +76,7 @@ print(sorted(set(first for name, first in compiled if name == "run_one_leg")))
 def test_the_leg_function_is_compiled_once_from_an_empty_cache(tmp_path):
     """numba types the parallel loop twice (its index an int64, then a uint64 in the parallel
     body it builds): the kernel casts the index so that both ask for one ``run_one_leg``, which
-    an empty cache then compiles once (two specialisations took 63 s of a 71 s first leg)."""
+    an empty cache then compiles once (two specialisations took 64 s of a 72 s first leg)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
     r = subprocess.run([sys.executable, "-c", COMPILES], env=env, capture_output=True,
                        text=True, timeout=900)

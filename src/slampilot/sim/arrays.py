@@ -99,5 +99,5 @@ def contiguous_int(a, n: int) -> np.ndarray:
     Writable although the kernel only reads it: numba types a read-only array (what
     ``np.broadcast_to`` returns, copied or not) apart from a writable one, so an array given
     as such and a scalar broadcast would each compile a specialisation of the kernel of their
-    own (about 6 s each from an empty cache)."""
+    own (6 to 7 s each from an empty cache)."""
     return np.require(np.broadcast_to(np.asarray(a, dtype=np.int64), (n,)), requirements="CW")

@@ -306,10 +306,10 @@ def run_legs_kernel(st, legs, action_params, prm, coef_true, coef_filt, out, rec
         key = noise_keys[noise_index[b]] if counter else np.uint64(0)
         # numba types this loop twice, its index an int64 first and a uint64 in the parallel
         # body it builds; the cast makes both ask for the same specialisation of run_one_leg,
-        # which a cold cache then compiles once (about 18 s less), not twice.
+        # which an empty cache then compiles once, not twice (docs/benchmarks.md).
         s, f, d, x, c, dev = run_one_leg(
-            np.uint64(b), st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1], actions[b],
-            action_params, eps_motion[noise_index[b], leg_index[b]],
+            np.uint64(b), st, landmarks[lm_index[b]], waypoints[b, 0], waypoints[b, 1],
+            actions[b], action_params, eps_motion[noise_index[b], leg_index[b]],
             eps_meas[noise_index[b], leg_index[b]], prm, coef_true, coef_filt, rec, record,
             obstacles[lm_index[b] if has_obstacles else 0],
             np.empty((WORK_ROWS, st.P.shape[1])), np.empty((SPLINE_RESOLUTION, 2)),
