@@ -77,12 +77,16 @@ with open(out, "w") as f:
 """
 
 
+#: Seconds a child may take (the quick reproduction compiling from an empty cache: about 4 min).
+CHILD_TIMEOUT_S = 3600
+
+
 def child(tree: Path, workload: str, out: Path) -> dict:
     """Run the workload on ``tree``'s sources with an empty numba cache; its record."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, PYTHONPATH=str(tree / "src"), NUMBA_CACHE_DIR=cache)
         subprocess.run([sys.executable, "-c", CHILD, workload, str(out)], env=env, check=True,
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, timeout=CHILD_TIMEOUT_S)
     return json.loads(out.read_text())
 
 
@@ -111,8 +115,13 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if args.rounds < 1:
         p.error("--rounds must be >= 1")
+    from slampilot.fileio import check_outputs
+
+    check_outputs({"json": args.json})  # before minutes of compiling, not after
     try:
         return run(args)
+    except subprocess.TimeoutExpired as e:
+        sys.exit(f"cold_start: the workload took more than {e.timeout:.0f} s")
     except subprocess.CalledProcessError as e:
         detail = (e.stderr or "").strip().splitlines()
         sys.exit(f"cold_start: {' '.join(map(str, e.cmd[:3]))} failed: "

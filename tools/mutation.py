@@ -404,7 +404,7 @@ MUTANTS: list[Mutant] = [
       "1e3 * float(np.median(c.single_s))",
       "1e3 * float(np.mean(c.single_s))",
       "one-state decision time the mean, not the median", T_EVAL, T_SUMMARY),
-    # -- wall-clock figures: reported, never asserted (expected to survive; docs/testing.md) ---
+    # -- wall-clock figures: the arithmetic around the clock (a fake clock; the log's seconds) --
     M("reproduce-decision-time-reps", "reproduce.py",
       "return (time.perf_counter() - t0) / reps * 1e3",
       "return (time.perf_counter() - t0) / (reps - 1) * 1e3",

@@ -18,6 +18,12 @@ from slampilot.sim import simulator
 CFG = Config()
 
 
+def frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only (contiguous still: a copy would not be needed to make it so)."""
+    a.setflags(write=False)
+    return a
+
+
 @pytest.fixture
 def kernel_calls(monkeypatch):
     """The numba types of the arguments of every kernel call, the kernel itself not run."""
@@ -39,6 +45,7 @@ def test_every_way_of_calling_run_gives_the_kernel_one_type(kernel_calls):
         dict(leg=np.broadcast_to(np.int64(1), (4,)), actions=-1),
         dict(leg=2, actions=np.full(4, 5, dtype=np.int32), record=True),
         dict(leg=0, actions=np.arange(4), waypoints=np.broadcast_to([3.0, 4.0], (4, 2))),
+        dict(leg=0, actions=np.arange(4), waypoints=frozen(np.full((4, 2), 5.0))),
         dict(leg=1, actions=None, spline_params=np.tile([1.0, 0.0, 1.0], (4, 1))),
         dict(leg=0, actions=np.arange(4), step_limit=5),
         dict(leg=0, actions=np.arange(4), step_limit=read_only + 5),

@@ -193,15 +193,16 @@ class LegSimulator:
             raise SlampilotError(f"leg index out of range 0..{scenarios.legs - 1}")
         if waypoints is None:
             waypoints = scenarios.waypoints[state.scenario, leg_idx]
-        scen = np.ascontiguousarray(state.scenario)
+        # Writable and contiguous, as contiguous_int's arrays: numba types read-only arrays
+        # apart, and each type would compile the kernel again.
+        scen = np.require(state.scenario, requirements="CW")
         keys = NO_KEYS
         if scenarios.counter:
             if type(self).advance is LegSimulator.advance:
                 keys = np.ascontiguousarray(scenarios.noise_keys, dtype=np.uint64)
             else:  # a backend that reads tables gets the same numbers as tables
                 scenarios = scenarios.as_tables(self.cfg)
-        legs = LegArrays(scenarios.landmarks, scen, np.ascontiguousarray(waypoints,
-                                                                         dtype=np.float64),
+        legs = LegArrays(scenarios.landmarks, scen, np.require(waypoints, np.float64, "CW"),
                          actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx, keys)
         if step_limit is not None:
             step_limit = contiguous_int(step_limit, B)
