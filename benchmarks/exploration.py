@@ -1051,7 +1051,7 @@ def views_section(v: dict) -> list[str]:
                      for n, *_ in VARIANTS]
             lines.append(f"| {floor} | {pair} | " + " | ".join(cells) + " |")
     tot = _totals(v)
-    lines += ["", "| all | | " + " | ".join(str(tot[n]) for n, *_ in VARIANTS) + " |", ""]
+    lines += ["| all | | " + " | ".join(str(tot[n]) for n, *_ in VARIANTS) + " |", ""]
 
     def diagnose(cols):
         far = [c for c in cols if c["error_start_m"] >= 0.9]
