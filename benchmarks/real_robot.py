@@ -39,7 +39,8 @@ from slampilot.exploration.compare import world_seed
 from slampilot.evaluation.statistics import wilson_interval
 from slampilot.fileio import atomic_write_json, atomic_write_text
 from slampilot.models.motion import OdometryModel
-from slampilot.realdata.mrclam import N_LANDMARKS, load_robot, with_latency
+from slampilot.realdata.log import with_latency
+from slampilot.realdata.mrclam import N_LANDMARKS, load_robot
 from slampilot.realdata.noisefit import (SPEC_DEFAULTS, fit_noise, heldout_check, innovations,
                                          loglik_terms, nis_band)
 from slampilot.realdata.replay import replay_log

@@ -19,7 +19,7 @@ from slampilot.config import load_config
 
 
 def write_log(folder: Path, log, robot: int = 1, sightings: bool = True) -> None:
-    """Write ``log`` (a :class:`MrclamLog`) as an MRCLAM data set folder; barcodes are
+    """Write ``log`` (a :class:`RobotLog`) as an MRCLAM data set folder; barcodes are
     ``100 + subject``.  ``sightings=False`` writes only sightings of another robot."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "Barcodes.dat").write_text(

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from slampilot.errors import ArgumentError, DataError
-from slampilot.realdata.mrclam import MrclamLog, load_robot, with_latency
+from slampilot.realdata.log import RobotLog, with_latency
+from slampilot.realdata.mrclam import load_robot
 from slampilot.realdata.fragment import config_fragment
 from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise,
                                          heldout_check, innovations, loglik_terms, nis_band,
@@ -32,7 +33,7 @@ STEP = 0.2
 
 
 def simulate_log(seconds: float = 900.0, noise: dict = TRUE, seed: int = 0, dt: float = 0.05,
-                 every: int = 10, robot: int = 1, latency: float = 0.0) -> MrclamLog:
+                 every: int = 10, robot: int = 1, latency: float = 0.0) -> RobotLog:
     """A log of a robot driving varying arcs among 15 landmarks, with motion noise drawn from
     exactly the model the fit assumes (per ``STEP`` s, scaled to each ``dt`` piece) and Gaussian
     range-bearing noise; sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows, each
@@ -74,7 +75,7 @@ def simulate_log(seconds: float = 900.0, noise: dict = TRUE, seed: int = 0, dt: 
         pose = np.array([pose[0] + dtr * math.cos(pose[2]), pose[1] + dtr * math.sin(pose[2]),
                          pose[2] + drt])
     # Landmarks in the robot's start frame are the map's; the ground truth is that frame.
-    return MrclamLog(robot=robot, odometry=odo, meas_time=np.array(mt),
+    return RobotLog(robot=robot, odometry=odo, meas_time=np.array(mt),
                      meas_landmark=np.array(mj, dtype=np.int64), meas_range=np.array(mr),
                      meas_bearing=np.array(mb), landmarks_true=lms,
                      landmarks_true_std=np.zeros((15, 2)))
@@ -296,7 +297,7 @@ def test_sensor_geometry_is_the_quantile_of_the_sightings(synthetic):
 
 # -- bad logs ------------------------------------------------------------------------------------
 
-def _with(log: MrclamLog, **changes) -> MrclamLog:
+def _with(log: RobotLog, **changes) -> RobotLog:
     import dataclasses
     return dataclasses.replace(log, **changes)
 

@@ -16,7 +16,8 @@ import pytest
 from _fifo import release_blocked_readers
 from slampilot.cli import main
 from slampilot.errors import DataError
-from slampilot.realdata.mrclam import load_robot, read_table
+from slampilot.realdata.mrclam import load_robot
+from slampilot.realdata.tables import read_table
 from slampilot.realdata.replay import rigid_align, robust_align
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
@@ -363,7 +364,7 @@ def test_read_table_memory_is_near_the_size_of_the_data(tmp_path):
 
 
 def test_read_table_out_of_memory_is_a_data_error(tmp_path, monkeypatch):
-    from slampilot.realdata import mrclam
+    from slampilot.realdata import tables
 
     p = tmp_path / "t.dat"
     p.write_text("1 2 3\n4 5 6\n")
@@ -380,15 +381,15 @@ def test_read_table_out_of_memory_is_a_data_error(tmp_path, monkeypatch):
 
         empty = array
 
-    monkeypatch.setattr(mrclam, "np", Tight())
+    monkeypatch.setattr(tables, "np", Tight())
     with pytest.raises(DataError, match=r"t\.dat: out of memory"):
         read_table(p, 3)
 
 
 def test_read_table_keeps_line_numbers_across_batches(tmp_path, monkeypatch):
-    from slampilot.realdata import mrclam
+    from slampilot.realdata import tables
 
-    monkeypatch.setattr(mrclam, "_BATCH_LINES", 3)
+    monkeypatch.setattr(tables, "_BATCH_LINES", 3)
     p = tmp_path / "t.dat"
     p.write_text("# h\n1 2\n\n3 4 # c\n5 6\r\n7 8\r9 10\n11 x\n")
     with pytest.raises(DataError, match=r"line 8: field 2"):

@@ -1,6 +1,8 @@
-"""``slampilot fit-noise mrclam DIR --robot N --out FILE.toml``: a robot's noise from its log.
+"""``slampilot fit-noise mrclam|log DIR --robot N --out FILE.toml``: a robot's noise from its log.
 
-Fits one robot (``--robot``) or several (``--robots``, the ``--robot`` one among them) with
+The log is the MRCLAM data set's (``mrclam``) or a robot's own in plain text (``log``, the
+format of :mod:`slampilot.realdata.textlog`).  Fits one robot (``--robot``) or several
+(``--robots``, the ``--robot`` one among them) with
 :func:`slampilot.realdata.noisefit.fit_noise`, writes the ``--robot`` fit as a config fragment
 that ``train``, ``evaluate``, ``drive`` and ``replay`` take with ``--config``, and prints the
 estimates side by side.
@@ -47,18 +49,25 @@ def _parse_latency(text: str):
 
 def add_parser(sub) -> None:
     """Register ``fit-noise`` on the subparsers ``sub``."""
+    from ..realdata.datasets import FORMATS
+
     fit_sub = add_dataset_command(sub, "fit-noise",
                                   "fit a robot's motion and sensor noise to its log")
+    for fmt in FORMATS.values():
+        _add_format_parser(fit_sub, fmt)
+
+
+def _add_format_parser(fit_sub, fmt) -> None:
+    """``fit-noise FORMAT``: the same options for every log format."""
     p = fit_sub.add_parser(
-        "mrclam", help="UTIAS MRCLAM data set: fit one robot's noise (or several robots')",
+        fmt.name, help=f"{fmt.help}: fit one robot's noise (or several robots')",
         description="Maximise the innovation log-likelihood of the replay's EKF-SLAM over the "
                     "motion-noise coefficients and the range and bearing std, with bootstrap "
                     "intervals over log segments; judge the fit on the held-out rest of the "
                     "log; write the fit as a config fragment.")
-    p.add_argument("dir", metavar="DIR",
-                   help="data set folder, e.g. ../shared/data/mrclam/MRCLAM_Dataset1")
+    p.add_argument("dir", metavar="DIR", help=fmt.dir_help)
     p.add_argument("--robot", "-r", type=int, required=True,
-                   help="robot whose fit is written to --out, 1..5")
+                   help=f"robot whose fit is written to --out ({fmt.robot_help})")
     p.add_argument("--robots", default=None, metavar="N,N,...",
                    help="also fit these robots and report them side by side (default: --robot)")
     p.add_argument("--out", required=True, metavar="FILE.toml", help="config fragment to write")
@@ -93,15 +102,16 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _fit_robot(folder, robot, options, seed, threads=None):
-    """One robot's fit (in a worker process when ``--workers`` > 1; ``threads``, the
-    executor's numba thread count, is not used: the replay runs on one)."""
+def _fit_robot(fmt, folder, robot, options, seed, threads=None):
+    """One robot's fit from its log in format ``fmt`` (in a worker process when ``--workers``
+    > 1; ``threads``, the executor's numba thread count, is not used: the replay runs on
+    one)."""
     import numpy as np
 
-    from ..realdata.mrclam import load_robot
+    from ..realdata.datasets import load
     from ..realdata.noisefit import fit_noise
 
-    return robot, fit_noise(load_robot(folder, robot), rng=np.random.default_rng(seed), **options)
+    return robot, fit_noise(load(fmt, folder, robot), rng=np.random.default_rng(seed), **options)
 
 
 def report_text(fits) -> str:
@@ -160,15 +170,19 @@ def run(args) -> int:
 
     from ..config import load_config
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
-    from ..realdata.mrclam import check_folder, input_files
+    from ..realdata.datasets import FORMATS
     from ..realdata.fragment import config_fragment
+    from ..realdata.log import check_folder
+
+    fmt = args.fit_noise_command
 
     robots = [args.robot] if args.robots is None else _parse_robots(args.robots)
     if args.robot not in robots:
         raise SlampilotError(f"--robots: must include --robot {args.robot}, got {args.robots!r}")
     inputs = {}
     for r in robots:
-        inputs.update({f"{k} of robot {r}": p for k, p in input_files(args.dir, r).items()})
+        inputs.update({f"{k} of robot {r}": p
+                       for k, p in FORMATS[fmt].input_files(args.dir, r).items()})
     if Path(args.out).suffix.lower() != ".toml":
         raise SlampilotError(f"--out: {args.out}: the config fragment must be a .toml file")
     check_outputs({"out": args.out, "json": args.json, "plot": args.plot}, inputs)
@@ -186,7 +200,7 @@ def run(args) -> int:
     workers = min(args.workers, len(robots))
     try:
         if workers == 1:
-            fits = [_fit_robot(folder, r, {**options, "callback": bars}, ss)[1]
+            fits = [_fit_robot(fmt, folder, r, {**options, "callback": bars}, ss)[1]
                     for r, ss in zip(robots, seeds)]
         else:
             from ..learning.executors import make_executor
@@ -197,7 +211,7 @@ def run(args) -> int:
             ex = make_executor(workers)
             try:
                 report(bars, "fit noise", 0, len(robots), unit="robot")
-                for r, fit in ex.map(_fit_robot, [(folder, r, options, ss)
+                for r, fit in ex.map(_fit_robot, [(fmt, folder, r, options, ss)
                                                   for r, ss in zip(robots, seeds)]):
                     by_robot[r] = fit
                     report(bars, "fit noise", len(by_robot), len(robots), unit="robot",

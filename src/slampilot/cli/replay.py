@@ -1,5 +1,6 @@
-"""``slampilot replay mrclam DIR --robot N``: EKF-SLAM over a real robot's log, its map judged
-against the ground truth."""
+"""``slampilot replay mrclam|log DIR --robot N``: EKF-SLAM over a real robot's log, its map judged
+against the ground truth (the MRCLAM data set's, or a robot's own text log with its
+``landmarks.txt``: :mod:`slampilot.realdata.textlog`)."""
 
 from __future__ import annotations
 
@@ -13,15 +14,22 @@ from .common import (add_config_args, add_dataset_command, check_outputs, config
 def add_parser(sub) -> None:
     # Defaults come from slampilot.replay, imported lazily there; repeated here as literals so
     # building the parser does not compile anything.
+    from ..realdata.datasets import FORMATS
+
     replay_sub = add_dataset_command(sub, "replay", "run EKF-SLAM over a real robot log")
+    for fmt in FORMATS.values():
+        _add_format_parser(replay_sub, fmt)
+
+
+def _add_format_parser(replay_sub, fmt) -> None:
+    """``replay FORMAT``: the same options for every log format."""
     p = replay_sub.add_parser(
-        "mrclam", help="UTIAS MRCLAM data set: map one robot's log, judge it against ground truth",
-        description="Replay RobotN_Odometry.dat and RobotN_Measurement.dat through EKF-SLAM, "
-                    "align the map to Landmark_Groundtruth.dat (robust rigid fit) and report "
-                    "per-landmark errors.")
-    p.add_argument("dir", metavar="DIR",
-                   help="data set folder, e.g. ../shared/data/mrclam/MRCLAM_Dataset1")
-    p.add_argument("--robot", "-r", type=int, required=True, help="robot number, 1..5")
+        fmt.name, help=f"{fmt.help}: map one robot's log, judge it against the ground truth",
+        description="Replay one robot's odometry and landmark sightings through EKF-SLAM, "
+                    "align the map to the landmarks' ground truth (robust rigid fit) and "
+                    "report per-landmark errors.")
+    p.add_argument("dir", metavar="DIR", help=fmt.dir_help)
+    p.add_argument("--robot", "-r", type=int, required=True, help=fmt.robot_help)
     p.add_argument("--json", metavar="OUT", default=None, help="write the report as JSON")
     p.add_argument("--plot", metavar="PNG", default=None, help="write a map figure")
     p.add_argument("--trans-noise", type=nonnegative_float, default=None,
@@ -83,16 +91,16 @@ def _replay_noise(args) -> dict:
 
 def run(args) -> int:
     from ..models.motion import OdometryModel
-    from ..realdata.replay import replay_mrclam
+    from ..realdata.datasets import FORMATS
+    from ..realdata.replay import replay_log
     from .render import replay_report
 
-    from ..realdata.mrclam import input_files
-
+    fmt = FORMATS[args.replay_command]
     check_outputs({"json": args.json, "plot": args.plot},
-                   {**input_files(args.dir, args.robot), "the config": args.config})
+                  {**fmt.input_files(args.dir, args.robot), "the config": args.config})
     noise = _replay_noise(args)
-    result = replay_mrclam(
-        args.dir, args.robot, motion=OdometryModel(*noise["motion"]),
+    result = replay_log(
+        fmt.load(args.dir, args.robot), motion=OdometryModel(*noise["motion"]),
         range_std=noise["range_std"], bearing_std=noise["bearing_std"],
         gate=float("inf") if args.gate is None else args.gate,
         floor_xy=args.floor_xy, floor_rot=args.floor_rot, kind=noise["kind"],

@@ -36,7 +36,7 @@ Latency
 -------
 A camera that stamps each reading when its processing ends has seen the landmark from where
 the robot was a moment before.  The fit can place every sighting ``latency`` seconds before its
-recorded time (:func:`~slampilot.realdata.mrclam.with_latency`) and estimate that delay with the
+recorded time (:func:`~slampilot.realdata.log.with_latency`) and estimate that delay with the
 noise: a reading taken while turning at ``w`` rad/s lands ``w * latency`` off in bearing, which
 the innovations show and a larger rotation noise would otherwise absorb.  The latency is added
 to the form chosen without it (the cross terms below), fitted from the best point of a grid of
@@ -65,9 +65,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
+from ..config import MAX_LATENCY_S
 from ..errors import ArgumentError, DataError
 from ..progress import ProgressCallback, report
-from .mrclam import MAX_LATENCY_S, MrclamLog, with_latency
+from .log import RobotLog, with_latency
 from .replay import replay_loop
 
 #: The fitted quantities, in the order of every parameter vector here.
@@ -107,7 +108,7 @@ _FAIL = 1e12  # the objective of settings under which the filter fails numerical
 _CACHE_SIZE = 4096  # evaluations kept per objective (a few MB)
 
 
-def check_log(log: MrclamLog, until: float | None = None) -> None:
+def check_log(log: RobotLog, until: float | None = None) -> None:
     """Refuse a log the noise cannot be fitted from, with a one-line :class:`DataError`.
 
     ``until``: the end of the part to fit (default: the whole log).
@@ -129,13 +130,13 @@ def check_log(log: MrclamLog, until: float | None = None) -> None:
                         f"{MIN_UPDATES}")
 
 
-def innovations(log: MrclamLog, values: dict, step: float, until: float | None = None,
+def innovations(log: RobotLog, values: dict, step: float, until: float | None = None,
                 kind: str = "inekf", latency: float = 0.0) -> np.ndarray:
     """Run the replay's filter with the noise ``values`` and return its innovation record.
 
     Parameters
     ----------
-    log : MrclamLog
+    log : RobotLog
     values : dict
         The six :data:`PARAMS` (cross terms may be 0).
     step : float
@@ -202,7 +203,7 @@ def nis_band(n: int, dof: int = 2, level: float = 0.95) -> tuple[float, float]:
     return (float(stats.chi2.ppf(a, dof * n) / n), float(stats.chi2.ppf(1.0 - a, dof * n) / n))
 
 
-def sensor_geometry(log: MrclamLog, quantile: float = GEOMETRY_QUANTILE) -> dict:
+def sensor_geometry(log: RobotLog, quantile: float = GEOMETRY_QUANTILE) -> dict:
     """The sensor's reach as the log shows it: ``max_range`` (m) and ``fov_deg`` (twice the
     bearing reach), each the ``quantile`` of the measured ranges and |bearings| (a high
     quantile rather than the maximum, so a few misreads do not set them), and ``min_range``
@@ -428,7 +429,7 @@ def _check_args(step, fit_fraction, segments, bootstrap):
         raise ArgumentError("bootstrap", f"must be between 0 and 10000, got {bootstrap!r}")
 
 
-def heldout_check(log: MrclamLog, values: dict, step: float, split: float,
+def heldout_check(log: RobotLog, values: dict, step: float, split: float,
                   kind: str = "inekf", latency: float = 0.0) -> dict:
     """Run the whole log with ``values`` (and the sensor's ``latency``) and judge the updates
     after ``split`` (s, log time): ``updates``, ``mean_nis``, 95% ``band``, ``inside``,
@@ -444,7 +445,7 @@ def heldout_check(log: MrclamLog, values: dict, step: float, split: float,
             "loglik": float(loglik_terms(held).sum())}
 
 
-def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 20,
+def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 20,
               bootstrap: int = 30, rng: np.random.Generator | None = None,
               cross_terms: str = "auto", kind: str = "inekf",
               latency: str | float = "auto",
@@ -453,7 +454,7 @@ def fit_noise(log: MrclamLog, step: float = 0.2, fit_fraction: float = 0.7, segm
 
     Parameters
     ----------
-    log : MrclamLog
+    log : RobotLog
     step : float
         Seconds per step of the motion coefficients (the simulator's ``robot.dt``).
     fit_fraction : float

@@ -38,7 +38,8 @@ from ..errors import ArgumentError, DataError
 from ..models.ekf import ekf_observe, ekf_predict, to_landmark_order
 from ..models.geometry import wrap_angle
 from ..models.motion import OdometryModel
-from .mrclam import MrclamLog, load_robot, with_latency
+from .log import RobotLog, with_latency
+from .mrclam import load_robot
 
 # Chosen on Dataset 1 by a coarse sweep (0.01..10) over all five robots: the median error is
 # flat (within ~0.03 m) from 0.1 to 1 and worst for the largest robot-5 values; cross terms, a
@@ -323,7 +324,7 @@ class ReplayResult:
                 "filter_kind": self.kind, "latency_s": float(self.latency)}
 
 
-def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
+def replay_log(log: RobotLog, motion: OdometryModel | None = None,
                range_std: float = DEFAULT_RANGE_STD, bearing_std: float = DEFAULT_BEARING_STD,
                gate: float = np.inf, floor_xy: float = 0.0, floor_rot: float = 0.0,
                kind: str = "inekf", noise_step: float = 0.0,
@@ -332,7 +333,7 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
 
     Parameters
     ----------
-    log : MrclamLog
+    log : RobotLog
     motion : OdometryModel, optional
         Filter's odometry noise (default: the ``DEFAULT_*`` coefficients of this module).
     range_std, bearing_std : float
@@ -348,7 +349,7 @@ def replay_log(log: MrclamLog, motion: OdometryModel | None = None,
         step of that many seconds (a config's ``robot.dt``; see :func:`replay_loop`).
     latency : float
         Seconds by which each sighting's recorded time lags the moment it was taken
-        (``sensor.latency``; :func:`~slampilot.realdata.mrclam.with_latency`).
+        (``sensor.latency``; :func:`~slampilot.realdata.log.with_latency`).
     """
     if kind not in ("ekf", "inekf"):
         raise DataError(f"filter kind must be ekf or inekf, got {kind!r}")
