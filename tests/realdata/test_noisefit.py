@@ -15,6 +15,7 @@ import pytest
 
 from slampilot.errors import ArgumentError, DataError
 from slampilot.realdata.log import RobotLog, with_latency
+from slampilot.realdata import simulated
 from slampilot.realdata.mrclam import load_robot
 from slampilot.realdata.fragment import config_fragment
 from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise,
@@ -34,51 +35,9 @@ STEP = 0.2
 
 def simulate_log(seconds: float = 900.0, noise: dict = TRUE, seed: int = 0, dt: float = 0.05,
                  every: int = 10, robot: int = 1, latency: float = 0.0) -> RobotLog:
-    """A log of a robot driving varying arcs among 15 landmarks, with motion noise drawn from
-    exactly the model the fit assumes (per ``STEP`` s, scaled to each ``dt`` piece) and Gaussian
-    range-bearing noise; sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows, each
-    stamped ``latency`` seconds after it was taken."""
-    rng = np.random.default_rng(seed)
-    n = int(seconds / dt)
-    t = 1000.0 + dt * np.arange(n)
-    # Commands change every 5 s: forward speed and turn rate, with a pull back to the middle.
-    lms = rng.uniform(-5.0, 5.0, size=(15, 2))
-    odo = np.empty((n, 3))
-    odo[:, 0] = t
-    pose = np.zeros(3)
-    mt, mj, mr, mb = [], [], [], []
-    v = w = 0.0
-    scale = math.sqrt(STEP / dt)
-    for k in range(n):
-        if k % int(5.0 / dt) == 0:
-            v = rng.uniform(0.05, 0.3)
-            to_mid = math.atan2(-pose[1], -pose[0]) - pose[2]
-            to_mid = (to_mid + math.pi) % (2 * math.pi) - math.pi
-            w = float(np.clip(0.5 * to_mid + rng.normal(0, 0.2), -0.5, 0.5)) \
-                if np.hypot(pose[0], pose[1]) > 3.0 else rng.uniform(-0.5, 0.5)
-        odo[k, 1:] = v, w
-        if k % every == 0:
-            d = lms - pose[:2]
-            r = np.hypot(d[:, 0], d[:, 1])
-            b = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
-            for j in np.nonzero((r > 0.5) & (r < 4.0))[0]:
-                mt.append(t[k] + latency)
-                mj.append(j)
-                mr.append(r[j] + rng.normal(0, noise["range_std"]))
-                mb.append((b[j] + rng.normal(0, noise["bearing_std"]) + math.pi)
-                          % (2 * math.pi) - math.pi)
-        dtr, drt = v * dt, w * dt
-        st = (noise["trans"] * abs(dtr) + noise["trans_from_rot"] * abs(drt)) * scale
-        sr = (noise["rot"] * abs(drt) + noise["rot_from_trans"] * abs(dtr)) * scale
-        dtr += rng.normal(0, st)
-        drt += rng.normal(0, sr)
-        pose = np.array([pose[0] + dtr * math.cos(pose[2]), pose[1] + dtr * math.sin(pose[2]),
-                         pose[2] + drt])
-    # Landmarks in the robot's start frame are the map's; the ground truth is that frame.
-    return RobotLog(robot=robot, odometry=odo, meas_time=np.array(mt),
-                     meas_landmark=np.array(mj, dtype=np.int64), meas_range=np.array(mr),
-                     meas_bearing=np.array(mb), landmarks_true=lms,
-                     landmarks_true_std=np.zeros((15, 2)))
+    """:func:`slampilot.realdata.simulated.simulate_log` from ``seed``, per ``STEP`` s."""
+    return simulated.simulate_log(np.random.default_rng(seed), seconds=seconds, noise=noise,
+                                  step=STEP, dt=dt, every=every, robot=robot, latency=latency)
 
 
 @pytest.fixture(scope="module")
@@ -414,3 +373,15 @@ def test_a_full_evaluation_cache_is_emptied_not_lost(monkeypatch):
     fit = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
                     cross_terms="none")
     assert fit.evaluations > 10 and np.isfinite(fit.loglik)
+
+
+def test_a_simulated_log_comes_from_its_generator_alone():
+    a = simulated.simulate_log(np.random.default_rng(3), seconds=60.0)
+    np.random.seed(1)  # the global generator must not matter
+    b = simulated.simulate_log(np.random.default_rng(3), seconds=60.0)
+    c = simulated.simulate_log(np.random.default_rng(4), seconds=60.0)
+    for name in ("odometry", "meas_time", "meas_landmark", "meas_range", "meas_bearing",
+                 "landmarks_true"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert not np.array_equal(a.landmarks_true, c.landmarks_true)
+    assert a.odometry.shape == (1200, 3) and len(a.meas_time) > 100

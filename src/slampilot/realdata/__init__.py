@@ -6,6 +6,7 @@
 ``mrclam``         MRCLAM Dataset files: odometry, measurements, barcodes, landmark ground truth
 ``textlog``        a robot of one's own: odometry, sightings and landmarks in plain text
 ``datasets``       the formats by their command-line names
+``simulated``      a log simulated with known noise, to check a fit against the truth
 ``replay``         EKF-SLAM over one robot's log, robust rigid alignment, per-landmark errors
 ``noisefit``       a robot's motion and sensor noise, by maximum innovation likelihood
 ``fragment``       the config fragment a noise fit writes (TOML, with its provenance)
@@ -18,8 +19,9 @@ import importlib
 # reads the formats' names and help (``datasets``) for its parser, does not import SciPy's
 # optimiser with the noise fit.
 _HOMES = {"RobotLog": "log", "with_latency": "log", "load_robot": "mrclam",
-          "load_log": "textlog", "NoiseFit": "noisefit", "fit_noise": "noisefit",
-          "ReplayResult": "replay", "replay_log": "replay", "replay_mrclam": "replay"}
+          "load_log": "textlog", "simulate_log": "simulated", "NoiseFit": "noisefit",
+          "fit_noise": "noisefit", "ReplayResult": "replay", "replay_log": "replay",
+          "replay_mrclam": "replay"}
 
 __all__ = sorted(_HOMES)
 

@@ -1,0 +1,136 @@
+"""Does ``fit-noise`` find the noise that made a log, and do its checks hold where the model is
+right?  Logs simulated with known noise, fitted as ``slampilot fit-noise`` fits a real one.
+
+    python benchmarks/noise_fit_coverage.py [--logs 40] [--bootstrap 20] [--workers 2]
+                                            [--json OUT]
+
+Each log (``slampilot.realdata.simulated.simulate_log``, 900 s, its own seed from
+``--seed``) has motion and sensor noise drawn from exactly the model the fit assumes, with no
+cross terms and no latency.  It is fitted with the command's defaults (the first 70% of the log,
+20 segments, cross terms and latency tested and kept only when identified) and judged:
+
+* each estimate against the truth, and how often its 95% bootstrap interval holds the truth
+  (the interval is a percentile interval over segment-resampled refits);
+* how often the cross terms and the latency are (wrongly) identified: the tests are at 95%, so
+  about 5% of the logs;
+* the held-out check of ``fit-noise``: how often the mean NIS of the last 30% lies in its 95%
+  band (chi2(2n)/n), with the fitted noise and with the true noise.
+
+The fractions come with Wilson 95% intervals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+import numpy as np
+
+PARAMS = ("trans", "rot", "range_std", "bearing_std")
+
+
+def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
+            seconds: float) -> dict:
+    """Simulate one log from ``seed_seq`` and fit it; the record the report reads."""
+    from slampilot.realdata.noisefit import fit_noise, heldout_check
+    from slampilot.realdata.simulated import DEFAULT_NOISE, simulate_log
+
+    log_rng, fit_rng = (np.random.default_rng(s) for s in seed_seq.spawn(2))
+    log = simulate_log(log_rng, seconds=seconds)
+    fit = fit_noise(log, bootstrap=bootstrap, segments=segments, rng=fit_rng)
+    true_check = heldout_check(log, DEFAULT_NOISE, fit.step_s, fit.fit_until)
+    return {"values": {k: float(v) for k, v in fit.values.items()},
+            "intervals": {k: (None if fit.intervals.get(k) is None
+                              else [float(x) for x in fit.intervals[k]]) for k in PARAMS},
+            "cross_terms_identified": bool(fit.cross_terms["identified"]),
+            "latency_identified": bool(fit.latency_test.get("identified")),
+            "heldout_fitted": fit.heldout, "heldout_true": true_check,
+            "runtime_s": fit.runtime_s}
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    from slampilot.evaluation.statistics import wilson_interval
+
+    return tuple(float(x) for x in wilson_interval(k, n))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--logs", type=int, default=40)
+    p.add_argument("--bootstrap", type=int, default=20)
+    p.add_argument("--segments", type=int, default=20)
+    p.add_argument("--seconds", type=float, default=900.0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default=None, metavar="OUT")
+    args = p.parse_args(argv)
+    if args.logs < 1 or args.workers < 1 or args.bootstrap < 1:
+        p.error("--logs, --workers and --bootstrap must be >= 1")
+    from slampilot.fileio import check_outputs
+    from slampilot.realdata.simulated import DEFAULT_NOISE
+
+    check_outputs({"json": args.json})
+    from compare_engines import finish
+
+    seeds = np.random.SeedSequence(args.seed).spawn(args.logs)
+    t0 = time.perf_counter()
+    result = {"logs": args.logs, "bootstrap": args.bootstrap, "segments": args.segments,
+              "seconds": args.seconds, "seed": args.seed, "truth": dict(DEFAULT_NOISE),
+              "load_before": os.getloadavg()[0]}
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as ex:
+        recs = list(ex.map(fit_one, seeds, [args.bootstrap] * args.logs,
+                           [args.segments] * args.logs, [args.seconds] * args.logs))
+    result["wall_s"] = time.perf_counter() - t0
+    result["records"] = recs
+    n = len(recs)
+    summary = {}
+    print(f"{n} simulated logs of {args.seconds:g} s, fitted with {args.bootstrap} bootstrap "
+          f"replicates over {args.segments} segments; truth {DEFAULT_NOISE}\n")
+    print(f"{'parameter':<14}{'truth':>8}{'median est.':>13}{'est./truth 5-95%':>20}"
+          f"{'interval holds truth':>28}{'median width / truth':>22}")
+    for k in PARAMS:
+        est = np.array([r["values"][k] for r in recs])
+        iv = np.array([r["intervals"][k] for r in recs])
+        truth = DEFAULT_NOISE[k]
+        held = int(((iv[:, 0] <= truth) & (truth <= iv[:, 1])).sum())
+        lo, hi = wilson(held, n)
+        ratio = est / truth
+        summary[k] = {"median_estimate": float(np.median(est)),
+                      "ratio_5_95": [float(np.percentile(ratio, 5)),
+                                     float(np.percentile(ratio, 95))],
+                      "covered": held, "coverage_wilson": [lo, hi],
+                      "median_width_over_truth": float(np.median((iv[:, 1] - iv[:, 0]) / truth))}
+        spread = "{:.3f}-{:.3f}".format(*summary[k]["ratio_5_95"])
+        holds = f"{held}/{n} [{lo:.2f}, {hi:.2f}]"
+        print(f"{k:<14}{truth:>8g}{np.median(est):>13.4g}{spread:>20}{holds:>28}"
+              f"{summary[k]['median_width_over_truth']:>22.3f}")
+    print()
+    for name, key in (("cross terms identified (none in the logs)", "cross_terms_identified"),
+                      ("latency identified (none in the logs)", "latency_identified")):
+        k = sum(r[key] for r in recs)
+        lo, hi = wilson(k, n)
+        summary[key] = {"count": k, "wilson": [lo, hi]}
+        print(f"{name:<48}{k}/{n} [{lo:.2f}, {hi:.2f}]")
+    for name, key in (("held-out mean NIS in its 95% band, fitted noise", "heldout_fitted"),
+                      ("held-out mean NIS in its 95% band, true noise", "heldout_true")):
+        k = sum(bool(r[key]["inside"]) for r in recs)
+        means = np.array([r[key]["mean_nis"] for r in recs])
+        lo, hi = wilson(k, n)
+        summary[key] = {"inside": k, "wilson": [lo, hi],
+                        "mean_nis_median": float(np.median(means)),
+                        "mean_nis_5_95": [float(np.percentile(means, 5)),
+                                          float(np.percentile(means, 95))]}
+        print(f"{name:<48}{k}/{n} [{lo:.2f}, {hi:.2f}]; mean NIS median {np.median(means):.3f}, "
+              f"5-95% {np.percentile(means, 5):.3f}-{np.percentile(means, 95):.3f}")
+    result["summary"] = summary
+    print(f"\n{result['wall_s']:.0f} s on {args.workers} worker processes")
+    return finish(result, args.json)
+
+
+if __name__ == "__main__":
+    from _script import run_script
+
+    run_script(main)

@@ -1,0 +1,87 @@
+"""A robot log simulated with known noise, to check a noise fit against the truth.
+
+:func:`simulate_log` drives a robot among landmarks with motion noise drawn from exactly the
+model :mod:`slampilot.realdata.noisefit` fits (per ``step`` seconds, scaled to each piece of
+the log) and Gaussian range-bearing noise, and returns it as a
+:class:`~slampilot.realdata.log.RobotLog`; :func:`slampilot.realdata.textlog.write_log` writes
+it as a text log for ``slampilot fit-noise log``.  A fit that does not recover the noise of such
+a log cannot be trusted on a real one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .log import RobotLog
+
+#: The noise a simulated log has unless told otherwise (per ``step`` = 0.2 s).
+DEFAULT_NOISE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_trans": 0.0,
+                 "range_std": 0.05, "bearing_std": 0.02}
+
+
+def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict | None = None,
+                 step: float = 0.2, dt: float = 0.05, every: int = 10, robot: int = 1,
+                 latency: float = 0.0, n_landmarks: int = 15) -> RobotLog:
+    """A log of a robot driving varying arcs among ``n_landmarks`` landmarks.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Every draw: the landmarks (uniform in a 10 m square), the commands, the noise.
+    seconds, dt : float
+        The log's length and its odometry period (s).
+    noise : dict, optional
+        ``trans, rot, trans_from_rot, rot_from_trans`` (per ``step`` seconds, as
+        ``robot.dt``) and ``range_std, bearing_std``; default :data:`DEFAULT_NOISE`.
+    every : int
+        Sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows.
+    latency : float
+        Each sighting is stamped this many seconds after it was taken.
+
+    Returns
+    -------
+    RobotLog
+        With the landmarks' true positions, in the robot's start frame (the map's).
+    """
+    noise = DEFAULT_NOISE if noise is None else noise
+    n = int(seconds / dt)
+    t = 1000.0 + dt * np.arange(n)
+    # Commands change every 5 s: forward speed and turn rate, with a pull back to the middle.
+    lms = rng.uniform(-5.0, 5.0, size=(n_landmarks, 2))
+    odo = np.empty((n, 3))
+    odo[:, 0] = t
+    pose = np.zeros(3)
+    mt, mj, mr, mb = [], [], [], []
+    v = w = 0.0
+    scale = math.sqrt(step / dt)
+    for k in range(n):
+        if k % int(5.0 / dt) == 0:
+            v = rng.uniform(0.05, 0.3)
+            to_mid = math.atan2(-pose[1], -pose[0]) - pose[2]
+            to_mid = (to_mid + math.pi) % (2 * math.pi) - math.pi
+            w = float(np.clip(0.5 * to_mid + rng.normal(0, 0.2), -0.5, 0.5)) \
+                if np.hypot(pose[0], pose[1]) > 3.0 else rng.uniform(-0.5, 0.5)
+        odo[k, 1:] = v, w
+        if k % every == 0:
+            d = lms - pose[:2]
+            r = np.hypot(d[:, 0], d[:, 1])
+            b = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
+            for j in np.nonzero((r > 0.5) & (r < 4.0))[0]:
+                mt.append(t[k] + latency)
+                mj.append(j)
+                mr.append(r[j] + rng.normal(0, noise["range_std"]))
+                mb.append((b[j] + rng.normal(0, noise["bearing_std"]) + math.pi)
+                          % (2 * math.pi) - math.pi)
+        dtr, drt = v * dt, w * dt
+        st = (noise["trans"] * abs(dtr) + noise["trans_from_rot"] * abs(drt)) * scale
+        sr = (noise["rot"] * abs(drt) + noise["rot_from_trans"] * abs(dtr)) * scale
+        dtr += rng.normal(0, st)
+        drt += rng.normal(0, sr)
+        pose = np.array([pose[0] + dtr * math.cos(pose[2]), pose[1] + dtr * math.sin(pose[2]),
+                         pose[2] + drt])
+    return RobotLog(robot=robot, odometry=odo, meas_time=np.array(mt),
+                    meas_landmark=np.array(mj, dtype=np.int64), meas_range=np.array(mr),
+                    meas_bearing=np.array(mb), landmarks_true=lms,
+                    landmarks_true_std=np.zeros((n_landmarks, 2)))
