@@ -155,3 +155,32 @@ def test_exclusive_lock(tmp_path):
     with ExclusiveLock(path, "the folder X"):
         pass
     assert not path.exists()
+
+
+def test_an_output_that_is_a_fifo_or_device_is_refused_and_left_as_it_is(tmp_path):
+    fifo = tmp_path / "out.json"
+    os.mkfifo(fifo)
+    with pytest.raises(ArgumentError, match="not a regular file"):
+        check_outputs({"json": fifo})
+    # The write itself refuses too (a caller that skipped the check): the node stays a FIFO.
+    with pytest.raises(NotRegularFileError, match="not a regular file"):
+        atomic_write_bytes(fifo, b"{}")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["out.json"]  # no temporary file left
+    if os.path.exists("/dev/null"):
+        with pytest.raises(ArgumentError, match="not a regular file"):
+            check_outputs({"json": "/dev/null"})
+
+
+def test_an_output_that_is_this_process_s_own_stdout_is_refused(tmp_path):
+    out = tmp_path / "printed.txt"
+    with open(out, "w") as f:
+        saved = os.dup(1)
+        try:
+            os.dup2(f.fileno(), 1)
+            with pytest.raises(ArgumentError, match="own standard output"):
+                check_outputs({"json": out})
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+    check_outputs({"json": out})  # once stdout is elsewhere it is an ordinary file

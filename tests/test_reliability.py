@@ -558,12 +558,12 @@ def test_config_with_a_byte_order_mark(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("command, action", [("config", "show"), ("policy", "info"),
-                                             ("replay", "mrclam")])
+                                             ("replay", "mrclam"), ("fit-noise", "log")])
 def test_command_without_action_is_that_commands_usage_error(capsys, command, action):
     rc, out, err = run(capsys, command)
     assert rc == 2 and out == ""
-    assert f"usage: slampilot {command}" in err
-    assert f"slampilot {command}: error:" in err and action in err
+    assert err.count("\n") == 1 and err.startswith(f"slampilot {command}: error: expected ")
+    assert action in err and f"slampilot {command} --help" in err
     assert "COMMAND" not in err  # not the top-level help
 
 
@@ -658,3 +658,60 @@ def test_fuzz_config_values_and_set_strings(overrides, capsys, monkeypatch):
     if rc == 0:
         assert "pose_uncertainty" in out
     assert time.monotonic() - t0 < 60, f"{overrides} took {time.monotonic() - t0:.0f} s"
+
+
+# -- counts and flags found by an audit of bad input -----------------------------------------------
+
+def test_too_many_local_workers_is_refused_before_anything_is_written(tmp_path, capsys):
+    from slampilot.learning.executors import max_local_workers
+
+    out = tmp_path / "w.policy"
+    rc, _, err = run(capsys, "train", "--set", "psdp.m1=4", "--workers",
+                     max_local_workers() + 1, "--out", out)
+    one_line_error(rc, err, "--workers", f"at most {max_local_workers()}")
+    assert list(tmp_path.iterdir()) == []  # no checkpoint folder, no lock
+    rc, _, err = run(capsys, "reproduce", "--out", tmp_path / "rep", "--workers", 0)
+    one_line_error(rc, err, "--workers", "must be >= 1")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_reproduce_refuses_a_config_inside_its_output_folder(tmp_path, capsys):
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    cfg = rep / "results.json"
+    cfg.write_text("seed = 1\n")
+    rc, _, err = run(capsys, "reproduce", "--out", rep, "--config", cfg, "--quiet")
+    one_line_error(rc, err, "--out", "the config")
+    assert cfg.read_text() == "seed = 1\n"
+
+
+def test_fit_noise_refuses_a_negative_seed(tmp_path, capsys):
+    write_mrclam(tmp_path / "d")
+    rc, _, err = run(capsys, "fit-noise", "mrclam", tmp_path / "d", "--robot", 1, "--out",
+                     tmp_path / "n.toml", "--seed", -1)
+    one_line_error(rc, err, "--seed", "must be >= 0")
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["bench", "--legs", 10**15, "--quiet"], ("--legs", "memory limit")),
+    (["explore", "--compare", "--worlds", 10**12, "--quiet"], ("--worlds", "between 1 and")),
+    (["explore", "--worlds", 3, "--quiet"], ("--worlds applies only with --compare",)),
+    (["explore", "--pairs", "frontier:hand", "--quiet"], ("--pairs applies only with",)),
+    (["train", "--legs", 5, "--out", "x.policy"], ("--legs is deep RL's",)),
+    (["train", "--envs", 4, "--out", "x.policy"], ("--envs is deep RL's",)),
+])
+def test_counts_without_bound_and_flags_that_do_not_apply_are_refused(tmp_path, capsys,
+                                                                      monkeypatch, argv, needles):
+    monkeypatch.chdir(tmp_path)
+    t0 = time.perf_counter()
+    rc, _, err = run(capsys, *argv)
+    one_line_error(rc, err, *needles)
+    assert time.perf_counter() - t0 < 60  # refused up front, not after the work
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_policy_export_names_its_own_flag(tmp_path, capsys, small_policy):
+    header = tmp_path / "p.h"
+    header.write_bytes(small_policy.read_bytes())
+    rc, _, err = run(capsys, "policy", "export", header, "--c", header)
+    one_line_error(rc, err, "--c:", "is the policy")

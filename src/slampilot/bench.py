@@ -30,7 +30,7 @@ from .models.motion import OdometryModel
 from .models.reference import ReferenceEKF, run_leg
 from .models.sensor import RangeBearingSensor
 from .models.world import sample_pose, sample_waypoints
-from .sim import BatchState, LegSimulator, Scenarios
+from .sim import BatchState, LegSimulator, Scenarios, memory
 
 
 def random_legs(cfg: Config, n: int, seed, n_actions: int):
@@ -46,6 +46,11 @@ def random_legs(cfg: Config, n: int, seed, n_actions: int):
     rngs = [np.random.default_rng(c) for c in leg_ss.spawn(n)]
     actions = np.random.default_rng(action_ss).integers(HAND, n_actions, n)
     return rngs, actions
+
+
+LEG_BOOKKEEPING_BYTES = 2048
+"""Bytes :func:`bench_legs` holds per leg before it runs (its generator and action), rounded
+up from a measured 1.1 kB."""
 
 
 def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference_legs: int = 100,
@@ -72,6 +77,10 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
     n_reference_legs = min(int(n_reference_legs), int(n_engine_legs))
     if n_engine_legs < 1 or n_reference_legs < 0:
         raise ValueError("need at least one engine leg and a non-negative reference count")
+    # A generator per leg is drawn up front (about 1.1 kB each), so the count is bounded by the
+    # memory limit like every other allocation of a run.
+    memory.check(LEG_BOOKKEEPING_BYTES * int(n_engine_legs),
+                 f"the bookkeeping of {int(n_engine_legs)} benchmark legs", "--legs")
     sim = LegSimulator(cfg, threads=threads)
     rngs, actions = random_legs(cfg, n_engine_legs, seed, sim.n_actions)
 

@@ -69,6 +69,10 @@ def _atomic(path: str | Path, write: Callable[[str, int], None], suffix: str = "
         target.parent.mkdir(parents=True, exist_ok=True)
         if target.is_dir():
             raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
+        if target.exists() and not target.is_file():
+            # A device, pipe or socket: renaming a new file over it would replace the node.
+            raise NotRegularFileError(errno.EINVAL, "not a regular file (a device, pipe or "
+                                                    "socket)", str(target))
         mode = _new_mode(target)
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
         try:
@@ -379,7 +383,8 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
     ------
     ArgumentError
         Naming the output's parameter: it is an input (through links too), it is an existing
-        folder, a component of its path is not a folder, or two outputs are one file.
+        folder or something else that is not a regular file (a device, a pipe), a component of
+        its path is not a folder, or two outputs are one file.
     """
     ins = {k: Path(v) for k, v in inputs.items() if v is not None}
     seen: dict[str, tuple[str, Path]] = {}
@@ -395,6 +400,12 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
                                                f"overwrite an input")
             if out.is_dir():
                 raise ArgumentError(param, f"{out} is a folder, expected a file")
+            if out.exists() and not out.is_file():
+                raise ArgumentError(param, f"{out} is not a regular file (a device, pipe or "
+                                           f"socket), expected a file")
+            if out.exists() and _is_standard_stream(out):
+                raise ArgumentError(param, f"{out} is this command's own standard output or "
+                                           f"error; give a file of its own")
             check_parent(out, param)
             key = _real(out)
             if key in seen and seen[key][0] != param:
@@ -407,7 +418,24 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
         for what, src in ins.items():
             if inside(src, folder):
                 raise ArgumentError(param, f"{src} ({what}) lies in the folder {folder} that "
-                                           f"this run writes and removes")
+                                           f"this run writes into")
+
+
+def _is_standard_stream(path: Path) -> bool:
+    """Whether ``path`` is the file this process's stdout or stderr writes to (a report written
+    there by replacing the file would lose what the command prints)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return False
+    for fd in (1, 2):
+        try:
+            other = os.fstat(fd)
+        except OSError:
+            continue
+        if (st.st_dev, st.st_ino) == (other.st_dev, other.st_ino):
+            return True
+    return False
 
 
 def check_parent(path: str | Path, param: str, shown: str | Path | None = None) -> None:

@@ -116,6 +116,10 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
         raise ConfigError("reproduce: the paper's experiments draw worlds of 5 to 30 landmarks; "
                           "world.landmark_file fixes them (use evaluate, drive or explore)")
     sc = SCALES[scale]
+    if workers is not None:
+        from .learning.executors import check_workers
+
+        check_workers(workers)  # before the output folder is made, not after
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ArgumentError("out", f"{out} exists and is not a folder")

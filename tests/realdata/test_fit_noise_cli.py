@@ -230,7 +230,8 @@ def test_missing_robot_is_a_one_line_error(folder, tmp_path, capsys):
 def test_fit_noise_without_a_data_set_is_its_usage_error(capsys):
     rc, out, err = _run(capsys, "fit-noise")
     assert rc == 2 and out == ""
-    assert "usage: slampilot fit-noise" in err and "mrclam" in err
+    assert err.startswith("slampilot fit-noise: error: expected DATASET: mrclam, log")
+    assert err.count("\n") == 1
 
 
 def test_a_step_out_of_range_names_its_flag(folder, tmp_path, capsys):

@@ -29,7 +29,7 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
          "reference_legs": "--reference-legs", "algo": "--algo", "budget_m": "--budget-m",
-         "pairs": "--pairs", "worlds": "--worlds"}
+         "pairs": "--pairs", "worlds": "--worlds", "c_header": "--c"}
 FLAGS.update(fit_noise.FLAGS)
 
 
@@ -73,10 +73,10 @@ def main(argv: list[str] | None = None) -> int:
         if sub is None:
             parser.print_help()
             return 2
-        # "slampilot config": that command's usage error, not the top-level help.
+        # "slampilot config": that command's one-line usage error, not the top-level help.
         choices = ", ".join(args._actions.choices)
-        sub.print_usage(sys.stderr)
-        sys.stderr.write(f"{sub.prog}: error: expected {args._actions.metavar}: {choices}\n")
+        sys.stderr.write(f"{sub.prog}: error: expected {args._actions.metavar}: {choices} "
+                         f"(see {sub.prog} --help)\n")
         return 2
     try:
         return int(func(args) or 0)

@@ -10,6 +10,10 @@ from .common import (TqdmProgress, add_config_args, check_outputs, config_from_a
                      world_inputs, write_json, write_plot)
 
 DEFAULT_PAIRS = "frontier:hand,infogain:hand"
+DEFAULT_WORLDS = 50
+#: The most worlds of one --compare: every world's timelines are kept for the report, so the
+#: memory grows with the count (and a million worlds take days).
+MAX_WORLDS = 100_000
 
 
 def add_parser(sub) -> None:
@@ -36,9 +40,10 @@ def add_parser(sub) -> None:
                    help="write an animation of the run (GIF)")
     p.add_argument("--compare", action="store_true",
                    help="compare --pairs over --worlds seeded worlds instead of one run")
-    p.add_argument("--pairs", default=DEFAULT_PAIRS, metavar="PLANNER:CONTROLLER,...",
+    p.add_argument("--pairs", default=None, metavar="PLANNER:CONTROLLER,...",
                    help=f"pairs for --compare (default {DEFAULT_PAIRS})")
-    p.add_argument("--worlds", type=int, default=50, help="worlds for --compare (default 50)")
+    p.add_argument("--worlds", type=int, default=None,
+                   help=f"worlds for --compare (default {DEFAULT_WORLDS}, at most {MAX_WORLDS})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -49,14 +54,21 @@ def run(args) -> int:
     from .render import exploration_report
 
     specs = [args.controller]
-    if args.compare:
+    if not args.compare:
+        for flag, value in (("--worlds", args.worlds), ("--pairs", args.pairs)):
+            if value is not None:
+                raise SlampilotError(f"{flag} applies only with --compare")
+    else:
         from ..exploration.compare import parse_pairs
+        args.pairs = DEFAULT_PAIRS if args.pairs is None else args.pairs
+        args.worlds = DEFAULT_WORLDS if args.worlds is None else args.worlds
         pairs = parse_pairs(args.pairs)
         specs = [c for _, c in pairs]
         if args.plot or args.animate:
             raise SlampilotError("--plot and --animate draw one run: leave out --compare")
-        if args.worlds < 1:
-            raise SlampilotError(f"--worlds must be >= 1, got {args.worlds}")
+        if not 1 <= args.worlds <= MAX_WORLDS:
+            raise SlampilotError(f"--worlds must be between 1 and {MAX_WORLDS}, got "
+                                 f"{args.worlds}")
     inputs = {"the config": args.config}
     for i, spec in enumerate(specs):
         if spec.startswith("policy:"):

@@ -192,6 +192,8 @@ def run(args) -> int:
     folder = check_folder(args.dir)
     if args.workers < 1:
         raise SlampilotError(f"--workers: must be >= 1, got {args.workers}")
+    if args.seed < 0:
+        raise SlampilotError(f"--seed: must be >= 0, got {args.seed}")
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     seeds = np.random.SeedSequence(args.seed).spawn(len(robots))
     options = {"step": args.step, "fit_fraction": args.fit_fraction, "segments": args.segments,

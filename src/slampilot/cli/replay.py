@@ -12,8 +12,6 @@ from .common import (add_config_args, add_dataset_command, check_outputs, config
 
 
 def add_parser(sub) -> None:
-    # Defaults come from slampilot.replay, imported lazily there; repeated here as literals so
-    # building the parser does not compile anything.
     from ..realdata.datasets import FORMATS
 
     replay_sub = add_dataset_command(sub, "replay", "run EKF-SLAM over a real robot log")
@@ -22,7 +20,9 @@ def add_parser(sub) -> None:
 
 
 def _add_format_parser(replay_sub, fmt) -> None:
-    """``replay FORMAT``: the same options for every log format."""
+    """``replay FORMAT``: the same options for every log format.  The noise flags' defaults are
+    those of :mod:`slampilot.realdata.replay`, repeated here as literals so that building the
+    parser compiles nothing."""
     p = replay_sub.add_parser(
         fmt.name, help=f"{fmt.help}: map one robot's log, judge it against the ground truth",
         description="Replay one robot's odometry and landmark sightings through EKF-SLAM, "

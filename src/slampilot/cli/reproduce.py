@@ -8,8 +8,11 @@ from .common import (TqdmProgress, add_config_args, config_from_args)
 
 
 def run(args) -> int:
+    from ..fileio import check_outputs
     from ..reproduce import reproduce
 
+    # The report, results, figures and policies all go into --out: no input may be in it.
+    check_outputs({}, {"the config": args.config}, folders={"out": args.out})
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
         cfg = config_from_args(args)

@@ -19,6 +19,10 @@ def run_train(args) -> int:
     if args.algo != "psdp" or args.continuous:
         from .train_network import train_network_command
         return train_network_command(args, cfg, TqdmProgress(enabled=not args.quiet))
+    for flag, value in (("--legs", args.legs), ("--envs", args.envs)):
+        if value is not None:
+            raise SlampilotError(f"{flag} is deep RL's (--algo ppo, dqn or sac); PSDP's budget "
+                                 f"is psdp.m1 and the action set")
     t0 = time.perf_counter()
     bars = TqdmProgress(enabled=not args.quiet)
     try:
@@ -75,7 +79,7 @@ def run_policy_export(args) -> int:
 
     if Path(args.out).suffix.lower() != ".h":
         raise SlampilotError(f"--c: {args.out}: expected a .h file")
-    check_outputs({"out": args.out}, {"the policy": args.file})
+    check_outputs({"c_header": args.out}, {"the policy": args.file})
     policy = load_policy(args.file)
     text = policy_header(policy, source=Path(args.file).name)
     atomic_write_text(args.out, text)

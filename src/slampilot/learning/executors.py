@@ -16,6 +16,7 @@ Dask cluster is the user's and keeps its own lifecycle.
 from __future__ import annotations
 
 import contextlib
+import numbers
 import os
 import signal
 import sys
@@ -258,6 +259,27 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     if scheduler:
         return DaskCluster(scheduler)
     n = (os.cpu_count() or 1) if workers is None else workers
-    if n < 1:
-        raise ArgumentError("workers", f"must be >= 1, got {n}")
+    check_workers(n)
     return InProcess() if n == 1 else LocalProcesses(n)
+
+
+def max_local_workers() -> int:
+    """The most local worker processes an executor starts: 4 per core (at least 8).  The work is
+    compute-bound, so more processes than cores only cost memory (each holds the package and
+    its compiled kernels)."""
+    return max(8, 4 * (os.cpu_count() or 1))
+
+
+def check_workers(n) -> None:
+    """Refuse a local worker count below 1 or above :func:`max_local_workers`.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``workers`` (the command line shows ``--workers``).
+    """
+    if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n < 1:
+        raise ArgumentError("workers", f"must be >= 1, got {n!r}")
+    if n > max_local_workers():
+        raise ArgumentError("workers", f"at most {max_local_workers()} local worker processes "
+                                       f"on this machine (4 per core), got {n}")

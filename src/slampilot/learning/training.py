@@ -22,7 +22,7 @@ from ..fileio import atomic_write_json
 from ..progress import ProgressCallback
 from ..fileio import check_outputs
 from .checkpoint import Checkpoint, checkpoint_dir, lock_path
-from .executors import make_executor
+from .executors import check_workers, make_executor
 from .policy import Policy
 from .psdp import ChunkResult, TrainingLog, run_psdp
 
@@ -123,6 +123,8 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
     check_training_outputs(out, inputs)
     check_chunk_memory(cfg)
     check_world_files(cfg)
+    if scheduler is None and workers is not None:
+        check_workers(workers)  # before the checkpoint and its lock are made, not after
 
     ckpt = _Checkpointed(out, cfg, resume, on_chunk)
     try:
