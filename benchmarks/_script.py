@@ -26,3 +26,16 @@ def run_script(main: Callable[[], object]) -> NoReturn:
         where = f"{exc.filename}: " if exc.filename else ""
         sys.exit(f"{prog}: {where}{describe_os_error(exc)}")
     sys.exit(status if isinstance(status, int) else 0)
+
+
+def child_failed(script: str, exc, what: str) -> NoReturn:
+    """Exit with one line for a child process that ran past its time
+    (``subprocess.TimeoutExpired``) or failed (``subprocess.CalledProcessError``: its last line
+    of stderr, or its status); ``what`` names the child (``"slampilot reproduce"``)."""
+    import subprocess
+
+    if isinstance(exc, subprocess.TimeoutExpired):
+        sys.exit(f"{script}: {what} took more than {exc.timeout:.0f} s")
+    detail = (exc.stderr or "").strip().splitlines()
+    sys.exit(f"{script}: {what} failed: "
+             f"{detail[-1] if detail else 'exit status ' + str(exc.returncode)}")

@@ -120,12 +120,11 @@ def main(argv=None) -> int:
     check_outputs({"json": args.json})  # before minutes of compiling, not after
     try:
         return run(args)
-    except subprocess.TimeoutExpired as e:
-        sys.exit(f"cold_start: the workload took more than {e.timeout:.0f} s")
-    except subprocess.CalledProcessError as e:
-        detail = (e.stderr or "").strip().splitlines()
-        sys.exit(f"cold_start: {' '.join(map(str, e.cmd[:3]))} failed: "
-                 f"{detail[-1] if detail else 'exit status ' + str(e.returncode)}")
+    except (subprocess.TimeoutExpired, subprocess.CalledProcessError) as e:
+        from _script import child_failed
+
+        child_failed("cold_start", e, "the workload" if isinstance(e, subprocess.TimeoutExpired)
+                     else " ".join(map(str, e.cmd[:3])))
 
 
 def run(args) -> int:

@@ -35,6 +35,7 @@ PARAMS = ("trans", "rot", "range_std", "bearing_std")
 def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
             seconds: float) -> dict:
     """Simulate one log from ``seed_seq`` and fit it; the record the report reads."""
+    from slampilot.realdata.noisefit import PARAMS as FIT_PARAMS
     from slampilot.realdata.noisefit import fit_noise, heldout_check
     from slampilot.realdata.simulated import DEFAULT_NOISE, simulate_log
 
@@ -48,6 +49,8 @@ def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
             "cross_terms_identified": bool(fit.cross_terms["identified"]),
             "latency_identified": bool(fit.latency_test.get("identified")),
             "heldout_fitted": fit.heldout, "heldout_true": true_check,
+            # The bootstrap's columns are the fit's parameters, then the latency.
+            "replicates": {k: fit.replicates[:, FIT_PARAMS.index(k)].tolist() for k in PARAMS},
             "runtime_s": fit.runtime_s}
 
 

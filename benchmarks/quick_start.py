@@ -66,12 +66,10 @@ def main(argv=None) -> int:
                 print(f"run {i + 1} ({rec['cache']} cache): {rec['wall_s']:.1f} s wall, "
                       f"{rec['cpu_s']:.1f} CPU-s, load {rec['load_before']:.2f} -> "
                       f"{rec['load_after']:.2f}, {rec['claims_hold']} claims hold")
-    except subprocess.TimeoutExpired as e:
-        sys.exit(f"quick_start: a run took more than {e.timeout:.0f} s")
-    except subprocess.CalledProcessError as e:
-        detail = (e.stderr or "").strip().splitlines()
-        sys.exit(f"quick_start: slampilot reproduce failed: "
-                 f"{detail[-1] if detail else 'exit status ' + str(e.returncode)}")
+    except (subprocess.TimeoutExpired, subprocess.CalledProcessError) as e:
+        from _script import child_failed
+
+        child_failed("quick_start", e, "slampilot reproduce")
     return finish(result, args.json)
 
 

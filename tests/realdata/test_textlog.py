@@ -8,10 +8,10 @@ import tomllib
 
 import numpy as np
 import pytest
+from test_fit_noise_cli import _one_line_error, _run
 from test_fit_noise_cli import write_log as write_mrclam
 from test_noisefit import simulate_log
 
-from slampilot.cli import main
 from slampilot.errors import DataError
 from slampilot.realdata.log import RobotLog
 from slampilot.realdata.replay import replay_log
@@ -37,20 +37,6 @@ def log():
 def folder(tmp_path, log):
     write_log(tmp_path / "mine", log)
     return tmp_path / "mine"
-
-
-def _run(capsys, *argv):
-    rc = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def _one_line_error(rc, err, *needles):
-    assert rc != 0
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("slampilot: error:"), err
-    for n in needles:
-        assert n in lines[0], (n, lines[0])
 
 
 def test_a_written_log_reads_back_bit_for_bit(folder, log):
