@@ -3,6 +3,8 @@ right?  Logs simulated with known noise, fitted as ``slampilot fit-noise`` fits 
 
     python benchmarks/noise_fit_coverage.py [--logs 40] [--bootstrap 20] [--workers 2]
                                             [--json OUT]
+    python benchmarks/noise_fit_coverage.py --analyse RUN.json
+
 
 Each log (``slampilot.realdata.simulated.simulate_log``, 900 s, its own seed from
 ``--seed``) has motion and sensor noise drawn from exactly the model the fit assumes, with no
@@ -16,7 +18,11 @@ cross terms and no latency.  It is fitted with the command's defaults (the first
 * the held-out check of ``fit-noise``: how often the mean NIS of the last 30% lies in its 95%
   band (chi2(2n)/n), with the fitted noise and with the true noise.
 
-The fractions come with Wilson 95% intervals.
+The fractions come with Wilson 95% intervals.  From each fit's bootstrap replicates (kept in
+the JSON) it then compares the two kinds of interval ``fit-noise`` can report (``--interval``),
+log-normal and percentile, from the first 20, 30 and all of the replicates on the same logs, and
+sets the replicates' spread beside the spread of the estimates over the logs (the spread a
+bootstrap should find).  ``--analyse RUN.json`` does only that, for a run recorded before.
 """
 
 from __future__ import annotations
@@ -54,6 +60,50 @@ def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
             "runtime_s": fit.runtime_s}
 
 
+def compare_intervals(result: dict) -> dict:
+    """Coverage of the log-normal and percentile intervals from the recorded replicates (the
+    first 20, 30 and all), and the replicates' standard deviation (in logarithms) over the
+    estimates' across the logs; printed and returned."""
+    from slampilot.realdata.noisefit import bootstrap_interval
+
+    recs = result["records"]
+    if not all("replicates" in r for r in recs):
+        raise SystemExit("noise_fit_coverage: this run recorded no replicates (made before "
+                         "they were kept); rerun it")
+    n_reps = min(len(r["replicates"][PARAMS[0]]) for r in recs)
+    sizes = sorted({b for b in (20, 30) if b < n_reps} | {n_reps})
+    out: dict = {"replicates": sizes, "parameters": {}}
+    print(f"\ninterval kinds from the replicates, {len(recs)} logs: holds the truth "
+          f"(log-normal / percentile), by replicates used")
+    print(f"{'parameter':<14}" + "".join(f"{f'B = {b}':>16}" for b in sizes)
+          + f"{'bootstrap sd / sd over logs':>30}")
+    totals = {b: [0, 0] for b in sizes}
+    for k in PARAMS:
+        truth = result["truth"][k]
+        est = np.array([r["values"][k] for r in recs])
+        reps = np.array([r["replicates"][k][:n_reps] for r in recs])
+        row, cells = {}, []
+        for b in sizes:
+            held = [0, 0]
+            for e, rep in zip(est, reps[:, :b]):
+                for j, kind in enumerate(("log-normal", "percentile")):
+                    lo, hi = bootstrap_interval(e, rep, kind)
+                    held[j] += lo <= truth <= hi
+            row[b] = {"log-normal": held[0], "percentile": held[1]}
+            totals[b][0] += held[0]
+            totals[b][1] += held[1]
+            cells.append(f"{held[0]} / {held[1]}")
+        sd_boot = float(np.median(np.log(reps).std(axis=1, ddof=1)))
+        sd_logs = float(np.log(est).std(ddof=1))
+        out["parameters"][k] = {"held": row, "sd_ratio": sd_boot / sd_logs}
+        print(f"{k:<14}" + "".join(f"{c:>16}" for c in cells) + f"{sd_boot / sd_logs:>30.2f}")
+    out["totals"] = {b: {"log-normal": t[0], "percentile": t[1],
+                         "of": len(recs) * len(PARAMS)} for b, t in totals.items()}
+    print(f"{'all':<14}" + "".join(f"{f'{t[0]} / {t[1]}':>16}" for t in totals.values())
+          + f"   of {len(recs) * len(PARAMS)}")
+    return out
+
+
 def wilson(k: int, n: int) -> tuple[float, float]:
     from slampilot.evaluation.statistics import wilson_interval
 
@@ -69,7 +119,15 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None, metavar="OUT")
+    p.add_argument("--analyse", default=None, metavar="RUN.json",
+                   help="compare the interval kinds on a recorded run's replicates, run nothing")
     args = p.parse_args(argv)
+    if args.analyse:
+        import json
+
+        with open(args.analyse) as f:
+            compare_intervals(json.load(f))
+        return 0
     if args.logs < 1 or args.workers < 1 or args.bootstrap < 1:
         p.error("--logs, --workers and --bootstrap must be >= 1")
     from slampilot.fileio import check_outputs
@@ -129,6 +187,7 @@ def main(argv=None) -> int:
         print(f"{name:<48}{k}/{n} [{lo:.2f}, {hi:.2f}]; mean NIS median {np.median(means):.3f}, "
               f"5-95% {np.percentile(means, 5):.3f}-{np.percentile(means, 95):.3f}")
     result["summary"] = summary
+    result["interval_kinds"] = compare_intervals(result)
     print(f"\n{result['wall_s']:.0f} s on {args.workers} worker processes")
     return finish(result, args.json)
 

@@ -385,3 +385,36 @@ def test_a_simulated_log_comes_from_its_generator_alone():
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert not np.array_equal(a.landmarks_true, c.landmarks_true)
     assert a.odometry.shape == (1200, 3) and len(a.meas_time) > 100
+
+
+def test_the_bootstrap_intervals_are_those_of_the_replicates(synthetic_fit):
+    from slampilot.realdata.noisefit import PARAMS, bootstrap_interval
+
+    fit = synthetic_fit
+    assert fit.interval == "log-normal"
+    for i, n in enumerate(PARAMS):
+        if fit.intervals[n] is None:
+            continue
+        reps = fit.replicates[:, i]
+        s = np.std(np.log(reps), ddof=1)
+        lo, hi = fit.intervals[n]
+        assert lo == pytest.approx(fit.values[n] * np.exp(-1.96 * s), rel=1e-4)
+        assert hi == pytest.approx(fit.values[n] * np.exp(1.96 * s), rel=1e-4)
+        assert 0 < lo < fit.values[n] < hi  # positive, and around the estimate
+        assert bootstrap_interval(fit.values[n], reps, "percentile") == tuple(
+            np.percentile(reps, [2.5, 97.5]))
+
+
+def test_a_latency_interval_stays_within_its_bounds():
+    from slampilot.realdata.noisefit import LATENCY_BOUNDS, bootstrap_interval
+
+    lo, hi = bootstrap_interval(0.95, np.array([0.5, 0.9, 1.0, 1.0]), log_scale=False,
+                                bounds=LATENCY_BOUNDS)
+    assert lo < 0.95 and hi == LATENCY_BOUNDS[1]
+    assert bootstrap_interval(-0.2, np.array([-0.2, -0.3, -0.1]), log_scale=False) == \
+        pytest.approx((-0.2 - 1.959964 * 0.1, -0.2 + 1.959964 * 0.1), abs=1e-7)
+
+
+def test_an_unknown_interval_kind_names_the_parameter(synthetic):
+    with pytest.raises(ArgumentError, match="interval"):
+        fit_noise(synthetic, step=STEP, bootstrap=0, interval="bca")

@@ -18,7 +18,8 @@ from ..errors import SlampilotError
 from .common import TqdmProgress, add_dataset_command, positive_float
 
 FLAGS = {"step": "--step", "fit_fraction": "--fit-fraction", "segments": "--segments",
-         "bootstrap": "--bootstrap", "cross_terms": "--cross-terms", "latency": "--latency"}
+         "bootstrap": "--bootstrap", "cross_terms": "--cross-terms", "latency": "--latency",
+         "interval": "--interval"}
 """Library parameters of this command -> their flags (merged into the CLI's table)."""
 
 
@@ -83,6 +84,10 @@ def _add_format_parser(fit_sub, fmt) -> None:
                    help="log segments of the bootstrap (default 20)")
     p.add_argument("--bootstrap", type=int, default=30,
                    help="bootstrap replicates for the intervals (default 30; 0: none)")
+    p.add_argument("--interval", choices=["log-normal", "percentile"], default="log-normal",
+                   help="the bootstrap's 95%% interval: from the replicates' standard deviation "
+                        "in logarithms (log-normal, default) or their percentiles (which need "
+                        "about 100 replicates); docs/noise-fit-check.md")
     p.add_argument("--cross-terms", choices=["auto", "fit", "none"], default="auto",
                    help="four-coefficient form: keep the cross terms when identified (auto, "
                         "default), always (fit), or fit two coefficients only (none)")
@@ -198,7 +203,7 @@ def run(args) -> int:
     seeds = np.random.SeedSequence(args.seed).spawn(len(robots))
     options = {"step": args.step, "fit_fraction": args.fit_fraction, "segments": args.segments,
                "bootstrap": args.bootstrap, "cross_terms": args.cross_terms,
-               "kind": args.filter_kind, "latency": args.latency}
+               "kind": args.filter_kind, "latency": args.latency, "interval": args.interval}
     workers = min(args.workers, len(robots))
     try:
         if workers == 1:

@@ -28,7 +28,7 @@ def config_fragment(fit: NoiseFit, dataset: str, date: str) -> str:
             "loglik": fit.loglik, "loglik_spec_defaults": fit.loglik_spec,
             "loglik_gain": fit.loglik_gain,
             "cross_terms_identified": bool(fit.cross_terms["identified"]),
-            "bootstrap": fit.bootstrap, "segments": fit.segments,
+            "bootstrap": fit.bootstrap, "interval": fit.interval, "segments": fit.segments,
             "geometry_quantile": fit.geometry["quantile"]}
     if fit.cross_terms["lr"] is not None:
         prov["cross_terms_lr"] = fit.cross_terms["lr"]

@@ -27,8 +27,10 @@ Uncertainty
 -----------
 A weighted-likelihood bootstrap over log segments: the fitted part of the log is cut into
 ``segments`` pieces of equal duration, each replicate draws segment weights from a multinomial
-(resampling segments with replacement) and refits, starting from the estimate; the 2.5 and
-97.5 percentiles of the replicates are the interval.  The filter always runs over the whole
+(resampling segments with replacement) and refits, starting from the estimate.  The interval is
+the estimate times ``exp(+-1.96 s)``, ``s`` the standard deviation of the replicates'
+logarithms (:func:`bootstrap_interval`; ``interval="percentile"``: their 2.5 and 97.5
+percentiles, which need about 100 replicates to be as good).  The filter always runs over the whole
 fitted part (its state is carried through), only the weights of the segments' log-likelihood
 terms change, so one evaluation still costs one replay.
 
@@ -358,6 +360,8 @@ class NoiseFit:
     geometry : dict
         :func:`sensor_geometry`.
     bootstrap, segments, evaluations : int
+    interval : str
+        The kind of the bootstrap intervals (:data:`INTERVALS`).
     runtime_s : float
     replicates : (B, 7) ndarray
         The bootstrap's estimates: the six :data:`PARAMS`, then the latency.
@@ -392,6 +396,7 @@ class NoiseFit:
     latency: float = 0.0
     latency_interval: tuple | None = None
     latency_test: dict = field(default_factory=dict)
+    interval: str = "log-normal"
 
     @property
     def loglik_gain(self) -> float:
@@ -410,11 +415,44 @@ class NoiseFit:
                 "loglik_gain": self.loglik_gain, "updates": self.updates,
                 "cross_terms": dict(self.cross_terms), "heldout": dict(self.heldout),
                 "geometry": dict(self.geometry), "bootstrap": self.bootstrap,
-                "segments": self.segments, "evaluations": self.evaluations,
+                "interval": self.interval, "segments": self.segments, "evaluations": self.evaluations,
                 "runtime_s": self.runtime_s, "latency_s": self.latency,
                 "latency_interval": (None if self.latency_interval is None
                                      else [float(x) for x in self.latency_interval]),
                 "latency_test": dict(self.latency_test)}
+
+
+INTERVALS = ("log-normal", "percentile")
+"""The kinds of bootstrap interval :func:`fit_noise` reports (its ``interval``)."""
+
+
+def bootstrap_interval(estimate: float, replicates: np.ndarray, kind: str = "log-normal",
+                       log_scale: bool = True, bounds: tuple[float, float] | None = None):
+    """The 95% interval of one parameter from its bootstrap replicates (B,).
+
+    ``"log-normal"``: ``estimate * exp(+-1.96 s)`` with ``s`` the standard deviation of the
+    replicates' logarithms (``log_scale``; a noise coefficient or std, positive), or
+    ``estimate +- 1.96`` standard deviations of the replicates (not ``log_scale``, e.g. the
+    latency), clipped to ``bounds``.  ``"percentile"``: the replicates' 2.5 and 97.5
+    percentiles.  With the few replicates a fit can afford (20 to 30), a percentile's
+    endpoints rest on the one or two most extreme replicates and fall inside the true ones,
+    while a standard deviation uses them all; on logs simulated with known noise the
+    log-normal interval of 20 replicates held the truth as often as the percentile interval
+    of 100 (``benchmarks/noise_fit_coverage.py``, ``docs/noise-fit-check.md``).
+    """
+    reps = np.asarray(replicates, dtype=float)
+    if kind == "percentile":
+        lo, hi = np.percentile(reps, [2.5, 97.5])
+        return float(lo), float(hi)
+    z = 1.959963984540054
+    if log_scale and estimate > 0 and np.all(reps > 0):
+        s = float(np.std(np.log(reps), ddof=1)) if len(reps) > 1 else 0.0
+        return float(estimate * math.exp(-z * s)), float(estimate * math.exp(z * s))
+    s = float(np.std(reps, ddof=1)) if len(reps) > 1 else 0.0
+    lo, hi = estimate - z * s, estimate + z * s
+    if bounds is not None:
+        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    return float(lo), float(hi)
 
 
 def _check_args(step, fit_fraction, segments, bootstrap):
@@ -448,7 +486,7 @@ def heldout_check(log: RobotLog, values: dict, step: float, split: float,
 def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 20,
               bootstrap: int = 30, rng: np.random.Generator | None = None,
               cross_terms: str = "auto", kind: str = "inekf",
-              latency: str | float = "auto",
+              latency: str | float = "auto", interval: str = "log-normal",
               callback: ProgressCallback | None = None) -> NoiseFit:
     """Fit one robot's motion and sensor noise to its log by maximum innovation likelihood.
 
@@ -474,6 +512,11 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         The sensor's latency (s; see the module text): fitted and kept only when identified
         (auto), always fitted (fit), 0 (none: the fit of a log whose clocks agree), or held at
         the given number of seconds.
+    interval : {"log-normal", "percentile"}
+        The bootstrap's 95% interval (see the module text): the estimate times
+        ``exp(+-1.96 s)``, with ``s`` the replicates' standard deviation in logarithms (the
+        latency: +-1.96 standard deviations, within its bounds), or the replicates' 2.5 and
+        97.5 percentiles.
     callback : ProgressCallback, optional
 
     Raises
@@ -489,6 +532,8 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
     if kind not in ("inekf", "ekf"):
         raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
+    if interval not in INTERVALS:
+        raise ArgumentError("interval", f"must be {' or '.join(INTERVALS)}, got {interval!r}")
     fit_latency = isinstance(latency, str)
     if (latency not in ("auto", "fit", "none") if fit_latency
             else isinstance(latency, bool) or not isinstance(latency, (int, float))):
@@ -615,12 +660,11 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         if n not in chosen.free or bootstrap == 0:
             intervals[n] = None
         else:
-            lo, hi = np.percentile(reps[:, i], [2.5, 97.5])
-            intervals[n] = (float(lo), float(hi))
+            intervals[n] = bootstrap_interval(values[n], reps[:, i], interval, log_scale=True)
     latency_interval = None
     if "latency" in chosen.free and bootstrap > 0:
-        lo, hi = np.percentile(reps[:, -1], [2.5, 97.5])
-        latency_interval = (float(lo), float(hi))
+        latency_interval = bootstrap_interval(fitted_latency, reps[:, -1], interval,
+                                              log_scale=False, bounds=LATENCY_BOUNDS)
     heldout: dict = {"updates": 0}
     if fit_fraction < 1.0:
         try:
@@ -637,7 +681,7 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
                     updates=int(len(innovations(log, values, step, fit_end, kind,
                                                 fitted_latency))),
                     cross_terms=cross, heldout=heldout, geometry=sensor_geometry(log),
-                    bootstrap=int(bootstrap), segments=int(segments),
+                    bootstrap=int(bootstrap), segments=int(segments), interval=interval,
                     evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
                     replicates=reps, latency=float(fitted_latency),
                     latency_interval=latency_interval, latency_test=lat_test)
