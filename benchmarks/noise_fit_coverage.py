@@ -11,8 +11,8 @@ Each log (``slampilot.realdata.simulated.simulate_log``, 900 s, its own seed fro
 cross terms and no latency.  It is fitted with the command's defaults (the first 70% of the log,
 20 segments, cross terms and latency tested and kept only when identified) and judged:
 
-* each estimate against the truth, and how often its 95% bootstrap interval holds the truth
-  (the interval is a percentile interval over segment-resampled refits);
+* each estimate against the truth, and how often its 95% bootstrap interval (over
+  segment-resampled refits; ``--interval``) holds the truth;
 * how often the cross terms and the latency are (wrongly) identified: the tests are at 95%, so
   about 5% of the logs;
 * the held-out check of ``fit-noise``: how often the mean NIS of the last 30% lies in its 95%
@@ -39,7 +39,7 @@ PARAMS = ("trans", "rot", "range_std", "bearing_std")
 
 
 def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
-            seconds: float) -> dict:
+            seconds: float, interval: str = "log-normal") -> dict:
     """Simulate one log from ``seed_seq`` and fit it; the record the report reads."""
     from slampilot.realdata.noisefit import PARAMS as FIT_PARAMS
     from slampilot.realdata.noisefit import fit_noise, heldout_check
@@ -47,7 +47,7 @@ def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
 
     log_rng, fit_rng = (np.random.default_rng(s) for s in seed_seq.spawn(2))
     log = simulate_log(log_rng, seconds=seconds)
-    fit = fit_noise(log, bootstrap=bootstrap, segments=segments, rng=fit_rng)
+    fit = fit_noise(log, bootstrap=bootstrap, segments=segments, rng=fit_rng, interval=interval)
     true_check = heldout_check(log, DEFAULT_NOISE, fit.step_s, fit.fit_until)
     return {"values": {k: float(v) for k, v in fit.values.items()},
             "intervals": {k: (None if fit.intervals.get(k) is None
@@ -118,6 +118,8 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=900.0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--interval", choices=["log-normal", "percentile"], default="log-normal",
+                   help="the fits' interval kind (fit-noise --interval; default log-normal)")
     p.add_argument("--json", default=None, metavar="OUT")
     p.add_argument("--analyse", default=None, metavar="RUN.json",
                    help="compare the interval kinds on a recorded run's replicates, run nothing")
@@ -138,18 +140,21 @@ def main(argv=None) -> int:
 
     seeds = np.random.SeedSequence(args.seed).spawn(args.logs)
     t0 = time.perf_counter()
-    result = {"logs": args.logs, "bootstrap": args.bootstrap, "segments": args.segments,
+    result = {"logs": args.logs, "bootstrap": args.bootstrap, "interval": args.interval,
+              "segments": args.segments,
               "seconds": args.seconds, "seed": args.seed, "truth": dict(DEFAULT_NOISE),
               "load_before": os.getloadavg()[0]}
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as ex:
         recs = list(ex.map(fit_one, seeds, [args.bootstrap] * args.logs,
-                           [args.segments] * args.logs, [args.seconds] * args.logs))
+                           [args.segments] * args.logs, [args.seconds] * args.logs,
+                           [args.interval] * args.logs))
     result["wall_s"] = time.perf_counter() - t0
     result["records"] = recs
     n = len(recs)
     summary = {}
     print(f"{n} simulated logs of {args.seconds:g} s, fitted with {args.bootstrap} bootstrap "
-          f"replicates over {args.segments} segments; truth {DEFAULT_NOISE}\n")
+          f"replicates over {args.segments} segments, {args.interval} intervals; truth "
+          f"{DEFAULT_NOISE}\n")
     print(f"{'parameter':<14}{'truth':>8}{'median est.':>13}{'est./truth 5-95%':>20}"
           f"{'interval holds truth':>28}{'median width / truth':>22}")
     for k in PARAMS:

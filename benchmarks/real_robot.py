@@ -51,6 +51,12 @@ DATA_SHOWN = "../shared/data/mrclam/MRCLAM_Dataset1"
 DOC = ROOT / "docs" / "real-robot.md"
 IMAGES = ROOT / "docs" / "images"
 RESULTS = ROOT / "benchmarks" / "results" / "real_robot.json"
+#: The check of the fit on logs with known noise (``benchmarks/noise_fit_coverage.py``).
+COVERAGE = ROOT / "benchmarks" / "results" / "noise_fit_coverage.json"
+#: How the doc names each kind of bootstrap interval (``fit-noise --interval``).
+INTERVAL_TEXT = {"percentile": "percentile",
+                 "log-normal": "log-normal (the estimate times exp(+-1.96 s), s the replicates' "
+                               "standard deviation in logarithms)"}
 ROBOTS = (1, 2, 3, 4, 5)
 #: The MRCLAM room, 15 m x 8 m (the data set's README); the simulated world is a square, so it
 #: gets the room's area.
@@ -504,6 +510,19 @@ def fmt(x, digits=4):
     return "-" if x is None else f"{x:.{digits}g}"
 
 
+def coverage_sentence() -> str:
+    """What the held-out check gives on logs simulated with the model's own noise, from
+    :data:`COVERAGE` when it has been run ("" otherwise)."""
+    if not COVERAGE.exists():
+        return ""
+    c = json.loads(COVERAGE.read_text())
+    fitted, true = c["summary"]["heldout_fitted"], c["summary"]["heldout_true"]
+    return (f"On logs simulated with the model's own noise it is the right test: the held-out "
+            f"mean NIS lies inside it in {fitted['inside']} of {c['logs']} logs with the fitted "
+            f"noise and {true['inside']} of {c['logs']} with the true noise "
+            f"(`python benchmarks/noise_fit_coverage.py`, `docs/noise-fit-check.md`). ")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -774,8 +793,9 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "piece of the log gets the noise of its share of a 0.2 s step at the same speed, so the "
       "fit does not depend on how finely the log is cut and compares directly with SPEC's "
       "defaults. The fit uses the first 70% of each log; the last 30% is held out. Intervals: "
-      "95% percentile bootstrap over 20 segments of the fitted part (segment weights "
-      "resampled, refit from the estimate). Cross terms: kept when the likelihood ratio "
+      f"95% {INTERVAL_TEXT[fits[0].get('interval', 'percentile')]} bootstrap over 20 segments "
+      "of the fitted part (segment weights resampled, refit from the estimate). Cross terms: "
+      "kept when the likelihood ratio "
       "against the two-coefficient fit exceeds the chi-square(2) 95% point and the term does "
       "not end at its lower bound. The sensor's latency (below) is fitted with them: each "
       "sighting is placed that many seconds before its time stamp.")
@@ -791,9 +811,14 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     a(f"Cross terms identified on robots {', '.join(map(str, ident)) or 'none'} (likelihood "
       f"ratios {min(lrs):.0f}-{max(lrs):.0f} against the chi-square(2) 95% point "
       f"{fits[0]['cross_terms']['threshold']:.2f}). Intervals: {fits[0]['bootstrap']} "
-      "replicates; a percentile interval need not contain the estimate, and a few here do "
-      "not, a sign that the likelihood surface is flat along some directions (the cross terms "
-      "trade off against the direct ones). Per 0.2 s step at the robots' own speed the motion "
+      + ("replicates; a percentile interval need not contain the estimate, and a few here do "
+         "not, a sign that the likelihood surface is flat along some directions (the cross "
+         "terms trade off against the direct ones). "
+         if fits[0].get("interval", "percentile") == "percentile" else
+         "replicates; on logs simulated with known noise these intervals held the truth in "
+         "about 90% of cases, not 95% (`docs/noise-fit-check.md`): read them as about 90% "
+         "intervals. ")
+      + "Per 0.2 s step at the robots' own speed the motion "
       "coefficients are several times SPEC's defaults (which are set for a robot at 1 m/s).")
     a("")
     if all("latency" in res["per_robot"][f["robot"]] for f in fits):
@@ -814,7 +839,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
           f"{ho['loglik'] - ho['loglik_spec']:.0f} |")
     n_in = sum(f["heldout"]["inside"] for f in fits)
     a("")
-    a(f"The band is that of the mean of n independent chi-square(2) values, chi2(2n)/n. "
+    a("The band is that of the mean of n independent chi-square(2) values, chi2(2n)/n. "
+      + coverage_sentence() +
       f"With the fitted noise the held-out mean NIS is inside it for {n_in} of the "
       f"{len(fits)} robots. Badly wrong noise is far outside on every robot, and every fit "
       "gains log-likelihood on the held-out part against SPEC's defaults. Where the fit "
