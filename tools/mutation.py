@@ -415,7 +415,7 @@ MUTANTS: list[Mutant] = [
       "the training log's legs per second counts the SVM fit's time", T_PSDP,
       "tests/learning/test_training.py", *FAST),
     # -- compiled models and kernels (a fresh numba cache each) --------------------------------
-    M("latency-sign", "realdata/mrclam.py",
+    M("latency-sign", "realdata/log.py",
       "return replace(log, meas_time=log.meas_time - value)",
       "return replace(log, meas_time=log.meas_time + value)",
       "a sensor latency moves the sightings later instead of earlier",
