@@ -213,7 +213,7 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
     (["--animate", "x.png"], "--animate: x.png: expected a .gif file"),
     (["--compare", "--plot", "x.png"], "--plot and --animate draw one run"),
     (["--compare", "--pairs", "frontier"], "--pairs: expected PLANNER:CONTROLLER"),
-    (["--compare", "--worlds", "0"], "--worlds must be >= 1"),
+    (["--compare", "--worlds", "0"], "--worlds must be between 1 and 100000, got 0"),
     (["--controller", "policy:/nonexistent.policy"], "nonexistent.policy"),
     (["--set", "obstacles.file=/nonexistent.obstacles"], "obstacles: /nonexistent.obstacles: "
                                                           "no such file"),
