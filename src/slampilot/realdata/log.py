@@ -128,6 +128,16 @@ def check_coordinates(row: np.ndarray, line: int, path: Path) -> None:
                         f"{MAX_COORDINATE_M:g} m")
 
 
+def check_first_time(first_line: dict, key: int, line: int, path: Path, noun: str) -> None:
+    """Refuse a ground-truth row for a landmark already given (``noun`` names it in the
+    message: ``"subject"``, ``"landmark"``); else remember ``line`` as its row in
+    ``first_line`` (key -> line), which the caller keeps over the file's rows."""
+    if key in first_line:
+        raise DataError(f"{path}: line {line}: {noun} {key} appears again (first on line "
+                        f"{first_line[key]})")
+    first_line[key] = int(line)
+
+
 def time_order(times: np.ndarray) -> np.ndarray:
     """The order that sorts sightings by time; stable, so simultaneous sightings keep the order
     they were logged in (the replay merges them with the odometry by time)."""

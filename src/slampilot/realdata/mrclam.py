@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
-from .log import (RobotLog, check_coordinates, check_folder, check_odometry, check_sightings,
-                  time_order)
+from .log import (RobotLog, check_coordinates, check_first_time, check_folder, check_odometry,
+                  check_sightings, time_order)
 from .tables import integer_column, read_table
 
 #: Subjects 1-5 are the robots, 6-20 the landmarks (landmark index = subject - 6).
@@ -69,10 +69,7 @@ def load_ground_truth(folder: str | Path):
             raise DataError(f"{path}: line {lines[row]}: subject {s} is not a landmark "
                             f"(expected {FIRST_LANDMARK_SUBJECT}..."
                             f"{FIRST_LANDMARK_SUBJECT + N_LANDMARKS - 1})")
-        if s in first_line:
-            raise DataError(f"{path}: line {lines[row]}: subject {s} appears again (first on "
-                            f"line {first_line[s]})")
-        first_line[s] = int(lines[row])
+        check_first_time(first_line, s, int(lines[row]), path, "subject")
         check_coordinates(data[row, 1:5], int(lines[row]), path)
         xy[j] = data[row, 1:3]
         std[j] = data[row, 3:5]

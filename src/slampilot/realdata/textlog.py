@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
-from .log import (RobotLog, check_coordinates, check_folder, check_odometry, check_sightings,
-                  time_order)
+from .log import (RobotLog, check_coordinates, check_first_time, check_folder, check_odometry,
+                  check_sightings, time_order)
 from .tables import integer_column, read_table
 
 LANDMARKS_FILE = "landmarks.txt"
@@ -65,10 +65,7 @@ def load_landmarks(path: Path) -> tuple[np.ndarray, np.ndarray]:
     ids = integer_column(data, lines, 0, path)
     first_line: dict[int, int] = {}
     for row, i in enumerate(ids.tolist()):
-        if i in first_line:
-            raise DataError(f"{path}: line {lines[row]}: landmark {i} appears again (first on "
-                            f"line {first_line[i]})")
-        first_line[i] = int(lines[row])
+        check_first_time(first_line, i, int(lines[row]), path, "landmark")
         check_coordinates(data[row, 1:3], int(lines[row]), path)
     if len(ids) > MAX_LANDMARKS:
         raise DataError(f"{path}: {len(ids)} landmarks; at most {MAX_LANDMARKS} are supported")
