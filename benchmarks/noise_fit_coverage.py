@@ -2,27 +2,28 @@
 right?  Logs simulated with known noise, fitted as ``slampilot fit-noise`` fits a real one.
 
     python benchmarks/noise_fit_coverage.py [--logs 40] [--bootstrap 20] [--workers 2]
-                                            [--json OUT]
+                                            [--interval sandwich] [--json OUT]
     python benchmarks/noise_fit_coverage.py --analyse RUN.json
 
 
 Each log (``slampilot.realdata.simulated.simulate_log``, 900 s, its own seed from
 ``--seed``) has motion and sensor noise drawn from exactly the model the fit assumes, with no
 cross terms and no latency.  It is fitted with the command's defaults (the first 70% of the log,
-20 segments, cross terms and latency tested and kept only when identified) and judged:
+100 segments, cross terms and latency tested and kept only when identified) and judged:
 
-* each estimate against the truth, and how often its 95% bootstrap interval (over
-  segment-resampled refits; ``--interval``) holds the truth;
+* each estimate against the truth, and how often its 95% interval (``--interval``, default the
+  command's: the sandwich of the log-likelihood's curvature) holds the truth;
 * how often the cross terms and the latency are (wrongly) identified: the tests are at 95%, so
   about 5% of the logs;
 * the held-out check of ``fit-noise``: how often the mean NIS of the last 30% lies in its 95%
   band (chi2(2n)/n), with the fitted noise and with the true noise.
 
-The fractions come with Wilson 95% intervals.  From each fit's bootstrap replicates (kept in
-the JSON) it then compares the two kinds of interval ``fit-noise`` can report (``--interval``),
-log-normal and percentile, from the first 20, 30 and all of the replicates on the same logs, and
-sets the replicates' spread beside the spread of the estimates over the logs (the spread a
-bootstrap should find).  ``--analyse RUN.json`` does only that, for a run recorded before.
+The fractions come with Wilson 95% intervals.  From what each fit keeps in the JSON (its
+curvature's covariance and information, its ``--bootstrap`` replicates) it then compares every
+kind of interval ``fit-noise`` can report on the same logs: sandwich, hessian, and log-normal
+and percentile from the first 20, 30 and all of the replicates; and it sets each kind's spread
+beside the spread of the estimates over the logs (what an interval should find).
+``--analyse RUN.json`` does only that, for a run recorded before.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
     log_rng, fit_rng = (np.random.default_rng(s) for s in seed_seq.spawn(2))
     log = simulate_log(log_rng, seconds=seconds)
     fit = fit_noise(log, bootstrap=bootstrap, segments=segments, rng=fit_rng, interval=interval)
+    covariance = None if fit.covariance is None else fit.covariance.tolist()
+    information = None if fit.information is None else fit.information.tolist()
     true_check = heldout_check(log, DEFAULT_NOISE, fit.step_s, fit.fit_until)
     return {"values": {k: float(v) for k, v in fit.values.items()},
             "intervals": {k: (None if fit.intervals.get(k) is None
@@ -57,50 +60,73 @@ def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
             "heldout_fitted": fit.heldout, "heldout_true": true_check,
             # The bootstrap's columns are the fit's parameters, then the latency.
             "replicates": {k: fit.replicates[:, FIT_PARAMS.index(k)].tolist() for k in PARAMS},
+            # The sandwich's covariance (whatever --interval) and the information of the free
+            # parameters (``free``: logarithms of the coefficients, the latency).
+            "free": list(fit.free), "covariance": covariance, "information": information,
             "runtime_s": fit.runtime_s}
 
 
+def _curvature_sds(rec: dict) -> dict | None:
+    """Per parameter, the sandwich's and the information's sd of its logarithm (None: the
+    fit kept no curvature)."""
+    if rec.get("covariance") is None or rec.get("information") is None:
+        return None
+    sand = np.sqrt(np.diag(np.array(rec["covariance"])))
+    hess = np.sqrt(np.diag(np.linalg.inv(np.array(rec["information"]))))
+    return {n: (float(a), float(b)) for n, a, b in zip(rec["free"], sand, hess)}
+
+
 def compare_intervals(result: dict) -> dict:
-    """Coverage of the log-normal and percentile intervals from the recorded replicates (the
-    first 20, 30 and all), and the replicates' standard deviation (in logarithms) over the
-    estimates' across the logs; printed and returned."""
-    from slampilot.realdata.noisefit import bootstrap_interval
+    """Coverage of every interval kind on the same logs, from what each fit recorded: the
+    sandwich and hessian intervals from its curvature, the log-normal and percentile ones from
+    the first 20, 30 and all of its replicates; and each kind's median sd (in logarithms) over
+    the estimates' sd across the logs; printed and returned."""
+    from slampilot.realdata.noisefit import bootstrap_interval, curvature_interval
 
     recs = result["records"]
     if not all("replicates" in r for r in recs):
         raise SystemExit("noise_fit_coverage: this run recorded no replicates (made before "
                          "they were kept); rerun it")
     n_reps = min(len(r["replicates"][PARAMS[0]]) for r in recs)
-    sizes = sorted({b for b in (20, 30) if b < n_reps} | {n_reps})
-    out: dict = {"replicates": sizes, "parameters": {}}
-    print(f"\ninterval kinds from the replicates, {len(recs)} logs: holds the truth "
-          f"(log-normal / percentile), by replicates used")
-    print(f"{'parameter':<14}" + "".join(f"{f'B = {b}':>16}" for b in sizes)
-          + f"{'bootstrap sd / sd over logs':>30}")
-    totals = {b: [0, 0] for b in sizes}
+    sizes = sorted({b for b in (20, 30) if b < n_reps} | {n_reps}) if n_reps > 1 else []
+    curv = [_curvature_sds(r) for r in recs]
+    has_curv = all(c is not None for c in curv)
+    columns = (["sandwich", "hessian"] if has_curv else []) + \
+        [f"{kind} B={b}" for b in sizes for kind in ("log-normal", "percentile")]
+    out: dict = {"replicates": sizes, "columns": columns, "parameters": {}}
+    print(f"\ninterval kinds on the same {len(recs)} logs: how often each holds the truth; "
+          f"its median sd over the estimates' sd across the logs")
+    print(f"{'parameter':<14}" + "".join(f"{c:>22}" for c in columns))
+    totals = {c: 0 for c in columns}
     for k in PARAMS:
         truth = result["truth"][k]
         est = np.array([r["values"][k] for r in recs])
-        reps = np.array([r["replicates"][k][:n_reps] for r in recs])
-        row, cells = {}, []
-        for b in sizes:
-            held = [0, 0]
-            for e, rep in zip(est, reps[:, :b]):
-                for j, kind in enumerate(("log-normal", "percentile")):
-                    lo, hi = bootstrap_interval(e, rep, kind)
-                    held[j] += lo <= truth <= hi
-            row[b] = {"log-normal": held[0], "percentile": held[1]}
-            totals[b][0] += held[0]
-            totals[b][1] += held[1]
-            cells.append(f"{held[0]} / {held[1]}")
-        sd_boot = float(np.median(np.log(reps).std(axis=1, ddof=1)))
         sd_logs = float(np.log(est).std(ddof=1))
-        out["parameters"][k] = {"held": row, "sd_ratio": sd_boot / sd_logs}
-        print(f"{k:<14}" + "".join(f"{c:>16}" for c in cells) + f"{sd_boot / sd_logs:>30.2f}")
-    out["totals"] = {b: {"log-normal": t[0], "percentile": t[1],
-                         "of": len(recs) * len(PARAMS)} for b, t in totals.items()}
-    print(f"{'all':<14}" + "".join(f"{f'{t[0]} / {t[1]}':>16}" for t in totals.values())
-          + f"   of {len(recs) * len(PARAMS)}")
+        held = {c: 0 for c in columns}
+        sds = {c: [] for c in columns}
+        for i, (e, r) in enumerate(zip(est, recs)):
+            if has_curv:
+                for j, c in enumerate(("sandwich", "hessian")):
+                    sd = curv[i][k][j]
+                    lo, hi = curvature_interval(e, sd)
+                    held[c] += lo <= truth <= hi
+                    sds[c].append(sd)
+            reps = np.array(r["replicates"][k][:n_reps])
+            for b in sizes:
+                for kind in ("log-normal", "percentile"):
+                    lo, hi = bootstrap_interval(e, reps[:b], kind)
+                    held[f"{kind} B={b}"] += lo <= truth <= hi
+                    sds[f"{kind} B={b}"].append(float(np.log(reps[:b]).std(ddof=1)))
+        row = {c: {"held": held[c], "sd_ratio": float(np.median(sds[c])) / sd_logs}
+               for c in columns}
+        out["parameters"][k] = row
+        for c in columns:
+            totals[c] += held[c]
+        cells = [f"{held[c]}/{len(recs)} ({row[c]['sd_ratio']:.2f})" for c in columns]
+        print(f"{k:<14}" + "".join(f"{c:>22}" for c in cells))
+    out["totals"] = {c: {"held": totals[c], "of": len(recs) * len(PARAMS)} for c in columns}
+    print(f"{'all':<14}" + "".join(f"{f'{totals[c]}/{len(recs) * len(PARAMS)}':>22}"
+                                   for c in columns))
     return out
 
 
@@ -114,12 +140,13 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--logs", type=int, default=40)
     p.add_argument("--bootstrap", type=int, default=20)
-    p.add_argument("--segments", type=int, default=20)
+    p.add_argument("--segments", type=int, default=100)
     p.add_argument("--seconds", type=float, default=900.0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--interval", choices=["log-normal", "percentile"], default="log-normal",
-                   help="the fits' interval kind (fit-noise --interval; default log-normal)")
+    p.add_argument("--interval", choices=["sandwich", "hessian", "log-normal", "percentile"],
+                   default="sandwich",
+                   help="the fits' interval kind (fit-noise --interval; default sandwich)")
     p.add_argument("--json", default=None, metavar="OUT")
     p.add_argument("--analyse", default=None, metavar="RUN.json",
                    help="compare the interval kinds on a recorded run's replicates, run nothing")
@@ -130,8 +157,8 @@ def main(argv=None) -> int:
         with open(args.analyse) as f:
             compare_intervals(json.load(f))
         return 0
-    if args.logs < 1 or args.workers < 1 or args.bootstrap < 1:
-        p.error("--logs, --workers and --bootstrap must be >= 1")
+    if args.logs < 1 or args.workers < 1 or args.bootstrap < 0:
+        p.error("--logs and --workers must be >= 1, --bootstrap >= 0")
     from slampilot.fileio import check_outputs
     from slampilot.realdata.simulated import DEFAULT_NOISE
 

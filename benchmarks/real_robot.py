@@ -1,7 +1,7 @@
 """A real robot's noise, then a policy trained for it: regenerates docs/real-robot.md.
 
     python benchmarks/real_robot.py            # the doc, its figures, benchmarks/results/real_robot.json
-    python benchmarks/real_robot.py --quick    # fewer bootstrap replicates, m1 and trials (not for the doc)
+    python benchmarks/real_robot.py --quick    # smaller m1 and fewer trials (not for the doc)
     python benchmarks/real_robot.py --checks-only   # step 2 again from the saved fits (seconds)
     python benchmarks/real_robot.py --render-only   # the doc from the saved results
 
@@ -52,11 +52,22 @@ DOC = ROOT / "docs" / "real-robot.md"
 IMAGES = ROOT / "docs" / "images"
 RESULTS = ROOT / "benchmarks" / "results" / "real_robot.json"
 #: The check of the fit on logs with known noise (``benchmarks/noise_fit_coverage.py``).
-COVERAGE = ROOT / "benchmarks" / "results" / "noise_fit_coverage.json"
-#: How the doc names each kind of bootstrap interval (``fit-noise --interval``).
-INTERVAL_TEXT = {"percentile": "percentile",
-                 "log-normal": "log-normal (the estimate times exp(+-1.96 s), s the replicates' "
-                               "standard deviation in logarithms)"}
+COVERAGE = ROOT / "benchmarks" / "results" / "noise_fit_coverage_curvature.json"
+#: How the doc names each kind of interval (``fit-noise --interval``).
+INTERVAL_TEXT = {
+    "percentile": "percentile bootstrap over 20 segments of the fitted part (segment weights "
+                  "resampled, refit from the estimate)",
+    "log-normal": "log-normal bootstrap (the estimate times exp(+-1.96 s), s the replicates' "
+                  "standard deviation in logarithms) over 20 segments of the fitted part "
+                  "(segment weights resampled, refit from the estimate)",
+    "hessian": "the estimate times exp(+-1.96 sd), sd from the inverse of the observed "
+               "information (minus the Hessian of the log-likelihood in the logarithms of the "
+               "coefficients; the latency +-1.96 sd)",
+    "sandwich": "the estimate times exp(+-1.96 sd), sd from the sandwich covariance "
+                "I^-1 J I^-1 of the log-likelihood's curvature: I the observed information "
+                "(minus the Hessian, in the logarithms of the coefficients; the latency "
+                "+-1.96 sd), J the Newey-West sum of the scores of 100 segments of the fitted "
+                "part, so that errors that drift or repeat along the log widen the interval"}
 ROBOTS = (1, 2, 3, 4, 5)
 #: The MRCLAM room, 15 m x 8 m (the data set's README); the simulated world is a square, so it
 #: gets the room's area.
@@ -523,6 +534,31 @@ def coverage_sentence() -> str:
             f"(`python benchmarks/noise_fit_coverage.py`, `docs/noise-fit-check.md`). ")
 
 
+def interval_sentence(fits) -> str:
+    """What the fits' kind of interval is worth: on logs simulated with known noise (from
+    :data:`COVERAGE`), and against the information alone on these robots."""
+    kind = fits[0].get("interval", "percentile")
+    out = ""
+    if COVERAGE.exists():
+        run = json.loads(COVERAGE.read_text())
+        cols = run["interval_kinds"]["totals"]
+        if kind in cols:
+            out += (f"On {run['logs']} logs simulated with known noise, intervals of this "
+                    f"kind held the truth in {cols[kind]['held']} of {cols[kind]['of']} cases "
+                    f"(`python benchmarks/noise_fit_coverage.py`, `docs/noise-fit-check.md`). ")
+    if kind == "sandwich" and all(f.get("information") for f in fits):
+        ratios = []
+        for f in fits:
+            hess = np.sqrt(np.diag(np.linalg.inv(np.array(f["information"]))))
+            sand = np.sqrt(np.diag(np.array(f["covariance"])))
+            ratios += list(sand / hess)
+        out += (f"On these logs they are {min(ratios):.1f} to {max(ratios):.1f} times as wide "
+                f"as the information alone would make them (median {np.median(ratios):.1f}; "
+                f"`--interval hessian`): the innovations are not the independent Gaussian "
+                f"errors the filter assumes (below), and only the sandwich's J sees that. ")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
@@ -574,7 +610,7 @@ def main() -> int:
         atomic_write_json(RESULTS, old)
         write_doc(old)
         return 0
-    bootstrap, m1, trials = (5, 150, 60) if args.quick else (20, 1000, 200)
+    m1, trials = (150, 60) if args.quick else (1000, 200)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     commands: list = []
@@ -592,8 +628,7 @@ def main() -> int:
         # 1. The five robots' fits, robot 1's as the fragment.
         fits_json = work / "fits.json"
         fit_text = slampilot("fit-noise", "mrclam", DATA_SHOWN, "--robot", 1, "--robots",
-                             ",".join(map(str, ROBOTS)), "--bootstrap", bootstrap,
-                             "--out", work / "robot1_noise.toml", "--json", fits_json,
+                             ",".join(map(str, ROBOTS)), "--out", work / "robot1_noise.toml", "--json", fits_json,
                              "--plot", IMAGES / "real_robot_noise.png", "--quiet", log=commands)
         fits = json.loads(fits_json.read_text())["fits"]
         # 2. Held-out NIS with badly wrong noise, and the map errors.
@@ -793,8 +828,7 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "piece of the log gets the noise of its share of a 0.2 s step at the same speed, so the "
       "fit does not depend on how finely the log is cut and compares directly with SPEC's "
       "defaults. The fit uses the first 70% of each log; the last 30% is held out. Intervals: "
-      f"95% {INTERVAL_TEXT[fits[0].get('interval', 'percentile')]} bootstrap over 20 segments "
-      "of the fitted part (segment weights resampled, refit from the estimate). Cross terms: "
+      f"95%, {INTERVAL_TEXT[fits[0].get('interval', 'percentile')]}. Cross terms: "
       "kept when the likelihood ratio "
       "against the two-coefficient fit exceeds the chi-square(2) 95% point and the term does "
       "not end at its lower bound. The sensor's latency (below) is fitted with them: each "
@@ -810,14 +844,7 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     lrs = [f["cross_terms"]["lr"] for f in fits if f["cross_terms"]["lr"] is not None]
     a(f"Cross terms identified on robots {', '.join(map(str, ident)) or 'none'} (likelihood "
       f"ratios {min(lrs):.0f}-{max(lrs):.0f} against the chi-square(2) 95% point "
-      f"{fits[0]['cross_terms']['threshold']:.2f}). Intervals: {fits[0]['bootstrap']} "
-      + ("replicates; a percentile interval need not contain the estimate, and a few here do "
-         "not, a sign that the likelihood surface is flat along some directions (the cross "
-         "terms trade off against the direct ones). "
-         if fits[0].get("interval", "percentile") == "percentile" else
-         "replicates; on logs simulated with known noise these intervals held the truth in "
-         "about 90% of cases, not 95% (`docs/noise-fit-check.md`): read them as about 90% "
-         "intervals. ")
+      f"{fits[0]['cross_terms']['threshold']:.2f}). " + interval_sentence(fits)
       + "Per 0.2 s step at the robots' own speed the motion "
       "coefficients are several times SPEC's defaults (which are set for a robot at 1 m/s).")
     a("")

@@ -330,7 +330,7 @@ def write_evaluation_plots(report, comparison, cfg, policy, directory) -> list[s
 
 def plot_noise_fits(fits, path: str | Path) -> None:
     """The noise fits of several robots side by side (:class:`slampilot.realdata.noisefit.
-    NoiseFit`): one panel per coefficient (estimate, 95% bootstrap interval, SPEC's default as a
+    NoiseFit`): one panel per coefficient (estimate, 95% interval, SPEC's default as a
     dashed line), one of the sensor's latency when it was searched, and one of the held-out mean
     NIS against its 95% band."""
     from .realdata.noisefit import PARAMS, SPEC_DEFAULTS

@@ -48,7 +48,7 @@ def folder(tmp_path_factory):
 def fitted(folder, tmp_path_factory):
     out = tmp_path_factory.mktemp("fit")
     argv = ["fit-noise", "mrclam", str(folder), "--robot", "1", "--bootstrap", "2",
-            "--segments", "4", "--out", str(out / "noise.toml"), "--json",
+            "--segments", "20", "--out", str(out / "noise.toml"), "--json",
             str(out / "fit.json"), "--plot", str(out / "fit.png"), "--quiet"]
     rc = main(argv)
     assert rc == 0
@@ -202,6 +202,7 @@ def test_too_short_a_log_is_a_one_line_error(tmp_path, capsys):
     (("--robots", "1,x"), "--robots"),
     (("--fit-fraction", "0.01"), "--fit-fraction"),
     (("--segments", "2"), "--segments"),
+    (("--segments", "8", "--interval", "sandwich"), "--segments"),  # too few for it
     (("--bootstrap", "-3"), "--bootstrap"),
     (("--latency", "9"), "--latency"),
     (("--latency", "inf"), "--latency"),
@@ -258,7 +259,7 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
     out = {}
     for w in (1, 2):
         rc, text, err = _run(capsys, "fit-noise", "mrclam", data, "--robot", "2", "--robots",
-                             "1,2", "--bootstrap", "2", "--segments", "4", "--workers", w,
+                             "1,2", "--bootstrap", "2", "--segments", "20", "--workers", w,
                              "--out", tmp_path / f"w{w}.toml", "--json", tmp_path / f"w{w}.json",
                              "--quiet")
         assert rc == 0, err
@@ -278,3 +279,34 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
 def test_workers_below_one_is_a_one_line_error(folder, tmp_path, capsys):
     rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--workers", "0")
     _one_line_error(rc, err, "--workers")
+
+
+def test_interval_choices_are_the_librarys():
+    from slampilot.cli.fit_noise import INTERVALS
+    from slampilot.realdata.noisefit import INTERVALS as LIBRARY
+
+    assert INTERVALS == LIBRARY
+
+
+def test_a_bootstrap_interval_draws_replicates_by_default(folder, tmp_path, capsys,
+                                                          monkeypatch):
+    """``--interval percentile`` without ``--bootstrap`` draws DEFAULT_REPLICATES (2 here, to
+    keep the test short); the sandwich draws none; both print their kind and report the
+    sandwich's covariance."""
+    from slampilot.realdata import noisefit
+
+    monkeypatch.setattr(noisefit, "DEFAULT_REPLICATES", 2)
+    for kind, replicates in (("percentile", 2), ("sandwich", 0)):
+        rc, out, err = _run(capsys, "fit-noise", "mrclam", folder, "--robot", "1", "--interval",
+                            kind, "--segments", "20", "--cross-terms", "none", "--latency",
+                            "none", "--out", tmp_path / f"{kind}.toml", "--json",
+                            tmp_path / f"{kind}.json", "--quiet")
+        assert rc == 0, err
+        assert f"[95% {kind} interval]" in out
+        fit = json.loads((tmp_path / f"{kind}.json").read_text())["fits"][0]
+        assert fit["bootstrap"] == replicates and fit["interval"] == kind
+        assert len(fit["covariance"]) == len(fit["free"]) == 4
+    # The percentile fit's intervals are its replicates' (the fragment records them too).
+    frag = tomllib.loads((tmp_path / "percentile.toml").read_text())
+    assert frag["provenance"]["interval"] == "percentile"
+    assert frag["provenance"]["bootstrap"] == 2

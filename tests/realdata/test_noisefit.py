@@ -124,7 +124,7 @@ def test_innovation_record_matches_the_replays_nis(synthetic):
 @pytest.fixture(scope="module")
 def synthetic_fit(synthetic):
     return fit_noise(synthetic, step=STEP, bootstrap=8, segments=8, cross_terms="auto",
-                     rng=np.random.default_rng(5))
+                     rng=np.random.default_rng(5), interval="log-normal")
 
 
 def test_fit_recovers_the_noise_that_made_the_log(synthetic, synthetic_fit):
@@ -140,7 +140,7 @@ def test_fit_recovers_the_noise_that_made_the_log(synthetic, synthetic_fit):
     assert fit.latency_test["fitted"] and not fit.latency_test["identified"]
     assert fit.latency == 0.0 and fit.latency_interval is None
     assert fit.values == fit_noise(synthetic, step=STEP, bootstrap=0, segments=8,
-                                   latency="none").values
+                                   latency="none", interval="hessian").values
 
 
 @pytest.mark.slow
@@ -149,7 +149,8 @@ def test_fit_recovers_a_sensor_latency():
     that holds it, and the noise that made the log; without the latency the rotation noise is
     inflated to absorb the bearing errors of readings taken while turning."""
     log = simulate_log(seed=6, latency=0.2)
-    fit = fit_noise(log, step=STEP, bootstrap=8, segments=8, rng=np.random.default_rng(2))
+    fit = fit_noise(log, step=STEP, bootstrap=8, rng=np.random.default_rng(2))
+    assert fit.interval == "log-normal" and fit.free[-1] == "latency"
     assert fit.latency_test["identified"] and fit.latency_test["lr"] > 100
     assert fit.latency == pytest.approx(0.2, abs=0.02)
     lo, hi = fit.latency_interval
@@ -213,11 +214,11 @@ def test_loglik_is_highest_near_the_truth(synthetic):
 
 def test_the_fit_is_deterministic(synthetic):
     short = simulate_log(seconds=300.0, seed=3)
-    a = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
-                  cross_terms="none")
-    b = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
-                  cross_terms="none")
-    assert a.values == b.values and a.intervals == b.intervals
+    for kind in ("log-normal", "sandwich"):
+        a, b = (fit_noise(short, bootstrap=2, segments=20, rng=np.random.default_rng(9),
+                          cross_terms="none", interval=kind) for _ in range(2))
+        assert a.values == b.values and a.intervals == b.intervals
+        np.testing.assert_array_equal(a.replicates, b.replicates)
 
 
 def test_cross_terms_are_found_when_the_log_has_them():
@@ -371,7 +372,7 @@ def test_a_full_evaluation_cache_is_emptied_not_lost(monkeypatch):
     monkeypatch.setattr(noisefit, "_CACHE_SIZE", 2)
     short = simulate_log(seconds=300.0, seed=3)
     fit = fit_noise(short, bootstrap=2, segments=4, rng=np.random.default_rng(9),
-                    cross_terms="none")
+                    cross_terms="none", interval="log-normal")
     assert fit.evaluations > 10 and np.isfinite(fit.loglik)
 
 
@@ -418,3 +419,100 @@ def test_a_latency_interval_stays_within_its_bounds():
 def test_an_unknown_interval_kind_names_the_parameter(synthetic):
     with pytest.raises(ArgumentError, match="interval"):
         fit_noise(synthetic, step=STEP, bootstrap=0, interval="bca")
+
+
+# -- intervals from the curvature ----------------------------------------------------------------
+
+def _gaussian_segments(x):
+    """Per-segment log-likelihood of iid N(mu, exp(log_sigma)^2) data ``x`` (S, n) at
+    ``theta = (mu, log_sigma)``; its information and scores are known in closed form."""
+    def f(theta):
+        mu, s = theta[0], math.exp(theta[1])
+        return (-0.5 * ((x - mu) / s) ** 2 - math.log(s) - 0.5 * math.log(2 * math.pi)).sum(1)
+    return f
+
+
+def test_curvature_matches_the_analytic_information_and_scores():
+    from slampilot.realdata.noisefit import curvature
+
+    x = np.random.default_rng(4).normal(1.5, 0.7, size=(25, 40))
+    mu, s = x.mean(), x.std()  # the maximum-likelihood estimate
+    info, scores = curvature(_gaussian_segments(x), [mu, math.log(s)], [1e-3, 1e-3])
+    n = x.size
+    np.testing.assert_allclose(info, [[n / s**2, 0.0], [0.0, 2.0 * n]], rtol=1e-5, atol=1e-3)
+    z = (x - mu) / s
+    np.testing.assert_allclose(scores[:, 0], z.sum(1) / s, rtol=1e-6, atol=1e-8)
+    # Central differences err by h^2 / 6 times the third derivative: about 3e-5 here.
+    np.testing.assert_allclose(scores[:, 1], (z**2 - 1).sum(1), rtol=1e-5, atol=1e-4)
+    assert np.abs(scores.sum(0)).max() < 1e-3  # the gradient vanishes at the estimate (to h^2)
+    assert curvature(lambda t: None, [0.0], [1e-3]) is None
+
+
+def test_the_sandwich_is_the_information_where_the_scores_agree_with_it():
+    from slampilot.realdata.noisefit import curvature_covariance, newey_west_lags
+
+    rng = np.random.default_rng(8)
+    info = np.array([[4.0, 1.0], [1.0, 3.0]])
+    # Centred scores whose sum of squares times S / (S - 1) is exactly the information.
+    g = rng.normal(size=(50, 2))
+    g -= g.mean(0)
+    w = np.linalg.cholesky(g.T @ g * 50 / 49)
+    g = g @ np.linalg.inv(w).T @ np.linalg.cholesky(info).T
+    hess = curvature_covariance(info, g, "hessian")
+    np.testing.assert_allclose(hess, np.linalg.inv(info), rtol=1e-12)
+    np.testing.assert_allclose(curvature_covariance(info, g, "sandwich", lags=0), hess,
+                               rtol=1e-10)
+    # Newey-West: lag l's products weighted 1 - l / (L + 1), on top of lag 0's.
+    one = curvature_covariance(info, g, "sandwich", lags=1)
+    c = g[1:].T @ g[:-1]
+    meat = (g.T @ g + 0.5 * (c + c.T)) * 50 / 49
+    np.testing.assert_allclose(one, np.linalg.inv(info) @ meat @ np.linalg.inv(info),
+                               rtol=1e-10)
+    assert newey_west_lags(100) == 4 and newey_west_lags(20) == 2
+    # Scores that repeat from segment to segment (a drift) widen it; no maximum, no covariance.
+    drift = np.repeat(g[:10], 5, axis=0)
+    assert curvature_covariance(info, drift, "sandwich")[0, 0] > \
+        1.5 * curvature_covariance(info, drift, "sandwich", lags=0)[0, 0]
+    assert curvature_covariance(-info, g) is None
+
+
+def test_curvature_intervals_are_those_of_the_covariance(synthetic):
+    """The sandwich interval: the estimate times exp(+-1.96 sd) from the covariance of
+    the free parameters' logarithms.  The log follows the model, so the sandwich and the
+    information alone agree (to the scatter of 100 segments' scores) and the truth lies within
+    a few of their sd; the estimates do not depend on the interval kind."""
+    from slampilot.realdata.noisefit import PARAMS, curvature_covariance
+
+    fit = fit_noise(synthetic, step=STEP, interval="sandwich")
+    assert fit.interval == "sandwich" and fit.segments == 100 and fit.bootstrap == 0
+    assert fit.free == ("trans", "rot", "range_std", "bearing_std")
+    cov = fit.covariance
+    np.testing.assert_array_equal(cov, cov.T)
+    assert np.linalg.eigvalsh(cov).min() > 0
+    hess = fit_noise(synthetic, step=STEP, interval="hessian")
+    assert hess.values == fit.values
+    np.testing.assert_allclose(hess.covariance, np.linalg.inv(fit.information), rtol=1e-10)
+    ratio = np.sqrt(np.diag(cov) / np.diag(hess.covariance))
+    assert np.all((ratio > 0.7) & (ratio < 1.4)), ratio
+    for f in (fit, hess):
+        sd = np.sqrt(np.diag(f.covariance))
+        for i, n in enumerate(f.free):
+            lo, hi = f.intervals[n]
+            assert lo == pytest.approx(f.values[n] * math.exp(-1.959964 * sd[i]), rel=1e-6)
+            assert hi == pytest.approx(f.values[n] * math.exp(1.959964 * sd[i]), rel=1e-6)
+            # A 95% interval misses the truth in one log of 20 (this log's translation noise
+            # lies 2.1 sd off; benchmarks/noise_fit_coverage.py counts over 40 logs): 3 sd.
+            assert abs(math.log(f.values[n] / TRUE[n])) < 3 * sd[i], (f.interval, n)
+        assert all(f.intervals[n] is None for n in PARAMS if n not in f.free)
+    summary = fit.summary()
+    assert summary["free"] == list(fit.free) and len(summary["covariance"]) == 4
+    np.testing.assert_allclose(curvature_covariance(fit.information, np.zeros((100, 4)),
+                                                    "hessian"), hess.covariance, rtol=1e-10)
+
+
+def test_the_sandwich_needs_enough_segments(synthetic):
+    with pytest.raises(ArgumentError, match="at least 20 segments") as exc:
+        fit_noise(synthetic, step=STEP, segments=8, interval="sandwich")
+    assert exc.value.param == "segments"
+    fit_noise(synthetic, step=STEP, segments=8, interval="hessian", cross_terms="none",
+              latency="none")  # the information alone needs no segments

@@ -22,6 +22,10 @@ FLAGS = {"step": "--step", "fit_fraction": "--fit-fraction", "segments": "--segm
          "interval": "--interval"}
 """Library parameters of this command -> their flags (merged into the CLI's table)."""
 
+INTERVALS = ("log-normal", "percentile", "sandwich", "hessian")
+"""``--interval``'s choices, :data:`slampilot.realdata.noisefit.INTERVALS` (spelled out so that
+building the parser does not import SciPy's optimiser; a test keeps them equal)."""
+
 
 def _parse_robots(text: str) -> list[int]:
     try:
@@ -63,8 +67,9 @@ def _add_format_parser(fit_sub, fmt) -> None:
     p = fit_sub.add_parser(
         fmt.name, help=f"{fmt.help}: fit one robot's noise (or several robots')",
         description="Maximise the innovation log-likelihood of the replay's EKF-SLAM over the "
-                    "motion-noise coefficients and the range and bearing std, with bootstrap "
-                    "intervals over log segments; judge the fit on the held-out rest of the "
+                    "motion-noise coefficients and the range and bearing std, with intervals "
+                    "from a bootstrap over log segments or from the likelihood's curvature; "
+                    "judge the fit on the held-out rest of the "
                     "log; write the fit as a config fragment.")
     p.add_argument("dir", metavar="DIR", help=fmt.dir_help)
     p.add_argument("--robot", "-r", type=int, required=True,
@@ -80,14 +85,18 @@ def _add_format_parser(fit_sub, fmt) -> None:
                         "(default 0.2)")
     p.add_argument("--fit-fraction", type=float, default=0.7,
                    help="fit on this first fraction of the log, judge on the rest (default 0.7)")
-    p.add_argument("--segments", type=int, default=20,
-                   help="log segments of the bootstrap (default 20)")
-    p.add_argument("--bootstrap", type=int, default=30,
-                   help="bootstrap replicates for the intervals (default 30; 0: none)")
-    p.add_argument("--interval", choices=["log-normal", "percentile"], default="log-normal",
-                   help="the bootstrap's 95%% interval: from the replicates' standard deviation "
-                        "in logarithms (log-normal, default) or their percentiles (which need "
-                        "about 100 replicates); docs/noise-fit-check.md")
+    p.add_argument("--segments", type=int, default=100,
+                   help="log segments of equal duration: the sandwich's blocks of scores, the "
+                        "bootstrap's resampling units (default 100)")
+    p.add_argument("--bootstrap", type=int, default=None,
+                   help="bootstrap replicates (default 30 with a bootstrap --interval, else 0; "
+                        "0: none)")
+    p.add_argument("--interval", choices=list(INTERVALS), default="log-normal",
+                   help="the 95%% intervals: from bootstrap replicates, their standard "
+                        "deviation in logarithms (log-normal, default) or their percentiles "
+                        "(percentile, which needs about 100 replicates); or, without refits, "
+                        "from the log-likelihood's curvature, robust to a log that is not the "
+                        "model's (sandwich) or not (hessian); docs/noise-fit-check.md")
     p.add_argument("--cross-terms", choices=["auto", "fit", "none"], default="auto",
                    help="four-coefficient form: keep the cross terms when identified (auto, "
                         "default), always (fit), or fit two coefficients only (none)")
@@ -132,7 +141,8 @@ def report_text(fits) -> str:
     head = f"{'':<16}" + "".join(f"{'robot ' + str(f.robot):>{W}}" for f in fits) + \
         f"{'SPEC default':>14}"
     lines = [f"noise per {fits[0].step_s:g} s step, fitted on the first "
-             f"{fits[0].fit_fraction:.0%} of each log; estimate [95% bootstrap interval]", "",
+             f"{fits[0].fit_fraction:.0%} of each log; estimate [95% {fits[0].interval} "
+             f"interval]", "",
              head, "-" * len(head)]
     for n in PARAMS:
         lines.append(f"{n:<16}" + "".join(f"{cell(f, n):>{W}}" for f in fits) +

@@ -25,14 +25,33 @@ the noise per step grows in proportion to the step's length is the model's own a
 
 Uncertainty
 -----------
-A weighted-likelihood bootstrap over log segments: the fitted part of the log is cut into
-``segments`` pieces of equal duration, each replicate draws segment weights from a multinomial
-(resampling segments with replacement) and refits, starting from the estimate.  The interval is
-the estimate times ``exp(+-1.96 s)``, ``s`` the standard deviation of the replicates'
-logarithms (:func:`bootstrap_interval`; ``interval="percentile"``: their 2.5 and 97.5
-percentiles, which need about 100 replicates to be as good).  The filter always runs over the whole
-fitted part (its state is carried through), only the weights of the segments' log-likelihood
-terms change, so one evaluation still costs one replay.
+By default a weighted-likelihood bootstrap over log segments (``interval="log-normal"``): the
+fitted part of the log is cut into ``segments`` pieces of equal duration (100 by default), each
+of ``bootstrap`` replicates draws segment weights from a multinomial (resampling segments with
+replacement) and refits, starting from the estimate.  The interval is the estimate times
+``exp(+-1.96 s)``, ``s`` the standard deviation of the replicates' logarithms
+(:func:`bootstrap_interval`; ``interval="percentile"``: their 2.5 and 97.5 percentiles, which
+need about 100 replicates to be as good).  The filter always runs over the whole fitted part
+(its state is carried through), only the weights of the segments' log-likelihood terms change,
+so one evaluation still costs one replay.
+
+Without refits, from the log-likelihood's curvature at the estimate (``interval="sandwich"``,
+robust to a log that is not the model's): with ``theta`` the free parameters (the
+coefficients' logarithms, the latency itself), ``I`` the observed information (minus the
+Hessian of ``log L``, central finite differences) and ``g_s`` each segment's score (the
+gradient of its log-likelihood terms), the covariance of ``theta`` is ``I^-1 J I^-1``, where
+``J`` sums the segments' ``g_s g_s^T`` and, with Bartlett weights, the products of the scores of
+segments up to :func:`newey_west_lags` apart (Newey & West 1987): the filter carries its state
+from one segment into the next, and a log whose errors drift or repeat (a robot standing
+still) has scores that do.  Where the log follows the model, ``J`` is about ``I`` and the
+interval that of the information alone (``interval="hessian"``); where it does not, the
+information alone is too sure (on MRCLAM several times too narrow).  The interval is the
+estimate times ``exp(+-1.96 sd)`` (the latency: +-1.96 sd within its bounds).  It costs about
+``2 k^2`` replays for ``k`` free parameters, against the bootstrap's refits; the sandwich's
+covariance is reported with every fit (:attr:`NoiseFit.covariance`).  On logs simulated with
+known noise the bootstrap of 20 replicates over 100 segments held the truth in 153 of 160
+cases, the sandwich in 147 and the information alone in 150
+(``benchmarks/noise_fit_coverage.py``, ``docs/noise-fit-check.md``).
 
 Latency
 -------
@@ -103,6 +122,14 @@ _START = {"trans": 0.05, "rot": 0.2, "trans_from_rot": 0.005, "rot_from_trans": 
 MIN_UPDATES = 200
 #: The fewest segments of the bootstrap.
 MIN_SEGMENTS = 4
+#: The fewest segments of the sandwich interval: its ``J`` is a sum over them and needs many
+#: more than the (at most seven) free parameters.
+MIN_SANDWICH_SEGMENTS = 20
+#: The finite differences of the curvature: a step of the coefficients' logarithms (0.1%) and
+#: of the latency (s; the likelihood has a kink wherever a sighting crosses an odometry stamp,
+#: tens of milliseconds apart, which a step of this size averages over).
+FD_LOG_STEP = 1e-3
+FD_LATENCY_STEP = 0.01
 #: The quantile of the measured ranges and |bearings| taken as the sensor's reach.
 GEOMETRY_QUANTILE = 0.99
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -343,8 +370,9 @@ class NoiseFit:
     values : dict
         The six :data:`PARAMS`; cross terms 0 when not identified.
     intervals : dict
-        name -> (low, high), the bootstrap's 95% percentile interval (None for a cross term not
-        identified).
+        name -> (low, high), the 95% interval of kind ``interval`` (None for a cross term not
+        identified, and for every name when the kind's estimate of the spread is unavailable:
+        no bootstrap replicates, or a curvature that is not an interior maximum's).
     loglik, loglik_spec : float
         Innovation log-likelihood of the fitted part with the fitted values and with
         :data:`SPEC_DEFAULTS` (each in its own replay: the re-sightings are the same).
@@ -361,14 +389,26 @@ class NoiseFit:
         :func:`sensor_geometry`.
     bootstrap, segments, evaluations : int
     interval : str
-        The kind of the bootstrap intervals (:data:`INTERVALS`).
+        The kind of the intervals (:data:`INTERVALS`).
     runtime_s : float
     replicates : (B, 7) ndarray
         The bootstrap's estimates: the six :data:`PARAMS`, then the latency.
     latency : float
         The sensor's latency (s) the fit used: fitted, given, or 0.
     latency_interval : (float, float) or None
-        Its bootstrap interval, when it was fitted and kept.
+        Its interval, when it was fitted and kept.
+    free : tuple of str
+        The fitted parameters of the form chosen, in the order of ``covariance`` (the
+        coefficients' names for their logarithms, ``"latency"`` for the latency in seconds).
+    covariance : (k, k) ndarray or None
+        The curvature's covariance of those parameters: of the kind ``interval`` when it is a
+        curvature kind, else the sandwich (None with fewer than
+        :data:`MIN_SANDWICH_SEGMENTS` segments), and None where the information is not
+        positive definite.
+    information : (k, k) ndarray or None
+        The observed information of those parameters (minus the Hessian of the fitted part's
+        ``log L``; None at a bound or where the filter failed): ``inv(information)`` is the
+        ``"hessian"`` kind's covariance.
     latency_test : dict
         ``fitted`` (whether it was searched), ``identified``, ``lr`` (likelihood-ratio
         statistic of the form chosen without a latency, refitted with one, against it),
@@ -397,6 +437,9 @@ class NoiseFit:
     latency_interval: tuple | None = None
     latency_test: dict = field(default_factory=dict)
     interval: str = "log-normal"
+    free: tuple = ()
+    covariance: np.ndarray | None = field(repr=False, default=None)
+    information: np.ndarray | None = field(repr=False, default=None)
 
     @property
     def loglik_gain(self) -> float:
@@ -419,11 +462,121 @@ class NoiseFit:
                 "runtime_s": self.runtime_s, "latency_s": self.latency,
                 "latency_interval": (None if self.latency_interval is None
                                      else [float(x) for x in self.latency_interval]),
-                "latency_test": dict(self.latency_test)}
+                "latency_test": dict(self.latency_test), "free": list(self.free),
+                "covariance": (None if self.covariance is None
+                               else [[float(x) for x in row] for row in self.covariance]),
+                "information": (None if self.information is None
+                                else [[float(x) for x in row] for row in self.information])}
 
 
-INTERVALS = ("log-normal", "percentile")
-"""The kinds of bootstrap interval :func:`fit_noise` reports (its ``interval``)."""
+INTERVALS = ("log-normal", "percentile", "sandwich", "hessian")
+"""The kinds of 95% interval :func:`fit_noise` reports (its ``interval``; the module text)."""
+BOOTSTRAP_INTERVALS = INTERVALS[:2]
+CURVATURE_INTERVALS = INTERVALS[2:]
+#: Bootstrap replicates when a bootstrap interval is asked for without saying how many.
+DEFAULT_REPLICATES = 30
+_Z95 = 1.959963984540054
+
+
+def newey_west_lags(segments: int) -> int:
+    """The Bartlett kernel's bandwidth for ``segments`` blocks of scores: Newey and West's
+    (1994) rule ``floor(4 (n / 100)^(2/9))``, 4 for the default 100 segments."""
+    return int(math.floor(4.0 * (segments / 100.0) ** (2.0 / 9.0)))
+
+
+def curvature(segment_logliks, theta, steps) -> tuple[np.ndarray, np.ndarray] | None:
+    """The observed information and the segments' scores of a log-likelihood at ``theta``.
+
+    Central finite differences: ``2 k^2 + 1`` evaluations for ``k`` parameters.
+
+    Parameters
+    ----------
+    segment_logliks : callable
+        ``theta`` (k,) -> each segment's log-likelihood (S,), or None where it cannot be
+        evaluated (the filter fails numerically).
+    theta : (k,) array_like
+        The estimate.
+    steps : (k,) array_like
+        The finite differences' step per parameter (the fit's: :data:`FD_LOG_STEP` for a
+        coefficient's logarithm, :data:`FD_LATENCY_STEP` for the latency).
+
+    Returns
+    -------
+    information : (k, k) ndarray
+        Minus the Hessian of the total log-likelihood.
+    scores : (S, k) ndarray
+        Each segment's gradient; they sum to the total's gradient, about 0 at the estimate.
+    None when an evaluation of the stencil fails.
+    """
+    theta = np.asarray(theta, dtype=float)
+    steps = np.asarray(steps, dtype=float)
+    k = len(theta)
+
+    def seg(*moves):
+        t = theta.copy()
+        for i, sign in moves:
+            t[i] += sign * steps[i]
+        return segment_logliks(t)
+
+    centre = seg()
+    if centre is None:
+        return None
+    info = np.empty((k, k))
+    scores = np.empty((len(centre), k))
+    for i in range(k):
+        up, down = seg((i, 1)), seg((i, -1))
+        if up is None or down is None:
+            return None
+        scores[:, i] = (up - down) / (2.0 * steps[i])
+        info[i, i] = -(up.sum() - 2.0 * centre.sum() + down.sum()) / steps[i] ** 2
+        for j in range(i):
+            corners = [seg((i, a), (j, b)) for a, b in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+            if any(c is None for c in corners):
+                return None
+            pp, pm, mp, mm = (float(c.sum()) for c in corners)
+            info[i, j] = info[j, i] = -(pp - pm - mp + mm) / (4.0 * steps[i] * steps[j])
+    return info, scores
+
+
+def curvature_covariance(information: np.ndarray, scores: np.ndarray, kind: str = "sandwich",
+                         lags: int | None = None) -> np.ndarray | None:
+    """The covariance of the estimate from :func:`curvature`'s output.
+
+    ``"hessian"``: ``I^-1``.  ``"sandwich"``: ``I^-1 J I^-1`` with ``J`` the Newey-West sum of
+    the centred segment scores' products, Bartlett weights ``1 - l / (lags + 1)`` for segments
+    ``l <= lags`` apart (default :func:`newey_west_lags`), times ``S / (S - 1)``.  None when
+    ``I`` is not positive definite (the estimate is not at an interior maximum).
+    """
+    info = 0.5 * (information + information.T)
+    try:
+        np.linalg.cholesky(info)
+    except np.linalg.LinAlgError:
+        return None
+    inv = np.linalg.inv(info)
+    if kind == "hessian":
+        return 0.5 * (inv + inv.T)
+    n = len(scores)
+    lags = newey_west_lags(n) if lags is None else int(lags)
+    g = scores - scores.mean(axis=0)
+    meat = g.T @ g
+    for lag in range(1, min(lags, n - 1) + 1):
+        cross = g[lag:].T @ g[:-lag]
+        meat += (1.0 - lag / (lags + 1.0)) * (cross + cross.T)
+    cov = inv @ (meat * n / max(n - 1, 1)) @ inv
+    return 0.5 * (cov + cov.T)
+
+
+def curvature_interval(estimate: float, sd: float, log_scale: bool = True,
+                       bounds: tuple[float, float] | None = None) -> tuple[float, float]:
+    """The 95% interval from a standard deviation of ``theta``: ``estimate * exp(+-1.96 sd)``
+    for a coefficient (``sd`` of its logarithm), ``estimate +- 1.96 sd`` within ``bounds``
+    otherwise (the latency)."""
+    if log_scale:
+        return float(estimate * math.exp(-_Z95 * sd)), float(estimate * math.exp(_Z95 * sd))
+    lo, hi = estimate - _Z95 * sd, estimate + _Z95 * sd
+    if bounds is not None:
+        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    return float(lo), float(hi)
 
 
 def bootstrap_interval(estimate: float, replicates: np.ndarray, kind: str = "log-normal",
@@ -444,7 +597,7 @@ def bootstrap_interval(estimate: float, replicates: np.ndarray, kind: str = "log
     if kind == "percentile":
         lo, hi = np.percentile(reps, [2.5, 97.5])
         return float(lo), float(hi)
-    z = 1.959963984540054
+    z = _Z95
     if log_scale and estimate > 0 and np.all(reps > 0):
         s = float(np.std(np.log(reps), ddof=1)) if len(reps) > 1 else 0.0
         return float(estimate * math.exp(-z * s)), float(estimate * math.exp(z * s))
@@ -455,7 +608,7 @@ def bootstrap_interval(estimate: float, replicates: np.ndarray, kind: str = "log
     return float(lo), float(hi)
 
 
-def _check_args(step, fit_fraction, segments, bootstrap):
+def _check_args(step, fit_fraction, segments, bootstrap, interval):
     if not (isinstance(step, (int, float)) and 0 < step <= 10 and math.isfinite(step)):
         raise ArgumentError("step", f"must be in (0, 10] seconds, got {step!r}")
     if not 0.1 <= fit_fraction <= 1.0:
@@ -465,6 +618,11 @@ def _check_args(step, fit_fraction, segments, bootstrap):
                             f"{segments!r}")
     if not 0 <= bootstrap <= 10_000:
         raise ArgumentError("bootstrap", f"must be between 0 and 10000, got {bootstrap!r}")
+    if interval not in INTERVALS:
+        raise ArgumentError("interval", f"must be {', '.join(INTERVALS)}, got {interval!r}")
+    if interval == "sandwich" and segments < MIN_SANDWICH_SEGMENTS:
+        raise ArgumentError("segments", f"the sandwich interval needs at least "
+                            f"{MIN_SANDWICH_SEGMENTS} segments, got {segments!r}")
 
 
 def heldout_check(log: RobotLog, values: dict, step: float, split: float,
@@ -483,8 +641,8 @@ def heldout_check(log: RobotLog, values: dict, step: float, split: float,
             "loglik": float(loglik_terms(held).sum())}
 
 
-def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 20,
-              bootstrap: int = 30, rng: np.random.Generator | None = None,
+def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 100,
+              bootstrap: int | None = None, rng: np.random.Generator | None = None,
               cross_terms: str = "auto", kind: str = "inekf",
               latency: str | float = "auto", interval: str = "log-normal",
               callback: ProgressCallback | None = None) -> NoiseFit:
@@ -499,9 +657,12 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         Fit on this first fraction of the log's duration; the rest is held out and judged
         (1: fit on everything, no held-out check).
     segments : int
-        Segments of the fitted part for the bootstrap.
-    bootstrap : int
-        Bootstrap replicates (0: no intervals).
+        Segments of equal duration of the fitted part: the sandwich's blocks of scores, the
+        bootstrap's resampling units (at least :data:`MIN_SANDWICH_SEGMENTS` for the sandwich).
+    bootstrap : int, optional
+        Bootstrap replicates (0: none; the bootstrap intervals then are None).  Default
+        :data:`DEFAULT_REPLICATES` for a bootstrap ``interval``, 0 for a curvature one.  Kept
+        in ``replicates`` whatever ``interval`` is.
     rng : numpy.random.Generator, optional
         For the bootstrap's segment draws (default: ``default_rng(0)``).
     cross_terms : {"auto", "fit", "none"}
@@ -512,11 +673,12 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         The sensor's latency (s; see the module text): fitted and kept only when identified
         (auto), always fitted (fit), 0 (none: the fit of a log whose clocks agree), or held at
         the given number of seconds.
-    interval : {"log-normal", "percentile"}
-        The bootstrap's 95% interval (see the module text): the estimate times
-        ``exp(+-1.96 s)``, with ``s`` the replicates' standard deviation in logarithms (the
-        latency: +-1.96 standard deviations, within its bounds), or the replicates' 2.5 and
-        97.5 percentiles.
+    interval : {"log-normal", "percentile", "sandwich", "hessian"}
+        The 95% intervals (see the module text): from the bootstrap's replicates, the
+        estimate times ``exp(+-1.96 s)`` with ``s`` their standard deviation in logarithms
+        (log-normal), or their 2.5 and 97.5 percentiles; or, without refits, from the
+        log-likelihood's curvature, robust to a log that is not the model's (sandwich) or not
+        (hessian).
     callback : ProgressCallback, optional
 
     Raises
@@ -527,13 +689,13 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
     ArgumentError
         A parameter out of range.
     """
-    _check_args(step, fit_fraction, segments, bootstrap)
+    if bootstrap is None:
+        bootstrap = DEFAULT_REPLICATES if interval in BOOTSTRAP_INTERVALS else 0
+    _check_args(step, fit_fraction, segments, bootstrap, interval)
     if cross_terms not in ("auto", "fit", "none"):
         raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
     if kind not in ("inekf", "ekf"):
         raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
-    if interval not in INTERVALS:
-        raise ArgumentError("interval", f"must be {' or '.join(INTERVALS)}, got {interval!r}")
     fit_latency = isinstance(latency, str)
     if (latency not in ("auto", "fit", "none") if fit_latency
             else isinstance(latency, bool) or not isinstance(latency, (int, float))):
@@ -643,9 +805,22 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
                 if seg2l is not None:
                     chosen, theta, ll_chosen, cross = choose_cross(
                         two_l, theta2l, float(seg2l.sum()), ("latency",))
-    report(callback, task, 2, bootstrap + 2, unit="fit", note="bootstrap")
+    report(callback, task, 2, bootstrap + 2, unit="fit", note="curvature")
     values, fitted_latency = chosen.split(theta)
     seg_best = chosen.segment_logliks(theta)
+    steps = [FD_LATENCY_STEP if n == "latency" else FD_LOG_STEP for n in chosen.free]
+    at_bound = any(n != "latency" and not (BOUNDS[n][0] * math.exp(FD_LOG_STEP) < values[n]
+                                           < BOUNDS[n][1] * math.exp(-FD_LOG_STEP))
+                   for n in chosen.free)
+    if "latency" in chosen.free:
+        at_bound |= not (LATENCY_BOUNDS[0] + FD_LATENCY_STEP < fitted_latency
+                         < LATENCY_BOUNDS[1] - FD_LATENCY_STEP)
+    # At a bound the estimate is no interior maximum and its curvature says nothing.
+    curv = None if at_bound else curvature(chosen.segment_logliks, theta, steps)
+    cov_kind = interval if interval in CURVATURE_INTERVALS else "sandwich"
+    covariance = None
+    if curv is not None and (cov_kind == "hessian" or segments >= MIN_SANDWICH_SEGMENTS):
+        covariance = curvature_covariance(*curv, cov_kind)
     reps = np.empty((bootstrap, len(PARAMS) + 1))
     for b in range(bootstrap):
         chosen.weights = rng.multinomial(segments, np.full(segments, 1.0 / segments)) \
@@ -655,16 +830,23 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
     chosen.weights = np.ones(segments)
     evaluations = sum(o.evaluations for o in made)
-    intervals = {}
-    for i, n in enumerate(PARAMS):
-        if n not in chosen.free or bootstrap == 0:
-            intervals[n] = None
-        else:
-            intervals[n] = bootstrap_interval(values[n], reps[:, i], interval, log_scale=True)
+    intervals = {n: None for n in PARAMS}
     latency_interval = None
-    if "latency" in chosen.free and bootstrap > 0:
-        latency_interval = bootstrap_interval(fitted_latency, reps[:, -1], interval,
-                                              log_scale=False, bounds=LATENCY_BOUNDS)
+    if interval in CURVATURE_INTERVALS and covariance is not None:
+        sd = dict(zip(chosen.free, np.sqrt(np.diag(covariance))))
+        for n in PARAMS:
+            if n in sd:
+                intervals[n] = curvature_interval(values[n], float(sd[n]))
+        if "latency" in sd:
+            latency_interval = curvature_interval(fitted_latency, float(sd["latency"]),
+                                                  log_scale=False, bounds=LATENCY_BOUNDS)
+    elif interval in BOOTSTRAP_INTERVALS and bootstrap > 0:
+        for i, n in enumerate(PARAMS):
+            if n in chosen.free:
+                intervals[n] = bootstrap_interval(values[n], reps[:, i], interval)
+        if "latency" in chosen.free:
+            latency_interval = bootstrap_interval(fitted_latency, reps[:, -1], interval,
+                                                  log_scale=False, bounds=LATENCY_BOUNDS)
     heldout: dict = {"updates": 0}
     if fit_fraction < 1.0:
         try:
@@ -684,4 +866,6 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
                     bootstrap=int(bootstrap), segments=int(segments), interval=interval,
                     evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
                     replicates=reps, latency=float(fitted_latency),
-                    latency_interval=latency_interval, latency_test=lat_test)
+                    latency_interval=latency_interval, latency_test=lat_test,
+                    free=tuple(chosen.free), covariance=covariance,
+                    information=None if curv is None else curv[0])
