@@ -127,6 +127,24 @@ def compare_intervals(result: dict) -> dict:
     out["totals"] = {c: {"held": totals[c], "of": len(recs) * len(PARAMS)} for c in columns}
     print(f"{'all':<14}" + "".join(f"{f'{totals[c]}/{len(recs) * len(PARAMS)}':>22}"
                                    for c in columns))
+    # A log whose fit kept a cross term or a latency that is not there has another model's
+    # estimates; the spread over the logs without them is the one an interval should match.
+    plain = [r for r in recs if not (r["cross_terms_identified"] or r["latency_identified"])]
+    print(f"\nthe estimates' sd (in logarithms) over all {len(recs)} logs / over the "
+          f"{len(plain)} whose fit kept no cross term and no latency" +
+          (", and the information's median sd over the latter" if has_curv else ""))
+    out["spread"] = {}
+    for k in PARAMS:
+        sd_all = float(np.log([r["values"][k] for r in recs]).std(ddof=1))
+        sd_plain = float(np.log([r["values"][k] for r in plain]).std(ddof=1))
+        row = {"all": sd_all, "plain": sd_plain}
+        line = f"{k:<14}{sd_all:>10.4f} / {sd_plain:.4f}"
+        if has_curv:
+            hess = float(np.median([_curvature_sds(r)[k][1] for r in plain]))
+            row["hessian_plain"] = hess
+            line += f"   information {hess:.4f} ({hess / sd_plain:.2f} of the spread)"
+        out["spread"][k] = row
+        print(line)
     return out
 
 

@@ -55,19 +55,21 @@ RESULTS = ROOT / "benchmarks" / "results" / "real_robot.json"
 COVERAGE = ROOT / "benchmarks" / "results" / "noise_fit_coverage_curvature.json"
 #: How the doc names each kind of interval (``fit-noise --interval``).
 INTERVAL_TEXT = {
-    "percentile": "percentile bootstrap over 20 segments of the fitted part (segment weights "
-                  "resampled, refit from the estimate)",
+    "percentile": "percentile bootstrap of {bootstrap} replicates over {segments} segments of "
+                  "the fitted part (segment weights resampled, refit from the estimate)",
     "log-normal": "log-normal bootstrap (the estimate times exp(+-1.96 s), s the replicates' "
-                  "standard deviation in logarithms) over 20 segments of the fitted part "
-                  "(segment weights resampled, refit from the estimate)",
+                  "standard deviation in logarithms; the latency +-1.96 s) of {bootstrap} "
+                  "replicates over {segments} segments of the fitted part (segment weights "
+                  "resampled, refit from the estimate)",
     "hessian": "the estimate times exp(+-1.96 sd), sd from the inverse of the observed "
                "information (minus the Hessian of the log-likelihood in the logarithms of the "
                "coefficients; the latency +-1.96 sd)",
     "sandwich": "the estimate times exp(+-1.96 sd), sd from the sandwich covariance "
                 "I^-1 J I^-1 of the log-likelihood's curvature: I the observed information "
                 "(minus the Hessian, in the logarithms of the coefficients; the latency "
-                "+-1.96 sd), J the Newey-West sum of the scores of 100 segments of the fitted "
-                "part, so that errors that drift or repeat along the log widen the interval"}
+                "+-1.96 sd), J the Newey-West sum of the scores of {segments} segments of the "
+                "fitted part, so that errors that drift or repeat along the log widen the "
+                "interval"}
 ROBOTS = (1, 2, 3, 4, 5)
 #: The MRCLAM room, 15 m x 8 m (the data set's README); the simulated world is a square, so it
 #: gets the room's area.
@@ -535,27 +537,37 @@ def coverage_sentence() -> str:
 
 
 def interval_sentence(fits) -> str:
-    """What the fits' kind of interval is worth: on logs simulated with known noise (from
-    :data:`COVERAGE`), and against the information alone on these robots."""
+    """What the fits' kind of interval is worth on logs simulated with known noise (from
+    :data:`COVERAGE`, the column of that kind with the most replicates up to the fits'), and
+    the sandwich against the information alone on these robots."""
     kind = fits[0].get("interval", "percentile")
     out = ""
     if COVERAGE.exists():
         run = json.loads(COVERAGE.read_text())
         cols = run["interval_kinds"]["totals"]
-        if kind in cols:
-            out += (f"On {run['logs']} logs simulated with known noise, intervals of this "
-                    f"kind held the truth in {cols[kind]['held']} of {cols[kind]['of']} cases "
-                    f"(`python benchmarks/noise_fit_coverage.py`, `docs/noise-fit-check.md`). ")
-    if kind == "sandwich" and all(f.get("information") for f in fits):
+        col = kind
+        if kind in ("log-normal", "percentile"):
+            sizes = [b for b in run["interval_kinds"]["replicates"] if b <= fits[0]["bootstrap"]]
+            col = f"{kind} B={max(sizes)}" if sizes else None
+        if col in cols:
+            made = (f"{col.split('B=')[1]} replicates over {run['segments']} segments"
+                    if "B=" in col else f"{run['segments']} segments")
+            out += (f"On {run['logs']} logs simulated with known noise, intervals of this kind "
+                    f"({made}) held the truth in {cols[col]['held']} of {cols[col]['of']} "
+                    f"cases (`python benchmarks/noise_fit_coverage.py`, "
+                    f"`docs/noise-fit-check.md`). ")
+    if all(f.get("information") and f.get("covariance") for f in fits):
         ratios = []
         for f in fits:
             hess = np.sqrt(np.diag(np.linalg.inv(np.array(f["information"]))))
             sand = np.sqrt(np.diag(np.array(f["covariance"])))
             ratios += list(sand / hess)
-        out += (f"On these logs they are {min(ratios):.1f} to {max(ratios):.1f} times as wide "
-                f"as the information alone would make them (median {np.median(ratios):.1f}; "
-                f"`--interval hessian`): the innovations are not the independent Gaussian "
-                f"errors the filter assumes (below), and only the sandwich's J sees that. ")
+        out += (f"The curvature's intervals (`--interval sandwich`, in every fit's JSON as "
+                f"`covariance`) are {min(ratios):.1f} to {max(ratios):.1f} times as wide on "
+                f"these logs as the information alone would make them (`--interval hessian`; "
+                f"median {np.median(ratios):.1f}): the innovations are not the independent "
+                f"Gaussian errors the filter assumes (below), which the sandwich's J sees and "
+                f"the information alone does not. ")
     return out
 
 
@@ -828,7 +840,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "piece of the log gets the noise of its share of a 0.2 s step at the same speed, so the "
       "fit does not depend on how finely the log is cut and compares directly with SPEC's "
       "defaults. The fit uses the first 70% of each log; the last 30% is held out. Intervals: "
-      f"95%, {INTERVAL_TEXT[fits[0].get('interval', 'percentile')]}. Cross terms: "
+      f"95%, {INTERVAL_TEXT[fits[0].get('interval', 'percentile')].format(**fits[0])}. "
+      "Cross terms: "
       "kept when the likelihood ratio "
       "against the two-coefficient fit exceeds the chi-square(2) 95% point and the term does "
       "not end at its lower bound. The sensor's latency (below) is fitted with them: each "
