@@ -11,8 +11,8 @@ Each log (``slampilot.realdata.simulated.simulate_log``, 900 s, its own seed fro
 cross terms and no latency.  It is fitted with the command's defaults (the first 70% of the log,
 100 segments, cross terms and latency tested and kept only when identified) and judged:
 
-* each estimate against the truth, and how often its 95% interval (``--interval``, default the
-  command's: the sandwich of the log-likelihood's curvature) holds the truth;
+* each estimate against the truth, and how often its 95% interval (``--interval``, default
+  sandwich here; the command's default is the log-normal bootstrap) holds the truth;
 * how often the cross terms and the latency are (wrongly) identified: the tests are at 95%, so
   about 5% of the logs;
 * the held-out check of ``fit-noise``: how often the mean NIS of the last 30% lies in its 95%

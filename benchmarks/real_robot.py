@@ -562,8 +562,8 @@ def interval_sentence(fits) -> str:
             hess = np.sqrt(np.diag(np.linalg.inv(np.array(f["information"]))))
             sand = np.sqrt(np.diag(np.array(f["covariance"])))
             ratios += list(sand / hess)
-        out += (f"The curvature's intervals (`--interval sandwich`, in every fit's JSON as "
-                f"`covariance`) are {min(ratios):.1f} to {max(ratios):.1f} times as wide on "
+        out += (f"The curvature's intervals (`--interval sandwich`; its covariance is in each "
+                f"fit's JSON as `covariance`) are {min(ratios):.1f} to {max(ratios):.1f} times as wide on "
                 f"these logs as the information alone would make them (`--interval hessian`; "
                 f"median {np.median(ratios):.1f}): the innovations are not the independent "
                 f"Gaussian errors the filter assumes (below), which the sandwich's J sees and "

@@ -419,6 +419,12 @@ MUTANTS: list[Mutant] = [
       "meat += (1.0 - lag / (lags + 1.0)) * cross",
       "the sandwich's Newey-West term counts each lag's products in one direction only",
       "tests/realdata/test_noisefit.py", "-k", "sandwich", *FAST),
+    M("segments-by-shifted-stamps", "realdata/noisefit.py",
+      "np.searchsorted(self.edges, rec[:, 0] + latency, side=\"right\")",
+      "np.searchsorted(self.edges, rec[:, 0], side=\"right\")",
+      "the fit's segments cut by the latency-shifted times (a sighting near an edge changes "
+      "segment as the latency's finite difference moves it)",
+      "tests/realdata/test_noisefit.py", "-k", "segments_end", *FAST),
     M("curvature-forward-score", "realdata/noisefit.py",
       "scores[:, i] = (up - down) / (2.0 * steps[i])",
       "scores[:, i] = (up - centre) / steps[i]",

@@ -516,3 +516,42 @@ def test_the_sandwich_needs_enough_segments(synthetic):
     assert exc.value.param == "segments"
     fit_noise(synthetic, step=STEP, segments=8, interval="hessian", cross_terms="none",
               latency="none")  # the information alone needs no segments
+
+
+def test_a_parameter_at_its_bound_leaves_the_others_their_curvature_intervals():
+    """Fitted with both cross terms (``cross_terms="fit"``) where the log has none, a term
+    ends at its lower bound: it gets no interval and is left out of the curvature, the others
+    keep theirs."""
+    from slampilot.realdata.noisefit import BOUNDS, curvature_interval
+
+    log = simulated.simulate_log(np.random.default_rng(1), seconds=300.0)
+    fit = fit_noise(log, cross_terms="fit", latency="none", interval="sandwich")
+    at_bound = [n for n in ("trans_from_rot", "rot_from_trans")
+                if fit.values[n] <= BOUNDS[n][0] * 1.01]
+    assert at_bound, fit.values  # the case this test is about
+    for n in at_bound:
+        assert n not in fit.free and fit.intervals[n] is None
+    assert {"trans", "rot", "range_std", "bearing_std"} <= set(fit.free)
+    assert fit.covariance.shape == (len(fit.free), len(fit.free))
+    for n in fit.free:
+        lo, hi = fit.intervals[n]
+        assert lo < fit.values[n] < hi
+    # A nearly flat likelihood gives the bounds, not an overflow.
+    assert curvature_interval(0.01, 400.0, bounds=BOUNDS["trans"]) == BOUNDS["trans"]
+
+
+def test_the_latency_sandwich_does_not_depend_on_where_the_segments_end():
+    """Segments are cut by the sightings' recorded stamps, and the fitted part ends by them:
+    a finite-difference step of the latency then moves no sighting across a segment's edge or
+    the part's end, so the latency's sandwich interval is about the same for 97 segments as
+    for 100 (cut by the shifted times, 97 gave one 19 times as wide)."""
+    log = simulate_log(seconds=300.0, seed=6, latency=0.2)
+    sds = []
+    for segments in (97, 100):
+        fit = fit_noise(log, step=STEP, segments=segments, latency="fit", cross_terms="none",
+                        interval="sandwich")
+        assert fit.free[-1] == "latency"
+        sds.append(math.sqrt(fit.covariance[-1, -1]))
+        lo, hi = fit.latency_interval
+        assert lo < fit.latency < hi
+    assert 0.67 < sds[0] / sds[1] < 1.5, sds

@@ -96,7 +96,7 @@ def _add_format_parser(fit_sub, fmt) -> None:
                         "deviation in logarithms (log-normal, default) or their percentiles "
                         "(percentile, which needs about 100 replicates); or, without refits, "
                         "from the log-likelihood's curvature, robust to a log that is not the "
-                        "model's (sandwich) or not (hessian); docs/noise-fit-check.md")
+                        "model's (sandwich) or assuming it is (hessian); docs/noise-fit-check.md")
     p.add_argument("--cross-terms", choices=["auto", "fit", "none"], default="auto",
                    help="four-coefficient form: keep the cross terms when identified (auto, "
                         "default), always (fit), or fit two coefficients only (none)")
@@ -140,9 +140,12 @@ def report_text(fits) -> str:
     W = 32  # a column: an estimate and its interval, or a latency with its interval and LR
     head = f"{'':<16}" + "".join(f"{'robot ' + str(f.robot):>{W}}" for f in fits) + \
         f"{'SPEC default':>14}"
+    kind = fits[0].interval
+    bootstrapped = kind in ("log-normal", "percentile")
+    what = ("no intervals (--bootstrap 0)" if bootstrapped and fits[0].bootstrap == 0 else
+            f"[95% {kind} interval]")
     lines = [f"noise per {fits[0].step_s:g} s step, fitted on the first "
-             f"{fits[0].fit_fraction:.0%} of each log; estimate [95% {fits[0].interval} "
-             f"interval]", "",
+             f"{fits[0].fit_fraction:.0%} of each log; estimate {what}", "",
              head, "-" * len(head)]
     for n in PARAMS:
         lines.append(f"{n:<16}" + "".join(f"{cell(f, n):>{W}}" for f in fits) +

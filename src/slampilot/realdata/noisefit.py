@@ -47,8 +47,9 @@ still) has scores that do.  Where the log follows the model, ``J`` is about ``I`
 interval that of the information alone (``interval="hessian"``); where it does not, the
 information alone is too sure (on MRCLAM several times too narrow).  The interval is the
 estimate times ``exp(+-1.96 sd)`` (the latency: +-1.96 sd within its bounds).  It costs about
-``2 k^2`` replays for ``k`` free parameters, against the bootstrap's refits; the sandwich's
-covariance is reported with every fit (:attr:`NoiseFit.covariance`).  On logs simulated with
+``2 k^2`` replays for ``k`` free parameters, against the bootstrap's refits; the curvature's
+covariance comes with every fit (:attr:`NoiseFit.covariance`: the sandwich's, or the
+information's with ``interval="hessian"``).  On logs simulated with
 known noise the bootstrap of 20 replicates over 100 segments held the truth in 153 of 160
 cases, the sandwich in 147 and the information alone in 150
 (``benchmarks/noise_fit_coverage.py``, ``docs/noise-fit-check.md``).
@@ -171,7 +172,8 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     step : float
         Seconds per step the motion coefficients are given for (see the module text).
     until : float, optional
-        Stop at this time (the end of the fitted part); default: the whole log.
+        Keep the sightings recorded before this time (the fitted part; the log's own stamps,
+        before the latency moves them); default: the whole log.
     kind : {"inekf", "ekf"}
     latency : float
         Seconds by which each sighting's recorded time lags the moment it was taken.
@@ -179,21 +181,27 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     Returns
     -------
     (R, 4) float64
-        Per accepted update: time (the sighting's, on the odometry's clock), NIS,
-        ``log det S``, landmark index.
+        Per accepted update: time (the sighting's, on the odometry's clock: its recorded
+        stamp less ``latency``), NIS, ``log det S``, landmark index.
 
     Raises
     ------
     FloatingPointError
         The filter failed numerically (the caller decides what that means).
     """
+    recorded = log.meas_time
     log = with_latency(log, latency)
     odo = log.odometry
     mt = log.meas_time
     if until is not None:
-        k = int(np.searchsorted(odo[:, 0], until, side="right"))
+        # The part is the sightings *recorded* before ``until``, whatever the latency: cut by
+        # the shifted times, a sighting would cross the end as the latency moves, and the
+        # likelihood would jump there by a whole term (which a finite difference of the
+        # latency turns into a spike of its curvature).
+        keep = recorded < until
+        end = until - min(latency, 0.0)  # a negative latency moves sightings later
+        k = int(np.searchsorted(odo[:, 0], end, side="right"))
         odo = odo[:max(k, 2)]
-        keep = mt < until
         mt, mj, mr, mb = mt[keep], log.meas_landmark[keep], log.meas_range[keep], \
             log.meas_bearing[keep]
     else:
@@ -291,8 +299,10 @@ class _Objective:
         except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
             out = None
         else:
-            seg = np.clip(np.searchsorted(self.edges, rec[:, 0], side="right") - 1, 0,
-                          len(self.edges) - 2)
+            # Segments by the recorded stamps (the record's times plus the latency), so that a
+            # latency that moves does not carry sightings across the segments' edges.
+            seg = np.clip(np.searchsorted(self.edges, rec[:, 0] + latency, side="right") - 1,
+                          0, len(self.edges) - 2)
             out = np.bincount(seg, weights=loglik_terms(rec), minlength=len(self.edges) - 1)
         if len(self._cache) >= _CACHE_SIZE:
             self._cache.clear()
@@ -398,8 +408,10 @@ class NoiseFit:
     latency_interval : (float, float) or None
         Its interval, when it was fitted and kept.
     free : tuple of str
-        The fitted parameters of the form chosen, in the order of ``covariance`` (the
-        coefficients' names for their logarithms, ``"latency"`` for the latency in seconds).
+        The fitted parameters of the form chosen that the curvature covers, in the order of
+        ``covariance`` (the coefficients' names for their logarithms, ``"latency"`` for the
+        latency in seconds); one that ended at its bound is left out (and has no curvature
+        interval).
     covariance : (k, k) ndarray or None
         The curvature's covariance of those parameters: of the kind ``interval`` when it is a
         curvature kind, else the sandwich (None with fewer than
@@ -463,6 +475,9 @@ class NoiseFit:
                 "latency_interval": (None if self.latency_interval is None
                                      else [float(x) for x in self.latency_interval]),
                 "latency_test": dict(self.latency_test), "free": list(self.free),
+                "replicates": {"columns": list(PARAMS) + ["latency"],
+                               "rows": [[float(x) for x in row] for row in self.replicates]
+                               if self.replicates is not None else []},
                 "covariance": (None if self.covariance is None
                                else [[float(x) for x in row] for row in self.covariance]),
                 "information": (None if self.information is None
@@ -569,10 +584,14 @@ def curvature_covariance(information: np.ndarray, scores: np.ndarray, kind: str 
 def curvature_interval(estimate: float, sd: float, log_scale: bool = True,
                        bounds: tuple[float, float] | None = None) -> tuple[float, float]:
     """The 95% interval from a standard deviation of ``theta``: ``estimate * exp(+-1.96 sd)``
-    for a coefficient (``sd`` of its logarithm), ``estimate +- 1.96 sd`` within ``bounds``
-    otherwise (the latency)."""
+    for a coefficient (``sd`` of its logarithm), ``estimate +- 1.96 sd`` otherwise (the
+    latency); within ``bounds`` either way (a nearly flat likelihood gives the bounds, not an
+    overflow)."""
     if log_scale:
-        return float(estimate * math.exp(-_Z95 * sd)), float(estimate * math.exp(_Z95 * sd))
+        lo, hi = math.log(estimate) - _Z95 * sd, math.log(estimate) + _Z95 * sd
+        b0, b1 = (0.0, math.inf) if bounds is None else bounds
+        return (float(b0) if lo <= math.log(b0 or 1e-300) else math.exp(lo),
+                float(b1) if hi >= math.log(min(b1, 1e300)) else math.exp(hi))
     lo, hi = estimate - _Z95 * sd, estimate + _Z95 * sd
     if bounds is not None:
         lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
@@ -677,8 +696,8 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         The 95% intervals (see the module text): from the bootstrap's replicates, the
         estimate times ``exp(+-1.96 s)`` with ``s`` their standard deviation in logarithms
         (log-normal), or their 2.5 and 97.5 percentiles; or, without refits, from the
-        log-likelihood's curvature, robust to a log that is not the model's (sandwich) or not
-        (hessian).
+        log-likelihood's curvature, robust to a log that is not the model's (sandwich) or
+        assuming it is (hessian).
     callback : ProgressCallback, optional
 
     Raises
@@ -808,15 +827,26 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
     report(callback, task, 2, bootstrap + 2, unit="fit", note="curvature")
     values, fitted_latency = chosen.split(theta)
     seg_best = chosen.segment_logliks(theta)
-    steps = [FD_LATENCY_STEP if n == "latency" else FD_LOG_STEP for n in chosen.free]
-    at_bound = any(n != "latency" and not (BOUNDS[n][0] * math.exp(FD_LOG_STEP) < values[n]
-                                           < BOUNDS[n][1] * math.exp(-FD_LOG_STEP))
-                   for n in chosen.free)
-    if "latency" in chosen.free:
-        at_bound |= not (LATENCY_BOUNDS[0] + FD_LATENCY_STEP < fitted_latency
-                         < LATENCY_BOUNDS[1] - FD_LATENCY_STEP)
-    # At a bound the estimate is no interior maximum and its curvature says nothing.
-    curv = None if at_bound else curvature(chosen.segment_logliks, theta, steps)
+    # A parameter at its bound is no interior maximum and its curvature says nothing: the
+    # curvature is taken over the others, with it held where it ended (no interval for it).
+    def interior(n):
+        if n == "latency":
+            return (LATENCY_BOUNDS[0] + FD_LATENCY_STEP < fitted_latency
+                    < LATENCY_BOUNDS[1] - FD_LATENCY_STEP)
+        return (BOUNDS[n][0] * math.exp(FD_LOG_STEP) < values[n]
+                < BOUNDS[n][1] * math.exp(-FD_LOG_STEP))
+
+    inside = [i for i, n in enumerate(chosen.free) if interior(n)]
+    curv_free = tuple(chosen.free[i] for i in inside)
+    full = np.asarray(theta, dtype=float)
+
+    def inner_logliks(sub):
+        t = full.copy()
+        t[inside] = sub
+        return chosen.segment_logliks(t)
+
+    steps = [FD_LATENCY_STEP if n == "latency" else FD_LOG_STEP for n in curv_free]
+    curv = curvature(inner_logliks, full[inside], steps) if inside else None
     cov_kind = interval if interval in CURVATURE_INTERVALS else "sandwich"
     covariance = None
     if curv is not None and (cov_kind == "hessian" or segments >= MIN_SANDWICH_SEGMENTS):
@@ -833,10 +863,10 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
     intervals = {n: None for n in PARAMS}
     latency_interval = None
     if interval in CURVATURE_INTERVALS and covariance is not None:
-        sd = dict(zip(chosen.free, np.sqrt(np.diag(covariance))))
+        sd = dict(zip(curv_free, np.sqrt(np.diag(covariance))))
         for n in PARAMS:
             if n in sd:
-                intervals[n] = curvature_interval(values[n], float(sd[n]))
+                intervals[n] = curvature_interval(values[n], float(sd[n]), bounds=BOUNDS[n])
         if "latency" in sd:
             latency_interval = curvature_interval(fitted_latency, float(sd["latency"]),
                                                   log_scale=False, bounds=LATENCY_BOUNDS)
@@ -867,5 +897,5 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
                     evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
                     replicates=reps, latency=float(fitted_latency),
                     latency_interval=latency_interval, latency_test=lat_test,
-                    free=tuple(chosen.free), covariance=covariance,
+                    free=curv_free, covariance=covariance,
                     information=None if curv is None else curv[0])
