@@ -414,7 +414,7 @@ MUTANTS: list[Mutant] = [
       '"legs_per_second": legs_run / max(wall, 1e-9)}',
       "the training log's legs per second counts the SVM fit's time", T_PSDP,
       "tests/learning/test_training.py", *FAST),
-    M("sandwich-one-sided-lags", "realdata/noisefit.py",
+    M("sandwich-one-sided-lags", "realdata/intervals.py",
       "meat += (1.0 - lag / (lags + 1.0)) * (cross + cross.T)",
       "meat += (1.0 - lag / (lags + 1.0)) * cross",
       "the sandwich's Newey-West term counts each lag's products in one direction only",
@@ -425,7 +425,7 @@ MUTANTS: list[Mutant] = [
       "the fit's segments cut by the latency-shifted times (a sighting near an edge changes "
       "segment as the latency's finite difference moves it)",
       "tests/realdata/test_noisefit.py", "-k", "segments_end", *FAST),
-    M("curvature-forward-score", "realdata/noisefit.py",
+    M("curvature-forward-score", "realdata/intervals.py",
       "scores[:, i] = (up - down) / (2.0 * steps[i])",
       "scores[:, i] = (up - centre) / steps[i]",
       "the segments' scores from forward differences (an O(h) error the sandwich inherits)",

@@ -449,7 +449,8 @@ def test_curvature_matches_the_analytic_information_and_scores():
 
 
 def test_the_sandwich_is_the_information_where_the_scores_agree_with_it():
-    from slampilot.realdata.noisefit import curvature_covariance, newey_west_lags
+    from slampilot.realdata.intervals import newey_west_lags
+    from slampilot.realdata.noisefit import curvature_covariance
 
     rng = np.random.default_rng(8)
     info = np.array([[4.0, 1.0], [1.0, 3.0]])
