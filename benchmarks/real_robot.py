@@ -404,8 +404,9 @@ def latency_check(fit: dict) -> dict:
                      kind=fit["filter_kind"]).summary()
     odo = log.odometry
 
-    def parts(rec):
-        held = rec[:, 0] >= fit["fit_until"]
+    def parts(rec, latency):
+        # held out as the fit cuts it: by the sightings' recorded stamps
+        held = rec[:, 0] + latency >= fit["fit_until"]
         still = standing_still(odo, rec[:, 0])
         ll = loglik_terms(rec)
         return {"held_out": float(ll[held].sum()),
@@ -432,10 +433,10 @@ def latency_check(fit: dict) -> dict:
             "profile": {"latency_s": list(LATENCY_PROFILE),
                         "loglik": per_tenth.sum(axis=1).tolist()},
             "held_out_standstill": longest_standstill(log, fit, rec_with, rec_without),
-            "with": parts(rec_with), "without": {
+            "with": parts(rec_with, lat), "without": {
                 "values": v, "loglik": none["loglik"], "heldout": none["heldout"],
                 "median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
-                "cross_terms": none["cross_terms"]["terms"], **parts(rec_without)}}
+                "cross_terms": none["cross_terms"]["terms"], **parts(rec_without, 0.0)}}
 
 
 def wrong_noise(fit: dict) -> dict:
@@ -454,7 +455,8 @@ def innovation_shape(fit: dict) -> dict:
     tenth of the log, and the mean NIS (with counts) per bin of measured range, in the fitted
     part and in the held-out part: could a range-dependent sensor noise, fitted on the first
     part, put the held-out mean in its band?"""
-    log = with_latency(load_robot(DATA, fit["robot"]), fit.get("latency_s", 0.0))
+    lat = fit.get("latency_s", 0.0)
+    log = with_latency(load_robot(DATA, fit["robot"]), lat)
     rec = innovations(log, fit["values"], fit["step_s"])
     t0, t1 = log.odometry[0, 0], log.odometry[-1, 0]
     tenth = np.minimum(((rec[:, 0] - t0) / (t1 - t0) * 10).astype(int), 9)
@@ -462,7 +464,7 @@ def innovation_shape(fit: dict) -> dict:
     ranges = {(t, j): r for t, j, r in zip(log.meas_time.tolist(), log.meas_landmark.tolist(),
                                            log.meas_range.tolist())}
     r = np.array([ranges[(t, int(j))] for t, j in zip(rec[:, 0].tolist(), rec[:, 3].tolist())])
-    held = rec[:, 0] >= fit["fit_until"]
+    held = rec[:, 0] + lat >= fit["fit_until"]  # by the recorded stamps, as the fit
     by_range = {}
     for part, m in (("fitted", ~held), ("held_out", held)):
         rows = []

@@ -425,6 +425,12 @@ MUTANTS: list[Mutant] = [
       "the fit's segments cut by the latency-shifted times (a sighting near an edge changes "
       "segment as the latency's finite difference moves it)",
       "tests/realdata/test_noisefit.py", "-k", "segments_end", *FAST),
+    M("heldout-by-shifted-stamps", "realdata/noisefit.py",
+      "held = rec[rec[:, 0] + latency >= split]",
+      "held = rec[rec[:, 0] >= split]",
+      "the held-out check cut by the latency-shifted times, the fitted part by the recorded "
+      "stamps (the sightings recorded just after the split fall in neither)",
+      "tests/realdata/test_noisefit.py", "-k", "share_no_update", *FAST),
     M("curvature-forward-score", "realdata/intervals.py",
       "scores[:, i] = (up - down) / (2.0 * steps[i])",
       "scores[:, i] = (up - centre) / steps[i]",

@@ -181,9 +181,15 @@ def test_with_latency_moves_every_sighting_back_and_keeps_the_order(synthetic):
 
 
 def test_the_innovations_with_a_latency_are_those_of_the_shifted_log(synthetic):
+    """... with the sightings that the latency moves before the odometry's first stamp placed
+    at it (the first 0.13 s of sightings; chosen by their recorded stamps, they stay)."""
     a = innovations(synthetic, TRUE, STEP, latency=0.13)
-    b = innovations(with_latency(synthetic, 0.13), TRUE, STEP)
+    shifted = with_latency(synthetic, 0.13)
+    t0 = synthetic.odometry[0, 0]
+    assert np.any(shifted.meas_time < t0)
+    b = innovations(_with(shifted, meas_time=np.maximum(shifted.meas_time, t0)), TRUE, STEP)
     np.testing.assert_array_equal(a, b)
+    assert len(innovations(shifted, TRUE, STEP)) < len(a)
     assert not np.array_equal(a, innovations(synthetic, TRUE, STEP))
 
 
@@ -556,3 +562,62 @@ def test_the_latency_sandwich_does_not_depend_on_where_the_segments_end():
         lo, hi = fit.latency_interval
         assert lo < fit.latency < hi
     assert 0.67 < sds[0] / sds[1] < 1.5, sds
+
+
+def test_a_jittered_log_has_irregular_stamps_and_the_same_noise_model():
+    """``jitter`` spreads the odometry periods over ``dt (1 +- jitter)``; without it the log
+    keeps every draw it had (no extra draw), and a jitter outside [0, 1) is refused."""
+    plain = simulated.simulate_log(np.random.default_rng(5), seconds=60.0)
+    zero = simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=0.0)
+    np.testing.assert_array_equal(plain.odometry, zero.odometry)
+    np.testing.assert_array_equal(plain.meas_range, zero.meas_range)
+    log = simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=0.3,
+                                 latency=0.23)
+    periods = np.diff(log.odometry[:, 0])
+    assert 0.035 <= periods.min() < 0.04 and 0.06 < periods.max() <= 0.065
+    assert abs(periods.mean() - 0.05) < 0.002
+    # each sighting is stamped the latency after an odometry row's time
+    rows = np.searchsorted(log.odometry[:, 0], log.meas_time - 0.23 - 1e-9)
+    np.testing.assert_allclose(log.odometry[rows, 0] + 0.23, log.meas_time, atol=1e-9)
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match="jitter"):
+            simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=bad)
+
+
+def test_the_fitted_and_held_out_parts_share_no_update_and_miss_none():
+    """Both parts are cut by the sightings' recorded stamps: with a latency, the updates of the
+    fitted part (``innovations(..., until)``) and of the held-out check add up to the whole
+    log's (cut by the shifted times, the sightings recorded in the latency's width after the
+    split fell in neither)."""
+    lat = 0.23
+    log = simulated.simulate_log(np.random.default_rng(7), seconds=200.0, jitter=0.3,
+                                 latency=lat)
+    # a split just after a batch of sightings was taken and before it is recorded
+    split = float(log.meas_time[len(log.meas_time) // 2]) - 0.1
+    assert np.any((log.meas_time >= split) & (log.meas_time < split + lat))
+    whole = innovations(log, TRUE, STEP, None, latency=lat)
+    fitted = innovations(log, TRUE, STEP, split, latency=lat)
+    held = heldout_check(log, TRUE, STEP, split, latency=lat)
+    assert len(fitted) + held["updates"] == len(whole)
+    np.testing.assert_array_equal(fitted, whole[:len(fitted)])
+
+
+def test_the_fit_objective_is_continuous_in_the_latency():
+    """The sightings in the objective are chosen by their recorded stamps, and one the latency
+    moves before the odometry's first stamp is placed there: no sighting joins or leaves the
+    fitted part as the latency moves.  Here the first sightings are taken at the first
+    odometry stamp and recorded 0.23 s later, so a latency past 0.23 moved them before it
+    (chosen by the shifted times, 4 updates left the part there and its log-likelihood
+    dropped by 15, beside a maximum the fit then stopped at)."""
+    lat = 0.23
+    log = simulated.simulate_log(np.random.default_rng(11), seconds=200.0, jitter=0.3,
+                                 latency=lat)
+    until = float(log.odometry[0, 0] + 0.7 * (log.odometry[-1, 0] - log.odometry[0, 0]))
+    grid = np.arange(0.20, 0.26, 0.002)
+    recs = [innovations(log, TRUE, STEP, until, latency=x) for x in grid]
+    assert len({len(r) for r in recs}) == 1
+    ll = np.array([loglik_terms(r).sum() for r in recs])
+    assert np.max(np.abs(np.diff(ll))) < 3.0, np.diff(ll)
+    # and the whole log's (fit on everything) likewise, at both ends
+    ends = [innovations(log, TRUE, STEP, None, latency=x) for x in (-0.3, -0.1, 0.1, 0.3)]
+    assert len({len(r) for r in ends}) == 1

@@ -168,7 +168,9 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
         Seconds per step the motion coefficients are given for (see the module text).
     until : float, optional
         Keep the sightings recorded before this time (the fitted part; the log's own stamps,
-        before the latency moves them); default: the whole log.
+        before the latency moves them); default: the whole log.  Either way only the sightings
+        recorded within the odometry's span are kept, and one that the latency moves outside
+        it is placed at its first or last stamp.
     kind : {"inekf", "ekf"}
     latency : float
         Seconds by which each sighting's recorded time lags the moment it was taken.
@@ -177,7 +179,8 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     -------
     (R, 4) float64
         Per accepted update: time (the sighting's, on the odometry's clock: its recorded
-        stamp less ``latency``), NIS, ``log det S``, landmark index.
+        stamp less ``latency``, within the odometry's span), NIS, ``log det S``, landmark
+        index.
 
     Raises
     ------
@@ -187,20 +190,25 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     recorded = log.meas_time
     log = with_latency(log, latency)
     odo = log.odometry
-    mt = log.meas_time
+    t_first, t_last = float(odo[0, 0]), float(odo[-1, 0])
+    # The sightings are chosen by their *recorded* stamps, whatever the latency: those recorded
+    # within the odometry's span (and before ``until``, the fitted part).  Chosen by the
+    # shifted times, a sighting would leave or join the set as the latency moves (at the
+    # odometry's first stamp, the part's end, the log's end), and the likelihood would jump
+    # there by a whole term: a fit of the latency would stop beside the jump, and a finite
+    # difference of the latency would turn it into a spike of its curvature.
+    keep = (recorded >= t_first) & (recorded < (t_last if until is None else until))
+    # A chosen sighting that the latency moves outside the odometry's span is placed at its
+    # end (the robot where the odometry first or last places it), so that each term is
+    # continuous in the latency.
+    mt = np.clip(log.meas_time[keep], t_first, np.nextafter(t_last, -np.inf))
+    mj, mr, mb = log.meas_landmark[keep], log.meas_range[keep], log.meas_bearing[keep]
     if until is not None:
-        # The part is the sightings *recorded* before ``until``, whatever the latency: cut by
-        # the shifted times, a sighting would cross the end as the latency moves, and the
-        # likelihood would jump there by a whole term (which a finite difference of the
-        # latency turns into a spike of its curvature).
-        keep = recorded < until
+        # The odometry up to the first stamp after the part's last (shifted) sighting: every
+        # chosen sighting lies inside it, and nothing after is replayed.
         end = until - min(latency, 0.0)  # a negative latency moves sightings later
         k = int(np.searchsorted(odo[:, 0], end, side="right"))
-        odo = odo[:max(k, 2)]
-        mt, mj, mr, mb = mt[keep], log.meas_landmark[keep], log.meas_range[keep], \
-            log.meas_bearing[keep]
-    else:
-        mj, mr, mb = log.meas_landmark, log.meas_range, log.meas_bearing
+        odo = odo[:max(k + 1, 2)]
     N = len(log.landmark_subjects)
     D = 3 + 2 * N
     mu, P = np.zeros(D), np.zeros((D, D))
@@ -499,10 +507,11 @@ def _check_args(step, fit_fraction, segments, bootstrap, interval):
 def heldout_check(log: RobotLog, values: dict, step: float, split: float,
                   kind: str = "inekf", latency: float = 0.0) -> dict:
     """Run the whole log with ``values`` (and the sensor's ``latency``) and judge the updates
-    after ``split`` (s, log time): ``updates``, ``mean_nis``, 95% ``band``, ``inside``,
-    ``loglik``."""
+    of the sightings recorded at or after ``split`` (s, the log's own stamps, as
+    :func:`innovations` cuts the fitted part: the two parts share no update and miss none):
+    ``updates``, ``mean_nis``, 95% ``band``, ``inside``, ``loglik``."""
     rec = innovations(log, values, step, None, kind, latency)
-    held = rec[rec[:, 0] >= split]
+    held = rec[rec[:, 0] + latency >= split]
     n = len(held)
     if n == 0:
         return {"updates": 0, "mean_nis": None, "band": None, "inside": None, "loglik": None}

@@ -23,7 +23,8 @@ DEFAULT_NOISE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_tran
 
 def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict | None = None,
                  step: float = 0.2, dt: float = 0.05, every: int = 10, robot: int = 1,
-                 latency: float = 0.0, n_landmarks: int = 15) -> RobotLog:
+                 latency: float = 0.0, n_landmarks: int = 15,
+                 jitter: float = 0.0) -> RobotLog:
     """A log of a robot driving varying arcs among ``n_landmarks`` landmarks.
 
     Parameters
@@ -39,6 +40,10 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         Sightings (360 degrees, 0.5 to 4 m) every ``every`` odometry rows.
     latency : float
         Each sighting is stamped this many seconds after it was taken.
+    jitter : float
+        Each odometry period is ``dt`` times a uniform factor in ``1 +- jitter`` (0: every
+        period ``dt``, and no draw for it), so that stamps fall at irregular times as a real
+        robot's do and a latency's shift crosses them at irregular points; in [0, 1).
 
     Returns
     -------
@@ -46,8 +51,16 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         With the landmarks' true positions, in the robot's start frame (the map's).
     """
     noise = DEFAULT_NOISE if noise is None else noise
+    if not 0.0 <= jitter < 1.0:
+        raise ValueError(f"simulate_log: jitter must be in [0, 1), got {jitter}")
     n = int(seconds / dt)
     t = 1000.0 + dt * np.arange(n)
+    periods = np.full(n, dt)
+    if jitter > 0.0:
+        # Drawn apart from the rest, so that a log without jitter keeps its draws.
+        periods = dt * (1.0 + np.random.default_rng(rng.integers(2**63)).uniform(
+            -jitter, jitter, n))
+        t = 1000.0 + np.concatenate([[0.0], np.cumsum(periods[:-1])])
     # Commands change every 5 s: forward speed and turn rate, with a pull back to the middle.
     lms = rng.uniform(-5.0, 5.0, size=(n_landmarks, 2))
     odo = np.empty((n, 3))
@@ -55,7 +68,6 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
     pose = np.zeros(3)
     mt, mj, mr, mb = [], [], [], []
     v = w = 0.0
-    scale = math.sqrt(step / dt)
     for k in range(n):
         if k % int(5.0 / dt) == 0:
             v = rng.uniform(0.05, 0.3)
@@ -74,7 +86,8 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
                 mr.append(r[j] + rng.normal(0, noise["range_std"]))
                 mb.append((b[j] + rng.normal(0, noise["bearing_std"]) + math.pi)
                           % (2 * math.pi) - math.pi)
-        dtr, drt = v * dt, w * dt
+        dtr, drt = v * periods[k], w * periods[k]
+        scale = math.sqrt(step / periods[k])
         st = (noise["trans"] * abs(dtr) + noise["trans_from_rot"] * abs(drt)) * scale
         sr = (noise["rot"] * abs(drt) + noise["rot_from_trans"] * abs(dtr)) * scale
         dtr += rng.normal(0, st)
