@@ -4,13 +4,16 @@ right?  Logs simulated with known noise, fitted as ``slampilot fit-noise`` fits 
     python benchmarks/noise_fit_coverage.py [--logs 40] [--bootstrap 20] [--workers 2]
                                             [--interval sandwich] [--json OUT]
                                             [--latency SECONDS] [--jitter FRACTION]
+                                            [--between-stamps]
     python benchmarks/noise_fit_coverage.py --analyse RUN.json
 
 
 Each log (``slampilot.realdata.simulated.simulate_log``, 900 s, its own seed from
 ``--seed``) has motion and sensor noise drawn from exactly the model the fit assumes, with no
 cross terms and, unless ``--latency``, no latency (``--jitter``: odometry stamps at
-irregular periods, ``dt`` times ``1 +- jitter``, as a real robot's).  It is fitted with the command's defaults (the first 70% of the log,
+irregular periods, ``dt`` times ``1 +- jitter``, as a real robot's; ``--between-stamps``:
+each batch of sightings taken at a random moment between two stamps, as a camera on its own
+clock, not on a stamp).  It is fitted with the command's defaults (the first 70% of the log,
 100 segments, cross terms and latency tested and kept only when identified) and judged:
 
 * each estimate against the truth, and how often its 95% interval (``--interval``, default
@@ -55,14 +58,15 @@ def _held(interval, truth: float) -> bool:
 
 def fit_one(seed_seq: np.random.SeedSequence, bootstrap: int, segments: int,
             seconds: float, interval: str = "log-normal", latency: float = 0.0,
-            jitter: float = 0.0) -> dict:
+            jitter: float = 0.0, between_stamps: bool = False) -> dict:
     """Simulate one log from ``seed_seq`` and fit it; the record the report reads."""
     from slampilot.realdata.noisefit import PARAMS as FIT_PARAMS
     from slampilot.realdata.noisefit import fit_noise, heldout_check
     from slampilot.realdata.simulated import DEFAULT_NOISE, simulate_log
 
     log_rng, fit_rng = (np.random.default_rng(s) for s in seed_seq.spawn(2))
-    log = simulate_log(log_rng, seconds=seconds, latency=latency, jitter=jitter)
+    log = simulate_log(log_rng, seconds=seconds, latency=latency, jitter=jitter,
+                       between_stamps=between_stamps)
     fit = fit_noise(log, bootstrap=bootstrap, segments=segments, rng=fit_rng, interval=interval)
     covariance = None if fit.covariance is None else fit.covariance.tolist()
     information = None if fit.information is None else fit.information.tolist()
@@ -111,7 +115,8 @@ def compare_intervals(result: dict) -> dict:
     n_reps = min(len(r["replicates"][PARAMS[0]]) for r in recs)
     sizes = sorted({b for b in (20, 30) if b < n_reps} | {n_reps}) if n_reps > 1 else []
     curv = [_curvature_sds(r) for r in recs]
-    has_curv = all(c is not None for c in curv)
+    # A fit without a curvature (no interior maximum) gives no curvature interval: not held.
+    has_curv = any(c is not None for c in curv)
     # The latency is judged in seconds, not on a logarithm (it may be 0 or negative).
     scale = {k: (lambda x: np.asarray(x, dtype=float)) if k == "latency" else np.log
              for k in params}
@@ -136,7 +141,7 @@ def compare_intervals(result: dict) -> dict:
             kept = k != "latency" or r["intervals"]["latency"] is not None
             if has_curv:
                 for j, c in enumerate(("sandwich", "hessian")):
-                    if k not in curv[i]:
+                    if curv[i] is None or k not in curv[i]:
                         continue
                     sd = curv[i][k][j]
                     held[c] += _held(curvature_interval(e, sd, log_scale, bounds[k]), truth)
@@ -176,8 +181,9 @@ def compare_intervals(result: dict) -> dict:
         sd_plain = float(scale[k]([r["values"][k] for r in plain]).std(ddof=1))
         row = {"all": sd_all, "plain": sd_plain}
         line = f"{k:<14}{sd_all:>10.4f} / {sd_plain:.4f}"
-        if has_curv and all(k in _curvature_sds(r) for r in plain):
-            hess = float(np.median([_curvature_sds(r)[k][1] for r in plain]))
+        hess_sds = [c[k][1] for c in map(_curvature_sds, plain) if c is not None and k in c]
+        if has_curv and hess_sds:
+            hess = float(np.median(hess_sds))
             row["hessian_plain"] = hess
             line += f"   information {hess:.4f} ({hess / sd_plain:.2f} of the spread)"
         out["spread"][k] = row
@@ -206,6 +212,8 @@ def main(argv=None) -> int:
                    help="each sighting stamped this late (default 0: none)")
     p.add_argument("--jitter", type=float, default=0.0, metavar="FRACTION",
                    help="odometry periods dt times 1 +- FRACTION (default 0: regular)")
+    p.add_argument("--between-stamps", action="store_true",
+                   help="sightings taken between odometry stamps, not on them")
     p.add_argument("--json", default=None, metavar="OUT")
     p.add_argument("--analyse", default=None, metavar="RUN.json",
                    help="compare the interval kinds on a recorded run's replicates, run nothing")
@@ -234,20 +242,22 @@ def main(argv=None) -> int:
               "segments": args.segments,
               "seconds": args.seconds, "seed": args.seed,
               "latency": args.latency, "jitter": args.jitter,
+              "between_stamps": args.between_stamps,
               "truth": {**DEFAULT_NOISE, "latency": args.latency},
               "load_before": os.getloadavg()[0]}
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as ex:
         recs = list(ex.map(fit_one, seeds, [args.bootstrap] * args.logs,
                            [args.segments] * args.logs, [args.seconds] * args.logs,
                            [args.interval] * args.logs, [args.latency] * args.logs,
-                           [args.jitter] * args.logs))
+                           [args.jitter] * args.logs, [args.between_stamps] * args.logs))
     result["wall_s"] = time.perf_counter() - t0
     result["records"] = recs
     n = len(recs)
     summary = {}
     print(f"{n} simulated logs of {args.seconds:g} s, fitted with {args.bootstrap} bootstrap "
           f"replicates over {args.segments} segments, {args.interval} intervals; truth "
-          f"{result['truth']}" + (f", jitter {args.jitter:g}" if args.jitter else "") + "\n")
+          f"{result['truth']}" + (f", jitter {args.jitter:g}" if args.jitter else "")
+          + (", sightings between the stamps" if args.between_stamps else "") + "\n")
     print(f"{'parameter':<14}{'truth':>8}{'median est.':>13}{'est./truth 5-95%':>20}"
           f"{'interval holds truth':>28}{'median width / truth':>22}")
     for k in params_of(result):

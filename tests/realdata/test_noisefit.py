@@ -565,8 +565,9 @@ def test_the_latency_sandwich_does_not_depend_on_where_the_segments_end():
 
 
 def test_a_jittered_log_has_irregular_stamps_and_the_same_noise_model():
-    """``jitter`` spreads the odometry periods over ``dt (1 +- jitter)``; without it the log
-    keeps every draw it had (no extra draw), and a jitter outside [0, 1) is refused."""
+    """``jitter`` spreads the odometry periods over ``dt (1 +- jitter)`` and
+    ``between_stamps`` takes the sightings between them; without either the log keeps every
+    draw it had (no extra draw), and a jitter outside [0, 1) is refused."""
     plain = simulated.simulate_log(np.random.default_rng(5), seconds=60.0)
     zero = simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=0.0)
     np.testing.assert_array_equal(plain.odometry, zero.odometry)
@@ -579,6 +580,16 @@ def test_a_jittered_log_has_irregular_stamps_and_the_same_noise_model():
     # each sighting is stamped the latency after an odometry row's time
     rows = np.searchsorted(log.odometry[:, 0], log.meas_time - 0.23 - 1e-9)
     np.testing.assert_allclose(log.odometry[rows, 0] + 0.23, log.meas_time, atol=1e-9)
+    # between the stamps: each batch (after the first) taken strictly inside the period
+    # before its row, its ranges those of a pose between the rows'
+    off = simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=0.3,
+                                 latency=0.23, between_stamps=True)
+    np.testing.assert_array_equal(off.odometry, log.odometry)
+    taken = np.unique(off.meas_time - 0.23)[1:]
+    row = np.searchsorted(off.odometry[:, 0], taken)
+    assert np.all((off.odometry[row - 1, 0] < taken) & (taken < off.odometry[row, 0]))
+    assert np.all(row % 10 == 0)
+    assert np.median(np.abs(np.sort(off.meas_range) - np.sort(log.meas_range))) < 0.05
     for bad in (-0.1, 1.0):
         with pytest.raises(ValueError, match="jitter"):
             simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=bad)

@@ -24,7 +24,7 @@ DEFAULT_NOISE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_tran
 def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict | None = None,
                  step: float = 0.2, dt: float = 0.05, every: int = 10, robot: int = 1,
                  latency: float = 0.0, n_landmarks: int = 15,
-                 jitter: float = 0.0) -> RobotLog:
+                 jitter: float = 0.0, between_stamps: bool = False) -> RobotLog:
     """A log of a robot driving varying arcs among ``n_landmarks`` landmarks.
 
     Parameters
@@ -44,6 +44,12 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         Each odometry period is ``dt`` times a uniform factor in ``1 +- jitter`` (0: every
         period ``dt``, and no draw for it), so that stamps fall at irregular times as a real
         robot's do and a latency's shift crosses them at irregular points; in [0, 1).
+    between_stamps : bool
+        Each batch of sightings is taken at a uniform random moment of the odometry period
+        before its row (the robot then on the straight line between the two rows' true poses)
+        rather than at the row's stamp, as a camera on its own clock.  Taken at the stamps
+        (the default), every sighting lies on an odometry stamp at the true latency, and the
+        fit's likelihood has a kink there that real logs do not have.
 
     Returns
     -------
@@ -56,16 +62,18 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
     n = int(seconds / dt)
     t = 1000.0 + dt * np.arange(n)
     periods = np.full(n, dt)
+    # The stamps' and sightings' moments are drawn apart from the rest, so that a log without
+    # them keeps its draws.
+    moments = np.random.default_rng(rng.integers(2**63)) if jitter > 0.0 or between_stamps \
+        else None
     if jitter > 0.0:
-        # Drawn apart from the rest, so that a log without jitter keeps its draws.
-        periods = dt * (1.0 + np.random.default_rng(rng.integers(2**63)).uniform(
-            -jitter, jitter, n))
+        periods = dt * (1.0 + moments.uniform(-jitter, jitter, n))
         t = 1000.0 + np.concatenate([[0.0], np.cumsum(periods[:-1])])
     # Commands change every 5 s: forward speed and turn rate, with a pull back to the middle.
     lms = rng.uniform(-5.0, 5.0, size=(n_landmarks, 2))
     odo = np.empty((n, 3))
     odo[:, 0] = t
-    pose = np.zeros(3)
+    pose = prev = np.zeros(3)
     mt, mj, mr, mb = [], [], [], []
     v = w = 0.0
     for k in range(n):
@@ -77,11 +85,15 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
                 if np.hypot(pose[0], pose[1]) > 3.0 else rng.uniform(-0.5, 0.5)
         odo[k, 1:] = v, w
         if k % every == 0:
-            d = lms - pose[:2]
+            seen, taken = pose, t[k]
+            if between_stamps and k > 0:
+                back = moments.uniform()  # this share of the period before row k
+                seen, taken = pose - back * (pose - prev), t[k] - back * periods[k - 1]
+            d = lms - seen[:2]
             r = np.hypot(d[:, 0], d[:, 1])
-            b = np.arctan2(d[:, 1], d[:, 0]) - pose[2]
+            b = np.arctan2(d[:, 1], d[:, 0]) - seen[2]
             for j in np.nonzero((r > 0.5) & (r < 4.0))[0]:
-                mt.append(t[k] + latency)
+                mt.append(taken + latency)
                 mj.append(j)
                 mr.append(r[j] + rng.normal(0, noise["range_std"]))
                 mb.append((b[j] + rng.normal(0, noise["bearing_std"]) + math.pi)
@@ -92,8 +104,8 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         sr = (noise["rot"] * abs(drt) + noise["rot_from_trans"] * abs(dtr)) * scale
         dtr += rng.normal(0, st)
         drt += rng.normal(0, sr)
-        pose = np.array([pose[0] + dtr * math.cos(pose[2]), pose[1] + dtr * math.sin(pose[2]),
-                         pose[2] + drt])
+        prev, pose = pose, np.array([pose[0] + dtr * math.cos(pose[2]),
+                                     pose[1] + dtr * math.sin(pose[2]), pose[2] + drt])
     return RobotLog(robot=robot, odometry=odo, meas_time=np.array(mt),
                     meas_landmark=np.array(mj, dtype=np.int64), meas_range=np.array(mr),
                     meas_bearing=np.array(mb), landmarks_true=lms,
