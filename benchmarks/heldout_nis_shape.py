@@ -36,8 +36,9 @@ def main() -> int:
     fits = json.loads(RESULTS.read_text())["fits"]
     for f in fits:
         log = load_robot(DATA, f["robot"])
-        rec = innovations(log, f["values"], f["step_s"], None, f.get("filter_kind", "inekf"))
-        held = rec[:, 0] >= f["fit_until"]
+        rec = innovations(log, f["values"], f["step_s"], None, f.get("filter_kind", "inekf"),
+                          f.get("latency_s", 0.0))
+        held = rec[:, 4] >= f["fit_until"]  # by the recorded stamps, as the fit cuts it
         odo = log.odometry
         k = np.clip(np.searchsorted(odo[:, 0], rec[:, 0]) - 1, 0, len(odo) - 1)
         turn = np.abs(odo[k, 2])

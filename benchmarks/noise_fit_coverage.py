@@ -136,9 +136,9 @@ def compare_intervals(result: dict) -> dict:
         sds = {c: [] for c in columns}
         log_scale = k != "latency"
         for i, (e, r) in enumerate(zip(est, recs)):
-            # A parameter the fit did not keep (the latency not identified) or left at its
-            # bound has no curvature interval, and no replicates of its own: it is not held.
-            kept = k != "latency" or r["intervals"]["latency"] is not None
+            # A parameter left at its bound has no curvature interval, and a latency the fit
+            # did not keep (not identified) no replicates either: neither is held.
+            kept = k != "latency" or r["latency_identified"]
             if has_curv:
                 for j, c in enumerate(("sandwich", "hessian")):
                     if curv[i] is None or k not in curv[i]:

@@ -404,9 +404,9 @@ def latency_check(fit: dict) -> dict:
                      kind=fit["filter_kind"]).summary()
     odo = log.odometry
 
-    def parts(rec, latency):
+    def parts(rec):
         # held out as the fit cuts it: by the sightings' recorded stamps
-        held = rec[:, 0] + latency >= fit["fit_until"]
+        held = rec[:, 4] >= fit["fit_until"]
         still = standing_still(odo, rec[:, 0])
         ll = loglik_terms(rec)
         return {"held_out": float(ll[held].sum()),
@@ -425,7 +425,7 @@ def latency_check(fit: dict) -> dict:
     per_tenth = np.zeros((len(LATENCY_PROFILE), 10))
     for i, x in enumerate(LATENCY_PROFILE):
         rec = innovations(log, fit["values"], step, latency=x)
-        tenth = np.clip(((rec[:, 0] + x - t0) / (t1 - t0) * 10).astype(int), 0, 9)
+        tenth = np.clip(((rec[:, 4] - t0) / (t1 - t0) * 10).astype(int), 0, 9)
         per_tenth[i] = np.bincount(tenth, loglik_terms(rec), 10)
     return {"latency_s": lat, "interval": fit.get("latency_interval"),
             "test": fit.get("latency_test"),
@@ -433,10 +433,10 @@ def latency_check(fit: dict) -> dict:
             "profile": {"latency_s": list(LATENCY_PROFILE),
                         "loglik": per_tenth.sum(axis=1).tolist()},
             "held_out_standstill": longest_standstill(log, fit, rec_with, rec_without),
-            "with": parts(rec_with, lat), "without": {
+            "with": parts(rec_with), "without": {
                 "values": v, "loglik": none["loglik"], "heldout": none["heldout"],
                 "median_error_m": r.median_error_m, "mean_nis": r.mean_nis,
-                "cross_terms": none["cross_terms"]["terms"], **parts(rec_without, 0.0)}}
+                "cross_terms": none["cross_terms"]["terms"], **parts(rec_without)}}
 
 
 def wrong_noise(fit: dict) -> dict:
@@ -455,16 +455,15 @@ def innovation_shape(fit: dict) -> dict:
     tenth of the log, and the mean NIS (with counts) per bin of measured range, in the fitted
     part and in the held-out part: could a range-dependent sensor noise, fitted on the first
     part, put the held-out mean in its band?"""
-    lat = fit.get("latency_s", 0.0)
-    log = with_latency(load_robot(DATA, fit["robot"]), lat)
-    rec = innovations(log, fit["values"], fit["step_s"])
+    log = load_robot(DATA, fit["robot"])
+    rec = innovations(log, fit["values"], fit["step_s"], latency=fit.get("latency_s", 0.0))
     t0, t1 = log.odometry[0, 0], log.odometry[-1, 0]
     tenth = np.minimum(((rec[:, 0] - t0) / (t1 - t0) * 10).astype(int), 9)
-    # each accepted update's measured range, by its (time, landmark) in the (shifted) log
+    # each accepted update's measured range, by its (recorded stamp, landmark) in the log
     ranges = {(t, j): r for t, j, r in zip(log.meas_time.tolist(), log.meas_landmark.tolist(),
                                            log.meas_range.tolist())}
-    r = np.array([ranges[(t, int(j))] for t, j in zip(rec[:, 0].tolist(), rec[:, 3].tolist())])
-    held = rec[:, 0] + lat >= fit["fit_until"]  # by the recorded stamps, as the fit
+    r = np.array([ranges[(t, int(j))] for t, j in zip(rec[:, 4].tolist(), rec[:, 3].tolist())])
+    held = rec[:, 4] >= fit["fit_until"]  # by the recorded stamps, as the fit cuts it
     by_range = {}
     for part, m in (("fitted", ~held), ("held_out", held)):
         rows = []

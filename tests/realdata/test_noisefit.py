@@ -101,8 +101,9 @@ def test_nis_band_is_the_chi_square_quantiles_of_the_mean():
 
 def test_innovation_record_matches_the_replays_nis(synthetic):
     rec = innovations(synthetic, TRUE, STEP)
-    assert rec.shape[1] == 4 and len(rec) > 1000
+    assert rec.shape[1] == 5 and len(rec) > 1000
     assert np.all(np.diff(rec[:, 0]) >= 0)
+    np.testing.assert_array_equal(rec[:, 4], rec[:, 0])  # no latency: recorded = placed
     assert np.isfinite(loglik_terms(rec)).all()
     # The replay's own NIS sum over the same run.
     N = 15
@@ -188,7 +189,12 @@ def test_the_innovations_with_a_latency_are_those_of_the_shifted_log(synthetic):
     t0 = synthetic.odometry[0, 0]
     assert np.any(shifted.meas_time < t0)
     b = innovations(_with(shifted, meas_time=np.maximum(shifted.meas_time, t0)), TRUE, STEP)
-    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a[:, :4], b[:, :4])
+    # the last column: each update's recorded stamp (the placed time plus the latency, but
+    # for the sightings placed at the first stamp)
+    moved = a[:, 0] > t0
+    np.testing.assert_allclose(a[moved, 4], a[moved, 0] + 0.13, rtol=0, atol=1e-9)
+    assert np.all(a[~moved, 4] <= t0 + 0.13) and np.all(np.isin(a[:, 4], synthetic.meas_time))
     assert len(innovations(shifted, TRUE, STEP)) < len(a)
     assert not np.array_equal(a, innovations(synthetic, TRUE, STEP))
 
@@ -341,7 +347,7 @@ def test_mrclam_sightings_lag_the_odometry(mrclam_fits, mrclam_fits_without_late
         rec = innovations(log, f.values, f.step_s, latency=f.latency)
         k = np.searchsorted(log.odometry[:, 0], rec[:, 0], side="right") - 1
         moving = (np.abs(log.odometry[k, 1]) >= 0.01) | (np.abs(log.odometry[k, 2]) >= 0.01)
-        return loglik_terms(rec[(rec[:, 0] >= f.fit_until) & moving]).sum()
+        return loglik_terms(rec[(rec[:, 4] >= f.fit_until) & moving]).sum()
 
     assert held_out_moving(fit) > held_out_moving(none)
     if robot != 3:
@@ -595,17 +601,23 @@ def test_a_jittered_log_has_irregular_stamps_and_the_same_noise_model():
             simulated.simulate_log(np.random.default_rng(5), seconds=60.0, jitter=bad)
 
 
-def test_the_fitted_and_held_out_parts_share_no_update_and_miss_none():
-    """Both parts are cut by the sightings' recorded stamps: with a latency, the updates of the
-    fitted part (``innovations(..., until)``) and of the held-out check add up to the whole
-    log's (cut by the shifted times, the sightings recorded in the latency's width after the
-    split fell in neither)."""
-    lat = 0.23
+@pytest.mark.parametrize("lat", [0.0, 0.23])
+def test_the_fitted_and_held_out_parts_share_no_update_and_miss_none(lat):
+    """Both parts are cut by the sightings' recorded stamps, and the fitted part replays the
+    odometry past its last sighting: the updates of the fitted part (``innovations(...,
+    until)``) and of the held-out check add up to the whole log's.  (Cut by the shifted
+    times, the sightings recorded within the latency after the split fell in neither; with
+    the fitted part's odometry ending at the last stamp before the split, so did those taken
+    after that stamp.)"""
     log = simulated.simulate_log(np.random.default_rng(7), seconds=200.0, jitter=0.3,
-                                 latency=lat)
-    # a split just after a batch of sightings was taken and before it is recorded
-    split = float(log.meas_time[len(log.meas_time) // 2]) - 0.1
-    assert np.any((log.meas_time >= split) & (log.meas_time < split + lat))
+                                 latency=lat, between_stamps=True)
+    mid = float(log.meas_time[len(log.meas_time) // 2])
+    if lat:  # a split just after a batch of sightings was taken and before it is recorded
+        split = mid - 0.1
+        assert np.any((log.meas_time >= split) & (log.meas_time < split + lat))
+    else:  # a split just after a batch, which lies between two odometry stamps
+        split = mid + 0.001
+        assert not np.any((log.odometry[:, 0] > mid) & (log.odometry[:, 0] < split))
     whole = innovations(log, TRUE, STEP, None, latency=lat)
     fitted = innovations(log, TRUE, STEP, split, latency=lat)
     held = heldout_check(log, TRUE, STEP, split, latency=lat)
@@ -632,3 +644,22 @@ def test_the_fit_objective_is_continuous_in_the_latency():
     # and the whole log's (fit on everything) likewise, at both ends
     ends = [innovations(log, TRUE, STEP, None, latency=x) for x in (-0.3, -0.1, 0.1, 0.3)]
     assert len({len(r) for r in ends}) == 1
+
+
+def test_a_pose_within_a_step_has_the_models_share_of_its_variance():
+    """A sighting taken at share f of a step sees the robot off the commanded motion by f of
+    the step's variance (the fit's model), not f^2 (on the line between the rows alone)."""
+    rng = np.random.default_rng(0)
+    n, f, sd = 20000, 0.3, (0.02, 0.01)
+    prev = np.array([1.0, 2.0, 0.4])
+    step = np.array([0.1, 0.05])  # commanded translation and rotation
+    dev = np.empty((n, 2))
+    for i in range(n):
+        e = rng.normal(0.0, sd)
+        pose = prev + np.array([(step[0] + e[0]) * math.cos(prev[2]),
+                                (step[0] + e[0]) * math.sin(prev[2]), step[1] + e[1]])
+        seen = simulated.pose_within_step(prev, pose, f, sd, rng.normal(0.0, 1.0, 2))
+        along = (seen[:2] - prev[:2]) @ [math.cos(prev[2]), math.sin(prev[2])]
+        dev[i] = along - f * step[0], seen[2] - prev[2] - f * step[1]
+    assert np.all(np.abs(dev.mean(axis=0)) < 4 * np.array(sd) / math.sqrt(n)), dev.mean(axis=0)
+    np.testing.assert_allclose(dev.var(axis=0) / (f * np.square(sd)), 1.0, atol=0.05)

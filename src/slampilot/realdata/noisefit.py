@@ -177,10 +177,11 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
 
     Returns
     -------
-    (R, 4) float64
+    (R, 5) float64
         Per accepted update: time (the sighting's, on the odometry's clock: its recorded
         stamp less ``latency``, within the odometry's span), NIS, ``log det S``, landmark
-        index.
+        index, and the sighting's recorded stamp (by which the fitted part, its segments and
+        the held-out part are cut).
 
     Raises
     ------
@@ -197,15 +198,16 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     # odometry's first stamp, the part's end, the log's end), and the likelihood would jump
     # there by a whole term: a fit of the latency would stop beside the jump, and a finite
     # difference of the latency would turn it into a spike of its curvature.
-    keep = (recorded >= t_first) & (recorded < (t_last if until is None else until))
+    keep = (recorded >= t_first) & (recorded < (t_last if until is None else min(until, t_last)))
     # A chosen sighting that the latency moves outside the odometry's span is placed at its
     # end (the robot where the odometry first or last places it), so that each term is
     # continuous in the latency.
     mt = np.clip(log.meas_time[keep], t_first, np.nextafter(t_last, -np.inf))
     mj, mr, mb = log.meas_landmark[keep], log.meas_range[keep], log.meas_bearing[keep]
     if until is not None:
-        # The odometry up to the first stamp after the part's last (shifted) sighting: every
-        # chosen sighting lies inside it, and nothing after is replayed.
+        # The odometry up to the first stamp after ``end``, which no chosen sighting's shifted
+        # time reaches: every one lies inside it (the row before that stamp is in force until
+        # it), and little after is replayed.
         end = until - min(latency, 0.0)  # a negative latency moves sightings later
         k = int(np.searchsorted(odo[:, 0], end, side="right"))
         odo = odo[:max(k + 1, 2)]
@@ -216,7 +218,7 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     lm_of_slot = np.full(N, -1, dtype=np.int64)
     coef = np.array([values["trans"], values["rot"], values["trans_from_rot"],
                      values["rot_from_trans"], 0.0, 0.0])
-    rec = np.empty((len(mt), 4))
+    rec = np.empty((len(mt), 5))
     with np.errstate(all="ignore"):
         counts, _ = replay_loop(
             np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
@@ -226,6 +228,7 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
             float(values["range_std"]) ** 2, float(values["bearing_std"]) ** 2, np.inf, 0.0, 0.0,
             np.zeros((len(odo), 3)), kind == "inekf", float(step), rec)
     rec = rec[:counts[1]]
+    rec[:, 4] = recorded[keep][rec[:, 4].astype(np.int64)]
     if not np.isfinite(rec).all() or not np.isfinite(mu).all():
         raise FloatingPointError("the filter's innovations are not finite")
     return rec
@@ -302,9 +305,9 @@ class _Objective:
         except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
             out = None
         else:
-            # Segments by the recorded stamps (the record's times plus the latency), so that a
-            # latency that moves does not carry sightings across the segments' edges.
-            seg = np.clip(np.searchsorted(self.edges, rec[:, 0] + latency, side="right") - 1,
+            # Segments by the recorded stamps, so that a latency that moves does not carry
+            # sightings across the segments' edges.
+            seg = np.clip(np.searchsorted(self.edges, rec[:, 4], side="right") - 1,
                           0, len(self.edges) - 2)
             out = np.bincount(seg, weights=loglik_terms(rec), minlength=len(self.edges) - 1)
         if len(self._cache) >= _CACHE_SIZE:
@@ -511,7 +514,7 @@ def heldout_check(log: RobotLog, values: dict, step: float, split: float,
     :func:`innovations` cuts the fitted part: the two parts share no update and miss none):
     ``updates``, ``mean_nis``, 95% ``band``, ``inside``, ``loglik``."""
     rec = innovations(log, values, step, None, kind, latency)
-    held = rec[rec[:, 0] + latency >= split]
+    held = rec[rec[:, 4] >= split]
     n = len(held)
     if n == 0:
         return {"updates": 0, "mean_nis": None, "band": None, "inside": None, "loglik": None}

@@ -90,9 +90,9 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
         ``noise_step`` step at the same speed times ``dt / noise_step`` and the accumulated
         variance no longer depends on how finely the log is cut (see
         :mod:`slampilot.realdata.noisefit`).
-    innovations : (R, 4) float64, optional
+    innovations : (R, 5) float64, optional
         Out: one row per accepted update, up to R of them: time, NIS, ``log det S`` of the
-        innovation covariance, landmark index.
+        innovation covariance, landmark index, and the measurement's index in ``m_t``.
 
     Returns
     -------
@@ -150,6 +150,7 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
                     innovations[row, 1] = nis
                     innovations[row, 2] = logdet
                     innovations[row, 3] = m_j[im]
+                    innovations[row, 4] = im
                 counts[1] += 1
                 nis_sum += nis
             im += 1

@@ -21,6 +21,20 @@ DEFAULT_NOISE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_tran
                  "range_std": 0.05, "bearing_std": 0.02}
 
 
+def pose_within_step(prev: np.ndarray, pose: np.ndarray, share: float, sd, z) -> np.ndarray:
+    """Where the robot is at ``share`` (0 to 1) of a step from ``prev`` to ``pose``, given both.
+
+    On the line between them plus a Brownian bridge's deviation, ``sqrt(share (1 - share))``
+    times the step's translation and rotation noise ``sd`` (std) times the standard normal
+    ``z`` (2,), the translation along ``prev``'s heading: the deviation from the commanded
+    motion then has ``share`` of the step's variance, as the fit's model gives a piece of a
+    step (on the line alone it would have ``share^2``).
+    """
+    bt, br = np.asarray(z, dtype=float) * math.sqrt(share * (1.0 - share)) * np.asarray(sd)
+    return prev + share * (pose - prev) + np.array([bt * math.cos(prev[2]),
+                                                    bt * math.sin(prev[2]), br])
+
+
 def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict | None = None,
                  step: float = 0.2, dt: float = 0.05, every: int = 10, robot: int = 1,
                  latency: float = 0.0, n_landmarks: int = 15,
@@ -46,8 +60,14 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         robot's do and a latency's shift crosses them at irregular points; in [0, 1).
     between_stamps : bool
         Each batch of sightings is taken at a uniform random moment of the odometry period
-        before its row (the robot then on the straight line between the two rows' true poses)
-        rather than at the row's stamp, as a camera on its own clock.  Taken at the stamps
+        before its row (the first batch: at the first stamp), rather than at the row's
+        stamp, as a camera on its own clock.  The
+        robot is then where the motion model puts it within a step: at the share ``f`` of
+        the period, on the line between the two rows' true poses plus a Brownian bridge's
+        noise (variance ``f (1 - f)`` of the step's), so that its deviation from the
+        commanded motion has the ``f`` of the step's variance that the fit's model
+        gives it (on the line alone it would have ``f^2``, and the fit would find the
+        motion noise too small).  Taken at the stamps
         (the default), every sighting lies on an odometry stamp at the true latency, and the
         fit's likelihood has a kink there that real logs do not have.
 
@@ -74,6 +94,7 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
     odo = np.empty((n, 3))
     odo[:, 0] = t
     pose = prev = np.zeros(3)
+    prev_sd = (0.0, 0.0)  # the last step's translation and rotation noise (std)
     mt, mj, mr, mb = [], [], [], []
     v = w = 0.0
     for k in range(n):
@@ -88,7 +109,8 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
             seen, taken = pose, t[k]
             if between_stamps and k > 0:
                 back = moments.uniform()  # this share of the period before row k
-                seen, taken = pose - back * (pose - prev), t[k] - back * periods[k - 1]
+                seen = pose_within_step(prev, pose, 1.0 - back, prev_sd, moments.normal(0, 1, 2))
+                taken = t[k] - back * periods[k - 1]
             d = lms - seen[:2]
             r = np.hypot(d[:, 0], d[:, 1])
             b = np.arctan2(d[:, 1], d[:, 0]) - seen[2]
@@ -104,6 +126,7 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         sr = (noise["rot"] * abs(drt) + noise["rot_from_trans"] * abs(dtr)) * scale
         dtr += rng.normal(0, st)
         drt += rng.normal(0, sr)
+        prev_sd = (st, sr)
         prev, pose = pose, np.array([pose[0] + dtr * math.cos(pose[2]),
                                      pose[1] + dtr * math.sin(pose[2]), pose[2] + drt])
     return RobotLog(robot=robot, odometry=odo, meas_time=np.array(mt),
