@@ -476,7 +476,8 @@ class NoiseFit:
                 "loglik_gain": self.loglik_gain, "updates": self.updates,
                 "cross_terms": dict(self.cross_terms), "heldout": dict(self.heldout),
                 "geometry": dict(self.geometry), "bootstrap": self.bootstrap,
-                "interval": self.interval, "segments": self.segments, "evaluations": self.evaluations,
+                "interval": self.interval, "segments": self.segments,
+                "evaluations": self.evaluations,
                 "runtime_s": self.runtime_s, "latency_s": self.latency,
                 "latency_interval": (None if self.latency_interval is None
                                      else [float(x) for x in self.latency_interval]),

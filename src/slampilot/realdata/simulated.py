@@ -60,16 +60,14 @@ def simulate_log(rng: np.random.Generator, seconds: float = 900.0, noise: dict |
         robot's do and a latency's shift crosses them at irregular points; in [0, 1).
     between_stamps : bool
         Each batch of sightings is taken at a uniform random moment of the odometry period
-        before its row (the first batch: at the first stamp), rather than at the row's
-        stamp, as a camera on its own clock.  The
-        robot is then where the motion model puts it within a step: at the share ``f`` of
-        the period, on the line between the two rows' true poses plus a Brownian bridge's
-        noise (variance ``f (1 - f)`` of the step's), so that its deviation from the
-        commanded motion has the ``f`` of the step's variance that the fit's model
-        gives it (on the line alone it would have ``f^2``, and the fit would find the
-        motion noise too small).  Taken at the stamps
-        (the default), every sighting lies on an odometry stamp at the true latency, and the
-        fit's likelihood has a kink there that real logs do not have.
+        before its row (the first batch: at the first stamp), rather than at the row's stamp,
+        as a camera on its own clock.  The robot is then where the motion model puts it
+        within a step (:func:`pose_within_step`): at share ``f`` of the period, on the line
+        between the two rows' true poses plus a Brownian bridge's deviation, so that it is off
+        the commanded motion by ``f`` of the step's variance, as in the fit's model (on the
+        line alone: ``f^2``, and the fit would find the motion noise too small).  Taken at the
+        stamps (the default), every sighting lies on an odometry stamp at the true latency,
+        and the fit's likelihood has a kink there that real logs do not have.
 
     Returns
     -------
