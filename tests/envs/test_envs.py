@@ -94,9 +94,9 @@ def test_later_resets_run_the_next_episodes_of_the_seed():
     env.reset(seed=3)
     first = env.batch.scenarios.landmarks.copy()
     _, info = env.reset()
-    assert info == {"episode": 1, "landmarks": 10}
+    assert info == {"episode_index": 1, "landmarks": 10}
     _, info = env.reset(seed=3)
-    assert info["episode"] == 0 and np.array_equal(env.batch.scenarios.landmarks, first)
+    assert info["episode_index"] == 0 and np.array_equal(env.batch.scenarios.landmarks, first)
 
 
 @pytest.mark.parametrize("cfg", [T2, T2_COUNTER, T2_OBSTACLES,
@@ -162,6 +162,51 @@ def test_bad_actions_and_arguments_are_one_line_errors():
     vec.reset(seed=0)
     with pytest.raises(SlampilotError, match="action indices"):
         vec.step(np.array([0, 160]))
+    cont = envs.LegContinuousEnv(Config())
+    cont.reset(seed=0)
+    for bad in (np.zeros(6), np.zeros(2), np.zeros((1, 3))):  # never reshaped into other legs
+        with pytest.raises(SlampilotError, match=r"shape \(3,\)"):
+            cont.step(bad)
+    for legs in (2.7, 0, True):
+        with pytest.raises(SlampilotError, match="whole number of legs"):
+            envs.LegEnv(Config(), legs=legs)
+        with pytest.raises(SlampilotError, match="whole number of legs"):
+            envs.LegVectorEnv(2, legs=legs)
+    # the config's seed range, which the counter-noise keys hold, for every sub-environment
+    top = 2**63 - 1
+    counter = Config().with_overrides(["noise.streams=counter"])
+    envs.LegEnv(counter).reset(seed=top)
+    for bad in (top + 1, 2**64, -1):
+        with pytest.raises(SlampilotError, match="seed"):
+            envs.LegEnv(counter).reset(seed=bad)
+    with pytest.raises(SlampilotError, match="seed"):
+        envs.LegVectorEnv(2, config=counter).reset(seed=top)
+    envs.LegVectorEnv(2, config=counter).reset(seed=top - 1)
+
+
+@pytest.mark.parametrize("vector", [True, False], ids=["vector", "single"])
+def test_gymnasium_episode_statistics_wrappers_run(vector):
+    # the wrappers write info["episode"] at an episode's end and refuse a key already there
+    from gymnasium.wrappers import RecordEpisodeStatistics
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics as VectorStatistics
+    if vector:
+        env = VectorStatistics(envs.LegVectorEnv(3, config=T2))
+        env.reset(seed=1)
+        returns = []
+        for _ in range(4):
+            _, reward, term, _, info = env.step(np.array([17, 80, 130]))
+            if "episode" in info:
+                returns.append(info["episode"]["r"][info["_episode"]])
+        assert len(returns) == 2 and all(len(r) == 3 for r in returns)
+    else:
+        env = RecordEpisodeStatistics(envs.LegEnv(T2))
+        env.reset(seed=1)
+        total = 0.0
+        for _ in range(2):
+            _, reward, term, _, info = env.step(17)
+            total += reward
+        assert term and info["episode"]["l"] == 2
+        assert info["episode"]["r"] == pytest.approx(total)
 
 
 @pytest.mark.parametrize("cfg", [T2, T2_COUNTER], ids=["tables", "counter"])
@@ -197,7 +242,7 @@ def test_vector_env_seeds_by_list_and_continues_without_one():
     b = vec.reset(seed=30)
     assert data_equivalence(a, b, exact=True)
     _, info = vec.reset()
-    assert info["episode"].tolist() == [1, 1]
+    assert info["episode_index"].tolist() == [1, 1]
 
 
 def test_docstring_examples():

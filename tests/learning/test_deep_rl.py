@@ -99,3 +99,23 @@ def test_train_then_evaluate_and_drive_through_the_command_line(tmp_path):
     r = subprocess.run(cmd + ["drive", "--controller", f"policy:{out}", "--legs", "2"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0 and "actions" in r.stdout, r.stderr
+
+
+@pytest.mark.parametrize("algo, continuous", [("ppo", False), ("dqn", False), ("sac", True)])
+def test_training_episodes_are_not_the_evaluation_trials(algo, continuous, monkeypatch):
+    # the sub-environments must start from TRAIN_SEED_BASE + 1000 s + j, whatever the
+    # learner's constructor does with its seed; evaluate draws its trials from seed s itself
+    seen = []
+    reset = LegVectorEnv.reset
+
+    def spy(self, *, seed=None, options=None):
+        seen.append(seed)
+        return reset(self, seed=seed, options=options)
+
+    monkeypatch.setattr(LegVectorEnv, "reset", spy)
+    cfg = Config().with_overrides(["seed=3"])
+    train_network(cfg, algo, continuous, legs=64, settings=TINY)
+    seeded = [s for s in seen if s is not None]
+    assert seeded, "the training never seeded its sub-environments"
+    base = deep_rl.TRAIN_SEED_BASE + 1000 * 3
+    assert [int(x) for x in seeded[0]] == list(range(base, base + TINY.envs))

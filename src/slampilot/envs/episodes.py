@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Config
+from ..config import MAX_SEED, Config
 from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
 from ..models.features import features
@@ -74,10 +74,23 @@ def check_counts(landmarks, cfg: Config) -> tuple[int, ...]:
     return counts
 
 
-def check_env_seed(seed) -> int:
-    """A sub-environment's seed: an integer >= 0."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise SlampilotError(f"seed: expected an integer >= 0, got {seed!r}")
+def episode_legs(legs, cfg: Config) -> int:
+    """``T``, legs per episode: ``legs``, a whole number >= 1 (default ``psdp.horizon``)."""
+    if legs is None:
+        return int(cfg.psdp.horizon)
+    if isinstance(legs, bool) or not isinstance(legs, (int, np.integer)) or legs < 1:
+        raise SlampilotError(f"legs: expected a whole number of legs >= 1, got {legs!r}")
+    return int(legs)
+
+
+def check_env_seed(seed, count: int = 1) -> int:
+    """A sub-environment's seed: an integer in [0, MAX_SEED] (the config's range, which the
+    counter-noise keys hold), and ``seed + count - 1`` too when ``count`` sub-environments are
+    seeded from it."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0 \
+            or seed > MAX_SEED - (count - 1):
+        raise SlampilotError(f"seed: expected an integer in [0, {MAX_SEED - (count - 1)}], "
+                             f"got {seed!r}")
     return int(seed)
 
 

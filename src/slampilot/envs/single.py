@@ -16,8 +16,8 @@ from gymnasium import spaces
 
 from ..config import Config, load_config
 from ..errors import SlampilotError
-from .episodes import (EpisodeBatch, check_counts, check_env_seed, observation_size,
-                       spline_bounds)
+from .episodes import (EpisodeBatch, check_counts, check_env_seed, episode_legs,
+                       observation_size, spline_bounds)
 
 
 def resolve_config(config) -> Config:
@@ -85,7 +85,9 @@ class LegEnv(gym.Env):
     -----
     Observation: SPEC's features of the next ``k = config.lookahead`` waypoints from the
     estimated pose, ``(range, cos bearing, sin bearing)`` each, float32.  Reward: the config's
-    leg reward (``mdp.reward``'s decrease, less ``mdp.failure_penalty`` for a failed leg).  An
+    leg reward (``mdp.reward``'s decrease, less ``mdp.failure_penalty`` for a failed leg,
+    ``obstacles.collision_penalty`` for a collision and ``obstacles.corridor_penalty`` for a
+    corridor exit: the reward ``evaluate`` judges the same leg by).  An
     episode ends (``terminated``) after ``T`` legs.  ``info`` after a step holds the judging
     metrics after the leg (:data:`~slampilot.envs.episodes.METRICS`: pose and map uncertainty,
     map error, true pose error, NEES; ``map_nees`` is NaN while no landmark is seen) and the
@@ -114,7 +116,7 @@ class LegEnv(gym.Env):
     def __init__(self, config=None, legs: int | None = None, landmarks=None,
                  remaining_in_obs: bool | None = None, threads: int | None = None):
         cfg = resolve_config(config)
-        T = cfg.psdp.horizon if legs is None else int(legs)
+        T = episode_legs(legs, cfg)
         remaining = T > 1 if remaining_in_obs is None else bool(remaining_in_obs)
         self.config = cfg
         self.batch = EpisodeBatch(cfg, T, check_counts(landmarks, cfg), remaining, threads)
@@ -130,19 +132,24 @@ class LegEnv(gym.Env):
         return self.batch.legs
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            seed = check_env_seed(seed)  # before Gymnasium's own seeding, which raises its own
         super().reset(seed=seed)
         if seed is not None:
-            self._seed, self._episode = check_env_seed(seed), 0
+            self._seed, self._episode = seed, 0
         elif self._seed is None:
             self._seed, self._episode = int(self.np_random.integers(0, 2**62)), 0
         episode = self._episode
         self.batch.begin([self._seed], [episode])
         self._episode += 1
-        info = {"episode": episode, "landmarks": int(self.batch.landmark_count[0])}
+        info = {"episode_index": episode, "landmarks": int(self.batch.landmark_count[0])}
         return self.batch.observation()[0], info
 
     def step(self, action):
         if self.continuous:
+            if np.shape(action) != (3,):
+                raise SlampilotError(f"action: expected spline parameters (m0, delta, m1) of "
+                                     f"shape (3,), got shape {np.shape(action)}")
             res = self.batch.step(spline_params=to_spline_params(action, self.action_space))
         else:
             if not self.action_space.contains(action):

@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..errors import SlampilotError
-from .episodes import EpisodeBatch, check_counts, check_env_seed
+from .episodes import EpisodeBatch, check_counts, check_env_seed, episode_legs
 from .single import (continuous_action_space, observation_space, resolve_config,
                      to_spline_params)
 
@@ -61,7 +61,7 @@ class LegVectorEnv(VectorEnv):
                 or num_envs < 1:
             raise SlampilotError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         cfg = resolve_config(config)
-        T = cfg.psdp.horizon if legs is None else int(legs)
+        T = episode_legs(legs, cfg)
         remaining = T > 1 if remaining_in_obs is None else bool(remaining_in_obs)
         counts = check_counts(landmarks, cfg)
         if len(counts) != 1:
@@ -86,7 +86,7 @@ class LegVectorEnv(VectorEnv):
 
     def _begin(self) -> dict:
         self.batch.begin(self._seeds, self._episodes)
-        info = {"episode": self._episodes.copy(), "landmarks": self.batch.landmark_count.copy()}
+        info = {"episode_index": self._episodes.copy(), "landmarks": self.batch.landmark_count.copy()}
         self._episodes += 1
         return batched_info(info, self.num_envs)
 
@@ -97,7 +97,7 @@ class LegVectorEnv(VectorEnv):
             seeds = [check_env_seed(s) for s in seed]
             super().reset(seed=seeds[0])
         elif seed is not None:
-            first = check_env_seed(seed)
+            first = check_env_seed(seed, self.num_envs)
             seeds = [first + i for i in range(self.num_envs)]
             super().reset(seed=first)
         else:

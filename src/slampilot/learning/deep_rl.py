@@ -294,8 +294,10 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     torch.set_num_threads(s.torch_threads)
     vec = LegVectorEnv(s.envs, continuous=continuous, config=cfg)
     env = sb3_vec_env(vec)
-    env.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
     model = make_model(algo, env, s, cfg.seed)
+    # after the model: Stable-Baselines3's constructor seeds its env with the config's seed
+    # (``set_random_seed``), which would make sub-environment 0 drive evaluate's own trials
+    env.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
     marks = sorted(int(m) for m in snapshot_legs if 0 < int(m) < budget)
     snapshots: list[tuple[int, NetworkPolicy]] = []
     t0 = time.perf_counter()
