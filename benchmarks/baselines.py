@@ -125,12 +125,22 @@ def train_learners(cfg, learners, budget: int, trials: int, say, keep, runs: dic
         keep_policy(keep, T, name, tr.policy)
 
 
-def extend_horizon(path: Path, learners, say, keep: Path | None = None) -> None:
+def extend_horizon(path: Path, learners, say, keep: Path | None = None,
+                   replace: bool = False) -> None:
     """Add deep-RL ``learners`` to the saved results ``path``, at its budget and on its trials
-    (PSDP, hand and the oracle are not run again)."""
+    (PSDP, hand and the oracle are not run again); with ``replace``, train and judge them again
+    where they are saved already."""
     r = json.loads(path.read_text())
     T = r["horizon"]
     cfg = BASE.with_overrides([f"psdp.horizon={T}"])
+    again = []
+    if replace:
+        again = [label(a, c) for a, c in learners if label(a, c) in r["final"]]
+        for name in again:
+            for key in ("final", "curves", "wall_s"):
+                r[key].pop(name, None)
+        if again:
+            r.setdefault("replacements", []).append(again)
     new = [(a, c) for a, c in learners if label(a, c) not in r["final"]]
     finals: dict = {}
     train_learners(cfg, new, r["budget_legs"], r["trials"], say, keep, r["curves"], finals,
@@ -138,7 +148,10 @@ def extend_horizon(path: Path, learners, say, keep: Path | None = None) -> None:
     r["final"].update(judge(cfg, finals, r["trials"], T, single=True))
     r["learners"] = [label(a, c) for a, c in LEARNERS
                      if label(a, c) in r["learners"] or (a, c) in new]
-    r.setdefault("extensions", []).append([label(a, c) for a, c in new])
+    added = [label(a, c) for a, c in new if label(a, c) not in again]
+    if added:
+        r.setdefault("extensions", []).append(added)
+    r["seeded_apart"] = sorted(set(r.get("seeded_apart", [])) | {label(a, c) for a, c in new})
     write_results(path, r)
     say(f"extended {path}")
 
@@ -174,6 +187,7 @@ def run_horizon(T: int, scale: float, trials: int, say, keep: Path | None = None
                        trials, T, single=True)
     return {"horizon": T, "scale": scale, "budget_legs": budget, "trials": trials,
             "learners": [label(a, c) for a, c in learners],
+            "seeded_apart": [label(a, c) for a, c in learners],
             "settings": {k: (list(v) if isinstance(v, tuple) else v)
                          for k, v in SETTINGS.__dict__.items()},
             "curves": runs, "wall_s": walls, "final": finals_res,
@@ -340,6 +354,8 @@ def write_doc(results: list[dict]) -> None:
                        if subset != [label(a, c) for a, c in LEARNERS] else "") + suffix)
         cmds += [f"python benchmarks/baselines.py --horizon {r['horizon']} --extend "
                  f"--learners {','.join(ext)}{suffix}" for ext in r.get("extensions", [])]
+        cmds += [f"python benchmarks/baselines.py --horizon {r['horizon']} --extend --replace "
+                 f"--learners {','.join(ext)}{suffix}" for ext in r.get("replacements", [])]
         if "psdp-regret-weighted" in r["final"]:
             cmds.append(f"python benchmarks/baselines.py --horizon {r['horizon']} "
                         f"--psdp-labels regret_weighted")
@@ -362,7 +378,30 @@ def write_doc(results: list[dict]) -> None:
                  f"{r['machine']['cpus']} cores, load {r['machine']['load_after']:.1f} at the "
                  f"end (the wall times are of a loaded machine; compare them with each other).",
                  ""]
+        body += seeding_note(r)
     DOC.write_text("\n".join(head + body + verdict(results) + reading(results)) + "\n")
+
+
+def seeding_note(r: dict) -> list[str]:
+    """Which deep-RL learners of ``r`` were trained before their sub-environments' seeds were
+    set apart from the evaluation's (then the learner's constructor reseeded sub-environment
+    ``j`` with ``seed + j``, so sub-environment 0 drove evaluate's own trials)."""
+    old = [n for n in r["curves"] if n != "psdp" and n in r["final"]
+           and n not in r.get("seeded_apart", [])]
+    if not old:
+        return []
+    cfg = BASE.with_overrides([f"psdp.horizon={r['horizon']}"])
+    counts = list(cfg.eval.landmarks)
+    per_count = split_trials(r["trials"], counts)[counts.index(cfg.world.landmarks)] \
+        if cfg.world.landmarks in counts else 0
+    episodes = r["budget_legs"] // (r["settings"]["envs"] * r["horizon"])
+    return [f"Trained before the deep-RL sub-environments' seeds were set apart from the "
+            f"evaluation's: {', '.join(old)}. Their learner's constructor reseeded "
+            f"sub-environment j with the config's seed + j, so sub-environment 0 of "
+            f"{r['settings']['envs']} drove `evaluate`'s own trials over "
+            f"{cfg.world.landmarks} landmarks: the {per_count} held-out trials of that count "
+            f"were {per_count} of its {episodes:,} training episodes (of "
+            f"{episodes * r['settings']['envs']:,} in all). Not run again.", ""]
 
 
 def reading(results: list[dict]) -> list[str]:
@@ -611,6 +650,9 @@ def main(argv=None) -> None:
     ap.add_argument("--extend", action="store_true",
                     help="add the --learners to the saved results of each --horizon (and "
                          "--suffix) instead of a new run")
+    ap.add_argument("--replace", action="store_true",
+                    help="with --extend: train and judge the --learners again where they are "
+                         "saved already")
     ap.add_argument("--psdp-labels", default=None, metavar="LABELS",
                     help="instead: add PSDP with psdp.labels=LABELS (e.g. regret_weighted) at "
                          "the largest budget to the saved results of each --horizon")
@@ -622,6 +664,8 @@ def main(argv=None) -> None:
             learners = [names[n] for n in args.learners.split(",")]
         except KeyError as e:
             ap.error(f"--learners: unknown learner {e.args[0]!r} (one of {', '.join(names)})")
+    if args.replace and not args.extend:
+        ap.error("--replace needs --extend")
     if not all(c.isalnum() or c in "_-" for c in args.suffix):
         ap.error("--suffix: letters, digits, '_' and '-' only")
 
@@ -636,7 +680,7 @@ def main(argv=None) -> None:
             path = RESULTS / f"baselines_T{T}{args.suffix}.json"
             if not path.is_file():
                 ap.error(f"--extend: no saved results {path.name}")
-            extend_horizon(path, learners, say, args.keep)
+            extend_horizon(path, learners, say, args.keep, args.replace)
     elif args.psdp_labels:
         for T in args.horizon or [1]:
             add_psdp_variant(T, args.psdp_labels, say, args.keep)
