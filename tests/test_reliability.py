@@ -715,3 +715,142 @@ def test_policy_export_names_its_own_flag(tmp_path, capsys, small_policy):
     header.write_bytes(small_policy.read_bytes())
     rc, _, err = run(capsys, "policy", "export", header, "--c", header)
     one_line_error(rc, err, "--c:", "is the policy")
+
+
+# -- 20: found by an audit of every command's bad input ---------------------------------------------
+
+@pytest.mark.parametrize("command", ["replay", "fit-noise"])
+def test_outputs_onto_any_file_of_the_data_folder_are_refused(tmp_path, capsys, command):
+    # not only the replayed robot's own files: the other robots' logs are the data set too
+    data = tmp_path / "data"
+    write_mrclam(data, robot=1)
+    write_mrclam(data, robot=2)
+    other = data / "Robot2_Odometry.dat"
+    before = _snapshot(*data.iterdir())
+    extra = ["--out", tmp_path / "n.toml"] if command == "fit-noise" else []
+    rc, _, err = run(capsys, command, "mrclam", data, "--robot", 1, *extra, "--json", other)
+    one_line_error(rc, err, "--json", "Robot2_Odometry.dat", "refusing to overwrite")
+    assert _snapshot(*data.iterdir()) == before
+
+
+def test_a_diverging_filter_stops_the_trials_on_its_leg():
+    # an EKF far from the truth can diverge within a leg; the next decision must not see it
+    from slampilot import HandController, LegSimulator, Scenarios, drive
+    from slampilot.errors import SlampilotError
+
+    cfg = Config()
+    sim = LegSimulator(cfg)
+    legs_run = []
+    real_run = sim.run
+
+    def run_and_break(state, scenarios, leg, *a, **k):
+        out = real_run(state, scenarios, leg, *a, **k)
+        legs_run.append(leg)
+        if leg == 1:
+            state.mu[2, 0] = np.nan
+        return out
+
+    sim.run = run_and_break
+    trials = Scenarios.sample(cfg, seed=0, count=4, legs=3)
+    with pytest.raises(SlampilotError, match="filter of trial 2 diverged on leg 2 of 3"):
+        drive(sim, HandController(), trials)
+    assert legs_run == [0, 1]
+
+
+@pytest.mark.parametrize("make", ["config file", "override", "checkpoint"])
+def test_deeply_nested_inputs_are_one_line_errors(tmp_path, capsys, make):
+    deep = "[" * 2000 + "]" * 2000
+    if make == "config file":
+        (tmp_path / "deep.toml").write_text(f"a = {deep}\n")
+        rc, _, err = run(capsys, "config", "show", tmp_path / "deep.toml")
+        one_line_error(rc, err, "deep.toml", "nested too deeply")
+    elif make == "override":
+        rc, _, err = run(capsys, "config", "show", "--set", f"actions.start_tangent={deep}")
+        one_line_error(rc, err, "start_tangent", "nested too deeply")
+    else:
+        ckpt = tmp_path / "p.policy.ckpt"
+        ckpt.mkdir()
+        (ckpt / "meta.json").write_text(deep)
+        rc, _, err = run(capsys, "train", *_sets(SMALL_SETS), "--out", tmp_path / "p.policy",
+                         "--workers", 1, "--resume", "--quiet")
+        one_line_error(rc, err, "meta.json", "nested too deeply")
+
+
+def test_outputs_ending_in_a_slash_are_refused(tmp_path, capsys):
+    rc, _, err = run(capsys, "drive", "--legs", 1, "--json", f"{tmp_path / 'new.json'}/")
+    one_line_error(rc, err, "--json", "names a folder")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv", [
+    ["drive", "--seed", 2**63],
+    ["explore", "--seed", 2**63, "--budget-m", 5, "--quiet"],
+])
+def test_seeds_beyond_the_config_range_are_refused(tmp_path, capsys, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = run(capsys, *argv)
+    one_line_error(rc, err, "seed", str(2**63 - 1))
+
+
+def test_fit_noise_seed_range_and_an_interval_without_replicates(tmp_path, capsys):
+    write_mrclam(tmp_path / "d")
+    common = ["fit-noise", "mrclam", tmp_path / "d", "--robot", 1, "--out", tmp_path / "n.toml"]
+    rc, _, err = run(capsys, *common, "--seed", 2**63)
+    one_line_error(rc, err, "--seed", "at most")
+    rc, _, err = run(capsys, *common, "--interval", "percentile", "--bootstrap", 0)
+    one_line_error(rc, err, "--bootstrap", "no percentile interval")
+    assert not (tmp_path / "n.toml").exists()
+
+
+def test_train_refuses_a_continuous_box_without_width_before_training(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3", reason="deep RL needs the optional extra rl")
+    rc, _, err = run(capsys, "train", "--out", tmp_path / "c.policy", "--algo", "ppo",
+                     "--continuous", "--legs", 128, "--quiet", "--set",
+                     "actions.start_tangent=[1.0]")
+    one_line_error(rc, err, "actions.start_tangent", "two different")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["train", "--algo", "ppo", "--legs", 10**12, "--out", "x.policy", "--quiet"],
+     ("--legs", "more than PSDP's largest run")),
+    (["train", "--algo", "ppo", "--envs", 10**8, "--legs", 10**9, "--out", "x.policy",
+      "--quiet"], ("memory limit",)),
+])
+def test_deep_rl_budgets_without_bound_are_refused(tmp_path, capsys, monkeypatch, argv,
+                                                   needles):
+    pytest.importorskip("stable_baselines3", reason="deep RL needs the optional extra rl")
+    monkeypatch.chdir(tmp_path)
+    rc, _, err = run(capsys, *argv)
+    one_line_error(rc, err, *needles)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def continuous_network_policy(tmp_path_factory) -> Path:
+    pytest.importorskip("stable_baselines3", reason="deep RL needs the optional extra rl")
+    from slampilot.learning.deep_rl import DeepRLSettings, train_network
+
+    tiny = DeepRLSettings(envs=16, net=(8,), ppo_steps=4, ppo_batch=32, ppo_epochs=1)
+    path = tmp_path_factory.mktemp("network") / "sac.policy"
+    train_network(Config(), "ppo", True, legs=64, settings=tiny).policy.save(path)
+    return path
+
+
+@pytest.mark.parametrize("argv, needles", [
+    (["bench", "--legs", 10, "--reference-legs", 2, "--quiet", "--policy"],
+     ("--policy", "network policy")),
+    (["explore", "--budget-m", 20, "--quiet", "--controller"], ("continuous",)),
+    (["explore", "--compare", "--worlds", 1, "--budget-m", 20, "--quiet", "--pairs"],
+     ("--pairs", "continuous")),
+])
+def test_network_policies_where_only_svm_or_discrete_ones_apply(tmp_path, capsys, monkeypatch,
+                                                                continuous_network_policy,
+                                                                argv, needles):
+    monkeypatch.chdir(tmp_path)
+    pol = continuous_network_policy
+    last = {"--policy": pol, "--controller": f"policy:{pol}",
+            "--pairs": f"frontier:hand,frontier:policy:{pol}"}[argv[-1]]
+    rc, _, err = run(capsys, *argv, last)
+    one_line_error(rc, err, *needles)
+    assert list(tmp_path.iterdir()) == []

@@ -401,6 +401,8 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw  # a bare word is a string: --set mdp.reward=logdet
+    except RecursionError:
+        raise ConfigError(f"override {key}: the value is nested too deeply") from None
     return key, value
 
 
@@ -489,6 +491,8 @@ def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -
                               f"byte {exc.start})") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"config: {p}: not valid TOML ({exc})") from None
+        except RecursionError:
+            raise ConfigError(f"config: {p}: nested too deeply to be a config") from None
     return config_from_dict(data, overrides)
 
 
@@ -499,6 +503,9 @@ MAX_ACTIONS = 10_000
 """The most spline actions (the product of the three ``actions`` lists)."""
 
 MAX_SEED = 2**63 - 1
+MAX_M1 = 10_000_000
+"""The most start states a PSDP step takes (``psdp.m1``); the deep-RL budgets are held to the
+legs PSDP would simulate with it."""
 
 
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
@@ -616,7 +623,7 @@ def validate(cfg: Config) -> None:
              "mdp.initial_pose_std", "three positive numbers", list(m.initial_pose_std))
     _list_in_range("mdp.initial_pose_std", m.initial_pose_std, 1e-6, 1e3, max_len=3)
     _in_range("psdp.horizon", p.horizon, 1, 100)
-    _in_range("psdp.m1", p.m1, 1, 10_000_000)
+    _in_range("psdp.m1", p.m1, 1, MAX_M1)
     _in_range("psdp.m2", p.m2, 1, 10_000)
     _in_range("psdp.chunk", p.chunk, 1, 100_000)
     _require(p.start_states in ("fresh", "hand_rollin"), "psdp.start_states",

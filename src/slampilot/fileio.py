@@ -384,7 +384,7 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
     ArgumentError
         Naming the output's parameter: it is an input (through links too), it is an existing
         folder or something else that is not a regular file (a device, a pipe), a component of
-        its path is not a folder, or two outputs are one file.
+        its path is not a folder, it ends in a slash, or two outputs are one file.
     """
     ins = {k: Path(v) for k, v in inputs.items() if v is not None}
     seen: dict[str, tuple[str, Path]] = {}
@@ -393,7 +393,10 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
             continue
         if isinstance(paths, (str, os.PathLike)):
             paths = [paths]
-        for out in map(Path, paths):
+        for text in paths:
+            if str(text).endswith(("/", os.sep)):  # Path() would drop the slash silently
+                raise ArgumentError(param, f"{text} names a folder, expected a file")
+            out = Path(text)
             for what, src in ins.items():
                 if same_file(out, src):
                     raise ArgumentError(param, f"{out} is {what} ({src}); refusing to "

@@ -29,7 +29,8 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "range_std": "--range-std", "bearing_std": "--bearing-std", "gate": "--gate",
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
          "reference_legs": "--reference-legs", "algo": "--algo", "budget_m": "--budget-m",
-         "pairs": "--pairs", "worlds": "--worlds", "c_header": "--c"}
+         "pairs": "--pairs", "worlds": "--worlds", "c_header": "--c",
+         "animate": "--animate"}
 FLAGS.update(fit_noise.FLAGS)
 
 
@@ -101,6 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         sys.stderr.write("slampilot: error: out of memory; make the run smaller (see "
                          "SLAMPILOT_MEMORY_LIMIT)\n")
+        return 1
+    except RecursionError:
+        # The last resort for an input nested deeper than a parser's recursion (a JSON or
+        # TOML file no check foresaw); the specific readers name their file.
+        sys.stderr.write("slampilot: error: an input is nested too deeply to be read\n")
         return 1
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import SlampilotError
+from ..errors import ArgumentError, SlampilotError
 from .common import (check_outputs, write_json)
 
 
@@ -18,8 +18,12 @@ def run(args) -> int:
     check_outputs({"json": args.json}, {"the policy": args.policy})
     policy = None
     if args.policy:
-        from ..learning import load_policy
+        from ..learning import Policy, load_policy
         policy = load_policy(args.policy)
+        if not isinstance(policy, Policy):  # bench times the SVM vote the engine's PSDP runs
+            raise ArgumentError("policy", f"{args.policy}: a network policy "
+                                          f"({policy.algo or 'deep RL'}); bench times the "
+                                          f"decisions of PSDP's SVM policies")
 
     def say(msg: str) -> None:
         if not args.quiet:

@@ -115,6 +115,18 @@ def check_outputs(outputs: dict, inputs: dict) -> None:
         figure_format(outputs["plot"])  # an unusable suffix fails before the work, not after
 
 
+def data_folder_files(folder) -> dict:
+    """Every file in a log's data folder (not only the robot's own: the other robots' logs are
+    the data set too), as inputs no output may overwrite; nothing when it is not a folder (its
+    loader says so)."""
+    from pathlib import Path
+
+    try:
+        return {f"{p.name} in the data folder": p for p in Path(folder).iterdir() if p.is_file()}
+    except OSError:
+        return {}
+
+
 def write_plot(path, plot) -> None:
     """Call ``plot()`` (which writes ``path``); an OS failure is a one-line error."""
     try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 
+from ..config import MAX_SEED
 from ..errors import SlampilotError
 from .common import (TqdmProgress, add_config_args, check_outputs, config_from_args,
                      world_inputs, write_json, write_plot)
@@ -80,8 +81,8 @@ def run(args) -> int:
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
                   {**inputs, **world_inputs(cfg)})
     seed = cfg.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise SlampilotError(f"--seed must be >= 0, got {seed}")
+    if not 0 <= seed <= MAX_SEED:
+        raise SlampilotError(f"--seed must be >= 0 and at most {MAX_SEED}, got {seed}")
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
         if args.compare:

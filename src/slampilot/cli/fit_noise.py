@@ -14,8 +14,9 @@ import datetime
 import sys
 from pathlib import Path
 
-from ..errors import SlampilotError
-from .common import TqdmProgress, add_dataset_command, positive_float
+from ..config import MAX_SEED
+from ..errors import ArgumentError, SlampilotError
+from .common import TqdmProgress, add_dataset_command, data_folder_files, positive_float
 
 FLAGS = {"step": "--step", "fit_fraction": "--fit-fraction", "segments": "--segments",
          "bootstrap": "--bootstrap", "cross_terms": "--cross-terms", "latency": "--latency",
@@ -91,7 +92,7 @@ def _add_format_parser(fit_sub, fmt) -> None:
     p.add_argument("--bootstrap", type=int, default=None,
                    help="bootstrap replicates (default 30 with a bootstrap --interval, else 0; "
                         "0: none)")
-    p.add_argument("--interval", choices=list(INTERVALS), default="log-normal",
+    p.add_argument("--interval", choices=list(INTERVALS), default=None,
                    help="the 95%% intervals: from bootstrap replicates, their standard "
                         "deviation in logarithms (log-normal, default) or their percentiles "
                         "(percentile, which needs about 100 replicates); or, without refits, "
@@ -201,6 +202,7 @@ def run(args) -> int:
     for r in robots:
         inputs.update({f"{k} of robot {r}": p
                        for k, p in FORMATS[fmt].input_files(args.dir, r).items()})
+    inputs.update(data_folder_files(args.dir))  # after the robots' own, which keep their names
     if Path(args.out).suffix.lower() != ".toml":
         raise SlampilotError(f"--out: {args.out}: the config fragment must be a .toml file")
     check_outputs({"out": args.out, "json": args.json, "plot": args.plot}, inputs)
@@ -210,8 +212,13 @@ def run(args) -> int:
     folder = check_folder(args.dir)
     if args.workers < 1:
         raise SlampilotError(f"--workers: must be >= 1, got {args.workers}")
-    if args.seed < 0:
-        raise SlampilotError(f"--seed: must be >= 0, got {args.seed}")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise SlampilotError(f"--seed: must be >= 0 and at most {MAX_SEED}, got {args.seed}")
+    if args.interval in ("log-normal", "percentile") and args.bootstrap == 0:
+        raise ArgumentError("bootstrap", f"0 replicates give no {args.interval} interval; "
+                                         f"give replicates, or --interval sandwich|hessian "
+                                         f"(no refits)")
+    args.interval = args.interval or "log-normal"
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     seeds = np.random.SeedSequence(args.seed).spawn(len(robots))
     options = {"step": args.step, "fit_fraction": args.fit_fraction, "segments": args.segments,

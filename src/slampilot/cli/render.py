@@ -315,6 +315,8 @@ def training_log(path) -> tuple[list[str], str | None]:
         return [], f"cannot read the training log ({describe_os_error(exc)})"
     except (UnicodeDecodeError, ValueError) as exc:
         return [], f"not a training log (not JSON: {str(exc).splitlines()[0]})"
+    except RecursionError:
+        return [], "not a training log (nested too deeply)"
     if not isinstance(log, dict) or not isinstance(log.get("steps"), dict):
         return [], "not a training log (no table of steps)"
     lines = training_log_lines(log)

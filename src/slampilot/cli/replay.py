@@ -8,7 +8,8 @@ import sys
 
 from ..errors import ArgumentError
 from .common import (add_config_args, add_dataset_command, check_outputs, config_from_args,
-                     nonnegative_float, positive_float, write_json, write_plot)
+                     data_folder_files, nonnegative_float, positive_float, write_json,
+                     write_plot)
 
 
 def add_parser(sub) -> None:
@@ -97,7 +98,8 @@ def run(args) -> int:
 
     fmt = FORMATS[args.replay_command]
     check_outputs({"json": args.json, "plot": args.plot},
-                  {**fmt.input_files(args.dir, args.robot), "the config": args.config})
+                  {**fmt.input_files(args.dir, args.robot), "the config": args.config,
+                   **data_folder_files(args.dir)})  # the robot's own files named first
     noise = _replay_noise(args)
     result = replay_log(
         fmt.load(args.dir, args.robot), motion=OdometryModel(*noise["motion"]),

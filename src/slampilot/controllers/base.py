@@ -19,6 +19,8 @@ class Controller:
     """
 
     name = "controller"
+    continuous = False
+    """Whether :meth:`choose` returns spline parameters rather than action indices."""
 
     def choose(self, sim: LegSimulator, state: BatchState, scenarios: Scenarios, leg: int,
                legs_total: int) -> np.ndarray:

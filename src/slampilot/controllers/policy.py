@@ -36,6 +36,11 @@ class PolicyController(Controller):
         self.name = name
         self.step = step
 
+    @property
+    def continuous(self) -> bool:
+        """Whether the policy chooses spline parameters (a continuous network policy)."""
+        return bool(getattr(self.policy, "continuous", False))
+
     def _inputs(self, state, scenarios, leg, legs_total):
         """The lookahead waypoints (B, k, 2) and the policy step of leg ``leg``."""
         wps = lookahead_waypoints(scenarios, state.scenario, leg, self.policy.lookahead)

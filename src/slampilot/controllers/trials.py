@@ -113,6 +113,7 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
         failures += out.failed
         reward += out.reward
         outcomes.append(out)
+        check_diverged(state, leg, legs, f"controller {controller.name}")
     m = state.metrics(scenarios, sim.cfg.world.size)
     # map_nees is undefined (NaN) for a filter that has seen no landmark: not a failure.
     check_finite({**{k: v for k, v in m.items() if k != "map_nees"}, "path_length_m": dist,
@@ -124,6 +125,24 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
                        pose_error_sq=m["pose_error_sq"], position_error_sq=m["position_error_sq"],
                        heading_error_sq=m["heading_error_sq"], pose_nees=m["pose_nees"],
                        map_nees=m["map_nees"], decision_s=decision_s, decisions=S * legs)
+
+
+def check_diverged(state: BatchState, leg: int, legs: int, what: str) -> None:
+    """Refuse to go on once a trial's estimate or true pose is no longer finite: an EKF whose
+    estimate has drifted far from the truth can diverge within a leg, and its next decision
+    (or the next leg) would only carry the NaN further.
+
+    Raises
+    ------
+    SlampilotError
+        Naming the first such trial and the leg.
+    """
+    ok = np.isfinite(state.mu[:, :3]).all(axis=1) & np.isfinite(state.true_pose).all(axis=1)
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
+        raise SlampilotError(f"numerical failure: {what}: the filter of trial {i} diverged on "
+                             f"leg {leg + 1} of {legs} (its pose is no longer finite); nothing "
+                             f"is reported")
 
 
 def check_finite(values: dict[str, np.ndarray], what: str) -> None:

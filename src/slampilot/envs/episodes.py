@@ -50,6 +50,11 @@ def spline_bounds(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     low, high : (3,) float64
     """
     a = cfg.actions
+    for key, vals in (("start_tangent", a.start_tangent), ("arrival_tangent", a.arrival_tangent)):
+        if min(vals) >= max(vals):  # a box with no width: nothing for a learner to choose
+            raise SlampilotError(f"actions.{key}: a continuous action chooses within the range "
+                                 f"of its values, which needs two different ones, got "
+                                 f"{list(vals)}")
     low = np.array([min(a.start_tangent), -np.pi, min(a.arrival_tangent)])
     high = np.array([max(a.start_tangent), np.pi, max(a.arrival_tangent)])
     return low, high

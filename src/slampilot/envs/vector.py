@@ -18,6 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..errors import SlampilotError
+from ..sim.scenarios import check_noise_memory
 from .episodes import EpisodeBatch, check_counts, check_env_seed, episode_legs
 from .single import (continuous_action_space, observation_space, resolve_config,
                      to_spline_params)
@@ -66,6 +67,8 @@ class LegVectorEnv(VectorEnv):
         counts = check_counts(landmarks, cfg)
         if len(counts) != 1:
             raise SlampilotError("landmarks: a vector environment takes one landmark count")
+        # The first reset's check, made before the spaces and seeds of num_envs are built
+        check_noise_memory(cfg, int(num_envs), T, counts[0])
         self.config = cfg
         self.render_mode = None
         self.continuous = bool(continuous)

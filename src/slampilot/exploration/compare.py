@@ -119,6 +119,10 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
         raise ArgumentError("pairs", "no (planner, controller) pair to compare")
     planners = {p: planner_from_name(p, cfg) for p, _ in pairs}
     controllers = {c: from_spec(c, cfg) for _, c in pairs}
+    for spec, ctl in controllers.items():
+        if ctl.continuous:  # before any world is explored (explore() refuses it too)
+            raise ArgumentError("pairs", f"{spec} chooses continuous spline parameters; "
+                                         f"exploration drives the action set's splines")
     label = {c: (names or {}).get(c, controller_label(c)) for c in controllers}
     keys = [pair_name(p, label[c]) for p, c in pairs]
     if len(set(keys)) != len(keys):

@@ -318,6 +318,11 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     """
     check_seed(seed)
     budget = check_budget(budget_m)
+    if controller.continuous:
+        # Screening and the leg cuts drive the action set's splines by index.
+        raise SlampilotError(f"explore: controller {controller.name} chooses continuous spline "
+                             f"parameters; exploration drives the action set's splines (a "
+                             f"discrete policy, hand, oracle or action:K)")
     W = cfg.world.size
     if (W / cfg.explore.cell) ** 2 > MAX_CELLS:
         raise SlampilotError(f"config: explore.cell {cfg.explore.cell:g} gives more than "

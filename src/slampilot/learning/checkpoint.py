@@ -101,6 +101,9 @@ class Checkpoint:
                 saved = config_from_dict(meta["config"])
             except (OSError, ValueError, KeyError, TypeError, SlampilotError) as exc:
                 raise SlampilotError(f"{meta_path}: not a usable checkpoint ({exc})") from None
+            except RecursionError:
+                raise SlampilotError(f"{meta_path}: not a usable checkpoint (nested too "
+                                     f"deeply)") from None
             if meta.get("format") != CHECKPOINT_FORMAT:
                 raise SlampilotError(f"{meta_path}: not a slampilot checkpoint")
             if saved != cfg:

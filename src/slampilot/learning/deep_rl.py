@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Config
+from ..config import MAX_M1, Config
 from ..errors import ArgumentError, SlampilotError
 from ..progress import ProgressCallback, report
 from .network_policy import NetworkPolicy
@@ -288,6 +288,11 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
 
     s = settings or DeepRLSettings()
     budget = psdp_legs(cfg) if legs is None else int(legs)
+    most = psdp_legs(cfg.replace(psdp={"m1": MAX_M1}))
+    if budget > most:
+        raise ArgumentError("legs", f"a budget of {budget:,} legs is more than PSDP's largest "
+                                    f"run for this config ({most:,} legs at psdp.m1 = "
+                                    f"{MAX_M1:,})")
     if budget < s.envs:
         raise ArgumentError("legs", f"a budget of {budget} legs is less than one step of "
                                     f"{s.envs} sub-environments")

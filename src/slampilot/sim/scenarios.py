@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Config
+from ..config import MAX_SEED, Config
 from ..errors import ArgumentError, ConfigError
 from ..models.geometry import wrap_angle
 from ..models.obstacles import WALL_STEP_FACTOR, read_obstacle_file, sample_discs
@@ -48,6 +48,8 @@ def check_seed(seed) -> None:
             raise ArgumentError("seed", f"must be an integer >= 0, got {seed!r}")
         if s < 0:
             raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
+        if s > MAX_SEED:  # the config's range, which the counter-noise keys hold
+            raise ArgumentError("seed", f"must be at most {MAX_SEED} (2**63 - 1), got {int(s)}")
 
 
 def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
