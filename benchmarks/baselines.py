@@ -146,8 +146,9 @@ def extend_horizon(path: Path, learners, say, keep: Path | None = None,
     train_learners(cfg, new, r["budget_legs"], r["trials"], say, keep, r["curves"], finals,
                    r["wall_s"])
     r["final"].update(judge(cfg, finals, r["trials"], T, single=True))
+    saved = r.get("learners", [label(a, c) for a, c in LEARNERS])  # older files: all of them
     r["learners"] = [label(a, c) for a, c in LEARNERS
-                     if label(a, c) in r["learners"] or (a, c) in new]
+                     if label(a, c) in saved or (a, c) in new]
     added = [label(a, c) for a, c in new if label(a, c) not in again]
     if added:
         r.setdefault("extensions", []).append(added)
