@@ -89,7 +89,8 @@ class LegVectorEnv(VectorEnv):
 
     def _begin(self) -> dict:
         self.batch.begin(self._seeds, self._episodes)
-        info = {"episode_index": self._episodes.copy(), "landmarks": self.batch.landmark_count.copy()}
+        info = {"episode_index": self._episodes.copy(),
+                "landmarks": self.batch.landmark_count.copy()}
         self._episodes += 1
         return batched_info(info, self.num_envs)
 
