@@ -14,7 +14,6 @@ import datetime
 import sys
 from pathlib import Path
 
-from ..config import MAX_SEED
 from ..errors import ArgumentError, SlampilotError
 from .common import TqdmProgress, add_dataset_command, data_folder_files, positive_float
 
@@ -192,6 +191,7 @@ def run(args) -> int:
     from ..realdata.datasets import FORMATS
     from ..realdata.fragment import config_fragment
     from ..realdata.log import check_folder
+    from ..sim.scenarios import check_seed
 
     fmt = args.fit_noise_command
 
@@ -212,8 +212,7 @@ def run(args) -> int:
     folder = check_folder(args.dir)
     if args.workers < 1:
         raise SlampilotError(f"--workers: must be >= 1, got {args.workers}")
-    if not 0 <= args.seed <= MAX_SEED:
-        raise SlampilotError(f"--seed: must be >= 0 and at most {MAX_SEED}, got {args.seed}")
+    check_seed(args.seed)  # the library's rule: an integer in the config's range
     if args.interval in ("log-normal", "percentile") and args.bootstrap == 0:
         raise ArgumentError("bootstrap", f"0 replicates give no {args.interval} interval; "
                                          f"give replicates, or --interval sandwich|hessian "

@@ -15,7 +15,7 @@ from ..evaluation.report import FractionBetter, MetricSummary, finite_or_none
 from ..evaluation.statistics import win_probability_if_consistent, wilson_interval
 from ..progress import ProgressCallback, report
 from ..sim.simulator import LegSimulator
-from .explore import Exploration, check_budget, explore
+from .explore import Exploration, check_budget, check_discrete, explore
 from .planners import planner_from_name
 
 METRICS = ("coverage", "coverage_per_metre", "coverage_half_budget", "landmarks_mapped",
@@ -120,9 +120,7 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     planners = {p: planner_from_name(p, cfg) for p, _ in pairs}
     controllers = {c: from_spec(c, cfg) for _, c in pairs}
     for spec, ctl in controllers.items():
-        if ctl.continuous:  # before any world is explored (explore() refuses it too)
-            raise ArgumentError("pairs", f"{spec} chooses continuous spline parameters; "
-                                         f"exploration drives the action set's splines")
+        check_discrete(ctl, spec)  # before any world is explored
     label = {c: (names or {}).get(c, controller_label(c)) for c in controllers}
     keys = [pair_name(p, label[c]) for p, c in pairs]
     if len(set(keys)) != len(keys):

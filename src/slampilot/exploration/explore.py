@@ -282,6 +282,24 @@ def _landmark_covs(state: BatchState) -> np.ndarray:
     return out
 
 
+def check_discrete(controller: Controller, spec: str | None = None) -> None:
+    """Refuse a controller that chooses continuous spline parameters: screening and the leg
+    cuts drive the action set's splines by index.
+
+    Raises
+    ------
+    SlampilotError
+        Or :class:`~slampilot.errors.ArgumentError` for ``pairs`` when ``spec`` (the
+        controller as a pair names it) is given.
+    """
+    if not controller.continuous:
+        return
+    what = f"explore: controller {controller.name}" if spec is None else spec
+    msg = (f"{what} chooses continuous spline parameters; exploration drives the action set's "
+           f"splines (a discrete policy, hand, oracle or action:K)")
+    raise SlampilotError(msg) if spec is None else ArgumentError("pairs", msg)
+
+
 def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: float, seed,
             record: bool = False, sim: LegSimulator | None = None,
             callback: ProgressCallback | None = None) -> Exploration:
@@ -318,11 +336,7 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
     """
     check_seed(seed)
     budget = check_budget(budget_m)
-    if controller.continuous:
-        # Screening and the leg cuts drive the action set's splines by index.
-        raise SlampilotError(f"explore: controller {controller.name} chooses continuous spline "
-                             f"parameters; exploration drives the action set's splines (a "
-                             f"discrete policy, hand, oracle or action:K)")
+    check_discrete(controller)
     W = cfg.world.size
     if (W / cfg.explore.cell) ** 2 > MAX_CELLS:
         raise SlampilotError(f"config: explore.cell {cfg.explore.cell:g} gives more than "
