@@ -119,3 +119,14 @@ def test_training_episodes_are_not_the_evaluation_trials(algo, continuous, monke
     assert seeded, "the training never seeded its sub-environments"
     base = deep_rl.TRAIN_SEED_BASE + 1000 * 3
     assert [int(x) for x in seeded[0]] == list(range(base, base + TINY.envs))
+
+
+@pytest.mark.parametrize("algo, continuous", [("ppo", False), ("sac", True)])
+def test_training_leaves_no_logger_folder_in_the_temporary_directory(algo, continuous, tmp_path,
+                                                             monkeypatch):
+    # Stable-Baselines3's default logger makes an empty SB3-<date> folder there on every run
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    train_network(Config(), algo, continuous, legs=64, settings=TINY)
+    # (torch may keep its own compile cache there, one folder reused by every run)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith("SB3-")] == []

@@ -283,6 +283,7 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
         raise ArgumentError("algo", "psdp trains with slampilot.learning.train")
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
 
     from ..envs.vector import LegVectorEnv
 
@@ -300,6 +301,9 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     vec = LegVectorEnv(s.envs, continuous=continuous, config=cfg)
     env = sb3_vec_env(vec)
     model = make_model(algo, env, s, cfg.seed)
+    # a logger with no outputs: Stable-Baselines3's default one makes an empty folder in the
+    # system's temporary directory for every run (``logger.configure`` with no folder)
+    model.set_logger(Logger(folder=None, output_formats=[]))
     # after the model: Stable-Baselines3's constructor seeds its env with the config's seed
     # (``set_random_seed``), which would make sub-environment 0 drive evaluate's own trials
     env.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
