@@ -130,3 +130,32 @@ def test_training_leaves_no_logger_folder_in_the_temporary_directory(algo, conti
     train_network(Config(), algo, continuous, legs=64, settings=TINY)
     # (torch may keep its own compile cache there, one folder reused by every run)
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith("SB3-")] == []
+
+
+def test_training_leaves_the_callers_global_random_states_alone():
+    # Stable-Baselines3 seeds random, numpy.random and torch from the model's seed and draws
+    # from them while it learns; the caller's own streams must come back as they were
+    import random
+
+    import torch
+
+    def draws():
+        return random.random(), float(np.random.random()), float(torch.rand(1))
+
+    def seeded():
+        random.seed(12345)
+        np.random.seed(12345)
+        torch.manual_seed(12345)
+
+    seeded()
+    expected = draws()
+    seeded()
+    train_network(Config().with_overrides(["seed=5"]), "dqn", False, legs=64, settings=TINY)
+    assert draws() == expected
+
+
+def test_more_sub_environments_than_a_runs_seed_block_are_refused():
+    # run s's sub-environment seeds must end below run s + 1's
+    wide = DeepRLSettings(envs=deep_rl.SEEDS_PER_RUN + 1)
+    with pytest.raises(ArgumentError, match="sub-environments: between 1 and 1000"):
+        train_network(Config(), "ppo", legs=10_000, settings=wide)

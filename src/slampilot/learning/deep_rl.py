@@ -18,7 +18,9 @@ PSDP.  Stable-Baselines3 and Gymnasium are the optional extra ``rl``, imported o
 
 from __future__ import annotations
 
+import random
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,7 +41,11 @@ CONTINUOUS_ALGOS = ("ppo", "sac")
 
 TRAIN_SEED_BASE = 1_000_000_000
 """Sub-environment ``j`` of a deep-RL run at config seed ``s`` is seeded
-``TRAIN_SEED_BASE + 1000 s + j``; evaluations draw from their own, smaller seeds."""
+``TRAIN_SEED_BASE + SEEDS_PER_RUN s + j``; evaluations draw from their own, smaller seeds."""
+
+SEEDS_PER_RUN = 1000
+"""The most sub-environments a run may have: run ``s``'s seeds end below run ``s + 1``'s, so
+two config seeds never train on the same episodes."""
 
 
 def require_rl() -> None:
@@ -230,6 +236,25 @@ def export_policy(model, algo: str, cfg: Config, vec, training: dict) -> Network
                          high=high, algo=algo, training=training)
 
 
+@contextmanager
+def kept_global_rngs():
+    """Restore Python's, NumPy's and torch's global random states on leaving.
+
+    Stable-Baselines3 seeds all three from the model's seed (``set_random_seed`` in the model's
+    constructor) and draws from them while it learns; a caller's own global streams must not
+    come back reseeded from a training (the library itself never draws from them).
+    """
+    import torch
+
+    py, np_state, th = random.getstate(), np.random.get_state(), torch.get_rng_state()
+    try:
+        yield
+    finally:
+        random.setstate(py)
+        np.random.set_state(np_state)
+        torch.set_rng_state(th)
+
+
 def make_model(algo: str, env, settings: DeepRLSettings, seed: int):
     """A Stable-Baselines3 model of ``algo`` on ``env``."""
     import torch
@@ -282,8 +307,6 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     if algo == "psdp":
         raise ArgumentError("algo", "psdp trains with slampilot.learning.train")
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.logger import Logger
 
     from ..envs.vector import LegVectorEnv
 
@@ -297,16 +320,29 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     if budget < s.envs:
         raise ArgumentError("legs", f"a budget of {budget} legs is less than one step of "
                                     f"{s.envs} sub-environments")
+    if not 1 <= s.envs <= SEEDS_PER_RUN:
+        raise ArgumentError("envs", f"{s.envs} sub-environments: between 1 and "
+                                    f"{SEEDS_PER_RUN} (each run's episodes are seeded in a "
+                                    f"block of {SEEDS_PER_RUN})")
     torch.set_num_threads(s.torch_threads)
     vec = LegVectorEnv(s.envs, continuous=continuous, config=cfg)
     env = sb3_vec_env(vec)
+    with kept_global_rngs():
+        return _train(cfg, algo, continuous, budget, s, vec, env, snapshot_legs, callback)
+
+
+def _train(cfg, algo, continuous, budget, s, vec, env, snapshot_legs, callback):
+    """:func:`train_network`'s training, its inputs checked and its environment built."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import Logger
+
     model = make_model(algo, env, s, cfg.seed)
     # a logger with no outputs: Stable-Baselines3's default one makes an empty folder in the
     # system's temporary directory for every run (``logger.configure`` with no folder)
     model.set_logger(Logger(folder=None, output_formats=[]))
     # after the model: Stable-Baselines3's constructor seeds its env with the config's seed
     # (``set_random_seed``), which would make sub-environment 0 drive evaluate's own trials
-    env.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
+    env.seed(TRAIN_SEED_BASE + SEEDS_PER_RUN * cfg.seed)
     marks = sorted(int(m) for m in snapshot_legs if 0 < int(m) < budget)
     snapshots: list[tuple[int, NetworkPolicy]] = []
     t0 = time.perf_counter()
