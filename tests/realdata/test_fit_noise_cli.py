@@ -200,6 +200,7 @@ def test_too_short_a_log_is_a_one_line_error(tmp_path, capsys):
 @pytest.mark.parametrize("extra, needle", [
     (("--robots", "2,3"), "must include --robot 1"),
     (("--robots", "1,x"), "--robots"),
+    (("--robots", "0,1"), "robot numbers start at 1"),
     (("--fit-fraction", "0.01"), "--fit-fraction"),
     (("--segments", "2"), "--segments"),
     (("--segments", "8", "--interval", "sandwich"), "--segments"),  # too few for it
@@ -274,6 +275,27 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
              if not ln.startswith("date")]
     assert strip == [ln for ln in (tmp_path / "w2.toml").read_text().splitlines()
                      if not ln.startswith("date")]
+
+
+@pytest.mark.slow
+def test_a_robots_fit_does_not_depend_on_the_robots_beside_it(tmp_path, capsys):
+    """Robot 2's bootstrap draws from its own child of the seed: alone, after robot 1 or before
+    it, its fit and its fragment are the same."""
+    data = tmp_path / "two"
+    write_log(data, simulate_log(seconds=400.0, seed=12), robot=1)
+    write_log(data, simulate_log(seconds=400.0, seed=13), robot=2)
+    fits = {}
+    for robots in ("2", "1,2", "2,1"):
+        rc, _, err = _run(capsys, "fit-noise", "mrclam", data, "--robot", "2", "--robots",
+                          robots, "--bootstrap", "3", "--segments", "20", "--out",
+                          tmp_path / f"r{robots}.toml", "--json", tmp_path / f"r{robots}.json",
+                          "--quiet")
+        assert rc == 0, err
+        fit = next(f for f in json.loads((tmp_path / f"r{robots}.json").read_text())["fits"]
+                   if f["robot"] == 2)
+        fit.pop("runtime_s")
+        fits[robots] = fit
+    assert fits["1,2"] == fits["2"] and fits["2,1"] == fits["2"]
 
 
 def test_workers_below_one_is_a_one_line_error(folder, tmp_path, capsys):

@@ -196,6 +196,8 @@ def run(args) -> int:
     fmt = args.fit_noise_command
 
     robots = [args.robot] if args.robots is None else _parse_robots(args.robots)
+    if min(robots) < 1:
+        raise SlampilotError(f"--robot/--robots: robot numbers start at 1, got {min(robots)}")
     if args.robot not in robots:
         raise SlampilotError(f"--robots: must include --robot {args.robot}, got {args.robots!r}")
     inputs = {}
@@ -219,7 +221,9 @@ def run(args) -> int:
                                          f"(no refits)")
     args.interval = args.interval or "log-normal"
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
-    seeds = np.random.SeedSequence(args.seed).spawn(len(robots))
+    # Robot r's bootstrap draws from child r - 1 of the seed, whichever robots are fitted beside
+    # it and in whatever order (the children that spawn() gives a list 1, 2, ..., in order).
+    seeds = [np.random.SeedSequence(args.seed, spawn_key=(r - 1,)) for r in robots]
     options = {"step": args.step, "fit_fraction": args.fit_fraction, "segments": args.segments,
                "bootstrap": args.bootstrap, "cross_terms": args.cross_terms,
                "kind": args.filter_kind, "latency": args.latency, "interval": args.interval}
