@@ -520,6 +520,28 @@ def test_malformed_training_log_is_ignored_with_a_warning(policy, capsys, log):
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("log", ["folder", "fifo", "[1]", '{"steps": [1]}',
+                                 '{"steps": {"1": [2]}}', '{"steps": {"1": {"svm_seconds": NaN, '
+                                 '"seconds": NaN}}}', "not json"])
+def test_reproduce_reads_a_malformed_training_log_as_no_timing(tmp_path, log):
+    # reproduce reads every OUT.log.json in its policies folder after the trainings: a stray
+    # one must not end the run with a traceback, a hang (a FIFO) or a NaN in its report
+    from slampilot.learning.training import read_training_log
+    from slampilot.reproduce import _logged_seconds, _svm_seconds
+
+    path = tmp_path / "p.policy.log.json"
+    if log == "folder":
+        path.mkdir()
+    elif log == "fifo":
+        os.mkfifo(path)
+    else:
+        path.write_text(log)
+    assert _svm_seconds(tmp_path) == 0.0
+    assert _logged_seconds(tmp_path / "p.policy") is None
+    # only the log with a table of steps reads as a log (its steps then give no timing)
+    assert (read_training_log(path)[0] is not None) == (log == '{"steps": {"1": [2]}}')
+
+
 def test_good_training_log_is_shown_without_warning(policy, capsys):
     path = policy.with_name(policy.name + ".log.json")
     path.write_text(json.dumps({"executor": "in-process", "steps": {

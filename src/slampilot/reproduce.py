@@ -78,12 +78,12 @@ def _train(cfg: Config, path: Path, label: str, workers, log: dict,
 def _logged_seconds(policy_path: Path) -> float | None:
     """The PSDP steps' seconds in a policy's training log (None without a readable one): what
     a reused policy's training took when it was made."""
-    from .learning.training import log_path
+    from .learning.training import log_path, read_training_log
 
+    log, _ = read_training_log(log_path(policy_path))
     try:
-        steps = json.loads(log_path(policy_path).read_text())["steps"]
-        return float(sum(float(v["seconds"]) for v in steps.values()))
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return float(sum(float(v["seconds"]) for v in log["steps"].values()))
+    except (ValueError, KeyError, TypeError):  # no log (None), or steps shaped otherwise
         return None
 
 
@@ -362,12 +362,14 @@ def _knowledge_table(ceiling: dict, fig3: dict) -> list[str]:
 
 def _svm_seconds(folder: Path) -> float:
     """Longest SVM fit of any step, from the training logs."""
+    from .learning.training import read_training_log
+
     best = 0.0
-    for log in folder.glob("*.log.json"):
+    for path in folder.glob("*.log.json"):
+        log, _ = read_training_log(path)
         try:
-            steps = json.loads(log.read_text()).get("steps", {})
-            best = max([best] + [float(s["svm_seconds"]) for s in steps.values()])
-        except (ValueError, KeyError, TypeError):
+            best = max([best] + [float(s["svm_seconds"]) for s in log["steps"].values()])
+        except (ValueError, KeyError, TypeError):  # no log (None), or steps shaped otherwise
             continue
     return best
 

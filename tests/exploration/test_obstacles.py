@@ -316,3 +316,22 @@ def test_a_world_from_an_obstacle_file_keeps_its_start_clear(tmp_path):
     again = Scenarios.sample(cfg, seed=3, count=30, legs=1)
     np.testing.assert_array_equal(sc.start, again.start)
     np.testing.assert_array_equal(sc.start_true, again.start_true)
+
+
+def test_a_wall_of_too_many_discs_is_refused_before_they_are_made(tmp_path):
+    # a 1.4 km wall 1 mm thick is 2.8 million discs: counted, not built (it took gigabytes)
+    import tracemalloc
+
+    from slampilot.errors import DataError
+    from slampilot.models.obstacles import MAX_OBSTACLES, read_obstacle_file
+
+    p = tmp_path / "wall.obstacles"
+    p.write_text("wall 0 0 1000 1000 0.001\n")
+    tracemalloc.start()
+    try:
+        with pytest.raises(DataError, match=f"more than {MAX_OBSTACLES} discs"):
+            read_obstacle_file(p, 1000.0, 0.0)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000

@@ -203,3 +203,20 @@ def test_network_files_that_lie_are_refused(cfg4):
         refused(rezip(m, header=change))
     dropped = {k: v for k, v in m.items() if k != "action_high.npy"}
     refused(rezip(dropped))
+
+
+@pytest.mark.parametrize("head", ["argmax", "clip_box"])
+def test_a_network_whose_output_overflows_is_a_numerical_failure(cfg4, head):
+    # finite weights whose sums overflow float32: inf - inf is NaN, and argmax(NaN) is action 0
+    from slampilot.errors import SlampilotError
+
+    base = network(cfg4, head=head, hidden=(2,), act="identity")
+    w0 = np.zeros_like(base.weights[0])
+    w0[0, 0], w0[1, 0] = 3e38, -3e38
+    w1 = np.ones_like(base.weights[1])
+    box = {} if head == "argmax" else {"low": LOW, "high": HIGH}
+    pol = NetworkPolicy(cfg4, [w0, w1], base.biases, base.activations, head, 4, True, **box)
+    poses, wps = states(cfg4, 8)
+    with np.errstate(over="ignore", invalid="ignore"), \
+            pytest.raises(SlampilotError, match="numerical failure: the network policy's output"):
+        pol.act_batch(poses, wps)

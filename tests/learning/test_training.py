@@ -567,9 +567,13 @@ def _tamper_legs(a):
     a["legs"] = np.array(int(a["legs"]) + 1)
 
 
+def _tamper_run(a):
+    a["run"] = np.array("0" * 64)  # a chunk of another run (another seed, another world)
+
+
 @pytest.mark.parametrize("tamper", [_tamper_missing_key, _tamper_width, _tamper_nan,
-                                    _tamper_labels, _tamper_legs],
-                         ids=["missing-key", "wrong-width", "nan", "labels", "legs"])
+                                    _tamper_labels, _tamper_legs, _tamper_run],
+                         ids=["missing-key", "wrong-width", "nan", "labels", "legs", "run"])
 def test_tampered_chunk_is_a_one_line_error_naming_it(tmp_path, capsys, tamper):
     import io
 
@@ -610,3 +614,110 @@ def test_tampered_step_is_a_one_line_error(tmp_path, capsys):
     step.write_bytes(buf.getvalue())
     rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
     assert rc == 2 and "step2.npz" in _one_line_error(err)
+
+
+def _rewrite_npz(path: Path, change) -> None:
+    import io
+
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    change(arrays)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    path.write_bytes(buf.getvalue())
+
+
+@pytest.mark.parametrize("change, needle", [
+    (lambda a: a.update(gamma=np.array(7.5)), "gamma 7.5, the config's is"),
+    (lambda a: a.update(classes=a["classes"] + 500), "classes outside"),
+    (lambda a: a.update(run=np.array("0" * 64)), "made by another run"),
+], ids=["gamma", "classes", "run"])
+def test_a_step_of_another_run_is_refused(tmp_path, capsys, change, needle):
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(4))
+    step = training.checkpoint_dir(out) / "step2.npz"
+    _rewrite_npz(step, change)
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    line = _one_line_error(err)
+    assert rc == 2 and "step2.npz" in line and needle in line
+    assert not out.exists()
+
+
+def test_a_chunk_of_another_seed_is_refused(tmp_path, capsys):
+    # the same shapes and leg counts: only the run's digest tells the two apart
+    runs = {}
+    for seed in (0, 7):
+        out = tmp_path / f"s{seed}" / "p.policy"
+        out.parent.mkdir()
+        with pytest.raises(_Stop):
+            training.train(load_config(None, TINY + [f"seed={seed}"]), out, workers=1,
+                           on_chunk=_interrupt_after(1))
+        runs[seed] = training.checkpoint_dir(out)
+    (theirs,) = runs[7].glob("step2_chunk*.npz")
+    for mine in runs[0].glob("step2_chunk*.npz"):
+        mine.unlink()
+    (runs[0] / theirs.name).write_bytes(theirs.read_bytes())
+    rc, _, err = _run_cli(capsys, _train_argv(tmp_path / "s0" / "p.policy", TINY, "--workers",
+                                              "1", "--resume"))
+    assert rc == 2 and "made by another run" in _one_line_error(err)
+
+
+def test_a_landmark_file_changed_under_its_name_is_refused_on_resume(tmp_path, capsys):
+    lm = tmp_path / "lm.txt"
+    lm.write_text("".join(f"{x} {y}\n" for x, y in [(5, 5), (10, 20), (30, 8), (33, 33),
+                                                     (22, 31)]))
+    over = TINY + [f"world.landmark_file={lm}"]
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(load_config(None, over), out, workers=1, on_chunk=_interrupt_after(1))
+    lm.write_text(lm.read_text().replace("30 8", "30.5 8"))
+    rc, _, err = _run_cli(capsys, _train_argv(out, over, "--workers", "1", "--resume"))
+    assert rc == 2 and "landmark or obstacle file" in _one_line_error(err)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("meta", ['{"format": "slampilot-checkpoint", "config": null}',
+                                  '{"format": "slampilot-checkpoint", "config": [1]}', "[1]",
+                                  "fifo"])
+def test_a_meta_file_that_is_no_checkpoint_is_one_line(tmp_path, capsys, meta):
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
+    path = training.checkpoint_dir(out) / "meta.json"
+    path.unlink()
+    if meta == "fifo":
+        os.mkfifo(path)  # read as a file, it would block the run forever
+    else:
+        path.write_text(meta)
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 2 and "not a usable checkpoint" in _one_line_error(err)
+
+
+def test_a_compressed_or_oversized_checkpoint_member_is_refused(tmp_path, capsys):
+    import zipfile
+
+    cfg = load_config(None, TINY)
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
+    (chunk,) = training.checkpoint_dir(out).glob("step2_chunk*.npz")
+    with np.load(chunk) as z:
+        arrays = {k: z[k] for k in z.files}
+    # a member that inflates far past the file (a zip bomb): refused before it is inflated
+    arrays["features"] = np.zeros((200_000, 6))
+    with zipfile.ZipFile(chunk, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for k, v in arrays.items():
+            import io
+
+            buf = io.BytesIO()
+            np.save(buf, v)
+            zf.writestr(k + ".npy", buf.getvalue())
+    assert chunk.stat().st_size < 100_000
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 2 and "compressed member" in _one_line_error(err)
+    chunk.write_bytes(b"PK" + b"\0" * (1 << 21))  # larger than any chunk of this config
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    assert rc == 2 and "larger than" in _one_line_error(err)

@@ -299,26 +299,15 @@ def bench_report(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-MAX_LOG_BYTES = 1 << 20
-"""The largest training log read (a log is a few hundred bytes)."""
-
-
 def training_log(path) -> tuple[list[str], str | None]:
     """The lines of :func:`training_log_lines` for the log file ``path``, and what is wrong with
     it (None when it is usable): a log that is unreadable, not JSON or not shaped like a
     training log gives no lines and a reason, never an exception."""
-    from ..fileio import describe_os_error, read_bounded
+    from ..learning.training import read_training_log
 
-    try:
-        log = json.loads(read_bounded(path, MAX_LOG_BYTES).decode("utf-8"))
-    except OSError as exc:
-        return [], f"cannot read the training log ({describe_os_error(exc)})"
-    except (UnicodeDecodeError, ValueError) as exc:
-        return [], f"not a training log (not JSON: {str(exc).splitlines()[0]})"
-    except RecursionError:
-        return [], "not a training log (nested too deeply)"
-    if not isinstance(log, dict) or not isinstance(log.get("steps"), dict):
-        return [], "not a training log (no table of steps)"
+    log, problem = read_training_log(path)
+    if problem:
+        return [], problem
     lines = training_log_lines(log)
     if not lines and log["steps"]:
         return [], "not a training log (malformed steps)"

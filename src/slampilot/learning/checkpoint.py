@@ -4,27 +4,44 @@
 ``step{t}_chunk{c}.npz`` per finished chunk and one ``step{t}.npz`` per learned step (the
 classifier's :meth:`~slampilot.learning.svm.OneStepClassifier.to_arrays` and its labels), each
 written atomically and read with ``allow_pickle=False``, and checked against the config when
-read back (a tampered file is a one-line error naming it).  While a run uses the folder it holds
-an OS lock on ``OUT.lock`` beside it, so a second run on the same ``OUT`` is refused instead of
-racing the first.
+read back (a tampered file is a one-line error naming it).  Every file carries the run's digest
+(:func:`run_digest`: the config and what its landmark and obstacle files hold), so a file of
+another run, or a run whose world files changed under the same names, is refused rather than
+mixed in.  Files are read within a size bound derived from the config, as uncompressed
+archives whose members are no larger than the file, so a crafted one cannot take more memory
+than its own size.  While a run uses the folder it holds an OS lock on ``OUT.lock`` beside it,
+so a second run on the same ``OUT`` is refused instead of racing the first.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..config import Config, config_from_dict
 from ..errors import SlampilotError
-from ..fileio import ExclusiveLock, atomic_write_bytes, atomic_write_json
+from ..fileio import (ExclusiveLock, atomic_write_bytes, atomic_write_json, describe_os_error,
+                      read_bounded)
+from ..sim.scenarios import world_files_digest
 from .psdp import ChunkResult, rollin_legs
 from .svm import OneStepClassifier
 
 CHECKPOINT_FORMAT = "slampilot-checkpoint"
+_MAX_META_BYTES = 1 << 20
+_SLACK_BYTES = 1 << 16  # the archive's and the arrays' headers
+
+
+def run_digest(cfg: Config) -> str:
+    """SHA-256 (hex) of a run: its config and what its landmark and obstacle files hold."""
+    h = hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode())
+    h.update(world_files_digest(cfg).encode())
+    return h.hexdigest()
 
 
 class CheckpointExistsError(SlampilotError):
@@ -46,17 +63,35 @@ def lock_path(out: str | Path) -> Path:
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # uncompressed members, as _load_npz requires
     return buf.getvalue()
 
 
-def _load_npz(path: Path) -> dict[str, np.ndarray]:
+def _load_npz(path: Path, limit: int) -> dict[str, np.ndarray]:
+    """The arrays of the checkpoint file ``path``, which may be at most ``limit`` bytes."""
+    def unusable(why: str) -> SlampilotError:
+        return SlampilotError(f"checkpoint {path}: unreadable ({why}); remove the folder "
+                              f"{path.parent} to start over")
+
     try:
-        with np.load(path, allow_pickle=False) as z:
+        data = read_bounded(path, limit)
+    except OSError as exc:  # a folder, a FIFO, too large, unreadable
+        raise unusable(describe_os_error(exc)) from None
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            infos = zf.infolist()
+        names = [i.filename for i in infos]
+        if len(set(names)) != len(names):
+            raise unusable("duplicate members")
+        if any(i.compress_type != zipfile.ZIP_STORED or i.file_size > len(data)
+               for i in infos):
+            raise unusable("a compressed member, or one larger than the file")
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
+    except SlampilotError:
+        raise
     except Exception as exc:  # a damaged checkpoint file: report it, do not crash
-        raise SlampilotError(f"checkpoint {path}: unreadable ({exc}); remove the folder "
-                             f"{path.parent} to start over") from None
+        raise unusable(str(exc)) from None
 
 
 class Checkpoint:
@@ -80,6 +115,7 @@ class Checkpoint:
     def __init__(self, out: str | Path, cfg: Config, resume: bool):
         self.dir = checkpoint_dir(out)
         self.cfg = cfg
+        self.digest = run_digest(cfg)
         self.created = False  # made by this run (not resumed)
         # Held until close(): a second run on the same OUT is refused, not raced.
         self.lock = ExclusiveLock(lock_path(out), f"the checkpoint folder {self.dir}").acquire()
@@ -97,9 +133,14 @@ class Checkpoint:
                 raise CheckpointExistsError(f"{self.dir} holds an interrupted run: resume it, "
                                             f"or remove the folder to start over")
             try:
-                meta = json.loads(meta_path.read_text())
+                meta = json.loads(read_bounded(meta_path, _MAX_META_BYTES))
+                if not (isinstance(meta, dict) and isinstance(meta.get("config"), dict)):
+                    raise ValueError("not an object with a config")
                 saved = config_from_dict(meta["config"])
-            except (OSError, ValueError, KeyError, TypeError, SlampilotError) as exc:
+            except OSError as exc:
+                raise SlampilotError(f"{meta_path}: not a usable checkpoint "
+                                     f"({describe_os_error(exc)})") from None
+            except (ValueError, KeyError, TypeError, SlampilotError) as exc:
                 raise SlampilotError(f"{meta_path}: not a usable checkpoint ({exc})") from None
             except RecursionError:
                 raise SlampilotError(f"{meta_path}: not a usable checkpoint (nested too "
@@ -109,12 +150,16 @@ class Checkpoint:
             if saved != cfg:
                 raise SlampilotError(f"{self.dir} was made with a different config; use the same "
                                      f"config and overrides, or remove the folder")
+            if meta.get("run") != self.digest:
+                raise SlampilotError(f"{self.dir} was made with other contents of the config's "
+                                     f"landmark or obstacle file (or by an older slampilot); "
+                                     f"restore them, or remove the folder")
         else:
             self.dir.mkdir(parents=True)
             self.created = True
             try:
                 atomic_write_json(meta_path, {"format": CHECKPOINT_FORMAT,
-                                              "config": cfg.to_dict()})
+                                              "config": cfg.to_dict(), "run": self.digest})
             except BaseException:
                 self.remove()  # a folder without meta.json could never be resumed
                 raise
@@ -128,13 +173,15 @@ class Checkpoint:
     def save_chunk(self, t: int, r: ChunkResult) -> None:
         atomic_write_bytes(self.chunk_path(t, r.index), _npz_bytes(
             {"features": r.features, "labels": r.labels, "values": r.values,
-             "legs": np.array(r.legs)}))
+             "legs": np.array(r.legs), "run": np.array(self.digest)}))
 
     def load_chunk(self, t: int, c: int) -> ChunkResult | None:
         p = self.chunk_path(t, c)
         if not p.exists():
             return None
-        a = _load_npz(p)
+        cfg = self.cfg
+        n, A, F = cfg.psdp.chunk, cfg.n_actions, 3 * cfg.lookahead
+        a = _load_npz(p, 8 * n * (F + A + 1) + _SLACK_BYTES)
         problem = self._chunk_problem(t, c, a)
         if problem:
             raise SlampilotError(f"checkpoint {p}: not a usable chunk ({problem}); delete that "
@@ -149,9 +196,11 @@ class Checkpoint:
         n = min(p.chunk, p.m1 - c * p.chunk)
         A, F = cfg.n_actions, 3 * cfg.lookahead
         legs = n * (p.m2 * A * (p.horizon - t + 1) + rollin_legs(cfg, t))
-        missing = [k for k in ("features", "labels", "values", "legs") if k not in a]
+        missing = [k for k in ("features", "labels", "values", "legs", "run") if k not in a]
         if missing:
             return f"missing array(s) {', '.join(missing)}"
+        if a["run"].shape != () or str(a["run"]) != self.digest:
+            return "made by another run (another config or world files)"
         f, lab, val, lg = a["features"], a["labels"], a["values"], a["legs"]
         for name, arr, shape, kinds in (("features", f, (n, F), "f"), ("labels", lab, (n,), "iu"),
                                         ("values", val, (n, A), "f"), ("legs", lg, (), "iu")):
@@ -167,20 +216,33 @@ class Checkpoint:
         return None
 
     def save_step(self, t: int, clf: OneStepClassifier, labels: np.ndarray) -> None:
-        atomic_write_bytes(self.step_path(t), _npz_bytes({**clf.to_arrays(), "labels": labels}))
+        atomic_write_bytes(self.step_path(t), _npz_bytes({**clf.to_arrays(), "labels": labels,
+                                                          "run": np.array(self.digest)}))
 
     def load_step(self, t: int) -> tuple[OneStepClassifier, np.ndarray] | None:
         p = self.step_path(t)
         if not p.exists():
             return None
-        a = _load_npz(p)
+        cfg = self.cfg
+        m1, A, F = cfg.psdp.m1, cfg.n_actions, 3 * cfg.lookahead
+        # support vectors and labels at most m1, classes at most A
+        a = _load_npz(p, 8 * (m1 * (F + A + 1) + A * A + 4 * A) + _SLACK_BYTES)
         try:
+            run = a.get("run")
+            if run is None or run.shape != () or str(run) != self.digest:
+                raise ValueError("made by another run (another config or world files)")
             clf = OneStepClassifier.from_arrays(a)
             labels = a["labels"]
             if labels.ndim != 1 or labels.dtype.kind not in "iu":
                 raise ValueError(f"labels have shape {labels.shape} and dtype {labels.dtype}")
-            if clf.n_features != 3 * self.cfg.lookahead:
-                raise ValueError(f"{clf.n_features} features, expected {3 * self.cfg.lookahead}")
+            if clf.n_features != F:
+                raise ValueError(f"{clf.n_features} features, expected {F}")
+            if clf.gamma != cfg.svm.gamma:
+                raise ValueError(f"gamma {clf.gamma:g}, the config's is {cfg.svm.gamma:g}")
+            if clf.classes.size and (clf.classes.min() < 0 or clf.classes.max() >= A):
+                raise ValueError(f"classes outside 0..{A - 1}")
+            if labels.size and (labels.min() < 0 or labels.max() >= A):
+                raise ValueError(f"labels outside 0..{A - 1}")
             if not all(np.isfinite(v).all() for v in clf.to_arrays().values()
                        if np.asarray(v).dtype.kind == "f"):
                 raise ValueError("non-finite numbers")

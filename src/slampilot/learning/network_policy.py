@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import __version__
 from ..config import Config
+from ..errors import SlampilotError
 from ..models.features import features
 from ..models.splines import ActionSet
 from .policy import normalised_json, step_for_remaining
@@ -215,6 +216,11 @@ class NetworkPolicy:
         """Decisions for observations (M, F): (M,) int64 spline indices, or (M, 3) float64
         spline parameters."""
         y = self.forward(obs)
+        bad = ~np.isfinite(y).all(axis=1)
+        if bad.any():  # an argmax of NaN would be action 0, decided on nothing
+            raise SlampilotError(f"numerical failure: the network policy's output is not finite "
+                                 f"for {int(bad.sum())} of {len(y)} observations (weights that "
+                                 f"overflow float32)")
         if self._head == "argmax":
             return np.argmax(y, axis=1).astype(np.int64)
         y = y.astype(np.float64)

@@ -13,26 +13,51 @@ training log ``OUT.log.json`` beside it.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Callable
 
 from ..config import Config
 from ..errors import ArgumentError
-from ..fileio import atomic_write_json
+from ..fileio import atomic_write_json, check_outputs, describe_os_error, read_bounded
 from ..progress import ProgressCallback
-from ..fileio import check_outputs
 from .checkpoint import Checkpoint, checkpoint_dir, lock_path
 from .executors import check_workers, make_executor
 from .policy import Policy
 from .psdp import ChunkResult, TrainingLog, run_psdp
 
-__all__ = ["checkpoint_dir", "log_path", "outputs", "train"]
+__all__ = ["checkpoint_dir", "log_path", "outputs", "read_training_log", "train"]
+
+MAX_LOG_BYTES = 1 << 20
+"""The largest training log read (a log is a few hundred bytes)."""
 
 
 def log_path(out: str | Path) -> Path:
     """The training log beside the policy file ``out``: ``OUT.log.json``."""
     out = Path(out)
     return out.with_name(out.name + ".log.json")
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not a number a log holds")
+
+
+def read_training_log(path: str | Path) -> tuple[dict | None, str | None]:
+    """The training log ``path`` (an object with a table of ``steps``) and None, or None and
+    what is wrong with it: unreadable (a folder, a FIFO, larger than :data:`MAX_LOG_BYTES`),
+    not JSON, or not shaped like a log.  Never raises: a log only reports what a run took."""
+    try:
+        log = json.loads(read_bounded(path, MAX_LOG_BYTES).decode("utf-8"),
+                         parse_constant=_reject_constant)
+    except OSError as exc:
+        return None, f"cannot read the training log ({describe_os_error(exc)})"
+    except (UnicodeDecodeError, ValueError) as exc:
+        return None, f"not a training log (not JSON: {str(exc).splitlines()[0]})"
+    except RecursionError:
+        return None, "not a training log (nested too deeply)"
+    if not isinstance(log, dict) or not isinstance(log.get("steps"), dict):
+        return None, "not a training log (no table of steps)"
+    return log, None
 
 
 def outputs(out: str | Path) -> tuple[list[Path], Path]:

@@ -298,13 +298,19 @@ def sample_discs(rng: np.random.Generator, count: int, size: float, min_radius: 
     return out
 
 
+def wall_disc_count(x1: float, y1: float, x2: float, y2: float, thickness: float) -> int:
+    """How many discs :func:`wall_discs` makes the wall of, without making them."""
+    r = 0.5 * float(thickness)
+    length = float(np.hypot(x2 - x1, y2 - y1))
+    return int(np.ceil(length / r)) + 1 if length > 0.0 else 1
+
+
 def wall_discs(x1: float, y1: float, x2: float, y2: float, thickness: float) -> np.ndarray:
     """The discs a wall from ``(x1, y1)`` to ``(x2, y2)`` is made of, (K, 3): radius
     ``thickness / 2``, centres at most that far apart from end to end (so that neighbouring
     discs overlap and the band between them is at least ``sqrt(3) / 2 x thickness`` wide)."""
     r = 0.5 * float(thickness)
-    length = float(np.hypot(x2 - x1, y2 - y1))
-    n = int(np.ceil(length / r)) + 1 if length > 0.0 else 1
+    n = wall_disc_count(x1, y1, x2, y2, thickness)
     t = np.linspace(0.0, 1.0, n)
     return np.column_stack([x1 + t * (x2 - x1), y1 + t * (y2 - y1), np.full(n, r)])
 
@@ -327,6 +333,10 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
         inside it and at least ``min_wall`` thick; more than :data:`MAX_OBSTACLES` discs.  The
         message names the file and the line.
     """
+    def too_many(line: int) -> DataError:
+        return DataError(f"obstacles: {Path(path)}: more than {MAX_OBSTACLES} discs (walls "
+                         f"included, line {line})")
+
     discs = []
     for n, kind, v in read_number_rows(path, MAX_FILE_BYTES, "obstacles", DataError, "x y r",
                                        MAX_OBSTACLES, "discs",
@@ -342,6 +352,8 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
                 if not (0.0 <= x <= size and 0.0 <= y <= size):
                     raise DataError(f"{where}: the wall's end ({x:g}, {y:g}) is outside the "
                                     f"{size:g} m world")
+            if len(discs) + wall_disc_count(x1, y1, x2, y2, t) > MAX_OBSTACLES:
+                raise too_many(n)  # counted before they are made: a long thin wall can be millions
             discs.extend(map(tuple, wall_discs(x1, y1, x2, y2, t)))
         else:
             x, y, r = v
@@ -352,8 +364,7 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
                                 f"world")
             discs.append((x, y, r))
         if len(discs) > MAX_OBSTACLES:
-            raise DataError(f"obstacles: {Path(path)}: more than {MAX_OBSTACLES} discs (walls "
-                            f"included, line {n})")
+            raise too_many(n)
     return np.array(discs, dtype=float).reshape(-1, 3)
 
 

@@ -17,6 +17,7 @@ way, so differences between them are the controllers'.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -312,6 +313,28 @@ def check_world_files(cfg: Config) -> None:
         fixed_layout(cfg.world.landmark_file, cfg.world.size, cfg.world.landmarks)
     if cfg.obstacles.file:
         read_obstacle_file(cfg.obstacles.file, cfg.world.size, thinnest_wall(cfg))
+
+
+def world_files_digest(cfg: Config) -> str:
+    """SHA-256 (hex) of what the config's landmark and obstacle files hold, as read (the
+    layout and the discs, walls included); of nothing without files.  A config names its files
+    by path only, so this is what tells a run that a file changed under the same name.
+
+    Raises
+    ------
+    DataError, ConfigError
+        As :func:`check_world_files`.
+    """
+    h = hashlib.sha256()
+    if cfg.world.landmark_file:
+        h.update(b"landmarks")
+        h.update(np.ascontiguousarray(fixed_layout(cfg.world.landmark_file, cfg.world.size,
+                                                   cfg.world.landmarks), "<f8").tobytes())
+    if cfg.obstacles.file:
+        h.update(b"obstacles")
+        h.update(np.ascontiguousarray(read_obstacle_file(cfg.obstacles.file, cfg.world.size,
+                                                         thinnest_wall(cfg)), "<f8").tobytes())
+    return h.hexdigest()
 
 
 def obstacle_generators(cfg: Config, keys) -> list:
