@@ -165,6 +165,18 @@ def test_compare_runs_every_pair_on_the_same_worlds():
         "fraction_better_if_consistent"] == res["fraction_better_if_consistent"]
 
 
+def test_a_pairs_prediction_does_not_depend_on_the_pairs_beside_it():
+    # the Monte-Carlo stream of "a vs b" is keyed by the two names, not by the position of the
+    # comparison in the list (it moved when another pair was listed before it)
+    two = [("frontier", "hand"), ("infogain", "hand")]
+    three = [("frontier", "action:0"), ("frontier", "hand"), ("infogain", "hand")]
+    key = "frontier+hand vs infogain+hand"
+    a = compare_explorations(CFG, two, 2, 20.0, seed=5)["fraction_better_if_consistent"]
+    b = compare_explorations(CFG, three, 2, 20.0, seed=5)["fraction_better_if_consistent"]
+    assert list(a).index(key) != list(b).index(key)
+    assert a[key] == b[key]
+
+
 def _cli(capsys, *argv):
     rc = main(["explore", *map(str, argv)])
     out, err = capsys.readouterr()

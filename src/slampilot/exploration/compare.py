@@ -4,6 +4,7 @@ fraction of worlds in which one beats the other, with Wilson intervals."""
 
 from __future__ import annotations
 
+import hashlib
 from itertools import combinations
 
 import numpy as np
@@ -69,6 +70,18 @@ def controller_label(spec: str) -> str:
 
     kind, _, arg = spec.partition(":")
     return f"policy:{Path(arg).stem}" if kind == "policy" else spec
+
+
+def comparison_stream(seed: int, a: str, b: str) -> np.random.Generator:
+    """The Monte-Carlo stream of the prediction for ``"a vs b"`` if the filters were consistent.
+
+    A stream of its own (the prediction changes none of the measured numbers), keyed by the two
+    pairs' names: the same pair's prediction whatever other pairs are compared beside it and in
+    whatever order (keyed by its position in the list, it moved with them).
+    """
+    words = np.frombuffer(hashlib.sha256(f"{a} vs {b}".encode()).digest()[:16], dtype="<u4")
+    return np.random.default_rng(np.random.SeedSequence([int(seed), 0x1F_C0_45,
+                                                         *(int(w) for w in words)]))
 
 
 def world_seed(seed: int, i: int) -> list[int]:
@@ -154,10 +167,9 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
             "corridor_exit_fraction": {"value": exits / legs[key] if legs[key] else None,
                                        "ci95": [lo, hi]}}
     better, consistent = {}, {}
-    for j, (a, b) in enumerate(combinations(keys, 2)):
-        # a stream of its own: the prediction changes none of the measured numbers
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x1F_C0_45, j]))
-        p = win_probability_if_consistent(np.array(covs[a]), np.array(covs[b]), rng)
+    for a, b in combinations(keys, 2):
+        p = win_probability_if_consistent(np.array(covs[a]), np.array(covs[b]),
+                                          comparison_stream(seed, a, b))
         consistent[f"{a} vs {b}"] = {"pose_error_sq": float(np.nanmean(p))
                                      if np.isfinite(p).any() else None}
         d = {}
