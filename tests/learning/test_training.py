@@ -546,6 +546,26 @@ def test_lock_is_taken_and_released(tmp_path):
 
 # -- tampered checkpoint chunks (reliability issue, case 16) ---------------------------------------
 
+def _interrupted(tmp_path: Path, after: int = 1) -> Path:
+    """The policy file of a TINY run stopped after ``after`` chunks (its checkpoint kept)."""
+    out = tmp_path / "p.policy"
+    with pytest.raises(_Stop):
+        training.train(load_config(None, TINY), out, workers=1,
+                       on_chunk=_interrupt_after(after))
+    return out
+
+
+def _rewrite_npz(path: Path, change) -> None:
+    import io
+
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    change(arrays)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    path.write_bytes(buf.getvalue())
+
+
 def _tamper_missing_key(a):
     del a["values"]
 
@@ -575,19 +595,9 @@ def _tamper_run(a):
                                     _tamper_labels, _tamper_legs, _tamper_run],
                          ids=["missing-key", "wrong-width", "nan", "labels", "legs", "run"])
 def test_tampered_chunk_is_a_one_line_error_naming_it(tmp_path, capsys, tamper):
-    import io
-
-    cfg = load_config(None, TINY)
-    out = tmp_path / "p.policy"
-    with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
+    out = _interrupted(tmp_path)
     (chunk,) = training.checkpoint_dir(out).glob("step2_chunk*.npz")
-    with np.load(chunk) as z:
-        arrays = {k: z[k] for k in z.files}
-    tamper(arrays)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    chunk.write_bytes(buf.getvalue())
+    _rewrite_npz(chunk, tamper)
     rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
     line = _one_line_error(err)
     assert rc == 2 and chunk.name in line and "delete" in line and "start over" in line
@@ -599,32 +609,11 @@ def test_tampered_chunk_is_a_one_line_error_naming_it(tmp_path, capsys, tamper):
 
 
 def test_tampered_step_is_a_one_line_error(tmp_path, capsys):
-    import io
-
-    cfg = load_config(None, TINY)
-    out = tmp_path / "p.policy"
-    with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(4))
+    out = _interrupted(tmp_path, after=4)
     step = training.checkpoint_dir(out) / "step2.npz"
-    with np.load(step) as z:
-        arrays = {k: z[k] for k in z.files}
-    arrays["n_features"] = np.array(int(arrays["n_features"]) + 3)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    step.write_bytes(buf.getvalue())
+    _rewrite_npz(step, lambda a: a.update(n_features=np.array(int(a["n_features"]) + 3)))
     rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
     assert rc == 2 and "step2.npz" in _one_line_error(err)
-
-
-def _rewrite_npz(path: Path, change) -> None:
-    import io
-
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
-    change(arrays)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    path.write_bytes(buf.getvalue())
 
 
 @pytest.mark.parametrize("change, needle", [
@@ -633,10 +622,7 @@ def _rewrite_npz(path: Path, change) -> None:
     (lambda a: a.update(run=np.array("0" * 64)), "made by another run"),
 ], ids=["gamma", "classes", "run"])
 def test_a_step_of_another_run_is_refused(tmp_path, capsys, change, needle):
-    cfg = load_config(None, TINY)
-    out = tmp_path / "p.policy"
-    with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(4))
+    out = _interrupted(tmp_path, after=4)
     step = training.checkpoint_dir(out) / "step2.npz"
     _rewrite_npz(step, change)
     rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
@@ -682,10 +668,7 @@ def test_a_landmark_file_changed_under_its_name_is_refused_on_resume(tmp_path, c
                                   '{"format": "slampilot-checkpoint", "config": [1]}', "[1]",
                                   "fifo"])
 def test_a_meta_file_that_is_no_checkpoint_is_one_line(tmp_path, capsys, meta):
-    cfg = load_config(None, TINY)
-    out = tmp_path / "p.policy"
-    with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
+    out = _interrupted(tmp_path)
     path = training.checkpoint_dir(out) / "meta.json"
     path.unlink()
     if meta == "fifo":
@@ -699,10 +682,7 @@ def test_a_meta_file_that_is_no_checkpoint_is_one_line(tmp_path, capsys, meta):
 def test_a_compressed_or_oversized_checkpoint_member_is_refused(tmp_path, capsys):
     import zipfile
 
-    cfg = load_config(None, TINY)
-    out = tmp_path / "p.policy"
-    with pytest.raises(_Stop):
-        training.train(cfg, out, workers=1, on_chunk=_interrupt_after(1))
+    out = _interrupted(tmp_path)
     (chunk,) = training.checkpoint_dir(out).glob("step2_chunk*.npz")
     with np.load(chunk) as z:
         arrays = {k: z[k] for k in z.files}
