@@ -837,7 +837,7 @@ def test_train_refuses_a_continuous_box_without_width_before_training(tmp_path, 
     (["train", "--algo", "ppo", "--legs", 10**12, "--out", "x.policy", "--quiet"],
      ("--legs", "more than PSDP's largest run")),
     (["train", "--algo", "ppo", "--envs", 10**8, "--legs", 10**9, "--out", "x.policy",
-      "--quiet"], ("memory limit",)),
+      "--quiet"], ("sub-environments: between 1 and 1000",)),
 ])
 def test_deep_rl_budgets_without_bound_are_refused(tmp_path, capsys, monkeypatch, argv,
                                                    needles):
@@ -846,6 +846,17 @@ def test_deep_rl_budgets_without_bound_are_refused(tmp_path, capsys, monkeypatch
     rc, _, err = run(capsys, *argv)
     one_line_error(rc, err, *needles)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_vector_environment_past_the_memory_limit_is_refused_before_it_allocates():
+    # the deep-RL training refuses more than 1000 sub-environments first; the environment
+    # itself, driven directly, checks the memory its noise tables would take
+    pytest.importorskip("gymnasium", reason="the environments need the optional extra rl")
+    from slampilot.envs import LegVectorEnv
+    from slampilot.errors import SlampilotError
+
+    with pytest.raises(SlampilotError, match="memory limit"):
+        LegVectorEnv(10**8)
 
 
 @pytest.fixture(scope="module")
