@@ -159,3 +159,11 @@ def test_more_sub_environments_than_a_runs_seed_block_are_refused():
     wide = DeepRLSettings(envs=deep_rl.SEEDS_PER_RUN + 1)
     with pytest.raises(ArgumentError, match="sub-environments: between 1 and 1000"):
         train_network(Config(), "ppo", legs=10_000, settings=wide)
+
+
+@pytest.mark.parametrize("algo, continuous", [("ppo", False), ("dqn", False), ("sac", True)])
+def test_the_same_seed_trains_the_same_network(algo, continuous):
+    cfg = Config().with_overrides(["seed=4"])
+    a, b = (train_network(cfg, algo, continuous, legs=128, settings=TINY).policy
+            for _ in range(2))
+    assert a.to_bytes() == b.to_bytes()

@@ -120,6 +120,38 @@ def test_two_local_workers_give_the_same_bytes(tmp_path, reference):
 
 
 @pytest.mark.slow
+def test_counter_noise_gives_the_same_bytes_on_two_workers_and_in_other_chunks(tmp_path):
+    # counter noise computes each normal from the trial's key where a leg reads it: the bytes
+    # must not depend on which process ran a chunk, nor on how the start states were chunked
+    counter = TINY + ["noise.streams=\"counter\""]
+    runs = {}
+    for name, extra, workers in (("one", [], "1"), ("two", [], "2"),
+                                 ("chunks", ["psdp.chunk=4"], "1")):
+        out = tmp_path / f"{name}.policy"
+        assert main(_train_argv(out, counter + extra, "--workers", workers)) == 0
+        runs[name] = out.read_bytes()
+    assert runs["one"] == runs["two"]
+    # the chunk size is stored in the policy's config, so compare the learned steps
+    one, chunks = Policy.from_bytes(runs["one"]), Policy.from_bytes(runs["chunks"])
+    assert all(a.same_as(b) for a, b in zip(one.steps, chunks.steps))
+
+
+@pytest.mark.slow
+def test_policy_bytes_do_not_depend_on_the_hash_seed(tmp_path):
+    # set and dict orders of strings change with PYTHONHASHSEED: nothing learned may follow them
+    outs = []
+    for hash_seed in ("0", "12345"):
+        out = tmp_path / f"h{hash_seed}.policy"
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        r = subprocess.run([sys.executable, "-m", "slampilot", *_train_argv(out, TINY,
+                                                                            "--workers", "1")],
+                           env=env, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+
+
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_bytes(tmp_path, reference):
     from distributed import Client, LocalCluster
 
