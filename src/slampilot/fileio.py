@@ -130,6 +130,25 @@ def atomic_write_json(path: str | Path, obj: Any) -> None:
     atomic_write_text(path, text + "\n")
 
 
+def _reject_constant(name: str):
+    raise ValueError(f"non-finite number {name} in JSON")
+
+
+def loads_finite_json(data: str | bytes) -> Any:
+    """``json.loads`` that refuses ``NaN`` and the infinities, which Python's reader accepts
+    and JSON does not have (the twin of :func:`atomic_write_json`'s ``allow_nan=False``).
+
+    Raises
+    ------
+    ValueError
+        Not JSON (:class:`json.JSONDecodeError`), a non-finite number, or bytes that are not
+        UTF-8 (:class:`UnicodeDecodeError`).
+    RecursionError
+        Nested too deeply.
+    """
+    return json.loads(data, parse_constant=_reject_constant)
+
+
 def atomic_save_figure(path: str | Path, save: Callable[[str], None]) -> None:
     """Call ``save(tmp_path)`` (e.g. ``fig.savefig``) and rename the result into place."""
     target = write_target(path)

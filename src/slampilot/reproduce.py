@@ -81,9 +81,11 @@ def _logged_seconds(policy_path: Path) -> float | None:
     from .learning.training import log_path, read_training_log
 
     log, _ = read_training_log(log_path(policy_path))
+    if log is None:
+        return None
     try:
         return float(sum(float(v["seconds"]) for v in log["steps"].values()))
-    except (ValueError, KeyError, TypeError):  # no log (None), or steps shaped otherwise
+    except (ValueError, KeyError, TypeError):  # steps shaped otherwise
         return None
 
 
@@ -367,9 +369,11 @@ def _svm_seconds(folder: Path) -> float:
     best = 0.0
     for path in folder.glob("*.log.json"):
         log, _ = read_training_log(path)
+        if log is None:
+            continue
         try:
             best = max([best] + [float(s["svm_seconds"]) for s in log["steps"].values()])
-        except (ValueError, KeyError, TypeError):  # no log (None), or steps shaped otherwise
+        except (ValueError, KeyError, TypeError):  # steps shaped otherwise
             continue
     return best
 

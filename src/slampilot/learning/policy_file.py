@@ -24,7 +24,7 @@ from .. import __version__
 from ..config import config_from_dict, migrate_renamed
 from ..errors import PolicyFileError, SlampilotError
 from ..fileio import (FileTooLargeError, NotRegularFileError, atomic_write_bytes,
-                      describe_os_error, read_bounded)
+                      describe_os_error, loads_finite_json, read_bounded)
 from .network_policy import HEADS, NetworkPolicy
 from .policy import Policy
 from .svm import ARRAY_DTYPES, ARRAY_NAMES, F8, OneStepClassifier
@@ -205,8 +205,7 @@ def _parse(data: bytes) -> Policy:
                 raise _bad(f"member {name}: corrupt ({exc})") from None
 
         try:
-            header = json.loads(read(_HEADER, _MAX_HEADER_BYTES).decode("utf-8"),
-                                parse_constant=_reject_constant)
+            header = loads_finite_json(read(_HEADER, _MAX_HEADER_BYTES).decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise _bad(f"{_HEADER} is not valid JSON ({exc})") from None
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
@@ -310,10 +309,6 @@ def _parse_network(header: dict, cfg, names: list[str], read) -> NetworkPolicy:
             written_by=header.get("library_version"))
     except ValueError as exc:
         raise _bad(str(exc)) from None
-
-
-def _reject_constant(name: str):
-    raise ValueError(f"non-finite number {name} in JSON")
 
 
 def _field(d: dict, key: str, kind: type):

@@ -13,13 +13,13 @@ training log ``OUT.log.json`` beside it.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Callable
 
 from ..config import Config
 from ..errors import ArgumentError
-from ..fileio import atomic_write_json, check_outputs, describe_os_error, read_bounded
+from ..fileio import (atomic_write_json, check_outputs, describe_os_error, loads_finite_json,
+                      read_bounded)
 from ..progress import ProgressCallback
 from .checkpoint import Checkpoint, checkpoint_dir, lock_path
 from .executors import check_workers, make_executor
@@ -38,17 +38,12 @@ def log_path(out: str | Path) -> Path:
     return out.with_name(out.name + ".log.json")
 
 
-def _reject_constant(name: str):
-    raise ValueError(f"{name} is not a number a log holds")
-
-
 def read_training_log(path: str | Path) -> tuple[dict | None, str | None]:
     """The training log ``path`` (an object with a table of ``steps``) and None, or None and
     what is wrong with it: unreadable (a folder, a FIFO, larger than :data:`MAX_LOG_BYTES`),
     not JSON, or not shaped like a log.  Never raises: a log only reports what a run took."""
     try:
-        log = json.loads(read_bounded(path, MAX_LOG_BYTES).decode("utf-8"),
-                         parse_constant=_reject_constant)
+        log = loads_finite_json(read_bounded(path, MAX_LOG_BYTES).decode("utf-8"))
     except OSError as exc:
         return None, f"cannot read the training log ({describe_os_error(exc)})"
     except (UnicodeDecodeError, ValueError) as exc:
