@@ -500,6 +500,9 @@ def test_negative_seed_is_a_one_line_error(policy, capsys):
     rc, _, err = run(capsys, "evaluate", policy, "--seed", -1, "--trials", 1, "--landmarks", "2",
                      "--quiet")
     one_line_error(rc, err, "--seed")
+    rc, _, err = run(capsys, "evaluate", policy, "--seed", 2**32, "--trials", 1,
+                     "--landmarks", "2", "--quiet")
+    one_line_error(rc, err, "seed", str(2**32 - 1))
 
 
 # -- 12 and 13: what policy info reads -------------------------------------------------------------
@@ -805,20 +808,22 @@ def test_outputs_ending_in_a_slash_are_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [
-    ["drive", "--seed", 2**63],
-    ["explore", "--seed", 2**63, "--budget-m", 5, "--quiet"],
+    ["drive", "--seed", 2**32],
+    ["explore", "--seed", 2**32, "--budget-m", 5, "--quiet"],
+    ["explore", "--seed", 2**32, "--budget-m", 5, "--quiet", "--compare", "--worlds", 1],
+    ["drive", "--set", f"seed={2**32}"],
 ])
 def test_seeds_beyond_the_config_range_are_refused(tmp_path, capsys, monkeypatch, argv):
     monkeypatch.chdir(tmp_path)
     rc, _, err = run(capsys, *argv)
-    one_line_error(rc, err, "seed", str(2**63 - 1))
+    one_line_error(rc, err, "seed", str(2**32 - 1))
 
 
 def test_fit_noise_seed_range_and_an_interval_without_replicates(tmp_path, capsys):
     write_mrclam(tmp_path / "d")
     common = ["fit-noise", "mrclam", tmp_path / "d", "--robot", 1, "--out", tmp_path / "n.toml"]
-    rc, _, err = run(capsys, *common, "--seed", 2**63)
-    one_line_error(rc, err, "--seed", "at most")
+    rc, _, err = run(capsys, *common, "--seed", 2**32)
+    one_line_error(rc, err, "--seed", "at most 4294967295")
     rc, _, err = run(capsys, *common, "--interval", "percentile", "--bootstrap", 0)
     one_line_error(rc, err, "--bootstrap", "no percentile interval")
     assert not (tmp_path / "n.toml").exists()

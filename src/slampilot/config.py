@@ -502,7 +502,18 @@ MAX_LIST = 100
 MAX_ACTIONS = 10_000
 """The most spline actions (the product of the three ``actions`` lists)."""
 
-MAX_SEED = 2**63 - 1
+MAX_SEED = 2**32 - 1
+"""The largest seed a config (and every command's ``--seed``) takes: one 32-bit word. NumPy's
+``SeedSequence`` reads a seed, and the indices joined after it, as 32-bit words and pads short
+entropy with zero words, so a seed of 2**32 or more would name a smaller seed's streams
+(``[k * 2**32 + 5, 0]`` is the words of ``[5, k]``: world 0 of seed k * 2**32 + 5 would be world
+k of seed 5)."""
+
+MAX_ENV_SEED = 2**63 - 1
+"""The largest seed of a Gymnasium sub-environment (what the counter-noise keys hold). Deep-RL
+training seeds its sub-environments above the config's range (``learning.deep_rl``), and an
+episode's streams join the seed with a fixed constant before its landmark count, which keeps
+the large seeds apart from the small ones."""
 MAX_M1 = 10_000_000
 """The most start states a PSDP step takes (``psdp.m1``); the deep-RL budgets are held to the
 legs PSDP would simulate with it."""

@@ -133,6 +133,12 @@ def test_explore_refuses_bad_budgets_and_seeds():
         explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), float("nan"), 1)
     with pytest.raises(ArgumentError, match="seed"):
         explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 10.0, -1)
+    # k * 2**32 + 5 would be world k of seed 5's comparison: refused before any world is run
+    for seed in (2**32 + 5, [2**32 + 5, 0]):
+        with pytest.raises(ArgumentError, match="seed"):
+            explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 10.0, seed)
+    with pytest.raises(ArgumentError, match="seed"):
+        compare_explorations(CFG, [("frontier", "hand")], 1, 10.0, 2**32 + 5)
     with pytest.raises(SlampilotError, match="planner 'astar'"):
         planner_from_name("astar", CFG)
     with pytest.raises(ArgumentError, match="pairs"):

@@ -669,3 +669,30 @@ def test_negative_seed_is_an_argument_error():
         assert exc.value.param == "seed"
     with pytest.raises(ArgumentError):
         make_trial(cfg, -1, 1)
+
+
+def test_seeds_are_one_32_bit_word_so_no_seed_names_another_seeds_streams():
+    """NumPy's ``SeedSequence`` reads integers as 32-bit words and pads with zero words: a seed
+    of k * 2**32 + 5 is the words of [5, k], which world k of seed 5 draws from
+    (``exploration.compare.world_seed``). The library takes one word per seed."""
+    from slampilot.config import MAX_SEED, Config
+    from slampilot.errors import ArgumentError, ConfigError
+    from slampilot.exploration.compare import world_seed
+
+    def words(seed):
+        return np.random.SeedSequence(seed).generate_state(8)
+
+    # the alias the rule rules out
+    np.testing.assert_array_equal(words(3 * 2**32 + 5), words(world_seed(5, 3)))
+    np.testing.assert_array_equal(words([3 * 2**32 + 5, 0]), words(world_seed(5, 3)))
+    cfg, _ = _default()
+    assert MAX_SEED == 2**32 - 1
+    Scenarios.sample(cfg, seed=MAX_SEED, count=1, legs=1)
+    Scenarios.sample(cfg, seed=[MAX_SEED, 7], count=1, legs=1)
+    for seed in (2**32, 3 * 2**32 + 5, [5, 2**32], [2**32 + 5, 0]):
+        with pytest.raises(ArgumentError, match=r"at most 4294967295 \(2\*\*32 - 1\)") as exc:
+            Scenarios.sample(cfg, seed=seed, count=1, legs=1)
+        assert exc.value.param == "seed"
+    Config().with_overrides([f"seed={MAX_SEED}"])
+    with pytest.raises(ConfigError, match="seed"):
+        Config().with_overrides([f"seed={2**32}"])

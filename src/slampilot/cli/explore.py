@@ -82,7 +82,8 @@ def run(args) -> int:
                   {**inputs, **world_inputs(cfg)})
     seed = cfg.seed if args.seed is None else args.seed
     if not 0 <= seed <= MAX_SEED:
-        raise SlampilotError(f"--seed must be >= 0 and at most {MAX_SEED}, got {seed}")
+        raise SlampilotError(f"--seed must be >= 0 and at most {MAX_SEED} (2**32 - 1), "
+                             f"got {seed}")
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
         if args.compare:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import MAX_SEED, Config
+from ..config import MAX_ENV_SEED, Config
 from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
 from ..models.features import features
@@ -89,12 +89,12 @@ def episode_legs(legs, cfg: Config) -> int:
 
 
 def check_env_seed(seed, count: int = 1) -> int:
-    """A sub-environment's seed: an integer in [0, MAX_SEED] (the config's range, which the
-    counter-noise keys hold), and ``seed + count - 1`` too when ``count`` sub-environments are
+    """A sub-environment's seed: an integer in [0, MAX_ENV_SEED] (what the counter-noise keys
+    hold), and ``seed + count - 1`` too when ``count`` sub-environments are
     seeded from it."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0 \
-            or seed > MAX_SEED - (count - 1):
-        raise SlampilotError(f"seed: expected an integer in [0, {MAX_SEED - (count - 1)}], "
+            or seed > MAX_ENV_SEED - (count - 1):
+        raise SlampilotError(f"seed: expected an integer in [0, {MAX_ENV_SEED - (count - 1)}], "
                              f"got {seed!r}")
     return int(seed)
 

@@ -15,6 +15,7 @@ from ..errors import ArgumentError
 from ..evaluation.report import FractionBetter, MetricSummary, finite_or_none
 from ..evaluation.statistics import win_probability_if_consistent, wilson_interval
 from ..progress import ProgressCallback, report
+from ..sim.scenarios import check_seed
 from ..sim.simulator import LegSimulator
 from .explore import Exploration, check_budget, check_discrete, explore
 from .planners import planner_from_name
@@ -85,7 +86,10 @@ def comparison_stream(seed: int, a: str, b: str) -> np.random.Generator:
 
 
 def world_seed(seed: int, i: int) -> list[int]:
-    """The seed of world ``i`` of a comparison (the same for every pair)."""
+    """The seed of world ``i`` of a comparison (the same for every pair). World 0 is the
+    world ``explore`` draws from ``seed`` alone (``SeedSequence`` pads with zero words); seeds
+    are one word each (:func:`slampilot.sim.scenarios.check_seed`), so no two (seed, i) share
+    a world."""
     return [int(seed), int(i)]
 
 
@@ -138,6 +142,7 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     keys = [pair_name(p, label[c]) for p, c in pairs]
     if len(set(keys)) != len(keys):
         raise ArgumentError("pairs", f"two pairs share the name {keys}: name the controllers")
+    check_seed(seed)  # one word, so that world i of this seed is no other seed's world
     sim = LegSimulator(cfg, corridors=True)
     per_world: dict[str, dict[str, list]] = {k: {m: [] for m in METRICS} for k in keys}
     legs = {k: 0 for k in keys}

@@ -35,7 +35,7 @@ from .params import max_steps, stream_steps
 
 def check_seed(seed) -> None:
     """Refuse a seed that is not a non-negative integer or a list of them (``SeedSequence``
-    takes no other).
+    takes no other), or that is more than one 32-bit word (:data:`slampilot.config.MAX_SEED`).
 
     Raises
     ------
@@ -49,8 +49,8 @@ def check_seed(seed) -> None:
             raise ArgumentError("seed", f"must be an integer >= 0, got {seed!r}")
         if s < 0:
             raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
-        if s > MAX_SEED:  # the config's range, which the counter-noise keys hold
-            raise ArgumentError("seed", f"must be at most {MAX_SEED} (2**63 - 1), got {int(s)}")
+        if s > MAX_SEED:  # one 32-bit word: a longer one would alias a list of smaller seeds
+            raise ArgumentError("seed", f"must be at most {MAX_SEED} (2**32 - 1), got {int(s)}")
 
 
 def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
