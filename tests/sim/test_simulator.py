@@ -696,3 +696,22 @@ def test_seeds_are_one_32_bit_word_so_no_seed_names_another_seeds_streams():
     Config().with_overrides([f"seed={MAX_SEED}"])
     with pytest.raises(ConfigError, match="seed"):
         Config().with_overrides([f"seed={2**32}"])
+
+
+@settings(max_examples=200, deadline=None)
+@given(high=st.one_of(st.just(0xE7A1), st.integers(0, 500), st.integers(1, 2**31 - 1)),
+       seed=st.integers(0, 2**32 - 1), n=st.integers(0, 500), n_other=st.integers(0, 500),
+       i=st.integers(0, 2**20))
+def test_a_large_sub_environment_seed_names_no_config_seeds_trial(high, seed, n, n_other, i):
+    """Sub-environment seeds go up to 2**63 - 1 (deep-RL training seeds them from 10**9 +
+    1000 x the config's seed): two words, ``[seed, high]``, but the constant that follows the
+    seed in ``trial_seed`` keeps them apart from every one-word seed's trials. Without it,
+    ``[seed, high, n]`` would be ``[seed, n_other]`` padded wherever ``high = n_other``, n = 0."""
+    from slampilot.sim.scenarios import trial_seed
+
+    env_seed = high * 2**32 + seed if high else 2**32 + seed
+    a = trial_seed(env_seed, n, i).generate_state(8)
+    b = trial_seed(seed, n_other, i).generate_state(8)
+    assert not np.array_equal(a, b)
+    c = trial_seed(high * 2**32 + seed if high else 2**32, 0, i).generate_state(8)
+    assert not np.array_equal(c, trial_seed(seed, high % 501, i).generate_state(8))
