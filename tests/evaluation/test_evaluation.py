@@ -438,3 +438,48 @@ def test_evaluate_rejects_other_actions(policies, capsys):
                "--set", "actions.arrival_tangent=[1.0]"])
     assert rc == 2
     assert "actions" in capsys.readouterr().err
+
+
+# -- what a trial depends on ----------------------------------------------------------------------
+
+def _first_leg(sc):
+    """What leg 0 of each trial drives in: the world, its start, its first waypoint, leg 0's
+    noise."""
+    return (sc.landmarks, sc.start, sc.start_true, sc.waypoints[:, :1], sc.eps_motion[:, :1],
+            sc.eps_meas[:, :1])
+
+
+def _same_first_legs(a, b) -> bool:
+    return all(np.array_equal(x, y) for sa, sb in zip(a, b)
+               for x, y in zip(_first_leg(sa), _first_leg(sb)))
+
+
+@pytest.mark.parametrize("streams", [
+    "counter",
+    pytest.param("tables", marks=pytest.mark.xfail(
+        strict=True, raises=AssertionError,
+        reason="with noise tables a trial's waypoints come from its stream before its noise "
+               "and start, and their number is legs + the largest lookahead compared - 1; "
+               "mending it changes every seeded figure")),
+])
+def test_a_trials_first_leg_does_not_depend_on_the_legs_or_the_lookahead(streams):
+    """A controller's figures should not move with what is compared beside it (a policy with a
+    lookahead of 2 needs one waypoint more) or with how many legs the trials have."""
+    cfg = _cfg(**{"noise.streams": streams})
+    base = evaluation_scenarios(cfg, 6, 1, [4, 12], 11)
+    assert _same_first_legs(base, evaluation_scenarios(cfg, 6, 1, [4, 12], 11))
+    assert _same_first_legs(base, evaluation_scenarios(cfg, 6, 1, [4, 12], 11, lookahead=2))
+    assert _same_first_legs(base, evaluation_scenarios(cfg, 6, 3, [4, 12], 11))
+
+
+def test_a_comparison_is_the_same_on_one_numba_thread_and_on_two(small):
+    """``evaluate`` drives its batches on the kernel's threads; each trial is one thread's, so
+    the figures do not depend on how many there are."""
+    cfg, _ = small
+    kw = {k: v for k, v in _kw(None).items() if k != "sim"}
+    ctl = [HandController(), FixedAction(3), OracleController()]
+    one = compare(ctl, cfg, sim=LegSimulator(cfg, threads=1), **kw)
+    two = compare(ctl, cfg, sim=LegSimulator(cfg, threads=2), **kw)
+    for c in ctl:
+        for m in METRICS + ("steps", "failures"):
+            np.testing.assert_array_equal(one.metric(c.name, m), two.metric(c.name, m))

@@ -119,6 +119,22 @@ def test_exploration_is_deterministic_and_consistent(planner):
     assert other.summary()["timeline"][0]["waypoint"] != tl[0]["waypoint"]
 
 
+@pytest.mark.parametrize("planner, controller", [("infogain", "hand"), ("frontier", "oracle")])
+def test_an_exploration_is_the_same_on_one_numba_thread_and_on_two(planner, controller):
+    """The information-gain planner and the oracle simulate their candidates in batches on the
+    kernel's threads: each candidate is one thread's, so the run does not depend on how many."""
+    from slampilot.sim import LegSimulator
+
+    runs = [explore(CFG, planner_from_name(planner, CFG), from_spec(controller, CFG), 30.0, 7,
+                    sim=LegSimulator(CFG, corridors=True, threads=t)).summary() for t in (1, 2)]
+    for d in runs:
+        for t in d["timeline"]:
+            t.pop("decision_ms")
+        d.pop("decision_ms_per_leg")
+    assert runs[0] == runs[1]
+    assert len(runs[0]["timeline"]) >= 2
+
+
 def test_the_world_does_not_depend_on_the_budget():
     short = explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 12.0, 4)
     long = explore(CFG, FrontierPlanner(CFG), from_spec("hand", CFG), 40.0, 4)
