@@ -150,8 +150,18 @@ def test_training_leaves_the_callers_global_random_states_alone():
     seeded()
     expected = draws()
     seeded()
-    train_network(Config().with_overrides(["seed=5"]), "dqn", False, legs=64, settings=TINY)
-    assert draws() == expected
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2 if TINY.torch_threads == 1 else 1)
+    try:
+        during = []
+        train_network(Config().with_overrides(["seed=5"]), "dqn", False, legs=64, settings=TINY,
+                      callback=lambda p: during.append(torch.get_num_threads()))
+        assert draws() == expected
+        # the settings' thread count for the training, the caller's after it
+        assert set(during) == {TINY.torch_threads}
+        assert torch.get_num_threads() == (2 if TINY.torch_threads == 1 else 1)
+    finally:
+        torch.set_num_threads(threads)
 
 
 def test_more_sub_environments_than_a_runs_seed_block_are_refused():

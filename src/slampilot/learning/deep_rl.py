@@ -237,22 +237,32 @@ def export_policy(model, algo: str, cfg: Config, vec, training: dict) -> Network
 
 
 @contextmanager
-def kept_global_rngs():
-    """Restore Python's, NumPy's and torch's global random states on leaving.
+def kept_global_state(torch_threads: int):
+    """Run with torch on ``torch_threads`` threads; restore the caller's thread count and
+    Python's, NumPy's and torch's global random states on leaving.
 
-    Stable-Baselines3 seeds all three from the model's seed (``set_random_seed`` in the model's
-    constructor) and draws from them while it learns; a caller's own global streams must not
-    come back reseeded from a training (the library itself never draws from them).
+    Stable-Baselines3 seeds all three streams from the model's seed (``set_random_seed`` in
+    the model's constructor) and draws from them while it learns; a caller's own global streams
+    must not come back reseeded from a training (the library itself never draws from them),
+    nor its torch on another number of threads.
     """
+    import numba
     import torch
 
     py, np_state, th = random.getstate(), np.random.get_state(), torch.get_rng_state()
+    # numba's OpenMP threading layer shares torch's OpenMP runtime, and the first call that
+    # starts numba's pool (get_num_threads does) sets the thread count of both; started
+    # after torch's, it put torch on numba's thread count for the whole training
+    numba.get_num_threads()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
     try:
         yield
     finally:
         random.setstate(py)
         np.random.set_state(np_state)
         torch.set_rng_state(th)
+        torch.set_num_threads(threads)
 
 
 def make_model(algo: str, env, settings: DeepRLSettings, seed: int):
@@ -306,10 +316,6 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     check_algo(algo, continuous)
     if algo == "psdp":
         raise ArgumentError("algo", "psdp trains with slampilot.learning.train")
-    import torch
-
-    from ..envs.vector import LegVectorEnv
-
     s = settings or DeepRLSettings()
     budget = psdp_legs(cfg) if legs is None else int(legs)
     most = psdp_legs(cfg.replace(psdp={"m1": MAX_M1}))
@@ -324,18 +330,21 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
         raise ArgumentError("envs", f"{s.envs} sub-environments: between 1 and "
                                     f"{SEEDS_PER_RUN} (each run's episodes are seeded in a "
                                     f"block of {SEEDS_PER_RUN})")
-    torch.set_num_threads(s.torch_threads)
-    vec = LegVectorEnv(s.envs, continuous=continuous, config=cfg)
-    env = sb3_vec_env(vec)
-    with kept_global_rngs():
-        return _train(cfg, algo, continuous, budget, s, vec, env, snapshot_legs, callback)
+    with kept_global_state(s.torch_threads):
+        return _train(cfg, algo, continuous, budget, s, snapshot_legs, callback)
 
 
-def _train(cfg, algo, continuous, budget, s, vec, env, snapshot_legs, callback):
-    """:func:`train_network`'s training, its inputs checked and its environment built."""
+def _train(cfg: Config, algo: str, continuous: bool, budget: int, s: DeepRLSettings,
+           snapshot_legs, callback: ProgressCallback | None) -> NetworkTraining:
+    """:func:`train_network`'s training, its inputs checked: the environment, the model and
+    its learning (inside :func:`kept_global_state`)."""
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import Logger
 
+    from ..envs.vector import LegVectorEnv
+
+    vec = LegVectorEnv(s.envs, continuous=continuous, config=cfg)
+    env = sb3_vec_env(vec)
     model = make_model(algo, env, s, cfg.seed)
     # a logger with no outputs: Stable-Baselines3's default one makes an empty folder in the
     # system's temporary directory for every run (``logger.configure`` with no folder)
