@@ -366,6 +366,12 @@ def write_doc(results: list[dict]) -> None:
              "PSDP here starts every step from a fresh filter (`psdp.start_states = \"fresh\"`, "
              "the paper's protocol), as it did when these results were made; the default hand "
              "roll-in is measured in [`ablation.md`](ablation.md).", "",
+             "Torch runs on `torch_threads` thread(s) (the settings below). Before commit "
+             "006cbc3 a PPO training ran torch on numba's thread count whatever the settings "
+             "said (the first environment step started numba's OpenMP pool, which set torch's "
+             "count too); the networks are the same bit for bit on one thread and on two "
+             "(`tests/learning/test_deep_rl.py::test_the_network_does_not_depend_on_torch_"
+             "threads`), so only the wall times of PPO runs made before it can differ.", "",
              "Budgets: " + "; ".join(
                  f"T = {r['horizon']}: {r['budget_legs']:,} legs per learner "
                  f"({r['budget_legs'] / paper[r['horizon']]:.3g} x the paper's "

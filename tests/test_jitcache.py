@@ -77,8 +77,8 @@ def test_a_process_marks_its_folder_used_and_prunes_the_others(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["XDG_CACHE_HOME"] = str(base)
     before = time.time()
-    r = subprocess.run([sys.executable, "-c", "import numba, slampilot; "
-                        "print(numba.config.CACHE_DIR)"], env=env, capture_output=True,
+    r = subprocess.run([sys.executable, "-c", "import slampilot._jitcache as j; "
+                        "print(j.FOLDER)"], env=env, capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     folder = base / "slampilot" / f"numba-{_jitcache.source_hash()}"

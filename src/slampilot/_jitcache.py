@@ -10,6 +10,11 @@ package, subpackages included: any change to any module gives a fresh folder.  A
 Each version of the package (each edit, for a developer) so leaves a folder behind (10 to 25 MB
 of compiled kernels).  A process marks its own folder as used when it starts, and removes the
 package's other folders that no process has used for :data:`STALE_DAYS` days.
+
+The folder is the package's alone: numba picks a function's cache folder when the function is
+decorated, from ``numba.config.CACHE_DIR``, so the package's kernels are decorated with
+:func:`njit`, which sets it only while it decorates.  Setting it for the process would move every
+other package's caches (a user's own kernels) into this folder, and into its pruning.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ import time
 from pathlib import Path
 
 PACKAGE_ROOT = Path(__file__).parent
+#: The package's cache folder (None: numba's own choice, e.g. the user's ``NUMBA_CACHE_DIR``).
+FOLDER: str | None = None
 #: A cache folder that no process has used for this many days is removed.
 STALE_DAYS = 30
 
@@ -41,10 +48,10 @@ def source_hash(root: Path = PACKAGE_ROOT) -> str:
 
 
 def configure() -> None:
+    """Choose :data:`FOLDER` (marked as used now) and prune the package's stale folders."""
+    global FOLDER
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
-    import numba
-
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     folder = base / "slampilot" / f"numba-{source_hash()}"
     try:
@@ -52,8 +59,32 @@ def configure() -> None:
         os.utime(folder)  # used now: another version's process will not prune it
     except OSError:
         return  # not writable: numba falls back to its own locations
-    numba.config.CACHE_DIR = str(folder)
+    FOLDER = str(folder)
     prune_stale(folder.parent, keep=folder)
+
+
+def njit(*args, **kwargs):
+    """``numba.njit``, the function's cache (``cache=True``) in :data:`FOLDER`.
+
+    Used as ``@njit(cache=True, ...)``; ``numba.config.CACHE_DIR`` is the package's only while
+    the function is decorated, and the caller's again after."""
+    import numba
+
+    decorator = numba.njit(*args, **kwargs)
+    if not callable(decorator) or not kwargs.get("cache") or FOLDER is None:
+        return decorator
+    if isinstance(decorator, numba.core.registry.CPUDispatcher):
+        raise TypeError("slampilot's njit takes its options first: @njit(cache=True, ...)")
+
+    def decorate(func):
+        before = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = FOLDER
+        try:
+            return decorator(func)
+        finally:
+            numba.config.CACHE_DIR = before
+
+    return decorate
 
 
 def prune_stale(root: Path, keep: Path, max_age_days: float = STALE_DAYS,

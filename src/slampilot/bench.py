@@ -31,6 +31,7 @@ from .models.reference import ReferenceEKF, run_leg
 from .models.sensor import RangeBearingSensor
 from .models.world import sample_pose, sample_waypoints
 from .sim import BatchState, LegSimulator, Scenarios, memory
+from .sim.threads import numba_threads
 
 
 def random_legs(cfg: Config, n: int, seed, n_actions: int):
@@ -146,7 +147,7 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
         "legs_per_second": legs_ps,
         "reference_legs_per_second": n_reference_legs / ref_s if n_reference_legs else None,
         "speedup_vs_reference": legs_ps * ref_s / n_reference_legs if n_reference_legs else None,
-        "threads": int(numba.get_num_threads() if threads is None else
+        "threads": int(numba_threads() if threads is None else
                        min(threads, numba.config.NUMBA_NUM_THREADS)),
         "cpu_count": os.cpu_count(),
         "engine_legs": int(n_engine_legs),
@@ -401,6 +402,6 @@ def run_bench(cfg: Config | None = None, policy=None, legs: int = 4000,
         "exploration": exploration,
         "quick": bool(quick),
         "cpu_count": cores,
-        "numba_threads": int(numba.get_num_threads()),
+        "numba_threads": int(numba_threads()),
         "wall_seconds": time.perf_counter() - t_start,
     }

@@ -20,8 +20,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from numba import njit
 
+from ._jitcache import njit
 from .bench import PAPER_T, random_legs
 from .config import Config
 from .models.ekf import invariant_upper, textbook_upper

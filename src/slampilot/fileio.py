@@ -32,6 +32,16 @@ _UMASK_LOCK = threading.Lock()
 
 
 def _umask() -> int:
+    """The process's umask, read from ``/proc/self/status`` where Linux has it. Elsewhere
+    ``os.umask`` is the only reader, and it sets the mask while it reads it: for that instant
+    another thread's new files would get 0o022's permissions, so that is the fallback only."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
     with _UMASK_LOCK:
         mask = os.umask(0o022)
         os.umask(mask)

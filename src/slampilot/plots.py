@@ -1,8 +1,9 @@
-"""Plotting helpers (matplotlib, Agg backend), and the figures the command line writes.
+"""Plotting helpers (matplotlib), and the figures the command line writes.
 
 Every figure is written with :func:`slampilot.fileio.atomic_save_figure`, so a reader never sees a
-half-written image.  The backend is switched to Agg before pyplot is first imported, because the
-command line runs headless; importing this module therefore never needs a display.
+half-written image.  Figures are matplotlib ``Figure`` objects drawn by Agg, made without pyplot
+(:func:`subplots`): the command line runs headless, and a caller's session keeps its own backend
+and its own list of open figures (none of ours is ever in it).
 """
 
 from __future__ import annotations
@@ -10,17 +11,14 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backend_bases import FigureCanvasBase
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Ellipse
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.backend_bases import FigureCanvasBase  # noqa: E402
-from matplotlib.patches import Ellipse  # noqa: E402
-
-from .errors import SlampilotError  # noqa: E402
-from .fileio import atomic_save_figure  # noqa: E402
+from .errors import SlampilotError
+from .fileio import atomic_save_figure
 
 
 # -- reusable helpers ------------------------------------------------------------------------------
@@ -59,9 +57,18 @@ def covariance_ellipse(ax, mean, cov, nsigma: float = 2.0, **kw):
     return e
 
 
+def subplots(*args, figsize=(8.0, 6.0), **kwargs):
+    """A figure drawn by Agg and its axes (``Figure.subplots``'s arguments): made without
+    pyplot, so it never switches a caller's backend nor joins pyplot's open figures, and is
+    freed as soon as it is no longer referenced, whether or not it was saved."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(*args, **kwargs)
+
+
 def new_figure(figsize=(8.0, 6.0)):
     """A figure and one equal-aspect axes, the layout of every map plot here."""
-    fig, ax = plt.subplots(figsize=figsize)
+    fig, ax = subplots(figsize=figsize)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     return fig, ax
@@ -84,13 +91,10 @@ def figure_format(path: str | Path) -> str:
 
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
-    """Save ``fig`` atomically to ``path`` (format from its suffix) and close it."""
+    """Save ``fig`` atomically to ``path`` (format from its suffix)."""
     fmt = figure_format(path)
-    try:
-        atomic_save_figure(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
-                                                         bbox_inches="tight"))
-    finally:
-        plt.close(fig)
+    atomic_save_figure(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
+                                                     bbox_inches="tight"))
 
 
 # -- figures ---------------------------------------------------------------------------------------
@@ -243,7 +247,7 @@ def plot_evaluation_metrics(report, path: str | Path, title: str | None = None) 
     names = list(report.controllers)
     metrics = [m for m in _EVAL_LABELS if m in report.controllers[names[0]].metrics]
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red", "tab:brown"]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.4 * len(metrics), 3.8))
+    fig, axes = subplots(1, len(metrics), figsize=(3.4 * len(metrics), 3.8))
     axes = np.atleast_1d(axes)
     for ax, m in zip(axes, metrics):
         means, errs = [], []
@@ -272,7 +276,7 @@ def plot_fraction_better(report, path: str | Path,
     by = report.by_landmarks
     counts = sorted(by)
     x = np.array(counts, dtype=float)
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = subplots(figsize=(6.5, 4.5))
     for k, m in enumerate(metrics):
         vals = np.array([by[c].fraction_better[m].value for c in counts], dtype=float)
         lo = np.array([by[c].fraction_better[m].ci95[0] for c in counts], dtype=float)
@@ -337,7 +341,7 @@ def plot_noise_fits(fits, path: str | Path) -> None:
 
     names = list(PARAMS) + (["latency"] if any(f.latency_test.get("fitted") for f in fits)
                             else [])
-    fig, axes = plt.subplots(1, len(names) + 1, figsize=(2.3 * (len(names) + 1), 3.4))
+    fig, axes = subplots(1, len(names) + 1, figsize=(2.3 * (len(names) + 1), 3.4))
     robots = [f.robot for f in fits]
     x = np.arange(len(fits))
     for ax, n in zip(axes, names):

@@ -177,3 +177,15 @@ def test_the_same_seed_trains_the_same_network(algo, continuous):
     a, b = (train_network(cfg, algo, continuous, legs=128, settings=TINY).policy
             for _ in range(2))
     assert a.to_bytes() == b.to_bytes()
+
+
+@pytest.mark.parametrize("algo, continuous", [("ppo", False), ("dqn", False), ("sac", True)])
+def test_the_network_does_not_depend_on_torch_threads(algo, continuous):
+    # until torch_threads was honoured, PPO trained on numba's thread count (2 here) whatever
+    # the settings said: the saved baselines' networks are the ones one thread gives
+    from dataclasses import replace
+
+    cfg = Config().with_overrides(["seed=4"])
+    a, b = (train_network(cfg, algo, continuous, legs=256,
+                          settings=replace(TINY, torch_threads=t)).policy for t in (1, 2))
+    assert a.to_bytes() == b.to_bytes()

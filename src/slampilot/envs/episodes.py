@@ -27,6 +27,7 @@ from ..sim.counter_noise import trial_keys
 from ..sim.scenarios import Scenarios, check_noise_memory, obstacle_generators, trial_seed
 from ..sim.simulator import LegSimulator
 from ..sim.state import BatchState
+from ..sim.threads import numba_threads
 
 METRICS = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq",
            "position_error_sq", "heading_error_sq", "pose_nees", "map_nees")
@@ -184,10 +185,8 @@ class EpisodeBatch:
         generators release the GIL while they fill an array: threads (each scenario from its
         own generator, so the numbers do not depend on which thread draws them) keep the
         environment near the kernel's speed."""
-        import numba
-
         B = len(seeds)
-        workers = min(self.sim.threads or numba.get_num_threads(), B // DRAWS_PER_THREAD)
+        workers = min(self.sim.threads or numba_threads(), B // DRAWS_PER_THREAD)
 
         rngs = [np.random.default_rng(s) for s in seeds]
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import SlampilotError
 from ..fileio import atomic_save_figure
-from ..plots import covariance_ellipse, plt, save_figure
+from ..plots import covariance_ellipse, save_figure, subplots
 from .explore import Exploration
 
 
@@ -91,7 +91,7 @@ def plot_explorations(cfg, runs: list[Exploration], path, titles=None) -> None:
         _require_frames(run)
     cols = min(len(runs), 2) if len(runs) != 3 else 3
     rows = int(np.ceil(len(runs) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.8 * rows), squeeze=False)
+    fig, axes = subplots(rows, cols, figsize=(4.6 * cols, 4.8 * rows), squeeze=False)
     for i, run in enumerate(runs):
         draw_exploration(axes.flat[i], cfg, run, title=None if titles is None else titles[i])
     for ax in axes.flat[len(runs):]:
@@ -120,7 +120,7 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
     half = cfg.obstacles.corridor_width / 2.0
     ticks = [(i, s) for i, f in enumerate(run.frames)
              for s in list(range(0, len(f.true_path), every)) + [len(f.true_path) - 1]]
-    fig, ax = plt.subplots(figsize=(6, 6.2))
+    fig, ax = subplots(figsize=(6, 6.2))
 
     def draw(t):
         i, s = ticks[t]
@@ -154,8 +154,5 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
     def save(tmp):
         anim.save(tmp, writer=PillowWriter(fps=fps))
 
-    try:
-        atomic_save_figure(path, save)
-    finally:
-        plt.close(fig)
+    atomic_save_figure(path, save)
     return len(ticks)

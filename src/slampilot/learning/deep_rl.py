@@ -246,15 +246,17 @@ def kept_global_state(torch_threads: int):
     must not come back reseeded from a training (the library itself never draws from them),
     nor its torch on another number of threads.
     """
-    import numba
     import torch
 
+    from ..sim.threads import numba_threads
+
     py, np_state, th = random.getstate(), np.random.get_state(), torch.get_rng_state()
-    # numba's OpenMP threading layer shares torch's OpenMP runtime, and the first call that
-    # starts numba's pool (get_num_threads does) sets the thread count of both; started
-    # after torch's, it put torch on numba's thread count for the whole training
-    numba.get_num_threads()
+    # CUDA's streams too where CUDA runs (torch.manual_seed seeds every device)
+    cuda = torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else None
     threads = torch.get_num_threads()
+    # numba's pool started now, not at the first environment step: starting it sets the
+    # thread count of the OpenMP runtime torch shares (slampilot.sim.threads)
+    numba_threads()
     torch.set_num_threads(torch_threads)
     try:
         yield
@@ -262,6 +264,8 @@ def kept_global_state(torch_threads: int):
         random.setstate(py)
         np.random.set_state(np_state)
         torch.set_rng_state(th)
+        if cuda is not None:
+            torch.cuda.set_rng_state_all(cuda)
         torch.set_num_threads(threads)
 
 

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from .._jitcache import njit
 
 ARRAY_NAMES = ("classes", "n_support", "support_vectors", "dual_coef", "intercept")
 """The defining arrays of a classifier, in the order files store them."""

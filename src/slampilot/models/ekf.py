@@ -39,8 +39,8 @@ measurements that chose it.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from ..config import MdpConfig
 from .geometry import wrap
 from .motion import OdometryModel, motion_mean_std

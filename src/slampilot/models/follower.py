@@ -15,8 +15,8 @@ straight).  The leg-level controllers that choose those codes are in
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from .geometry import wrap
 
 HAND = -1

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jitcache import njit
 
 TWO_PI = 2.0 * np.pi
 

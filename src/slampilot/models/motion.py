@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from .geometry import wrap, wrap_angle
 
 

@@ -37,8 +37,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from ..config import MAX_OBSTACLES
 from ..errors import ConfigError, DataError
 from ..fileio import cached_by_file, read_number_rows

@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from ..errors import SlampilotError
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(32)

@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from ..errors import ArgumentError, DataError
 from ..models.ekf import ekf_observe, ekf_predict, to_landmark_order
 from ..models.geometry import wrap_angle

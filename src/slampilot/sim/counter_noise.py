@@ -36,8 +36,8 @@ that read tables (the NumPy reference, torch) and for the tests that compare the
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._jitcache import njit
 from ..models.geometry import wrap
 from ..models.world import MAX_TRIES
 

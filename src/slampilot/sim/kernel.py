@@ -34,8 +34,9 @@ tables, modulo their length, or, when the legs carry noise keys (``noise.streams
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from .._jitcache import njit
 from ..models.ekf import WORK_ROWS, ekf_observe_upper, ekf_predict_upper, mirror_upper
 from ..models.follower import (SEARCH_AHEAD_M, SPLINE_RESOLUTION, closest_index,
                                cumulative_length, heading_error, pd_turn, point_at_length,

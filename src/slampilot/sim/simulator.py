@@ -32,6 +32,7 @@ from .kernel import run_legs_kernel
 from .params import kernel_params, max_steps
 from .scenarios import Scenarios
 from .state import BatchState
+from .threads import numba_threads
 
 
 @dataclass
@@ -279,7 +280,7 @@ class LegSimulator:
         rec = Recording.empty(B, self.max_steps, record)
         if events is None:
             events = LegEvents.empty(B)
-        prev = numba.get_num_threads()
+        prev = numba_threads()  # starts numba's pool, torch's thread count kept
         if self.threads is not None:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
