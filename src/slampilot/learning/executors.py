@@ -122,7 +122,8 @@ def _warm_worker(threads=None) -> None:
 
 
 class InProcess:
-    """Runs chunks here, one after another, on ``threads`` numba threads (default: all)."""
+    """Runs chunks here, one after another, on ``threads`` numba threads (default: the
+    process's current numba thread count, all cores unless the caller set fewer)."""
 
     name = "in-process"
 
