@@ -385,7 +385,7 @@ def write_doc(results: list[dict]) -> None:
                  f"{r['machine']['cpus']} cores, load {r['machine']['load_after']:.1f} at the "
                  f"end (the wall times are of a loaded machine; compare them with each other).",
                  ""]
-        body += seeding_note(r)
+        body += seeding_note(r) + replacement_note(r)
     DOC.write_text("\n".join(head + body + verdict(results) + reading(results)) + "\n")
 
 
@@ -409,6 +409,19 @@ def seeding_note(r: dict) -> list[str]:
             f"{cfg.world.landmarks} landmarks: the {per_count} held-out trials of that count "
             f"were {per_count} of its {episodes:,} training episodes (of "
             f"{episodes * r['settings']['envs']:,} in all). Not run again.", ""]
+
+
+def replacement_note(r: dict) -> list[str]:
+    """Which learners of ``r`` a later run trained again (``--extend --replace``): their wall
+    times are that run's, the others' earlier runs', perhaps on another machine or day."""
+    again = sorted({n for names in r.get("replacements", []) for n in names})
+    if not again:
+        return []
+    kept = [n for n in r["wall_s"] if n not in again]
+    others = f"those of {', '.join(kept)} come from earlier runs" if kept else "no others"
+    return [f"Trained again by a later run (`--extend --replace`): {', '.join(again)}. Their "
+            f"training walls are that run's; {others}, perhaps on another machine or day, so "
+            f"walls compare within one run.", ""]
 
 
 def reading(results: list[dict]) -> list[str]:
