@@ -10,6 +10,8 @@ on the 16 judging draws of every trial, and prints the mean, the median, the lar
 the mean without the five largest: is the mean carried by a few diverged draws?
 """
 
+import argparse
+
 import numpy as np
 
 from slampilot.config import Config
@@ -24,6 +26,7 @@ K, J = 128, 16
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     cfg = Config()
     sim = LegSimulator(cfg)
     sets = evaluation_scenarios(cfg, 300, 1, list(cfg.eval.landmarks), SEED)

@@ -9,7 +9,7 @@ them those where the learned path saw fewer landmarks (each unseen landmark coun
 the ones it also lost on pose uncertainty.
 """
 
-import sys
+import argparse
 
 from slampilot.learning.policy import Policy
 from slampilot.controllers import PolicyController
@@ -18,8 +18,10 @@ from slampilot.sim import LegSimulator, Scenarios
 
 
 def main() -> int:
-    path = sys.argv[1] if len(sys.argv) > 1 else "docs/reproduction/policies/one_step.policy"
-    pol = Policy.load(path)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("policy", nargs="?", default="docs/reproduction/policies/one_step.policy",
+                    help="the one-step policy (default: %(default)s)")
+    pol = Policy.load(ap.parse_args().policy)
     sim = LegSimulator(pol.config)
     lost = fewer = same = same_pose = n = 0
     for N in (5, 10, 15, 20, 25, 30):

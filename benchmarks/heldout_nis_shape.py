@@ -14,6 +14,7 @@ without them would agree; if the robot's motion did, the parts would agree withi
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -31,6 +32,7 @@ TURN_BINS = (0.0, 0.02, 0.1, 0.3, np.inf)
 
 
 def main() -> int:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     if not (DATA / "Barcodes.dat").exists():
         sys.exit("MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1")
     fits = json.loads(RESULTS.read_text())["fits"]

@@ -39,6 +39,15 @@ def test_every_script_with_a_main_runs_it_through_the_handler(script_module):
             assert "run_script(main)" in tail, p.name
 
 
+def test_every_script_parses_its_arguments_so_help_runs_nothing():
+    # a script without a parser ran its whole work for `--help` (or read it as a file name)
+    tools = BENCH.parent / "tools"
+    scripts = [p for d in (BENCH, tools) for p in sorted(d.glob("*.py"))
+               if not p.name.startswith("_")]
+    assert len(scripts) >= 25
+    assert [p.name for p in scripts if "ArgumentParser(" not in p.read_text()] == []
+
+
 def test_run_script_turns_errors_into_one_line(script_module, tmp_path, capsys):
     from slampilot.errors import SlampilotError
 

@@ -177,7 +177,7 @@ class ExploreConfig:
     landmark_weight: float = 100.0  # infogain: m^2 of area worth one m^2 of landmark variance
     travel_offset: float = 2.0  # infogain: score = gain / (distance + travel_offset)
     min_gain: float = 10.0  # infogain: a corridor that shows less new area (m^2) is not one
-    rings: int = 4  # infogain: candidate rings between min_step and mdp.max_leg
+    rings: int = 4  # infogain: candidate rings between mdp.min_leg and mdp.max_leg
     directions: int = 24  # infogain: candidates per ring
     min_frontier: int = 3  # frontier cells in a region the frontier planner considers
     # A spline action is not driven when its path from the leg's start estimate comes nearer

@@ -53,16 +53,18 @@ class TqdmProgress:
         self.bars.clear()
 
 
-def add_config_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
+def add_config_args(p: argparse.ArgumentParser, positional: bool = False,
+                    default: str = "built-in") -> None:
     """``--config FILE`` and repeatable ``--set KEY=VALUE``; with ``positional``, the config may
-    also be given without the flag (``slampilot train robot.toml``)."""
+    also be given without the flag (``slampilot train robot.toml``). ``default`` says in the
+    help which config applies without one (a policy command's: the policy's own)."""
     if positional:
         p.add_argument("config", nargs="?", default=None,
-                       help="TOML config (default: built-in); or --config")
+                       help=f"TOML config (default: {default}); or --config")
         p.add_argument("--config", "-c", dest="config_flag", default=None, metavar="CONFIG",
                        help="the same config, as a flag")
     else:
-        p.add_argument("--config", "-c", default=None, help="TOML config (default: built-in)")
+        p.add_argument("--config", "-c", default=None, help=f"TOML config (default: {default})")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. --set noise.rot=0.4 (repeatable)")
 

@@ -51,7 +51,7 @@ def run(args) -> int:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("drive", help="drive one trial with a controller and print its metrics")
-    add_config_args(p)
+    add_config_args(p, default="a policy controller's own config, else built-in")
     p.add_argument("--controller", default="hand",
                    help="hand | oracle[:map_trace] | action:K | policy:FILE (default: hand)")
     p.add_argument("--legs", type=int, default=None,

@@ -84,7 +84,7 @@ def add_parser(sub) -> None:
                                    "oracle (and, for a multi-step policy, the chained one-step "
                                    "policy) on the same trials and compare them.")
     p.add_argument("policy", metavar="POLICY", help="policy file from slampilot train")
-    add_config_args(p)
+    add_config_args(p, default="the policy's own config")
     p.add_argument("--trials", type=int, default=None, help="trials (default: eval.trials)")
     p.add_argument("--legs", type=int, default=None,
                    help="legs per trial (default: eval.legs, 0 meaning the policy horizon)")
