@@ -41,5 +41,6 @@ def test_every_mutant_applies_to_the_current_sources(tool):
 def test_compiled_files_are_those_numba_compiles(tool):
     """A mutant of a file with compiled functions must get a fresh numba cache."""
     pkg = TOOL.parents[1] / "src" / "slampilot"
-    njit = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if "@njit" in p.read_text()}
+    njit = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py")
+            if any(line.lstrip().startswith("@njit") for line in p.read_text().splitlines())}
     assert njit <= tool.COMPILED
