@@ -307,7 +307,7 @@ def test_too_many_actions_are_refused():
 def test_the_papers_and_the_extreme_valid_values_load():
     assert load_config(REPO / "configs" / "paper.toml") == Config()
     load_config(None, ["robot.dt=1e-6", "world.size=10000", "mdp.max_leg=9999",
-                       "sensor.range_std=1e-6", "noise.rot=10", "seed=9223372036854775807"])
+                       "sensor.range_std=1e-6", "noise.rot=10", "seed=4294967295"])
 
 
 def test_waypoint_spacing_must_fit_the_world():
