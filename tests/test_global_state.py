@@ -24,31 +24,34 @@ def _python(code: str, tmp_path, **env) -> str:
     return out.stdout.strip()
 
 
-def test_driving_legs_leaves_torchs_thread_count(tmp_path):
+def _with_torch_on_one_thread(code: str, tmp_path) -> str:
+    """Run ``code`` after a caller's ``torch.set_num_threads(1)`` and a parallel torch op, with
+    numba on two threads; returns what it prints."""
     pytest.importorskip("torch")
     if os.cpu_count() < 2:
         pytest.skip("one core: numba's pool and torch both run one thread")
-    # Starting numba's pool (the first leg) set torch's count to numba's (2 on two cores).
-    got = _python("""
+    setup = textwrap.dedent("""
         import torch
         torch.set_num_threads(1)
         (torch.ones(256, 256) @ torch.ones(256, 256)).sum()  # torch has run in parallel
+    """)
+    return _python(setup + textwrap.dedent(code), tmp_path, NUMBA_NUM_THREADS="2")
+
+
+def test_driving_legs_leaves_torchs_thread_count(tmp_path):
+    # Starting numba's pool (the first leg) set torch's count to numba's (2 on two cores).
+    got = _with_torch_on_one_thread("""
         from slampilot import Config, HandController, LegSimulator, Scenarios, drive
         cfg = Config()
         drive(LegSimulator(cfg), HandController(), Scenarios.sample(cfg, 0, 2, 1))
         print(torch.get_num_threads())
-    """, tmp_path, NUMBA_NUM_THREADS="2")
+    """, tmp_path)
     assert got == "1"
 
 
 def test_a_deep_rl_training_gives_torchs_thread_count_back(tmp_path):
     pytest.importorskip("stable_baselines3")
-    if os.cpu_count() < 2:
-        pytest.skip("one core: numba's pool and torch both run one thread")
-    got = _python("""
-        import torch
-        torch.set_num_threads(1)
-        (torch.ones(256, 256) @ torch.ones(256, 256)).sum()
+    got = _with_torch_on_one_thread("""
         from slampilot import Config
         from slampilot.learning.deep_rl import DeepRLSettings, train_network
         during = []
@@ -57,7 +60,7 @@ def test_a_deep_rl_training_gives_torchs_thread_count_back(tmp_path):
         train_network(Config(), "ppo", legs=256, settings=s,
                       callback=lambda p: during.append(torch.get_num_threads()))
         print(sorted(set(during)), torch.get_num_threads())
-    """, tmp_path, NUMBA_NUM_THREADS="2")
+    """, tmp_path)
     assert got == "[2] 1"
 
 
