@@ -243,7 +243,9 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
 @pytest.mark.parametrize("argv, message", [
     (["--budget-m", "0"], "--budget-m: must be a finite number of metres > 0"),
     (["--budget-m", "nan"], "--budget-m: must be a finite number of metres > 0"),
-    (["--seed", "-3"], "--seed must be >= 0"),
+    (["--seed", "-3"], "--seed: must be >= 0, got -3"),
+    (["--seed", "4294967296"], "--seed: must be at most 4294967295 (2**32 - 1)"),
+    (["--compare", "--seed", "-3"], "--seed: must be >= 0, got -3"),
     (["--animate", "x.png"], "--animate: x.png: expected a .gif file"),
     (["--compare", "--plot", "x.png"], "--plot and --animate draw one run"),
     (["--compare", "--pairs", "frontier"], "--pairs: expected PLANNER:CONTROLLER"),

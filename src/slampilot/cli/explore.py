@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import sys
 
-from ..config import MAX_SEED
 from ..errors import SlampilotError
 from .common import (TqdmProgress, add_config_args, check_outputs, config_from_args,
                      world_inputs, write_json, write_plot)
@@ -80,10 +79,8 @@ def run(args) -> int:
     # One check once the config names its world files; reading the inputs writes nothing.
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
                   {**inputs, **world_inputs(cfg)})
+    # explore and compare_explorations check it (check_seed) before any work.
     seed = cfg.seed if args.seed is None else args.seed
-    if not 0 <= seed <= MAX_SEED:
-        raise SlampilotError(f"--seed must be >= 0 and at most {MAX_SEED} (2**32 - 1), "
-                             f"got {seed}")
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
         if args.compare:
