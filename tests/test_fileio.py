@@ -4,11 +4,14 @@ bounded reads of regular files, outputs checked against inputs, and the run lock
 from __future__ import annotations
 
 import fcntl
+import io
 import os
 import stat
+import zipfile
 
 import pytest
 
+from slampilot import fileio
 from slampilot.errors import ArgumentError
 from slampilot.fileio import (ExclusiveLock, FileTooLargeError, LockHeldError, NotRegularFileError,
                               atomic_save_figure, atomic_write_bytes, atomic_write_json,
@@ -184,3 +187,35 @@ def test_an_output_that_is_this_process_s_own_stdout_is_refused(tmp_path):
             os.dup2(saved, 1)
             os.close(saved)
     check_outputs({"json": out})  # once stdout is elsewhere it is an ordinary file
+
+
+def _zip(members, compression=zipfile.ZIP_STORED) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=compression) as zf:
+        for name, raw in members:
+            zf.writestr(name, raw)
+    return buf.getvalue()
+
+
+def _problem(data: bytes):
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        return fileio.stored_zip_problem(zf.infolist(), len(data))
+
+
+def test_stored_zip_problem_names_what_the_readers_refuse():
+    """Policy files and checkpoints share this check: stored members, each no larger than the
+    archive, no name twice."""
+    assert _problem(_zip([("a.npy", b"x" * 100), ("b.npy", b"y")])) is None
+    deflated = _zip([("a.npy", b"\0" * 100_000)], zipfile.ZIP_DEFLATED)
+    assert len(deflated) < 1000
+    assert _problem(deflated) == "member a.npy: compressed members are not accepted"
+    with pytest.warns(UserWarning, match="Duplicate name"):
+        twice = _zip([("a.npy", b"1"), ("a.npy", b"2")])
+    assert _problem(twice) == "duplicate members in the archive"
+    # a stored member whose declared size is past the archive (a crafted header)
+    data = _zip([("a.npy", b"x" * 10)])
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        (info,) = zf.infolist()
+    info.file_size = len(data) + 1
+    assert fileio.stored_zip_problem([info], len(data)) == (
+        "member a.npy: larger than the whole file")

@@ -9,6 +9,8 @@
   before anything is written.
 * :class:`ExclusiveLock`: an OS lock (``flock``) on a lock file, so that two runs never share a
   folder.
+* :func:`stored_zip_problem`: the one check of the archives this package reads (policy files,
+  checkpoints) before any member is inflated.
 
 Errors of the operating system stay :class:`OSError` here, with the path in their ``filename``;
 the command line reports them on one line.
@@ -23,6 +25,7 @@ import os
 import stat
 import tempfile
 import threading
+import zipfile
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, NamedTuple
 
@@ -262,6 +265,33 @@ def read_input(path: str | Path, limit: int, what: str, error: type) -> bytes:
         raise error(f"{what}: {path}: {exc.strerror}") from None
     except OSError as exc:
         raise error(f"{what}: {path}: cannot read ({describe_os_error(exc)})") from None
+
+
+def stored_zip_problem(infos, size: int) -> str | None:
+    """Why an archive of ``size`` bytes with the members ``infos`` is refused, or None.
+
+    The package writes its archives uncompressed (policy files, checkpoints), so every member
+    must be stored and no larger than the archive itself: a crafted member that would inflate
+    far past the file (a zip bomb) is refused before it is read, and reading a member takes no
+    more memory than the file.  Duplicate names are refused too (which one a reader gets would
+    depend on the reader).
+
+    Parameters
+    ----------
+    infos : list of zipfile.ZipInfo
+        ``ZipFile.infolist()`` of the archive.
+    size : int
+        The archive's length in bytes.
+    """
+    names = [i.filename for i in infos]
+    if len(set(names)) != len(names):
+        return "duplicate members in the archive"
+    for info in infos:
+        if info.compress_type != zipfile.ZIP_STORED:
+            return f"member {info.filename}: compressed members are not accepted"
+        if info.file_size > size:
+            return f"member {info.filename}: larger than the whole file"
+    return None
 
 
 _COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five"}

@@ -488,7 +488,14 @@ def test_added_and_missing_members(policy_bytes):
             for name, raw in list(members.items()) + [("action_params.npy",
                                                        members["action_params.npy"])]:
                 zf.writestr(name, raw)
-    _rejects(out.getvalue())
+    assert "duplicate members" in _rejects(out.getvalue())
+    # A compressed member is refused before any is read, even one the reader would not read.
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as zf:
+        for name, raw in members.items():
+            zf.writestr(name, raw)
+        zf.writestr("extra.bin", b"\0" * 100_000, compress_type=zipfile.ZIP_DEFLATED)
+    assert "extra.bin: compressed members are not accepted" in _rejects(out.getvalue())
 
 
 def test_foreign_zips_and_wrong_versions(policy_bytes):

@@ -27,7 +27,7 @@ import numpy as np
 from ..config import Config, config_from_dict
 from ..errors import SlampilotError
 from ..fileio import (ExclusiveLock, atomic_write_bytes, atomic_write_json, describe_os_error,
-                      read_bounded)
+                      read_bounded, stored_zip_problem)
 from ..sim.scenarios import world_files_digest
 from .psdp import ChunkResult, rollin_legs
 from .svm import OneStepClassifier
@@ -80,12 +80,9 @@ def _load_npz(path: Path, limit: int) -> dict[str, np.ndarray]:
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as zf:
             infos = zf.infolist()
-        names = [i.filename for i in infos]
-        if len(set(names)) != len(names):
-            raise unusable("duplicate members")
-        if any(i.compress_type != zipfile.ZIP_STORED or i.file_size > len(data)
-               for i in infos):
-            raise unusable("a compressed member, or one larger than the file")
+        why = stored_zip_problem(infos, len(data))
+        if why:
+            raise unusable(why)
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
     except SlampilotError:

@@ -24,7 +24,7 @@ from .. import __version__
 from ..config import config_from_dict, migrate_renamed
 from ..errors import PolicyFileError, SlampilotError
 from ..fileio import (FileTooLargeError, NotRegularFileError, atomic_write_bytes,
-                      describe_os_error, loads_finite_json, read_bounded)
+                      describe_os_error, loads_finite_json, read_bounded, stored_zip_problem)
 from .network_policy import HEADS, NetworkPolicy
 from .policy import Policy
 from .svm import ARRAY_DTYPES, ARRAY_NAMES, F8, OneStepClassifier
@@ -187,17 +187,15 @@ def _parse(data: bytes) -> Policy:
         raise _bad(f"not a readable zip archive, truncated or corrupt ({exc})") from None
     with zf:
         infos = zf.infolist()
+        why = stored_zip_problem(infos, len(data))
+        if why:
+            raise _bad(why)
         names = [i.filename for i in infos]
-        if len(set(names)) != len(names):
-            raise _bad("duplicate members in the archive")
         if _HEADER not in names:
             raise _bad(f"not a slampilot policy file (no {_HEADER})")
 
         def read(name: str, limit: int) -> bytes:
-            info = zf.getinfo(name)
-            if info.compress_type != zipfile.ZIP_STORED:
-                raise _bad(f"member {name}: compressed members are not accepted")
-            if info.file_size > limit or info.file_size > len(data):
+            if zf.getinfo(name).file_size > limit:  # stored, and no larger than the file
                 raise _bad(f"member {name}: larger than its declared contents")
             try:
                 return zf.read(name)
