@@ -37,8 +37,14 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
                          lookahead: int = 1) -> list[Scenarios]:
     """One :class:`Scenarios` set per landmark count, the trials split evenly over them.
 
-    Trial ``i`` of landmark count ``N`` depends only on ``(seed, N, i)``, so more trials add
-    trials without changing the first ones.
+    Trial ``i`` of landmark count ``N`` depends on ``(seed, N, i)`` and on no other trial, so
+    more trials add trials without changing the first ones.  With noise tables
+    (``noise.streams = "tables"``, the default) it also depends on ``legs`` and ``lookahead``:
+    its generator draws the waypoints (``legs + lookahead - 1`` of them) before the noise
+    tables and the true start, so comparing a policy with a longer lookahead beside the others,
+    or driving more legs, gives every controller other trials.  Counter noise draws each part
+    from the trial's key at its own place, and leg 0 is then the same whatever ``legs`` and
+    ``lookahead`` are.
     """
     counts = [int(c) for c in landmark_counts]
     if len(set(counts)) != len(counts):
