@@ -834,7 +834,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
     a("```")
     a("")
     a("`slampilot fit-noise` replays the log through the project's EKF-SLAM (the replay's "
-      "compiled loop, about 0.01 s per 25-minute log) and maximises the innovation "
+      "compiled loop, a few hundredths of a second per 25-minute log: docs/replay.md) and "
+      "maximises the innovation "
       "log-likelihood of the re-sightings, sum of -(NIS + log det S + 2 log 2 pi)/2, over the "
       "logarithms of the four odometry coefficients and the range and bearing std with SciPy's "
       "L-BFGS-B, inside bounds. The coefficients are per 0.2 s step (`robot.dt`): each ~10 ms "
@@ -1001,8 +1002,9 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       f"{ex['dt']:g} s step with `--step {ex['dt']:g}`, which scales the coefficients by "
       f"sqrt(0.2/{ex['dt']:g}) and nothing else), to keep legs at a few hundred steps; "
       f"legs are {EXAMPLE_LEGS_M[0]:g}-{EXAMPLE_LEGS_M[1]:g} m, which fit the small world. "
-      "The turn-rate limit stays SPEC's 2 rad/s (the log's robots turned at up to 0.56 rad/s, "
-      "which is what their operators commanded rather than what the robot can do).")
+      "The turn-rate limit stays SPEC's 2 rad/s (the log's commanded turn rates, the "
+      "odometry's angular velocities, reach 0.57 rad/s, which is what the robots' operators "
+      "commanded rather than what a robot can do).")
     a("")
     a("```")
     for c in res["commands"][1:]:
@@ -1048,7 +1050,8 @@ def render(res: dict, fit_text: str, eval_text: str, frag_cfg: str) -> str:
       "the paper's own setting the learned policy beats hand on true pose error in 57% of "
       "trials (docs/ablation.md). Variants tried while choosing this world (not rerun by "
       "this script; add the `--set` to the `train` line above to rerun one): "
-      "`robot.omega_max=0.408` (the log's turn rates) with `psdp.m1=200`: learned better on "
+      "`robot.omega_max=0.408` (robot 1's 99th-percentile commanded turn rate) with "
+      "`psdp.m1=200`: learned better on "
       "pose uncertainty in 42.5% of 200 trials, hand as good as the planning oracle: at that "
       "rate the hand controller's turn adds little more noise than a curve, and the curves "
       "are longer; `mdp.reward=true_error`: 78% on pose uncertainty, 62% on true pose error; "

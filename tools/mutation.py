@@ -21,10 +21,10 @@ the test files or node ids that ought to catch it.  The tool
    mutant; a passing run lets it survive.
 
 Numba caches compiled kernels keyed by the defining file's time stamp, and the leg kernel
-inlines functions of other modules.  A mutant of a file that numba compiles (or inlines into a
-kernel) therefore runs with a fresh, empty ``NUMBA_CACHE_DIR`` and pays for a full compile
-(about 10 s); every other mutant reuses the baseline's cache, whose entries stay valid because
-the compiled files are untouched.
+inlines functions of other modules. A mutant of a file that numba compiles (or inlines into a
+kernel) therefore runs with a fresh, empty ``NUMBA_CACHE_DIR`` and pays for a full compile (the
+leg kernel's first legs take about 30 s from an empty cache); every other mutant reuses the
+baseline's cache, whose entries stay valid because the compiled files are untouched.
 
 The report lists every mutant as killed or survived; ``--json OUT`` writes ``total``,
 ``killed``, ``survived`` (the mutants that survived, with what they change) and ``mutants`` (every
@@ -32,9 +32,9 @@ mutant with its status, the test that killed it and the seconds it took).  The e
 when the score ``killed / total`` is at least 0.9 and every mutant marked ``issue`` (the bugs of
 the issue that asked for this tool) is killed, 1 otherwise, 2 for a broken setup.
 
-It runs on demand, not in CI: about 6 minutes on 2 cores (the budget is 30).  The table's
-texts are checked against the sources by ``tests/test_mutation_table.py``.  See
-``docs/testing.md``.
+It runs on demand, not in CI: 24.5 minutes for 101 mutants on 2 cores in its latest full run
+(``docs/testing.md``; the budget is 30). The table's texts are checked against the sources by
+``tests/test_mutation_table.py``. See ``docs/testing.md``.
 """
 
 from __future__ import annotations
