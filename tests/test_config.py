@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from slampilot.cli import main
-from slampilot.config import Config, config_from_dict, load_config
+from slampilot.config import Config, config_from_dict, config_from_toml, load_config, toml_value
 from slampilot.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -347,3 +350,41 @@ def test_sensor_latency_is_stored_only_when_set():
     assert "latency" not in Config().to_dict()["sensor"]
     cfg = load_config(None, ["sensor.latency=0.21"])
     assert cfg.sensor.latency == 0.21 and cfg.to_dict()["sensor"]["latency"] == 0.21
+
+
+def test_an_integer_too_long_for_python_is_a_config_error(tmp_path):
+    """tomllib raises a plain ValueError for an integer of more than 4300 digits."""
+    p = tmp_path / "long.toml"
+    p.write_text("seed = " + "1" * 5000 + "\n")
+    with pytest.raises(ConfigError, match=r"long.toml: not valid TOML \(Exceeds the limit"):
+        load_config(p)
+    with pytest.raises(ConfigError, match="override seed: not a value"):
+        load_config(None, ["seed=" + "1" * 5000])
+
+
+@pytest.mark.parametrize("name", ["a\x00b", "a\nb", "a\tb", "a\x7fb"])
+@pytest.mark.parametrize("key", ["world.landmark_file", "obstacles.file"])
+def test_file_names_with_control_characters_are_refused(tmp_path, key, name):
+    """A NUL cannot be opened (Python raises ValueError), a newline breaks a one-line error."""
+    with pytest.raises(ConfigError, match=f"config: {key} must not contain control characters"):
+        load_config(None, [f"{key}={toml_value(name)}"])
+    section, field = key.split(".")
+    p = tmp_path / "c.toml"
+    p.write_text(f"[{section}]\n{field} = {toml_value(name)}\n")
+    with pytest.raises(ConfigError, match="must not contain control characters"):
+        load_config(p)
+
+
+@given(st.text(alphabet=st.characters(blacklist_categories=("Cs",))))
+def test_toml_value_of_any_string_reads_back_as_that_string(text):
+    """Config fragments and `config show` write strings with toml_value: every character,
+    control characters included, must read back as itself."""
+    assert tomllib.loads(f"v = {toml_value(text)}")["v"] == text
+
+
+def test_config_from_toml_names_the_text_in_its_errors():
+    assert config_from_toml("seed = 4\n").seed == 4
+    with pytest.raises(ConfigError, match="fragment: not valid TOML"):
+        config_from_toml("seed = \n", "fragment")
+    with pytest.raises(ConfigError, match="config: seed must be >= 0"):
+        config_from_toml("seed = -1\n")

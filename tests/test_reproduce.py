@@ -18,6 +18,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from slampilot.cli import main
 from slampilot.config import load_config
 from slampilot.controllers import FixedAction, HandController, drive
 from slampilot.learning.policy_file import load_policy
@@ -541,3 +542,17 @@ def test_decision_time_on_a_fake_clock(monkeypatch):
     monkeypatch.setattr(rp, "time", SimpleNamespace(perf_counter=lambda: now[0]))
     assert rp.decision_time_ms(Policy(), None, None, reps=7) == pytest.approx(2.0)
     assert Policy.calls == 8
+
+
+def test_a_world_file_inside_the_output_folder_is_refused_before_any_work(tmp_path, capsys):
+    """The report and its figures go into --out: a landmark file the config reads from there
+    could be overwritten, so it is refused in one line, as the config file is."""
+    out = tmp_path / "rep"
+    out.mkdir()
+    beacons = out / "beacons.txt"
+    beacons.write_text("5 5\n30 5\n5 30\n30 30\n17.5 17.5\n")
+    rc = main(["reproduce", "--out", str(out), "--quiet", "--set",
+               f"world.landmark_file={beacons}", "--set", "world.landmarks=5"])
+    err = capsys.readouterr().err
+    assert rc != 0 and err.count("\n") == 1 and "landmark file" in err
+    assert sorted(p.name for p in out.iterdir()) == ["beacons.txt"]

@@ -319,13 +319,26 @@ def _plain(value: Any) -> Any:
     return value
 
 
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+                 "\r": "\\r"}
+
+
+def _toml_char(ch: str) -> str:
+    """``ch`` inside a TOML basic string: other control characters as ``\\uXXXX`` (TOML
+    allows none of them raw), a lone surrogate (a file name that is not UTF-8) as U+FFFD."""
+    code = ord(ch)
+    if code < 0x20 or code == 0x7F:
+        return f"\\u{code:04x}"
+    return "\ufffd" if 0xD800 <= code <= 0xDFFF else ch
+
+
 def toml_value(value: Any) -> str:
     """One value as TOML writes it: booleans, strings (escaped), floats (``repr``, so they read
     back exactly, NumPy's included), lists; anything else as ``str``."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_TOML_ESCAPES.get(ch) or _toml_char(ch) for ch in value) + '"'
     if isinstance(value, float):
         return repr(float(value))
     if isinstance(value, (list, tuple)):
@@ -379,6 +392,11 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     if isinstance(default, str):
         if not isinstance(value, str):
             raise ConfigError(f"config: {key} must be a string, got {value!r}")
+        if any(ord(ch) < 0x20 or ord(ch) == 0x7F for ch in value):
+            # a file name with a NUL cannot be opened, and one with a newline breaks the line
+            # it is shown on
+            raise ConfigError(f"config: {key} must not contain control characters, got "
+                              f"{value!r}")
         return value
     if isinstance(default, tuple):
         if not isinstance(value, (list, tuple)):
@@ -403,6 +421,8 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = raw  # a bare word is a string: --set mdp.reward=logdet
     except RecursionError:
         raise ConfigError(f"override {key}: the value is nested too deeply") from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise ConfigError(f"override {key}: not a value ({exc})") from None
     return key, value
 
 
@@ -471,6 +491,20 @@ MAX_CONFIG_BYTES = 1 << 20
 """The largest config file read (a config is a few hundred bytes)."""
 
 
+def config_from_toml(text: str, what: str = "config", overrides: Iterable[str] = ()) -> Config:
+    """A validated :class:`Config` from TOML text plus ``key=value`` overrides (``what`` names
+    the text in the errors)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ConfigError(f"{what}: nested too deeply to be a config") from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise ConfigError(f"{what}: not valid TOML ({exc})") from None
+    return config_from_dict(data, overrides)
+
+
 def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Config:
     """Read a TOML config (or the defaults when ``path`` is None) and apply overrides.
 
@@ -479,21 +513,17 @@ def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -
     """
     from .fileio import read_input
 
-    data: dict[str, Any] = {}
-    if path is not None:
-        p = Path(path)
-        raw = read_input(p, MAX_CONFIG_BYTES, "config", ConfigError)
-        try:
-            # utf-8-sig: a byte-order mark (which some editors write) is not TOML's business.
-            data = tomllib.loads(raw.decode("utf-8-sig"))
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"config: {p}: not valid TOML (not UTF-8 text: {exc.reason} at "
-                              f"byte {exc.start})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"config: {p}: not valid TOML ({exc})") from None
-        except RecursionError:
-            raise ConfigError(f"config: {p}: nested too deeply to be a config") from None
-    return config_from_dict(data, overrides)
+    if path is None:
+        return config_from_dict({}, overrides)
+    p = Path(path)
+    raw = read_input(p, MAX_CONFIG_BYTES, "config", ConfigError)
+    try:
+        # utf-8-sig: a byte-order mark (which some editors write) is not TOML's business.
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config: {p}: not valid TOML (not UTF-8 text: {exc.reason} at "
+                          f"byte {exc.start})") from None
+    return config_from_toml(text, f"config: {p}", overrides)
 
 
 MAX_LIST = 100
@@ -560,6 +590,10 @@ def _list_in_range(key: str, values: tuple, lo: float, hi: float, lo_open: bool 
 
 
 
+MIN_DT, MAX_DT = 1e-6, 10.0
+"""The range of ``robot.dt``, seconds (``fit-noise --step`` writes it, so it keeps to it too)."""
+
+
 def validate(cfg: Config) -> None:
     """Reject impossible values, naming the key.
 
@@ -577,8 +611,8 @@ def validate(cfg: Config) -> None:
              "> 0 with world.landmark_file", w.landmarks)
     _in_range("robot.speed", r.speed, 0, 100, lo_open=True)
     _in_range("robot.speed", r.speed, 1e-3)
-    _in_range("robot.dt", r.dt, 0, 10, lo_open=True)
-    _in_range("robot.dt", r.dt, 1e-6)
+    _in_range("robot.dt", r.dt, 0, MAX_DT, lo_open=True)
+    _in_range("robot.dt", r.dt, MIN_DT)
     _in_range("robot.omega_max", r.omega_max, 0, 100, lo_open=True)
     for key in ("trans", "rot", "trans_from_rot", "rot_from_trans"):
         _in_range(f"noise.{key}", getattr(n, key), 0, 10)

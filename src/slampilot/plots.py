@@ -83,7 +83,9 @@ def figure_format(path: str | Path) -> str:
         For a suffix matplotlib cannot write; callers check before doing the work to plot.
     """
     fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    supported = FigureCanvasBase.get_supported_filetypes()
+    # pgf needs a TeX installation, found only when the figure is saved: after the work.
+    supported = {k: v for k, v in FigureCanvasBase.get_supported_filetypes().items()
+                 if k != "pgf"}
     if fmt not in supported:
         raise SlampilotError(f"{path}: unsupported image format {fmt!r} "
                              f"(use one of {', '.join(sorted(supported))})")

@@ -115,3 +115,40 @@ def test_drive_with_a_policy_uses_its_config_unless_told_otherwise(two_step, tmp
     _, m = _by_hand(policy, 3, 1)
     assert da["map_sse"] == pytest.approx(float(m["map_sse"][0]), rel=1e-12)
     assert da["pose_uncertainty"] != db["pose_uncertainty"]
+
+
+def test_a_plot_that_fails_to_save_leaves_the_json_written(tmp_path, capsys, monkeypatch):
+    """The results are written before the figure, so a figure that cannot be saved (a full
+    disk) loses nothing computed; a format that needs TeX (pgf) is refused before the work."""
+    import slampilot.plots as plots
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plots, "plot_trial", full_disk)
+    out = tmp_path / "d.json"
+    rc = main(["drive", "--legs", "1", "--json", str(out), "--plot", str(tmp_path / "d.png")])
+    err = capsys.readouterr().err
+    assert rc != 0 and err.count("\n") == 1 and "No space left on device" in err
+    assert json.loads(out.read_text())["legs"] == 1
+    rc = main(["drive", "--legs", "1", "--json", str(tmp_path / "p.json"),
+               "--plot", str(tmp_path / "d.pgf")])
+    err = capsys.readouterr().err
+    assert rc != 0 and "unsupported image format 'pgf'" in err and err.count("\n") == 1
+    assert not (tmp_path / "p.json").exists()
+
+
+@pytest.mark.parametrize("theta, expect", [(0.5, 0.5), (0.5 + 2 * np.pi, 0.5),
+                                           (-np.pi, -np.pi), (1e300, None)])
+def test_a_start_heading_is_wrapped(theta, expect):
+    """A heading outside [-pi, pi) is the same angle wrapped (left as given, 1e300 swallowed
+    the filter's increments); one inside is kept bit for bit, and the caller's array as it was."""
+    start = np.array([10.0, 10.0, theta])
+    sc = make_trial(load_config(None, []), 3, 1, start=start)
+    got = sc.start[0, 2]
+    assert -np.pi <= got < np.pi and start[2] == theta
+    if expect is not None and theta == expect:
+        assert got == theta
+    elif expect is not None:
+        assert abs(got - expect) < 1e-12
+    assert abs(((sc.start_true[0, 2] - got + np.pi) % (2 * np.pi)) - np.pi) < 0.5

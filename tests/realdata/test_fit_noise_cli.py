@@ -236,9 +236,26 @@ def test_fit_noise_without_a_data_set_is_its_usage_error(capsys):
     assert err.count("\n") == 1
 
 
-def test_a_step_out_of_range_names_its_flag(folder, tmp_path, capsys):
-    rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--step", "20")
-    _one_line_error(rc, err, "--step")
+@pytest.mark.parametrize("step", ["20", "1e-7"])
+def test_a_step_out_of_range_names_its_flag(folder, tmp_path, capsys, step):
+    """The fragment's robot.dt is the step, so a step the config refuses (below 1e-6 s) is
+    refused before the fit, and the earlier fragment at --out is kept."""
+    out = tmp_path / "n.toml"
+    out.write_text("[robot]\ndt = 0.2\n")
+    rc, _, err = _fit(capsys, folder, out, "--step", step)
+    _one_line_error(rc, err, "--step", "robot.dt")
+    assert out.read_text() == "[robot]\ndt = 0.2\n"
+
+
+def test_a_data_folder_named_with_a_newline_gives_a_fragment_that_loads(tmp_path, capsys):
+    """The folder's name is the fragment's provenance: escaped, not written raw into TOML."""
+    data = tmp_path / "bad\nname\t\x7f"
+    write_log(data, simulate_log(seconds=120.0, seed=11))
+    out = tmp_path / "n.toml"
+    rc, _, err = _fit(capsys, data, out, "--segments", "10", "--interval", "hessian")
+    assert rc == 0, err
+    assert tomllib.loads(out.read_text())["provenance"]["dataset"] == data.name
+    load_config(out)
 
 
 def test_a_latency_that_is_not_a_number_is_a_usage_error(folder, tmp_path, capsys):

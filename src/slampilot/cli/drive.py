@@ -40,11 +40,11 @@ def run(args) -> int:
     res = drive(LegSimulator(cfg), controller, sc, legs, record=bool(args.plot))
     summary = {"controller": controller.name, "seed": seed, "legs": legs, **res.summary(0),
                "actions": res.actions[0].tolist()}
+    if args.json:  # the results first: a figure that fails to save does not take them along
+        write_json(args.json, summary)
     if args.plot:
         from ..plots import plot_trial
         write_plot(args.plot, lambda: plot_trial(cfg, sc, res, args.plot))
-    if args.json:
-        write_json(args.json, summary)
     sys.stdout.write(drive_report(summary))
     return 0
 

@@ -94,6 +94,8 @@ def run(args) -> int:
             res = run.summary()
     finally:
         bars.close()
+    if args.json:  # the results first: a figure that fails to save does not take them along
+        write_json(args.json, res)
     if not args.compare:
         if args.plot:
             from ..exploration.figures import plot_explorations
@@ -101,7 +103,5 @@ def run(args) -> int:
         if args.animate:
             from ..exploration.figures import animate_exploration
             write_plot(args.animate, lambda: animate_exploration(cfg, run, args.animate))
-    if args.json:
-        write_json(args.json, res)
     sys.stdout.write(exploration_report(res))
     return 0

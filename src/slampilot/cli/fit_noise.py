@@ -186,7 +186,8 @@ def report_text(fits) -> str:
 def run(args) -> int:
     import numpy as np
 
-    from ..config import load_config
+    from ..config import config_from_toml
+    from ..errors import ConfigError
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
     from ..realdata.datasets import FORMATS
     from ..realdata.fragment import config_fragment
@@ -254,8 +255,12 @@ def run(args) -> int:
     main_fit = fits[robots.index(args.robot)]
     date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     text = config_fragment(main_fit, folder.resolve().name, date)
+    try:  # before it replaces --out: a fragment that does not load never takes a good one's place
+        config_from_toml(text)
+    except ConfigError as exc:
+        raise SlampilotError(f"--out: {args.out}: not written: the fit of robot {args.robot} "
+                             f"does not make a valid config ({exc})") from None
     atomic_write_text(args.out, text)
-    load_config(args.out)  # the fragment must load as a config; a failure here is a bug
     if args.plot:
         from ..plots import plot_noise_fits
         plot_noise_fits(fits, args.plot)

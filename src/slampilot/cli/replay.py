@@ -107,12 +107,13 @@ def run(args) -> int:
         gate=float("inf") if args.gate is None else args.gate,
         floor_xy=args.floor_xy, floor_rot=args.floor_rot, kind=noise["kind"],
         noise_step=noise["noise_step"], latency=noise["latency"])
-    # Write the outputs before printing, so a failure to write is the only thing reported.
+    # Write the outputs before printing, so a failure to write is the only thing reported; the
+    # results first, so a figure that fails to save does not take them along.
+    if args.json:
+        write_json(args.json, result.summary())
     if args.plot:
         from ..plots import plot_replay
         write_plot(args.plot, lambda: plot_replay(result, args.plot))
-    if args.json:
-        write_json(args.json, result.summary())
     sys.stdout.write(replay_report(result))
     return 0
 

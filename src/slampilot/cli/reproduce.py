@@ -4,18 +4,19 @@ from __future__ import annotations
 
 import sys
 
-from .common import (TqdmProgress, add_config_args, config_from_args)
+from .common import TqdmProgress, add_config_args, config_from_args, world_inputs
 
 
 def run(args) -> int:
     from ..fileio import check_outputs
     from ..reproduce import reproduce
 
-    # The report, results, figures and policies all go into --out: no input may be in it.
-    check_outputs({}, {"the config": args.config}, folders={"out": args.out})
+    cfg = config_from_args(args)
+    # The report, results, figures and policies all go into --out: no input may be in it, the
+    # world files the config names included.
+    check_outputs({}, {"the config": args.config, **world_inputs(cfg)}, folders={"out": args.out})
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
     try:
-        cfg = config_from_args(args)
         name = None
         if args.config is not None or args.overrides:
             name = (f"`{args.config}`" if args.config is not None else "the built-in defaults")

@@ -173,7 +173,7 @@ def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) ->
     legs : int
         Legs to drive; the trial also holds the lookahead of the last leg.
     start : (3,) array_like, optional
-        ``(x, y, theta)``, inside the world.
+        ``(x, y, theta)``, inside the world; theta is wrapped to [-pi, pi).
     waypoints : (K, 2) array_like, optional
         At least ``legs`` waypoints inside the world; sampled ones pad the lookahead.
 
@@ -195,12 +195,16 @@ def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) ->
     sc = Scenarios.sample(cfg, seed, 1, legs, extra_waypoints=extra)
     W = cfg.world.size
     if start is not None:
-        s = np.asarray(start, dtype=np.float64)
+        s = np.array(start, dtype=np.float64)  # a copy: the caller's start is not changed
         if s.shape != (3,) or not np.all(np.isfinite(s)):
             raise SlampilotError(f"start: expected three finite numbers x, y, theta, got "
                                  f"{s.tolist()}")
         if not inside(s[:2], W):
             raise SlampilotError(f"start ({s[0]:g}, {s[1]:g}): outside the {W:g} m world")
+        if not -np.pi <= s[2] < np.pi:
+            # Headings are angles: 0.5 + 2 pi is 0.5; left as given, a large one would swallow
+            # the filter's increments in rounding. (One in range is kept bit for bit.)
+            s[2] = wrap_angle(s[2])
         # The truth keeps its seeded offset from the estimate (a draw from the prior).
         offset = sc.start_true[0] - sc.start[0]
         sc.start[0] = s

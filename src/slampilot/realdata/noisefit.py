@@ -87,7 +87,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
-from ..config import MAX_LATENCY_S
+from ..config import MAX_DT, MAX_LATENCY_S, MIN_DT
 from ..errors import ArgumentError, DataError
 from ..progress import ProgressCallback, report
 from .log import RobotLog, with_latency
@@ -492,8 +492,10 @@ class NoiseFit:
 
 
 def _check_args(step, fit_fraction, segments, bootstrap, interval):
-    if not (isinstance(step, (int, float)) and 0 < step <= 10 and math.isfinite(step)):
-        raise ArgumentError("step", f"must be in (0, 10] seconds, got {step!r}")
+    # The fragment's robot.dt: a step the config refuses would be written and not load.
+    if not (isinstance(step, (int, float)) and MIN_DT <= step <= MAX_DT):
+        raise ArgumentError("step", f"must be between {MIN_DT:g} and {MAX_DT:g} seconds (the "
+                                    f"config's robot.dt), got {step!r}")
     if not 0.1 <= fit_fraction <= 1.0:
         raise ArgumentError("fit_fraction", f"must be between 0.1 and 1, got {fit_fraction!r}")
     if not MIN_SEGMENTS <= segments <= 1000:
