@@ -554,5 +554,5 @@ def test_a_world_file_inside_the_output_folder_is_refused_before_any_work(tmp_pa
     rc = main(["reproduce", "--out", str(out), "--quiet", "--set",
                f"world.landmark_file={beacons}", "--set", "world.landmarks=5"])
     err = capsys.readouterr().err
-    assert rc != 0 and err.count("\n") == 1 and "landmark file" in err
+    assert rc != 0 and err.count("\n") == 1 and "(the landmark file) lies in the folder" in err
     assert sorted(p.name for p in out.iterdir()) == ["beacons.txt"]
