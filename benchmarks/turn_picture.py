@@ -1,7 +1,14 @@
 """The picture of docs/controllers.md: a leg that needs a big turn, under high turn noise and low
 translation noise, driven by the hand controller and by the best of the spline actions.
 
-    python benchmarks/turn_picture.py                   # writes docs/images/turn_vs_hand.png
+    python benchmarks/turn_picture.py --results benchmarks/results/turn_picture.json
+    python benchmarks/turn_picture.py --config defaults --no-plot \
+        --results benchmarks/results/turn_picture_defaults.json
+
+The first writes docs/images/turn_vs_hand.png under the paper's protocol
+(``configs/kollar-roy-2006.toml``: the textbook EKF, no measurement before the first command, so
+the hand controller's turn in place has nothing to anchor its heading); the second measures the
+same leg with the project's defaults (the invariant filter and its first look).
 
 The leg is the first of ``--seed``'s scenarios whose waypoint is more than ``--min-turn`` degrees
 off the start heading.  All 160 actions and the hand controller drive it from the same start,
@@ -20,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from slampilot.config import load_config
+from slampilot.fileio import atomic_write_json
 from slampilot.models.follower import HAND, heading_error
 from slampilot.plots import plot_trial_comparison
 from slampilot.controllers import FixedAction, HandController, drive
@@ -27,6 +35,7 @@ from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 TURN_NOISE = ["noise.rot=0.4", "noise.trans=0.01"]
+PAPER_PROTOCOL = ROOT / "configs" / "kollar-roy-2006.toml"
 
 
 def main(argv=None) -> int:
@@ -36,11 +45,17 @@ def main(argv=None) -> int:
                    help="turn the leg must need, degrees (default 90)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help=f"config override, after {' '.join(TURN_NOISE)} (repeatable)")
+    p.add_argument("--config", default=str(PAPER_PROTOCOL),
+                   help="config (default: the paper's protocol, configs/kollar-roy-2006.toml; "
+                        "'defaults' for the built-in defaults)")
     p.add_argument("--out", default=str(ROOT / "docs" / "images" / "turn_vs_hand.png"))
+    p.add_argument("--no-plot", action="store_true", help="measure only; draw nothing")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--results", default=None, metavar="FILE", help="write the figures as JSON")
     args = p.parse_args(argv)
 
-    cfg = load_config(None, TURN_NOISE + args.overrides)
+    path = None if args.config == "defaults" else args.config
+    cfg = load_config(path, TURN_NOISE + args.overrides)
     sim = LegSimulator(cfg)
     sc = Scenarios.sample(cfg, args.seed, 50, 1)
     turn = np.array([abs(heading_error(*sc.start[i], *sc.waypoints[i, 0])) for i in range(len(sc))])
@@ -66,13 +81,21 @@ def main(argv=None) -> int:
     title = (f"{np.rad2deg(turn[i]):.0f} deg turn, noise.rot={cfg.noise.rot:g}, "
              f"noise.trans={cfg.noise.trans:g}: pose uncertainty hand {h['pose_uncertainty']:.4f}"
              f", action {best} {s['pose_uncertainty']:.4f}")
-    plot_trial_comparison(cfg, one, [hand, spl], args.out, title=title)
+    if not args.no_plot:
+        plot_trial_comparison(cfg, one, [hand, spl], args.out, title=title)
     figures = {
+        "config": "defaults" if path is None else Path(path).resolve().relative_to(ROOT).as_posix()
+        if Path(path).resolve().is_relative_to(ROOT) else str(path),
+        "overrides": TURN_NOISE + args.overrides, "filter": cfg.filter.kind,
+        "sense_at_start": cfg.filter.sense_at_start,
         "seed": args.seed, "scenario": i, "turn_deg": float(np.rad2deg(turn[i])),
         "hand": h, "best_action": best, "best_action_description": sim.actions.describe(best),
         "best": s, "spline_actions_beating_hand": int(np.sum(spline < trace[0])),
-        "spline_actions_failed": int(out.failed[1:].sum()), "out": str(args.out),
+        "spline_actions_failed": int(out.failed[1:].sum()),
+        "out": None if args.no_plot else Path(args.out).name,
     }
+    if args.results:
+        atomic_write_json(args.results, figures)
     if args.json:
         sys.stdout.write(json.dumps(figures, indent=2) + "\n")
     else:
@@ -84,7 +107,8 @@ def main(argv=None) -> int:
             f"{s['path_length_m']:.2f} m, {s['steps']} steps "
             f"({figures['best_action_description']})\n"
             f"{figures['spline_actions_beating_hand']} of {A} actions beat the hand controller "
-            f"({figures['spline_actions_failed']} failed)\nwrote {args.out}\n")
+            f"({figures['spline_actions_failed']} failed)\n"
+            + ("" if args.no_plot else f"wrote {args.out}\n"))
     return 0
 
 
