@@ -152,3 +152,32 @@ def test_a_start_heading_is_wrapped(theta, expect):
     elif expect is not None:
         assert abs(got - expect) < 1e-12
     assert abs(((sc.start_true[0, 2] - got + np.pi) % (2 * np.pi)) - np.pi) < 0.5
+
+
+def test_a_policy_is_not_driven_with_another_action_set(two_step):
+    """Its action k would be another spline than the one it learned as k."""
+    from slampilot.controllers import PolicyController, drive
+    from slampilot.errors import SlampilotError
+
+    policy = load_policy(two_step)
+    other = policy.config.replace(actions={"arrival_tangent": [0.5, 1.5]})  # same count
+    sc = make_trial(other, 3, 1)
+    with pytest.raises(SlampilotError, match="other splines than the simulator's"):
+        drive(LegSimulator(other), PolicyController(policy), sc, 1)
+    more = policy.config.replace(actions={"arrival_tangent": [0.5, 1.0, 2.0]})
+    with pytest.raises(SlampilotError, match="differ from the simulator's"):
+        drive(LegSimulator(more), PolicyController(policy), make_trial(more, 3, 1), 1)
+
+
+def test_drive_legs_and_make_trial_waypoints_are_checked():
+    from slampilot.controllers import HandController, drive
+    from slampilot.errors import SlampilotError
+
+    cfg = load_config(None, [])
+    sc = make_trial(cfg, 3, 2)
+    with pytest.raises(SlampilotError, match="legs must be an integer, got 1.7"):
+        drive(LegSimulator(cfg), HandController(), sc, 1.7)
+    with pytest.raises(SlampilotError, match=r"shape \(K, 2\), got \(2, 3\)"):
+        make_trial(cfg, 3, 1, waypoints=[[1, 2, 3], [4, 5, 6]])
+    one = make_trial(cfg, 3, 1, waypoints=(14.0, 9.0))  # one point, as a pair
+    assert one.waypoints[0, 0].tolist() == [14.0, 9.0]

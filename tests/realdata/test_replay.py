@@ -7,6 +7,7 @@ skipped without it; everything else runs on small synthetic logs written to ``tm
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -577,3 +578,43 @@ def test_random_walk_floor_adds_its_variance_per_second():
                 np.zeros((t.size, 3)), True)
     np.testing.assert_allclose(np.diag(P)[:3], [0.4, 0.4, 0.1], rtol=1e-12)
     np.testing.assert_array_equal(mu, 0.0)
+
+
+# -- a log built or edited by hand (the replay's compiled loop does no bounds checks) -----------
+
+def _edited(synth, edit):
+    from dataclasses import replace
+
+    from slampilot.realdata.replay import replay_log
+
+    log = load_robot(synth, 1)
+    fields = edit(log)
+    return lambda: replay_log(replace(log, **fields) if isinstance(fields, dict) else log)
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda log: {"meas_landmark": np.where(np.arange(len(log.meas_landmark)) == 5, 10**7,
+                                            log.meas_landmark)}, "meas_landmark must be in"),
+    (lambda log: {"meas_landmark": np.where(np.arange(len(log.meas_landmark)) == 5, -3,
+                                            log.meas_landmark)}, "meas_landmark must be in"),
+    (lambda log: {"meas_landmark": log.meas_landmark.astype(float)},
+     "meas_landmark must hold integer landmark indices"),
+    (lambda log: {"meas_range": log.meas_range[:10]}, "1-D of one length"),
+    (lambda log: {"odometry": log.odometry[:1]}, "odometry must be (K, 3)"),
+    (lambda log: {"odometry": log.odometry[:, :2]}, "odometry must be (K, 3)"),
+    (lambda log: {"odometry": log.odometry[::-1].copy()}, "odometry time goes backwards"),
+    (lambda log: {"meas_time": log.meas_time[::-1].copy()}, "meas_time goes backwards"),
+])
+def test_a_log_whose_arrays_do_not_fit_is_a_data_error(synth, edit, needle):
+    with pytest.raises(DataError, match=re.escape(needle)) as info:
+        _edited(synth, edit)()
+    assert str(info.value).startswith("robot 1's log: ")
+
+
+def test_a_log_edited_in_place_after_it_was_made_is_checked_by_the_replay(synth):
+    def in_place(log):
+        log.meas_landmark[5] = 10**7  # the dataclass is mutable: no __post_init__ sees it
+        return None
+
+    with pytest.raises(DataError, match="meas_landmark must be in"):
+        _edited(synth, in_place)()

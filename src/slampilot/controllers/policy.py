@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SlampilotError
 from ..models.follower import HAND
 from .base import Controller
 
@@ -35,6 +36,24 @@ class PolicyController(Controller):
         self.policy = policy
         self.name = name
         self.step = step
+        self._checked_sim = None  # the simulator whose actions are the policy's
+
+    def _check_actions(self, sim) -> None:
+        """Refuse a simulator whose action set is not the policy's: its action ``k`` would be
+        another spline than the one the policy learned as ``k``."""
+        if sim is self._checked_sim or self.continuous:
+            return
+        ours = getattr(self.policy, "params", None)
+        theirs = getattr(getattr(sim, "actions", None), "params", None)
+        if ours is not None and theirs is not None and (
+                ours.shape != theirs.shape
+                or not np.allclose(ours, theirs, rtol=0.0, atol=1e-12)):
+            detail = (f"its {len(ours)} actions are other splines than the simulator's"
+                      if ours.shape == theirs.shape else
+                      f"its {len(ours)} actions differ from the simulator's {len(theirs)}")
+            raise SlampilotError(f"policy {self.name!r}: {detail} (drive it with the actions "
+                                 f"it was trained on)")
+        self._checked_sim = sim
 
     @property
     def continuous(self) -> bool:
@@ -48,6 +67,7 @@ class PolicyController(Controller):
         return wps, step
 
     def choose(self, sim, state, scenarios, leg, legs_total):
+        self._check_actions(sim)
         wps, step = self._inputs(state, scenarios, leg, legs_total)
         return self.policy.act_batch(state.estimate, wps, step=step)
 
@@ -58,6 +78,7 @@ class PolicyController(Controller):
         base class's rule."""
         if not hasattr(self.policy, "votes_batch"):
             return super().choose_allowed(sim, state, scenarios, leg, legs_total, allowed)
+        self._check_actions(sim)
         wps, step = self._inputs(state, scenarios, leg, legs_total)
         votes = np.where(allowed, self.policy.votes_batch(state.estimate, wps, step=step), -1)
         best = np.argmax(votes, axis=1)

@@ -86,7 +86,11 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
     >>> res.pose_uncertainty.shape, int(res.failures.sum())
     ((5,), 0)
     """
-    legs = scenarios.legs if legs is None else int(legs)
+    if legs is None:
+        legs = scenarios.legs
+    elif isinstance(legs, bool) or not isinstance(legs, (int, np.integer)):
+        raise SlampilotError(f"legs must be an integer, got {legs!r}")
+    legs = int(legs)
     if not 1 <= legs <= scenarios.legs:
         raise SlampilotError(f"legs must be between 1 and {scenarios.legs}, got {legs}")
     state = BatchState.fresh(sim.cfg, scenarios)
@@ -211,7 +215,12 @@ def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) ->
         sc.start_true[0] = s + offset
         sc.start_true[0, 2] = wrap_angle(sc.start_true[0, 2])
     if waypoints is not None:
-        pts = np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)
+        pts = np.asarray(waypoints, dtype=np.float64)
+        if pts.ndim == 1 and pts.size == 2:
+            pts = pts.reshape(1, 2)  # one waypoint
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise SlampilotError(f"waypoints: expected (x, y) points, shape (K, 2), got "
+                                 f"{pts.shape}")
         if not np.all(np.isfinite(pts)):
             raise SlampilotError("waypoints: values must be finite")
         if len(pts) < legs:

@@ -27,6 +27,8 @@ def split_trials(trials: int, landmark_counts) -> list[int]:
     k = len(counts)
     if k == 0:
         raise SlampilotError("landmark counts: need at least one")
+    if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)):
+        raise SlampilotError(f"trials must be an integer, got {trials!r}")
     if trials < k:
         raise SlampilotError(f"trials ({trials}) must be at least the number of landmark "
                              f"counts ({k})")

@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from .._jitcache import njit
+from ..errors import ArgumentError
 
 
 @njit(cache=True)
@@ -48,6 +49,11 @@ def features(pose, waypoints) -> np.ndarray:
     """
     pose = np.asarray(pose, dtype=np.float64)
     waypoints = np.asarray(waypoints, dtype=np.float64)
+    # Checked, not broadcast: a (1,)-long last axis would broadcast to a pose or a point.
+    if pose.ndim < 1 or pose.shape[-1] != 3:
+        raise ArgumentError("pose", f"expected shape (..., 3), got {pose.shape}")
+    if waypoints.ndim < 2 or waypoints.shape[-1] != 2:
+        raise ArgumentError("waypoints", f"expected shape (..., k, 2), got {waypoints.shape}")
     lead = np.broadcast_shapes(pose.shape[:-1], waypoints.shape[:-2])
     k = waypoints.shape[-2]
     P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))

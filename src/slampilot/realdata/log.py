@@ -77,6 +77,44 @@ class RobotLog:
             self.landmarks_true = np.full((n, 2), np.nan)
         if self.landmarks_true_std is None:
             self.landmarks_true_std = np.full((n, 2), np.nan)
+        self.check()
+
+    def check(self) -> None:
+        """Refuse arrays that do not fit together (a log built or edited by hand): the replay's
+        compiled loop indexes them without bounds checks.
+
+        Raises
+        ------
+        DataError
+            Naming the array and what it should be.
+        """
+        n = len(self.landmark_subjects)
+
+        def bad(what: str) -> DataError:
+            return DataError(f"robot {self.robot}'s log: {what}")
+
+        odo = np.asarray(self.odometry)
+        if odo.ndim != 2 or odo.shape[1] != 3 or len(odo) < 2:
+            raise bad(f"odometry must be (K, 3) rows time, v, w with K >= 2, got shape "
+                      f"{odo.shape}")
+        if np.any(np.diff(odo[:, 0]) < 0):
+            raise bad("odometry time goes backwards")
+        lm = np.asarray(self.meas_landmark)
+        if lm.size and not np.issubdtype(lm.dtype, np.integer):
+            raise bad(f"meas_landmark must hold integer landmark indices, got {lm.dtype}")
+        m = [np.asarray(getattr(self, k)) for k in ("meas_time", "meas_landmark", "meas_range",
+                                                     "meas_bearing")]
+        if any(a.ndim != 1 for a in m) or len({len(a) for a in m}) != 1:
+            raise bad(f"meas_time, meas_landmark, meas_range and meas_bearing must be 1-D of "
+                      f"one length, got shapes {[a.shape for a in m]}")
+        if np.any(np.diff(m[0]) < 0):
+            raise bad("meas_time goes backwards (sightings must be in time order)")
+        if lm.size and (lm.min() < 0 or lm.max() >= n):
+            raise bad(f"meas_landmark must be in 0..{n - 1} (the log's {n} landmarks), got "
+                      f"{int(lm.min())}..{int(lm.max())}")
+        for name in ("landmarks_true", "landmarks_true_std"):
+            if np.shape(getattr(self, name)) != (n, 2):
+                raise bad(f"{name} must be ({n}, 2), got {np.shape(getattr(self, name))}")
 
 
 def check_folder(folder: str | Path) -> Path:

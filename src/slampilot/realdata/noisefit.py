@@ -190,6 +190,7 @@ def innovations(log: RobotLog, values: dict, step: float, until: float | None = 
     """
     recorded = log.meas_time
     log = with_latency(log, latency)
+    log.check()  # its fields may have been edited since it was made
     odo = log.odometry
     t_first, t_last = float(odo[0, 0]), float(odo[-1, 0])
     # The sightings are chosen by their *recorded* stamps, whatever the latency: those recorded

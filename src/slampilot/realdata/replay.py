@@ -359,6 +359,7 @@ def replay_log(log: RobotLog, motion: OdometryModel | None = None,
                                DEFAULT_ROT_FROM_TRANS)
     check_settings(motion, range_std, bearing_std, gate, floor_xy, floor_rot)
     log = with_latency(log, latency)
+    log.check()  # its fields may have been edited since it was made
     N = len(log.landmark_subjects)
     D = 3 + 2 * N
     mu = np.zeros(D)

@@ -11,6 +11,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import SlampilotError
+
 
 class FilterArrays(NamedTuple):
     """Robots and their filters (see :class:`~slampilot.sim.state.BatchState`), updated in
@@ -93,11 +95,32 @@ class Recording(NamedTuple):
         return cls(np.zeros((rb, nrec, 3)), np.zeros((rb, nrec, 3)), np.zeros((rb, nrec, 3, 3)))
 
 
-def contiguous_int(a, n: int) -> np.ndarray:
+def contiguous_int(a, n: int, what: str = "indices") -> np.ndarray:
     """``a`` broadcast to ``(n,)`` as a contiguous, writable int64 array.
 
     Writable although the kernel only reads it: numba types a read-only array (what
     ``np.broadcast_to`` returns, copied or not) apart from a writable one, so an array given
     as such and a scalar broadcast would each compile a specialisation of the kernel of their
-    own (6 to 7 s each from an empty cache)."""
-    return np.require(np.broadcast_to(np.asarray(a, dtype=np.int64), (n,)), requirements="CW")
+    own (6 to 7 s each from an empty cache).
+
+    Raises
+    ------
+    SlampilotError
+        ``a`` (named ``what``) holds a value that is not a whole number (1.5 would be
+        truncated to 1, NaN to an arbitrary index), or does not broadcast to ``(n,)``.
+    """
+    arr = np.asarray(a)
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.integer)
+                                   or np.issubdtype(arr.dtype, np.bool_)):
+        try:
+            whole = np.issubdtype(arr.dtype, np.floating) and bool(
+                np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)))
+        except TypeError:
+            whole = False
+        if not whole:
+            raise SlampilotError(f"{what}: expected whole numbers, got {a!r}"[:200])
+    try:
+        out = np.broadcast_to(arr.astype(np.int64, copy=False), (n,))
+    except ValueError:
+        raise SlampilotError(f"{what}: expected one value or {n}, got shape {arr.shape}") from None
+    return np.require(out, requirements="CW")

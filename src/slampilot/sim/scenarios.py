@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import MAX_SEED, Config
-from ..errors import ArgumentError, ConfigError
+from ..errors import ArgumentError, ConfigError, SlampilotError
 from ..models.geometry import wrap_angle
 from ..models.obstacles import WALL_STEP_FACTOR, read_obstacle_file, sample_discs
 from ..models.world import (MAX_TRIES, fixed_layout, no_waypoint_error, sample_landmarks,
@@ -58,6 +58,24 @@ def trial_seed(seed: int, n_landmarks: int, i: int) -> np.random.SeedSequence:
     :func:`slampilot.evaluation.comparison.evaluation_scenarios` draws it from; the Gymnasium
     environments draw their episodes the same way)."""
     return np.random.SeedSequence([int(seed), 0xE7A1, int(n_landmarks)], spawn_key=(int(i),))
+
+
+def check_sizes(count, legs, extra_waypoints, n_landmarks) -> None:
+    """Refuse sizes of a set of scenarios that are not integers, or out of range: ``count >=
+    0``, ``legs >= 1``, ``extra_waypoints >= 0``, ``n_landmarks >= 0``.
+
+    Raises
+    ------
+    ArgumentError
+        Naming the parameter.
+    """
+    for name, value, low in (("count", count, 0), ("legs", legs, 1),
+                             ("extra_waypoints", extra_waypoints, 0),
+                             ("n_landmarks", n_landmarks, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ArgumentError(name, f"must be an integer, got {value!r}")
+        if value < low:
+            raise ArgumentError(name, f"must be >= {low}, got {int(value)}")
 
 
 def check_noise_memory(cfg: Config, count: int, legs: int, n_landmarks: int,
@@ -115,6 +133,43 @@ class Scenarios:
         """Whether the noise is counter-based (keys) rather than tables."""
         return self.noise_keys is not None
 
+    def check(self) -> None:
+        """Refuse fields whose shapes or types disagree (a user may edit them): the compiled
+        kernel indexes them without bounds checks, so a mismatch would read or write past
+        an array instead of failing.
+
+        Raises
+        ------
+        SlampilotError
+            Naming the field and the shape expected.
+        """
+        S = len(self.start)
+        N = self.landmarks.shape[1] if self.landmarks.ndim == 3 else -1
+        L = self.eps_motion.shape[1] if self.eps_motion.ndim == 4 else -1
+        M = self.eps_motion.shape[2] if self.eps_motion.ndim == 4 else -1
+        K = self.waypoints.shape[1] if self.waypoints.ndim == 3 else -1
+        expect = {"start": (S, 3), "start_true": (S, 3), "landmarks": (S, N, 2),
+                  "waypoints": (S, max(K, L), 2), "eps_motion": (S, L, M, 2),
+                  "eps_meas": (S, L, M, N, 2),
+                  "obstacles": (S, self.obstacles.shape[1] if self.obstacles.ndim == 3 else -1,
+                                3)}
+        if self.noise_keys is not None:
+            expect["noise_keys"] = (S,)
+        if M == 0 or L == 0:
+            raise SlampilotError(f"scenarios: the noise streams need at least one leg and one "
+                                 f"row, got {L} leg(s) of {M} row(s)")
+        for name, shape in expect.items():
+            arr = getattr(self, name)
+            if not isinstance(arr, np.ndarray) or arr.shape != shape or min(shape) < 0:
+                got = arr.shape if isinstance(arr, np.ndarray) else type(arr).__name__
+                raise SlampilotError(f"scenarios: {name} has shape {got}, expected {shape} "
+                                     f"(S = {S} scenarios, N = landmarks, legs, M >= 1 noise "
+                                     f"rows, at least as many waypoints as legs)")
+            want = np.uint64 if name == "noise_keys" else np.float64
+            if arr.dtype != want:
+                raise SlampilotError(f"scenarios: {name} has dtype {arr.dtype}, expected "
+                                     f"{np.dtype(want)}")
+
     def __len__(self) -> int:
         return len(self.start)
 
@@ -147,6 +202,10 @@ class Scenarios:
         (4, 2, (4, 15, 2))
         """
         check_seed(seed)
+        N = cfg.world.landmarks if n_landmarks is None else n_landmarks
+        check_sizes(count, legs, extra_waypoints, N)
+        # Before the children are spawned: 10**12 of them would take hours, not one error.
+        check_noise_memory(cfg, count, legs, N)
         if isinstance(seed, np.random.Generator):
             children = seed.spawn(count)
         else:
@@ -160,6 +219,7 @@ class Scenarios:
         """One scenario per generator in ``rngs``, each drawn from its own generator only."""
         N = cfg.world.landmarks if n_landmarks is None else n_landmarks
         S = len(rngs)
+        check_sizes(S, legs, extra_waypoints, N)
         if cfg.noise.streams == "counter":
             # The trial's key is its generator's first draw; everything else comes from it.
             return cls.from_keys(cfg, np.array([draw_key(r) for r in rngs], dtype=np.uint64),
@@ -187,8 +247,9 @@ class Scenarios:
         """
         if cfg.noise.streams != "counter":
             raise ConfigError("Scenarios.from_keys: needs noise.streams = \"counter\"")
-        N = cfg.world.landmarks if n_landmarks is None else int(n_landmarks)
+        N = cfg.world.landmarks if n_landmarks is None else n_landmarks
         keys = np.ascontiguousarray(keys, dtype=np.uint64).ravel()
+        check_sizes(len(keys), legs, extra_waypoints, N)
         check_noise_memory(cfg, len(keys), legs, N)
         out = cls.empty(cfg, len(keys), legs, extra_waypoints, N)
         out.fill_from_keys(cfg, np.arange(len(keys)), keys)

@@ -67,14 +67,39 @@ def leg_reward(before: np.ndarray, after: np.ndarray, failed: np.ndarray,
     return before - after - failure_penalty * failed
 
 
-def check_spline_params(spline_params, B: int) -> np.ndarray:
-    """``spline_params`` as a contiguous (B, 3) float64 array of finite ``(m0, delta, m1)`` with
-    positive tangent scales.
+def check_waypoints(waypoints, B: int, world_size: float) -> np.ndarray:
+    """``waypoints`` as a (B, 2) float64 array of finite points within one world's width of
+    the world (a leg's step cap grows with its length: a far waypoint would drive for hours).
 
     Raises
     ------
     SlampilotError
-        Another shape, a non-finite value or a tangent scale <= 0.
+        Another shape, a non-finite value or a point that far out.
+    """
+    w = np.asarray(waypoints, dtype=np.float64)
+    if w.shape != (B, 2):
+        raise SlampilotError(f"waypoints: expected shape ({B}, 2), got {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise SlampilotError("waypoints: values must be finite")
+    if np.any(w < -world_size) or np.any(w > 2 * world_size):
+        raise SlampilotError(f"waypoints: must lie within {world_size:g} m of the "
+                             f"{world_size:g} m world")
+    return w
+
+
+MAX_TANGENT_SCALE = 100.0
+"""The largest tangent scale of a spline, as of the config's action set (``actions.*``)."""
+
+
+def check_spline_params(spline_params, B: int) -> np.ndarray:
+    """``spline_params`` as a contiguous (B, 3) float64 array of finite ``(m0, delta, m1)`` with
+    tangent scales in (0, :data:`MAX_TANGENT_SCALE`] (a longer spline's step cap would let one
+    leg drive for hours).
+
+    Raises
+    ------
+    SlampilotError
+        Another shape, a non-finite value or a tangent scale out of range.
     """
     p = np.ascontiguousarray(spline_params, dtype=np.float64)
     if p.shape != (B, 3):
@@ -83,6 +108,9 @@ def check_spline_params(spline_params, B: int) -> np.ndarray:
         raise SlampilotError("spline_params: values must be finite")
     if np.any(p[:, 0] <= 0) or np.any(p[:, 2] <= 0):
         raise SlampilotError("spline_params: the tangent scales m0 and m1 must be > 0")
+    if np.any(p[:, 0] > MAX_TANGENT_SCALE) or np.any(p[:, 2] > MAX_TANGENT_SCALE):
+        raise SlampilotError(f"spline_params: the tangent scales m0 and m1 must be at most "
+                             f"{MAX_TANGENT_SCALE:g}")
     return p
 
 
@@ -173,6 +201,10 @@ class LegSimulator:
             fails unless it arrived); the compiled engine only.  An exploration cuts a leg short
             with it.
         """
+        # The kernel indexes without bounds checks: what it is given must fit, or it would
+        # read and write past the arrays (a user may build or edit any of them).
+        scenarios.check()
+        state.check(scenarios)
         B = len(state)
         params = None
         if spline_params is not None:
@@ -183,17 +215,19 @@ class LegSimulator:
                 raise SlampilotError(f"{type(self).__name__}: spline parameters per leg need "
                                      f"the compiled engine")
             actions = np.arange(B)
-        actions = contiguous_int(actions, B)
+        actions = contiguous_int(actions, B, "actions")
         n_actions = self.n_actions if params is None else B
         if np.any(actions >= n_actions) or np.any(actions < HAND):
             bad = int(actions[(actions >= self.n_actions) | (actions < HAND)][0])
             raise SlampilotError(f"action index {bad} out of range 0..{n_actions - 1} "
                                  f"(or -1 for the hand controller)")
-        leg_idx = contiguous_int(leg, B)
+        leg_idx = contiguous_int(leg, B, "leg")
         if np.any(leg_idx < 0) or np.any(leg_idx >= scenarios.legs):
             raise SlampilotError(f"leg index out of range 0..{scenarios.legs - 1}")
         if waypoints is None:
             waypoints = scenarios.waypoints[state.scenario, leg_idx]
+        else:
+            waypoints = check_waypoints(waypoints, B, self.cfg.world.size)
         # Writable and contiguous, as contiguous_int's arrays: numba types read-only arrays
         # apart, and each type would compile the kernel again.
         scen = np.require(state.scenario, requirements="CW")
@@ -206,7 +240,7 @@ class LegSimulator:
         legs = LegArrays(scenarios.landmarks, scen, np.require(waypoints, np.float64, "CW"),
                          actions, scenarios.eps_motion, scenarios.eps_meas, scen, leg_idx, keys)
         if step_limit is not None:
-            step_limit = contiguous_int(step_limit, B)
+            step_limit = contiguous_int(step_limit, B, "step_limit")
             if np.any(step_limit < 0):
                 raise SlampilotError(f"step_limit must be >= 0, got {int(step_limit.min())}")
         before = self.uncertainty(state)

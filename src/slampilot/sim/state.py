@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
+from ..errors import SlampilotError
 from ..models import metrics
 from . import memory
 from .arrays import FilterArrays
@@ -48,7 +49,16 @@ class BatchState:
     def fresh(cls, cfg: Config, scenarios: Scenarios, scenario_index=None) -> "BatchState":
         """New filters at the scenarios' start estimates with the initial pose covariance; the
         robots at the scenarios' true start poses."""
-        idx = np.arange(len(scenarios)) if scenario_index is None else np.asarray(scenario_index)
+        if scenario_index is None:
+            idx = np.arange(len(scenarios))
+        else:
+            idx = np.asarray(scenario_index)
+            if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
+                raise SlampilotError(f"scenario_index: expected a 1-D array of integers, got "
+                                     f"{idx.dtype} of shape {idx.shape}")
+            if idx.size and (idx.min() < 0 or idx.max() >= len(scenarios)):
+                raise SlampilotError(f"scenario_index: must be in 0..{len(scenarios) - 1}, got "
+                                     f"{int(idx.min())}..{int(idx.max())}")
         B = len(idx)
         N = scenarios.landmarks.shape[1]
         check_filter_memory(B, N)
@@ -77,6 +87,46 @@ class BatchState:
         for name in ("true_pose", "mu", "P", "slot_of", "lm_of_slot", "n_seen", "scenario",
                      "sensed"):
             getattr(self, name)[idx] = getattr(other, name)
+
+    def check(self, scenarios: Scenarios) -> None:
+        """Refuse a state that does not fit ``scenarios`` or itself (a user may edit the
+        fields): the compiled kernel indexes every array without bounds checks.
+
+        Each array has one row per pair, ``mu`` is (B, 3 + 2 N) and ``P`` (B, D, D) for the
+        scenarios' N landmarks, ``scenario`` indexes them, ``0 <= n_seen <= N``, and the slot
+        tables hold -1 or a slot / landmark index below N.
+
+        Raises
+        ------
+        SlampilotError
+            Naming the field and what it should be.
+        """
+        B, N = len(self.scenario), scenarios.landmarks.shape[1]
+        D = 3 + 2 * N
+        expect = {"true_pose": ((B, 3), np.float64), "mu": ((B, D), np.float64),
+                  "P": ((B, D, D), np.float64), "slot_of": ((B, N), np.int64),
+                  "lm_of_slot": ((B, N), np.int64), "n_seen": ((B,), np.int64),
+                  "scenario": ((B,), np.int64), "sensed": ((B,), np.bool_)}
+        for name, (shape, dtype) in expect.items():
+            arr = getattr(self, name)
+            if not isinstance(arr, np.ndarray) or arr.shape != shape or arr.dtype != dtype:
+                got = (f"{arr.shape} {arr.dtype}" if isinstance(arr, np.ndarray)
+                       else type(arr).__name__)
+                raise SlampilotError(f"state: {name} is {got}, expected {shape} "
+                                     f"{np.dtype(dtype)} ({B} pairs over scenarios of {N} "
+                                     f"landmarks)")
+        if B == 0:
+            return
+        if self.scenario.min() < 0 or self.scenario.max() >= len(scenarios):
+            raise SlampilotError(f"state: scenario indices must be in 0..{len(scenarios) - 1}, "
+                                 f"got {int(self.scenario.min())}..{int(self.scenario.max())}")
+        if self.n_seen.min() < 0 or self.n_seen.max() > N:
+            raise SlampilotError(f"state: n_seen must be in 0..{N}, got "
+                                 f"{int(self.n_seen.min())}..{int(self.n_seen.max())}")
+        if N and (min(self.slot_of.min(), self.lm_of_slot.min()) < -1
+                  or max(self.slot_of.max(), self.lm_of_slot.max()) >= N):
+            raise SlampilotError(f"state: slot_of and lm_of_slot must hold -1 or an index in "
+                                 f"0..{N - 1}")
 
     def arrays(self) -> FilterArrays:
         """The arrays the simulator backends update in place (views, not copies)."""
