@@ -142,3 +142,21 @@ def test_features_refuse_what_would_broadcast():
         features(np.zeros(3), np.array([[3.0]]))
     with pytest.raises(ArgumentError, match="pose: expected shape"):
         features(np.array([5.0]), np.array([[9.0, 1.0]]))
+
+
+def test_the_oracles_model_legs_check_what_they_hand_the_kernel(sim):
+    """model_legs calls advance directly (no run in between), so it checks its own inputs."""
+    from slampilot.controllers.oracle import model_legs
+
+    sc = _sc()
+    st = BatchState.fresh(CFG, sc)
+    wps = sc.waypoints[:, 0]
+    with pytest.raises(SlampilotError, match="rows: must be in 0..2"):
+        model_legs(sim, st, [0, 5, 1], wps, [0, 0, 0])
+    with pytest.raises(SlampilotError, match="actions: must be in -1..159"):
+        model_legs(sim, st, [0, 1, 2], wps, [0, 160, 0])
+    with pytest.raises(SlampilotError, match="waypoints: expected shape"):
+        model_legs(sim, st, [0, 1, 2], wps[:2], [0, 0, 0])
+    st.n_seen[:] = 99
+    with pytest.raises(SlampilotError, match="n_seen must be in 0..5"):
+        model_legs(sim, st, [0, 1, 2], wps, [0, 0, 0])

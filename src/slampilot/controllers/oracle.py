@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SlampilotError
+from ..models.follower import HAND
 from ..models.metrics import map_trace, pose_trace
-from ..sim.arrays import LegArrays, LegResultArrays, Recording
-from ..sim.simulator import LegSimulator
+from ..sim.arrays import LegArrays, LegResultArrays, Recording, contiguous_int
+from ..sim.simulator import LegSimulator, check_waypoints
 from ..sim.state import BatchState
 from .base import Controller
 
@@ -57,7 +59,16 @@ def model_legs(sim: LegSimulator, state: BatchState, rows, waypoints, actions, *
     results : LegResultArrays
     recording : Recording
     """
-    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+    # advance indexes without bounds checks: what it is given here must fit.
+    state.check()
+    rows = contiguous_int(np.reshape(rows, -1), np.size(rows), "rows")
+    if rows.size and (rows.min() < 0 or rows.max() >= len(state)):
+        raise SlampilotError(f"rows: must be in 0..{len(state) - 1}")
+    waypoints = check_waypoints(np.reshape(waypoints, (-1, 2)), len(rows), sim.cfg.world.size)
+    actions = contiguous_int(actions, len(rows), "actions")
+    n_actions = sim.n_actions if action_params is None else len(action_params)
+    if actions.size and (actions.min() < HAND or actions.max() >= n_actions):
+        raise SlampilotError(f"actions: must be in -1..{n_actions - 1}")
     used, lm_index = np.unique(rows, return_inverse=True)
     landmarks = state.landmark_estimates()[used]
     fill = FAR_AWAY if unseen_at is None else np.asarray(unseen_at, dtype=np.float64)[used]
@@ -68,8 +79,7 @@ def model_legs(sim: LegSimulator, state: BatchState, rows, waypoints, actions, *
     # Zero noise: streams of length one suffice (the kernel reads them modulo their length).
     zeros = np.zeros(len(rows), dtype=np.int64)
     legs = LegArrays(landmarks, np.ascontiguousarray(lm_index, dtype=np.int64),
-                     np.ascontiguousarray(np.asarray(waypoints, dtype=np.float64).reshape(-1, 2)),
-                     np.ascontiguousarray(np.asarray(actions, dtype=np.int64).reshape(-1)),
+                     np.ascontiguousarray(waypoints), actions,
                      np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1, N, 2)), zeros, zeros)
     res, rec = sim.advance(cs, legs, record=record, action_params=action_params)
     return cs, res, rec

@@ -88,20 +88,23 @@ class BatchState:
                      "sensed"):
             getattr(self, name)[idx] = getattr(other, name)
 
-    def check(self, scenarios: Scenarios) -> None:
+    def check(self, scenarios: Scenarios | None = None) -> None:
         """Refuse a state that does not fit ``scenarios`` or itself (a user may edit the
         fields): the compiled kernel indexes every array without bounds checks.
 
         Each array has one row per pair, ``mu`` is (B, 3 + 2 N) and ``P`` (B, D, D) for the
-        scenarios' N landmarks, ``scenario`` indexes them, ``0 <= n_seen <= N``, and the slot
-        tables hold -1 or a slot / landmark index below N.
+        scenarios' N landmarks (without ``scenarios``, the slot tables' N), ``scenario``
+        indexes the scenarios, ``0 <= n_seen <= N``, and the slot tables hold -1 or a slot /
+        landmark index below N.
 
         Raises
         ------
         SlampilotError
             Naming the field and what it should be.
         """
-        B, N = len(self.scenario), scenarios.landmarks.shape[1]
+        B = len(self.scenario) if isinstance(self.scenario, np.ndarray) else -1
+        N = (scenarios.landmarks.shape[1] if scenarios is not None
+             else np.shape(self.slot_of)[-1] if np.ndim(self.slot_of) == 2 else -1)
         D = 3 + 2 * N
         expect = {"true_pose": ((B, 3), np.float64), "mu": ((B, D), np.float64),
                   "P": ((B, D, D), np.float64), "slot_of": ((B, N), np.int64),
@@ -117,7 +120,8 @@ class BatchState:
                                      f"landmarks)")
         if B == 0:
             return
-        if self.scenario.min() < 0 or self.scenario.max() >= len(scenarios):
+        if scenarios is not None and (self.scenario.min() < 0
+                                      or self.scenario.max() >= len(scenarios)):
             raise SlampilotError(f"state: scenario indices must be in 0..{len(scenarios) - 1}, "
                                  f"got {int(self.scenario.min())}..{int(self.scenario.max())}")
         if self.n_seen.min() < 0 or self.n_seen.max() > N:
