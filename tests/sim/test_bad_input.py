@@ -160,3 +160,16 @@ def test_the_oracles_model_legs_check_what_they_hand_the_kernel(sim):
     st.n_seen[:] = 99
     with pytest.raises(SlampilotError, match="n_seen must be in 0..5"):
         model_legs(sim, st, [0, 1, 2], wps, [0, 0, 0])
+
+
+def test_thread_counts_and_row_indices_are_checked():
+    with pytest.raises(ArgumentError, match="threads: must be an integer >= 1, got 0"):
+        LegSimulator(CFG, threads=0)
+    sc = _sc()
+    st = BatchState.fresh(CFG, sc)
+    for bad in ([9], [-1], np.array([0.5])):
+        with pytest.raises(SlampilotError, match="take: indices must be integers in 0..2"):
+            st.take(bad)
+        with pytest.raises(SlampilotError, match="subset: indices must be integers in 0..2"):
+            sc.subset(bad)
+    assert len(st.take([2, 2, 0])) == 3 and len(sc.subset([1, 1])) == 2

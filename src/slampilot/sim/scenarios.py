@@ -343,6 +343,9 @@ class Scenarios:
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
         idx = np.asarray(idx)
+        if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0
+                         or idx.max() >= len(self)):
+            raise SlampilotError(f"subset: indices must be integers in 0..{len(self) - 1}")
         M, N = self.eps_meas.shape[2], self.eps_meas.shape[3]
         memory.check(memory.noise_bytes(idx.size, self.legs, M, N),
                      f"copies of the noise streams of {idx.size} trial(s) x {self.legs} leg(s) x "

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Config
-from ..errors import SlampilotError
+from ..errors import ArgumentError, SlampilotError
 from ..models.follower import HAND
 from ..models.metrics import uncertainty
 from ..models.motion import OdometryModel
@@ -147,6 +147,10 @@ class LegSimulator:
     actions: ActionSet = field(init=False)
 
     def __post_init__(self):
+        if self.threads is not None and (isinstance(self.threads, bool)
+                                         or not isinstance(self.threads, (int, np.integer))
+                                         or self.threads < 1):
+            raise ArgumentError("threads", f"must be an integer >= 1, got {self.threads!r}")
         self.actions = ActionSet.from_config(self.cfg.actions)
         self.action_params = self.actions.params
         self.params = kernel_params(self.cfg)
