@@ -10,6 +10,8 @@ import pytest
 from slampilot import Config
 from slampilot.errors import ArgumentError, SlampilotError
 from slampilot.models.features import features
+from slampilot.models.motion import OdometryModel
+from slampilot.models.sensor import RangeBearingSensor
 from slampilot.sim import BatchState, LegSimulator, Scenarios
 from slampilot.sim.arrays import contiguous_int
 
@@ -173,3 +175,16 @@ def test_thread_counts_and_row_indices_are_checked():
         with pytest.raises(SlampilotError, match="subset: indices must be integers in 0..2"):
             sc.subset(bad)
     assert len(st.take([2, 2, 0])) == 3 and len(sc.subset([1, 1])) == 2
+
+
+@pytest.mark.parametrize("cls, kw, name", [
+    (OdometryModel, {"trans": -1.0}, "trans"), (OdometryModel, {"rot": float("nan")}, "rot"),
+    (OdometryModel, {"rot_bias": -1.0}, "rot_bias"),
+    (RangeBearingSensor, {"range_std": -1.0}, "range_std"),
+    (RangeBearingSensor, {"max_range": float("nan")}, "max_range"),
+    (RangeBearingSensor, {"fov_deg": 0.0}, "fov_deg"),
+    (RangeBearingSensor, {"min_range": 20.0}, "min_range"),
+])
+def test_the_models_refuse_impossible_noise_and_sensors(cls, kw, name):
+    with pytest.raises(ArgumentError, match=f"^{name}: must be"):
+        cls(**kw)

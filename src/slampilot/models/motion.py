@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jitcache import njit
+from ..errors import ArgumentError
 from .geometry import wrap, wrap_angle
 
 
@@ -39,6 +40,16 @@ class OdometryModel:
     rot_from_trans: float = 0.0
     trans_bias: float = 0.0
     rot_bias: float = 0.0
+
+    def __post_init__(self):
+        for name in ("trans", "rot", "trans_from_rot", "rot_from_trans"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ArgumentError(name, f"must be a finite number >= 0, got {v!r}")
+        for name in ("trans_bias", "rot_bias"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > -1):  # -1 would stop every command
+                raise ArgumentError(name, f"must be a finite number > -1, got {v!r}")
 
     @classmethod
     def from_config(cls, noise, scale: float = 1.0) -> "OdometryModel":

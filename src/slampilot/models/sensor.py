@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ArgumentError
 from .geometry import wrap_angle
 
 
@@ -30,6 +31,17 @@ class RangeBearingSensor:
     range_std: float = 0.1
     bearing_std: float = 0.02
     min_range: float = 0.0
+
+    def __post_init__(self):
+        for name in ("max_range", "range_std", "bearing_std"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ArgumentError(name, f"must be a finite number > 0, got {v!r}")
+        if not (np.isfinite(self.fov_deg) and 0 < self.fov_deg <= 360):
+            raise ArgumentError("fov_deg", f"must be in (0, 360], got {self.fov_deg!r}")
+        if not (np.isfinite(self.min_range) and 0 <= self.min_range < self.max_range):
+            raise ArgumentError("min_range", f"must be in [0, max_range), got "
+                                             f"{self.min_range!r}")
 
     @classmethod
     def from_config(cls, sensor) -> "RangeBearingSensor":
