@@ -188,3 +188,22 @@ def test_thread_counts_and_row_indices_are_checked():
 def test_the_models_refuse_impossible_noise_and_sensors(cls, kw, name):
     with pytest.raises(ArgumentError, match=f"^{name}: must be"):
         cls(**kw)
+
+
+def test_the_stateful_filter_refuses_what_it_cannot_fuse():
+    from slampilot.models.ekf import EKFSLAM
+
+    ekf = EKFSLAM(3, OdometryModel(), RangeBearingSensor())
+    with pytest.raises(ArgumentError, match="pose_cov"):
+        EKFSLAM(3, OdometryModel(), RangeBearingSensor(), pose_cov=5.0)
+    with pytest.raises(ArgumentError, match="n_landmarks"):
+        EKFSLAM(-1, OdometryModel(), RangeBearingSensor())
+    with pytest.raises(ArgumentError, match="^z: "):
+        ekf.observe(0, (float("nan"), 0.1))
+    with pytest.raises(ArgumentError, match="^z: "):
+        ekf.observe(0, (-5.0, 0.1))
+    with pytest.raises(ArgumentError, match="^j: "):
+        ekf.observe(1.5, (2.0, 0.1))
+    with pytest.raises(ArgumentError, match="^u: "):
+        ekf.predict((float("nan"), 0.0))
+    assert np.isfinite(ekf.mu_).all()  # nothing reached the state

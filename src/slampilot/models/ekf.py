@@ -42,6 +42,7 @@ import numpy as np
 
 from .._jitcache import njit
 from ..config import MdpConfig
+from ..errors import ArgumentError
 from .geometry import wrap
 from .motion import OdometryModel, motion_mean_std
 from .sensor import RangeBearingSensor
@@ -420,6 +421,18 @@ class EKFSLAM:
                  noise_scale: float = 1.0, kind: str = "inekf"):
         if kind not in KINDS:
             raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+        if isinstance(n_landmarks, bool) or not isinstance(n_landmarks, (int, np.integer)) \
+                or n_landmarks < 0:
+            raise ArgumentError("n_landmarks", f"must be an integer >= 0, got {n_landmarks!r}")
+        pose = np.asarray(pose, dtype=np.float64)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ArgumentError("pose", f"expected three finite numbers, got {pose.tolist()}")
+        if pose_cov is not None:
+            pose_cov = np.asarray(pose_cov, dtype=np.float64)
+            if pose_cov.shape != (3, 3) or not np.all(np.isfinite(pose_cov)) or not \
+                    np.allclose(pose_cov, pose_cov.T) or np.linalg.eigvalsh(pose_cov).min() < 0:
+                raise ArgumentError("pose_cov", "expected a symmetric positive semi-definite "
+                                                "(3, 3) matrix")
         self.kind = kind
         self.n_landmarks = int(n_landmarks)
         self.motion = motion
@@ -443,13 +456,21 @@ class EKFSLAM:
 
     def predict(self, u) -> None:
         """Propagate through a commanded increment ``u = (delta_trans, delta_rot)``."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (2,) or not np.all(np.isfinite(u)):
+            raise ArgumentError("u", f"expected two finite numbers, got {u.tolist()}")
         ekf_predict(self.mu_, self.P_, self.n_active, float(u[0]), float(u[1]), self._coef,
                     self.noise_scale)
 
     def observe(self, j: int, z) -> float:
         """Fuse measurement ``z = (range, bearing)`` of landmark ``j``; see :func:`ekf_observe`."""
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)):
+            raise ArgumentError("j", f"must be a landmark index (an integer), got {j!r}")
         if not 0 <= j < self.n_landmarks:
             raise IndexError(f"landmark index {j} out of range 0..{self.n_landmarks - 1}")
+        z = np.asarray(z, dtype=np.float64)
+        if z.shape != (2,) or not np.all(np.isfinite(z)) or z[0] <= 0:
+            raise ArgumentError("z", f"expected a finite range > 0 and bearing, got {z.tolist()}")
         return float(ekf_observe(self.mu_, self.P_, self.slot_of_, self.lm_of_slot_,
                                  self.n_seen_, int(j), float(z[0]), float(z[1]),
                                  self._var[0], self._var[1], self.gate,
