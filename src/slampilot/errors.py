@@ -30,3 +30,9 @@ class ArgumentError(SlampilotError):
         self.param = param
         self.detail = detail
         super().__init__(f"{param}: {detail}")
+
+
+class InputError(SlampilotError, ValueError):
+    """A bad value given to a library call that raised :class:`ValueError` before (policies'
+    construction and decisions): a slampilot error, so the command line reports it on one
+    line, and still a ``ValueError`` for the callers that catch one."""

@@ -643,3 +643,18 @@ def test_devices_fifos_and_huge_files_are_refused(tmp_path, policy_bytes, monkey
         Policy.load(p)
     monkeypatch.setattr(policy_file, "MAX_POLICY_BYTES", len(policy_bytes))
     assert Policy.load(p).to_bytes() == policy_bytes
+
+
+def test_bad_decisions_are_slampilot_errors_and_still_value_errors(policy_bytes):
+    """The command line reports a SlampilotError on one line; callers that caught the
+    ValueError these calls raised before still catch it."""
+    from slampilot.errors import InputError, SlampilotError
+
+    policy = Policy.from_bytes(policy_bytes)
+    k = policy.lookahead
+    for call in (lambda: policy.act(np.zeros(2), np.ones((k, 2))),
+                 lambda: policy.act_batch(np.zeros((2, 3)), np.full((2, k, 2), np.nan)),
+                 lambda: policy.votes_batch(np.zeros((2, 3)), np.ones((2, k, 2)), step=99)):
+        with pytest.raises(InputError) as info:
+            call()
+        assert isinstance(info.value, SlampilotError) and isinstance(info.value, ValueError)

@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import __version__
 from ..config import Config
-from ..errors import SlampilotError
+from ..errors import InputError, SlampilotError
 from ..models.features import features
 from ..models.splines import ActionSet
 from .policy import normalised_json, step_for_remaining
@@ -82,45 +82,45 @@ class NetworkPolicy:
                  low=None, high=None, algo: str = "", training: dict | None = None,
                  written_by: str | None = None) -> None:
         if not isinstance(config, Config):
-            raise ValueError(f"network policy: config must be a Config, got "
+            raise InputError(f"network policy: config must be a Config, got "
                              f"{type(config).__name__}")
         weights = [np.ascontiguousarray(w, dtype=np.float32) for w in weights]
         biases = [np.ascontiguousarray(b, dtype=np.float32) for b in biases]
         activations = [str(a) for a in activations]
         if not weights or not (len(weights) == len(biases) == len(activations)):
-            raise ValueError("network policy: need as many weights, biases and activations, "
+            raise InputError("network policy: need as many weights, biases and activations, "
                              "at least one layer")
         if any(a not in ACTIVATIONS for a in activations):
-            raise ValueError(f"network policy: activations must be in {ACTIVATIONS}")
+            raise InputError(f"network policy: activations must be in {ACTIVATIONS}")
         if head not in HEADS:
-            raise ValueError(f"network policy: head must be one of {HEADS}, got {head!r}")
+            raise InputError(f"network policy: head must be one of {HEADS}, got {head!r}")
         if isinstance(horizon, bool) or operator.index(horizon) < 1:
-            raise ValueError(f"network policy: horizon must be >= 1, got {horizon!r}")
+            raise InputError(f"network policy: horizon must be >= 1, got {horizon!r}")
         n_in = 3 * config.lookahead + int(bool(remaining_in_obs))
         for i, (w, b) in enumerate(zip(weights, biases)):
             if w.ndim != 2 or b.shape != (w.shape[0],):
-                raise ValueError(f"network policy: layer {i}: weight (out, in) and bias (out,) "
+                raise InputError(f"network policy: layer {i}: weight (out, in) and bias (out,) "
                                  f"do not fit: {w.shape}, {b.shape}")
             if w.shape[1] != n_in:
-                raise ValueError(f"network policy: layer {i} takes {w.shape[1]} inputs, "
+                raise InputError(f"network policy: layer {i} takes {w.shape[1]} inputs, "
                                  f"expected {n_in}")
             if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
-                raise ValueError(f"network policy: layer {i} has non-finite weights")
+                raise InputError(f"network policy: layer {i} has non-finite weights")
             n_in = w.shape[0]
         A = config.n_actions
         if head == "argmax":
             if n_in != A:
-                raise ValueError(f"network policy: {n_in} outputs for {A} actions")
+                raise InputError(f"network policy: {n_in} outputs for {A} actions")
             low = high = None
         else:
             if n_in != 3:
-                raise ValueError(f"network policy: {n_in} outputs for 3 spline parameters")
+                raise InputError(f"network policy: {n_in} outputs for 3 spline parameters")
             low = np.asarray(low, dtype=np.float64)
             high = np.asarray(high, dtype=np.float64)
             if low.shape != (3,) or high.shape != (3,) or not np.all(np.isfinite(low)) \
                     or not np.all(np.isfinite(high)) or not np.all(low < high) \
                     or low[0] <= 0 or low[2] <= 0:
-                raise ValueError("network policy: the box of spline parameters must be finite, "
+                raise InputError("network policy: the box of spline parameters must be finite, "
                                  "low < high, with tangent scales > 0")
         self._config = config
         self._weights = tuple(weights)
@@ -182,7 +182,7 @@ class NetworkPolicy:
         (``r <= T``), else 0."""
         i, n = operator.index(leg_index), operator.index(legs_total)
         if not 0 <= i < n:
-            raise ValueError(f"leg_index must be in 0..{n - 1}, got {i}")
+            raise InputError(f"leg_index must be in 0..{n - 1}, got {i}")
         return step_for_remaining(self._horizon, n - i)
 
     # -- deciding -------------------------------------------------------------------------------
@@ -190,15 +190,15 @@ class NetworkPolicy:
         """The network's input for ``M`` states, (M, F) float32, as the environments give it."""
         t = operator.index(step)
         if not 0 <= t < self._horizon:
-            raise ValueError(f"step must be in 0..{self._horizon - 1}, got {t}")
+            raise InputError(f"step must be in 0..{self._horizon - 1}, got {t}")
         poses = np.asarray(poses, dtype=np.float64)
         wps = np.asarray(waypoints, dtype=np.float64)
         k = self.lookahead
         if poses.ndim != 2 or poses.shape[1] != 3 or wps.shape != (poses.shape[0], k, 2):
-            raise ValueError(f"act_batch: poses must be (M, 3) and waypoints (M, {k}, 2), got "
+            raise InputError(f"act_batch: poses must be (M, 3) and waypoints (M, {k}, 2), got "
                              f"{poses.shape} and {wps.shape}")
         if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(wps))):
-            raise ValueError("act_batch: poses and waypoints must be finite")
+            raise InputError("act_batch: poses and waypoints must be finite")
         f = features(poses, wps)
         if self._remaining:
             f = np.concatenate([f, np.full((len(f), 1), (self._horizon - t) / self._horizon)],

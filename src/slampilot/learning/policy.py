@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import __version__
 from ..config import Config
-from ..errors import SlampilotError
+from ..errors import InputError, SlampilotError
 from ..models.features import features, features_into
 from ..models.splines import ActionSet, coefficients_into
 from .svm import OneStepClassifier, frozen
@@ -62,7 +62,7 @@ def normalised_json(obj: Any, what: str) -> Any:
     try:
         text = json.dumps(obj, sort_keys=True, allow_nan=False)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be JSON-able (finite numbers, str keys): {exc}") from None
+        raise InputError(f"{what} must be JSON-able (finite numbers, str keys): {exc}") from None
     return json.loads(text)
 
 
@@ -71,7 +71,7 @@ def step_for_remaining(horizon: int, legs_remaining: int) -> int:
     this one included: ``T - r`` when ``r <= T``, else 0 (``pi_1``)."""
     r = operator.index(legs_remaining)
     if r < 1:
-        raise ValueError(f"legs_remaining must be >= 1, got {r}")
+        raise InputError(f"legs_remaining must be >= 1, got {r}")
     return horizon - r if r <= horizon else 0
 
 
@@ -114,12 +114,12 @@ class Policy:
                  params: np.ndarray | None = None, training: dict | None = None,
                  written_by: str | None = None) -> None:
         if not isinstance(config, Config):
-            raise ValueError(f"policy: config must be a Config, got {type(config).__name__}")
+            raise InputError(f"policy: config must be a Config, got {type(config).__name__}")
         steps = tuple(steps)
         if not steps or not all(isinstance(s, OneStepClassifier) for s in steps):
-            raise ValueError("policy: steps must be a non-empty sequence of OneStepClassifier")
+            raise InputError("policy: steps must be a non-empty sequence of OneStepClassifier")
         if len(steps) != config.psdp.horizon:
-            raise ValueError(f"policy: {len(steps)} steps but psdp.horizon is "
+            raise InputError(f"policy: {len(steps)} steps but psdp.horizon is "
                              f"{config.psdp.horizon}")
         expected = ActionSet.from_config(config.actions).params
         if params is None:
@@ -127,20 +127,20 @@ class Policy:
         params = np.asarray(params, dtype=np.float64)
         A = config.n_actions
         if params.shape != (A, 3):
-            raise ValueError(f"policy: action params must have shape ({A}, 3), "
+            raise InputError(f"policy: action params must have shape ({A}, 3), "
                              f"got {params.shape}")
         if not np.allclose(params, expected, rtol=0.0, atol=1e-12):
-            raise ValueError("policy: action params do not match the config's actions")
+            raise InputError("policy: action params do not match the config's actions")
         F = 3 * config.lookahead
         for t, s in enumerate(steps):
             if s.n_features != F:
-                raise ValueError(f"policy: step {t + 1} reads {s.n_features} features, the "
+                raise InputError(f"policy: step {t + 1} reads {s.n_features} features, the "
                                  f"config's lookahead {config.lookahead} gives {F}")
             if s.classes[0] < 0 or s.classes[-1] >= A:
-                raise ValueError(f"policy: step {t + 1} has labels outside 0..{A - 1}")
+                raise InputError(f"policy: step {t + 1} has labels outside 0..{A - 1}")
         training = {} if training is None else training
         if not isinstance(training, dict):
-            raise ValueError("policy: training figures must be a dict")
+            raise InputError("policy: training figures must be a dict")
         self._config = config
         self._steps = steps
         self._params = frozen(params)
@@ -190,16 +190,16 @@ class Policy:
         """0-based step for leg ``leg_index`` (0-based) of a run of ``legs_total`` legs."""
         i, n = operator.index(leg_index), operator.index(legs_total)
         if not 0 <= i < n:
-            raise ValueError(f"leg_index must be in 0..{n - 1}, got {i}")
+            raise InputError(f"leg_index must be in 0..{n - 1}, got {i}")
         return self.step_for_remaining(n - i)
 
     def _check_step(self, step: int) -> int:
         try:
             t = operator.index(step)
         except TypeError:
-            raise ValueError(f"step must be an integer, got {step!r}") from None
+            raise InputError(f"step must be an integer, got {step!r}") from None
         if not 0 <= t < self.horizon:
-            raise ValueError(f"step must be in 0..{self.horizon - 1}, got {t}")
+            raise InputError(f"step must be in 0..{self.horizon - 1}, got {t}")
         return t
 
     # -- deciding -------------------------------------------------------------------------------
@@ -224,7 +224,7 @@ class Policy:
 
         Raises
         ------
-        ValueError
+        InputError
             Wrong shapes, non-finite input or a step out of range.
         SlampilotError
             If the first waypoint is at the robot's position.
@@ -234,11 +234,11 @@ class Policy:
         wps = np.asarray(waypoints, dtype=np.float64)
         k = self.lookahead
         if pose.shape != (3,):
-            raise ValueError(f"act: pose must have shape (3,), got {pose.shape}")
+            raise InputError(f"act: pose must have shape (3,), got {pose.shape}")
         if wps.shape != (k, 2):
-            raise ValueError(f"act: waypoints must have shape ({k}, 2), got {wps.shape}")
+            raise InputError(f"act: waypoints must have shape ({k}, 2), got {wps.shape}")
         if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(wps))):
-            raise ValueError("act: pose and waypoints must be finite")
+            raise InputError("act: pose and waypoints must be finite")
         # The compiled kernels directly: at one state the wrappers' checks and broadcasting
         # would cost more than the decision itself.
         # Contiguous, writable copies: one compiled signature for every caller.
@@ -281,13 +281,13 @@ class Policy:
         wps = np.asarray(waypoints, dtype=np.float64)
         k = self.lookahead
         if poses.ndim != 2 or poses.shape[1] != 3:
-            raise ValueError(f"{who}: poses must have shape (M, 3), got {poses.shape}")
+            raise InputError(f"{who}: poses must have shape (M, 3), got {poses.shape}")
         M = poses.shape[0]
         if wps.shape != (M, k, 2):
-            raise ValueError(f"{who}: waypoints must have shape ({M}, {k}, 2), "
+            raise InputError(f"{who}: waypoints must have shape ({M}, {k}, 2), "
                              f"got {wps.shape}")
         if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(wps))):
-            raise ValueError(f"{who}: poses and waypoints must be finite")
+            raise InputError(f"{who}: poses and waypoints must be finite")
         if M == 0:
             return t, np.zeros((0, 3 * k))
         return t, features(poses, wps)
