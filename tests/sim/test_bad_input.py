@@ -207,3 +207,27 @@ def test_the_stateful_filter_refuses_what_it_cannot_fuse():
     with pytest.raises(ArgumentError, match="^u: "):
         ekf.predict((float("nan"), 0.0))
     assert np.isfinite(ekf.mu_).all()  # nothing reached the state
+
+
+def test_the_oracle_checks_the_state_and_leg_it_chooses_for(sim):
+    """Its choice reads the scenarios' waypoints and landmarks per pair, before any run."""
+    from slampilot.controllers import OracleController
+
+    sc = _sc(count=2)
+    st = BatchState.fresh(CFG, sc)
+    for leg in (-1, 3, 0.5):
+        with pytest.raises(SlampilotError, match="leg: must be an integer in 0..1"):
+            OracleController().choose(sim, st, sc, leg, 2)
+    st.scenario[:] = -1
+    with pytest.raises(SlampilotError, match="scenario indices must be in 0..1"):
+        OracleController().choose(sim, st, sc, 0, 2)
+
+
+def test_explore_refuses_a_simulator_of_another_config():
+    from slampilot.controllers import HandController
+    from slampilot.exploration import explore, planner_from_name
+
+    cfg = Config().replace(obstacles={"count": 3})
+    other = LegSimulator(cfg.replace(robot={"speed": 3.0}), corridors=True)
+    with pytest.raises(SlampilotError, match="the simulator's config is not the exploration's"):
+        explore(cfg, planner_from_name("frontier", cfg), HandController(), 20.0, 1, sim=other)

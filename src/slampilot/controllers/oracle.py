@@ -197,6 +197,12 @@ class OracleController(Controller):
         return candidates[np.argmin(v, axis=1)]
 
     def choose(self, sim, state, scenarios, leg, legs_total):
+        scenarios.check()
+        state.check(scenarios)  # the scenarios' landmarks and waypoints are read per pair
+        if isinstance(leg, bool) or not isinstance(leg, (int, np.integer)) or not \
+                0 <= leg < scenarios.waypoints.shape[1]:
+            raise SlampilotError(f"leg: must be an integer in 0..{scenarios.waypoints.shape[1] - 1}"
+                                 f", got {leg!r}")
         wps = scenarios.waypoints[state.scenario, leg]
         unseen = scenarios.landmarks[state.scenario] if self.knows_unseen else None
         return self.pick(*self.predict(sim, state, wps, unseen))

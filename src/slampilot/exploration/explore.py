@@ -342,6 +342,9 @@ def explore(cfg: Config, planner: Planner, controller: Controller, budget_m: flo
         raise SlampilotError(f"config: explore.cell {cfg.explore.cell:g} gives more than "
                              f"{MAX_CELLS} cells over the {W:g} m world; raise explore.cell")
     sim = LegSimulator(cfg, corridors=True) if sim is None else sim
+    if sim.cfg != cfg:  # the loop's strides and grid are cfg's, the legs the simulator's
+        raise SlampilotError("explore: the simulator's config is not the exploration's "
+                             "(LegSimulator(cfg, corridors=True) with the same cfg)")
     if sim.params.corridor_half <= 0.0:
         raise SlampilotError("explore: the simulator must check corridors "
                              "(LegSimulator(cfg, corridors=True))")
