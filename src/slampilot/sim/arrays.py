@@ -124,3 +124,17 @@ def contiguous_int(a, n: int, what: str = "indices") -> np.ndarray:
     except ValueError:
         raise SlampilotError(f"{what}: expected one value or {n}, got shape {arr.shape}") from None
     return np.require(out, requirements="CW")
+
+
+def check_rows(idx: np.ndarray, n: int, what: str) -> None:
+    """Refuse row indices of an ``n``-row batch that are not integers in ``0 .. n - 1`` (a
+    negative one would count from the end).
+
+    Raises
+    ------
+    SlampilotError
+        Naming ``what`` (the call).
+    """
+    if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0
+                     or idx.max() >= n):
+        raise SlampilotError(f"{what}: indices must be integers in 0..{n - 1}")

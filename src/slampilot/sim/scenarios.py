@@ -29,6 +29,7 @@ from ..models.obstacles import WALL_STEP_FACTOR, read_obstacle_file, sample_disc
 from ..models.world import (MAX_TRIES, fixed_layout, no_waypoint_error, sample_landmarks,
                             sample_pose, sample_waypoints)
 from . import memory
+from .arrays import check_rows
 from .counter_noise import MAX_LANDMARKS, MAX_WAYPOINTS, draw_key, fill_worlds, tables
 from .params import max_steps, stream_steps
 
@@ -343,9 +344,7 @@ class Scenarios:
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
         idx = np.asarray(idx)
-        if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0
-                         or idx.max() >= len(self)):
-            raise SlampilotError(f"subset: indices must be integers in 0..{len(self) - 1}")
+        check_rows(idx, len(self), "subset")
         M, N = self.eps_meas.shape[2], self.eps_meas.shape[3]
         memory.check(memory.noise_bytes(idx.size, self.legs, M, N),
                      f"copies of the noise streams of {idx.size} trial(s) x {self.legs} leg(s) x "

@@ -10,19 +10,11 @@ from ..config import Config
 from ..errors import SlampilotError
 from ..models import metrics
 from . import memory
-from .arrays import FilterArrays
+from .arrays import FilterArrays, check_rows
 from .scenarios import Scenarios
 
 FILTER_KEYS = ("the landmark count (world.landmarks, eval.landmarks) or the batch (psdp.chunk, "
                "psdp.m2 and the actions when training; the trials when evaluating)")
-
-
-def _check_rows(idx: np.ndarray, n: int, what: str) -> None:
-    """Refuse row indices that are not integers in ``0 .. n - 1`` (negative ones would count
-    from the end)."""
-    if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0
-                     or idx.max() >= n):
-        raise SlampilotError(f"{what}: indices must be integers in 0..{n - 1}")
 
 
 def check_filter_memory(pairs: int, n_landmarks: int) -> None:
@@ -83,7 +75,7 @@ class BatchState:
     def take(self, idx) -> "BatchState":
         """A copy of the pairs ``idx`` (repeats allowed: one state, many actions)."""
         idx = np.asarray(idx)
-        _check_rows(idx, len(self), "take")
+        check_rows(idx, len(self), "take")
         check_filter_memory(idx.size, self.slot_of.shape[1])
         return BatchState(self.true_pose[idx], self.mu[idx], self.P[idx], self.slot_of[idx],
                           self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx],
