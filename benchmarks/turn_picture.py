@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from slampilot.config import load_config
-from slampilot.fileio import atomic_write_json
+from slampilot.fileio import atomic_write_json, check_outputs
 from slampilot.models.follower import HAND, heading_error
 from slampilot.plots import plot_trial_comparison
 from slampilot.controllers import FixedAction, HandController, drive
@@ -55,6 +55,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     path = None if args.config == "defaults" else args.config
+    check_outputs({"results": args.results, "out": None if args.no_plot else args.out},
+                  {"the config": path})  # before any work: no output over the input
     cfg = load_config(path, TURN_NOISE + args.overrides)
     sim = LegSimulator(cfg)
     sc = Scenarios.sample(cfg, args.seed, 50, 1)
