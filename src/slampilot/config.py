@@ -214,6 +214,11 @@ MAX_LATENCY_S = 5.0
 MAX_OBSTACLES = 1000
 """The most discs a world holds (``obstacles.count``, or an obstacle file)."""
 
+MAX_WORLDS = 100_000
+"""The most worlds of one exploration comparison (``explore --compare --worlds``): every
+world's timelines are kept for the report, so the memory grows with the count (and a million
+worlds take days)."""
+
 OPTIONAL_SECTIONS = ("obstacles", "explore")
 """Sections left out of :meth:`Config.to_dict` while they hold their defaults, so that a config
 without obstacles is stored (in policy files, checkpoints and reports) exactly as before they

@@ -22,6 +22,7 @@ import errno
 import json
 import math
 import os
+import re
 import stat
 import tempfile
 import threading
@@ -331,6 +332,12 @@ class NumberRow(NamedTuple):
     """Its numbers, finite."""
 
 
+_DECIMAL = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)",
+                      re.ASCII | re.IGNORECASE)
+"""A number of the small text formats: decimal digits with an optional point and exponent
+(``inf`` and ``nan`` read too, to be refused as not finite with their own message)."""
+
+
 def read_number_rows(path: str | Path, limit: int, what: str, error: type, fields: str,
                      max_rows: int, row_name: str = "rows",
                      keyed: Mapping[str, str] | None = None) -> list[NumberRow]:
@@ -383,10 +390,11 @@ def read_number_rows(path: str | Path, limit: int, what: str, error: type, field
             start = "" if key is None else f"{key}: "
             raise error(f"{where}: {start}expected {count} numbers {spec}, got {len(body)} "
                         f"fields")
-        try:
-            values = tuple(float(v) for v in body)
-        except ValueError:
-            raise error(f"{where}: not a number in {line.strip()!r}") from None
+        # Python's float() also reads "1_0" (as 10), full-width and other Unicode digits;
+        # a number here is the plain decimal form only.
+        if not all(_DECIMAL.fullmatch(v) for v in body):
+            raise error(f"{where}: not a number in {line.strip()!r}")
+        values = tuple(float(v) for v in body)
         if not all(math.isfinite(v) for v in values):
             raise error(f"{where}: values must be finite, got {line.strip()!r}")
         rows.append(NumberRow(n, key, values))

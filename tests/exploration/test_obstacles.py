@@ -161,7 +161,14 @@ def test_obstacle_file_round_trip(tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("10 10\n", r"line 1: expected three numbers x y r, got 2 fields"),
     ("1 2 3\n10 x 1\n", r"line 2: not a number"),
-    ("10 10 0\n", r"line 1: the radius must be > 0"),
+    ("10 10 0\n", r"line 1: the radius must be from 1e-06 to the world's size 35 m, got 0"),
+    # r * r is inf (every point inside) or zero (no point inside): no disc a file means.
+    ("10 10 1e308\n", r"line 1: the radius must be from 1e-06 .* got 1e\+308"),
+    ("10 10 1e-320\n", r"line 1: the radius must be from 1e-06 .* got 9.99989e-321"),
+    ("wall 0 1 2 3 1e300\n", r"line 1: the wall's thickness must be from 2e-06 to twice"),
+    # float() reads these; the file format's numbers are plain decimals.
+    ("1_0 10 1\n", r"line 1: not a number in '1_0 10 1'"),
+    ("\uff11\uff10 10 1\n", r"line 1: not a number"),
     ("10 10 nan\n", r"line 1: values must be finite"),
     ("50 10 1\n", r"line 1: centre \(50, 10\) is outside the 35 m world"),
     ("wall 0 1 2 3\n", r"line 1: wall: expected five numbers x1 y1 x2 y2 thickness, got 4"),

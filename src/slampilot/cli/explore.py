@@ -5,15 +5,13 @@ from __future__ import annotations
 
 import sys
 
+from ..config import MAX_WORLDS
 from ..errors import SlampilotError
 from .common import (TqdmProgress, add_config_args, check_outputs, config_from_args,
                      world_inputs, write_json, write_plot)
 
 DEFAULT_PAIRS = "frontier:hand,infogain:hand"
 DEFAULT_WORLDS = 50
-#: The most worlds of one --compare: every world's timelines are kept for the report, so the
-#: memory grows with the count (and a million worlds take days).
-MAX_WORLDS = 100_000
 
 
 def add_parser(sub) -> None:

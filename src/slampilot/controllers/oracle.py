@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SlampilotError
+from ..errors import InputError, SlampilotError
 from ..models.follower import HAND
 from ..models.metrics import map_trace, pose_trace
 from ..sim.arrays import LegArrays, LegResultArrays, Recording, contiguous_int
@@ -125,8 +125,8 @@ class OracleController(Controller):
 
     def __init__(self, include_hand: bool = True, max_bytes: int = 1 << 30,
                  knows_unseen: bool = False, objective: str = "trace"):
-        if objective not in OBJECTIVES:
-            raise ValueError(f"oracle objective {objective!r}: expected one of "
+        if not isinstance(objective, str) or objective not in OBJECTIVES:
+            raise InputError(f"oracle objective {objective!r}: expected one of "
                              + ", ".join(OBJECTIVES))
         self.include_hand = bool(include_hand)
         self.max_bytes = int(max_bytes)

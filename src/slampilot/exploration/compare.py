@@ -9,7 +9,8 @@ from itertools import combinations
 
 import numpy as np
 
-from ..config import Config
+from ..checks import is_integer
+from ..config import MAX_WORLDS, Config
 from ..controllers.registry import from_spec
 from ..errors import ArgumentError
 from ..evaluation.report import FractionBetter, MetricSummary, finite_or_none
@@ -128,8 +129,9 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
         ``per_world`` (every value), ``final_pose_cov`` (per pair, each world's final 3 x 3
         pose covariance).
     """
-    if isinstance(worlds, bool) or not isinstance(worlds, (int, np.integer)) or worlds < 1:
-        raise ArgumentError("worlds", f"must be an integer >= 1, got {worlds!r}")
+    if not is_integer(worlds) or not 1 <= worlds <= MAX_WORLDS:
+        raise ArgumentError("worlds", f"must be an integer from 1 to {MAX_WORLDS}, got "
+                                      f"{worlds!r}")
     budget = check_budget(budget_m)
     pairs = [(str(p), str(c)) for p, c in pairs]
     if not pairs:

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SlampilotError
+from ..checks import is_integer
+from ..errors import InputError, SlampilotError
 from ..fileio import atomic_save_figure
 from ..plots import covariance_ellipse, save_figure, subplots
 from .explore import Exploration
@@ -65,6 +66,9 @@ def draw_exploration(ax, cfg, run: Exploration, legs: int | None = None,
     corridor and the waypoints planned at its start."""
     _require_frames(run)
     n = len(run.frames) if legs is None else legs
+    if not is_integer(n) or not 1 <= n <= len(run.frames):
+        raise InputError(f"legs: must be a whole number from 1 to the run's "
+                         f"{len(run.frames)} legs, got {legs!r}")
     W = cfg.world.size
     frame = run.frames[n - 1]
     ax.imshow(~frame.seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
@@ -87,6 +91,11 @@ def draw_exploration(ax, cfg, run: Exploration, legs: int | None = None,
 
 def plot_explorations(cfg, runs: list[Exploration], path, titles=None) -> None:
     """One panel per run (the same world, typically), written to ``path``."""
+    runs = list(runs)
+    if not runs:
+        raise InputError("runs: no exploration to plot")
+    if titles is not None and len(titles) != len(runs):
+        raise InputError(f"titles: {len(titles)} titles for {len(runs)} runs")
     for run in runs:
         _require_frames(run)
     cols = min(len(runs), 2) if len(runs) != 3 else 3
@@ -109,13 +118,17 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
     Raises
     ------
     SlampilotError
-        ``path`` does not end in ``.gif`` or the run was not recorded.
+        ``path`` does not end in ``.gif`` or the run was not recorded; ``every`` or ``fps``
+        not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     _require_frames(run)
     if Path(path).suffix.lower() != ".gif":
         raise SlampilotError(f"--animate: {path}: expected a .gif file")
+    for name, value in (("every", every), ("fps", fps)):
+        if not is_integer(value) or value < 1:
+            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
     W = cfg.world.size
     half = cfg.obstacles.corridor_width / 2.0
     ticks = [(i, s) for i, f in enumerate(run.frames)

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from ..models.obstacles import inside_any, segments_blocked
+from ..errors import InputError
+from ..models.obstacles import as_discs, inside_any, segments_blocked
 
 
 @dataclass
@@ -77,7 +78,7 @@ class CoverageGrid:
         return cls(float(c), float(W), float(cfg.sensor.max_range),
                    float(np.deg2rad(cfg.sensor.fov_deg) / 2.0), bool(cfg.obstacles.occlusion),
                    centres, np.zeros((n, n), dtype=bool), np.zeros((n, n), dtype=bool),
-                   ~inside_any(true_obstacles, centres))
+                   ~inside_any(as_discs(true_obstacles, "true_obstacles"), centres))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -116,7 +117,12 @@ class CoverageGrid:
         many cells were newly seen.  ``known_obstacles`` (K, 3) block the view when the grid
         occludes."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        known = np.asarray(known_obstacles, dtype=float).reshape(-1, 3)
+        if poses.ndim != 2 or poses.shape[1] != 3:
+            raise InputError(f"poses: expected poses (P, 3), got shape {poses.shape}")
+        if not np.isfinite(poses).all():
+            # A NaN pose would be clipped into a cell and mark nothing, silently.
+            raise InputError("poses: every pose must be finite")
+        known = as_discs(known_obstacles, "known_obstacles")
         n = self.seen.shape[0]
         reach = int(np.ceil(self.max_range / self.cell)) + 1
         before = int(self.seen.sum())
@@ -150,7 +156,7 @@ class CoverageGrid:
 
     def mark_occupied(self, discs) -> None:
         """Mark the cells inside ``discs`` (K, 3) (newly found obstacles) as occupied."""
-        d = np.asarray(discs, dtype=float).reshape(-1, 3)
+        d = as_discs(discs)
         if len(d):
             self.occupied |= inside_any(d, self.centres)
 

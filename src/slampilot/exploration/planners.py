@@ -33,8 +33,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..config import Config
-from ..errors import SlampilotError
-from ..models.obstacles import segment_distance, segments_gaps
+from ..errors import InputError, SlampilotError
+from ..models.obstacles import as_discs, segment_distance, segments_gaps
 from .grid import CoverageGrid
 
 
@@ -65,6 +65,42 @@ class MapView:
     landmarks: np.ndarray
     landmark_traces: np.ndarray
     dead_ends: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __post_init__(self):
+        # Checked once here, so that a NaN pose is not read as "nothing left to explore" and
+        # landmark arrays that do not match are not an IndexError deep in a planner.
+        self.pose = _finite_rows(self.pose, 3, "pose", single=True)
+        if not isinstance(self.grid, CoverageGrid):
+            raise InputError(f"grid: expected a CoverageGrid, got {type(self.grid).__name__}")
+        self.known_obstacles = as_discs(self.known_obstacles, "known_obstacles")
+        self.landmarks = _finite_rows(self.landmarks, 2, "landmarks")
+        self.landmark_traces = _finite_rows(self.landmark_traces, 0, "landmark_traces")
+        if len(self.landmark_traces) != len(self.landmarks):
+            raise InputError(f"landmark_traces: {len(self.landmark_traces)} traces for "
+                             f"{len(self.landmarks)} landmarks")
+        self.dead_ends = _finite_rows(self.dead_ends, 2, "dead_ends")
+
+
+def _finite_rows(values, width: int, what: str, single: bool = False) -> np.ndarray:
+    """``values`` as finite floats: rows (n, width), an (n,) vector for ``width`` 0, or one row
+    (width,) when ``single``; an empty sequence is no rows."""
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: expected numbers") from None
+    if single:
+        want, ok = f"({width},)", a.shape == (width,)
+    elif width == 0:
+        want, ok = "(n,)", a.ndim == 1
+    else:
+        if a.size == 0:
+            a = np.zeros((0, width))
+        want, ok = f"(n, {width})", a.ndim == 2 and a.shape[1] == width
+    if not ok:
+        raise InputError(f"{what}: expected an array {want}, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise InputError(f"{what}: every value must be finite")
+    return a
 
 
 @dataclass(frozen=True)
@@ -167,9 +203,10 @@ def path_distance(grid: CoverageGrid, known_obstacles, goals) -> np.ndarray:
 
     n = grid.seen.shape[0]
     free = grid.cleared & ~grid.occupied
-    if len(np.asarray(known_obstacles).reshape(-1, 3)):
+    known = as_discs(known_obstacles, "known_obstacles")
+    if len(known):
         from ..models.obstacles import inside_any
-        free &= ~inside_any(known_obstacles, grid.centres)
+        free &= ~inside_any(known, grid.centres)
     idx = np.arange(n * n).reshape(n, n)
     rows, cols, w = [], [], []
     for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1)):
@@ -349,6 +386,6 @@ def planner_from_name(name: str, cfg: Config) -> Planner:
     SlampilotError
         An unknown name.
     """
-    if name not in PLANNERS:
+    if not isinstance(name, str) or name not in PLANNERS:
         raise SlampilotError(f"planner {name!r}: expected one of {', '.join(PLANNERS)}")
     return PLANNERS[name](cfg)

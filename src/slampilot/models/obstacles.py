@@ -15,7 +15,8 @@ Obstacle file format
 --------------------
 A text file, one obstacle per line: a disc ``x y r``, or a wall ``wall x1 y1 x2 y2 thickness``,
 in metres, separated by spaces or commas; ``#`` starts a comment; blank lines are skipped.
-Every number must be finite, ``r > 0``, the centre and a wall's ends inside the world.  A wall
+Every number must be finite, ``r`` between :data:`MIN_RADIUS` and the world's size, the centre
+and a wall's ends inside the world.  A wall
 becomes a row of overlapping discs of radius ``thickness / 2``, their centres ``thickness / 2``
 apart from end to end (:func:`wall_discs`), so that everything the discs do (collisions,
 occlusion, corridors, the planners' maps) a wall does; its band is at least ``0.87 x
@@ -34,13 +35,15 @@ For example::
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from .._jitcache import njit
+from ..checks import is_integer
 from ..config import MAX_OBSTACLES
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, InputError
 from ..fileio import cached_by_file, read_number_rows
 
 MAX_FILE_BYTES = 1 << 20
@@ -55,6 +58,42 @@ SAMPLE_TRIES = 10_000
 
 NO_OBSTACLES = np.zeros((0, 3))
 """A world without obstacles."""
+
+MIN_RADIUS = 1e-6
+"""The smallest disc radius an obstacle file may give, m: every test compares squared
+distances with ``r * r``, which for a radius near 1e-160 or below is zero or subnormal, so such
+a disc would silently be no obstacle at all."""
+
+
+def as_discs(discs, what: str = "discs") -> np.ndarray:
+    """``discs`` as a float array (K, 3) of rows ``x, y, r``, checked: every value finite and
+    every radius > 0.  An empty sequence is no discs; one row of three, one disc.
+
+    Every function here that takes discs reads them through this: a (K, 2) array of points
+    reshaped into rows of three would silently become other discs.
+
+    Raises
+    ------
+    InputError
+        Another shape, a value that is not finite or a radius <= 0 (the message names
+        ``what``).
+    """
+    try:
+        d = np.asarray(discs, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: expected an array (K, 3) of discs x, y, r") from None
+    if d.size == 0:
+        return NO_OBSTACLES
+    if d.ndim == 1 and d.shape[0] == 3:
+        d = d[None]
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise InputError(f"{what}: expected an array (K, 3) of discs x, y, r, got shape "
+                         f"{d.shape}")
+    if not np.isfinite(d).all():
+        raise InputError(f"{what}: every x, y and r must be finite")
+    if not (d[:, 2] > 0.0).all():
+        raise InputError(f"{what}: every radius must be > 0, got {float(d[:, 2].min()):g}")
+    return d
 
 
 # -- compiled tests (inlined into the leg kernel) -------------------------------------------------
@@ -127,7 +166,7 @@ def inside_any(discs, points) -> np.ndarray:
     Compiled (:func:`_inside_any_points_nb`): the coverage grid asks it for thousands of cells
     against the hundreds of discs of a floor's walls at every leg.
     """
-    d = np.ascontiguousarray(np.asarray(discs, dtype=float).reshape(-1, 3))
+    d = np.ascontiguousarray(as_discs(discs))
     p = np.asarray(points, dtype=float)
     out = np.zeros(p.shape[:-1], dtype=bool)
     if len(d) and out.size:
@@ -146,7 +185,7 @@ def _inside_any_points_nb(discs, points, out):
 def segments_gaps(discs, a, b) -> np.ndarray:
     """Gap between each segment ``a[i] -> b[i]`` ((S, 2) each) and the edge of each disc,
     (S, K): negative where the segment passes through the disc."""
-    d = np.asarray(discs, dtype=float).reshape(-1, 3)
+    d = as_discs(discs)
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
     a, b = np.broadcast_arrays(a, b)
@@ -175,7 +214,7 @@ def segments_blocked(discs, a, b) -> np.ndarray:
     Compiled (:func:`_segments_blocked_nb`, which stops at the first blocking disc): the
     coverage grid tests every cell in view against every known obstacle.
     """
-    d = np.ascontiguousarray(np.asarray(discs, dtype=float).reshape(-1, 3))
+    d = np.ascontiguousarray(as_discs(discs))
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
     a, b = np.broadcast_arrays(a, b)
@@ -234,7 +273,7 @@ def polylines_clearance(discs, paths, lengths) -> np.ndarray:
     (C,)
         Negative where a polyline passes through a disc; ``inf`` without discs.
     """
-    d = np.ascontiguousarray(np.asarray(discs, dtype=float).reshape(-1, 3))
+    d = np.ascontiguousarray(as_discs(discs))
     p = np.ascontiguousarray(np.asarray(paths, dtype=float))
     n = np.ascontiguousarray(np.asarray(lengths, dtype=np.int64).reshape(-1))
     if p.ndim != 3 or p.shape[2] != 2 or len(n) != p.shape[0]:
@@ -278,8 +317,32 @@ def sample_discs(rng: np.random.Generator, count: int, size: float, min_radius: 
     ConfigError
         A disc could not be placed in :data:`SAMPLE_TRIES` draws (too many or too large discs
         for the world).
+    InputError
+        ``count`` not a whole number from 0 to :data:`MAX_OBSTACLES`, ``size`` not finite and
+        > 0, the radii not finite with ``0 < min_radius <= max_radius``, ``clearance`` not
+        finite and >= 0, or ``keep_clear`` not finite points (P, 2).
     """
-    keep = np.asarray(keep_clear, dtype=float).reshape(-1, 2)
+    if not is_integer(count) or not 0 <= count <= MAX_OBSTACLES:
+        raise InputError(f"count: must be a whole number from 0 to {MAX_OBSTACLES}, got "
+                         f"{count!r}")
+    try:
+        size, lo, hi, clearance = (float(v) for v in (size, min_radius, max_radius, clearance))
+    except (TypeError, ValueError):
+        raise InputError("size, min_radius, max_radius and clearance: must be numbers") \
+            from None
+    if not (math.isfinite(size) and size > 0.0):
+        raise InputError(f"size: must be finite and > 0, got {size!r}")
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+        raise InputError(f"radii: need finite 0 < min_radius <= max_radius, got {lo!r} and "
+                         f"{hi!r}")
+    if not (math.isfinite(clearance) and clearance >= 0.0):
+        raise InputError(f"clearance: must be finite and >= 0, got {clearance!r}")
+    keep = np.asarray(keep_clear, dtype=float)
+    if keep.size == 0:
+        keep = np.zeros((0, 2))
+    if keep.ndim != 2 or keep.shape[1] != 2 or not np.isfinite(keep).all():
+        raise InputError(f"keep_clear: expected finite points (P, 2), got shape {keep.shape}")
+    min_radius, max_radius = lo, hi
     out = np.empty((count, 3))
     for i in range(count):
         for _ in range(SAMPLE_TRIES):
@@ -329,8 +392,8 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
     ------
     DataError
         A missing or unreadable file, or a line that is neither three numbers ``x y r`` with a
-        positive radius and the centre inside the ``size`` m world nor a wall with its ends
-        inside it and at least ``min_wall`` thick; more than :data:`MAX_OBSTACLES` discs.  The
+        radius from :data:`MIN_RADIUS` to ``size`` and the centre inside the ``size`` m world
+        nor a wall with its ends inside it and at least ``min_wall`` thick; more than :data:`MAX_OBSTACLES` discs.  The
         message names the file and the line.
     """
     def too_many(line: int) -> DataError:
@@ -348,6 +411,9 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
                 need = f" (at least {min_wall:g}: {WALL_STEP_FACTOR:g} robot steps)" \
                     if min_wall > 0 else ""
                 raise DataError(f"{where}: the wall's thickness {t:g} is too thin{need}")
+            if not 2.0 * MIN_RADIUS <= t <= 2.0 * size:
+                raise DataError(f"{where}: the wall's thickness must be from "
+                                f"{2.0 * MIN_RADIUS:g} to twice the world's size, got {t:g}")
             for x, y in ((x1, y1), (x2, y2)):
                 if not (0.0 <= x <= size and 0.0 <= y <= size):
                     raise DataError(f"{where}: the wall's end ({x:g}, {y:g}) is outside the "
@@ -357,8 +423,9 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
             discs.extend(map(tuple, wall_discs(x1, y1, x2, y2, t)))
         else:
             x, y, r = v
-            if r <= 0:
-                raise DataError(f"{where}: the radius must be > 0, got {r:g}")
+            if not MIN_RADIUS <= r <= size:
+                raise DataError(f"{where}: the radius must be from {MIN_RADIUS:g} to the "
+                                f"world's size {size:g} m, got {r:g}")
             if not (0.0 <= x <= size and 0.0 <= y <= size):
                 raise DataError(f"{where}: centre ({x:g}, {y:g}) is outside the {size:g} m "
                                 f"world")
@@ -374,5 +441,5 @@ def write_obstacle_file(path, discs) -> None:
 
     lines = ["# x y r (m): one disc per line"]
     lines += [f"{float(x)!r} {float(y)!r} {float(r)!r}"
-              for x, y, r in np.asarray(discs, dtype=float).reshape(-1, 3)]
+              for x, y, r in as_discs(discs)]
     atomic_write_text(path, "\n".join(lines) + "\n")

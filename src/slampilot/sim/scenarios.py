@@ -137,7 +137,8 @@ class Scenarios:
     def check(self) -> None:
         """Refuse fields whose shapes or types disagree (a user may edit them): the compiled
         kernel indexes them without bounds checks, so a mismatch would read or write past
-        an array instead of failing.
+        an array instead of failing.  The world's values (starts, landmarks, waypoints,
+        obstacles) must also be finite, and every radius > 0.
 
         Raises
         ------
@@ -170,6 +171,15 @@ class Scenarios:
             if arr.dtype != want:
                 raise SlampilotError(f"scenarios: {name} has dtype {arr.dtype}, expected "
                                      f"{np.dtype(want)}")
+        # The world's values, not only its shapes: a NaN landmark, start, waypoint or disc is
+        # never what a caller meant, and the kernel would drive it without a word (a NaN disc
+        # is no obstacle).  The noise tables are left out: they are most of the bytes, and
+        # testing every draw would cost a measurable share of a chunk's legs.
+        for name in ("start", "start_true", "landmarks", "waypoints", "obstacles"):
+            if not np.isfinite(getattr(self, name)).all():
+                raise SlampilotError(f"scenarios: {name} holds values that are not finite")
+        if self.obstacles.size and not (self.obstacles[..., 2] > 0.0).all():
+            raise SlampilotError("scenarios: every obstacle's radius must be > 0")
 
     def __len__(self) -> int:
         return len(self.start)
