@@ -2,8 +2,8 @@
 
     python benchmarks/input_checks.py [--rounds 3]
 
-``run`` checks its scenarios (``Scenarios.check``: shapes and dtypes) and its state against
-them (``BatchState.check``: shapes, dtypes and index ranges, O(pairs x landmarks)) before the
+``run`` checks its scenarios (``Scenarios.check``: shapes, dtypes, and the world's values --
+starts, landmarks, waypoints, obstacles -- finite) and its state against them (``BatchState.check``: shapes, dtypes and index ranges, O(pairs x landmarks)) before the
 compiled kernel, which does no bounds checks.  This times both checks on one PSDP chunk of the
 default config (25 start states x 161 controllers, as ``slampilot train`` runs them) and the
 chunk's legs on one numba thread, best of ``--rounds``.

@@ -126,7 +126,8 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
             ekf = ReferenceEKF(sc.landmarks.shape[1], motion, R, sc.start[i], P0,
                                cfg.noise.filter_scale, kind=cfg.filter.kind)
             t0 = time.perf_counter()
-            pose, n, fail, _ = run_leg(cfg, sc.start_true[i], ekf, sc.landmarks[i], sc.waypoints[i, 0],
+            pose, n, fail, _ = run_leg(cfg, sc.start_true[i], ekf, sc.landmarks[i],
+                                       sc.waypoints[i, 0],
                                        int(actions[b]), sim.actions.params, sc.eps_motion[i, 0],
                                        sc.eps_meas[i, 0])
             ref_s += time.perf_counter() - t0

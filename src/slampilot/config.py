@@ -647,7 +647,8 @@ def validate(cfg: Config) -> None:
     for key in ("start_tangent", "arrival_tangent"):
         vals = getattr(a, key)
         _require(len(vals) > 0, f"actions.{key}", "a non-empty list", list(vals))
-        _require(all(x > 0 for x in vals), f"actions.{key}", "a list of positive numbers", list(vals))
+        _require(all(x > 0 for x in vals), f"actions.{key}", "a list of positive numbers",
+                 list(vals))
         _list_in_range(f"actions.{key}", vals, 1e-3, 100)
     _require(len(a.heading_offsets_deg) > 0, "actions.heading_offsets_deg", "a non-empty list",
              list(a.heading_offsets_deg))

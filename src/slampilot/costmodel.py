@@ -28,8 +28,9 @@ from .models.ekf import invariant_upper, textbook_upper
 from .models.geometry import wrap_angle
 from .sim import BatchState, LegSimulator, Scenarios
 
-# The flop counts, counted from the code of models.ekf.ekf_predict_upper and models.ekf.ekf_observe_upper (the
-# leg kernel keeps the covariance's upper triangle only; mirroring is no flop): one flop per
+# The flop counts, counted from the code of models.ekf.ekf_predict_upper and
+# models.ekf.ekf_observe_upper (the leg kernel keeps the covariance's upper triangle only;
+# mirroring is no flop): one flop per
 # +, -, *, / and sqrt (negations, abs and comparisons are free); sin, cos, atan2 and the fmod in
 # geometry.wrap are counted apart, as special functions (wrap itself is 2 flops: + pi, - pi).
 # n is the active dimension 3 + 2 n_seen when the call is made.

@@ -328,7 +328,8 @@ def _knowledge_table(ceiling: dict, fig3: dict) -> list[str]:
         "pose_nees", {}).get("mean")
     out = ["### What a policy would have to know", "",
            "How often a policy beats hand on the same trials, by what it knows at its decision "
-           "(`slampilot.evaluation.ceilings.knowledge_ceiling`). The ceilings choose, per trial, the "
+           "(`slampilot.evaluation.ceilings.knowledge_ceiling`). The ceilings choose, per "
+           "trial, the "
            "spline that beats hand most often over simulated draws of what the policy does not "
            "know (the rule: weight w on pose, 1 - w on map, or beating on both), and are judged "
            "on further draws of the noise on the trial's true layout. Choosing from finitely "
@@ -446,7 +447,8 @@ def _claims(ev1, ev5a, ev5b, curv, fig4, timing, svm_s, decision_ms, scale, ceil
                                           "any_action_better_both"))
     add("Fig. 3(b)", "pose and map uncertainty better nearly 98% of the time",
         f"pose better in {100 * fp:.1f}%, map in {100 * fm:.1f}% of trials. The bound on the "
-        f"same trials: the best of the {ceiling['actions']} splines in hindsight (chosen per trial, "
+        f"same trials: the best of the {ceiling['actions']} splines in hindsight (chosen "
+        f"per trial, "
         f"knowing its noise) beats hand on pose in {100 * cp:.1f}%, on map in {100 * cm:.1f}%, "
         f"on both in {100 * cb:.1f}%; the best single spline "
         f"({ceiling['best_constant_action']}) on pose in "

@@ -248,6 +248,25 @@ def test_act_and_act_batch_agree(policy):
     assert policy.act_batch(poses[:0], wps[:0]).shape == (0,)
 
 
+def test_a_zero_length_leg_act_refuses_act_batch_decides_and_the_engine_ends_at_once(policy):
+    """``act`` builds the spline and there is none to build; ``act_batch`` returns the index
+    (as documented), and the engine drives that leg as already arrived: no step, no failure."""
+    from slampilot.errors import SlampilotError
+    from slampilot.sim import BatchState, LegSimulator, Scenarios
+
+    cfg = policy.config
+    sc = Scenarios.sample(cfg, seed=0, count=2, legs=1, extra_waypoints=cfg.lookahead - 1)
+    sc.waypoints[:, 0] = sc.start[:, :2]
+    wps = sc.waypoints[:, :cfg.lookahead]
+    with pytest.raises(SlampilotError, match="zero-length leg"):
+        policy.act(sc.start[0], wps[0])
+    a = policy.act_batch(sc.start, wps)
+    assert a.shape == (2,) and np.all((a >= 0) & (a < len(policy.params)))
+    out = LegSimulator(cfg, threads=1).run(BatchState.fresh(cfg, sc), sc, 0, a)
+    np.testing.assert_array_equal(out.steps, 0)
+    assert not out.failed.any() and np.all(out.distance == 0.0)
+
+
 def test_votes_rank_the_predicted_class_first():
     # The votes are libsvm's: each pair gives one, the first class with the most is the
     # prediction (ties to the lowest index), for two classes and many, with ties exercised.

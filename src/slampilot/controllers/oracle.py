@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import is_integer
 from ..errors import InputError, SlampilotError
 from ..models.follower import HAND
 from ..models.metrics import map_trace, pose_trace
@@ -199,8 +200,7 @@ class OracleController(Controller):
     def choose(self, sim, state, scenarios, leg, legs_total):
         scenarios.check()
         state.check(scenarios)  # the scenarios' landmarks and waypoints are read per pair
-        if isinstance(leg, bool) or not isinstance(leg, (int, np.integer)) or not \
-                0 <= leg < scenarios.waypoints.shape[1]:
+        if not is_integer(leg) or not 0 <= leg < scenarios.waypoints.shape[1]:
             raise SlampilotError(f"leg: must be an integer in 0..{scenarios.waypoints.shape[1] - 1}"
                                  f", got {leg!r}")
         wps = scenarios.waypoints[state.scenario, leg]

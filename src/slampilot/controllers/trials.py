@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import is_integer
 from ..config import Config
 from ..errors import SlampilotError
 from ..models.geometry import wrap_angle
@@ -88,7 +89,7 @@ def drive(sim: LegSimulator, controller: Controller, scenarios: Scenarios, legs:
     """
     if legs is None:
         legs = scenarios.legs
-    elif isinstance(legs, bool) or not isinstance(legs, (int, np.integer)):
+    elif not is_integer(legs):
         raise SlampilotError(f"legs must be an integer, got {legs!r}")
     legs = int(legs)
     if not 1 <= legs <= scenarios.legs:

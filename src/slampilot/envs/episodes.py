@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import is_integer
 from ..config import MAX_ENV_SEED, Config
 from ..controllers.policy import lookahead_waypoints
 from ..errors import SlampilotError
@@ -84,7 +85,7 @@ def episode_legs(legs, cfg: Config) -> int:
     """``T``, legs per episode: ``legs``, a whole number >= 1 (default ``psdp.horizon``)."""
     if legs is None:
         return int(cfg.psdp.horizon)
-    if isinstance(legs, bool) or not isinstance(legs, (int, np.integer)) or legs < 1:
+    if not is_integer(legs) or legs < 1:
         raise SlampilotError(f"legs: expected a whole number of legs >= 1, got {legs!r}")
     return int(legs)
 
@@ -93,8 +94,7 @@ def check_env_seed(seed, count: int = 1) -> int:
     """A sub-environment's seed: an integer in [0, MAX_ENV_SEED] (what the counter-noise keys
     hold), and ``seed + count - 1`` too when ``count`` sub-environments are
     seeded from it."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0 \
-            or seed > MAX_ENV_SEED - (count - 1):
+    if not is_integer(seed) or seed < 0 or seed > MAX_ENV_SEED - (count - 1):
         raise SlampilotError(f"seed: expected an integer in [0, {MAX_ENV_SEED - (count - 1)}], "
                              f"got {seed!r}")
     return int(seed)

@@ -17,6 +17,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..checks import is_integer
 from ..errors import SlampilotError
 from ..sim.scenarios import check_noise_memory
 from .episodes import EpisodeBatch, check_counts, check_env_seed, episode_legs
@@ -58,8 +59,7 @@ class LegVectorEnv(VectorEnv):
     def __init__(self, num_envs: int, continuous: bool = False, config=None,
                  legs: int | None = None, landmarks: int | None = None,
                  remaining_in_obs: bool | None = None, threads: int | None = None):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
-                or num_envs < 1:
+        if not is_integer(num_envs) or num_envs < 1:
             raise SlampilotError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         cfg = resolve_config(config)
         T = episode_legs(legs, cfg)

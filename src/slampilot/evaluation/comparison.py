@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..checks import is_integer
 from ..controllers.base import Controller
 from ..controllers.hand import HandController
 from ..controllers.oracle import OracleController
@@ -27,7 +28,7 @@ def split_trials(trials: int, landmark_counts) -> list[int]:
     k = len(counts)
     if k == 0:
         raise SlampilotError("landmark counts: need at least one")
-    if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)):
+    if not is_integer(trials):
         raise SlampilotError(f"trials must be an integer, got {trials!r}")
     if trials < k:
         raise SlampilotError(f"trials ({trials}) must be at least the number of landmark "

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from ..checks import is_integer
+
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson's score interval for a binomial proportion (Wilson 1927; Newcombe 1998, method 3).
 
@@ -91,7 +93,7 @@ def win_probability_if_consistent(cov_a, cov_b, rng: np.random.Generator,
         Probabilities in [0, 1]; NaN for a trial whose covariances are not finite.
     """
     cov_a, cov_b = np.asarray(cov_a, dtype=float), np.asarray(cov_b, dtype=float)
-    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
+    if not is_integer(draws) or draws < 1:
         raise ValueError(f"draws must be an integer >= 1, got {draws!r}")
     if cov_a.shape != cov_b.shape or cov_a.ndim != 3 or cov_a.shape[1] != cov_a.shape[2]:
         raise ValueError(f"covariances must both be (B, d, d), got {cov_a.shape} and "

@@ -84,9 +84,9 @@ def draw_exploration(ax, cfg, run: Exploration, legs: int | None = None,
     _landmarks_and_frame(ax, W, run, frame, "k")
     tl = run.timeline[n - 1]
     ax.set_title(title or f"{run.planner} + {run.controller}", fontsize=9)
+    collisions = sum(t["collided"] for t in run.timeline[:n])
     ax.set_xlabel(f"{tl['path_length_m']:.0f} m, coverage {tl['coverage']:.0%}, "
-                  f"map SSE {tl['map_sse']:.2f}, collisions {sum(t['collided'] for t in run.timeline[:n])}",
-                  fontsize=8)
+                  f"map SSE {tl['map_sse']:.2f}, collisions {collisions}", fontsize=8)
 
 
 def plot_explorations(cfg, runs: list[Exploration], path, titles=None) -> None:

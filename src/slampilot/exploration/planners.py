@@ -124,7 +124,8 @@ class PlannerSettings:
     def from_config(cls, cfg: Config) -> "PlannerSettings":
         x = cfg.explore
         return cls(cfg.obstacles.corridor_width / 2.0, x.min_step,
-                   max(cfg.mdp.min_leg, x.min_step), max(cfg.mdp.max_leg, x.min_step), cfg.sensor.max_range,
+                   max(cfg.mdp.min_leg, x.min_step), max(cfg.mdp.max_leg, x.min_step),
+                   cfg.sensor.max_range,
                    cfg.controller.arrival_radius, x.landmark_weight, x.travel_offset,
                    x.min_gain, x.rings, x.directions, x.min_frontier)
 

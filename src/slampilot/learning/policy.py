@@ -267,7 +267,11 @@ class Policy:
         Returns
         -------
         ndarray of int64, shape (M,)
-            Action indices; ``act(poses[m], waypoints[m], step)[0] == result[m]``.
+            Action indices; ``act(poses[m], waypoints[m], step)[0] == result[m]`` wherever
+            :meth:`act` decides.  At a zero-length leg (the waypoint at the robot's position)
+            :meth:`act` raises, since it also builds the spline and there is none to build;
+            this returns the index all the same (it builds no spline), which the engine drives
+            as a leg already arrived.
         """
         t, X = self._batch_features(poses, waypoints, step, "act_batch")
         if X.shape[0] == 0:
@@ -365,7 +369,8 @@ class Policy:
 
     @classmethod
     def load(cls, path: str | Path) -> "Policy":
-        """Read and verify a policy file; see :func:`~slampilot.learning.policy_file.load_policy`."""
+        """Read and verify a policy file; see
+        :func:`~slampilot.learning.policy_file.load_policy`."""
         from .policy_file import load_policy
 
         return load_policy(path)

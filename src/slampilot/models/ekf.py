@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jitcache import njit
+from ..checks import is_integer
 from ..config import MdpConfig
 from ..errors import ArgumentError
 from .geometry import wrap
@@ -421,8 +422,7 @@ class EKFSLAM:
                  noise_scale: float = 1.0, kind: str = "inekf"):
         if kind not in KINDS:
             raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
-        if isinstance(n_landmarks, bool) or not isinstance(n_landmarks, (int, np.integer)) \
-                or n_landmarks < 0:
+        if not is_integer(n_landmarks) or n_landmarks < 0:
             raise ArgumentError("n_landmarks", f"must be an integer >= 0, got {n_landmarks!r}")
         pose = np.asarray(pose, dtype=np.float64)
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
@@ -464,7 +464,7 @@ class EKFSLAM:
 
     def observe(self, j: int, z) -> float:
         """Fuse measurement ``z = (range, bearing)`` of landmark ``j``; see :func:`ekf_observe`."""
-        if isinstance(j, bool) or not isinstance(j, (int, np.integer)):
+        if not is_integer(j):
             raise ArgumentError("j", f"must be a landmark index (an integer), got {j!r}")
         if not 0 <= j < self.n_landmarks:
             raise IndexError(f"landmark index {j} out of range 0..{self.n_landmarks - 1}")

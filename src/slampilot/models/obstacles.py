@@ -393,8 +393,8 @@ def read_obstacle_file(path, size: float, min_wall: float = 0.0) -> np.ndarray:
     DataError
         A missing or unreadable file, or a line that is neither three numbers ``x y r`` with a
         radius from :data:`MIN_RADIUS` to ``size`` and the centre inside the ``size`` m world
-        nor a wall with its ends inside it and at least ``min_wall`` thick; more than :data:`MAX_OBSTACLES` discs.  The
-        message names the file and the line.
+        nor a wall with its ends inside it and at least ``min_wall`` thick; more than
+        :data:`MAX_OBSTACLES` discs.  The message names the file and the line.
     """
     def too_many(line: int) -> DataError:
         return DataError(f"obstacles: {Path(path)}: more than {MAX_OBSTACLES} discs (walls "

@@ -137,7 +137,8 @@ def _sense(cfg, pose, ekf: ReferenceEKF, landmarks, eps) -> None:
 
 def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
             action_params, eps_motion, eps_meas, on_step=None):
-    """Drive one leg with plain NumPy: the reference for :func:`slampilot.sim.kernel.run_legs_kernel`.
+    """Drive one leg with plain NumPy: the reference for
+    :func:`slampilot.sim.kernel.run_legs_kernel`.
 
     Parameters
     ----------

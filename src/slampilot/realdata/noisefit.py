@@ -30,10 +30,10 @@ fitted part of the log is cut into ``segments`` pieces of equal duration (100 by
 of ``bootstrap`` replicates draws segment weights from a multinomial (resampling segments with
 replacement) and refits, starting from the estimate.  The interval is the estimate times
 ``exp(+-1.96 s)``, ``s`` the standard deviation of the replicates' logarithms
-(:func:`~slampilot.realdata.intervals.bootstrap_interval`; ``interval="percentile"``: their 2.5 and 97.5 percentiles, which
-need about 100 replicates to be as good).  The filter always runs over the whole fitted part
-(its state is carried through), only the weights of the segments' log-likelihood terms change,
-so one evaluation still costs one replay.
+(:func:`~slampilot.realdata.intervals.bootstrap_interval`; ``interval="percentile"``: their 2.5
+and 97.5 percentiles, which need about 100 replicates to be as good).  The filter always runs
+over the whole fitted part (its state is carried through), only the weights of the segments'
+log-likelihood terms change, so one evaluation still costs one replay.
 
 Without refits, from the log-likelihood's curvature at the estimate (``interval="sandwich"``,
 robust to a log that is not the model's): with ``theta`` the free parameters (the
@@ -41,9 +41,10 @@ coefficients' logarithms, the latency itself), ``I`` the observed information (m
 Hessian of ``log L``, central finite differences) and ``g_s`` each segment's score (the
 gradient of its log-likelihood terms), the covariance of ``theta`` is ``I^-1 J I^-1``, where
 ``J`` sums the segments' ``g_s g_s^T`` and, with Bartlett weights, the products of the scores of
-segments up to :func:`~slampilot.realdata.intervals.newey_west_lags` apart (Newey & West 1987): the filter carries its state
-from one segment into the next, and a log whose errors drift or repeat (a robot standing
-still) has scores that do.  Where the log follows the model, ``J`` is about ``I`` and the
+segments up to :func:`~slampilot.realdata.intervals.newey_west_lags` apart (Newey & West
+1987): the filter carries its state from one segment into the next, and a log whose errors
+drift or repeat (a robot standing still) has scores that do.  Where the log follows the model,
+``J`` is about ``I`` and the
 interval that of the information alone (``interval="hessian"``); where it does not, the
 information alone is too sure (on MRCLAM several times too narrow).  The interval is the
 estimate times ``exp(+-1.96 sd)`` (the latency: +-1.96 sd within its bounds).  It costs about

@@ -62,7 +62,8 @@ class LegEvents(NamedTuple):
     obstacles: np.ndarray  #: (S, K, 3) discs (x, y, r) per world, read; K = 0: none
     corridor_exit: np.ndarray  #: (B,) bool, the estimated path left the leg's corridor
     collided: np.ndarray  #: (B,) bool, the true path ran into an obstacle (the leg failed)
-    deviation: np.ndarray  #: (B,) largest distance from the corridor's centre line, m (0: unchecked)
+    #: (B,) largest distance from the corridor's centre line, m (0: unchecked)
+    deviation: np.ndarray
     #: (B,) int64, read: leg b stops after ``step_limit[b]`` steps if it has not ended before
     #: (an exploration that cuts a leg short); (0,): no limit
     step_limit: np.ndarray

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import is_integer
 from ..config import MAX_SEED, Config
 from ..errors import ArgumentError, ConfigError, SlampilotError
 from ..models.geometry import wrap_angle
@@ -46,7 +47,7 @@ def check_seed(seed) -> None:
     if isinstance(seed, (np.random.SeedSequence, np.random.Generator)):
         return
     for s in (seed if isinstance(seed, (list, tuple)) and seed else [seed]):
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)):
+        if not is_integer(s):
             raise ArgumentError("seed", f"must be an integer >= 0, got {seed!r}")
         if s < 0:
             raise ArgumentError("seed", f"must be >= 0, got {int(s)}")
@@ -73,7 +74,7 @@ def check_sizes(count, legs, extra_waypoints, n_landmarks) -> None:
     for name, value, low in (("count", count, 0), ("legs", legs, 1),
                              ("extra_waypoints", extra_waypoints, 0),
                              ("n_landmarks", n_landmarks, 0)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if not is_integer(value):
             raise ArgumentError(name, f"must be an integer, got {value!r}")
         if value < low:
             raise ArgumentError(name, f"must be >= {low}, got {int(value)}")

@@ -74,7 +74,8 @@ def ekf_predict(torch, c, W, active, ex, ey, eth, u_trans, u_rot):
 
 def sense_and_update(torch, c, W, active, ez):
     """kernel.sense_and_update: every landmark within range (``min_range`` to ``max_range``) and
-    field of view of the true pose is measured (draws ``ez`` (Bw, N, 2)) and fused, each leg's in landmark order."""
+    field of view of the true pose is measured (draws ``ez`` (Bw, N, 2)) and fused, each leg's
+    in landmark order."""
     tp = W["true"]
     tx, ty, tth = tp[:, 0], tp[:, 1], tp[:, 2]
     lm = W["lm"]

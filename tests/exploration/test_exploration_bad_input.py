@@ -58,7 +58,7 @@ def _grid():
     (np.array([[10.0, 10.0, -1.0]]), "every radius must be > 0, got -1"),
     (np.array([[10.0, 10.0, 0.0]]), "every radius must be > 0, got 0"),
     (np.zeros((2, 2, 3)), r"got shape \(2, 2, 3\)"),
-])
+], ids=["points", "nan", "negative-radius", "zero-radius", "3d"])
 def test_arrays_that_are_not_discs_are_refused_everywhere(call, discs, needle):
     with pytest.raises(InputError, match=needle) as err:
         call(discs)
@@ -76,7 +76,7 @@ def test_no_discs_and_one_disc_are_still_read():
 @pytest.mark.parametrize("poses, needle", [
     (np.array([[np.nan, np.nan, 0.0]]), "every pose must be finite"),
     (np.array([[17.5, 17.5]]), r"expected poses \(P, 3\), got shape \(1, 2\)"),
-])
+], ids=["nan", "points"])
 def test_the_grid_refuses_poses_it_would_silently_drop(poses, needle):
     grid = CoverageGrid.for_world(CFG, NONE)
     with pytest.raises(InputError, match=needle):
@@ -103,7 +103,7 @@ def test_a_nan_pose_is_not_read_as_nothing_left_to_explore(planner):
     (dict(pose=np.zeros(2)), r"pose: expected an array \(3,\), got shape \(2,\)"),
     (dict(grid="grid"), "grid: expected a CoverageGrid, got str"),
     (dict(dead_ends=np.array([[np.nan, 1.0]])), "dead_ends: every value must be finite"),
-])
+], ids=["traces", "landmark-shape", "landmark-inf", "pose-shape", "grid", "dead-end-nan"])
 def test_a_view_whose_arrays_do_not_match_is_refused(kw, needle):
     """Before: an ``IndexError`` deep in the information-gain planner's scores."""
     args = dict(pose=np.array([17.5, 17.5, 0.0]), grid=_grid(), known_obstacles=NONE,
@@ -128,7 +128,9 @@ def test_a_view_whose_arrays_do_not_match_is_refused(kw, needle):
     ((3, 35.0, 0.5, 2.0, [[np.nan, 1.0]], 1.0), "keep_clear: expected finite points"),
     ((3, "wide", 0.5, 2.0, [], 1.0), "must be numbers"),
     ((3, None, 0.5, 2.0, [], 1.0), "must be numbers"),
-])
+], ids=["count-neg", "count-float", "count-bool", "count-huge", "size-nan", "size-neg",
+        "radii-neg", "radii-swapped", "radius-nan", "clearance-nan", "keep-shape", "keep-nan",
+        "size-word", "size-none"])
 def test_sample_discs_refuses_what_it_would_draw_nonsense_from(args, needle):
     with pytest.raises(InputError, match=needle):
         sample_discs(np.random.default_rng(0), *args)
@@ -192,7 +194,7 @@ def test_figures_refuse_no_runs_and_frames_every_zero_steps(run, tmp_path):
      "obstacles holds values that are not finite"),
     (lambda sc: setattr(sc, "obstacles", np.array([[[5.0, 5.0, -1.0]]] * 2)),
      "every obstacle's radius must be > 0"),
-])
+], ids=["landmark", "start", "waypoint", "disc-nan", "disc-radius"])
 def test_the_kernel_is_not_given_a_world_of_nan(edit, needle):
     """Before: a NaN disc was no obstacle and a NaN landmark never seen, without a word."""
     sc = Scenarios.sample(CFG, seed=0, count=2, legs=2)
