@@ -161,6 +161,25 @@ def test_read_table_names_file_and_line(tmp_path):
         read_table(p, 3)
 
 
+@pytest.mark.parametrize("field", ["1_0", "\uff12", "\u0661\u0660"])
+def test_read_table_reads_plain_decimals_only(tmp_path, field):
+    """float() reads "1_0" as 10 and full-width or Arabic-Indic digits as numbers; a data
+    file's numbers are ASCII decimals (the other text formats refuse the same)."""
+    p = tmp_path / "t.dat"
+    p.write_text(f"1 2 3\n4 {field} 6\n", encoding="utf-8")
+    with pytest.raises(DataError, match=r"t\.dat: line 2: field 2 is not a finite number"):
+        read_table(p, 3)
+
+
+def test_read_table_skips_a_byte_order_mark(tmp_path):
+    """Some editors save UTF-8 with a byte-order mark: before, it made the first line's first
+    field "not a finite number" (or a comment line a line of one field)."""
+    p = tmp_path / "t.dat"
+    for text in ("1248272272.841 2 3\n4 5 6\n", "# header\n1 2 3\n4 5 6\n"):
+        p.write_bytes(b"\xef\xbb\xbf" + text.encode())
+        np.testing.assert_array_equal(read_table(p, 3)[-1], [4, 5, 6])
+
+
 # -- synthetic end to end -------------------------------------------------------------------------
 
 def test_synthetic_replay_maps_exactly(synth, tmp_path, capsys):
@@ -202,6 +221,10 @@ def test_unknown_robot(synth, capsys, robot):
     ("Robot1_Odometry.dat", 5, "1248272272.000 \t 0.250\n"),
     ("Robot1_Measurement.dat", 6, "1248272272.000 \t 118 \t 2.0 \t nan\n"),
     ("Barcodes.dat", 7, "3 41 extra\n"),
+    # Two barcodes of subject 6 (line 8 is its first): before, landmark 20's sightings were
+    # merged into landmark 6 and the replay reported a wrong map with exit status 0.
+    ("Barcodes.dat", 22, "6 199\n"),
+    ("Robot1_Odometry.dat", 9, "1248272272.050 \t 0.2_50 \t 0.150\n"),
 ])
 def test_malformed_line_names_file_and_line(synth, tmp_path, capsys, name, line, text):
     path = synth / name

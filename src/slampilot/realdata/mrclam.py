@@ -44,6 +44,10 @@ def load_barcodes(folder: str | Path) -> dict[int, int]:
     code = integer_column(data, lines, 1, path)
     if len(set(code.tolist())) != len(code):
         raise DataError(f"{path}: a barcode appears more than once")
+    # Two barcodes of one subject would merge two landmarks' sightings into one, silently.
+    first_line: dict[int, int] = {}
+    for row, s in enumerate(subj.tolist()):
+        check_first_time(first_line, s, int(lines[row]), path, "subject")
     return dict(zip(code.tolist(), subj.tolist()))
 
 

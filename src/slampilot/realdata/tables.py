@@ -89,11 +89,17 @@ def _read_table(path: Path, ncols: int, return_lines: bool):
             if not nos:
                 return
             k = len(nos)
-            try:
-                block = np.array(tokens, dtype=np.float64).reshape(k, ncols)
-                ok = bool(np.isfinite(block).all())
-            except ValueError:
-                ok = False
+            # float() and NumPy read "1_0" as 10 and full-width or other Unicode digits as
+            # numbers; a data file's numbers are plain ASCII decimals (one string test per
+            # batch, not one per field).
+            joined = "".join(tokens)
+            ok = joined.isascii() and "_" not in joined
+            if ok:
+                try:
+                    block = np.array(tokens, dtype=np.float64).reshape(k, ncols)
+                    ok = bool(np.isfinite(block).all())
+                except ValueError:
+                    ok = False
             if not ok:
                 _first_bad_field(path, tokens, nos, ncols)
             data[rows:rows + k] = block
@@ -102,7 +108,8 @@ def _read_table(path: Path, ncols: int, return_lines: bool):
             tokens.clear()
             nos.clear()
 
-        text = io.TextIOWrapper(raw, encoding="utf-8", errors="replace", newline=None)
+        # utf-8-sig: a byte-order mark (as some editors save) is not part of the first field.
+        text = io.TextIOWrapper(raw, encoding="utf-8-sig", errors="replace", newline=None)
         # A Python split per line is ~10x faster than np.loadtxt here and keeps the line
         # numbers that an error message needs.
         for no, line in enumerate(text, start=1):
@@ -131,7 +138,7 @@ def _first_bad_field(path: Path, tokens: list[str], nos: list[int], ncols: int) 
         for col in range(ncols):
             tok = tokens[row * ncols + col]
             try:
-                val = float(tok)
+                val = float(tok) if tok.isascii() and "_" not in tok else np.nan
             except ValueError:
                 val = np.nan
             if not np.isfinite(val):
