@@ -295,6 +295,37 @@ def stored_zip_problem(infos, size: int) -> str | None:
     return None
 
 
+def npy_array(raw: bytes):
+    """The array of the bytes of a ``.npy`` file (a member of our archives).
+
+    Its header is read first and its data must be exactly the size the header claims, so a
+    crafted header cannot make ``np.load`` allocate more than the bytes at hand (it would
+    allocate what the header says, terabytes if it says so, before finding the data short);
+    arrays of Python objects, which need pickle, are refused.
+
+    Raises
+    ------
+    ValueError
+        Saying why the bytes are not a plain numeric array.
+    """
+    import io
+
+    import numpy as np
+
+    buf = io.BytesIO(raw)
+    version = np.lib.format.read_magic(buf)
+    read_header = {(1, 0): np.lib.format.read_array_header_1_0,
+                   (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+    if read_header is None:
+        raise ValueError(f".npy version {version[0]}.{version[1]} is not read")
+    shape, _, dtype = read_header(buf)
+    if dtype.hasobject:
+        raise ValueError("an array of objects needs pickle, which is refused")
+    if len(raw) - buf.tell() != dtype.itemsize * math.prod(shape):
+        raise ValueError(f"its data are not the size its header claims ({shape}, {dtype})")
+    return np.load(io.BytesIO(raw), allow_pickle=False)
+
+
 _COUNT_WORDS = {1: "one", 2: "two", 3: "three", 4: "four", 5: "five"}
 
 

@@ -184,6 +184,45 @@ def test_bad_actions_and_arguments_are_one_line_errors():
     envs.LegVectorEnv(2, config=counter).reset(seed=top - 1)
 
 
+def test_actions_and_flags_are_not_coerced():
+    """Before: True drove spline 1, a bool or float array drove splines 1 and 0 or 3 and 4,
+    a complex action lost its imaginary part with a warning, "no" switched a flag on, and a
+    landmark count of 2.5, "ab" or NaN was a traceback (2.7 in a list ran as 2)."""
+    env = envs.LegEnv(Config())
+    env.reset(seed=0)
+    for bad in (True, np.bool_(False)):
+        with pytest.raises(SlampilotError, match="not in Discrete"):
+            env.step(bad)
+    vec = envs.LegVectorEnv(2)
+    vec.reset(seed=0)
+    for bad in (np.array([True, False]), np.array([3.0, 4.0]), ["3", "4"], [None, None]):
+        with pytest.raises(SlampilotError, match="expected 2 action indices"):
+            vec.step(bad)
+    vec.step(np.array([3, 4], dtype=np.int32))  # any integer dtype is an index
+    cont = envs.LegContinuousEnv(Config())
+    cont.reset(seed=0)
+    for bad in (np.array([1 + 2j, 0, 1]), np.array(["a", "b", "c"])):
+        with pytest.raises(SlampilotError, match="must be real numbers"):
+            cont.step(bad)
+    cvec = envs.LegVectorEnv(2, continuous=True)
+    cvec.reset(seed=0)
+    with pytest.raises(SlampilotError, match="must be real numbers"):
+        cvec.step(np.full((2, 3), 1 + 1j))
+    for kw in (dict(remaining_in_obs="no"), dict(remaining_in_obs=1)):
+        with pytest.raises(SlampilotError, match="remaining_in_obs: expected True or False"):
+            envs.LegEnv(Config(), **kw)
+        with pytest.raises(SlampilotError, match="remaining_in_obs: expected True or False"):
+            envs.LegVectorEnv(2, **kw)
+    with pytest.raises(SlampilotError, match="continuous: expected True or False, got 'no'"):
+        envs.LegVectorEnv(2, continuous="no")
+    for bad in (2.5, "ab", True, [float("nan")], [2.7], []):
+        with pytest.raises(SlampilotError, match="landmarks: expected a whole number"):
+            envs.LegEnv(Config(), landmarks=bad)
+    with pytest.raises(SlampilotError, match="landmarks: expected a whole number"):
+        envs.LegVectorEnv(2, landmarks=2.5)
+    assert envs.LegEnv(Config(), landmarks=np.int64(4)).reset(seed=0)[1]["landmarks"] == 4
+
+
 @pytest.mark.parametrize("vector", [True, False], ids=["vector", "single"])
 def test_gymnasium_episode_statistics_wrappers_run(vector):
     # the wrappers write info["episode"] at an episode's end and refuse a key already there

@@ -480,6 +480,35 @@ def test_tampered_member_with_valid_crc_fails_sha(policy_bytes):
     assert "SHA-256" in msg
 
 
+def _claiming_shape(raw: bytes, shape: tuple) -> bytes:
+    """A .npy member whose header claims ``shape`` and whose data stay what they were."""
+    buf = io.BytesIO(raw)
+    version = np.lib.format.read_magic(buf)
+    _, fortran, dtype = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                         else np.lib.format.read_array_header_2_0)(buf)
+    head = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        head, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": fortran,
+               "shape": shape})
+    return head.getvalue() + raw[buf.tell():]
+
+
+@pytest.mark.parametrize("claim", ["both", "npy"])
+def test_a_member_claiming_a_huge_array_is_refused_before_allocating_it(policy_bytes, claim):
+    """Before: np.load believed the member's own header and tried to allocate terabytes (a
+    MemoryError, reported as 'malformed'); with the manifest claiming the same, the member's
+    size was checked against nothing.  Now the header is read first and compared with the
+    manifest and with the bytes that follow it."""
+    name = "steps/0/support_vectors.npy"
+    raw = _members(policy_bytes)[name]
+    F = np.load(io.BytesIO(raw)).shape[1]
+    huge = _claiming_shape(raw, (10**11, F))
+    fix = (lambda h: h["arrays"][name].update(shape=[10**11, F])) if claim == "both" else None
+    msg = _rejects(_rebuild(policy_bytes, {name: huge}, header=fix))
+    assert f"member {name}: not a plain numeric array (its data are not the size its " \
+           f"header claims" in msg
+
+
 def test_random_byte_flips_never_escape(policy, policy_bytes):
     # Some header bytes (times, version fields) are not checked: then the file must load to the
     # same policy; any other outcome must be a PolicyFileError.

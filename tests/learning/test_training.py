@@ -698,17 +698,49 @@ def test_a_landmark_file_changed_under_its_name_is_refused_on_resume(tmp_path, c
 
 @pytest.mark.parametrize("meta", ['{"format": "slampilot-checkpoint", "config": null}',
                                   '{"format": "slampilot-checkpoint", "config": [1]}', "[1]",
-                                  "fifo"])
+                                  "fifo", "latin-1"])
 def test_a_meta_file_that_is_no_checkpoint_is_one_line(tmp_path, capsys, meta):
     out = _interrupted(tmp_path)
     path = training.checkpoint_dir(out) / "meta.json"
+    text = path.read_text()
     path.unlink()
     if meta == "fifo":
         os.mkfifo(path)  # read as a file, it would block the run forever
+    elif meta == "latin-1":
+        path.write_bytes(b"\xff\xfe" + text.encode())  # before: "Expecting value: line 1 ..."
     else:
         path.write_text(meta)
     rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
     assert rc == 2 and "not a usable checkpoint" in _one_line_error(err)
+    if meta == "latin-1":
+        assert "not UTF-8 text (invalid start byte at byte 0)" in _one_line_error(err)
+
+
+def test_a_checkpoint_member_claiming_a_huge_array_is_refused_before_allocating(tmp_path,
+                                                                                capsys):
+    """Before: np.load believed the member's header and tried to allocate what it claimed."""
+    import io
+    import zipfile
+
+    out = _interrupted(tmp_path)
+    (chunk,) = training.checkpoint_dir(out).glob("step2_chunk*.npz")
+    with zipfile.ZipFile(chunk) as zf:
+        members = {i.filename: zf.read(i.filename) for i in zf.infolist()}
+    raw = members["features.npy"]
+    buf = io.BytesIO(raw)
+    np.lib.format.read_magic(buf)
+    _, fortran, dtype = np.lib.format.read_array_header_1_0(buf)
+    head = io.BytesIO()
+    np.lib.format.write_array_header_1_0(head, {"descr": np.lib.format.dtype_to_descr(dtype),
+                                                "fortran_order": fortran,
+                                                "shape": (10**11, 6)})
+    members["features.npy"] = head.getvalue() + raw[buf.tell():]
+    with zipfile.ZipFile(chunk, "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    rc, _, err = _run_cli(capsys, _train_argv(out, TINY, "--workers", "1", "--resume"))
+    line = _one_line_error(err)
+    assert rc == 2 and chunk.name in line and "not the size its header claims" in line
 
 
 def test_a_compressed_or_oversized_checkpoint_member_is_refused(tmp_path, capsys):

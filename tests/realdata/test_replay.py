@@ -27,7 +27,8 @@ needs_data = pytest.mark.skipif(
     reason="MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1 (beside the repo)")
 
 JSON_KEYS = {"robot", "landmarks_mapped", "median_error_m", "rmse_m", "per_landmark", "outliers",
-             "runtime_s", "updates", "gated", "mean_nis", "filter_kind", "latency_s"}
+             "runtime_s", "updates", "gated", "mean_nis", "filter_kind", "latency_s",
+             "sightings_outside_odometry"}
 
 
 # -- a small synthetic data set in MRCLAM format ---------------------------------------------------
@@ -195,6 +196,27 @@ def test_synthetic_replay_maps_exactly(synth, tmp_path, capsys):
     assert "median error" in out and "runtime" in out
 
 
+def test_sightings_outside_the_odometry_are_counted_and_named(synth, tmp_path, capsys):
+    """Before: skipped without a count, and a log whose sightings all fall outside was
+    reported as 'only 0 landmarks both mapped', which did not say why."""
+    meas = synth / "Robot1_Measurement.dat"
+    lines = meas.read_text().splitlines(keepends=True)
+    last = float((synth / "Robot1_Odometry.dat").read_text().splitlines()[-1].split()[0])
+    meas.write_text("".join(lines) + f"{last + 10:.3f} \t 118 \t 2.0 \t 0.1\n")  # subject 6
+    out = tmp_path / "r.json"
+    rc, _, err = _run(capsys, synth, "--robot", 1, "--json", out)
+    assert rc == 0, err
+    rep = json.loads(out.read_text())
+    assert rep["sightings_outside_odometry"] == 1 and rep["landmarks_mapped"] == 15
+    odo = synth / "Robot1_Odometry.dat"
+    odo_lines = odo.read_text().splitlines(keepends=True)
+    odo.write_text("".join(odo_lines[:2]) + "".join(  # every row at the first stamp
+        f"{odo_lines[2].split()[0]} \t 0.250 \t 0.150\n" for _ in odo_lines[2:]))
+    rc, _, err = _run(capsys, synth, "--robot", 1)
+    _assert_one_line_error(rc, "", err, "only 0 landmarks both mapped")
+    assert "sightings fall outside the odometry's time span" in err
+
+
 # -- bad input ------------------------------------------------------------------------------------
 
 def test_missing_folder(tmp_path, capsys):
@@ -275,6 +297,7 @@ def test_mrclam_map_accuracy(mrclam_reports, robot):
     assert len(rep["per_landmark"]) == 15
     assert all(set(d) == {"subject", "error_m"} for d in rep["per_landmark"])
     assert rep["median_error_m"] <= 0.12
+    assert rep["sightings_outside_odometry"] == 0  # what replay.py's docstring says
     # The ground truth of 11 and 17 is swapped in this copy (see the data README).
     assert {11, 17} <= set(rep["outliers"])
 

@@ -169,12 +169,14 @@ def test_thread_counts_and_row_indices_are_checked():
         LegSimulator(CFG, threads=0)
     sc = _sc()
     st = BatchState.fresh(CFG, sc)
-    for bad in ([9], [-1], np.array([0.5])):
+    for bad in ([9], [-1], np.array([0.5]), [[0, 1]]):
         with pytest.raises(SlampilotError, match="take: indices must be integers in 0..2"):
             st.take(bad)
         with pytest.raises(SlampilotError, match="subset: indices must be integers in 0..2"):
             sc.subset(bad)
     assert len(st.take([2, 2, 0])) == 3 and len(sc.subset([1, 1])) == 2
+    # No rows: an empty list is a float array to NumPy, which was an IndexError.
+    assert len(st.take([])) == 0 and len(sc.subset([])) == 0
 
 
 @pytest.mark.parametrize("cls, kw, name", [

@@ -71,12 +71,17 @@ def check_counts(landmarks, cfg: Config) -> tuple[int, ...]:
     """The landmark counts episodes are drawn over (default: ``world.landmarks``, the world
     PSDP trains in)."""
     if landmarks is None:
-        counts = (int(cfg.world.landmarks),)
-    elif isinstance(landmarks, (int, np.integer)) and not isinstance(landmarks, bool):
-        counts = (int(landmarks),)
-    else:
-        counts = tuple(int(n) for n in landmarks)
-    if not counts or any(n < 0 for n in counts) or len(set(counts)) != len(counts):
+        return (int(cfg.world.landmarks),)
+    try:
+        given = [landmarks] if is_integer(landmarks) else list(landmarks)
+    except TypeError:
+        given = [landmarks]
+    # Whole numbers only: int() would truncate 2.7 to 2, and NaN or "ab" would be a traceback.
+    if not given or not all(is_integer(n) for n in given):
+        raise SlampilotError(f"landmarks: expected a whole number or a list of them, got "
+                             f"{landmarks!r}")
+    counts = tuple(int(n) for n in given)
+    if any(n < 0 for n in counts) or len(set(counts)) != len(counts):
         raise SlampilotError(f"landmarks: expected distinct counts >= 0, got {landmarks!r}")
     return counts
 

@@ -52,10 +52,23 @@ def continuous_action_space(cfg: Config) -> spaces.Box:
 
 def to_spline_params(actions, space: spaces.Box) -> np.ndarray:
     """Box actions (B, 3) as spline parameters: clipped to the box, float64."""
-    a = np.asarray(actions, dtype=np.float64).reshape(-1, 3)
+    raw = np.asarray(actions)
+    # Real numbers only: float64 would drop a complex action's imaginary part (with only a
+    # warning) and fail on strings with a traceback.
+    if raw.dtype.kind not in "iuf":
+        raise SlampilotError(f"action: spline parameters must be real numbers, got dtype "
+                             f"{raw.dtype}")
+    a = raw.astype(np.float64).reshape(-1, 3)
     if not np.all(np.isfinite(a)):
         raise SlampilotError("action: spline parameters must be finite")
     return np.clip(a, space.low.astype(np.float64), space.high.astype(np.float64))
+
+
+def check_flag(value, name: str) -> bool:
+    """``value`` if it is a bool (``bool("no")`` is True: a string is not a flag)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise SlampilotError(f"{name}: expected True or False, got {value!r}")
+    return bool(value)
 
 
 def scalar_info(info: dict, b: int) -> dict:
@@ -117,7 +130,8 @@ class LegEnv(gym.Env):
                  remaining_in_obs: bool | None = None, threads: int | None = None):
         cfg = resolve_config(config)
         T = episode_legs(legs, cfg)
-        remaining = T > 1 if remaining_in_obs is None else bool(remaining_in_obs)
+        remaining = T > 1 if remaining_in_obs is None else check_flag(remaining_in_obs,
+                                                                     "remaining_in_obs")
         self.config = cfg
         self.batch = EpisodeBatch(cfg, T, check_counts(landmarks, cfg), remaining, threads)
         self.observation_space = observation_space(cfg, remaining)
@@ -152,7 +166,8 @@ class LegEnv(gym.Env):
                                      f"shape (3,), got shape {np.shape(action)}")
             res = self.batch.step(spline_params=to_spline_params(action, self.action_space))
         else:
-            if not self.action_space.contains(action):
+            # Discrete.contains takes True for 1: a flag is not an action index.
+            if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):
                 raise SlampilotError(f"action {action!r} is not in {self.action_space}")
             res = self.batch.step(actions=np.array([int(action)]))
         obs = self.batch.observation()[0]

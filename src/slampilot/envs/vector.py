@@ -21,7 +21,7 @@ from ..checks import is_integer
 from ..errors import SlampilotError
 from ..sim.scenarios import check_noise_memory
 from .episodes import EpisodeBatch, check_counts, check_env_seed, episode_legs
-from .single import (continuous_action_space, observation_space, resolve_config,
+from .single import (check_flag, continuous_action_space, observation_space, resolve_config,
                      to_spline_params)
 
 
@@ -63,7 +63,8 @@ class LegVectorEnv(VectorEnv):
             raise SlampilotError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
         cfg = resolve_config(config)
         T = episode_legs(legs, cfg)
-        remaining = T > 1 if remaining_in_obs is None else bool(remaining_in_obs)
+        remaining = T > 1 if remaining_in_obs is None else check_flag(remaining_in_obs,
+                                                                     "remaining_in_obs")
         counts = check_counts(landmarks, cfg)
         if len(counts) != 1:
             raise SlampilotError("landmarks: a vector environment takes one landmark count")
@@ -71,7 +72,7 @@ class LegVectorEnv(VectorEnv):
         check_noise_memory(cfg, int(num_envs), T, counts[0])
         self.config = cfg
         self.render_mode = None
-        self.continuous = bool(continuous)
+        self.continuous = check_flag(continuous, "continuous")
         self.num_envs = int(num_envs)
         self.batch = EpisodeBatch(cfg, T, counts, remaining, threads)
         self.single_observation_space = observation_space(cfg, remaining)
@@ -126,8 +127,10 @@ class LegVectorEnv(VectorEnv):
             res = self.batch.step(spline_params=to_spline_params(a, self.single_action_space))
         else:
             a = np.asarray(actions)
-            if a.shape != (self.num_envs,) or not self.action_space.contains(
-                    a.astype(self.action_space.dtype)) or not np.all(a == np.round(a)):
+            # Integer indices only, as the single environment takes: a bool array would
+            # drive splines 1 and 0, floats would be rounded.
+            if a.shape != (self.num_envs,) or a.dtype.kind not in "iu" \
+                    or not self.action_space.contains(a.astype(self.action_space.dtype)):
                 raise SlampilotError(f"actions: expected {self.num_envs} action indices in "
                                      f"0..{self.batch.n_actions - 1}")
             res = self.batch.step(actions=a.astype(np.int64))

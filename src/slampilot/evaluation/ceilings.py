@@ -16,21 +16,71 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import is_integer
 from ..config import Config
 from ..errors import ArgumentError, SlampilotError
 from ..models.sensor import RangeBearingSensor
 from ..progress import ProgressCallback, report
 
-__all__ = ["KNOWLEDGE", "KNOWLEDGE_WEIGHTS", "action_means", "best_rule", "every_action",
-           "first_look_sees", "grid_ceiling", "knowledge_ceiling", "unseen_moved"]
+__all__ = ["KNOWLEDGE", "KNOWLEDGE_WEIGHTS", "action_means", "best_rule", "check_one_leg_trials",
+           "check_scenario_sets", "every_action", "first_look_sees", "grid_ceiling",
+           "knowledge_ceiling", "unseen_moved"]
+
+
+def check_one_leg_trials(trials, what: str = "trials") -> None:
+    """Refuse what is not a non-empty set of one-leg trials: the ceilings drive and judge
+    leg 0 alone, so the later legs of longer trials would be ignored without a word.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``what``.
+    """
+    from ..sim import Scenarios
+
+    if not isinstance(trials, Scenarios):
+        raise ArgumentError(what, f"expected Scenarios, got {type(trials).__name__}")
+    if len(trials) == 0 or trials.legs != 1:
+        raise ArgumentError(what, f"expected one-leg trials, got {len(trials)} trial(s) of "
+                                  f"{trials.legs} leg(s)")
+
+
+def check_scenario_sets(scenario_sets) -> list:
+    """``scenario_sets`` as a non-empty list of one-leg trial sets
+    (:func:`check_one_leg_trials`)."""
+    try:
+        sets = list(scenario_sets)
+    except TypeError:
+        raise ArgumentError("scenario_sets", "expected a list of Scenarios") from None
+    if not sets:
+        raise ArgumentError("scenario_sets", "expected at least one set of trials")
+    for trials in sets:
+        check_one_leg_trials(trials, "scenario_sets")
+    return sets
+
+
+def _positive_int(value, name: str) -> int:
+    if not is_integer(value) or value < 1:
+        raise ArgumentError(name, f"must be a whole number >= 1, got {value!r}")
+    return int(value)
 
 
 def every_action(sim, trials, chunk: int | None = None):
     """Drive the hand controller and every spline action on each one-leg trial, on the same
     noise; yield ``(sub, state, outcome)`` per block of ``chunk`` trials (default: all at
-    once), the ``A + 1`` pairs of a trial side by side, hand first."""
+    once), the ``A + 1`` pairs of a trial side by side, hand first.
+
+    Raises
+    ------
+    ArgumentError
+        ``trials`` not a non-empty set of one-leg trials, or ``chunk`` not a whole number
+        >= 1 (a chunk of -1 yielded nothing), before any leg is driven.
+    """
     from ..sim import BatchState
 
+    check_one_leg_trials(trials)
+    if chunk is not None:
+        chunk = _positive_int(chunk, "chunk")
     S, A = len(trials), sim.n_actions
     chunk = chunk or S
     for lo in range(0, S, chunk):
@@ -69,6 +119,7 @@ def grid_ceiling(sim, scenario_sets) -> dict:
     scenario_sets : list of Scenarios
         One-leg trials (those of figure 3: one set per landmark count).
     """
+    scenario_sets = check_scenario_sets(scenario_sets)
     A = sim.n_actions
     pose, mapu = [], []
     for trials in scenario_sets:
@@ -154,13 +205,16 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
         mean pose NEES on the judging draws (``pose_nees``; hand's: ``hand_pose_nees``);
         ``rules_quarter``: the same, chosen from the first ``select_draws // 4`` draws.
     """
-    from ..sim.scenarios import sample_true_start, trial_seed
+    from ..sim.scenarios import check_seed, sample_true_start, trial_seed
 
-    if select_draws < 4:
-        raise ArgumentError("select_draws", f"must be >= 4, got {select_draws}")
-    if judge_draws < 1:
-        raise ArgumentError("judge_draws", f"must be >= 1, got {judge_draws}")
-    if knowledge not in KNOWLEDGE:
+    scenario_sets = check_scenario_sets(scenario_sets)
+    check_seed(seed)
+    if not is_integer(select_draws) or select_draws < 4:
+        raise ArgumentError("select_draws", f"must be a whole number >= 4, got "
+                                            f"{select_draws!r}")
+    judge_draws = _positive_int(judge_draws, "judge_draws")
+    block = _positive_int(block, "block")
+    if not isinstance(knowledge, str) or knowledge not in KNOWLEDGE:
         raise ArgumentError("knowledge", f"must be one of {KNOWLEDGE}, got {knowledge!r}")
     cfg = sim.cfg
     A, K, J = sim.n_actions, int(select_draws), int(judge_draws)

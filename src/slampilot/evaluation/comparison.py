@@ -8,12 +8,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import is_integer
+from ..config import Config
 from ..controllers.base import Controller
 from ..controllers.hand import HandController
 from ..controllers.oracle import OracleController
 from ..controllers.policy import PolicyController
 from ..controllers.trials import TrialResult, drive
-from ..errors import SlampilotError
+from ..errors import ArgumentError, SlampilotError
 from ..learning import check_actions
 from ..progress import ProgressCallback, report
 from ..sim import memory
@@ -21,6 +22,30 @@ from ..sim.counter_noise import trial_keys
 from ..sim.params import max_steps, stream_steps
 from ..sim.scenarios import Scenarios, check_seed, trial_seed
 from ..sim.simulator import LegSimulator
+
+def check_evaluation_sizes(trials, legs, landmark_counts) -> list[int]:
+    """Refuse an evaluation's sizes that are not whole numbers in range (a float was truncated:
+    2.5 trials ran 2, a landmark count of 2.7 ran 2); returns the landmark counts as ints.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``trials``, ``legs`` or ``landmark_counts``.
+    """
+    if not is_integer(trials) or trials < 1:
+        raise ArgumentError("trials", f"must be a whole number >= 1, got {trials!r}")
+    if not is_integer(legs) or legs < 1:
+        raise ArgumentError("legs", f"must be a whole number >= 1, got {legs!r}")
+    try:
+        counts = list(landmark_counts)
+    except TypeError:
+        raise ArgumentError("landmark_counts", f"must be a list of whole numbers, got "
+                                               f"{landmark_counts!r}") from None
+    if not counts or not all(is_integer(c) and c >= 0 for c in counts):
+        raise ArgumentError("landmark_counts", f"must be a non-empty list of whole numbers "
+                                               f">= 0, got {counts!r}")
+    return [int(c) for c in counts]
+
 
 def split_trials(trials: int, landmark_counts) -> list[int]:
     """Trials per landmark count: an even split, the remainder to the first counts."""
@@ -49,14 +74,12 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
     from the trial's key at its own place, and leg 0 is then the same whatever ``legs`` and
     ``lookahead`` are.
     """
-    counts = [int(c) for c in landmark_counts]
+    counts = check_evaluation_sizes(trials, legs, landmark_counts)
     if len(set(counts)) != len(counts):
         raise SlampilotError(f"landmark counts must be distinct, got {counts}")
-    if any(c < 0 for c in counts):
-        raise SlampilotError(f"landmark counts must be >= 0, got {counts}")
-    if legs < 1:
-        raise SlampilotError(f"legs must be >= 1, got {legs}")
     check_seed(seed)
+    if not is_integer(lookahead) or lookahead < 1:
+        raise ArgumentError("lookahead", f"must be a whole number >= 1, got {lookahead!r}")
     per = split_trials(int(trials), counts)
     # Every set is made before any is driven: refuse the whole before allocating a part.
     M = max_steps(cfg)
@@ -141,10 +164,19 @@ def compare(controllers, cfg, trials: int, legs: int, landmark_counts, seed: int
     ``single``, ``single_decision_ms`` is the median time of one decision taken alone (at every
     leg and landmark count, for the first state of the batch; extra work, results unchanged).
     """
-    controllers = list(controllers)
+    try:
+        controllers = list(controllers)
+    except TypeError:
+        raise ArgumentError("controllers", f"must be a list of controllers, got "
+                                           f"{controllers!r}") from None
+    if not controllers or not all(isinstance(c, Controller) for c in controllers):
+        raise ArgumentError("controllers", "must be a non-empty list of controllers")
+    if not isinstance(cfg, Config):
+        raise ArgumentError("cfg", f"must be a Config, got {type(cfg).__name__}")
     names = [c.name for c in controllers]
     if len(set(names)) != len(names):
         raise SlampilotError(f"controller names must be distinct, got {names}")
+    check_evaluation_sizes(trials, legs, landmark_counts)
     sim = sim or LegSimulator(cfg)
     look = max([getattr(getattr(c, "policy", None), "lookahead", 1) for c in controllers] + [1])
     for c in controllers:

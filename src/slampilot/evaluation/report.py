@@ -13,9 +13,9 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import ArgumentError
+from ..checks import is_integer
 from ..progress import ProgressCallback
-from .comparison import Comparison, compare, make_controllers
+from .comparison import Comparison, check_evaluation_sizes, compare, make_controllers
 from .statistics import (bootstrap_gain_interval, fraction_better, gain_fraction, mean_interval,
                          win_probability_if_consistent)
 
@@ -317,10 +317,9 @@ def evaluate(policy, cfg, trials: int, legs: int | None, landmark_counts, seed: 
     from ..sim.scenarios import check_seed
 
     check_seed(seed)
-    legs = int(legs) if legs else policy.horizon
-    if int(trials) < 1:
-        raise ArgumentError("trials", f"must be >= 1, got {trials}")
-    comp = compare(make_controllers(policy, chained_policy), cfg, int(trials), legs,
+    legs = policy.horizon if legs is None or (is_integer(legs) and legs == 0) else legs
+    check_evaluation_sizes(trials, legs, landmark_counts)
+    comp = compare(make_controllers(policy, chained_policy), cfg, trials, legs,
                    landmark_counts, seed, callback=callback)
     rep = summarize(comp)
     return (rep, comp) if return_comparison else rep

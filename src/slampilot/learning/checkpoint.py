@@ -27,7 +27,7 @@ import numpy as np
 from ..config import Config, config_from_dict
 from ..errors import SlampilotError
 from ..fileio import (ExclusiveLock, atomic_write_bytes, atomic_write_json, describe_os_error,
-                      read_bounded, stored_zip_problem)
+                      npy_array, read_bounded, stored_zip_problem)
 from ..sim.scenarios import world_files_digest
 from .psdp import ChunkResult, rollin_legs
 from .svm import OneStepClassifier
@@ -80,11 +80,17 @@ def _load_npz(path: Path, limit: int) -> dict[str, np.ndarray]:
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as zf:
             infos = zf.infolist()
-        why = stored_zip_problem(infos, len(data))
-        if why:
-            raise unusable(why)
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
+            why = stored_zip_problem(infos, len(data))
+            if why:
+                raise unusable(why)
+            out = {}
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    raise unusable(f"member {info.filename}: not an array")
+                # Each member's header checked against its size before np.load allocates
+                # what the header claims.
+                out[info.filename[:-4]] = npy_array(zf.read(info.filename))
+            return out
     except SlampilotError:
         raise
     except Exception as exc:  # a damaged checkpoint file: report it, do not crash
@@ -130,7 +136,13 @@ class Checkpoint:
                 raise CheckpointExistsError(f"{self.dir} holds an interrupted run: resume it, "
                                             f"or remove the folder to start over")
             try:
-                meta = json.loads(read_bounded(meta_path, _MAX_META_BYTES))
+                raw = read_bounded(meta_path, _MAX_META_BYTES)
+                try:
+                    text = raw.decode("utf-8")  # json.loads(bytes) would guess UTF-16 or -32
+                except UnicodeDecodeError as exc:
+                    raise ValueError(f"not UTF-8 text ({exc.reason} at byte {exc.start})") \
+                        from None
+                meta = json.loads(text)
                 if not (isinstance(meta, dict) and isinstance(meta.get("config"), dict)):
                     raise ValueError("not an object with a config")
                 saved = config_from_dict(meta["config"])

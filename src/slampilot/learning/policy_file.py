@@ -24,7 +24,8 @@ from .. import __version__
 from ..config import config_from_dict, migrate_renamed
 from ..errors import PolicyFileError, SlampilotError
 from ..fileio import (FileTooLargeError, NotRegularFileError, atomic_write_bytes,
-                      describe_os_error, loads_finite_json, read_bounded, stored_zip_problem)
+                      describe_os_error, loads_finite_json, npy_array, read_bounded,
+                      stored_zip_problem)
 from .network_policy import HEADS, NetworkPolicy
 from .policy import Policy
 from .svm import ARRAY_DTYPES, ARRAY_NAMES, F8, OneStepClassifier
@@ -337,7 +338,7 @@ def _read_array(name: str, entry: Any, read) -> np.ndarray:
     if not raw.startswith(b"\x93NUMPY"):
         raise _bad(f"member {name}: not a .npy array")
     try:
-        arr = np.load(io.BytesIO(raw), allow_pickle=False)
+        arr = npy_array(raw)  # its header checked against its size before any allocation
     except ValueError as exc:  # object arrays need pickle, which is refused
         raise _bad(f"member {name}: not a plain numeric array ({exc})") from None
     if not isinstance(arr, np.ndarray) or arr.dtype != want or list(arr.shape) != shape:

@@ -9,8 +9,9 @@ Time handling
 Odometry rows ``(t_k, v_k, w_k)`` are velocity commands valid on ``[t_k, t_{k+1})``.  The replay
 walks the intervals in order; a measurement at time ``t`` inside an interval splits it: predict
 with ``(v_k (t - t_prev), w_k (t - t_prev))`` up to ``t``, then update, then go on.  Measurements
-before the first or after the last odometry timestamp have no motion to place them and are
-dropped (there are none in Dataset 1).
+before the first or at or after the last odometry timestamp have no motion to place them and
+are skipped, and counted (``sightings_outside_odometry`` in the report; there are none in
+Dataset 1).
 
 Process noise
 -------------
@@ -311,18 +312,22 @@ class ReplayResult:
     skipped_robot: int = 0
     skipped_unknown: int = 0
     latency: float = 0.0  #: s, each sighting placed that long before its stamp
+    #: Sightings before the first or at or after the last odometry stamp (after the latency):
+    #: no motion places them, so the filter skips them.
+    outside_odometry: int = 0
 
     def summary(self) -> dict:
         """The JSON report: ``robot, landmarks_mapped, median_error_m, rmse_m, per_landmark,
         outliers, runtime_s, updates, gated, mean_nis`` (None without an update),
-        ``filter_kind, latency_s``."""
+        ``filter_kind, latency_s, sightings_outside_odometry``."""
         return {"robot": self.robot, "landmarks_mapped": self.landmarks_mapped,
                 "median_error_m": self.median_error_m, "rmse_m": self.rmse_m,
                 "per_landmark": [dict(d) for d in self.per_landmark],
                 "outliers": list(self.outliers), "runtime_s": self.runtime_s,
                 "updates": int(self.updates), "gated": int(self.gated),
                 "mean_nis": float(self.mean_nis) if self.updates else None,
-                "filter_kind": self.kind, "latency_s": float(self.latency)}
+                "filter_kind": self.kind, "latency_s": float(self.latency),
+                "sightings_outside_odometry": int(self.outside_odometry)}
 
 
 def replay_log(log: RobotLog, motion: OdometryModel | None = None,
@@ -393,9 +398,15 @@ def replay_log(log: RobotLog, motion: OdometryModel | None = None,
     covs = np.stack([cov[np.ix_([i, i + 1], [i, i + 1])] for i in idx])
     seen = slot_of >= 0
     usable = seen & np.isfinite(log.landmarks_true).all(axis=1)
+    # What replay_loop skips: it fuses sightings from the first odometry stamp up to (not
+    # including) the last.
+    outside = int(np.sum((log.meas_time < odo[0, 0]) | (log.meas_time >= odo[-1, 0])))
     if usable.sum() < 3:
+        why = (f" ({outside} of {len(log.meas_time)} sightings fall outside the odometry's "
+               f"time span, {odo[0, 0]:.3f} to {odo[-1, 0]:.3f} s, and place none)"
+               if outside else "")
         raise DataError(f"robot {log.robot}: only {int(usable.sum())} landmarks both mapped and "
-                        f"in the ground truth; need at least 3 to align the map")
+                        f"in the ground truth; need at least 3 to align the map{why}")
     try:
         R, t, err_u, out_u = robust_align(lms[usable], log.landmarks_true[usable])
     except np.linalg.LinAlgError as exc:
@@ -427,7 +438,8 @@ def replay_log(log: RobotLog, motion: OdometryModel | None = None,
         updates=int(counts[1]), gated=int(counts[2]),
         mean_nis=float(nis_sum / counts[1]) if counts[1] else float("nan"), kind=kind,
         skipped_robot=log.skipped_robot,
-        skipped_unknown=log.skipped_unknown, latency=float(latency))
+        skipped_unknown=log.skipped_unknown, latency=float(latency),
+        outside_odometry=outside)
 
 
 def _numerical_failure(robot: int, what: str) -> DataError:

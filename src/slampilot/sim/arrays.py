@@ -127,15 +127,20 @@ def contiguous_int(a, n: int, what: str = "indices") -> np.ndarray:
     return np.require(out, requirements="CW")
 
 
-def check_rows(idx: np.ndarray, n: int, what: str) -> None:
-    """Refuse row indices of an ``n``-row batch that are not integers in ``0 .. n - 1`` (a
-    negative one would count from the end).
+def check_rows(idx, n: int, what: str) -> np.ndarray:
+    """The row indices ``idx`` of an ``n``-row batch as an array (K,), refused unless they are
+    integers in ``0 .. n - 1`` (a negative one would count from the end).  No rows (an empty
+    list, which NumPy makes a float array) is an empty int64 array.
 
     Raises
     ------
     SlampilotError
         Naming ``what`` (the call).
     """
-    if idx.size and (not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0
-                     or idx.max() >= n):
-        raise SlampilotError(f"{what}: indices must be integers in 0..{n - 1}")
+    idx = np.asarray(idx)
+    if idx.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 \
+            or idx.max() >= n:
+        raise SlampilotError(f"{what}: indices must be integers in 0..{n - 1}, one per row")
+    return idx

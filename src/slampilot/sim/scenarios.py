@@ -354,8 +354,7 @@ class Scenarios:
 
     def subset(self, idx) -> "Scenarios":
         """The scenarios ``idx`` (copies; repeats allowed)."""
-        idx = np.asarray(idx)
-        check_rows(idx, len(self), "subset")
+        idx = check_rows(idx, len(self), "subset")
         M, N = self.eps_meas.shape[2], self.eps_meas.shape[3]
         memory.check(memory.noise_bytes(idx.size, self.legs, M, N),
                      f"copies of the noise streams of {idx.size} trial(s) x {self.legs} leg(s) x "

@@ -74,8 +74,7 @@ class BatchState:
 
     def take(self, idx) -> "BatchState":
         """A copy of the pairs ``idx`` (repeats allowed: one state, many actions)."""
-        idx = np.asarray(idx)
-        check_rows(idx, len(self), "take")
+        idx = check_rows(idx, len(self), "take")
         check_filter_memory(idx.size, self.slot_of.shape[1])
         return BatchState(self.true_pose[idx], self.mu[idx], self.P[idx], self.slot_of[idx],
                           self.lm_of_slot[idx], self.n_seen[idx], self.scenario[idx],
