@@ -20,7 +20,9 @@ import time
 
 import numpy as np
 
+from .checks import is_integer
 from .config import Config
+from .errors import ArgumentError
 from .learning.policy import Policy
 from .learning.psdp import fit_step, legs_per_step, n_chunks, step_chunk
 from .models.ekf import to_landmark_order
@@ -54,6 +56,13 @@ LEG_BOOKKEEPING_BYTES = 2048
 up from a measured 1.1 kB."""
 
 
+def _whole(name: str, value, low: int) -> None:
+    """Refuse a count that is not a whole number >= ``low`` (a negative one gave negative
+    rates, 0 a division by zero, 2.5 a traceback)."""
+    if not is_integer(value) or value < low:
+        raise ArgumentError(name, f"must be a whole number >= {low}, got {value!r}")
+
+
 def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference_legs: int = 100,
                seed: int = 0, threads: int | None = None, chunk: int = 1000) -> dict:
     """Legs per second of the batched engine and of the one-leg NumPy reference, side by side.
@@ -75,9 +84,10 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
     import numba
 
     cfg = Config() if cfg is None else cfg
+    _whole("n_engine_legs", n_engine_legs, 1)
+    _whole("n_reference_legs", n_reference_legs, 0)
+    _whole("chunk", chunk, 1)
     n_reference_legs = min(int(n_reference_legs), int(n_engine_legs))
-    if n_engine_legs < 1 or n_reference_legs < 0:
-        raise ValueError("need at least one engine leg and a non-negative reference count")
     # A generator per leg is drawn up front (about 1.1 kB each), so the count is bounded by the
     # memory limit like every other allocation of a run.
     memory.check(LEG_BOOKKEEPING_BYTES * int(n_engine_legs),
@@ -196,6 +206,8 @@ def bench_decisions(policy, n_single: int = 2000, n_batch: int = 10000, seed: in
     (best of ``repeats``; ``batched_decisions_per_second``). Both decide with ``pi_1``; the
     compiled SVM kernel runs on one core. Its first call (compilation or cache load) is not
     timed."""
+    for name, v in (("n_single", n_single), ("n_batch", n_batch), ("repeats", repeats)):
+        _whole(name, v, 1)
     poses, wps = decision_states(policy.config, max(n_single, n_batch), [seed, 7])
     policy.act(poses[0], wps[0])  # warm-up: compile or load the SVM kernel
     policy.act_batch(poses[:8], wps[:8])
@@ -235,10 +247,11 @@ def paper_config(cfg: Config | None = None, m1: int | None = None,
     ``psdp.horizon = 4``), optionally with another ``m1`` or ``psdp.chunk``."""
     cfg = Config() if cfg is None else cfg
     psdp = {"horizon": PAPER_T}
+    # Passed as given: the config refuses 2.7 or True, which int() would make 2 or 1.
     if m1 is not None:
-        psdp["m1"] = int(m1)
+        psdp["m1"] = m1
     if chunk is not None:
-        psdp["chunk"] = int(chunk)
+        psdp["chunk"] = chunk
     return cfg.replace(psdp=psdp)
 
 
@@ -313,6 +326,14 @@ def projected_from_rates(cfg4: Config, legs_ps: float, decisions_ps: float, fit_
     batched decisions at ``decisions_ps`` per core over ``cores`` cores, and ``T`` SVM fits of
     ``fit_s`` each.  Leaves out drawing the start states and noise, and the slower later legs
     (``benchmarks/engine.py`` also projects from real chunk times)."""
+    for name, v in (("legs_ps", legs_ps), ("decisions_ps", decisions_ps)):
+        if not (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                and np.isfinite(v) and v > 0):
+            raise ArgumentError(name, f"must be a finite rate > 0, got {v!r}")
+    if not (isinstance(fit_s, (int, float, np.integer, np.floating)) and np.isfinite(fit_s)
+            and fit_s >= 0):
+        raise ArgumentError("fit_s", f"must be finite seconds >= 0, got {fit_s!r}")
+    _whole("cores", cores, 1)
     c = protocol_counts(cfg4)
     parts = {"legs": c["legs"] / legs_ps, "decisions": c["decisions"] / (decisions_ps * cores),
              "fits": c["T"] * fit_s}

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .checks import is_integer
 from .config import Config
 from .errors import ArgumentError, ConfigError, SlampilotError
 from .fileio import ExclusiveLock, atomic_write_json, atomic_write_text, check_parent
@@ -382,6 +383,8 @@ def _svm_seconds(folder: Path) -> float:
 def decision_time_ms(policy, pose, waypoints, reps: int = 200) -> float:
     """Milliseconds per decision of ``policy.act(pose, waypoints)``: the mean of ``reps`` timed
     calls after one untimed call, which compiles (or loads) the kernels."""
+    if not is_integer(reps) or reps < 1:
+        raise ArgumentError("reps", f"must be a whole number >= 1, got {reps!r}")
     policy.act(pose, waypoints)
     t0 = time.perf_counter()
     for _ in range(reps):

@@ -30,7 +30,8 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "floor_xy": "--floor-xy", "floor_rot": "--floor-rot",
          "reference_legs": "--reference-legs", "algo": "--algo", "budget_m": "--budget-m",
          "pairs": "--pairs", "worlds": "--worlds", "c_header": "--c",
-         "animate": "--animate"}
+         "animate": "--animate", "envs": "--envs", "n_engine_legs": "--legs",
+         "n_reference_legs": "--reference-legs"}
 FLAGS.update(fit_noise.FLAGS)
 
 

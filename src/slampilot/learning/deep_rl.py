@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import is_integer
 from ..config import MAX_M1, Config
 from ..errors import ArgumentError, SlampilotError
 from ..progress import ProgressCallback, report
@@ -320,7 +321,16 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     check_algo(algo, continuous)
     if algo == "psdp":
         raise ArgumentError("algo", "psdp trains with slampilot.learning.train")
-    s = settings or DeepRLSettings()
+    s = DeepRLSettings() if settings is None else settings
+    if not isinstance(s, DeepRLSettings):
+        raise ArgumentError("settings", f"must be DeepRLSettings, got {type(s).__name__}")
+    # The sub-environments first: a budget below one step of 5000 of them is their fault.
+    if not is_integer(s.envs) or not 1 <= s.envs <= SEEDS_PER_RUN:
+        raise ArgumentError("envs", f"{s.envs!r} sub-environments: between 1 and "
+                                    f"{SEEDS_PER_RUN} (each run's episodes are seeded in a "
+                                    f"block of {SEEDS_PER_RUN})")
+    if legs is not None and (not is_integer(legs) or legs < 1):
+        raise ArgumentError("legs", f"must be a whole number of legs >= 1, got {legs!r}")
     budget = psdp_legs(cfg) if legs is None else int(legs)
     most = psdp_legs(cfg.replace(psdp={"m1": MAX_M1}))
     if budget > most:
@@ -330,10 +340,6 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     if budget < s.envs:
         raise ArgumentError("legs", f"a budget of {budget} legs is less than one step of "
                                     f"{s.envs} sub-environments")
-    if not 1 <= s.envs <= SEEDS_PER_RUN:
-        raise ArgumentError("envs", f"{s.envs} sub-environments: between 1 and "
-                                    f"{SEEDS_PER_RUN} (each run's episodes are seeded in a "
-                                    f"block of {SEEDS_PER_RUN})")
     with kept_global_state(s.torch_threads):
         return _train(cfg, algo, continuous, budget, s, snapshot_legs, callback)
 

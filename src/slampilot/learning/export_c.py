@@ -447,9 +447,18 @@ def policy_header(policy, source: str = "a policy") -> str:
     SlampilotError
         The policy is not a PSDP policy of spline actions (a network or continuous policy).
     """
+    from .policy import Policy
+
+    if not isinstance(source, str):
+        raise SlampilotError(f"source: expected a string naming the policy, got {source!r}")
+    # The name goes into a C comment: "*/" would end it and the rest would be compiled, and a
+    # line break or a control character has no place in one line of a comment.
+    source = "".join(c if c.isprintable() else "?" for c in source).replace("*/", "*?/")
     if getattr(policy, "kind", "psdp") != "psdp" or getattr(policy, "continuous", False):
         raise SlampilotError(f"{source}: only PSDP policies export to C (this one is "
                              f"{getattr(policy, 'kind', 'another kind')})")
+    if not isinstance(policy, Policy):
+        raise SlampilotError(f"{source}: expected a Policy, got {type(policy).__name__}")
     from .. import __version__
 
     from ..sim.params import kernel_params

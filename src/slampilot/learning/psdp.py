@@ -22,8 +22,9 @@ from typing import Protocol
 
 import numpy as np
 
+from ..checks import is_integer
 from ..config import Config
-from ..errors import SlampilotError
+from ..errors import ArgumentError, SlampilotError
 from ..models.features import features
 from ..progress import ProgressCallback, report
 from ..models.follower import HAND
@@ -40,8 +41,23 @@ def start_state_seeds(cfg: Config, t: int, first: int, count: int) -> list[np.ra
     return [np.random.SeedSequence([cfg.seed, 0x5D9, t, i]) for i in range(first, first + count)]
 
 
+def check_step(cfg: Config, t) -> int:
+    """``t`` as a PSDP step, refused unless a whole number in ``1 .. psdp.horizon`` (step 0 or
+    T + 1 gave start states and leg counts of steps that do not exist).
+
+    Raises
+    ------
+    ArgumentError
+        For the parameter ``t``.
+    """
+    if not is_integer(t) or not 1 <= t <= cfg.psdp.horizon:
+        raise ArgumentError("t", f"must be a PSDP step from 1 to {cfg.psdp.horizon}, got {t!r}")
+    return int(t)
+
+
 def rollin_legs(cfg: Config, t: int) -> int:
     """Legs driven before step ``t``'s start state: ``t - 1`` with hand roll-in, else 0."""
+    t = check_step(cfg, t)
     return t - 1 if cfg.psdp.start_states == "hand_rollin" else 0
 
 
@@ -53,6 +69,10 @@ def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenario
     the roll-in before them (their noise is the first roll-out's); with
     ``psdp.resample_landmarks`` the roll-outs after the first have landmarks of their own."""
     T, m2, k = cfg.psdp.horizon, cfg.psdp.m2, cfg.lookahead
+    t = check_step(cfg, t)
+    for name, v, low in (("first", first, 0), ("count", count, 1)):
+        if not is_integer(v) or v < low:
+            raise ArgumentError(name, f"must be a whole number >= {low}, got {v!r}")
     legs = rollin_legs(cfg, t) + T - t + 1
     rngs = [np.random.default_rng(s) for s in start_state_seeds(cfg, t, first, count)]
     base = Scenarios.from_generators(cfg, rngs, legs, extra_waypoints=k - 1)

@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 
 from .._jitcache import njit
+from ..checks import is_integer
+from ..errors import InputError
 
 ARRAY_NAMES = ("classes", "n_support", "support_vectors", "dual_coef", "intercept")
 """The defining arrays of a classifier, in the order files store them."""
@@ -97,16 +99,16 @@ class OneStepClassifier:
         def as_int(name: str, a: Any) -> np.ndarray:
             a = np.asarray(a)
             if a.dtype.kind not in "iu":
-                raise ValueError(f"classifier: {name} must be integers, got dtype {a.dtype}")
+                raise InputError(f"classifier: {name} must be integers, got dtype {a.dtype}")
             return a.astype(I8)
 
         def as_float(name: str, a: Any) -> np.ndarray:
             a = np.asarray(a)
             if a.dtype.kind not in "fiu":
-                raise ValueError(f"classifier: {name} must be numbers, got dtype {a.dtype}")
+                raise InputError(f"classifier: {name} must be numbers, got dtype {a.dtype}")
             a = a.astype(F8)
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"classifier: {name} must be finite")
+                raise InputError(f"classifier: {name} must be finite")
             return a
 
         classes = as_int("classes", self.classes)
@@ -114,41 +116,40 @@ class OneStepClassifier:
         sv = as_float("support_vectors", self.support_vectors)
         coef = as_float("dual_coef", self.dual_coef)
         intercept = as_float("intercept", self.intercept)
-        try:
-            n_features = operator.index(self.n_features)
-        except TypeError:
-            raise ValueError("classifier: n_features must be an integer") from None
+        if not is_integer(self.n_features):
+            raise InputError("classifier: n_features must be an integer")
+        n_features = operator.index(self.n_features)
         gamma = self.gamma
         if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating, np.integer)):
-            raise ValueError(f"classifier: gamma must be a number, got {gamma!r}")
+            raise InputError(f"classifier: gamma must be a number, got {gamma!r}")
         gamma = float(gamma)
         if not (math.isfinite(gamma) and gamma > 0):
-            raise ValueError(f"classifier: gamma must be finite and > 0, got {gamma!r}")
+            raise InputError(f"classifier: gamma must be finite and > 0, got {gamma!r}")
         if n_features < 1:
-            raise ValueError(f"classifier: n_features must be >= 1, got {n_features}")
+            raise InputError(f"classifier: n_features must be >= 1, got {n_features}")
 
         if classes.ndim != 1 or classes.size < 1:
-            raise ValueError(f"classifier: classes must have shape (n,), n >= 1, "
+            raise InputError(f"classifier: classes must have shape (n,), n >= 1, "
                              f"got {classes.shape}")
         n = classes.size
         if n > 1 and not np.all(np.diff(classes) > 0):
-            raise ValueError("classifier: classes must be strictly increasing")
+            raise InputError("classifier: classes must be strictly increasing")
         if n_support.shape != (n,):
-            raise ValueError(f"classifier: n_support must have shape ({n},), got {n_support.shape}")
+            raise InputError(f"classifier: n_support must have shape ({n},), got {n_support.shape}")
         if np.any(n_support < 0):
-            raise ValueError("classifier: n_support must be >= 0")
+            raise InputError("classifier: n_support must be >= 0")
         L = int(n_support.sum())
         if sv.ndim != 2 or sv.shape != (L, n_features):
-            raise ValueError(f"classifier: support_vectors must have shape ({L}, {n_features}) "
+            raise InputError(f"classifier: support_vectors must have shape ({L}, {n_features}) "
                              f"(n_support sums to {L}), got {sv.shape}")
         if coef.shape != (n - 1, L):
-            raise ValueError(f"classifier: dual_coef must have shape ({n - 1}, {L}), "
+            raise InputError(f"classifier: dual_coef must have shape ({n - 1}, {L}), "
                              f"got {coef.shape}")
         if intercept.shape != (n * (n - 1) // 2,):
-            raise ValueError(f"classifier: intercept must have shape ({n * (n - 1) // 2},), "
+            raise InputError(f"classifier: intercept must have shape ({n * (n - 1) // 2},), "
                              f"got {intercept.shape}")
         if n == 1 and L != 0:
-            raise ValueError("classifier: a one-class (constant) classifier has no support vectors")
+            raise InputError("classifier: a one-class (constant) classifier has no support vectors")
 
         setf("classes", frozen(classes))
         setf("n_support", frozen(n_support))
@@ -166,6 +167,11 @@ class OneStepClassifier:
     @classmethod
     def constant(cls, label: int, n_features: int, gamma: float = 1.0) -> "OneStepClassifier":
         """The classifier that always answers ``label`` (training saw only that label)."""
+        if not is_integer(label):
+            raise InputError(f"constant: label must be a whole number, got {label!r}")
+        if not is_integer(n_features) or n_features < 1:
+            raise InputError(f"constant: n_features must be a whole number >= 1, got "
+                             f"{n_features!r}")
         return cls(classes=np.array([operator.index(label)], dtype=I8),
                    n_support=np.zeros(1, dtype=I8),
                    support_vectors=np.zeros((0, n_features)), dual_coef=np.zeros((0, 0)),
@@ -183,21 +189,21 @@ class OneStepClassifier:
             then not the one-vs-one vote).
         """
         if getattr(svc, "kernel", None) != "rbf":
-            raise ValueError("from_svc: kernel must be 'rbf', "
+            raise InputError("from_svc: kernel must be 'rbf', "
                              f"got {getattr(svc, 'kernel', None)!r}")
         if not hasattr(svc, "support_vectors_"):
-            raise ValueError("from_svc: the SVC is not fitted")
+            raise InputError("from_svc: the SVC is not fitted")
         if getattr(svc, "_impl", "c_svc") not in ("c_svc", "nu_svc"):
-            raise ValueError(f"from_svc: not a classifier ({svc._impl})")
+            raise InputError(f"from_svc: not a classifier ({svc._impl})")
         if getattr(svc, "_sparse", False):
-            raise ValueError("from_svc: SVCs fitted on sparse input are not supported")
+            raise InputError("from_svc: SVCs fitted on sparse input are not supported")
         classes = np.asarray(svc.classes_)
         if classes.dtype.kind not in "iu":
             if classes.dtype.kind != "f" or not np.all(classes == np.round(classes)):
-                raise ValueError(f"from_svc: classes must be integers, got {classes[:5]!r}")
+                raise InputError(f"from_svc: classes must be integers, got {classes[:5]!r}")
         n = classes.size
         if getattr(svc, "break_ties", False) and n > 2:
-            raise ValueError("from_svc: break_ties=True predicts by OvR scores, not OvO votes")
+            raise InputError("from_svc: break_ties=True predicts by OvR scores, not OvO votes")
         coef = np.array(svc.dual_coef_, dtype=np.float64)
         intercept = np.array(svc.intercept_, dtype=np.float64)
         if n == 2:
@@ -231,13 +237,26 @@ class OneStepClassifier:
         X = np.asarray(X, dtype=np.float64)
         y = np.asarray(y)
         if X.ndim != 2 or X.shape[0] < 1 or X.shape[1] < 1:
-            raise ValueError(f"fit: X must have shape (N, F) with N, F >= 1, got {X.shape}")
+            raise InputError(f"fit: X must have shape (N, F) with N, F >= 1, got {X.shape}")
         if y.shape != (X.shape[0],):
-            raise ValueError(f"fit: y must have shape ({X.shape[0]},), got {y.shape}")
+            raise InputError(f"fit: y must have shape ({X.shape[0]},), got {y.shape}")
         if y.dtype.kind not in "iu":
-            raise ValueError(f"fit: y must be integer labels, got dtype {y.dtype}")
+            raise InputError(f"fit: y must be integer labels, got dtype {y.dtype}")
         if not np.all(np.isfinite(X)):
-            raise ValueError("fit: X must be finite")
+            raise InputError("fit: X must be finite")
+        for name, v in (("C", C), ("gamma", gamma)):
+            # Checked here, also for one label (which SVC never sees): True is not a C.
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                                     np.floating)) \
+                    or not (math.isfinite(v) and v > 0):
+                raise InputError(f"fit: {name} must be a finite number > 0, got {v!r}")
+        if sample_weight is not None:
+            w = np.asarray(sample_weight, dtype=np.float64)
+            if w.shape != (X.shape[0],) or not np.all(np.isfinite(w)) or np.any(w < 0) \
+                    or not np.any(w > 0):
+                raise InputError(f"fit: sample_weight must be ({X.shape[0]},) finite weights "
+                                 f">= 0, not all zero")
+            sample_weight = w
         labels = np.unique(y)
         if labels.size == 1:
             return cls.constant(int(labels[0]), X.shape[1], gamma)
@@ -287,10 +306,10 @@ class OneStepClassifier:
         """
         missing = [k for k in ARRAY_NAMES + ("gamma", "n_features") if k not in arrays]
         if missing:
-            raise ValueError(f"classifier: missing array(s) {', '.join(missing)}")
+            raise InputError(f"classifier: missing array(s) {', '.join(missing)}")
         gamma, n_features = np.asarray(arrays["gamma"]), np.asarray(arrays["n_features"])
         if gamma.shape != () or n_features.shape != () or n_features.dtype.kind not in "iu":
-            raise ValueError("classifier: gamma and n_features must be scalars")
+            raise InputError("classifier: gamma and n_features must be scalars")
         return cls(**{k: arrays[k] for k in ARRAY_NAMES}, gamma=float(gamma),
                    n_features=int(n_features))
 
@@ -310,9 +329,9 @@ class OneStepClassifier:
     def _check_X(self, X, who: str) -> np.ndarray:
         X = np.asarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != self.n_features:
-            raise ValueError(f"{who}: X must have shape (M, {self.n_features}), got {X.shape}")
+            raise InputError(f"{who}: X must have shape (M, {self.n_features}), got {X.shape}")
         if not np.all(np.isfinite(X)):
-            raise ValueError(f"{who}: X must be finite")
+            raise InputError(f"{who}: X must be finite")
         return np.ascontiguousarray(X)
 
     def predict_index(self, X) -> np.ndarray:

@@ -13,6 +13,7 @@ training log ``OUT.log.json`` beside it.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Callable
 
@@ -71,10 +72,12 @@ def check_training_outputs(out: str | Path, inputs: dict | None = None) -> None:
     ArgumentError
         For the parameter ``out``.
     """
+    if not isinstance(out, (str, os.PathLike)) or str(out) == "":
+        raise ArgumentError("out", f"must be the path of the policy file, got {out!r}")
+    if Path(out).name in ("", "..") or Path(out).is_dir():  # ".", "/", "a/..": folders
+        raise ArgumentError("out", f"{out} is a folder")
     files, folder = outputs(out)
     out = Path(out)
-    if out.is_dir():
-        raise ArgumentError("out", f"{out} is a folder")
     check_outputs({"out": files}, inputs or {}, folders={"out": folder})
     parent = out.absolute().parent
     if not parent.exists():
@@ -139,8 +142,11 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
     from ..sim.scenarios import check_world_files
     from .psdp import check_chunk_memory
 
-    out = Path(out)
     check_training_outputs(out, inputs)
+    out = Path(out)
+    for name, f in (("callback", callback), ("on_chunk", on_chunk)):
+        if f is not None and not callable(f):  # before the checkpoint is made, not at chunk 1
+            raise ArgumentError(name, f"must be callable, got {f!r}")
     check_chunk_memory(cfg)
     check_world_files(cfg)
     if scheduler is None and workers is not None:

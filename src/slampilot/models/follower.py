@@ -10,6 +10,13 @@ Which controller drives a leg is chosen per leg: action ``k >= 0`` is spline ``k
 the hand controller (turn in place toward the waypoint at the maximum rate, then drive
 straight).  The leg-level controllers that choose those codes are in
 :mod:`slampilot.controllers`.
+
+The compiled functions here are the kernel's primitives and check nothing, as
+:meth:`~slampilot.sim.simulator.LegSimulator.advance` checks nothing: numba does no bounds
+checks, so arrays that do not fit (a ``cum`` shorter than ``pts``, an index past the end)
+read or write outside them.  Call them with arrays built as the kernel builds them; the
+checked ways in are :meth:`~slampilot.sim.simulator.LegSimulator.run` and
+:func:`~slampilot.controllers.drive`.
 """
 
 from __future__ import annotations

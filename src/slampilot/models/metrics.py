@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .geometry import wrap_angle
 
 REWARDS = ("trace", "logdet", "map_trace", "true_error")
@@ -52,6 +53,12 @@ def map_uncertainty(P: np.ndarray, n_unseen: np.ndarray, world_size: float) -> n
         Landmarks not yet seen.
     world_size : float
     """
+    n_unseen = np.asarray(n_unseen)
+    if n_unseen.dtype.kind not in "iu" or np.any(n_unseen < 0):
+        # -3 unseen landmarks would subtract their prior, 1.5 or True count as numbers.
+        raise InputError(f"map_uncertainty: n_unseen must be counts >= 0, got dtype "
+                         f"{n_unseen.dtype}")
+    _check_world_size(world_size)
     # Written as n * 2 W^2 / 12 left to right (not n * unseen_landmark_trace(W)): the same
     # rounding as every result recorded so far.
     return map_trace(P) + n_unseen * 2.0 * world_size**2 / 12.0
@@ -68,6 +75,13 @@ def map_sse(estimates: np.ndarray, truth: np.ndarray, seen: np.ndarray,
     seen : (B, N) bool
     world_size : float
     """
+    estimates, truth, seen = np.asarray(estimates), np.asarray(truth), np.asarray(seen)
+    if estimates.ndim != 3 or estimates.shape[-1] != 2 or truth.shape != estimates.shape \
+            or seen.shape != estimates.shape[:-1]:
+        # A seen mask of another shape would broadcast over every landmark.
+        raise InputError(f"map_sse: expected estimates and truth (B, N, 2) and seen (B, N), got "
+                         f"{estimates.shape}, {truth.shape} and {seen.shape}")
+    _check_world_size(world_size)
     d2 = np.where(seen, np.sum((np.nan_to_num(estimates) - truth) ** 2, axis=-1),
                   unseen_landmark_sq_error(world_size))
     return d2.sum(axis=1)
@@ -133,10 +147,16 @@ def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0,
     against the truth (position plus heading).
     """
     pose_cov = np.asarray(pose_cov, dtype=float)
+    if pose_cov.ndim < 2 or pose_cov.shape[-2:] != (3, 3):
+        raise InputError(f"uncertainty: pose_cov must have shape (..., 3, 3), got "
+                         f"{pose_cov.shape}")
     if kind == "trace":
         return np.trace(pose_cov, axis1=-2, axis2=-1)
     if kind == "logdet":
-        return np.linalg.slogdet(pose_cov)[1]
+        # A covariance that is not positive definite has no log-determinant: NaN, which the
+        # callers report as a diverged filter (slogdet's log |det| would read -I as 0.0).
+        sign, logdet = np.linalg.slogdet(pose_cov)
+        return np.where(sign > 0, logdet, np.nan)[()]
     if kind == "map_trace":
         return np.trace(pose_cov, axis1=-2, axis2=-1) + map_trace_
     if kind == "map_uncertainty":
@@ -144,3 +164,9 @@ def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0,
     if kind == "true_error":
         return np.asarray(true_error, dtype=float)
     raise ValueError(f"unknown reward {kind!r}")
+
+
+def _check_world_size(world_size) -> None:
+    if isinstance(world_size, (bool, np.bool_)) or not np.isfinite(world_size) \
+            or not world_size > 0:
+        raise InputError(f"world_size must be finite and > 0, got {world_size!r}")

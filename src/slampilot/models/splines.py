@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jitcache import njit
+from ..checks import is_integer
 from ..errors import SlampilotError
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(32)
@@ -53,8 +54,10 @@ class ActionSet:
         return np.stack([x.ravel() for x in g], axis=-1).astype(np.float64)
 
     def check_index(self, k: int) -> int:
-        if not 0 <= k < len(self):
-            raise SlampilotError(f"action index {k} out of range 0..{len(self) - 1}")
+        """``k`` as an action index, refused unless a whole number in range (1.7 would be
+        action 1, True action 1)."""
+        if not is_integer(k) or not 0 <= k < len(self):
+            raise SlampilotError(f"action index {k!r} out of range 0..{len(self) - 1}")
         return int(k)
 
     def describe(self, k: int) -> str:
@@ -80,7 +83,19 @@ def coefficients(pose, waypoint, params) -> np.ndarray:
     pose = np.asarray(pose, dtype=np.float64)
     wp = np.asarray(waypoint, dtype=np.float64)
     params = np.asarray(params, dtype=np.float64)
-    lead = np.broadcast_shapes(pose.shape[:-1], wp.shape[:-1], params.shape[:-1])
+    # The last axes exactly (3, 2, 3): broadcasting them would read a pose of [5.0] as
+    # (5, 5, 5); the leading axes broadcast as documented.
+    for name, a, width in (("pose", pose, 3), ("waypoint", wp, 2), ("params", params, 3)):
+        if a.ndim == 0 or a.shape[-1] != width:
+            raise SlampilotError(f"coefficients: {name} must have shape (..., {width}), got "
+                                 f"{a.shape}")
+        if not np.isfinite(a).all():
+            raise SlampilotError(f"coefficients: {name} must be finite")
+    try:
+        lead = np.broadcast_shapes(pose.shape[:-1], wp.shape[:-1], params.shape[:-1])
+    except ValueError:
+        raise SlampilotError(f"coefficients: shapes {pose.shape}, {wp.shape} and "
+                             f"{params.shape} do not broadcast") from None
     P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))
     Wp = np.ascontiguousarray(np.broadcast_to(wp, lead + (2,)).reshape(-1, 2))
     A = np.ascontiguousarray(np.broadcast_to(params, lead + (3,)).reshape(-1, 3))

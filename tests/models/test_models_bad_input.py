@@ -1,0 +1,68 @@
+"""What the models' public functions refuse: shapes they broadcast into other inputs, counts
+taken from floats or bools, and matrices that are not covariances.  Before, a pose of [5.0]
+was the pose (5, 5, 5), True was action 1, -3 unseen landmarks lowered the map uncertainty,
+a seen mask of one entry covered every landmark and the log-determinant of -I was 0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slampilot import Config
+from slampilot.errors import InputError, SlampilotError
+from slampilot.models.metrics import map_sse, map_uncertainty, uncertainty
+from slampilot.models.splines import ActionSet, coefficients
+
+POSE, WP, PARAMS = np.array([1.0, 2.0, 0.3]), np.array([8.0, 5.0]), np.array([1.0, 0.2, 1.0])
+
+
+@pytest.mark.parametrize("args, needle", [
+    (([5.0], WP, PARAMS), r"pose must have shape \(..., 3\), got \(1,\)"),
+    ((0.0, WP, PARAMS), r"pose must have shape \(..., 3\), got \(\)"),
+    ((POSE, [1.0], PARAMS), r"waypoint must have shape \(..., 2\), got \(1,\)"),
+    ((POSE, WP, [0.5]), r"params must have shape \(..., 3\), got \(1,\)"),
+    ((POSE, WP, [np.nan, 0.0, 1.0]), "params must be finite"),
+    (([np.nan, 0.0, 0.0], WP, PARAMS), "pose must be finite"),  # was "zero-length leg"
+    ((np.zeros((2, 3)), np.zeros((3, 2)) + 5, PARAMS), "do not broadcast"),
+])
+def test_coefficients_refuses_what_it_broadcast(args, needle):
+    with pytest.raises(SlampilotError, match=needle):
+        coefficients(*args)
+
+
+def test_coefficients_still_broadcasts_its_leading_axes():
+    c = coefficients(np.tile(POSE, (4, 1)), WP, PARAMS)
+    assert c.shape == (4, 2, 4)
+    np.testing.assert_array_equal(c[2], coefficients(POSE, WP, PARAMS))
+
+
+def test_action_indices_are_whole_numbers():
+    actions = ActionSet.from_config(Config().actions)
+    for bad in (True, 1.7, "1", -1, len(actions)):
+        with pytest.raises(SlampilotError, match="out of range 0..159"):
+            actions.check_index(bad)
+    with pytest.raises(SlampilotError, match="action index 0.5"):
+        actions.describe(0.5)
+    assert actions.check_index(np.int64(3)) == 3
+
+
+def test_map_metrics_refuse_impossible_counts_and_masks():
+    P = np.zeros((1, 5, 5))
+    for bad in (np.array([-3]), np.array([1.5]), np.array([True])):
+        with pytest.raises(InputError, match="n_unseen must be counts >= 0"):
+            map_uncertainty(P, bad, 35.0)
+    with pytest.raises(InputError, match="world_size must be finite and > 0"):
+        map_uncertainty(P, np.array([1]), float("nan"))
+    est, truth = np.zeros((1, 4, 2)), np.ones((1, 4, 2))
+    with pytest.raises(InputError, match=r"seen \(B, N\), got .* and \(1,\)"):
+        map_sse(est, truth, np.array([True]), 35.0)  # before: broadcast over all four
+    assert map_sse(est, truth, np.ones((1, 4), dtype=bool), 35.0)[0] == 8.0
+
+
+def test_uncertainty_of_what_is_not_a_pose_covariance():
+    with pytest.raises(InputError, match=r"pose_cov must have shape \(..., 3, 3\), got \(2, 3\)"):
+        uncertainty("trace", np.zeros((2, 3)))
+    assert np.isnan(uncertainty("logdet", -np.eye(3)))  # before: 0.0
+    assert uncertainty("logdet", 2.0 * np.eye(3)) == pytest.approx(3 * np.log(2.0))
+    both = uncertainty("logdet", np.stack([np.eye(3), -np.eye(3)]))
+    assert both[0] == 0.0 and np.isnan(both[1])
