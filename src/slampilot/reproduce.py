@@ -113,8 +113,11 @@ def reproduce(scale: str = "quick", out: str | Path = "reproduce-out", workers=N
     callback : callable, optional
         Receives a :class:`~slampilot.progress.Progress` from every training and evaluation.
     """
-    if scale not in SCALES:
+    if not isinstance(scale, str) or scale not in SCALES:
         raise ArgumentError("scale", f"must be one of {', '.join(SCALES)}, got {scale!r}")
+    if config is not None and not isinstance(config, Config):
+        raise ArgumentError("config", f"must be a Config (load_config reads a file), got "
+                                      f"{type(config).__name__}")
     if config is not None and config.world.landmark_file:
         raise ConfigError("reproduce: the paper's experiments draw worlds of 5 to 30 landmarks; "
                           "world.landmark_file fixes them (use evaluate, drive or explore)")

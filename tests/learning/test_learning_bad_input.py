@@ -106,6 +106,15 @@ def test_deep_rl_budgets_and_settings_are_checked_before_training():
         train_network(cfg, "ppo", legs=4, settings=DeepRLSettings(envs="2"))
     with pytest.raises(ArgumentError, match="settings: must be DeepRLSettings, got dict"):
         train_network(cfg, "ppo", legs=4, settings={})
+    # Before: torch's RuntimeError, Stable-Baselines3's AssertionError, a NaN learning rate's
+    # ValueError, a zero-width network trained.
+    for kw, needle in ((dict(torch_threads=0), "torch_threads: must be a whole number >= 1"),
+                       (dict(ppo_batch=0), "ppo_batch: must be a whole number >= 1"),
+                       (dict(learning_rate=float("nan")), "learning_rate: must be a finite"),
+                       (dict(net=(0,)), r"net: must be layer widths >= 1, got \(0,\)"),
+                       (dict(net=()), "net: must be layer widths")):
+        with pytest.raises(ArgumentError, match=needle):
+            train_network(cfg, "ppo", legs=4, settings=DeepRLSettings(envs=2, **kw))
 
 
 def test_benchmark_and_reproduction_counts_are_checked():
@@ -134,6 +143,12 @@ def test_benchmark_and_reproduction_counts_are_checked():
     for reps in (0, -10, 2.5):
         with pytest.raises(ArgumentError, match="reps: must be a whole number >= 1"):
             decision_time_ms(None, None, None, reps=reps)
+    from slampilot.reproduce import reproduce
+
+    with pytest.raises(ArgumentError, match=r"scale: must be one of quick, paper, got \['quick'\]"):
+        reproduce(scale=["quick"])  # before: TypeError, unhashable
+    with pytest.raises(ArgumentError, match="config: must be a Config .* got str"):
+        reproduce(config="x.toml")  # before: AttributeError
 
 
 def test_the_c_header_keeps_its_source_name_inside_its_comment():

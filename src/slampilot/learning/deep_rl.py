@@ -18,6 +18,7 @@ PSDP.  Stable-Baselines3 and Gymnasium are the optional extra ``rl``, imported o
 
 from __future__ import annotations
 
+import math
 import random
 import time
 from contextlib import contextmanager
@@ -92,6 +93,35 @@ class DeepRLSettings:
     sac_starts: int = 5_000
     gradient_steps: int = 2  # per vector step of the off-policy learners (DQN, SAC)
     torch_threads: int = 1  # small networks: the cores are the kernel's
+
+    def check(self) -> None:
+        """Refuse settings Stable-Baselines3 or torch would fail on deep inside (a batch of 0
+        is an ``AssertionError``, 0 threads a ``RuntimeError``) or train nonsense with (a
+        zero-width layer, a NaN learning rate).
+
+        Raises
+        ------
+        ArgumentError
+            Naming the setting.
+        """
+        counts = {"ppo_steps": 1, "ppo_batch": 1, "ppo_epochs": 1, "dqn_buffer": 1,
+                  "dqn_batch": 1, "dqn_starts": 0, "dqn_target_every": 1, "sac_buffer": 1,
+                  "sac_batch": 1, "sac_starts": 0, "gradient_steps": 1, "torch_threads": 1}
+        for name, low in counts.items():
+            v = getattr(self, name)
+            if not is_integer(v) or v < low:
+                raise ArgumentError(name, f"must be a whole number >= {low}, got {v!r}")
+        if not isinstance(self.net, (tuple, list)) or not self.net \
+                or not all(is_integer(w) and w >= 1 for w in self.net):
+            raise ArgumentError("net", f"must be layer widths >= 1, got {self.net!r}")
+        for name, lo, hi in (("learning_rate", 0.0, 1.0), ("ppo_entropy", 0.0, 1.0),
+                             ("dqn_exploration", 0.0, 1.0)):
+            v = getattr(self, name)
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            if not ok or not lo <= v <= hi or (name == "learning_rate" and v == 0.0):
+                raise ArgumentError(name, f"must be a finite number in "
+                                          f"{'(0' if name == 'learning_rate' else '[0'}, 1], "
+                                          f"got {v!r}")
 
 
 @dataclass
@@ -324,6 +354,7 @@ def train_network(cfg: Config, algo: str, continuous: bool = False, legs: int | 
     s = DeepRLSettings() if settings is None else settings
     if not isinstance(s, DeepRLSettings):
         raise ArgumentError("settings", f"must be DeepRLSettings, got {type(s).__name__}")
+    s.check()
     # The sub-environments first: a budget below one step of 5000 of them is their fault.
     if not is_integer(s.envs) or not 1 <= s.envs <= SEEDS_PER_RUN:
         raise ArgumentError("envs", f"{s.envs!r} sub-environments: between 1 and "
