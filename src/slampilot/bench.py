@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from .checks import is_integer
+from .checks import check_count
 from .config import Config
 from .errors import ArgumentError
 from .learning.policy import Policy
@@ -44,6 +44,8 @@ def random_legs(cfg: Config, n: int, seed, n_actions: int):
     the noise streams, about 0.1 MB per leg at the default config, from all being in memory at
     once) and the actions.
     """
+    n = check_count("n", n, 0)
+    check_count("n_actions", n_actions, 1)
     ss = np.random.SeedSequence(seed)
     leg_ss, action_ss = ss.spawn(2)
     rngs = [np.random.default_rng(c) for c in leg_ss.spawn(n)]
@@ -54,13 +56,6 @@ def random_legs(cfg: Config, n: int, seed, n_actions: int):
 LEG_BOOKKEEPING_BYTES = 2048
 """Bytes :func:`bench_legs` holds per leg before it runs (its generator and action), rounded
 up from a measured 1.1 kB."""
-
-
-def _whole(name: str, value, low: int) -> None:
-    """Refuse a count that is not a whole number >= ``low`` (a negative one gave negative
-    rates, 0 a division by zero, 2.5 a traceback)."""
-    if not is_integer(value) or value < low:
-        raise ArgumentError(name, f"must be a whole number >= {low}, got {value!r}")
 
 
 def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference_legs: int = 100,
@@ -84,9 +79,9 @@ def bench_legs(cfg: Config | None = None, n_engine_legs: int = 4000, n_reference
     import numba
 
     cfg = Config() if cfg is None else cfg
-    _whole("n_engine_legs", n_engine_legs, 1)
-    _whole("n_reference_legs", n_reference_legs, 0)
-    _whole("chunk", chunk, 1)
+    check_count("n_engine_legs", n_engine_legs, 1)
+    check_count("n_reference_legs", n_reference_legs, 0)
+    check_count("chunk", chunk, 1)
     n_reference_legs = min(int(n_reference_legs), int(n_engine_legs))
     # A generator per leg is drawn up front (about 1.1 kB each), so the count is bounded by the
     # memory limit like every other allocation of a run.
@@ -207,7 +202,7 @@ def bench_decisions(policy, n_single: int = 2000, n_batch: int = 10000, seed: in
     compiled SVM kernel runs on one core. Its first call (compilation or cache load) is not
     timed."""
     for name, v in (("n_single", n_single), ("n_batch", n_batch), ("repeats", repeats)):
-        _whole(name, v, 1)
+        check_count(name, v, 1)
     poses, wps = decision_states(policy.config, max(n_single, n_batch), [seed, 7])
     policy.act(poses[0], wps[0])  # warm-up: compile or load the SVM kernel
     policy.act_batch(poses[:8], wps[:8])
@@ -333,7 +328,7 @@ def projected_from_rates(cfg4: Config, legs_ps: float, decisions_ps: float, fit_
     if not (isinstance(fit_s, (int, float, np.integer, np.floating)) and np.isfinite(fit_s)
             and fit_s >= 0):
         raise ArgumentError("fit_s", f"must be finite seconds >= 0, got {fit_s!r}")
-    _whole("cores", cores, 1)
+    check_count("cores", cores, 1)
     c = protocol_counts(cfg4)
     parts = {"legs": c["legs"] / legs_ps, "decisions": c["decisions"] / (decisions_ps * cores),
              "fits": c["T"] * fit_s}

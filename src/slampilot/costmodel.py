@@ -23,6 +23,7 @@ import numpy as np
 
 from ._jitcache import njit
 from .bench import PAPER_T, random_legs
+from .checks import check_count
 from .config import Config
 from .models.ekf import invariant_upper, textbook_upper
 from .models.geometry import wrap_angle
@@ -241,6 +242,8 @@ def full_rows_update_loop(P, mu, ph0, ph1, i00, i01, i11, nu0, nu1, reps):
 
 
 def best_rate(fn, flops: float, repeats: int) -> float:
+    """``flops`` over the best of ``repeats`` timed calls of ``fn``, flop/s."""
+    check_count("repeats", repeats, 1)  # 0 gave a rate of 0.0
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -258,6 +261,8 @@ def machine_rates(n_small: int = 33, n_large: int = 2000, quick: bool = False,
     repeats each."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
+    check_count("n_small", n_small, 1)
+    check_count("n_large", n_large, 1)
     rng = np.random.default_rng(1)
     n = n_small
     reps = 20_000 if quick else 200_000
@@ -352,6 +357,9 @@ def bench_cost_model(cfg: Config | None = None, n_legs: int = 2000, seed: int = 
     map. ``repeats`` > 1 times every batch that often (fresh each time) and keeps the best.
     ``rates`` (a :func:`machine_rates` result) saves measuring the machine again.
     """
+    check_count("n_legs", n_legs, 1)  # 0 divided by zero, -2 overflowed
+    check_count("later_legs", later_legs, 0)
+    check_count("repeats", repeats, 1)
     cfg = Config() if cfg is None else cfg
     sim = LegSimulator(cfg, threads=threads)
     rngs, actions = random_legs(cfg, n_legs, seed, sim.n_actions)

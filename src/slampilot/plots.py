@@ -17,7 +17,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
-from .errors import SlampilotError
+from .checks import is_integer
+from .errors import InputError, SlampilotError
 from .fileio import atomic_save_figure
 
 
@@ -43,6 +44,11 @@ def covariance_ellipse(ax, mean, cov, nsigma: float = 2.0, **kw):
     """
     mean = np.asarray(mean, dtype=float)
     cov = np.asarray(cov, dtype=float)
+    if mean.shape != (2,) or cov.shape != (2, 2):
+        raise InputError(f"covariance_ellipse: expected a mean (2,) and a covariance (2, 2), "
+                         f"got {mean.shape} and {cov.shape}")
+    if isinstance(nsigma, (bool, np.bool_)) or not np.isfinite(nsigma) or not nsigma > 0:
+        raise InputError(f"covariance_ellipse: nsigma must be finite and > 0, got {nsigma!r}")
     if not (np.isfinite(mean).all() and np.isfinite(cov).all()):
         return None
     vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
@@ -94,6 +100,9 @@ def figure_format(path: str | Path) -> str:
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
     """Save ``fig`` atomically to ``path`` (format from its suffix)."""
+    if not is_integer(dpi) or not 10 <= dpi <= 2400:
+        raise InputError(f"save_figure: dpi must be a whole number from 10 to 2400, got "
+                         f"{dpi!r}")
     fmt = figure_format(path)
     atomic_save_figure(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
                                                      bbox_inches="tight"))
@@ -247,7 +256,12 @@ def plot_evaluation_metrics(report, path: str | Path, title: str | None = None) 
     """Bar chart of an :class:`~slampilot.evaluation.EvaluationReport`: the mean of every
     metric per controller, with its 95 % interval."""
     names = list(report.controllers)
+    if not names:
+        raise InputError("plot_evaluation_metrics: the report has no controllers")
     metrics = [m for m in _EVAL_LABELS if m in report.controllers[names[0]].metrics]
+    if not metrics:
+        raise InputError("plot_evaluation_metrics: the report has none of the metrics it "
+                         "draws")
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red", "tab:brown"]
     fig, axes = subplots(1, len(metrics), figsize=(3.4 * len(metrics), 3.8))
     axes = np.atleast_1d(axes)
@@ -277,6 +291,13 @@ def plot_fraction_better(report, path: str | Path,
     landmarks, with Wilson 95 % intervals (the paper's fig. 3(b))."""
     by = report.by_landmarks
     counts = sorted(by)
+    if not counts:
+        raise InputError("plot_fraction_better: the report has no landmark counts")
+    metrics = tuple(metrics)
+    unknown = [m for m in metrics if m not in by[counts[0]].fraction_better]
+    if not metrics or unknown:
+        raise InputError(f"plot_fraction_better: metrics must be some of "
+                         f"{', '.join(by[counts[0]].fraction_better)}, got {list(metrics)}")
     x = np.array(counts, dtype=float)
     fig, ax = subplots(figsize=(6.5, 4.5))
     for k, m in enumerate(metrics):
@@ -341,6 +362,9 @@ def plot_noise_fits(fits, path: str | Path) -> None:
     NIS against its 95% band."""
     from .realdata.noisefit import PARAMS, SPEC_DEFAULTS
 
+    fits = list(fits)
+    if not fits:
+        raise InputError("plot_noise_fits: no fits to draw")
     names = list(PARAMS) + (["latency"] if any(f.latency_test.get("fitted") for f in fits)
                             else [])
     fig, axes = subplots(1, len(names) + 1, figsize=(2.3 * (len(names) + 1), 3.4))

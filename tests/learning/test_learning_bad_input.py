@@ -163,3 +163,74 @@ def test_the_c_header_keeps_its_source_name_inside_its_comment():
     for bad in (None, "policy", {}):
         with pytest.raises(SlampilotError, match="expected a Policy|only PSDP"):
             policy_header(bad)
+
+
+def test_plots_refuse_reports_with_nothing_to_draw(tmp_path):
+    """Before: an IndexError, matplotlib's ValueError, a KeyError or an empty figure."""
+    from types import SimpleNamespace
+
+    from slampilot.plots import plot_evaluation_metrics, plot_fraction_better, plot_noise_fits
+
+    with pytest.raises(InputError, match="the report has no controllers"):
+        plot_evaluation_metrics(SimpleNamespace(controllers={}), tmp_path / "m.png")
+    no_metrics = SimpleNamespace(controllers={"hand": SimpleNamespace(metrics={})})
+    with pytest.raises(InputError, match="none of the metrics it draws"):
+        plot_evaluation_metrics(no_metrics, tmp_path / "m.png")
+    with pytest.raises(InputError, match="the report has no landmark counts"):
+        plot_fraction_better(SimpleNamespace(by_landmarks={}), tmp_path / "f.png")
+    one = SimpleNamespace(by_landmarks={5: SimpleNamespace(fraction_better={"map_sse": None})})
+    with pytest.raises(InputError, match=r"metrics must be some of map_sse, got \['bogus'\]"):
+        plot_fraction_better(one, tmp_path / "f.png", metrics=("bogus",))
+    with pytest.raises(InputError, match="no fits to draw"):
+        plot_noise_fits([], tmp_path / "n.png")
+    assert not list(tmp_path.iterdir())
+
+
+def test_run_psdp_refuses_an_executor_that_runs_nothing():
+    """Before: AttributeError for None, and for an executor that yields nothing NumPy's "need
+    at least one array to concatenate" from the SVM fit."""
+    from types import SimpleNamespace
+
+    cfg = load_config(None, TINY)
+    with pytest.raises(ArgumentError, match="executor: must have a map"):
+        psdp.run_psdp(cfg, None)
+    lazy = SimpleNamespace(name="lazy", map=lambda fn, args: iter(()))
+    with pytest.raises(SlampilotError, match=r"PSDP step 2: the executor returned no result "
+                                             r"for chunk\(s\) \[0\]"):
+        psdp.run_psdp(cfg, lazy)
+
+
+def test_figure_helpers_refuse_other_shapes_and_impossible_sizes(tmp_path):
+    """Before: matplotlib's ValueError for a dpi of 0, NumPy's for a 3 x 3 covariance, and a
+    negative nsigma drew an ellipse."""
+    from slampilot.plots import covariance_ellipse, save_figure, subplots
+
+    fig, ax = subplots()
+    for cov in (np.eye(3), np.ones(2)):
+        with pytest.raises(InputError, match=r"expected a mean \(2,\) and a covariance \(2, 2\)"):
+            covariance_ellipse(ax, [0.0, 0.0], cov)
+    for nsigma in (-1.0, float("nan"), True):
+        with pytest.raises(InputError, match="nsigma must be finite and > 0"):
+            covariance_ellipse(ax, [0.0, 0.0], np.eye(2), nsigma)
+    for dpi in (0, -5, 2.5, float("nan")):
+        with pytest.raises(InputError, match="dpi must be a whole number from 10 to 2400"):
+            save_figure(fig, tmp_path / "f.png", dpi=dpi)
+    assert not list(tmp_path.iterdir())
+    assert covariance_ellipse(ax, [0.0, 0.0], np.eye(2)) is not None
+
+
+def test_the_cost_model_and_its_legs_refuse_impossible_counts():
+    """Before: OverflowError for -1 or -2 legs, ZeroDivisionError for 0, a rate of 0.0."""
+    from slampilot.bench import random_legs
+    from slampilot.costmodel import bench_cost_model, best_rate, machine_rates
+
+    with pytest.raises(ArgumentError, match="n: must be a whole number >= 0, got -1"):
+        random_legs(Config(), -1, 0, 160)
+    for n in (0, -2):
+        with pytest.raises(ArgumentError, match="n_legs: must be a whole number >= 1"):
+            bench_cost_model(Config(), n_legs=n)
+    with pytest.raises(ArgumentError, match="repeats: must be a whole number >= 1, got 0"):
+        best_rate(lambda: None, 1.0, 0)
+    with pytest.raises(ArgumentError, match="n_small: must be a whole number >= 1, got 0"):
+        machine_rates(n_small=0)
+    assert len(random_legs(Config(), 0, 0, 160)[0]) == 0

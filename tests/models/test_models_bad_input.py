@@ -66,3 +66,60 @@ def test_uncertainty_of_what_is_not_a_pose_covariance():
     assert uncertainty("logdet", 2.0 * np.eye(3)) == pytest.approx(3 * np.log(2.0))
     both = uncertainty("logdet", np.stack([np.eye(3), -np.eye(3)]))
     assert both[0] == 0.0 and np.isnan(both[1])
+
+
+def test_features_refuse_no_waypoints_and_shapes_that_do_not_broadcast():
+    from slampilot.errors import ArgumentError
+    from slampilot.models.features import features
+
+    with pytest.raises(ArgumentError, match=r"at least one waypoint \(k >= 1\)"):
+        features(POSE, np.zeros((0, 2)))  # before: a reshape ValueError
+    with pytest.raises(ArgumentError, match="does not broadcast"):
+        features(np.zeros((2, 3)), np.zeros((3, 1, 2)))
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(spacing=0.0), "spacing must be finite and > 0, got 0.0"),  # before: OverflowError
+    (dict(spacing=float("nan")), "spacing must be finite and > 0, got nan"),
+    (dict(spacing=True), "spacing must be finite and > 0, got True"),
+    (dict(spacing=1e-300), "more than 1,000,000 points"),  # before: "maximum size exceeded"
+    (dict(resolution=0), "resolution must be a whole number >= 2, got 0"),
+    (dict(coef=np.zeros((3, 4))), r"coef must be finite \(2, 4\), got \(3, 4\)"),
+])
+def test_sample_arclength_refuses_what_it_cannot_sample(kw, needle):
+    from slampilot.models.splines import sample_arclength
+
+    args = dict(coef=coefficients(POSE, WP, PARAMS), spacing=0.5)
+    args.update(kw)
+    with pytest.raises(SlampilotError, match=needle):
+        sample_arclength(**args)
+
+
+def test_evaluate_refuses_coefficients_of_other_dimensions():
+    from slampilot.models.splines import derivative, evaluate
+
+    with pytest.raises(SlampilotError, match=r"coef must have shape \(..., 2, 4\), got \(3, 4\)"):
+        evaluate(np.zeros((3, 4)), np.linspace(0, 1, 5))  # before: three-dimensional points
+    with pytest.raises(SlampilotError, match=r"t must have shape \(M,\), got \(2, 2\)"):
+        derivative(np.zeros((2, 4)), np.zeros((2, 2)))
+    pts = evaluate(coefficients(POSE, WP, PARAMS), np.array([0.0, 1.0]))
+    np.testing.assert_allclose(pts, [POSE[:2], WP], atol=1e-12)
+
+
+def test_pose_nees_of_a_singular_covariance_is_nan_and_shapes_are_checked():
+    from slampilot.models.metrics import pose_nees
+
+    P = np.stack([np.eye(3), np.zeros((3, 3))])
+    e = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    out = pose_nees(e, np.zeros((2, 3)), P)  # before: LinAlgError for the whole batch
+    assert out[0] == 1.0 and np.isnan(out[1])
+    with pytest.raises(InputError, match="pose_nees: expected true poses"):
+        pose_nees(np.zeros(3), np.zeros(3), np.eye(3))
+
+
+def test_an_action_set_of_scalars_empty_or_nan_fields_is_refused():
+    for kw in (dict(m0=1.0), dict(m0=()), dict(delta=(float("nan"),)), dict(m1=(True,))):
+        args = dict(m0=(1.0,), delta=(0.0,), m1=(1.0,))
+        args.update(kw)
+        with pytest.raises(SlampilotError, match="must be a non-empty sequence of finite"):
+            ActionSet(**args)

@@ -123,6 +123,14 @@ def step_chunk(cfg: Config, t: int, chunk: int, later: list[OneStepClassifier],
     """
     T, m1, m2, size = cfg.psdp.horizon, cfg.psdp.m1, cfg.psdp.m2, cfg.psdp.chunk
     k = cfg.lookahead
+    t = check_step(cfg, t)
+    if not is_integer(chunk) or not 0 <= chunk < n_chunks(cfg):
+        raise ArgumentError("chunk", f"must be a chunk index in 0..{n_chunks(cfg) - 1}, got "
+                                     f"{chunk!r}")
+    if not isinstance(later, (list, tuple)) or len(later) != T - t:
+        got = f"{len(later)}" if isinstance(later, (list, tuple)) else repr(later)
+        raise ArgumentError("later", f"must be the {T - t} policies pi_{t + 1}..pi_{T}, got "
+                                     f"{got}")
     first = chunk * size
     n = min(size, m1 - first)
     sc = sample_start_states(cfg, t, first, n)
@@ -190,6 +198,8 @@ def fit_step(cfg: Config, results) -> tuple[OneStepClassifier, np.ndarray]:
     """The SVM of one step from its chunks (taken in chunk order), and its labels
     (``psdp.labels``: see :func:`labels_and_weights`)."""
     results = sorted(results, key=lambda r: r.index)
+    if not results:
+        raise ArgumentError("results", "no chunk results to fit a step on")
     X = np.concatenate([r.features for r in results])
     if cfg.psdp.labels == "argmax":
         y = np.concatenate([r.labels for r in results])
@@ -338,13 +348,20 @@ def run_psdp(cfg: Config, executor: Executor, store: StepStore | None = None,
         t0 = time.perf_counter()
         legs_run = 0
         if todo:
-            log.executor = executor.name
+            if not callable(getattr(executor, "map", None)):
+                raise ArgumentError("executor", f"must have a map(fn, args_list) method, got "
+                                                f"{type(executor).__name__}")
+            log.executor = getattr(executor, "name", type(executor).__name__)
             for r in executor.map(step_chunk, [(cfg, t, c, later) for c in todo]):
                 store.save_chunk(t, r)
                 results[r.index] = r
                 legs_run += r.legs
                 done_legs += r.legs
                 report(callback, task, done_legs, total)
+            missing = sorted(set(todo) - set(results))
+            if missing:  # an executor that dropped chunks: no step is fitted on a part of it
+                raise SlampilotError(f"PSDP step {t}: the executor returned no result for "
+                                     f"chunk(s) {missing[:5]} of {n_chunks(cfg)}")
         report(callback, task, done_legs, total, note="fitting SVM")
         t_fit = time.perf_counter()
         clf, labels = fit_step(cfg, results.values())

@@ -54,8 +54,14 @@ def features(pose, waypoints) -> np.ndarray:
         raise ArgumentError("pose", f"expected shape (..., 3), got {pose.shape}")
     if waypoints.ndim < 2 or waypoints.shape[-1] != 2:
         raise ArgumentError("waypoints", f"expected shape (..., k, 2), got {waypoints.shape}")
-    lead = np.broadcast_shapes(pose.shape[:-1], waypoints.shape[:-2])
     k = waypoints.shape[-2]
+    if k == 0:
+        raise ArgumentError("waypoints", "expected at least one waypoint (k >= 1), got none")
+    try:
+        lead = np.broadcast_shapes(pose.shape[:-1], waypoints.shape[:-2])
+    except ValueError:
+        raise ArgumentError("waypoints", f"leading shape {waypoints.shape[:-2]} does not "
+                                         f"broadcast with the poses' {pose.shape[:-1]}") from None
     P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))
     W = np.ascontiguousarray(np.broadcast_to(waypoints, lead + (k, 2)).reshape(-1, k, 2))
     out = np.empty((P.shape[0], 3 * k))

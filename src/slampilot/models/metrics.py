@@ -97,9 +97,25 @@ def pose_errors(true_pose: np.ndarray, estimate: np.ndarray) -> tuple[np.ndarray
 def pose_nees(true_pose: np.ndarray, mu: np.ndarray, P: np.ndarray) -> np.ndarray:
     """Pose NEES ``e^T P_pose^-1 e`` (B,), heading error wrapped; a consistent filter averages 3.
     """
-    e = np.asarray(true_pose)[:, :3] - np.asarray(mu)[:, :3]
+    true_pose, mu, P = np.asarray(true_pose), np.asarray(mu), np.asarray(P)
+    if true_pose.ndim != 2 or mu.ndim != 2 or P.ndim != 3 or true_pose.shape[1] < 3 \
+            or mu.shape[1] < 3 or P.shape[1] < 3 or P.shape[2] < 3 \
+            or not len(true_pose) == len(mu) == len(P):
+        raise InputError(f"pose_nees: expected true poses (B, 3), means (B, D) and covariances "
+                         f"(B, D, D), got {true_pose.shape}, {mu.shape} and {P.shape}")
+    e = true_pose[:, :3] - mu[:, :3]
     e[:, 2] = wrap_angle(e[:, 2])
-    return np.einsum("bi,bi->b", e, np.linalg.solve(P[:, :3, :3], e[:, :, None])[:, :, 0])
+    try:
+        return np.einsum("bi,bi->b", e, np.linalg.solve(P[:, :3, :3], e[:, :, None])[:, :, 0])
+    except np.linalg.LinAlgError:
+        # A singular pose covariance has no NEES: NaN for it, the others as before.
+        out = np.full(len(e), np.nan)
+        for b in range(len(e)):
+            try:
+                out[b] = e[b] @ np.linalg.solve(P[b, :3, :3], e[b])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,

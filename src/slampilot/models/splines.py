@@ -38,6 +38,18 @@ class ActionSet:
     delta: tuple[float, ...]
     m1: tuple[float, ...]
 
+    def __post_init__(self):
+        # Each a non-empty sequence of finite numbers (the config's own ranges are checked
+        # there): a scalar was a TypeError at len(), an empty or NaN field an empty or NaN set.
+        for name in ("m0", "delta", "m1"):
+            v = getattr(self, name)
+            ok = isinstance(v, (tuple, list)) and len(v) > 0 and all(
+                isinstance(x, (int, float, np.integer, np.floating))
+                and not isinstance(x, (bool, np.bool_)) and math.isfinite(x) for x in v)
+            if not ok:
+                raise SlampilotError(f"ActionSet: {name} must be a non-empty sequence of "
+                                     f"finite numbers, got {v!r}")
+
     @classmethod
     def from_config(cls, actions) -> "ActionSet":
         return cls(tuple(actions.start_tangent),
@@ -133,18 +145,28 @@ def coefficients_into(poses, waypoints, params, out):
     return True
 
 
-def evaluate(coef, t) -> np.ndarray:
-    """Points on splines: ``coef`` (..., 2, 4), ``t`` (M,) -> (..., M, 2)."""
+def _coef_and_t(coef, t) -> tuple[np.ndarray, np.ndarray]:
+    """``coef`` (..., 2, 4) and ``t`` (M,) as float arrays, checked (einsum would take a
+    (3, 4) array as three-dimensional splines)."""
     coef = np.asarray(coef, dtype=float)
     t = np.asarray(t, dtype=float)
+    if coef.ndim < 2 or coef.shape[-2:] != (2, 4):
+        raise SlampilotError(f"splines: coef must have shape (..., 2, 4), got {coef.shape}")
+    if t.ndim != 1:
+        raise SlampilotError(f"splines: t must have shape (M,), got {t.shape}")
+    return coef, t
+
+
+def evaluate(coef, t) -> np.ndarray:
+    """Points on splines: ``coef`` (..., 2, 4), ``t`` (M,) -> (..., M, 2)."""
+    coef, t = _coef_and_t(coef, t)
     basis = np.stack([t**3, t**2, t, np.ones_like(t)], axis=-1)  # (M, 4)
     return np.einsum("...cj,mj->...mc", coef, basis)
 
 
 def derivative(coef, t, order: int = 1) -> np.ndarray:
     """First or second derivative w.r.t. ``t``: (..., M, 2)."""
-    coef = np.asarray(coef, dtype=float)
-    t = np.asarray(t, dtype=float)
+    coef, t = _coef_and_t(coef, t)
     if order == 1:
         basis = np.stack([3 * t**2, 2 * t, np.ones_like(t), np.zeros_like(t)], axis=-1)
     elif order == 2:
@@ -169,6 +191,11 @@ def length(coef) -> np.ndarray:
     return np.hypot(d1[..., 0], d1[..., 1]) @ _GL_W
 
 
+MAX_ARC_POINTS = 1_000_000
+"""The most points :func:`sample_arclength` returns (a spacing of 1e-300 m asked for more than
+NumPy can hold)."""
+
+
 def sample_arclength(coef, spacing: float, resolution: int = 512):
     """Points at (nearly) equal arc-length spacing along one spline.
 
@@ -185,10 +212,24 @@ def sample_arclength(coef, spacing: float, resolution: int = 512):
     s : ndarray, shape (M,)
         Arc length of each point from the start.
     """
+    coef = np.asarray(coef, dtype=np.float64)
+    if coef.shape != (2, 4) or not np.isfinite(coef).all():
+        raise SlampilotError(f"sample_arclength: coef must be finite (2, 4), got {coef.shape}")
+    if isinstance(spacing, bool) or not isinstance(spacing, (int, float, np.integer,
+                                                             np.floating)) \
+            or not (math.isfinite(spacing) and spacing > 0):
+        raise SlampilotError(f"sample_arclength: spacing must be finite and > 0, got "
+                             f"{spacing!r}")
+    if not is_integer(resolution) or resolution < 2:
+        raise SlampilotError(f"sample_arclength: resolution must be a whole number >= 2, got "
+                             f"{resolution!r}")
     t = np.linspace(0.0, 1.0, resolution)
     pts = evaluate(coef, t)
     seg = np.hypot(*np.diff(pts, axis=0).T)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if cum[-1] / spacing > MAX_ARC_POINTS:
+        raise SlampilotError(f"sample_arclength: a spacing of {spacing:g} m gives more than "
+                             f"{MAX_ARC_POINTS:,} points along {cum[-1]:.3g} m")
     n = max(int(np.ceil(cum[-1] / spacing)), 1)
     s = np.linspace(0.0, cum[-1], n + 1)
     tt = np.interp(s, cum, t)
