@@ -234,3 +234,8 @@ def test_the_cost_model_and_its_legs_refuse_impossible_counts():
     with pytest.raises(ArgumentError, match="n_small: must be a whole number >= 1, got 0"):
         machine_rates(n_small=0)
     assert len(random_legs(Config(), 0, 0, 160)[0]) == 0
+
+
+def test_a_training_record_without_every_steps_figures_is_refused():
+    with pytest.raises(ArgumentError, match=r"figures: no figures of step\(s\) \[1, 2\] of 2"):
+        psdp.training_record(load_config(None, TINY), {})  # before: KeyError: 1

@@ -123,3 +123,19 @@ def test_an_action_set_of_scalars_empty_or_nan_fields_is_refused():
         args.update(kw)
         with pytest.raises(SlampilotError, match="must be a non-empty sequence of finite"):
             ActionSet(**args)
+
+
+def test_pose_metrics_and_frames_refuse_shapes_they_indexed_past():
+    """Before: an IndexError inside NumPy, or (for points (..., 1)) a broadcast into (x, x)."""
+    from slampilot.models.geometry import to_robot_frame
+    from slampilot.models.metrics import map_trace, pose_errors, pose_trace
+
+    for f in (pose_trace, map_trace):
+        with pytest.raises(InputError, match=r"expected covariances \(B, D, D\) with D >= 3"):
+            f(np.eye(3))
+    with pytest.raises(InputError, match=r"pose_errors: expected poses \(B, 3\)"):
+        pose_errors(np.zeros(3), np.zeros(3))
+    with pytest.raises(InputError, match=r"to_robot_frame: expected a pose \(..., 3\)"):
+        to_robot_frame(POSE, np.zeros((4, 1)))
+    assert pose_trace(np.eye(5)[None] * 2.0)[0] == 6.0
+    np.testing.assert_allclose(to_robot_frame(np.zeros(3), [[1.0, 2.0]]), [[1.0, 2.0]])

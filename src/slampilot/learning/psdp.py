@@ -253,6 +253,9 @@ def step_training_figures(labels: np.ndarray, legs: int) -> dict:
 def training_record(cfg: Config, figures: dict[int, dict]) -> dict:
     """The ``training`` dict of a policy file, from the figures of every step."""
     T = cfg.psdp.horizon
+    missing = [t for t in range(1, T + 1) if t not in figures]
+    if missing:
+        raise ArgumentError("figures", f"no figures of step(s) {missing} of {T}")
     return {"steps": [figures[t] for t in range(1, T + 1)],
             "legs": sum(legs_per_step(cfg, t) for t in range(1, T + 1))}
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jitcache import njit
+from ..errors import InputError
 
 TWO_PI = 2.0 * np.pi
 
@@ -52,6 +53,10 @@ def to_robot_frame(pose, points):
     """
     pose = np.asarray(pose, dtype=float)
     points = np.asarray(points, dtype=float)
+    # The last axes exactly: a (..., 1) points array would broadcast into (x, x) points.
+    if pose.ndim < 1 or pose.shape[-1] != 3 or points.ndim < 2 or points.shape[-1] != 2:
+        raise InputError(f"to_robot_frame: expected a pose (..., 3) and points (..., K, 2), got "
+                         f"{pose.shape} and {points.shape}")
     d = points - pose[..., None, :2]
     c, s = np.cos(pose[..., 2])[..., None], np.sin(pose[..., 2])[..., None]
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)

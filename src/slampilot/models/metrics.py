@@ -32,6 +32,7 @@ def unseen_landmark_sq_error(world_size: float) -> float:
 
 def pose_trace(P: np.ndarray) -> np.ndarray:
     """Trace of the pose block; ``P`` (B, D, D) -> (B,)."""
+    P = _batch_covariances(P, "pose_trace")
     return np.einsum("bii->b", P[:, :3, :3])
 
 
@@ -40,6 +41,7 @@ def map_trace(P: np.ndarray) -> np.ndarray:
 
     Unseen slots are exactly zero, so this is the trace of everything but the pose block.
     """
+    P = _batch_covariances(P, "map_trace")
     return np.einsum("bii->b", P)[:] - np.einsum("bii->b", P[:, :3, :3])
 
 
@@ -88,9 +90,15 @@ def map_sse(estimates: np.ndarray, truth: np.ndarray, seen: np.ndarray,
 
 
 def pose_errors(true_pose: np.ndarray, estimate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Squared position error and squared wrapped heading error of the estimates, (B,) each."""
-    d = np.asarray(true_pose)[:, :2] - np.asarray(estimate)[:, :2]
-    h = wrap_angle(np.asarray(true_pose)[:, 2] - np.asarray(estimate)[:, 2])
+    """Squared position error and squared wrapped heading error of the estimates, (B,) each;
+    ``true_pose`` (B, 3), ``estimate`` (B, >= 3)."""
+    true_pose, estimate = np.asarray(true_pose), np.asarray(estimate)
+    if true_pose.ndim != 2 or estimate.ndim != 2 or true_pose.shape[1] < 3 \
+            or estimate.shape[1] < 3 or len(true_pose) != len(estimate):
+        raise InputError(f"pose_errors: expected poses (B, 3) and estimates (B, >= 3), got "
+                         f"{true_pose.shape} and {estimate.shape}")
+    d = true_pose[:, :2] - estimate[:, :2]
+    h = wrap_angle(true_pose[:, 2] - estimate[:, 2])
     return np.sum(d * d, axis=1), h * h
 
 
@@ -186,3 +194,12 @@ def _check_world_size(world_size) -> None:
     if isinstance(world_size, (bool, np.bool_)) or not np.isfinite(world_size) \
             or not world_size > 0:
         raise InputError(f"world_size must be finite and > 0, got {world_size!r}")
+
+
+def _batch_covariances(P, what: str) -> np.ndarray:
+    """``P`` as a batch of square covariances (B, D, D) with D >= 3 (a single matrix was an
+    ``IndexError`` deep in ``einsum``)."""
+    P = np.asarray(P)
+    if P.ndim != 3 or P.shape[1] != P.shape[2] or P.shape[1] < 3:
+        raise InputError(f"{what}: expected covariances (B, D, D) with D >= 3, got {P.shape}")
+    return P
