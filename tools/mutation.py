@@ -610,8 +610,8 @@ MUTANTS: list[Mutant] = [
       "    if False:",
       "fraction_better counts a NaN as a loss", "tests/evaluation/test_evaluation_bad_input.py"),
     M("evaluation-trials-truncated", "evaluation/comparison.py",
-      "    if not is_integer(trials) or trials < 1:",
-      "    if trials < 1:",
+      '    check_count("trials", trials)',
+      '    check_count("trials", int(trials))',
       "2.5 trials run as 2", "tests/evaluation/test_evaluation_bad_input.py"),
 ]
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .checks import is_integer
+from .checks import check_count
 from .config import Config
 from .errors import ArgumentError, ConfigError, SlampilotError
 from .fileio import ExclusiveLock, atomic_write_json, atomic_write_text, check_parent
@@ -386,8 +386,7 @@ def _svm_seconds(folder: Path) -> float:
 def decision_time_ms(policy, pose, waypoints, reps: int = 200) -> float:
     """Milliseconds per decision of ``policy.act(pose, waypoints)``: the mean of ``reps`` timed
     calls after one untimed call, which compiles (or loads) the kernels."""
-    if not is_integer(reps) or reps < 1:
-        raise ArgumentError("reps", f"must be a whole number >= 1, got {reps!r}")
+    check_count("reps", reps)
     policy.act(pose, waypoints)
     t0 = time.perf_counter()
     for _ in range(reps):

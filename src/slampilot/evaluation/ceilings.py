@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..checks import is_integer
+from ..checks import check_count
 from ..config import Config
 from ..errors import ArgumentError, SlampilotError
 from ..models.sensor import RangeBearingSensor
@@ -59,12 +59,6 @@ def check_scenario_sets(scenario_sets) -> list:
     return sets
 
 
-def _positive_int(value, name: str) -> int:
-    if not is_integer(value) or value < 1:
-        raise ArgumentError(name, f"must be a whole number >= 1, got {value!r}")
-    return int(value)
-
-
 def every_action(sim, trials, chunk: int | None = None):
     """Drive the hand controller and every spline action on each one-leg trial, on the same
     noise; yield ``(sub, state, outcome)`` per block of ``chunk`` trials (default: all at
@@ -80,7 +74,7 @@ def every_action(sim, trials, chunk: int | None = None):
 
     check_one_leg_trials(trials)
     if chunk is not None:
-        chunk = _positive_int(chunk, "chunk")
+        chunk = check_count("chunk", chunk)
     S, A = len(trials), sim.n_actions
     chunk = chunk or S
     for lo in range(0, S, chunk):
@@ -209,11 +203,9 @@ def knowledge_ceiling(sim, scenario_sets, seed: int, select_draws: int, judge_dr
 
     scenario_sets = check_scenario_sets(scenario_sets)
     check_seed(seed)
-    if not is_integer(select_draws) or select_draws < 4:
-        raise ArgumentError("select_draws", f"must be a whole number >= 4, got "
-                                            f"{select_draws!r}")
-    judge_draws = _positive_int(judge_draws, "judge_draws")
-    block = _positive_int(block, "block")
+    check_count("select_draws", select_draws, 4)
+    judge_draws = check_count("judge_draws", judge_draws)
+    block = check_count("block", block)
     if not isinstance(knowledge, str) or knowledge not in KNOWLEDGE:
         raise ArgumentError("knowledge", f"must be one of {KNOWLEDGE}, got {knowledge!r}")
     cfg = sim.cfg

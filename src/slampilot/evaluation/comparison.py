@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..checks import is_integer
+from ..checks import check_count, is_integer
 from ..config import Config
 from ..controllers.base import Controller
 from ..controllers.hand import HandController
@@ -32,10 +32,8 @@ def check_evaluation_sizes(trials, legs, landmark_counts) -> list[int]:
     ArgumentError
         Naming ``trials``, ``legs`` or ``landmark_counts``.
     """
-    if not is_integer(trials) or trials < 1:
-        raise ArgumentError("trials", f"must be a whole number >= 1, got {trials!r}")
-    if not is_integer(legs) or legs < 1:
-        raise ArgumentError("legs", f"must be a whole number >= 1, got {legs!r}")
+    check_count("trials", trials)
+    check_count("legs", legs)
     try:
         counts = list(landmark_counts)
     except TypeError:
@@ -78,8 +76,7 @@ def evaluation_scenarios(cfg, trials: int, legs: int, landmark_counts, seed: int
     if len(set(counts)) != len(counts):
         raise SlampilotError(f"landmark counts must be distinct, got {counts}")
     check_seed(seed)
-    if not is_integer(lookahead) or lookahead < 1:
-        raise ArgumentError("lookahead", f"must be a whole number >= 1, got {lookahead!r}")
+    check_count("lookahead", lookahead)
     per = split_trials(int(trials), counts)
     # Every set is made before any is driven: refuse the whole before allocating a part.
     M = max_steps(cfg)

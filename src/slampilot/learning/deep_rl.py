@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..checks import is_integer
+from ..checks import check_count, is_integer
 from ..config import MAX_M1, Config
 from ..errors import ArgumentError, SlampilotError
 from ..progress import ProgressCallback, report
@@ -108,9 +108,7 @@ class DeepRLSettings:
                   "dqn_batch": 1, "dqn_starts": 0, "dqn_target_every": 1, "sac_buffer": 1,
                   "sac_batch": 1, "sac_starts": 0, "gradient_steps": 1, "torch_threads": 1}
         for name, low in counts.items():
-            v = getattr(self, name)
-            if not is_integer(v) or v < low:
-                raise ArgumentError(name, f"must be a whole number >= {low}, got {v!r}")
+            check_count(name, getattr(self, name), low)
         if not isinstance(self.net, (tuple, list)) or not self.net \
                 or not all(is_integer(w) and w >= 1 for w in self.net):
             raise ArgumentError("net", f"must be layer widths >= 1, got {self.net!r}")

@@ -22,7 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ..checks import is_integer
+from ..checks import check_count, is_integer
 from ..config import Config
 from ..errors import ArgumentError, SlampilotError
 from ..models.features import features
@@ -70,9 +70,8 @@ def sample_start_states(cfg: Config, t: int, first: int, count: int) -> Scenario
     ``psdp.resample_landmarks`` the roll-outs after the first have landmarks of their own."""
     T, m2, k = cfg.psdp.horizon, cfg.psdp.m2, cfg.lookahead
     t = check_step(cfg, t)
-    for name, v, low in (("first", first, 0), ("count", count, 1)):
-        if not is_integer(v) or v < low:
-            raise ArgumentError(name, f"must be a whole number >= {low}, got {v!r}")
+    check_count("first", first, 0)
+    check_count("count", count, 1)
     legs = rollin_legs(cfg, t) + T - t + 1
     rngs = [np.random.default_rng(s) for s in start_state_seeds(cfg, t, first, count)]
     base = Scenarios.from_generators(cfg, rngs, legs, extra_waypoints=k - 1)
