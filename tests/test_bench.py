@@ -188,3 +188,22 @@ def test_engine_update_loop_is_the_engines_update(invariant):
     np.testing.assert_allclose(got_P[iu], want[iu], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(got_mu, mu + K.T @ [nu0, nu1], rtol=1e-12, atol=1e-12)
     assert update_flops(n, invariant) == (5 * n * n + 16 * n if invariant else 2 * n * n + 12 * n)
+
+
+def test_the_flop_counts_refuse_what_they_cannot_count():
+    """Before: ``flops_predict('a')`` was NumPy's TypeError, 3.5 a fractional count, and a
+    1-D path an IndexError inside ``leg_flops``."""
+    from slampilot.costmodel import flops_init, flops_predict, flops_update, leg_flops
+    from slampilot.errors import InputError
+
+    for f in (flops_predict, flops_init, flops_update):
+        for n in ("a", 3.5, 2, np.array([3, 1]), True):
+            with pytest.raises(InputError, match="active dimension must be whole and >= 3"):
+                f(n)
+    lm, seen = np.zeros((2, 2)), np.zeros(2, bool)
+    for path, landmarks, seen0 in ((np.zeros(3), lm, seen), (np.zeros((4, 2)), lm, seen),
+                                   (np.zeros((4, 3)), lm, np.zeros(1, bool)),
+                                   (np.zeros((4, 3)), lm, np.zeros(2)),
+                                   (np.zeros((4, 3)), lm[0], seen)):
+        with pytest.raises(InputError, match="leg_flops: expected a path"):
+            leg_flops(path, landmarks, seen0, 10.0, np.pi)

@@ -125,8 +125,22 @@ def test_check_outputs(tmp_path):
         with pytest.raises(ArgumentError) as exc:
             check_outputs({"json": out}, {"the config": src})
         assert exc.value.param == "json" and "the config" in str(exc.value)
-    with pytest.raises(ArgumentError, match="also the output of plot"):
+    with pytest.raises(ArgumentError, match="also the output of plot") as exc:
         check_outputs({"plot": tmp_path / "a", "json": tmp_path / "a"})
+    # The command line names the other output by its flag, not the library's parameter.
+    assert exc.value.param == "json" and exc.value.others == ("plot",)
+    assert exc.value.detail_with({"plot": "--plot"}).endswith(
+        "a is also the output of --plot; give them different files")
+    weird = tmp_path / "{0}{x}"
+    with pytest.raises(ArgumentError, match="also the output of plot") as exc:
+        check_outputs({"plot": weird, "json": weird})  # braces in a path are not a template
+    assert str(weird) in exc.value.detail_with({"plot": "--plot"})
+    for bad, needle in ((([tmp_path / "a"],), "outputs: must map names to paths"),
+                        (({}, [src]), "inputs: must map names to paths"),
+                        (({}, {}, {"out": 3}), "out: must be a path, got 3"),
+                        (({}, {"the config": 1.5}), "the config: must be a path")):
+        with pytest.raises(ArgumentError, match=needle):
+            check_outputs(*bad)
     with pytest.raises(ArgumentError, match="is a folder"):
         check_outputs({"json": tmp_path})
     with pytest.raises(ArgumentError, match="not a folder"):

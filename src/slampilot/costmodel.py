@@ -25,6 +25,7 @@ from ._jitcache import njit
 from .bench import PAPER_T, random_legs
 from .checks import check_count
 from .config import Config
+from .errors import InputError
 from .models.ekf import invariant_upper, textbook_upper
 from .models.geometry import wrap_angle
 from .sim import BatchState, LegSimulator, Scenarios
@@ -67,24 +68,33 @@ TRUE_MOTION_FLOPS = 22           # per step
 
 def flops_predict(n):
     """Flops of one ``ekf_predict`` at active dimension ``n`` (scalar or array)."""
-    return PREDICT_FLOPS[0] * np.asarray(n) + PREDICT_FLOPS[1]
+    return PREDICT_FLOPS[0] * _active_dimension(n) + PREDICT_FLOPS[1]
 
 
 def flops_init(n):
     """Flops of one landmark initialisation when the active dimension is ``n`` before it."""
-    return INIT_FLOPS[0] * np.asarray(n) + INIT_FLOPS[1]
+    return INIT_FLOPS[0] * _active_dimension(n) + INIT_FLOPS[1]
 
 
 def flops_update(n, invariant: bool = False):
     """Flops of one landmark update at active dimension ``n`` (``invariant``: plus the
     right-invariant update's re-anchoring, fused into the update's pass in
     ``models.ekf.ekf_observe_upper``)."""
-    n = np.asarray(n)
+    n = _active_dimension(n)
     base = UPDATE_FLOPS[0] * n * n + UPDATE_FLOPS[1] * n + UPDATE_FLOPS[2]
     if not invariant:
         return base
     a, b, c = INVARIANT_FLOPS
     return base + (a * n * n + b * n) // 2 + c
+
+
+def _active_dimension(n) -> np.ndarray:
+    """``n`` as whole active dimensions >= 3 (the pose); a string was a ``TypeError`` of
+    NumPy's, a float a fractional flop count."""
+    arr = np.asarray(n)
+    if arr.dtype.kind not in "iu" or (arr.size and arr.min() < 3):
+        raise InputError(f"flops: the active dimension must be whole and >= 3, got {n!r}")
+    return arr
 
 
 # The invariant correction at n: phi and its series or sin/cos terms ~8; per position (n - 1) / 2
@@ -129,7 +139,14 @@ def leg_flops(path, landmarks, seen0, max_range: float, half_fov: float,
 
     path = np.asarray(path, dtype=np.float64)
     lm = np.asarray(landmarks, dtype=np.float64)
-    seen0 = np.asarray(seen0, dtype=bool)
+    seen0 = np.asarray(seen0)
+    if path.ndim != 2 or path.shape[1] != 3 or path.shape[0] < 1 or lm.ndim != 2 \
+            or lm.shape[1] != 2 or seen0.shape != lm.shape[:1] or seen0.dtype != bool:
+        # A 1-D path was an IndexError in the indexing below; seen flags of another length
+        # broadcast over every landmark.
+        raise InputError(f"leg_flops: expected a path (steps + 1, 3), landmarks (N, 2) and "
+                         f"boolean seen flags (N,), got {path.shape}, {lm.shape} and "
+                         f"{seen0.shape} {seen0.dtype}")
     S = path.shape[0] - 1
     N = lm.shape[0]
     if S <= 0 and not first_look:

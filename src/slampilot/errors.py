@@ -26,10 +26,20 @@ class ArgumentError(SlampilotError):
     instead.
     """
 
-    def __init__(self, param: str, detail: str):
+    def __init__(self, param: str, detail: str, others: tuple[str, ...] = ()):
         self.param = param
-        self.detail = detail
-        super().__init__(f"{param}: {detail}")
+        self.others = tuple(others)
+        self._template = detail
+        self.detail = self.detail_with({})
+        super().__init__(f"{param}: {self.detail}")
+
+    def detail_with(self, names) -> str:
+        """The detail with every other parameter it names (``{0}``, ``{1}``... in the text, in
+        the order of ``others``) written as ``names`` gives it: the command line passes its
+        flags, so "also the output of --json" rather than of the parameter ``json``."""
+        if not self.others:
+            return self._template
+        return self._template.format(*(names.get(o, o) for o in self.others))
 
 
 class InputError(SlampilotError, ValueError):

@@ -484,6 +484,13 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
         folder or something else that is not a regular file (a device, a pipe), a component of
         its path is not a folder, it ends in a slash, or two outputs are one file.
     """
+    for what, given in (("outputs", outputs), ("inputs", inputs), ("folders", folders)):
+        # A list of paths was an AttributeError of .items() below.
+        if not isinstance(given, Mapping) or not all(isinstance(k, str) for k in given):
+            raise ArgumentError(what, f"must map names to paths, got {given!r}")
+    for name, v in (*inputs.items(), *folders.items()):
+        if v is not None and not isinstance(v, (str, os.PathLike)):
+            raise ArgumentError(name, f"must be a path, got {v!r}")
     ins = {k: Path(v) for k, v in inputs.items() if v is not None}
     seen: dict[str, tuple[str, Path]] = {}
     for param, paths in outputs.items():
@@ -510,8 +517,8 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
             check_parent(out, param)
             key = _real(out)
             if key in seen and seen[key][0] != param:
-                raise ArgumentError(param, f"{out} is also the output of "
-                                           f"{seen[key][0]}; give them different files")
+                raise ArgumentError(param, f"{_braces(out)} is also the output of {{0}}; give "
+                                           f"them different files", others=(seen[key][0],))
             seen[key] = (param, out)
     for param, folder in folders.items():
         if folder is None:
@@ -520,6 +527,11 @@ def check_outputs(outputs: Mapping[str, Iterable[str | Path] | str | Path | None
             if inside(src, folder):
                 raise ArgumentError(param, f"{src} ({what}) lies in the folder {folder} that "
                                            f"this run writes into")
+
+
+def _braces(path) -> str:
+    """A path to put into an ``ArgumentError`` template (braces doubled)."""
+    return str(path).replace("{", "{{").replace("}", "}}")
 
 
 def _is_standard_stream(path: Path) -> bool:

@@ -99,7 +99,17 @@ def figure_format(path: str | Path) -> str:
 
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
-    """Save ``fig`` atomically to ``path`` (format from its suffix)."""
+    """Save ``fig`` atomically to ``path`` (format from its suffix).
+
+    Raises
+    ------
+    SlampilotError
+        The suffix names no format matplotlib writes.
+    OSError
+        ``path`` is a folder, lies under a file or cannot be written, with ``path`` in its
+        ``filename`` (the commands refuse such outputs before any work); an earlier file at
+        ``path`` is then untouched.
+    """
     if not is_integer(dpi) or not 10 <= dpi <= 2400:
         raise InputError(f"save_figure: dpi must be a whole number from 10 to 2400, got "
                          f"{dpi!r}")

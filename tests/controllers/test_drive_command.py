@@ -138,6 +138,16 @@ def test_a_plot_that_fails_to_save_leaves_the_json_written(tmp_path, capsys, mon
     assert not (tmp_path / "p.json").exists()
 
 
+def test_one_file_for_two_outputs_names_both_flags(tmp_path, capsys):
+    """Before: "--plot: x.png is also the output of json" (the library's parameter name)."""
+    same = tmp_path / "x.png"
+    rc = main(["drive", "--legs", "1", "--plot", str(same), "--json", str(same)])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2 and err == [f"slampilot: error: --plot: {same} is also the output of --json; "
+                               f"give them different files"]
+    assert not same.exists()
+
+
 @pytest.mark.parametrize("theta, expect", [(0.5, 0.5), (0.5 + 2 * np.pi, 0.5),
                                            (-np.pi, -np.pi), (1e300, None)])
 def test_a_start_heading_is_wrapped(theta, expect):

@@ -49,6 +49,21 @@ def test_train_refuses_callbacks_that_cannot_be_called_before_the_checkpoint(kw,
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("kw, needle", [
+    (dict(inputs=["cfg.toml"]), "inputs: must map names to paths, got \\['cfg.toml'\\]"),
+    (dict(inputs={"the config": 5}), "the config: must be a path, got 5"),
+    (dict(scheduler=8786), r"scheduler: must be the scheduler's address \(tcp://HOST:PORT\)"),
+    (dict(scheduler=b"tcp://x:1"), "scheduler: must be the scheduler's address"),
+])
+def test_train_refuses_inputs_and_schedulers_of_other_types_before_the_checkpoint(kw, needle,
+                                                                                tmp_path):
+    """Before: ``inputs=[...]`` was an AttributeError of ``.items()`` and a scheduler of 8786
+    went on to Dask's TypeError after the checkpoint folder was made."""
+    with pytest.raises(ArgumentError, match=needle):
+        train(load_config(None, TINY), tmp_path / "p.policy", **kw)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("call, needle", [
     (lambda: OneStepClassifier.constant(True, 4), "label must be a whole number, got True"),
     (lambda: OneStepClassifier.constant(1.5, 4), "label must be a whole number, got 1.5"),

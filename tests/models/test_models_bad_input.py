@@ -10,7 +10,7 @@ import pytest
 
 from slampilot import Config
 from slampilot.errors import InputError, SlampilotError
-from slampilot.models.metrics import map_sse, map_uncertainty, uncertainty
+from slampilot.models.metrics import map_nees, map_sse, map_uncertainty, uncertainty
 from slampilot.models.splines import ActionSet, coefficients
 
 POSE, WP, PARAMS = np.array([1.0, 2.0, 0.3]), np.array([8.0, 5.0]), np.array([1.0, 0.2, 1.0])
@@ -139,3 +139,36 @@ def test_pose_metrics_and_frames_refuse_shapes_they_indexed_past():
         to_robot_frame(POSE, np.zeros((4, 1)))
     assert pose_trace(np.eye(5)[None] * 2.0)[0] == 6.0
     np.testing.assert_allclose(to_robot_frame(np.zeros(3), [[1.0, 2.0]]), [[1.0, 2.0]])
+
+
+def _filters(B=2, N=3):
+    """B slot-ordered filters of N landmarks, landmark j in slot j, all seen."""
+    D = 3 + 2 * N
+    mu = np.zeros((B, D))
+    P = np.tile(np.eye(D), (B, 1, 1))
+    slot_of = np.tile(np.arange(N), (B, 1))
+    return mu, P, slot_of, np.ones((B, N, 2))
+
+
+@pytest.mark.parametrize("change, needle", [
+    (lambda a: (a[0], a[1], a[2][:1], a[3]), r"slot_of \(B, N\)"),
+    (lambda a: (a[0], a[1], a[2][:, :2], a[3]), r"landmarks \(B, N, 2\)"),
+    (lambda a: (a[0][0], a[1], a[2], a[3]), r"means \(B, D\)"),
+    (lambda a: (a[0], a[1][:, :5], a[2], a[3]), r"covariances \(B, D, D\)"),
+    (lambda a: (a[0], a[1], a[2].astype(float), a[3]), "slot_of must hold whole slots"),
+    (lambda a: (a[0], a[1], a[2] + 1, a[3]), r"a slot below 3, got values in \[1, 3\]"),
+    (lambda a: (a[0], a[1], a[2] - 2, a[3]), r"-1 \(unseen\) or a slot below 3"),
+])
+def test_map_nees_refuses_slots_it_indexed_past(change, needle):
+    """Before: an IndexError in the fancy indexing, or (a float slot_of) no NEES at all."""
+    with pytest.raises(InputError, match=needle):
+        map_nees(*change(_filters()))
+
+
+def test_map_nees_of_a_singular_map_block_is_nan_for_that_filter_alone():
+    mu, P, slot_of, lm = _filters()
+    P[1, 3:, 3:] = 0.0  # was a LinAlgError for the whole batch
+    got = map_nees(mu, P, slot_of, lm)
+    assert np.isnan(got[1]) and got[0] == pytest.approx(1.0)
+    slot_of[0] = -1  # a filter that has seen nothing still has no NEES
+    assert np.isnan(map_nees(mu, P, slot_of, lm)).all()

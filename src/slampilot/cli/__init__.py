@@ -31,7 +31,7 @@ FLAGS = {"out": "--out", "workers": "--workers", "scale": "--scale", "resume": "
          "reference_legs": "--reference-legs", "algo": "--algo", "budget_m": "--budget-m",
          "pairs": "--pairs", "worlds": "--worlds", "c_header": "--c",
          "animate": "--animate", "envs": "--envs", "n_engine_legs": "--legs",
-         "n_reference_legs": "--reference-legs"}
+         "n_reference_legs": "--reference-legs", "scheduler": "--scheduler"}
 FLAGS.update(fit_noise.FLAGS)
 
 
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(func(args) or 0)
     except ArgumentError as exc:
         flag = FLAGS.get(exc.param, exc.param)
-        sys.stderr.write(f"slampilot: error: {flag}: {exc.detail}\n")
+        sys.stderr.write(f"slampilot: error: {flag}: {exc.detail_with(FLAGS)}\n")
         return exc.exit_code
     except SlampilotError as exc:
         sys.stderr.write(f"slampilot: error: {exc}\n")

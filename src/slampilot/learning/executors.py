@@ -257,11 +257,26 @@ class DaskCluster:
 def make_executor(workers: int | None = None, scheduler: str | None = None):
     """The executor for ``workers`` local processes (default: all cores; 1: in this process)
     or, when ``scheduler`` is given, the Dask cluster at that address."""
+    check_scheduler(scheduler)
     if scheduler:
         return DaskCluster(scheduler)
     n = (os.cpu_count() or 1) if workers is None else workers
     check_workers(n)
     return InProcess() if n == 1 else LocalProcesses(n)
+
+
+def check_scheduler(scheduler) -> None:
+    """Refuse a ``scheduler`` that is not None or an address (anything else went on to Dask's
+    own ``TypeError``).
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``scheduler``.
+    """
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ArgumentError("scheduler", f"must be the scheduler's address "
+                                         f"(tcp://HOST:PORT), got {scheduler!r}")
 
 
 def max_local_workers() -> int:

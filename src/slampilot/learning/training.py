@@ -23,7 +23,7 @@ from ..fileio import (atomic_write_json, check_outputs, describe_os_error, loads
                       read_bounded)
 from ..progress import ProgressCallback
 from .checkpoint import Checkpoint, checkpoint_dir, lock_path
-from .executors import check_workers, make_executor
+from .executors import check_scheduler, check_workers, make_executor
 from .policy import Policy
 from .psdp import ChunkResult, TrainingLog, run_psdp
 
@@ -149,8 +149,9 @@ def train(cfg: Config, out: str | Path, workers: int | None = None, scheduler: s
             raise ArgumentError(name, f"must be callable, got {f!r}")
     check_chunk_memory(cfg)
     check_world_files(cfg)
+    check_scheduler(scheduler)  # these two before the checkpoint and its lock are made
     if scheduler is None and workers is not None:
-        check_workers(workers)  # before the checkpoint and its lock are made, not after
+        check_workers(workers)
 
     ckpt = _Checkpointed(out, cfg, resume, on_chunk)
     try:

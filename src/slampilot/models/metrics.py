@@ -138,6 +138,7 @@ def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
     landmarks : (B, N, 2)
         The true landmarks of each filter's world.
     """
+    mu, P, slot_of, landmarks = _map_nees_inputs(mu, P, slot_of, landmarks)
     B = mu.shape[0]
     out = np.full(B, np.nan)
     seen = slot_of >= 0
@@ -151,10 +152,40 @@ def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
         idx = np.stack([3 + 2 * slots, 4 + 2 * slots], axis=2).reshape(bs.size, 2 * n)
         d = landmarks[bs[:, None], lm].reshape(bs.size, 2 * n) - mu[bs[:, None], idx]
         C = P[bs[:, None, None], idx[:, :, None], idx[:, None, :]]
-        x = np.linalg.solve(C, d[:, :, None])[:, :, 0]
+        try:
+            x = np.linalg.solve(C, d[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            # A singular map block has no NEES: NaN for that filter alone, as in pose_nees.
+            x = np.full(d.shape, np.nan)
+            for i in range(bs.size):
+                try:
+                    x[i] = np.linalg.solve(C[i], d[i])
+                except np.linalg.LinAlgError:
+                    pass
         for i, b in enumerate(bs):
             out[b] = float(d[i] @ x[i]) / (2 * n)
     return out
+
+
+def _map_nees_inputs(mu, P, slot_of, landmarks):
+    """``map_nees``' arrays checked against each other: a ``slot_of`` of another shape or
+    with slots past the state was an ``IndexError`` deep in the fancy indexing, and a float
+    one indexed nothing."""
+    mu, P = np.asarray(mu), np.asarray(P)
+    slot_of, landmarks = np.asarray(slot_of), np.asarray(landmarks)
+    shapes = f"{mu.shape}, {P.shape}, {slot_of.shape} and {landmarks.shape}"
+    if mu.ndim != 2 or P.shape != mu.shape + mu.shape[1:] or mu.shape[1] < 3 \
+            or slot_of.ndim != 2 or len(slot_of) != len(mu) \
+            or landmarks.shape != slot_of.shape + (2,):
+        raise InputError(f"map_nees: expected means (B, D), covariances (B, D, D), slot_of "
+                         f"(B, N) and landmarks (B, N, 2), got {shapes}")
+    if slot_of.dtype.kind not in "iu":
+        raise InputError(f"map_nees: slot_of must hold whole slots, got dtype {slot_of.dtype}")
+    n_slots = (mu.shape[1] - 3) // 2
+    if slot_of.size and (slot_of.max() >= n_slots or slot_of.min() < -1):
+        raise InputError(f"map_nees: slot_of must be -1 (unseen) or a slot below {n_slots}, "
+                         f"got values in [{slot_of.min()}, {slot_of.max()}]")
+    return mu, P, slot_of, landmarks
 
 
 def uncertainty(kind: str, pose_cov, map_trace_: float | np.ndarray = 0.0,
