@@ -7,15 +7,22 @@ The run is warmed up first (a tiny training run: compiling or loading the kernel
 profile), then profiled on one numba thread, the share of one worker of ``train --workers``.
 Cumulative times are grouped into:
 
-* leg kernel: ``LegSimulator._call`` (the compiled ``run_legs_kernel``);
-* policy decisions: ``OneStepClassifier.predict`` between the legs of a rollout;
+* leg kernel: the compiled ``run_legs_kernel`` (called by ``LegSimulator.run``);
+* policy decisions: ``OneStepClassifier.predict_index_into`` (the later steps' policies
+  between the legs of a rollout);
 * SVM fit: ``psdp.fit_step`` (scikit-learn's ``SVC.fit`` and freezing it);
 * scenarios and noise: ``psdp.sample_start_states`` (landmarks, starts, waypoints, noise
-  streams);
-* batch state: ``BatchState.fresh`` (the filters of every rollout, D x D covariance each);
-* rewards: ``LegSimulator._uncertainty`` (trace of the pose covariance before and after legs);
-* features: ``mdp.features``;
+  streams; the roll-in legs of ``psdp.start_states = "hand_rollin"`` are driven later, in
+  ``step_chunk``, and count as the leg kernel's);
+* batch state: ``BatchState.fresh`` and ``BatchState.take`` (the filters of every rollout,
+  D x D covariance each, copied once per action);
+* rewards: ``LegSimulator.uncertainty`` (the reward's measure before and after legs);
+* features: ``features`` (:mod:`slampilot.models.features`);
 * other: the rest (array copies in ``run``, the labels, Python overhead).
+
+Each group is the cumulative time of functions that do not call one another, so no second is
+counted twice; "other" is the total less the groups.  A group whose functions were never called
+(a rename) stops the script rather than moving its time into "other".
 
 ``--pstats FILE`` also keeps the raw profile.
 """
@@ -36,27 +43,40 @@ from slampilot.learning.svm import OneStepClassifier
 from slampilot.learning.psdp import train_in_process
 
 GROUPS = [
-    ("leg kernel", "rollout.py", "_call"),
-    ("policy decisions", "policy.py", "predict"),
-    ("SVM fit", "psdp.py", "fit_step"),
-    ("scenarios and noise", "psdp.py", "sample_start_states"),
-    ("batch state", "rollout.py", "fresh"),
-    ("rewards", "rollout.py", "_uncertainty"),
-    ("features", "mdp.py", "features"),
+    ("leg kernel", [("sim/kernel.py", "run_legs_kernel")]),
+    ("policy decisions", [("learning/svm.py", "predict_index_into")]),
+    ("SVM fit", [("learning/psdp.py", "fit_step")]),
+    ("scenarios and noise", [("learning/psdp.py", "sample_start_states")]),
+    ("batch state", [("sim/state.py", "fresh"), ("sim/state.py", "take")]),
+    ("rewards", [("sim/simulator.py", "uncertainty")]),
+    ("features", [("models/features.py", "features")]),
 ]
 
 
+def _cumulative(stats: pstats.Stats, file: str, func: str) -> tuple[float, int]:
+    """Cumulative seconds and calls of ``func`` in a file whose path ends with ``file``."""
+    cum, calls = 0.0, 0
+    for (fname, _line, fn), (_cc, nc, _tt, ct, _callers) in stats.stats.items():
+        if fname.replace("\\", "/").endswith(file) and fn == func:
+            cum += ct
+            calls += nc
+    return cum, calls
+
+
 def grouped(stats: pstats.Stats, total: float) -> dict:
-    """Cumulative seconds of each group's function (they do not nest inside one another)."""
+    """Seconds and calls of each group, and "other": the rest of ``total``."""
     out = {}
-    for name, file, func in GROUPS:
-        cum = 0.0
-        calls = 0
-        for (fname, _line, fn), (_cc, nc, _tt, ct, _callers) in stats.stats.items():
-            if fname.endswith(file) and fn == func:
-                cum += ct
-                calls += nc
+    for name, funcs in GROUPS:
+        cum, calls = 0.0, 0
+        for file, func in funcs:
+            c, n = _cumulative(stats, file, func)
+            cum += c
+            calls += n
         out[name] = {"seconds": cum, "calls": calls}
+    # Horizon 1 decides nothing; every other group runs in any training.
+    missing = [name for name, v in out.items() if v["calls"] == 0 and name != "policy decisions"]
+    if missing:
+        raise SystemExit(f"profile_training: no calls of {', '.join(missing)}; update GROUPS")
     rest = total - sum(v["seconds"] for v in out.values())
     out["other"] = {"seconds": rest, "calls": None}
     for v in out.values():

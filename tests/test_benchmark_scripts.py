@@ -80,3 +80,22 @@ def test_a_script_that_cannot_write_its_results_exits_with_one_line(tmp_path):
     assert "Traceback" not in res.stderr
     assert res.stderr.strip().splitlines() == [
         f"micro_ops.py: {out}: No such file or directory"], res.stderr
+
+
+@pytest.mark.slow
+def test_the_training_profile_finds_every_group_it_names(tmp_path):
+    """Its groups name functions by file and name; after the restructure they named modules
+    that no longer existed, and every second went to "other" without a word."""
+    import json
+
+    if not (BENCH / "profile_training.py").is_file():
+        pytest.skip("benchmarks/ is not beside the tests (not a repository checkout)")
+    out = tmp_path / "p.json"
+    proc = subprocess.run([sys.executable, str(BENCH / "profile_training.py"), "--set",
+                           "psdp.m1=4", "--set", "psdp.chunk=2", "--top", "0", "--json",
+                           str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    groups = json.loads(out.read_text())["groups"]
+    assert all(v["calls"] > 0 for k, v in groups.items() if k != "other"), groups
+    assert groups["leg kernel"]["fraction"] > 0.5
+    assert 0.0 <= groups["other"]["fraction"] < 0.5

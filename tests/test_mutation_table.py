@@ -44,3 +44,21 @@ def test_compiled_files_are_those_numba_compiles(tool):
     njit = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py")
             if any(line.lstrip().startswith("@njit") for line in p.read_text().splitlines())}
     assert njit <= tool.COMPILED
+
+
+def test_every_mutant_has_its_row_in_the_testing_doc(tool):
+    """docs/testing.md's table is the record of what each mutant plants and what killed it; eight
+    mutants had gone without a row."""
+    import re
+
+    doc = TOOL.parents[1] / "docs" / "testing.md"
+    if not doc.is_file():
+        pytest.skip("docs/ is not beside the tests (not a repository checkout)")
+    text = doc.read_text()
+    table = text[text.index("| mutant | file | the bug | result |"):]
+    table = table[:table.index("\n\n")]
+    rows = re.findall(r"^\| `([a-z0-9-]+)`(?: \(issue\))? \| `([^`]+)` \|", table, re.M)
+    ids = [m.id for m in tool.MUTANTS]
+    assert sorted(r[0] for r in rows) == sorted(ids)
+    files = dict(rows)
+    assert all(files[m.id] == m.file for m in tool.MUTANTS)
