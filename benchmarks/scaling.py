@@ -8,7 +8,7 @@ bench_scaling_training.png, and the numbers to benchmarks/scaling.json (``--json
 
 * legs/s against the landmark count (5 .. 60) and against the leg length
   (``mdp.min_leg = mdp.max_leg``, 3 .. 20 m), on one numba thread, with the flops per leg of
-  the cost model (``slampilot.bench.bench_cost_model``) on the same legs and the achieved
+  the cost model (``slampilot.costmodel.bench_cost_model``) on the same legs and the achieved
   GFLOP/s;
 * training wall time against ``psdp.m1`` (horizon 1) and against the horizon (m1 = 50), on one
   numba thread, split into rollouts (``psdp.step_chunk``) and SVM fits (``psdp.fit_step``), the

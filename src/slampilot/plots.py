@@ -121,7 +121,7 @@ def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
 # -- figures ---------------------------------------------------------------------------------------
 
 def plot_replay(result, path: str | Path, nsigma: float = 2.0) -> None:
-    """Map figure of a real-data replay (:class:`slampilot.replay.ReplayResult`).
+    """Map figure of a real-data replay (:class:`slampilot.realdata.replay.ReplayResult`).
 
     Shows, in the ground-truth frame after the rigid alignment: the estimated path, the estimated
     landmarks with their ``nsigma`` ellipses, the ground-truth landmarks, a line from each
@@ -167,7 +167,7 @@ def plot_replay(result, path: str | Path, nsigma: float = 2.0) -> None:
 
 def draw_trial(ax, cfg, scenarios, result, i: int = 0, color: str = "tab:blue", label=None,
                pose_ellipse_every: int = 10, nsigma: float = 2.0, show_world: bool = True):
-    """Draw trial ``i`` of a recorded :class:`~slampilot.rollout.TrialResult` on ``ax``:
+    """Draw trial ``i`` of a recorded :class:`~slampilot.controllers.trials.TrialResult` on ``ax``:
     true landmarks, estimated landmarks with ellipses, waypoints, the true and the estimated
     path, and pose ellipses along the way."""
     lm = scenarios.landmarks[i]

@@ -1,4 +1,4 @@
-"""PSDP (:mod:`slampilot.psdp`): the labels are the argmax of independently recomputed action
+"""PSDP (:mod:`slampilot.learning.psdp`): the labels are the argmax of independently recomputed action
 values (a brute force that drives every state, noise stream and action alone, for horizons 1 to
 3, where the order of the later policies first matters, and for every reward measure), run_psdp
 hands each step the later policies in order, start states do not depend on how the work is cut

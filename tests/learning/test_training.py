@@ -1,4 +1,4 @@
-"""The ``train`` job (:mod:`slampilot.training`) and ``slampilot policy info``: byte-identical
+"""The ``train`` job (:mod:`slampilot.learning.training`) and ``slampilot policy info``: byte-identical
 policies whatever executes the chunks (this process, local worker processes, a Dask cluster),
 resuming after SIGKILL, the atomic appearance of the policy file, and one-line errors for bad
 input.

@@ -1,4 +1,4 @@
-"""The leg simulator (:mod:`slampilot.rollout`): agreement with the NumPy reference, controller
+"""The leg simulator (:mod:`slampilot.sim.simulator`): agreement with the NumPy reference, controller
 geometry, arrival/failure, determinism, common random numbers, ``slampilot drive`` errors, and
 the paper's turning claim (against a control without turning noise).
 

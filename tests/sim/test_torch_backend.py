@@ -1,4 +1,4 @@
-"""The PyTorch backend (:mod:`slampilot.gpu`) against the Numba engine, on the CPU build of torch.
+"""The PyTorch backend (:mod:`slampilot.sim.torch_backend`) against the Numba engine, on the CPU build of torch.
 
 Both engines drive the same random legs (spline actions and the hand controller, fresh filters
 and filters that have already driven a leg, several configs including a limited field of view

@@ -72,7 +72,7 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
     m_t : (M,) float64, m_j : (M,) int64, m_r, m_b : (M,) float64
         Measurements in time order: time, landmark index, range, bearing.
     mu, P, slot_of, lm_of_slot, n_seen
-        Filter state, as :func:`slampilot.filter.ekf_observe` takes it.
+        Filter state, as :func:`slampilot.models.ekf.ekf_observe` takes it.
     coef : (6,) float64
         :meth:`OdometryModel.as_array`.
     var_r, var_b, gate : float
