@@ -9,8 +9,10 @@ each controller (hand, the straightest spline, a wide spline), the same seeded o
 are driven through the compiled engine with the true start drawn from the filter's prior.
 Reported per cell: mean end-of-leg pose NEES (3 dof; the 95% band of the mean of N consistent
 trials is chi2(3N) / N), its median, the map NEES per dof over seen landmarks, the true squared
-pose error and the trace the filter believes.  Then NIS of the MRCLAM replay per filter kind,
-when ``../shared/data/mrclam`` is beside the repository.
+pose error and the trace the filter believes.  Then the default filter over several legs of the
+same trials (``--legs``, ``--leg-trials``): medians, tail shares and the trials that kept a
+landmark in range against the others.  Then NIS of the MRCLAM replay per filter kind, when
+``../shared/data/mrclam`` is beside the repository.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from scipy.stats import chi2
 
 from slampilot.config import Config
 from slampilot.models.metrics import pose_nees
+from slampilot.models.sensor import RangeBearingSensor
 from slampilot.sim import BatchState, LegSimulator, Scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,6 +92,95 @@ def replay_nis(data: Path) -> dict:
     return out
 
 
+LEG_SEEDS = (20261216, 99, 7)
+
+
+def steps_out_of_sight(out, landmarks, sensor: RangeBearingSensor) -> np.ndarray:
+    """Steps of each recorded leg at whose end no landmark lay in range and view of the true
+    pose (200 legs at a time: the distances of every step to every landmark)."""
+    dark = np.concatenate([~sensor.any_visible(out.true_path[lo:lo + 200, 1:],
+                                               landmarks[lo:lo + 200, None])
+                           for lo in range(0, len(landmarks), 200)])
+    return (dark & (np.arange(dark.shape[1]) < out.steps[:, None])).sum(axis=1)
+
+
+def by_leg(trials: int, legs: int) -> dict:
+    """The default filter after each of ``legs`` legs of the same trials (hand, straight
+    spline; seeds ``LEG_SEEDS``): the statistics of all trials, and of the trials that kept a
+    landmark in range at every step so far against those that did not."""
+    cfg = Config()
+    sensor = RangeBearingSensor.from_config(cfg.sensor)
+    q95, q99 = chi2.ppf([0.95, 0.99], 3)
+    out = {}
+    for name, action in list(controllers(cfg).items())[:2]:
+        out[name] = {}
+        for seed in LEG_SEEDS:
+            sim = LegSimulator(cfg)
+            sc = Scenarios.sample(cfg, seed, trials, legs)
+            state = BatchState.fresh(cfg, sc)
+            dark = np.zeros(trials, dtype=np.int64)
+            rows = []
+            for leg in range(legs):
+                o = sim.run(state, sc, leg, np.full(trials, action), record=True)
+                dark += steps_out_of_sight(o, sc.landmarks, sensor)
+                m = state.metrics(sc, cfg.world.size)
+                e, lit = m["pose_nees"], dark == 0
+                top = np.sort(e)[::-1][:max(trials // 100, 1)]
+                rows.append({
+                    "failed": int(o.failed.sum()), "mean": float(e.mean()),
+                    "median": float(np.median(e)), "above_q95": float((e > q95).mean()),
+                    "above_q99": float((e > q99).mean()),
+                    "map_median": float(np.nanmedian(m["map_nees"])),
+                    "map_mean": float(np.nanmean(m["map_nees"])),
+                    "top_1pc_share": float(top.sum() / e.sum()),
+                    "in_sight": float(lit.mean()),
+                    "in_sight_mean": float(e[lit].mean()),
+                    "in_sight_above_q95": float((e[lit] > q95).mean()),
+                    "out_of_sight_mean": float(e[~lit].mean()) if (~lit).any() else None,
+                    "out_of_sight_above_q95":
+                        float((e[~lit] > q95).mean()) if (~lit).any() else None})
+            out[name][str(seed)] = rows
+    return out
+
+
+CLOSE_SEEDS = (99, 6, 3)
+
+
+def close_passes(trials: int, legs: int) -> dict:
+    """What moves the in-sight trials' mean: hand legs on ``CLOSE_SEEDS``, the sensor as it is
+    and with ``sensor.min_range = 1`` (no landmark measured nearer than 1 m).  Per run: the
+    in-sight trials' mean and median NEES, the largest in-sight NEES and how near its path came
+    to a landmark, and the mean without the five largest."""
+    out = {}
+    base = RangeBearingSensor.from_config(Config().sensor)  # "in sight": the range test alone
+    for min_range in (0.0, 1.0):
+        cfg = Config().replace(sensor={"min_range": min_range})
+        for seed in CLOSE_SEEDS:
+            sim = LegSimulator(cfg)
+            sc = Scenarios.sample(cfg, seed, trials, legs)
+            state = BatchState.fresh(cfg, sc)
+            dark = np.zeros(trials, dtype=np.int64)
+            nearest = np.full(trials, np.inf)
+            for leg in range(legs):
+                o = sim.run(state, sc, leg, np.full(trials, -1), record=True)
+                dark += steps_out_of_sight(o, sc.landmarks, base)
+                for lo in range(0, trials, 200):
+                    p = o.true_path[lo:lo + 200, 1:, None, :2]
+                    d = np.sqrt(((p - sc.landmarks[lo:lo + 200, None]) ** 2).sum(-1))
+                    valid = (np.arange(d.shape[1]) < o.steps[lo:lo + 200, None])[..., None]
+                    nearest[lo:lo + 200] = np.minimum(
+                        nearest[lo:lo + 200], np.where(valid, d, np.inf).min(axis=(1, 2)))
+            e = state.metrics(sc, cfg.world.size)["pose_nees"]
+            lit = dark == 0
+            worst = int(np.argmax(np.where(lit, e, -np.inf)))
+            out[f"{min_range:g}/{seed}"] = {
+                "min_range": min_range, "seed": seed, "in_sight_mean": float(e[lit].mean()),
+                "in_sight_median": float(np.median(e[lit])), "worst": float(e[worst]),
+                "worst_nearest_m": float(nearest[worst]),
+                "in_sight_mean_without_top5": float(np.sort(e[lit])[:-5].mean())}
+    return out
+
+
 def band(trials: int, dof: int = 3) -> tuple[float, float]:
     return (chi2.ppf(0.025, dof * trials) / trials, chi2.ppf(0.975, dof * trials) / trials)
 
@@ -124,7 +216,83 @@ def figure(results: dict, trials: int, path: Path) -> None:
     save_figure(fig, path)
 
 
-def report(results: dict, nis: dict | None, trials: int, seed: int, seconds: float) -> str:
+def legs_section(legs: dict, close: dict) -> list[str]:
+    ctrls = {k: v for k, v in legs.items() if k != "trials"}
+    n_legs = len(next(iter(next(iter(ctrls.values())).values())))
+    lines = ["## Over several legs", "",
+             f"The tables above are one leg of a fresh filter. Later legs start from filters "
+             f"that carry a map: the default filter after legs 1 to {n_legs} of the same "
+             f"{legs['trials']} trials (seeds {', '.join(map(str, LEG_SEEDS))}; "
+             f"`python benchmarks/consistency.py`, the same run). Per leg: mean and median "
+             "pose NEES (chi-square(3): 3 and 2.37), the share past the chi-square(3) 95% and "
+             "99% points (5% and 1%), the share of the NEES sum in the top 1% of trials, the "
+             "map NEES median (per dof; about 0.93-1 for a consistent filter at these map "
+             "sizes), and the trials that kept a landmark in range at every step so far "
+             "('in sight', their mean NEES and tail share) against the others.", "",
+             "| controller | seed | leg | mean | median | > 95% pt | > 99% pt | top 1% of sum "
+             "| map median | in sight | in sight: mean, > 95% pt | out of sight: mean, > 95% pt |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for name, seeds in ctrls.items():
+        for seed, rows in seeds.items():
+            for leg, r in enumerate(rows, start=1):
+                oos = ("-" if r["out_of_sight_mean"] is None else
+                       f"{r['out_of_sight_mean']:.2f}, {r['out_of_sight_above_q95']:.1%}")
+                lines.append(
+                    f"| {name} | {seed} | {leg} | {r['mean']:.2f} | {r['median']:.2f} | "
+                    f"{r['above_q95']:.1%} | {r['above_q99']:.1%} | {r['top_1pc_share']:.0%} | "
+                    f"{r['map_median']:.2f} | {r['in_sight']:.0%} | {r['in_sight_mean']:.2f}, "
+                    f"{r['in_sight_above_q95']:.1%} | {oos} |")
+    rows = [r for seeds in ctrls.values() for rs in seeds.values() for r in rs]
+    last = [rs[-1] for seeds in ctrls.values() for rs in seeds.values()]
+    lines += [
+        "",
+        f"- **The bulk holds, the mean does not.** Over every leg, controller and seed the "
+        f"median stays at {min(r['median'] for r in rows):.2f}-"
+        f"{max(r['median'] for r in rows):.2f}, the share past the 95% point at "
+        f"{min(r['above_q95'] for r in rows):.1%}-{max(r['above_q95'] for r in rows):.1%} "
+        f"and past the 99% point at {min(r['above_q99'] for r in rows):.1%}-"
+        f"{max(r['above_q99'] for r in rows):.1%}, and the map median at "
+        f"{min(r['map_median'] for r in rows):.2f}-{max(r['map_median'] for r in rows):.2f}; "
+        f"the mean over all trials reaches {min(r['mean'] for r in last):.2f}-"
+        f"{max(r['mean'] for r in last):.2f} after leg {n_legs}, with "
+        f"{min(r['top_1pc_share'] for r in last):.0%}-{max(r['top_1pc_share'] for r in last):.0%}"
+        f" of the NEES sum in the top 1% of trials.",
+        f"- **Where the tail lives.** After leg {n_legs}, the trials that kept a landmark in "
+        f"range at every step ({min(r['in_sight'] for r in last):.0%}-"
+        f"{max(r['in_sight'] for r in last):.0%} of them) are "
+        f"{min(r['in_sight_above_q95'] for r in last):.1%}-"
+        f"{max(r['in_sight_above_q95'] for r in last):.1%} past the 95% point; the others, which "
+        f"dead-reckoned for a step or more, {min(r['out_of_sight_above_q95'] for r in last):.1%}-"
+        f"{max(r['out_of_sight_above_q95'] for r in last):.1%}: a heading dead-reckoned out of "
+        "range of every landmark is a banana no Gaussian holds, the limitation the turn-noisy "
+        "regime shows in one leg.",
+        f"- **What moves the in-sight mean.** Single trials still do. Hand legs on seeds "
+        f"{', '.join(map(str, CLOSE_SEEDS))} (the same run): the in-sight mean is "
+        + ", ".join(f"{close[f'0/{sd}']['in_sight_mean']:.2f}" for sd in CLOSE_SEEDS)
+        + " (without the five largest "
+        + ", ".join(f"{close[f'0/{sd}']['in_sight_mean_without_top5']:.2f}" for sd in CLOSE_SEEDS)
+        + "), and the largest in-sight NEES of each ("
+        + ", ".join(f"{close[f'0/{sd}']['worst']:.0f}" for sd in CLOSE_SEEDS)
+        + ") is a trial whose path came within "
+        + ", ".join(f"{close[f'0/{sd}']['worst_nearest_m']:.2f}" for sd in CLOSE_SEEDS)
+        + " m of a landmark, where the range's linearisation fails; with `sensor.min_range = 1` "
+        "the in-sight mean is "
+        + ", ".join(f"{close[f'1/{sd}']['in_sight_mean']:.2f}" for sd in CLOSE_SEEDS)
+        + " and the largest "
+        + ", ".join(f"{close[f'1/{sd}']['worst']:.0f}" for sd in CLOSE_SEEDS)
+        + ". So `tests/sim/test_consistency.py` checks medians and tail shares on legs 1-4, "
+        "not means.",
+        "- **Power.** On the one-leg trials a filter that assumes the sensor's std 30% too small "
+        "or too large moves the map NEES median to about 1.4 or 0.66 "
+        "(`test_the_checks_catch_a_sensor_std_30_percent_off`); a motion std 30% off moves the "
+        "end-of-leg pose NEES little (the re-sightings hold the pose) and is caught by the NIS "
+        "of the Monte-Carlo runs of `tests/models/test_ekf.py` instead, for both filter kinds.",
+        ""]
+    return lines
+
+
+def report(results: dict, nis: dict | None, trials: int, seed: int, seconds: float,
+           legs: dict | None = None, close: dict | None = None) -> str:
     lo, hi = band(trials)
     lines = ["# Filter consistency", "",
              f"Made by `python benchmarks/consistency.py` ({trials} one-leg trials per cell, seed "
@@ -197,6 +365,8 @@ def report(results: dict, nis: dict | None, trials: int, seed: int, seconds: flo
         "0.291), and beat hand on it in 61% against 58% of trials: a single roll-out's true "
         "error is a noisy label, the trace its expectation under a filter that is now honest.",
         ""]
+    if legs is not None:
+        lines += legs_section(legs, close)
     if nis is not None:
         lines += ["## MRCLAM replay: normalised innovation squared", "",
                   "Mean NIS of the accepted re-sightings (2 dof; a consistent filter averages 2) "
@@ -217,6 +387,9 @@ def main(argv=None) -> int:
     p.add_argument("--trials", type=int, default=400)
     p.add_argument("--seed", type=int, default=4242)
     p.add_argument("--steps", type=int, default=80, help="steps of NEES over time plotted")
+    p.add_argument("--legs", type=int, default=4, help="legs of the several-leg study")
+    p.add_argument("--leg-trials", type=int, default=1500,
+                   help="trials per controller and seed of the several-leg study")
     p.add_argument("--out", default=str(ROOT / "docs" / "consistency.md"))
     p.add_argument("--json", default=str(ROOT / "benchmarks" / "results" / "consistency.json"))
     args = p.parse_args(argv)
@@ -231,14 +404,18 @@ def main(argv=None) -> int:
                                  for name, a in controllers(cfg).items()}
             sys.stderr.write(f"{var:20s} {reg:12s} " + "  ".join(
                 f"{n}: {d['pose_nees_mean']:.2f}" for n, d in results[var][reg].items()) + "\n")
+    legs = {"trials": args.leg_trials, **by_leg(args.leg_trials, args.legs)}
+    close = close_passes(args.leg_trials, args.legs)
     data = ROOT.parent / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
     nis = replay_nis(data) if data.is_dir() else None
     seconds = time.perf_counter() - t0
     out = Path(args.out)
     figure(results, args.trials, out.parent / "images" / "consistency_nees.png")
-    out.write_text(report(results, nis, args.trials, args.seed, seconds))
+    out.write_text(report(results, nis, args.trials, args.seed, seconds, legs, close))
     Path(args.json).write_text(json.dumps({"trials": args.trials, "seed": args.seed,
-                                           "results": results, "replay_nis": nis}, indent=1))
+                                           "results": results, "by_leg": legs,
+                                           "close_passes": close,
+                                           "replay_nis": nis}, indent=1))
     sys.stdout.write(out.read_text())
     return 0
 

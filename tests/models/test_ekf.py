@@ -333,7 +333,9 @@ MC_SENSOR = RangeBearingSensor(max_range=6.0, range_std=0.05, bearing_std=0.01)
 MC_P0 = np.diag([0.02**2, 0.02**2, 0.01**2])
 MC_LANDMARKS = np.array([[3.5, -3.0], [10.5, 3.5], [4.0, 10.5], [-3.0, 4.0], [-2.5, -2.5],
                          [10.0, 10.0], [-2.5, 10.0], [10.0, -2.5], [3.75, 3.75]])
-MC_SCALES = (1.0, 0.5, 2.0)  # the true filter, an overconfident and a pessimistic one
+#: The true filter, an overconfident and a pessimistic one, and one 30% overconfident in its
+#: motion std (whose NEES stays in its band: the NIS is what catches it).
+MC_SCALES = (1.0, 0.5, 2.0, 1 / 1.3)
 
 
 def _mc_controls():
@@ -373,8 +375,10 @@ def _mc_simulate():
     return U, X, Z, vis, mu0
 
 
-@pytest.fixture(scope="module")
-def monte_carlo():
+@pytest.fixture(scope="module", params=["inekf", "ekf"])
+def monte_carlo(request):
+    """The same runs through each filter kind's update (the textbook one had no Monte-Carlo
+    test of its own on these runs)."""
     U, X, Z, VIS, MU0 = _mc_simulate()
     nc = len(MC_CHECKPOINTS)
     cp_index = {k: c for c, k in enumerate(MC_CHECKPOINTS)}
@@ -386,7 +390,7 @@ def monte_carlo():
         nis_sum, nis_n = 0.0, 0
         for r in range(MC_RUNS):
             f = EKFSLAM(len(MC_LANDMARKS), MC_MOTION, MC_SENSOR, pose=MU0[r], pose_cov=MC_P0,
-                        noise_scale=s)
+                        noise_scale=s, kind=request.param)
             for k in range(len(U) + 1):
                 if k:
                     f.predict(U[k - 1])
@@ -454,6 +458,14 @@ def test_overconfident_filter_fails_the_band(monte_carlo):
     assert (rep["nees"] > hi).all(), rep["nees"]
     assert not rep["cp_nis_in"].any()
     assert rep["nis"] > rep["nis_band"][1]
+
+
+@pytest.mark.slow
+def test_a_filter_30_percent_overconfident_in_its_motion_fails_the_nis_band(monte_carlo):
+    """A smaller error than the half above: its pose NEES stays inside the band at these
+    checkpoints (the landmarks' re-sightings hold the pose), its innovations do not."""
+    rep = consistency_report(monte_carlo[1 / 1.3])
+    assert rep["nis"] > rep["nis_band"][1], (rep["nis"], rep["nis_band"])
 
 
 @pytest.mark.slow

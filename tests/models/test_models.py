@@ -12,6 +12,7 @@ from _numdiff import fd_jacobian
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
+from slampilot.errors import SlampilotError
 from slampilot.models import metrics, motion
 from slampilot.models.geometry import to_robot_frame, wrap, wrap_angle
 from slampilot.models.motion import OdometryModel, propagate
@@ -133,6 +134,22 @@ def test_visible_respects_range_and_fov():
     lms = np.array([[4.0, 0.0], [6.0, 0.0], [3.0, 2.9], [3.0, 3.1], [-1.0, 0.0]])
     np.testing.assert_array_equal(sen.visible([0.0, 0.0, 0.0], lms),
                                   [True, False, True, False, False])
+
+
+@pytest.mark.parametrize("fov", [90.0, 360.0])
+def test_any_visible_is_visible_batched(fov):
+    """Over random poses and worlds, each pose's answer is ``visible(...).any()``."""
+    sen = RangeBearingSensor(max_range=5.0, fov_deg=fov, min_range=0.5)
+    rng = np.random.default_rng(3)
+    poses = np.concatenate([rng.uniform(-6, 6, (4, 7, 2)), rng.uniform(-PI, PI, (4, 7, 1))], -1)
+    lms = rng.uniform(-8, 8, (4, 6, 2))
+    got = sen.any_visible(poses, lms[:, None])
+    assert got.shape == (4, 7) and 0 < got.sum() < got.size
+    for b in range(4):
+        for k in range(7):
+            assert got[b, k] == sen.visible(poses[b, k], lms[b]).any()
+    with pytest.raises(SlampilotError, match="expected poses"):
+        sen.any_visible(poses[..., :2], lms)
 
 
 def test_measure_adds_scaled_noise_and_wraps():

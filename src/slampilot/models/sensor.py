@@ -75,6 +75,34 @@ class RangeBearingSensor:
         return ((z[:, 0] <= self.max_range) & (z[:, 0] >= self.min_range)
                 & (np.abs(z[:, 1]) <= self.half_fov + 1e-12))
 
+    def any_visible(self, poses, landmarks) -> np.ndarray:
+        """Whether any landmark is inside range and field of view of each pose (the test of
+        :meth:`visible`, batched; obstacles are not considered).
+
+        Parameters
+        ----------
+        poses : (..., 3)
+        landmarks : (..., N, 2)
+            Broadcast against ``poses``' leading axes (e.g. (B, 1, N, 2) for the (B, M, 3)
+            poses of B recorded paths).
+
+        Returns
+        -------
+        (...) bool
+        """
+        poses = np.asarray(poses, dtype=float)
+        landmarks = np.asarray(landmarks, dtype=float)
+        if poses.shape[-1:] != (3,) or landmarks.ndim < 2 or landmarks.shape[-1] != 2:
+            raise ArgumentError("poses", f"expected poses (..., 3) and landmarks (..., N, 2), "
+                                         f"got {poses.shape} and {landmarks.shape}")
+        d = landmarks - poses[..., None, :2]
+        rng = np.hypot(d[..., 0], d[..., 1])
+        seen = (rng <= self.max_range) & (rng >= self.min_range)
+        if self.fov_deg < 360.0:
+            brg = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - poses[..., None, 2])
+            seen &= np.abs(brg) <= self.half_fov + 1e-12
+        return seen.any(axis=-1)
+
     def measure(self, pose, landmarks, eps):
         """Noisy measurements given standard-normal draws ``eps`` (N, 2); bearings wrapped."""
         z = self.expected(pose, landmarks) + np.asarray(eps) * [self.range_std, self.bearing_std]
