@@ -207,3 +207,30 @@ def test_the_flop_counts_refuse_what_they_cannot_count():
                                    (np.zeros((4, 3)), lm[0], seen)):
         with pytest.raises(InputError, match="leg_flops: expected a path"):
             leg_flops(path, landmarks, seen0, 10.0, np.pi)
+
+
+def test_the_flop_formulas_count_what_the_kernels_do():
+    """The cost model's formulas against the filter kernels run as Python on a counting number
+    (``tests/_flop_counter.py``): predictions and initialisations exactly; the textbook update
+    plus the 2 n differences of the ``P H^T`` rows that the source writes once per column and
+    the model counts once (the compiler shares them); the invariant update within 2 % (its
+    formula is the halved approximation written beside ``INVARIANT_FLOPS``)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from slampilot.costmodel import flops_init, flops_predict, flops_update
+
+    script = Path(__file__).with_name("_flop_counter.py")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)
+    assert [r["n"] for r in rows] == [5, 9, 15]
+    for r in rows:
+        n = np.int64(r["n"])
+        assert r["predict"] == flops_predict(n), r
+        assert r["init"] == flops_init(n), r
+        assert r["update"] == flops_update(n) + 2 * n, r
+        assert abs(r["update_invariant"] / flops_update(n, invariant=True) - 1) < 0.02, r

@@ -338,3 +338,25 @@ def test_evaluate_json_numbers_are_those_of_the_trials(policies, tmp_path, capsy
     # The learned controller really is the policy file's, on every trial.
     acts = np.concatenate([r.actions[:, 0] for r in raw["learned"]])
     assert acts.min() >= 0
+
+
+@pytest.mark.slow
+def test_the_gain_interval_covers_the_share():
+    """Coverage, by Monte Carlo: paired trials whose population gain share is exactly 0.5
+    (hand log-normal, oracle a uniform 40-90% of it, learned halfway with noise of mean 0).
+    Measured 0.899 at 10 trials (the percentile bootstrap's small-sample shortfall, said in the
+    docstring), 0.941 at 100; 400 data sets give a standard error of 0.011."""
+    rng = np.random.default_rng(0)
+
+    def coverage(n, sets=400):
+        hit = 0
+        for r in range(sets):
+            h = rng.lognormal(0.0, 0.5, n)
+            o = h * rng.uniform(0.4, 0.9, n)
+            lrn = h - 0.5 * (h - o) + rng.normal(0.0, 0.15, n) * h
+            lo, hi = bootstrap_gain_interval(h, lrn, o, seed=r, n_boot=1000)
+            hit += lo <= 0.5 <= hi
+        return hit / sets
+
+    assert 0.91 <= coverage(100) <= 0.98
+    assert 0.84 <= coverage(10) <= 0.95

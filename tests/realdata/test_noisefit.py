@@ -130,10 +130,12 @@ def synthetic_fit(synthetic):
 
 def test_fit_recovers_the_noise_that_made_the_log(synthetic, synthetic_fit):
     fit = synthetic_fit
-    for name in ("trans", "rot", "range_std", "bearing_std"):
-        assert fit.values[name] == pytest.approx(TRUE[name], rel=0.25), name
+    # Measured off by 10% (trans: the weakest in this log, whose likelihood peaks about 10%
+    # above the truth) and at most 1.3% (the others); a 20% bias in any of the three fails.
+    for name, rel in (("trans", 0.2), ("rot", 0.05), ("range_std", 0.05), ("bearing_std", 0.05)):
+        assert fit.values[name] == pytest.approx(TRUE[name], rel=rel), name
         lo, hi = fit.intervals[name]
-        assert lo <= fit.values[name] <= hi
+        assert lo <= fit.values[name] <= hi and hi / lo < 2.0, (name, lo, hi)
     assert not fit.cross_terms["identified"]  # there are none in this log
     assert fit.values["trans_from_rot"] == 0.0 and fit.values["rot_from_trans"] == 0.0
     assert fit.loglik_gain > 0
@@ -220,7 +222,8 @@ def test_loglik_is_highest_near_the_truth(synthetic):
 
     at_truth = ll(TRUE)
     for name in ("trans", "rot", "range_std", "bearing_std"):
-        for factor in (0.3, 3.0):
+        # 20-25% either way is already worse (by 7.7 to 1,700 in log-likelihood here)
+        for factor in (0.3, 0.8, 1.25, 3.0):
             assert ll(dict(TRUE, **{name: TRUE[name] * factor})) < at_truth, (name, factor)
 
 

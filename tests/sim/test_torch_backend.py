@@ -193,6 +193,14 @@ def test_float32_runs_and_is_close():
     assert b.mu.dtype == np.float64 and np.all(np.isfinite(b.P))
     # float32 may take a step more or less; the results stay close
     assert np.mean(np.abs(oa.steps - ob.steps) <= 2) > 0.9
+    # and where the legs took the same steps, so do the filters (measured: poses within 2.4e-4,
+    # pose traces within 1.4e-4 relative, every P entry within 8.2e-5 of the float64 engine's)
+    same = oa.steps == ob.steps
+    assert same.sum() >= 15
+    np.testing.assert_allclose(b.true_pose[same], a.true_pose[same], rtol=0, atol=2e-3)
+    np.testing.assert_allclose(b.mu[same], a.mu[same], rtol=0, atol=2e-3)
+    np.testing.assert_allclose(b.P[same], a.P[same], rtol=0, atol=1e-3)
+    np.testing.assert_array_equal(b.slot_of, a.slot_of)
 
 
 def test_errors_and_device():

@@ -183,7 +183,12 @@ def gain_fraction(hand: float, learned: float, oracle: float) -> float:
 def bootstrap_gain_interval(hand, learned, oracle, seed: int, n_boot: int = 2000,
                             confidence: float = 0.95) -> tuple[float, float]:
     """Percentile bootstrap interval of :func:`gain_fraction` of the means, resampling trials
-    (paired: one trial's three values stay together) with a seeded Generator."""
+    (paired: one trial's three values stay together) with a seeded Generator.
+
+    Like any percentile bootstrap of a ratio it covers less than asked in small samples: on
+    paired log-normal trials with a known share, 95% intervals held it in about 90% of data
+    sets of 10 trials, 94% of 30 and 94-95% of 100 or more (the evaluations use 300;
+    ``tests/evaluation/test_summary.py::test_the_gain_interval_covers_the_share``)."""
     h, lrn, o = (np.asarray(v, dtype=float) for v in (hand, learned, oracle))
     if h.ndim != 1 or h.shape != lrn.shape or h.shape != o.shape:
         raise InputError(f"bootstrap_gain_interval: expected paired values (n,), got "
