@@ -782,6 +782,34 @@ def test_a_diverging_filter_stops_the_trials_on_its_leg():
     assert legs_run == [0, 1]
 
 
+def test_a_filter_that_diverges_inside_a_leg_is_a_numerical_failure(tmp_path, capsys):
+    """Noise ten times the defaults drives an estimate so far off (some 1e32 m) within a leg
+    that a landmark placed from it lies on it after rounding, and the compiled update divided
+    by zero: a traceback of numba's SystemError, before the checks after a leg could see it."""
+    out = tmp_path / "d.json"
+    rc, _, err = run(capsys, "drive", "--legs", 3, "--seed", 7, "--set", "noise.trans=10",
+                     "--set", "noise.rot=10", "--json", out)
+    one_line_error(rc, err, "numerical failure", "filter diverged")
+    assert not out.exists()
+    rc, _, err = run(capsys, "train", "--set", "psdp.m1=20", "--set", "psdp.horizon=1",
+                     "--set", "robot.dt=10", "--workers", 1, "--out", tmp_path / "p.policy",
+                     "--quiet")
+    one_line_error(rc, err, "numerical failure", "filter diverged")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_legs_of_more_steps_than_any_run_can_drive_are_refused():
+    """Counter noise needs no tables, so the memory limit did not see a config whose legs take
+    8e10 steps (robot.dt = 1e-6 at 1 mm/s): it ran for hours without a word."""
+    from slampilot import LegSimulator
+    from slampilot.errors import ConfigError
+
+    cfg = Config().replace(noise={"streams": "counter"}, robot={"dt": 1e-6, "speed": 1e-3})
+    with pytest.raises(ConfigError, match=r"79,187,095,462 time steps, more than 1,000,000"):
+        LegSimulator(cfg)
+    LegSimulator(Config().replace(noise={"streams": "counter"}, robot={"dt": 1e-3}))  # 83,400
+
+
 @pytest.mark.parametrize("make", ["config file", "override", "checkpoint"])
 def test_deeply_nested_inputs_are_one_line_errors(tmp_path, capsys, make):
     deep = "[" * 2000 + "]" * 2000

@@ -440,6 +440,16 @@ def test_evaluate_rejects_other_actions(policies, capsys):
     assert "actions" in capsys.readouterr().err
 
 
+def test_evaluate_names_where_too_few_trials_came_from(policies, capsys):
+    """A count from the config was blamed on the --trials flag the user never gave."""
+    p1, _ = policies
+    for args, needle in ((["--set", "eval.trials=1"], "eval.trials 1: need at least one trial"),
+                         (["--trials", "1"], "--trials 1: need at least one trial")):
+        assert main(["evaluate", str(p1), "--quiet", *args]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err
+
+
 # -- what a trial depends on ----------------------------------------------------------------------
 
 def _first_leg(sc):

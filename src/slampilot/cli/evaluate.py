@@ -33,8 +33,10 @@ def run(args) -> int:
                    {"the policy": args.policy, "the chained policy": args.chained,
                     "the config": args.config, **world_inputs(cfg)})
     trials = cfg.eval.trials if args.trials is None else args.trials
+    # Name where a count came from: the flag, or the config key it defaults to.
+    trials_from = "eval.trials" if args.trials is None else "--trials"
     if trials < 1:
-        raise SlampilotError(f"--trials must be >= 1, got {trials}")
+        raise SlampilotError(f"{trials_from} must be >= 1, got {trials}")
     legs = (cfg.eval.legs or policy.horizon) if args.legs is None else args.legs
     if legs < 1:
         raise SlampilotError(f"--legs must be >= 1, got {legs}")
@@ -45,8 +47,8 @@ def run(args) -> int:
     else:
         counts = list(cfg.eval.landmarks)
     if trials < len(counts):
-        raise SlampilotError(f"--trials {trials}: need at least one trial per landmark count "
-                             f"({len(counts)} counts)")
+        raise SlampilotError(f"{trials_from} {trials}: need at least one trial per landmark "
+                             f"count ({len(counts)} counts)")
     seed = cfg.seed if args.seed is None else args.seed
     if args.plots:
         from ..plots import figure_format

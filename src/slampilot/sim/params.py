@@ -8,7 +8,15 @@ from typing import NamedTuple
 import numpy as np
 
 from ..config import Config
+from ..errors import ConfigError
 from ..models.splines import ActionSet, coefficients, length
+from .memory import STEP_KEYS
+
+MAX_LEG_STEPS = 1_000_000
+"""The most time steps one leg may take with counter noise (:func:`check_leg_steps`); the
+defaults take 417.  With noise tables the memory limit bounds the steps (a leg's tables hold
+every step's draws); counter noise needs no tables, and a config whose legs took 8e10 steps ran
+for hours without a word."""
 
 
 class KernelParams(NamedTuple):
@@ -77,6 +85,21 @@ def max_steps(cfg: Config) -> int:
     longest = ratio * (cfg.mdp.max_leg + 2.0 * cfg.controller.arrival_radius)
     c, r = cfg.controller, cfg.robot
     return int(np.ceil(c.step_factor * longest / (r.speed * r.dt))) + c.step_margin + 1
+
+
+def check_leg_steps(cfg: Config) -> None:
+    """Refuse counter-noise legs of more than :data:`MAX_LEG_STEPS` steps (noise tables are
+    bounded by the memory limit instead, which names the same keys).
+
+    Raises
+    ------
+    ConfigError
+    """
+    steps = max_steps(cfg)
+    if cfg.noise.streams == "counter" and steps > MAX_LEG_STEPS:
+        raise ConfigError(f"a leg of this config may take {steps:,} time steps, more than "
+                          f"{MAX_LEG_STEPS:,}: a larger robot.dt or robot.speed or a shorter "
+                          f"mdp.max_leg (the keys that set it: {STEP_KEYS})")
 
 
 def stream_steps(cfg: Config) -> int:

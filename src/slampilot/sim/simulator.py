@@ -29,7 +29,7 @@ from ..models.splines import ActionSet
 from . import memory
 from .arrays import NO_KEYS, LegArrays, LegEvents, LegResultArrays, Recording, contiguous_int
 from .kernel import run_legs_kernel
-from .params import kernel_params, max_steps
+from .params import check_leg_steps, kernel_params, max_steps
 from .scenarios import Scenarios
 from .state import BatchState
 from .threads import numba_threads
@@ -159,6 +159,7 @@ class LegSimulator:
                 corridor_half=float(self.cfg.obstacles.corridor_width / 2.0))
         self.coef_true = OdometryModel.from_config(self.cfg.noise).as_array()
         self.coef_filter = self.coef_true.copy()
+        check_leg_steps(self.cfg)  # counter noise: no tables for the memory limit to see
         self.max_steps = max_steps(self.cfg)
 
     @property
@@ -326,6 +327,18 @@ class LegSimulator:
                             self.action_params if action_params is None else action_params,
                             self.params,
                             self.coef_true, self.coef_filter, out, rec, bool(record), events)
+        except (ZeroDivisionError, SystemError) as exc:
+            if not isinstance(exc, ZeroDivisionError) and not isinstance(
+                    exc.__cause__ or exc.__context__, ZeroDivisionError):
+                raise
+            # The compiled filter divides by zero only when an estimate has run so far off
+            # (some 1e32 m) that a landmark placed from it lies on it after rounding: a filter
+            # that diverged during the leg, before the checks after a leg could see it.  The
+            # batch's state is then partly driven.
+            raise SlampilotError("numerical failure: a leg's filter diverged (its estimate ran "
+                                 "so far that an update divided by zero); smaller noise "
+                                 "(noise.*), a shorter robot.dt or milder actions keep it "
+                                 "finite") from None
         finally:
             if self.threads is not None:
                 numba.set_num_threads(prev)
