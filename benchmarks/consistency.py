@@ -95,15 +95,6 @@ def replay_nis(data: Path) -> dict:
 LEG_SEEDS = (20261216, 99, 7)
 
 
-def steps_out_of_sight(out, landmarks, sensor: RangeBearingSensor) -> np.ndarray:
-    """Steps of each recorded leg at whose end no landmark lay in range and view of the true
-    pose (200 legs at a time: the distances of every step to every landmark)."""
-    dark = np.concatenate([~sensor.any_visible(out.true_path[lo:lo + 200, 1:],
-                                               landmarks[lo:lo + 200, None])
-                           for lo in range(0, len(landmarks), 200)])
-    return (dark & (np.arange(dark.shape[1]) < out.steps[:, None])).sum(axis=1)
-
-
 def by_leg(trials: int, legs: int) -> dict:
     """The default filter after each of ``legs`` legs of the same trials (hand, straight
     spline; seeds ``LEG_SEEDS``): the statistics of all trials, and of the trials that kept a
@@ -122,7 +113,7 @@ def by_leg(trials: int, legs: int) -> dict:
             rows = []
             for leg in range(legs):
                 o = sim.run(state, sc, leg, np.full(trials, action), record=True)
-                dark += steps_out_of_sight(o, sc.landmarks, sensor)
+                dark += o.steps_out_of_sight(sc.landmarks, sensor)
                 m = state.metrics(sc, cfg.world.size)
                 e, lit = m["pose_nees"], dark == 0
                 top = np.sort(e)[::-1][:max(trials // 100, 1)]
@@ -163,7 +154,7 @@ def close_passes(trials: int, legs: int) -> dict:
             nearest = np.full(trials, np.inf)
             for leg in range(legs):
                 o = sim.run(state, sc, leg, np.full(trials, -1), record=True)
-                dark += steps_out_of_sight(o, sc.landmarks, base)
+                dark += o.steps_out_of_sight(sc.landmarks, base)
                 for lo in range(0, trials, 200):
                     p = o.true_path[lo:lo + 200, 1:, None, :2]
                     d = np.sqrt(((p - sc.landmarks[lo:lo + 200, None]) ** 2).sum(-1))

@@ -33,18 +33,10 @@ def _end_of_leg(cfg, action=HAND, seed=20261216):
     return m
 
 
-def _steps_out_of_sight(out, landmarks, cfg) -> np.ndarray:
-    """Steps of each leg at whose end no landmark lay in range and view of the true pose."""
-    sensor = RangeBearingSensor.from_config(cfg.sensor)
-    dark = np.concatenate([~sensor.any_visible(out.true_path[lo:lo + 200, 1:],
-                                               landmarks[lo:lo + 200, None])
-                           for lo in range(0, len(landmarks), 200)])  # 200 legs at a time
-    return (dark & (np.arange(dark.shape[1]) < out.steps[:, None])).sum(axis=1)
-
-
 def _legs(cfg, action, seed, legs, trials=TRIALS):
     """(metrics, steps out of sight so far) after each of ``legs`` legs of the same trials."""
     sim = LegSimulator(cfg)
+    sensor = RangeBearingSensor.from_config(cfg.sensor)
     sc = Scenarios.sample(cfg, seed, trials, legs)
     state = BatchState.fresh(cfg, sc)
     dark = np.zeros(trials, dtype=np.int64)
@@ -52,7 +44,7 @@ def _legs(cfg, action, seed, legs, trials=TRIALS):
     for leg in range(legs):
         out = sim.run(state, sc, leg, np.full(trials, action), record=True)
         assert not out.failed.any()
-        dark = dark + _steps_out_of_sight(out, sc.landmarks, cfg)
+        dark = dark + out.steps_out_of_sight(sc.landmarks, sensor)
         res.append((state.metrics(sc, cfg.world.size), dark.copy()))
     return res
 
@@ -149,5 +141,6 @@ def test_the_checks_catch_a_sensor_std_30_percent_off(sensor, needle):
     out = sim.run(state, sc, 0, np.full(TRIALS, HAND), record=True)
     m = state.metrics(sc, cfg.world.size)
     with pytest.raises(AssertionError, match="leg 1"):
-        _assert_consistent(m, _steps_out_of_sight(out, sc.landmarks, cfg), "leg 1")
+        _assert_consistent(m, out.steps_out_of_sight(
+            sc.landmarks, RangeBearingSensor.from_config(cfg.sensor)), "leg 1")
     assert not 0.85 <= np.nanmedian(m["map_nees"]) <= 1.1

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from slampilot.cli import main
-from slampilot.config import load_config
+from slampilot.config import Config, load_config
 from slampilot.controllers import FixedAction, HandController, drive
 from slampilot.models.ekf import to_landmark_order
 from slampilot.models.follower import HAND, SPLINE_RESOLUTION, heading_error, step_cap
@@ -715,3 +715,23 @@ def test_a_large_sub_environment_seed_names_no_config_seeds_trial(high, seed, n,
     assert not np.array_equal(a, b)
     c = trial_seed(high * 2**32 + seed if high else 2**32, 0, i).generate_state(8)
     assert not np.array_equal(c, trial_seed(seed, high % 501, i).generate_state(8))
+
+
+def test_steps_out_of_sight_counts_the_steps_without_a_landmark_in_view():
+    """``LegOutcome.steps_out_of_sight`` against ``sensor.visible`` step by step on the
+    recorded paths (a camera-like field of view, so that the bearing test counts too)."""
+    from slampilot.models.sensor import RangeBearingSensor
+
+    cfg = Config().replace(sensor={"fov_deg": 90.0, "max_range": 6.0})
+    sim = LegSimulator(cfg)
+    sc = Scenarios.sample(cfg, 3, 30, 1)
+    out = sim.run(BatchState.fresh(cfg, sc), sc, 0, np.full(30, HAND), record=True)
+    sensor = RangeBearingSensor.from_config(cfg.sensor)
+    got = out.steps_out_of_sight(sc.landmarks, sensor)
+    want = [sum(not sensor.visible(p, sc.landmarks[b]).any() for p in out.path(b)[1:])
+            for b in range(30)]
+    np.testing.assert_array_equal(got, want)
+    assert 0 < got.sum() < out.steps.sum()
+    with pytest.raises(ValueError, match="record=True"):
+        sim.run(BatchState.fresh(cfg, sc), sc, 0, np.full(30, HAND)).steps_out_of_sight(
+            sc.landmarks, sensor)

@@ -42,13 +42,17 @@ def kernel_layouts(support_vectors, dual_coef, n_support):
     support vectors and SV-major coefficients (its innermost loops then run along contiguous
     memory, and so in SIMD) and each class's first support vector.
 
+    All three read-only: a two-class classifier's transposed coefficients are a view of its
+    frozen ``dual_coef`` (a (L, 1) array is already contiguous) and a larger one's a new array,
+    and numba compiles :func:`ovo_predict` once for each pattern of writable flags (about 3 s
+    more on a fresh kernel cache).
+
     Returns
     -------
     svT : (F, L), coefT : (L, C - 1), starts : (C + 1,) int64
     """
-    return (np.ascontiguousarray(np.asarray(support_vectors).T),
-            np.ascontiguousarray(np.asarray(dual_coef).T),
-            np.concatenate([[0], np.cumsum(n_support)]).astype(np.int64))
+    return (frozen(np.asarray(support_vectors).T), frozen(np.asarray(dual_coef).T),
+            frozen(np.concatenate([[0], np.cumsum(n_support)]).astype(np.int64)))
 
 
 @dataclass(frozen=True, eq=False)

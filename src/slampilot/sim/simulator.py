@@ -59,6 +59,20 @@ class LegOutcome:
             raise ValueError("legs were run without record=True")
         return arr[b, : min(int(self.steps[b]), arr.shape[1] - 1) + 1]
 
+    def steps_out_of_sight(self, landmarks: np.ndarray, sensor) -> np.ndarray:
+        """(B,) steps of each recorded leg at whose end no landmark lay in range and view of
+        the true pose (``sensor``: a :class:`~slampilot.models.sensor.RangeBearingSensor`;
+        obstacles not considered): the steps the filter dead-reckoned.  ``landmarks`` (B, N, 2)
+        are the legs' worlds.  200 legs at a time (the distances of every step to every
+        landmark)."""
+        if self.true_path is None:
+            raise ValueError("legs were run without record=True")
+        landmarks = np.asarray(landmarks, dtype=float)
+        dark = np.concatenate([~sensor.any_visible(self.true_path[lo:lo + 200, 1:],
+                                                   landmarks[lo:lo + 200, None])
+                               for lo in range(0, len(landmarks), 200)])
+        return (dark & (np.arange(dark.shape[1]) < self.steps[:, None])).sum(axis=1)
+
 
 def leg_reward(before: np.ndarray, after: np.ndarray, failed: np.ndarray,
                failure_penalty: float) -> np.ndarray:
