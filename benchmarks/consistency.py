@@ -95,25 +95,34 @@ def replay_nis(data: Path) -> dict:
 LEG_SEEDS = (20261216, 99, 7)
 
 
+def driven_legs(cfg: Config, action: int, seed: int, trials: int, legs: int):
+    """Drive ``legs`` legs of the same seeded trials with ``action``; after each, yield the
+    recorded outcome, the state, the scenarios and each trial's steps out of sight so far (no
+    landmark in range of the true pose, ``cfg``'s sensor range with no blind zone)."""
+    sim = LegSimulator(cfg)
+    s = cfg.sensor  # the in-sight test counts range and view, not the blind zone
+    sensor = RangeBearingSensor(s.max_range, s.fov_deg, s.range_std, s.bearing_std)
+    sc = Scenarios.sample(cfg, seed, trials, legs)
+    state = BatchState.fresh(cfg, sc)
+    dark = np.zeros(trials, dtype=np.int64)
+    for leg in range(legs):
+        out = sim.run(state, sc, leg, np.full(trials, action), record=True)
+        dark += out.steps_out_of_sight(sc.landmarks, sensor)
+        yield out, state, sc, dark
+
+
 def by_leg(trials: int, legs: int) -> dict:
     """The default filter after each of ``legs`` legs of the same trials (hand, straight
     spline; seeds ``LEG_SEEDS``): the statistics of all trials, and of the trials that kept a
     landmark in range at every step so far against those that did not."""
     cfg = Config()
-    sensor = RangeBearingSensor.from_config(cfg.sensor)
     q95, q99 = chi2.ppf([0.95, 0.99], 3)
     out = {}
     for name, action in list(controllers(cfg).items())[:2]:
         out[name] = {}
         for seed in LEG_SEEDS:
-            sim = LegSimulator(cfg)
-            sc = Scenarios.sample(cfg, seed, trials, legs)
-            state = BatchState.fresh(cfg, sc)
-            dark = np.zeros(trials, dtype=np.int64)
             rows = []
-            for leg in range(legs):
-                o = sim.run(state, sc, leg, np.full(trials, action), record=True)
-                dark += o.steps_out_of_sight(sc.landmarks, sensor)
+            for o, state, sc, dark in driven_legs(cfg, action, seed, trials, legs):
                 m = state.metrics(sc, cfg.world.size)
                 e, lit = m["pose_nees"], dark == 0
                 top = np.sort(e)[::-1][:max(trials // 100, 1)]
@@ -143,18 +152,11 @@ def close_passes(trials: int, legs: int) -> dict:
     in-sight trials' mean and median NEES, the largest in-sight NEES and how near its path came
     to a landmark, and the mean without the five largest."""
     out = {}
-    base = RangeBearingSensor.from_config(Config().sensor)  # "in sight": the range test alone
     for min_range in (0.0, 1.0):
         cfg = Config().replace(sensor={"min_range": min_range})
         for seed in CLOSE_SEEDS:
-            sim = LegSimulator(cfg)
-            sc = Scenarios.sample(cfg, seed, trials, legs)
-            state = BatchState.fresh(cfg, sc)
-            dark = np.zeros(trials, dtype=np.int64)
             nearest = np.full(trials, np.inf)
-            for leg in range(legs):
-                o = sim.run(state, sc, leg, np.full(trials, -1), record=True)
-                dark += o.steps_out_of_sight(sc.landmarks, base)
+            for o, state, sc, dark in driven_legs(cfg, -1, seed, trials, legs):
                 for lo in range(0, trials, 200):
                     p = o.true_path[lo:lo + 200, 1:, None, :2]
                     d = np.sqrt(((p - sc.landmarks[lo:lo + 200, None]) ** 2).sum(-1))

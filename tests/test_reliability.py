@@ -800,8 +800,8 @@ def test_a_filter_that_diverges_inside_a_leg_is_a_numerical_failure(tmp_path, ca
 
 def test_legs_of_more_steps_than_any_run_can_drive_are_refused():
     """Counter noise needs no tables, so the memory limit did not see a config whose legs take
-    8e10 steps (robot.dt = 1e-6 at 1 mm/s): one leg would take hours (past the fuzz's 60 s limit;
-    at the default speed, 1,000 times faster, one leg took 22.8 s), without a word."""
+    8e10 steps (robot.dt = 1e-6 at 1 mm/s): one leg drove without a word until a 60 s limit
+    stopped it."""
     from slampilot import LegSimulator
     from slampilot.errors import ConfigError
 

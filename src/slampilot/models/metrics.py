@@ -113,17 +113,23 @@ def pose_nees(true_pose: np.ndarray, mu: np.ndarray, P: np.ndarray) -> np.ndarra
                          f"(B, D, D), got {true_pose.shape}, {mu.shape} and {P.shape}")
     e = true_pose[:, :3] - mu[:, :3]
     e[:, 2] = wrap_angle(e[:, 2])
+    return np.einsum("bi,bi->b", e, _solve_each(P[:, :3, :3], e))
+
+
+def _solve_each(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A[i]^-1 b[i]`` for each row, (B, n) from (B, n, n) and (B, n), in one batched LAPACK
+    call; a singular ``A[i]`` has no solution: NaN for that row alone, the others solved one at
+    a time (a batched solve raises for the whole batch)."""
     try:
-        return np.einsum("bi,bi->b", e, np.linalg.solve(P[:, :3, :3], e[:, :, None])[:, :, 0])
+        return np.linalg.solve(A, b[:, :, None])[:, :, 0]
     except np.linalg.LinAlgError:
-        # A singular pose covariance has no NEES: NaN for it, the others as before.
-        out = np.full(len(e), np.nan)
-        for b in range(len(e)):
+        x = np.full(b.shape, np.nan)
+        for i in range(len(b)):
             try:
-                out[b] = e[b] @ np.linalg.solve(P[b, :3, :3], e[b])
+                x[i] = np.linalg.solve(A[i], b[i])
             except np.linalg.LinAlgError:
                 pass
-        return out
+        return x
 
 
 def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
@@ -152,16 +158,7 @@ def map_nees(mu: np.ndarray, P: np.ndarray, slot_of: np.ndarray,
         idx = np.stack([3 + 2 * slots, 4 + 2 * slots], axis=2).reshape(bs.size, 2 * n)
         d = landmarks[bs[:, None], lm].reshape(bs.size, 2 * n) - mu[bs[:, None], idx]
         C = P[bs[:, None, None], idx[:, :, None], idx[:, None, :]]
-        try:
-            x = np.linalg.solve(C, d[:, :, None])[:, :, 0]
-        except np.linalg.LinAlgError:
-            # A singular map block has no NEES: NaN for that filter alone, as in pose_nees.
-            x = np.full(d.shape, np.nan)
-            for i in range(bs.size):
-                try:
-                    x[i] = np.linalg.solve(C[i], d[i])
-                except np.linalg.LinAlgError:
-                    pass
+        x = _solve_each(C, d)  # a singular map block: NaN for that filter alone
         for i, b in enumerate(bs):
             out[b] = float(d[i] @ x[i]) / (2 * n)
     return out

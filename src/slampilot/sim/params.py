@@ -16,8 +16,7 @@ MAX_LEG_STEPS = 1_000_000
 """The most time steps one leg may take with counter noise (:func:`check_leg_steps`); the
 defaults take 417.  With noise tables the memory limit bounds the steps (a leg's tables hold
 every step's draws); counter noise needs no tables, and a config whose legs take 8e10 steps
-(``robot.dt = 1e-6`` at 1 mm/s) would drive one leg for hours without a word (at the default
-speed, 1,000 times faster, one leg took 22.8 s)."""
+(``robot.dt = 1e-6`` at 1 mm/s) drove one leg without a word until a 60 s limit stopped it."""
 
 
 class KernelParams(NamedTuple):
