@@ -44,8 +44,8 @@ def kernel_layouts(support_vectors, dual_coef, n_support):
 
     All three read-only: a two-class classifier's transposed coefficients are a view of its
     frozen ``dual_coef`` (a (L, 1) array is already contiguous) and a larger one's a new array,
-    and numba compiles :func:`ovo_predict` once for each pattern of writable flags (about 3 s
-    more on a fresh kernel cache).
+    and numba compiles :func:`ovo_predict` once for each pattern of writable flags (a second
+    compile on a fresh kernel cache).
 
     Returns
     -------
