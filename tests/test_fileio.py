@@ -8,6 +8,7 @@ import io
 import os
 import stat
 import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -38,7 +39,7 @@ def test_new_file_follows_the_umask(tmp_path, umask, mask, mode):
     atomic_write_bytes(p, b"{}\n")
     assert _mode(p) == mode
     fig = tmp_path / "fig.png"
-    atomic_save_figure(fig, lambda tmp: open(tmp, "wb").write(b"png"))
+    atomic_save_figure(fig, lambda tmp: Path(tmp).write_bytes(b"png"))
     assert _mode(fig) == mode and fig.read_bytes() == b"png"
 
 
