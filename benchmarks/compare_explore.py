@@ -2,11 +2,12 @@
 
     python benchmarks/compare_explore.py --base REV [--rounds 3] [--worlds 4] [--json OUT]
                                          [--set KEY=VALUE ...] [--controller SPEC]
+                                         [--planner frontier|infogain]
 
 The earlier commit is checked out into a temporary git worktree (removed afterwards). Then, in
 alternating processes (``--rounds`` times each, the best kept, so a load that comes and goes
-hits both alike), both trees explore the same ``--worlds`` seeded worlds (frontier planner,
-``--controller``, default hand, 150 m) on two floors: ``configs/explore.toml``'s open world of eight discs,
+hits both alike), both trees explore the same ``--worlds`` seeded worlds (``--planner``,
+default frontier; ``--controller``, default hand; 150 m) on two floors: ``configs/explore.toml``'s open world of eight discs,
 and the office floor of ``configs/office.obstacles`` (walls: 260 discs). Reported: seconds per
 exploration in each tree, the ratio, the time inside the engine and the planner, and whether
 the explorations' results (every timeline entry but its decision time) are the same.
@@ -39,9 +40,9 @@ from slampilot.controllers import from_spec
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
 repo, worlds, out = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-sets, spec = json.loads(sys.argv[4]), sys.argv[5]
+sets, spec, planner_name = json.loads(sys.argv[4]), sys.argv[5], sys.argv[6]
 cfg = load_config(repo / "configs" / "explore.toml", sets)
-planner, hand = planner_from_name("frontier", cfg), from_spec(spec, cfg)
+planner, hand = planner_from_name(planner_name, cfg), from_spec(spec, cfg)
 explore(cfg, planner, hand, 20.0, world_seed(14, 0))  # compiles or loads the kernels
 runs, wall = [], 0.0
 for i in range(worlds):
@@ -58,10 +59,11 @@ json.dump({"wall_s": wall, "runs": runs}, open(out, "w"))
 """
 
 
-def child(tree: Path, worlds: int, sets: list, out: Path, spec: str = "hand") -> dict:
+def child(tree: Path, worlds: int, sets: list, out: Path, spec: str = "hand",
+          planner: str = "frontier") -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree / "src"))
     subprocess.run([sys.executable, "-c", CHILD, str(REPO), str(worlds), str(out),
-                    json.dumps(sets), spec], env=env, capture_output=True, text=True,
+                    json.dumps(sets), spec, planner], env=env, capture_output=True, text=True,
                    check=True)
     return json.loads(out.read_text())
 
@@ -81,6 +83,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--controller", default="hand",
                     help="the controller spec both trees explore with (default hand)")
+    ap.add_argument("--planner", default="frontier", choices=("frontier", "infogain"),
+                    help="the planner both trees explore with (default frontier)")
     args = ap.parse_args(argv)
     if args.rounds < 1 or args.worlds < 1:
         sys.exit("--rounds and --worlds must be >= 1")
@@ -92,7 +96,7 @@ def main(argv=None) -> int:
         # the figures name the policy as the repository sees it, not as this machine does
         shown = "policy:" + Path(policy).resolve().relative_to(REPO).as_posix()
     out = {"base": args.base, "rounds": args.rounds, "worlds": args.worlds, "set": args.set,
-           "controller": shown, "floors": {}}
+           "controller": shown, "planner": args.planner, "floors": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         with base_worktree(args.base, tmp / "base") as base:
@@ -101,7 +105,7 @@ def main(argv=None) -> int:
                 for r in range(args.rounds):
                     for name, tree, extra in (("base", base, []), ("this", REPO, args.set)):
                         res = child(tree, args.worlds, sets + extra, tmp / f"{name}.json",
-                                    args.controller)
+                                    args.controller, args.planner)
                         if best[name] is None or res["wall_s"] < best[name]["wall_s"]:
                             best[name] = res
                 b, t = best["base"], best["this"]

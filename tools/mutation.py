@@ -60,7 +60,8 @@ MIN_SCORE = 0.9
 # of them gets a fresh numba cache (see the module's text).
 COMPILED = {"models/geometry.py", "models/motion.py", "models/follower.py", "models/ekf.py",
             "models/splines.py", "models/features.py", "sim/kernel.py", "learning/svm.py",
-            "realdata/replay.py", "models/obstacles.py", "costmodel.py", "sim/counter_noise.py"}
+            "realdata/replay.py", "models/obstacles.py", "costmodel.py", "sim/counter_noise.py",
+            "exploration/grid.py"}
 
 
 @dataclass(frozen=True)
@@ -521,6 +522,21 @@ MUTANTS: list[Mutant] = [
       "return self.seen & ~self.occupied & nb",
       "frontiers are seen cells only: a camera that has seen nothing has none",
       "tests/exploration/test_field_of_view.py"),
+    M("sight-counted-once-per-pose", "exploration/grid.py",
+      "new_seen = not seen[i, j] and stamp[i, j] != tag",
+      "new_seen = not seen[i, j]",
+      "a corridor's gain counts a cell again for every pose along it that sees it",
+      "tests/exploration/test_grid_sight.py"),
+    M("sight-occluder-hides-its-own-cells", "exploration/grid.py",
+      "                            and not inside_any_nb(discs, cx, cy)):",
+      "                            and True):",
+      "a cell inside a found obstacle is never seen: the ray to its centre passes through it",
+      "tests/exploration/test_grid_sight.py"),
+    M("sight-near-discs-too-few", "exploration/grid.py",
+      "reach_k = max_range + known[k, 2] + 1.0",
+      "reach_k = max_range - known[k, 2]",
+      "a ray is tested only against the obstacles well inside the sensor's range",
+      "tests/exploration/test_grid_sight.py"),
     M("corridor-through-seen-cells", "exploration/planners.py",
       "sub = (view.grid.is_cleared(pts) | near_end).all(axis=1)",
       "sub = (view.grid.is_seen(pts) | near_end).all(axis=1)",
@@ -537,8 +553,8 @@ MUTANTS: list[Mutant] = [
       "a leg given a step limit drives on to its waypoint",
       "tests/sim/test_step_limit.py"),
     M("line-of-sight-shortcut-inverted", "models/obstacles.py",
-      "            if q >= rr * (1.0 + _SQ_MARGIN):",
-      "            if q >= rr * (1.0 - _SQ_MARGIN):",
+      "        if q >= rr * (1.0 + _SQ_MARGIN):",
+      "        if q >= rr * (1.0 - _SQ_MARGIN):",
       "the squared-distance shortcut skips discs within a hair inside their edge",
       "tests/exploration/test_obstacles.py"),
     M("latest-view-keeps-first-sighting", "exploration/explore.py",

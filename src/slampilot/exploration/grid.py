@@ -16,13 +16,15 @@ still has room to plan its first leg in.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._jitcache import njit
 from ..config import Config
 from ..errors import InputError
-from ..models.obstacles import as_discs, inside_any, segments_blocked
+from ..models.obstacles import as_discs, gap_blocked_nb, inside_any, inside_any_nb
 
 
 @dataclass
@@ -116,43 +118,43 @@ class CoverageGrid:
         """Mark the cells seen (and cleared) from each pose of ``poses`` (P, 3); returns how
         many cells were newly seen.  ``known_obstacles`` (K, 3) block the view when the grid
         occludes."""
+        poses = self._checked_poses(poses)
+        return int(self._sight(poses, np.array([0, len(poses)]), known_obstacles, True)[0])
+
+    def count_new(self, poses, groups, known_obstacles) -> np.ndarray:
+        """How many cells each group of poses would newly see, the grid left as it is: group
+        ``g`` is ``poses[groups[g]:groups[g + 1]]`` ((P, 3), ``groups`` (G + 1,) increasing from
+        0 to P).  Entry ``g`` is what :meth:`mark_seen` of that group alone would return on a
+        copy of the grid (the planners score hundreds of corridors at every decision with it,
+        without a copy each)."""
+        poses = self._checked_poses(poses)
+        groups = np.asarray(groups, dtype=np.int64)
+        if (groups.ndim != 1 or len(groups) < 1 or groups[0] != 0 or groups[-1] != len(poses)
+                or np.any(np.diff(groups) < 0)):
+            raise InputError(f"groups: expected offsets increasing from 0 to {len(poses)}")
+        return self._sight(poses, groups, known_obstacles, False)
+
+    @staticmethod
+    def _checked_poses(poses) -> np.ndarray:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         if poses.ndim != 2 or poses.shape[1] != 3:
             raise InputError(f"poses: expected poses (P, 3), got shape {poses.shape}")
         if not np.isfinite(poses).all():
             # A NaN pose would be clipped into a cell and mark nothing, silently.
             raise InputError("poses: every pose must be finite")
-        known = as_discs(known_obstacles, "known_obstacles")
-        n = self.seen.shape[0]
-        reach = int(np.ceil(self.max_range / self.cell)) + 1
-        before = int(self.seen.sum())
-        for x, y, th in poses:
-            ci, cj = self.index(np.array([x, y]))
-            i0, i1 = max(int(ci) - reach, 0), min(int(ci) + reach + 1, n)
-            j0, j1 = max(int(cj) - reach, 0), min(int(cj) + reach + 1, n)
-            c = self.centres[i0:i1, j0:j1]
-            dx, dy = c[..., 0] - x, c[..., 1] - y
-            ok = dx * dx + dy * dy <= self.max_range ** 2
-            self._hide_occluded(known, x, y, c, ok)
-            if not self.full_view:
-                # Cleared: in range and in line of sight, any direction; seen: also in view.
-                self.cleared[i0:i1, j0:j1] |= ok
-                bearing = np.angle(np.exp(1j * (np.arctan2(dy, dx) - th)))
-                ok &= np.abs(bearing) <= self.half_fov
-            self.seen[i0:i1, j0:j1] |= ok
-        return int(self.seen.sum()) - before
+        return np.ascontiguousarray(poses)
 
-    def _hide_occluded(self, known, x, y, c, ok) -> None:
-        """Unmark the cells of ``ok`` (over the centres ``c``) that the known obstacles hide
-        from ``(x, y)``, when the grid occludes."""
-        if self.occlusion and len(known) and ok.any():
-            ii, jj = np.nonzero(ok)
-            ends = c[ii, jj]
-            blocked = segments_blocked(known, np.broadcast_to([x, y], ends.shape), ends)
-            # A cell inside an obstacle is seen when its edge is: the ray to its centre
-            # passes through that obstacle only.
-            blocked &= ~inside_any(known, ends)
-            ok[ii[blocked], jj[blocked]] = False
+    def _sight(self, poses, groups, known_obstacles, mark: bool) -> np.ndarray:
+        known = np.ascontiguousarray(as_discs(known_obstacles, "known_obstacles"))
+        counts = np.zeros(len(groups) - 1, dtype=np.int64)
+        reach = int(np.ceil(self.max_range / self.cell)) + 1
+        # The stamp of the group that saw a cell last: a cell counts once per group.
+        stamp = np.zeros(self.seen.shape, dtype=np.int64)
+        _sight_nb(self.seen, self.cleared, self.centres, float(self.cell),
+                  float(self.max_range) ** 2, reach, float(self.half_fov), self.full_view,
+                  bool(self.occlusion and len(known)), known, poses, groups, stamp, counts,
+                  mark)
+        return counts
 
     def mark_occupied(self, discs) -> None:
         """Mark the cells inside ``discs`` (K, 3) (newly found obstacles) as occupied."""
@@ -181,3 +183,76 @@ class CoverageGrid:
     def seen_area(self) -> float:
         """Seen area, m^2 (free or not)."""
         return float(self.seen.sum() * self.cell ** 2)
+
+
+@njit(cache=True)
+def _sight_nb(seen, cleared, centres, cell, range2, reach, half_fov, full_view, occlude, known,
+              poses, groups, stamp, counts, mark):
+    """The sensor's view from every pose of every group: ``counts[g]``, the cells group ``g``
+    newly sees; with ``mark``, ``seen`` and ``cleared`` (H, H) marked too.
+
+    A cell is in view of a pose ``(x, y, th)`` when its centre is within range (squared
+    distance at most ``range2``), in line of sight past ``known`` (K, 3) when ``occlude`` (a
+    centre inside an obstacle is seen when its edge is: the ray to it passes through that
+    obstacle only) and, unless ``full_view``, within ``half_fov`` of the heading; cleared cells
+    ask for the first two.  Only the window of ``reach`` cells around a pose is tested, and the
+    line of sight, the costly test, only for cells whose answer could change what is marked or
+    counted, against the obstacles that can reach a ray of the pose (the answer is the same).
+    """
+    n = seen.shape[0]
+    near = np.empty_like(known)
+    max_range = np.sqrt(range2)
+    for g in range(groups.shape[0] - 1):
+        tag = g + 1
+        added = 0
+        for p in range(groups[g], groups[g + 1]):
+            x = poses[p, 0]
+            y = poses[p, 1]
+            th = poses[p, 2]
+            # A ray of at most max_range from (x, y) passes through a disc only when the disc's
+            # centre is nearer than max_range + r: the others cannot block it (1 m to spare
+            # against rounding; more discs than needed never change the answer).
+            n_near = 0
+            if occlude:
+                for k in range(known.shape[0]):
+                    reach_k = max_range + known[k, 2] + 1.0
+                    ddx = known[k, 0] - x
+                    ddy = known[k, 1] - y
+                    if ddx * ddx + ddy * ddy < reach_k * reach_k:
+                        near[n_near, 0] = known[k, 0]
+                        near[n_near, 1] = known[k, 1]
+                        near[n_near, 2] = known[k, 2]
+                        n_near += 1
+            discs = near[:n_near]
+            ci = min(max(math.floor(y / cell), 0), n - 1)
+            cj = min(max(math.floor(x / cell), 0), n - 1)
+            for i in range(max(ci - reach, 0), min(ci + reach + 1, n)):
+                for j in range(max(cj - reach, 0), min(cj + reach + 1, n)):
+                    cx = centres[i, j, 0]
+                    cy = centres[i, j, 1]
+                    dx = cx - x
+                    dy = cy - y
+                    if not dx * dx + dy * dy <= range2:
+                        continue
+                    new_seen = not seen[i, j] and stamp[i, j] != tag
+                    new_cleared = mark and not full_view and not cleared[i, j]
+                    if not (new_seen or new_cleared):
+                        continue
+                    if new_seen and not full_view:
+                        # The bearing wrapped as the angle of exp(i a), as NumPy's
+                        # np.angle(np.exp(1j * a)) computes it.
+                        a = math.atan2(dy, dx) - th
+                        new_seen = abs(math.atan2(math.sin(a), math.cos(a))) <= half_fov
+                        if not (new_seen or new_cleared):
+                            continue
+                    if (n_near > 0 and gap_blocked_nb(discs, x, y, cx, cy)
+                            and not inside_any_nb(discs, cx, cy)):
+                        continue
+                    if new_cleared:
+                        cleared[i, j] = True
+                    if new_seen:
+                        stamp[i, j] = tag
+                        added += 1
+                        if mark:
+                            seen[i, j] = True
+        counts[g] = added

@@ -237,21 +237,35 @@ SIGHT_SPACING = 2.0
 """Metres between the poses along a corridor from which a planner expects to look."""
 
 
-def expected_sight(grid: CoverageGrid, start, end, known_obstacles) -> tuple[CoverageGrid, int]:
-    """A copy of ``grid`` with the cells marked that the sensor would see from poses along
-    the segment ``start -> end`` (every :data:`SIGHT_SPACING` m and at its end, heading along
-    it, occluded by the known obstacles as the grid occludes), and how many cells that adds:
-    what a planner expects to know once there."""
+def corridor_poses(start, end) -> np.ndarray:
+    """The poses (n, 3) along the segment ``start -> end`` from which a planner expects to look:
+    every :data:`SIGHT_SPACING` m and at its end, heading along it."""
     a, b = np.asarray(start, dtype=float)[:2], np.asarray(end, dtype=float)[:2]
     length = float(np.hypot(*(b - a)))
     n = max(int(np.ceil(length / SIGHT_SPACING)), 1)
     frac = np.arange(1, n + 1) / n
     heading = float(np.arctan2(b[1] - a[1], b[0] - a[0]))
-    poses = np.column_stack([a[0] + frac * (b[0] - a[0]), a[1] + frac * (b[1] - a[1]),
-                             np.full(n, heading)])
+    return np.column_stack([a[0] + frac * (b[0] - a[0]), a[1] + frac * (b[1] - a[1]),
+                            np.full(n, heading)])
+
+
+def expected_sight(grid: CoverageGrid, start, end, known_obstacles) -> tuple[CoverageGrid, int]:
+    """A copy of ``grid`` with the cells marked that the sensor would see from the
+    :func:`corridor_poses` of ``start -> end`` (occluded by the known obstacles as the grid
+    occludes), and how many cells that adds: what a planner expects to know once there."""
     out = grid.copy()
-    added = out.mark_seen(poses, known_obstacles)
+    added = out.mark_seen(corridor_poses(start, end), known_obstacles)
     return out, added
+
+
+def expected_gains(grid: CoverageGrid, start, targets, known_obstacles) -> np.ndarray:
+    """``expected_sight(grid, start, t, known_obstacles)[1]`` for every row ``t`` of
+    ``targets`` (C, 2), in one compiled pass over the grid (:meth:`CoverageGrid.count_new`):
+    (C,) cells."""
+    poses = [corridor_poses(start, t) for t in np.asarray(targets, dtype=float).reshape(-1, 2)]
+    groups = np.concatenate([[0], np.cumsum([len(q) for q in poses])])
+    flat = np.concatenate(poses) if poses else np.zeros((0, 3))
+    return grid.count_new(flat, groups, known_obstacles)
 
 
 class Planner:
@@ -346,11 +360,10 @@ class InfoGainPlanner(Planner):
         start = view.pose[:2]
         t = np.asarray(targets, dtype=float).reshape(-1, 2)
         lm = np.asarray(view.landmarks, dtype=float).reshape(-1, 2)
-        area = np.zeros(len(t))
+        area = g.cell ** 2 * expected_gains(g, start, t, view.known_obstacles)
         lm_gain = np.zeros(len(t))
-        for c, target in enumerate(t):
-            area[c] = g.cell ** 2 * expected_sight(g, start, target, view.known_obstacles)[1]
-            if len(lm):
+        if len(lm):
+            for c, target in enumerate(t):
                 near = segment_distance(lm, start, target) <= s.max_range
                 lm_gain[c] = float(np.sum(view.landmark_traces[near]))
         length = np.hypot(*(t - start).T)

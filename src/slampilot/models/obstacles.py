@@ -229,31 +229,34 @@ def segments_blocked(discs, a, b) -> np.ndarray:
 _SQ_MARGIN = 1e-10
 
 
-@njit(cache=True)
-def _segments_blocked_nb(discs, a, b, out):
-    """``out[s]``: the segment ``a[s] -> b[s]`` ((S, 2) each) has a negative gap to one of
+@njit(cache=True, inline="always")
+def gap_blocked_nb(discs, ax, ay, bx, by):
+    """True when the segment from ``(ax, ay)`` to ``(bx, by)`` has a negative gap to one of
     ``discs`` (K, 3), with the gap computed as :func:`segments_gaps` does (``hypot`` of the
     offset from the closest point, minus the radius), so the two agree bit for bit.  Most discs
     are decided by the squared distance alone; ``hypot`` is called only within a relative
-    :data:`_SQ_MARGIN` of the edge."""
+    :data:`_SQ_MARGIN` of the edge.  The line-of-sight test of :func:`segments_blocked` and of
+    the coverage grid (:mod:`slampilot.exploration.grid`)."""
+    ux = bx - ax
+    uy = by - ay
+    uu = ux * ux + uy * uy
+    for k in range(discs.shape[0]):
+        dx, dy = closest_offset_nb(discs[k, 0] - ax, discs[k, 1] - ay, ux, uy, uu)
+        r = discs[k, 2]
+        q = dx * dx + dy * dy
+        rr = r * r
+        if q >= rr * (1.0 + _SQ_MARGIN):
+            continue
+        if q <= rr * (1.0 - _SQ_MARGIN) or np.hypot(dx, dy) - r < 0.0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _segments_blocked_nb(discs, a, b, out):
+    """``out[s]``: :func:`gap_blocked_nb` of the segment ``a[s] -> b[s]`` ((S, 2) each)."""
     for s in range(a.shape[0]):
-        ax = a[s, 0]
-        ay = a[s, 1]
-        ux = b[s, 0] - ax
-        uy = b[s, 1] - ay
-        uu = ux * ux + uy * uy
-        blocked = False
-        for k in range(discs.shape[0]):
-            dx, dy = closest_offset_nb(discs[k, 0] - ax, discs[k, 1] - ay, ux, uy, uu)
-            r = discs[k, 2]
-            q = dx * dx + dy * dy
-            rr = r * r
-            if q >= rr * (1.0 + _SQ_MARGIN):
-                continue
-            if q <= rr * (1.0 - _SQ_MARGIN) or np.hypot(dx, dy) - r < 0.0:
-                blocked = True
-                break
-        out[s] = blocked
+        out[s] = gap_blocked_nb(discs, a[s, 0], a[s, 1], b[s, 0], b[s, 1])
 
 
 def polylines_clearance(discs, paths, lengths) -> np.ndarray:
