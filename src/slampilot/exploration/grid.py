@@ -12,6 +12,10 @@ field of view, so no unknown obstacle lies in a cleared cell, and the planners' 
 through cleared cells.  With a 360-degree sensor the cleared cells are the seen ones (one
 array); with a camera's field of view they are more, and a robot that starts facing a wall
 still has room to plan its first leg in.
+
+Marking the view and counting what corridors would add are one compiled pass over the cells
+near each pose (:func:`_sight_nb`, behind :meth:`CoverageGrid.mark_seen` and
+:meth:`CoverageGrid.count_new`).
 """
 
 from __future__ import annotations
@@ -151,7 +155,7 @@ class CoverageGrid:
         # The stamp of the group that saw a cell last: a cell counts once per group.
         stamp = np.zeros(self.seen.shape, dtype=np.int64)
         _sight_nb(self.seen, self.cleared, self.centres, float(self.cell),
-                  float(self.max_range) ** 2, reach, float(self.half_fov), self.full_view,
+                  float(self.max_range), reach, float(self.half_fov), self.full_view,
                   bool(self.occlusion and len(known)), known, poses, groups, stamp, counts,
                   mark)
         return counts
@@ -186,22 +190,22 @@ class CoverageGrid:
 
 
 @njit(cache=True)
-def _sight_nb(seen, cleared, centres, cell, range2, reach, half_fov, full_view, occlude, known,
+def _sight_nb(seen, cleared, centres, cell, max_range, reach, half_fov, full_view, occlude, known,
               poses, groups, stamp, counts, mark):
     """The sensor's view from every pose of every group: ``counts[g]``, the cells group ``g``
     newly sees; with ``mark``, ``seen`` and ``cleared`` (H, H) marked too.
 
-    A cell is in view of a pose ``(x, y, th)`` when its centre is within range (squared
-    distance at most ``range2``), in line of sight past ``known`` (K, 3) when ``occlude`` (a
-    centre inside an obstacle is seen when its edge is: the ray to it passes through that
-    obstacle only) and, unless ``full_view``, within ``half_fov`` of the heading; cleared cells
-    ask for the first two.  Only the window of ``reach`` cells around a pose is tested, and the
+    A cell is in view of a pose ``(x, y, th)`` when its centre is within ``max_range`` (by
+    squared distance), in line of sight past ``known`` (K, 3) when ``occlude`` (a centre inside
+    an obstacle is seen when its edge is: the ray to it passes through that obstacle only)
+    and, unless ``full_view``, within ``half_fov`` of the heading; cleared cells ask for the
+    first two.  Only the window of ``reach`` cells around a pose is tested, and the
     line of sight, the costly test, only for cells whose answer could change what is marked or
     counted, against the obstacles that can reach a ray of the pose (the answer is the same).
     """
     n = seen.shape[0]
     near = np.empty_like(known)
-    max_range = np.sqrt(range2)
+    range2 = max_range * max_range  # as NumPy's max_range ** 2: both round the exact square
     for g in range(groups.shape[0] - 1):
         tag = g + 1
         added = 0
