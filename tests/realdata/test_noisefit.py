@@ -1,14 +1,13 @@
 """Noise fitted from a log (``slampilot.realdata.noisefit``): the likelihood, its units, the fit.
 
 Synthetic logs are simulated here with known noise under the model the fit assumes, so the
-fit must recover it; the MRCLAM checks need ``../shared/data/mrclam/MRCLAM_Dataset1`` and skip
-without it.
+fit must recover it.  The fits of the five MRCLAM robots are in ``test_noisefit_mrclam.py``
+(a file of their own, so that a parallel run can give them a worker of their own).
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,17 +15,11 @@ import pytest
 from slampilot.errors import ArgumentError, DataError
 from slampilot.realdata.log import RobotLog, with_latency
 from slampilot.realdata import simulated
-from slampilot.realdata.mrclam import load_robot
 from slampilot.realdata.fragment import config_fragment
 from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise,
                                          heldout_check, innovations, loglik_terms, nis_band,
                                          sensor_geometry)
 from slampilot.realdata.replay import innovation_logdet, replay_loop
-
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mrclam" / "MRCLAM_Dataset1"
-needs_data = pytest.mark.skipif(
-    not (DATA / "Barcodes.dat").exists(),
-    reason="MRCLAM data not found at ../shared/data/mrclam/MRCLAM_Dataset1 (beside the repo)")
 
 TRUE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_trans": 0.0,
         "range_std": 0.05, "bearing_std": 0.02}
@@ -300,73 +293,6 @@ def test_bad_arguments_name_the_parameter(synthetic):
         with pytest.raises(ArgumentError) as exc:
             fit_noise(synthetic, **kw)
         assert exc.value.param == param
-
-
-# -- MRCLAM ---------------------------------------------------------------------------------------
-
-@pytest.fixture(scope="module")
-def mrclam_fits():
-    return {r: fit_noise(load_robot(DATA, r), bootstrap=0) for r in (1, 2, 3, 4, 5)}
-
-
-@needs_data
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
-def test_mrclam_fit_beats_spec_defaults_on_held_out_data(mrclam_fits, robot):
-    """On every robot the fit gains likelihood on the fitted part and on the held-out rest, and
-    makes the fitted part consistent (mean NIS 2 at the likelihood's optimum).  (Its held-out
-    mean NIS is not always nearer 2 than SPEC's: robot 4's is 1.26 against 2.87.)"""
-    fit = mrclam_fits[robot]
-    ho = fit.heldout
-    assert fit.loglik_gain > 0
-    assert ho["loglik"] > ho["loglik_spec"]
-    rec = innovations(load_robot(DATA, robot), fit.values, fit.step_s, fit.fit_until,
-                      latency=fit.latency)
-    assert rec[:, 1].mean() == pytest.approx(2.0, abs=0.05)
-
-
-@pytest.fixture(scope="module")
-def mrclam_fits_without_latency():
-    return {r: fit_noise(load_robot(DATA, r), bootstrap=0, latency="none")
-            for r in (1, 2, 3, 4, 5)}
-
-
-@needs_data
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
-def test_mrclam_sightings_lag_the_odometry(mrclam_fits, mrclam_fits_without_latency, robot):
-    """Every robot's camera stamps its sightings about 0.2 s late: the latency is identified
-    (likelihood ratio in the hundreds or more), and the fit with it predicts the held-out
-    updates made while the robot moves better than the fit without it.  (Robot 3's held-out
-    part as a whole predicts worse with it, from its longest standstill, where four landmarks
-    are sighted hundreds of times from one spot: docs/real-robot.md.)"""
-    fit, none = mrclam_fits[robot], mrclam_fits_without_latency[robot]
-    assert fit.latency_test["identified"] and fit.latency_test["lr"] > 100
-    assert 0.1 < fit.latency < 0.35
-    assert fit.loglik > none.loglik
-    log = load_robot(DATA, robot)
-
-    def held_out_moving(f):
-        rec = innovations(log, f.values, f.step_s, latency=f.latency)
-        k = np.searchsorted(log.odometry[:, 0], rec[:, 0], side="right") - 1
-        moving = (np.abs(log.odometry[k, 1]) >= 0.01) | (np.abs(log.odometry[k, 2]) >= 0.01)
-        return loglik_terms(rec[(rec[:, 4] >= f.fit_until) & moving]).sum()
-
-    assert held_out_moving(fit) > held_out_moving(none)
-    if robot != 3:
-        assert fit.heldout["loglik"] > none.heldout["loglik"]
-
-
-@needs_data
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
-def test_mrclam_badly_wrong_noise_is_outside_the_band(mrclam_fits, robot):
-    fit = mrclam_fits[robot]
-    log = load_robot(DATA, robot)
-    for factor in (0.2, 5.0):
-        wrong = {k: v * factor for k, v in fit.values.items()}
-        ho = heldout_check(log, wrong, fit.step_s, fit.fit_until, latency=fit.latency)
-        assert not ho["inside"], (factor, ho)
 
 
 def test_spec_defaults_are_the_configs():
