@@ -313,6 +313,20 @@ def test_the_papers_and_the_extreme_valid_values_load():
                        "sensor.range_std=1e-6", "noise.rot=10", "seed=4294967295"])
 
 
+def test_the_start_std_must_fit_the_world_and_the_circle():
+    # A position std past half the world's side, or a heading std past a half turn, ran before
+    # with finite, meaningless figures.
+    for override, what in (("mdp.initial_pose_std=[1000, 1000, 1000]", "position stds"),
+                           ("mdp.initial_pose_std=[0.05, 17.6, 0.02]", "position stds"),
+                           ("mdp.initial_pose_std=[0.05, 0.05, 3.2]", "a heading std")):
+        with pytest.raises(ConfigError, match=rf"mdp\.initial_pose_std must be {what}"):
+            load_config(None, [override])
+    load_config(None, ["mdp.initial_pose_std=[17.5, 17.5, 3.14]"])
+    with pytest.raises(ConfigError, match=r"<= world\.size / 2 = 5\.0 m"):
+        load_config(None, ["world.size=10", "mdp.min_leg=3", "mdp.max_leg=5",
+                           "mdp.initial_pose_std=[5.5, 0.05, 0.02]"])
+
+
 def test_waypoint_spacing_must_fit_the_world():
     # From the centre of a 10 m world no point is 9 m away: sampling would retry forever.
     with pytest.raises(ConfigError, match=r"mdp\.min_leg must be < world\.size / sqrt\(2\)"):

@@ -673,6 +673,12 @@ def validate(cfg: Config) -> None:
     _require(len(m.initial_pose_std) == 3 and all(x > 0 for x in m.initial_pose_std),
              "mdp.initial_pose_std", "three positive numbers", list(m.initial_pose_std))
     _list_in_range("mdp.initial_pose_std", m.initial_pose_std, 1e-6, 1e3, max_len=3)
+    # A start one std off by more than half the world's side lies outside it, and a heading std
+    # past a half turn wraps around the circle: the trials would run, with meaningless figures.
+    _require(max(m.initial_pose_std[:2]) <= w.size / 2, "mdp.initial_pose_std",
+             f"position stds <= world.size / 2 = {_show(w.size / 2)} m", list(m.initial_pose_std))
+    _require(m.initial_pose_std[2] <= math.pi, "mdp.initial_pose_std",
+             "a heading std <= pi rad", list(m.initial_pose_std))
     _in_range("psdp.horizon", p.horizon, 1, 100)
     _in_range("psdp.m1", p.m1, 1, MAX_M1)
     _in_range("psdp.m2", p.m2, 1, 10_000)
