@@ -458,6 +458,16 @@ MUTANTS: list[Mutant] = [
       "P[1, 1] += floor_var_xy * dt",
       "P[1, 1] += floor_var_th * dt",
       "the random-walk floor puts the heading variance on y", T_REPLAY),
+    M("replay-covariance-not-mirrored", "realdata/replay.py",
+      "    mirror_upper(P, 3 + 2 * n_seen[0])\n    return counts, nis_sum",
+      "    return counts, nis_sum",
+      "the replay's covariance returned with its lower triangle as the upper-triangle loop "
+      "left it", "tests/realdata/test_replay.py", "-k", "bit_for_bit", *FAST),
+    M("replay-logdet-reads-lower-triangle", "realdata/replay.py",
+      "p = P[idx[a], idx[b]] if a <= b else P[idx[b], idx[a]]",
+      "p = P[idx[a], idx[b]]",
+      "the innovation's log det S reads the lower triangle, which the replay's loop does not "
+      "keep", "tests/realdata/test_replay.py", "-k", "bit_for_bit", *FAST),
     M("ekf-predict-jacobian-sign", "models/ekf.py",
       "g02 = -mt * s",
       "g02 = mt * s",

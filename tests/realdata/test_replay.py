@@ -664,3 +664,85 @@ def test_a_log_edited_in_place_after_it_was_made_is_checked_by_the_replay(synth)
 
     with pytest.raises(DataError, match="meas_landmark must be in"):
         _edited(synth, in_place)()
+
+
+# -- the compiled loop against the full-matrix steps ----------------------------------------------
+
+def _full_matrix_replay(odo, mt, mj, mr, mb, N, coef, var_r, var_b, gate, floor_xy, invariant,
+                        noise_step):
+    """The replay's loop in Python on the full-matrix steps (``ekf_predict``, ``ekf_observe``,
+    which mirror after every step), as the loop ran before it kept the upper triangle only."""
+    from slampilot.models.ekf import ekf_observe, ekf_predict
+    from slampilot.realdata.replay import innovation_logdet
+    D = 3 + 2 * N
+    mu, P = np.zeros(D), np.zeros((D, D))
+    slot_of, lm_of_slot = np.full(N, -1, np.int64), np.full(N, -1, np.int64)
+    n_seen = np.zeros(1, np.int64)
+    path, rec, counts = np.zeros((len(odo), 3)), [], [0, 0, 0]
+    im = 0
+    for k in range(len(odo)):
+        path[k] = mu[:3]
+        if k == len(odo) - 1:
+            break
+        t_prev, t_end, v, w = odo[k, 0], odo[k + 1, 0], odo[k, 1], odo[k, 2]
+        while True:
+            fuse = im < len(mt) and mt[im] < t_end
+            t_to = mt[im] if fuse else t_end
+            dt = t_to - t_prev
+            if dt > 0.0:
+                scale = np.sqrt(noise_step / dt) if noise_step > 0.0 else 1.0
+                ekf_predict(mu, P, 3 + 2 * n_seen[0], v * dt, w * dt, coef, scale)
+                P[0, 0] += floor_xy * dt
+                P[1, 1] += floor_xy * dt
+                t_prev = t_to
+            if not fuse:
+                break
+            logdet = 0.0
+            if slot_of[mj[im]] >= 0:
+                logdet = innovation_logdet(mu, P, 3 + 2 * slot_of[mj[im]], var_r, var_b)
+            nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, mj[im], mr[im], mb[im], var_r,
+                              var_b, gate, invariant)
+            if nis == -1.0:
+                counts[0] += 1
+            elif nis == -2.0:
+                counts[2] += 1
+            else:
+                counts[1] += 1
+                rec.append((mt[im], nis, logdet, mj[im], im))
+            im += 1
+    return mu, P, path, np.array(rec), counts
+
+
+@pytest.mark.parametrize("invariant, noise_step, gate, floor_xy", [
+    (True, 0.0, np.inf, 0.0), (False, 0.0, np.inf, 0.0), (True, 0.2, 6.0, 0.0),
+    (False, 0.2, 6.0, 1e-4)])
+def test_the_compiled_loop_is_the_full_matrix_filter_bit_for_bit(invariant, noise_step, gate,
+                                                                  floor_xy):
+    """The loop keeps the upper triangle of P and mirrors it once at the end: its estimate, its
+    whole covariance, its path and its innovation record (NIS and log det S) are those of the
+    full-matrix steps, bit for bit, with either update, either noise convention, a gate that
+    rejects some sightings and a random-walk floor."""
+    from slampilot.realdata import simulated
+    from slampilot.realdata.replay import replay_loop
+    log = simulated.simulate_log(np.random.default_rng(3), seconds=60.0, n_landmarks=6,
+                                 noise={"trans": 0.6, "rot": 0.6, "trans_from_rot": 0.0,
+                                        "rot_from_trans": 0.0, "range_std": 0.1,
+                                        "bearing_std": 0.05})
+    odo, N = np.ascontiguousarray(log.odometry), len(log.landmark_subjects)
+    coef = np.array([0.05, 0.1, 0.01, 0.02, 0.0, 0.0])
+    args = (log.meas_time, log.meas_landmark, log.meas_range, log.meas_bearing)
+    mu0, P0, path0, rec0, counts0 = _full_matrix_replay(odo, *args, N, coef, 0.01, 0.0025, gate,
+                                                        floor_xy, invariant, noise_step)
+    D = 3 + 2 * N
+    mu, P, path = np.zeros(D), np.zeros((D, D)), np.zeros((len(odo), 3))
+    slot_of, lm_of_slot = np.full(N, -1, np.int64), np.full(N, -1, np.int64)
+    rec = np.empty((len(log.meas_time), 5))
+    counts, _ = replay_loop(np.ascontiguousarray(odo[:, 0]), np.ascontiguousarray(odo[:, 1]),
+                            np.ascontiguousarray(odo[:, 2]), *args, mu, P, slot_of, lm_of_slot,
+                            np.zeros(1, np.int64), coef, 0.01, 0.0025, gate, floor_xy, 0.0,
+                            path, invariant, noise_step, rec)
+    assert list(counts) == counts0 and counts0[1] > 50 and counts0[0] >= 3
+    assert (counts0[2] > 0) == np.isfinite(gate)
+    assert np.array_equal(mu, mu0) and np.array_equal(path, path0)
+    assert np.array_equal(P, P0) and np.array_equal(P, P.T)
+    assert np.array_equal(rec[:counts[1]], rec0)

@@ -36,7 +36,8 @@ import numpy as np
 
 from .._jitcache import njit
 from ..errors import ArgumentError, DataError
-from ..models.ekf import ekf_observe, ekf_predict, to_landmark_order
+from ..models.ekf import (WORK_ROWS, ekf_observe_upper, ekf_predict_upper, mirror_upper,
+                          to_landmark_order)
 from ..models.geometry import wrap_angle
 from ..models.motion import OdometryModel
 from .log import RobotLog, with_latency
@@ -72,7 +73,8 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
     m_t : (M,) float64, m_j : (M,) int64, m_r, m_b : (M,) float64
         Measurements in time order: time, landmark index, range, bearing.
     mu, P, slot_of, lm_of_slot, n_seen
-        Filter state, as :func:`slampilot.models.ekf.ekf_observe` takes it.
+        Filter state, as :func:`slampilot.models.ekf.ekf_observe` takes it.  Only the upper
+        triangle of ``P`` is read; on return its active block is whole (mirrored).
     coef : (6,) float64
         :meth:`OdometryModel.as_array`.
     var_r, var_b, gate : float
@@ -105,6 +107,10 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
     K = odo_t.shape[0]
     M = m_t.shape[0]
     counts = np.zeros(3, dtype=np.int64)
+    # The loop keeps the upper triangle of P only, as the leg kernel does, and mirrors it once
+    # at the end: every upper entry is what the full-matrix steps give, bit for bit, and the
+    # mirrors after each prediction and update were half of a step's memory traffic.
+    work = np.empty((WORK_ROWS, P.shape[0]))
     nis_sum = 0.0
     im = 0
     # Nothing places a measurement that precedes the first command.
@@ -127,7 +133,7 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             if dt > 0.0:
                 n = 3 + 2 * n_seen[0]
                 scale = np.sqrt(noise_step / dt) if noise_step > 0.0 else 1.0
-                ekf_predict(mu, P, n, v * dt, w * dt, coef, scale)
+                ekf_predict_upper(mu, P, n, v * dt, w * dt, coef, scale)
                 if floor_var_xy > 0.0 or floor_var_th > 0.0:
                     P[0, 0] += floor_var_xy * dt
                     P[1, 1] += floor_var_xy * dt
@@ -138,8 +144,8 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             logdet = 0.0
             if innovations is not None and slot_of[m_j[im]] >= 0:
                 logdet = innovation_logdet(mu, P, 3 + 2 * slot_of[m_j[im]], var_r, var_b)
-            nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, m_j[im], m_r[im], m_b[im],
-                              var_r, var_b, gate, invariant)
+            nis = ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, m_j[im], m_r[im],
+                                    m_b[im], var_r, var_b, gate, work, invariant)
             if nis == -1.0:
                 counts[0] += 1
             elif nis == -2.0:
@@ -155,6 +161,7 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
                 counts[1] += 1
                 nis_sum += nis
             im += 1
+    mirror_upper(P, 3 + 2 * n_seen[0])
     return counts, nis_sum
 
 
@@ -180,7 +187,8 @@ def innovation_logdet(mu, P, i, var_r, var_b):
     s11 = var_b
     for a in range(5):
         for b in range(5):
-            p = P[idx[a], idx[b]]
+            # The upper triangle only (idx increases): the replay's loop keeps no other.
+            p = P[idx[a], idx[b]] if a <= b else P[idx[b], idx[a]]
             s00 += h0[a] * p * h0[b]
             s01 += h0[a] * p * h1[b]
             s11 += h1[a] * p * h1[b]
