@@ -112,7 +112,7 @@ def main(argv=None) -> int:
                         best[name][m] = min(best[name].get(m, np.inf), res[m])
                     best[name].setdefault("digests", set()).add(res["digest"])
     b, t = best["base"], best["this"]
-    out.update(base=b, this=t, fit_eval_ratio=b["fit_eval_s"] / t["fit_eval_s"],
+    out.update(base_figures=b, this_figures=t, fit_eval_ratio=b["fit_eval_s"] / t["fit_eval_s"],
                replay_ratio=b["replay_s"] / t["replay_s"],
                identical=len(b.pop("digests") | t.pop("digests")) == 1,
                load_after=os.getloadavg()[0])
