@@ -109,7 +109,8 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
     counts = np.zeros(3, dtype=np.int64)
     # The loop keeps the upper triangle of P only, as the leg kernel does, and mirrors it once
     # at the end: every upper entry is what the full-matrix steps give, bit for bit, and the
-    # mirrors after each prediction and update were half of a step's memory traffic.
+    # mirrors after each prediction and update took a third of the loop's time
+    # (benchmarks/compare_replay.py, docs/benchmarks.md).
     work = np.empty((WORK_ROWS, P.shape[0]))
     nis_sum = 0.0
     im = 0
