@@ -295,6 +295,35 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
 
 
 @pytest.mark.slow
+def test_one_robots_refits_in_worker_processes_are_those_made_here(tmp_path, capsys):
+    """--workers 2 with one robot runs its bootstrap refits in two spawned processes: the same
+    fit, replicates, fragment and table as one after another here; only the count of
+    evaluations grows (the refits in workers do not share one cache, and that they ran there
+    shows in it)."""
+    data = tmp_path / "one"
+    write_log(data, simulate_log(seconds=400.0, seed=12, latency=0.1), robot=1)
+    out, evaluations = {}, {}
+    for w in (1, 2):
+        rc, text, err = _run(capsys, "fit-noise", "mrclam", data, "--robot", "1", "--bootstrap",
+                             "3", "--segments", "20", "--workers", w, "--out",
+                             tmp_path / f"w{w}.toml", "--json", tmp_path / f"w{w}.json",
+                             "--quiet")
+        assert rc == 0, err
+        (fit,) = json.loads((tmp_path / f"w{w}.json").read_text())["fits"]
+        fit.pop("runtime_s")
+        evaluations[w] = fit.pop("evaluations")
+        out[w] = (fit, [ln for ln in text.splitlines()
+                        if not ln.startswith(("fit time", "wrote")) and "evaluations" not in ln])
+    assert out[1] == out[2]
+    assert len(out[2][0]["replicates"]["rows"]) == 3
+    assert evaluations[2] > evaluations[1] > 0  # the refits did run in the workers
+    strip = [ln for ln in (tmp_path / "w1.toml").read_text().splitlines()
+             if not ln.startswith("date")]
+    assert strip == [ln for ln in (tmp_path / "w2.toml").read_text().splitlines()
+                     if not ln.startswith("date")]
+
+
+@pytest.mark.slow
 def test_a_robots_fit_does_not_depend_on_the_robots_beside_it(tmp_path, capsys):
     """Robot 2's bootstrap draws from its own child of the seed: alone, after robot 1 or before
     it, its fit and its fragment are the same."""

@@ -109,9 +109,10 @@ def _add_format_parser(fit_sub, fmt) -> None:
                    help="EKF update (filter.kind; default inekf)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--workers", type=int, default=1,
-                   help="fit up to this many robots at once, in worker processes (default 1: "
-                        "one after another here, with a progress bar per fit); the fits are the "
-                        "same either way")
+                   help="worker processes: several robots are fitted up to this many at once, "
+                        "one robot's bootstrap refits run up to this many at once (default 1: "
+                        "one after another here); the fits are the same either way, but for "
+                        "the count of evaluations")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -191,6 +192,7 @@ def run(args) -> int:
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
     from ..realdata.datasets import FORMATS
     from ..realdata.fragment import config_fragment
+    from ..realdata.intervals import BOOTSTRAP_INTERVALS, DEFAULT_REPLICATES
     from ..realdata.log import check_folder
     from ..sim.scenarios import check_seed
 
@@ -229,8 +231,20 @@ def run(args) -> int:
                "bootstrap": args.bootstrap, "cross_terms": args.cross_terms,
                "kind": args.filter_kind, "latency": args.latency, "interval": args.interval}
     workers = min(args.workers, len(robots))
+    replicates = (args.bootstrap if args.bootstrap is not None
+                  else DEFAULT_REPLICATES if args.interval in BOOTSTRAP_INTERVALS else 0)
     try:
-        if workers == 1:
+        if workers == 1 and args.workers > 1 and replicates > 1:
+            # One robot: its bootstrap refits, independent of each other, take the workers.
+            from ..learning.executors import make_executor
+
+            ex = make_executor(min(args.workers, replicates))
+            try:
+                fits = [_fit_robot(fmt, folder, robots[0],
+                                   {**options, "callback": bars, "executor": ex}, seeds[0])[1]]
+            finally:
+                ex.close()
+        elif workers == 1:
             fits = [_fit_robot(fmt, folder, r, {**options, "callback": bars}, ss)[1]
                     for r, ss in zip(robots, seeds)]
         else:

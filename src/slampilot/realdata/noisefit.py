@@ -529,11 +529,23 @@ def heldout_check(log: RobotLog, values: dict, step: float, split: float,
             "loglik": float(loglik_terms(held).sum())}
 
 
+def _bootstrap_refit(b, log, step, until, kind, free, fixed, edges, latency, scale, theta,
+                     weights, threads=None):
+    """Replicate ``b``'s refit from the estimate ``theta`` with its segment ``weights`` (in a
+    worker process when :func:`fit_noise` has an executor; ``threads``, the executor's numba
+    thread count, is not used: the replay runs on one): ``(b, its row of the replicates, the
+    evaluations it made)``."""
+    obj = _Objective(log, step, until, kind, free, fixed, edges, latency)
+    obj.scale, obj.weights = scale, weights
+    values, lat = obj.split(_minimise(obj, theta))
+    return b, [values[n] for n in PARAMS] + [lat], obj.evaluations
+
+
 def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 100,
               bootstrap: int | None = None, rng: np.random.Generator | None = None,
               cross_terms: str = "auto", kind: str = "inekf",
               latency: str | float = "auto", interval: str = "log-normal",
-              callback: ProgressCallback | None = None) -> NoiseFit:
+              callback: ProgressCallback | None = None, executor=None) -> NoiseFit:
     """Fit one robot's motion and sensor noise to its log by maximum innovation likelihood.
 
     Parameters
@@ -568,6 +580,11 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         log-likelihood's curvature, robust to a log that is not the model's (sandwich) or
         assuming it is (hessian).
     callback : ProgressCallback, optional
+    executor : optional
+        Where the bootstrap's refits run: an executor of :mod:`slampilot.learning.executors`
+        (``make_executor(n)``: ``n`` local processes), or None (here, one after another).  The
+        fit is the same either way, but for ``evaluations``: refits in workers do not share
+        one objective's cache of the points it has seen, so they replay a few more times.
 
     Raises
     ------
@@ -721,14 +738,27 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
     if curv is not None and (cov_kind == "hessian" or segments >= MIN_SANDWICH_SEGMENTS):
         covariance = curvature_covariance(*curv, cov_kind)
     reps = np.empty((bootstrap, len(PARAMS) + 1))
-    for b in range(bootstrap):
-        chosen.weights = rng.multinomial(segments, np.full(segments, 1.0 / segments)) \
-            .astype(float)
-        vb, lb = chosen.split(_minimise(chosen, theta))
-        reps[b] = [vb[n] for n in PARAMS] + [lb]
-        report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
+    # Every replicate's segment weights first (the same draws as one per refit: nothing else
+    # draws from rng), so that the refits may run anywhere and in any order.
+    weights = [rng.multinomial(segments, np.full(segments, 1.0 / segments)).astype(float)
+               for _ in range(bootstrap)]
+    refit_evaluations = 0
+    if executor is None or bootstrap < 2:
+        for b in range(bootstrap):
+            chosen.weights = weights[b]
+            vb, lb = chosen.split(_minimise(chosen, theta))
+            reps[b] = [vb[n] for n in PARAMS] + [lb]
+            report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
+    else:
+        jobs = [(b, log, step, fit_end, kind, chosen.free, dict(chosen.fixed), edges,
+                 chosen.latency, chosen.scale, np.asarray(theta, dtype=float), weights[b])
+                for b in range(bootstrap)]
+        for done, (b, row, n_eval) in enumerate(executor.map(_bootstrap_refit, jobs), 1):
+            reps[b] = row
+            refit_evaluations += n_eval
+            report(callback, task, 2 + done, bootstrap + 2, unit="fit", note="bootstrap")
     chosen.weights = np.ones(segments)
-    evaluations = sum(o.evaluations for o in made)
+    evaluations = sum(o.evaluations for o in made) + refit_evaluations
     intervals = {n: None for n in PARAMS}
     latency_interval = None
     if interval in CURVATURE_INTERVALS and covariance is not None:
