@@ -87,6 +87,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import optimize, stats
+from threadpoolctl import threadpool_limits
 
 from ..config import MAX_DT, MAX_LATENCY_S, MIN_DT
 from ..errors import ArgumentError, DataError
@@ -537,7 +538,8 @@ def _bootstrap_refit(b, log, step, until, kind, free, fixed, edges, latency, sca
     evaluations it made)``."""
     obj = _Objective(log, step, until, kind, free, fixed, edges, latency)
     obj.scale, obj.weights = scale, weights
-    values, lat = obj.split(_minimise(obj, theta))
+    with threadpool_limits(limits=1, user_api="blas"):  # as fit_noise's own refits
+        values, lat = obj.split(_minimise(obj, theta))
     return b, [values[n] for n in PARAMS] + [lat], obj.evaluations
 
 
@@ -594,6 +596,17 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
     ArgumentError
         A parameter out of range.
     """
+    # One BLAS thread for the whole fit: its linear algebra is on a few short vectors, and
+    # OpenBLAS's idle threads spin on the other cores (docs/benchmarks.md: a robot's default fit
+    # took 359 CPU-s in 233 s with them, 175 in 185 s without).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit_noise(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, kind,
+                          latency, interval, callback, executor)
+
+
+def _fit_noise(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, kind, latency,
+               interval, callback, executor) -> NoiseFit:
+    """:func:`fit_noise`'s work, with its arguments as given."""
     if bootstrap is None:
         bootstrap = DEFAULT_REPLICATES if interval in BOOTSTRAP_INTERVALS else 0
     _check_args(step, fit_fraction, segments, bootstrap, interval)
