@@ -266,6 +266,11 @@ def test_a_latency_that_is_not_a_number_is_a_usage_error(folder, tmp_path, capsy
     assert not (tmp_path / "n.toml").exists()
 
 
+def _undated(fragment: Path) -> list[str]:
+    """A fragment's lines but the date of the fit."""
+    return [ln for ln in fragment.read_text().splitlines() if not ln.startswith("date")]
+
+
 @pytest.mark.slow
 def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
     """--workers 2 fits two robots at once in spawned processes: the same fits, the same
@@ -288,10 +293,7 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
                          if not ln.startswith(("fit time", "wrote"))])
     assert out[1] == out[2]
     assert [f["robot"] for f in out[2][0]] == [1, 2]
-    strip = [ln for ln in (tmp_path / "w1.toml").read_text().splitlines()
-             if not ln.startswith("date")]
-    assert strip == [ln for ln in (tmp_path / "w2.toml").read_text().splitlines()
-                     if not ln.startswith("date")]
+    assert _undated(tmp_path / "w1.toml") == _undated(tmp_path / "w2.toml")
 
 
 @pytest.mark.slow
@@ -317,10 +319,7 @@ def test_one_robots_refits_in_worker_processes_are_those_made_here(tmp_path, cap
     assert out[1] == out[2]
     assert len(out[2][0]["replicates"]["rows"]) == 3
     assert evaluations[2] > evaluations[1] > 0  # the refits did run in the workers
-    strip = [ln for ln in (tmp_path / "w1.toml").read_text().splitlines()
-             if not ln.startswith("date")]
-    assert strip == [ln for ln in (tmp_path / "w2.toml").read_text().splitlines()
-                     if not ln.startswith("date")]
+    assert _undated(tmp_path / "w1.toml") == _undated(tmp_path / "w2.toml")
 
 
 @pytest.mark.slow

@@ -587,6 +587,8 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         (``make_executor(n)``: ``n`` local processes), or None (here, one after another).  The
         fit is the same either way, but for ``evaluations``: refits in workers do not share
         one objective's cache of the points it has seen, so they replay a few more times.
+        While it runs, the fit holds this process's BLAS libraries (and each worker's) to one
+        thread (``threadpoolctl``), restored after.
 
     Raises
     ------
