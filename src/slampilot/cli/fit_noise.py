@@ -192,8 +192,8 @@ def run(args) -> int:
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
     from ..realdata.datasets import FORMATS
     from ..realdata.fragment import config_fragment
-    from ..realdata.intervals import BOOTSTRAP_INTERVALS, DEFAULT_REPLICATES
     from ..realdata.log import check_folder
+    from ..realdata.noisefit import replicates_for
     from ..sim.scenarios import check_seed
 
     fmt = args.fit_noise_command
@@ -231,8 +231,7 @@ def run(args) -> int:
                "bootstrap": args.bootstrap, "cross_terms": args.cross_terms,
                "kind": args.filter_kind, "latency": args.latency, "interval": args.interval}
     workers = min(args.workers, len(robots))
-    replicates = (args.bootstrap if args.bootstrap is not None
-                  else DEFAULT_REPLICATES if args.interval in BOOTSTRAP_INTERVALS else 0)
+    replicates = replicates_for(args.bootstrap, args.interval)
     try:
         if workers == 1 and args.workers > 1 and replicates > 1:
             # One robot: its bootstrap refits, independent of each other, take the workers.

@@ -530,6 +530,14 @@ def heldout_check(log: RobotLog, values: dict, step: float, split: float,
             "loglik": float(loglik_terms(held).sum())}
 
 
+def replicates_for(bootstrap: int | None, interval: str) -> int:
+    """The bootstrap replicates a fit makes: ``bootstrap``, or by default
+    :data:`DEFAULT_REPLICATES` for a bootstrap ``interval`` and 0 for a curvature one."""
+    if bootstrap is None:
+        return DEFAULT_REPLICATES if interval in BOOTSTRAP_INTERVALS else 0
+    return bootstrap
+
+
 def _bootstrap_refit(b, log, step, until, kind, free, fixed, edges, latency, scale, theta,
                      weights, threads=None):
     """Replicate ``b``'s refit from the estimate ``theta`` with its segment ``weights`` (in a
@@ -609,8 +617,7 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
 def _fit_noise(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, kind, latency,
                interval, callback, executor) -> NoiseFit:
     """:func:`fit_noise`'s work, with its arguments as given."""
-    if bootstrap is None:
-        bootstrap = DEFAULT_REPLICATES if interval in BOOTSTRAP_INTERVALS else 0
+    bootstrap = replicates_for(bootstrap, interval)
     _check_args(step, fit_fraction, segments, bootstrap, interval)
     if cross_terms not in ("auto", "fit", "none"):
         raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
