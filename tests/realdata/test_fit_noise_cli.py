@@ -273,13 +273,14 @@ def _undated(fragment: Path) -> list[str]:
 
 @pytest.mark.slow
 def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
-    """--workers 2 fits two robots at once in spawned processes: the same fits, the same
-    fragment and the same table as one after another here."""
+    """--workers 2 with two robots runs their estimates, then all their bootstrap refits, in
+    spawned processes: the same fits, fragment and table as one after another here; only the
+    counts of evaluations grow (the refits there do not share one cache)."""
     data = tmp_path / "two"
     log = simulate_log(seconds=400.0, seed=12, latency=0.1)
     write_log(data, log, robot=1)
     write_log(data, log, robot=2)
-    out = {}
+    out, evaluations = {}, {}
     for w in (1, 2):
         rc, text, err = _run(capsys, "fit-noise", "mrclam", data, "--robot", "2", "--robots",
                              "1,2", "--bootstrap", "2", "--segments", "20", "--workers", w,
@@ -289,10 +290,12 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
         fits = json.loads((tmp_path / f"w{w}.json").read_text())["fits"]
         for f in fits:
             f.pop("runtime_s")
+        evaluations[w] = [f.pop("evaluations") for f in fits]
         out[w] = (fits, [ln for ln in text.splitlines()
-                         if not ln.startswith(("fit time", "wrote"))])
+                         if not ln.startswith(("fit time", "wrote")) and "evaluations" not in ln])
     assert out[1] == out[2]
     assert [f["robot"] for f in out[2][0]] == [1, 2]
+    assert all(e2 > e1 > 0 for e1, e2 in zip(evaluations[1], evaluations[2]))
     assert _undated(tmp_path / "w1.toml") == _undated(tmp_path / "w2.toml")
 
 

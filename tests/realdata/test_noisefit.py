@@ -16,7 +16,8 @@ from slampilot.errors import ArgumentError, DataError
 from slampilot.realdata.log import RobotLog, with_latency
 from slampilot.realdata import simulated
 from slampilot.realdata.fragment import config_fragment
-from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise,
+from slampilot.learning.executors import InProcess
+from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise, fit_noise_robots,
                                          heldout_check, innovations, loglik_terms, nis_band,
                                          sensor_geometry)
 from slampilot.realdata.replay import innovation_logdet, replay_loop
@@ -293,6 +294,71 @@ def test_bad_arguments_name_the_parameter(synthetic):
         with pytest.raises(ArgumentError) as exc:
             fit_noise(synthetic, **kw)
         assert exc.value.param == param
+
+
+class _Recording(InProcess):
+    """Runs tasks here, noting each map's function and the robot of each task."""
+
+    def __init__(self):
+        super().__init__()
+        self.maps = []
+
+    def map(self, fn, args_list):
+        args_list = list(args_list)
+        robot = (lambda a: a[0][1].robot) if fn.__name__ == "_estimate_task" else (
+            lambda a: a[1].robot)
+        self.maps.append((fn.__name__, [robot(a) for a in args_list]))
+        return super().map(fn, args_list)
+
+
+def _where_it_ran_aside(fit) -> dict:
+    """A fit's report without what depends on where its work ran: its time and the count of
+    evaluations (refits elsewhere do not share the estimate's cache)."""
+    report = fit.summary()
+    del report["runtime_s"], report["evaluations"]
+    return report
+
+
+def test_several_robots_fits_shared_among_workers_are_each_robots_own():
+    """fit_noise_robots: every robot's estimate, the longest log first, then all robots' refits
+    as tasks of one map; each fit that of fit_noise of its log alone, in the order of the
+    logs."""
+    logs = [simulate_log(seconds=300.0, seed=3, robot=1),
+            simulate_log(seconds=400.0, seed=4, robot=2)]
+    options = {"bootstrap": 3, "segments": 20, "cross_terms": "none", "latency": "none"}
+    alone = [fit_noise(log, rng=np.random.default_rng(7 + i), **options)
+             for i, log in enumerate(logs)]
+    ex = _Recording()
+    shared = fit_noise_robots(logs, [np.random.default_rng(7 + i) for i in range(2)],
+                              executor=ex, **options)
+    assert [f.robot for f in shared] == [1, 2]
+    assert [_where_it_ran_aside(f) for f in shared] == [_where_it_ran_aside(f) for f in alone]
+    assert ex.maps == [("_estimate_task", [2, 1]), ("_bootstrap_refit", [2, 2, 2, 1, 1, 1])]
+    assert all(f.evaluations > 0 and f.runtime_s > 0 for f in shared)
+    # Without an executor: fit_noise's own fits, one after another.
+    serial = fit_noise_robots(logs, [np.random.default_rng(7 + i) for i in range(2)], **options)
+    assert [f.summary() | {"runtime_s": 0} for f in serial] == [
+        f.summary() | {"runtime_s": 0} for f in alone]
+
+
+def test_several_robots_logs_and_arguments_are_checked_before_any_task(synthetic):
+    class Refusing:
+        def map(self, fn, args_list):
+            raise AssertionError("a task was given out")
+
+    rng = np.random.default_rng(0)
+    with pytest.raises(ArgumentError, match="one per log") as exc:
+        fit_noise_robots([synthetic], [rng, rng], executor=Refusing())
+    assert exc.value.param == "rngs"
+    with pytest.raises(ArgumentError) as exc:
+        fit_noise_robots([synthetic], executor=Refusing(), bootstraps=3)
+    assert exc.value.param == "bootstraps"
+    with pytest.raises(ArgumentError) as exc:
+        fit_noise_robots([synthetic], executor=Refusing(), segments=1)
+    assert exc.value.param == "segments"
+    short = _with(synthetic, odometry=synthetic.odometry[:300], robot=2)
+    with pytest.raises(DataError, match="robot 2: the log is too short"):
+        fit_noise_robots([synthetic, short], executor=Refusing())
 
 
 def test_spec_defaults_are_the_configs():

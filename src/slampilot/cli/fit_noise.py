@@ -3,7 +3,8 @@
 The log is the MRCLAM data set's (``mrclam``) or a robot's own in plain text (``log``, the
 format of :mod:`slampilot.realdata.textlog`).  Fits one robot (``--robot``) or several
 (``--robots``, the ``--robot`` one among them) with
-:func:`slampilot.realdata.noisefit.fit_noise`, writes the ``--robot`` fit as a config fragment
+:func:`slampilot.realdata.noisefit.fit_noise` (several in worker processes with ``--workers``:
+:func:`~slampilot.realdata.noisefit.fit_noise_robots`), writes the ``--robot`` fit as a fragment
 that ``train``, ``evaluate``, ``drive`` and ``replay`` take with ``--config``, and prints the
 estimates side by side.
 """
@@ -109,24 +110,11 @@ def _add_format_parser(fit_sub, fmt) -> None:
                    help="EKF update (filter.kind; default inekf)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
     p.add_argument("--workers", type=int, default=1,
-                   help="worker processes: several robots are fitted up to this many at once, "
-                        "one robot's bootstrap refits run up to this many at once (default 1: "
-                        "one after another here); the fits are the same either way, but for "
-                        "the count of evaluations")
+                   help="worker processes: the robots' fits and their bootstrap refits run "
+                        "up to this many at once (default 1: one after another here); the fits "
+                        "are the same either way, but for the count of evaluations")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
-
-
-def _fit_robot(fmt, folder, robot, options, seed, threads=None):
-    """One robot's fit from its log in format ``fmt`` (in a worker process when ``--workers``
-    > 1; ``threads``, the executor's numba thread count, is not used: the replay runs on
-    one)."""
-    import numpy as np
-
-    from ..realdata.datasets import load
-    from ..realdata.noisefit import fit_noise
-
-    return robot, fit_noise(load(fmt, folder, robot), rng=np.random.default_rng(seed), **options)
 
 
 def report_text(fits) -> str:
@@ -190,10 +178,10 @@ def run(args) -> int:
     from ..config import config_from_toml
     from ..errors import ConfigError
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
-    from ..realdata.datasets import FORMATS
+    from ..realdata.datasets import FORMATS, load
     from ..realdata.fragment import config_fragment
     from ..realdata.log import check_folder
-    from ..realdata.noisefit import replicates_for
+    from ..realdata.noisefit import fit_noise, fit_noise_robots, replicates_for
     from ..sim.scenarios import check_seed
 
     fmt = args.fit_noise_command
@@ -230,39 +218,29 @@ def run(args) -> int:
     options = {"step": args.step, "fit_fraction": args.fit_fraction, "segments": args.segments,
                "bootstrap": args.bootstrap, "cross_terms": args.cross_terms,
                "kind": args.filter_kind, "latency": args.latency, "interval": args.interval}
-    workers = min(args.workers, len(robots))
     replicates = replicates_for(args.bootstrap, args.interval)
+    # Each robot's fit before its bootstrap, then every replicate's refit: the tasks there are.
+    workers = min(args.workers, max(len(robots), len(robots) * replicates))
     try:
-        if workers == 1 and args.workers > 1 and replicates > 1:
-            # One robot: its bootstrap refits, independent of each other, take the workers.
-            from ..learning.executors import make_executor
-
-            ex = make_executor(min(args.workers, replicates))
-            try:
-                fits = [_fit_robot(fmt, folder, robots[0],
-                                   {**options, "callback": bars, "executor": ex}, seeds[0])[1]]
-            finally:
-                ex.close()
-        elif workers == 1:
-            fits = [_fit_robot(fmt, folder, r, {**options, "callback": bars}, ss)[1]
-                    for r, ss in zip(robots, seeds)]
+        if workers == 1:
+            fits = [fit_noise(load(fmt, folder, r), rng=np.random.default_rng(ss),
+                              callback=bars, **options) for r, ss in zip(robots, seeds)]
         else:
             from ..learning.executors import make_executor
-            from ..progress import report
 
-            # Each robot's fit draws from its own seed, so the pool's order changes nothing.
-            by_robot = {}
+            # The same fits as one after another here: each robot's bootstrap draws from its
+            # own seed, and its refits start from its estimate whichever worker makes them.
             ex = make_executor(workers)
             try:
-                report(bars, "fit noise", 0, len(robots), unit="robot")
-                for r, fit in ex.map(_fit_robot, [(fmt, folder, r, options, ss)
-                                                  for r, ss in zip(robots, seeds)]):
-                    by_robot[r] = fit
-                    report(bars, "fit noise", len(by_robot), len(robots), unit="robot",
-                           note=f"robot {r}", finished=len(by_robot) == len(robots))
+                logs = [load(fmt, folder, r) for r in robots]
+                rngs = [np.random.default_rng(ss) for ss in seeds]
+                if len(robots) == 1:  # its fit here, its refits in the workers
+                    fits = [fit_noise(logs[0], rng=rngs[0], callback=bars, executor=ex,
+                                      **options)]
+                else:
+                    fits = fit_noise_robots(logs, rngs, executor=ex, callback=bars, **options)
             finally:
                 ex.close()
-            fits = [by_robot[r] for r in robots]
     finally:
         bars.close()
     main_fit = fits[robots.index(args.robot)]

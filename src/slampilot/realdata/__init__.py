@@ -20,8 +20,8 @@ import importlib
 # optimiser with the noise fit.
 _HOMES = {"RobotLog": "log", "with_latency": "log", "load_robot": "mrclam",
           "load_log": "textlog", "simulate_log": "simulated", "NoiseFit": "noisefit",
-          "fit_noise": "noisefit", "ReplayResult": "replay", "replay_log": "replay",
-          "replay_mrclam": "replay"}
+          "fit_noise": "noisefit", "fit_noise_robots": "noisefit", "ReplayResult": "replay",
+          "replay_log": "replay", "replay_mrclam": "replay"}
 
 __all__ = sorted(_HOMES)
 

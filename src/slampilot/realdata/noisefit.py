@@ -81,8 +81,10 @@ identified is reported so and written as 0.
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -538,17 +540,82 @@ def replicates_for(bootstrap: int | None, interval: str) -> int:
     return bootstrap
 
 
+def _check_options(log, step, fit_fraction, segments, bootstrap, cross_terms, kind, latency,
+                   interval) -> int:
+    """:func:`fit_noise`'s arguments and ``log`` checked before any work (raising as it
+    does): the bootstrap replicates the fit makes."""
+    bootstrap = replicates_for(bootstrap, interval)
+    _check_args(step, fit_fraction, segments, bootstrap, interval)
+    if cross_terms not in ("auto", "fit", "none"):
+        raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
+    if kind not in ("inekf", "ekf"):
+        raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
+    if (latency not in ("auto", "fit", "none") if isinstance(latency, str)
+            else isinstance(latency, bool) or not isinstance(latency, (int, float))):
+        raise ArgumentError("latency", f"must be auto, fit, none or a number of seconds, got "
+                                       f"{latency!r}")
+    # Refuses a held latency out of range.
+    with_latency(log, 0.0 if isinstance(latency, str) else float(latency))
+    check_log(log, _fit_until(log, fit_fraction) if fit_fraction < 1.0 else None)
+    return bootstrap
+
+
+def _fit_until(log, fit_fraction) -> float:
+    """The end (s) of the part of ``log`` fitted: its first ``fit_fraction`` of the time."""
+    t_start, t_end = float(log.odometry[0, 0]), float(log.odometry[-1, 0])
+    return t_start + fit_fraction * (t_end - t_start)
+
+
+@dataclass
+class _Estimate:
+    """A robot's fit before its bootstrap: the estimate, what every refit starts from, and what
+    the fit's report takes from the work so far.  Plain data, so that it can come back from a
+    worker process."""
+
+    robot: int
+    options: dict  # step, fit_fraction, segments, bootstrap (the replicates), kind, interval
+    until: float
+    fit_end: float | None
+    edges: np.ndarray
+    free: tuple  # the chosen form's free parameters, its fixed ones, latency and scale
+    fixed: dict
+    latency_held: float
+    scale: float
+    theta: np.ndarray
+    values: dict
+    latency: float
+    loglik: float
+    loglik_spec: float
+    cross_terms: dict
+    latency_test: dict
+    curvature_free: tuple
+    covariance: np.ndarray | None
+    information: np.ndarray | None
+    weights: list  # each replicate's segment weights
+    evaluations: int  # of the objectives made so far
+    runtime_s: float
+
+    def refit_jobs(self, log, tag=None) -> list[tuple]:
+        """The arguments of :func:`_bootstrap_refit` for each replicate of ``log`` (this
+        estimate's), ``b`` the replicate's number, or ``(tag, b)``."""
+        o = self.options
+        return [(b if tag is None else (tag, b), log, o["step"], self.fit_end, o["kind"],
+                 self.free, dict(self.fixed), self.edges, self.latency_held, self.scale,
+                 self.theta, w) for b, w in enumerate(self.weights)]
+
+
 def _bootstrap_refit(b, log, step, until, kind, free, fixed, edges, latency, scale, theta,
                      weights, threads=None):
     """Replicate ``b``'s refit from the estimate ``theta`` with its segment ``weights`` (in a
     worker process when :func:`fit_noise` has an executor; ``threads``, the executor's numba
     thread count, is not used: the replay runs on one): ``(b, its row of the replicates, the
-    evaluations it made)``."""
+    evaluations it made, the seconds it took)``."""
+    t0 = time.perf_counter()
     obj = _Objective(log, step, until, kind, free, fixed, edges, latency)
     obj.scale, obj.weights = scale, weights
     with threadpool_limits(limits=1, user_api="blas"):  # as fit_noise's own refits
         values, lat = obj.split(_minimise(obj, theta))
-    return b, [values[n] for n in PARAMS] + [lat], obj.evaluations
+    return b, [values[n] for n in PARAMS] + [lat], obj.evaluations, time.perf_counter() - t0
 
 
 def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segments: int = 100,
@@ -614,27 +681,17 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
                           latency, interval, callback, executor)
 
 
-def _fit_noise(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, kind, latency,
-               interval, callback, executor) -> NoiseFit:
-    """:func:`fit_noise`'s work, with its arguments as given."""
-    bootstrap = replicates_for(bootstrap, interval)
-    _check_args(step, fit_fraction, segments, bootstrap, interval)
-    if cross_terms not in ("auto", "fit", "none"):
-        raise ArgumentError("cross_terms", f"must be auto, fit or none, got {cross_terms!r}")
-    if kind not in ("inekf", "ekf"):
-        raise ArgumentError("kind", f"must be inekf or ekf, got {kind!r}")
-    fit_latency = isinstance(latency, str)
-    if (latency not in ("auto", "fit", "none") if fit_latency
-            else isinstance(latency, bool) or not isinstance(latency, (int, float))):
-        raise ArgumentError("latency", f"must be auto, fit, none or a number of seconds, got "
-                                       f"{latency!r}")
-    held_latency = 0.0 if fit_latency else float(latency)
-    with_latency(log, held_latency)  # refuses a latency out of range, before any work
-    fit_latency = fit_latency and latency != "none"
+def _estimate(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, kind, latency,
+              interval, callback) -> tuple[_Estimate, _Objective, list]:
+    """A fit up to its bootstrap: ``(the estimate, the objective of the form chosen, every
+    objective made)``; the replicates' segment weights are drawn from ``rng``."""
+    bootstrap = _check_options(log, step, fit_fraction, segments, bootstrap, cross_terms, kind,
+                               latency, interval)
+    fit_latency = isinstance(latency, str) and latency != "none"
+    held_latency = 0.0 if isinstance(latency, str) else float(latency)
     rng = np.random.default_rng(0) if rng is None else rng
-    t_start, t_end = float(log.odometry[0, 0]), float(log.odometry[-1, 0])
-    until = t_start + fit_fraction * (t_end - t_start)
-    check_log(log, until if fit_fraction < 1.0 else None)
+    t_start = float(log.odometry[0, 0])
+    until = _fit_until(log, fit_fraction)
     fit_end = until if fit_fraction < 1.0 else None
     t0 = time.perf_counter()
     edges = np.linspace(t_start, until, segments + 1)
@@ -759,64 +816,186 @@ def _fit_noise(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, k
     covariance = None
     if curv is not None and (cov_kind == "hessian" or segments >= MIN_SANDWICH_SEGMENTS):
         covariance = curvature_covariance(*curv, cov_kind)
-    reps = np.empty((bootstrap, len(PARAMS) + 1))
     # Every replicate's segment weights first (the same draws as one per refit: nothing else
     # draws from rng), so that the refits may run anywhere and in any order.
     weights = [rng.multinomial(segments, np.full(segments, 1.0 / segments)).astype(float)
                for _ in range(bootstrap)]
+    estimate = _Estimate(
+        robot=log.robot, options={"step": step, "fit_fraction": fit_fraction,
+                                  "segments": segments, "bootstrap": bootstrap, "kind": kind,
+                                  "interval": interval},
+        until=until, fit_end=fit_end, edges=edges, free=chosen.free, fixed=dict(chosen.fixed),
+        latency_held=chosen.latency, scale=chosen.scale, theta=full, values=values,
+        latency=fitted_latency, loglik=float(seg_best.sum()), loglik_spec=float(spec_seg.sum()),
+        cross_terms=cross, latency_test=lat_test, curvature_free=curv_free,
+        covariance=covariance, information=None if curv is None else curv[0], weights=weights,
+        evaluations=sum(o.evaluations for o in made), runtime_s=time.perf_counter() - t0)
+    return estimate, chosen, made
+
+
+def _fit_noise(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, kind, latency,
+               interval, callback, executor) -> NoiseFit:
+    """:func:`fit_noise`'s work, with its arguments as given."""
+    t0 = time.perf_counter()
+    est, chosen, made = _estimate(log, step, fit_fraction, segments, bootstrap, rng,
+                                  cross_terms, kind, latency, interval, callback)
+    task, n_fits = f"fit noise, robot {log.robot}", est.options["bootstrap"] + 2
+    reps = np.empty((len(est.weights), len(PARAMS) + 1))
     refit_evaluations = 0
-    if executor is None or bootstrap < 2:
-        for b in range(bootstrap):
-            chosen.weights = weights[b]
-            vb, lb = chosen.split(_minimise(chosen, theta))
+    if executor is None or len(est.weights) < 2:
+        for b, w in enumerate(est.weights):
+            chosen.weights = w
+            vb, lb = chosen.split(_minimise(chosen, est.theta))
             reps[b] = [vb[n] for n in PARAMS] + [lb]
-            report(callback, task, 3 + b, bootstrap + 2, unit="fit", note="bootstrap")
+            report(callback, task, 3 + b, n_fits, unit="fit", note="bootstrap")
+        chosen.weights = np.ones(segments)
+        # The refits here went through the chosen objective, whose count holds them.
+        refit_evaluations = sum(o.evaluations for o in made) - est.evaluations
     else:
-        jobs = [(b, log, step, fit_end, kind, chosen.free, dict(chosen.fixed), edges,
-                 chosen.latency, chosen.scale, np.asarray(theta, dtype=float), weights[b])
-                for b in range(bootstrap)]
-        for done, (b, row, n_eval) in enumerate(executor.map(_bootstrap_refit, jobs), 1):
+        for done, (b, row, n_eval, _) in enumerate(
+                executor.map(_bootstrap_refit, est.refit_jobs(log)), 1):
             reps[b] = row
             refit_evaluations += n_eval
-            report(callback, task, 2 + done, bootstrap + 2, unit="fit", note="bootstrap")
-    chosen.weights = np.ones(segments)
-    evaluations = sum(o.evaluations for o in made) + refit_evaluations
+            report(callback, task, 2 + done, n_fits, unit="fit", note="bootstrap")
+    fit = _finish(log, est, reps, est.evaluations + refit_evaluations,
+                  time.perf_counter() - t0)
+    report(callback, task, n_fits, n_fits, unit="fit", finished=True)
+    return fit
+
+
+def _finish(log, est: _Estimate, reps: np.ndarray, evaluations: int,
+            seconds_before: float) -> NoiseFit:
+    """The fit of ``log`` from its estimate and its bootstrap's replicates ``reps``: the
+    intervals, the held-out check, the report (its ``runtime_s``: ``seconds_before``, the time
+    the estimate and the refits took, and this one's own)."""
+    t0 = time.perf_counter()
+    o = est.options
+    step, kind, interval, fit_fraction = o["step"], o["kind"], o["interval"], o["fit_fraction"]
+    values, fitted_latency = est.values, est.latency
     intervals = {n: None for n in PARAMS}
     latency_interval = None
-    if interval in CURVATURE_INTERVALS and covariance is not None:
-        sd = dict(zip(curv_free, np.sqrt(np.diag(covariance))))
+    if interval in CURVATURE_INTERVALS and est.covariance is not None:
+        sd = dict(zip(est.curvature_free, np.sqrt(np.diag(est.covariance))))
         for n in PARAMS:
             if n in sd:
                 intervals[n] = curvature_interval(values[n], float(sd[n]), bounds=BOUNDS[n])
         if "latency" in sd:
             latency_interval = curvature_interval(fitted_latency, float(sd["latency"]),
                                                   log_scale=False, bounds=LATENCY_BOUNDS)
-    elif interval in BOOTSTRAP_INTERVALS and bootstrap > 0:
+    elif interval in BOOTSTRAP_INTERVALS and len(reps) > 0:
         for i, n in enumerate(PARAMS):
-            if n in chosen.free:
+            if n in est.free:
                 intervals[n] = bootstrap_interval(values[n], reps[:, i], interval)
-        if "latency" in chosen.free:
+        if "latency" in est.free:
             latency_interval = bootstrap_interval(fitted_latency, reps[:, -1], interval,
                                                   log_scale=False, bounds=LATENCY_BOUNDS)
     heldout: dict = {"updates": 0}
     if fit_fraction < 1.0:
         try:
-            heldout = heldout_check(log, values, step, until, kind, fitted_latency)
-            spec = heldout_check(log, SPEC_DEFAULTS, step, until, kind)
+            heldout = heldout_check(log, values, step, est.until, kind, fitted_latency)
+            spec = heldout_check(log, SPEC_DEFAULTS, step, est.until, kind)
             heldout.update(loglik_spec=spec["loglik"], mean_nis_spec=spec["mean_nis"])
         except (FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError):
             raise DataError(f"robot {log.robot}: numerical failure in the filter over the "
                             f"held-out part") from None
-    report(callback, task, bootstrap + 2, bootstrap + 2, unit="fit", finished=True)
-    return NoiseFit(robot=log.robot, step_s=float(step), fit_until=until,
+    return NoiseFit(robot=log.robot, step_s=float(step), fit_until=est.until,
                     fit_fraction=float(fit_fraction), values=values, intervals=intervals,
-                    loglik=float(seg_best.sum()), loglik_spec=float(spec_seg.sum()),
-                    updates=int(len(innovations(log, values, step, fit_end, kind,
+                    loglik=est.loglik, loglik_spec=est.loglik_spec,
+                    updates=int(len(innovations(log, values, step, est.fit_end, kind,
                                                 fitted_latency))),
-                    cross_terms=cross, heldout=heldout, geometry=sensor_geometry(log),
-                    bootstrap=int(bootstrap), segments=int(segments), interval=interval,
-                    evaluations=int(evaluations), runtime_s=time.perf_counter() - t0, kind=kind,
+                    cross_terms=est.cross_terms, heldout=heldout,
+                    geometry=sensor_geometry(log), bootstrap=int(o["bootstrap"]),
+                    segments=int(o["segments"]), interval=interval,
+                    evaluations=int(evaluations),
+                    runtime_s=float(seconds_before + time.perf_counter() - t0), kind=kind,
                     replicates=reps, latency=float(fitted_latency),
-                    latency_interval=latency_interval, latency_test=lat_test,
-                    free=curv_free, covariance=covariance,
-                    information=None if curv is None else curv[0])
+                    latency_interval=latency_interval, latency_test=est.latency_test,
+                    free=est.curvature_free, covariance=est.covariance,
+                    information=est.information)
+
+
+def _estimate_task(placed, rng, options, threads=None):
+    """:func:`_estimate` of one robot, ``placed = (its place, its log)``, in a worker process
+    (``threads``, the executor's numba thread count, is not used: the replay runs on one):
+    ``(its place, the estimate)``."""
+    place, log = placed
+    with threadpool_limits(limits=1, user_api="blas"):  # as fit_noise's own work
+        return place, _estimate(log, rng=rng, callback=None, **options)[0]
+
+
+def fit_noise_robots(logs: Sequence[RobotLog], rngs: Sequence[np.random.Generator] | None = None,
+                     executor=None, callback: ProgressCallback | None = None,
+                     **options) -> list[NoiseFit]:
+    """Several robots' fits, each that of :func:`fit_noise` with its own ``rng``, with the work
+    of all of them shared among an executor's workers.
+
+    Each robot's fit before its bootstrap is one task (the longest logs first); then the
+    bootstrap refits of every robot are tasks of one pool, so no worker waits while another
+    fits a robot's replicates one after another.
+
+    Parameters
+    ----------
+    logs : sequence of RobotLog
+    rngs : sequence of numpy.random.Generator, optional
+        One per log, for its bootstrap's segment draws (default: ``default_rng(0)`` for each,
+        as :func:`fit_noise`).
+    executor : optional
+        An executor of :mod:`slampilot.learning.executors`; None: the robots one after another
+        here, with :func:`fit_noise`.
+    callback : ProgressCallback, optional
+        Told ``"fit noise"``, in fits done of all robots (``bootstrap + 2`` each).
+    **options
+        :func:`fit_noise`'s other keywords but ``executor``.
+
+    Returns
+    -------
+    list of NoiseFit
+        In the order of ``logs``, each the same as :func:`fit_noise` of its log gives, but for
+        ``evaluations`` (refits in workers do not share one objective's cache) and
+        ``runtime_s`` (the seconds its parts took, wherever they ran, summed).
+    """
+    logs = list(logs)
+    rngs = [np.random.default_rng(0) for _ in logs] if rngs is None else list(rngs)
+    if len(rngs) != len(logs):
+        raise ArgumentError("rngs", f"one per log: {len(logs)} logs, got {len(rngs)}")
+    options = _with_defaults(options)
+    if executor is None:
+        return [fit_noise(log, rng=rng, callback=callback, **options)
+                for log, rng in zip(logs, rngs)]
+    # Every log and option checked here first: a bad one fails before any worker starts on it.
+    n_fits = [_check_options(log, **options) + 2 for log in logs]
+    total, done = sum(n_fits), 0
+    report(callback, "fit noise", 0, total, unit="fit", note="estimates")
+    with threadpool_limits(limits=1, user_api="blas"):
+        longest_first = sorted(range(len(logs)), key=lambda i: -len(logs[i].odometry))
+        estimates = {}
+        for place, est in executor.map(_estimate_task, [((i, logs[i]), rngs[i], options)
+                                                        for i in longest_first]):
+            estimates[place] = est
+            done += 2
+            report(callback, "fit noise", done, total, unit="fit",
+                   note=f"robot {logs[place].robot}: estimate")
+        reps = {i: np.empty((len(est.weights), len(PARAMS) + 1)) for i, est in estimates.items()}
+        refit = {i: [0, 0.0] for i in estimates}  # evaluations and seconds of each's refits
+        jobs = [job for i in longest_first for job in estimates[i].refit_jobs(logs[i], tag=i)]
+        for (i, b), row, n_eval, seconds in executor.map(_bootstrap_refit, jobs):
+            reps[i][b] = row
+            refit[i][0] += n_eval
+            refit[i][1] += seconds
+            done += 1
+            report(callback, "fit noise", done, total, unit="fit", note="bootstrap")
+        fits = [_finish(log, estimates[i], reps[i], estimates[i].evaluations + refit[i][0],
+                        estimates[i].runtime_s + refit[i][1]) for i, log in enumerate(logs)]
+    report(callback, "fit noise", total, total, unit="fit", finished=True)
+    return fits
+
+
+def _with_defaults(options: dict) -> dict:
+    """``options`` of :func:`fit_noise` with its defaults for the keys left out."""
+    own = ("log", "rng", "callback", "executor")
+    known = {n: p.default for n, p in inspect.signature(fit_noise).parameters.items()
+             if n not in own}
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise ArgumentError(unknown[0], "not an option of fit_noise_robots")
+    return {**known, **options}
