@@ -346,9 +346,13 @@ def test_a_robots_fit_does_not_depend_on_the_robots_beside_it(tmp_path, capsys):
     assert fits["1,2"] == fits["2"] and fits["2,1"] == fits["2"]
 
 
-def test_workers_below_one_is_a_one_line_error(folder, tmp_path, capsys):
-    rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--workers", "0")
+@pytest.mark.parametrize("workers", ["0", "100000"])
+def test_workers_below_one_or_past_the_machine_are_one_line_errors(folder, tmp_path, capsys,
+                                                                   workers):
+    """The training's rule: from 1 to a few processes per core, refused before the work."""
+    rc, out, err = _fit(capsys, folder, tmp_path / "n.toml", "--workers", workers)
     _one_line_error(rc, err, "--workers")
+    assert not (tmp_path / "n.toml").exists()
 
 
 def test_interval_choices_are_the_librarys():

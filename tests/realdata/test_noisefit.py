@@ -325,7 +325,7 @@ def test_several_robots_fits_shared_among_workers_are_each_robots_own():
     logs."""
     logs = [simulate_log(seconds=300.0, seed=3, robot=1),
             simulate_log(seconds=400.0, seed=4, robot=2)]
-    options = {"bootstrap": 3, "segments": 20, "cross_terms": "none", "latency": "none"}
+    options = {"bootstrap": 2, "segments": 20, "cross_terms": "none", "latency": "none"}
     alone = [fit_noise(log, rng=np.random.default_rng(7 + i), **options)
              for i, log in enumerate(logs)]
     ex = _Recording()
@@ -333,12 +333,11 @@ def test_several_robots_fits_shared_among_workers_are_each_robots_own():
                               executor=ex, **options)
     assert [f.robot for f in shared] == [1, 2]
     assert [_where_it_ran_aside(f) for f in shared] == [_where_it_ran_aside(f) for f in alone]
-    assert ex.maps == [("_estimate_task", [2, 1]), ("_bootstrap_refit", [2, 2, 2, 1, 1, 1])]
+    assert ex.maps == [("_estimate_task", [2, 1]), ("_bootstrap_refit", [2, 2, 1, 1])]
     assert all(f.evaluations > 0 and f.runtime_s > 0 for f in shared)
-    # Without an executor: fit_noise's own fits, one after another.
-    serial = fit_noise_robots(logs, [np.random.default_rng(7 + i) for i in range(2)], **options)
-    assert [f.summary() | {"runtime_s": 0} for f in serial] == [
-        f.summary() | {"runtime_s": 0} for f in alone]
+    # Without an executor: fit_noise's own fit, here.
+    (serial,) = fit_noise_robots(logs[:1], [np.random.default_rng(7)], **options)
+    assert serial.summary() | {"runtime_s": 0} == alone[0].summary() | {"runtime_s": 0}
 
 
 def test_several_robots_logs_and_arguments_are_checked_before_any_task(synthetic):

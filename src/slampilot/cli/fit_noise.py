@@ -12,6 +12,7 @@ estimates side by side.
 from __future__ import annotations
 
 import datetime
+import os
 import sys
 from pathlib import Path
 
@@ -109,10 +110,11 @@ def _add_format_parser(fit_sub, fmt) -> None:
     p.add_argument("--filter-kind", choices=["inekf", "ekf"], default="inekf",
                    help="EKF update (filter.kind; default inekf)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=int, default=None,
                    help="worker processes: the robots' fits and their bootstrap refits run "
-                        "up to this many at once (default 1: one after another here); the fits "
-                        "are the same either way, but for the count of evaluations")
+                        "up to this many at once (default: all cores; 1: one after another "
+                        "here); the fits are the same either way, but for the count of "
+                        "evaluations")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -178,6 +180,7 @@ def run(args) -> int:
     from ..config import config_from_toml
     from ..errors import ConfigError
     from ..fileio import atomic_write_json, atomic_write_text, check_outputs
+    from ..learning.executors import check_workers, make_executor
     from ..realdata.datasets import FORMATS, load
     from ..realdata.fragment import config_fragment
     from ..realdata.log import check_folder
@@ -203,8 +206,8 @@ def run(args) -> int:
         from ..plots import figure_format
         figure_format(args.plot)  # an unusable suffix fails before the work, not after
     folder = check_folder(args.dir)
-    if args.workers < 1:
-        raise SlampilotError(f"--workers: must be >= 1, got {args.workers}")
+    asked = (os.cpu_count() or 1) if args.workers is None else args.workers
+    check_workers(asked)  # the training's rule: from 1 to a few per core
     check_seed(args.seed)  # the library's rule: an integer in the config's range
     if args.interval in ("log-normal", "percentile") and args.bootstrap == 0:
         raise ArgumentError("bootstrap", f"0 replicates give no {args.interval} interval; "
@@ -220,14 +223,12 @@ def run(args) -> int:
                "kind": args.filter_kind, "latency": args.latency, "interval": args.interval}
     replicates = replicates_for(args.bootstrap, args.interval)
     # Each robot's fit before its bootstrap, then every replicate's refit: the tasks there are.
-    workers = min(args.workers, max(len(robots), len(robots) * replicates))
+    workers = min(asked, max(len(robots), len(robots) * replicates))
     try:
         if workers == 1:
             fits = [fit_noise(load(fmt, folder, r), rng=np.random.default_rng(ss),
                               callback=bars, **options) for r, ss in zip(robots, seeds)]
         else:
-            from ..learning.executors import make_executor
-
             # The same fits as one after another here: each robot's bootstrap draws from its
             # own seed, and its refits start from its estimate whichever worker makes them.
             ex = make_executor(workers)
