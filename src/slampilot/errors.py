@@ -19,6 +19,13 @@ class PolicyFileError(SlampilotError):
     """A policy or checkpoint file that is truncated, tampered with or not ours."""
 
 
+class WorkerLostError(SlampilotError):
+    """A worker process ended before its task did: killed by a signal (the system's
+    out-of-memory killer, a user) or crashed.  Not the user's input: exit status 1."""
+
+    exit_code = 1
+
+
 class ArgumentError(SlampilotError):
     """A bad value of a named parameter of a library call.
 

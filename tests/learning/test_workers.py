@@ -92,12 +92,17 @@ def _wait_gone(sid: int, timeout: float = GONE_WITHIN) -> tuple[float, dict]:
 # polled for a checkpoint file and then signalled could find the run already finished).
 #   step-N-first-chunk: right after the first chunk of PSDP step N is checkpointed (the workers
 #                       are running the others);
-#   first-fit:          when the SVM of step 2 is about to be fitted (the workers wait).
+#   first-fit:          when the SVM of step 2 is about to be fitted (the workers wait);
+#   MOMENT+go:          parked at MOMENT until the file ``go`` appears beside ``READY``, then
+#                       on with the run.
 PARKED_CLI = """
 import os, sys, time
 from pathlib import Path
 
 ready, when, argv = Path(sys.argv[1]), sys.argv[2], sys.argv[3:]
+go = ready.with_name("go")
+until_go = when.endswith("+go")
+when = when.removesuffix("+go")
 
 
 def park():
@@ -107,7 +112,7 @@ def park():
     # Short naps: the kernel may hand a Ctrl-C to another thread of this process (native
     # libraries start threads that do not block SIGINT), and Python raises it in the main
     # thread only when that thread next runs (a long sleep here once hid it for a minute).
-    while True:
+    while not (until_go and go.exists()):
         time.sleep(0.05)
 
 
@@ -160,6 +165,10 @@ class Command:
     def wait_parked(self) -> None:
         """Wait until the run is parked: from then on it cannot move on by itself."""
         self.wait_for(self.ready.exists, "the run parked")
+
+    def go_on(self) -> None:
+        """Let a run parked at ``MOMENT+go`` go on."""
+        self.ready.with_name("go").write_text("go")
 
     def output(self) -> tuple[str, str]:
         return self.out_file.read_text(), self.err_file.read_text()
@@ -313,6 +322,74 @@ def test_ctrl_c_with_two_workers_is_one_line_and_resumes_to_the_same_bytes(
     resumed = command([*argv, "--resume"], tmp_path / "resume")
     assert resumed.proc.wait(timeout=300) == 0, resumed.output()
     assert out.read_bytes() == small_reference
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_train_is_one_line_and_resumes_to_the_same_bytes(
+        tmp_path, command, small_reference):
+    """A worker killed from outside (the out-of-memory killer, a user) while the run goes on:
+    one line, exit status 1, the other worker stopped, no traceback; the chunks kept then
+    resume to the bytes of an uninterrupted run."""
+    out = tmp_path / "run" / "p.policy"
+    argv = _train_argv(out, SMALL, "--workers", "2")
+    cmd = command(argv, out.parent, park="step-2-first-chunk+go")
+    cmd.wait_parked()
+    _assert_workers_running(cmd, 2)
+    worker = next(pid for pid, (_, c) in cmd.children().items() if "spawn_main" in c)
+    os.kill(worker, signal.SIGKILL)
+    cmd.go_on()
+    assert cmd.proc.wait(timeout=120) == 1, cmd.output()
+    _, err = cmd.output()
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("slampilot: error: a worker process ended abruptly"), err
+    assert "rerun with --resume" in err
+    _assert_nothing_left(cmd)
+    assert not out.exists()
+
+    resumed = command([*argv, "--resume"], tmp_path / "resume")
+    assert resumed.proc.wait(timeout=300) == 0, resumed.output()
+    assert out.read_bytes() == small_reference
+
+
+def _killed(i: int, threads: int) -> int:
+    """Runs in a worker: the second call kills its worker, as the out-of-memory killer would."""
+    if i == 1:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(0.5)
+    return i
+
+
+@pytest.mark.slow
+def test_a_lost_worker_is_a_slampilot_error_and_the_next_map_has_a_fresh_pool():
+    from slampilot.errors import WorkerLostError
+
+    ex = LocalProcesses(2)
+    try:
+        with pytest.raises(WorkerLostError, match="worker process ended abruptly") as exc:
+            list(ex.map(_killed, [(i,) for i in range(4)]))
+        assert exc.value.exit_code == 1 and ex.pool is None  # the other worker stopped
+        assert sorted(ex.map(_killed, [(0,), (2,)])) == [0, 2]
+    finally:
+        ex.close()
+
+
+@pytest.mark.slow
+def test_a_task_that_kills_its_dask_worker_is_a_slampilot_error():
+    import dask
+    from distributed import LocalCluster
+
+    from slampilot.errors import WorkerLostError
+    from slampilot.learning.executors import DaskCluster
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), LocalCluster(
+            n_workers=1, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        ex = DaskCluster(cluster.scheduler_address)
+        try:
+            with pytest.raises(WorkerLostError, match="Dask worker") as exc:
+                list(ex.map(_killed, [(1,)]))
+            assert exc.value.exit_code == 1
+        finally:
+            ex.close()
 
 
 # -- how the workers are set up -----------------------------------------------------------------

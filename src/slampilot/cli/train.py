@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 import time
 
-from ..errors import SlampilotError
+from ..errors import SlampilotError, WorkerLostError
 from .common import (Parser, TqdmProgress, add_config_args, check_outputs, config_from_args,
                      world_inputs)
 
@@ -31,6 +31,9 @@ def run_train(args) -> int:
                        inputs={"the config": args.config, **world_inputs(cfg)})
     except CheckpointExistsError as exc:
         raise SlampilotError(f"{exc}; to resume, rerun with --resume") from None
+    except WorkerLostError as exc:
+        raise WorkerLostError(f"{exc}; finished chunks are kept: rerun with --resume to "
+                              f"continue") from None
     except KeyboardInterrupt:
         bars.close()
         sys.stderr.write("slampilot: interrupted; finished chunks are kept: rerun with --resume "

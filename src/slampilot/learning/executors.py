@@ -21,8 +21,9 @@ import os
 import signal
 import sys
 import threading
+from concurrent.futures.process import BrokenProcessPool
 
-from ..errors import ArgumentError, SlampilotError
+from ..errors import ArgumentError, SlampilotError, WorkerLostError
 
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 _WATCH_INTERVAL = 0.5  # seconds between the fallback watchdog's checks
@@ -138,6 +139,12 @@ class InProcess:
         pass
 
 
+def _worker_lost() -> WorkerLostError:
+    """What a map raises for the pool's :class:`BrokenProcessPool` (a traceback otherwise)."""
+    return WorkerLostError("a worker process ended abruptly (killed by a signal, perhaps for "
+                           "want of memory, or crashed); the other workers were stopped")
+
+
 class LocalProcesses:
     """Runs chunks on ``n`` local worker processes (spawned, one numba thread each); the pool
     starts on the first :meth:`map`.
@@ -186,10 +193,17 @@ class LocalProcesses:
         self._mapping += 1
         finished = False
         try:
-            with _sigint_blocked():  # workers are spawned by submit
-                futures = [pool.submit(fn, *args, 1) for args in args_list]
+            try:
+                with _sigint_blocked():  # workers are spawned by submit
+                    futures = [pool.submit(fn, *args, 1) for args in args_list]
+            except BrokenProcessPool:  # a worker died since the last map, or while warming
+                raise _worker_lost() from None
             for f in as_completed(futures):
-                yield f.result()
+                try:
+                    result = f.result()
+                except BrokenProcessPool:
+                    raise _worker_lost() from None
+                yield result
             finished = True
         finally:
             if self.pool is pool:  # not stopped meanwhile (and no newer pool started)
@@ -241,12 +255,19 @@ class DaskCluster:
         self.name = f"Dask cluster at {address}"
 
     def map(self, fn, args_list):
-        from distributed import as_completed
+        from distributed import KilledWorker, as_completed
 
         futures = [self.client.submit(fn, *args, 1, pure=False) for args in args_list]
         try:
             for f in as_completed(futures):
-                yield f.result()
+                try:
+                    result = f.result()
+                except KilledWorker:  # the scheduler gave up on a task that kills its workers
+                    raise WorkerLostError(
+                        "a task ended its Dask worker as often as the scheduler allows "
+                        "(distributed.scheduler.allowed-failures): killed by a signal, perhaps "
+                        "for want of memory, or crashed") from None
+                yield result
         finally:
             self.client.cancel(futures)
 
