@@ -351,6 +351,26 @@ def test_a_worker_killed_mid_train_is_one_line_and_resumes_to_the_same_bytes(
     assert out.read_bytes() == small_reference
 
 
+@pytest.mark.slow
+def test_a_worker_killed_mid_reproduce_is_one_line_that_says_how_to_go_on(tmp_path, command):
+    out = tmp_path / "rep"
+    cmd = command(["reproduce", "--scale", "quick", "--out", str(out), "--workers", "2",
+                   "--quiet"], park="step-1-first-chunk+go")
+    cmd.wait_parked()
+    _assert_workers_running(cmd, 2)
+    os.kill(next(pid for pid, (_, c) in cmd.children().items() if "spawn_main" in c),
+            signal.SIGKILL)
+    cmd.go_on()
+    assert cmd.proc.wait(timeout=120) == 1, cmd.output()
+    _, err = cmd.output()
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("slampilot: error: a worker process ended abruptly"), err
+    assert "the same command again goes on from them" in err
+    _assert_nothing_left(cmd)
+    ckpt = training.checkpoint_dir(out / "policies" / "one_step.policy")
+    assert len(list(ckpt.glob("step1_chunk*.npz"))) >= 1  # what it goes on from
+
+
 def _killed(i: int, threads: int) -> int:
     """Runs in a worker: the second call kills its worker, as the out-of-memory killer would."""
     if i == 1:

@@ -8,6 +8,7 @@ from .common import TqdmProgress, add_config_args, config_from_args, world_input
 
 
 def run(args) -> int:
+    from ..errors import WorkerLostError
     from ..fileio import check_outputs
     from ..reproduce import reproduce
 
@@ -23,6 +24,9 @@ def run(args) -> int:
             name += "".join(f" `--set {o}`" for o in args.overrides)
         res = reproduce(args.scale, args.out, workers=args.workers, callback=bars, config=cfg,
                         config_name=name)
+    except WorkerLostError as exc:
+        raise WorkerLostError(f"{exc}; finished policies and chunks are kept: the same command "
+                              f"again goes on from them") from None
     finally:
         bars.close()
     held = sum(c["holds"] for c in res["claims"])
