@@ -1,6 +1,7 @@
 """What the library leaves alone in the caller's process: torch's thread count (numba's thread
 pool shares its OpenMP runtime), numba's cache folder for the caller's own kernels, matplotlib's
-backend and pyplot's open figures, the umask, the random states a deep-RL training reseeds.
+backend and pyplot's open figures, the umask, the random states a deep-RL training reseeds, the
+SIGTERM handler.
 
 Most checks run in a fresh interpreter: a thread pool starts once per process, and a backend
 or a cache folder is chosen at first use.
@@ -142,3 +143,24 @@ def test_the_umask_is_read_without_being_set(monkeypatch):
     finally:
         monkeypatch.undo()
         os.umask(before)
+
+
+def test_the_command_line_gives_the_callers_sigterm_handler_back(capsys):
+    """``main`` turns SIGTERM into an interrupt only while its command runs: a caller's own
+    handler is back after it, whether the command succeeded or failed."""
+    import signal
+
+    from slampilot.cli import main
+
+    def mine(signum, frame):
+        pass
+
+    previous = signal.signal(signal.SIGTERM, mine)
+    try:
+        assert main(["config", "show"]) == 0
+        assert signal.getsignal(signal.SIGTERM) is mine
+        assert main(["drive", "--set", "world.size=-1"]) != 0
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    capsys.readouterr()

@@ -325,6 +325,33 @@ def test_ctrl_c_with_two_workers_is_one_line_and_resumes_to_the_same_bytes(
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("to", ["the command", "its process group"])
+def test_sigterm_ends_train_as_ctrl_c_does_and_resumes_to_the_same_bytes(
+        tmp_path, command, small_reference, to):
+    """SIGTERM, as ``kill`` sends it to the command or a batch scheduler to the whole job:
+    the interrupted line, status 143 (128 + SIGTERM), the workers stopped (no semaphores left
+    for the resource tracker to warn about), the chunks kept."""
+    out = tmp_path / "run" / "p.policy"
+    argv = _train_argv(out, SMALL, "--workers", "2")
+    cmd = command(argv, out.parent, park="step-2-first-chunk")
+    cmd.wait_parked()
+    _assert_workers_running(cmd, 2)
+    if to == "the command":
+        os.kill(cmd.proc.pid, signal.SIGTERM)
+    else:
+        os.killpg(cmd.sid, signal.SIGTERM)
+    assert cmd.proc.wait(timeout=60) == 128 + signal.SIGTERM
+    stdout, stderr = cmd.output()
+    assert stderr == INTERRUPTED and stdout == "", stderr
+    _assert_nothing_left(cmd)
+    assert len(list(training.checkpoint_dir(out).glob("step2_chunk*.npz"))) >= 1
+
+    resumed = command([*argv, "--resume"], tmp_path / "resume")
+    assert resumed.proc.wait(timeout=300) == 0, resumed.output()
+    assert out.read_bytes() == small_reference
+
+
+@pytest.mark.slow
 def test_a_worker_killed_mid_train_is_one_line_and_resumes_to_the_same_bytes(
         tmp_path, command, small_reference):
     """A worker killed from outside (the out-of-memory killer, a user) while the run goes on:

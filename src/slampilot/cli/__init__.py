@@ -11,7 +11,10 @@ imports the library it calls.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 
 from .. import __version__
 from ..errors import ArgumentError, SlampilotError
@@ -80,6 +83,39 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"{sub.prog}: error: expected {args._actions.metavar}: {choices} "
                          f"(see {sub.prog} --help)\n")
         return 2
+    with _sigterm_as_interrupt() as state:
+        rc = _run(func, args)
+        state["running"] = False
+    # SIGTERM (a batch scheduler's pre-emption, ``kill``) ends a run as Ctrl-C does: workers
+    # stopped, finished chunks kept, no file half-written; the status says which signal.
+    return 128 + signal.SIGTERM if state["terminated"] and rc == 130 else rc
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While a command runs: the first SIGTERM raises KeyboardInterrupt in the main thread, so
+    that it ends the run as Ctrl-C does (later ones are ignored, so that they cannot cut the
+    clean-up short; a scheduler's SIGKILL still ends it); yields ``state``, whose
+    ``"terminated"`` is True once it did."""
+    state = {"running": True, "terminated": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield state  # signals reach the main thread only: leave them as they are
+        return
+
+    def on_sigterm(signum, frame):
+        if state["running"] and not state["terminated"]:
+            state["terminated"] = True
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield state
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run(func, args) -> int:
+    """A command's status, its library errors as one line each."""
     try:
         return int(func(args) or 0)
     except ArgumentError as exc:
