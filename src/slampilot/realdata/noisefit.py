@@ -607,9 +607,9 @@ class _Estimate:
 def _bootstrap_refit(b, log, step, until, kind, free, fixed, edges, latency, scale, theta,
                      weights, threads=None):
     """Replicate ``b``'s refit from the estimate ``theta`` with its segment ``weights`` (in a
-    worker process when :func:`fit_noise` has an executor; ``threads``, the executor's numba
-    thread count, is not used: the replay runs on one): ``(b, its row of the replicates, the
-    evaluations it made, the seconds it took)``."""
+    worker process when :func:`fit_noise` or :func:`fit_noise_robots` has an executor;
+    ``threads``, the executor's numba thread count, is not used: the replay runs on one):
+    ``(b, its row of the replicates, the evaluations it made, the seconds it took)``."""
     t0 = time.perf_counter()
     obj = _Objective(log, step, until, kind, free, fixed, edges, latency)
     obj.scale, obj.weights = scale, weights
@@ -663,7 +663,8 @@ def fit_noise(log: RobotLog, step: float = 0.2, fit_fraction: float = 0.7, segme
         fit is the same either way, but for ``evaluations``: refits in workers do not share
         one objective's cache of the points it has seen, so they replay a few more times.
         While it runs, the fit holds this process's BLAS libraries (and each worker's) to one
-        thread (``threadpoolctl``), restored after.
+        thread (``threadpoolctl``), restored after.  Several robots' fits share one executor
+        better with :func:`fit_noise_robots`.
 
     Raises
     ------
