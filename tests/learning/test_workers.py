@@ -351,6 +351,22 @@ def test_sigterm_ends_train_as_ctrl_c_does_and_resumes_to_the_same_bytes(
     assert out.read_bytes() == small_reference
 
 
+def _one_worker_killed(cmd: Command) -> str:
+    """SIGKILL one of a parked command's two workers, let the command go on, and check that it
+    ends with one line and status 1, no traceback and no process left: its line."""
+    cmd.wait_parked()
+    _assert_workers_running(cmd, 2)
+    os.kill(next(pid for pid, (_, c) in cmd.children().items() if "spawn_main" in c),
+            signal.SIGKILL)
+    cmd.go_on()
+    assert cmd.proc.wait(timeout=120) == 1, cmd.output()
+    _, err = cmd.output()
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("slampilot: error: a worker process ended abruptly"), err
+    _assert_nothing_left(cmd)
+    return err
+
+
 @pytest.mark.slow
 def test_a_worker_killed_mid_train_is_one_line_and_resumes_to_the_same_bytes(
         tmp_path, command, small_reference):
@@ -360,17 +376,7 @@ def test_a_worker_killed_mid_train_is_one_line_and_resumes_to_the_same_bytes(
     out = tmp_path / "run" / "p.policy"
     argv = _train_argv(out, SMALL, "--workers", "2")
     cmd = command(argv, out.parent, park="step-2-first-chunk+go")
-    cmd.wait_parked()
-    _assert_workers_running(cmd, 2)
-    worker = next(pid for pid, (_, c) in cmd.children().items() if "spawn_main" in c)
-    os.kill(worker, signal.SIGKILL)
-    cmd.go_on()
-    assert cmd.proc.wait(timeout=120) == 1, cmd.output()
-    _, err = cmd.output()
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    assert err.startswith("slampilot: error: a worker process ended abruptly"), err
-    assert "rerun with --resume" in err
-    _assert_nothing_left(cmd)
+    assert "rerun with --resume" in _one_worker_killed(cmd)
     assert not out.exists()
 
     resumed = command([*argv, "--resume"], tmp_path / "resume")
@@ -383,17 +389,7 @@ def test_a_worker_killed_mid_reproduce_is_one_line_that_says_how_to_go_on(tmp_pa
     out = tmp_path / "rep"
     cmd = command(["reproduce", "--scale", "quick", "--out", str(out), "--workers", "2",
                    "--quiet"], park="step-1-first-chunk+go")
-    cmd.wait_parked()
-    _assert_workers_running(cmd, 2)
-    os.kill(next(pid for pid, (_, c) in cmd.children().items() if "spawn_main" in c),
-            signal.SIGKILL)
-    cmd.go_on()
-    assert cmd.proc.wait(timeout=120) == 1, cmd.output()
-    _, err = cmd.output()
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    assert err.startswith("slampilot: error: a worker process ended abruptly"), err
-    assert "the same command again goes on from them" in err
-    _assert_nothing_left(cmd)
+    assert "the same command again goes on from them" in _one_worker_killed(cmd)
     ckpt = training.checkpoint_dir(out / "policies" / "one_step.policy")
     assert len(list(ckpt.glob("step1_chunk*.npz"))) >= 1  # what it goes on from
 
