@@ -665,58 +665,75 @@ def needed_scale(covs: np.ndarray, share: float, seed: int) -> float:
     return lo
 
 
+#: The planners the oracle explores with, each against hand with the same planner.
+ORACLE_PLANNERS = ("frontier", "infogain")
+ORACLE_RIVALS = ("oracle", "oracle:map_trace")
+
+
 def run_oracle(args) -> dict:
     """Hand against the planning oracle (pose trace, and whole-covariance trace) in the open
-    world's exploration, and what a controller would need to win most worlds on the truth."""
+    world's exploration, with each planner, and what a controller would need to win most
+    worlds on the truth."""
     t0 = time.perf_counter()
     cfg = load_config(ROOT / "configs" / "explore.toml")
-    pairs = [("frontier", "hand"), ("frontier", "oracle"), ("frontier", "oracle:map_trace")]
+    pairs = [(p, c) for p in ORACLE_PLANNERS for c in ("hand", *ORACLE_RIVALS)]
     worlds = ORACLE_WORLDS if args.worlds == 50 else args.worlds
     res = compare_explorations(cfg, pairs, worlds, args.budget, SEED)
-    hand = np.asarray(res["final_pose_cov"]["frontier+hand"])
     share = needed_share(worlds)
-    scale = needed_scale(hand, share, SEED)
-    ratios = {}
-    for rival in ("frontier+oracle", "frontier+oracle:map_trace"):
-        r = (np.asarray(res["per_world"][rival]["pose_trace"])
-             / np.asarray(res["per_world"]["frontier+hand"]["pose_trace"]))
-        ratios[rival] = {"median": float(np.median(r)), "below_1": float(np.mean(r < 1.0)),
-                         "at_or_below_needed": float(np.mean(r <= scale)),
-                         "quartiles": [float(q) for q in np.quantile(r, [0.25, 0.75])]}
+    scales, needed, ratios = {}, {}, {}
+    for planner in ORACLE_PLANNERS:
+        hand = np.asarray(res["final_pose_cov"][f"{planner}+hand"])
+        needed[planner] = needed_scale(hand, share, SEED)
+        scales[planner] = {f"{r:g}": win_share_at_scale(hand, r, SEED) for r in SCALES}
+        for rival in ORACLE_RIVALS:
+            r = (np.asarray(res["per_world"][f"{planner}+{rival}"]["pose_trace"])
+                 / np.asarray(res["per_world"][f"{planner}+hand"]["pose_trace"]))
+            ratios[f"{planner}+{rival}"] = {
+                "median": float(np.median(r)), "below_1": float(np.mean(r < 1.0)),
+                "at_or_below_needed": float(np.mean(r <= needed[planner])),
+                "quartiles": [float(q) for q in np.quantile(r, [0.25, 0.75])]}
     cmd = "python benchmarks/exploration.py --oracle" + (
         f" --worlds {args.worlds}" if args.worlds != 50 else "") + (
         f" --budget {args.budget:g}" if args.budget != 150.0 else "")
     out = {"command": cmd, "wall_s": time.perf_counter() - t0, "comparison": res,
-           "scales": {f"{r:g}": win_share_at_scale(hand, r, SEED) for r in SCALES},
-           "needed_share": share, "needed_scale": scale, "trace_ratios": ratios}
+           "scales": scales, "needed_share": share, "needed_scale": needed,
+           "trace_ratios": ratios}
     atomic_write_json(ORACLE_RESULTS, out)
     return out
 
 
+def _oracle_wins(fb: dict, planner: str, rival: str) -> tuple[dict, dict]:
+    """How often ``rival`` beats hand with ``planner``: on true pose error, on map SSE."""
+    return tuple(_better(fb, f"{planner}+{rival}", f"{planner}+hand", m)
+                 for m in ("pose_error_sq", "map_sse"))
+
+
 def oracle_finding(orc: dict) -> list[str]:
-    """The oracle's whole explorations, in one line for the findings."""
+    """The oracle's whole explorations, one line per planner for the findings."""
     res = orc["comparison"]
-    fb = res["fraction_better"]
-    o_pe = _better(fb, "frontier+oracle", "frontier+hand", "pose_error_sq")
-    o_sse = _better(fb, "frontier+oracle", "frontier+hand", "map_sse")
-    return [f"- The planning oracle as the controller ({res['worlds']} worlds, frontier; "
-            "below): lower true pose error than hand in "
-            f"{_frac(o_pe)} of the worlds, lower map SSE in {_frac(o_sse)}, with its final "
-            f"pose trace {orc['trace_ratios']['frontier+oracle']['median']:.2f} times hand's at "
-            "the median; winning most worlds on the truth would take about "
-            f"{orc['needed_scale']:.2f} times hand's in every world."]
+    out = []
+    for planner in ORACLE_PLANNERS:
+        pe, sse = _oracle_wins(res["fraction_better"], planner, "oracle")
+        out.append(
+            f"- The planning oracle as the controller ({res['worlds']} worlds, {planner}; "
+            f"below): lower true pose error than hand in {_frac(pe)} of the worlds, lower map "
+            f"SSE in {_frac(sse)}, with its final pose trace "
+            f"{orc['trace_ratios'][planner + '+oracle']['median']:.2f} times hand's at the "
+            "median; winning most worlds on the truth would take about "
+            f"{orc['needed_scale'][planner]:.2f} times hand's in every world.")
+    return out
 
 
 def oracle_section(orc: dict) -> list[str]:
-    """What the best leg planner at hand does in a whole exploration, and what winning most
-    worlds on the truth would take."""
+    """What the best leg planner at hand does in a whole exploration, with each planner, and
+    what winning most worlds on the truth would take."""
     res = orc["comparison"]
     pairs, fb, W = res["pairs"], res["fraction_better"], res["worlds"]
     lines = [
         "## The planning oracle as the controller",
         "",
         f"`{orc['command']}` ({orc['wall_s']:.0f} s; `{ORACLE_RESULTS.relative_to(ROOT)}`): "
-        f"the same worlds and noise ({W} of them, nearest frontier, {res['budget_m']:g} m), "
+        f"the same worlds and noise ({W} of them, each planner, {res['budget_m']:g} m), "
         "driven by hand and by the one-step planning oracle, which tries every spline and hand "
         "in its own noiseless model of its map at every waypoint and takes the one with the "
         "least predicted pose trace (`oracle`), or the least trace of the whole covariance, "
@@ -728,64 +745,75 @@ def oracle_section(orc: dict) -> list[str]:
     ]
     lines += pairs_table(pairs)
     lines += ["", "Fraction of worlds in which the oracle ends with the lower value than hand "
-              "(Wilson 95%), and its final pose trace over hand's per world:", "",
-              "| oracle | true pose error | ... predicted by consistent filters | map SSE | "
-              "pose trace | trace ratio, median [quartiles] |",
-              "| --- | --- | --- | --- | --- | --- |"]
-    for rival in ("frontier+oracle", "frontier+oracle:map_trace"):
-        tr = orc["trace_ratios"][rival]
-        q = tr["quartiles"]
-        lines.append(
-            f"| {rival.split('+', 1)[1]} | {_frac(_better(fb, rival, 'frontier+hand', 'pose_error_sq'))} | "
-            f"{_predicted(res, rival, 'frontier+hand'):.2f} | "
-            f"{_frac(_better(fb, rival, 'frontier+hand', 'map_sse'))} | "
-            f"{_frac(_better(fb, rival, 'frontier+hand', 'pose_trace'))} | "
-            f"{tr['median']:.2f} [{q[0]:.2f}, {q[1]:.2f}] |")
-    sc = orc["scales"]
-    share, scale = orc["needed_share"], orc["needed_scale"]
-    t = orc["trace_ratios"]["frontier+oracle"]
+              "with the same planner (Wilson 95%), and its final pose trace over hand's per "
+              "world:", "",
+              "| planner | oracle | true pose error | ... predicted by consistent filters | "
+              "map SSE | pose trace | trace ratio, median [quartiles] |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for planner in ORACLE_PLANNERS:
+        for rival in ORACLE_RIVALS:
+            name = f"{planner}+{rival}"
+            tr = orc["trace_ratios"][name]
+            q = tr["quartiles"]
+            pe, sse = _oracle_wins(fb, planner, rival)
+            lines.append(
+                f"| {planner} | {rival} | {_frac(pe)} | "
+                f"{_predicted(res, name, planner + '+hand'):.2f} | {_frac(sse)} | "
+                f"{_frac(_better(fb, name, planner + '+hand', 'pose_trace'))} | "
+                f"{tr['median']:.2f} [{q[0]:.2f}, {q[1]:.2f}] |")
+    share = orc["needed_share"]
     lines += [
         "",
         "What winning most worlds on the truth takes: if a controller's final pose covariance "
         "were r times hand's in every world and both filters were consistent, it would end "
         "with the lower true pose error in this share of the worlds (Monte Carlo over hand's "
-        "final covariances of this run; a world's error is one draw around its covariance):",
+        "final covariances of this run with each planner; a world's error is one draw around "
+        "its covariance):",
         "",
-        "| r | " + " | ".join(sc) + " |",
-        "| --- | " + " | ".join("---" for _ in sc) + " |",
-        "| share of worlds won | " + " | ".join(f"{v:.2f}" for v in sc.values()) + " |",
-        "",
-        f"Over {W} worlds the Wilson interval clears one half from a share of {share:.2f} on, "
-        f"which takes r <= {scale:.2f} in every world. The oracle's final trace is below "
-        f"hand's in {t['below_1']:.2f} of the worlds and at or below {scale:.2f} times hand's "
-        f"in {t['at_or_below_needed']:.2f}.",
+        "| r | " + " | ".join(orc["scales"][ORACLE_PLANNERS[0]]) + " |",
+        "| --- | " + " | ".join("---" for _ in orc["scales"][ORACLE_PLANNERS[0]]) + " |",
+        *(f"| share of worlds won, {planner} | "
+          + " | ".join(f"{v:.2f}" for v in orc["scales"][planner].values()) + " |"
+          for planner in ORACLE_PLANNERS),
         "",
     ]
-    o_pe = _better(fb, "frontier+oracle", "frontier+hand", "pose_error_sq")
-    o_sse = _better(fb, "frontier+oracle", "frontier+hand", "map_sse")
-    m_pe = _better(fb, "frontier+oracle:map_trace", "frontier+hand", "pose_error_sq")
-    m_sse = _better(fb, "frontier+oracle:map_trace", "frontier+hand", "map_sse")
-    firm = [min(pe["ci95"][0], sse["ci95"][0]) > 0.5 for pe, sse in ((o_pe, o_sse),
-                                                                      (m_pe, m_sse))]
-    if any(firm):
+    for planner in ORACLE_PLANNERS:
+        scale, t = orc["needed_scale"][planner], orc["trace_ratios"][planner + "+oracle"]
+        lines.append(
+            f"With {planner}, over {W} worlds the Wilson interval clears one half from a share "
+            f"of {share:.2f} on, which takes r <= {scale:.2f} in every world. The oracle's "
+            f"final trace is below hand's in {t['below_1']:.2f} of the worlds and at or below "
+            f"{scale:.2f} times hand's in {t['at_or_below_needed']:.2f}.")
+    lines.append("")
+    wins = {(p, r): _oracle_wins(fb, p, r) for p in ORACLE_PLANNERS for r in ORACLE_RIVALS}
+    firm = [k for k, (pe, sse) in wins.items() if min(pe["ci95"][0], sse["ci95"][0]) > 0.5]
+    if firm:
         lines.append("So a controller that reads the map wins most worlds on both measures of "
-                     "the truth here, with intervals above one half: the policies' features, "
-                     "which cannot read it, are what falls short.")
+                     "the truth with " + ", ".join(f"{p} ({r})" for p, r in firm)
+                     + ", with intervals above one half: the policies' features, which cannot "
+                       "read it, are what falls short there.")
     else:
+        told = "; ".join(
+            f"with {p}, {_frac(wins[(p, 'oracle')][0])} and {_frac(wins[(p, 'oracle')][1])} "
+            f"({_frac(wins[(p, 'oracle:map_trace')][0])} and "
+            f"{_frac(wins[(p, 'oracle:map_trace')][1])} when it asks for the map too)"
+            for p in ORACLE_PLANNERS)
+        t = orc["trace_ratios"]
         lines.append(
             "Even the oracle, which chooses each leg with the map that the policies cannot "
-            f"read, ends with the lower true pose error in {_frac(o_pe)} of the worlds and "
-            f"the lower map SSE in {_frac(o_sse)} ({_frac(m_pe)} and {_frac(m_sse)} when it "
-            "asks for the map too): for neither objective do both intervals lie above one "
-            "half. "
-            "Choosing each leg for the least uncertainty at its waypoint, which is what the "
-            "paper's reward asks, moves the final pose covariance by a factor of "
-            f"{t['median']:.2f} at the median, and a world's final error is one draw around "
-            "that covariance; winning most worlds takes a factor near "
-            f"{scale:.2f} in every world. A policy learned over the waypoints' range and "
-            "bearing chooses with less than the oracle knows, so this claim of issue 14 is out "
-            "of reach of leg-by-leg choices for the paper's reward in this setting; the "
-            "paper's own comparisons are of short trials from a fresh filter, where the "
+            "read, ends with the lower true pose error and the lower map SSE than hand in "
+            f"these shares of the worlds: {told}. For neither objective and neither planner do "
+            "both intervals lie above one half. Choosing each leg for the least uncertainty "
+            "at its waypoint, which is what the paper's reward asks, moves the final pose "
+            "covariance by a factor of "
+            + " and ".join(f"{t[p + '+oracle']['median']:.2f} ({p})" for p in ORACLE_PLANNERS)
+            + " at the median, and a world's final error is one draw around that covariance; "
+            "winning most worlds takes a factor near "
+            + " and ".join(f"{orc['needed_scale'][p]:.2f}" for p in ORACLE_PLANNERS)
+            + " in every world. A policy learned over the waypoints' range and bearing chooses "
+            "with less than the oracle knows, so this claim of issue 14 is out of reach of "
+            "leg-by-leg choices for the paper's reward in this setting, with either planner; "
+            "the paper's own comparisons are of short trials from a fresh filter, where the "
             "learned legs' share is larger (the leg-by-leg table above).")
     lines.append("")
     return lines
@@ -1174,8 +1202,8 @@ def main(argv=None) -> int:
                     help="run only the obstacle-map variants (first or latest view, legs cut or "
                          "not, both floors) and rewrite the doc with them")
     ap.add_argument("--oracle", action="store_true",
-                    help="run only hand against the planning oracle in the open world and "
-                         "rewrite the doc with it")
+                    help="run only hand against the planning oracle in the open world, with "
+                         "each planner, and rewrite the doc with it")
     ap.add_argument("--rolled-in", action="store_true",
                     help="run only the corridor policy against the same settings trained on "
                          "rolled-in start states, and rewrite the doc with it")
