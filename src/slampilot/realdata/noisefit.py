@@ -572,7 +572,6 @@ class _Estimate:
     the fit's report takes from the work so far.  Plain data, so that it can come back from a
     worker process."""
 
-    robot: int
     options: dict  # step, fit_fraction, segments, bootstrap (the replicates), kind, interval
     until: float
     fit_end: float | None
@@ -822,9 +821,8 @@ def _estimate(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, ki
     weights = [rng.multinomial(segments, np.full(segments, 1.0 / segments)).astype(float)
                for _ in range(bootstrap)]
     estimate = _Estimate(
-        robot=log.robot, options={"step": step, "fit_fraction": fit_fraction,
-                                  "segments": segments, "bootstrap": bootstrap, "kind": kind,
-                                  "interval": interval},
+        options={"step": step, "fit_fraction": fit_fraction, "segments": segments,
+                 "bootstrap": bootstrap, "kind": kind, "interval": interval},
         until=until, fit_end=fit_end, edges=edges, free=chosen.free, fixed=dict(chosen.fixed),
         latency_held=chosen.latency, scale=chosen.scale, theta=full, values=values,
         latency=fitted_latency, loglik=float(seg_best.sum()), loglik_spec=float(spec_seg.sum()),
