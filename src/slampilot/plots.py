@@ -72,6 +72,14 @@ def subplots(*args, figsize=(8.0, 6.0), **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
+def draw_discs(ax, discs, **kw) -> list:
+    """Disc obstacles ``discs`` (K, 3) of ``(x, y, r)`` on ``ax`` as circles
+    (:class:`matplotlib.patches.Circle`'s keywords ``kw``); the patches."""
+    from matplotlib.patches import Circle
+
+    return [ax.add_patch(Circle((x, y), r, **kw)) for x, y, r in np.asarray(discs).reshape(-1, 3)]
+
+
 def new_figure(figsize=(8.0, 6.0)):
     """A figure and one equal-aspect axes, the layout of every map plot here."""
     fig, ax = subplots(figsize=figsize)
@@ -218,6 +226,121 @@ def plot_trial(cfg, scenarios, result, path, i: int = 0, title: str | None = Non
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
     save_figure(fig, path)
+
+
+def trial_measured(cfg, scenarios, poses, i: int = 0) -> np.ndarray:
+    """Which landmarks trial ``i``'s sensor measures from each of the true ``poses`` (S, 3):
+    inside range and field of view, and (with ``obstacles.occlusion``) in line of sight past
+    the trial's obstacles, the kernel's tests recomputed here, up to ties at their edges;
+    (S, N) bool."""
+    from .models.obstacles import segments_blocked
+    from .models.sensor import RangeBearingSensor
+
+    sensor = RangeBearingSensor.from_config(cfg.sensor)
+    lm = scenarios.landmarks[i]
+    seen = np.array([sensor.visible(p, lm) for p in poses]).reshape(len(poses), len(lm))
+    discs = scenarios.obstacles[i]
+    if cfg.obstacles.occlusion and len(discs):
+        for s, p in enumerate(poses):
+            js = np.nonzero(seen[s])[0]
+            seen[s, js] &= ~segments_blocked(discs, np.broadcast_to(p[:2], (len(js), 2)), lm[js])
+    return seen
+
+
+def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2,
+                  fps: int = 12) -> int:
+    """Write an animated GIF of trial ``i`` of a recorded
+    :class:`~slampilot.controllers.trials.TrialResult` to ``path``: the true robot (black) and
+    its estimate (blue, with the 2-sigma ellipse of its position), the landmarks measured at
+    each step (orange, with the sensor's rays) and those seen so far, the waypoints, one frame
+    every ``every`` time steps; the last frame adds the final map's estimates with their
+    2-sigma ellipses and holds for a second.  Returns the number of frames.
+
+    Raises
+    ------
+    SlampilotError
+        ``path`` does not end in ``.gif`` or the trial was not recorded; ``every`` or ``fps``
+        not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    if Path(path).suffix.lower() != ".gif":
+        raise SlampilotError(f"--animate: {path}: expected a .gif file")
+    for name, value in (("every", every), ("fps", fps)):
+        if not is_integer(value) or value < 1:
+            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
+    if any(leg.true_path is None for leg in result.legs):
+        raise SlampilotError("animate_trial needs a trial driven with record=True")
+    true = [leg.path(i, "true") for leg in result.legs]
+    est = [leg.path(i, "est") for leg in result.legs]
+    covs = [leg.pose_covs[i, :len(p)] for leg, p in zip(result.legs, est)]
+    measured = [trial_measured(cfg, scenarios, p, i) for p in true]
+    # Each leg's frames from its first recorded step (the pose it starts from) to its last.
+    ticks = [(k, s) for k, p in enumerate(true)
+             for s in sorted(set(range(0, len(p), every)) | {len(p) - 1})]
+    hold = max(int(fps), 1)
+    W = cfg.world.size
+    lm = scenarios.landmarks[i]
+    wps = scenarios.waypoints[i, :len(result.legs)]
+    trace = [np.trace(c, axis1=1, axis2=2) for c in covs]
+    fig, ax = subplots(figsize=(6, 6.2))
+    from matplotlib.lines import Line2D
+
+    legend = [Line2D([], [], color="k", lw=1.0, label="true path"),
+              Line2D([], [], color="tab:blue", ls="--", lw=0.8,
+                     label="estimate (2-sigma; the map at the end)"),
+              Line2D([], [], color="tab:orange", marker="*", lw=0.6, label="measured now"),
+              Line2D([], [], color="k", marker="*", ls="none", label="landmark, seen"),
+              Line2D([], [], color="0.6", marker="*", ls="none", label="landmark, not yet"),
+              Line2D([], [], color="tab:red", marker="X", ls="none", label="waypoints")]
+
+    def draw(t):
+        k, s = ticks[min(t, len(ticks) - 1)]
+        ax.clear()
+        ax.set_aspect("equal")
+        ax.plot([0, W, W, 0, 0], [0, 0, W, W, 0], color="0.8", lw=0.8)
+        draw_discs(ax, scenarios.obstacles[i], fill=False, hatch="///", color="0.6", lw=0.6)
+        seen = np.zeros(len(lm), dtype=bool)
+        for g in range(k):
+            seen |= measured[g].any(axis=0)
+        seen |= measured[k][:s + 1].any(axis=0)
+        now = measured[k][s]
+        ax.scatter(lm[~seen, 0], lm[~seen, 1], marker="*", s=60, color="0.6", zorder=3)
+        ax.scatter(lm[seen, 0], lm[seen, 1], marker="*", s=60, color="k", zorder=3)
+        tp, ep = true[k][s], est[k][s]
+        for j in np.nonzero(now)[0]:
+            ax.plot([tp[0], lm[j, 0]], [tp[1], lm[j, 1]], "-", color="tab:orange", lw=0.6)
+        ax.scatter(lm[now, 0], lm[now, 1], marker="*", s=90, color="tab:orange", zorder=4)
+        ax.scatter(wps[:, 0], wps[:, 1], marker="X", s=70, color="tab:red", zorder=4)
+        for g in range(k + 1):
+            n = len(true[g]) if g < k else s + 1
+            ax.plot(true[g][:n, 0], true[g][:n, 1], "k-", lw=1.0)
+            ax.plot(est[g][:n, 0], est[g][:n, 1], "--", color="tab:blue", lw=0.8)
+        ax.plot(*tp[:2], "ko", ms=5)
+        ax.plot([tp[0], tp[0] + 0.8 * np.cos(tp[2])], [tp[1], tp[1] + 0.8 * np.sin(tp[2])],
+                "k-", lw=1.5)
+        ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
+        covariance_ellipse(ax, ep[:2], covs[k][s, :2, :2], color="tab:blue", lw=1.0)
+        if t >= len(ticks) - 1:  # the map the trial ends with
+            st = result.state
+            est_lm = st.landmark_estimates()[i]
+            for j in np.nonzero(st.slot_of[i] >= 0)[0]:
+                q = st.slot_of[i, j]
+                idx = [3 + 2 * q, 4 + 2 * q]
+                ax.plot(*est_lm[j], "+", color="tab:blue", ms=8)
+                covariance_ellipse(ax, est_lm[j], st.P[i][np.ix_(idx, idx)], color="tab:blue",
+                                   lw=0.8)
+        ax.set_xlim(-1, W + 1)
+        ax.set_ylim(-1, W + 1)
+        ax.legend(handles=legend, loc="upper left", fontsize=6, framealpha=0.8)
+        ax.set_title(f"{result.controller}: leg {k + 1} of {len(true)}, step {s}, pose trace "
+                     f"{trace[k][s]:.3f}", fontsize=9)
+        return []
+
+    frames = len(ticks) + hold
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    atomic_save_figure(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
+    return frames
 
 
 def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str | None = None,

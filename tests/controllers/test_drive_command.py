@@ -191,3 +191,83 @@ def test_drive_legs_and_make_trial_waypoints_are_checked():
         make_trial(cfg, 3, 1, waypoints=[[1, 2, 3], [4, 5, 6]])
     one = make_trial(cfg, 3, 1, waypoints=(14.0, 9.0))  # one point, as a pair
     assert one.waypoints[0, 0].tolist() == [14.0, 9.0]
+
+
+# -- the animation (--animate) ---------------------------------------------------------------------
+
+def test_drive_animation_is_a_gif_and_changes_nothing_else(two_step, tmp_path, capsys):
+    from PIL import Image
+
+    plain, animated, gif = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "trial.gif"
+    t1 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
+                "--json", plain)
+    t2 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
+                "--json", animated, "--animate", gif)
+    assert t1 == t2 and json.loads(plain.read_text()) == json.loads(animated.read_text())
+    steps = json.loads(plain.read_text())["steps"]
+    with Image.open(gif) as im:
+        assert im.format == "GIF"
+        # One frame per two steps of each leg, give or take a leg's ends (the final frames,
+        # which hold the map, are one picture that the GIF may store once).
+        assert steps // 2 - 2 <= im.n_frames <= steps // 2 + 2 * 2 + 13
+
+
+def test_drive_animation_needs_a_gif_and_says_so_before_the_work(tmp_path, capsys):
+    out = tmp_path / "d.json"
+    rc = main(["drive", "--legs", "1", "--json", str(out), "--animate", str(tmp_path / "d.png")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == f"slampilot: error: --animate: {tmp_path / 'd.png'}: expected a " \
+                              f".gif file\n"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("settings", [["world.landmarks=8"],
+                                      ["world.landmarks=15", "obstacles.count=6",
+                                       "obstacles.occlusion=true", "sensor.fov_deg=120"]])
+def test_the_animations_measured_landmarks_are_those_the_filter_saw(settings):
+    """The animation recomputes from the true path which landmarks the sensor measured at each
+    step (range, field of view, line of sight); over the trial they are the filter's map."""
+    from slampilot.controllers import HandController, drive
+    from slampilot.plots import trial_measured
+
+    cfg = load_config(None, settings)
+    for seed in range(4):
+        sc = make_trial(cfg, seed, 3)
+        res = drive(LegSimulator(cfg), HandController(), sc, 3, record=True)
+        seen = np.zeros(sc.landmarks.shape[1], dtype=bool)
+        for leg in res.legs:
+            seen |= trial_measured(cfg, sc, leg.path(0, "true"), 0).any(axis=0)
+        np.testing.assert_array_equal(seen, res.state.slot_of[0] >= 0)
+
+
+def test_the_animation_hides_a_landmark_behind_an_obstacle_as_the_sensor_does():
+    """A landmark 5 m ahead with a disc half-way, on a short leg beside it: the filter never
+    sees it with occlusion, nor does the animation's recomputation."""
+    from slampilot.config import Config
+    from slampilot.controllers import HandController, drive
+    from slampilot.plots import trial_measured
+    from slampilot.sim import Scenarios
+
+    for occlusion, want in ((False, True), (True, False)):
+        cfg = Config().replace(world={"landmarks": 1}, obstacles={"occlusion": occlusion})
+        sc = Scenarios.sample(cfg, seed=0, count=1, legs=1)
+        sc.start[0] = sc.start_true[0] = (10.0, 10.0, 0.0)
+        sc.landmarks[0, 0] = (15.0, 10.0)
+        sc.waypoints[0, 0] = (10.0, 11.2)
+        sc.obstacles = np.array([[[12.5, 10.0, 1.5]]])
+        res = drive(LegSimulator(cfg), HandController(), sc, 1, record=True)
+        seen = trial_measured(cfg, sc, res.legs[0].path(0, "true"), 0).any(axis=0)
+        assert bool(res.state.slot_of[0, 0] >= 0) is want and bool(seen[0]) is want
+
+
+def test_an_unrecorded_trial_cannot_be_animated(tmp_path):
+    from slampilot.controllers import HandController, drive
+    from slampilot.errors import SlampilotError
+    from slampilot.plots import animate_trial
+
+    cfg = load_config(None, ["world.landmarks=8"])
+    sc = make_trial(cfg, 0, 1)
+    res = drive(LegSimulator(cfg), HandController(), sc, 1)
+    with pytest.raises(SlampilotError, match="record=True"):
+        animate_trial(cfg, sc, res, tmp_path / "x.gif")
+    assert not (tmp_path / "x.gif").exists()

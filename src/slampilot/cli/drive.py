@@ -1,4 +1,5 @@
-"""``slampilot drive``: one trial driven by a controller, its metrics printed."""
+"""``slampilot drive``: one trial driven by a controller, its metrics printed (and, on
+request, its plot and its animation)."""
 
 from __future__ import annotations
 
@@ -18,12 +19,14 @@ def run(args) -> int:
 
     policy_path = (args.controller.split(":", 1)[1] if args.controller.startswith("policy:")
                    else None)
+    if args.animate and not args.animate.lower().endswith(".gif"):
+        raise SlampilotError(f"--animate: {args.animate}: expected a .gif file")
     cfg = config_from_args(args)
     if policy_path and args.config is None:
         from ..learning import load_policy
         cfg = policy_config(args, load_policy(policy_path))
     # One check once the config names its world files; reading the inputs writes nothing.
-    check_outputs({"json": args.json, "plot": args.plot},
+    check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
                    {"the config": args.config, "the policy": policy_path or None,
                     **world_inputs(cfg)})
     controller = from_spec(args.controller, cfg)
@@ -37,7 +40,7 @@ def run(args) -> int:
         waypoints = np.array([parse_floats(p, "--waypoints", 2)
                               for p in args.waypoints.split(";") if p]).reshape(-1, 2)
     sc = make_trial(cfg, seed, legs, start, waypoints)
-    res = drive(LegSimulator(cfg), controller, sc, legs, record=bool(args.plot))
+    res = drive(LegSimulator(cfg), controller, sc, legs, record=bool(args.plot or args.animate))
     summary = {"controller": controller.name, "seed": seed, "legs": legs, **res.summary(0),
                "actions": res.actions[0].tolist()}
     if args.json:  # the results first: a figure that fails to save does not take them along
@@ -45,6 +48,9 @@ def run(args) -> int:
     if args.plot:
         from ..plots import plot_trial
         write_plot(args.plot, lambda: plot_trial(cfg, sc, res, args.plot))
+    if args.animate:
+        from ..plots import animate_trial
+        write_plot(args.animate, lambda: animate_trial(cfg, sc, res, args.animate))
     sys.stdout.write(drive_report(summary))
     return 0
 
@@ -61,6 +67,9 @@ def add_parser(sub) -> None:
     p.add_argument("--waypoints", default=None, metavar="X,Y;X,Y;...", help="waypoints")
     p.add_argument("--plot", default=None, metavar="PNG", help="write a trajectory plot")
     p.add_argument("--json", default=None, metavar="OUT", help="write the metrics as JSON")
+    p.add_argument("--animate", default=None, metavar="OUT.gif",
+                   help="write an animation of the trial (GIF): the true and estimated robot, "
+                        "the landmarks measured at each step, the final map")
     p.set_defaults(func=run)
 
 

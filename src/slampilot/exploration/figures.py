@@ -13,7 +13,7 @@ import numpy as np
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
 from ..fileio import atomic_save_figure
-from ..plots import covariance_ellipse, save_figure, subplots
+from ..plots import covariance_ellipse, draw_discs, save_figure, subplots
 from .explore import Exploration
 
 
@@ -30,12 +30,6 @@ def _corridor(ax, a, b, half_width: float, **kw):
     poly = Polygon([a + perp, b + perp, b - perp, a - perp], closed=True, **kw)
     ax.add_patch(poly)
     return poly
-
-
-def _discs(ax, discs, **kw):
-    from matplotlib.patches import Circle
-
-    return [ax.add_patch(Circle((x, y), r, **kw)) for x, y, r in np.asarray(discs).reshape(-1, 3)]
 
 
 def _landmarks_and_frame(ax, W: float, run: Exploration, frame, true_colour: str) -> None:
@@ -73,8 +67,8 @@ def draw_exploration(ax, cfg, run: Exploration, legs: int | None = None,
     frame = run.frames[n - 1]
     ax.imshow(~frame.seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
               alpha=0.8)
-    _discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.5", lw=0.8)
-    _discs(ax, frame.known_obstacles, color="0.25", alpha=0.9)
+    draw_discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.5", lw=0.8)
+    draw_discs(ax, frame.known_obstacles, color="0.25", alpha=0.9)
     half = cfg.obstacles.corridor_width / 2.0
     for f in run.frames[:n]:
         _corridor(ax, f.start_estimate, f.plan[0], half, color="tab:green", alpha=0.15, lw=0)
@@ -143,9 +137,9 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
         seen = prev.seen if prev is not None else np.zeros_like(f.seen)
         ax.imshow(~seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
                   alpha=0.8)
-        _discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.6", lw=0.6)
+        draw_discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.6", lw=0.6)
         known = prev.known_obstacles if prev is not None else np.zeros((0, 3))
-        _discs(ax, known, color="0.25", alpha=0.9)
+        draw_discs(ax, known, color="0.25", alpha=0.9)
         _corridor(ax, f.start_estimate, f.plan[0], half, color="tab:green", alpha=0.2, lw=0)
         ax.plot(*np.vstack([f.start_estimate[:2], f.plan]).T, "o--", color="tab:green", ms=4,
                 lw=0.8, mfc="none")
