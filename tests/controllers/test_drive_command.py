@@ -88,15 +88,21 @@ def test_step_rule_of_the_hand_drive():
         assert got == want
 
 
+def _with_and_without(capsys, policy, tmp_path, *figure) -> dict:
+    """The policy's two-leg drive of seed 9 with the ``figure`` flags and without: asserts that
+    the printed report and the JSON are the same; the JSON."""
+    plain, other = tmp_path / "plain.json", tmp_path / "other.json"
+    argv = ("--controller", f"policy:{policy}", "--legs", 2, "--seed", 9, "--json")
+    t1 = _drive(capsys, *argv, plain)
+    t2 = _drive(capsys, *argv, other, *figure)
+    assert t1 == t2 and json.loads(plain.read_text()) == json.loads(other.read_text())
+    return json.loads(plain.read_text())
+
+
 def test_drive_plot_is_written_and_changes_nothing_else(two_step, tmp_path, capsys):
-    plain, plotted, png = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "trial.png"
-    t1 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
-                "--json", plain)
-    t2 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
-                "--json", plotted, "--plot", png)
+    png = tmp_path / "trial.png"
+    _with_and_without(capsys, two_step, tmp_path, "--plot", png)
     assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert json.loads(plain.read_text()) == json.loads(plotted.read_text())
-    assert t1 == t2
     # The hand controller and an SVG figure too.
     svg = tmp_path / "hand.svg"
     _drive(capsys, "--controller", "hand", "--seed", 9, "--plot", svg)
@@ -198,13 +204,8 @@ def test_drive_legs_and_make_trial_waypoints_are_checked():
 def test_drive_animation_is_a_gif_and_changes_nothing_else(two_step, tmp_path, capsys):
     from PIL import Image
 
-    plain, animated, gif = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "trial.gif"
-    t1 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
-                "--json", plain)
-    t2 = _drive(capsys, "--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9,
-                "--json", animated, "--animate", gif)
-    assert t1 == t2 and json.loads(plain.read_text()) == json.loads(animated.read_text())
-    steps = json.loads(plain.read_text())["steps"]
+    gif = tmp_path / "trial.gif"
+    steps = _with_and_without(capsys, two_step, tmp_path, "--animate", gif)["steps"]
     with Image.open(gif) as im:
         assert im.format == "GIF"
         # One frame per two steps of each leg, give or take a leg's ends (the final frames,
