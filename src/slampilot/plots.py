@@ -228,6 +228,24 @@ def plot_trial(cfg, scenarios, result, path, i: int = 0, title: str | None = Non
     save_figure(fig, path)
 
 
+#: Frames of an animation at most: the GIF writer holds every frame in memory until it
+#: writes the file (about 1.5 MB each at the animations' 600 x 620 pixels), so a long trial or
+#: exploration is drawn at a coarser stride rather than in unbounded memory.
+MAX_ANIMATION_FRAMES = 240
+
+
+def animation_ticks(lengths, every: int, max_frames: int = MAX_ANIMATION_FRAMES) -> list:
+    """``(leg, step)`` of each frame of an animation of legs recorded with ``lengths`` rows
+    each (steps + 1): every ``every``-th step of each leg and its last; when that makes more
+    than ``max_frames``, that many of them spread evenly, the first and the last kept."""
+    ticks = [(k, s) for k, n in enumerate(lengths)
+             for s in sorted(set(range(0, n, every)) | {n - 1})]
+    if len(ticks) > max_frames:
+        keep = np.unique(np.linspace(0, len(ticks) - 1, max_frames).round().astype(int))
+        ticks = [ticks[j] for j in keep]
+    return ticks
+
+
 def trial_measured(cfg, scenarios, poses, i: int = 0) -> np.ndarray:
     """Which landmarks trial ``i``'s sensor measures from each of the true ``poses`` (S, 3):
     inside range and field of view, and (with ``obstacles.occlusion``) in line of sight past
@@ -247,26 +265,27 @@ def trial_measured(cfg, scenarios, poses, i: int = 0) -> np.ndarray:
     return seen
 
 
-def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2,
-                  fps: int = 12) -> int:
+def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps: int = 12,
+                  max_frames: int = MAX_ANIMATION_FRAMES) -> int:
     """Write an animated GIF of trial ``i`` of a recorded
     :class:`~slampilot.controllers.trials.TrialResult` to ``path``: the true robot (black) and
     its estimate (blue, with the 2-sigma ellipse of its position), the landmarks measured at
     each step (orange, with the sensor's rays) and those seen so far, the waypoints, one frame
-    every ``every`` time steps; the last frame adds the final map's estimates with their
-    2-sigma ellipses and holds for a second.  Returns the number of frames.
+    every ``every`` time steps (at most ``max_frames``, see :func:`animation_ticks`); the last
+    frame adds the final map's estimates with their 2-sigma ellipses and holds for a second
+    (``fps`` more frames).  Returns the number of frames.
 
     Raises
     ------
     SlampilotError
-        ``path`` does not end in ``.gif`` or the trial was not recorded; ``every`` or ``fps``
-        not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
+        ``path`` does not end in ``.gif`` or the trial was not recorded; ``every``, ``fps`` or
+        ``max_frames`` not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     if Path(path).suffix.lower() != ".gif":
         raise SlampilotError(f"--animate: {path}: expected a .gif file")
-    for name, value in (("every", every), ("fps", fps)):
+    for name, value in (("every", every), ("fps", fps), ("max_frames", max_frames)):
         if not is_integer(value) or value < 1:
             raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
     if any(leg.true_path is None for leg in result.legs):
@@ -276,9 +295,8 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2,
     covs = [leg.pose_covs[i, :len(p)] for leg, p in zip(result.legs, est)]
     measured = [trial_measured(cfg, scenarios, p, i) for p in true]
     # Each leg's frames from its first recorded step (the pose it starts from) to its last.
-    ticks = [(k, s) for k, p in enumerate(true)
-             for s in sorted(set(range(0, len(p), every)) | {len(p) - 1})]
-    hold = max(int(fps), 1)
+    ticks = animation_ticks([len(p) for p in true], every, max_frames)
+    hold = int(fps)
     W = cfg.world.size
     lm = scenarios.landmarks[i]
     wps = scenarios.waypoints[i, :len(result.legs)]

@@ -272,3 +272,19 @@ def test_an_unrecorded_trial_cannot_be_animated(tmp_path):
     with pytest.raises(SlampilotError, match="record=True"):
         animate_trial(cfg, sc, res, tmp_path / "x.gif")
     assert not (tmp_path / "x.gif").exists()
+
+
+def test_an_animation_keeps_to_its_frame_budget(tmp_path):
+    """The GIF writer holds every frame in memory: a long trial is drawn at a coarser stride,
+    keeping its first and last pictures, instead of thousands of frames."""
+    from slampilot.controllers import HandController, drive
+    from slampilot.plots import MAX_ANIMATION_FRAMES, animate_trial, animation_ticks
+
+    assert animation_ticks([5, 3], 2) == [(0, 0), (0, 2), (0, 4), (1, 0), (1, 2)]
+    long = animation_ticks([400] * 60, 2)
+    assert len(long) == MAX_ANIMATION_FRAMES and long[0] == (0, 0) and long[-1] == (59, 399)
+    assert long == sorted(long) and len(set(long)) == len(long)
+    cfg = load_config(None, ["world.landmarks=8"])
+    sc = make_trial(cfg, 1, 3)
+    res = drive(LegSimulator(cfg), HandController(), sc, 3, record=True)
+    assert animate_trial(cfg, sc, res, tmp_path / "t.gif", fps=2, max_frames=9) == 9 + 2

@@ -13,7 +13,7 @@ import numpy as np
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
 from ..fileio import atomic_save_figure
-from ..plots import covariance_ellipse, draw_discs, save_figure, subplots
+from ..plots import animation_ticks, covariance_ellipse, draw_discs, save_figure, subplots
 from .explore import Exploration
 
 
@@ -107,7 +107,8 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
     """Write an animated GIF of ``run`` to ``path``: the true robot (black) and its estimate
     (blue, with the 2-sigma ellipse of its position), obstacles as found, landmarks as they are
     mapped (with ellipses), the planned waypoints and the current corridor, one frame every
-    ``every`` time steps.  Returns the number of frames.
+    ``every`` time steps (at most :data:`~slampilot.plots.MAX_ANIMATION_FRAMES`, see
+    :func:`~slampilot.plots.animation_ticks`).  Returns the number of frames.
 
     Raises
     ------
@@ -125,8 +126,7 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
             raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
     W = cfg.world.size
     half = cfg.obstacles.corridor_width / 2.0
-    ticks = [(i, s) for i, f in enumerate(run.frames)
-             for s in list(range(0, len(f.true_path), every)) + [len(f.true_path) - 1]]
+    ticks = animation_ticks([len(f.true_path) for f in run.frames], every)
     fig, ax = subplots(figsize=(6, 6.2))
 
     def draw(t):
