@@ -282,6 +282,7 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
         ``max_frames`` not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.lines import Line2D
 
     if Path(path).suffix.lower() != ".gif":
         raise SlampilotError(f"--animate: {path}: expected a .gif file")
@@ -295,6 +296,7 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
     covs = [leg.pose_covs[i, :len(p)] for leg, p in zip(result.legs, est)]
     measured = [trial_measured(cfg, scenarios, p, i) for p in true]
     # Each leg's frames from its first recorded step (the pose it starts from) to its last.
+    # A later leg's step 0 is the last step of the leg before; its rays are drawn again there.
     ticks = animation_ticks([len(p) for p in true], every, max_frames)
     hold = int(fps)
     W = cfg.world.size
@@ -302,8 +304,6 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
     wps = scenarios.waypoints[i, :len(result.legs)]
     trace = [np.trace(c, axis1=1, axis2=2) for c in covs]
     fig, ax = subplots(figsize=(6, 6.2))
-    from matplotlib.lines import Line2D
-
     legend = [Line2D([], [], color="k", lw=1.0, label="true path"),
               Line2D([], [], color="tab:blue", ls="--", lw=0.8,
                      label="estimate (2-sigma; the map at the end)"),
