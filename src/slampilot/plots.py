@@ -295,6 +295,16 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
     est = [leg.path(i, "est") for leg in result.legs]
     covs = [leg.pose_covs[i, :len(p)] for leg, p in zip(result.legs, est)]
     measured = [trial_measured(cfg, scenarios, p, i) for p in true]
+    # seen[k][s]: the landmarks measured up to step s of leg k, the earlier legs' included.
+    seen_upto, before = [], np.zeros(scenarios.landmarks.shape[1], dtype=bool)
+    for m in measured:
+        seen_upto.append(np.logical_or.accumulate(m, axis=0) | before)
+        before = seen_upto[-1][-1]
+    st = result.state  # the map the trial ends with: each seen landmark's mean, covariance
+    est_lm, final_map = st.landmark_estimates()[i], []
+    for j in np.nonzero(st.slot_of[i] >= 0)[0]:
+        idx = [3 + 2 * st.slot_of[i, j], 4 + 2 * st.slot_of[i, j]]
+        final_map.append((est_lm[j], st.P[i][np.ix_(idx, idx)]))
     # Each leg's frames from its first recorded step (the pose it starts from) to its last.
     # A later leg's step 0 is the last step of the leg before; its rays are drawn again there.
     ticks = animation_ticks([len(p) for p in true], every, max_frames)
@@ -318,10 +328,7 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
         ax.set_aspect("equal")
         ax.plot([0, W, W, 0, 0], [0, 0, W, W, 0], color="0.8", lw=0.8)
         draw_discs(ax, scenarios.obstacles[i], fill=False, hatch="///", color="0.6", lw=0.6)
-        seen = np.zeros(len(lm), dtype=bool)
-        for g in range(k):
-            seen |= measured[g].any(axis=0)
-        seen |= measured[k][:s + 1].any(axis=0)
+        seen = seen_upto[k][s]
         now = measured[k][s]
         ax.scatter(lm[~seen, 0], lm[~seen, 1], marker="*", s=60, color="0.6", zorder=3)
         ax.scatter(lm[seen, 0], lm[seen, 1], marker="*", s=60, color="k", zorder=3)
@@ -340,14 +347,9 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
         ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
         covariance_ellipse(ax, ep[:2], covs[k][s, :2, :2], color="tab:blue", lw=1.0)
         if t >= len(ticks) - 1:  # the map the trial ends with
-            st = result.state
-            est_lm = st.landmark_estimates()[i]
-            for j in np.nonzero(st.slot_of[i] >= 0)[0]:
-                q = st.slot_of[i, j]
-                idx = [3 + 2 * q, 4 + 2 * q]
-                ax.plot(*est_lm[j], "+", color="tab:blue", ms=8)
-                covariance_ellipse(ax, est_lm[j], st.P[i][np.ix_(idx, idx)], color="tab:blue",
-                                   lw=0.8)
+            for mean, cov in final_map:
+                ax.plot(*mean, "+", color="tab:blue", ms=8)
+                covariance_ellipse(ax, mean, cov, color="tab:blue", lw=0.8)
         ax.set_xlim(-1, W + 1)
         ax.set_ylim(-1, W + 1)
         ax.legend(handles=legend, loc="upper left", fontsize=6, framealpha=0.8)
