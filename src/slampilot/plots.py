@@ -265,6 +265,118 @@ def trial_measured(cfg, scenarios, poses, i: int = 0) -> np.ndarray:
     return seen
 
 
+def check_animation_path(path) -> None:
+    """Refuse an animation path that is not a ``.gif`` (the one format written), before the
+    work that would draw it.
+
+    Raises
+    ------
+    SlampilotError
+    """
+    if Path(path).suffix.lower() != ".gif":
+        raise SlampilotError(f"--animate: {path}: expected a .gif file")
+
+
+def _check_animation(path, every, fps, max_frames, results) -> None:
+    """The checks every trial animation makes before it draws."""
+    check_animation_path(path)
+    for name, value in (("every", every), ("fps", fps), ("max_frames", max_frames)):
+        if not is_integer(value) or value < 1:
+            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
+    if any(leg.true_path is None for res in results for leg in res.legs):
+        raise SlampilotError("animating a trial needs it driven with record=True")
+
+
+class _TrialFrames:
+    """What the frames of one recorded trial draw, computed once before drawing: per leg the
+    true and estimated poses, the pose covariances and their traces, the landmarks measured at
+    each step and those seen so far (the earlier legs' included), and the map it ends with."""
+
+    def __init__(self, cfg, scenarios, result, i: int):
+        self.name = result.controller
+        self.true = [leg.path(i, "true") for leg in result.legs]
+        self.est = [leg.path(i, "est") for leg in result.legs]
+        self.covs = [leg.pose_covs[i, :len(p)] for leg, p in zip(result.legs, self.est)]
+        self.trace = [np.trace(c, axis1=1, axis2=2) for c in self.covs]
+        self.measured = [trial_measured(cfg, scenarios, p, i) for p in self.true]
+        # seen_upto[k][s]: the landmarks measured up to step s of leg k, earlier legs' included.
+        self.seen_upto, before = [], np.zeros(scenarios.landmarks.shape[1], dtype=bool)
+        for m in self.measured:
+            self.seen_upto.append(np.logical_or.accumulate(m, axis=0) | before)
+            before = self.seen_upto[-1][-1]
+        st = result.state  # the map the trial ends with: each seen landmark's mean, covariance
+        est_lm, self.final_map = st.landmark_estimates()[i], []
+        for j in np.nonzero(st.slot_of[i] >= 0)[0]:
+            idx = [3 + 2 * st.slot_of[i, j], 4 + 2 * st.slot_of[i, j]]
+            self.final_map.append((est_lm[j], st.P[i][np.ix_(idx, idx)]))
+
+    @property
+    def lengths(self) -> list:
+        """Recorded rows of each leg (its steps + 1)."""
+        return [len(p) for p in self.true]
+
+
+def _animation_legend() -> list:
+    from matplotlib.lines import Line2D
+
+    return [Line2D([], [], color="k", lw=1.0, label="true path"),
+            Line2D([], [], color="tab:blue", ls="--", lw=0.8,
+                   label="estimate (2-sigma; the map at the end)"),
+            Line2D([], [], color="tab:orange", marker="*", lw=0.6, label="measured now"),
+            Line2D([], [], color="k", marker="*", ls="none", label="landmark, seen"),
+            Line2D([], [], color="0.6", marker="*", ls="none", label="landmark, not yet"),
+            Line2D([], [], color="tab:red", marker="X", ls="none", label="waypoints")]
+
+
+def _draw_trial_frame(ax, cfg, scenarios, i: int, fr: _TrialFrames, k: int, s: int,
+                      final: bool, legend) -> None:
+    """One frame of trial ``i`` on ``ax``: the robot at step ``s`` of leg ``k`` with the paths
+    so far, the landmarks measured now and seen so far; with ``final``, the map it ends with."""
+    W = cfg.world.size
+    lm = scenarios.landmarks[i]
+    wps = scenarios.waypoints[i, :len(fr.true)]
+    ax.clear()
+    ax.set_aspect("equal")
+    ax.plot([0, W, W, 0, 0], [0, 0, W, W, 0], color="0.8", lw=0.8)
+    draw_discs(ax, scenarios.obstacles[i], fill=False, hatch="///", color="0.6", lw=0.6)
+    seen = fr.seen_upto[k][s]
+    now = fr.measured[k][s]
+    ax.scatter(lm[~seen, 0], lm[~seen, 1], marker="*", s=60, color="0.6", zorder=3)
+    ax.scatter(lm[seen, 0], lm[seen, 1], marker="*", s=60, color="k", zorder=3)
+    tp, ep = fr.true[k][s], fr.est[k][s]
+    for j in np.nonzero(now)[0]:
+        ax.plot([tp[0], lm[j, 0]], [tp[1], lm[j, 1]], "-", color="tab:orange", lw=0.6)
+    ax.scatter(lm[now, 0], lm[now, 1], marker="*", s=90, color="tab:orange", zorder=4)
+    ax.scatter(wps[:, 0], wps[:, 1], marker="X", s=70, color="tab:red", zorder=4)
+    for g in range(k + 1):
+        n = len(fr.true[g]) if g < k else s + 1
+        ax.plot(fr.true[g][:n, 0], fr.true[g][:n, 1], "k-", lw=1.0)
+        ax.plot(fr.est[g][:n, 0], fr.est[g][:n, 1], "--", color="tab:blue", lw=0.8)
+    ax.plot(*tp[:2], "ko", ms=5)
+    ax.plot([tp[0], tp[0] + 0.8 * np.cos(tp[2])], [tp[1], tp[1] + 0.8 * np.sin(tp[2])],
+            "k-", lw=1.5)
+    ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
+    covariance_ellipse(ax, ep[:2], fr.covs[k][s, :2, :2], color="tab:blue", lw=1.0)
+    if final:
+        for mean, cov in fr.final_map:
+            ax.plot(*mean, "+", color="tab:blue", ms=8)
+            covariance_ellipse(ax, mean, cov, color="tab:blue", lw=0.8)
+    ax.set_xlim(-1, W + 1)
+    ax.set_ylim(-1, W + 1)
+    if legend:
+        ax.legend(handles=legend, loc="upper left", fontsize=6, framealpha=0.8)
+    ax.set_title(f"{fr.name}: leg {k + 1} of {len(fr.true)}, step {s}, pose trace "
+                 f"{fr.trace[k][s]:.3f}", fontsize=9)
+
+
+def _save_animation(fig, draw, frames: int, path, fps: int) -> int:
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    atomic_save_figure(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
+    return frames
+
+
 def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps: int = 12,
                   max_frames: int = MAX_ANIMATION_FRAMES) -> int:
     """Write an animated GIF of trial ``i`` of a recorded
@@ -281,86 +393,81 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
         ``path`` does not end in ``.gif`` or the trial was not recorded; ``every``, ``fps`` or
         ``max_frames`` not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.lines import Line2D
-
-    if Path(path).suffix.lower() != ".gif":
-        raise SlampilotError(f"--animate: {path}: expected a .gif file")
-    for name, value in (("every", every), ("fps", fps), ("max_frames", max_frames)):
-        if not is_integer(value) or value < 1:
-            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
-    if any(leg.true_path is None for leg in result.legs):
-        raise SlampilotError("animate_trial needs a trial driven with record=True")
-    true = [leg.path(i, "true") for leg in result.legs]
-    est = [leg.path(i, "est") for leg in result.legs]
-    covs = [leg.pose_covs[i, :len(p)] for leg, p in zip(result.legs, est)]
-    measured = [trial_measured(cfg, scenarios, p, i) for p in true]
-    # seen[k][s]: the landmarks measured up to step s of leg k, the earlier legs' included.
-    seen_upto, before = [], np.zeros(scenarios.landmarks.shape[1], dtype=bool)
-    for m in measured:
-        seen_upto.append(np.logical_or.accumulate(m, axis=0) | before)
-        before = seen_upto[-1][-1]
-    st = result.state  # the map the trial ends with: each seen landmark's mean, covariance
-    est_lm, final_map = st.landmark_estimates()[i], []
-    for j in np.nonzero(st.slot_of[i] >= 0)[0]:
-        idx = [3 + 2 * st.slot_of[i, j], 4 + 2 * st.slot_of[i, j]]
-        final_map.append((est_lm[j], st.P[i][np.ix_(idx, idx)]))
+    _check_animation(path, every, fps, max_frames, [result])
+    fr = _TrialFrames(cfg, scenarios, result, i)
     # Each leg's frames from its first recorded step (the pose it starts from) to its last.
     # A later leg's step 0 is the last step of the leg before; its rays are drawn again there.
-    ticks = animation_ticks([len(p) for p in true], every, max_frames)
-    hold = int(fps)
-    W = cfg.world.size
-    lm = scenarios.landmarks[i]
-    wps = scenarios.waypoints[i, :len(result.legs)]
-    trace = [np.trace(c, axis1=1, axis2=2) for c in covs]
+    ticks = animation_ticks(fr.lengths, every, max_frames)
     fig, ax = subplots(figsize=(6, 6.2))
-    legend = [Line2D([], [], color="k", lw=1.0, label="true path"),
-              Line2D([], [], color="tab:blue", ls="--", lw=0.8,
-                     label="estimate (2-sigma; the map at the end)"),
-              Line2D([], [], color="tab:orange", marker="*", lw=0.6, label="measured now"),
-              Line2D([], [], color="k", marker="*", ls="none", label="landmark, seen"),
-              Line2D([], [], color="0.6", marker="*", ls="none", label="landmark, not yet"),
-              Line2D([], [], color="tab:red", marker="X", ls="none", label="waypoints")]
+    legend = _animation_legend()
 
     def draw(t):
-        k, s = ticks[min(t, len(ticks) - 1)]
-        ax.clear()
-        ax.set_aspect("equal")
-        ax.plot([0, W, W, 0, 0], [0, 0, W, W, 0], color="0.8", lw=0.8)
-        draw_discs(ax, scenarios.obstacles[i], fill=False, hatch="///", color="0.6", lw=0.6)
-        seen = seen_upto[k][s]
-        now = measured[k][s]
-        ax.scatter(lm[~seen, 0], lm[~seen, 1], marker="*", s=60, color="0.6", zorder=3)
-        ax.scatter(lm[seen, 0], lm[seen, 1], marker="*", s=60, color="k", zorder=3)
-        tp, ep = true[k][s], est[k][s]
-        for j in np.nonzero(now)[0]:
-            ax.plot([tp[0], lm[j, 0]], [tp[1], lm[j, 1]], "-", color="tab:orange", lw=0.6)
-        ax.scatter(lm[now, 0], lm[now, 1], marker="*", s=90, color="tab:orange", zorder=4)
-        ax.scatter(wps[:, 0], wps[:, 1], marker="X", s=70, color="tab:red", zorder=4)
-        for g in range(k + 1):
-            n = len(true[g]) if g < k else s + 1
-            ax.plot(true[g][:n, 0], true[g][:n, 1], "k-", lw=1.0)
-            ax.plot(est[g][:n, 0], est[g][:n, 1], "--", color="tab:blue", lw=0.8)
-        ax.plot(*tp[:2], "ko", ms=5)
-        ax.plot([tp[0], tp[0] + 0.8 * np.cos(tp[2])], [tp[1], tp[1] + 0.8 * np.sin(tp[2])],
-                "k-", lw=1.5)
-        ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
-        covariance_ellipse(ax, ep[:2], covs[k][s, :2, :2], color="tab:blue", lw=1.0)
-        if t >= len(ticks) - 1:  # the map the trial ends with
-            for mean, cov in final_map:
-                ax.plot(*mean, "+", color="tab:blue", ms=8)
-                covariance_ellipse(ax, mean, cov, color="tab:blue", lw=0.8)
-        ax.set_xlim(-1, W + 1)
-        ax.set_ylim(-1, W + 1)
-        ax.legend(handles=legend, loc="upper left", fontsize=6, framealpha=0.8)
-        ax.set_title(f"{result.controller}: leg {k + 1} of {len(true)}, step {s}, pose trace "
-                     f"{trace[k][s]:.3f}", fontsize=9)
+        if t < len(ticks):  # the held frames after the last: the figure shows it already
+            k, s = ticks[t]
+            _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, t == len(ticks) - 1, legend)
         return []
 
-    frames = len(ticks) + hold
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    atomic_save_figure(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
-    return frames
+    return _save_animation(fig, draw, len(ticks) + int(fps), path, fps)
+
+
+def comparison_ticks(lengths, every: int, max_frames: int) -> list:
+    """The frames of trials driven side by side, in lockstep by time step: for each frame,
+    each trial's ``(leg, step)``, from their legs' recorded rows ``lengths[c]`` (steps + 1;
+    a leg's step 0 is the last step of the leg before, so it is skipped after the first leg).
+    Every ``every``-th time step and the last of the longest trial; a trial that has ended
+    holds its last step.  More than ``max_frames``: that many spread evenly, the first and the
+    last kept (see :func:`animation_ticks`)."""
+    timelines = [[(k, s) for k, n in enumerate(ls) for s in range(1 if k else 0, n)]
+                 for ls in lengths]
+    total = max(len(t) for t in timelines)
+    times = sorted(set(range(0, total, every)) | {total - 1})
+    if len(times) > max_frames:
+        keep = np.unique(np.linspace(0, len(times) - 1, max_frames).round().astype(int))
+        times = [times[j] for j in keep]
+    return [tuple(t[min(g, len(t) - 1)] for t in timelines) for g in times]
+
+
+def animate_comparison(cfg, scenarios, results, path, i: int = 0, every: int = 2,
+                       fps: int = 12, max_frames: int | None = None) -> int:
+    """Write an animated GIF of several controllers driving trial ``i`` of the same
+    ``scenarios`` (the same world, waypoints and noise), one panel each, side by side and in
+    lockstep by time step (see :func:`comparison_ticks`): each panel draws what
+    :func:`animate_trial` draws, and the map its trial ends with once it has ended; the last
+    frame holds for a second (``fps`` more frames).  ``max_frames`` defaults to
+    :data:`MAX_ANIMATION_FRAMES` shared among the panels (the GIF writer holds every frame,
+    and a frame of ``n`` panels is ``n`` times the pixels).  Returns the number of frames.
+
+    Raises
+    ------
+    SlampilotError
+        No results or more than four, results of a different number of legs, ``path`` not a
+        ``.gif`` or a trial not recorded; ``every``, ``fps`` or ``max_frames`` not a whole
+        number >= 1 (:class:`~slampilot.errors.InputError`).
+    """
+    results = list(results)
+    if not 1 <= len(results) <= 4:
+        raise InputError(f"animate_comparison: expected 1 to 4 results, got {len(results)}")
+    if len({len(r.legs) for r in results}) > 1:
+        raise InputError("animate_comparison: the results drive different numbers of legs")
+    if max_frames is None:
+        max_frames = max(MAX_ANIMATION_FRAMES // len(results), 1)
+    _check_animation(path, every, fps, max_frames, results)
+    frames = [_TrialFrames(cfg, scenarios, r, i) for r in results]
+    ticks = comparison_ticks([f.lengths for f in frames], every, max_frames)
+    ends = [(len(f.true) - 1, f.lengths[-1] - 1) for f in frames]
+    fig, axes = subplots(1, len(frames), figsize=(5.5 * len(frames), 6.2), squeeze=False)
+    fig.subplots_adjust(left=0.05, right=0.98, wspace=0.15)  # square maps: no wide margins
+    legend = _animation_legend()
+
+    def draw(t):
+        if t >= len(ticks):  # the held frames after the last: the figure shows it already
+            return []
+        for c, (ax, fr, (k, s)) in enumerate(zip(axes[0], frames, ticks[t])):
+            _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, (k, s) == ends[c],
+                              legend if c == 0 else None)
+        return []
+
+    return _save_animation(fig, draw, len(ticks) + int(fps), path, fps)
 
 
 def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str | None = None,

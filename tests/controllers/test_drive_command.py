@@ -288,3 +288,167 @@ def test_an_animation_keeps_to_its_frame_budget(tmp_path):
     sc = make_trial(cfg, 1, 3)
     res = drive(LegSimulator(cfg), HandController(), sc, 3, record=True)
     assert animate_trial(cfg, sc, res, tmp_path / "t.gif", fps=2, max_frames=9) == 9 + 2
+
+
+# -- other controllers on the same trial (--versus) ------------------------------------------------
+
+def _column(res, name: str) -> dict:
+    return {"controller": name, **res.summary(0), "actions": res.actions[0].tolist()}
+
+
+def test_drive_versus_drives_each_controller_on_the_same_trial(two_step, tmp_path, capsys):
+    """The first controller's figures are its drive alone, to the bit; each rival's are its own
+    drive on that trial (the policy's world and noise); the table marks each row's lowest."""
+    from slampilot.controllers import FixedAction, HandController, drive
+
+    alone, both = tmp_path / "alone.json", tmp_path / "both.json"
+    argv = ("--controller", f"policy:{two_step}", "--legs", 2, "--seed", 9, "--json")
+    _drive(capsys, *argv, alone)
+    text = _drive(capsys, *argv, both, "--versus", "hand", "--versus", "action:1")
+    a, b = json.loads(alone.read_text()), json.loads(both.read_text())
+    versus = b.pop("versus")
+    assert a == b
+    cfg = load_policy(two_step).config
+    sc = make_trial(cfg, 9, 2)
+    for got, ctl in zip(versus, (HandController(), FixedAction(1))):
+        assert got == _column(drive(LegSimulator(cfg), ctl, sc, 2), ctl.name)
+    lines = text.splitlines()
+    assert lines[1].split() == ["learned", "hand", "action:1"]
+    columns = [a, *versus]
+    for key in ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq"):
+        cells = next(line for line in lines if line.startswith(key + " ")).split()[1:4]
+        values = [c[key] for c in columns]
+        assert [c.endswith("*") for c in cells] == [v == min(values) for v in values], key
+    assert lines[-3:] == [f"actions {c['controller']}: {' '.join(map(str, c['actions']))}"
+                          for c in columns]
+
+
+def test_a_rival_that_looks_further_ahead_gets_its_waypoints(two_step, tmp_path, capsys):
+    """A hand drive in a one-step config beside the two-step policy: the trial holds the
+    policy's second waypoint of the last leg (sampled, not the last one repeated), and every
+    column is its drive on that trial."""
+    from slampilot.controllers import HandController, PolicyController, drive
+
+    policy = load_policy(two_step)
+    config = tmp_path / "c.toml"
+    config.write_text(policy.config.to_toml())
+    out = tmp_path / "d.json"
+    _drive(capsys, "--config", config, "--set", "psdp.horizon=1", "--legs", 2, "--seed", 4,
+           "--versus", f"policy:{two_step}", "--json", out)
+    d = json.loads(out.read_text())
+    cfg = load_config(str(config), ["psdp.horizon=1"])
+    sc = make_trial(cfg, 4, 2, lookahead=2)
+    assert sc.waypoints.shape == (1, 3, 2) and make_trial(cfg, 4, 2).waypoints.shape == (1, 2, 2)
+    hand = drive(LegSimulator(cfg), HandController(), sc, 2)
+    learned = drive(LegSimulator(cfg), PolicyController(policy), sc, 2)
+    assert d["versus"] == [_column(learned, "learned")]
+    assert {k: v for k, v in d.items() if k not in ("seed", "legs", "versus")} == \
+        _column(hand, "hand")
+
+
+def test_make_trial_lookahead_is_checked_and_the_configs_by_default():
+    from slampilot.errors import SlampilotError
+
+    cfg = load_config(None, ["psdp.horizon=2"])
+    same = make_trial(cfg, 3, 2, lookahead=2)
+    assert _same_trial(make_trial(cfg, 3, 2), same)
+    for bad in (0, 1.5, "2"):
+        with pytest.raises(SlampilotError, match="lookahead"):
+            make_trial(cfg, 3, 2, lookahead=bad)
+
+
+def _same_trial(a, b) -> bool:
+    return all(np.array_equal(getattr(a, f), getattr(b, f))
+               for f in ("landmarks", "start", "start_true", "waypoints", "eps_motion",
+                         "eps_meas"))
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--versus", "hand"], "--versus hand: named twice (with --controller or --versus)"),
+    (["--controller", "oracle", "--versus", "hand", "--versus", "hand"],
+     "--versus hand: named twice"),
+    (["--versus", "action:1", "--versus", "action:2", "--versus", "action:3",
+      "--versus", "action:4"], "--versus: at most 3 controllers beside --controller, got 4"),
+    (["--versus", "walk"], "controller 'walk': expected"),
+    (["--versus", "action:1", "--animate", "x.png"], "--animate: x.png: expected a .gif file"),
+])
+def test_drive_versus_refusals_are_one_line_and_before_the_work(tmp_path, capsys, argv, needle):
+    out = tmp_path / "d.json"
+    rc = main(["drive", "--legs", "1", "--json", str(out), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_two_policies_are_told_apart_by_their_specs(two_step, tmp_path, capsys):
+    """Both are "learned"; their columns are named by their specs (here one policy file under
+    two names: the same decisions, so the same figures)."""
+    import shutil
+
+    other = tmp_path / "again.policy"
+    shutil.copyfile(two_step, other)
+    out = tmp_path / "d.json"
+    text = _drive(capsys, "--controller", f"policy:{two_step}", "--versus", f"policy:{other}",
+                  "--legs", 1, "--seed", 2, "--json", out)
+    d = json.loads(out.read_text())
+    assert (d["controller"], d["versus"][0]["controller"]) == (f"policy:{two_step}",
+                                                               f"policy:{other}")
+    assert {k: v for k, v in d["versus"][0].items() if k != "controller"} == \
+        {k: d[k] for k in d["versus"][0] if k != "controller"}
+    assert f"policy:{other}" in text.splitlines()[1]
+
+
+def test_drive_versus_plot_and_animation_draw_every_controller(two_step, tmp_path, capsys):
+    """--plot draws them on one map; --animate side by side, one panel each (the width of a
+    panel per controller), and neither changes the figures."""
+    from PIL import Image
+
+    png, gif = tmp_path / "v.png", tmp_path / "v.gif"
+    plain, other = tmp_path / "plain.json", tmp_path / "other.json"
+    argv = ("--controller", f"policy:{two_step}", "--versus", "hand", "--legs", 1, "--seed", 9)
+    t1 = _drive(capsys, *argv, "--json", plain)
+    t2 = _drive(capsys, *argv, "--json", other, "--plot", png, "--animate", gif)
+    assert t1 == t2 and plain.read_text() == other.read_text()
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    steps = max(json.loads(plain.read_text())["steps"],
+                json.loads(plain.read_text())["versus"][0]["steps"])
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.size[0] > 1.7 * im.size[1]
+        assert steps // 2 - 2 <= im.n_frames <= steps // 2 + 2 + 13
+
+
+def test_comparison_ticks_run_in_lockstep_and_keep_to_the_budget():
+    from slampilot.plots import MAX_ANIMATION_FRAMES, comparison_ticks
+
+    # Two legs of 3 and 2 rows (a leg's step 0 is the last of the one before) against one of 4.
+    assert comparison_ticks([[3, 2], [4]], 1, 100) == [
+        ((0, 0), (0, 0)), ((0, 1), (0, 1)), ((0, 2), (0, 2)), ((1, 1), (0, 3))]
+    # The shorter holds its last step while the longer goes on; every other step and the last.
+    assert comparison_ticks([[2], [6]], 2, 100) == [
+        ((0, 0), (0, 0)), ((0, 1), (0, 2)), ((0, 1), (0, 4)), ((0, 1), (0, 5))]
+    long = comparison_ticks([[400] * 30, [300] * 30], 2, MAX_ANIMATION_FRAMES // 2)
+    assert len(long) == MAX_ANIMATION_FRAMES // 2
+    assert long[0] == ((0, 0), (0, 0)) and long[-1] == ((29, 399), (29, 299))
+
+
+def test_animate_comparison_refuses_what_it_cannot_draw(tmp_path):
+    from slampilot.controllers import HandController, drive
+    from slampilot.errors import InputError, SlampilotError
+    from slampilot.plots import animate_comparison
+
+    cfg = load_config(None, ["world.landmarks=8"])
+    sc = make_trial(cfg, 1, 2)
+    one = drive(LegSimulator(cfg), HandController(), sc, 1, record=True)
+    two = drive(LegSimulator(cfg), HandController(), sc, 2, record=True)
+    unrecorded = drive(LegSimulator(cfg), HandController(), sc, 1)
+    gif = tmp_path / "c.gif"
+    for results, match in (([], "1 to 4 results"), ([one] * 5, "1 to 4 results"),
+                           ([one, two], "different numbers of legs"),
+                           ([one, unrecorded], "record=True")):
+        with pytest.raises(SlampilotError, match=match):
+            animate_comparison(cfg, sc, results, gif)
+    with pytest.raises(InputError, match="max_frames"):
+        animate_comparison(cfg, sc, [one, one], gif, max_frames=0)
+    assert not gif.exists()
+    assert animate_comparison(cfg, sc, [one, one], gif, fps=2, max_frames=5) == 7
+    assert gif.exists()

@@ -108,13 +108,17 @@ def world_inputs(cfg) -> dict:
 
 def check_outputs(outputs: dict, inputs: dict) -> None:
     """Refuse outputs that are inputs (or each other) before the work: see
-    :func:`slampilot.fileio.check_outputs`; a figure's suffix is checked too."""
+    :func:`slampilot.fileio.check_outputs`; a figure's and an animation's suffix are checked
+    too (an unusable one fails before the work, not after it)."""
     from ..fileio import check_outputs
 
     check_outputs(outputs, inputs)
     if outputs.get("plot"):
         from ..plots import figure_format
-        figure_format(outputs["plot"])  # an unusable suffix fails before the work, not after
+        figure_format(outputs["plot"])
+    if outputs.get("animate"):
+        from ..plots import check_animation_path
+        check_animation_path(outputs["animate"])
 
 
 def data_folder_files(folder) -> dict:

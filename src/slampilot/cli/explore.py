@@ -71,8 +71,6 @@ def run(args) -> int:
     for i, spec in enumerate(specs):
         if spec.startswith("policy:"):
             inputs[f"policy {i + 1}"] = spec.split(":", 1)[1]
-    if args.animate and not args.animate.lower().endswith(".gif"):
-        raise SlampilotError(f"--animate: {args.animate}: expected a .gif file")
     cfg = config_from_args(args)
     # One check once the config names its world files; reading the inputs writes nothing.
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},

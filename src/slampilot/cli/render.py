@@ -166,6 +166,37 @@ def drive_report(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The rows of ``drive --versus``'s table: metric, format, what it is.
+_DRIVE_ROWS = (("pose_uncertainty", ".5f", "trace of pose covariance"),
+               ("map_uncertainty", ".4f", "sum of seen landmarks' traces"),
+               ("map_sse", ".4f", "m^2, unseen at the prior"),
+               ("pose_error_sq", ".5f", "true, m^2 + rad^2"),
+               ("pose_nees", ".3f", "a consistent filter averages 3"),
+               ("map_nees", ".3f", "per dof; consistent: 1"),
+               ("path_length_m", ".2f", ""),
+               ("steps", "d", ""),
+               ("failures", "d", ""))
+
+
+def drive_comparison_report(summary: dict) -> str:
+    """What ``slampilot drive --versus`` prints: one column per controller on the same trial,
+    the lowest of each uncertainty and error row marked ``*``, then each one's actions."""
+    rows = [summary, *summary["versus"]]
+    width = max(12, *(len(r["controller"]) + 2 for r in rows))
+    lines = [f"seed {summary['seed']}, {summary['legs']} legs: the same trial, world and noise",
+             f"{'':<18}" + "".join(f"{r['controller']:>{width}}" for r in rows)]
+    lowest = ("pose_uncertainty", "map_uncertainty", "map_sse", "pose_error_sq")
+    for key, fmt, what in _DRIVE_ROWS:
+        vals = [r[key] for r in rows]
+        best = min(vals) if key in lowest else None
+        cells = "".join(f"{'-':>{width}}" if v is None else
+                        f"{format(v, fmt) + ('*' if v == best else ' '):>{width}}"
+                        for v in vals)
+        lines.append((f"{key:<18}{cells}" + (f"   ({what})" if what else "")).rstrip())
+    lines += [f"actions {r['controller']}: {' '.join(map(str, r['actions']))}" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
 def num_or_dash(v, width: int = 8) -> str:
     return f"{'-':>{width}}" if v is None else f"{v:>{width}.2f}"
 

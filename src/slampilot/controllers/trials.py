@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import is_integer
+from ..checks import check_count, is_integer
 from ..config import Config
 from ..errors import SlampilotError
 from ..models.geometry import wrap_angle
@@ -168,7 +168,8 @@ def check_finite(values: dict[str, np.ndarray], what: str) -> None:
                                  f"filter?), nothing is reported")
 
 
-def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) -> Scenarios:
+def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None,
+               lookahead: int | None = None) -> Scenarios:
     """One trial: landmarks and noise from ``seed``; start pose and waypoints sampled or given.
 
     Parameters
@@ -181,6 +182,11 @@ def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) ->
         ``(x, y, theta)``, inside the world; theta is wrapped to [-pi, pi).
     waypoints : (K, 2) array_like, optional
         At least ``legs`` waypoints inside the world; sampled ones pad the lookahead.
+    lookahead : int, optional
+        Waypoints the controllers to drive see at a decision (default: the config's).  With
+        noise tables (``noise.streams = "tables"``) a larger one is another trial: the
+        generator draws the waypoints before the noise (see
+        :func:`~slampilot.evaluation.evaluation_scenarios`).
 
     Raises
     ------
@@ -196,7 +202,9 @@ def make_trial(cfg: Config, seed: int, legs: int, start=None, waypoints=None) ->
     >>> sc.start[0].tolist(), sc.waypoints.shape
     ([5.0, 5.0, 0.0], (1, 2, 2))
     """
-    extra = max(cfg.lookahead - 1, 0)
+    if lookahead is not None:
+        check_count("lookahead", lookahead)
+    extra = max((cfg.lookahead if lookahead is None else int(lookahead)) - 1, 0)
     sc = Scenarios.sample(cfg, seed, 1, legs, extra_waypoints=extra)
     W = cfg.world.size
     if start is not None:

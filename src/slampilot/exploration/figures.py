@@ -6,14 +6,13 @@ Both need runs made with ``record=True`` (their :class:`~slampilot.exploration.L
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
 from ..fileio import atomic_save_figure
-from ..plots import animation_ticks, covariance_ellipse, draw_discs, save_figure, subplots
+from ..plots import (animation_ticks, check_animation_path, covariance_ellipse, draw_discs,
+                     save_figure, subplots)
 from .explore import Exploration
 
 
@@ -119,8 +118,7 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     _require_frames(run)
-    if Path(path).suffix.lower() != ".gif":
-        raise SlampilotError(f"--animate: {path}: expected a .gif file")
+    check_animation_path(path)
     for name, value in (("every", every), ("fps", fps)):
         if not is_integer(value) or value < 1:
             raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
