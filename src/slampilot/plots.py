@@ -369,12 +369,38 @@ def _draw_trial_frame(ax, cfg, scenarios, i: int, fr: _TrialFrames, k: int, s: i
                  f"{fr.trace[k][s]:.3f}", fontsize=9)
 
 
-def _save_animation(fig, draw, frames: int, path, fps: int) -> int:
-    from matplotlib.animation import FuncAnimation, PillowWriter
+def save_animation(fig, draw, count: int, path, fps: int, hold: int = 0) -> int:
+    """Write ``count`` frames drawn on ``fig`` by ``draw(t)`` as a GIF at ``fps`` frames per
+    second to ``path`` (atomically), the last shown ``hold`` frames longer; returns
+    ``count + hold``, the frames a player shows.
 
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    atomic_save_figure(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
-    return frames
+    The frames are what matplotlib's ``PillowWriter`` grabs (the figure rendered at its dpi,
+    RGB where it is opaque), and the file what it writes with ``hold`` copies of the last
+    frame (Pillow stores a run of equal frames as one, its durations summed), so the same
+    bytes; the held frames are not rendered again.
+    """
+    from io import BytesIO
+
+    from PIL import Image
+
+    w, h = fig.get_size_inches()
+    size = (int(w * fig.dpi), int(h * fig.dpi))
+    frames = []
+    for t in range(count):
+        draw(t)
+        buf = BytesIO()
+        fig.savefig(buf, format="rgba", dpi=fig.dpi)
+        im = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+        frames.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+    durations = [int(1000 / fps)] * count
+    durations[-1] *= int(hold) + 1
+
+    def write(tmp):
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=durations, loop=0)
+
+    atomic_save_figure(path, write)
+    return count + int(hold)
 
 
 def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps: int = 12,
@@ -402,12 +428,10 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
     legend = _animation_legend()
 
     def draw(t):
-        if t < len(ticks):  # the held frames after the last: the figure shows it already
-            k, s = ticks[t]
-            _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, t == len(ticks) - 1, legend)
-        return []
+        k, s = ticks[t]
+        _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, t == len(ticks) - 1, legend)
 
-    return _save_animation(fig, draw, len(ticks) + int(fps), path, fps)
+    return save_animation(fig, draw, len(ticks), path, fps, hold=fps)
 
 
 def comparison_ticks(lengths, every: int, max_frames: int) -> list:
@@ -460,14 +484,11 @@ def animate_comparison(cfg, scenarios, results, path, i: int = 0, every: int = 2
     legend = _animation_legend()
 
     def draw(t):
-        if t >= len(ticks):  # the held frames after the last: the figure shows it already
-            return []
         for c, (ax, fr, (k, s)) in enumerate(zip(axes[0], frames, ticks[t])):
             _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, (k, s) == ends[c],
                               legend if c == 0 else None)
-        return []
 
-    return _save_animation(fig, draw, len(ticks) + int(fps), path, fps)
+    return save_animation(fig, draw, len(ticks), path, fps, hold=fps)
 
 
 def plot_trial_comparison(cfg, scenarios, results, path, i: int = 0, title: str | None = None,

@@ -405,7 +405,8 @@ def test_drive_versus_plot_and_animation_draw_every_controller(two_step, tmp_pat
 
     png, gif = tmp_path / "v.png", tmp_path / "v.gif"
     plain, other = tmp_path / "plain.json", tmp_path / "other.json"
-    argv = ("--controller", f"policy:{two_step}", "--versus", "hand", "--legs", 1, "--seed", 9)
+    argv = ("--controller", f"policy:{two_step}", "--versus", "hand", "--legs", 1, "--seed", 9,
+            "--start", "10,10,0", "--waypoints", "14,12")  # a short leg: a few frames to draw
     t1 = _drive(capsys, *argv, "--json", plain)
     t2 = _drive(capsys, *argv, "--json", other, "--plot", png, "--animate", gif)
     assert t1 == t2 and plain.read_text() == other.read_text()

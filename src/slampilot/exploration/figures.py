@@ -10,9 +10,8 @@ import numpy as np
 
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
-from ..fileio import atomic_save_figure
 from ..plots import (animation_ticks, check_animation_path, covariance_ellipse, draw_discs,
-                     save_figure, subplots)
+                     save_animation, save_figure, subplots)
 from .explore import Exploration
 
 
@@ -115,8 +114,6 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
         ``path`` does not end in ``.gif`` or the run was not recorded; ``every`` or ``fps``
         not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
     _require_frames(run)
     check_animation_path(path)
     for name, value in (("every", every), ("fps", fps)):
@@ -152,12 +149,5 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
         _landmarks_and_frame(ax, W, run, prev, "0.4")
         ax.set_title(f"{run.planner} + {run.controller}: leg {i + 1}, "
                      f"{run.timeline[i]['path_length_m']:.0f} m", fontsize=9)
-        return []
 
-    anim = FuncAnimation(fig, draw, frames=len(ticks), blit=False)
-
-    def save(tmp):
-        anim.save(tmp, writer=PillowWriter(fps=fps))
-
-    atomic_save_figure(path, save)
-    return len(ticks)
+    return save_animation(fig, draw, len(ticks), path, fps)
