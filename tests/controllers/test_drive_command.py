@@ -453,3 +453,38 @@ def test_animate_comparison_refuses_what_it_cannot_draw(tmp_path):
     assert not gif.exists()
     assert animate_comparison(cfg, sc, [one, one], gif, fps=2, max_frames=5) == 7
     assert gif.exists()
+
+
+@pytest.mark.parametrize("hold", [0, 3])
+def test_save_animation_writes_the_bytes_of_matplotlibs_pillow_writer(tmp_path, hold):
+    """Each frame rendered once (FuncAnimation's save renders each twice) and the held ones
+    not at all, yet the file matplotlib's writer makes of the same frames, ``hold`` copies of
+    the last one included, to the byte."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
+
+    from slampilot.plots import save_animation, subplots
+
+    def figure():
+        fig, ax = subplots(figsize=(1.0, 0.8))
+        fig.set_dpi(40)
+        return fig, ax
+
+    def drawer(ax, n):
+        def draw(t):
+            ax.clear()
+            ax.plot([0, min(t, n - 1)], [0, 1], "k-")
+            ax.set_xlim(-1, 4)
+        return draw
+
+    fig, ax = figure()
+    ours = tmp_path / "ours.gif"
+    assert save_animation(fig, drawer(ax, 3), 3, ours, fps=5, hold=hold) == 3 + hold
+    fig, ax = figure()
+    theirs = tmp_path / "theirs.gif"
+    FuncAnimation(fig, drawer(ax, 3), frames=3 + hold).save(theirs, writer=PillowWriter(fps=5))
+    assert ours.read_bytes() == theirs.read_bytes()
+    with Image.open(ours) as im:
+        assert im.n_frames == 3
+        im.seek(2)
+        assert im.info["duration"] == 200 * (hold + 1)
