@@ -5,6 +5,8 @@ translation noise, driven by the hand controller and by the best of the spline a
     python benchmarks/turn_picture.py --config defaults --no-plot \
         --results benchmarks/results/turn_picture_defaults.json
 
+    python benchmarks/turn_picture.py --no-plot --animate docs/images/turn_vs_hand.gif
+
 The first writes docs/images/turn_vs_hand.png under the paper's protocol
 (``configs/kollar-roy-2006.toml``: the textbook EKF, no measurement before the first command, so
 the hand controller's turn in place has nothing to anchor its heading); the second measures the
@@ -14,7 +16,8 @@ The leg is the first of ``--seed``'s scenarios whose waypoint is more than ``--m
 off the start heading.  All 160 actions and the hand controller drive it from the same start,
 with the same landmarks and noise (one batch); the best action is the one that arrives with the
 smallest final pose uncertainty (trace of the filter's pose covariance).  Both are then driven
-again with recording on and drawn on one axes by slampilot.plots.plot_trial_comparison.
+again with recording on and drawn on one axes by slampilot.plots.plot_trial_comparison;
+``--animate`` writes them side by side in lockstep (slampilot.plots.animate_comparison).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import numpy as np
 from slampilot.config import load_config
 from slampilot.fileio import atomic_write_json, check_outputs
 from slampilot.models.follower import HAND, heading_error
-from slampilot.plots import plot_trial_comparison
+from slampilot.plots import animate_comparison, check_animation_path, plot_trial_comparison
 from slampilot.controllers import FixedAction, HandController, drive
 from slampilot.sim import BatchState, LegSimulator, Scenarios
 
@@ -49,14 +52,19 @@ def main(argv=None) -> int:
                    help="config (default: the paper's protocol, configs/kollar-roy-2006.toml; "
                         "'defaults' for the built-in defaults)")
     p.add_argument("--out", default=str(ROOT / "docs" / "images" / "turn_vs_hand.png"))
-    p.add_argument("--no-plot", action="store_true", help="measure only; draw nothing")
+    p.add_argument("--no-plot", action="store_true", help="measure only; draw no picture")
+    p.add_argument("--animate", default=None, metavar="OUT.gif",
+                   help="also write the two drives as an animation, side by side")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--results", default=None, metavar="FILE", help="write the figures as JSON")
     args = p.parse_args(argv)
 
     path = None if args.config == "defaults" else args.config
-    check_outputs({"results": args.results, "out": None if args.no_plot else args.out},
+    check_outputs({"results": args.results, "out": None if args.no_plot else args.out,
+                   "animate": args.animate},
                   {"the config": path})  # before any work: no output over the input
+    if args.animate:
+        check_animation_path(args.animate)
     cfg = load_config(path, TURN_NOISE + args.overrides)
     sim = LegSimulator(cfg)
     sc = Scenarios.sample(cfg, args.seed, 50, 1)
@@ -85,6 +93,8 @@ def main(argv=None) -> int:
              f", action {best} {s['pose_uncertainty']:.4f}")
     if not args.no_plot:
         plot_trial_comparison(cfg, one, [hand, spl], args.out, title=title)
+    if args.animate:
+        animate_comparison(cfg, one, [hand, spl], args.animate)
     figures = {
         "config": "defaults" if path is None else Path(path).resolve().relative_to(ROOT).as_posix()
         if Path(path).resolve().is_relative_to(ROOT) else str(path),
@@ -110,7 +120,8 @@ def main(argv=None) -> int:
             f"({figures['best_action_description']})\n"
             f"{figures['spline_actions_beating_hand']} of {A} actions beat the hand controller "
             f"({figures['spline_actions_failed']} failed)\n"
-            + ("" if args.no_plot else f"wrote {args.out}\n"))
+            + ("" if args.no_plot else f"wrote {args.out}\n")
+            + (f"wrote {args.animate}\n" if args.animate else ""))
     return 0
 
 

@@ -480,13 +480,14 @@ def animate_comparison(cfg, scenarios, results, path, i: int = 0, every: int = 2
     ticks = comparison_ticks([f.lengths for f in frames], every, max_frames)
     ends = [(len(f.true) - 1, f.lengths[-1] - 1) for f in frames]
     fig, axes = subplots(1, len(frames), figsize=(5.5 * len(frames), 6.2), squeeze=False)
-    fig.subplots_adjust(left=0.05, right=0.98, wspace=0.15)  # square maps: no wide margins
-    legend = _animation_legend()
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.1, wspace=0.15)  # square maps
+    # One legend for the panels, below them: inside a panel it would hide part of its map.
+    fig.legend(handles=_animation_legend(), loc="lower center", ncol=6, fontsize=7,
+               frameon=False)
 
     def draw(t):
         for c, (ax, fr, (k, s)) in enumerate(zip(axes[0], frames, ticks[t])):
-            _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, (k, s) == ends[c],
-                              legend if c == 0 else None)
+            _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, (k, s) == ends[c], None)
 
     return save_animation(fig, draw, len(ticks), path, fps, hold=fps)
 
