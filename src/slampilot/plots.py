@@ -378,10 +378,19 @@ def save_animation(fig, draw, count: int, path, fps: int, hold: int = 0) -> int:
     RGB where it is opaque), and the file what it writes with ``hold`` copies of the last
     frame (Pillow stores a run of equal frames as one, its durations summed), so the same
     bytes; the held frames are not rendered again.
+
+    Raises
+    ------
+    InputError
+        ``count`` or ``fps`` not a whole number >= 1, ``hold`` not one >= 0.
     """
     from io import BytesIO
 
     from PIL import Image
+
+    for name, value, low in (("count", count, 1), ("fps", fps, 1), ("hold", hold, 0)):
+        if not is_integer(value) or value < low:
+            raise InputError(f"{name}: must be a whole number >= {low}, got {value!r}")
 
     w, h = fig.get_size_inches()
     size = (int(w * fig.dpi), int(h * fig.dpi))

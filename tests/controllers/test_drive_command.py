@@ -380,6 +380,17 @@ def test_drive_versus_refusals_are_one_line_and_before_the_work(tmp_path, capsys
     assert not out.exists()
 
 
+def test_no_output_overwrites_a_versus_policy(two_step, tmp_path, capsys):
+    """Each rival's policy file is an input, whatever follows it (a rival after it without a
+    policy once took its place in the check)."""
+    before = two_step.read_bytes()
+    rc = main(["drive", "--legs", "1", "--versus", f"policy:{two_step}", "--versus", "action:1",
+               "--json", str(two_step)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "is the policy of --versus 1" in err and err.count("\n") == 1, err
+    assert two_step.read_bytes() == before
+
+
 def test_two_policies_are_told_apart_by_their_specs(two_step, tmp_path, capsys):
     """Both are "learned"; their columns are named by their specs (here one policy file under
     two names: the same decisions, so the same figures)."""
@@ -463,6 +474,7 @@ def test_save_animation_writes_the_bytes_of_matplotlibs_pillow_writer(tmp_path, 
     from matplotlib.animation import FuncAnimation, PillowWriter
     from PIL import Image
 
+    from slampilot.errors import InputError
     from slampilot.plots import save_animation, subplots
 
     def figure():
@@ -488,3 +500,8 @@ def test_save_animation_writes_the_bytes_of_matplotlibs_pillow_writer(tmp_path, 
         assert im.n_frames == 3
         im.seek(2)
         assert im.info["duration"] == 200 * (hold + 1)
+    for bad in ({"count": 0}, {"fps": 0}, {"hold": -1}, {"hold": 1.5}):
+        with pytest.raises(InputError, match=next(iter(bad))):
+            save_animation(fig, drawer(ax, 3), **{"count": 3, "path": tmp_path / "b.gif",
+                                                  "fps": 5, **bad})
+    assert not (tmp_path / "b.gif").exists()

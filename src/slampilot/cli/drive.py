@@ -50,7 +50,7 @@ def run(args) -> int:
     if policy_path and args.config is None:
         from ..learning import load_policy
         cfg = policy_config(args, load_policy(policy_path))
-    policies = {"a --versus policy" if k else "the policy": _policy_path(s)
+    policies = {f"the policy of --versus {k}" if k else "the policy": _policy_path(s)
                 for k, s in enumerate(specs)}
     # One check once the config names its world files; reading the inputs writes nothing.
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
