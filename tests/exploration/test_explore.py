@@ -240,6 +240,55 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
     assert "coverage" in out
 
 
+def test_cli_compare_draws_world_0_of_every_pair(capsys, tmp_path):
+    """``--compare --plot/--animate`` draw world 0 of each pair (the world ``explore --seed``
+    explores), explored again with recording on: the figures change neither the report nor
+    the JSON, and world 0's runs are the comparison's."""
+    from PIL import Image
+
+    from slampilot.config import load_config
+    from slampilot.exploration.compare import run_metrics
+
+    argv = ("--compare", "--pairs", "frontier:hand,infogain:hand", "--worlds", 2, "--budget-m",
+            12, "--set", "explore.max_legs=3", "--seed", 3, "--quiet", "--json")
+    plain, other = tmp_path / "a.json", tmp_path / "b.json"
+    png, gif = tmp_path / "c.png", tmp_path / "c.gif"
+    rc1, out1, err1 = _cli(capsys, *argv, plain)
+    rc2, out2, err2 = _cli(capsys, *argv, other, "--plot", png, "--animate", gif)
+    assert rc1 == rc2 == 0, err1 + err2
+    assert out1 == out2 and plain.read_text() == other.read_text()
+    d = json.loads(plain.read_text())
+    cfg = load_config(None, ["explore.max_legs=3"])
+    for planner in ("frontier", "infogain"):
+        run = explore(cfg, planner_from_name(planner, cfg), from_spec("hand", cfg), 12.0,
+                      world_seed(3, 0), record=True)
+        for m, v in run_metrics(run).items():
+            want = pytest.approx(v, rel=1e-12) if math.isfinite(v) else None  # JSON: null
+            assert d["per_world"][f"{planner}+hand"][m][0] == want, m
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.size[0] > 1.7 * im.size[1]
+
+
+def test_animate_explorations_refuses_what_it_cannot_draw(tmp_path):
+    from slampilot.errors import InputError
+    from slampilot.exploration.figures import animate_explorations
+
+    ctl = from_spec("hand", CFG)
+    run = explore(CFG, planner_from_name("frontier", CFG), ctl, 8.0, 1, record=True)
+    bare = explore(CFG, planner_from_name("frontier", CFG), ctl, 8.0, 1)
+    gif = tmp_path / "e.gif"
+    for runs, kw, match in (([], {}, "1 to 4 runs"), ([run] * 5, {}, "1 to 4 runs"),
+                            ([run, run], {"titles": ["a"]}, "1 titles for 2 runs"),
+                            ([run, bare], {}, "record=True"),
+                            ([run, run], {"max_frames": 0}, "max_frames")):
+        with pytest.raises((InputError, SlampilotError), match=match):
+            animate_explorations(CFG, runs, gif, **kw)
+    assert not gif.exists()
+    assert animate_explorations(CFG, [run, run], gif, titles=["a", "b"], max_frames=4) <= 4
+    assert gif.read_bytes()[:3] == b"GIF"
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--budget-m", "0"], "--budget-m: must be a finite number of metres > 0"),
     (["--budget-m", "nan"], "--budget-m: must be a finite number of metres > 0"),
@@ -247,7 +296,9 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
     (["--seed", "4294967296"], "--seed: must be at most 4294967295 (2**32 - 1)"),
     (["--compare", "--seed", "-3"], "--seed: must be >= 0, got -3"),
     (["--animate", "x.png"], "--animate: x.png: expected a .gif file"),
-    (["--compare", "--plot", "x.png"], "--plot and --animate draw one run"),
+    (["--compare", "--pairs", "frontier:hand,infogain:hand,frontier:oracle,infogain:oracle,"
+      "frontier:action:3", "--animate", "x.gif"],
+     "--animate draws at most 4 pairs side by side, got 5: give fewer --pairs or use --plot"),
     (["--compare", "--pairs", "frontier"], "--pairs: expected PLANNER:CONTROLLER"),
     (["--compare", "--worlds", "0"], "--worlds must be between 1 and 100000, got 0"),
     (["--controller", "policy:/nonexistent.policy"], "nonexistent.policy"),

@@ -12,6 +12,8 @@ from .common import (TqdmProgress, add_config_args, check_outputs, config_from_a
 
 DEFAULT_PAIRS = "frontier:hand,infogain:hand"
 DEFAULT_WORLDS = 50
+#: Pairs that ``--compare --animate`` draws side by side at most.
+MAX_ANIMATED_PAIRS = 4
 
 
 def add_parser(sub) -> None:
@@ -33,9 +35,11 @@ def add_parser(sub) -> None:
                    help="metres to drive at most (default 150)")
     p.add_argument("--seed", type=int, default=None, help="world seed (default: config seed)")
     p.add_argument("--json", default=None, metavar="OUT", help="write the result as JSON")
-    p.add_argument("--plot", default=None, metavar="PNG", help="write the final map")
+    p.add_argument("--plot", default=None, metavar="PNG",
+                   help="write the final map (with --compare: world 0's, a panel per pair)")
     p.add_argument("--animate", default=None, metavar="OUT.gif",
-                   help="write an animation of the run (GIF)")
+                   help="write an animation of the run (GIF; with --compare: world 0 of up "
+                        f"to {MAX_ANIMATED_PAIRS} pairs side by side)")
     p.add_argument("--compare", action="store_true",
                    help="compare --pairs over --worlds seeded worlds instead of one run")
     p.add_argument("--pairs", default=None, metavar="PLANNER:CONTROLLER,...",
@@ -62,8 +66,9 @@ def run(args) -> int:
         args.worlds = DEFAULT_WORLDS if args.worlds is None else args.worlds
         pairs = parse_pairs(args.pairs)
         specs = [c for _, c in pairs]
-        if args.plot or args.animate:
-            raise SlampilotError("--plot and --animate draw one run: leave out --compare")
+        if args.animate and len(pairs) > MAX_ANIMATED_PAIRS:
+            raise SlampilotError(f"--animate draws at most {MAX_ANIMATED_PAIRS} pairs side by "
+                                 f"side, got {len(pairs)}: give fewer --pairs or use --plot")
         if not 1 <= args.worlds <= MAX_WORLDS:
             raise SlampilotError(f"--worlds must be between 1 and {MAX_WORLDS}, got "
                                  f"{args.worlds}")
@@ -92,6 +97,8 @@ def run(args) -> int:
         bars.close()
     if args.json:  # the results first: a figure that fails to save does not take them along
         write_json(args.json, res)
+    if args.compare and (args.plot or args.animate):
+        _draw_first_world(cfg, pairs, args, seed)
     if not args.compare:
         if args.plot:
             from ..exploration.figures import plot_explorations
@@ -101,3 +108,21 @@ def run(args) -> int:
             write_plot(args.animate, lambda: animate_exploration(cfg, run, args.animate))
     sys.stdout.write(exploration_report(res))
     return 0
+
+
+def _draw_first_world(cfg, pairs, args, seed) -> None:
+    """``--compare``'s figures: world 0 of every pair (the world ``explore --seed`` explores),
+    explored again with recording on, which changes none of its numbers."""
+    from ..controllers import from_spec
+    from ..exploration import explore, planner_from_name
+    from ..exploration.compare import controller_label, pair_name, world_seed
+    from ..exploration.figures import animate_explorations, plot_explorations
+
+    runs = [explore(cfg, planner_from_name(p, cfg), from_spec(c, cfg), args.budget_m,
+                    world_seed(seed, 0), record=True) for p, c in pairs]
+    titles = [pair_name(p, controller_label(c)) for p, c in pairs]
+    if args.plot:
+        write_plot(args.plot, lambda: plot_explorations(cfg, runs, args.plot, titles=titles))
+    if args.animate:
+        write_plot(args.animate, lambda: animate_explorations(cfg, runs, args.animate,
+                                                              titles=titles))

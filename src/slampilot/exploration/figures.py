@@ -1,5 +1,5 @@
-"""Figures of explorations: the map at the end (one panel per run) and an animation of one run
-(matplotlib's animation with its Pillow writer; no other dependency).
+"""Figures of explorations: the map at the end (one panel per run) and animations of one run or
+of several side by side (matplotlib, written by Pillow; no other dependency).
 
 Both need runs made with ``record=True`` (their :class:`~slampilot.exploration.LegFrame` s).
 """
@@ -10,8 +10,8 @@ import numpy as np
 
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
-from ..plots import (animation_ticks, check_animation_path, covariance_ellipse, draw_discs,
-                     save_animation, save_figure, subplots)
+from ..plots import (MAX_ANIMATION_FRAMES, animation_ticks, check_animation_path, comparison_ticks,
+                     covariance_ellipse, draw_discs, save_animation, save_figure, subplots)
 from .explore import Exploration
 
 
@@ -101,6 +101,45 @@ def plot_explorations(cfg, runs: list[Exploration], path, titles=None) -> None:
     save_figure(fig, path)
 
 
+def _check_animation_args(path, every, fps, max_frames=1) -> None:
+    check_animation_path(path)
+    for name, value in (("every", every), ("fps", fps), ("max_frames", max_frames)):
+        if not is_integer(value) or value < 1:
+            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
+
+
+def _draw_exploration_frame(ax, cfg, run: Exploration, i: int, s: int,
+                            title: str | None = None) -> None:
+    """Step ``s`` of leg ``i`` of ``run`` on ``ax``: the coverage, found obstacles and map as
+    the leg began, its corridor and plan, the paths so far, the robot and its estimate."""
+    W = cfg.world.size
+    f = run.frames[i]
+    prev = run.frames[i - 1] if i else None
+    ax.clear()
+    seen = prev.seen if prev is not None else np.zeros_like(f.seen)
+    ax.imshow(~seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
+              alpha=0.8)
+    draw_discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.6", lw=0.6)
+    known = prev.known_obstacles if prev is not None else np.zeros((0, 3))
+    draw_discs(ax, known, color="0.25", alpha=0.9)
+    _corridor(ax, f.start_estimate, f.plan[0], cfg.obstacles.corridor_width / 2.0,
+              color="tab:green", alpha=0.2, lw=0)
+    ax.plot(*np.vstack([f.start_estimate[:2], f.plan]).T, "o--", color="tab:green", ms=4,
+            lw=0.8, mfc="none")
+    for g in run.frames[:i]:
+        ax.plot(g.true_path[:, 0], g.true_path[:, 1], "k-", lw=0.6, alpha=0.5)
+    ax.plot(f.true_path[:s + 1, 0], f.true_path[:s + 1, 1], "k-", lw=1.0)
+    ax.plot(f.est_path[:s + 1, 0], f.est_path[:s + 1, 1], "-", color="tab:blue", lw=0.8)
+    tp, ep = f.true_path[s], f.est_path[s]
+    ax.plot(*tp[:2], "ko", ms=5)
+    ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
+    covariance_ellipse(ax, ep[:2], f.pose_covs[s, :2, :2], color="tab:blue", lw=1.0)
+    _landmarks_and_frame(ax, W, run, prev, "0.4")
+    name = title or f"{run.planner} + {run.controller}"
+    ax.set_title(f"{name}: leg {i + 1}, {run.timeline[i]['path_length_m']:.0f} m",
+                 fontsize=9)
+
+
 def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 12) -> int:
     """Write an animated GIF of ``run`` to ``path``: the true robot (black) and its estimate
     (blue, with the 2-sigma ellipse of its position), obstacles as found, landmarks as they are
@@ -115,39 +154,49 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
         not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     _require_frames(run)
-    check_animation_path(path)
-    for name, value in (("every", every), ("fps", fps)):
-        if not is_integer(value) or value < 1:
-            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
-    W = cfg.world.size
-    half = cfg.obstacles.corridor_width / 2.0
+    _check_animation_args(path, every, fps)
     ticks = animation_ticks([len(f.true_path) for f in run.frames], every)
     fig, ax = subplots(figsize=(6, 6.2))
 
     def draw(t):
-        i, s = ticks[t]
-        f = run.frames[i]
-        prev = run.frames[i - 1] if i else None
-        ax.clear()
-        seen = prev.seen if prev is not None else np.zeros_like(f.seen)
-        ax.imshow(~seen, origin="lower", extent=(0, W, 0, W), cmap="Greys", vmin=0, vmax=4,
-                  alpha=0.8)
-        draw_discs(ax, run.scenarios.obstacles[0], fill=False, hatch="///", color="0.6", lw=0.6)
-        known = prev.known_obstacles if prev is not None else np.zeros((0, 3))
-        draw_discs(ax, known, color="0.25", alpha=0.9)
-        _corridor(ax, f.start_estimate, f.plan[0], half, color="tab:green", alpha=0.2, lw=0)
-        ax.plot(*np.vstack([f.start_estimate[:2], f.plan]).T, "o--", color="tab:green", ms=4,
-                lw=0.8, mfc="none")
-        for g in run.frames[:i]:
-            ax.plot(g.true_path[:, 0], g.true_path[:, 1], "k-", lw=0.6, alpha=0.5)
-        ax.plot(f.true_path[:s + 1, 0], f.true_path[:s + 1, 1], "k-", lw=1.0)
-        ax.plot(f.est_path[:s + 1, 0], f.est_path[:s + 1, 1], "-", color="tab:blue", lw=0.8)
-        tp, ep = f.true_path[s], f.est_path[s]
-        ax.plot(*tp[:2], "ko", ms=5)
-        ax.plot(*ep[:2], "o", color="tab:blue", ms=5)
-        covariance_ellipse(ax, ep[:2], f.pose_covs[s, :2, :2], color="tab:blue", lw=1.0)
-        _landmarks_and_frame(ax, W, run, prev, "0.4")
-        ax.set_title(f"{run.planner} + {run.controller}: leg {i + 1}, "
-                     f"{run.timeline[i]['path_length_m']:.0f} m", fontsize=9)
+        _draw_exploration_frame(ax, cfg, run, *ticks[t])
+
+    return save_animation(fig, draw, len(ticks), path, fps)
+
+
+def animate_explorations(cfg, runs, path, titles=None, every: int = 4, fps: int = 12,
+                         max_frames: int | None = None) -> int:
+    """Write an animated GIF of several explorations (of the same world, typically), one
+    panel each, side by side and in lockstep by time step
+    (:func:`~slampilot.plots.comparison_ticks`: a run that has ended holds its last step),
+    each panel what :func:`animate_exploration` draws; ``max_frames`` defaults to
+    :data:`~slampilot.plots.MAX_ANIMATION_FRAMES` shared among the panels.  Returns the number
+    of frames.
+
+    Raises
+    ------
+    SlampilotError
+        No runs or more than four, ``titles`` not one per run, a run not recorded, ``path``
+        not a ``.gif``; ``every``, ``fps`` or ``max_frames`` not a whole number >= 1
+        (:class:`~slampilot.errors.InputError`).
+    """
+    runs = list(runs)
+    if not 1 <= len(runs) <= 4:
+        raise InputError(f"animate_explorations: expected 1 to 4 runs, got {len(runs)}")
+    if titles is not None and len(titles) != len(runs):
+        raise InputError(f"titles: {len(titles)} titles for {len(runs)} runs")
+    for run in runs:
+        _require_frames(run)
+    if max_frames is None:
+        max_frames = max(MAX_ANIMATION_FRAMES // len(runs), 1)
+    _check_animation_args(path, every, fps, max_frames)
+    ticks = comparison_ticks([[len(f.true_path) for f in r.frames] for r in runs], every,
+                             max_frames)
+    fig, axes = subplots(1, len(runs), figsize=(5.5 * len(runs), 6.2), squeeze=False)
+    fig.subplots_adjust(left=0.05, right=0.98, wspace=0.15)  # square maps: no wide margins
+
+    def draw(t):
+        for c, (ax, run, (i, s)) in enumerate(zip(axes[0], runs, ticks[t])):
+            _draw_exploration_frame(ax, cfg, run, i, s, None if titles is None else titles[c])
 
     return save_animation(fig, draw, len(ticks), path, fps)
