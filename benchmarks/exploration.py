@@ -395,7 +395,11 @@ def write_doc(res: dict, exits: dict, cmd: str, wall: float, unscreened: dict | 
         "(offset from the truth by its pose error when it found them); x: true landmarks, red: "
         "their estimates with 2-sigma ellipses; black: true path; blue: estimated path; green: "
         "the corridors. `slampilot explore --config configs/explore.toml --seed S --animate "
-        "OUT.gif` animates one run.",
+        "OUT.gif` animates one run; `slampilot explore --config configs/explore.toml --compare "
+        "--pairs frontier:hand,frontier:policy:FILE --seed S --plot OUT.png --animate OUT.gif` "
+        "draws world 0 of each pair (the world `--seed S` explores alone), a panel per pair, "
+        "the animation side by side in lockstep by time step "
+        "(`slampilot.exploration.figures.animate_explorations`; at most 4 pairs).",
         "",
         "## What it shows",
         "",
