@@ -238,12 +238,16 @@ def animation_ticks(lengths, every: int, max_frames: int = MAX_ANIMATION_FRAMES)
     """``(leg, step)`` of each frame of an animation of legs recorded with ``lengths`` rows
     each (steps + 1): every ``every``-th step of each leg and its last; when that makes more
     than ``max_frames``, that many of them spread evenly, the first and the last kept."""
-    ticks = [(k, s) for k, n in enumerate(lengths)
-             for s in sorted(set(range(0, n, every)) | {n - 1})]
-    if len(ticks) > max_frames:
-        keep = np.unique(np.linspace(0, len(ticks) - 1, max_frames).round().astype(int))
-        ticks = [ticks[j] for j in keep]
-    return ticks
+    return _thinned([(k, s) for k, n in enumerate(lengths)
+                     for s in sorted(set(range(0, n, every)) | {n - 1})], max_frames)
+
+
+def _thinned(frames: list, max_frames: int) -> list:
+    """``frames``, or ``max_frames`` of them spread evenly (the first and the last kept)."""
+    if len(frames) <= max_frames:
+        return frames
+    keep = np.unique(np.linspace(0, len(frames) - 1, max_frames).round().astype(int))
+    return [frames[j] for j in keep]
 
 
 def trial_measured(cfg, scenarios, poses, i: int = 0) -> np.ndarray:
@@ -277,12 +281,44 @@ def check_animation_path(path) -> None:
         raise SlampilotError(f"--animate: {path}: expected a .gif file")
 
 
-def _check_animation(path, every, fps, max_frames, results) -> None:
-    """The checks every trial animation makes before it draws."""
+def check_animation_args(path, every, fps, max_frames=1) -> None:
+    """The checks every animation makes of its arguments before it draws: a ``.gif`` path
+    (:func:`check_animation_path`), and ``every``, ``fps`` and ``max_frames`` whole numbers
+    >= 1.
+
+    Raises
+    ------
+    SlampilotError
+        The path; :class:`~slampilot.errors.InputError` for the numbers.
+    """
     check_animation_path(path)
     for name, value in (("every", every), ("fps", fps), ("max_frames", max_frames)):
         if not is_integer(value) or value < 1:
             raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
+
+
+def side_by_side(caller: str, what: str, items, max_frames: int | None, bottom: float = 0.11):
+    """``items`` as a list of 1 to 4 panels' contents, the frame budget of their animation
+    (:data:`MAX_ANIMATION_FRAMES` shared among the panels when ``max_frames`` is None: the
+    writer holds every frame, and a frame of ``n`` panels is ``n`` times the pixels), and a
+    figure with one square map per panel in a row, its axes (n,).
+
+    Raises
+    ------
+    InputError
+        No items or more than four (``caller`` and ``what`` name them).
+    """
+    items = list(items)
+    if not 1 <= len(items) <= 4:
+        raise InputError(f"{caller}: expected 1 to 4 {what}, got {len(items)}")
+    if max_frames is None:
+        max_frames = max(MAX_ANIMATION_FRAMES // len(items), 1)
+    fig, axes = subplots(1, len(items), figsize=(5.5 * len(items), 6.2), squeeze=False)
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=bottom, wspace=0.15)  # square maps
+    return items, max_frames, fig, axes[0]
+
+
+def _require_recorded(results) -> None:
     if any(leg.true_path is None for res in results for leg in res.legs):
         raise SlampilotError("animating a trial needs it driven with record=True")
 
@@ -428,7 +464,8 @@ def animate_trial(cfg, scenarios, result, path, i: int = 0, every: int = 2, fps:
         ``path`` does not end in ``.gif`` or the trial was not recorded; ``every``, ``fps`` or
         ``max_frames`` not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
-    _check_animation(path, every, fps, max_frames, [result])
+    check_animation_args(path, every, fps, max_frames)
+    _require_recorded([result])
     fr = _TrialFrames(cfg, scenarios, result, i)
     # Each leg's frames from its first recorded step (the pose it starts from) to its last.
     # A later leg's step 0 is the last step of the leg before; its rays are drawn again there.
@@ -453,10 +490,7 @@ def comparison_ticks(lengths, every: int, max_frames: int) -> list:
     timelines = [[(k, s) for k, n in enumerate(ls) for s in range(1 if k else 0, n)]
                  for ls in lengths]
     total = max(len(t) for t in timelines)
-    times = sorted(set(range(0, total, every)) | {total - 1})
-    if len(times) > max_frames:
-        keep = np.unique(np.linspace(0, len(times) - 1, max_frames).round().astype(int))
-        times = [times[j] for j in keep]
+    times = _thinned(sorted(set(range(0, total, every)) | {total - 1}), max_frames)
     return [tuple(t[min(g, len(t) - 1)] for t in timelines) for g in times]
 
 
@@ -477,25 +511,21 @@ def animate_comparison(cfg, scenarios, results, path, i: int = 0, every: int = 2
         ``.gif`` or a trial not recorded; ``every``, ``fps`` or ``max_frames`` not a whole
         number >= 1 (:class:`~slampilot.errors.InputError`).
     """
-    results = list(results)
-    if not 1 <= len(results) <= 4:
-        raise InputError(f"animate_comparison: expected 1 to 4 results, got {len(results)}")
+    results, max_frames, fig, axes = side_by_side("animate_comparison", "results", results,
+                                                max_frames, bottom=0.1)
     if len({len(r.legs) for r in results}) > 1:
         raise InputError("animate_comparison: the results drive different numbers of legs")
-    if max_frames is None:
-        max_frames = max(MAX_ANIMATION_FRAMES // len(results), 1)
-    _check_animation(path, every, fps, max_frames, results)
+    check_animation_args(path, every, fps, max_frames)
+    _require_recorded(results)
     frames = [_TrialFrames(cfg, scenarios, r, i) for r in results]
     ticks = comparison_ticks([f.lengths for f in frames], every, max_frames)
     ends = [(len(f.true) - 1, f.lengths[-1] - 1) for f in frames]
-    fig, axes = subplots(1, len(frames), figsize=(5.5 * len(frames), 6.2), squeeze=False)
-    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.1, wspace=0.15)  # square maps
     # One legend for the panels, below them: inside a panel it would hide part of its map.
     fig.legend(handles=_animation_legend(), loc="lower center", ncol=6, fontsize=7,
                frameon=False)
 
     def draw(t):
-        for c, (ax, fr, (k, s)) in enumerate(zip(axes[0], frames, ticks[t])):
+        for c, (ax, fr, (k, s)) in enumerate(zip(axes, frames, ticks[t])):
             _draw_trial_frame(ax, cfg, scenarios, i, fr, k, s, (k, s) == ends[c], None)
 
     return save_animation(fig, draw, len(ticks), path, fps, hold=fps)

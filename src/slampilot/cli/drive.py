@@ -35,6 +35,7 @@ def run(args) -> int:
     import numpy as np
 
     from ..controllers import drive, make_trial
+    from ..controllers.policy import decision_lookahead
     from ..sim import LegSimulator
     from .render import drive_comparison_report, drive_report
 
@@ -69,8 +70,7 @@ def run(args) -> int:
     # drives the trial of its config, as always.
     look = None
     if len(controllers) > 1:
-        look = max([max(cfg.lookahead, 1)]
-                   + [getattr(getattr(c, "policy", None), "lookahead", 1) for c in controllers])
+        look = max([max(cfg.lookahead, 1)] + [decision_lookahead(c) for c in controllers])
     sc = make_trial(cfg, seed, legs, start, waypoints, lookahead=look)
     sim = LegSimulator(cfg)
     record = bool(args.plot or args.animate)

@@ -9,6 +9,12 @@ from ..models.follower import HAND
 from .base import Controller
 
 
+def decision_lookahead(controller) -> int:
+    """Waypoints ``controller`` sees at a decision: its policy's lookahead, 1 for a controller
+    without a policy (the trials it is compared on hold that many ahead of each leg)."""
+    return int(getattr(getattr(controller, "policy", None), "lookahead", 1))
+
+
 def lookahead_waypoints(scenarios, scenario_index, leg: int, k: int) -> np.ndarray:
     """The next ``k`` waypoints of each pair at leg ``leg``, (B, k, 2); past the scenario's
     waypoints the last one repeats."""

@@ -12,7 +12,7 @@ from ..config import Config
 from ..controllers.base import Controller
 from ..controllers.hand import HandController
 from ..controllers.oracle import OracleController
-from ..controllers.policy import PolicyController
+from ..controllers.policy import PolicyController, decision_lookahead
 from ..controllers.trials import TrialResult, drive
 from ..errors import ArgumentError, SlampilotError
 from ..learning import check_actions
@@ -175,7 +175,7 @@ def compare(controllers, cfg, trials: int, legs: int, landmark_counts, seed: int
         raise SlampilotError(f"controller names must be distinct, got {names}")
     check_evaluation_sizes(trials, legs, landmark_counts)
     sim = sim or LegSimulator(cfg)
-    look = max([getattr(getattr(c, "policy", None), "lookahead", 1) for c in controllers] + [1])
+    look = max([decision_lookahead(c) for c in controllers] + [1])
     for c in controllers:
         if getattr(c, "policy", None) is not None:
             check_actions(c.policy, cfg, f"policy of controller {c.name!r}")

@@ -10,8 +10,8 @@ import numpy as np
 
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
-from ..plots import (MAX_ANIMATION_FRAMES, animation_ticks, check_animation_path, comparison_ticks,
-                     covariance_ellipse, draw_discs, save_animation, save_figure, subplots)
+from ..plots import (animation_ticks, check_animation_args, comparison_ticks, covariance_ellipse,
+                     draw_discs, save_animation, save_figure, side_by_side, subplots)
 from .explore import Exploration
 
 
@@ -101,13 +101,6 @@ def plot_explorations(cfg, runs: list[Exploration], path, titles=None) -> None:
     save_figure(fig, path)
 
 
-def _check_animation_args(path, every, fps, max_frames=1) -> None:
-    check_animation_path(path)
-    for name, value in (("every", every), ("fps", fps), ("max_frames", max_frames)):
-        if not is_integer(value) or value < 1:
-            raise InputError(f"{name}: must be a whole number >= 1, got {value!r}")
-
-
 def _draw_exploration_frame(ax, cfg, run: Exploration, i: int, s: int,
                             title: str | None = None) -> None:
     """Step ``s`` of leg ``i`` of ``run`` on ``ax``: the coverage, found obstacles and map as
@@ -154,7 +147,7 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
         not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     _require_frames(run)
-    _check_animation_args(path, every, fps)
+    check_animation_args(path, every, fps)
     ticks = animation_ticks([len(f.true_path) for f in run.frames], every)
     fig, ax = subplots(figsize=(6, 6.2))
 
@@ -180,23 +173,18 @@ def animate_explorations(cfg, runs, path, titles=None, every: int = 4, fps: int 
         not a ``.gif``; ``every``, ``fps`` or ``max_frames`` not a whole number >= 1
         (:class:`~slampilot.errors.InputError`).
     """
-    runs = list(runs)
-    if not 1 <= len(runs) <= 4:
-        raise InputError(f"animate_explorations: expected 1 to 4 runs, got {len(runs)}")
+    runs, max_frames, fig, axes = side_by_side("animate_explorations", "runs", runs,
+                                             max_frames)
     if titles is not None and len(titles) != len(runs):
         raise InputError(f"titles: {len(titles)} titles for {len(runs)} runs")
     for run in runs:
         _require_frames(run)
-    if max_frames is None:
-        max_frames = max(MAX_ANIMATION_FRAMES // len(runs), 1)
-    _check_animation_args(path, every, fps, max_frames)
+    check_animation_args(path, every, fps, max_frames)
     ticks = comparison_ticks([[len(f.true_path) for f in r.frames] for r in runs], every,
                              max_frames)
-    fig, axes = subplots(1, len(runs), figsize=(5.5 * len(runs), 6.2), squeeze=False)
-    fig.subplots_adjust(left=0.05, right=0.98, wspace=0.15)  # square maps: no wide margins
 
     def draw(t):
-        for c, (ax, run, (i, s)) in enumerate(zip(axes[0], runs, ticks[t])):
+        for c, (ax, run, (i, s)) in enumerate(zip(axes, runs, ticks[t])):
             _draw_exploration_frame(ax, cfg, run, i, s, None if titles is None else titles[c])
 
     return save_animation(fig, draw, len(ticks), path, fps)
