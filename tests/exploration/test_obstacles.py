@@ -13,7 +13,7 @@ from slampilot import BatchState, Config, LegSimulator, Scenarios
 from slampilot.config import load_config
 from slampilot.errors import ConfigError, DataError
 from slampilot.models.obstacles import (inside_any, inside_any_nb, polylines_clearance,
-                                        read_obstacle_file, sample_discs, segment_blocked_nb,
+                                        read_obstacle_file, sample_discs, gap_blocked_nb,
                                         segment_distance, segment_distance_nb, segments_blocked,
                                         segments_clearance, write_obstacle_file)
 
@@ -27,9 +27,9 @@ def test_segment_blocked_agrees_with_dense_sampling(ax, ay, bx, by, cx, cy, r):
     a, b = np.array([ax, ay]), np.array([bx, by])
     gap = float(segments_clearance(disc, a[None], b[None])[0])
     # The compiled and the array forms agree, and both agree with the gap.
-    assert segment_blocked_nb(disc, ax, ay, bx, by) == bool(segments_blocked(disc, a[None],
+    assert gap_blocked_nb(disc, ax, ay, bx, by) == bool(segments_blocked(disc, a[None],
                                                                              b[None])[0])
-    assert segment_blocked_nb(disc, ax, ay, bx, by) == (gap < 0.0)
+    assert gap_blocked_nb(disc, ax, ay, bx, by) == (gap < 0.0)
     # The gap is the nearest sampled point's distance to the edge, to within the sampling step.
     t = np.linspace(0.0, 1.0, 4001)[:, None]
     pts = a + t * (b - a)
@@ -128,7 +128,7 @@ def test_polylines_clearance_is_the_least_segment_gap():
 
 def test_no_discs_block_nothing():
     empty = np.zeros((0, 3))
-    assert not segment_blocked_nb(empty, 0.0, 0.0, 1.0, 1.0)
+    assert not gap_blocked_nb(empty, 0.0, 0.0, 1.0, 1.0)
     assert not inside_any_nb(empty, 0.0, 0.0)
     assert np.isinf(segments_clearance(empty, [[0.0, 0.0]], [[1.0, 1.0]])).all()
 
@@ -307,6 +307,34 @@ def test_occlusion_hides_landmarks_behind_obstacles():
         state = BatchState.fresh(c, sc)
         LegSimulator(c).run(state, sc, 0, np.array([-1]))
         assert bool(state.seen[0, 0]) is seen
+
+
+def test_the_sensor_and_the_figures_agree_on_a_disc_that_grazes_the_line_of_sight():
+    """A disc whose edge the line of sight from the start just touches (its radius the
+    distance of its centre from the line, as ``hypot`` gives it): the squared-distance test
+    the kernel once had hid the landmark there while the figures' ``segments_blocked`` showed
+    it measured. One test now decides both. The robot then drives up into the disc's shadow,
+    so the sightings from the start are the only ones."""
+    from slampilot.plots import trial_measured
+
+    ax, ay, bx, by, cx, cy = 10.0, 10.0, 15.0, 10.5, 12.0, 11.065
+    ux, uy = bx - ax, by - ay
+    t = ((cx - ax) * ux + (cy - ay) * uy) / (ux * ux + uy * uy)
+    dx, dy = cx - ax - t * ux, cy - ay - t * uy
+    r = float(np.hypot(dx, dy))
+    assert dx * dx + dy * dy < r * r  # the tie the two tests once settled apart
+    cfg = Config().replace(world={"landmarks": 1}, obstacles={"occlusion": True})
+    sc = Scenarios.sample(cfg, seed=0, count=1, legs=1)
+    sc.start[0] = sc.start_true[0] = (ax, ay, 0.0)
+    sc.landmarks[0, 0] = (bx, by)
+    sc.waypoints[0, 0] = (ax, ay + 1.2)
+    sc.obstacles = np.array([[[cx, cy, r]]])
+    assert not segments_blocked(sc.obstacles[0], [[ax, ay]], [[bx, by]])[0]
+    state = BatchState.fresh(cfg, sc)
+    out = LegSimulator(cfg).run(state, sc, 0, np.array([-1]), record=True)
+    measured = trial_measured(cfg, sc, out.path(0, "true"), 0)
+    assert measured[0, 0] and not measured[-1, 0]
+    assert bool(state.seen[0, 0])
 
 
 def test_a_world_from_an_obstacle_file_keeps_its_start_clear(tmp_path):

@@ -147,35 +147,34 @@ def replay_report(result) -> str:
     return "\n".join(out) + "\n"
 
 
-def drive_report(summary: dict) -> str:
-    """The metrics ``slampilot drive`` prints."""
-    s = summary
-    lines = [f"controller        {s['controller']}   (seed {s['seed']}, {s['legs']} legs)",
-             f"pose_uncertainty  {s['pose_uncertainty']:.5f}  (trace of pose covariance)",
-             f"map_uncertainty   {s['map_uncertainty']:.4f}",
-             f"map_sse           {s['map_sse']:.4f} m^2",
-             f"pose_error_sq     {s['pose_error_sq']:.5f}  (true: position "
-             f"{s['position_error_sq']:.5f} m^2 + heading {s['heading_error_sq']:.5f} rad^2)",
-             f"pose_nees         {s['pose_nees']:.3f}  (a consistent filter averages 3)",
-             "map_nees          " + ("-" if s["map_nees"] is None else f"{s['map_nees']:.3f}")
-             + "  (per dof over seen landmarks; consistent: 1)",
-             f"path_length_m     {s['path_length_m']:.2f}",
-             f"steps             {s['steps']}",
-             f"failures          {s['failures']}",
-             f"actions           {' '.join(map(str, s['actions']))}"]
-    return "\n".join(lines) + "\n"
-
-
-#: The rows of ``drive --versus``'s table: metric, format, what it is.
+#: The metrics of a drive, one row each in ``drive``'s report and ``drive --versus``'s table:
+#: metric, format, what it is.
 _DRIVE_ROWS = (("pose_uncertainty", ".5f", "trace of pose covariance"),
-               ("map_uncertainty", ".4f", "sum of seen landmarks' traces"),
+               ("map_uncertainty", ".4f", "landmarks' traces, unseen at the prior"),
                ("map_sse", ".4f", "m^2, unseen at the prior"),
                ("pose_error_sq", ".5f", "true, m^2 + rad^2"),
                ("pose_nees", ".3f", "a consistent filter averages 3"),
-               ("map_nees", ".3f", "per dof; consistent: 1"),
+               ("map_nees", ".3f", "per dof over seen landmarks; consistent: 1"),
                ("path_length_m", ".2f", ""),
                ("steps", "d", ""),
                ("failures", "d", ""))
+
+
+def _drive_cell(value, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def drive_report(summary: dict) -> str:
+    """The metrics ``slampilot drive`` prints: a row each, then the actions."""
+    s = summary
+    lines = [f"controller        {s['controller']}   (seed {s['seed']}, {s['legs']} legs)"]
+    for key, fmt, what in _DRIVE_ROWS:
+        if key == "pose_error_sq":  # one controller: room for the true error's two parts
+            what = (f"true: position {s['position_error_sq']:.5f} m^2 + heading "
+                    f"{s['heading_error_sq']:.5f} rad^2")
+        lines.append(f"{key:<18}{_drive_cell(s[key], fmt)}" + (f"  ({what})" if what else ""))
+    lines.append(f"{'actions':<18}{' '.join(map(str, s['actions']))}")
+    return "\n".join(lines) + "\n"
 
 
 def drive_comparison_report(summary: dict) -> str:
@@ -190,7 +189,7 @@ def drive_comparison_report(summary: dict) -> str:
         vals = [r[key] for r in rows]
         best = min(vals) if key in lowest else None
         cells = "".join(f"{'-':>{width}}" if v is None else
-                        f"{format(v, fmt) + ('*' if v == best else ' '):>{width}}"
+                        f"{_drive_cell(v, fmt) + ('*' if v == best else ' '):>{width}}"
                         for v in vals)
         lines.append((f"{key:<18}{cells}" + (f"   ({what})" if what else "")).rstrip())
     lines += [f"actions {r['controller']}: {' '.join(map(str, r['actions']))}" for r in rows]

@@ -120,20 +120,6 @@ def closest_offset_nb(cx, cy, ux, uy, uu):
 
 
 @njit(cache=True, inline="always")
-def segment_blocked_nb(discs, ax, ay, bx, by):
-    """True when the segment from ``(ax, ay)`` to ``(bx, by)`` passes strictly through one of
-    ``discs`` (K, 3) (a segment that only touches a disc is not blocked)."""
-    ux = bx - ax
-    uy = by - ay
-    uu = ux * ux + uy * uy
-    for i in range(discs.shape[0]):
-        dx, dy = closest_offset_nb(discs[i, 0] - ax, discs[i, 1] - ay, ux, uy, uu)
-        if dx * dx + dy * dy < discs[i, 2] * discs[i, 2]:
-            return True
-    return False
-
-
-@njit(cache=True, inline="always")
 def segment_distance_nb(px, py, ax, ay, bx, by):
     """Distance from ``(px, py)`` to the segment from ``(ax, ay)`` to ``(bx, by)``."""
     ux = bx - ax
@@ -235,8 +221,10 @@ def gap_blocked_nb(discs, ax, ay, bx, by):
     ``discs`` (K, 3), with the gap computed as :func:`segments_gaps` does (``hypot`` of the
     offset from the closest point, minus the radius), so the two agree bit for bit.  Most discs
     are decided by the squared distance alone; ``hypot`` is called only within a relative
-    :data:`_SQ_MARGIN` of the edge.  The line-of-sight test of :func:`segments_blocked` and of
-    the coverage grid (:mod:`slampilot.exploration.grid`)."""
+    :data:`_SQ_MARGIN` of the edge.  The one line-of-sight test: of the leg kernel's sensing
+    (a landmark hidden behind an obstacle), of :func:`segments_blocked` (the figures' record of
+    what was seen) and of the coverage grid (:mod:`slampilot.exploration.grid`), so that all
+    three agree on a segment that grazes a disc."""
     ux = bx - ax
     uy = by - ay
     uu = ux * ux + uy * uy

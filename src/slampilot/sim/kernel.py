@@ -43,7 +43,7 @@ from ..models.follower import (SEARCH_AHEAD_M, SPLINE_RESOLUTION, closest_index,
                                step_cap)
 from ..models.geometry import wrap
 from ..models.motion import motion_mean_std
-from ..models.obstacles import inside_any_nb, segment_blocked_nb, segment_distance_nb
+from ..models.obstacles import gap_blocked_nb, inside_any_nb, segment_distance_nb
 from ..models.splines import spline_polyline
 from .counter_noise import LOOK_STEP, normal_pair
 
@@ -126,8 +126,8 @@ def sense_and_update(tx, ty, tth, landmarks, ez, k, mu, P, slot_of, lm_of_slot, 
         brg = wrap(np.arctan2(dy, dx) - tth)
         if abs(brg) > prm.half_fov:
             continue
-        if prm.occlude > 0.0 and segment_blocked_nb(discs, tx, ty, landmarks[j, 0],
-                                                    landmarks[j, 1]):
+        if prm.occlude > 0.0 and gap_blocked_nb(discs, tx, ty, landmarks[j, 0],
+                                                landmarks[j, 1]):
             continue
         if counter:
             e_r, e_b = normal_pair(key, leg, k, j + 1)
