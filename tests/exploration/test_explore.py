@@ -321,6 +321,20 @@ def test_cli_refuses_an_output_that_is_the_config(capsys, tmp_path):
     assert cfg.read_text() == "[obstacles]\ncount = 2\n"
 
 
+@pytest.mark.parametrize("argv, named", [
+    (["--controller", "policy:{p}"], "is the policy ("),
+    (["--compare", "--pairs", "frontier:hand,frontier:policy:{p}"], "is the policy of pair 2 ("),
+])
+def test_cli_refuses_an_output_that_is_a_policy_and_names_which(capsys, tmp_path, argv, named):
+    """Refused before the policy is read, by the name ``drive`` gives its policies (not
+    "policy 1" for a pair that was the second)."""
+    pol = tmp_path / "p.policy"
+    pol.write_bytes(b"not read")
+    rc, _, err = _cli(capsys, *[a.format(p=pol) for a in argv], "--json", pol, "--quiet")
+    assert rc != 0 and named in err and len(err.strip().splitlines()) == 1, err
+    assert pol.read_bytes() == b"not read"
+
+
 def test_cli_bad_obstacle_file_names_the_line(capsys, tmp_path):
     f = tmp_path / "w.obstacles"
     f.write_text("10 10 1\n10 10\n")

@@ -72,10 +72,12 @@ def run(args) -> int:
         if not 1 <= args.worlds <= MAX_WORLDS:
             raise SlampilotError(f"--worlds must be between 1 and {MAX_WORLDS}, got "
                                  f"{args.worlds}")
+    # Named as drive names its policies: "the policy", or the pair's (numbered from 1 as given).
     inputs = {"the config": args.config}
     for i, spec in enumerate(specs):
         if spec.startswith("policy:"):
-            inputs[f"policy {i + 1}"] = spec.split(":", 1)[1]
+            inputs[f"the policy of pair {i + 1}" if args.compare else "the policy"] = \
+                spec.split(":", 1)[1]
     cfg = config_from_args(args)
     # One check once the config names its world files; reading the inputs writes nothing.
     check_outputs({"json": args.json, "plot": args.plot, "animate": args.animate},
