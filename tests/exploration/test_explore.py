@@ -89,6 +89,61 @@ def test_infogain_prefers_unseen_area_and_plans_valid_corridors():
     assert np.all(segments_clearance(view.known_obstacles, starts, plan) > s.half_width)
 
 
+def test_infogain_scores_new_area_and_mapped_landmarks_per_metre():
+    """The score of docs/exploration.md: (new area + explore.landmark_weight x the covariance
+    traces of the mapped landmarks within sensor range of the corridor) / (its length +
+    explore.travel_offset). In an unseen world, symmetric about the robot, the corridors east
+    and west see the same area, so the more uncertain landmark beside the east one decides; a
+    landmark-free corridor north scores by its area alone, and a shorter corridor the same way
+    pays less travel."""
+    cfg = CFG.replace(explore={"landmark_weight": 50.0, "travel_offset": 3.0},
+                      sensor={"max_range": 10.0})
+    grid = CoverageGrid.for_world(cfg, np.zeros((0, 3)))
+    planner = InfoGainPlanner(cfg)
+    view = MapView(np.array([17.5, 17.5, 0.0]), grid, np.zeros((0, 3)),
+                   np.array([[30.0, 17.5], [5.0, 17.5]]), np.array([2.0, 0.5]))
+    targets = np.array([[27.5, 17.5], [7.5, 17.5], [17.5, 27.5], [17.5, 21.5]])
+    area, lm_gain, score = planner.scores(view, targets)
+    # Each landmark lies 2.5 m beyond its own corridor's end and 12.5 m from the others.
+    np.testing.assert_array_equal(lm_gain, [2.0, 0.5, 0.0, 0.0])
+    length = np.array([10.0, 10.0, 10.0, 4.0])
+    np.testing.assert_allclose(score, (area + 50.0 * lm_gain) / (length + 3.0), rtol=1e-12)
+    assert area[0] == pytest.approx(area[1], rel=1e-9) and area[2] == pytest.approx(area[0])
+    assert score[0] > score[1] > score[2]
+    assert area[3] < area[2] and score[3] == pytest.approx(area[3] / 7.0)
+
+
+def test_the_step_toward_a_frontier_out_of_sight_is_the_shortest_way_there():
+    """No straight corridor reaches the goal through the office floor's walls: the step taken
+    is the cleared cell (every other one) with a valid corridor that minimises the hop there
+    plus the path distance on to the goal, not the cell nearest the goal by path alone (from
+    (20, 10) that one, in the doorway, is 2.6 m longer in all)."""
+    from pathlib import Path
+
+    from slampilot.exploration.planners import path_distance
+    from slampilot.models.obstacles import read_obstacle_file
+
+    walls = read_obstacle_file(Path(__file__).resolve().parents[2] / "configs" /
+                               "office.obstacles", 35.0)
+    cfg = Config()
+    grid = CoverageGrid.for_world(cfg, walls)
+    grid.seen[:] = True
+    grid.cleared[:] = True
+    planner = FrontierPlanner(cfg)
+    for start, goal in (((20.0, 10.0), (10.0, 30.0)), ((10.0, 5.0), (5.0, 30.0))):
+        view = MapView(np.array([*start, 0.0]), grid, walls, np.zeros((0, 2)), np.zeros(0))
+        wp = planner.route_toward(view, [goal])
+        dist = path_distance(grid, walls, np.array([goal]))
+        mask = np.isfinite(dist)
+        mask[1::2, :] = mask[:, 1::2] = False
+        cells, left = grid.centres[mask], dist[mask]
+        ok = valid_corridors(view, planner.settings, cells)
+        total = np.hypot(*(cells[ok] - start).T) + left[ok]
+        chosen = np.flatnonzero(np.all(cells[ok] == wp, axis=1))
+        assert len(chosen) == 1 and total[chosen[0]] == total.min()
+        assert total[int(np.argmin(left[ok]))] > total.min() + 1.0  # the two rules differ here
+
+
 def test_find_obstacles_marks_those_in_range_once():
     discs = np.array([[5.0, 0.0, 1.0], [30.0, 0.0, 1.0]])
     found = np.zeros(2, dtype=bool)
@@ -183,8 +238,32 @@ def test_compare_runs_every_pair_on_the_same_worlds():
     pred = res["fraction_better_if_consistent"]["frontier+hand vs infogain+hand"]
     assert 0.0 <= pred["pose_error_sq"] <= 1.0
     assert "pose_nees" not in fb  # summarised, but neither lower nor higher is better
+    # Each metric counted from the worlds in its own direction: more coverage wins, less error.
+    w = res["per_world"]
+    for m, higher in (("coverage", True), ("landmarks_mapped", True), ("map_sse", False),
+                      ("pose_error_sq", False), ("path_length_m", False)):
+        a, b = np.asarray(w["frontier+hand"][m]), np.asarray(w["infogain+hand"][m])
+        wins = int(np.sum(a > b) if higher else np.sum(a < b))
+        assert fb[m]["wins"] == wins and fb[m]["ties"] == int(np.sum(a == b)), m
+        assert fb[m]["value"] == pytest.approx(wins / 3)
+    assert sum(fb["coverage"][k] for k in ("wins", "ties")) < 3  # the direction is tested
     assert compare_explorations(CFG, pairs, 3, 30.0, seed=5)[
         "fraction_better_if_consistent"] == res["fraction_better_if_consistent"]
+
+
+def test_compare_counts_corridor_exits_over_the_legs_driven():
+    """A wide spline that leaves its corridor on most legs: the exits are a share of the legs
+    of every world together (the Must-show's "<= 1% of legs"), with the Wilson interval over
+    them, not a count per world."""
+    from slampilot.evaluation.statistics import wilson_interval
+
+    res = compare_explorations(CFG, [("frontier", "action:150")], 2, 30.0, seed=5)
+    p, w = res["pairs"]["frontier+action:150"], res["per_world"]["frontier+action:150"]
+    exits, legs = int(np.sum(w["corridor_exits"])), int(np.sum(w["legs"]))
+    assert 0 < exits < legs and legs != 2  # the per-leg share and a per-world one differ
+    assert (p["corridor_exits_total"], p["legs_total"]) == (exits, legs)
+    assert p["corridor_exit_fraction"]["value"] == pytest.approx(exits / legs)
+    np.testing.assert_allclose(p["corridor_exit_fraction"]["ci95"], wilson_interval(exits, legs))
 
 
 def test_a_pairs_prediction_does_not_depend_on_the_pairs_beside_it():
