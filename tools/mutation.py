@@ -724,6 +724,21 @@ MUTANTS: list[Mutant] = [
       "        return StepResult(out.reward, self.leg >= self.legs - 1, info)",
       "an episode ends one leg before its T legs",
       "tests/envs/test_envs.py"),
+    M("memory-recording-one-double-per-step", "sim/memory.py",
+      "    return 8 * int(legs) * (int(steps) + 1) * 15",
+      "    return 8 * int(legs) * (int(steps) + 1)",
+      "the memory check counts one double per recorded step instead of fifteen",
+      "tests/sim/test_simulator.py::test_memory_estimate_matches_the_arrays"),
+    M("memory-filter-without-covariance", "sim/memory.py",
+      "    return 8 * int(pairs) * (D * D + D + 2 * int(landmarks) + 8)",
+      "    return 8 * int(pairs) * (D + D + 2 * int(landmarks) + 8)",
+      "the memory check leaves the filters' covariances out",
+      "tests/sim/test_simulator.py::test_memory_estimate_matches_the_arrays"),
+    M("network-tanh-box-doubled", "learning/network_policy.py",
+      "            return self._low + 0.5 * (np.tanh(y) + 1.0) * (self._high - self._low)",
+      "            return self._low + (np.tanh(y) + 1.0) * (self._high - self._low)",
+      "a continuous network policy's tanh head maps onto twice its box",
+      "tests/learning/test_network_policy.py"),
 ]
 
 

@@ -634,6 +634,11 @@ def test_memory_estimate_matches_the_arrays():
     assert sc.eps_motion.nbytes + sc.eps_meas.nbytes == memory.noise_bytes(3, 2, M, 4)
     st_ = BatchState.fresh(cfg, sc)
     assert st_.P.nbytes + st_.mu.nbytes <= memory.filter_bytes(3, 4)
+    # A recorded leg holds (M + 1) rows of true pose, estimate and pose covariance per pair.
+    sim = LegSimulator(cfg)
+    out = sim.run(st_, sc, 0, np.full(3, HAND), record=True)
+    recorded = out.true_path.nbytes + out.est_path.nbytes + out.pose_covs.nbytes
+    assert recorded == memory.recording_bytes(3, sim.max_steps)
 
 
 # -- non-finite results are errors (reliability issue, case 7) -------------------------------------
