@@ -739,6 +739,22 @@ MUTANTS: list[Mutant] = [
       "            return self._low + (np.tanh(y) + 1.0) * (self._high - self._low)",
       "a continuous network policy's tanh head maps onto twice its box",
       "tests/learning/test_network_policy.py"),
+    M("simulated-bridge-on-the-line", "realdata/simulated.py",
+      "    bt, br = np.asarray(z, dtype=float) * math.sqrt(share * (1.0 - share)) * np.asarray(sd)",
+      "    bt, br = np.asarray(z, dtype=float) * 0.0 * np.asarray(sd)",
+      "a simulated sighting between stamps lies on the line between the true poses (f^2 of "
+      "the step's variance instead of f)",
+      "tests/realdata/test_noisefit.py"),
+    M("compare-figures-draw-world-1", "cli/explore.py",
+      "                    world_seed(seed, 0), record=True) for p, c in pairs]",
+      "                    world_seed(seed, 1), record=True) for p, c in pairs]",
+      "explore --compare draws world 1 of every pair instead of world 0",
+      "tests/exploration/test_explore.py::test_cli_compare_draws_world_0_of_every_pair"),
+    M("fixed-action-off-by-one", "controllers/registry.py",
+      "    return FixedAction(k)",
+      "    return FixedAction(k - 1 if k else k)",
+      "action:K drives spline K - 1",
+      "tests/controllers/test_drive_command.py"),
 ]
 
 

@@ -319,14 +319,22 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
     assert "coverage" in out
 
 
-def test_cli_compare_draws_world_0_of_every_pair(capsys, tmp_path):
+def test_cli_compare_draws_world_0_of_every_pair(capsys, tmp_path, monkeypatch):
     """``--compare --plot/--animate`` draw world 0 of each pair (the world ``explore --seed``
     explores), explored again with recording on: the figures change neither the report nor
-    the JSON, and world 0's runs are the comparison's."""
+    the JSON, world 0's runs are the comparison's, and they are the runs drawn."""
     from PIL import Image
 
     from slampilot.config import load_config
+    from slampilot.exploration import figures
     from slampilot.exploration.compare import run_metrics
+
+    drawn = []
+    for name in ("plot_explorations", "animate_explorations"):
+        real = getattr(figures, name)
+        monkeypatch.setattr(figures, name, lambda cfg, runs, *a, _real=real, **k:
+                            drawn.append([run_metrics(r) for r in runs]) or _real(cfg, runs,
+                                                                                   *a, **k))
 
     argv = ("--compare", "--pairs", "frontier:hand,infogain:hand", "--worlds", 2, "--budget-m",
             12, "--set", "explore.max_legs=3", "--seed", 3, "--quiet", "--json")
@@ -344,6 +352,10 @@ def test_cli_compare_draws_world_0_of_every_pair(capsys, tmp_path):
         for m, v in run_metrics(run).items():
             want = pytest.approx(v, rel=1e-12) if math.isfinite(v) else None  # JSON: null
             assert d["per_world"][f"{planner}+hand"][m][0] == want, m
+        for k, figure in enumerate(drawn):  # the plot's runs, then the animation's
+            assert figure[("frontier", "infogain").index(planner)] == run_metrics(run), k
+    assert len(drawn) == 2
+    assert d["per_world"]["frontier+hand"]["map_sse"][1] != drawn[0][0]["map_sse"]
     assert png.read_bytes()[:4] == b"\x89PNG"
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.size[0] > 1.7 * im.size[1]
