@@ -253,8 +253,8 @@ def _thinned(frames: list, max_frames: int) -> list:
 def trial_measured(cfg, scenarios, poses, i: int = 0) -> np.ndarray:
     """Which landmarks trial ``i``'s sensor measures from each of the true ``poses`` (S, 3):
     inside range and field of view, and (with ``obstacles.occlusion``) in line of sight past
-    the trial's obstacles, the kernel's tests recomputed here, up to ties at their edges;
-    (S, N) bool."""
+    the trial's obstacles: the kernel's tests recomputed here, up to ties at the edges of
+    range and field of view (the line of sight is the kernel's own test); (S, N) bool."""
     from .models.obstacles import segments_blocked
     from .models.sensor import RangeBearingSensor
 

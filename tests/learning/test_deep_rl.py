@@ -164,6 +164,33 @@ def test_training_leaves_the_callers_global_random_states_alone():
         torch.set_num_threads(threads)
 
 
+def test_the_sb3_adapter_hands_on_each_finished_episodes_last_observation():
+    """Stable-Baselines3's VecEnv contract: a step that ends the episodes returns the next
+    episodes' first observations, and each finished episode's last one in its info as
+    ``terminal_observation`` (what DQN's and SAC's replay buffers store as the next state),
+    with ``TimeLimit.truncated`` False: an episode ends after its T legs, not at a limit."""
+    vec, twin = LegVectorEnv(3, legs=2), LegVectorEnv(3, legs=2)
+    env = deep_rl.sb3_vec_env(vec)
+    env.seed(7)
+    first = env.reset()
+    twin_first, _ = twin.reset(seed=[7, 8, 9])
+    np.testing.assert_array_equal(first, twin_first)
+    actions = np.array([3, 40, 151])
+    for leg in (1, 2):
+        env.step_async(actions)
+        obs, reward, done, infos = env.step_wait()
+        twin_obs, twin_reward, term, _, twin_info = twin.step(actions)
+        np.testing.assert_array_equal(obs, twin_obs)
+        np.testing.assert_array_equal(reward, twin_reward.astype(np.float32))
+        assert done.tolist() == [leg == 2] * 3
+    for b, info in enumerate(infos):
+        last = twin_info["final_obs"][b]
+        np.testing.assert_array_equal(info["terminal_observation"], last)
+        assert not np.array_equal(last, obs[b])  # the new episode's first is another
+        assert info["TimeLimit.truncated"] is False
+        assert info["pose_error_sq"] == twin_info["final_info"]["pose_error_sq"][b]
+
+
 def test_more_sub_environments_than_a_runs_seed_block_are_refused():
     # run s's sub-environment seeds must end below run s + 1's
     wide = DeepRLSettings(envs=deep_rl.SEEDS_PER_RUN + 1)
