@@ -775,6 +775,21 @@ MUTANTS: list[Mutant] = [
       "    return int(sum(legs_per_step(cfg, t) for t in range(1, cfg.psdp.horizon)))",
       "a deep-RL baseline's default leg budget leaves out PSDP's last step",
       "tests/learning/test_deep_rl.py"),
+    M("spline-end-tangent-sign", "models/splines.py",
+      "        out[m, 0, 1] = 3.0 * (wx - x) - 2.0 * t0x - t1x",
+      "        out[m, 0, 1] = 3.0 * (wx - x) - 2.0 * t0x + t1x",
+      "the spline's x coefficient b adds the end tangent instead of subtracting it",
+      "tests/models/test_splines.py"),
+    M("spline-curvature-squared-speed", "models/splines.py",
+      "    return cross / np.maximum(speed, 1e-12) ** 3",
+      "    return cross / np.maximum(speed, 1e-12) ** 2",
+      "curvature divided by the squared speed instead of the cube",
+      "tests/models/test_splines.py"),
+    M("spline-length-one-node", "models/splines.py",
+      "    return np.hypot(d1[..., 0], d1[..., 1]) @ _GL_W",
+      "    return np.hypot(d1[..., 0], d1[..., 1])[..., :1] @ _GL_W[:1]",
+      "a spline's length from the first quadrature node alone",
+      "tests/models/test_splines.py"),
 ]
 
 
