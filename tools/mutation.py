@@ -790,6 +790,18 @@ MUTANTS: list[Mutant] = [
       "    return np.hypot(d1[..., 0], d1[..., 1])[..., :1] @ _GL_W[:1]",
       "a spline's length from the first quadrature node alone",
       "tests/models/test_splines.py"),
+    M("vector-env-returns-the-final-observation", "envs/vector.py",
+      "            info = {**final, **self._begin()}\n            obs = self.batch.observation()",
+      "            info = {**final, **self._begin()}",
+      "the vector environment returns a finished episode's last observation, not the next "
+      "episode's first",
+      "tests/envs/test_envs.py"),
+    M("oracle-map-trace-objective-ignored", "controllers/oracle.py",
+      '            if self.objective == "map_trace":',
+      '            if False:',
+      "oracle:map_trace minimises the pose trace alone",
+      "tests/evaluation/test_evaluation.py::test_oracle_map_trace_objective_is_the_whole_"
+      "covariance_trace"),
 ]
 
 
