@@ -802,6 +802,16 @@ MUTANTS: list[Mutant] = [
       "oracle:map_trace minimises the pose trace alone",
       "tests/evaluation/test_evaluation.py::test_oracle_map_trace_objective_is_the_whole_"
       "covariance_trace"),
+    M("training-failure-removes-resumable-work", "learning/training.py",
+      "            if ckpt.created and not ckpt.holds_work():",
+      "            if ckpt.created:",
+      "a run interrupted after finishing chunks removes its checkpoint, so --resume starts over",
+      "tests/learning/test_workers.py", "tests/learning/test_training.py"),
+    M("training-keeps-its-checkpoint", "learning/training.py",
+      "        atomic_write_json(log_path(out), log.to_dict())\n        ckpt.remove()",
+      "        atomic_write_json(log_path(out), log.to_dict())",
+      "a finished run leaves its checkpoint folder behind",
+      "tests/learning/test_training.py"),
 ]
 
 
