@@ -214,6 +214,10 @@ MAX_LATENCY_S = 5.0
 MAX_OBSTACLES = 1000
 """The most discs a world holds (``obstacles.count``, or an obstacle file)."""
 
+MAX_PANELS = 4
+"""The most maps an animation draws side by side (``drive --versus``, ``explore --compare
+--animate``): the writer holds every frame, and wider frames leave fewer of them."""
+
 MAX_WORLDS = 100_000
 """The most worlds of one exploration comparison (``explore --compare --worlds``): every
 world's timelines are kept for the report, so the memory grows with the count (and a million

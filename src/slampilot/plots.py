@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
 from .checks import is_integer
+from .config import MAX_PANELS
 from .errors import InputError, SlampilotError
 from .fileio import atomic_save_figure
 
@@ -298,7 +299,7 @@ def check_animation_args(path, every, fps, max_frames=1) -> None:
 
 
 def side_by_side(caller: str, what: str, items, max_frames: int | None, bottom: float = 0.11):
-    """``items`` as a list of 1 to 4 panels' contents, the frame budget of their animation
+    """``items`` as a list of 1 to :data:`~slampilot.config.MAX_PANELS` panels' contents, the frame budget of their animation
     (:data:`MAX_ANIMATION_FRAMES` shared among the panels when ``max_frames`` is None: the
     writer holds every frame, and a frame of ``n`` panels is ``n`` times the pixels), and a
     figure with one square map per panel in a row, its axes (n,).
@@ -306,11 +307,11 @@ def side_by_side(caller: str, what: str, items, max_frames: int | None, bottom: 
     Raises
     ------
     InputError
-        No items or more than four (``caller`` and ``what`` name them).
+        No items or more than ``MAX_PANELS`` (``caller`` and ``what`` name them).
     """
     items = list(items)
-    if not 1 <= len(items) <= 4:
-        raise InputError(f"{caller}: expected 1 to 4 {what}, got {len(items)}")
+    if not 1 <= len(items) <= MAX_PANELS:
+        raise InputError(f"{caller}: expected 1 to {MAX_PANELS} {what}, got {len(items)}")
     if max_frames is None:
         max_frames = max(MAX_ANIMATION_FRAMES // len(items), 1)
     fig, axes = subplots(1, len(items), figsize=(5.5 * len(items), 6.2), squeeze=False)

@@ -321,14 +321,20 @@ def test_cli_writes_json_plot_and_animation(capsys, tmp_path):
 
 def test_cli_compare_draws_world_0_of_every_pair(capsys, tmp_path, monkeypatch):
     """``--compare --plot/--animate`` draw world 0 of each pair (the world ``explore --seed``
-    explores), explored again with recording on: the figures change neither the report nor
-    the JSON, world 0's runs are the comparison's, and they are the runs drawn."""
+    explores), the comparison's own runs of it recorded: the figures change neither the report
+    nor the JSON, world 0's runs are the comparison's, they are the runs drawn, and no world is
+    explored twice."""
     from PIL import Image
 
+    import slampilot.exploration as exploration
     from slampilot.config import load_config
-    from slampilot.exploration import figures
+    from slampilot.exploration import compare, figures
     from slampilot.exploration.compare import run_metrics
 
+    explored = []  # the seed of every world explored, by the comparison or by the command
+    for module in (compare, exploration):
+        monkeypatch.setattr(module, "explore", lambda *a, _real=module.explore, **k:
+                            explored.append(a[4]) or _real(*a, **k))
     drawn = []
     for name in ("plot_explorations", "animate_explorations"):
         real = getattr(figures, name)
@@ -344,6 +350,7 @@ def test_cli_compare_draws_world_0_of_every_pair(capsys, tmp_path, monkeypatch):
     rc2, out2, err2 = _cli(capsys, *argv, other, "--plot", png, "--animate", gif)
     assert rc1 == rc2 == 0, err1 + err2
     assert out1 == out2 and plain.read_text() == other.read_text()
+    assert explored == [world_seed(3, i) for i in (0, 0, 1, 1)] * 2  # no run again to draw
     d = json.loads(plain.read_text())
     cfg = load_config(None, ["explore.max_legs=3"])
     for planner in ("frontier", "infogain"):

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import sys
 
+from ..config import MAX_PANELS
 from ..errors import SlampilotError
 from .common import (add_config_args, check_outputs, config_from_args, parse_floats,
                      policy_config, world_inputs, write_json, write_plot)
 
 #: Controllers one drive compares at most (the animation's panels side by side).
-MAX_CONTROLLERS = 4
+MAX_CONTROLLERS = MAX_PANELS
 
 
 def _policy_path(spec: str) -> str | None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from ..config import MAX_WORLDS
+from ..config import MAX_PANELS, MAX_WORLDS
 from ..errors import SlampilotError
 from .common import (TqdmProgress, add_config_args, check_outputs, config_from_args,
                      world_inputs, write_json, write_plot)
@@ -13,7 +13,7 @@ from .common import (TqdmProgress, add_config_args, check_outputs, config_from_a
 DEFAULT_PAIRS = "frontier:hand,infogain:hand"
 DEFAULT_WORLDS = 50
 #: Pairs that ``--compare --animate`` draws side by side at most.
-MAX_ANIMATED_PAIRS = 4
+MAX_ANIMATED_PAIRS = MAX_PANELS
 
 
 def add_parser(sub) -> None:
@@ -88,8 +88,12 @@ def run(args) -> int:
     try:
         if args.compare:
             from ..exploration.compare import compare_explorations
-            res = compare_explorations(cfg, pairs, args.worlds, args.budget_m, seed,
-                                       callback=bars)
+            figures = bool(args.plot or args.animate)
+            first_world: dict = {}  # world 0's runs, recorded for the figures, by pair name
+            res = compare_explorations(
+                cfg, pairs, args.worlds, args.budget_m, seed, callback=bars,
+                record_worlds=(0,) if figures else (),
+                on_run=lambda i, key, run: first_world.setdefault(key, run) if i == 0 else None)
         else:
             run = explore(cfg, planner_from_name(args.planner, cfg),
                           from_spec(args.controller, cfg), args.budget_m, seed,
@@ -100,7 +104,7 @@ def run(args) -> int:
     if args.json:  # the results first: a figure that fails to save does not take them along
         write_json(args.json, res)
     if args.compare and (args.plot or args.animate):
-        _draw_first_world(cfg, pairs, args, seed)
+        _draw_first_world(cfg, list(first_world.values()), list(first_world), args)
     if not args.compare:
         if args.plot:
             from ..exploration.figures import plot_explorations
@@ -112,17 +116,11 @@ def run(args) -> int:
     return 0
 
 
-def _draw_first_world(cfg, pairs, args, seed) -> None:
+def _draw_first_world(cfg, runs, titles, args) -> None:
     """``--compare``'s figures: world 0 of every pair (the world ``explore --seed`` explores),
-    explored again with recording on, which changes none of its numbers."""
-    from ..controllers import from_spec
-    from ..exploration import explore, planner_from_name
-    from ..exploration.compare import controller_label, pair_name, world_seed
+    the comparison's own runs of it, recorded."""
     from ..exploration.figures import animate_explorations, plot_explorations
 
-    runs = [explore(cfg, planner_from_name(p, cfg), from_spec(c, cfg), args.budget_m,
-                    world_seed(seed, 0), record=True) for p, c in pairs]
-    titles = [pair_name(p, controller_label(c)) for p, c in pairs]
     if args.plot:
         write_plot(args.plot, lambda: plot_explorations(cfg, runs, args.plot, titles=titles))
     if args.animate:

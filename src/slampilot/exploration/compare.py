@@ -5,6 +5,7 @@ fraction of worlds in which one beats the other, with Wilson intervals."""
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable, Collection
 from itertools import combinations
 
 import numpy as np
@@ -107,7 +108,9 @@ def run_metrics(run: Exploration) -> dict[str, float]:
 
 def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed: int,
                          names: dict[str, str] | None = None,
-                         callback: ProgressCallback | None = None) -> dict:
+                         callback: ProgressCallback | None = None,
+                         record_worlds: Collection[int] = (),
+                         on_run: Callable[[int, str, Exploration], None] | None = None) -> dict:
     """Explore ``worlds`` seeded worlds with every (planner name, controller spec) pair.
 
     Parameters
@@ -116,6 +119,14 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
         E.g. ``[("frontier", "hand"), ("frontier", "policy:one.policy")]``.
     names : dict, optional
         Short names for controller specs in the report (default: the controller's name).
+    callback : ProgressCallback, optional
+        Progress in runs.
+    record_worlds : collection of int
+        Worlds (numbered from 0) explored with ``record=True``, so that their runs can be
+        drawn; recording changes none of the numbers.
+    on_run : callable, optional
+        ``on_run(world, pair_name, run)`` after each run, e.g. to keep world 0's runs for the
+        figures without exploring them again.
 
     Returns
     -------
@@ -145,6 +156,10 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     if len(set(keys)) != len(keys):
         raise ArgumentError("pairs", f"two pairs share the name {keys}: name the controllers")
     check_seed(seed)  # one word, so that world i of this seed is no other seed's world
+    record_worlds = frozenset(record_worlds)
+    if not all(is_integer(w) and 0 <= w < worlds for w in record_worlds):
+        raise ArgumentError("record_worlds", f"must be world numbers from 0 to {worlds - 1}, "
+                                             f"got {sorted(record_worlds, key=repr)!r}")
     sim = LegSimulator(cfg, corridors=True)
     per_world: dict[str, dict[str, list]] = {k: {m: [] for m in METRICS} for k in keys}
     legs = {k: 0 for k in keys}
@@ -153,7 +168,9 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     for i in range(worlds):
         for (p, c), key in zip(pairs, keys):
             run = explore(cfg, planners[p], controllers[c], budget, world_seed(seed, i),
-                          sim=sim)
+                          record=i in record_worlds, sim=sim)
+            if on_run is not None:
+                on_run(i, key, run)
             for m, v in run_metrics(run).items():
                 per_world[key][m].append(v)
             legs[key] += run.legs
