@@ -435,6 +435,34 @@ def test_a_task_that_kills_its_dask_worker_is_a_slampilot_error():
             ex.close()
 
 
+def _nap(i: int, threads) -> int:
+    time.sleep(0.2 if i == 0 else 8.0)  # the cluster's close waits for these threads
+    return i
+
+
+@pytest.mark.slow
+def test_a_dask_map_left_early_cancels_its_tasks():
+    """An interrupted or failed run leaves the user's cluster idle: the chunks still queued or
+    running when the map is left are cancelled, not run for nobody."""
+    from distributed import LocalCluster
+
+    from slampilot.learning.executors import DaskCluster
+
+    with LocalCluster(n_workers=1, processes=False, threads_per_worker=3,
+                      dashboard_address=None) as cluster:
+        ex = DaskCluster(cluster.scheduler_address)
+        try:
+            results = ex.map(_nap, [(0,), (1,), (2,)])
+            assert next(results) == 0
+            results.close()  # as a KeyboardInterrupt in the loop over the results does
+            deadline = time.monotonic() + 4.0  # before the naps end and free their tasks
+            while cluster.scheduler.tasks and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert not cluster.scheduler.tasks  # none left queued or running
+        finally:
+            ex.close()
+
+
 # -- how the workers are set up -----------------------------------------------------------------
 
 def _worker_setup(i: int, threads: int) -> dict:
@@ -454,11 +482,15 @@ def _worker_setup(i: int, threads: int) -> dict:
 
 @pytest.mark.slow
 def test_workers_die_with_their_parent_and_ignore_ctrl_c():
+    # A shell's background job starts with Ctrl-C ignored, and its children inherit that: give
+    # this process Python's own handler, so that the workers ignore it by their set-up alone.
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
     ex = LocalProcesses(2)
     try:
         infos = list(ex.map(_worker_setup, [(i,) for i in range(2)]))
     finally:
         ex.close()
+        signal.signal(signal.SIGINT, old)
     assert ex.pool is None
     for info in infos:
         assert info["ppid"] == os.getpid()
@@ -498,6 +530,34 @@ def test_started_workers_are_stopped_by_close_before_any_map():
     for p in procs:
         p.join(timeout=10)
         assert not p.is_alive()
+        assert p.exitcode != 0  # stopped, not left to finish loading the kernel and exit
+
+
+def test_a_worker_whose_parent_is_already_gone_ends_at_once():
+    """The parent can die between the spawn and the arming of the death signal: the worker
+    then sees another parent than the one it was given, and ends."""
+    code = ("import os\n"
+            "from slampilot.learning.executors import _end_with_parent\n"
+            "_end_with_parent(os.getppid() + 1, death_signal=False)\n"
+            "print('went on')\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 1 and "went on" not in done.stdout, done.stdout + done.stderr
+
+
+def _pid(i: int, threads) -> tuple[int, int]:
+    return i, os.getpid()
+
+
+def test_one_worker_runs_the_chunks_in_this_process():
+    """--workers 1 runs here: no spawn and its start-up, and a debugger sees the chunks."""
+    from slampilot.learning.executors import make_executor
+
+    ex = make_executor(1)
+    try:
+        assert list(ex.map(_pid, [(0,), (1,)])) == [(0, os.getpid()), (1, os.getpid())]
+    finally:
+        ex.close()
 
 
 WATCHDOG_SCRIPT = '''

@@ -134,6 +134,11 @@ def test_visible_respects_range_and_fov():
     lms = np.array([[4.0, 0.0], [6.0, 0.0], [3.0, 2.9], [3.0, 3.1], [-1.0, 0.0]])
     np.testing.assert_array_equal(sen.visible([0.0, 0.0, 0.0], lms),
                                   [True, False, True, False, False])
+    # nearer than min_range is not measured (a camera's blind zone); min_range itself is
+    near = RangeBearingSensor(max_range=5.0, min_range=1.0)
+    lms = np.array([[0.5, 0.0], [0.0, -1.0], [2.0, 0.0]])
+    np.testing.assert_array_equal(near.visible([0.0, 0.0, 0.0], lms), [False, True, True])
+    assert not near.any_visible(np.zeros(3), lms[:1])
 
 
 @pytest.mark.parametrize("fov", [90.0, 360.0])

@@ -5,6 +5,8 @@ Runs on synthetic logs written in MRCLAM format to ``tmp_path`` (see :func:`writ
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import tomllib
 from pathlib import Path
@@ -50,8 +52,10 @@ def fitted(folder, tmp_path_factory):
     argv = ["fit-noise", "mrclam", str(folder), "--robot", "1", "--bootstrap", "2",
             "--segments", "20", "--out", str(out / "noise.toml"), "--json",
             str(out / "fit.json"), "--plot", str(out / "fit.png"), "--quiet"]
-    rc = main(argv)
+    with contextlib.redirect_stdout(io.StringIO()) as table:
+        rc = main(argv)
     assert rc == 0
+    (out / "table.txt").write_text(table.getvalue())
     return out
 
 
@@ -78,6 +82,27 @@ def test_fit_noise_writes_a_fragment_json_and_plot(fitted):
     assert rep["fits"][0]["values"]["trans"] == frag["noise"]["trans"]
     assert rep["fits"][0]["heldout"]["updates"] > 0
     assert (fitted / "fit.png").stat().st_size > 1000
+
+
+def test_the_table_says_what_the_json_says(fitted):
+    from slampilot.realdata.noisefit import PARAMS
+
+    (fit,) = json.loads((fitted / "fit.json").read_text())["fits"]
+    lines = (fitted / "table.txt").read_text().splitlines()
+    assert ["robot", "1", "SPEC", "default"] in [ln.split() for ln in lines]
+    rows = {ln[:16].strip(): ln[16:] for ln in lines}
+    for name in PARAMS:  # the estimate, its interval unless not fitted, the default
+        iv = fit["intervals"][name]
+        cell = [f"{fit['values'][name]:.4g}"] + ([] if iv is None else
+                                                 [f"[{iv[0]:.3g},", f"{iv[1]:.3g}]"])
+        assert rows[name].split()[:-1] == cell, name
+    assert any(iv is not None for iv in fit["intervals"].values())
+    held = fit["heldout"]
+    assert rows["held-out NIS"].split()[0] == f"{held['mean_nis']:.3f}"
+    lo, hi = held["band"]
+    assert rows["95% band"].split() == [f"[{lo:.3f},", f"{hi:.3f}]",
+                                        "in" if held["inside"] else "OUT"]
+    assert rows["with SPEC"].split() == [f"{held['mean_nis_spec']:.3f}"]
 
 
 def test_the_fragment_merges_onto_the_defaults(fitted):
@@ -295,6 +320,8 @@ def test_fits_in_worker_processes_are_those_made_here(tmp_path, capsys):
                          if not ln.startswith(("fit time", "wrote")) and "evaluations" not in ln])
     assert out[1] == out[2]
     assert [f["robot"] for f in out[2][0]] == [1, 2]
+    # the same log, each robot's own child of the seed: different bootstrap resamples
+    assert out[1][0][0]["replicates"] != out[1][0][1]["replicates"]
     assert all(e2 > e1 > 0 for e1, e2 in zip(evaluations[1], evaluations[2]))
     assert _undated(tmp_path / "w1.toml") == _undated(tmp_path / "w2.toml")
 
@@ -344,6 +371,9 @@ def test_a_robots_fit_does_not_depend_on_the_robots_beside_it(tmp_path, capsys):
         fit.pop("runtime_s")
         fits[robots] = fit
     assert fits["1,2"] == fits["2"] and fits["2,1"] == fits["2"]
+    # and the fragment written is robot 2's fit, wherever --robots puts it
+    assert _undated(tmp_path / "r1,2.toml") == _undated(tmp_path / "r2.toml") == \
+        _undated(tmp_path / "r2,1.toml")
 
 
 @pytest.mark.parametrize("workers", ["0", "100000"])
