@@ -88,6 +88,7 @@ T_REPRO = "tests/test_reproduce.py"
 T_DRIVE = "tests/controllers/test_drive_command.py"
 T_REPLAY = "tests/realdata/test_replay.py"
 T_FIGURES = "tests/exploration/test_exploration_figures.py"
+T_TABLES = ("tests/realdata/test_replay.py", "tests/realdata/test_textlog.py")
 T_SENSOR = (T_MODELS, "tests/models/test_ekf.py")
 T_TORCH = ("tests/sim/test_torch_backend.py", "tests/sim/test_backend_contract.py")
 _WORKERS = "tests/learning/test_workers.py::"
@@ -955,6 +956,46 @@ MUTANTS: list[Mutant] = [
       "    ns_r = nseen[:, None] + init_i.cumsum(1) - init_i",
       "    ns_r = nseen[:, None] + init_i.cumsum(1)",
       "the torch filter puts a step's first sightings one slot too far", *T_TORCH),
+    # -- landmark files, the logs' number tables, the Gymnasium environment ----------------------
+    M("landmark-file-y-unchecked", "models/world.py",
+      "        if not (0.0 <= x <= size and 0.0 <= y <= size):",
+      "        if not (0.0 <= x <= size):",
+      "a landmark file's landmark above or below the world is accepted",
+      "tests/sim/test_landmark_layout.py", "tests/test_config.py"),
+    M("landmark-layout-count-unchecked", "models/world.py",
+      "    if len(layout) != n:",
+      "    if False:",
+      "a landmark file with another count than world.landmarks is taken",
+      "tests/sim/test_landmark_layout.py", "tests/test_config.py"),
+    M("tables-unicode-digits-accepted", "realdata/tables.py",
+      '            ok = joined.isascii() and "_" not in joined',
+      "            ok = True",
+      'a log\'s "1_0" or full-width digits read as numbers', *T_TABLES),
+    M("tables-cr-line-breaks-uncounted", "realdata/tables.py",
+      '        n += block.count(b"\\n") + block.count(b"\\r")',
+      '        n += block.count(b"\\n")',
+      "a log with old-Mac line ends (CR only) overflows the rows it reserved", *T_TABLES),
+    M("tables-integer-column-fractions", "realdata/tables.py",
+      "    bad = np.nonzero((np.abs(vals) > 2.0**53) | (vals != np.round(vals)))[0]",
+      "    bad = np.nonzero(np.abs(vals) > 2.0**53)[0]",
+      "a fractional barcode or subject is truncated to an integer", *T_TABLES),
+    M("env-reset-repeats-the-episode", "envs/single.py",
+      "        self._episode += 1",
+      "        pass  # the same episode again",
+      "every reset() without a seed starts the same episode", "tests/envs/test_envs.py"),
+    M("env-continuous-action-unclipped", "envs/single.py",
+      "    return np.clip(a, space.low.astype(np.float64), space.high.astype(np.float64))",
+      "    return a",
+      "a continuous action outside the box is driven as given", "tests/envs/test_envs.py"),
+    M("env-seed-keeps-the-episode-count", "envs/single.py",
+      "            self._seed, self._episode = seed, 0",
+      "            self._seed = seed",
+      "reset(seed=s) after other episodes does not start episode 0 of s",
+      "tests/envs/test_envs.py"),
+    M("env-flag-taken-as-action", "envs/single.py",
+      "            if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):",
+      "            if not self.action_space.contains(action):",
+      "step(True) drives action 1", "tests/envs/test_envs.py"),
     # -- fit-noise's command line ---------------------------------------------------------------
     M("fit-noise-writes-the-first-robots-fit", "cli/fit_noise.py",
       "    main_fit = fits[robots.index(args.robot)]",

@@ -172,6 +172,17 @@ def test_read_table_reads_plain_decimals_only(tmp_path, field):
         read_table(p, 3)
 
 
+@pytest.mark.parametrize("end", ["\n", "\r\n", "\r"])
+def test_read_table_reads_every_kind_of_line_end(tmp_path, end):
+    """Unix, Windows and old-Mac (CR only) line ends: the same rows and line numbers (the rows
+    reserved are counted from every CR and LF)."""
+    p = tmp_path / "t.dat"
+    p.write_bytes(end.join(["1 2", "3 4", "# a comment", "5 6", ""]).encode())
+    data, lines = read_table(p, 2, return_lines=True)
+    np.testing.assert_array_equal(data, [[1, 2], [3, 4], [5, 6]])
+    np.testing.assert_array_equal(lines, [1, 2, 4])
+
+
 def test_read_table_skips_a_byte_order_mark(tmp_path):
     """Some editors save UTF-8 with a byte-order mark: before, it made the first line's first
     field "not a finite number" (or a comment line a line of one field)."""

@@ -52,6 +52,8 @@ def test_file_format(layout_file):
     ("1 inf\n", "line 1: values must be finite"),
     ("1 2\n40 3\n", "line 2: (40, 3) is outside the 35 m world"),
     ("-0.5 3\n", "line 1: (-0.5, 3) is outside the 35 m world"),
+    ("3 36\n", "line 1: (3, 36) is outside the 35 m world"),
+    ("1 2\n3 -0.5\n", "line 2: (3, -0.5) is outside the 35 m world"),
 ])
 def test_bad_files_name_the_line(tmp_path, text, message):
     p = tmp_path / "lm.txt"
