@@ -126,6 +126,21 @@ def test_leg_flops_by_hand():
     assert r["flops"] == flops_predict(3) and r["inits"] == 0
     assert not r["seen"].any()
 
+    # The first look senses from the start before any command: no prediction before it.
+    r = leg_flops(one, lm[:1], np.zeros(1, bool), 10.0, np.pi, first_look=True)
+    assert (r["predict"], r["init"], r["update"]) == (flops_predict(5), flops_init(3),
+                                                      flops_update(5)) == (57, 45, 205)
+    assert r["steps"] == 1 and (r["inits"], r["updates"]) == (1, 1)
+
+    # The right-invariant update adds its re-anchoring over the covariance's triangle.
+    r = leg_flops(path, lm, np.zeros(2, bool), 10.0, np.pi, invariant=True)
+    assert r["update"] == flops_update(5, invariant=True) == 205 + (6 * 25 + 37 * 5) // 2 + 8
+
+    # Nearer than min_range: not measured.
+    near = np.array([[0.5, 0.0]])
+    r = leg_flops(one, near, np.zeros(1, bool), 10.0, np.pi, min_range=1.0)
+    assert r["flops"] == flops_predict(3) and r["inits"] == 0
+
 
 def test_bench_times_the_given_policy_file(tmp_path, capsys):
     """``--policy FILE``: the decisions timed are that file's (its SVM's support vectors,

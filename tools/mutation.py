@@ -88,6 +88,10 @@ T_REPRO = "tests/test_reproduce.py"
 T_DRIVE = "tests/controllers/test_drive_command.py"
 T_REPLAY = "tests/realdata/test_replay.py"
 T_FIGURES = "tests/exploration/test_exploration_figures.py"
+T_COSTMODEL = tuple("tests/test_bench.py::" + t for t in (
+    "test_flop_formulas", "test_leg_flops_by_hand",
+    "test_the_flop_formulas_count_what_the_kernels_do"))
+T_REFERENCE = ("tests/sim/test_simulator.py", "tests/models/test_ekf.py")
 T_TABLES = ("tests/realdata/test_replay.py", "tests/realdata/test_textlog.py")
 T_SENSOR = (T_MODELS, "tests/models/test_ekf.py")
 T_TORCH = ("tests/sim/test_torch_backend.py", "tests/sim/test_backend_contract.py")
@@ -996,6 +1000,51 @@ MUTANTS: list[Mutant] = [
       "            if isinstance(action, (bool, np.bool_)) or not self.action_space.contains(action):",
       "            if not self.action_space.contains(action):",
       "step(True) drives action 1", "tests/envs/test_envs.py"),
+    # -- the cost model of `slampilot bench` ---------------------------------------------------
+    M("costmodel-first-look-predicted", "costmodel.py",
+      "        predicted[0] = False",
+      "        pass  # the first look counted with a prediction",
+      "the cost model counts a prediction before the first look", *T_COSTMODEL),
+    M("costmodel-step-inits-off-by-one", "costmodel.py",
+      "    n_at = n_step[:, None] + 2 * (np.cumsum(new, axis=1) - new)",
+      "    n_at = n_step[:, None] + 2 * np.cumsum(new, axis=1)",
+      "a landmark first seen counts its own initialisation in the dimension it is fused at",
+      *T_COSTMODEL),
+    M("costmodel-first-sighting-an-update", "costmodel.py",
+      "(first[None, :] < steps_idx)",
+      "(first[None, :] <= steps_idx)",
+      "the cost model counts a landmark's first sighting as an update", *T_COSTMODEL),
+    M("costmodel-invariant-not-halved", "costmodel.py",
+      "    return base + (a * n * n + b * n) // 2 + c",
+      "    return base + a * n * n + b * n + c",
+      "the invariant re-anchoring counted over the whole square, not the triangle",
+      *T_COSTMODEL),
+    M("costmodel-min-range-ignored", "costmodel.py",
+      "    inrange = ~(rng > max_range) & ~(rng < min_range)",
+      "    inrange = ~(rng > max_range)",
+      "the cost model counts updates of landmarks nearer than min_range", *T_COSTMODEL),
+    # -- the NumPy reference the engine is held to ------------------------------------------------
+    M("reference-new-landmark-column-missing", "models/reference.py",
+      "            self.P[:, i:i + 2] = cross.T",
+      "            pass  # the new landmark's column left zero",
+      "the reference fills a new landmark's row of P but not its column", *T_REFERENCE),
+    M("reference-without-invariant-correction", "models/reference.py",
+      '        if self.kind == "inekf":',
+      "        if False:",
+      "the reference's default filter makes the textbook update", *T_REFERENCE),
+    M("reference-fov-twice-as-wide", "models/reference.py",
+      "                or abs(brg[j]) > np.deg2rad(s.fov_deg) / 2.0):",
+      "                or abs(brg[j]) > np.deg2rad(s.fov_deg)):",
+      "the reference measures landmarks out to the whole field of view on each side",
+      *T_REFERENCE),
+    M("reference-filter-scale-ignored", "models/reference.py",
+      "        st, sr = self.motion.std(u) * self.noise_scale",
+      "        st, sr = self.motion.std(u)",
+      "the reference's filter ignores noise.filter_scale", *T_REFERENCE),
+    M("reference-innovation-bearing-unwrapped", "models/reference.py",
+      "        nu[1] = wrap_angle(nu[1])",
+      "        pass  # innovation's bearing left unwrapped",
+      "the reference's bearing innovation is not wrapped", *T_REFERENCE),
     # -- fit-noise's command line ---------------------------------------------------------------
     M("fit-noise-writes-the-first-robots-fit", "cli/fit_noise.py",
       "    main_fit = fits[robots.index(args.robot)]",
