@@ -299,10 +299,10 @@ def check_animation_args(path, every, fps, max_frames=1) -> None:
 
 
 def side_by_side(caller: str, what: str, items, max_frames: int | None, bottom: float = 0.11):
-    """``items`` as a list of 1 to :data:`~slampilot.config.MAX_PANELS` panels' contents, the frame budget of their animation
-    (:data:`MAX_ANIMATION_FRAMES` shared among the panels when ``max_frames`` is None: the
-    writer holds every frame, and a frame of ``n`` panels is ``n`` times the pixels), and a
-    figure with one square map per panel in a row, its axes (n,).
+    """``items`` as a list of 1 to :data:`~slampilot.config.MAX_PANELS` panels' contents, the
+    frame budget of their animation (:data:`MAX_ANIMATION_FRAMES` shared among the panels when
+    ``max_frames`` is None: the writer holds every frame, and a frame of ``n`` panels is ``n``
+    times the pixels), and a figure with one square map per panel in a row, its axes (n,).
 
     Raises
     ------
@@ -508,9 +508,9 @@ def animate_comparison(cfg, scenarios, results, path, i: int = 0, every: int = 2
     Raises
     ------
     SlampilotError
-        No results or more than four, results of a different number of legs, ``path`` not a
-        ``.gif`` or a trial not recorded; ``every``, ``fps`` or ``max_frames`` not a whole
-        number >= 1 (:class:`~slampilot.errors.InputError`).
+        No results or more than ``MAX_PANELS``, results of a different number of legs,
+        ``path`` not a ``.gif`` or a trial not recorded; ``every``, ``fps`` or ``max_frames``
+        not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     results, max_frames, fig, axes = side_by_side("animate_comparison", "results", results,
                                                 max_frames, bottom=0.1)

@@ -158,7 +158,7 @@ def test_compare_refuses_more_worlds_than_it_can_keep_before_any_work():
         compare_explorations(CFG, [("frontier", "hand")], MAX_WORLDS + 1, 10.0, 0)
 
 
-@pytest.mark.parametrize("bad", [(2,), (-1,), (0.5,), ("0",), (True,)])
+@pytest.mark.parametrize("bad", [(2,), (-1,), (0.5,), ("0",), (True,), 0, [[0]]])
 def test_compare_refuses_to_record_a_world_it_does_not_explore(bad):
     """Unchecked, world 2 of 2 would silently never be recorded, and True would record world 1."""
     with pytest.raises(ArgumentError, match="record_worlds: must be world numbers from 0 to 1"):

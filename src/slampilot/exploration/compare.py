@@ -156,10 +156,13 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     if len(set(keys)) != len(keys):
         raise ArgumentError("pairs", f"two pairs share the name {keys}: name the controllers")
     check_seed(seed)  # one word, so that world i of this seed is no other seed's world
-    record_worlds = frozenset(record_worlds)
-    if not all(is_integer(w) and 0 <= w < worlds for w in record_worlds):
+    try:
+        recorded = frozenset(record_worlds)
+    except TypeError:  # not a collection, or one of lists
+        recorded = None
+    if recorded is None or not all(is_integer(w) and 0 <= w < worlds for w in recorded):
         raise ArgumentError("record_worlds", f"must be world numbers from 0 to {worlds - 1}, "
-                                             f"got {sorted(record_worlds, key=repr)!r}")
+                                             f"got {record_worlds!r}")
     sim = LegSimulator(cfg, corridors=True)
     per_world: dict[str, dict[str, list]] = {k: {m: [] for m in METRICS} for k in keys}
     legs = {k: 0 for k in keys}
@@ -168,7 +171,7 @@ def compare_explorations(cfg: Config, pairs, worlds: int, budget_m: float, seed:
     for i in range(worlds):
         for (p, c), key in zip(pairs, keys):
             run = explore(cfg, planners[p], controllers[c], budget, world_seed(seed, i),
-                          record=i in record_worlds, sim=sim)
+                          record=i in recorded, sim=sim)
             if on_run is not None:
                 on_run(i, key, run)
             for m, v in run_metrics(run).items():

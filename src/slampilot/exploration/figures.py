@@ -169,9 +169,9 @@ def animate_explorations(cfg, runs, path, titles=None, every: int = 4, fps: int 
     Raises
     ------
     SlampilotError
-        No runs or more than four, ``titles`` not one per run, a run not recorded, ``path``
-        not a ``.gif``; ``every``, ``fps`` or ``max_frames`` not a whole number >= 1
-        (:class:`~slampilot.errors.InputError`).
+        No runs or more than :data:`~slampilot.config.MAX_PANELS`, ``titles`` not one per
+        run, a run not recorded, ``path`` not a ``.gif``; ``every``, ``fps`` or ``max_frames``
+        not a whole number >= 1 (:class:`~slampilot.errors.InputError`).
     """
     runs, max_frames, fig, axes = side_by_side("animate_explorations", "runs", runs,
                                              max_frames)
