@@ -99,6 +99,10 @@ def test_train_then_evaluate_and_drive_through_the_command_line(tmp_path):
     r = subprocess.run(cmd + ["drive", "--controller", f"policy:{out}", "--legs", "2"],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0 and "actions" in r.stdout, r.stderr
+    # its log is the network's own (shown in its training figures), not read as PSDP's
+    r = subprocess.run(cmd + ["policy", "info", str(out)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0 and "network" in r.stdout and not r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("algo, continuous", [("ppo", False), ("dqn", False), ("sac", True)])
