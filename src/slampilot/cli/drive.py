@@ -11,9 +11,6 @@ from ..errors import SlampilotError
 from .common import (add_config_args, check_outputs, config_from_args, parse_floats,
                      policy_config, world_inputs, write_json, write_plot)
 
-#: Controllers one drive compares at most (the animation's panels side by side).
-MAX_CONTROLLERS = MAX_PANELS
-
 
 def _policy_path(spec: str) -> str | None:
     return spec.split(":", 1)[1] or None if spec.startswith("policy:") else None
@@ -41,8 +38,8 @@ def run(args) -> int:
     from .render import drive_comparison_report, drive_report
 
     specs = [args.controller, *(args.versus or [])]
-    if len(specs) > MAX_CONTROLLERS:
-        raise SlampilotError(f"--versus: at most {MAX_CONTROLLERS - 1} controllers beside "
+    if len(specs) > MAX_PANELS:
+        raise SlampilotError(f"--versus: at most {MAX_PANELS - 1} controllers beside "
                              f"--controller, got {len(specs) - 1}")
     for spec in specs[1:]:
         if specs.count(spec) > 1:
@@ -108,7 +105,7 @@ def add_parser(sub) -> None:
                    help="hand | oracle[:map_trace] | action:K | policy:FILE (default: hand)")
     p.add_argument("--versus", action="append", default=None, metavar="CONTROLLER",
                    help="another controller (same forms) driven on the same trial, world and "
-                        f"noise; repeat for more (at most {MAX_CONTROLLERS - 1}): the report "
+                        f"noise; repeat for more (at most {MAX_PANELS - 1}): the report "
                         "is a table, --plot draws them on one map, --animate side by side")
     p.add_argument("--legs", type=int, default=None,
                    help="legs to drive (default: the config's lookahead)")

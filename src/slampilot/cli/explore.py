@@ -12,8 +12,6 @@ from .common import (TqdmProgress, add_config_args, check_outputs, config_from_a
 
 DEFAULT_PAIRS = "frontier:hand,infogain:hand"
 DEFAULT_WORLDS = 50
-#: Pairs that ``--compare --animate`` draws side by side at most.
-MAX_ANIMATED_PAIRS = MAX_PANELS
 
 
 def add_parser(sub) -> None:
@@ -39,7 +37,7 @@ def add_parser(sub) -> None:
                    help="write the final map (with --compare: world 0's, a panel per pair)")
     p.add_argument("--animate", default=None, metavar="OUT.gif",
                    help="write an animation of the run (GIF; with --compare: world 0 of up "
-                        f"to {MAX_ANIMATED_PAIRS} pairs side by side)")
+                        f"to {MAX_PANELS} pairs side by side)")
     p.add_argument("--compare", action="store_true",
                    help="compare --pairs over --worlds seeded worlds instead of one run")
     p.add_argument("--pairs", default=None, metavar="PLANNER:CONTROLLER,...",
@@ -66,8 +64,8 @@ def run(args) -> int:
         args.worlds = DEFAULT_WORLDS if args.worlds is None else args.worlds
         pairs = parse_pairs(args.pairs)
         specs = [c for _, c in pairs]
-        if args.animate and len(pairs) > MAX_ANIMATED_PAIRS:
-            raise SlampilotError(f"--animate draws at most {MAX_ANIMATED_PAIRS} pairs side by "
+        if args.animate and len(pairs) > MAX_PANELS:
+            raise SlampilotError(f"--animate draws at most {MAX_PANELS} pairs side by "
                                  f"side, got {len(pairs)}: give fewer --pairs or use --plot")
         if not 1 <= args.worlds <= MAX_WORLDS:
             raise SlampilotError(f"--worlds must be between 1 and {MAX_WORLDS}, got "
@@ -85,15 +83,16 @@ def run(args) -> int:
     # explore and compare_explorations check it (check_seed) before any work.
     seed = cfg.seed if args.seed is None else args.seed
     bars = TqdmProgress(enabled=not args.quiet, leave=False)
+    figures = bool(args.plot or args.animate)
+    first_world: dict = {}
     try:
         if args.compare:
             from ..exploration.compare import compare_explorations
-            figures = bool(args.plot or args.animate)
-            first_world: dict = {}  # world 0's runs, recorded for the figures, by pair name
+            # world 0's runs, recorded for the figures, by pair name
+            keep = (lambda i, key, run: first_world.setdefault(key, run) if i == 0 else None)
             res = compare_explorations(
                 cfg, pairs, args.worlds, args.budget_m, seed, callback=bars,
-                record_worlds=(0,) if figures else (),
-                on_run=lambda i, key, run: first_world.setdefault(key, run) if i == 0 else None)
+                record_worlds=(0,) if figures else (), on_run=keep if figures else None)
         else:
             run = explore(cfg, planner_from_name(args.planner, cfg),
                           from_spec(args.controller, cfg), args.budget_m, seed,
@@ -103,7 +102,7 @@ def run(args) -> int:
         bars.close()
     if args.json:  # the results first: a figure that fails to save does not take them along
         write_json(args.json, res)
-    if args.compare and (args.plot or args.animate):
+    if args.compare and figures:
         _draw_first_world(cfg, list(first_world.values()), list(first_world), args)
     if not args.compare:
         if args.plot:
