@@ -102,7 +102,8 @@ def test_observe_initialisation_is_Gp_P_Gpt_plus_Gz_R_Gzt(z, theta):
     mu0, P0 = mu.copy(), P.copy()
     j = 2  # unseen
     var_r, var_b = 0.1**2, 0.02**2
-    ret = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, z[0], z[1], var_r, var_b, np.inf)
+    ret = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, z[0], z[1], var_r, var_b, np.inf,
+                      False)
     assert ret == -1.0
     assert n_seen[0] == 3 and slot_of[j] == 2 and lm_of_slot[2] == j
     z = np.array(z)
@@ -143,7 +144,8 @@ def test_observe_update_is_the_ekf_update_with_fd_jacobian(case, theta):
         z = np.array([2.4, -1.55])
     mu0, P0 = mu.copy(), P.copy()
     var_r, var_b = 0.1**2, 0.02**2
-    nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, z[0], z[1], var_r, var_b, np.inf)
+    nis = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, z[0], z[1], var_r, var_b, np.inf,
+                      False)
 
     def h(x):
         return expected_one(x[:3], x[i:i + 2])
@@ -174,13 +176,13 @@ def test_gate_rejects_outlier_and_leaves_state_alone():
     mu0, P0 = mu.copy(), P.copy()
     gate = chi2.ppf(0.999, 2)
     ret = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, 3, zhat[0] + 5.0, zhat[1], 0.01,
-                      4e-4, gate)
+                      4e-4, gate, False)
     assert ret == -2.0
     np.testing.assert_array_equal(mu, mu0)
     np.testing.assert_array_equal(P, P0)
     # the same measurement with a small innovation passes the gate and is fused
     ret = ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, 3, zhat[0] + 0.01, zhat[1], 0.01,
-                      4e-4, gate)
+                      4e-4, gate, False)
     assert 0.0 <= ret < gate
     assert not np.array_equal(mu, mu0)
 

@@ -20,7 +20,7 @@ from slampilot.learning.executors import InProcess
 from slampilot.realdata.noisefit import (SPEC_DEFAULTS, check_log, fit_noise, fit_noise_robots,
                                          heldout_check, innovations, loglik_terms, nis_band,
                                          sensor_geometry)
-from slampilot.realdata.replay import innovation_logdet, replay_loop
+from slampilot.realdata.replay import NO_INNOVATIONS, innovation_logdet, replay_loop
 
 TRUE = {"trans": 0.3, "rot": 0.3, "trans_from_rot": 0.0, "rot_from_trans": 0.0,
         "range_std": 0.05, "bearing_std": 0.02}
@@ -68,7 +68,7 @@ def _pose_var_after(dt: float, noise_step: float) -> np.ndarray:
     replay_loop(t, np.full(t.size, 0.2), np.full(t.size, 0.1), none_f, none_i, none_f, none_f,
                 mu, P, np.full(N, -1, np.int64), np.full(N, -1, np.int64),
                 np.zeros(1, np.int64), np.array([0.3, 0.3, 0.0, 0.0, 0.0, 0.0]), 0.01, 0.01,
-                np.inf, 0.0, 0.0, np.zeros((t.size, 3)), True, noise_step)
+                np.inf, 0.0, 0.0, np.zeros((t.size, 3)), True, noise_step, NO_INNOVATIONS)
     return np.diag(P)[:3]
 
 
@@ -109,7 +109,7 @@ def test_innovation_record_matches_the_replays_nis(synthetic):
         synthetic.meas_landmark, synthetic.meas_range, synthetic.meas_bearing, mu, P,
         np.full(N, -1, np.int64), np.full(N, -1, np.int64), np.zeros(1, np.int64),
         np.array([0.3, 0.3, 0, 0, 0, 0.0]), 0.05**2, 0.02**2, np.inf, 0.0, 0.0,
-        np.zeros((len(odo), 3)), True, STEP)
+        np.zeros((len(odo), 3)), True, STEP, NO_INNOVATIONS)
     assert counts[1] == len(rec)
     assert rec[:, 1].sum() == pytest.approx(nis_sum, rel=1e-12)
 
@@ -157,6 +157,10 @@ def test_fit_recovers_a_sensor_latency():
     assert fit.replicates.shape == (8, 7)
     none = fit_noise(log, step=STEP, bootstrap=0, latency="none")
     assert none.latency == 0.0 and not none.latency_test["fitted"]
+    # The fit the latency was tested against is that one, to the bit.
+    without = fit.latency_test["without"]
+    assert without["values"] == none.values and without["loglik"] == none.loglik
+    assert without["free"] == list(none.free) and "without" not in none.latency_test
     assert none.values["rot"] > 1.2 * fit.values["rot"]
     assert fit.loglik > none.loglik + 100
     # A latency given is held: the fit at the true one is as good as the fitted one.

@@ -1,9 +1,10 @@
 """Noise fitted from the MRCLAM logs (``slampilot.realdata.noisefit``): all five robots.
 
 Needs ``../shared/data/mrclam/MRCLAM_Dataset1`` and skips without it.  The five robots are fitted
-once per module, with and without a latency (several minutes), and judged by the tests below;
-they have a file of their own so that a parallel run (``-n auto --dist loadfile``) can fit them
-beside the synthetic checks of ``test_noisefit.py``.
+once per module (several minutes; the fit without a latency is the one each fit tested its
+latency against), and judged by the tests below; they have a file of their own so that a
+parallel run (``-n auto --dist loadfile``) can fit them beside the synthetic checks of
+``test_noisefit.py``.
 """
 
 from __future__ import annotations
@@ -43,36 +44,34 @@ def test_mrclam_fit_beats_spec_defaults_on_held_out_data(mrclam_fits, robot):
     assert rec[:, 1].mean() == pytest.approx(2.0, abs=0.05)
 
 
-@pytest.fixture(scope="module")
-def mrclam_fits_without_latency():
-    return {r: fit_noise(load_robot(DATA, r), bootstrap=0, latency="none")
-            for r in (1, 2, 3, 4, 5)}
-
-
 @needs_data
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", [1, 2, 3, 4, 5])
-def test_mrclam_sightings_lag_the_odometry(mrclam_fits, mrclam_fits_without_latency, robot):
+def test_mrclam_sightings_lag_the_odometry(mrclam_fits, robot):
     """Every robot's camera stamps its sightings about 0.2 s late: the latency is identified
     (likelihood ratio in the hundreds or more), and the fit with it predicts the held-out
     updates made while the robot moves better than the fit without it.  (Robot 3's held-out
     part as a whole predicts worse with it, from its longest standstill, where four landmarks
-    are sighted hundreds of times from one spot: docs/real-robot.md.)"""
-    fit, none = mrclam_fits[robot], mrclam_fits_without_latency[robot]
+    are sighted hundreds of times from one spot: docs/real-robot.md.)  The fit without it is
+    the one the latency was tested against (``latency="none"`` gives the same:
+    test_noisefit.py)."""
+    fit = mrclam_fits[robot]
+    none = fit.latency_test["without"]
     assert fit.latency_test["identified"] and fit.latency_test["lr"] > 100
     assert 0.1 < fit.latency < 0.35
-    assert fit.loglik > none.loglik
+    assert fit.loglik > none["loglik"]
     log = load_robot(DATA, robot)
 
-    def held_out_moving(f):
-        rec = innovations(log, f.values, f.step_s, latency=f.latency)
+    def held_out_moving(values, latency):
+        rec = innovations(log, values, fit.step_s, latency=latency)
         k = np.searchsorted(log.odometry[:, 0], rec[:, 0], side="right") - 1
         moving = (np.abs(log.odometry[k, 1]) >= 0.01) | (np.abs(log.odometry[k, 2]) >= 0.01)
-        return loglik_terms(rec[(rec[:, 4] >= f.fit_until) & moving]).sum()
+        return loglik_terms(rec[(rec[:, 4] >= fit.fit_until) & moving]).sum()
 
-    assert held_out_moving(fit) > held_out_moving(none)
+    assert held_out_moving(fit.values, fit.latency) > held_out_moving(none["values"], 0.0)
     if robot != 3:
-        assert fit.heldout["loglik"] > none.heldout["loglik"]
+        assert fit.heldout["loglik"] > heldout_check(log, none["values"], fit.step_s,
+                                                     fit.fit_until)["loglik"]
 
 
 @needs_data

@@ -622,7 +622,7 @@ def test_gate_rejects_resightings_it_should(noisy_synth, capsys):
 def test_random_walk_floor_adds_its_variance_per_second():
     """A robot standing still for 10 s with no motion noise and no sightings: the floor alone
     adds ``floor_xy^2 t`` to each position variance and ``floor_rot^2 t`` to the heading's."""
-    from slampilot.realdata.replay import replay_loop
+    from slampilot.realdata.replay import NO_INNOVATIONS, replay_loop
 
     t = np.linspace(0.0, 10.0, 101)
     zeros = np.zeros_like(t)
@@ -632,7 +632,7 @@ def test_random_walk_floor_adds_its_variance_per_second():
     none_f, none_i = np.zeros(0), np.zeros(0, dtype=np.int64)
     replay_loop(t, zeros, zeros, none_f, none_i, none_f, none_f, mu, P, slot_of, lm_of_slot,
                 np.zeros(1, dtype=np.int64), np.zeros(6), 0.01, 0.01, np.inf, 0.2**2, 0.1**2,
-                np.zeros((t.size, 3)), True)
+                np.zeros((t.size, 3)), True, 0.0, NO_INNOVATIONS)
     np.testing.assert_allclose(np.diag(P)[:3], [0.4, 0.4, 0.1], rtol=1e-12)
     np.testing.assert_array_equal(mu, 0.0)
 

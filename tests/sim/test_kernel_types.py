@@ -54,6 +54,14 @@ def test_every_way_of_calling_run_gives_the_kernel_one_type(kernel_calls):
         leg = kw.pop("leg")
         actions = kw.pop("actions")
         sim.run(BatchState.fresh(CFG, sc), sc, leg, actions, **kw)
+    # Among obstacles: a world's discs as drawn, and frozen (as an exploration's world keeps
+    # them), with corridors checked.
+    cfg = CFG.replace(obstacles={"count": 3, "corridor_penalty": 1.0})
+    among = Scenarios.sample(cfg, 0, 4, 3)
+    for discs in (among.obstacles.copy(), frozen(among.obstacles.copy())):
+        among.obstacles = discs
+        LegSimulator(cfg).run(BatchState.fresh(cfg, among), among, 0, np.arange(4))
+        calls.append(discs)
     assert len(kernel_calls) == len(calls)
     assert len(set(kernel_calls)) == 1, "the kernel would compile a specialisation per type"
 

@@ -18,7 +18,7 @@ import threading
 
 from .. import __version__
 from ..errors import ArgumentError, SlampilotError
-from . import bench, drive, evaluate, explore, fit_noise, replay, reproduce, train
+from . import bench, compile, drive, evaluate, explore, fit_noise, replay, reproduce, train
 from .common import Parser, add_config_args, config_from_args
 
 # Library parameter -> the flag that sets it, for every command.
@@ -65,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_parser(sub)
     reproduce.add_parser(sub)
     bench.add_parser(sub)
+    compile.add_parser(sub)
     explore.add_parser(sub)
     return parser
 

@@ -149,7 +149,9 @@ class CoverageGrid:
         return np.ascontiguousarray(poses)
 
     def _sight(self, poses, groups, known_obstacles, mark: bool) -> np.ndarray:
-        known = np.ascontiguousarray(as_discs(known_obstacles, "known_obstacles"))
+        known = np.require(as_discs(known_obstacles, "known_obstacles"), np.float64, "CW")
+        poses = np.require(poses, np.float64, "CW")
+        groups = np.require(groups, np.int64, "CW")
         counts = np.zeros(len(groups) - 1, dtype=np.int64)
         reach = int(np.ceil(self.max_range / self.cell)) + 1
         # The stamp of the group that saw a cell last: a cell counts once per group.

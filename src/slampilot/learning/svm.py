@@ -336,7 +336,8 @@ class OneStepClassifier:
             raise InputError(f"{who}: X must have shape (M, {self.n_features}), got {X.shape}")
         if not np.all(np.isfinite(X)):
             raise InputError(f"{who}: X must be finite")
-        return np.ascontiguousarray(X)
+        # Writable, as every caller's: numba types a read-only X apart (a second compile).
+        return np.require(X, np.float64, "CW")
 
     def predict_index(self, X) -> np.ndarray:
         """Index into ``classes`` of the prediction for each row, shape (M,), int64."""

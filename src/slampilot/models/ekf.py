@@ -124,12 +124,12 @@ WORK_ROWS = 7
 
 
 @njit(cache=True)
-def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate,
-                invariant=False):
+def ekf_observe(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, invariant):
     """Fuse one range-bearing measurement of landmark ``j``, in place.
 
     Allocates its scratch space; hot loops call :func:`ekf_observe_ws` with a reused buffer.
-    See :func:`ekf_observe_ws` for the arguments and the return value.
+    See :func:`ekf_observe_ws` for the arguments and the return value.  ``invariant`` has no
+    default: numba compiles a call that leaves it out apart from one that passes it.
     """
     work = np.empty((WORK_ROWS, P.shape[0]))
     return ekf_observe_ws(mu, P, slot_of, lm_of_slot, n_seen, j, r, b, var_r, var_b, gate, work,

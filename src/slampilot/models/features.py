@@ -62,8 +62,10 @@ def features(pose, waypoints) -> np.ndarray:
     except ValueError:
         raise ArgumentError("waypoints", f"leading shape {waypoints.shape[:-2]} does not "
                                          f"broadcast with the poses' {pose.shape[:-1]}") from None
-    P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))
-    W = np.ascontiguousarray(np.broadcast_to(waypoints, lead + (k, 2)).reshape(-1, k, 2))
+    # Contiguous and writable (a broadcast of full shape is neither copied nor writable): one
+    # compiled signature whatever the caller passes.
+    P = np.require(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3), np.float64, "CW")
+    W = np.require(np.broadcast_to(waypoints, lead + (k, 2)).reshape(-1, k, 2), np.float64, "CW")
     out = np.empty((P.shape[0], 3 * k))
     features_into(P, W, out)
     return out.reshape(lead + (3 * k,))

@@ -152,11 +152,12 @@ def inside_any(discs, points) -> np.ndarray:
     Compiled (:func:`_inside_any_points_nb`): the coverage grid asks it for thousands of cells
     against the hundreds of discs of a floor's walls at every leg.
     """
-    d = np.ascontiguousarray(as_discs(discs))
+    d = np.require(as_discs(discs), np.float64, "CW")
     p = np.asarray(points, dtype=float)
     out = np.zeros(p.shape[:-1], dtype=bool)
     if len(d) and out.size:
-        _inside_any_points_nb(d, np.ascontiguousarray(p.reshape(-1, 2)), out.reshape(-1))
+        _inside_any_points_nb(d, np.require(p.reshape(-1, 2), np.float64, "CW"),
+                              out.reshape(-1))
     return out
 
 
@@ -200,13 +201,14 @@ def segments_blocked(discs, a, b) -> np.ndarray:
     Compiled (:func:`_segments_blocked_nb`, which stops at the first blocking disc): the
     coverage grid tests every cell in view against every known obstacle.
     """
-    d = np.ascontiguousarray(as_discs(discs))
+    d = np.require(as_discs(discs), np.float64, "CW")
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.atleast_2d(np.asarray(b, dtype=float))
     a, b = np.broadcast_arrays(a, b)
     out = np.zeros(a.shape[0], dtype=bool)
     if len(d) and len(out):
-        _segments_blocked_nb(d, np.ascontiguousarray(a), np.ascontiguousarray(b), out)
+        _segments_blocked_nb(d, np.require(a, np.float64, "CW"), np.require(b, np.float64, "CW"),
+                             out)
     return out
 
 
@@ -264,9 +266,9 @@ def polylines_clearance(discs, paths, lengths) -> np.ndarray:
     (C,)
         Negative where a polyline passes through a disc; ``inf`` without discs.
     """
-    d = np.ascontiguousarray(as_discs(discs))
-    p = np.ascontiguousarray(np.asarray(paths, dtype=float))
-    n = np.ascontiguousarray(np.asarray(lengths, dtype=np.int64).reshape(-1))
+    d = np.require(as_discs(discs), np.float64, "CW")
+    p = np.require(paths, np.float64, "CW")
+    n = np.require(np.asarray(lengths, dtype=np.int64).reshape(-1), np.int64, "CW")
     if p.ndim != 3 or p.shape[2] != 2 or len(n) != p.shape[0]:
         raise ValueError(f"paths of shape {p.shape} with {len(n)} lengths: expected (C, S, 2) "
                          "and (C,)")

@@ -108,9 +108,11 @@ def coefficients(pose, waypoint, params) -> np.ndarray:
     except ValueError:
         raise SlampilotError(f"coefficients: shapes {pose.shape}, {wp.shape} and "
                              f"{params.shape} do not broadcast") from None
-    P = np.ascontiguousarray(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3))
-    Wp = np.ascontiguousarray(np.broadcast_to(wp, lead + (2,)).reshape(-1, 2))
-    A = np.ascontiguousarray(np.broadcast_to(params, lead + (3,)).reshape(-1, 3))
+    # Contiguous and writable (a broadcast of full shape is neither copied nor writable): one
+    # compiled signature whatever the caller passes.
+    P = np.require(np.broadcast_to(pose, lead + (3,)).reshape(-1, 3), np.float64, "CW")
+    Wp = np.require(np.broadcast_to(wp, lead + (2,)).reshape(-1, 2), np.float64, "CW")
+    A = np.require(np.broadcast_to(params, lead + (3,)).reshape(-1, 3), np.float64, "CW")
     out = np.empty((P.shape[0], 2, 4))
     if not coefficients_into(P, Wp, A, out):
         raise SlampilotError("zero-length leg: the waypoint is at the robot's position")

@@ -435,7 +435,9 @@ class NoiseFit:
     latency_test : dict
         ``fitted`` (whether it was searched), ``identified``, ``lr`` (likelihood-ratio
         statistic of the form chosen without a latency, refitted with one, against it),
-        ``threshold``, ``value`` (the latency of that test's fit).
+        ``threshold``, ``value`` (the latency of that test's fit), and, when it was searched,
+        ``without``: the fit it was tested against, ``{"values", "loglik", "free"}`` (what
+        ``latency="none"`` gives, without its intervals).
     """
 
     robot: int
@@ -764,6 +766,8 @@ def _estimate(log, step, fit_fraction, segments, bootstrap, rng, cross_terms, ki
     lat_test = {"fitted": bool(fit_latency), "identified": False, "lr": None,
                 "threshold": float(stats.chi2.ppf(0.95, 1)), "value": None}
     if fit_latency:
+        lat_test["without"] = {"values": chosen.values(theta), "loglik": ll_chosen,
+                               "free": list(chosen.free)}
         # The latency added to the form just chosen, from the best point of a grid: kept when
         # its likelihood ratio against none says it is there (or always, with "fit"); then the
         # cross terms are chosen again with it, since each can stand in for the other.

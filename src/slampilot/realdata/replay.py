@@ -56,14 +56,16 @@ DEFAULT_BEARING_STD = 0.05
 #: A landmark is an outlier when its error exceeds ``max(OUTLIER_FACTOR * median, OUTLIER_FLOOR)``.
 OUTLIER_FACTOR = 3.0
 OUTLIER_FLOOR_M = 0.3
+#: :func:`replay_loop`'s ``innovations`` when none are recorded (empty, so never written).
+NO_INNOVATIONS = np.zeros((0, 5))
 
 
 # -- the compiled whole-log loop --------------------------------------------------------------
 
 @njit(cache=True)
 def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_slot, n_seen,
-                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path, invariant=True,
-                noise_step=0.0, innovations=None):
+                coef, var_r, var_b, gate, floor_var_xy, floor_var_th, path, invariant, noise_step,
+                innovations):
     """Run the filter over one whole log, in place.
 
     Parameters
@@ -93,9 +95,13 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
         ``noise_step`` step at the same speed times ``dt / noise_step`` and the accumulated
         variance no longer depends on how finely the log is cut (see
         :mod:`slampilot.realdata.noisefit`).
-    innovations : (R, 5) float64, optional
+    innovations : (R, 5) float64
         Out: one row per accepted update, up to R of them: time, NIS, ``log det S`` of the
-        innovation covariance, landmark index, and the measurement's index in ``m_t``.
+        innovation covariance, landmark index, and the measurement's index in ``m_t``;
+        (0, 5): none recorded (and no ``log det S`` computed).
+
+    Every argument is required: numba compiles a call that leaves one out apart from one that
+    passes it (17 s each, cold), so every caller passes all of them.
 
     Returns
     -------
@@ -143,7 +149,7 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             if not fuse:
                 break
             logdet = 0.0
-            if innovations is not None and slot_of[m_j[im]] >= 0:
+            if innovations.shape[0] > 0 and slot_of[m_j[im]] >= 0:
                 logdet = innovation_logdet(mu, P, 3 + 2 * slot_of[m_j[im]], var_r, var_b)
             nis = ekf_observe_upper(mu, P, slot_of, lm_of_slot, n_seen, m_j[im], m_r[im],
                                     m_b[im], var_r, var_b, gate, work, invariant)
@@ -152,7 +158,7 @@ def replay_loop(odo_t, odo_v, odo_w, m_t, m_j, m_r, m_b, mu, P, slot_of, lm_of_s
             elif nis == -2.0:
                 counts[2] += 1
             else:
-                if innovations is not None and counts[1] < innovations.shape[0]:
+                if counts[1] < innovations.shape[0]:
                     row = counts[1]
                     innovations[row, 0] = m_t[im]
                     innovations[row, 1] = nis
@@ -204,7 +210,7 @@ def _warm_up() -> None:
     replay_loop(t, z + 0.1, z, np.array([0.05]), np.array([0], dtype=np.int64), np.array([1.0]),
                 np.array([0.0]), np.zeros(D), np.zeros((D, D)), np.full(2, -1, np.int64),
                 np.full(2, -1, np.int64), np.zeros(1, np.int64), np.zeros(6), 0.01, 0.01,
-                np.inf, 0.0, 0.0, np.zeros((3, 3)), True)
+                np.inf, 0.0, 0.0, np.zeros((3, 3)), True, 0.0, NO_INNOVATIONS)
 
 
 # -- alignment -----------------------------------------------------------------------------------
@@ -394,7 +400,7 @@ def replay_log(log: RobotLog, motion: OdometryModel | None = None,
                 log.meas_range, log.meas_bearing, mu, P, slot_of, lm_of_slot, n_seen,
                 motion.as_array(), float(range_std) ** 2, float(bearing_std) ** 2, float(gate),
                 float(floor_xy) ** 2, float(floor_rot) ** 2, path, kind == "inekf",
-                float(noise_step))
+                float(noise_step), NO_INNOVATIONS)
     except (ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
         raise _numerical_failure(log.robot, f"{type(exc).__name__}: {exc}") from None
     runtime = time.perf_counter() - t0

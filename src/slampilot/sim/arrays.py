@@ -73,8 +73,10 @@ class LegEvents(NamedTuple):
               step_limit: np.ndarray | None = None) -> "LegEvents":
         """Zeroed events for ``legs`` legs among ``obstacles`` (default: none), with no step
         limit unless ``step_limit`` ((legs,) int, each >= 0) is given."""
-        obs = np.zeros((1, 0, 3)) if obstacles is None else np.ascontiguousarray(
-            obstacles, dtype=np.float64)
+        # Writable (copied only if it is not): numba types a read-only array apart, and a
+        # world's frozen obstacles would compile the kernel a second time (a minute, cold).
+        obs = np.zeros((1, 0, 3)) if obstacles is None else np.require(
+            obstacles, np.float64, "CW")
         limit = (np.zeros(0, dtype=np.int64) if step_limit is None
                  else np.ascontiguousarray(step_limit, dtype=np.int64).reshape(legs))
         return cls(obs, np.zeros(legs, dtype=np.bool_), np.zeros(legs, dtype=np.bool_),

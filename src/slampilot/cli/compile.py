@@ -1,0 +1,40 @@
+"""``slampilot compile``: every compiled kernel built into the cache now, so that the commands
+after it (and the worker processes they start) begin warm."""
+
+from __future__ import annotations
+
+import sys
+
+
+def run(args) -> int:
+    from .. import _jitcache
+    from ..precompile import precompile
+
+    def say(p) -> None:
+        if not args.quiet:
+            sys.stderr.write(f"compile: {p.note} done ({p.done}/{p.total})\n")
+
+    rows = precompile(callback=say)
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        sys.stdout.write(f"{r['name']:<{width}}  {r['seconds']:7.1f} s  "
+                         f"{len(r['compiled'])} compiled\n")
+    total = sum(r["seconds"] for r in rows)
+    n = sum(len(r["compiled"]) for r in rows)
+    folder = _jitcache.FOLDER or "numba's own cache folder"
+    sys.stdout.write(f"{'total':<{width}}  {total:7.1f} s  {n} compiled "
+                     f"(the others loaded from the cache), in {folder}\n")
+    return 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("compile", help="compile every kernel into the cache now",
+                       description="Compile (or load from the cache) every compiled kernel of "
+                                   "the package by running a tiny workload through each path "
+                                   "that calls one, and print the seconds each took: on a "
+                                   "fresh machine, in a container image or before timing, so "
+                                   "that later commands and their worker processes start "
+                                   "warm (the first leg otherwise compiles for about a "
+                                   "minute).")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=run)
