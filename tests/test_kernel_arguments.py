@@ -10,7 +10,9 @@ differ only in the flags of their inputs, and asks for one type.
 
 from __future__ import annotations
 
+import copy
 import importlib
+import pickle
 
 import numba
 import numpy as np
@@ -128,8 +130,12 @@ def test_classifier_prediction(record):
     clf = svm.OneStepClassifier.from_svc(SVC(C=5.0, gamma=0.5).fit(X, y))
     calls = record(svm, "ovo_predict")
     got = [clf.predict_index(x) for x in (X, frozen(X), broadcast(X))]
+    # a copy and an unpickled one (scikit-learn's estimator checks pickle the estimator)
+    for c in (copy.deepcopy(clf), pickle.loads(pickle.dumps(clf))):
+        got.append(c.predict_index(X))
+        assert c.same_as(clf) and all(not a.flags.writeable for a in c.arrays().values())
     assert all(np.array_equal(g, got[0]) for g in got)
-    one_type(calls, 3)
+    one_type(calls, 5)
 
 
 def test_coverage_grid(record):

@@ -76,8 +76,9 @@ def test_the_workloads_build_every_kernel_python_calls_with_one_signature():
     assert [row["name"] for row in got["rows"]] == [n for n, _ in WORKLOADS]
     compiled = [n for row in got["rows"] for n in row["compiled"]]
     assert len(compiled) == len(set(compiled))  # a kernel compiled twice would show twice
-    # and one more: the filter class calls the prediction that the kernels inline
-    assert set(compiled) - (CALLED_FROM_PYTHON | CALLED_BY_KERNELS) == \
+    # (none, with a warm cache) and one more: the filter class calls the prediction that the
+    # kernels inline
+    assert set(compiled) - (CALLED_FROM_PYTHON | CALLED_BY_KERNELS) <= \
         {"slampilot.models.ekf.ekf_predict"}
 
 

@@ -167,6 +167,14 @@ class OneStepClassifier:
         setf("_coefT", coefT)
         setf("_starts", starts)
 
+    def __setstate__(self, state: dict) -> None:
+        # An unpickled or deep-copied classifier (scikit-learn's estimator checks pickle one)
+        # gets writable arrays back: frozen again, as __post_init__ leaves them, or the vote
+        # would be compiled once more for their type.
+        for name, value in state.items():
+            object.__setattr__(self, name,
+                               frozen(value) if isinstance(value, np.ndarray) else value)
+
     # -- construction ---------------------------------------------------------------------------
     @classmethod
     def constant(cls, label: int, n_features: int, gamma: float = 1.0) -> "OneStepClassifier":

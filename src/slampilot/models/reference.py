@@ -184,7 +184,8 @@ def run_leg(cfg, true_pose, ekf: ReferenceEKF, landmarks, waypoint, action: int,
         total = cum[-1]
     else:
         total = float(np.hypot(*(wp - est[:2])))
-    cap = step_cap(total, dtrans, c.step_factor, c.step_margin)
+    # As the kernel passes them (every KernelParams field is a float): one compiled step_cap.
+    cap = step_cap(float(total), float(dtrans), float(c.step_factor), float(c.step_margin))
     idx, turning, e_prev, first, steps, dist = 0, action < 0, 0.0, True, 0, 0.0
     arrived = np.sum((est[:2] - wp) ** 2) <= c.arrival_radius**2
     while not arrived and steps < cap:

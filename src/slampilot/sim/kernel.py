@@ -209,7 +209,7 @@ def run_one_leg(b, st, landmarks, wx, wy, action, action_params, em, ez, prm, co
     if 0 <= stop_after < cap:  # a leg cut short (stop_after < 0: none)
         cap = stop_after
 
-    idx = 0
+    idx = np.int64(0)  # a literal 0 would type closest_index once more, as Literal[int](0)
     turning = action < 0
     e_prev = 0.0
     first = True
