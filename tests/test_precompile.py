@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 from slampilot.cli import main
-from slampilot.precompile import LEFT_OUT, WORKLOADS, package_kernels
+from slampilot.precompile import LEFT_OUT, WORKLOADS, cache_folder, package_kernels
 
 #: The kernels called from Python: each must be built by a workload.
 CALLED_FROM_PYTHON = {
@@ -88,4 +88,6 @@ def test_compile_command_prints_each_workload_and_the_total(capsys):
     lines = out.splitlines()
     assert [ln.split("  ")[0] for ln in lines[:-1]] == [n for n, _ in WORKLOADS]
     assert lines[-1].startswith("total") and "compiled" in lines[-1]
+    folder = cache_folder() or "numba's own cache folder"
+    assert lines[-1].endswith(f"in {folder}")
     assert err == ""

@@ -106,6 +106,7 @@ T_EXECUTORS = tuple(_WORKERS + t for t in (
 _FIT_CLI = "tests/realdata/test_fit_noise_cli.py::"
 T_FIT_NOISE_ROBOTS = _FIT_CLI + "test_a_robots_fit_does_not_depend_on_the_robots_beside_it"
 T_FIT_NOISE_WORKERS = _FIT_CLI + "test_fits_in_worker_processes_are_those_made_here"
+T_KERNEL_ARGS = "tests/test_kernel_arguments.py::"
 FAST = ("-m", "not slow")
 
 
@@ -1091,6 +1092,39 @@ MUTANTS: list[Mutant] = [
       """        f"{f.heldout['mean_nis_spec']:.3f} ({f.heldout['updates']} upd.)")""",
       "the table's held-out NIS is the one with SPEC's noise",
       "tests/realdata/test_fit_noise_cli.py::test_the_table_says_what_the_json_says"),
+    # -- one compiled signature per kernel, and slampilot compile ------------------------------
+    M("segments-blocked-passes-read-only", "models/obstacles.py",
+      '_segments_blocked_nb(d, np.require(a, np.float64, "CW"), np.require(b, np.float64, "CW"),',
+      "_segments_blocked_nb(d, np.ascontiguousarray(a), np.ascontiguousarray(b),",
+      "the line-of-sight test hands its kernel a caller's read-only segments (a compile each)",
+      T_KERNEL_ARGS + "test_obstacle_tests"),
+    M("leg-events-obstacles-read-only", "sim/arrays.py",
+      """np.require(
+            obstacles, np.float64, "CW")""",
+      """np.ascontiguousarray(
+            obstacles, dtype=np.float64)""",
+      "a world's frozen obstacles handed to the leg kernel read-only (a second compile)",
+      "tests/sim/test_kernel_types.py::test_every_way_of_calling_run_gives_the_kernel_one_type"),
+    M("classifier-X-read-only", "learning/svm.py",
+      '        return np.require(X, np.float64, "CW")',
+      "        return np.ascontiguousarray(X)",
+      "the SVM vote handed a caller's read-only X (a second compile)",
+      T_KERNEL_ARGS + "test_classifier_prediction"),
+    M("classifier-unpickled-writable", "learning/svm.py",
+      "frozen(value) if isinstance(value, np.ndarray) else value)",
+      "value)",
+      "an unpickled classifier keeps writable arrays (the vote compiled once more)",
+      T_KERNEL_ARGS + "test_classifier_prediction"),
+    M("grid-poses-read-only", "exploration/grid.py",
+      '        poses = np.require(poses, np.float64, "CW")',
+      "        poses = np.ascontiguousarray(poses)",
+      "the coverage grid hands its kernel a caller's read-only poses",
+      T_KERNEL_ARGS + "test_coverage_grid"),
+    M("compile-skips-real-data", "precompile.py",
+      '    ("real data", _real_data),\n',
+      "",
+      "slampilot compile leaves the replay loop to the first replay",
+      "tests/test_precompile.py"),
 ]
 
 

@@ -107,6 +107,14 @@ WORKLOADS: tuple[tuple[str, Callable[[], None]], ...] = (
 )
 
 
+def cache_folder() -> str | None:
+    """The folder the package's kernels are cached in (None: numba's own choice, e.g. a
+    ``NUMBA_CACHE_DIR`` the user set)."""
+    from ._jitcache import FOLDER  # read now: the package sets it when it is imported
+
+    return FOLDER
+
+
 def package_kernels() -> list:
     """Every compiled kernel of the package that :func:`precompile` is for: the numba
     dispatchers defined in its modules (imported here) that are not inlined, less those of
@@ -147,9 +155,9 @@ def precompile(callback: ProgressCallback | None = None) -> list[dict]:
     Returns
     -------
     list of dict
-        Per workload: ``name``, ``seconds`` and ``compiled``, the kernels it compiled (those it
-        loaded from the cache are not counted; nor is a kernel compiled into another, which
-        has no code of its own there).
+        Per workload: ``name``, ``seconds`` and ``compiled``, the names of the kernels it
+        compiled, the ones the leg kernel calls among them (those loaded from the cache are
+        not counted, nor are inlined ones).
     """
     from numba.core import event
 

@@ -258,9 +258,9 @@ def _cap(length: float, dtrans: float, factor: float, margin: float) -> int:
 
 
 def test_step_cap_formula():
-    assert step_cap(10.0, 0.1, 2.0, 5) == _cap(10.0, 0.1, 2.0, 5) == 205
-    assert step_cap(3.3, 0.1, 1.5, 0) == _cap(3.3, 0.1, 1.5, 0) == 49
-    assert step_cap(0.0, 0.1, 2.0, 7) == 7
+    assert step_cap(10.0, 0.1, 2.0, 5.0) == _cap(10.0, 0.1, 2.0, 5) == 205
+    assert step_cap(3.3, 0.1, 1.5, 0.0) == _cap(3.3, 0.1, 1.5, 0) == 49
+    assert step_cap(0.0, 0.1, 2.0, 7.0) == 7
 
 
 def _step_caps(cfg, state: BatchState, waypoints, actions, params) -> np.ndarray:

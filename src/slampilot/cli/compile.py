@@ -7,8 +7,7 @@ import sys
 
 
 def run(args) -> int:
-    from .. import _jitcache
-    from ..precompile import precompile
+    from ..precompile import cache_folder, precompile
 
     def say(p) -> None:
         if not args.quiet:
@@ -21,7 +20,7 @@ def run(args) -> int:
                          f"{len(r['compiled'])} compiled\n")
     total = sum(r["seconds"] for r in rows)
     n = sum(len(r["compiled"]) for r in rows)
-    folder = _jitcache.FOLDER or "numba's own cache folder"
+    folder = cache_folder() or "numba's own cache folder"
     sys.stdout.write(f"{'total':<{width}}  {total:7.1f} s  {n} compiled "
                      f"(the others loaded from the cache), in {folder}\n")
     return 0

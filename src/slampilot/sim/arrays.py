@@ -78,7 +78,7 @@ class LegEvents(NamedTuple):
         obs = np.zeros((1, 0, 3)) if obstacles is None else np.require(
             obstacles, np.float64, "CW")
         limit = (np.zeros(0, dtype=np.int64) if step_limit is None
-                 else np.ascontiguousarray(step_limit, dtype=np.int64).reshape(legs))
+                 else np.require(np.reshape(step_limit, legs), np.int64, "CW"))
         return cls(obs, np.zeros(legs, dtype=np.bool_), np.zeros(legs, dtype=np.bool_),
                    np.zeros(legs), limit)
 
