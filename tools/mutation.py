@@ -1105,7 +1105,7 @@ MUTANTS: list[Mutant] = [
             obstacles, dtype=np.float64)""",
       "a world's frozen obstacles handed to the leg kernel read-only (a second compile)",
       "tests/sim/test_kernel_types.py::test_every_way_of_calling_run_gives_the_kernel_one_type"),
-    M("classifier-X-read-only", "learning/svm.py",
+    M("classifier-x-read-only", "learning/svm.py",
       '        return np.require(X, np.float64, "CW")',
       "        return np.ascontiguousarray(X)",
       "the SVM vote handed a caller's read-only X (a second compile)",
