@@ -132,7 +132,7 @@ class CoverageGrid:
         copy of the grid (the planners score hundreds of corridors at every decision with it,
         without a copy each)."""
         poses = self._checked_poses(poses)
-        groups = np.asarray(groups, dtype=np.int64)
+        groups = np.require(groups, np.int64, "CW")
         if (groups.ndim != 1 or len(groups) < 1 or groups[0] != 0 or groups[-1] != len(poses)
                 or np.any(np.diff(groups) < 0)):
             raise InputError(f"groups: expected offsets increasing from 0 to {len(poses)}")
@@ -146,12 +146,11 @@ class CoverageGrid:
         if not np.isfinite(poses).all():
             # A NaN pose would be clipped into a cell and mark nothing, silently.
             raise InputError("poses: every pose must be finite")
-        return np.ascontiguousarray(poses)
+        # Writable as well: the kernel's one signature (a caller's frozen poses would be another).
+        return np.require(poses, np.float64, "CW")
 
     def _sight(self, poses, groups, known_obstacles, mark: bool) -> np.ndarray:
         known = np.require(as_discs(known_obstacles, "known_obstacles"), np.float64, "CW")
-        poses = np.require(poses, np.float64, "CW")
-        groups = np.require(groups, np.int64, "CW")
         counts = np.zeros(len(groups) - 1, dtype=np.int64)
         reach = int(np.ceil(self.max_range / self.cell)) + 1
         # The stamp of the group that saw a cell last: a cell counts once per group.
