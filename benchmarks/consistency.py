@@ -179,7 +179,7 @@ def band(trials: int, dof: int = 3) -> tuple[float, float]:
 
 
 def figure(results: dict, trials: int, path: Path) -> None:
-    from slampilot.plots import new_figure, save_figure
+    from slampilot.drawing import new_figure, save_figure
 
     fig, axes = new_figure((12.0, 7.5))
     fig.clf()

@@ -29,7 +29,7 @@ from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.compare import world_seed
 from slampilot.exploration.screening import driven_paths, screen_action, spline_gaps
 from slampilot.fileio import check_outputs
-from slampilot.plots import figure_format
+from slampilot.drawing import figure_format
 from slampilot.models.obstacles import polylines_clearance, segments_clearance
 from slampilot.models.splines import ActionSet
 
@@ -85,7 +85,7 @@ def plot_legs(cfg, legs: list, path) -> None:
     from matplotlib.patches import Circle
 
     from slampilot.exploration.screening import nominal_splines
-    from slampilot.plots import save_figure
+    from slampilot.drawing import save_figure
 
     params = ActionSet.from_config(cfg.actions).params
     fig, axes = plt.subplots(1, len(legs), figsize=(5.0 * len(legs), 5.0), squeeze=False)

@@ -112,7 +112,7 @@ def test_plotting_leaves_the_backend_and_pyplots_figures(tmp_path):
         matplotlib.use("svg")
         import matplotlib.pyplot as plt
         from slampilot.errors import SlampilotError
-        from slampilot.plots import new_figure, save_figure
+        from slampilot.drawing import new_figure, save_figure
         import slampilot.exploration.figures
         fig, ax = new_figure()
         ax.plot([0, 1], [0, 1])

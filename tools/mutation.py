@@ -709,7 +709,7 @@ MUTANTS: list[Mutant] = [
       "        best = max(vals) if key in lowest else None",
       "drive --versus marks the highest uncertainty and error as the best",
       "tests/controllers/test_drive_command.py"),
-    M("comparison-ticks-ended-trial-restarts", "plots.py",
+    M("comparison-ticks-ended-trial-restarts", "drawing.py",
       "    return [tuple(t[min(g, len(t) - 1)] for t in timelines) for g in times]",
       "    return [tuple(t[g % len(t)] for t in timelines) for g in times]",
       "a trial that has ended starts again in the side-by-side animation instead of holding",

@@ -278,7 +278,8 @@ def test_an_animation_keeps_to_its_frame_budget(tmp_path):
     """The GIF writer holds every frame in memory: a long trial is drawn at a coarser stride,
     keeping its first and last pictures, instead of thousands of frames."""
     from slampilot.controllers import HandController, drive
-    from slampilot.plots import MAX_ANIMATION_FRAMES, animate_trial, animation_ticks
+    from slampilot.drawing import MAX_ANIMATION_FRAMES, animation_ticks
+    from slampilot.plots import animate_trial
 
     assert animation_ticks([5, 3], 2) == [(0, 0), (0, 2), (0, 4), (1, 0), (1, 2)]
     long = animation_ticks([400] * 60, 2)
@@ -430,7 +431,7 @@ def test_drive_versus_plot_and_animation_draw_every_controller(two_step, tmp_pat
 
 
 def test_comparison_ticks_run_in_lockstep_and_keep_to_the_budget():
-    from slampilot.plots import MAX_ANIMATION_FRAMES, comparison_ticks
+    from slampilot.drawing import MAX_ANIMATION_FRAMES, comparison_ticks
 
     # Two legs of 3 and 2 rows (a leg's step 0 is the last of the one before) against one of 4.
     assert comparison_ticks([[3, 2], [4]], 1, 100) == [
@@ -475,7 +476,7 @@ def test_save_animation_writes_the_bytes_of_matplotlibs_pillow_writer(tmp_path, 
     from PIL import Image
 
     from slampilot.errors import InputError
-    from slampilot.plots import save_animation, subplots
+    from slampilot.drawing import save_animation, subplots
 
     def figure():
         fig, ax = subplots(figsize=(1.0, 0.8))

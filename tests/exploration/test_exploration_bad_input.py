@@ -27,7 +27,7 @@ from slampilot.exploration.figures import (animate_exploration, draw_exploration
                                            plot_explorations)
 from slampilot.models.obstacles import (as_discs, inside_any, polylines_clearance,  # noqa: E402
                                         sample_discs, segments_blocked, segments_gaps)
-from slampilot.plots import subplots  # noqa: E402
+from slampilot.drawing import subplots  # noqa: E402
 from slampilot.sim import BatchState, LegSimulator, Scenarios  # noqa: E402
 
 CFG = Config()

@@ -15,7 +15,7 @@ from slampilot import Config
 from slampilot.controllers import from_spec
 from slampilot.exploration import explore, planner_from_name
 from slampilot.exploration.figures import _draw_exploration_frame, draw_exploration
-from slampilot.plots import subplots
+from slampilot.drawing import subplots
 
 CFG = Config().replace(obstacles={"count": 3}, explore={"max_legs": 4})
 

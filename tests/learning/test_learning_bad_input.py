@@ -218,7 +218,7 @@ def test_run_psdp_refuses_an_executor_that_runs_nothing():
 def test_figure_helpers_refuse_other_shapes_and_impossible_sizes(tmp_path):
     """Before: matplotlib's ValueError for a dpi of 0, NumPy's for a 3 x 3 covariance, and a
     negative nsigma drew an ellipse."""
-    from slampilot.plots import covariance_ellipse, save_figure, subplots
+    from slampilot.drawing import covariance_ellipse, save_figure, subplots
 
     fig, ax = subplots()
     for cov in (np.eye(3), np.ones(2)):

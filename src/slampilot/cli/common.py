@@ -114,10 +114,10 @@ def check_outputs(outputs: dict, inputs: dict) -> None:
 
     check_outputs(outputs, inputs)
     if outputs.get("plot"):
-        from ..plots import figure_format
+        from ..drawing import figure_format
         figure_format(outputs["plot"])
     if outputs.get("animate"):
-        from ..plots import check_animation_path
+        from ..drawing import check_animation_path
         check_animation_path(outputs["animate"])
 
 

@@ -51,7 +51,7 @@ def run(args) -> int:
                              f"count ({len(counts)} counts)")
     seed = cfg.seed if args.seed is None else args.seed
     if args.plots:
-        from ..plots import figure_format
+        from ..drawing import figure_format
         figure_format("x.png")  # loads matplotlib before the long part
         try:
             Path(args.plots).mkdir(parents=True, exist_ok=True)

@@ -203,7 +203,7 @@ def run(args) -> int:
         raise SlampilotError(f"--out: {args.out}: the config fragment must be a .toml file")
     check_outputs({"out": args.out, "json": args.json, "plot": args.plot}, inputs)
     if args.plot:
-        from ..plots import figure_format
+        from ..drawing import figure_format
         figure_format(args.plot)  # an unusable suffix fails before the work, not after
     folder = check_folder(args.dir)
     asked = (os.cpu_count() or 1) if args.workers is None else args.workers

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..checks import is_integer
 from ..errors import InputError, SlampilotError
-from ..plots import (animation_ticks, check_animation_args, comparison_ticks, covariance_ellipse,
+from ..drawing import (animation_ticks, check_animation_args, comparison_ticks, covariance_ellipse,
                      draw_discs, save_animation, save_figure, side_by_side, subplots)
 from .explore import Exploration
 
@@ -137,8 +137,8 @@ def animate_exploration(cfg, run: Exploration, path, every: int = 4, fps: int = 
     """Write an animated GIF of ``run`` to ``path``: the true robot (black) and its estimate
     (blue, with the 2-sigma ellipse of its position), obstacles as found, landmarks as they are
     mapped (with ellipses), the planned waypoints and the current corridor, one frame every
-    ``every`` time steps (at most :data:`~slampilot.plots.MAX_ANIMATION_FRAMES`, see
-    :func:`~slampilot.plots.animation_ticks`).  Returns the number of frames.
+    ``every`` time steps (at most :data:`~slampilot.drawing.MAX_ANIMATION_FRAMES`, see
+    :func:`~slampilot.drawing.animation_ticks`).  Returns the number of frames.
 
     Raises
     ------
@@ -161,9 +161,9 @@ def animate_explorations(cfg, runs, path, titles=None, every: int = 4, fps: int 
                          max_frames: int | None = None) -> int:
     """Write an animated GIF of several explorations (of the same world, typically), one
     panel each, side by side and in lockstep by time step
-    (:func:`~slampilot.plots.comparison_ticks`: a run that has ended holds its last step),
+    (:func:`~slampilot.drawing.comparison_ticks`: a run that has ended holds its last step),
     each panel what :func:`animate_exploration` draws; ``max_frames`` defaults to
-    :data:`~slampilot.plots.MAX_ANIMATION_FRAMES` shared among the panels.  Returns the number
+    :data:`~slampilot.drawing.MAX_ANIMATION_FRAMES` shared among the panels.  Returns the number
     of frames.
 
     Raises
