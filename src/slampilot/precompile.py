@@ -9,6 +9,10 @@ that calls a kernel, so that each is compiled with exactly the arguments the rea
 (the wrappers hand every kernel contiguous writable arrays and every argument explicitly, so one
 signature serves them all), and says how long each took.
 
+The workloads fall into :data:`GROUPS` that share no kernel, so that with ``workers`` > 1 each
+group compiles in a process of its own, beside the others (the leg kernel's group is the longest:
+about 80 of the 110 s from an empty cache on a 2-core machine).
+
 The kernels of ``slampilot bench``'s cost-model probe (:mod:`slampilot.costmodel`) are left to
 ``bench``: nothing else calls them, and they compile in about two seconds.
 """
@@ -16,6 +20,8 @@ The kernels of ``slampilot bench``'s cost-model probe (:mod:`slampilot.costmodel
 from __future__ import annotations
 
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
 from typing import Callable
 
 import numpy as np
@@ -107,6 +113,16 @@ WORKLOADS: tuple[tuple[str, Callable[[], None]], ...] = (
 )
 
 
+#: The workloads in groups that compile no kernel in common (each group's own kernels are
+#: listed by ``tests/test_precompile.py``, which checks that no two groups share one): with
+#: several workers the groups run at once, in processes of their own, without compiling a kernel
+#: twice. The counter-noise trials drive a leg, so they follow the leg kernel's workload.
+GROUPS: tuple[tuple[str, ...], ...] = (
+    ("legs and policy", "exploration", "counter noise"),
+    ("filter", "real data"),
+)
+
+
 def cache_folder() -> str | None:
     """The folder the package's kernels are cached in (None: numba's own choice, e.g. a
     ``NUMBA_CACHE_DIR`` the user set)."""
@@ -144,33 +160,67 @@ def package_kernels() -> list:
     return [found[k] for k in sorted(found)]
 
 
-def precompile(callback: ProgressCallback | None = None) -> list[dict]:
-    """Compile (or load from the cache) every kernel of the package; see the module text.
-
-    Parameters
-    ----------
-    callback : ProgressCallback, optional
-        Told after each workload.
-
-    Returns
-    -------
-    list of dict
-        Per workload: ``name``, ``seconds`` and ``compiled``, the names of the kernels it
-        compiled, the ones the leg kernel calls among them (those loaded from the cache are
-        not counted, nor are inlined ones).
-    """
+def run_workloads(names) -> list[dict]:
+    """Run the workloads ``names`` (of :data:`WORKLOADS`) in this process, in that order, and
+    time each: its row of :func:`precompile`'s result."""
     from numba.core import event
 
+    work = dict(WORKLOADS)
     rows = []
-    for done, (name, work) in enumerate(WORKLOADS, 1):
+    for name in names:
         t0 = time.perf_counter()
         with event.install_recorder("numba:compile") as recorder:
-            work()
+            work[name]()
         compiled = {f"{d.py_func.__module__}.{d.py_func.__name__}"
                     for _, ev in recorder.buffer if ev.is_end
                     for d in [ev.data["dispatcher"]]
                     if d.py_func.__module__.startswith("slampilot.")}
         rows.append({"name": name, "seconds": time.perf_counter() - t0,
                      "compiled": sorted(compiled)})
-        report(callback, "compile", done, len(WORKLOADS), unit="workload", note=name)
     return rows
+
+
+def precompile(callback: ProgressCallback | None = None, workers: int = 1) -> list[dict]:
+    """Compile (or load from the cache) every kernel of the package; see the module text.
+
+    Parameters
+    ----------
+    callback : ProgressCallback, optional
+        Told after each workload (with several workers, as each group ends).
+    workers : int
+        Processes to compile in: 1 runs every workload here, one after another; more run the
+        :data:`GROUPS` at once in that many fresh processes (at most one per group), leaving
+        this process's own kernels unloaded.
+
+    Returns
+    -------
+    list of dict
+        Per workload, in the order of :data:`WORKLOADS`: ``name``, ``seconds`` and
+        ``compiled``, the names of the kernels it compiled, the ones the leg kernel calls among
+        them (those loaded from the cache are not counted, nor are inlined ones).
+
+    Raises
+    ------
+    ArgumentError
+        ``workers`` not a whole number from 1 to the local limit (``train``'s rule).
+    """
+    from .learning.executors import check_workers
+
+    check_workers(workers)
+    total = len(WORKLOADS)
+    if workers == 1:
+        rows = []
+        for name, _ in WORKLOADS:
+            rows += run_workloads([name])
+            report(callback, "compile", len(rows), total, unit="workload", note=name)
+        return rows
+    by_name = {}
+    # Fresh interpreters (spawn), so that no kernel this process has loaded travels with them.
+    with ProcessPoolExecutor(max_workers=min(workers, len(GROUPS)),
+                             mp_context=get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(run_workloads, g) for g in GROUPS]):
+            for row in future.result():
+                by_name[row["name"]] = row
+                report(callback, "compile", len(by_name), total, unit="workload",
+                       note=row["name"])
+    return [by_name[name] for name, _ in WORKLOADS]
