@@ -1125,6 +1125,11 @@ MUTANTS: list[Mutant] = [
       "",
       "slampilot compile leaves the replay loop to the first replay",
       "tests/test_precompile.py"),
+    M("compile-groups-share-the-leg-kernel", "precompile.py",
+      '    ("legs and policy", "exploration", "counter noise"),\n    ("filter", "real data"),\n',
+      '    ("legs and policy", "exploration"),\n    ("filter", "real data", "counter noise"),\n',
+      "compile --workers 2 drives legs in both processes (the leg kernel compiled twice at once)",
+      "tests/test_precompile.py"),
 ]
 
 
