@@ -111,3 +111,18 @@ def test_the_import_reader_sees_every_kind_of_import(tmp_path, source, expected)
     module = fake_package / "exploration" / "figures.py"
     module.write_text(source, encoding="utf-8")
     assert imported(module, fake_package) == expected
+
+
+def test_every_public_name_loads_from_the_module_that_defines_it():
+    """``slampilot.NAME`` for each name of ``__all__`` (loaded on first use) is the object its
+    module defines; an alias (``controller_from_spec``) is the function it names."""
+    import importlib
+
+    from slampilot.controllers.registry import from_spec
+
+    for name in slampilot.__all__:
+        assert getattr(slampilot, name) is not None, name
+    assert slampilot.controller_from_spec is from_spec
+    assert slampilot.LegSimulator is importlib.import_module("slampilot.sim.simulator").LegSimulator
+    with pytest.raises(AttributeError, match="no attribute 'nothing_here'"):
+        slampilot.nothing_here  # noqa: B018

@@ -185,6 +185,22 @@ def test_a_policy_is_not_driven_with_another_action_set(two_step):
         drive(LegSimulator(more), PolicyController(policy), make_trial(more, 3, 1), 1)
 
 
+def test_a_policy_spec_is_refused_for_a_config_of_other_actions(two_step):
+    """``policy:FILE`` checks the policy's actions against the config when the controller is
+    made, before any trial is drawn or driven."""
+    from slampilot.controllers import from_spec
+    from slampilot.errors import SlampilotError
+
+    policy = load_policy(two_step)
+    assert from_spec(f"policy:{two_step}", policy.config).name
+    other = policy.config.replace(actions={"arrival_tangent": [0.5, 1.5]})  # same count
+    with pytest.raises(SlampilotError, match=r"policy .*other splines than the config's"):
+        from_spec(f"policy:{two_step}", other)
+    more = policy.config.replace(actions={"arrival_tangent": [0.5, 1.0, 2.0]})
+    with pytest.raises(SlampilotError, match=r"differ from the config's \d+"):
+        from_spec(f"policy:{two_step}", more)
+
+
 def test_drive_legs_and_make_trial_waypoints_are_checked():
     from slampilot.controllers import HandController, drive
     from slampilot.errors import SlampilotError

@@ -79,7 +79,10 @@ def test_train_command_flag_errors(tmp_path, capsys):
     capsys.readouterr()
     assert main(["train", "--algo", "ppo", "--workers", "2", "--out", out]) != 0
     assert "PSDP's" in capsys.readouterr().err
-    assert main(["train", "--algo", "ppo", "--legs", "0", "--out", out]) != 0
+    for flag in ("--legs", "--envs"):
+        assert main(["train", "--algo", "ppo", flag, "0", "--out", out]) == 2
+        err = capsys.readouterr().err
+        assert f"{flag} must be >= 1, got 0" in err and err.count("\n") == 1, err
     assert not (tmp_path / "p.policy").exists()
 
 
@@ -93,6 +96,9 @@ def test_train_then_evaluate_and_drive_through_the_command_line(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "sac (continuous) network policy" in r.stdout
     assert (tmp_path / "sac.policy.log.json").exists()
+    # --envs reached the learner: the policy records the sub-environments it was trained with
+    from slampilot.learning import load_policy
+    assert load_policy(out).training["envs"] == 32
     r = subprocess.run(cmd + ["evaluate", str(out), "--trials", "4", "--landmarks", "5,10",
                               "--quiet"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr

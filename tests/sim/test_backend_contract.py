@@ -166,11 +166,49 @@ class _Crashes(LegSimulator):
         raise RuntimeError("boom")
 
 
+class _Indefinite(LegSimulator):
+    """Symmetric covariances with a negative eigenvalue: the pose's x variance below zero."""
+
+    def advance(self, state, legs, record=False):
+        out = super().advance(state, legs, record)
+        state.P[:, 0, 0] = -np.abs(state.P).max(axis=(1, 2))
+        return out
+
+
+class _ArrivedFailed(LegSimulator):
+    """Reports every leg's arrival the other way round."""
+
+    def advance(self, state, legs, record=False):
+        res, rec = super().advance(state, legs, record)
+        return res._replace(failed=~res.failed), rec
+
+
+class _SlotLeak(LegSimulator):
+    """Leaves a landmark in the last slot of a map that does not fill its slots."""
+
+    def advance(self, state, legs, record=False):
+        out = super().advance(state, legs, record)
+        short = state.n_seen < state.lm_of_slot.shape[1]
+        state.lm_of_slot[short, -1] = 0
+        return out
+
+
+class _WritesItsInput(LegSimulator):
+    """Moves the waypoints it was handed (after driving to them)."""
+
+    def advance(self, state, legs, record=False):
+        out = super().advance(state, legs, record)
+        legs.waypoints[:, 0] += 1.0
+        return out
+
+
 @pytest.mark.parametrize("backend, check", [
     (_Replaces, "advance interface"), (_Asymmetric, "symmetry"),
     (_BatchDependent, "batch independence"), (_Nondeterministic, "determinism"),
     (_UnseenLeak, "unseen slots"), (_Int32Steps, "dtype int32"), (_NoRecording, "recording"),
     (_Unchecked, "validation"), (_Biased, "agreement"), (_Crashes, "RuntimeError: boom"),
+    (_Indefinite, "positive semi-definite"), (_ArrivedFailed, "failed must be"),
+    (_SlotLeak, "slot bookkeeping"), (_WritesItsInput, "the input legs.waypoints"),
 ], ids=lambda v: v.__name__.strip("_") if isinstance(v, type) else None)
 def test_check_catches_a_broken_backend(backend, check):
     failures = check_leg_simulator(backend, tol=1e-8, cases=SMALL, n_legs=4,
