@@ -403,6 +403,17 @@ def test_evaluate_multistep_has_chained(policies, tmp_path, capsys):
             assert rep2["controllers"][name][m]["mean"] == rep["controllers"][name][m]["mean"]
 
 
+def test_evaluate_drives_a_policys_own_horizon_unless_told(policies, tmp_path):
+    """Without ``--legs`` (and ``eval.legs`` left at 0), a T-step policy is judged on trials
+    of T legs, the protocol it was trained for; ``eval.legs`` and ``--legs`` override it."""
+    _, p2 = policies
+    out = tmp_path / "r.json"
+    for extra, legs in (([], 2), (["--set", "eval.legs=3"], 3), (["--legs", "1"], 1)):
+        assert main(["evaluate", str(p2), "--trials", "2", "--landmarks", "5", *extra,
+                     "--json", str(out), "--quiet"]) == 0
+        assert json.loads(out.read_text())["legs"] == legs, extra
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["--trials", "0"], "--trials"),
     (["--trials", "3", "--landmarks", "5,x"], "--landmarks"),
