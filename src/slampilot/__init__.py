@@ -6,7 +6,7 @@ one-step policies.
 
 The package reads as the method, each layer using only the ones before it::
 
-    config, errors          the TOML config and the one-line errors
+    config, errors, drawing the TOML config, the one-line errors, the matplotlib helpers
     models/                 geometry, motion, sensor, world, splines, features, EKF-SLAM, metrics
     sim/                    scenarios, batch state, the compiled leg kernel, the simulator
     controllers/            hand, fixed action, learned policy, planning oracle; drive a trial
