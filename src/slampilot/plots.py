@@ -18,7 +18,7 @@ from .drawing import (MAX_ANIMATION_FRAMES, animation_ticks, check_animation_arg
 from .errors import InputError, SlampilotError
 
 
-# -- figures ---------------------------------------------------------------------------------------
+# -- replays of real data --------------------------------------------------------------------------
 
 def plot_replay(result, path: str | Path, nsigma: float = 2.0) -> None:
     """Map figure of a real-data replay (:class:`slampilot.realdata.replay.ReplayResult`).
