@@ -10,8 +10,9 @@ that calls a kernel, so that each is compiled with exactly the arguments the rea
 signature serves them all), and says how long each took.
 
 The workloads fall into :data:`GROUPS` that share no kernel, so that with ``workers`` > 1 each
-group compiles in a process of its own, beside the others (the leg kernel's group is the longest:
-about 80 of the 110 s from an empty cache on a 2-core machine).
+group compiles in a worker process of its own, beside the others (the leg kernel's group is the
+longest: about 60 s of the 77 to 90 s that all take one after another, from an empty cache on a
+2-core machine).
 
 The kernels of ``slampilot bench``'s cost-model probe (:mod:`slampilot.costmodel`) are left to
 ``bench``: nothing else calls them, and they compile in about two seconds.
@@ -20,8 +21,6 @@ The kernels of ``slampilot bench``'s cost-model probe (:mod:`slampilot.costmodel
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from typing import Callable
 
 import numpy as np
@@ -113,10 +112,10 @@ WORKLOADS: tuple[tuple[str, Callable[[], None]], ...] = (
 )
 
 
-#: The workloads in groups that compile no kernel in common (each group's own kernels are
-#: listed by ``tests/test_precompile.py``, which checks that no two groups share one): with
-#: several workers the groups run at once, in processes of their own, without compiling a kernel
-#: twice. The counter-noise trials drive a leg, so they follow the leg kernel's workload.
+#: The workloads in groups that compile no kernel in common (``tests/test_precompile.py`` runs
+#: each group alone and checks that no kernel is built by two): with several workers the groups
+#: run at once, in processes of their own, without compiling a kernel twice. The counter-noise
+#: trials drive a leg, so they follow the leg kernel's workload.
 GROUPS: tuple[tuple[str, ...], ...] = (
     ("legs and policy", "exploration", "counter noise"),
     ("filter", "real data"),
@@ -204,7 +203,7 @@ def precompile(callback: ProgressCallback | None = None, workers: int = 1) -> li
     ArgumentError
         ``workers`` not a whole number from 1 to the local limit (``train``'s rule).
     """
-    from .learning.executors import check_workers
+    from .learning.executors import LocalProcesses, check_workers
 
     check_workers(workers)
     total = len(WORKLOADS)
@@ -215,12 +214,21 @@ def precompile(callback: ProgressCallback | None = None, workers: int = 1) -> li
             report(callback, "compile", len(rows), total, unit="workload", note=name)
         return rows
     by_name = {}
-    # Fresh interpreters (spawn), so that no kernel this process has loaded travels with them.
-    with ProcessPoolExecutor(max_workers=min(workers, len(GROUPS)),
-                             mp_context=get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(run_workloads, g) for g in GROUPS]):
-            for row in future.result():
+    # The training's worker processes: spawned fresh (no kernel of this process travels with
+    # them), ending with this process however it ends, stopped on Ctrl-C.
+    executor = LocalProcesses(min(workers, len(GROUPS)))
+    try:
+        for rows in executor.map(_group_task, [(group,) for group in GROUPS]):
+            for row in rows:
                 by_name[row["name"]] = row
                 report(callback, "compile", len(by_name), total, unit="workload",
                        note=row["name"])
+    finally:
+        executor.close()
     return [by_name[name] for name, _ in WORKLOADS]
+
+
+def _group_task(names, threads) -> list[dict]:
+    """:func:`run_workloads` as a task of :mod:`slampilot.learning.executors` (which hands every
+    task a thread count; the workloads choose their own)."""
+    return run_workloads(names)

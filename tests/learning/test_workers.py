@@ -325,6 +325,28 @@ def test_ctrl_c_with_two_workers_is_one_line_and_resumes_to_the_same_bytes(
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("how", ["ctrl-c", "sigkill of the command alone"])
+def test_compile_in_two_workers_ends_with_them(tmp_path, command, monkeypatch, how):
+    """``slampilot compile --workers 2`` compiles in the training's worker processes: Ctrl-C
+    ends it in one line and its workers with it, and workers whose command is killed end at
+    once rather than compiling on for a minute. An empty cache of its own (a user's
+    ``NUMBA_CACHE_DIR`` wins) keeps it compiling long enough to be stopped."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "empty-cache"))
+    cmd = command(["compile", "--workers", "2"])
+    cmd.wait_for(lambda: sum("spawn_main" in c for _, c in cmd.children().values()) == 2,
+                 "two workers")
+    _assert_workers_running(cmd, 2)
+    if how == "ctrl-c":
+        os.killpg(cmd.sid, signal.SIGINT)
+        assert cmd.proc.wait(timeout=60) == 130
+        stdout, stderr = cmd.output()
+        assert stderr == "slampilot: interrupted\n" and stdout == "", stderr
+    else:
+        cmd.kill_leader()
+    _assert_nothing_left(cmd)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("to", ["the command", "its process group"])
 def test_sigterm_ends_train_as_ctrl_c_does_and_resumes_to_the_same_bytes(
         tmp_path, command, small_reference, to):
