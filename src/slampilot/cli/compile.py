@@ -16,6 +16,7 @@ def run(args) -> int:
             sys.stderr.write(f"compile: {p.note} done ({p.done}/{p.total})\n")
 
     workers = min(os.cpu_count() or 1, len(GROUPS)) if args.workers is None else args.workers
+    processes = min(workers, len(GROUPS))  # what precompile starts (one per group at most)
     t0 = time.perf_counter()
     rows = precompile(callback=say, workers=workers)
     wall = time.perf_counter() - t0
@@ -28,8 +29,8 @@ def run(args) -> int:
     folder = cache_folder() or "numba's own cache folder"
     sys.stdout.write(f"{'total':<{width}}  {total:7.1f} s  {n} compiled "
                      f"(the others loaded from the cache), in {folder}\n")
-    sys.stdout.write(f"{'wall':<{width}}  {wall:7.1f} s  in {min(workers, len(GROUPS))} "
-                     f"process{'es' if min(workers, len(GROUPS)) > 1 else ''}\n")
+    sys.stdout.write(f"{'wall':<{width}}  {wall:7.1f} s  in {processes} "
+                     f"process{'es' if processes > 1 else ''}\n")
     return 0
 
 

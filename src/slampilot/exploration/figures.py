@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..checks import is_integer
-from ..errors import InputError, SlampilotError
 from ..drawing import (animation_ticks, check_animation_args, comparison_ticks, covariance_ellipse,
-                     draw_discs, save_animation, save_figure, side_by_side, subplots)
+                       draw_discs, save_animation, save_figure, side_by_side, subplots)
+from ..errors import InputError, SlampilotError
 from .explore import Exploration
 
 
